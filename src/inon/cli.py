@@ -1,0 +1,18 @@
+"""The `inon` command line: thin; each stage's package owns its sub-commands."""
+
+from __future__ import annotations
+
+import typer
+
+from inon.ingest.cli import app as ingest_app
+from inon.sim.cli import app as sim_app
+from inon.trials.cli import app as trials_app
+
+app = typer.Typer(
+    help="inon: detect whether a dropped object landed IN or ON another object.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+app.add_typer(trials_app, name="trials", help="Inspect trial datasets (RGB-D scans of drop trials).")
+app.add_typer(ingest_app, name="ingest", help="Ingest ROS bags or the paper's trial JSON files.")
+app.add_typer(sim_app, name="sim", help="Simulate drop trials in PyBullet.")
