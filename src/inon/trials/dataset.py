@@ -1,0 +1,316 @@
+"""The trial dataset on disk: `index.json` plus one compressed `trials/<key>.npz` per trial.
+
+Every file is written to a temporary name and renamed, and a trial's file is written before the
+index names it, so a crash or a bad input leaves the dataset as it was before (at worst an
+unindexed .npz that the next write of that key replaces). The index is rewritten under a lock
+file after re-reading it, so several processes may add trials to one dataset.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import fcntl
+import json
+import zipfile
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from inon._io import atomic_open, write_json
+from inon.trials.errors import TrialsError
+from inon.trials.trial import POOLED_HEIGHT, POOLED_WIDTH, Trial, make_key, pool
+
+FORMAT_NAME = "inon-trials"
+FORMAT_VERSION = 1
+Resolution = Literal["full", "pooled"]
+RESOLUTIONS: tuple[str, ...] = ("full", "pooled")
+INDEX_NAME = "index.json"
+TRIALS_DIR = "trials"
+_ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
+_ROW_FIELDS = ("key", "grasped", "target", "trial", "label_in", "label_on", "source",
+               "height", "width")
+
+
+def trial_row(trial: Trial) -> dict[str, Any]:
+    """The index row describing a trial."""
+    return {
+        "key": trial.key,
+        "grasped": trial.grasped,
+        "target": trial.target,
+        "trial": trial.trial,
+        "label_in": trial.label_in,
+        "label_on": trial.label_on,
+        "source": trial.source,
+        "height": trial.height,
+        "width": trial.width,
+    }
+
+
+def _check_version(version: object, path: Path) -> None:
+    if isinstance(version, bool) or not isinstance(version, int):
+        raise TrialsError(f"format version must be an integer, got {version!r}", path)
+    if version > FORMAT_VERSION:
+        raise TrialsError(
+            f"written in trial format version {version}, newer than this inon reads "
+            f"(up to {FORMAT_VERSION}); upgrade inon to read it",
+            path,
+        )
+    if version < 1:
+        raise TrialsError(f"unknown trial format version {version}", path)
+
+
+def _read_index(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
+    try:
+        document = json.loads(index_path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise TrialsError("not a trial dataset: index.json is missing", index_path.parent) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise TrialsError(f"unreadable index: {error}", index_path) from error
+    if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
+        raise TrialsError(f'not a trial dataset index (no "format": "{FORMAT_NAME}")', index_path)
+    _check_version(document.get("version"), index_path)
+    resolution = document.get("resolution")
+    if resolution not in RESOLUTIONS:
+        raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}",
+                          index_path)
+    rows = document.get("trials")
+    if not isinstance(rows, list):
+        raise TrialsError('"trials" must be a list of rows', index_path)
+    for number, row in enumerate(rows):
+        if not isinstance(row, dict) or any(field not in row for field in _ROW_FIELDS):
+            raise TrialsError(f"trial row {number} lacks one of the fields {_ROW_FIELDS}",
+                              index_path)
+    return resolution, rows
+
+
+class TrialDataset:
+    """A directory of trials. Open one with `TrialDataset.create` or `TrialDataset.open`."""
+
+    def __init__(self, path: Path, resolution: Resolution, rows: list[dict[str, Any]]) -> None:
+        self.path = path
+        self.resolution: Resolution = resolution
+        self._rows: dict[str, dict[str, Any]] = {row["key"]: row for row in rows}
+
+    # ----- opening -------------------------------------------------------------------------
+
+    @classmethod
+    def create(cls, path: str | Path, resolution: Resolution = "full",
+               exist_ok: bool = False) -> TrialDataset:
+        """Create an empty dataset at `path`; with exist_ok, open it if it already exists.
+
+        A "pooled" dataset holds only 64x48 (WxH) trials; a "full" one holds the camera's frames
+        at any size (640x480 for the robot's RealSense) and can be pooled on read.
+        """
+        path = Path(path)
+        if resolution not in RESOLUTIONS:
+            raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}",
+                              path)
+        if (path / INDEX_NAME).exists():
+            if not exist_ok:
+                raise TrialsError("a trial dataset already exists here", path)
+            dataset = cls.open(path)
+            if dataset.resolution != resolution:
+                raise TrialsError(
+                    f"existing dataset has resolution {dataset.resolution!r}, "
+                    f"not {resolution!r}", path)
+            return dataset
+        if path.exists() and not path.is_dir():
+            raise TrialsError("exists and is not a directory", path)
+        (path / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
+        dataset = cls(path, resolution, [])
+        with dataset._locked():
+            if not (path / INDEX_NAME).exists():  # another process may have won the race
+                dataset._write_index()
+        return cls.open(path)
+
+    @classmethod
+    def open(cls, path: str | Path) -> TrialDataset:
+        path = Path(path)
+        resolution, rows = _read_index(path / INDEX_NAME)
+        return cls(path, resolution, rows)  # type: ignore[arg-type]
+
+    def refresh(self) -> None:
+        """Re-read the index (another process may have added trials)."""
+        self.resolution, rows = _read_index(self.path / INDEX_NAME)  # type: ignore[assignment]
+        self._rows = {row["key"]: row for row in rows}
+
+    # ----- reading -------------------------------------------------------------------------
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._rows
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self.keys())
+
+    def keys(self) -> list[str]:
+        return list(self._rows)
+
+    @property
+    def index(self) -> list[dict[str, Any]]:
+        return [dict(row) for row in self._rows.values()]
+
+    def pairs(self) -> dict[tuple[str, str], list[str]]:
+        """The keys of each (grasped, target) pair, in trial-number order."""
+        grouped: dict[tuple[str, str], list[dict[str, Any]]] = {}
+        for row in self._rows.values():
+            grouped.setdefault((row["grasped"], row["target"]), []).append(row)
+        return {pair: [row["key"] for row in sorted(rows, key=lambda r: r["trial"])]
+                for pair, rows in grouped.items()}
+
+    def trial_path(self, key: str) -> Path:
+        return self.path / TRIALS_DIR / f"{key}.npz"
+
+    def __getitem__(self, key: str) -> Trial:
+        return self.get(key)
+
+    def get(self, key: str, pooled: bool = False) -> Trial:
+        """Read one trial from its file; with pooled=True a full-resolution trial is pooled."""
+        if key not in self._rows:
+            raise KeyError(key)
+        trial = self._read_trial(key)
+        if pooled and (trial.height, trial.width) != (POOLED_HEIGHT, POOLED_WIDTH):
+            trial = pool(trial)
+        return trial
+
+    def __repr__(self) -> str:
+        return (f"TrialDataset({str(self.path)!r}, resolution={self.resolution!r}, "
+                f"trials={len(self)})")
+
+    def _read_trial(self, key: str) -> Trial:
+        file = self.trial_path(key)
+        try:
+            with np.load(file, allow_pickle=False) as archive:
+                missing = [name for name in (*_ARRAYS, "meta") if name not in archive.files]
+                if missing:
+                    raise TrialsError(f"trial file lacks arrays {missing}", file)
+                arrays = {name: archive[name] for name in _ARRAYS}
+                meta = json.loads(archive["meta"].tobytes().decode("utf-8"))
+        except FileNotFoundError:
+            raise TrialsError("trial file named by the index is missing", file) from None
+        except (OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError, EOFError) as error:
+            raise TrialsError(f"unreadable trial file: {error}", file) from error
+        if not isinstance(meta, dict):
+            raise TrialsError("trial metadata is not a JSON object", file)
+        _check_version(meta.get("version"), file)
+        try:
+            trial = Trial(
+                grasped=meta["grasped"], target=meta["target"], trial=meta["trial"],
+                intrinsics=None if meta["intrinsics"] is None else tuple(meta["intrinsics"]),
+                label_in=meta["label_in"], label_on=meta["label_on"], source=meta["source"],
+                **arrays,
+            )
+        except KeyError as error:
+            raise TrialsError(f"trial metadata lacks {error}", file) from error
+        except TrialsError as error:
+            raise TrialsError(error.reason, file) from error
+        if trial.key != key:
+            raise TrialsError(f"file holds trial {trial.key!r}, the index says {key!r}", file)
+        return trial
+
+    # ----- writing -------------------------------------------------------------------------
+
+    def add(self, trial: Trial, overwrite: bool = False) -> None:
+        self.add_many([trial], overwrite=overwrite)
+
+    def add_many(self, trials: Iterable[Trial], overwrite: bool = False) -> list[str]:
+        """Write each trial's file, then the index once. Returns the keys added.
+
+        Everything is checked before anything is written: a duplicate key (already in the
+        dataset, unless overwrite, or twice in `trials`) or a wrong size adds nothing.
+        """
+        trials = list(trials)
+        seen: set[str] = set()
+        for trial in trials:
+            self._check_addable(trial)
+            if trial.key in seen:
+                raise TrialsError(f"trial {trial.key} is given twice", self.path)
+            seen.add(trial.key)
+        with self._locked():
+            self._reload_rows()
+            if not overwrite:
+                present = sorted(seen & self._rows.keys())
+                if present:
+                    raise TrialsError(
+                        f"{len(present)} trial(s) already in the dataset, e.g. {present[0]}"
+                        " (pass overwrite=True to replace)", self.path)
+            rows = [self.store(trial) for trial in trials]
+            self._merge_rows(rows)
+        return [row["key"] for row in rows]
+
+    def store(self, trial: Trial) -> dict[str, Any]:
+        """Write one trial's file only and return its index row, for `register`.
+
+        Lets worker processes do the compression in parallel while one process owns the index.
+        """
+        self._check_addable(trial)
+        meta = {
+            "format": FORMAT_NAME, "version": FORMAT_VERSION,
+            "grasped": trial.grasped, "target": trial.target, "trial": trial.trial,
+            "intrinsics": None if trial.intrinsics is None else list(trial.intrinsics),
+            "label_in": trial.label_in, "label_on": trial.label_on, "source": trial.source,
+        }
+        meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+        with atomic_open(self.trial_path(trial.key)) as handle:
+            np.savez_compressed(handle, meta=meta_bytes,
+                                **{name: getattr(trial, name) for name in _ARRAYS})
+        return trial_row(trial)
+
+    def register(self, rows: Iterable[dict[str, Any]]) -> None:
+        """Add rows returned by `store` (in this or another process) to the index, in one write."""
+        rows = list(rows)
+        for row in rows:
+            if any(field not in row for field in _ROW_FIELDS):
+                raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
+            if not self.trial_path(row["key"]).is_file():
+                raise TrialsError("no trial file for this row: store() it first",
+                                  self.trial_path(row["key"]))
+        with self._locked():
+            self._reload_rows()
+            self._merge_rows(rows)
+
+    def _check_addable(self, trial: Trial) -> None:
+        if not isinstance(trial, Trial):
+            raise TrialsError(f"expected a Trial, got {type(trial).__name__}", self.path)
+        if self.resolution == "pooled" and (trial.height, trial.width) != (
+                POOLED_HEIGHT, POOLED_WIDTH):
+            raise TrialsError(
+                f"trial {trial.key} is {trial.width}x{trial.height} (WxH); this pooled dataset "
+                f"holds {POOLED_WIDTH}x{POOLED_HEIGHT} trials only (use inon.trials.pool)",
+                self.path)
+
+    def _reload_rows(self) -> None:
+        _, rows = _read_index(self.path / INDEX_NAME)
+        self._rows = {row["key"]: row for row in rows}
+
+    def _merge_rows(self, rows: list[dict[str, Any]]) -> None:
+        for row in rows:
+            self._rows[row["key"]] = {field: row[field] for field in _ROW_FIELDS}
+        self._write_index()
+
+    def _write_index(self) -> None:
+        ordered = sorted(self._rows.values(), key=lambda r: (r["grasped"], r["target"], r["trial"]))
+        self._rows = {row["key"]: row for row in ordered}
+        write_json(self.path / INDEX_NAME, {
+            "format": FORMAT_NAME, "version": FORMAT_VERSION, "resolution": self.resolution,
+            "trials": ordered,
+        }, indent=1)
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        # An advisory lock beside the index: concurrent writers re-read and merge, never clobber.
+        self.path.mkdir(parents=True, exist_ok=True)
+        with open(self.path / ".lock", "a+b") as lock_file:
+            fcntl.flock(lock_file.fileno(), fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(lock_file.fileno(), fcntl.LOCK_UN)
+
+
+__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "RESOLUTIONS", "Resolution", "TrialDataset",
+           "make_key", "trial_row"]

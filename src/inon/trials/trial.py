@@ -1,0 +1,208 @@
+"""One drop trial: the pre- and post-manipulation RGB-D scans of a grasped and a target object."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from inon.trials.errors import TrialsError
+
+# The paper's downsampled form: 640x480 average-pooled by 10x10.
+POOLED_HEIGHT = 48
+POOLED_WIDTH = 64
+POOL_FACTOR = 10
+
+Intrinsics = tuple[float, float, float, float]
+
+_FORBIDDEN_NAME_CHARS = ("#", "/", "\\", "\0")
+
+
+def _check_name(field: str, value: object) -> None:
+    if not isinstance(value, str) or not value.strip():
+        raise TrialsError(f"{field} must be a non-empty object name, got {value!r}")
+    for char in _FORBIDDEN_NAME_CHARS:
+        if char in value:
+            # '#' separates the parts of a key and '/' would escape the trials/ folder.
+            raise TrialsError(f"{field} {value!r} must not contain {char!r}")
+
+
+def _check_label(field: str, value: object) -> None:
+    if value is not None and (isinstance(value, bool) or value not in (0, 1)):
+        raise TrialsError(f"{field} must be 1, 0 or None, got {value!r}")
+
+
+def _readonly_rgb(field: str, image: object) -> np.ndarray:
+    if not isinstance(image, np.ndarray):
+        raise TrialsError(f"{field} must be a numpy array, got {type(image).__name__}")
+    if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+        raise TrialsError(
+            f"{field} must be an HxWx3 uint8 array, got shape {image.shape} dtype {image.dtype}"
+        )
+    view = image.view()
+    view.flags.writeable = False
+    return view
+
+
+def normalize_depth(depth: np.ndarray) -> np.ndarray:
+    """Depth as float32 metres with every invalid pixel (0, negative, inf, NaN) set to NaN."""
+    metres = np.asarray(depth, dtype=np.float32)
+    valid = np.isfinite(metres) & (metres > 0)
+    if valid.all():
+        return metres
+    return np.where(valid, metres, np.float32(np.nan))
+
+
+def _readonly_depth(field: str, depth: object) -> np.ndarray:
+    if not isinstance(depth, np.ndarray):
+        raise TrialsError(f"{field} must be a numpy array, got {type(depth).__name__}")
+    if depth.ndim != 2:
+        raise TrialsError(f"{field} must be an HxW array, got shape {depth.shape}")
+    if depth.dtype.kind != "f":
+        # Integer depth is nearly always raw 16UC1 millimetres; refuse to guess the unit.
+        raise TrialsError(
+            f"{field} must hold float metres, got dtype {depth.dtype} "
+            "(convert 16UC1 millimetres by dividing by 1000)"
+        )
+    metres = normalize_depth(depth)
+    if metres is depth:
+        metres = depth.view()
+    metres.flags.writeable = False
+    return metres
+
+
+def _check_intrinsics(value: object) -> Intrinsics | None:
+    if value is None:
+        return None
+    try:
+        values = tuple(float(v) for v in value)  # type: ignore[union-attr]
+    except (TypeError, ValueError) as error:
+        raise TrialsError(f"intrinsics must be (fx, fy, cx, cy) or None, got {value!r}") from error
+    if len(values) != 4 or not all(np.isfinite(values)) or values[0] <= 0 or values[1] <= 0:
+        raise TrialsError(f"intrinsics must be finite (fx, fy, cx, cy), fx, fy > 0, got {value!r}")
+    return values  # type: ignore[return-value]
+
+
+@dataclass(frozen=True, eq=False)
+class Trial:
+    """A drop trial. Arrays are read-only; depth is float32 metres with NaN for invalid pixels.
+
+    Construction validates every field and normalises depth (0, negative and non-finite values,
+    as sensors report missing returns, become NaN), so a Trial that exists is consistent.
+    """
+
+    grasped: str
+    target: str
+    trial: int
+    pre_rgb: np.ndarray
+    post_rgb: np.ndarray
+    pre_depth: np.ndarray
+    post_depth: np.ndarray
+    intrinsics: Intrinsics | None
+    label_in: int | None
+    label_on: int | None
+    source: str
+
+    def __post_init__(self) -> None:
+        _check_name("grasped", self.grasped)
+        _check_name("target", self.target)
+        if isinstance(self.trial, bool) or not isinstance(self.trial, int | np.integer):
+            raise TrialsError(f"trial must be an int, got {self.trial!r}")
+        if self.trial < 0:
+            raise TrialsError(f"trial must be >= 0, got {self.trial}")
+        _check_label("label_in", self.label_in)
+        _check_label("label_on", self.label_on)
+        if not isinstance(self.source, str) or not self.source:
+            raise TrialsError(f"source must be a non-empty string, got {self.source!r}")
+        pre_rgb = _readonly_rgb("pre_rgb", self.pre_rgb)
+        post_rgb = _readonly_rgb("post_rgb", self.post_rgb)
+        pre_depth = _readonly_depth("pre_depth", self.pre_depth)
+        post_depth = _readonly_depth("post_depth", self.post_depth)
+        size = pre_rgb.shape[:2]
+        for field, array in (("post_rgb", post_rgb), ("pre_depth", pre_depth),
+                             ("post_depth", post_depth)):
+            if array.shape[:2] != size:
+                raise TrialsError(
+                    f"{field} is {array.shape[0]}x{array.shape[1]} (HxW) but pre_rgb is "
+                    f"{size[0]}x{size[1]}: all four frames of a trial must have one size"
+                )
+        set_field = object.__setattr__  # frozen: normalised values are set once, here
+        set_field(self, "trial", int(self.trial))
+        set_field(self, "pre_rgb", pre_rgb)
+        set_field(self, "post_rgb", post_rgb)
+        set_field(self, "pre_depth", pre_depth)
+        set_field(self, "post_depth", post_depth)
+        set_field(self, "intrinsics", _check_intrinsics(self.intrinsics))
+        for label in ("label_in", "label_on"):
+            value = getattr(self, label)
+            set_field(self, label, None if value is None else int(value))
+
+    @property
+    def key(self) -> str:
+        return make_key(self.grasped, self.target, self.trial)
+
+    @property
+    def height(self) -> int:
+        return int(self.pre_rgb.shape[0])
+
+    @property
+    def width(self) -> int:
+        return int(self.pre_rgb.shape[1])
+
+    def replace(self, **changes: object) -> Trial:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+def make_key(grasped: str, target: str, trial: int) -> str:
+    return f"{grasped}#{target}#{trial}"
+
+
+def _pool_rgb(image: np.ndarray, factor: int) -> np.ndarray:
+    height, width = image.shape[0] // factor, image.shape[1] // factor
+    blocks = image.reshape(height, factor, width, factor, 3).astype(np.float32)
+    return np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
+
+
+def _pool_depth(depth: np.ndarray, factor: int) -> np.ndarray:
+    height, width = depth.shape[0] // factor, depth.shape[1] // factor
+    blocks = depth.reshape(height, factor, width, factor)
+    valid = np.isfinite(blocks)
+    counts = valid.sum(axis=(1, 3))
+    sums = np.where(valid, blocks, 0).sum(axis=(1, 3), dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pooled = (sums / counts).astype(np.float32)
+    pooled[counts == 0] = np.nan  # a block with no valid pixel stays invalid
+    return pooled
+
+
+def pool(trial: Trial, factor: int = POOL_FACTOR) -> Trial:
+    """Average-pool a trial by factor x factor blocks (640x480 -> 64x48 with the default 10).
+
+    RGB is the mean of each block, rounded. Depth is the mean of the valid (non-NaN) pixels of
+    each block; a block with none stays NaN. Intrinsics are scaled so that pixel centres map
+    onto the pooled grid: fx' = fx/k, fy' = fy/k, cx' = (cx + 0.5)/k - 0.5 (same for cy).
+    """
+    if factor < 1:
+        raise TrialsError(f"pool factor must be >= 1, got {factor}")
+    if factor == 1:
+        return trial
+    if trial.height % factor or trial.width % factor:
+        raise TrialsError(
+            f"trial {trial.key} is {trial.height}x{trial.width} (HxW), "
+            f"not divisible into {factor}x{factor} blocks"
+        )
+    intrinsics = None
+    if trial.intrinsics is not None:
+        fx, fy, cx, cy = trial.intrinsics
+        intrinsics = (fx / factor, fy / factor, (cx + 0.5) / factor - 0.5,
+                      (cy + 0.5) / factor - 0.5)
+    return dataclasses.replace(
+        trial,
+        pre_rgb=_pool_rgb(trial.pre_rgb, factor),
+        post_rgb=_pool_rgb(trial.post_rgb, factor),
+        pre_depth=_pool_depth(trial.pre_depth, factor),
+        post_depth=_pool_depth(trial.post_depth, factor),
+        intrinsics=intrinsics,
+    )

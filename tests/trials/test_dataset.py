@@ -1,0 +1,151 @@
+from __future__ import annotations
+
+import json
+import multiprocessing
+from pathlib import Path
+
+import numpy as np
+import pytest
+from helpers import make_trial
+
+from inon.trials import Trial, TrialDataset, TrialsError, pool
+
+
+def assert_same_trial(a: Trial, b: Trial) -> None:
+    assert (a.key, a.intrinsics, a.label_in, a.label_on, a.source) == (
+        b.key, b.intrinsics, b.label_in, b.label_on, b.source)
+    for name in ("pre_rgb", "post_rgb", "pre_depth", "post_depth"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+
+
+def test_round_trip_full_dataset_with_lazy_reads(tmp_path: Path) -> None:
+    dataset = TrialDataset.create(tmp_path / "ds", resolution="full")
+    trials = [make_trial(trial=n, seed=n, label_in=None if n == 2 else 1) for n in range(3)]
+    other = make_trial(grasped="077_rubiks_cube", target="065-a_cups", trial=1, intrinsics=None)
+    dataset.add(trials[0])
+    assert dataset.add_many([*trials[1:], other]) == [t.key for t in [*trials[1:], other]]
+
+    reopened = TrialDataset.open(tmp_path / "ds")
+    assert len(reopened) == 4 and reopened.resolution == "full"
+    assert trials[1].key in reopened and "x#y#0" not in reopened
+    for trial in [*trials, other]:
+        assert_same_trial(reopened[trial.key], trial)
+    assert reopened.pairs() == {
+        ("065-a_cups", "063-f_marbles"): [t.key for t in trials],
+        ("077_rubiks_cube", "065-a_cups"): [other.key],
+    }
+    row = next(r for r in reopened.index if r["key"] == trials[2].key)
+    assert row == {"key": trials[2].key, "grasped": "065-a_cups", "target": "063-f_marbles",
+                   "trial": 2, "label_in": None, "label_on": 0, "source": "sim:seed=0",
+                   "height": 480, "width": 640}
+    index = json.loads((tmp_path / "ds" / "index.json").read_text())
+    assert (index["format"], index["version"], index["resolution"]) == ("inon-trials", 1, "full")
+    assert_same_trial(reopened.get(other.key, pooled=True), pool(other))
+
+
+def test_pooled_dataset_refuses_full_frames_and_keeps_pooled_ones(tmp_path: Path) -> None:
+    dataset = TrialDataset.create(tmp_path / "pooled", resolution="pooled")
+    full = make_trial()
+    with pytest.raises(TrialsError, match="pooled dataset"):
+        dataset.add(full)
+    dataset.add(pool(full))
+    stored = TrialDataset.open(tmp_path / "pooled")[full.key]
+    assert (stored.height, stored.width) == (48, 64)
+    assert_same_trial(stored, pool(full))
+
+
+def test_duplicate_keys_add_nothing_unless_overwrite(tmp_path: Path) -> None:
+    dataset = TrialDataset.create(tmp_path / "ds")
+    dataset.add(make_trial(trial=0, height=20, width=20))
+    before = (tmp_path / "ds" / "index.json").read_bytes()
+    with pytest.raises(TrialsError, match="already in the dataset"):
+        dataset.add_many([make_trial(trial=1, height=20, width=20),
+                          make_trial(trial=0, height=20, width=20)])
+    with pytest.raises(TrialsError, match="given twice"):
+        dataset.add_many([make_trial(trial=5, height=20, width=20)] * 2)
+    assert (tmp_path / "ds" / "index.json").read_bytes() == before
+    assert len(TrialDataset.open(tmp_path / "ds")) == 1
+    dataset.add(make_trial(trial=0, height=20, width=20, label_on=1), overwrite=True)
+    assert TrialDataset.open(tmp_path / "ds")[make_trial(trial=0).key].label_on == 1
+
+
+def test_create_refuses_an_existing_dataset_unless_exist_ok(tmp_path: Path) -> None:
+    TrialDataset.create(tmp_path / "ds", resolution="pooled")
+    with pytest.raises(TrialsError, match="already exists"):
+        TrialDataset.create(tmp_path / "ds", resolution="pooled")
+    assert TrialDataset.create(tmp_path / "ds", "pooled", exist_ok=True).resolution == "pooled"
+    with pytest.raises(TrialsError, match="resolution 'pooled'"):
+        TrialDataset.create(tmp_path / "ds", "full", exist_ok=True)
+
+
+def test_newer_format_version_is_refused_with_a_clear_message(tmp_path: Path) -> None:
+    dataset = TrialDataset.create(tmp_path / "ds")
+    dataset.add(make_trial(height=10, width=10))
+    index_path = tmp_path / "ds" / "index.json"
+    index = json.loads(index_path.read_text())
+    index["version"] = 2
+    index_path.write_text(json.dumps(index))
+    with pytest.raises(TrialsError, match="version 2, newer than this inon reads") as error:
+        TrialDataset.open(tmp_path / "ds")
+    assert error.value.path == index_path
+
+
+@pytest.mark.parametrize("damage", ["missing", "truncated", "other_key"])
+def test_damaged_trial_files_are_reported_with_their_path(tmp_path: Path, damage: str) -> None:
+    dataset = TrialDataset.create(tmp_path / "ds")
+    trial = make_trial(height=10, width=10)
+    dataset.add(trial)
+    file = dataset.trial_path(trial.key)
+    if damage == "missing":
+        file.unlink()
+    elif damage == "truncated":
+        file.write_bytes(file.read_bytes()[:100])
+    else:
+        dataset.trial_path("z#z#0").write_bytes(file.read_bytes())
+        index_path = tmp_path / "ds" / "index.json"
+        index = json.loads(index_path.read_text())
+        index["trials"][0].update(key="z#z#0")
+        index_path.write_text(json.dumps(index))
+        dataset.refresh()
+        file = dataset.trial_path("z#z#0")
+    with pytest.raises(TrialsError) as error:
+        dataset[dataset.keys()[0]]
+    assert error.value.path == file
+
+
+def test_not_a_dataset_is_reported(tmp_path: Path) -> None:
+    with pytest.raises(TrialsError, match="index.json is missing"):
+        TrialDataset.open(tmp_path)
+    (tmp_path / "index.json").write_text("{not json")
+    with pytest.raises(TrialsError, match="unreadable index"):
+        TrialDataset.open(tmp_path)
+
+
+def _add_from_process(path: str, first_trial: int) -> None:
+    dataset = TrialDataset.open(path)
+    for number in range(first_trial, first_trial + 5):
+        dataset.add(make_trial(trial=number, height=8, width=8, seed=number))
+
+
+def test_writers_in_several_processes_merge_their_trials(tmp_path: Path) -> None:
+    TrialDataset.create(tmp_path / "ds")
+    context = multiprocessing.get_context("spawn")
+    workers = [context.Process(target=_add_from_process, args=(str(tmp_path / "ds"), start))
+               for start in (0, 5, 10)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join(timeout=60)
+        assert worker.exitcode == 0
+    assert sorted(r["trial"] for r in TrialDataset.open(tmp_path / "ds").index) == list(range(15))
+
+
+def test_store_then_register_separates_file_writes_from_the_index(tmp_path: Path) -> None:
+    dataset = TrialDataset.create(tmp_path / "ds")
+    trial = make_trial(height=10, width=10)
+    row = dataset.store(trial)
+    assert trial.key not in TrialDataset.open(tmp_path / "ds")
+    dataset.register([row])
+    assert_same_trial(TrialDataset.open(tmp_path / "ds")[trial.key], trial)
+    with pytest.raises(TrialsError, match="store\\(\\) it first"):
+        dataset.register([{**row, "key": "q#q#1"}])

@@ -1,0 +1,91 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from helpers import make_trial
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from inon.trials import Trial, TrialsError, pool
+
+
+def test_zero_and_nonfinite_depth_become_nan_and_arrays_are_read_only() -> None:
+    depth = np.array([[0.0, 0.5], [np.inf, -1.0]], dtype=np.float64)
+    image = np.zeros((2, 2, 3), dtype=np.uint8)
+    trial = Trial("a", "b", 3, image, image, depth, depth, None, None, None, "test:x")
+    assert trial.pre_depth.dtype == np.float32
+    assert np.isnan(trial.pre_depth[0, 0]) and np.isnan(trial.pre_depth[1, 0])
+    assert np.isnan(trial.pre_depth[1, 1]) and trial.pre_depth[0, 1] == np.float32(0.5)
+    assert trial.key == "a#b#3"
+    with pytest.raises(ValueError):
+        trial.pre_rgb[0, 0, 0] = 1
+    image[0, 0, 0] = 7  # the caller's own array stays writable
+    assert trial.pre_rgb[0, 0, 0] == 7
+
+
+@pytest.mark.parametrize(
+    ("changes", "message"),
+    [
+        ({"pre_rgb": np.zeros((4, 4, 3), dtype=np.float32)}, "uint8"),
+        ({"post_rgb": np.zeros((4, 4), dtype=np.uint8)}, "HxWx3"),
+        ({"post_rgb": np.zeros((4, 5, 3), dtype=np.uint8)}, "one size"),
+        ({"pre_depth": np.zeros((4, 4), dtype=np.uint16)}, "millimetres"),
+        ({"grasped": "a#b"}, "must not contain"),
+        ({"target": ""}, "non-empty"),
+        ({"trial": -1}, ">= 0"),
+        ({"label_in": 2}, "label_in"),
+        ({"intrinsics": (1.0, 2.0)}, "intrinsics"),
+        ({"source": ""}, "source"),
+    ],
+)
+def test_invalid_fields_are_refused(changes: dict[str, object], message: str) -> None:
+    trial = make_trial(height=4, width=4)
+    with pytest.raises(TrialsError, match=message):
+        trial.replace(**changes)
+
+
+def test_pool_averages_blocks_ignoring_nan_depth_and_scales_intrinsics() -> None:
+    trial = make_trial()
+    pooled = pool(trial)
+    assert (pooled.height, pooled.width) == (48, 64)
+    expected_rgb = trial.pre_rgb[:10, 10:20].reshape(-1, 3).astype(np.float64).mean(axis=0)
+    np.testing.assert_array_equal(pooled.pre_rgb[0, 1], np.rint(expected_rgb).astype(np.uint8))
+    # Blocks fully inside the zero corner (60x80 pixels) have no valid pixel: they stay NaN.
+    assert np.isnan(pooled.pre_depth[:6, :8]).all()
+    assert not np.isnan(pooled.pre_depth[6:, :]).any()
+    block = trial.post_depth[200:210, 300:310]
+    assert pooled.post_depth[20, 30] == pytest.approx(float(np.nanmean(block)), rel=1e-6)
+    fx, fy, cx, cy = pooled.intrinsics
+    assert (fx, fy) == pytest.approx((61.5, 61.55))
+    # The centre of the full frame's pixel grid maps onto the pooled grid's centre.
+    assert (cx, cy) == pytest.approx(((320.5 + 0.5) / 10 - 0.5, (240.5 + 0.5) / 10 - 0.5))
+    assert pooled.key == trial.key and pooled.label_in == trial.label_in
+
+
+def test_pool_refuses_sizes_not_divisible_by_the_factor() -> None:
+    with pytest.raises(TrialsError, match="not divisible"):
+        pool(make_trial(height=45, width=60))
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    seed=st.integers(0, 2**31),
+    invalid_fraction=st.floats(0.0, 1.0),
+    factor=st.sampled_from([1, 2, 5]),
+)
+def test_pooled_depth_equals_nanmean_of_each_block(seed: int, invalid_fraction: float,
+                                                   factor: int) -> None:
+    rng = np.random.default_rng(seed)
+    depth = rng.uniform(0.2, 3.0, size=(10, 10)).astype(np.float32)
+    depth[rng.random((10, 10)) < invalid_fraction] = np.nan
+    image = rng.integers(0, 256, size=(10, 10, 3), dtype=np.uint8)
+    trial = Trial("a", "b", 0, image, image, depth, depth, None, None, None, "test:x")
+    pooled = pool(trial, factor)
+    blocks = depth.reshape(10 // factor, factor, 10 // factor, factor).transpose(0, 2, 1, 3)
+    for row in range(10 // factor):
+        for col in range(10 // factor):
+            block = blocks[row, col]
+            if np.isnan(block).all():
+                assert np.isnan(pooled.pre_depth[row, col])
+            else:
+                assert pooled.pre_depth[row, col] == pytest.approx(np.nanmean(block), rel=1e-5)
