@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import typer
 
+from inon.data.cli import app as data_app
 from inon.ingest.cli import app as ingest_app
 from inon.sim.cli import app as sim_app
 from inon.trials.cli import app as trials_app
@@ -13,6 +14,9 @@ app = typer.Typer(
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-app.add_typer(trials_app, name="trials", help="Inspect trial datasets (RGB-D scans of drop trials).")
+app.add_typer(data_app, name="data", help="Fetch, verify and summarise the paper's public data.")
+app.add_typer(
+    trials_app, name="trials", help="Inspect trial datasets (RGB-D scans of drop trials)."
+)
 app.add_typer(ingest_app, name="ingest", help="Ingest ROS bags or the paper's trial JSON files.")
 app.add_typer(sim_app, name="sim", help="Simulate drop trials in PyBullet.")

@@ -1,0 +1,31 @@
+"""Errors of the data stage."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Sequence
+from pathlib import Path
+
+from inon.errors import InonError
+
+
+class DataError(InonError):
+    """A data file is missing, corrupted or malformed."""
+
+
+class UnknownObjectError(DataError):
+    """An object name that is not in the object table; lists the closest known names."""
+
+    def __init__(self, name: str, known: Sequence[str], path: str | Path | None = None) -> None:
+        self.name = name
+        self.suggestions = closest_names(name, known)
+        hint = f"; closest known names: {', '.join(self.suggestions)}" if self.suggestions else ""
+        super().__init__(f"unknown object name {name!r}{hint}", path)
+
+
+def closest_names(name: str, known: Sequence[str], n: int = 5) -> list[str]:
+    """Known names closest to `name`: by string similarity, and by shared id prefix."""
+    scored = difflib.get_close_matches(name, known, n=n, cutoff=0.4)
+    prefix = name.split("_")[0].split("-")[0]
+    by_number = [k for k in known if prefix and k.startswith(prefix) and k not in scored]
+    return (scored + by_number)[:n]

@@ -1,0 +1,119 @@
+"""The object table: each object's id, name, photos, expressions, container flag and fold.
+
+Everything that names an object goes through `ObjectTable.resolve`, so a misspelled name fails
+in one place with one clear message.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from inon.data._files import read_json
+from inon.data.cache import default_data_root
+from inon.data.errors import DataError, UnknownObjectError
+
+FOLDS = ("train", "dev", "test")
+SPLIT_FILE = "data/3class_object_split.json"
+LANG_VIS_FILE = "data/all_data.json"
+
+
+@dataclass(frozen=True)
+class ObjectInfo:
+    id: int
+    name: str
+    image_paths: tuple[Path, ...]
+    expressions: tuple[tuple[str, ...], ...]
+    is_container: bool
+    fold: str
+
+
+class ObjectTable:
+    """The objects of the dataset, indexed by name and by id."""
+
+    def __init__(self, objects: list[ObjectInfo], root: Path) -> None:
+        self.root = root
+        self._objects = sorted(objects, key=lambda o: o.id)
+        self._by_name = {o.name: o for o in self._objects}
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self._objects)
+
+    def __len__(self) -> int:
+        return len(self._objects)
+
+    def __iter__(self) -> Iterator[ObjectInfo]:
+        return iter(self._objects)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def resolve(self, name: str) -> ObjectInfo:
+        """The object called `name` (surrounding spaces ignored); unknown names list the closest."""
+        found = self._by_name.get(name.strip())
+        if found is None:
+            raise UnknownObjectError(name, self.names)
+        return found
+
+    __getitem__ = resolve
+
+    def in_fold(self, fold: str) -> list[ObjectInfo]:
+        if fold not in FOLDS:
+            raise DataError(f"unknown fold {fold!r}; folds are {', '.join(FOLDS)}")
+        return [o for o in self._objects if o.fold == fold]
+
+
+def load_objects(root: str | Path | None = None) -> ObjectTable:
+    """Build the object table from the installed data (or a directory laid out as upstream)."""
+    root = Path(root) if root is not None else default_data_root()
+    split_path = root / SPLIT_FILE
+    split = read_json(split_path)
+    try:
+        names: list[str] = [str(n) for n in split["names"]]
+        folds = split["folds"]
+        fold_of: dict[str, str] = {}
+        containers: set[str] = set()
+        for fold in FOLDS:
+            for relation in ("in", "on"):
+                pairs = folds[fold][relation]
+                for index in list(pairs["ob1"]) + list(pairs["ob2"]):
+                    name = names[int(index)]
+                    previous = fold_of.setdefault(name, fold)
+                    if previous != fold:
+                        raise DataError(
+                            f"object {name!r} is in folds {previous} and {fold}", split_path
+                        )
+            containers.update(names[int(i)] for i in folds[fold]["in"]["ob2"])
+    except (KeyError, TypeError, IndexError, ValueError) as exc:
+        raise DataError(f"unexpected structure: {exc!r}", split_path) from exc
+
+    lv_path = root / LANG_VIS_FILE
+    lang_vis = read_json(lv_path)
+    try:
+        lv_index = {str(n): i for i, n in enumerate(lang_vis["names"])}
+        images, expressions = lang_vis["imgs"], lang_vis["res"]
+    except (KeyError, TypeError) as exc:
+        raise DataError(f"unexpected structure: {exc!r}", lv_path) from exc
+
+    objects = []
+    for object_id, name in enumerate(names):
+        if name not in lv_index:
+            raise DataError(
+                f"object {name!r} of {SPLIT_FILE} has no images or expressions", lv_path
+            )
+        if name not in fold_of:
+            raise DataError(f"object {name!r} is in no fold", split_path)
+        i = lv_index[name]
+        image = images[i]
+        image_list = image if isinstance(image, list) else [image]
+        # Upstream paths are relative to a script folder ("../data/imgs/x.jpeg").
+        image_paths = tuple(root / "data" / "imgs" / Path(str(p)).name for p in image_list)
+        exprs = tuple(tuple(str(t) for t in expr) for expr in expressions[i])
+        if not exprs:
+            raise DataError(f"object {name!r} has no referring expressions", lv_path)
+        objects.append(
+            ObjectInfo(object_id, name, image_paths, exprs, name in containers, fold_of[name])
+        )
+    return ObjectTable(objects, root)
