@@ -1,0 +1,169 @@
+"""Object embeddings: every object's vision and language vector, cached on disk.
+
+The cache key is the encoder's name (which includes its preprocessing) and a hash of the
+input (the photo bytes, or the expressions' tokens), so changing either recomputes, and
+nothing else does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from inon._io import write_bytes
+from inon.data.cache import cache_dir
+from inon.data.objects import ObjectInfo, ObjectTable
+from inon.features.errors import FeatureError
+from inon.features.language import Glove6B50d, GloveTextFile, LanguageEncoder, MiniLM
+from inon.features.vision import EfficientNetLite0, ResNet152File, VisionEncoder, load_image
+
+
+@dataclass
+class ObjectEmbeddings:
+    names: tuple[str, ...]
+    vision: np.ndarray  # (n_objects, vision_dim)
+    language: np.ndarray  # (n_objects, language_dim)
+    vision_encoder: str
+    language_encoder: str
+    out_of_vocabulary: dict[str, list[str]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self._row = {n: i for i, n in enumerate(self.names)}
+
+    def row(self, name: str) -> int:
+        try:
+            return self._row[name]
+        except KeyError:
+            from inon.data.errors import UnknownObjectError
+
+            raise UnknownObjectError(name, self.names) from None
+
+    def pair_deltas(
+        self, grasped: Sequence[str], target: Sequence[str]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """O_G minus O_T, per modality: (N, vision_dim) and (N, language_dim)."""
+        g = [self.row(n) for n in grasped]
+        t = [self.row(n) for n in target]
+        return self.vision[g] - self.vision[t], self.language[g] - self.language[t]
+
+    @property
+    def encoders(self) -> dict[str, str]:
+        return {"vision": self.vision_encoder, "language": self.language_encoder}
+
+
+def vision_encoder(name: str, weights: Path | None = None, crop: str = "object") -> VisionEncoder:
+    """By name: efficientnet-lite0 (default, shipped weights) or resnet152 (needs `weights`)."""
+    if name == "efficientnet-lite0":
+        return EfficientNetLite0(crop=crop)  # type: ignore[arg-type]
+    if name == "resnet152":
+        if weights is None:
+            raise FeatureError(
+                "resnet152 needs a torchvision-format weights file (--vision-weights)"
+            )
+        return ResNet152File(weights, crop=crop)  # type: ignore[arg-type]
+    raise FeatureError(f"unknown vision encoder {name!r}; choose efficientnet-lite0 or resnet152")
+
+
+def language_encoder(name: str, glove_file: Path | None = None) -> LanguageEncoder:
+    """By name: glove-6b-50d (default), glove-file (needs `glove_file`), or minilm."""
+    if name == "glove-6b-50d":
+        return Glove6B50d()
+    if name == "glove-file":
+        if glove_file is None:
+            raise FeatureError("glove-file needs the path of a GloVe text file (--glove-file)")
+        return GloveTextFile(glove_file)
+    if name == "minilm":
+        return MiniLM()
+    raise FeatureError(
+        f"unknown language encoder {name!r}; choose glove-6b-50d, glove-file, minilm"
+    )
+
+
+def _safe(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
+
+
+class EmbeddingCache:
+    """One .npy per (encoder, input hash) under `<cache>/embeddings/`."""
+
+    def __init__(self, root: Path | None = None) -> None:
+        self.root = (root or cache_dir()) / "embeddings"
+
+    def path(self, encoder: str, digest: str) -> Path:
+        return self.root / _safe(encoder) / f"{digest}.npy"
+
+    def get(self, encoder: str, digest: str) -> np.ndarray | None:
+        path = self.path(encoder, digest)
+        try:
+            return np.load(path, allow_pickle=False)
+        except (OSError, ValueError):
+            return None  # absent, or unreadable: recompute and overwrite
+
+    def put(self, encoder: str, digest: str, vector: np.ndarray) -> None:
+        buffer = io.BytesIO()
+        np.save(buffer, np.asarray(vector, dtype=np.float32), allow_pickle=False)
+        write_bytes(self.path(encoder, digest), buffer.getvalue())
+
+
+def _vision_digest(obj: ObjectInfo) -> str:
+    digest = hashlib.sha256()
+    for path in obj.image_paths:
+        try:
+            digest.update(hashlib.sha256(path.read_bytes()).digest())
+        except OSError as exc:
+            raise FeatureError(f"cannot read image of {obj.name}: {exc.strerror}", path) from exc
+    return digest.hexdigest()
+
+
+def _language_digest(obj: ObjectInfo) -> str:
+    return hashlib.sha256(json.dumps(obj.expressions).encode()).hexdigest()
+
+
+def encode_objects(
+    objects: ObjectTable | Sequence[ObjectInfo],
+    vision: VisionEncoder | None = None,
+    language: LanguageEncoder | None = None,
+    *,
+    cache: EmbeddingCache | None = None,
+    use_cache: bool = True,
+    on_object: Callable[[str], None] | None = None,
+) -> ObjectEmbeddings:
+    """Embed every object (its photos averaged, its expressions' words averaged)."""
+    vision = vision or EfficientNetLite0()
+    language = language or Glove6B50d()
+    cache = cache or EmbeddingCache()
+    items = list(objects)
+    vision_rows, language_rows, oov = [], [], {}
+    for obj in items:
+        digest = _vision_digest(obj)
+        vector = cache.get(vision.name, digest) if use_cache else None
+        if vector is None:
+            images = [load_image(p) for p in obj.image_paths]
+            vector = vision.encode(images).mean(axis=0)
+            cache.put(vision.name, digest, vector)
+        vision_rows.append(vector)
+        digest = _language_digest(obj)
+        vector = cache.get(language.name, digest) if use_cache else None
+        if vector is None:
+            vector = language.encode(obj.expressions)
+            cache.put(language.name, digest, vector)
+        language_rows.append(vector)
+        missing = language.out_of_vocabulary(obj.expressions)
+        if missing:
+            oov[obj.name] = missing
+        if on_object is not None:
+            on_object(obj.name)
+    return ObjectEmbeddings(
+        tuple(o.name for o in items),
+        np.stack(vision_rows).astype(np.float32),
+        np.stack(language_rows).astype(np.float32),
+        vision.name,
+        language.name,
+        oov,
+    )

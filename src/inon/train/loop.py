@@ -1,0 +1,131 @@
+"""One training run: Adam, mini-batches, accuracy on each evaluated split after every epoch.
+
+Accuracy is over groups: each example belongs to a group (a pair); a group's prediction is the
+majority vote of its examples (a tie votes no). With one example per pair this is plain accuracy.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import torch
+from torch import nn
+
+
+@dataclass
+class Examples:
+    inputs: dict[str, torch.Tensor]  # each (N, ...) float32, passed to the model as keywords
+    labels: torch.Tensor  # (N,) int64
+    groups: torch.Tensor  # (N,) int64
+
+    def __post_init__(self) -> None:
+        n = len(self.labels)
+        for key, value in self.inputs.items():
+            if len(value) != n:
+                raise ValueError(f"input {key!r} has {len(value)} rows, labels have {n}")
+        if len(self.groups) != n:
+            raise ValueError(f"groups has {len(self.groups)} rows, labels have {n}")
+
+    def __len__(self) -> int:
+        return len(self.labels)
+
+    def zeroed(self, keys: Sequence[str]) -> Examples:
+        """The ablation: these inputs replaced by zero tensors of the same shape."""
+        inputs = {k: (torch.zeros_like(v) if k in keys else v) for k, v in self.inputs.items()}
+        return Examples(inputs, self.labels, self.groups)
+
+    def group_labels(self) -> torch.Tensor:
+        """One label per group (the first example's), in group order."""
+        order = torch.unique(self.groups)
+        return torch.stack([self.labels[self.groups == g][0] for g in order])
+
+
+def vote(predictions: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:
+    """Majority vote of binary predictions per group, in sorted group order; ties -> 0."""
+    unique, inverse = torch.unique(groups, return_inverse=True)
+    yes = torch.zeros(len(unique)).index_add_(0, inverse, predictions.float())
+    total = torch.zeros(len(unique)).index_add_(0, inverse, torch.ones(len(predictions)))
+    return (yes * 2 > total).long()
+
+
+@torch.inference_mode()
+def predict_proba(model: nn.Module, examples: Examples, batch_size: int = 512) -> torch.Tensor:
+    """P(yes) per example."""
+    model.eval()
+    out = []
+    for start in range(0, len(examples), batch_size):
+        batch = {k: v[start : start + batch_size] for k, v in examples.inputs.items()}
+        out.append(torch.softmax(model(**batch), dim=1)[:, 1])
+    return torch.cat(out) if out else torch.zeros(0)
+
+
+def group_accuracy(model: nn.Module, examples: Examples) -> float:
+    predictions = (predict_proba(model, examples) > 0.5).long()
+    voted = vote(predictions, examples.groups)
+    return float((voted == examples.group_labels()).float().mean())
+
+
+@dataclass
+class History:
+    accuracy: dict[str, list[float]] = field(default_factory=dict)  # split -> per epoch
+    train_loss: list[float] = field(default_factory=list)
+    best_epoch: int | None = None  # on `keep_state_for`, first best
+    best_state: dict[str, torch.Tensor] | None = None
+
+
+def fit(
+    model: nn.Module,
+    train: Examples,
+    evals: dict[str, Examples],
+    *,
+    epochs: int = 30,
+    batch_size: int = 8,
+    lr: float = 0.01,
+    lr_overrides: dict[str, float] | None = None,
+    seed: int,
+    keep_state_for: str | None = "dev",
+) -> History:
+    """Train `model` in place; returns per-epoch accuracies and the state at the best epoch on
+    `keep_state_for` (the honest protocol's model)."""
+    if epochs < 1 or batch_size < 1 or lr <= 0:
+        raise ValueError("epochs, batch_size and lr must be positive")
+    if keep_state_for is not None and keep_state_for not in evals:
+        keep_state_for = None
+    generator = torch.Generator().manual_seed(seed)
+    optimizer = torch.optim.Adam(_param_groups(model, lr, lr_overrides or {}), lr=lr)
+    loss_fn = nn.CrossEntropyLoss()
+    history = History(accuracy={name: [] for name in evals})
+    best = -1.0
+    for epoch in range(epochs):
+        model.train()
+        order = torch.randperm(len(train), generator=generator)
+        total = 0.0
+        for start in range(0, len(order), batch_size):
+            index = order[start : start + batch_size]
+            batch = {k: v[index] for k, v in train.inputs.items()}
+            optimizer.zero_grad()
+            loss = loss_fn(model(**batch), train.labels[index])
+            loss.backward()
+            optimizer.step()
+            total += float(loss) * len(index)
+        history.train_loss.append(total / max(1, len(train)))
+        for name, examples in evals.items():
+            history.accuracy[name].append(group_accuracy(model, examples))
+        if keep_state_for is not None and history.accuracy[keep_state_for][-1] > best:
+            best = history.accuracy[keep_state_for][-1]
+            history.best_epoch = epoch
+            history.best_state = copy.deepcopy(model.state_dict())
+    return history
+
+
+def _param_groups(
+    model: nn.Module, lr: float, overrides: dict[str, float]
+) -> list[dict[str, object]]:
+    """Parameters whose name starts with an override prefix get that learning rate."""
+    groups: dict[float, list[nn.Parameter]] = {}
+    for name, param in model.named_parameters():
+        rate = next((r for prefix, r in overrides.items() if name.startswith(prefix)), lr)
+        groups.setdefault(rate, []).append(param)
+    return [{"params": params, "lr": rate} for rate, params in groups.items()]
