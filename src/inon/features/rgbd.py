@@ -20,6 +20,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from inon.errors import InonError
+from inon.features.errors import FeatureError
 from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, Trial, pool
 
 COLOR_CHANNELS = 4
@@ -29,7 +30,7 @@ FULL_WIDTH = POOLED_WIDTH * POOL_FACTOR
 _SUPPORTED_SIZES = ((POOLED_HEIGHT, POOLED_WIDTH), (FULL_HEIGHT, FULL_WIDTH))
 
 
-class RgbdFeatureError(InonError):
+class RgbdFeatureError(FeatureError):
     """Scans that the RGB-D transformation cannot take (wrong size, type or layout)."""
 
 
@@ -59,10 +60,17 @@ def _pooled_scans(
     try:
         # Trial validates dtypes, layouts and equal sizes, and turns 0/inf depth into NaN.
         trial = Trial(
-            grasped="pre", target="post", trial=0, pre_rgb=np.asarray(pre_rgb),
-            post_rgb=np.asarray(post_rgb), pre_depth=np.asarray(pre_depth),
-            post_depth=np.asarray(post_depth), intrinsics=None, label_in=None,
-            label_on=None, source="rgbd_features",
+            grasped="pre",
+            target="post",
+            trial=0,
+            pre_rgb=np.asarray(pre_rgb),
+            post_rgb=np.asarray(post_rgb),
+            pre_depth=np.asarray(pre_depth),
+            post_depth=np.asarray(post_depth),
+            intrinsics=None,
+            label_in=None,
+            label_on=None,
+            source="rgbd_features",
         )
     except InonError as error:
         raise RgbdFeatureError(f"bad scans for the RGB-D features: {error.reason}") from error
@@ -125,8 +133,10 @@ def rgbd_features_batch(
             np.zeros((0, COLOR_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
             np.zeros((0, DEPTH_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
         )
-    pooled = [_pooled_scans(*scans) for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth,
-                                                      strict=True)]
+    pooled = [
+        _pooled_scans(*scans)
+        for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
+    ]
     stacked = [np.stack([scans[part] for scans in pooled]) for part in range(4)]
     return _features_from_pooled(*stacked)
 
@@ -134,6 +144,8 @@ def rgbd_features_batch(
 def trials_features(trials: Sequence[Trial]) -> tuple[np.ndarray, np.ndarray]:
     """`rgbd_features` of N Trials -> (N, 4, 48, 64), (N, 1, 48, 64) float32."""
     return rgbd_features_batch(
-        [t.pre_rgb for t in trials], [t.post_rgb for t in trials],
-        [t.pre_depth for t in trials], [t.post_depth for t in trials],
+        [t.pre_rgb for t in trials],
+        [t.post_rgb for t in trials],
+        [t.pre_depth for t in trials],
+        [t.post_depth for t in trials],
     )

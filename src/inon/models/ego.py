@@ -1,0 +1,330 @@
+"""The egocentric models M_ego and M_ego+obj (Scalise et al., IROS 2019, section IV), and their
+saved form.
+
+M_ego: two 3-layer conv nets, one for the 4-channel colour input and one for the 1-channel depth
+input (`inon.features.rgbd`). Each layer is conv 3x3 (padding 1, channels doubling from
+`channels`), max-pool 3x3 stride 3 (padding 1), ReLU. Padding the pools keeps three of them
+valid on 48x64 and keeps the border cells; the shapes, for channels=16, are
+
+    colour (N, 4, 48, 64) -> (N, 16, 16, 22) -> (N, 32, 6, 8) -> (N, 64, 2, 3) -> flatten 384
+    depth  (N, 1, 48, 64) -> (N, 16, 16, 22) -> (N, 32, 6, 8) -> (N, 64, 2, 3) -> flatten 384
+
+then a linear layer to 64 each; the two 64-d vectors are multiplied element-wise (the ego
+vector) and a linear layer gives the two class logits (no, yes).
+
+M_ego+obj: the ego vector concatenated with the object-data vector of
+`inon.models.object_data.ObjectPairEncoder` (64-d, vision and language pair deltas), then a
+linear layer (128 -> 2). M_ego+pre is the same network with the encoder's weights copied from
+All Pairs pretraining (`load_pretrained_encoder`). Separate models are trained for IN and ON.
+
+Saved form (`save_ego_models` / `load_ego_models`): a folder with `model.json` (format,
+version, package version, architecture, object encoder names, data manifest hash, anything the
+trainer adds) and one `<relation>.safetensors` per relation. Loading never unpickles code.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load_file, save
+from torch import Tensor, nn
+
+from inon import __version__
+from inon._io import atomic_open, write_json
+from inon.errors import InonError
+from inon.models.object_data import ObjectPairEncoder
+
+EGO_VECTOR_DIM = 64
+INPUT_HEIGHT = 48
+INPUT_WIDTH = 64
+COLOR_CHANNELS = 4
+DEPTH_CHANNELS = 1
+RELATIONS = ("in", "on")
+
+MODEL_FORMAT = "inon-ego-model"
+MODEL_VERSION = 1
+MODEL_INDEX = "model.json"
+
+
+class ModelError(InonError):
+    """A saved egocentric model that cannot be loaded or does not fit what it is used with."""
+
+
+def _pooled_size(size: int) -> int:
+    # max-pool kernel 3, stride 3, padding 1
+    return (size + 2 * 1 - 3) // 3 + 1
+
+
+class EgoBranch(nn.Module):
+    """One conv net of M_ego: 3 x (conv 3x3 -> max-pool 3x3/3 -> ReLU), then Linear to 64."""
+
+    def __init__(self, in_channels: int, channels: int = 16, out_dim: int = EGO_VECTOR_DIM):
+        super().__init__()
+        layers: list[nn.Module] = []
+        height, width, previous = INPUT_HEIGHT, INPUT_WIDTH, in_channels
+        for layer in range(3):
+            current = channels * 2**layer
+            layers += [
+                nn.Conv2d(previous, current, kernel_size=3, padding=1),
+                nn.MaxPool2d(kernel_size=3, stride=3, padding=1),
+                nn.ReLU(),
+            ]
+            height, width, previous = _pooled_size(height), _pooled_size(width), current
+        self.conv = nn.Sequential(*layers)
+        self.flat_shape = (previous, height, width)  # (64, 2, 3) for channels=16
+        self.linear = nn.Linear(previous * height * width, out_dim)
+
+    def forward(self, image: Tensor) -> Tensor:
+        return self.linear(self.conv(image).flatten(1))
+
+
+@dataclass(frozen=True)
+class EgoConfig:
+    """Everything needed to rebuild an egocentric model's layers (weights aside).
+
+    object_data: whether the model has the object-data encoder (M_ego+obj / M_ego+pre).
+    vision_dim, language_dim: sizes of the object embeddings the encoder takes (0 without it).
+    """
+
+    object_data: bool = False
+    vision_dim: int = 0
+    language_dim: int = 0
+    channels: int = 16
+    hidden: int = EGO_VECTOR_DIM
+    dropout: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.object_data and (self.vision_dim <= 0 or self.language_dim <= 0):
+            raise ModelError(
+                "an object-data model needs vision_dim and language_dim > 0, got "
+                f"{self.vision_dim} and {self.language_dim}"
+            )
+        if self.channels <= 0 or self.hidden <= 0:
+            raise ModelError(f"channels and hidden must be > 0, got {self.channels}, {self.hidden}")
+
+
+class EgoModel(nn.Module):
+    """M_ego (config.object_data False) or M_ego+obj (True). forward(**inputs) -> logits (N, 2).
+
+    Inputs: color (N, 4, 48, 64), depth (N, 1, 48, 64) and, for M_ego+obj, vision_delta
+    (N, vision_dim) and language_delta (N, language_dim). An M_ego ignores object inputs it is
+    given, so one set of Examples serves every row of an experiment.
+    """
+
+    def __init__(self, config: EgoConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.color_net = EgoBranch(COLOR_CHANNELS, config.channels, config.hidden)
+        self.depth_net = EgoBranch(DEPTH_CHANNELS, config.channels, config.hidden)
+        self.object_encoder: ObjectPairEncoder | None = None
+        head_in = config.hidden
+        if config.object_data:
+            self.object_encoder = ObjectPairEncoder(
+                config.vision_dim,
+                config.language_dim,
+                hidden=config.hidden,
+                dropout=config.dropout,
+            )
+            head_in += self.object_encoder.out_dim
+        self.head = nn.Linear(head_in, 2)
+
+    def ego_vector(self, color: Tensor, depth: Tensor) -> Tensor:
+        """(N, 64): the colour and depth nets' outputs multiplied element-wise."""
+        return self.color_net(color) * self.depth_net(depth)
+
+    def forward(
+        self,
+        color: Tensor,
+        depth: Tensor,
+        vision_delta: Tensor | None = None,
+        language_delta: Tensor | None = None,
+    ) -> Tensor:
+        features = self.ego_vector(color, depth)
+        if self.object_encoder is not None:
+            if vision_delta is None or language_delta is None:
+                raise ModelError("this M_ego+obj model needs vision_delta and language_delta")
+            features = torch.cat([features, self.object_encoder(vision_delta, language_delta)], 1)
+        return self.head(features)
+
+
+def build_ego_model(config: EgoConfig, seed: int) -> EgoModel:
+    """A freshly initialised model; the initial weights depend only on `seed`."""
+    with torch.random.fork_rng(devices=[]):  # leave the caller's global RNG untouched
+        torch.manual_seed(seed)
+        return EgoModel(config)
+
+
+def load_pretrained_encoder(model: EgoModel, encoder_state: Mapping[str, Tensor]) -> EgoModel:
+    """Copy All Pairs pretrained ObjectPairEncoder weights into `model` (M_ego+obj -> +pre)."""
+    if model.object_encoder is None:
+        raise ModelError("M_ego has no object-data layers to initialise from pretraining")
+    try:
+        model.object_encoder.load_state_dict(dict(encoder_state), strict=True)
+    except RuntimeError as error:
+        raise ModelError(f"pretrained encoder weights do not fit this model: {error}") from error
+    return model
+
+
+@dataclass(frozen=True)
+class SavedEgoModels:
+    """What `load_ego_models` returns: the models by relation and the saved metadata."""
+
+    models: dict[str, EgoModel]
+    config: EgoConfig
+    encoders: dict[str, str]
+    manifest_sha256: str | None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+def save_ego_models(
+    directory: str | Path,
+    models: Mapping[str, EgoModel],
+    *,
+    encoders: Mapping[str, str] | None = None,
+    manifest_sha256: str | None = None,
+    metadata: Mapping[str, Any] | None = None,
+    extra_tensors: Mapping[str, Mapping[str, Tensor]] | None = None,
+) -> Path:
+    """Write models ({"in": ..., "on": ...}) to `directory`.
+
+    encoders: names of the object encoders whose embeddings the models take, by modality
+    ({"vision": ..., "language": ...}); required when the models use object data.
+    extra_tensors: further named tensor files to keep beside the weights (e.g. the object
+    embeddings used in training), each saved as `<name>.safetensors`.
+    Weights are written first and `model.json` last, so a folder with an index is complete.
+    """
+    if not models:
+        raise ModelError("no models to save", directory)
+    unknown = sorted(set(models) - set(RELATIONS))
+    if unknown:
+        raise ModelError(f"unknown relations {unknown}; expected some of {RELATIONS}", directory)
+    configs = {model.config for model in models.values()}
+    if len(configs) != 1:
+        raise ModelError("the models of one folder must share one architecture", directory)
+    config = configs.pop()
+    if config.object_data and not encoders:
+        raise ModelError("object-data models must record their encoder names", directory)
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    for relation, model in models.items():
+        state = {name: value.detach().contiguous() for name, value in model.state_dict().items()}
+        _save_tensors(directory / f"{relation}.safetensors", state)
+    for name, tensors in (extra_tensors or {}).items():
+        _save_tensors(directory / f"{name}.safetensors", dict(tensors))
+    index = {
+        "format": MODEL_FORMAT,
+        "version": MODEL_VERSION,
+        "package_version": __version__,
+        "relations": sorted(models),
+        "architecture": asdict(config),
+        "encoders": dict(encoders or {}),
+        "manifest_sha256": manifest_sha256,
+        "extra_tensors": sorted(extra_tensors or {}),
+        "metadata": dict(metadata or {}),
+    }
+    write_json(directory / MODEL_INDEX, index)
+    return directory
+
+
+def _save_tensors(path: Path, tensors: dict[str, Tensor]) -> None:
+    # Serialised in memory, then written under a temporary name and renamed (atomic_open).
+    with atomic_open(path) as handle:
+        handle.write(save({name: t.detach().cpu().contiguous() for name, t in tensors.items()}))
+
+
+def read_model_index(directory: str | Path) -> dict[str, Any]:
+    """model.json of a saved model folder, checked for format and version."""
+    path = Path(directory) / MODEL_INDEX
+    try:
+        index = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError as error:
+        raise ModelError("not a saved inon model folder (no model.json)", directory) from error
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ModelError(f"unreadable model index: {error}", path) from error
+    if not isinstance(index, dict) or index.get("format") != MODEL_FORMAT:
+        raise ModelError(f"not an {MODEL_FORMAT} index", path)
+    version = index.get("version")
+    if not isinstance(version, int) or version > MODEL_VERSION:
+        raise ModelError(
+            f"model format version {version!r} is newer than this inon {__version__} reads "
+            f"(up to {MODEL_VERSION}); upgrade inon",
+            path,
+        )
+    return index
+
+
+def load_tensors(directory: str | Path, name: str) -> dict[str, Tensor]:
+    """`<name>.safetensors` of a saved model folder."""
+    path = Path(directory) / f"{name}.safetensors"
+    try:
+        return load_file(path)
+    except FileNotFoundError as error:
+        raise ModelError("missing weights file", path) from error
+    except (SafetensorError, OSError) as error:
+        raise ModelError(f"unreadable weights: {error}", path) from error
+
+
+def load_ego_models(
+    directory: str | Path,
+    *,
+    expect_encoders: Mapping[str, str] | None = None,
+    expect_manifest_sha256: str | None = None,
+) -> SavedEgoModels:
+    """Load a folder written by `save_ego_models`.
+
+    expect_encoders / expect_manifest_sha256: what the caller will feed the models with; a
+    checkpoint trained with other object encoders or other object data is refused, since its
+    object-data layers would read embeddings they were not trained on.
+    """
+    directory = Path(directory)
+    index = read_model_index(directory)
+    path = directory / MODEL_INDEX
+    try:
+        config = EgoConfig(**index["architecture"])
+        relations = list(index["relations"])
+        encoders = {str(k): str(v) for k, v in dict(index.get("encoders") or {}).items()}
+    except (KeyError, TypeError, ValueError) as error:
+        raise ModelError(f"malformed model index: {error!r}", path) from error
+    if config.object_data and expect_encoders is not None:
+        for modality, name in expect_encoders.items():
+            saved = encoders.get(modality)
+            if saved != name:
+                raise ModelError(
+                    f"model was trained with {modality} encoder {saved!r} but the embeddings "
+                    f"given come from {name!r}; retrain it or use the {saved!r} encoder",
+                    path,
+                )
+    saved_manifest = index.get("manifest_sha256")
+    if expect_manifest_sha256 is not None and saved_manifest not in (None, expect_manifest_sha256):
+        raise ModelError(
+            f"model was trained on object data with manifest sha256 {saved_manifest}, "
+            f"but the installed data has {expect_manifest_sha256}",
+            path,
+        )
+    models: dict[str, EgoModel] = {}
+    for relation in relations:
+        if relation not in RELATIONS:
+            raise ModelError(f"unknown relation {relation!r} in the index", path)
+        model = EgoModel(config)
+        state = load_tensors(directory, relation)
+        try:
+            model.load_state_dict(state, strict=True)
+        except RuntimeError as error:
+            raise ModelError(
+                f"{relation}.safetensors does not fit the saved architecture: {error}", directory
+            ) from error
+        model.eval()
+        models[relation] = model
+    return SavedEgoModels(
+        models=models,
+        config=config,
+        encoders=encoders,
+        manifest_sha256=saved_manifest,
+        metadata=dict(index.get("metadata") or {}),
+    )

@@ -1,0 +1,157 @@
+"""M_ego / M_ego+obj: shapes, seeding, learning, saving and loading."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+
+from inon.models.ego import (
+    EgoConfig,
+    EgoModel,
+    ModelError,
+    build_ego_model,
+    load_ego_models,
+    load_pretrained_encoder,
+    save_ego_models,
+)
+
+OBJECT_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7)
+
+
+def _inputs(count: int, seed: int = 0) -> dict[str, torch.Tensor]:
+    generator = torch.Generator().manual_seed(seed)
+    return {
+        "color": torch.rand(count, 4, 48, 64, generator=generator),
+        "depth": torch.randn(count, 1, 48, 64, generator=generator) * 0.05,
+        "vision_delta": torch.randn(count, 12, generator=generator),
+        "language_delta": torch.randn(count, 7, generator=generator),
+    }
+
+
+def test_branch_shapes_are_the_documented_ones() -> None:
+    model = EgoModel(EgoConfig())
+    assert model.color_net.flat_shape == (64, 2, 3)
+    assert model.depth_net.flat_shape == (64, 2, 3)
+    inputs = _inputs(3)
+    assert model.color_net.conv(inputs["color"]).shape == (3, 64, 2, 3)
+    assert model.ego_vector(inputs["color"], inputs["depth"]).shape == (3, 64)
+    assert model.head.in_features == 64
+
+
+def test_ego_model_ignores_object_inputs_and_obj_model_concatenates() -> None:
+    inputs = _inputs(5)
+    ego = build_ego_model(EgoConfig(), seed=1)
+    assert torch.equal(ego(**inputs), ego(inputs["color"], inputs["depth"]))
+    with_objects = build_ego_model(OBJECT_CONFIG, seed=1)
+    assert with_objects.head.in_features == 128
+    assert with_objects(**inputs).shape == (5, 2)
+    with pytest.raises(ModelError, match="needs vision_delta"):
+        with_objects(inputs["color"], inputs["depth"])
+
+
+def test_initial_weights_depend_only_on_the_seed_and_leave_global_rng_alone() -> None:
+    torch.manual_seed(123)
+    expected_next = torch.rand(1)
+    torch.manual_seed(123)
+    first = build_ego_model(OBJECT_CONFIG, seed=4)
+    assert torch.equal(torch.rand(1), expected_next)
+    second = build_ego_model(OBJECT_CONFIG, seed=4)
+    other = build_ego_model(OBJECT_CONFIG, seed=5)
+    for name, value in first.state_dict().items():
+        assert torch.equal(value, second.state_dict()[name])
+    assert not torch.equal(first.head.weight, other.head.weight)
+
+
+def test_ego_model_learns_a_depth_change_signal() -> None:
+    # Class 1 trials have a raised patch in the depth change, class 0 trials do not.
+    generator = torch.Generator().manual_seed(0)
+    count = 32
+    labels = torch.arange(count) % 2
+    depth = torch.randn(count, 1, 48, 64, generator=generator) * 0.01
+    depth[labels == 1, :, 20:30, 25:40] += 0.08
+    color = torch.rand(count, 4, 48, 64, generator=generator)
+    model = build_ego_model(EgoConfig(), seed=2)
+    optimiser = torch.optim.Adam(model.parameters(), lr=0.01)
+    for _ in range(40):
+        loss = torch.nn.functional.cross_entropy(model(color, depth), labels)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    model.eval()
+    with torch.no_grad():
+        accuracy = (model(color, depth).argmax(1) == labels).float().mean()
+    assert accuracy == 1.0
+
+
+def test_save_and_load_round_trip(tmp_path: Path) -> None:
+    models = {"in": build_ego_model(OBJECT_CONFIG, 1), "on": build_ego_model(OBJECT_CONFIG, 2)}
+    encoders = {"vision": "resnet-test", "language": "glove-test"}
+    save_ego_models(tmp_path / "m", models, encoders=encoders, manifest_sha256="abc",
+                    metadata={"seed": 1}, extra_tensors={"extra": {"x": torch.ones(2)}})
+    loaded = load_ego_models(tmp_path / "m", expect_encoders=encoders,
+                             expect_manifest_sha256="abc")
+    assert loaded.config == OBJECT_CONFIG
+    assert loaded.encoders == encoders and loaded.metadata == {"seed": 1}
+    inputs = _inputs(4)
+    for relation, model in models.items():
+        model.eval()
+        assert torch.equal(loaded.models[relation](**inputs), model(**inputs))
+        assert not loaded.models[relation].training
+    assert sorted(p.name for p in (tmp_path / "m").iterdir()) == [
+        "extra.safetensors", "in.safetensors", "model.json", "on.safetensors"]
+
+
+def test_loading_with_other_encoders_or_data_is_refused(tmp_path: Path) -> None:
+    save_ego_models(tmp_path, {"on": build_ego_model(OBJECT_CONFIG, 1)},
+                    encoders={"vision": "resnet152", "language": "glove"},
+                    manifest_sha256="abc")
+    with pytest.raises(ModelError, match="vision encoder 'resnet152'.*'efficientnet'"):
+        load_ego_models(tmp_path, expect_encoders={"vision": "efficientnet"})
+    with pytest.raises(ModelError, match="manifest sha256 abc"):
+        load_ego_models(tmp_path, expect_manifest_sha256="def")
+
+
+def test_newer_or_broken_folders_give_clear_errors(tmp_path: Path) -> None:
+    save_ego_models(tmp_path, {"in": build_ego_model(EgoConfig(), 1)})
+    index_path = tmp_path / "model.json"
+    index = json.loads(index_path.read_text())
+
+    index_path.write_text(json.dumps(index | {"version": 99}))
+    with pytest.raises(ModelError, match="newer than this inon"):
+        load_ego_models(tmp_path)
+
+    index_path.write_text(json.dumps(index | {"architecture": {"channels": 8}}))
+    with pytest.raises(ModelError, match="does not fit the saved architecture"):
+        load_ego_models(tmp_path)
+
+    index_path.write_text(json.dumps(index))
+    (tmp_path / "in.safetensors").write_bytes(b"not safetensors")
+    with pytest.raises(ModelError, match="unreadable weights"):
+        load_ego_models(tmp_path)
+
+    with pytest.raises(ModelError, match="no model.json"):
+        load_ego_models(tmp_path / "absent")
+
+
+def test_saving_refuses_mixed_architectures_and_unnamed_encoders(tmp_path: Path) -> None:
+    mixed = {"in": build_ego_model(EgoConfig(), 1), "on": build_ego_model(OBJECT_CONFIG, 1)}
+    with pytest.raises(ModelError, match="share one architecture"):
+        save_ego_models(tmp_path, mixed)
+    with pytest.raises(ModelError, match="encoder names"):
+        save_ego_models(tmp_path, {"on": build_ego_model(OBJECT_CONFIG, 1)})
+    assert not (tmp_path / "model.json").exists()
+
+
+def test_pretrained_encoder_weights_are_copied() -> None:
+    source = build_ego_model(OBJECT_CONFIG, seed=7)
+    target = build_ego_model(OBJECT_CONFIG, seed=8)
+    assert source.object_encoder is not None and target.object_encoder is not None
+    load_pretrained_encoder(target, source.object_encoder.state_dict())
+    for name, value in source.object_encoder.state_dict().items():
+        assert torch.equal(target.object_encoder.state_dict()[name], value)
+    assert not torch.equal(source.head.weight, target.head.weight)
+    with pytest.raises(ModelError, match="no object-data layers"):
+        load_pretrained_encoder(build_ego_model(EgoConfig(), 1), {})
