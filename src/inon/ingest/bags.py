@@ -1,0 +1,294 @@
+"""Read the pre- and post-manipulation RGB-D scans of a drop trial from a ROS bag.
+
+ROS 1 `.bag` files and ROS 2 bags (a directory with metadata.yaml, or a bare `.db3` / `.mcap`
+file) are read through rosbags' AnyReader. Only the few messages needed are read, never the
+whole bag: the first frame of a topic is the first message its reader yields (ROS 1: located
+by the connection index, one chunk read; sqlite3: the timestamp index; mcap: the chunk index),
+and the last frame (or the frame nearest a given time) is found by asking for the messages in
+a short window before the end of the bag (or around the time), widened fourfold until one is
+found. The window starts at twice the topic's mean message spacing, so it holds one or two
+frames and the time per bag stays nearly flat as bags grow.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import tempfile
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inon.ingest.errors import IngestError
+from inon.ingest.images import decode_colour, decode_depth, decode_intrinsics
+
+DEFAULT_COLOR_TOPIC = "/camera/color/image_raw"
+DEFAULT_DEPTH_TOPIC = "/camera/depth/image_rect_raw"
+ROS2_SUFFIXES = (".db3", ".mcap")
+_IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+_CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
+_NS_PER_S = 1_000_000_000
+
+ScanPair = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                 tuple[float, float, float, float] | None]
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One message picked from a bag: its log time (ns) and its deserialised content."""
+
+    timestamp: int
+    message: Any
+    msgtype: str
+
+
+def is_bag_path(path: Path) -> bool:
+    """A ROS 1 bag file, a ROS 2 storage file or a ROS 2 bag directory."""
+    if path.is_dir():
+        return (path / "metadata.yaml").is_file()
+    return path.suffix in (".bag", *ROS2_SUFFIXES)
+
+
+def find_bags(paths: list[Path]) -> list[Path]:
+    """Expand folders into the bags below them (a ROS 2 bag folder counts as one bag)."""
+    found: list[Path] = []
+    for path in paths:
+        if path.is_dir() and not (path / "metadata.yaml").is_file():
+            found.extend(_bags_below(path))
+        else:
+            found.append(path)
+    return found
+
+
+def _bags_below(folder: Path) -> Iterator[Path]:
+    for child in sorted(folder.iterdir()):
+        if child.is_dir():
+            if (child / "metadata.yaml").is_file():
+                yield child
+            else:
+                yield from _bags_below(child)
+        elif child.suffix in (".bag", *ROS2_SUFFIXES):
+            yield child
+
+
+def info_topic_candidates(color_topic: str, depth_topic: str) -> list[str]:
+    """Where camera_info is usually published: beside the depth image, then beside colour.
+
+    Depth's own intrinsics come first: they are the ones that turn depth pixels into points.
+    """
+    candidates = []
+    for topic in (depth_topic, color_topic):
+        base = topic.rstrip("/")
+        for suffix in ("/compressedDepth", "/compressed"):
+            base = base.removesuffix(suffix)
+        parent = base.rsplit("/", 1)[0]
+        candidates.append(f"{parent}/camera_info")
+    return list(dict.fromkeys(candidates))
+
+
+# rosbags opens sqlite3 files through a "file:PATH?immutable=1" URI, in which these characters
+# end or escape the path; robot bags are named OBJA#OBJB#TRIAL, so such paths are the rule.
+_URI_SPECIAL = ("#", "?", "%")
+_COMPRESSION = re.compile(r"^\s*compression_format:\s*['\"]?([A-Za-z0-9]+)", re.MULTILINE)
+
+
+@contextlib.contextmanager
+def readable_path(path: Path) -> Iterator[Path]:
+    """`path`, or for a sqlite3 bag whose path has '#', '?' or '%', a link to its .db3 file
+    under a plain name (the storage file is read directly; its tables carry the types)."""
+    if not any(char in str(path.resolve()) for char in _URI_SPECIAL):
+        yield path
+        return
+    if path.is_dir():
+        storage_files = sorted(path.glob("*.db3"))
+        metadata = (path / "metadata.yaml").read_text(encoding="utf-8", errors="replace")
+        if storage_files and _COMPRESSION.search(metadata):
+            raise IngestError("a compressed sqlite3 bag under a path holding '#', '?' or '%' "
+                              "cannot be read by rosbags; rename it")
+    else:
+        storage_files = [path] if path.suffix == ".db3" else []
+    if not storage_files:
+        yield path
+        return
+    if len(storage_files) > 1:
+        raise IngestError("a sqlite3 bag split in several files under a path holding '#', "
+                          "'?' or '%' cannot be read by rosbags; rename it")
+    with tempfile.TemporaryDirectory(prefix="inon-bag-") as folder:
+        link = Path(folder) / "bag.db3"
+        link.symlink_to(storage_files[0].resolve())
+        yield link
+
+
+class _Bag:
+    """An open bag and the message-picking queries it answers."""
+
+    def __init__(self, path: Path) -> None:
+        from rosbags.highlevel import AnyReader
+        from rosbags.typesys import Stores, get_typestore
+
+        if not path.exists():
+            raise IngestError("no such bag", path)
+        self.path = path
+        # Bags carry their own message definitions; the default store covers those that do not.
+        self.reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+
+    def __enter__(self) -> _Bag:
+        self.reader.open()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.reader.close()
+
+    def topics(self) -> dict[str, str]:
+        return {c.topic: c.msgtype for c in self.reader.connections}
+
+    def connections(self, topic: str, wanted_types: tuple[str, ...]) -> list[Any]:
+        connections = [c for c in self.reader.connections if c.topic == topic]
+        if not connections:
+            available = ", ".join(f"{t} ({m})" for t, m in sorted(self.topics().items()))
+            raise IngestError(f"bag has no topic {topic!r}; it has: {available or 'no topics'}")
+        wrong = [c.msgtype for c in connections if c.msgtype not in wanted_types]
+        if wrong:
+            raise IngestError(f"topic {topic!r} holds {wrong[0]}, expected one of "
+                              f"{', '.join(wanted_types)}")
+        if sum(c.msgcount for c in connections) == 0:
+            raise IngestError(f"topic {topic!r} has no messages")
+        return connections
+
+    def _frame(self, connection: Any, timestamp: int, raw: bytes) -> Frame:
+        return Frame(timestamp, self.reader.deserialize(raw, connection.msgtype),
+                     connection.msgtype)
+
+    def first(self, connections: list[Any]) -> Frame:
+        for connection, timestamp, raw in self.reader.messages(connections):
+            return self._frame(connection, timestamp, raw)
+        raise IngestError(f"topic {connections[0].topic!r} yields no messages")
+
+    def _initial_window(self, connections: list[Any]) -> int:
+        count = max(sum(c.msgcount for c in connections), 1)
+        # Twice the mean spacing of this topic's messages, at least a millisecond.
+        return max(2 * self.reader.duration // count, 1_000_000)
+
+    def last(self, connections: list[Any]) -> Frame:
+        start_time, end_time = self.reader.start_time, self.reader.end_time
+        window = self._initial_window(connections)
+        while True:
+            window_start = max(end_time - window, start_time)
+            latest: tuple[Any, int, bytes] | None = None
+            for message in self.reader.messages(connections, start=window_start):
+                latest = message
+            if latest is not None:
+                return self._frame(*latest)
+            if window_start <= start_time:
+                raise IngestError(f"topic {connections[0].topic!r} yields no messages")
+            window *= 4
+
+    def nearest(self, connections: list[Any], seconds_from_start: float) -> Frame:
+        """The message nearest `seconds_from_start` after the bag's first message."""
+        start_time, end_time = self.reader.start_time, self.reader.end_time
+        target = start_time + round(seconds_from_start * _NS_PER_S)
+        if not start_time <= target <= end_time:
+            length = (end_time - start_time) / _NS_PER_S
+            raise IngestError(f"time {seconds_from_start:g} s is outside the bag "
+                              f"(0 to {length:.3f} s)")
+        window = self._initial_window(connections)
+        while True:
+            best: tuple[Any, int, bytes] | None = None
+            for message in self.reader.messages(connections, start=target - window,
+                                                stop=target + window + 1):
+                if best is None or abs(message[1] - target) < abs(best[1] - target):
+                    best = message
+            if best is not None:
+                return self._frame(*best)
+            if target - window <= start_time and target + window >= end_time:
+                raise IngestError(f"topic {connections[0].topic!r} yields no messages")
+            window *= 4
+
+
+def _pick(bag: _Bag, connections: list[Any], seconds: float | None, last: bool) -> Frame:
+    if seconds is not None:
+        return bag.nearest(connections, seconds)
+    return bag.last(connections) if last else bag.first(connections)
+
+
+def _check_depth(depth: np.ndarray, which: str, topic: str) -> None:
+    if not np.isfinite(depth).any():
+        raise IngestError(f"{which} depth frame on {topic!r} has no valid pixel (all zero/NaN)")
+
+
+def read_scan_pair(
+    path: str | Path,
+    color_topic: str = DEFAULT_COLOR_TOPIC,
+    depth_topic: str = DEFAULT_DEPTH_TOPIC,
+    info_topic: str | None = None,
+    pre_time: float | None = None,
+    post_time: float | None = None,
+) -> ScanPair:
+    """(pre_rgb, post_rgb, pre_depth, post_depth, intrinsics) of one bag.
+
+    Pre is the first frame of each topic and post the last, or the frames nearest pre_time /
+    post_time (seconds from the bag's first message). Intrinsics come from `info_topic`, else
+    the first of `info_topic_candidates` the bag has; None when it has none.
+    Raises IngestError naming the bag and the reason for any unreadable or unusable bag.
+    """
+    path = Path(path)
+    try:
+        return _read_scan_pair(path, color_topic, depth_topic, info_topic, pre_time, post_time)
+    except IngestError as error:
+        raise IngestError(error.reason, path) from error
+    except Exception as error:  # noqa: BLE001 - a damaged bag can fail anywhere in the reader
+        raise IngestError(f"unreadable bag ({type(error).__name__}: {error})", path) from error
+
+
+def _read_scan_pair(path: Path, color_topic: str, depth_topic: str, info_topic: str | None,
+                    pre_time: float | None, post_time: float | None) -> ScanPair:
+    with readable_path(path) as readable, _Bag(readable) as bag:
+        colour_connections = bag.connections(color_topic, _IMAGE_TYPES)
+        depth_connections = bag.connections(depth_topic, _IMAGE_TYPES)
+        frames: dict[str, Frame] = {}
+        for name, connections, topic in (("colour", colour_connections, color_topic),
+                                         ("depth", depth_connections, depth_topic)):
+            count = sum(c.msgcount for c in connections)
+            if count < 2:
+                raise IngestError(f"topic {topic!r} holds a single frame; the pre and post "
+                                  "scans need two")
+            pre = _pick(bag, connections, pre_time, last=False)
+            post = _pick(bag, connections, post_time, last=True)
+            if pre.timestamp == post.timestamp:
+                raise IngestError(f"topic {topic!r}: the pre and post scans are the same frame "
+                                  f"(at {(pre.timestamp - bag.reader.start_time) / _NS_PER_S:g} s)")
+            frames[f"pre_{name}"], frames[f"post_{name}"] = pre, post
+        pre_rgb = decode_colour(frames["pre_colour"].message, frames["pre_colour"].msgtype)
+        post_rgb = decode_colour(frames["post_colour"].message, frames["post_colour"].msgtype)
+        pre_depth = decode_depth(frames["pre_depth"].message, frames["pre_depth"].msgtype)
+        post_depth = decode_depth(frames["post_depth"].message, frames["post_depth"].msgtype)
+        sizes = {name: array.shape[:2] for name, array in (
+            ("pre colour", pre_rgb), ("post colour", post_rgb), ("pre depth", pre_depth),
+            ("post depth", post_depth))}
+        if len(set(sizes.values())) > 1:
+            listed = ", ".join(f"{name} {w}x{h}" for name, (h, w) in sizes.items())
+            raise IngestError(f"frames differ in size ({listed}); all four must match")
+        _check_depth(pre_depth, "pre", depth_topic)
+        _check_depth(post_depth, "post", depth_topic)
+        height, width = pre_depth.shape
+        intrinsics = _read_intrinsics(bag, info_topic, color_topic, depth_topic, width, height)
+    return pre_rgb, post_rgb, pre_depth, post_depth, intrinsics
+
+
+def _read_intrinsics(bag: _Bag, info_topic: str | None, color_topic: str, depth_topic: str,
+                     width: int, height: int) -> tuple[float, float, float, float] | None:
+    topics = bag.topics()
+    if info_topic is not None:
+        candidates = [info_topic]
+        if info_topic not in topics:
+            raise IngestError(f"bag has no camera info topic {info_topic!r}")
+    else:
+        candidates = [t for t in info_topic_candidates(color_topic, depth_topic) if t in topics]
+    for topic in candidates:
+        connections = bag.connections(topic, (_CAMERA_INFO_TYPE,))
+        frame = bag.first(connections)
+        return decode_intrinsics(frame.message, width, height)
+    return None

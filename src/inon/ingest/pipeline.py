@@ -1,0 +1,264 @@
+"""Ingest ROS bags into a trial dataset: plan (name -> pair, trial), read in parallel, index.
+
+Each bag becomes one trial. Bags whose trial is already in the dataset are not opened, so a
+rerun resumes. Worker processes read the bag and write the trial's file; the parent process
+alone writes the index, every couple of seconds and at the end (also when interrupted), so
+the dataset on disk is always valid and holds every trial finished so far.
+"""
+
+from __future__ import annotations
+
+import csv
+import multiprocessing
+import re
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC, find_bags, read_scan_pair
+from inon.ingest.errors import IngestError
+from inon.ingest.names import resolve_typed_name
+from inon.ingest.report import IngestReport, Skipped
+from inon.trials import Resolution, Trial, TrialDataset, TrialsError, make_key, pool
+
+# OBJA#OBJB#TRIAL, optionally followed by a ROS 2 storage file's split number ("_0").
+_BAG_NAME = re.compile(r"^(?P<grasped>[^#]+)#(?P<target>[^#]+)#(?P<trial>\d+)(?:_\d+)?$")
+_INDEX_WRITE_INTERVAL_S = 2.0
+_LABEL_WORDS = {"1": 1, "0": 0, "y": 1, "n": 0, "yes": 1, "no": 0, "true": 1, "false": 0}
+
+
+@dataclass(frozen=True)
+class BagOptions:
+    color_topic: str = DEFAULT_COLOR_TOPIC
+    depth_topic: str = DEFAULT_DEPTH_TOPIC
+    info_topic: str | None = None
+    pre_time: float | None = None
+    post_time: float | None = None
+    resolution: Resolution = "full"
+
+
+@dataclass(frozen=True)
+class BagJob:
+    path: Path
+    grasped: str
+    target: str
+    trial: int
+    label_in: int | None = None
+    label_on: int | None = None
+
+    @property
+    def key(self) -> str:
+        return make_key(self.grasped, self.target, self.trial)
+
+
+@dataclass(frozen=True)
+class PairsEntry:
+    grasped: str
+    target: str
+    trial: int
+    label_in: int | None
+    label_on: int | None
+
+
+def _parse_label(value: str | None, column: str, path: Path, line: int) -> int | None:
+    text = (value or "").strip().lower()
+    if not text:
+        return None
+    if text not in _LABEL_WORDS:
+        raise IngestError(f"line {line}: {column} must be 1/0/y/n or empty, got {value!r}", path)
+    return _LABEL_WORDS[text]
+
+
+def read_pairs_csv(path: Path) -> dict[str, PairsEntry]:
+    """file,grasped,target,trial[,label_in,label_on] rows (header optional), keyed by `file`."""
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
+        raise IngestError(f"cannot read pairs CSV: {error}", path) from error
+    columns = ["file", "grasped", "target", "trial", "label_in", "label_on"]
+    first_line = 1
+    if rows and rows[0] and rows[0][0].strip().lower() == "file":
+        columns = [cell.strip().lower() for cell in rows[0]]
+        rows, first_line = rows[1:], 2
+        missing = {"file", "grasped", "target", "trial"} - set(columns)
+        if missing:
+            raise IngestError(f"pairs CSV header lacks {sorted(missing)}", path)
+    entries: dict[str, PairsEntry] = {}
+    for line, row in enumerate(rows, start=first_line):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) < 4 or len(row) > len(columns):
+            raise IngestError(f"line {line}: expected 4 to {len(columns)} columns "
+                              f"(file,grasped,target,trial[,label_in,label_on]), got {len(row)}",
+                              path)
+        cells = dict(zip(columns, (cell.strip() for cell in row), strict=False))
+        try:
+            trial = int(cells["trial"])
+        except ValueError:
+            raise IngestError(f"line {line}: trial must be an integer, got {cells['trial']!r}",
+                              path) from None
+        if cells["file"] in entries:
+            raise IngestError(f"line {line}: file {cells['file']!r} is listed twice", path)
+        entries[cells["file"]] = PairsEntry(
+            cells["grasped"], cells["target"], trial,
+            _parse_label(cells.get("label_in"), "label_in", path, line),
+            _parse_label(cells.get("label_on"), "label_on", path, line))
+    return entries
+
+
+def _bag_stem(path: Path) -> str:
+    return path.name if path.is_dir() else path.stem
+
+
+def plan_bag_jobs(bags: Sequence[Path], names: Sequence[str],
+                  pairs: dict[str, PairsEntry] | None = None,
+                  ) -> tuple[list[BagJob], list[Skipped]]:
+    """One job per bag with its resolved pair and trial; bags that cannot be named are skipped."""
+    jobs: list[BagJob] = []
+    skipped: list[Skipped] = []
+    claimed: dict[str, Path] = {}
+    for bag in bags:
+        entry = None
+        if pairs is not None:
+            entry = pairs.get(str(bag)) or pairs.get(bag.name) or pairs.get(_bag_stem(bag))
+        try:
+            if entry is None:
+                match = _BAG_NAME.match(_bag_stem(bag))
+                if match is None:
+                    where = "not in the --pairs CSV and its" if pairs is not None else "its"
+                    raise IngestError(f"{where} name is not OBJA#OBJB#TRIAL "
+                                      "(e.g. 065-a_cups#063-f_marbles#3.bag)")
+                entry = PairsEntry(match["grasped"], match["target"], int(match["trial"]),
+                                   None, None)
+            job = BagJob(bag, resolve_typed_name(entry.grasped, names),
+                         resolve_typed_name(entry.target, names), entry.trial,
+                         entry.label_in, entry.label_on)
+        except IngestError as error:
+            skipped.append(Skipped(str(bag), error.reason))
+            continue
+        if job.key in claimed:
+            skipped.append(Skipped(str(bag),
+                                   f"trial {job.key} is also given by {claimed[job.key]}"))
+            continue
+        claimed[job.key] = bag
+        jobs.append(job)
+    return jobs, skipped
+
+
+def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str, Any]:
+    """Read one bag and write its trial's file (not the index); returns the index row."""
+    pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(
+        job.path, color_topic=options.color_topic, depth_topic=options.depth_topic,
+        info_topic=options.info_topic, pre_time=options.pre_time, post_time=options.post_time)
+    try:
+        trial = Trial(job.grasped, job.target, job.trial, pre_rgb, post_rgb, pre_depth,
+                      post_depth, intrinsics, job.label_in, job.label_on,
+                      f"rosbag:{job.path.resolve()}")
+        if options.resolution == "pooled":
+            trial = pool(trial)
+    except TrialsError as error:
+        raise IngestError(error.reason, job.path) from error
+    # store() only writes the trial file; the rows are indexed by the parent process.
+    return TrialDataset(Path(dataset_path), options.resolution, []).store(trial)
+
+
+def _ingest_bag_safely(job: BagJob, options: BagOptions, dataset_path: str,
+                       ) -> tuple[dict[str, Any] | None, str | None]:
+    """Worker entry: (row, None) on success, (None, reason) for a bag that cannot be ingested."""
+    try:
+        return ingest_bag(job, options, dataset_path), None
+    except (IngestError, TrialsError) as error:
+        return None, error.reason
+
+
+def ingest_bags(
+    paths: Sequence[Path],
+    out: Path,
+    names: Sequence[str],
+    options: BagOptions = BagOptions(),
+    pairs_csv: Path | None = None,
+    workers: int = 1,
+    on_planned: Callable[[int], None] | None = None,
+    on_done: Callable[[str], None] | None = None,
+) -> IngestReport:
+    """Ingest bags (files or folders of them) into the dataset `out`, created if missing.
+
+    `on_planned(n)` is told how many bags will be read; `on_done(bag)` after each one.
+    Raises IngestError/TrialsError only for problems with the whole run (the dataset or the
+    pairs CSV); a bad bag is recorded in the report's `skipped` and the rest go on.
+    """
+    if workers < 1:
+        raise IngestError(f"--workers must be at least 1, got {workers}")
+    dataset = TrialDataset.create(out, resolution=options.resolution, exist_ok=True)
+    pairs = read_pairs_csv(pairs_csv) if pairs_csv is not None else None
+    report = IngestReport(dataset=out)
+    missing = [path for path in paths if not path.exists()]
+    report.skipped += [Skipped(str(path), "no such file or folder") for path in missing]
+    bags = find_bags([path for path in paths if path.exists()])
+    jobs, skipped = plan_bag_jobs(bags, names, pairs)
+    report.skipped += skipped
+    todo: list[BagJob] = []
+    for job in jobs:
+        if job.key in dataset:
+            report.already_present.append(job.key)
+        else:
+            todo.append(job)
+    if on_planned is not None:
+        on_planned(len(todo))
+    pending_rows: list[dict[str, Any]] = []
+    last_index_write = time.monotonic()
+
+    def finish(job: BagJob, row: dict[str, Any] | None, reason: str | None) -> None:
+        nonlocal last_index_write
+        if row is not None:
+            pending_rows.append(row)
+            report.added.append(row["key"])
+        else:
+            report.skipped.append(Skipped(str(job.path), reason or "failed"))
+        if pending_rows and time.monotonic() - last_index_write > _INDEX_WRITE_INTERVAL_S:
+            dataset.register(pending_rows)
+            pending_rows.clear()
+            last_index_write = time.monotonic()
+        if on_done is not None:
+            on_done(str(job.path))
+
+    try:
+        if workers == 1 or len(todo) <= 1:
+            for job in todo:
+                finish(job, *_ingest_bag_safely(job, options, str(out)))
+        else:
+            _run_in_processes(todo, options, str(out), workers, finish)
+    finally:
+        if pending_rows:
+            dataset.register(pending_rows)
+    return report
+
+
+def _run_in_processes(jobs: list[BagJob], options: BagOptions, dataset_path: str, workers: int,
+                      finish: Callable[[BagJob, dict[str, Any] | None, str | None], None]) -> None:
+    # spawn, not fork: the parent runs a progress-bar thread, and forking threads can deadlock.
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as executor:
+        futures: dict[Future[tuple[dict[str, Any] | None, str | None]], BagJob] = {
+            executor.submit(_ingest_bag_safely, job, options, dataset_path): job for job in jobs
+        }
+        try:
+            remaining = set(futures)
+            while remaining:
+                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
+                for future in done:
+                    job = futures[future]
+                    try:
+                        row, reason = future.result()
+                    except BrokenProcessPool:
+                        row, reason = None, "the worker process reading it died"
+                    finish(job, row, reason)
+        except BaseException:
+            for future in futures:
+                future.cancel()
+            raise

@@ -1,0 +1,164 @@
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from bagcases import expected_depth, frames, make_bag
+
+from inon.ingest.bags import find_bags, info_topic_candidates, read_scan_pair
+from inon.ingest.bagwriter import STORAGES, BagFrame, BagLayout
+from inon.ingest.errors import IngestError
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_pre_and_post_are_the_first_and_last_frames(tmp_path: Path, storage: str) -> None:
+    frame_list = frames(5, seed=3)
+    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)  # type: ignore[arg-type]
+    pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(bag)
+    np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[-1].rgb)
+    np.testing.assert_array_equal(pre_depth, expected_depth(frame_list[0]))
+    np.testing.assert_array_equal(post_depth, expected_depth(frame_list[-1]))
+    assert intrinsics == (30.0, 31.0, 15.5, 11.5)
+    assert not np.array_equal(pre_rgb, post_rgb)
+
+
+@pytest.mark.parametrize("storage", STORAGES)
+def test_frames_nearest_given_times(tmp_path: Path, storage: str) -> None:
+    frame_list = frames(6, seed=4)  # 0.1 s apart
+    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)  # type: ignore[arg-type]
+    pre_rgb, post_rgb, pre_depth, _, _ = read_scan_pair(bag, pre_time=0.12, post_time=0.38)
+    np.testing.assert_array_equal(pre_rgb, frame_list[1].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[4].rgb)
+    np.testing.assert_array_equal(pre_depth, expected_depth(frame_list[1]))
+    with pytest.raises(IngestError, match="outside the bag"):
+        read_scan_pair(bag, post_time=9.0)
+    with pytest.raises(IngestError, match="same frame"):
+        read_scan_pair(bag, pre_time=0.2, post_time=0.21)
+
+
+def test_only_the_needed_messages_are_read_from_a_long_bag(tmp_path: Path,
+                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+    from rosbags.highlevel import AnyReader
+
+    bag = make_bag(tmp_path, frame_list=frames(200, seed=5, height=8, width=8))
+    yielded = 0
+    original = AnyReader.messages
+
+    def counting(self: AnyReader, *args: object, **kwargs: object):  # noqa: ANN202
+        nonlocal yielded
+        for message in original(self, *args, **kwargs):  # type: ignore[arg-type]
+            yielded += 1
+            yield message
+
+    monkeypatch.setattr(AnyReader, "messages", counting)
+    read_scan_pair(bag)
+    # First and last of two topics plus camera info, with a little slack for the end window.
+    assert yielded <= 10, yielded
+
+
+@pytest.mark.parametrize(
+    "layout",
+    [
+        BagLayout(color_encoding="bgr8", depth_encoding="32FC1"),
+        BagLayout(color_encoding="rgba8", row_padding=4, bigendian=True),
+        BagLayout(color_encoding="bgra8", depth_encoding="compressedDepth"),
+        BagLayout(color_encoding="png", color_topic="/camera/color/image_raw/compressed",
+                  depth_topic="/camera/depth/image_rect_raw/compressedDepth"),
+    ],
+    ids=["bgr8-32FC1", "rgba8-padded-bigendian", "bgra8-compressedDepth", "png"],
+)
+def test_encodings_round_trip_through_a_bag(tmp_path: Path, layout: BagLayout) -> None:
+    frame_list = frames(3, seed=6)
+    bag = make_bag(tmp_path, frame_list=frame_list, layout=layout)
+    pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(
+        bag, color_topic=layout.color_topic, depth_topic=layout.depth_topic)
+    np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[-1].rgb)
+    np.testing.assert_allclose(post_depth, expected_depth(frame_list[-1]), rtol=1e-6)
+    assert intrinsics is not None  # /camera/depth/camera_info is found beside either topic
+
+
+def test_without_camera_info_intrinsics_are_none(tmp_path: Path) -> None:
+    bag = make_bag(tmp_path, intrinsics=None)
+    assert read_scan_pair(bag)[4] is None
+    with pytest.raises(IngestError, match="no camera info topic '/cam/info'"):
+        read_scan_pair(bag, info_topic="/cam/info")
+
+
+def _different_sizes() -> list[BagFrame]:
+    small = frames(2, height=12, width=16)
+    return [replace(frame, depth_mm=small[i].depth_mm) for i, frame in enumerate(frames(2))]
+
+
+def _zero_depth() -> list[BagFrame]:
+    return [replace(frame, depth_mm=np.zeros_like(frame.depth_mm)) for frame in frames(3)]
+
+
+@pytest.mark.parametrize(
+    ("case", "reason"),
+    [
+        ("missing_topic", "bag has no topic '/camera/depth/image_rect_raw'; it has: "),
+        ("single_frame", "holds a single frame"),
+        ("different_sizes", "frames differ in size"),
+        ("unknown_encoding", "unknown colour encoding 'yuv422'"),
+        ("zero_depth", "no valid pixel"),
+        ("truncated", "unreadable bag"),
+        ("garbage", "unreadable bag"),
+        ("empty", "unreadable bag"),
+        ("absent", "no such bag"),
+    ],
+)
+def test_bad_bags_are_reported_with_the_file_and_reason(tmp_path: Path, case: str,
+                                                        reason: str) -> None:
+    if case == "missing_topic":
+        bag = make_bag(tmp_path, layout=BagLayout(write_depth=False))
+    elif case == "single_frame":
+        bag = make_bag(tmp_path, frame_list=frames(1))
+    elif case == "different_sizes":
+        bag = make_bag(tmp_path, frame_list=_different_sizes())
+    elif case == "unknown_encoding":
+        bag = make_bag(tmp_path, layout=BagLayout(color_encoding="yuv422"))
+    elif case == "zero_depth":
+        bag = make_bag(tmp_path, frame_list=_zero_depth())
+    elif case == "truncated":
+        bag = make_bag(tmp_path)
+        bag.write_bytes(bag.read_bytes()[: bag.stat().st_size * 2 // 3])
+    elif case == "garbage":
+        bag = tmp_path / "x#y#1.bag"
+        bag.write_bytes(b"#ROSBAG V2.0\n" + np.random.default_rng(0).bytes(5000))
+    elif case == "empty":
+        bag = tmp_path / "x#y#1.mcap"
+        bag.write_bytes(b"")
+    else:
+        bag = tmp_path / "nothing.bag"
+    with pytest.raises(IngestError) as error:
+        read_scan_pair(bag)
+    assert reason in error.value.reason
+    assert error.value.path == bag
+
+
+def test_damaged_ros2_storage_files_are_reported(tmp_path: Path) -> None:
+    for storage in ("sqlite3", "mcap"):
+        bag = make_bag(tmp_path, name=f"a#b#{storage}", storage=storage)  # type: ignore[arg-type]
+        storage_file = next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
+        storage_file.write_bytes(storage_file.read_bytes()[:3000])
+        with pytest.raises(IngestError, match="unreadable bag") as error:
+            read_scan_pair(bag)
+        assert error.value.path == bag
+
+
+def test_find_bags_expands_folders_and_keeps_ros2_folders_whole(tmp_path: Path) -> None:
+    ros1 = make_bag(tmp_path / "a", name="x#y#1")
+    ros2 = make_bag(tmp_path / "a" / "deeper", name="x#y#2", storage="mcap")
+    (tmp_path / "a" / "notes.txt").write_text("not a bag")
+    assert find_bags([tmp_path / "a"]) == [ros2, ros1]  # sorted by name, "deeper" first
+    assert find_bags([ros2]) == [ros2]
+
+
+def test_camera_info_is_looked_for_beside_depth_then_colour() -> None:
+    assert info_topic_candidates("/camera/color/image_raw/compressed",
+                                 "/camera/depth/image_rect_raw/compressedDepth") == [
+        "/camera/depth/camera_info", "/camera/color/camera_info"]
