@@ -45,3 +45,60 @@ class ObjectDataClassifier(nn.Module):
 
     def forward(self, vision_delta: torch.Tensor, language_delta: torch.Tensor) -> torch.Tensor:
         return self.head(self.encoder(vision_delta, language_delta))
+
+
+class _StackedObjectData:
+    """Native seed-stacked ObjectDataClassifier: batched matrix products over the seed axis
+    (~2.5x faster than the generic vmap stacking, which matters for All Pairs' 2500 pairs)."""
+
+    def __init__(self, models: list[ObjectDataClassifier]) -> None:
+        self.n_seeds = len(models)
+        self.dropout = models[0].encoder.vision[2].p
+        self._names: list[str] = []
+        self._params: dict[str, torch.Tensor] = {}
+        for name, _ in models[0].named_parameters():
+            stacked = torch.stack([dict(m.named_parameters())[name].detach() for m in models])
+            if name.endswith("weight"):
+                stacked = stacked.transpose(1, 2).contiguous()  # (S, in, out) for bmm
+            else:
+                stacked = stacked.unsqueeze(1)  # (S, 1, out) broadcasts over the batch
+            self._params[name] = stacked.requires_grad_(True)
+            self._names.append(name)
+
+    def named_parameters(self) -> list[tuple[str, torch.Tensor]]:
+        return [(n, self._params[n]) for n in self._names]
+
+    def _projection(self, prefix: str, x: torch.Tensor, train: bool) -> torch.Tensor:
+        p = self._params
+        h = torch.relu(torch.baddbmm(p[f"{prefix}.0.bias"], x, p[f"{prefix}.0.weight"]))
+        h = nn.functional.dropout(h, self.dropout, training=train)
+        return torch.baddbmm(p[f"{prefix}.3.bias"], h, p[f"{prefix}.3.weight"])
+
+    def _logits(self, vision: torch.Tensor, language: torch.Tensor, train: bool) -> torch.Tensor:
+        joint = self._projection("encoder.vision", vision, train) * self._projection(
+            "encoder.language", language, train
+        )
+        return torch.baddbmm(self._params["head.bias"], joint, self._params["head.weight"])
+
+    def train_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        return self._logits(inputs["vision_delta"], inputs["language_delta"], True)
+
+    def eval_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+        expand = {k: v.unsqueeze(0).expand(self.n_seeds, *v.shape) for k, v in inputs.items()}
+        return self._logits(expand["vision_delta"], expand["language_delta"], False)
+
+    def state_dict_of(self, seed_index: int) -> dict[str, torch.Tensor]:
+        out = {}
+        for name in self._names:
+            value = self._params[name][seed_index].detach()
+            out[name] = (
+                value.transpose(0, 1).clone() if name.endswith("weight") else value[0].clone()
+            )
+        return out
+
+
+def _stack_object_data(models: list[ObjectDataClassifier]) -> _StackedObjectData:
+    return _StackedObjectData(models)
+
+
+ObjectDataClassifier.stack = staticmethod(_stack_object_data)  # type: ignore[attr-defined]

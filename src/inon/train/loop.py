@@ -109,7 +109,7 @@ def fit(
             loss = loss_fn(model(**batch), train.labels[index])
             loss.backward()
             optimizer.step()
-            total += float(loss) * len(index)
+            total += float(loss.detach()) * len(index)
         history.train_loss.append(total / max(1, len(train)))
         for name, examples in evals.items():
             history.accuracy[name].append(group_accuracy(model, examples))

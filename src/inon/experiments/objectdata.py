@@ -1,0 +1,290 @@
+"""Object-data experiments: Table A1 (All Pairs) and Table A2 without egocentric input.
+
+Pretraining ("pre" rows) reuses the All Pairs runs: seed s of a Robot Pairs model starts from
+the object layers of seed s's All Pairs model of the same modalities, taken at its best All
+Pairs dev epoch. Those layers are saved as checkpoints.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from inon.data.pairs import AllPairs, LabelledPair, RobotPair, RobotPairs
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, Row, paper_value
+from inon.features.objects import ObjectEmbeddings
+from inon.models.baselines import majority_accuracy, random_accuracies
+from inon.models.checkpoint import load_checkpoint, save_checkpoint
+from inon.models.object_data import ObjectDataClassifier
+from inon.train.loop import Examples
+from inon.train.protocol import PAPER_SEEDS, SeedRuns, run_seeds
+
+EVAL_FOLDS = ("dev", "test")
+RELATIONS = ("in", "on")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seeds: tuple[int, ...] = PAPER_SEEDS
+    epochs: int = 30
+    batch_size: int = 8
+    lr: float = 0.01
+    object_lr_on: float = 0.001  # the paper's rate for the object-data layers on `on`
+
+    def lr_overrides(self, relation: str) -> dict[str, float]:
+        return {"encoder.": self.object_lr_on} if relation == "on" else {}
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": list(self.seeds),
+            "epochs": self.epochs,
+            "batch_size": self.batch_size,
+            "lr": self.lr,
+            "object_lr_on": self.object_lr_on,
+        }
+
+
+def pair_examples(
+    pairs: list[LabelledPair] | list[RobotPair], emb: ObjectEmbeddings, relation: str, row: Row
+) -> Examples:
+    """One example per pair (O_G minus O_T per modality), ablated inputs zeroed."""
+    labels = [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs]
+    vision, language = emb.pair_deltas([p.grasped for p in pairs], [p.target for p in pairs])
+    examples = Examples(
+        {"vision_delta": torch.from_numpy(vision), "language_delta": torch.from_numpy(language)},
+        torch.tensor(labels, dtype=torch.int64),
+        torch.arange(len(pairs)),
+    )
+    return examples.zeroed(row.zeroed_inputs)
+
+
+def summarise(
+    table: str, row_label: str, relation: str, runs: SeedRuns, curves: bool = True
+) -> list[dict[str, Any]]:
+    """JSON-able records of one row and relation: per fold, both protocols and the paper."""
+    out = []
+    for fold in EVAL_FOLDS:
+        mean, std = runs.paper(fold)
+        record: dict[str, Any] = {
+            "table": table,
+            "fold": fold,
+            "row": row_label,
+            "relation": relation,
+            "paper_protocol": {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)},
+            "paper": paper_value(table, fold, row_label, relation),
+        }
+        if fold == "test":
+            h_mean, h_std = runs.honest("test", "dev")
+            record["honest"] = {
+                "mean": h_mean,
+                "std": h_std,
+                "per_seed": runs.per_seed_honest("test", "dev"),
+                "epochs": [int(np.argmax(h.accuracy["dev"])) for h in runs.histories],
+            }
+        else:
+            record["honest"] = {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)}
+        if curves:
+            record["curves"] = {"train_loss": [h.train_loss for h in runs.histories]} | {
+                f: runs.curves(f) for f in EVAL_FOLDS
+            }
+        out.append(record)
+    return out
+
+
+def baseline_records(
+    table: str,
+    relation: str,
+    train_labels: np.ndarray,
+    fold_labels: dict[str, np.ndarray],
+    seeds: tuple[int, ...],
+) -> list[dict[str, Any]]:
+    out = []
+    for fold, labels in fold_labels.items():
+        mc = majority_accuracy(train_labels, labels)
+        rand = random_accuracies(labels, list(seeds))
+        for name, values in (("MC", [mc]), ("Random", rand)):
+            mean, std = float(np.mean(values)), float(np.std(values))
+            stats = {"mean": mean, "std": std, "per_seed": values}
+            out.append(
+                {
+                    "table": table,
+                    "fold": fold,
+                    "row": name,
+                    "relation": relation,
+                    "paper_protocol": stats,
+                    "honest": stats,
+                    "paper": paper_value(table, fold, name, relation),
+                }
+            )
+    return out
+
+
+def _build(emb: ObjectEmbeddings) -> Callable[[int], ObjectDataClassifier]:
+    vision_dim, language_dim = emb.vision.shape[1], emb.language.shape[1]
+    return lambda seed: ObjectDataClassifier(vision_dim, language_dim)
+
+
+def pretrained_path(directory: Path, relation: str, row: Row) -> Path:
+    name = row.label.replace("+", "").replace(" ", "-")
+    return directory / f"allpairs-{relation}-{name}.safetensors"
+
+
+def run_allpairs(
+    emb: ObjectEmbeddings,
+    all_pairs: AllPairs,
+    config: TrainConfig,
+    *,
+    pretrained_dir: Path | None = None,
+    metadata: dict[str, Any] | None = None,
+    on_step: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Table A1. With `pretrained_dir`, also saves each row's per-seed object layers."""
+    records: list[dict[str, Any]] = []
+    for relation in RELATIONS:
+        train_pairs = all_pairs.get("train", relation)
+        for row in ALLPAIRS_ROWS:
+            train = pair_examples(train_pairs, emb, relation, row)
+            evals = {
+                f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS
+            }
+            runs = run_seeds(
+                _build(emb),
+                train,
+                evals,
+                config.seeds,
+                epochs=config.epochs,
+                batch_size=config.batch_size,
+                lr=config.lr,
+                lr_overrides=config.lr_overrides(relation),
+                keep_state_for="dev",
+            )
+            records += summarise("allpairs", row.label, relation, runs)
+            if pretrained_dir is not None:
+                save_pretrained(
+                    pretrained_path(pretrained_dir, relation, row),
+                    runs,
+                    row,
+                    relation,
+                    emb,
+                    metadata or {},
+                )
+            if on_step is not None:
+                on_step(f"allpairs {relation} {row.label}")
+        records += baseline_records(
+            "allpairs",
+            relation,
+            np.array([p.label for p in train_pairs]),
+            {f: np.array([p.label for p in all_pairs.get(f, relation)]) for f in EVAL_FOLDS},
+            config.seeds,
+        )
+    return records
+
+
+def save_pretrained(
+    path: Path,
+    runs: SeedRuns,
+    row: Row,
+    relation: str,
+    emb: ObjectEmbeddings,
+    metadata: dict[str, Any],
+) -> None:
+    """The object layers (`encoder.*`) of every seed at its best All Pairs dev epoch."""
+    state = {}
+    for seed, history in zip(runs.seeds, runs.histories, strict=True):
+        assert history.best_state is not None
+        for key, value in history.best_state.items():
+            if key.startswith("encoder."):
+                state[f"seed{seed}.{key}"] = value
+    meta = metadata | {
+        "kind": "allpairs-pretrained-object-layers",
+        "relation": relation,
+        "row": row.label,
+        "seeds": runs.seeds,
+        "best_epochs": [h.best_epoch for h in runs.histories],
+        "encoders": emb.encoders,
+    }
+    save_checkpoint(path, state, meta)
+
+
+def load_pretrained(path: Path, seed: int, emb: ObjectEmbeddings) -> dict[str, torch.Tensor]:
+    """Seed `seed`'s pretrained object layers, named as in ObjectPairEncoder (no prefix)."""
+    tensors, meta = load_checkpoint(path, expect={"encoders": emb.encoders})
+    prefix = f"seed{seed}.encoder."
+    state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
+    if not state:
+        from inon.models.checkpoint import CheckpointError
+
+        raise CheckpointError(
+            f"no pretrained layers for seed {seed} (has {meta.get('seeds')})", path
+        )
+    return state
+
+
+def run_robotpairs_no_ego(
+    emb: ObjectEmbeddings,
+    robot_pairs: RobotPairs,
+    config: TrainConfig,
+    pretrained_dir: Path,
+    *,
+    on_step: Callable[[str], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Table A2's six rows without egocentric input, on the robot's labels, plus baselines."""
+    records: list[dict[str, Any]] = []
+    for relation in RELATIONS:
+        train_pairs = robot_pairs.get("train", relation)
+        for row in ROBOT_NO_EGO_ROWS:
+            train = pair_examples(train_pairs, emb, relation, row)
+            evals = {
+                f: pair_examples(robot_pairs.get(f, relation), emb, relation, row)
+                for f in EVAL_FOLDS
+            }
+            source = (
+                pretrained_path(pretrained_dir, relation, _allpairs_row(row))
+                if row.pretrained
+                else None
+            )
+
+            def build(seed: int, source: Path | None = source) -> ObjectDataClassifier:
+                model = _build(emb)(seed)
+                if source is not None:
+                    model.encoder.load_state_dict(load_pretrained(source, seed, emb))
+                return model
+
+            runs = run_seeds(
+                build,
+                train,
+                evals,
+                config.seeds,
+                epochs=config.epochs,
+                batch_size=config.batch_size,
+                lr=config.lr,
+                lr_overrides=config.lr_overrides(relation),
+                keep_state_for="dev",
+            )
+            records += summarise("robotpairs", row.label, relation, runs)
+            if on_step is not None:
+                on_step(f"robotpairs {relation} {row.label}")
+        records += baseline_records(
+            "robotpairs",
+            relation,
+            np.array([p.label(relation) for p in train_pairs]),
+            {
+                f: np.array([p.label(relation) for p in robot_pairs.get(f, relation)])
+                for f in EVAL_FOLDS
+            },
+            config.seeds,
+        )
+    return records
+
+
+def _allpairs_row(row: Row) -> Row:
+    """The All Pairs row whose layers pretrain `row` (same modalities)."""
+    for candidate in ALLPAIRS_ROWS:
+        if (candidate.language, candidate.vision) == (row.language, row.vision):
+            return candidate
+    raise ValueError(f"no All Pairs row has the modalities of {row.label}")

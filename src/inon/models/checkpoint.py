@@ -1,0 +1,72 @@
+"""Checkpoints: safetensors weights plus JSON metadata (encoders, data manifest, versions).
+
+safetensors holds only tensors, so loading a checkpoint never runs code. Loading one made
+with other object encoders than the caller's is a clear error: its layers expect other inputs.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import torch
+from safetensors import SafetensorError
+from safetensors.torch import load, save
+
+from inon import __version__
+from inon._io import write_bytes
+from inon.errors import InonError
+
+FORMAT = "inon-checkpoint"
+FORMAT_VERSION = 1
+
+
+class CheckpointError(InonError):
+    """A checkpoint that cannot be read, or does not fit what it is loaded for."""
+
+
+def save_checkpoint(
+    path: str | Path, state: dict[str, torch.Tensor], metadata: dict[str, Any]
+) -> None:
+    """Write weights and metadata atomically (metadata must be JSON-able)."""
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "inon_version": __version__}
+    meta |= metadata
+    tensors = {k: v.detach().contiguous().cpu() for k, v in state.items()}
+    write_bytes(path, save(tensors, metadata={"inon": json.dumps(meta)}))
+
+
+def load_checkpoint(
+    path: str | Path, *, expect: dict[str, Any] | None = None
+) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
+    """Weights and metadata; `expect` lists metadata keys that must match (e.g. encoders)."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise CheckpointError(f"cannot read checkpoint: {exc.strerror}", path) from exc
+    try:
+        tensors = load(raw)
+        # safetensors keeps string metadata in its JSON header, after an 8-byte length.
+        header_len = int.from_bytes(raw[:8], "little")
+        header = json.loads(raw[8 : 8 + header_len])
+        meta = json.loads(header.get("__metadata__", {}).get("inon", "{}"))
+    except (SafetensorError, ValueError, KeyError) as exc:
+        raise CheckpointError(
+            f"not an inon checkpoint (bad safetensors file): {exc}", path
+        ) from exc
+    if meta.get("format") != FORMAT:
+        raise CheckpointError("not an inon checkpoint (no inon metadata)", path)
+    if int(meta.get("format_version", 0)) > FORMAT_VERSION:
+        raise CheckpointError(
+            f"checkpoint format version {meta['format_version']} is newer than this inon "
+            f"({FORMAT_VERSION}); upgrade inon",
+            path,
+        )
+    for key, wanted in (expect or {}).items():
+        if meta.get(key) != wanted:
+            raise CheckpointError(
+                f"checkpoint was made with {key}={meta.get(key)!r}, but this run uses {wanted!r}",
+                path,
+            )
+    return tensors, meta
