@@ -162,3 +162,44 @@ def test_camera_info_is_looked_for_beside_depth_then_colour() -> None:
     assert info_topic_candidates("/camera/color/image_raw/compressed",
                                  "/camera/depth/image_rect_raw/compressedDepth") == [
         "/camera/depth/camera_info", "/camera/color/camera_info"]
+
+
+def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
+        tmp_path: Path) -> None:
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    custom = get_typestore(Stores.EMPTY)
+    custom.register(get_types_from_msg("uint32 seq\ntime stamp\nstring frame_id",
+                                       "std_msgs/msg/Header"))
+    # A locally built Image with one more field: its md5 differs from the stock type's.
+    custom.register(get_types_from_msg(
+        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+        "uint8 is_bigendian\nuint32 step\nuint8[] data\nuint8 exposure", "sensor_msgs/msg/Image"))
+    stock = get_typestore(Stores.ROS1_NOETIC)
+    frame_list = frames(2, seed=9)
+    bag = tmp_path / "065-a_cups#024_bowl#1.bag"
+    with Writer(bag) as writer:
+        colour = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image",
+                                       typestore=custom)
+        depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image",
+                                      typestore=stock)
+        for frame in frame_list:
+            time = custom.types["builtin_interfaces/msg/Time"](sec=1, nanosec=frame.timestamp_ns
+                                                                % 10**9)
+            header = custom.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="c")
+            image = custom.types["sensor_msgs/msg/Image"](
+                header=header, height=24, width=32, encoding="rgb8", is_bigendian=0, step=96,
+                data=frame.rgb.reshape(-1), exposure=7)
+            writer.write(colour, frame.timestamp_ns,
+                         custom.serialize_ros1(image, image.__msgtype__))
+            stock_header = stock.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="d")
+            depth_image = stock.types["sensor_msgs/msg/Image"](
+                header=stock_header, height=24, width=32, encoding="16UC1", is_bigendian=0,
+                step=64, data=frame.depth_mm.reshape(-1).view(np.uint8))
+            writer.write(depth, frame.timestamp_ns,
+                         stock.serialize_ros1(depth_image, depth_image.__msgtype__))
+    pre_rgb, post_rgb, _, post_depth, _ = read_scan_pair(bag)
+    np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[1].rgb)
+    np.testing.assert_array_equal(post_depth, expected_depth(frame_list[1]))

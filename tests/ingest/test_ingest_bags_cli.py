@@ -114,3 +114,19 @@ def test_info_after_ingest(tmp_path: Path, bag_folder: Path, ycb_root: Path) -> 
     code, stdout, _ = run("trials", "info", "--json", str(tmp_path / "ds"))
     summary = json.loads(stdout)
     assert code == 0 and summary["sources"] == {"rosbag": 3} and summary["pairs"] == 2
+
+
+def test_an_interrupted_run_keeps_the_finished_trials_indexed(
+        tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]) -> None:
+    finished: list[str] = []
+
+    def interrupt_after_two(bag: str) -> None:
+        finished.append(bag)
+        if len(finished) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        ingest_bags([bag_folder], tmp_path / "ds", object_names, on_done=interrupt_after_two)
+    assert len(TrialDataset.open(tmp_path / "ds")) == 2
+    report = ingest_bags([bag_folder], tmp_path / "ds", object_names)
+    assert (len(report.added), len(report.already_present)) == (1, 2)

@@ -1,18 +1,20 @@
 """Read the pre- and post-manipulation RGB-D scans of a drop trial from a ROS bag.
 
 ROS 1 `.bag` files and ROS 2 bags (a directory with metadata.yaml, or a bare `.db3` / `.mcap`
-file) are read through rosbags' AnyReader. Only the few messages needed are read, never the
-whole bag: the first frame of a topic is the first message its reader yields (ROS 1: located
-by the connection index, one chunk read; sqlite3: the timestamp index; mcap: the chunk index),
-and the last frame (or the frame nearest a given time) is found by asking for the messages in
-a short window before the end of the bag (or around the time), widened fourfold until one is
-found. The window starts at twice the topic's mean message spacing, so it holds one or two
-frames and the time per bag stays nearly flat as bags grow.
+file) are read with rosbags' rosbag1 / rosbag2 readers. Only the few messages needed are
+read, never the whole bag: the first frame of a topic is the first message its reader yields
+(ROS 1: located by the connection index, one chunk read; sqlite3: the timestamp index; mcap:
+the chunk index), and the last frame (or the frame nearest a given time) is found by asking
+for the messages in a short window before the end of the bag (or around the time), widened
+fourfold until one is found. The window starts at twice the topic's mean message spacing, so
+it holds one or two frames and the time per bag stays nearly flat as bags grow
+(benchmarks/bench_ingest.py measures it).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import re
 import tempfile
 from collections.abc import Iterator
@@ -122,18 +124,66 @@ def readable_path(path: Path) -> Iterator[Path]:
         yield link
 
 
+@functools.lru_cache(maxsize=2)
+def _standard_typestore(ros1: bool) -> Any:
+    """The stock message types, built once per process: their compiled deserialisers are
+    cached inside, which makes the per-bag cost a fraction of a fresh AnyReader's."""
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+
+
+@functools.lru_cache(maxsize=64)
+def _standard_digest(ros1: bool, msgtype: str) -> str | None:
+    store = _standard_typestore(ros1)
+    if msgtype not in store.types:
+        return None
+    return store.generate_msgdef(msgtype)[1] if ros1 else store.hash_rihs01(msgtype)
+
+
+def _typestore_of(connection: Any) -> Any:
+    """A typestore holding the message definitions a bag's connection carries."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
+
+    msgdef = connection.msgdef
+    if msgdef.format == MessageDefinitionFormat.MSG:
+        types = get_types_from_msg(msgdef.data, connection.msgtype)
+    elif msgdef.format == MessageDefinitionFormat.IDL:
+        separator = "=" * 80 + "\n"
+        types = {}
+        if msgdef.data.startswith(f"{separator}IDL: "):
+            for part in msgdef.data.split(separator)[1:]:
+                types.update(get_types_from_idl(part.split("\n", 1)[1]))
+        else:
+            types.update(get_types_from_idl(msgdef.data))
+    else:
+        raise IngestError(f"topic {connection.topic!r}: its {connection.msgtype} is not the "
+                          "standard one and the bag carries no definition of it")
+    store = get_typestore(Stores.EMPTY)
+    store.register(types)
+    return store
+
+
 class _Bag:
-    """An open bag and the message-picking queries it answers."""
+    """An open bag and the message-picking queries it answers.
+
+    Messages are deserialised with the stock ROS 1 / ROS 2 types when the bag's definition of
+    the type has the same digest (or gives none); a bag that defines a type its own way is
+    deserialised with the definition its connection carries (one typestore per connection:
+    two topics may define one type name differently).
+    """
 
     def __init__(self, path: Path) -> None:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
+        from rosbags.rosbag1 import Reader as Reader1
+        from rosbags.rosbag2 import Reader as Reader2
 
         if not path.exists():
             raise IngestError("no such bag", path)
         self.path = path
-        # Bags carry their own message definitions; the default store covers those that do not.
-        self.reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+        self.ros1 = path.suffix == ".bag"
+        self.reader: Any = Reader1(path) if self.ros1 else Reader2(path)
+        self._own_types: dict[int, Any] = {}  # connection id -> typestore of its own types
 
     def __enter__(self) -> _Bag:
         self.reader.open()
@@ -141,6 +191,18 @@ class _Bag:
 
     def __exit__(self, *_: object) -> None:
         self.reader.close()
+
+    def deserialize(self, raw: bytes, connection: Any) -> Any:
+        standard = _standard_digest(self.ros1, connection.msgtype)
+        if standard is not None and (not connection.digest or connection.digest == standard):
+            store = _standard_typestore(self.ros1)
+        else:
+            if connection.id not in self._own_types:
+                self._own_types[connection.id] = _typestore_of(connection)
+            store = self._own_types[connection.id]
+        if self.ros1:
+            return store.deserialize_ros1(raw, connection.msgtype)
+        return store.deserialize_cdr(raw, connection.msgtype)
 
     def topics(self) -> dict[str, str]:
         return {c.topic: c.msgtype for c in self.reader.connections}
@@ -159,8 +221,7 @@ class _Bag:
         return connections
 
     def _frame(self, connection: Any, timestamp: int, raw: bytes) -> Frame:
-        return Frame(timestamp, self.reader.deserialize(raw, connection.msgtype),
-                     connection.msgtype)
+        return Frame(timestamp, self.deserialize(raw, connection), connection.msgtype)
 
     def first(self, connections: list[Any]) -> Frame:
         for connection, timestamp, raw in self.reader.messages(connections):
