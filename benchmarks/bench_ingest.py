@@ -68,29 +68,44 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=None, help="folder for the bags")
     parser.add_argument("--keep", action="store_true", help="keep the bags afterwards")
-    parser.add_argument("--folder-bags", type=int, default=16,
-                        help="bags in the throughput folder (about 10 MB each)")
+    parser.add_argument(
+        "--folder-bags",
+        type=int,
+        default=16,
+        help="bags in the throughput folder (about 10 MB each)",
+    )
     args = parser.parse_args()
     work = args.work or Path(tempfile.mkdtemp(prefix="inon-bench-ingest-"))
     work.mkdir(parents=True, exist_ok=True)
     try:
         print("1. seconds per bag, read_scan_pair (median of 5) vs reading every message")
-        print(f"{'storage':8} {'size MB':>8} {'frames':>7} {'first+last s':>13} "
-              f"{'full read s':>12}")
+        print(
+            f"{'storage':8} {'size MB':>8} {'frames':>7} {'first+last s':>13} {'full read s':>12}"
+        )
         for storage in STORAGES:
             for megabytes in SIZES_MB:
-                bag = make_bag(work / "sizes", f"065-a_cups#024_bowl#{megabytes}_{storage}",
-                               storage, megabytes, seed=megabytes)
+                bag = make_bag(
+                    work / "sizes",
+                    f"065-a_cups#024_bowl#{megabytes}_{storage}",
+                    storage,
+                    megabytes,
+                    seed=megabytes,
+                )
                 frames = max(2, round(megabytes * 1e6 / FRAME_BYTES))
-                print(f"{storage:8} {bag_size(bag) / 1e6:8.0f} {frames:7d} "
-                      f"{median_seconds(bag):13.4f} {full_read_seconds(bag):12.3f}", flush=True)
+                print(
+                    f"{storage:8} {bag_size(bag) / 1e6:8.0f} {frames:7d} "
+                    f"{median_seconds(bag):13.4f} {full_read_seconds(bag):12.3f}",
+                    flush=True,
+                )
 
         names = ("065-a_cups", "024_bowl")
         folder = work / "folder"
         for trial in range(args.folder_bags):
             make_bag(folder, f"{names[0]}#{names[1]}#{trial}", "ros1", 10, seed=trial)
-        print(f"\n2. ingest_bags over {args.folder_bags} ROS 1 bags of about 10 MB "
-              "(full resolution, trial files compressed)")
+        print(
+            f"\n2. ingest_bags over {args.folder_bags} ROS 1 bags of about 10 MB "
+            "(full resolution, trial files compressed)"
+        )
         print(f"{'workers':>7} {'seconds':>8} {'bags/s':>7}")
         for workers in (1, 2):
             out = work / f"dataset_{workers}"

@@ -39,8 +39,9 @@ def test_frames_nearest_given_times(tmp_path: Path, storage: str) -> None:
         read_scan_pair(bag, pre_time=0.2, post_time=0.21)
 
 
-def test_only_the_needed_messages_are_read_from_a_long_bag(tmp_path: Path,
-                                                           monkeypatch: pytest.MonkeyPatch) -> None:
+def test_only_the_needed_messages_are_read_from_a_long_bag(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from rosbags.highlevel import AnyReader
 
     bag = make_bag(tmp_path, frame_list=frames(200, seed=5, height=8, width=8))
@@ -65,8 +66,11 @@ def test_only_the_needed_messages_are_read_from_a_long_bag(tmp_path: Path,
         BagLayout(color_encoding="bgr8", depth_encoding="32FC1"),
         BagLayout(color_encoding="rgba8", row_padding=4, bigendian=True),
         BagLayout(color_encoding="bgra8", depth_encoding="compressedDepth"),
-        BagLayout(color_encoding="png", color_topic="/camera/color/image_raw/compressed",
-                  depth_topic="/camera/depth/image_rect_raw/compressedDepth"),
+        BagLayout(
+            color_encoding="png",
+            color_topic="/camera/color/image_raw/compressed",
+            depth_topic="/camera/depth/image_rect_raw/compressedDepth",
+        ),
     ],
     ids=["bgr8-32FC1", "rgba8-padded-bigendian", "bgra8-compressedDepth", "png"],
 )
@@ -74,7 +78,8 @@ def test_encodings_round_trip_through_a_bag(tmp_path: Path, layout: BagLayout) -
     frame_list = frames(3, seed=6)
     bag = make_bag(tmp_path, frame_list=frame_list, layout=layout)
     pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(
-        bag, color_topic=layout.color_topic, depth_topic=layout.depth_topic)
+        bag, color_topic=layout.color_topic, depth_topic=layout.depth_topic
+    )
     np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
     np.testing.assert_array_equal(post_rgb, frame_list[-1].rgb)
     np.testing.assert_allclose(post_depth, expected_depth(frame_list[-1]), rtol=1e-6)
@@ -111,8 +116,9 @@ def _zero_depth() -> list[BagFrame]:
         ("absent", "no such bag"),
     ],
 )
-def test_bad_bags_are_reported_with_the_file_and_reason(tmp_path: Path, case: str,
-                                                        reason: str) -> None:
+def test_bad_bags_are_reported_with_the_file_and_reason(
+    tmp_path: Path, case: str, reason: str
+) -> None:
     if case == "missing_topic":
         bag = make_bag(tmp_path, layout=BagLayout(write_depth=False))
     elif case == "single_frame":
@@ -159,46 +165,72 @@ def test_find_bags_expands_folders_and_keeps_ros2_folders_whole(tmp_path: Path) 
 
 
 def test_camera_info_is_looked_for_beside_depth_then_colour() -> None:
-    assert info_topic_candidates("/camera/color/image_raw/compressed",
-                                 "/camera/depth/image_rect_raw/compressedDepth") == [
-        "/camera/depth/camera_info", "/camera/color/camera_info"]
+    assert info_topic_candidates(
+        "/camera/color/image_raw/compressed", "/camera/depth/image_rect_raw/compressedDepth"
+    ) == ["/camera/depth/camera_info", "/camera/color/camera_info"]
 
 
 def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
-        tmp_path: Path) -> None:
+    tmp_path: Path,
+) -> None:
     from rosbags.rosbag1 import Writer
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     custom = get_typestore(Stores.EMPTY)
-    custom.register(get_types_from_msg("uint32 seq\ntime stamp\nstring frame_id",
-                                       "std_msgs/msg/Header"))
+    custom.register(
+        get_types_from_msg("uint32 seq\ntime stamp\nstring frame_id", "std_msgs/msg/Header")
+    )
     # A locally built Image with one more field: its md5 differs from the stock type's.
-    custom.register(get_types_from_msg(
-        "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
-        "uint8 is_bigendian\nuint32 step\nuint8[] data\nuint8 exposure", "sensor_msgs/msg/Image"))
+    custom.register(
+        get_types_from_msg(
+            "std_msgs/Header header\nuint32 height\nuint32 width\nstring encoding\n"
+            "uint8 is_bigendian\nuint32 step\nuint8[] data\nuint8 exposure",
+            "sensor_msgs/msg/Image",
+        )
+    )
     stock = get_typestore(Stores.ROS1_NOETIC)
     frame_list = frames(2, seed=9)
     bag = tmp_path / "065-a_cups#024_bowl#1.bag"
     with Writer(bag) as writer:
-        colour = writer.add_connection("/camera/color/image_raw", "sensor_msgs/msg/Image",
-                                       typestore=custom)
-        depth = writer.add_connection("/camera/depth/image_rect_raw", "sensor_msgs/msg/Image",
-                                      typestore=stock)
+        colour = writer.add_connection(
+            "/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=custom
+        )
+        depth = writer.add_connection(
+            "/camera/depth/image_rect_raw", "sensor_msgs/msg/Image", typestore=stock
+        )
         for frame in frame_list:
-            time = custom.types["builtin_interfaces/msg/Time"](sec=1, nanosec=frame.timestamp_ns
-                                                                % 10**9)
+            time = custom.types["builtin_interfaces/msg/Time"](
+                sec=1, nanosec=frame.timestamp_ns % 10**9
+            )
             header = custom.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="c")
             image = custom.types["sensor_msgs/msg/Image"](
-                header=header, height=24, width=32, encoding="rgb8", is_bigendian=0, step=96,
-                data=frame.rgb.reshape(-1), exposure=7)
-            writer.write(colour, frame.timestamp_ns,
-                         custom.serialize_ros1(image, image.__msgtype__))
+                header=header,
+                height=24,
+                width=32,
+                encoding="rgb8",
+                is_bigendian=0,
+                step=96,
+                data=frame.rgb.reshape(-1),
+                exposure=7,
+            )
+            writer.write(
+                colour, frame.timestamp_ns, custom.serialize_ros1(image, image.__msgtype__)
+            )
             stock_header = stock.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="d")
             depth_image = stock.types["sensor_msgs/msg/Image"](
-                header=stock_header, height=24, width=32, encoding="16UC1", is_bigendian=0,
-                step=64, data=frame.depth_mm.reshape(-1).view(np.uint8))
-            writer.write(depth, frame.timestamp_ns,
-                         stock.serialize_ros1(depth_image, depth_image.__msgtype__))
+                header=stock_header,
+                height=24,
+                width=32,
+                encoding="16UC1",
+                is_bigendian=0,
+                step=64,
+                data=frame.depth_mm.reshape(-1).view(np.uint8),
+            )
+            writer.write(
+                depth,
+                frame.timestamp_ns,
+                stock.serialize_ros1(depth_image, depth_image.__msgtype__),
+            )
     pre_rgb, post_rgb, _, post_depth, _ = read_scan_pair(bag)
     np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
     np.testing.assert_array_equal(post_rgb, frame_list[1].rgb)

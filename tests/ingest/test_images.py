@@ -18,20 +18,26 @@ COMPRESSED = "sensor_msgs/msg/CompressedImage"
 
 
 def header() -> Any:
-    return TYPES["std_msgs/msg/Header"](stamp=TYPES["builtin_interfaces/msg/Time"](sec=0,
-                                                                                   nanosec=0),
-                                        frame_id="camera")
+    return TYPES["std_msgs/msg/Header"](
+        stamp=TYPES["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id="camera"
+    )
 
 
-def raw_image(pixels: np.ndarray, encoding: str, padding: int = 0,
-              bigendian: bool = False) -> Any:
+def raw_image(pixels: np.ndarray, encoding: str, padding: int = 0, bigendian: bool = False) -> Any:
     height, width = pixels.shape[:2]
     if pixels.dtype.itemsize > 1:
         pixels = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<"))
     rows = np.ascontiguousarray(pixels).reshape(height, -1).view(np.uint8).reshape(height, -1)
     rows = np.concatenate([rows, np.full((height, padding), 77, dtype=np.uint8)], axis=1)
-    return TYPES[IMAGE](header=header(), height=height, width=width, encoding=encoding,
-                        is_bigendian=int(bigendian), step=rows.shape[1], data=rows.reshape(-1))
+    return TYPES[IMAGE](
+        header=header(),
+        height=height,
+        width=width,
+        encoding=encoding,
+        is_bigendian=int(bigendian),
+        step=rows.shape[1],
+        data=rows.reshape(-1),
+    )
 
 
 RGB = np.random.default_rng(1).integers(0, 256, size=(5, 7, 3), dtype=np.uint8)
@@ -41,7 +47,9 @@ RGB = np.random.default_rng(1).integers(0, 256, size=(5, 7, 3), dtype=np.uint8)
 def test_raw_colour_encodings_decode_to_rgb(padding: int) -> None:
     alpha = np.full((5, 7, 1), 9, dtype=np.uint8)
     cases = {
-        "rgb8": RGB, "bgr8": RGB[:, :, ::-1], "rgba8": np.concatenate([RGB, alpha], axis=2),
+        "rgb8": RGB,
+        "bgr8": RGB[:, :, ::-1],
+        "rgba8": np.concatenate([RGB, alpha], axis=2),
         "bgra8": np.concatenate([RGB[:, :, ::-1], alpha], axis=2),
     }
     for encoding, pixels in cases.items():
@@ -56,8 +64,9 @@ def test_raw_depth_in_millimetres_and_metres(bigendian: bool, padding: int) -> N
     millimetres = np.array([[0, 500, 1234], [65535, 1, 800]], dtype=np.uint16)
     metres = decode_depth(raw_image(millimetres[:, :, None], "16UC1", padding, bigendian), IMAGE)
     assert metres.dtype == np.float32 and np.isnan(metres[0, 0])
-    np.testing.assert_allclose(metres[~np.isnan(metres)],
-                               millimetres[millimetres > 0] / 1000.0, rtol=1e-6)
+    np.testing.assert_allclose(
+        metres[~np.isnan(metres)], millimetres[millimetres > 0] / 1000.0, rtol=1e-6
+    )
     floats = np.array([[0.0, np.nan, 0.75], [1.5, -1.0, 2.0]], dtype=np.float32)
     decoded = decode_depth(raw_image(floats[:, :, None], "32FC1", padding, bigendian), IMAGE)
     np.testing.assert_array_equal(np.isnan(decoded), [[True, True, False], [False, True, False]])
@@ -70,21 +79,22 @@ def test_compressed_colour(image_format: str) -> None:
     smooth = np.repeat(smooth, 3, axis=2)
     buffer = io.BytesIO()
     PILImage.fromarray(smooth).save(buffer, format=image_format.upper(), quality=95)
-    message = TYPES[COMPRESSED](header=header(), format=image_format,
-                                data=np.frombuffer(buffer.getvalue(), dtype=np.uint8))
+    message = TYPES[COMPRESSED](
+        header=header(), format=image_format, data=np.frombuffer(buffer.getvalue(), dtype=np.uint8)
+    )
     decoded = decode_colour(message, COMPRESSED)
     assert decoded.shape == (8, 16, 3)
     tolerance = 0 if image_format == "png" else 8
     assert np.abs(decoded.astype(int) - smooth.astype(int)).max() <= tolerance
 
 
-def compressed_depth(values: np.ndarray, fmt: str, quant_a: float = 0.0,
-                     quant_b: float = 0.0) -> Any:
+def compressed_depth(
+    values: np.ndarray, fmt: str, quant_a: float = 0.0, quant_b: float = 0.0
+) -> Any:
     buffer = io.BytesIO()
     PILImage.fromarray(values).save(buffer, format="PNG")
     data = struct.pack("<iff", 0, quant_a, quant_b) + buffer.getvalue()
-    return TYPES[COMPRESSED](header=header(), format=fmt,
-                             data=np.frombuffer(data, dtype=np.uint8))
+    return TYPES[COMPRESSED](header=header(), format=fmt, data=np.frombuffer(data, dtype=np.uint8))
 
 
 def test_compressed_depth_16uc1_and_inverse_depth_32fc1() -> None:
@@ -96,8 +106,9 @@ def test_compressed_depth_16uc1_and_inverse_depth_32fc1() -> None:
     true_depth = np.array([[1.0, 2.0], [0.5, 4.0]])
     quantised = np.rint(quant_a / true_depth + quant_b).astype(np.uint16)
     quantised[0, 0] = 0
-    decoded = decode_depth(compressed_depth(quantised, "32FC1; compressedDepth", quant_a,
-                                            quant_b), COMPRESSED)
+    decoded = decode_depth(
+        compressed_depth(quantised, "32FC1; compressedDepth", quant_a, quant_b), COMPRESSED
+    )
     assert np.isnan(decoded[0, 0])
     np.testing.assert_allclose(decoded[~np.isnan(decoded)], true_depth.ravel()[1:], rtol=1e-2)
 
@@ -110,8 +121,9 @@ def test_compressed_depth_16uc1_and_inverse_depth_32fc1() -> None:
         (raw_image(RGB, "rgb8"), decode_colour, IMAGE, None),
     ],
 )
-def test_unknown_encodings_are_refused(message: Any, decoder: Any, message_type: str,
-                                       reason: str | None) -> None:
+def test_unknown_encodings_are_refused(
+    message: Any, decoder: Any, message_type: str, reason: str | None
+) -> None:
     if reason is None:
         message.data = message.data[:-30]  # truncated pixel data
         reason = "image data has"
@@ -121,11 +133,20 @@ def test_unknown_encodings_are_refused(message: Any, decoder: Any, message_type:
 
 def test_intrinsics_are_scaled_to_the_frame() -> None:
     info = TYPES["sensor_msgs/msg/CameraInfo"](
-        header=header(), height=960, width=1280, distortion_model="plumb_bob",
-        d=np.zeros(5), k=np.array([900.0, 0, 639.5, 0, 901.0, 479.5, 0, 0, 1]),
-        r=np.eye(3).ravel(), p=np.zeros(12), binning_x=0, binning_y=0,
-        roi=TYPES["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
-                                                      width=0, do_rectify=False))
+        header=header(),
+        height=960,
+        width=1280,
+        distortion_model="plumb_bob",
+        d=np.zeros(5),
+        k=np.array([900.0, 0, 639.5, 0, 901.0, 479.5, 0, 0, 1]),
+        r=np.eye(3).ravel(),
+        p=np.zeros(12),
+        binning_x=0,
+        binning_y=0,
+        roi=TYPES["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+    )
     assert decode_intrinsics(info, 1280, 960) == (900.0, 901.0, 639.5, 479.5)
     fx, fy, cx, cy = decode_intrinsics(info, 640, 480)
     assert (fx, fy, cx, cy) == pytest.approx((450.0, 450.5, 319.5, 239.5))

@@ -28,20 +28,25 @@ def bag_folder(tmp_path: Path) -> Path:
 
 
 def test_cli_ingests_a_folder_of_mixed_bags_and_a_rerun_resumes(
-        tmp_path: Path, bag_folder: Path, ycb_root: Path) -> None:
+    tmp_path: Path, bag_folder: Path, ycb_root: Path
+) -> None:
     bad = make_bag(bag_folder, "077_rubiks_cube#024_bowl#1", "ros1", frames(1))  # one frame
     unnamed = make_bag(bag_folder, "recording_7", "ros1")
     out = tmp_path / "ds"
-    code, stdout, stderr = run("ingest", "bags", str(bag_folder), "--out", str(out),
-                               "--data-root", str(ycb_root))
+    code, stdout, stderr = run(
+        "ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root)
+    )
     assert code == 1  # something was skipped
     assert "3 trial(s) added, 0 already present, 2 skipped" in stdout
     assert f"{bad}: topic '/camera/color/image_raw' holds a single frame" in stderr
     assert f"{unnamed}: its name is not OBJA#OBJB#TRIAL" in stderr
 
     dataset = TrialDataset.open(out)
-    assert sorted(dataset.keys()) == ["043_phillips_screwdriver#024_bowl#1",
-                                      "065-a_cups#063-f_marbles#1", "065-a_cups#063-f_marbles#2"]
+    assert sorted(dataset.keys()) == [
+        "043_phillips_screwdriver#024_bowl#1",
+        "065-a_cups#063-f_marbles#1",
+        "065-a_cups#063-f_marbles#2",
+    ]
     trial = dataset["065-a_cups#063-f_marbles#2"]
     np.testing.assert_array_equal(trial.post_depth, expected_depth(frames(3, seed=2)[-1]))
     assert trial.source.startswith("rosbag:") and trial.source.endswith("#2")
@@ -49,39 +54,50 @@ def test_cli_ingests_a_folder_of_mixed_bags_and_a_rerun_resumes(
 
     bad.unlink()
     unnamed.unlink()
-    code, stdout, _ = run("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root",
-                          str(ycb_root))
+    code, stdout, _ = run(
+        "ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root)
+    )
     assert code == 0 and "0 trial(s) added, 3 already present, 0 skipped" in stdout
 
 
-def test_two_worker_processes_and_pooled_output(tmp_path: Path, bag_folder: Path,
-                                                object_names: tuple[str, ...]) -> None:
+def test_two_worker_processes_and_pooled_output(
+    tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]
+) -> None:
     full_size = tmp_path / "full_size"
     for trial in (1, 2):
-        make_bag(full_size, f"065-a_cups#024_bowl#{trial}", "mcap",
-                 frames(2, seed=trial, height=480, width=640))
+        make_bag(
+            full_size,
+            f"065-a_cups#024_bowl#{trial}",
+            "mcap",
+            frames(2, seed=trial, height=480, width=640),
+        )
     small = make_bag(full_size, "065-b_cups#024_bowl#1", "ros1")  # 32x24: no 10x10 blocks
-    report = ingest_bags([full_size], tmp_path / "pooled", object_names,
-                         BagOptions(resolution="pooled"), workers=2)
+    report = ingest_bags(
+        [full_size], tmp_path / "pooled", object_names, BagOptions(resolution="pooled"), workers=2
+    )
     assert sorted(report.added) == ["065-a_cups#024_bowl#1", "065-a_cups#024_bowl#2"]
-    assert [(item.source, "not divisible into 10x10 blocks" in item.reason)
-            for item in report.skipped] == [(str(small), True)]
+    assert [
+        (item.source, "not divisible into 10x10 blocks" in item.reason) for item in report.skipped
+    ] == [(str(small), True)]
     dataset = TrialDataset.open(tmp_path / "pooled")
     trial = dataset["065-a_cups#024_bowl#2"]
     assert dataset.resolution == "pooled" and (trial.height, trial.width) == (48, 64)
     last = frames(2, seed=2, height=480, width=640)[-1]
     block = expected_depth(last)[100:110, 200:210]
     assert trial.post_depth[10, 20] == pytest.approx(float(np.nanmean(block)), rel=1e-6)
-    assert trial.intrinsics == pytest.approx((3.0, 3.1, (15.5 + 0.5) / 10 - 0.5,
-                                              (11.5 + 0.5) / 10 - 0.5))
+    assert trial.intrinsics == pytest.approx(
+        (3.0, 3.1, (15.5 + 0.5) / 10 - 0.5, (11.5 + 0.5) / 10 - 0.5)
+    )
 
 
-def test_pairs_csv_names_trials_and_labels(tmp_path: Path, bag_folder: Path,
-                                           object_names: tuple[str, ...]) -> None:
+def test_pairs_csv_names_trials_and_labels(
+    tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]
+) -> None:
     bag = make_bag(tmp_path / "other", "session_1", "ros1", frames(2))
     csv_path = tmp_path / "pairs.csv"
-    csv_path.write_text("file,grasped,target,trial,label_in,label_on\n"
-                        "session_1.bag,065-h_cup,024_bowl,4,Y,0\n")
+    csv_path.write_text(
+        "file,grasped,target,trial,label_in,label_on\nsession_1.bag,065-h_cup,024_bowl,4,Y,0\n"
+    )
     assert read_pairs_csv(csv_path)["session_1.bag"].label_in == 1
     report = ingest_bags([bag], tmp_path / "ds", object_names, pairs_csv=csv_path)
     assert report.ok, report.summary_lines()
@@ -92,16 +108,29 @@ def test_pairs_csv_names_trials_and_labels(tmp_path: Path, bag_folder: Path,
 def test_bad_pairs_csv_is_an_error_naming_the_line(tmp_path: Path, ycb_root: Path) -> None:
     csv_path = tmp_path / "pairs.csv"
     csv_path.write_text("a.bag,065-h_cup,024_bowl,four\n")
-    code, _, stderr = run("ingest", "bags", str(tmp_path), "--out", str(tmp_path / "ds"),
-                          "--pairs", str(csv_path), "--data-root", str(ycb_root))
+    code, _, stderr = run(
+        "ingest",
+        "bags",
+        str(tmp_path),
+        "--out",
+        str(tmp_path / "ds"),
+        "--pairs",
+        str(csv_path),
+        "--data-root",
+        str(ycb_root),
+    )
     assert code == 1
     assert stderr.startswith("error: ") and "line 1: trial must be an integer" in stderr
 
 
 def test_plan_reports_unresolvable_names_and_duplicate_trials(
-        tmp_path: Path, object_names: tuple[str, ...]) -> None:
-    bags = [tmp_path / "065_cups#024_bowl#1.bag", tmp_path / "65-h_cup#024_bowl#1.bag",
-            tmp_path / "065-h_cups#24#1.bag"]
+    tmp_path: Path, object_names: tuple[str, ...]
+) -> None:
+    bags = [
+        tmp_path / "065_cups#024_bowl#1.bag",
+        tmp_path / "65-h_cup#024_bowl#1.bag",
+        tmp_path / "065-h_cups#24#1.bag",
+    ]
     jobs, skipped = plan_bag_jobs(bags, object_names)
     assert [job.key for job in jobs] == ["065-h_cups#024_bowl#1"]
     assert "is ambiguous; candidates: 065-a_cups" in skipped[0].reason
@@ -109,15 +138,23 @@ def test_plan_reports_unresolvable_names_and_duplicate_trials(
 
 
 def test_info_after_ingest(tmp_path: Path, bag_folder: Path, ycb_root: Path) -> None:
-    run("ingest", "bags", str(bag_folder), "--out", str(tmp_path / "ds"), "--data-root",
-        str(ycb_root))
+    run(
+        "ingest",
+        "bags",
+        str(bag_folder),
+        "--out",
+        str(tmp_path / "ds"),
+        "--data-root",
+        str(ycb_root),
+    )
     code, stdout, _ = run("trials", "info", "--json", str(tmp_path / "ds"))
     summary = json.loads(stdout)
     assert code == 0 and summary["sources"] == {"rosbag": 3} and summary["pairs"] == 2
 
 
 def test_an_interrupted_run_keeps_the_finished_trials_indexed(
-        tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]) -> None:
+    tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]
+) -> None:
     finished: list[str] = []
 
     def interrupt_after_two(bag: str) -> None:

@@ -44,7 +44,8 @@ def test_typed_names_resolve(typed: str, expected: str, object_names: tuple[str,
     ],
 )
 def test_unclear_names_are_errors_listing_candidates(
-        typed: str, reason: str, candidate: str | None, object_names: tuple[str, ...]) -> None:
+    typed: str, reason: str, candidate: str | None, object_names: tuple[str, ...]
+) -> None:
     with pytest.raises(NameResolutionError, match=reason) as error:
         resolve_typed_name(typed, object_names)
     if candidate is not None:
@@ -64,8 +65,9 @@ def test_edit_distance_counts_a_transposition_once() -> None:
 
 @settings(max_examples=200, deadline=None)
 @given(data=st.data())
-def test_catalog_names_survive_typing_slips(data: st.DataObject,
-                                            object_names: tuple[str, ...]) -> None:
+def test_catalog_names_survive_typing_slips(
+    data: st.DataObject, object_names: tuple[str, ...]
+) -> None:
     name = data.draw(st.sampled_from(object_names))
     typed = name.upper() if data.draw(st.booleans()) else name
     typed = typed.replace("-", "_") if data.draw(st.booleans()) else typed.replace("_", "-", 1)

@@ -13,7 +13,12 @@ from inon.trials import Trial, TrialDataset, TrialsError, pool
 
 def assert_same_trial(a: Trial, b: Trial) -> None:
     assert (a.key, a.intrinsics, a.label_in, a.label_on, a.source) == (
-        b.key, b.intrinsics, b.label_in, b.label_on, b.source)
+        b.key,
+        b.intrinsics,
+        b.label_in,
+        b.label_on,
+        b.source,
+    )
     for name in ("pre_rgb", "post_rgb", "pre_depth", "post_depth"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
 
@@ -35,9 +40,17 @@ def test_round_trip_full_dataset_with_lazy_reads(tmp_path: Path) -> None:
         ("077_rubiks_cube", "065-a_cups"): [other.key],
     }
     row = next(r for r in reopened.index if r["key"] == trials[2].key)
-    assert row == {"key": trials[2].key, "grasped": "065-a_cups", "target": "063-f_marbles",
-                   "trial": 2, "label_in": None, "label_on": 0, "source": "sim:seed=0",
-                   "height": 480, "width": 640}
+    assert row == {
+        "key": trials[2].key,
+        "grasped": "065-a_cups",
+        "target": "063-f_marbles",
+        "trial": 2,
+        "label_in": None,
+        "label_on": 0,
+        "source": "sim:seed=0",
+        "height": 480,
+        "width": 640,
+    }
     index = json.loads((tmp_path / "ds" / "index.json").read_text())
     assert (index["format"], index["version"], index["resolution"]) == ("inon-trials", 1, "full")
     assert_same_trial(reopened.get(other.key, pooled=True), pool(other))
@@ -59,8 +72,9 @@ def test_duplicate_keys_add_nothing_unless_overwrite(tmp_path: Path) -> None:
     dataset.add(make_trial(trial=0, height=20, width=20))
     before = (tmp_path / "ds" / "index.json").read_bytes()
     with pytest.raises(TrialsError, match="already in the dataset"):
-        dataset.add_many([make_trial(trial=1, height=20, width=20),
-                          make_trial(trial=0, height=20, width=20)])
+        dataset.add_many(
+            [make_trial(trial=1, height=20, width=20), make_trial(trial=0, height=20, width=20)]
+        )
     with pytest.raises(TrialsError, match="given twice"):
         dataset.add_many([make_trial(trial=5, height=20, width=20)] * 2)
     assert (tmp_path / "ds" / "index.json").read_bytes() == before
@@ -130,8 +144,10 @@ def _add_from_process(path: str, first_trial: int) -> None:
 def test_writers_in_several_processes_merge_their_trials(tmp_path: Path) -> None:
     TrialDataset.create(tmp_path / "ds")
     context = multiprocessing.get_context("spawn")
-    workers = [context.Process(target=_add_from_process, args=(str(tmp_path / "ds"), start))
-               for start in (0, 5, 10)]
+    workers = [
+        context.Process(target=_add_from_process, args=(str(tmp_path / "ds"), start))
+        for start in (0, 5, 10)
+    ]
     for worker in workers:
         worker.start()
     for worker in workers:

@@ -73,8 +73,9 @@ def test_pool_refuses_sizes_not_divisible_by_the_factor() -> None:
     invalid_fraction=st.floats(0.0, 1.0),
     factor=st.sampled_from([1, 2, 5]),
 )
-def test_pooled_depth_equals_nanmean_of_each_block(seed: int, invalid_fraction: float,
-                                                   factor: int) -> None:
+def test_pooled_depth_equals_nanmean_of_each_block(
+    seed: int, invalid_fraction: float, factor: int
+) -> None:
     rng = np.random.default_rng(seed)
     depth = rng.uniform(0.2, 3.0, size=(10, 10)).astype(np.float32)
     depth[rng.random((10, 10)) < invalid_fraction] = np.nan

@@ -12,11 +12,13 @@ from inon.trials import TrialDataset
 
 def test_info_summarises_pairs_labels_sizes_and_sources(tmp_path: Path) -> None:
     dataset = TrialDataset.create(tmp_path / "ds")
-    dataset.add_many([
-        make_trial(trial=0, height=8, width=8, label_in=1, source="rosbag:/b/x#y#0.bag"),
-        make_trial(trial=1, height=8, width=8, label_in=0, source="rosbag:/b/x#y#1.bag"),
-        make_trial(target="077_rubiks_cube", height=8, width=8, label_in=None),
-    ])
+    dataset.add_many(
+        [
+            make_trial(trial=0, height=8, width=8, label_in=1, source="rosbag:/b/x#y#0.bag"),
+            make_trial(trial=1, height=8, width=8, label_in=0, source="rosbag:/b/x#y#1.bag"),
+            make_trial(target="077_rubiks_cube", height=8, width=8, label_in=None),
+        ]
+    )
     runner = CliRunner()
     result = runner.invoke(app, ["trials", "info", str(tmp_path / "ds")])
     assert result.exit_code == 0, result.output

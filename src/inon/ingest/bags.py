@@ -34,8 +34,9 @@ _IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 _CAMERA_INFO_TYPE = "sensor_msgs/msg/CameraInfo"
 _NS_PER_S = 1_000_000_000
 
-ScanPair = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
-                 tuple[float, float, float, float] | None]
+ScanPair = tuple[
+    np.ndarray, np.ndarray, np.ndarray, np.ndarray, tuple[float, float, float, float] | None
+]
 
 
 @dataclass(frozen=True)
@@ -108,16 +109,20 @@ def readable_path(path: Path) -> Iterator[Path]:
         storage_files = sorted(path.glob("*.db3"))
         metadata = (path / "metadata.yaml").read_text(encoding="utf-8", errors="replace")
         if storage_files and _COMPRESSION.search(metadata):
-            raise IngestError("a compressed sqlite3 bag under a path holding '#', '?' or '%' "
-                              "cannot be read by rosbags; rename it")
+            raise IngestError(
+                "a compressed sqlite3 bag under a path holding '#', '?' or '%' "
+                "cannot be read by rosbags; rename it"
+            )
     else:
         storage_files = [path] if path.suffix == ".db3" else []
     if not storage_files:
         yield path
         return
     if len(storage_files) > 1:
-        raise IngestError("a sqlite3 bag split in several files under a path holding '#', "
-                          "'?' or '%' cannot be read by rosbags; rename it")
+        raise IngestError(
+            "a sqlite3 bag split in several files under a path holding '#', "
+            "'?' or '%' cannot be read by rosbags; rename it"
+        )
     with tempfile.TemporaryDirectory(prefix="inon-bag-") as folder:
         link = Path(folder) / "bag.db3"
         link.symlink_to(storage_files[0].resolve())
@@ -158,8 +163,10 @@ def _typestore_of(connection: Any) -> Any:
         else:
             types.update(get_types_from_idl(msgdef.data))
     else:
-        raise IngestError(f"topic {connection.topic!r}: its {connection.msgtype} is not the "
-                          "standard one and the bag carries no definition of it")
+        raise IngestError(
+            f"topic {connection.topic!r}: its {connection.msgtype} is not the "
+            "standard one and the bag carries no definition of it"
+        )
     store = get_typestore(Stores.EMPTY)
     store.register(types)
     return store
@@ -214,8 +221,9 @@ class _Bag:
             raise IngestError(f"bag has no topic {topic!r}; it has: {available or 'no topics'}")
         wrong = [c.msgtype for c in connections if c.msgtype not in wanted_types]
         if wrong:
-            raise IngestError(f"topic {topic!r} holds {wrong[0]}, expected one of "
-                              f"{', '.join(wanted_types)}")
+            raise IngestError(
+                f"topic {topic!r} holds {wrong[0]}, expected one of {', '.join(wanted_types)}"
+            )
         if sum(c.msgcount for c in connections) == 0:
             raise IngestError(f"topic {topic!r} has no messages")
         return connections
@@ -253,13 +261,15 @@ class _Bag:
         target = start_time + round(seconds_from_start * _NS_PER_S)
         if not start_time <= target <= end_time:
             length = (end_time - start_time) / _NS_PER_S
-            raise IngestError(f"time {seconds_from_start:g} s is outside the bag "
-                              f"(0 to {length:.3f} s)")
+            raise IngestError(
+                f"time {seconds_from_start:g} s is outside the bag (0 to {length:.3f} s)"
+            )
         window = self._initial_window(connections)
         while True:
             best: tuple[Any, int, bytes] | None = None
-            for message in self.reader.messages(connections, start=target - window,
-                                                stop=target + window + 1):
+            for message in self.reader.messages(
+                connections, start=target - window, stop=target + window + 1
+            ):
                 if best is None or abs(message[1] - target) < abs(best[1] - target):
                     best = message
             if best is not None:
@@ -304,31 +314,48 @@ def read_scan_pair(
         raise IngestError(f"unreadable bag ({type(error).__name__}: {error})", path) from error
 
 
-def _read_scan_pair(path: Path, color_topic: str, depth_topic: str, info_topic: str | None,
-                    pre_time: float | None, post_time: float | None) -> ScanPair:
+def _read_scan_pair(
+    path: Path,
+    color_topic: str,
+    depth_topic: str,
+    info_topic: str | None,
+    pre_time: float | None,
+    post_time: float | None,
+) -> ScanPair:
     with readable_path(path) as readable, _Bag(readable) as bag:
         colour_connections = bag.connections(color_topic, _IMAGE_TYPES)
         depth_connections = bag.connections(depth_topic, _IMAGE_TYPES)
         frames: dict[str, Frame] = {}
-        for name, connections, topic in (("colour", colour_connections, color_topic),
-                                         ("depth", depth_connections, depth_topic)):
+        for name, connections, topic in (
+            ("colour", colour_connections, color_topic),
+            ("depth", depth_connections, depth_topic),
+        ):
             count = sum(c.msgcount for c in connections)
             if count < 2:
-                raise IngestError(f"topic {topic!r} holds a single frame; the pre and post "
-                                  "scans need two")
+                raise IngestError(
+                    f"topic {topic!r} holds a single frame; the pre and post scans need two"
+                )
             pre = _pick(bag, connections, pre_time, last=False)
             post = _pick(bag, connections, post_time, last=True)
             if pre.timestamp == post.timestamp:
-                raise IngestError(f"topic {topic!r}: the pre and post scans are the same frame "
-                                  f"(at {(pre.timestamp - bag.reader.start_time) / _NS_PER_S:g} s)")
+                raise IngestError(
+                    f"topic {topic!r}: the pre and post scans are the same frame "
+                    f"(at {(pre.timestamp - bag.reader.start_time) / _NS_PER_S:g} s)"
+                )
             frames[f"pre_{name}"], frames[f"post_{name}"] = pre, post
         pre_rgb = decode_colour(frames["pre_colour"].message, frames["pre_colour"].msgtype)
         post_rgb = decode_colour(frames["post_colour"].message, frames["post_colour"].msgtype)
         pre_depth = decode_depth(frames["pre_depth"].message, frames["pre_depth"].msgtype)
         post_depth = decode_depth(frames["post_depth"].message, frames["post_depth"].msgtype)
-        sizes = {name: array.shape[:2] for name, array in (
-            ("pre colour", pre_rgb), ("post colour", post_rgb), ("pre depth", pre_depth),
-            ("post depth", post_depth))}
+        sizes = {
+            name: array.shape[:2]
+            for name, array in (
+                ("pre colour", pre_rgb),
+                ("post colour", post_rgb),
+                ("pre depth", pre_depth),
+                ("post depth", post_depth),
+            )
+        }
         if len(set(sizes.values())) > 1:
             listed = ", ".join(f"{name} {w}x{h}" for name, (h, w) in sizes.items())
             raise IngestError(f"frames differ in size ({listed}); all four must match")
@@ -339,8 +366,9 @@ def _read_scan_pair(path: Path, color_topic: str, depth_topic: str, info_topic: 
     return pre_rgb, post_rgb, pre_depth, post_depth, intrinsics
 
 
-def _read_intrinsics(bag: _Bag, info_topic: str | None, color_topic: str, depth_topic: str,
-                     width: int, height: int) -> tuple[float, float, float, float] | None:
+def _read_intrinsics(
+    bag: _Bag, info_topic: str | None, color_topic: str, depth_topic: str, width: int, height: int
+) -> tuple[float, float, float, float] | None:
     topics = bag.topics()
     if info_topic is not None:
         candidates = [info_topic]

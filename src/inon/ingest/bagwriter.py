@@ -51,16 +51,23 @@ class BagLayout:
 
 
 def _stamp(types: dict[str, Any], timestamp_ns: int, ros1: bool, frame_id: str) -> Any:
-    stamp = types["builtin_interfaces/msg/Time"](sec=timestamp_ns // 1_000_000_000,
-                                                  nanosec=timestamp_ns % 1_000_000_000)
+    stamp = types["builtin_interfaces/msg/Time"](
+        sec=timestamp_ns // 1_000_000_000, nanosec=timestamp_ns % 1_000_000_000
+    )
     header_type = types["std_msgs/msg/Header"]
     if ros1:
         return header_type(seq=0, stamp=stamp, frame_id=frame_id)
     return header_type(stamp=stamp, frame_id=frame_id)
 
 
-def _raw_image(types: dict[str, Any], header: Any, pixels: np.ndarray, encoding: str,
-               padding: int, bigendian: bool) -> Any:
+def _raw_image(
+    types: dict[str, Any],
+    header: Any,
+    pixels: np.ndarray,
+    encoding: str,
+    padding: int,
+    bigendian: bool,
+) -> Any:
     height, width = pixels.shape[:2]
     if pixels.dtype.itemsize > 1:
         pixels = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<"))
@@ -68,19 +75,26 @@ def _raw_image(types: dict[str, Any], header: Any, pixels: np.ndarray, encoding:
     if padding:
         rows = np.concatenate([rows, np.zeros((height, padding), dtype=np.uint8)], axis=1)
     return types["sensor_msgs/msg/Image"](
-        header=header, height=height, width=width, encoding=encoding,
-        is_bigendian=int(bigendian), step=rows.shape[1], data=rows.reshape(-1))
+        header=header,
+        height=height,
+        width=width,
+        encoding=encoding,
+        is_bigendian=int(bigendian),
+        step=rows.shape[1],
+        data=rows.reshape(-1),
+    )
 
 
-def _colour_message(types: dict[str, Any], header: Any, rgb: np.ndarray,
-                    layout: BagLayout) -> Any:
+def _colour_message(types: dict[str, Any], header: Any, rgb: np.ndarray, layout: BagLayout) -> Any:
     encoding = layout.color_encoding
     if encoding in ("jpeg", "png"):
         buffer = io.BytesIO()
         PILImage.fromarray(rgb).save(buffer, format=encoding.upper(), quality=95)
         return types["sensor_msgs/msg/CompressedImage"](
-            header=header, format=f"rgb8; {encoding} compressed rgb8",
-            data=np.frombuffer(buffer.getvalue(), dtype=np.uint8))
+            header=header,
+            format=f"rgb8; {encoding} compressed rgb8",
+            data=np.frombuffer(buffer.getvalue(), dtype=np.uint8),
+        )
     if encoding in ("bgr8", "bgra8"):
         pixels = rgb[:, :, ::-1]
     elif encoding == "mono8":
@@ -90,29 +104,40 @@ def _colour_message(types: dict[str, Any], header: Any, rgb: np.ndarray,
     if encoding in ("rgba8", "bgra8"):
         alpha = np.full(rgb.shape[:2] + (1,), 255, dtype=np.uint8)
         pixels = np.concatenate([pixels, alpha], axis=2)
-    return _raw_image(types, header, np.ascontiguousarray(pixels), encoding,
-                      layout.row_padding, False)
+    return _raw_image(
+        types, header, np.ascontiguousarray(pixels), encoding, layout.row_padding, False
+    )
 
 
-def _depth_message(types: dict[str, Any], header: Any, depth_mm: np.ndarray,
-                   layout: BagLayout) -> Any:
+def _depth_message(
+    types: dict[str, Any], header: Any, depth_mm: np.ndarray, layout: BagLayout
+) -> Any:
     if layout.depth_encoding == "compressedDepth":
         buffer = io.BytesIO()
         PILImage.fromarray(depth_mm.astype(np.uint16)).save(buffer, format="PNG")
         data = struct.pack("<iff", 0, 0.0, 0.0) + buffer.getvalue()
         return types["sensor_msgs/msg/CompressedImage"](
-            header=header, format="16UC1; compressedDepth png",
-            data=np.frombuffer(data, dtype=np.uint8))
+            header=header,
+            format="16UC1; compressedDepth png",
+            data=np.frombuffer(data, dtype=np.uint8),
+        )
     if layout.depth_encoding == "32FC1":
         pixels = (depth_mm.astype(np.float32) / 1000.0)[:, :, None]
     else:
         pixels = depth_mm.astype(np.uint16)[:, :, None]
-    return _raw_image(types, header, pixels, layout.depth_encoding, layout.row_padding,
-                      layout.bigendian)
+    return _raw_image(
+        types, header, pixels, layout.depth_encoding, layout.row_padding, layout.bigendian
+    )
 
 
-def _camera_info(types: dict[str, Any], header: Any, width: int, height: int,
-                 intrinsics: tuple[float, float, float, float], ros1: bool) -> Any:
+def _camera_info(
+    types: dict[str, Any],
+    header: Any,
+    width: int,
+    height: int,
+    intrinsics: tuple[float, float, float, float],
+    ros1: bool,
+) -> Any:
     fx, fy, cx, cy = intrinsics
     matrices = {
         "d": np.zeros(5, dtype=np.float64),
@@ -123,17 +148,26 @@ def _camera_info(types: dict[str, Any], header: Any, width: int, height: int,
     if ros1:
         matrices = {name.upper(): value for name, value in matrices.items()}
     return types["sensor_msgs/msg/CameraInfo"](
-        header=header, height=height, width=width, distortion_model="plumb_bob",
-        binning_x=0, binning_y=0,
-        roi=types["sensor_msgs/msg/RegionOfInterest"](x_offset=0, y_offset=0, height=0,
-                                                      width=0, do_rectify=False),
-        **matrices)
+        header=header,
+        height=height,
+        width=width,
+        distortion_model="plumb_bob",
+        binning_x=0,
+        binning_y=0,
+        roi=types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        ),
+        **matrices,
+    )
 
 
-def write_bag(path: str | Path, frames: Iterable[BagFrame], storage: Storage = "ros1",
-              layout: BagLayout = BagLayout(),
-              intrinsics: tuple[float, float, float, float] | None = (615.0, 615.0, 320.0,
-                                                                        240.0)) -> Path:
+def write_bag(
+    path: str | Path,
+    frames: Iterable[BagFrame],
+    storage: Storage = "ros1",
+    layout: BagLayout = BagLayout(),
+    intrinsics: tuple[float, float, float, float] | None = (615.0, 615.0, 320.0, 240.0),
+) -> Path:
     """Write `frames` (in time order) to a new bag at `path`; returns the path.
 
     ROS 1 writes one .bag file; sqlite3 and mcap write a ROS 2 bag directory. Camera info is
@@ -159,10 +193,16 @@ def write_bag(path: str | Path, frames: Iterable[BagFrame], storage: Storage = "
     ros1 = storage == "ros1"
     typestore = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     types = typestore.types
-    colour_type = ("sensor_msgs/msg/CompressedImage" if layout.color_encoding in ("jpeg", "png")
-                   else "sensor_msgs/msg/Image")
-    depth_type = ("sensor_msgs/msg/CompressedImage" if layout.depth_encoding == "compressedDepth"
-                  else "sensor_msgs/msg/Image")
+    colour_type = (
+        "sensor_msgs/msg/CompressedImage"
+        if layout.color_encoding in ("jpeg", "png")
+        else "sensor_msgs/msg/Image"
+    )
+    depth_type = (
+        "sensor_msgs/msg/CompressedImage"
+        if layout.depth_encoding == "compressedDepth"
+        else "sensor_msgs/msg/Image"
+    )
     if ros1:
         writer: Any = Writer1(path)
         if layout.chunk_bytes is not None:
@@ -173,36 +213,52 @@ def write_bag(path: str | Path, frames: Iterable[BagFrame], storage: Storage = "
         writer = Writer2(path, version=9, storage_plugin=plugin)
         serialize = typestore.serialize_cdr
     with writer:
-        colour_connection = writer.add_connection(layout.color_topic, colour_type,
-                                                  typestore=typestore)
-        depth_connection = (writer.add_connection(layout.depth_topic, depth_type,
-                                                  typestore=typestore)
-                            if layout.write_depth else None)
+        colour_connection = writer.add_connection(
+            layout.color_topic, colour_type, typestore=typestore
+        )
+        depth_connection = (
+            writer.add_connection(layout.depth_topic, depth_type, typestore=typestore)
+            if layout.write_depth
+            else None
+        )
         info_connection = None
         if intrinsics is not None and layout.info_topic is not None:
-            info_connection = writer.add_connection(layout.info_topic,
-                                                    "sensor_msgs/msg/CameraInfo",
-                                                    typestore=typestore)
+            info_connection = writer.add_connection(
+                layout.info_topic, "sensor_msgs/msg/CameraInfo", typestore=typestore
+            )
         for number, frame in enumerate(frames):
             timestamp = frame.timestamp_ns
-            colour = _colour_message(types, _stamp(types, timestamp, ros1, "camera_color"),
-                                     frame.rgb, layout)
+            colour = _colour_message(
+                types, _stamp(types, timestamp, ros1, "camera_color"), frame.rgb, layout
+            )
             writer.write(colour_connection, timestamp, serialize(colour, colour.__msgtype__))
             if depth_connection is not None:
-                depth = _depth_message(types, _stamp(types, timestamp, ros1, "camera_depth"),
-                                       frame.depth_mm, layout)
+                depth = _depth_message(
+                    types, _stamp(types, timestamp, ros1, "camera_depth"), frame.depth_mm, layout
+                )
                 writer.write(depth_connection, timestamp, serialize(depth, depth.__msgtype__))
             if number == 0 and info_connection is not None:
                 height, width = frame.depth_mm.shape
-                info = _camera_info(types, _stamp(types, timestamp, ros1, "camera_depth"),
-                                    width, height, intrinsics, ros1)  # type: ignore[arg-type]
+                info = _camera_info(
+                    types,
+                    _stamp(types, timestamp, ros1, "camera_depth"),
+                    width,
+                    height,
+                    intrinsics,
+                    ros1,
+                )  # type: ignore[arg-type]
                 writer.write(info_connection, timestamp, serialize(info, info.__msgtype__))
     return path
 
 
-def synthetic_frames(count: int, height: int = 480, width: int = 640, seed: int = 0,
-                     start_ns: int = 1_600_000_000_000_000_000,
-                     period_ns: int = 33_333_333) -> Iterable[BagFrame]:
+def synthetic_frames(
+    count: int,
+    height: int = 480,
+    width: int = 640,
+    seed: int = 0,
+    start_ns: int = 1_600_000_000_000_000_000,
+    period_ns: int = 33_333_333,
+) -> Iterable[BagFrame]:
     """`count` frames of a table top whose object moves: a scene that changes between frames.
 
     Depth is a tilted plane 0.6-0.9 m with a box closer to the camera and an invalid (0) strip
@@ -211,15 +267,21 @@ def synthetic_frames(count: int, height: int = 480, width: int = 640, seed: int 
     rng = np.random.default_rng(seed)
     rows, cols = np.mgrid[0:height, 0:width]
     plane_mm = (600 + 300 * rows / max(height - 1, 1)).astype(np.uint16)
-    base_rgb = np.stack([cols * 255 // max(width - 1, 1), rows * 255 // max(height - 1, 1),
-                         np.full_like(rows, 128)], axis=2).astype(np.uint8)
+    base_rgb = np.stack(
+        [
+            cols * 255 // max(width - 1, 1),
+            rows * 255 // max(height - 1, 1),
+            np.full_like(rows, 128),
+        ],
+        axis=2,
+    ).astype(np.uint8)
     box = max(height // 6, 1)
     for number in range(count):
         top = int(rng.integers(0, max(height - box, 1)))
         left = int(rng.integers(0, max(width - box, 1)))
         depth = plane_mm.copy()
-        depth[top:top + box, left:left + box] -= 150
+        depth[top : top + box, left : left + box] -= 150
         depth[:, : max(width // 20, 1)] = 0
         rgb = base_rgb.copy()
-        rgb[top:top + box, left:left + box] = (200, 30, 30)
+        rgb[top : top + box, left : left + box] = (200, 30, 30)
         yield BagFrame(start_ns + number * period_ns, rgb, depth)

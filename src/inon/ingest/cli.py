@@ -15,8 +15,10 @@ from inon.ingest.report import IngestReport
 
 app = typer.Typer(help="Ingest ROS bags or the paper's trial JSON files.", no_args_is_help=True)
 
-_EXIT_NOTE = ("Each bad input is reported with its file and reason and the rest go on; "
-              "the command exits with status 1 if anything was skipped.")
+_EXIT_NOTE = (
+    "Each bad input is reported with its file and reason and the rest go on; "
+    "the command exits with status 1 if anything was skipped."
+)
 
 
 def _object_names(data_root: Path | None) -> tuple[str, ...]:
@@ -26,8 +28,13 @@ def _object_names(data_root: Path | None) -> tuple[str, ...]:
 
 
 def _progress() -> Progress:
-    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                    TimeRemainingColumn(), transient=True)
+    return Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        transient=True,
+    )
 
 
 def _finish(report: IngestReport) -> None:
@@ -44,69 +51,110 @@ def _fail(error: InonError) -> typer.Exit:
     return typer.Exit(code=1)
 
 
-@app.command("bags", help=f"Ingest ROS 1 (.bag) and ROS 2 (sqlite3, mcap) bags into a trial "
-             f"dataset, one trial per bag: pre = first frame, post = last frame of each topic. "
-             f"The pair and trial come from the bag name OBJA#OBJB#TRIAL or from --pairs. "
-             f"Trials already in the dataset are skipped, so a rerun resumes. {_EXIT_NOTE}")
+@app.command(
+    "bags",
+    help=f"Ingest ROS 1 (.bag) and ROS 2 (sqlite3, mcap) bags into a trial "
+    f"dataset, one trial per bag: pre = first frame, post = last frame of each topic. "
+    f"The pair and trial come from the bag name OBJA#OBJB#TRIAL or from --pairs. "
+    f"Trials already in the dataset are skipped, so a rerun resumes. {_EXIT_NOTE}",
+)
 def bags(
-    paths: list[Path] = typer.Argument(..., help="Bag files, ROS 2 bag folders, or folders "
-                                       "holding bags (searched recursively)."),
+    paths: list[Path] = typer.Argument(
+        ..., help="Bag files, ROS 2 bag folders, or folders holding bags (searched recursively)."
+    ),
     out: Path = typer.Option(..., "--out", help="Trial dataset directory (created if missing)."),
-    color_topic: str = typer.Option(DEFAULT_COLOR_TOPIC, help="Colour image topic "
-                                    "(sensor_msgs/Image or CompressedImage)."),
-    depth_topic: str = typer.Option(DEFAULT_DEPTH_TOPIC, help="Depth image topic (16UC1 mm, "
-                                    "32FC1 m, or compressedDepth)."),
-    info_topic: str | None = typer.Option(None, help="camera_info topic for intrinsics "
-                                          "(default: camera_info beside depth, else colour)."),
-    pre_time: float | None = typer.Option(None, help="Take the pre frames nearest this time "
-                                          "(seconds from the bag's start) instead of the first."),
-    post_time: float | None = typer.Option(None, help="Take the post frames nearest this time "
-                                           "(seconds from the bag's start) instead of the last."),
-    pairs: Path | None = typer.Option(None, "--pairs", help="CSV file,grasped,target,trial"
-                                      "[,label_in,label_on] naming each bag's trial."),
-    pooled: bool = typer.Option(False, "--pooled", help="Store 64x48 pooled trials instead of "
-                                "full resolution."),
+    color_topic: str = typer.Option(
+        DEFAULT_COLOR_TOPIC, help="Colour image topic (sensor_msgs/Image or CompressedImage)."
+    ),
+    depth_topic: str = typer.Option(
+        DEFAULT_DEPTH_TOPIC, help="Depth image topic (16UC1 mm, 32FC1 m, or compressedDepth)."
+    ),
+    info_topic: str | None = typer.Option(
+        None,
+        help="camera_info topic for intrinsics (default: camera_info beside depth, else colour).",
+    ),
+    pre_time: float | None = typer.Option(
+        None,
+        help="Take the pre frames nearest this time "
+        "(seconds from the bag's start) instead of the first.",
+    ),
+    post_time: float | None = typer.Option(
+        None,
+        help="Take the post frames nearest this time "
+        "(seconds from the bag's start) instead of the last.",
+    ),
+    pairs: Path | None = typer.Option(
+        None,
+        "--pairs",
+        help="CSV file,grasped,target,trial[,label_in,label_on] naming each bag's trial.",
+    ),
+    pooled: bool = typer.Option(
+        False, "--pooled", help="Store 64x48 pooled trials instead of full resolution."
+    ),
     workers: int = typer.Option(1, "--workers", min=1, help="Bags read in parallel processes."),
-    data_root: Path | None = typer.Option(None, help="Folder holding the paper's data/ and "
-                                          "src/ (default: the installed copy)."),
+    data_root: Path | None = typer.Option(
+        None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
+    ),
 ) -> None:
-    options = BagOptions(color_topic=color_topic, depth_topic=depth_topic, info_topic=info_topic,
-                         pre_time=pre_time, post_time=post_time,
-                         resolution="pooled" if pooled else "full")
+    options = BagOptions(
+        color_topic=color_topic,
+        depth_topic=depth_topic,
+        info_topic=info_topic,
+        pre_time=pre_time,
+        post_time=post_time,
+        resolution="pooled" if pooled else "full",
+    )
     try:
         names = _object_names(data_root)
         with _progress() as progress:
             task = progress.add_task("bags", total=None)
             report = ingest_bags(
-                paths, out, names, options, pairs_csv=pairs, workers=workers,
+                paths,
+                out,
+                names,
+                options,
+                pairs_csv=pairs,
+                workers=workers,
                 on_planned=lambda count: progress.update(task, total=count),
-                on_done=lambda _bag: progress.advance(task))
+                on_done=lambda _bag: progress.advance(task),
+            )
     except InonError as error:
         raise _fail(error) from error
     _finish(report)
 
 
-@app.command("legacy-json", help=f"Ingest the paper's downsampled trial JSON files into a "
-             f"pooled (64x48) trial dataset. Depth maps are taken as the average raw 16UC1 "
-             f"depth in millimetres and multiplied by --depth-scale to get metres; 0 and NaN "
-             f"mean no return. Hand-typed object names are resolved against the catalog. "
-             f"Several files merge; a trial given by two files is kept from the first and "
-             f"reported. {_EXIT_NOTE}")
+@app.command(
+    "legacy-json",
+    help=f"Ingest the paper's downsampled trial JSON files into a "
+    f"pooled (64x48) trial dataset. Depth maps are taken as the average raw 16UC1 "
+    f"depth in millimetres and multiplied by --depth-scale to get metres; 0 and NaN "
+    f"mean no return. Hand-typed object names are resolved against the catalog. "
+    f"Several files merge; a trial given by two files is kept from the first and "
+    f"reported. {_EXIT_NOTE}",
+)
 def legacy_json(
     files: list[Path] = typer.Argument(..., help="Trial JSON files."),
-    out: Path = typer.Option(..., "--out", help="Pooled trial dataset directory (created if "
-                             "missing)."),
-    depth_scale: float = typer.Option(DEFAULT_DEPTH_SCALE, help="Metres per depth map unit "
-                                      "(0.001: millimetres)."),
-    data_root: Path | None = typer.Option(None, help="Folder holding the paper's data/ and "
-                                          "src/ (default: the installed copy)."),
+    out: Path = typer.Option(
+        ..., "--out", help="Pooled trial dataset directory (created if missing)."
+    ),
+    depth_scale: float = typer.Option(
+        DEFAULT_DEPTH_SCALE, help="Metres per depth map unit (0.001: millimetres)."
+    ),
+    data_root: Path | None = typer.Option(
+        None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
+    ),
 ) -> None:
     try:
         names = _object_names(data_root)
         with _progress() as progress:
             task = progress.add_task("files", total=len(files))
-            report = ingest_legacy_json(files, out, names, depth_scale=depth_scale,
-                                        on_file=lambda _path, _count: progress.advance(task))
+            report = ingest_legacy_json(
+                files,
+                out,
+                names,
+                depth_scale=depth_scale,
+                on_file=lambda _path, _count: progress.advance(task),
+            )
     except InonError as error:
         raise _fail(error) from error
     _finish(report)

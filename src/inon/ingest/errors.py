@@ -15,8 +15,13 @@ class IngestError(InonError):
 class NameResolutionError(IngestError):
     """A typed object name matches no catalog name, or several equally well."""
 
-    def __init__(self, typed: str, reason: str, candidates: Sequence[str] = (),
-                 path: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        typed: str,
+        reason: str,
+        candidates: Sequence[str] = (),
+        path: str | Path | None = None,
+    ) -> None:
         self.typed = typed
         self.candidates = tuple(candidates)
         listed = f"; candidates: {', '.join(self.candidates)}" if self.candidates else ""

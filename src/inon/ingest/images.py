@@ -20,11 +20,18 @@ MILLIMETRE = 0.001
 
 # encoding -> (channels, numpy dtype of one channel)
 _COLOUR_ENCODINGS: dict[str, tuple[int, str]] = {
-    "rgb8": (3, "u1"), "bgr8": (3, "u1"), "rgba8": (4, "u1"), "bgra8": (4, "u1"),
-    "mono8": (1, "u1"), "8UC3": (3, "u1"), "8UC1": (1, "u1"),
+    "rgb8": (3, "u1"),
+    "bgr8": (3, "u1"),
+    "rgba8": (4, "u1"),
+    "bgra8": (4, "u1"),
+    "mono8": (1, "u1"),
+    "8UC3": (3, "u1"),
+    "8UC1": (1, "u1"),
 }
 _DEPTH_ENCODINGS: dict[str, tuple[int, str]] = {
-    "16UC1": (1, "u2"), "mono16": (1, "u2"), "32FC1": (1, "f4"),
+    "16UC1": (1, "u2"),
+    "mono16": (1, "u2"),
+    "32FC1": (1, "f4"),
 }
 
 
@@ -33,15 +40,19 @@ def _raw_pixels(message: Any, channels: int, dtype: str) -> np.ndarray:
     height, width, step = int(message.height), int(message.width), int(message.step)
     item = np.dtype(dtype).newbyteorder(">" if message.is_bigendian else "<")
     row_bytes = width * channels * item.itemsize
-    data = np.frombuffer(bytes(message.data) if not isinstance(message.data, np.ndarray)
-                         else message.data, dtype=np.uint8)
+    data = np.frombuffer(
+        bytes(message.data) if not isinstance(message.data, np.ndarray) else message.data,
+        dtype=np.uint8,
+    )
     if height <= 0 or width <= 0:
         raise IngestError(f"image has size {width}x{height}")
     if step < row_bytes:
         raise IngestError(f"image step {step} is less than width x pixel size = {row_bytes}")
     if data.size < step * (height - 1) + row_bytes:
-        raise IngestError(f"image data has {data.size} bytes, {width}x{height} with step {step} "
-                          f"needs {step * (height - 1) + row_bytes}")
+        raise IngestError(
+            f"image data has {data.size} bytes, {width}x{height} with step {step} "
+            f"needs {step * (height - 1) + row_bytes}"
+        )
     if data.size < step * height:  # the last row may come without its padding
         data = np.concatenate([data, np.zeros(step * height - data.size, dtype=np.uint8)])
     rows = data[: step * height].reshape(height, step)[:, :row_bytes]
@@ -55,8 +66,9 @@ def decode_colour(message: Any, msgtype: str) -> np.ndarray:
         return _decode_compressed_colour(message)
     encoding = str(message.encoding)
     if encoding not in _COLOUR_ENCODINGS:
-        raise IngestError(f"unknown colour encoding {encoding!r} (known: "
-                          f"{', '.join(_COLOUR_ENCODINGS)})")
+        raise IngestError(
+            f"unknown colour encoding {encoding!r} (known: {', '.join(_COLOUR_ENCODINGS)})"
+        )
     channels, dtype = _COLOUR_ENCODINGS[encoding]
     pixels = _raw_pixels(message, channels, dtype)
     if channels == 1:
@@ -74,8 +86,9 @@ def _decode_compressed_colour(message: Any) -> np.ndarray:
         with PILImage.open(io.BytesIO(bytes(message.data))) as image:
             return np.asarray(image.convert("RGB"), dtype=np.uint8).copy()
     except (OSError, ValueError, PILImage.DecompressionBombError) as error:
-        raise IngestError(f"cannot decode compressed colour image ({message.format!r}): "
-                          f"{error}") from error
+        raise IngestError(
+            f"cannot decode compressed colour image ({message.format!r}): {error}"
+        ) from error
 
 
 def decode_depth(message: Any, msgtype: str) -> np.ndarray:
@@ -84,12 +97,16 @@ def decode_depth(message: Any, msgtype: str) -> np.ndarray:
         return _decode_compressed_depth(message)
     encoding = str(message.encoding)
     if encoding not in _DEPTH_ENCODINGS:
-        raise IngestError(f"unknown depth encoding {encoding!r} (known: "
-                          f"{', '.join(_DEPTH_ENCODINGS)})")
+        raise IngestError(
+            f"unknown depth encoding {encoding!r} (known: {', '.join(_DEPTH_ENCODINGS)})"
+        )
     channels, dtype = _DEPTH_ENCODINGS[encoding]
     pixels = _raw_pixels(message, channels, dtype)[:, :, 0]
-    metres = pixels.astype(np.float32) * np.float32(MILLIMETRE) if dtype == "u2" else \
-        pixels.astype(np.float32)
+    metres = (
+        pixels.astype(np.float32) * np.float32(MILLIMETRE)
+        if dtype == "u2"
+        else pixels.astype(np.float32)
+    )
     return _invalid_to_nan(metres)
 
 
@@ -105,8 +122,10 @@ def _decode_compressed_depth(message: Any) -> np.ndarray:
     fmt = str(message.format)
     data = bytes(message.data)
     if "compresseddepth" not in fmt.lower():
-        raise IngestError(f"depth topic holds compressed colour (format {fmt!r}); "
-                          "depth must be 16UC1, 32FC1 or compressedDepth")
+        raise IngestError(
+            f"depth topic holds compressed colour (format {fmt!r}); "
+            "depth must be 16UC1, 32FC1 or compressedDepth"
+        )
     if len(data) < 12:
         raise IngestError(f"compressedDepth message has {len(data)} bytes, less than its header")
     _, quant_a, quant_b = struct.unpack("<iff", data[:12])

@@ -60,8 +60,9 @@ def _rgb(entry: dict[str, Any], name: str) -> np.ndarray:
     if low < 0 or high > 255:
         raise IngestError(f"{name} values span {low:g}..{high:g}, outside 0..255")
     if 0 < high <= 1.0:
-        raise IngestError(f"{name} values are all within 0..1: they look normalised, "
-                          "expected 0..255 averages")
+        raise IngestError(
+            f"{name} values are all within 0..1: they look normalised, expected 0..255 averages"
+        )
     return np.rint(channels_first.transpose(1, 2, 0)).astype(np.uint8)
 
 
@@ -76,21 +77,36 @@ def _depth(entry: dict[str, Any], name: str, depth_scale: float) -> np.ndarray:
     if not low <= median <= high:
         raise IngestError(
             f"{name} median depth {median:g} m (raw {median / depth_scale:g}) is implausible "
-            f"with --depth-scale {depth_scale:g}; set the scale that turns the maps into metres")
+            f"with --depth-scale {depth_scale:g}; set the scale that turns the maps into metres"
+        )
     return np.where(valid, metres, np.nan).astype(np.float32)
 
 
-def legacy_trial(entry: object, grasped: str, target: str, trial: int, source: str,
-                 depth_scale: float = DEFAULT_DEPTH_SCALE) -> Trial:
+def legacy_trial(
+    entry: object,
+    grasped: str,
+    target: str,
+    trial: int,
+    source: str,
+    depth_scale: float = DEFAULT_DEPTH_SCALE,
+) -> Trial:
     """One trial from its JSON entry (IngestError naming the problem if it is malformed)."""
     if not isinstance(entry, dict):
         raise IngestError(f"trial entry is a {type(entry).__name__}, expected an object")
     try:
-        return Trial(grasped, target, trial,
-                     pre_rgb=_rgb(entry, "t0_rgbmap"), post_rgb=_rgb(entry, "t1_rgbmap"),
-                     pre_depth=_depth(entry, "t0_depthmap", depth_scale),
-                     post_depth=_depth(entry, "t1_depthmap", depth_scale),
-                     intrinsics=None, label_in=None, label_on=None, source=source)
+        return Trial(
+            grasped,
+            target,
+            trial,
+            pre_rgb=_rgb(entry, "t0_rgbmap"),
+            post_rgb=_rgb(entry, "t1_rgbmap"),
+            pre_depth=_depth(entry, "t0_depthmap", depth_scale),
+            post_depth=_depth(entry, "t1_depthmap", depth_scale),
+            intrinsics=None,
+            label_in=None,
+            label_on=None,
+            source=source,
+        )
     except TrialsError as error:
         raise IngestError(error.reason) from error
 
@@ -102,8 +118,11 @@ def _load_json(path: Path) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise IngestError(f"unreadable JSON: {error}", path) from error
     if not isinstance(document, dict):
-        raise IngestError(f"top level is a {type(document).__name__}, expected an object "
-                          'mapping "(OBJA, OBJB)" to trials', path)
+        raise IngestError(
+            f"top level is a {type(document).__name__}, expected an object "
+            'mapping "(OBJA, OBJB)" to trials',
+            path,
+        )
     return document
 
 
@@ -142,8 +161,14 @@ def ingest_legacy_json(
     return report
 
 
-def _file_trials(document: dict[str, Any], path: Path, names: Sequence[str], depth_scale: float,
-                 first_file_of: dict[str, Path], report: IngestReport) -> list[Trial]:
+def _file_trials(
+    document: dict[str, Any],
+    path: Path,
+    names: Sequence[str],
+    depth_scale: float,
+    first_file_of: dict[str, Path],
+    report: IngestReport,
+) -> list[Trial]:
     source = f"legacy-json:{path.resolve()}"
     trials: list[Trial] = []
     for pair_key, entries in document.items():
@@ -165,8 +190,9 @@ def _file_trials(document: dict[str, Any], path: Path, names: Sequence[str], dep
                     raise IngestError(f"trial number {trial_text!r} is not an integer") from None
                 key = make_key(grasped, target, number)
                 if key in first_file_of:
-                    raise IngestError(f"trial {key} is also in {first_file_of[key]} "
-                                      "(kept from there)")
+                    raise IngestError(
+                        f"trial {key} is also in {first_file_of[key]} (kept from there)"
+                    )
                 trial = legacy_trial(entry, grasped, target, number, source, depth_scale)
             except IngestError as error:
                 report.skipped.append(Skipped(f"{where} trial {trial_text}", error.reason))

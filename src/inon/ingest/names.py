@@ -72,8 +72,9 @@ def split_name(name: str) -> NameParts:
     assert match is not None  # every group is optional: the pattern matches any string
     number_text = match["number"]
     words = tuple(word for word in match["words"].split("_") if word)
-    return NameParts(None if number_text is None else int(number_text), number_text,
-                     match["variant"], words)
+    return NameParts(
+        None if number_text is None else int(number_text), number_text, match["variant"], words
+    )
 
 
 def edit_distance(a: str, b: str) -> int:
@@ -83,8 +84,9 @@ def edit_distance(a: str, b: str) -> int:
     for i, char_a in enumerate(a, start=1):
         current = [i] + [0] * len(b)
         for j, char_b in enumerate(b, start=1):
-            current[j] = min(previous[j] + 1, current[j - 1] + 1,
-                             previous[j - 1] + (char_a != char_b))
+            current[j] = min(
+                previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (char_a != char_b)
+            )
             if i > 1 and j > 1 and char_a == b[j - 2] and a[i - 2] == char_b:
                 current[j] = min(current[j], previous_previous[j - 2] + 1)
         previous_previous, previous = previous, current
@@ -136,8 +138,8 @@ def _apply_word_aliases(words: tuple[str, ...]) -> tuple[str, ...]:
     for typed_words, catalog_words in WORD_ALIASES.items():
         size = len(typed_words)
         for start in range(len(words) - size + 1):
-            if words[start:start + size] == typed_words:
-                words = words[:start] + catalog_words + words[start + size:]
+            if words[start : start + size] == typed_words:
+                words = words[:start] + catalog_words + words[start + size :]
                 break
     return words
 
@@ -163,14 +165,14 @@ def resolve_typed_name(typed: str, names: Sequence[str]) -> str:
     if alias is not None and alias in names:
         return alias
     parts = split_name(typed)
-    parts = NameParts(parts.number, parts.number_text, parts.variant,
-                      _apply_word_aliases(parts.words))
+    parts = NameParts(
+        parts.number, parts.number_text, parts.variant, _apply_word_aliases(parts.words)
+    )
     costs = sorted((match_cost(parts, catalog_parts), name) for name, catalog_parts in parsed)
     best = costs[0][0] if costs else math.inf
     if best > MAX_TOTAL_COST:
         closest = difflib.get_close_matches(key, list(by_canonical), n=5, cutoff=0.4)
-        raise NameResolutionError(typed, "matches no object",
-                                  [by_canonical[c] for c in closest])
+        raise NameResolutionError(typed, "matches no object", [by_canonical[c] for c in closest])
     tied = [name for cost, name in costs if cost == best]
     if len(tied) > 1:
         raise NameResolutionError(typed, "is ambiguous", tied)

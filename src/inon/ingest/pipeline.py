@@ -93,21 +93,27 @@ def read_pairs_csv(path: Path) -> dict[str, PairsEntry]:
         if not any(cell.strip() for cell in row):
             continue
         if len(row) < 4 or len(row) > len(columns):
-            raise IngestError(f"line {line}: expected 4 to {len(columns)} columns "
-                              f"(file,grasped,target,trial[,label_in,label_on]), got {len(row)}",
-                              path)
+            raise IngestError(
+                f"line {line}: expected 4 to {len(columns)} columns "
+                f"(file,grasped,target,trial[,label_in,label_on]), got {len(row)}",
+                path,
+            )
         cells = dict(zip(columns, (cell.strip() for cell in row), strict=False))
         try:
             trial = int(cells["trial"])
         except ValueError:
-            raise IngestError(f"line {line}: trial must be an integer, got {cells['trial']!r}",
-                              path) from None
+            raise IngestError(
+                f"line {line}: trial must be an integer, got {cells['trial']!r}", path
+            ) from None
         if cells["file"] in entries:
             raise IngestError(f"line {line}: file {cells['file']!r} is listed twice", path)
         entries[cells["file"]] = PairsEntry(
-            cells["grasped"], cells["target"], trial,
+            cells["grasped"],
+            cells["target"],
+            trial,
             _parse_label(cells.get("label_in"), "label_in", path, line),
-            _parse_label(cells.get("label_on"), "label_on", path, line))
+            _parse_label(cells.get("label_on"), "label_on", path, line),
+        )
     return entries
 
 
@@ -115,9 +121,11 @@ def _bag_stem(path: Path) -> str:
     return path.name if path.is_dir() else path.stem
 
 
-def plan_bag_jobs(bags: Sequence[Path], names: Sequence[str],
-                  pairs: dict[str, PairsEntry] | None = None,
-                  ) -> tuple[list[BagJob], list[Skipped]]:
+def plan_bag_jobs(
+    bags: Sequence[Path],
+    names: Sequence[str],
+    pairs: dict[str, PairsEntry] | None = None,
+) -> tuple[list[BagJob], list[Skipped]]:
     """One job per bag with its resolved pair and trial; bags that cannot be named are skipped."""
     jobs: list[BagJob] = []
     skipped: list[Skipped] = []
@@ -131,19 +139,27 @@ def plan_bag_jobs(bags: Sequence[Path], names: Sequence[str],
                 match = _BAG_NAME.match(_bag_stem(bag))
                 if match is None:
                     where = "not in the --pairs CSV and its" if pairs is not None else "its"
-                    raise IngestError(f"{where} name is not OBJA#OBJB#TRIAL "
-                                      "(e.g. 065-a_cups#063-f_marbles#3.bag)")
-                entry = PairsEntry(match["grasped"], match["target"], int(match["trial"]),
-                                   None, None)
-            job = BagJob(bag, resolve_typed_name(entry.grasped, names),
-                         resolve_typed_name(entry.target, names), entry.trial,
-                         entry.label_in, entry.label_on)
+                    raise IngestError(
+                        f"{where} name is not OBJA#OBJB#TRIAL (e.g. 065-a_cups#063-f_marbles#3.bag)"
+                    )
+                entry = PairsEntry(
+                    match["grasped"], match["target"], int(match["trial"]), None, None
+                )
+            job = BagJob(
+                bag,
+                resolve_typed_name(entry.grasped, names),
+                resolve_typed_name(entry.target, names),
+                entry.trial,
+                entry.label_in,
+                entry.label_on,
+            )
         except IngestError as error:
             skipped.append(Skipped(str(bag), error.reason))
             continue
         if job.key in claimed:
-            skipped.append(Skipped(str(bag),
-                                   f"trial {job.key} is also given by {claimed[job.key]}"))
+            skipped.append(
+                Skipped(str(bag), f"trial {job.key} is also given by {claimed[job.key]}")
+            )
             continue
         claimed[job.key] = bag
         jobs.append(job)
@@ -153,12 +169,27 @@ def plan_bag_jobs(bags: Sequence[Path], names: Sequence[str],
 def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str, Any]:
     """Read one bag and write its trial's file (not the index); returns the index row."""
     pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(
-        job.path, color_topic=options.color_topic, depth_topic=options.depth_topic,
-        info_topic=options.info_topic, pre_time=options.pre_time, post_time=options.post_time)
+        job.path,
+        color_topic=options.color_topic,
+        depth_topic=options.depth_topic,
+        info_topic=options.info_topic,
+        pre_time=options.pre_time,
+        post_time=options.post_time,
+    )
     try:
-        trial = Trial(job.grasped, job.target, job.trial, pre_rgb, post_rgb, pre_depth,
-                      post_depth, intrinsics, job.label_in, job.label_on,
-                      f"rosbag:{job.path.resolve()}")
+        trial = Trial(
+            job.grasped,
+            job.target,
+            job.trial,
+            pre_rgb,
+            post_rgb,
+            pre_depth,
+            post_depth,
+            intrinsics,
+            job.label_in,
+            job.label_on,
+            f"rosbag:{job.path.resolve()}",
+        )
         if options.resolution == "pooled":
             trial = pool(trial)
     except TrialsError as error:
@@ -167,8 +198,11 @@ def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str,
     return TrialDataset(Path(dataset_path), options.resolution, []).store(trial)
 
 
-def _ingest_bag_safely(job: BagJob, options: BagOptions, dataset_path: str,
-                       ) -> tuple[dict[str, Any] | None, str | None]:
+def _ingest_bag_safely(
+    job: BagJob,
+    options: BagOptions,
+    dataset_path: str,
+) -> tuple[dict[str, Any] | None, str | None]:
     """Worker entry: (row, None) on success, (None, reason) for a bag that cannot be ingested."""
     try:
         return ingest_bag(job, options, dataset_path), None
@@ -239,8 +273,13 @@ def ingest_bags(
     return report
 
 
-def _run_in_processes(jobs: list[BagJob], options: BagOptions, dataset_path: str, workers: int,
-                      finish: Callable[[BagJob, dict[str, Any] | None, str | None], None]) -> None:
+def _run_in_processes(
+    jobs: list[BagJob],
+    options: BagOptions,
+    dataset_path: str,
+    workers: int,
+    finish: Callable[[BagJob, dict[str, Any] | None, str | None], None],
+) -> None:
     # spawn, not fork: the parent runs a progress-bar thread, and forking threads can deadlock.
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as executor:

@@ -29,7 +29,9 @@ class IngestReport:
         return not self.skipped
 
     def summary_lines(self) -> list[str]:
-        lines = [f"{self.dataset}: {len(self.added)} trial(s) added, "
-                 f"{len(self.already_present)} already present, {len(self.skipped)} skipped"]
+        lines = [
+            f"{self.dataset}: {len(self.added)} trial(s) added, "
+            f"{len(self.already_present)} already present, {len(self.skipped)} skipped"
+        ]
         lines += [f"  skipped {item.line()}" for item in self.skipped]
         return lines

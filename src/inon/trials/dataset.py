@@ -29,8 +29,17 @@ RESOLUTIONS: tuple[str, ...] = ("full", "pooled")
 INDEX_NAME = "index.json"
 TRIALS_DIR = "trials"
 _ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
-_ROW_FIELDS = ("key", "grasped", "target", "trial", "label_in", "label_on", "source",
-               "height", "width")
+_ROW_FIELDS = (
+    "key",
+    "grasped",
+    "target",
+    "trial",
+    "label_in",
+    "label_on",
+    "source",
+    "height",
+    "width",
+)
 
 
 def trial_row(trial: Trial) -> dict[str, Any]:
@@ -73,15 +82,17 @@ def _read_index(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
     _check_version(document.get("version"), index_path)
     resolution = document.get("resolution")
     if resolution not in RESOLUTIONS:
-        raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}",
-                          index_path)
+        raise TrialsError(
+            f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", index_path
+        )
     rows = document.get("trials")
     if not isinstance(rows, list):
         raise TrialsError('"trials" must be a list of rows', index_path)
     for number, row in enumerate(rows):
         if not isinstance(row, dict) or any(field not in row for field in _ROW_FIELDS):
-            raise TrialsError(f"trial row {number} lacks one of the fields {_ROW_FIELDS}",
-                              index_path)
+            raise TrialsError(
+                f"trial row {number} lacks one of the fields {_ROW_FIELDS}", index_path
+            )
     return resolution, rows
 
 
@@ -96,8 +107,9 @@ class TrialDataset:
     # ----- opening -------------------------------------------------------------------------
 
     @classmethod
-    def create(cls, path: str | Path, resolution: Resolution = "full",
-               exist_ok: bool = False) -> TrialDataset:
+    def create(
+        cls, path: str | Path, resolution: Resolution = "full", exist_ok: bool = False
+    ) -> TrialDataset:
         """Create an empty dataset at `path`; with exist_ok, open it if it already exists.
 
         A "pooled" dataset holds only 64x48 (WxH) trials; a "full" one holds the camera's frames
@@ -105,16 +117,16 @@ class TrialDataset:
         """
         path = Path(path)
         if resolution not in RESOLUTIONS:
-            raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}",
-                              path)
+            raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", path)
         if (path / INDEX_NAME).exists():
             if not exist_ok:
                 raise TrialsError("a trial dataset already exists here", path)
             dataset = cls.open(path)
             if dataset.resolution != resolution:
                 raise TrialsError(
-                    f"existing dataset has resolution {dataset.resolution!r}, "
-                    f"not {resolution!r}", path)
+                    f"existing dataset has resolution {dataset.resolution!r}, not {resolution!r}",
+                    path,
+                )
             return dataset
         if path.exists() and not path.is_dir():
             raise TrialsError("exists and is not a directory", path)
@@ -159,8 +171,10 @@ class TrialDataset:
         grouped: dict[tuple[str, str], list[dict[str, Any]]] = {}
         for row in self._rows.values():
             grouped.setdefault((row["grasped"], row["target"]), []).append(row)
-        return {pair: [row["key"] for row in sorted(rows, key=lambda r: r["trial"])]
-                for pair, rows in grouped.items()}
+        return {
+            pair: [row["key"] for row in sorted(rows, key=lambda r: r["trial"])]
+            for pair, rows in grouped.items()
+        }
 
     def trial_path(self, key: str) -> Path:
         return self.path / TRIALS_DIR / f"{key}.npz"
@@ -178,8 +192,9 @@ class TrialDataset:
         return trial
 
     def __repr__(self) -> str:
-        return (f"TrialDataset({str(self.path)!r}, resolution={self.resolution!r}, "
-                f"trials={len(self)})")
+        return (
+            f"TrialDataset({str(self.path)!r}, resolution={self.resolution!r}, trials={len(self)})"
+        )
 
     def _read_trial(self, key: str) -> Trial:
         file = self.trial_path(key)
@@ -199,9 +214,13 @@ class TrialDataset:
         _check_version(meta.get("version"), file)
         try:
             trial = Trial(
-                grasped=meta["grasped"], target=meta["target"], trial=meta["trial"],
+                grasped=meta["grasped"],
+                target=meta["target"],
+                trial=meta["trial"],
                 intrinsics=None if meta["intrinsics"] is None else tuple(meta["intrinsics"]),
-                label_in=meta["label_in"], label_on=meta["label_on"], source=meta["source"],
+                label_in=meta["label_in"],
+                label_on=meta["label_on"],
+                source=meta["source"],
                 **arrays,
             )
         except KeyError as error:
@@ -237,7 +256,9 @@ class TrialDataset:
                 if present:
                     raise TrialsError(
                         f"{len(present)} trial(s) already in the dataset, e.g. {present[0]}"
-                        " (pass overwrite=True to replace)", self.path)
+                        " (pass overwrite=True to replace)",
+                        self.path,
+                    )
             rows = [self.store(trial) for trial in trials]
             self._merge_rows(rows)
         return [row["key"] for row in rows]
@@ -249,15 +270,21 @@ class TrialDataset:
         """
         self._check_addable(trial)
         meta = {
-            "format": FORMAT_NAME, "version": FORMAT_VERSION,
-            "grasped": trial.grasped, "target": trial.target, "trial": trial.trial,
+            "format": FORMAT_NAME,
+            "version": FORMAT_VERSION,
+            "grasped": trial.grasped,
+            "target": trial.target,
+            "trial": trial.trial,
             "intrinsics": None if trial.intrinsics is None else list(trial.intrinsics),
-            "label_in": trial.label_in, "label_on": trial.label_on, "source": trial.source,
+            "label_in": trial.label_in,
+            "label_on": trial.label_on,
+            "source": trial.source,
         }
         meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
         with atomic_open(self.trial_path(trial.key)) as handle:
-            np.savez_compressed(handle, meta=meta_bytes,
-                                **{name: getattr(trial, name) for name in _ARRAYS})
+            np.savez_compressed(
+                handle, meta=meta_bytes, **{name: getattr(trial, name) for name in _ARRAYS}
+            )
         return trial_row(trial)
 
     def register(self, rows: Iterable[dict[str, Any]]) -> None:
@@ -267,8 +294,9 @@ class TrialDataset:
             if any(field not in row for field in _ROW_FIELDS):
                 raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
             if not self.trial_path(row["key"]).is_file():
-                raise TrialsError("no trial file for this row: store() it first",
-                                  self.trial_path(row["key"]))
+                raise TrialsError(
+                    "no trial file for this row: store() it first", self.trial_path(row["key"])
+                )
         with self._locked():
             self._reload_rows()
             self._merge_rows(rows)
@@ -277,11 +305,14 @@ class TrialDataset:
         if not isinstance(trial, Trial):
             raise TrialsError(f"expected a Trial, got {type(trial).__name__}", self.path)
         if self.resolution == "pooled" and (trial.height, trial.width) != (
-                POOLED_HEIGHT, POOLED_WIDTH):
+            POOLED_HEIGHT,
+            POOLED_WIDTH,
+        ):
             raise TrialsError(
                 f"trial {trial.key} is {trial.width}x{trial.height} (WxH); this pooled dataset "
                 f"holds {POOLED_WIDTH}x{POOLED_HEIGHT} trials only (use inon.trials.pool)",
-                self.path)
+                self.path,
+            )
 
     def _reload_rows(self) -> None:
         _, rows = _read_index(self.path / INDEX_NAME)
@@ -295,10 +326,16 @@ class TrialDataset:
     def _write_index(self) -> None:
         ordered = sorted(self._rows.values(), key=lambda r: (r["grasped"], r["target"], r["trial"]))
         self._rows = {row["key"]: row for row in ordered}
-        write_json(self.path / INDEX_NAME, {
-            "format": FORMAT_NAME, "version": FORMAT_VERSION, "resolution": self.resolution,
-            "trials": ordered,
-        }, indent=1)
+        write_json(
+            self.path / INDEX_NAME,
+            {
+                "format": FORMAT_NAME,
+                "version": FORMAT_VERSION,
+                "resolution": self.resolution,
+                "trials": ordered,
+            },
+            indent=1,
+        )
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:
@@ -312,5 +349,12 @@ class TrialDataset:
                 fcntl.flock(lock_file.fileno(), fcntl.LOCK_UN)
 
 
-__all__ = ["FORMAT_NAME", "FORMAT_VERSION", "RESOLUTIONS", "Resolution", "TrialDataset",
-           "make_key", "trial_row"]
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "RESOLUTIONS",
+    "Resolution",
+    "TrialDataset",
+    "make_key",
+    "trial_row",
+]

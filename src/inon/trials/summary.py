@@ -29,8 +29,10 @@ class DatasetSummary:
         def counts(mapping: dict[str, int] | dict[int, int]) -> str:
             return ", ".join(f"{name}: {count}" for name, count in mapping.items()) or "none"
 
-        per_pair = ", ".join(f"{pairs} pair(s) with {n}" for n, pairs in
-                             self.trials_per_pair.items()) or "none"
+        per_pair = (
+            ", ".join(f"{pairs} pair(s) with {n}" for n, pairs in self.trials_per_pair.items())
+            or "none"
+        )
         return [
             f"dataset     {self.path}",
             f"resolution  {self.resolution}",
@@ -60,7 +62,6 @@ def summarize(dataset: TrialDataset) -> DatasetSummary:
         trials_per_pair=dict(sorted(per_pair.items())),
         label_in=_label_counts([row["label_in"] for row in rows]),
         label_on=_label_counts([row["label_on"] for row in rows]),
-        frame_sizes=dict(Counter(f"{row['width']}x{row['height']}" for row in rows)
-                         .most_common()),
+        frame_sizes=dict(Counter(f"{row['width']}x{row['height']}" for row in rows).most_common()),
         sources=dict(Counter(source_kind(row["source"]) for row in rows).most_common()),
     )

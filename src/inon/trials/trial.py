@@ -120,8 +120,11 @@ class Trial:
         pre_depth = _readonly_depth("pre_depth", self.pre_depth)
         post_depth = _readonly_depth("post_depth", self.post_depth)
         size = pre_rgb.shape[:2]
-        for field, array in (("post_rgb", post_rgb), ("pre_depth", pre_depth),
-                             ("post_depth", post_depth)):
+        for field, array in (
+            ("post_rgb", post_rgb),
+            ("pre_depth", pre_depth),
+            ("post_depth", post_depth),
+        ):
             if array.shape[:2] != size:
                 raise TrialsError(
                     f"{field} is {array.shape[0]}x{array.shape[1]} (HxW) but pre_rgb is "
@@ -196,8 +199,12 @@ def pool(trial: Trial, factor: int = POOL_FACTOR) -> Trial:
     intrinsics = None
     if trial.intrinsics is not None:
         fx, fy, cx, cy = trial.intrinsics
-        intrinsics = (fx / factor, fy / factor, (cx + 0.5) / factor - 0.5,
-                      (cy + 0.5) / factor - 0.5)
+        intrinsics = (
+            fx / factor,
+            fy / factor,
+            (cx + 0.5) / factor - 0.5,
+            (cy + 0.5) / factor - 0.5,
+        )
     return dataclasses.replace(
         trial,
         pre_rgb=_pool_rgb(trial.pre_rgb, factor),
