@@ -15,7 +15,7 @@ from inon.errors import InonError
 P = ParamSpec("P")
 R = TypeVar("R")
 
-err_console = Console(stderr=True)
+err_console = Console(stderr=True, soft_wrap=True)  # an error stays one line
 
 
 def reports_errors(command: Callable[P, R]) -> Callable[P, R]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import typer
 
 from inon.data.cli import app as data_app
+from inon.experiments.cli import app as experiment_app
 from inon.ingest.cli import app as ingest_app
 from inon.sim.cli import app as sim_app
 from inon.trials.cli import app as trials_app
@@ -15,6 +16,7 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 app.add_typer(data_app, name="data", help="Fetch, verify and summarise the paper's public data.")
+app.add_typer(experiment_app, name="experiment", help="Run the paper's experiments.")
 app.add_typer(
     trials_app, name="trials", help="Inspect trial datasets (RGB-D scans of drop trials)."
 )

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from inon.data.pairs import AllPairs, LabelledPair, RobotPair, RobotPairs
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, Row, paper_value
+from inon.experiments.spec import ALLPAIRS_ROWS, Row, paper_value
 from inon.features.objects import ObjectEmbeddings
 from inon.models.baselines import majority_accuracy, random_accuracies
 from inon.models.checkpoint import load_checkpoint, save_checkpoint
@@ -134,51 +134,42 @@ def pretrained_path(directory: Path, relation: str, row: Row) -> Path:
     return directory / f"allpairs-{relation}-{name}.safetensors"
 
 
-def run_allpairs(
+def allpairs_row(
     emb: ObjectEmbeddings,
     all_pairs: AllPairs,
+    relation: str,
+    row: Row,
     config: TrainConfig,
-    *,
     pretrained_dir: Path | None = None,
     metadata: dict[str, Any] | None = None,
-    on_step: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Table A1. With `pretrained_dir`, also saves each row's per-seed object layers."""
-    records: list[dict[str, Any]] = []
+    """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers."""
+    train = pair_examples(all_pairs.get("train", relation), emb, relation, row)
+    evals = {f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
+    runs = run_seeds(
+        _build(emb),
+        train,
+        evals,
+        config.seeds,
+        epochs=config.epochs,
+        batch_size=config.batch_size,
+        lr=config.lr,
+        lr_overrides=config.lr_overrides(relation),
+        keep_state_for="dev",
+    )
+    if pretrained_dir is not None:
+        path = pretrained_path(pretrained_dir, relation, row)
+        save_pretrained(path, runs, row, relation, emb, metadata or {})
+    return summarise("allpairs", row.label, relation, runs)
+
+
+def allpairs_baselines(all_pairs: AllPairs, config: TrainConfig) -> list[dict[str, Any]]:
+    records = []
     for relation in RELATIONS:
-        train_pairs = all_pairs.get("train", relation)
-        for row in ALLPAIRS_ROWS:
-            train = pair_examples(train_pairs, emb, relation, row)
-            evals = {
-                f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS
-            }
-            runs = run_seeds(
-                _build(emb),
-                train,
-                evals,
-                config.seeds,
-                epochs=config.epochs,
-                batch_size=config.batch_size,
-                lr=config.lr,
-                lr_overrides=config.lr_overrides(relation),
-                keep_state_for="dev",
-            )
-            records += summarise("allpairs", row.label, relation, runs)
-            if pretrained_dir is not None:
-                save_pretrained(
-                    pretrained_path(pretrained_dir, relation, row),
-                    runs,
-                    row,
-                    relation,
-                    emb,
-                    metadata or {},
-                )
-            if on_step is not None:
-                on_step(f"allpairs {relation} {row.label}")
         records += baseline_records(
             "allpairs",
             relation,
-            np.array([p.label for p in train_pairs]),
+            np.array([p.label for p in all_pairs.get("train", relation)]),
             {f: np.array([p.label for p in all_pairs.get(f, relation)]) for f in EVAL_FOLDS},
             config.seeds,
         )
@@ -225,54 +216,50 @@ def load_pretrained(path: Path, seed: int, emb: ObjectEmbeddings) -> dict[str, t
     return state
 
 
-def run_robotpairs_no_ego(
+def robot_no_ego_row(
     emb: ObjectEmbeddings,
     robot_pairs: RobotPairs,
+    relation: str,
+    row: Row,
     config: TrainConfig,
-    pretrained_dir: Path,
-    *,
-    on_step: Callable[[str], None] | None = None,
+    pretrained_dir: Path | None = None,
 ) -> list[dict[str, Any]]:
-    """Table A2's six rows without egocentric input, on the robot's labels, plus baselines."""
-    records: list[dict[str, Any]] = []
+    """One Table A2 row without egocentric input, on the robot's labels."""
+    train = pair_examples(robot_pairs.get("train", relation), emb, relation, row)
+    evals = {f: pair_examples(robot_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
+    source = None
+    if row.pretrained:
+        if pretrained_dir is None:
+            raise ValueError(f"row {row.label} needs pretrained All Pairs layers")
+        source = pretrained_path(pretrained_dir, relation, _allpairs_row(row))
+
+    def build(seed: int) -> ObjectDataClassifier:
+        model = _build(emb)(seed)
+        if source is not None:
+            model.encoder.load_state_dict(load_pretrained(source, seed, emb))
+        return model
+
+    runs = run_seeds(
+        build,
+        train,
+        evals,
+        config.seeds,
+        epochs=config.epochs,
+        batch_size=config.batch_size,
+        lr=config.lr,
+        lr_overrides=config.lr_overrides(relation),
+        keep_state_for="dev",
+    )
+    return summarise("robotpairs", row.label, relation, runs)
+
+
+def robot_baselines(robot_pairs: RobotPairs, config: TrainConfig) -> list[dict[str, Any]]:
+    records = []
     for relation in RELATIONS:
-        train_pairs = robot_pairs.get("train", relation)
-        for row in ROBOT_NO_EGO_ROWS:
-            train = pair_examples(train_pairs, emb, relation, row)
-            evals = {
-                f: pair_examples(robot_pairs.get(f, relation), emb, relation, row)
-                for f in EVAL_FOLDS
-            }
-            source = (
-                pretrained_path(pretrained_dir, relation, _allpairs_row(row))
-                if row.pretrained
-                else None
-            )
-
-            def build(seed: int, source: Path | None = source) -> ObjectDataClassifier:
-                model = _build(emb)(seed)
-                if source is not None:
-                    model.encoder.load_state_dict(load_pretrained(source, seed, emb))
-                return model
-
-            runs = run_seeds(
-                build,
-                train,
-                evals,
-                config.seeds,
-                epochs=config.epochs,
-                batch_size=config.batch_size,
-                lr=config.lr,
-                lr_overrides=config.lr_overrides(relation),
-                keep_state_for="dev",
-            )
-            records += summarise("robotpairs", row.label, relation, runs)
-            if on_step is not None:
-                on_step(f"robotpairs {relation} {row.label}")
         records += baseline_records(
             "robotpairs",
             relation,
-            np.array([p.label(relation) for p in train_pairs]),
+            np.array([p.label(relation) for p in robot_pairs.get("train", relation)]),
             {
                 f: np.array([p.label(relation) for p in robot_pairs.get(f, relation)])
                 for f in EVAL_FOLDS

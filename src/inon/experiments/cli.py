@@ -1,0 +1,172 @@
+"""`inon experiment ...`: the paper's tables, written as JSON and markdown."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from inon._cli_util import err_console, progress_bar, reports_errors
+from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.objectdata import TrainConfig
+from inon.experiments.objectdata_jobs import (
+    pretrained_ready,
+    run_allpairs_table,
+    run_robot_no_ego_table,
+)
+from inon.experiments.results import write_results
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+from inon.features.vision import CROPS
+
+app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
+
+Out = Annotated[Path, typer.Option("--out", help="Results directory.")]
+Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
+Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]
+Workers = Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes.")]
+Root = Annotated[Path | None, typer.Option("--root", help="Installed data directory.")]
+Vision = Annotated[
+    str, typer.Option("--vision", help="Vision encoder: efficientnet-lite0 or resnet152.")
+]
+VisionWeights = Annotated[
+    Path | None, typer.Option("--vision-weights", help="ResNet-152 torchvision weights file.")
+]
+Crop = Annotated[str, typer.Option("--crop", help=f"Photo crop: {', '.join(CROPS)}.")]
+Language = Annotated[
+    str, typer.Option("--language", help="Language encoder: glove-6b-50d, glove-file, minilm.")
+]
+GloveFile = Annotated[Path | None, typer.Option("--glove-file", help="GloVe text file.")]
+
+
+def _context(
+    root: Path | None,
+    vision: str,
+    vision_weights: Path | None,
+    crop: str,
+    language: str,
+    glove_file: Path | None,
+) -> ExperimentContext:
+    with progress_bar() as progress:
+        task = progress.add_task("encoding objects", total=90)
+        return prepare(
+            root,
+            vision=vision,
+            vision_weights=vision_weights,
+            crop=crop,
+            language=language,
+            glove_file=glove_file,
+            on_object=lambda _: progress.advance(task),
+        )
+
+
+def _ensure_pretrained(
+    ctx: ExperimentContext, config: TrainConfig, out: Path, workers: int
+) -> list[dict] | None:
+    """All Pairs runs (Table A1) when the saved pretraining is missing or stale, else None."""
+    pretrained_dir = out / "pretrained"
+    if pretrained_ready(ctx, config, pretrained_dir):
+        err_console.print(f"using All Pairs pretraining in {pretrained_dir}")
+        return None
+    with progress_bar() as progress:
+        task = progress.add_task("All Pairs (pretraining)", total=2 * len(ALLPAIRS_ROWS))
+        return run_allpairs_table(
+            ctx, config, pretrained_dir, workers, on_done=lambda _: progress.advance(task)
+        )
+
+
+@app.command("allpairs")
+@reports_errors
+def allpairs_command(
+    out: Out = Path("results"),
+    seeds: Seeds = 10,
+    epochs: Epochs = 30,
+    workers: Workers = 2,
+    root: Root = None,
+    vision: Vision = "efficientnet-lite0",
+    vision_weights: VisionWeights = None,
+    crop: Crop = "object",
+    language: Language = "glove-6b-50d",
+    glove_file: GloveFile = None,
+) -> None:
+    """Table A1: object data alone (language, vision, both; MC and random) on All Pairs, dev
+    and test, under the paper's protocol and the honest one. Saves the object layers as All
+    Pairs pretraining for the "pre" models (OUT/pretrained/)."""
+    ctx = _context(root, vision, vision_weights, crop, language, glove_file)
+    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    start = time.perf_counter()
+    with progress_bar() as progress:
+        task = progress.add_task("All Pairs", total=2 * len(ALLPAIRS_ROWS))
+        records = run_allpairs_table(
+            ctx, config, out / "pretrained", workers, on_done=lambda _: progress.advance(task)
+        )
+    meta = ctx.metadata() | {
+        "train_config": config.as_dict(),
+        "seconds": time.perf_counter() - start,
+    }
+    json_path, md_path = write_results(
+        out, "allpairs", records, meta, "Table A1 — object data on All Pairs"
+    )
+    print(md_path.read_text())
+    err_console.print(f"wrote {json_path} and {md_path}")
+
+
+@app.command("robotpairs")
+@reports_errors
+def robotpairs_command(
+    no_ego: Annotated[
+        bool, typer.Option("--no-ego", help="Only the rows without egocentric input.")
+    ] = False,
+    trials: Annotated[
+        Path | None, typer.Option("--trials", help="Trial dataset (simulated or ingested).")
+    ] = None,
+    out: Out = Path("results"),
+    seeds: Seeds = 10,
+    epochs: Epochs = 30,
+    workers: Workers = 2,
+    root: Root = None,
+    vision: Vision = "efficientnet-lite0",
+    vision_weights: VisionWeights = None,
+    crop: Crop = "object",
+    language: Language = "glove-6b-50d",
+    glove_file: GloveFile = None,
+) -> None:
+    """Robot Pairs on the robot's labels. --no-ego: Table A2's six rows without egocentric
+    input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table I
+    and all twelve rows of Table A2 from the dataset's RGB-D trials."""
+    if no_ego == (trials is not None):
+        err_console.print("error: give exactly one of --no-ego or --trials DATASET")
+        raise typer.Exit(code=2)
+    ctx = _context(root, vision, vision_weights, crop, language, glove_file)
+    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    start = time.perf_counter()
+    allpairs = _ensure_pretrained(ctx, config, out, workers)
+    if allpairs is not None:
+        meta = ctx.metadata() | {"train_config": config.as_dict()}
+        write_results(out, "allpairs", allpairs, meta, "Table A1 — object data on All Pairs")
+    if trials is None:
+        with progress_bar() as progress:
+            task = progress.add_task("Robot Pairs, no ego", total=2 * len(ROBOT_NO_EGO_ROWS))
+            records = run_robot_no_ego_table(
+                ctx,
+                config,
+                out / "pretrained",
+                workers,
+                on_done=lambda _: progress.advance(task),
+            )
+        meta = ctx.metadata() | {
+            "train_config": config.as_dict(),
+            "seconds": time.perf_counter() - start,
+        }
+        json_path, md_path = write_results(
+            out,
+            "robotpairs_no_ego",
+            records,
+            meta,
+            "Table A2 (no egocentric input) — Robot Pairs, robot labels",
+        )
+        print(md_path.read_text())
+        err_console.print(f"wrote {json_path} and {md_path}")
+        return
+    raise typer.Exit(code=3)  # the egocentric tables are wired in below
