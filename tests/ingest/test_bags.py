@@ -39,32 +39,68 @@ def test_frames_nearest_given_times(tmp_path: Path, storage: str) -> None:
         read_scan_pair(bag, pre_time=0.2, post_time=0.21)
 
 
-def test_only_the_needed_messages_are_read_from_a_long_bag(
+def test_ros1_reads_only_the_chunks_holding_the_needed_messages(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from rosbags.highlevel import AnyReader
+    from inon.ingest.ros1index import Ros1Bag
 
-    bag = make_bag(tmp_path, frame_list=frames(200, seed=5, height=8, width=8))
+    # A small chunk threshold: every message gets a chunk of its own (200 frames, 400 chunks).
+    frame_list = frames(200, seed=5, height=8, width=8)
+    bag = make_bag(tmp_path, frame_list=frame_list, layout=BagLayout(chunk_bytes=64))
+    indexed: list[int] = []
+    decompressed: list[int] = []
+    original_entries, original_read = Ros1Bag._entries, Ros1Bag.read
+
+    def counting_entries(self: Ros1Bag, chunk):  # noqa: ANN001, ANN202
+        indexed.append(chunk.position)
+        return original_entries(self, chunk)
+
+    def counting_read(self: Ros1Bag, entry):  # noqa: ANN001, ANN202
+        decompressed.append(entry.chunk_position)
+        return original_read(self, entry)
+
+    monkeypatch.setattr(Ros1Bag, "_entries", counting_entries)
+    monkeypatch.setattr(Ros1Bag, "read", counting_read)
+    pre_rgb, post_rgb, *_ = read_scan_pair(bag)
+    np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[-1].rgb)
+    with Ros1Bag.open(bag) as opened:
+        assert len(opened.chunks) >= 400
+    # First and last of two topics and the camera info: a handful of the 400 chunks.
+    assert len(set(indexed)) <= 8 and len(decompressed) == 5, (indexed, decompressed)
+    pre_rgb, post_rgb, *_ = read_scan_pair(bag, pre_time=5.0, post_time=12.34)
+    np.testing.assert_array_equal(pre_rgb, frame_list[50].rgb)
+    np.testing.assert_array_equal(post_rgb, frame_list[123].rgb)
+
+
+@pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
+def test_ros2_reads_only_messages_near_the_ends(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, storage: str
+) -> None:
+    from rosbags.rosbag2 import Reader
+
+    bag = make_bag(tmp_path, storage=storage, frame_list=frames(200, seed=5, height=8, width=8))
     yielded = 0
-    original = AnyReader.messages
+    original = Reader.messages
 
-    def counting(self: AnyReader, *args: object, **kwargs: object):  # noqa: ANN202
+    def counting(self: Reader, *args: object, **kwargs: object):  # noqa: ANN202
         nonlocal yielded
         for message in original(self, *args, **kwargs):  # type: ignore[arg-type]
             yielded += 1
             yield message
 
-    monkeypatch.setattr(AnyReader, "messages", counting)
+    monkeypatch.setattr(Reader, "messages", counting)
     read_scan_pair(bag)
-    # First and last of two topics plus camera info, with a little slack for the end window.
-    assert yielded <= 10, yielded
+    # First and last of two topics plus camera info, with a little slack for the end window,
+    # out of 401 messages.
+    assert 5 <= yielded <= 10, yielded
 
 
 @pytest.mark.parametrize(
     "layout",
     [
-        BagLayout(color_encoding="bgr8", depth_encoding="32FC1"),
-        BagLayout(color_encoding="rgba8", row_padding=4, bigendian=True),
+        BagLayout(color_encoding="bgr8", depth_encoding="32FC1", ros1_compression="bz2"),
+        BagLayout(color_encoding="rgba8", row_padding=4, bigendian=True, ros1_compression="lz4"),
         BagLayout(color_encoding="bgra8", depth_encoding="compressedDepth"),
         BagLayout(
             color_encoding="png",
@@ -72,7 +108,7 @@ def test_only_the_needed_messages_are_read_from_a_long_bag(
             depth_topic="/camera/depth/image_rect_raw/compressedDepth",
         ),
     ],
-    ids=["bgr8-32FC1", "rgba8-padded-bigendian", "bgra8-compressedDepth", "png"],
+    ids=["bgr8-32FC1-bz2", "rgba8-padded-bigendian-lz4", "bgra8-compressedDepth", "png"],
 )
 def test_encodings_round_trip_through_a_bag(tmp_path: Path, layout: BagLayout) -> None:
     frame_list = frames(3, seed=6)
@@ -110,8 +146,10 @@ def _zero_depth() -> list[BagFrame]:
         ("different_sizes", "frames differ in size"),
         ("unknown_encoding", "unknown colour encoding 'yuv422'"),
         ("zero_depth", "no valid pixel"),
-        ("truncated", "unreadable bag"),
-        ("garbage", "unreadable bag"),
+        ("truncated", "is past the end of the"),
+        ("garbage", "impossible header size"),
+        ("not_a_bag", "bad magic line"),
+        ("unindexed", "bag is not indexed"),
         ("empty", "unreadable bag"),
         ("absent", "no such bag"),
     ],
@@ -135,6 +173,15 @@ def test_bad_bags_are_reported_with_the_file_and_reason(
     elif case == "garbage":
         bag = tmp_path / "x#y#1.bag"
         bag.write_bytes(b"#ROSBAG V2.0\n" + np.random.default_rng(0).bytes(5000))
+    elif case == "not_a_bag":
+        bag = tmp_path / "x#y#1.bag"
+        bag.write_bytes(b"P3\n" * 100)
+    elif case == "unindexed":  # a recording cut off before rosbag wrote its index
+        bag = make_bag(tmp_path)
+        data = bytearray(bag.read_bytes())
+        index_field = data.index(b"index_pos=") + len(b"index_pos=")
+        data[index_field : index_field + 8] = bytes(8)
+        bag.write_bytes(bytes(data))
     elif case == "empty":
         bag = tmp_path / "x#y#1.mcap"
         bag.write_bytes(b"")

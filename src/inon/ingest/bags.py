@@ -26,6 +26,7 @@ import numpy as np
 
 from inon.ingest.errors import IngestError
 from inon.ingest.images import decode_colour, decode_depth, decode_intrinsics
+from inon.ingest.ros1index import IndexEntry, Ros1Bag
 
 DEFAULT_COLOR_TOPIC = "/camera/color/image_raw"
 DEFAULT_DEPTH_TOPIC = "/camera/depth/image_rect_raw"
@@ -146,26 +147,32 @@ def _standard_digest(ros1: bool, msgtype: str) -> str | None:
     return store.generate_msgdef(msgtype)[1] if ros1 else store.hash_rihs01(msgtype)
 
 
-def _typestore_of(connection: Any) -> Any:
-    """A typestore holding the message definitions a bag's connection carries."""
+def _typestore_of(topic: str, msgtype: str, definition: Any) -> Any:
+    """A typestore holding the message definitions a bag's connection carries.
+
+    `definition` is rosbags' MessageDefinition (ROS 2) or the ROS 1 message_definition text.
+    """
     from rosbags.interfaces import MessageDefinitionFormat
     from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 
-    msgdef = connection.msgdef
-    if msgdef.format == MessageDefinitionFormat.MSG:
-        types = get_types_from_msg(msgdef.data, connection.msgtype)
-    elif msgdef.format == MessageDefinitionFormat.IDL:
+    if isinstance(definition, str):
+        kind, data = (MessageDefinitionFormat.MSG if definition else None), definition
+    else:
+        kind, data = definition.format, definition.data
+    if kind == MessageDefinitionFormat.MSG:
+        types = get_types_from_msg(data, msgtype)
+    elif kind == MessageDefinitionFormat.IDL:
         separator = "=" * 80 + "\n"
         types = {}
-        if msgdef.data.startswith(f"{separator}IDL: "):
-            for part in msgdef.data.split(separator)[1:]:
+        if data.startswith(f"{separator}IDL: "):
+            for part in data.split(separator)[1:]:
                 types.update(get_types_from_idl(part.split("\n", 1)[1]))
         else:
-            types.update(get_types_from_idl(msgdef.data))
+            types.update(get_types_from_idl(data))
     else:
         raise IngestError(
-            f"topic {connection.topic!r}: its {connection.msgtype} is not the "
-            "standard one and the bag carries no definition of it"
+            f"topic {topic!r}: its {msgtype} is not the standard one and the bag carries no "
+            "definition of it"
         )
     store = get_typestore(Stores.EMPTY)
     store.register(types)
@@ -173,7 +180,7 @@ def _typestore_of(connection: Any) -> Any:
 
 
 class _Bag:
-    """An open bag and the message-picking queries it answers.
+    """An open bag and the message-picking queries it answers (see the module docstring).
 
     Messages are deserialised with the stock ROS 1 / ROS 2 types when the bag's definition of
     the type has the same digest (or gives none); a bag that defines a type its own way is
@@ -181,41 +188,83 @@ class _Bag:
     two topics may define one type name differently).
     """
 
-    def __init__(self, path: Path) -> None:
-        from rosbags.rosbag1 import Reader as Reader1
-        from rosbags.rosbag2 import Reader as Reader2
+    ros1: bool
 
+    def __init__(self, path: Path) -> None:
         if not path.exists():
             raise IngestError("no such bag", path)
         self.path = path
-        self.ros1 = path.suffix == ".bag"
-        self.reader: Any = Reader1(path) if self.ros1 else Reader2(path)
         self._own_types: dict[int, Any] = {}  # connection id -> typestore of its own types
 
     def __enter__(self) -> _Bag:
-        self.reader.open()
         return self
 
     def __exit__(self, *_: object) -> None:
-        self.reader.close()
+        raise NotImplementedError
+
+    # Provided by each storage: the connections, their digests and definitions, and the
+    # first / last / nearest message of a set of connections.
+    def all_connections(self) -> list[Any]:
+        raise NotImplementedError
+
+    def digest(self, connection: Any) -> str:
+        raise NotImplementedError
+
+    def definition(self, connection: Any) -> Any:
+        raise NotImplementedError
+
+    @property
+    def start_time(self) -> int:
+        raise NotImplementedError
+
+    @property
+    def end_time(self) -> int:
+        raise NotImplementedError
+
+    def first(self, connections: list[Any]) -> Frame:
+        raise NotImplementedError
+
+    def last(self, connections: list[Any]) -> Frame:
+        raise NotImplementedError
+
+    def nearest_to(self, connections: list[Any], timestamp: int) -> Frame:
+        raise NotImplementedError
+
+    # Shared.
+    def nearest(self, connections: list[Any], seconds_from_start: float) -> Frame:
+        """The message nearest `seconds_from_start` after the bag's first message."""
+        start_time, end_time = self.start_time, self.end_time
+        target = start_time + round(seconds_from_start * _NS_PER_S)
+        if not start_time <= target <= end_time:
+            length = (end_time - start_time) / _NS_PER_S
+            raise IngestError(
+                f"time {seconds_from_start:g} s is outside the bag (0 to {length:.3f} s)"
+            )
+        return self.nearest_to(connections, target)
 
     def deserialize(self, raw: bytes, connection: Any) -> Any:
         standard = _standard_digest(self.ros1, connection.msgtype)
-        if standard is not None and (not connection.digest or connection.digest == standard):
+        digest = self.digest(connection)
+        if standard is not None and (not digest or digest == standard):
             store = _standard_typestore(self.ros1)
         else:
             if connection.id not in self._own_types:
-                self._own_types[connection.id] = _typestore_of(connection)
+                self._own_types[connection.id] = _typestore_of(
+                    connection.topic, connection.msgtype, self.definition(connection)
+                )
             store = self._own_types[connection.id]
         if self.ros1:
             return store.deserialize_ros1(raw, connection.msgtype)
         return store.deserialize_cdr(raw, connection.msgtype)
 
+    def frame(self, connection: Any, timestamp: int, raw: bytes) -> Frame:
+        return Frame(timestamp, self.deserialize(raw, connection), connection.msgtype)
+
     def topics(self) -> dict[str, str]:
-        return {c.topic: c.msgtype for c in self.reader.connections}
+        return {c.topic: c.msgtype for c in self.all_connections()}
 
     def connections(self, topic: str, wanted_types: tuple[str, ...]) -> list[Any]:
-        connections = [c for c in self.reader.connections if c.topic == topic]
+        connections = [c for c in self.all_connections() if c.topic == topic]
         if not connections:
             available = ", ".join(f"{t} ({m})" for t, m in sorted(self.topics().items()))
             raise IngestError(f"bag has no topic {topic!r}; it has: {available or 'no topics'}")
@@ -228,12 +277,90 @@ class _Bag:
             raise IngestError(f"topic {topic!r} has no messages")
         return connections
 
-    def _frame(self, connection: Any, timestamp: int, raw: bytes) -> Frame:
-        return Frame(timestamp, self.deserialize(raw, connection), connection.msgtype)
+
+class _Ros1Bag(_Bag):
+    """A ROS 1 bag through `Ros1Bag`, which reads only the index records it needs."""
+
+    ros1 = True
+
+    def __enter__(self) -> _Ros1Bag:
+        self.bag = Ros1Bag.open(self.path)
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.bag.close()
+
+    def all_connections(self) -> list[Any]:
+        return list(self.bag.connections)
+
+    def digest(self, connection: Any) -> str:
+        return connection.md5sum
+
+    def definition(self, connection: Any) -> Any:
+        return connection.msgdef
+
+    @property
+    def start_time(self) -> int:
+        return self.bag.start_time
+
+    @property
+    def end_time(self) -> int:
+        return self.bag.end_time
+
+    def _frame_at(self, connections: list[Any], entry: IndexEntry | None) -> Frame:
+        if entry is None:
+            raise IngestError(f"topic {connections[0].topic!r} yields no messages")
+        connection_id, raw = self.bag.read(entry)
+        by_id = {c.id: c for c in connections}
+        if connection_id not in by_id:
+            raise IngestError("bag index points at a message of another topic: damaged")
+        return self.frame(by_id[connection_id], entry.timestamp, raw)
+
+    def first(self, connections: list[Any]) -> Frame:
+        return self._frame_at(connections, self.bag.first(c.id for c in connections))
+
+    def last(self, connections: list[Any]) -> Frame:
+        return self._frame_at(connections, self.bag.last(c.id for c in connections))
+
+    def nearest_to(self, connections: list[Any], timestamp: int) -> Frame:
+        return self._frame_at(connections, self.bag.nearest((c.id for c in connections), timestamp))
+
+
+class _Ros2Bag(_Bag):
+    """A ROS 2 bag (sqlite3 or mcap) through rosbags' rosbag2 Reader and time windows."""
+
+    ros1 = False
+
+    def __enter__(self) -> _Ros2Bag:
+        from rosbags.rosbag2 import Reader
+
+        self.reader = Reader(self.path)
+        self.reader.open()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.reader.close()
+
+    def all_connections(self) -> list[Any]:
+        return list(self.reader.connections)
+
+    def digest(self, connection: Any) -> str:
+        return connection.digest
+
+    def definition(self, connection: Any) -> Any:
+        return connection.msgdef
+
+    @property
+    def start_time(self) -> int:
+        return self.reader.start_time
+
+    @property
+    def end_time(self) -> int:
+        return self.reader.end_time
 
     def first(self, connections: list[Any]) -> Frame:
         for connection, timestamp, raw in self.reader.messages(connections):
-            return self._frame(connection, timestamp, raw)
+            return self.frame(connection, timestamp, raw)
         raise IngestError(f"topic {connections[0].topic!r} yields no messages")
 
     def _initial_window(self, connections: list[Any]) -> int:
@@ -250,20 +377,13 @@ class _Bag:
             for message in self.reader.messages(connections, start=window_start):
                 latest = message
             if latest is not None:
-                return self._frame(*latest)
+                return self.frame(*latest)
             if window_start <= start_time:
                 raise IngestError(f"topic {connections[0].topic!r} yields no messages")
             window *= 4
 
-    def nearest(self, connections: list[Any], seconds_from_start: float) -> Frame:
-        """The message nearest `seconds_from_start` after the bag's first message."""
+    def nearest_to(self, connections: list[Any], target: int) -> Frame:
         start_time, end_time = self.reader.start_time, self.reader.end_time
-        target = start_time + round(seconds_from_start * _NS_PER_S)
-        if not start_time <= target <= end_time:
-            length = (end_time - start_time) / _NS_PER_S
-            raise IngestError(
-                f"time {seconds_from_start:g} s is outside the bag (0 to {length:.3f} s)"
-            )
         window = self._initial_window(connections)
         while True:
             best: tuple[Any, int, bytes] | None = None
@@ -273,10 +393,14 @@ class _Bag:
                 if best is None or abs(message[1] - target) < abs(best[1] - target):
                     best = message
             if best is not None:
-                return self._frame(*best)
+                return self.frame(*best)
             if target - window <= start_time and target + window >= end_time:
                 raise IngestError(f"topic {connections[0].topic!r} yields no messages")
             window *= 4
+
+
+def _open_bag(path: Path) -> _Bag:
+    return _Ros1Bag(path) if path.suffix == ".bag" else _Ros2Bag(path)
 
 
 def _pick(bag: _Bag, connections: list[Any], seconds: float | None, last: bool) -> Frame:
@@ -322,7 +446,7 @@ def _read_scan_pair(
     pre_time: float | None,
     post_time: float | None,
 ) -> ScanPair:
-    with readable_path(path) as readable, _Bag(readable) as bag:
+    with readable_path(path) as readable, _open_bag(readable) as bag:
         colour_connections = bag.connections(color_topic, _IMAGE_TYPES)
         depth_connections = bag.connections(depth_topic, _IMAGE_TYPES)
         frames: dict[str, Frame] = {}
@@ -340,7 +464,7 @@ def _read_scan_pair(
             if pre.timestamp == post.timestamp:
                 raise IngestError(
                     f"topic {topic!r}: the pre and post scans are the same frame "
-                    f"(at {(pre.timestamp - bag.reader.start_time) / _NS_PER_S:g} s)"
+                    f"(at {(pre.timestamp - bag.start_time) / _NS_PER_S:g} s)"
                 )
             frames[f"pre_{name}"], frames[f"post_{name}"] = pre, post
         pre_rgb = decode_colour(frames["pre_colour"].message, frames["pre_colour"].msgtype)

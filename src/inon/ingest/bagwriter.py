@@ -48,6 +48,7 @@ class BagLayout:
     bigendian: bool = False  # multi-byte raw depth written big-endian
     write_depth: bool = True
     chunk_bytes: int | None = None  # ROS 1 chunk threshold; rosbags' default when None
+    ros1_compression: Literal["bz2", "lz4"] | None = None  # ROS 1 chunk compression
 
 
 def _stamp(types: dict[str, Any], timestamp_ns: int, ros1: bool, frame_id: str) -> Any:
@@ -207,6 +208,8 @@ def write_bag(
         writer: Any = Writer1(path)
         if layout.chunk_bytes is not None:
             writer.chunk_threshold = layout.chunk_bytes
+        if layout.ros1_compression is not None:
+            writer.set_compression(Writer1.CompressionFormat[layout.ros1_compression.upper()])
         serialize = typestore.serialize_ros1
     else:
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
