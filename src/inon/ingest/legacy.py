@@ -9,7 +9,8 @@ Depth units: the maps are taken to hold the average of the raw 16UC1 depth, in m
 depth_scale = 0.001 by default; 0 and NaN become NaN (no return). A trial whose valid depth
 would lie outside 5 cm - 20 m is refused with a hint to set the scale. RGB maps hold 0-255
 averages and are rounded to uint8. Object names, typed by hand, go through
-`resolve_typed_name`. Intrinsics are unknown (None) and labels are not in these files.
+`resolve_typed_name`. Intrinsics are unknown (None), labels are not in these files, and
+`center_point` (where the drop was aimed, in full-frame pixels) is not kept.
 """
 
 from __future__ import annotations
