@@ -10,7 +10,8 @@ depth_scale = 0.001 by default; 0 and NaN become NaN (no return). A trial whose 
 would lie outside 5 cm - 20 m is refused with a hint to set the scale. RGB maps hold 0-255
 averages and are rounded to uint8. Object names, typed by hand, go through
 `resolve_typed_name`. Intrinsics are unknown (None), labels are not in these files, and
-`center_point` (where the drop was aimed, in full-frame pixels) is not kept.
+`center_point` (a pixel position in the full frame; its use upstream is undocumented) is
+not kept.
 """
 
 from __future__ import annotations
