@@ -1,14 +1,15 @@
 """Read the pre- and post-manipulation RGB-D scans of a drop trial from a ROS bag.
 
 ROS 1 `.bag` files and ROS 2 bags (a directory with metadata.yaml, or a bare `.db3` / `.mcap`
-file) are read with rosbags' rosbag1 / rosbag2 readers. Only the few messages needed are
-read, never the whole bag: the first frame of a topic is the first message its reader yields
-(ROS 1: located by the connection index, one chunk read; sqlite3: the timestamp index; mcap:
-the chunk index), and the last frame (or the frame nearest a given time) is found by asking
-for the messages in a short window before the end of the bag (or around the time), widened
-fourfold until one is found. The window starts at twice the topic's mean message spacing, so
-it holds one or two frames and the time per bag stays nearly flat as bags grow
-(benchmarks/bench_ingest.py measures it).
+file) are supported. Only the few messages needed are read, never the whole bag:
+- ROS 1: `inon.ingest.ros1index` reads the index at the end of the bag in one read, then only
+  the chunks that hold the first / last / nearest message of each topic;
+- ROS 2 (rosbags' rosbag2 Reader): the first frame is the first message the reader yields
+  (sqlite3: the timestamp index; mcap: the chunk index), and the last frame (or the frame
+  nearest a given time) is found by asking for the messages in a short window before the end
+  of the bag (or around the time), widened fourfold until one is found; the window starts at
+  twice the topic's mean message spacing, so it holds one or two frames.
+So the time per bag stays nearly flat as bags grow (benchmarks/bench_ingest.py measures it).
 """
 
 from __future__ import annotations
