@@ -11,16 +11,20 @@ import pytest
 import torch
 
 from inon.data import RobotPair, load_objects, load_robot_pairs
+from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
-    TABLE_A2,
-    TABLE_I,
+    EGO_TABLE_ROWS,
+    TABLE_A2_LABELS,
+    TABLE_I_LABELS,
     ExperimentError,
     match_robot_pairs,
-    paper_numbers,
-    prepare_relations,
-    render_markdown,
+    prepare_examples,
     run_egocentric_experiment,
+    write_egocentric_results,
 )
+from inon.experiments.objectdata import TrainConfig
+from inon.experiments.objectdata_jobs import run_allpairs_table
+from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings, encode_objects
 from inon.trials import Trial, TrialDataset
 
@@ -55,7 +59,8 @@ def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
     pre_rgb = rng.integers(90, 110, size=(48, 64, 3), dtype=np.uint8)
     post_rgb = pre_rgb.copy()
     pre_depth = np.full((48, 64), 0.60, np.float32) + rng.normal(0, 0.002, (48, 64)).astype(
-        np.float32)
+        np.float32
+    )
     post_depth = pre_depth.copy()
     if pair.label_in:
         post_depth[20:28, 28:36] -= 0.02
@@ -67,10 +72,19 @@ def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
         post_depth[5:12, 50:60] -= 0.04
         post_rgb[5:12, 50:60] = (40, 200, 40)
     post_depth[0, :] = np.nan  # a row without returns
-    return Trial(grasped=pair.grasped, target=pair.target, trial=trial, pre_rgb=pre_rgb,
-                 post_rgb=post_rgb, pre_depth=pre_depth, post_depth=post_depth,
-                 intrinsics=None, label_in=pair.label_in, label_on=pair.label_on,
-                 source=f"test:seed={seed}")
+    return Trial(
+        grasped=pair.grasped,
+        target=pair.target,
+        trial=trial,
+        pre_rgb=pre_rgb,
+        post_rgb=post_rgb,
+        pre_depth=pre_depth,
+        post_depth=post_depth,
+        intrinsics=None,
+        label_in=pair.label_in,
+        label_on=pair.label_on,
+        source=f"test:seed={seed}",
+    )
 
 
 def _chosen_pairs(ycb_root: Path) -> list[RobotPair]:
@@ -90,9 +104,11 @@ def _chosen_pairs(ycb_root: Path) -> list[RobotPair]:
 def dataset_path(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> Path:
     path = tmp_path_factory.mktemp("trials") / "robot"
     dataset = TrialDataset.create(path, resolution="pooled")
-    trials = [synthetic_trial(pair, trial, seed=100 * index + trial)
-              for index, pair in enumerate(_chosen_pairs(ycb_root))
-              for trial in range(TRIALS_PER_PAIR)]
+    trials = [
+        synthetic_trial(pair, trial, seed=100 * index + trial)
+        for index, pair in enumerate(_chosen_pairs(ycb_root))
+        for trial in range(TRIALS_PER_PAIR)
+    ]
     # A pair that is not a Robot Pair: its trials must be ignored.
     stray = RobotPair("065-a_cups", "065-b_cups", "train", 1, 1, "y", "y")
     trials.append(synthetic_trial(stray, 0, seed=9999))
@@ -124,11 +140,13 @@ def test_matching_counts_found_and_missing_pairs_and_ignores_strays(
 def test_examples_are_one_per_trial_with_the_robot_pair_label(
     dataset_path: Path, ycb_root: Path, embeddings: ObjectEmbeddings
 ) -> None:
-    prepared = prepare_relations(TrialDataset.open(dataset_path), load_robot_pairs(ycb_root),
-                                 embeddings)
-    train = prepared["on"].examples["train"]
-    matched, _ = match_robot_pairs(TrialDataset.open(dataset_path),
-                                   load_robot_pairs(ycb_root), "on")
+    examples, _ = prepare_examples(
+        TrialDataset.open(dataset_path), load_robot_pairs(ycb_root), embeddings
+    )
+    train = examples["on"]["train"]
+    matched, _ = match_robot_pairs(
+        TrialDataset.open(dataset_path), load_robot_pairs(ycb_root), "on"
+    )
     assert len(train) == len(matched["train"]) * TRIALS_PER_PAIR
     assert train.inputs["color"].shape[1:] == (4, 48, 64)
     assert train.inputs["depth"].shape[1:] == (1, 48, 64)
@@ -143,43 +161,52 @@ def test_examples_are_one_per_trial_with_the_robot_pair_label(
     np.testing.assert_allclose(train.inputs["vision_delta"][0].numpy(), vision_delta[0])
 
 
-def test_rows_zero_the_ablated_inputs() -> None:
-    by_label = {row.label: row for row in TABLE_A2}
-    assert by_label["L"].zeroed == ("color", "depth", "vision_delta")
-    assert by_label["Ego+V pre"].zeroed == ("language_delta",)
-    assert by_label["Ego+L+V"].zeroed == ()
-    assert TABLE_I[0].zeroed == () and not TABLE_I[0].object_data
-    assert len(TABLE_A2) == 12 and {r.label for r in TABLE_I} <= {r.label for r in TABLE_A2} | {
-        "Ego"}
+def test_rows_cover_table_i_and_all_of_table_a2_once() -> None:
+    labels = [row.label for row in EGO_TABLE_ROWS]
+    assert len(labels) == len(set(labels)) == 13  # Ego + the twelve A2 rows
+    assert set(TABLE_I_LABELS) - {"MC", "Random"} <= set(labels)
+    assert len(TABLE_A2_LABELS) == 12 + 2
+
+
+@pytest.fixture(scope="module")
+def ctx(ycb_root: Path) -> ExperimentContext:
+    return prepare(ycb_root)
+
+
+@pytest.fixture(scope="module")
+def pretrained_dir(tmp_path_factory: pytest.TempPathFactory, ctx: ExperimentContext) -> Path:
+    folder = tmp_path_factory.mktemp("pretrained")
+    run_allpairs_table(ctx, TrainConfig(seeds=(1, 2), epochs=1), folder)
+    return folder
 
 
 def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
-    dataset_path: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+    dataset_path: Path,
+    ycb_root: Path,
+    ctx: ExperimentContext,
+    pretrained_dir: Path,
+    tmp_path: Path,
 ) -> None:
-    progress: list[tuple[int, int, str]] = []
+    done: list[str] = []
     result = run_egocentric_experiment(
-        dataset_path, root=ycb_root, embeddings=embeddings, seeds=[1, 2], epochs=2,
-        pretrain_epochs=1,
-        on_progress=lambda done, total, what: progress.append((done, total, what)),
+        dataset_path,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1, 2), epochs=2),
+        pretrained_dir=pretrained_dir,
+        on_done=done.append,
     )
     json.dumps(result)  # JSON-able
-    results = result["results"]
-    assert len(results) == (len(TABLE_I) + len(TABLE_A2)) * 2 * 2  # rows x relations x folds
-    for entry in results:
-        assert 0.0 <= entry["paper"]["mean"] <= 1.0
-        assert len(entry["per_seed_paper"]) == 2
-        assert (entry["honest"] is None) == (entry["fold"] == "dev")
-        reported = paper_numbers()["robotpairs"][entry["fold"]][entry["label"]][entry["relation"]]
-        assert entry["paper_reported"] == {"mean": reported[0], "std": reported[1]}
-    # The paper protocol's best-over-epochs is never below the honest pick on test.
-    for entry in results:
-        if entry["honest"] is not None:
-            assert entry["paper"]["mean"] >= entry["honest"]["mean"] - 1e-9
-    # Table I's Ego+L+V and Table A2's are one run, reported twice.
-    same = [e for e in results if e["label"] == "Ego+L+V" and e["relation"] == "in"
-            and e["fold"] == "test"]
-    assert len(same) == 2 and same[0]["paper"] == same[1]["paper"]
-    assert progress[-1][0] == progress[-1][1] == 13 * 2 * 2  # distinct rows x relations x epochs
+    records = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
+    assert len(records) == 13 * 2 * 2  # rows x relations x folds
+    assert len(done) == 13 * 2
+    for record in records:
+        protocol = record["paper_protocol"]
+        assert 0.0 <= protocol["mean"] <= 1.0 and len(protocol["per_seed"]) == 2
+        assert len(record["curves"]["dev"][0]) == 2  # one accuracy per epoch
+        reported = paper_numbers()["robotpairs"][record["fold"]][record["row"]]
+        assert record["paper"] == tuple(reported[record["relation"]])
+        # The paper protocol's best-over-epochs is never below the honest pick.
+        assert protocol["mean"] >= record["honest"]["mean"] - 1e-9
 
     # Majority class by hand: the train pairs' majority label scored on the dev pairs.
     robot_pairs = load_robot_pairs(ycb_root)
@@ -188,36 +215,61 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     majority = int(2 * sum(train_labels) > len(train_labels))  # type: ignore[arg-type]
     dev_labels = [m.pair.label_in for m in matched["dev"]]
     expected = np.mean([label == majority for label in dev_labels])
-    mc = [b for b in result["baselines"] if b["label"] == "MC" and b["relation"] == "in"
-          and b["fold"] == "dev"]
-    assert mc[0]["paper"]["mean"] == pytest.approx(expected, abs=1e-4)
+    mc = [
+        r
+        for r in result["records"]
+        if r["row"] == "MC" and r["relation"] == "in" and r["fold"] == "dev"
+    ]
+    assert mc[0]["paper_protocol"]["mean"] == pytest.approx(expected)
 
-    coverage = {(c["relation"], c["fold"]): c for c in result["coverage"]}
+    coverage = {(c["relation"], c["fold"]): c for c in result["meta"]["coverage"]}
     assert coverage[("in", "test")]["found"] == len(matched["test"])
     assert coverage[("in", "test")]["missing"]
-    assert result["trials_used"] == result["dataset_trials"] - 1  # the stray pair's trial
+    assert result["meta"]["trials_used"] == result["meta"]["dataset_trials"] - 1  # the stray
 
-    markdown = render_markdown(result)
-    assert "## Table I" in markdown and "## Table A2" in markdown
+    json_path, md_path = write_egocentric_results(tmp_path, result)
+    assert json.loads(json_path.read_text())["meta"]["environment"]["torch"]
+    markdown = md_path.read_text()
+    assert "Table I" in markdown and "Table A2" in markdown
     assert "| test | Ego+L+V pre |" in markdown and "| dev | MC |" in markdown
-    assert "0.77 ± 0.05" in markdown  # the paper's Ego IN test number beside ours
+    assert "0.77 ± 0.05" in markdown  # the paper's Ego IN test figure beside ours
 
 
 def test_same_seeds_give_the_same_results(
-    dataset_path: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+    dataset_path: Path, ctx: ExperimentContext, pretrained_dir: Path
 ) -> None:
-    runs = [run_egocentric_experiment(dataset_path, root=ycb_root, embeddings=embeddings,
-                                      seeds=[3], epochs=1, pretrain_epochs=1, tables=["I"],
-                                      relations=["in"])
-            for _ in range(2)]
-    assert runs[0]["results"] == runs[1]["results"]
+    runs = [
+        run_egocentric_experiment(
+            dataset_path,
+            ctx=ctx,
+            config=TrainConfig(seeds=(2,), epochs=1),
+            pretrained_dir=pretrained_dir,
+            rows=TABLE_I_ROWS,
+            relations=["on"],
+        )["records"]
+        for _ in range(2)
+    ]
+    assert runs[0] == runs[1]
 
 
-def test_a_fold_without_trials_is_a_clear_error(tmp_path: Path, ycb_root: Path,
-                                                embeddings: ObjectEmbeddings) -> None:
+def test_missing_trials_or_pretraining_are_clear_errors(
+    tmp_path: Path, ycb_root: Path, ctx: ExperimentContext, dataset_path: Path
+) -> None:
     dataset = TrialDataset.create(tmp_path / "train-only", resolution="pooled")
     pairs = [p for p in _chosen_pairs(ycb_root) if p.fold == "train"]
     dataset.add_many(synthetic_trial(p, 0, seed=i) for i, p in enumerate(pairs))
+    config = TrainConfig(seeds=(1,), epochs=1)
     with pytest.raises(ExperimentError, match="no trial of any dev Robot Pair"):
-        run_egocentric_experiment(tmp_path / "train-only", root=ycb_root,
-                                  embeddings=embeddings, seeds=[1], epochs=1, tables=["I"])
+        run_egocentric_experiment(
+            tmp_path / "train-only", ctx=ctx, config=config, rows=TABLE_I_ROWS[:1]
+        )
+    with pytest.raises(ExperimentError, match="inon experiment allpairs"):
+        run_egocentric_experiment(dataset_path, ctx=ctx, config=config, rows=TABLE_I_ROWS)
+    with pytest.raises(ExperimentError, match="no All Pairs pretraining for IN"):
+        run_egocentric_experiment(
+            dataset_path,
+            ctx=ctx,
+            config=config,
+            rows=TABLE_I_ROWS,
+            pretrained_dir=tmp_path / "empty",
+        )

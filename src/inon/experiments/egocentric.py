@@ -10,32 +10,37 @@ example; a pair's prediction is the majority vote over its trials (ties -> no).
 
 from __future__ import annotations
 
-import json
-from collections.abc import Callable, Iterable, Mapping, Sequence
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
+from safetensors.torch import load_file, save
 
-from inon.data import (
-    RobotPair,
-    RobotPairs,
-    load_all_pairs,
-    load_manifest,
-    load_objects,
-    load_robot_pairs,
-)
+from inon._io import write_bytes, write_json, write_text
+from inon.data import RobotPair, RobotPairs
 from inon.errors import InonError
-from inon.features.objects import ObjectEmbeddings, encode_objects
+from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.objectdata import (
+    TrainConfig,
+    _allpairs_row,
+    baseline_records,
+    load_pretrained,
+    pretrained_path,
+    summarise,
+)
+from inon.experiments.results import environment, markdown_table
+from inon.experiments.runner import Job, run_jobs
+from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS, Row
+from inon.features.objects import ObjectEmbeddings
 from inon.features.rgbd import trial_features
-from inon.models.baselines import majority_accuracy, random_accuracies
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
-from inon.models.object_data import ObjectDataClassifier
 from inon.train.loop import Examples
-from inon.train.protocol import PAPER_SEEDS, SeedRuns, run_seeds, unstack_state
+from inon.train.protocol import run_seeds
 from inon.trials import TrialDataset
 
 FOLDS = ("train", "dev", "test")
@@ -166,87 +171,32 @@ def example_arrays(
     return inputs, torch.tensor(labels, dtype=torch.int64), torch.tensor(groups, dtype=torch.int64)
 
 
-@dataclass(frozen=True)
-class EgoRow:
-    """One model row: which inputs it sees. language/vision: "on" (trained from scratch),
-    "pre" (object layers initialised from All Pairs pretraining) or None (zeroed)."""
-
-    label: str  # the paper's row name, as in paper_numbers.json
-    ego: bool
-    language: str | None
-    vision: str | None
-
-    @property
-    def object_data(self) -> bool:
-        return self.language is not None or self.vision is not None
-
-    @property
-    def pretrained(self) -> bool:
-        return "pre" in (self.language, self.vision)
-
-    @property
-    def zeroed(self) -> tuple[str, ...]:
-        """The inputs this row sets to zeros at train and test time (the ablation)."""
-        keys: list[str] = []
-        if not self.ego:
-            keys += ["color", "depth"]
-        if self.object_data and self.language is None:
-            keys.append("language_delta")
-        if self.object_data and self.vision is None:
-            keys.append("vision_delta")
-        return tuple(keys)
-
-
-# Table I of the paper (model rows; MC and Random are added as baselines).
-TABLE_I = (
-    EgoRow("Ego", ego=True, language=None, vision=None),
-    EgoRow("Ego+L+V", ego=True, language="on", vision="on"),
-    EgoRow("Ego+L+V pre", ego=True, language="pre", vision="pre"),
+# Every row of Table I and Table A2, once (Table I's Ego+L+V and Ego+L+V pre are A2 rows too).
+EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
+    dict.fromkeys((*TABLE_I_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
 )
-# Table A2: the twelve ablations of M_ego+obj / M_ego+pre on Robot Pairs.
-TABLE_A2 = (
-    EgoRow("L", ego=False, language="on", vision=None),
-    EgoRow("L pre", ego=False, language="pre", vision=None),
-    EgoRow("V", ego=False, language=None, vision="on"),
-    EgoRow("V pre", ego=False, language=None, vision="pre"),
-    EgoRow("L+V", ego=False, language="on", vision="on"),
-    EgoRow("L+V pre", ego=False, language="pre", vision="pre"),
-    EgoRow("Ego+L", ego=True, language="on", vision=None),
-    EgoRow("Ego+L pre", ego=True, language="pre", vision=None),
-    EgoRow("Ego+V", ego=True, language=None, vision="on"),
-    EgoRow("Ego+V pre", ego=True, language=None, vision="pre"),
-    EgoRow("Ego+L+V", ego=True, language="on", vision="on"),
-    EgoRow("Ego+L+V pre", ego=True, language="pre", vision="pre"),
-)
-TABLES: dict[str, tuple[EgoRow, ...]] = {"I": TABLE_I, "A2": TABLE_A2}
-BASELINES = ("MC", "Random")
-OBJECT_LAYER_PREFIX = "object_encoder."
-# The paper's learning rates: 0.01, and 0.001 for the object-data layers of ON models.
-LEARNING_RATE = 0.01
-OBJECT_LEARNING_RATE_ON = 0.001
-
-# (relation, use_language, use_vision, seed) -> ObjectPairEncoder state pretrained on All Pairs
-PretrainedEncoders = Callable[[str, bool, bool, int], Mapping[str, torch.Tensor]]
-Progress = Callable[[int, int, str], None]  # (done, total, what is running)
+TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), "MC", "Random")
+TABLE_A2_LABELS = (*(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)), "MC", "Random")
+OBJECT_LAYER_PREFIX = "object_encoder."  # EgoModel's name for its ObjectPairEncoder
+EXPERIMENT_NAME = "robotpairs_ego"
 
 
-@dataclass
-class RelationData:
-    """The train/dev/test Examples of one relation, and its coverage of the Robot Pairs."""
-
-    relation: str
-    examples: dict[str, Examples]
-    coverage: dict[str, FoldCoverage]
+def lr_overrides(row: Row, relation: str, config: TrainConfig) -> dict[str, float]:
+    """The paper's lr for the object-data layers of ON models (config.object_lr_on)."""
+    if relation == "on" and row.uses_object_data:
+        return {OBJECT_LAYER_PREFIX: config.object_lr_on}
+    return {}
 
 
-def prepare_relations(
+def prepare_examples(
     dataset: TrialDataset,
     robot_pairs: RobotPairs,
     embeddings: ObjectEmbeddings,
     relations: Sequence[str] = RELATIONS,
     on_trial: Callable[[str], None] | None = None,
-) -> dict[str, RelationData]:
-    """Examples per relation and fold, with each trial's features computed once for all."""
+) -> tuple[dict[str, dict[str, Examples]], dict[str, dict[str, FoldCoverage]]]:
+    """Examples per relation and fold (features of each trial computed once for all), and the
+    coverage of the Robot Pairs."""
     matched = {
         relation: match_robot_pairs(dataset, robot_pairs, relation) for relation in relations
     }
@@ -254,11 +204,11 @@ def prepare_relations(
         key
         for pairs, _ in matched.values()
         for fold in FOLDS
-        for m in pairs[fold]
-        for key in m.keys
+        for found in pairs[fold]
+        for key in found.keys
     ]
     features = load_trial_features(dataset, keys, on_trial)
-    prepared: dict[str, RelationData] = {}
+    examples: dict[str, dict[str, Examples]] = {}
     for relation, (pairs, coverage) in matched.items():
         for fold in FOLDS:
             if not pairs[fold]:
@@ -267,334 +217,214 @@ def prepare_relations(
                     f"{relation.upper()} ({coverage[fold].expected} expected)",
                     dataset.path,
                 )
-        examples = {
+        examples[relation] = {
             fold: Examples(*example_arrays(pairs[fold], features, embeddings, relation))
             for fold in FOLDS
         }
-        prepared[relation] = RelationData(relation, examples, coverage)
-    return prepared
+    return examples, {relation: coverage for relation, (_, coverage) in matched.items()}
+
+
+def save_examples(path: Path, examples: Examples) -> None:
+    """Examples as one safetensors file, so worker processes read them instead of unpickling."""
+    tensors = {f"input.{k}": v.contiguous() for k, v in examples.inputs.items()}
+    tensors |= {"labels": examples.labels, "groups": examples.groups}
+    write_bytes(path, save(tensors))
+
+
+def load_examples(path: Path) -> Examples:
+    tensors = load_file(path)
+    inputs = {k[len("input.") :]: v for k, v in tensors.items() if k.startswith("input.")}
+    return Examples(inputs, tensors["labels"], tensors["groups"])
 
 
 def model_builder(
-    row: EgoRow,
-    relation: str,
-    embeddings: ObjectEmbeddings,
-    pretrained: PretrainedEncoders | None,
+    row: Row, relation: str, embeddings: ObjectEmbeddings, pretrained_dir: Path | None
 ) -> Callable[[int], EgoModel]:
-    """build(seed) for one row: M_ego for a row without object data, else M_ego+obj, with the
-    object layers copied from pretraining for a "pre" row."""
+    """build(seed) for one row: M_ego for a row without object data, else M_ego+obj; for a
+    "pre" row the object layers start from seed `seed`'s All Pairs model of the same
+    modalities (its best All Pairs dev epoch; `inon experiment allpairs` writes them)."""
     config = EgoConfig(
-        object_data=row.object_data,
-        vision_dim=int(embeddings.vision.shape[1]) if row.object_data else 0,
-        language_dim=int(embeddings.language.shape[1]) if row.object_data else 0,
+        object_data=row.uses_object_data,
+        vision_dim=int(embeddings.vision.shape[1]) if row.uses_object_data else 0,
+        language_dim=int(embeddings.language.shape[1]) if row.uses_object_data else 0,
     )
-    if row.pretrained and pretrained is None:
-        raise ExperimentError(f"row {row.label!r} needs All Pairs pretrained object layers")
+    source = None
+    if row.pretrained:
+        if pretrained_dir is None:
+            raise ExperimentError(f"row {row.label!r} needs All Pairs pretrained object layers")
+        source = pretrained_path(pretrained_dir, relation, _allpairs_row(row))
 
     def build(seed: int) -> EgoModel:
         model = build_ego_model(config, seed)
-        if row.pretrained and pretrained is not None:
-            state = pretrained(relation, row.language is not None, row.vision is not None, seed)
-            load_pretrained_encoder(model, state)
+        if source is not None:
+            load_pretrained_encoder(model, load_pretrained(source, seed, embeddings))
         return model
 
     return build
 
 
-def fit_options(row: EgoRow, relation: str) -> dict[str, Any]:
-    """lr and per-layer overrides of the paper's protocol for one row and relation."""
-    overrides = (
-        {OBJECT_LAYER_PREFIX: OBJECT_LEARNING_RATE_ON}
-        if row.object_data and relation == "on"
-        else None
-    )
-    return {"lr": LEARNING_RATE, "lr_overrides": overrides}
-
-
-def default_pretrained_encoders(
-    root: str | Path | None,
+def ego_row(
+    examples_dir: Path,
+    relation: str,
+    row: Row,
+    config: TrainConfig,
+    pretrained_dir: Path | None,
     embeddings: ObjectEmbeddings,
-    seeds: Sequence[int],
-    *,
-    epochs: int = 30,
-    batch_size: int = 8,
-) -> PretrainedEncoders:
-    """All Pairs pretraining of the object layers, as the paper's M_ego+pre uses.
+) -> list[dict[str, Any]]:
+    """One row and relation of Table I / A2 on the trials (a worker job): all seeds trained
+    together; the records of both protocols on dev and test."""
+    examples = {
+        fold: load_examples(examples_dir / f"{relation}-{fold}.safetensors").zeroed(
+            row.zeroed_inputs
+        )
+        for fold in FOLDS
+    }
+    runs = run_seeds(
+        model_builder(row, relation, embeddings, pretrained_dir),
+        examples["train"],
+        {fold: examples[fold] for fold in EVAL_FOLDS},
+        config.seeds,
+        epochs=config.epochs,
+        batch_size=config.batch_size,
+        lr=config.lr,
+        lr_overrides=lr_overrides(row, relation, config),
+        keep_state_for=None,  # the protocols need the accuracies only
+    )
+    return summarise("robotpairs", row.label, relation, runs)
 
-    For a relation and an ablation (which of language and vision are kept), M_obj classifiers
-    (`ObjectDataClassifier`, one per seed, trained together) learn the All Pairs train fold with
-    the same inputs zeroed, for `epochs` epochs at lr 0.01; each seed's encoder state at its
-    epoch of best All Pairs dev accuracy is kept (chosen on All Pairs dev: no Robot Pair is
-    seen). Each combination trains once, on its first request.
-    """
-    all_pairs = load_all_pairs(root)
-    seeds = list(seeds)
-    cache: dict[tuple[str, bool, bool], dict[int, dict[str, torch.Tensor]]] = {}
 
-    def examples(fold: str, relation: str, zeroed: Sequence[str]) -> Examples:
-        pairs = all_pairs.get(fold, relation)
-        vision_delta, language_delta = embeddings.pair_deltas(
-            [p.grasped for p in pairs], [p.target for p in pairs])
-        return Examples(
-            {"vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
-             "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta,
-                                                                     np.float32))},
-            torch.tensor([p.label for p in pairs], dtype=torch.int64),
-            torch.arange(len(pairs)),
-        ).zeroed(zeroed)
-
-    def pretrained(relation: str, language: bool, vision: bool, seed: int
-                   ) -> Mapping[str, torch.Tensor]:
-        key = (relation, language, vision)
-        if key not in cache:
-            zeroed = [name for name, kept in (("language_delta", language),
-                                              ("vision_delta", vision)) if not kept]
-            vision_dim, language_dim = embeddings.vision.shape[1], embeddings.language.shape[1]
-            runs = run_seeds(
-                lambda _: ObjectDataClassifier(int(vision_dim), int(language_dim)),
-                examples("train", relation, zeroed), {"dev": examples("dev", relation, zeroed)},
-                seeds, epochs=epochs, batch_size=batch_size, lr=LEARNING_RATE,
-                keep_state_for="dev",
+def _check_pretrained(
+    rows: Sequence[Row], relations: Sequence[str], pretrained_dir: Path | None
+) -> None:
+    needed = [(relation, row) for relation in relations for row in rows if row.pretrained]
+    if not needed:
+        return
+    if pretrained_dir is None:
+        raise ExperimentError(
+            "the 'pre' rows need All Pairs pretraining: run `inon experiment allpairs` and pass "
+            "its pretrained/ folder"
+        )
+    for relation, row in needed:
+        path = pretrained_path(pretrained_dir, relation, _allpairs_row(row))
+        if not path.is_file():
+            raise ExperimentError(
+                f"no All Pairs pretraining for {relation.upper()} {row.label} (run "
+                "`inon experiment allpairs` first)",
+                path,
             )
-            prefix = "encoder."
-            cache[key] = {
-                run_seed: {name[len(prefix):]: value for name, value in
-                           unstack_state(runs, run_seed).items() if name.startswith(prefix)}
-                for run_seed in seeds
-            }
-        if seed not in cache[key]:
-            raise ExperimentError(f"no pretraining for seed {seed}; pretrained seeds: {seeds}")
-        return cache[key][seed]
-
-    return pretrained
-
-
-def _rounded(values: tuple[float, float]) -> dict[str, float]:
-    return {"mean": round(values[0], 4), "std": round(values[1], 4)}
-
-
-def _paper_reported(label: str, fold: str, relation: str) -> dict[str, float] | None:
-    entry = paper_numbers().get("robotpairs", {}).get(fold, {}).get(label, {}).get(relation)
-    return None if entry is None else {"mean": float(entry[0]), "std": float(entry[1])}
-
-
-def paper_numbers() -> dict[str, Any]:
-    """The paper's own accuracies (Tables I, A1, A2), shipped as data with the package."""
-    text = resources.files("inon.experiments").joinpath("paper_numbers.json").read_text("utf-8")
-    return dict(json.loads(text))
 
 
 def run_egocentric_experiment(
     dataset_path: str | Path,
     *,
+    ctx: ExperimentContext | None = None,
     root: str | Path | None = None,
-    embeddings: ObjectEmbeddings | None = None,
-    pretrained: PretrainedEncoders | None = None,
-    seeds: Iterable[int] = PAPER_SEEDS,
-    epochs: int = 30,
-    batch_size: int = 8,
+    config: TrainConfig | None = None,
+    pretrained_dir: str | Path | None = None,
+    rows: Sequence[Row] = EGO_TABLE_ROWS,
     relations: Sequence[str] = RELATIONS,
-    tables: Sequence[str] = ("I", "A2"),
-    pretrain_epochs: int | None = None,
-    on_progress: Progress | None = None,
+    workers: int = 1,
+    on_trial: Callable[[str], None] | None = None,
+    on_done: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run Table I and Table A2 on the Robot Pairs of a trial dataset; returns JSON-able results.
+    """Table I and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
-    root: the paper's data (default: the installed copy). embeddings: object embeddings
-    (default: `encode_objects` with the default encoders). pretrained: All Pairs pretrained
-    object layers for the "pre" rows (default: `default_pretrained_encoders`, for
-    `pretrain_epochs` epochs, default `epochs`).
-    Each distinct model configuration runs once per relation (all seeds together), even when it
-    appears in both tables; on_progress(done, total, what) counts its epochs. Reported per row,
-    relation and fold: "paper" (best accuracy over the epochs on that fold, what the paper
-    reports) and, for test, "honest" (test accuracy at the epoch of best dev accuracy).
+    ctx: data and object embeddings (default: `prepare(root)`); config: seeds, epochs, batch
+    size, learning rates (default: the paper's); pretrained_dir: the All Pairs object layers
+    for the "pre" rows (`inon experiment allpairs` writes OUT/pretrained). Rows run as parallel
+    jobs (`workers` processes), all seeds of a row together. Returns {"experiment", "meta",
+    "records"}: per row, relation and fold the paper protocol (best epoch on that fold) and the
+    honest one (test at the best dev epoch), the paper's figure, and the MC / random baselines
+    over the covered pairs; meta holds the coverage of the Robot Pairs.
     """
-    seeds = list(seeds)
-    if not seeds or epochs < 1:
-        raise ExperimentError("need at least one seed and one epoch")
-    unknown = [t for t in tables if t not in TABLES]
+    start = time.perf_counter()
+    unknown = [relation for relation in relations if relation not in RELATIONS]
     if unknown:
-        raise ExperimentError(f"unknown tables {unknown}; choose from {sorted(TABLES)}")
+        raise ExperimentError(f"unknown relations {unknown}; expected some of {RELATIONS}")
+    ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
+    config = config if config is not None else TrainConfig()
+    pretrained = None if pretrained_dir is None else Path(pretrained_dir)
+    _check_pretrained(rows, relations, pretrained)
     dataset = TrialDataset.open(dataset_path)
-    robot_pairs = load_robot_pairs(root)
-    if embeddings is None:
-        embeddings = encode_objects(load_objects(root))
-    rows = list(dict.fromkeys(row for table in tables for row in TABLES[table]))
-    if pretrained is None and any(row.pretrained for row in rows):
-        pretrained = default_pretrained_encoders(
-            root, embeddings, seeds, epochs=epochs if pretrain_epochs is None else pretrain_epochs,
-            batch_size=batch_size)
+    examples_keys: set[str] = set()
 
-    runs_total = len(rows) * len(relations) * epochs  # seeds train together
-    trial_count = 0
-    done = 0
+    def count_trial(key: str) -> None:
+        examples_keys.add(key)
+        if on_trial is not None:
+            on_trial(key)
 
-    def report(what: str) -> None:
-        if on_progress is not None:
-            on_progress(done, runs_total, what)
-
-    def count_trial(_: str) -> None:
-        nonlocal trial_count
-        trial_count += 1
-        report(f"features of trial {trial_count}")
-
-    prepared = prepare_relations(dataset, robot_pairs, embeddings, relations, count_trial)
-    results: list[dict[str, Any]] = []
-    runs: dict[tuple[EgoRow, str], SeedRuns] = {}
-    for relation in relations:
-        data = prepared[relation]
-        for row in rows:
-            train = data.examples["train"].zeroed(row.zeroed)
-            evals = {fold: data.examples[fold].zeroed(row.zeroed) for fold in EVAL_FOLDS}
-
-            def epoch_done(epoch: int, row: EgoRow = row, relation: str = relation) -> None:
-                nonlocal done
-                done += 1
-                report(f"{row.label} {relation.upper()} epoch {epoch + 1}/{epochs}")
-
-            report(f"{row.label} {relation.upper()}")
-            runs[(row, relation)] = run_seeds(
-                model_builder(row, relation, embeddings, pretrained),
-                train,
-                evals,
-                seeds,
-                on_epoch=epoch_done,
-                epochs=epochs,
-                batch_size=batch_size,
-                keep_state_for=None,
-                **fit_options(row, relation),
+    examples, coverage = prepare_examples(
+        dataset, ctx.robot_pairs, ctx.embeddings, relations, count_trial
+    )
+    with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
+        examples_dir = Path(folder)
+        for relation, by_fold in examples.items():
+            for fold, fold_examples in by_fold.items():
+                save_examples(examples_dir / f"{relation}-{fold}.safetensors", fold_examples)
+        jobs = [
+            Job(
+                f"Robot Pairs ego {relation.upper()} {row.label}",
+                ego_row,
+                (examples_dir, relation, row, config, pretrained, ctx.embeddings),
             )
-    for table in tables:
-        for row in TABLES[table]:
-            for relation in relations:
-                seed_runs = runs[(row, relation)]
-                for fold in EVAL_FOLDS:
-                    results.append(
-                        {
-                            "table": table,
-                            "label": row.label,
-                            "ego": row.ego,
-                            "language": row.language,
-                            "vision": row.vision,
-                            "relation": relation,
-                            "fold": fold,
-                            "paper": _rounded(seed_runs.paper(fold)),
-                            "honest": (
-                                _rounded(seed_runs.honest(fold, select="dev"))
-                                if fold != "dev"
-                                else None
-                            ),
-                            "per_seed_paper": [round(v, 4) for v in seed_runs.per_seed_paper(fold)],
-                            "paper_reported": _paper_reported(row.label, fold, relation),
-                        }
-                    )
-    baselines = []
+            for relation in relations
+            for row in rows
+        ]
+        records = run_jobs(jobs, workers, on_done)
     for relation in relations:
-        data = prepared[relation]
-        train_labels = data.examples["train"].group_labels().numpy()
-        for fold in EVAL_FOLDS:
-            labels = data.examples[fold].group_labels().numpy()
-            majority = majority_accuracy(train_labels, labels)
-            random_scores = random_accuracies(labels, seeds)
-            for label, values in (
-                ("MC", (majority, 0.0)),
-                ("Random", (float(np.mean(random_scores)), float(np.std(random_scores)))),
-            ):
-                baselines.append(
-                    {
-                        "table": "I",
-                        "label": label,
-                        "relation": relation,
-                        "fold": fold,
-                        "paper": _rounded(values),
-                        "honest": _rounded(values) if fold != "dev" else None,
-                        "paper_reported": _paper_reported(label, fold, relation),
-                    }
-                )
-    return {
-        "experiment": "robotpairs-egocentric",
+        records += baseline_records(
+            "robotpairs",
+            relation,
+            examples[relation]["train"].group_labels().numpy(),
+            {fold: examples[relation][fold].group_labels().numpy() for fold in EVAL_FOLDS},
+            config.seeds,
+        )
+    meta = ctx.metadata() | {
+        "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
         "dataset_trials": len(dataset),
-        "trials_used": trial_count,
-        "seeds": seeds,
-        "epochs": epochs,
-        "pretrain_epochs": epochs if pretrain_epochs is None else pretrain_epochs,
-        "batch_size": batch_size,
-        "encoders": embeddings.encoders,
-        "manifest_sha256": _manifest_digest(),
-        "coverage": [prepared[r].coverage[f].to_json() for r in relations for f in FOLDS],
-        "results": results,
-        "baselines": baselines,
+        "trials_used": len(examples_keys),
+        "coverage": [coverage[r][f].to_json() for r in relations for f in FOLDS],
+        "pretrained_dir": None if pretrained is None else str(pretrained),
+        "seconds": time.perf_counter() - start,
     }
+    return {"experiment": EXPERIMENT_NAME, "meta": meta, "records": records}
 
 
-def _manifest_digest() -> str | None:
-    try:
-        return load_manifest().digest
-    except InonError:
-        return None
-
-
-def _cell(value: Mapping[str, float] | None) -> str:
-    return "–" if value is None else f"{value['mean']:.2f} ± {value['std']:.2f}"
-
-
-def render_markdown(result: Mapping[str, Any]) -> str:
-    """The results of `run_egocentric_experiment` as Markdown tables beside the paper's."""
-    relations = sorted({r["relation"] for r in result["results"]}, key=RELATIONS.index)
+def render_markdown(result: dict[str, Any]) -> str:
+    """Coverage of the Robot Pairs, then Table I and Table A2 beside the paper's numbers."""
+    meta = result["meta"]
     lines = [
-        "# Robot Pairs: egocentric models (Table I, Table A2)",
+        f"Trials: `{meta['dataset']}` ({meta['trials_used']} of {meta['dataset_trials']} "
+        "trials belong to Robot Pairs).",
         "",
-        f"Dataset `{result['dataset']}` ({result['trials_used']} trials used of "
-        f"{result['dataset_trials']}); seeds {result['seeds']}, {result['epochs']} epochs, "
-        f"batch {result['batch_size']}; encoders {result['encoders']}.",
-        "",
-        "*paper*: best accuracy over the epochs on the fold reported (the paper's protocol); "
-        "*honest*: test accuracy at the epoch with the best dev accuracy; *reported*: the "
-        "paper's number. Mean ± std over seeds; pair accuracy by majority vote of its trials.",
-        "",
-        "## Coverage of the Robot Pairs",
-        "",
-        "| relation | fold | pairs found | trials | missing (first 5) |",
-        "|---|---|---|---|---|",
+        "| relation | fold | Robot Pairs found | trials | missing (first 5) |",
+        "|---|---|---:|---:|---|",
     ]
-    for row in result["coverage"]:
+    for row in meta["coverage"]:
         missing = ", ".join(row["missing"][:5]) + (" …" if len(row["missing"]) > 5 else "")
         lines.append(
             f"| {row['relation']} | {row['fold']} | {row['found']}/{row['expected']} "
-            f"| {row['trials']} | {missing or '–'} |"
+            f"| {row['trials']} | {missing or '—'} |"
         )
-    tables = list(dict.fromkeys(r["table"] for r in result["results"]))
-    for table in tables:
-        entries = [r for r in result["results"] if r["table"] == table]
-        if table == "I":
-            entries += result["baselines"]
-        header = "| fold | model |" + "".join(
-            f" {rel.upper()} paper | {rel.upper()} honest | {rel.upper()} reported |"
-            for rel in relations
-        )
-        lines += [
-            "",
-            f"## Table {table}",
-            "",
-            header,
-            "|---|---|" + "---|---|---|" * len(relations),
-        ]
-        for fold in EVAL_FOLDS:
-            labels = list(dict.fromkeys(e["label"] for e in entries if e["fold"] == fold))
-            for label in labels:
-                cells = []
-                for relation in relations:
-                    found = [
-                        e
-                        for e in entries
-                        if e["label"] == label and e["fold"] == fold and e["relation"] == relation
-                    ]
-                    entry = found[0] if found else None
-                    cells += [
-                        _cell(entry and entry["paper"]),
-                        _cell(entry and entry["honest"]),
-                        _cell(entry and entry["paper_reported"]),
-                    ]
-                lines.append(f"| {fold} | {label} | " + " | ".join(cells) + " |")
+    records = result["records"]
+    tables = (
+        ("Table I — egocentric models on Robot Pairs (RGB-D trials)", TABLE_I_LABELS),
+        ("Table A2 — ablations on Robot Pairs (RGB-D trials)", TABLE_A2_LABELS),
+    )
+    for title, labels in tables:
+        chosen = [record for record in records if record["row"] in labels]
+        if chosen:
+            lines += ["", markdown_table(chosen, title)]
     return "\n".join(lines) + "\n"
+
+
+def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tuple[Path, Path]:
+    """`<out>/robotpairs_ego.json` (every number, with the environment) and `.md`."""
+    out_dir = Path(out_dir)
+    json_path = out_dir / f"{EXPERIMENT_NAME}.json"
+    md_path = out_dir / f"{EXPERIMENT_NAME}.md"
+    document = dict(result) | {"meta": result["meta"] | {"environment": environment()}}
+    write_json(json_path, document)
+    write_text(md_path, render_markdown(result))
+    return json_path, md_path
