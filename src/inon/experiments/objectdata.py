@@ -64,9 +64,18 @@ def pair_examples(
 
 
 def summarise(
-    table: str, row_label: str, relation: str, runs: SeedRuns, curves: bool = True
+    table: str,
+    row_label: str,
+    relation: str,
+    runs: SeedRuns,
+    pairs: dict[str, list[tuple[str, str, int]]] | None = None,
+    curves: bool = True,
 ) -> list[dict[str, Any]]:
-    """JSON-able records of one row and relation: per fold, both protocols and the paper."""
+    """JSON-able records of one row and relation: per fold, both protocols and the paper.
+
+    With `pairs` (fold -> (grasped, target, label) in group order), each record also holds the
+    pairs and every seed's predictions at its dev-chosen epoch (for confusion matrices and
+    per-pair comparisons)."""
     out = []
     for fold in EVAL_FOLDS:
         mean, std = runs.paper(fold)
@@ -84,10 +93,13 @@ def summarise(
                 "mean": h_mean,
                 "std": h_std,
                 "per_seed": runs.per_seed_honest("test", "dev"),
-                "epochs": [int(np.argmax(h.accuracy["dev"])) for h in runs.histories],
+                "epochs": runs.honest_epochs("dev"),
             }
         else:
             record["honest"] = {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)}
+        if pairs is not None:
+            record["pairs"] = [list(p) for p in pairs[fold]]
+            record["predictions"] = runs.honest_predictions(fold, "dev")
         if curves:
             record["curves"] = {"train_loss": [h.train_loss for h in runs.histories]} | {
                 f: runs.curves(f) for f in EVAL_FOLDS
@@ -160,7 +172,10 @@ def allpairs_row(
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
         save_pretrained(path, runs, row, relation, emb, metadata or {})
-    return summarise("allpairs", row.label, relation, runs)
+    listed = {
+        f: [(p.grasped, p.target, p.label) for p in all_pairs.get(f, relation)] for f in EVAL_FOLDS
+    }
+    return summarise("allpairs", row.label, relation, runs, listed)
 
 
 def allpairs_baselines(all_pairs: AllPairs, config: TrainConfig) -> list[dict[str, Any]]:
@@ -250,7 +265,13 @@ def robot_no_ego_row(
         lr_overrides=config.lr_overrides(relation),
         keep_state_for="dev",
     )
-    return summarise("robotpairs", row.label, relation, runs)
+    listed = {
+        f: [
+            (p.grasped, p.target, int(p.label(relation) or 0)) for p in robot_pairs.get(f, relation)
+        ]
+        for f in EVAL_FOLDS
+    }
+    return summarise("robotpairs", row.label, relation, runs, listed)
 
 
 def robot_baselines(robot_pairs: RobotPairs, config: TrainConfig) -> list[dict[str, Any]]:

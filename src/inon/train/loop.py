@@ -70,6 +70,8 @@ def group_accuracy(model: nn.Module, examples: Examples) -> float:
 @dataclass
 class History:
     accuracy: dict[str, list[float]] = field(default_factory=dict)  # split -> per epoch
+    # split -> per epoch, the voted prediction of every group (in sorted group order)
+    predictions: dict[str, list[list[int]]] = field(default_factory=dict)
     train_loss: list[float] = field(default_factory=list)
     best_epoch: int | None = None  # on `keep_state_for`, first best
     best_state: dict[str, torch.Tensor] | None = None

@@ -53,6 +53,16 @@ class SeedRuns:
     def curves(self, split: str) -> list[list[float]]:
         return [h.accuracy[split] for h in self.histories]
 
+    def honest_epochs(self, select: str = "dev") -> list[int]:
+        return [int(np.argmax(h.accuracy[select])) for h in self.histories]
+
+    def honest_predictions(self, split: str, select: str = "dev") -> list[list[int]]:
+        """Per seed, the voted prediction of every group of `split` at the epoch chosen on dev."""
+        return [
+            h.predictions[split][epoch]
+            for h, epoch in zip(self.histories, self.honest_epochs(select), strict=True)
+        ]
+
 
 def _mean_std(values: list[float]) -> tuple[float, float]:
     return float(np.mean(values)), float(np.std(values))
@@ -121,7 +131,9 @@ def run_seeds(
                 truth = examples.group_labels()
                 for s in range(n_seeds):
                     voted = vote((probabilities[s] > 0.5).long(), examples.groups)
-                    runs.histories[s].accuracy[name].append(float((voted == truth).float().mean()))
+                    history = runs.histories[s]
+                    history.accuracy[name].append(float((voted == truth).float().mean()))
+                    history.predictions.setdefault(name, []).append(voted.tolist())
         for s in range(n_seeds):
             history = runs.histories[s]
             history.train_loss.append(float(totals[s]) / n)
