@@ -20,12 +20,14 @@ from inon.experiments.egocentric import (
     match_robot_pairs,
     prepare_examples,
     run_egocentric_experiment,
+    train_predictor,
     write_egocentric_results,
 )
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import run_allpairs_table
 from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings, encode_objects
+from inon.predict import Predictor
 from inon.trials import Trial, TrialDataset
 
 PAIRS_PER_FOLD = {"train": 6, "dev": 3, "test": 3}
@@ -273,3 +275,35 @@ def test_missing_trials_or_pretraining_are_clear_errors(
             rows=TABLE_I_ROWS,
             pretrained_dir=tmp_path / "empty",
         )
+
+
+def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
+    dataset_path: Path,
+    ycb_root: Path,
+    ctx: ExperimentContext,
+    pretrained_dir: Path,
+    tmp_path: Path,
+) -> None:
+    summary = train_predictor(
+        dataset_path,
+        tmp_path / "model",
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=3),
+        pretrained_dir=pretrained_dir,
+        seed=1,
+    )
+    assert summary["row"] == "Ego+L+V pre"
+    predictor = Predictor.load(tmp_path / "model", root=ycb_root)
+    dataset = TrialDataset.open(dataset_path)
+    for relation in ("in", "on"):
+        matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), relation)
+        correct = []
+        for found in matched["dev"]:
+            trials = [dataset.get(key) for key in found.keys]
+            predictions = [predictor.predict_trial(trial) for trial in trials]
+            yes = [getattr(p, f"p_{relation}") > 0.5 for p in predictions]
+            voted = int(2 * sum(yes) > len(yes))  # ties -> no
+            correct.append(voted == found.label(relation))
+        recorded = summary["relations"][relation]
+        assert 0 <= recorded["best_epoch"] < 3
+        assert np.mean(correct) == pytest.approx(recorded["dev_accuracy"])

@@ -30,9 +30,19 @@ def _scans(height: int, width: int, seed: int) -> tuple[np.ndarray, ...]:
 
 def _trial(scans: tuple[np.ndarray, ...], trial: int = 0) -> Trial:
     pre_rgb, post_rgb, pre_depth, post_depth = scans
-    return Trial(grasped="065-a_cups", target="024_bowl", trial=trial, pre_rgb=pre_rgb,
-                 post_rgb=post_rgb, pre_depth=pre_depth, post_depth=post_depth,
-                 intrinsics=None, label_in=None, label_on=None, source="test")
+    return Trial(
+        grasped="065-a_cups",
+        target="024_bowl",
+        trial=trial,
+        pre_rgb=pre_rgb,
+        post_rgb=post_rgb,
+        pre_depth=pre_depth,
+        post_depth=post_depth,
+        intrinsics=None,
+        label_in=None,
+        label_on=None,
+        source="test",
+    )
 
 
 def test_uniform_scans_give_known_chromaticity_distance_and_depth_change() -> None:
@@ -94,8 +104,11 @@ def test_depth_invalid_in_either_scan_gives_zero_difference() -> None:
 
 
 def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
-    trials = [_trial(_scans(480, 640, seed=4), 0), pool(_trial(_scans(480, 640, seed=5), 1)),
-              _trial(_scans(48, 64, seed=6), 2)]
+    trials = [
+        _trial(_scans(480, 640, seed=4), 0),
+        pool(_trial(_scans(480, 640, seed=5), 1)),
+        _trial(_scans(48, 64, seed=6), 2),
+    ]
     color, depth = trials_features(trials)
     assert color.shape == (3, 4, 48, 64) and depth.shape == (3, 1, 48, 64)
     for index, trial in enumerate(trials):
@@ -103,8 +116,9 @@ def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
         np.testing.assert_array_equal(color[index], single_color)
         np.testing.assert_array_equal(depth[index], single_depth)
 
-    stacked = [np.stack(part) for part in zip(*(_scans(48, 64, seed) for seed in (7, 8)),
-                                              strict=True)]
+    stacked = [
+        np.stack(part) for part in zip(*(_scans(48, 64, seed) for seed in (7, 8)), strict=True)
+    ]
     batch_color, _ = rgbd_features_batch(*stacked)
     np.testing.assert_array_equal(batch_color[1], rgbd_features(*_scans(48, 64, 8))[0])
     empty_color, empty_depth = rgbd_features_batch([], [], [], [])

@@ -89,10 +89,15 @@ def test_ego_model_learns_a_depth_change_signal() -> None:
 def test_save_and_load_round_trip(tmp_path: Path) -> None:
     models = {"in": build_ego_model(OBJECT_CONFIG, 1), "on": build_ego_model(OBJECT_CONFIG, 2)}
     encoders = {"vision": "resnet-test", "language": "glove-test"}
-    save_ego_models(tmp_path / "m", models, encoders=encoders, manifest_sha256="abc",
-                    metadata={"seed": 1}, extra_tensors={"extra": {"x": torch.ones(2)}})
-    loaded = load_ego_models(tmp_path / "m", expect_encoders=encoders,
-                             expect_manifest_sha256="abc")
+    save_ego_models(
+        tmp_path / "m",
+        models,
+        encoders=encoders,
+        manifest_sha256="abc",
+        metadata={"seed": 1},
+        extra_tensors={"extra": {"x": torch.ones(2)}},
+    )
+    loaded = load_ego_models(tmp_path / "m", expect_encoders=encoders, expect_manifest_sha256="abc")
     assert loaded.config == OBJECT_CONFIG
     assert loaded.encoders == encoders and loaded.metadata == {"seed": 1}
     inputs = _inputs(4)
@@ -101,13 +106,20 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
         assert torch.equal(loaded.models[relation](**inputs), model(**inputs))
         assert not loaded.models[relation].training
     assert sorted(p.name for p in (tmp_path / "m").iterdir()) == [
-        "extra.safetensors", "in.safetensors", "model.json", "on.safetensors"]
+        "extra.safetensors",
+        "in.safetensors",
+        "model.json",
+        "on.safetensors",
+    ]
 
 
 def test_loading_with_other_encoders_or_data_is_refused(tmp_path: Path) -> None:
-    save_ego_models(tmp_path, {"on": build_ego_model(OBJECT_CONFIG, 1)},
-                    encoders={"vision": "resnet152", "language": "glove"},
-                    manifest_sha256="abc")
+    save_ego_models(
+        tmp_path,
+        {"on": build_ego_model(OBJECT_CONFIG, 1)},
+        encoders={"vision": "resnet152", "language": "glove"},
+        manifest_sha256="abc",
+    )
     with pytest.raises(ModelError, match="vision encoder 'resnet152'.*'efficientnet'"):
         load_ego_models(tmp_path, expect_encoders={"vision": "efficientnet"})
     with pytest.raises(ModelError, match="manifest sha256 abc"):

@@ -428,3 +428,83 @@ def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tup
     write_json(json_path, document)
     write_text(md_path, render_markdown(result))
     return json_path, md_path
+
+
+def train_predictor(
+    dataset_path: str | Path,
+    out_dir: str | Path,
+    *,
+    ctx: ExperimentContext | None = None,
+    root: str | Path | None = None,
+    row_label: str = "Ego+L+V pre",
+    seed: int = 1,
+    config: TrainConfig | None = None,
+    pretrained_dir: str | Path | None = None,
+    relations: Sequence[str] = RELATIONS,
+    on_trial: Callable[[str], None] | None = None,
+    on_epoch: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
+    model folder for `inon predict` (`inon.predict.Predictor`).
+
+    The weights kept are those of the epoch with the best dev accuracy (the honest choice);
+    returns what was saved: row, seed, per relation that epoch and its dev and test accuracy.
+    """
+    from inon.predict import save_predictor  # predict imports the models, not experiments
+
+    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    if row_label not in rows:
+        raise ExperimentError(f"unknown row {row_label!r}; choose from {', '.join(rows)}")
+    row = rows[row_label]
+    ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
+    config = config if config is not None else TrainConfig()
+    pretrained = None if pretrained_dir is None else Path(pretrained_dir)
+    _check_pretrained([row], relations, pretrained)
+    dataset = TrialDataset.open(dataset_path)
+    examples, coverage = prepare_examples(
+        dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial
+    )
+    models: dict[str, EgoModel] = {}
+    summary: dict[str, Any] = {}
+    for relation in relations:
+        by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
+        build = model_builder(row, relation, ctx.embeddings, pretrained)
+        runs = run_seeds(
+            build,
+            by_fold["train"],
+            {fold: by_fold[fold] for fold in EVAL_FOLDS},
+            [seed],
+            epochs=config.epochs,
+            batch_size=config.batch_size,
+            lr=config.lr,
+            lr_overrides=lr_overrides(row, relation, config),
+            keep_state_for="dev",
+            on_epoch=on_epoch,
+        )
+        history = runs.histories[0]
+        model = build(seed)
+        if history.best_state is None or history.best_epoch is None:
+            raise ExperimentError(f"training {relation.upper()} kept no state")
+        model.load_state_dict(history.best_state)
+        model.eval()
+        models[relation] = model
+        summary[relation] = {
+            "best_epoch": history.best_epoch,
+            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
+            "test_accuracy": history.accuracy["test"][history.best_epoch],
+            "coverage": [coverage[relation][fold].to_json() for fold in FOLDS],
+        }
+    metadata = {
+        "row": row.label,
+        "seed": seed,
+        "train_config": config.as_dict(),
+        "dataset": str(Path(dataset_path)),
+        "relations": summary,
+    }
+    save_predictor(
+        out_dir,
+        models,
+        embeddings=ctx.embeddings if row.uses_object_data else None,
+        metadata=metadata,
+    )
+    return metadata

@@ -1,0 +1,367 @@
+"""Inference: load a saved egocentric model folder and answer P(in) and P(on) for one trial.
+
+The scans go through the same RGB-D transformation as training (`inon.features.rgbd`), and the
+object data through the embeddings that were saved with the model, so a model folder works on
+any machine with the same inon version and the paper's data fetched (the object table names the
+objects). Scans come from ROS bags (first frame of a bag = pre scan, last = post scan) or from
+files: an RGB image (PNG/JPEG) plus a depth map (16-bit PNG or integer .npy in millimetres, or a
+float .npy in metres).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import torch
+import typer
+from PIL import Image, UnidentifiedImageError
+
+from inon._cli_util import reports_errors
+from inon.data import ObjectTable, load_manifest, load_objects
+from inon.errors import InonError
+from inon.features.objects import ObjectEmbeddings
+from inon.features.rgbd import rgbd_features_batch
+from inon.models.ego import (
+    RELATIONS,
+    EgoModel,
+    SavedEgoModels,
+    load_ego_models,
+    load_tensors,
+    save_ego_models,
+)
+from inon.trials import Trial, normalize_depth
+
+OBJECT_EMBEDDINGS = "object_embeddings"
+_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+
+
+class PredictError(InonError):
+    """Inputs that cannot be predicted on (unreadable scans, unknown objects, a bad model)."""
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One RGB-D frame: HxWx3 uint8 colour and HxW float32 depth in metres (NaN = invalid)."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+
+
+@dataclass(frozen=True)
+class Prediction:
+    grasped: str
+    target: str
+    p_in: float | None  # None when the model folder has no IN model
+    p_on: float | None
+    target_is_container: bool  # IN models were trained on container targets only
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "grasped": self.grasped,
+            "target": self.target,
+            "p_in": self.p_in,
+            "p_on": self.p_on,
+            "target_is_container": self.target_is_container,
+        }
+
+
+def _read_rgb(path: Path) -> np.ndarray:
+    try:
+        with Image.open(path) as image:
+            return np.asarray(image.convert("RGB"), dtype=np.uint8)
+    except (OSError, UnidentifiedImageError) as error:
+        raise PredictError(f"not a readable colour image: {error}", path) from error
+
+
+def _read_depth(path: Path) -> np.ndarray:
+    """Depth in metres from a 16-bit PNG / integer .npy (millimetres) or a float .npy (metres)."""
+    try:
+        if path.suffix.lower() == ".npy":
+            raw = np.load(path, allow_pickle=False)
+        else:
+            with Image.open(path) as image:
+                raw = np.asarray(image)
+    except (OSError, ValueError, UnidentifiedImageError) as error:
+        raise PredictError(f"not a readable depth map: {error}", path) from error
+    if raw.ndim != 2:
+        raise PredictError(f"a depth map must be HxW, got shape {raw.shape}", path)
+    if raw.dtype.kind in "iu":
+        return normalize_depth(raw.astype(np.float32) / 1000.0)  # sensor millimetres
+    if raw.dtype.kind == "f":
+        return normalize_depth(raw)
+    raise PredictError(f"depth must be integer millimetres or float metres, got {raw.dtype}", path)
+
+
+def read_bag_scans(path: str | Path) -> tuple[Scan, Scan]:
+    """The first and last RGB-D frames of a ROS bag (the pre and post scans of a trial)."""
+    from inon.ingest.bags import read_scan_pair  # rosbags is slow to import; only when needed
+
+    pre_rgb, post_rgb, pre_depth, post_depth, _ = read_scan_pair(Path(path))
+    return Scan(pre_rgb, pre_depth), Scan(post_rgb, post_depth)
+
+
+def _is_bag(path: Path) -> bool:
+    from inon.ingest.bags import is_bag_path
+
+    return is_bag_path(path)
+
+
+def read_scan(paths: Sequence[str | Path], *, which: str) -> Scan:
+    """A scan from one bag (its first frame for which="pre", its last for "post") or from an
+    RGB image and a depth map, given in either order."""
+    files = [Path(p) for p in paths]
+    for path in files:
+        if not path.exists():
+            raise PredictError(f"{which} scan: no such file", path)
+    if len(files) == 1 and _is_bag(files[0]):
+        pre, post = read_bag_scans(files[0])
+        return pre if which == "pre" else post
+    if len(files) != 2:
+        raise PredictError(
+            f"{which} scan: give one bag, or an RGB image and a depth map (got {len(files)} files)"
+        )
+    images = [p for p in files if p.suffix.lower() in _IMAGE_SUFFIXES]
+    # A 16-bit PNG is a depth map even though it is an image file.
+    depth_files = [p for p in files if p.suffix.lower() == ".npy" or _is_16_bit_png(p)]
+    colour_files = [p for p in images if p not in depth_files]
+    if len(colour_files) != 1 or len(depth_files) != 1:
+        raise PredictError(
+            f"{which} scan: expected one 8-bit colour image and one depth map (16-bit PNG or "
+            f".npy), got {', '.join(str(p) for p in files)}"
+        )
+    rgb, depth = _read_rgb(colour_files[0]), _read_depth(depth_files[0])
+    if rgb.shape[:2] != depth.shape:
+        raise PredictError(
+            f"{which} scan: colour is {rgb.shape[1]}x{rgb.shape[0]} but depth is "
+            f"{depth.shape[1]}x{depth.shape[0]} (WxH)",
+            depth_files[0],
+        )
+    return Scan(rgb, depth)
+
+
+def _is_16_bit_png(path: Path) -> bool:
+    if path.suffix.lower() != ".png":
+        return False
+    try:
+        with Image.open(path) as image:
+            return image.mode in ("I;16", "I;16B", "I;16L", "I")
+    except (OSError, UnidentifiedImageError) as error:
+        raise PredictError(f"not a readable image: {error}", path) from error
+
+
+class Predictor:
+    """A loaded model folder ready to answer P(in), P(on) for trials of named objects."""
+
+    def __init__(
+        self,
+        saved: SavedEgoModels,
+        objects: ObjectTable,
+        embeddings: ObjectEmbeddings | None = None,
+    ) -> None:
+        if saved.config.object_data and embeddings is None:
+            raise PredictError("an object-data model needs object embeddings")
+        self.saved = saved
+        self.objects = objects
+        self.embeddings = embeddings if saved.config.object_data else None
+
+    @classmethod
+    def load(
+        cls,
+        directory: str | Path,
+        *,
+        root: str | Path | None = None,
+        embeddings: ObjectEmbeddings | None = None,
+    ) -> Predictor:
+        """Load a model folder.
+
+        root: the paper's data (default: the installed copy), for the object table.
+        embeddings: object embeddings to use instead of those saved with the model; they must
+        come from the encoders the model was trained with.
+        """
+        directory = Path(directory)
+        try:
+            manifest_sha256: str | None = load_manifest().digest
+        except InonError:
+            manifest_sha256 = None  # no installed manifest to compare against
+        saved = load_ego_models(
+            directory,
+            expect_encoders=None if embeddings is None else embeddings.encoders,
+            expect_manifest_sha256=manifest_sha256,
+        )
+        objects = load_objects(root)
+        if saved.config.object_data and embeddings is None:
+            embeddings = _load_saved_embeddings(directory, saved)
+        return cls(saved, objects, embeddings)
+
+    def _inputs(
+        self,
+        pre: Sequence[Scan],
+        post: Sequence[Scan],
+        grasped: Sequence[str],
+        target: Sequence[str],
+    ) -> dict[str, torch.Tensor]:
+        color, depth = rgbd_features_batch(
+            [s.rgb for s in pre],
+            [s.rgb for s in post],
+            [s.depth for s in pre],
+            [s.depth for s in post],
+        )
+        inputs = {"color": torch.from_numpy(color), "depth": torch.from_numpy(depth)}
+        if self.embeddings is not None:
+            vision_delta, language_delta = self.embeddings.pair_deltas(grasped, target)
+            inputs["vision_delta"] = torch.from_numpy(vision_delta)
+            inputs["language_delta"] = torch.from_numpy(language_delta)
+        return inputs
+
+    def predict_many(
+        self,
+        pre: Sequence[Scan],
+        post: Sequence[Scan],
+        grasped: Sequence[str],
+        target: Sequence[str],
+    ) -> list[Prediction]:
+        """P(in), P(on) for N trials in one batch."""
+        if not len(pre) == len(post) == len(grasped) == len(target):
+            raise PredictError("pre, post, grasped and target must have one entry per trial")
+        grasped_info = [self.objects.resolve(name) for name in grasped]
+        target_info = [self.objects.resolve(name) for name in target]
+        inputs = self._inputs(
+            pre, post, [o.name for o in grasped_info], [o.name for o in target_info]
+        )
+        probabilities: dict[str, list[float]] = {}
+        with torch.inference_mode():
+            for relation in RELATIONS:
+                model = self.saved.models.get(relation)
+                if model is not None:
+                    yes = torch.softmax(model(**inputs), dim=1)[:, 1]
+                    probabilities[relation] = [float(p) for p in yes]
+        return [
+            Prediction(
+                grasped=g.name,
+                target=t.name,
+                p_in=probabilities["in"][i] if "in" in probabilities else None,
+                p_on=probabilities["on"][i] if "on" in probabilities else None,
+                target_is_container=t.is_container,
+            )
+            for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
+        ]
+
+    def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:
+        """P(in), P(on) for one trial."""
+        return self.predict_many([pre], [post], [grasped], [target])[0]
+
+    def predict_trial(self, trial: Trial) -> Prediction:
+        return self.predict(
+            Scan(trial.pre_rgb, trial.pre_depth),
+            Scan(trial.post_rgb, trial.post_depth),
+            grasped=trial.grasped,
+            target=trial.target,
+        )
+
+
+def save_predictor(
+    directory: str | Path,
+    models: Mapping[str, EgoModel],
+    *,
+    embeddings: ObjectEmbeddings | None = None,
+    metadata: Mapping[str, Any] | None = None,
+) -> Path:
+    """Save trained models ({"in": ..., "on": ...}) as a folder `Predictor.load` reads.
+
+    Object-data models keep the object embeddings they were trained with beside the weights,
+    so prediction needs neither the encoders nor their weights on the machine it runs on.
+    """
+    object_data = any(model.config.object_data for model in models.values())
+    if object_data and embeddings is None:
+        raise PredictError("saving an object-data model needs the embeddings it was trained on")
+    try:
+        manifest_sha256: str | None = load_manifest().digest
+    except InonError:
+        manifest_sha256 = None
+    extra: dict[str, dict[str, torch.Tensor]] = {}
+    info = dict(metadata or {})
+    if object_data and embeddings is not None:
+        extra[OBJECT_EMBEDDINGS] = {
+            "vision": torch.from_numpy(np.ascontiguousarray(embeddings.vision, np.float32)),
+            "language": torch.from_numpy(np.ascontiguousarray(embeddings.language, np.float32)),
+        }
+        info["object_names"] = list(embeddings.names)
+    return save_ego_models(
+        directory,
+        models,
+        encoders=embeddings.encoders if object_data and embeddings is not None else None,
+        manifest_sha256=manifest_sha256,
+        metadata=info,
+        extra_tensors=extra,
+    )
+
+
+def _load_saved_embeddings(directory: Path, saved: SavedEgoModels) -> ObjectEmbeddings:
+    path = directory / f"{OBJECT_EMBEDDINGS}.safetensors"
+    tensors = load_tensors(directory, OBJECT_EMBEDDINGS)
+    names = tuple(str(n) for n in saved.metadata.get("object_names", ()))
+    vision, language = tensors.get("vision"), tensors.get("language")
+    if vision is None or language is None or not (len(names) == len(vision) == len(language)):
+        raise PredictError(
+            "saved object embeddings are incomplete: need vision and language tensors with one "
+            "row per name in model.json metadata.object_names",
+            path,
+        )
+    if (vision.shape[1], language.shape[1]) != (saved.config.vision_dim, saved.config.language_dim):
+        raise PredictError(
+            f"saved object embeddings are {vision.shape[1]}/{language.shape[1]}-d but the "
+            f"model takes {saved.config.vision_dim}/{saved.config.language_dim}-d",
+            path,
+        )
+    return ObjectEmbeddings(
+        names=names,
+        vision=vision.numpy(),
+        language=language.numpy(),
+        vision_encoder=saved.encoders.get("vision", ""),
+        language_encoder=saved.encoders.get("language", ""),
+    )
+
+
+@reports_errors
+def predict_command(
+    model: Annotated[Path, typer.Option("--model", help="Saved model folder.")],
+    grasped: Annotated[str, typer.Option("--grasped", help="Grasped object (O_G), by name.")],
+    target: Annotated[str, typer.Option("--target", help="Target object (O_T), by name.")],
+    pre: Annotated[
+        list[Path] | None,
+        typer.Option(
+            "--pre",
+            help="Pre scan: a bag (its first frame), or an RGB image and a depth map "
+            "(give --pre twice). Depth: 16-bit PNG or .npy in mm, or float .npy in metres.",
+        ),
+    ] = None,
+    post: Annotated[
+        list[Path] | None,
+        typer.Option("--post", help="Post scan: a bag (its last frame), or image + depth map."),
+    ] = None,
+    bag: Annotated[
+        Path | None,
+        typer.Option("--bag", help="One bag holding both scans (first frame pre, last post)."),
+    ] = None,
+    root: Annotated[
+        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
+    ] = None,
+) -> None:
+    """P(in) and P(on) for one drop trial, printed as JSON."""
+    if bag is not None and (pre or post):
+        raise PredictError("give either --bag or --pre and --post, not both")
+    if bag is None and not (pre and post):
+        raise PredictError("give --pre and --post scans, or --bag with both")
+    predictor = Predictor.load(model, root=root)
+    if bag is not None:
+        pre_scan, post_scan = read_bag_scans(bag)
+    else:
+        pre_scan = read_scan(pre or [], which="pre")
+        post_scan = read_scan(post or [], which="post")
+    prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
+    print(json.dumps(prediction.to_json()))

@@ -1,0 +1,272 @@
+"""Inference: saved model folders, scans from files and real bags, the `inon predict` command."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import typer
+from PIL import Image
+from typer.testing import CliRunner
+
+from inon.data import load_objects
+from inon.features.objects import ObjectEmbeddings, encode_objects
+from inon.features.rgbd import rgbd_features
+from inon.ingest.bagwriter import BagFrame, write_bag
+from inon.models.ego import EgoConfig, ModelError, build_ego_model
+from inon.predict import (
+    PredictError,
+    Predictor,
+    Scan,
+    predict_command,
+    read_bag_scans,
+    read_scan,
+    save_predictor,
+)
+
+GRASPED, TARGET = "063-f_marbles", "065-a_cups"
+
+
+@pytest.fixture(scope="module")
+def ycb_root() -> Path:
+    return Path(__file__).resolve().parents[2] / "shared" / "ycblanguage"
+
+
+@pytest.fixture(scope="module")
+def embeddings(ycb_root: Path) -> ObjectEmbeddings:
+    return encode_objects(load_objects(ycb_root))
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny models; spare threads only spin on a busy machine
+    yield
+    torch.set_num_threads(threads)
+
+
+def _object_config(embeddings: ObjectEmbeddings) -> EgoConfig:
+    return EgoConfig(
+        object_data=True,
+        vision_dim=embeddings.vision.shape[1],
+        language_dim=embeddings.language.shape[1],
+    )
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory: pytest.TempPathFactory, embeddings: ObjectEmbeddings) -> Path:
+    config = _object_config(embeddings)
+    models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
+    folder = tmp_path_factory.mktemp("model") / "ego-pre"
+    save_predictor(folder, models, embeddings=embeddings, metadata={"row": "test"})
+    return folder
+
+
+def _scans(seed: int, height: int = 480, width: int = 640) -> tuple[Scan, Scan]:
+    rng = np.random.default_rng(seed)
+    depth_mm = rng.integers(500, 900, size=(2, height, width)).astype(np.uint16)
+    depth_mm[:, :, :20] = 0  # no sensor return at the left edge
+    rgb = rng.integers(0, 256, size=(2, height, width, 3), dtype=np.uint8)
+    scans = [Scan(rgb[i], np.where(depth_mm[i] > 0, depth_mm[i] / 1000, np.nan)) for i in (0, 1)]
+    return scans[0], scans[1]
+
+
+def _expected(model_dir: Path, pre: Scan, post: Scan, embeddings: ObjectEmbeddings) -> dict:
+    """P(yes) computed by hand from the saved weights: features -> model -> softmax."""
+    from inon.models.ego import load_ego_models
+
+    saved = load_ego_models(model_dir)
+    color, depth = rgbd_features(
+        pre.rgb, post.rgb, pre.depth.astype(np.float32), post.depth.astype(np.float32)
+    )
+    vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
+    inputs = {
+        "color": torch.from_numpy(color[None]),
+        "depth": torch.from_numpy(depth[None]),
+        "vision_delta": torch.from_numpy(vision),
+        "language_delta": torch.from_numpy(language),
+    }
+    with torch.no_grad():
+        return {
+            relation: float(torch.softmax(model(**inputs), 1)[0, 1])
+            for relation, model in saved.models.items()
+        }
+
+
+def test_prediction_matches_the_saved_model_run_by_hand(
+    model_dir: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+) -> None:
+    predictor = Predictor.load(model_dir, root=ycb_root)
+    pre, post = _scans(seed=1)
+    prediction = predictor.predict(pre, post, grasped=GRASPED, target=TARGET)
+    expected = _expected(model_dir, pre, post, embeddings)
+    assert prediction.p_in == pytest.approx(expected["in"], abs=1e-6)
+    assert prediction.p_on == pytest.approx(expected["on"], abs=1e-6)
+    assert prediction.target_is_container
+    many = predictor.predict_many([pre, post], [post, pre], [GRASPED] * 2, [TARGET] * 2)
+    assert many[0] == prediction and many[1] != prediction
+
+
+def test_names_resolve_through_the_object_table(model_dir: Path, ycb_root: Path) -> None:
+    predictor = Predictor.load(model_dir, root=ycb_root)
+    pre, post = _scans(seed=2, height=48, width=64)  # already pooled scans work too
+    prediction = predictor.predict(pre, post, grasped=f"  {GRASPED} ", target="024_bowl")
+    assert prediction.grasped == GRASPED
+    bowl = load_objects(ycb_root).resolve("024_bowl")
+    assert prediction.target == bowl.name
+    assert prediction.target_is_container == bowl.is_container
+    from inon.data import UnknownObjectError
+
+    with pytest.raises(UnknownObjectError, match="065-a_cups"):
+        predictor.predict(pre, post, grasped=GRASPED, target="065-a_cup")
+
+
+def test_files_and_bags_give_the_same_scans(tmp_path: Path) -> None:
+    pre, post = _scans(seed=3)
+    rgb_path, depth_png, depth_npy = tmp_path / "pre.png", tmp_path / "d.png", tmp_path / "d.npy"
+    Image.fromarray(pre.rgb).save(rgb_path)
+    depth_mm = np.nan_to_num(pre.depth * 1000).round().astype(np.uint16)
+    Image.fromarray(depth_mm).save(depth_png)
+    np.save(depth_npy, pre.depth.astype(np.float32))
+    for depth_file in (depth_png, depth_npy):
+        scan = read_scan([depth_file, rgb_path], which="pre")  # either order
+        np.testing.assert_array_equal(scan.rgb, pre.rgb)
+        np.testing.assert_allclose(scan.depth, pre.depth, rtol=1e-6, equal_nan=True)
+
+    frames = [
+        BagFrame(1_000_000_000 + i * 50_000_000, scan.rgb, depth)
+        for i, (scan, depth) in enumerate(
+            [
+                (pre, depth_mm),
+                (pre, depth_mm),
+                (post, np.nan_to_num(post.depth * 1000).round().astype(np.uint16)),
+            ]
+        )
+    ]
+    bag = write_bag(tmp_path / "trial.bag", frames)
+    bag_pre, bag_post = read_bag_scans(bag)
+    np.testing.assert_array_equal(bag_pre.rgb, pre.rgb)
+    np.testing.assert_allclose(bag_pre.depth, pre.depth, rtol=1e-6, equal_nan=True)
+    np.testing.assert_array_equal(bag_post.rgb, post.rgb)
+    assert read_scan([bag], which="post").rgb.tobytes() == post.rgb.tobytes()
+
+
+@pytest.mark.parametrize(
+    ("files", "message"),
+    [
+        (["a.png"], "give one bag, or an RGB image and a depth map"),
+        (["a.png", "b.png"], "one 8-bit colour image and one depth map"),
+        (["a.png", "absent.npy"], "no such file"),
+    ],
+)
+def test_bad_scan_files_are_clear_errors(tmp_path: Path, files: list[str], message: str) -> None:
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "a.png")
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "b.png")
+    with pytest.raises(PredictError, match=message):
+        read_scan([tmp_path / f for f in files], which="pre")
+
+
+def test_mismatched_sizes_and_unreadable_depth_are_refused(tmp_path: Path) -> None:
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "rgb.png")
+    np.save(tmp_path / "small.npy", np.ones((40, 64), np.float32))
+    with pytest.raises(PredictError, match="colour is 64x48 but depth is 64x40"):
+        read_scan([tmp_path / "rgb.png", tmp_path / "small.npy"], which="post")
+    (tmp_path / "broken.npy").write_bytes(b"not numpy")
+    with pytest.raises(PredictError, match="not a readable depth map"):
+        read_scan([tmp_path / "rgb.png", tmp_path / "broken.npy"], which="post")
+
+
+def test_embeddings_from_other_encoders_are_refused(
+    model_dir: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+) -> None:
+    other = ObjectEmbeddings(
+        embeddings.names,
+        embeddings.vision,
+        embeddings.language,
+        "resnet152/object",
+        embeddings.language_encoder,
+    )
+    with pytest.raises(ModelError, match="vision encoder 'efficientnet-lite0/object'"):
+        Predictor.load(model_dir, root=ycb_root, embeddings=other)
+    same = Predictor.load(model_dir, root=ycb_root, embeddings=embeddings)
+    assert same.embeddings is embeddings
+
+
+def test_an_ego_only_folder_needs_no_embeddings(tmp_path: Path, ycb_root: Path) -> None:
+    save_predictor(tmp_path / "ego", {"on": build_ego_model(EgoConfig(), 3)})
+    predictor = Predictor.load(tmp_path / "ego", root=ycb_root)
+    assert not (tmp_path / "ego" / "object_embeddings.safetensors").exists()
+    prediction = predictor.predict(*_scans(seed=4), grasped=GRASPED, target=TARGET)
+    assert prediction.p_in is None and 0.0 < (prediction.p_on or 0.0) < 1.0
+
+
+@pytest.fixture()
+def cli() -> typer.Typer:
+    app = typer.Typer()
+    app.command()(predict_command)
+    return app
+
+
+def test_cli_prints_json_for_files_and_for_one_bag(
+    cli: typer.Typer,
+    model_dir: Path,
+    ycb_root: Path,
+    tmp_path: Path,
+    embeddings: ObjectEmbeddings,
+) -> None:
+    pre, post = _scans(seed=5)
+    paths = {}
+    for name, scan in (("pre", pre), ("post", post)):
+        Image.fromarray(scan.rgb).save(tmp_path / f"{name}.png")
+        np.save(tmp_path / f"{name}.npy", scan.depth.astype(np.float32))
+        paths[name] = [
+            "--" + name,
+            str(tmp_path / f"{name}.png"),
+            "--" + name,
+            str(tmp_path / f"{name}.npy"),
+        ]
+    common = [
+        "--model",
+        str(model_dir),
+        "--grasped",
+        GRASPED,
+        "--target",
+        TARGET,
+        "--root",
+        str(ycb_root),
+    ]
+    result = CliRunner().invoke(cli, [*common, *paths["pre"], *paths["post"]])
+    assert result.exit_code == 0, result.output
+    printed = json.loads(result.stdout)
+    expected = _expected(model_dir, pre, post, embeddings)
+    assert printed["p_in"] == pytest.approx(expected["in"], abs=1e-6)
+    assert printed["p_on"] == pytest.approx(expected["on"], abs=1e-6)
+    assert printed["grasped"] == GRASPED and printed["target_is_container"] is True
+
+    to_mm = lambda scan: np.nan_to_num(scan.depth * 1000).round().astype(np.uint16)  # noqa: E731
+    bag = write_bag(
+        tmp_path / "trial.bag",
+        [BagFrame(10**9, pre.rgb, to_mm(pre)), BagFrame(2 * 10**9, post.rgb, to_mm(post))],
+    )
+    result = CliRunner().invoke(cli, [*common, "--bag", str(bag)])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["p_on"] == pytest.approx(printed["p_on"], abs=1e-4)
+
+
+def test_cli_errors_are_one_line_and_exit_non_zero(
+    cli: typer.Typer, model_dir: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    common = ["--grasped", GRASPED, "--target", TARGET, "--root", str(ycb_root)]
+    cases = [
+        (["--model", str(model_dir), *common], "give --pre and --post"),
+        (["--model", str(tmp_path), *common, "--bag", str(tmp_path / "x.bag")], "model.json"),
+        (["--model", str(model_dir), *common, "--bag", "x.bag", "--pre", "y.bag"], "not both"),
+    ]
+    for arguments, message in cases:
+        result = CliRunner().invoke(cli, arguments)
+        assert result.exit_code == 1
+        assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
