@@ -142,10 +142,10 @@ def test_matching_counts_found_and_missing_pairs_and_ignores_strays(
 def test_examples_are_one_per_trial_with_the_robot_pair_label(
     dataset_path: Path, ycb_root: Path, embeddings: ObjectEmbeddings
 ) -> None:
-    examples, _ = prepare_examples(
+    prepared = prepare_examples(
         TrialDataset.open(dataset_path), load_robot_pairs(ycb_root), embeddings
     )
-    train = examples["on"]["train"]
+    train = prepared.examples["on"]["train"]
     matched, _ = match_robot_pairs(
         TrialDataset.open(dataset_path), load_robot_pairs(ycb_root), "on"
     )
@@ -205,6 +205,14 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
         protocol = record["paper_protocol"]
         assert 0.0 <= protocol["mean"] <= 1.0 and len(protocol["per_seed"]) == 2
         assert len(record["curves"]["dev"][0]) == 2  # one accuracy per epoch
+        # Every seed's voted prediction per pair, in the order of the listed pairs.
+        assert len(record["predictions"]) == 2
+        assert all(len(seed) == len(record["pairs"]) for seed in record["predictions"])
+        correct = [
+            np.mean([p == pair[2] for p, pair in zip(seed, record["pairs"], strict=True)])
+            for seed in record["predictions"]
+        ]
+        assert correct == pytest.approx(record["honest"]["per_seed"])
         reported = paper_numbers()["robotpairs"][record["fold"]][record["row"]]
         assert record["paper"] == tuple(reported[record["relation"]])
         # The paper protocol's best-over-epochs is never below the honest pick.

@@ -188,15 +188,25 @@ def lr_overrides(row: Row, relation: str, config: TrainConfig) -> dict[str, floa
     return {}
 
 
+@dataclass
+class PreparedTrials:
+    """What the rows train and evaluate on, per relation and fold."""
+
+    examples: dict[str, dict[str, Examples]]  # one example per trial; groups index `pairs`
+    coverage: dict[str, dict[str, FoldCoverage]]
+    pairs: dict[str, dict[str, list[tuple[str, str, int]]]]  # (grasped, target, label)
+    trial_keys: set[str]  # every trial used
+
+
 def prepare_examples(
     dataset: TrialDataset,
     robot_pairs: RobotPairs,
     embeddings: ObjectEmbeddings,
     relations: Sequence[str] = RELATIONS,
     on_trial: Callable[[str], None] | None = None,
-) -> tuple[dict[str, dict[str, Examples]], dict[str, dict[str, FoldCoverage]]]:
-    """Examples per relation and fold (features of each trial computed once for all), and the
-    coverage of the Robot Pairs."""
+) -> PreparedTrials:
+    """Examples per relation and fold (features of each trial computed once for all), the
+    coverage of the Robot Pairs, and the pairs in group order."""
     matched = {
         relation: match_robot_pairs(dataset, robot_pairs, relation) for relation in relations
     }
@@ -221,7 +231,18 @@ def prepare_examples(
             fold: Examples(*example_arrays(pairs[fold], features, embeddings, relation))
             for fold in FOLDS
         }
-    return examples, {relation: coverage for relation, (_, coverage) in matched.items()}
+    return PreparedTrials(
+        examples=examples,
+        coverage={relation: coverage for relation, (_, coverage) in matched.items()},
+        pairs={
+            relation: {
+                fold: [(m.pair.grasped, m.pair.target, m.label(relation)) for m in found[fold]]
+                for fold in FOLDS
+            }
+            for relation, (found, _) in matched.items()
+        },
+        trial_keys=set(keys),
+    )
 
 
 def save_examples(path: Path, examples: Examples) -> None:
@@ -270,9 +291,11 @@ def ego_row(
     config: TrainConfig,
     pretrained_dir: Path | None,
     embeddings: ObjectEmbeddings,
+    pairs: dict[str, list[tuple[str, str, int]]],
 ) -> list[dict[str, Any]]:
     """One row and relation of Table I / A2 on the trials (a worker job): all seeds trained
-    together; the records of both protocols on dev and test."""
+    together; the records of both protocols on dev and test, with every seed's per-pair
+    predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order)."""
     examples = {
         fold: load_examples(examples_dir / f"{relation}-{fold}.safetensors").zeroed(
             row.zeroed_inputs
@@ -290,7 +313,7 @@ def ego_row(
         lr_overrides=lr_overrides(row, relation, config),
         keep_state_for=None,  # the protocols need the accuracies only
     )
-    return summarise("robotpairs", row.label, relation, runs)
+    return summarise("robotpairs", row.label, relation, runs, pairs)
 
 
 def _check_pretrained(
@@ -346,16 +369,8 @@ def run_egocentric_experiment(
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained(rows, relations, pretrained)
     dataset = TrialDataset.open(dataset_path)
-    examples_keys: set[str] = set()
-
-    def count_trial(key: str) -> None:
-        examples_keys.add(key)
-        if on_trial is not None:
-            on_trial(key)
-
-    examples, coverage = prepare_examples(
-        dataset, ctx.robot_pairs, ctx.embeddings, relations, count_trial
-    )
+    prepared = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial)
+    examples, coverage = prepared.examples, prepared.coverage
     with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
         examples_dir = Path(folder)
         for relation, by_fold in examples.items():
@@ -365,7 +380,15 @@ def run_egocentric_experiment(
             Job(
                 f"Robot Pairs ego {relation.upper()} {row.label}",
                 ego_row,
-                (examples_dir, relation, row, config, pretrained, ctx.embeddings),
+                (
+                    examples_dir,
+                    relation,
+                    row,
+                    config,
+                    pretrained,
+                    ctx.embeddings,
+                    {fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
+                ),
             )
             for relation in relations
             for row in rows
@@ -383,7 +406,7 @@ def run_egocentric_experiment(
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
         "dataset_trials": len(dataset),
-        "trials_used": len(examples_keys),
+        "trials_used": len(prepared.trial_keys),
         "coverage": [coverage[r][f].to_json() for r in relations for f in FOLDS],
         "pretrained_dir": None if pretrained is None else str(pretrained),
         "seconds": time.perf_counter() - start,
@@ -461,9 +484,8 @@ def train_predictor(
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained([row], relations, pretrained)
     dataset = TrialDataset.open(dataset_path)
-    examples, coverage = prepare_examples(
-        dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial
-    )
+    prepared = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial)
+    examples, coverage = prepared.examples, prepared.coverage
     models: dict[str, EgoModel] = {}
     summary: dict[str, Any] = {}
     for relation in relations:
