@@ -108,7 +108,7 @@ def test_cli_robotpairs_no_ego_pretrains_once(tmp_path: Path, ycb_root: Path) ->
         "MC",
         "Random",
     }
-    assert doc["meta"]["encoders"]["vision"] == "efficientnet-lite0/object"
+    assert doc["meta"]["encoders"]["vision"] == "efficientnet-lite0/full"
     assert len(doc["meta"]["data_manifest_sha256"]) == 64
     assert (tmp_path / "allpairs.md").exists() and "| test | L+V pre |" in (
         tmp_path / "robotpairs_no_ego.md"

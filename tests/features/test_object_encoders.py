@@ -26,7 +26,7 @@ def test_default_embeddings_shapes_and_oov(embeddings: ObjectEmbeddings) -> None
     assert embeddings.vision.shape == (90, 1280) and embeddings.language.shape == (90, 50)
     assert np.isfinite(embeddings.vision).all() and np.isfinite(embeddings.language).all()
     assert embeddings.encoders == {
-        "vision": "efficientnet-lite0/object",
+        "vision": "efficientnet-lite0/full",
         "language": "glove-6b-50d",
     }
     assert embeddings.out_of_vocabulary["027-skillet"] == ["skilett"]  # a typo in the data

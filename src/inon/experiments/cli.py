@@ -18,7 +18,7 @@ from inon.experiments.objectdata_jobs import (
 )
 from inon.experiments.results import write_results
 from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
-from inon.features.vision import CROPS
+from inon.features.vision import CROPS, DEFAULT_CROP
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 
@@ -86,7 +86,7 @@ def allpairs_command(
     root: Root = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
-    crop: Crop = "object",
+    crop: Crop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
 ) -> None:
@@ -128,7 +128,7 @@ def robotpairs_command(
     root: Root = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
-    crop: Crop = "object",
+    crop: Crop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
 ) -> None:

@@ -17,6 +17,7 @@ from inon.features.objects import (
     language_encoder,
     vision_encoder,
 )
+from inon.features.vision import DEFAULT_CROP
 
 
 @dataclass
@@ -40,7 +41,7 @@ def prepare(
     *,
     vision: str = "efficientnet-lite0",
     vision_weights: Path | None = None,
-    crop: str = "object",
+    crop: str = DEFAULT_CROP,
     language: str = "glove-6b-50d",
     glove_file: Path | None = None,
     cache_root: Path | None = None,

@@ -21,7 +21,13 @@ from inon.data.cache import cache_dir
 from inon.data.objects import ObjectInfo, ObjectTable
 from inon.features.errors import FeatureError
 from inon.features.language import Glove6B50d, GloveTextFile, LanguageEncoder, MiniLM
-from inon.features.vision import EfficientNetLite0, ResNet152File, VisionEncoder, load_image
+from inon.features.vision import (
+    DEFAULT_CROP,
+    EfficientNetLite0,
+    ResNet152File,
+    VisionEncoder,
+    load_image,
+)
 
 
 @dataclass
@@ -57,7 +63,9 @@ class ObjectEmbeddings:
         return {"vision": self.vision_encoder, "language": self.language_encoder}
 
 
-def vision_encoder(name: str, weights: Path | None = None, crop: str = "object") -> VisionEncoder:
+def vision_encoder(
+    name: str, weights: Path | None = None, crop: str = DEFAULT_CROP
+) -> VisionEncoder:
     """By name: efficientnet-lite0 (default, shipped weights) or resnet152 (needs `weights`)."""
     if name == "efficientnet-lite0":
         return EfficientNetLite0(crop=crop)  # type: ignore[arg-type]
