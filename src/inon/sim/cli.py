@@ -1,5 +1,123 @@
-"""CLI commands of inon.sim (registered by inon.cli)."""
+"""CLI commands of inon.sim (registered by inon.cli): thin wrappers over the runner."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-app = typer.Typer(help="sim commands", no_args_is_help=True)
+from inon._io import write_json
+from inon.errors import InonError
+
+app = typer.Typer(help="Simulate drop trials in PyBullet.", no_args_is_help=True)
+
+_CATALOG_HELP = "Extra catalog file(s) of the built-in form; their objects add to or replace " \
+    "the built-in ones."
+_DATA_HELP = "Folder holding the YCBLanguage data/ and src/ (default: the installed cache)."
+
+
+def _progress() -> Progress:
+    return Progress("[progress.description]{task.description}", BarColumn(),
+                    MofNCompleteColumn(), TimeRemainingColumn(), transient=True)
+
+
+def _fail(error: InonError) -> typer.Exit:
+    typer.echo(f"error: {error}", err=True)
+    return typer.Exit(code=1)
+
+
+@app.command()
+def run(
+    out: Path = typer.Option(..., "--out", help="Trial dataset folder to create or resume."),
+    pairs: str = typer.Option("robot", help="'robot' (the paper's Robot Pairs, every fold), "
+                              "'all' (every pair within a fold) or a CSV of grasped,target."),
+    trials: int = typer.Option(5, help="Trials per pair."),
+    seed: int = typer.Option(0, help="Run seed; each trial is seeded from it and its key."),
+    workers: int = typer.Option(1, help="Worker processes."),
+    full_res: bool = typer.Option(False, "--full-res", help="Keep 640x480 (default: pooled "
+                                  "64x48 as the paper's downsampled trials)."),
+    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+) -> None:
+    """Simulate drop trials and write them as a trial dataset (resumable, deterministic)."""
+    from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
+
+    try:
+        chosen = select_pairs(pairs, data_root)
+        config = SimConfig(trials=trials, seed=seed, full_res=full_res,
+                           catalog_files=tuple(str(p) for p in catalog))
+        check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
+        with _progress() as bar:
+            task = bar.add_task("simulating", total=None)
+            summary = run_simulation(
+                chosen, out, config, workers=workers,
+                progress=lambda n: bar.advance(task, n),
+                on_total=lambda total: bar.update(task, total=total))
+    except InonError as error:
+        raise _fail(error) from None
+    rate = summary.added / summary.seconds if summary.seconds else 0.0
+    typer.echo(f"{out}: {summary.added} trials simulated ({summary.already_present} already "
+               f"there) in {summary.seconds:.1f} s ({rate:.2f} trials/s)")
+
+
+@app.command()
+def agreement(
+    dataset: Path | None = typer.Argument(None, help="A simulated trial dataset; without one, "
+                                          "the Robot Pairs are simulated now (physics only)."),
+    json_out: str | None = typer.Option(None, "--json", help="Write the report as JSON to "
+                                        "this file ('-' for standard output)."),
+    trials: int = typer.Option(5, help="Trials per pair (without DATASET)."),
+    seed: int = typer.Option(0, help="Run seed (without DATASET)."),
+    workers: int = typer.Option(1, help="Worker processes (without DATASET)."),
+    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+) -> None:
+    """Compare the simulator's 5-trial outcomes with the real robot's Robot Pair labels."""
+    from inon.data import load_robot_pairs
+    from inon.sim.agreement import compare, labels_from_index, outcome_labels
+    from inon.sim.runner import SimConfig, simulate_outcomes
+    from inon.trials import TrialDataset
+
+    try:
+        robot = load_robot_pairs(data_root)
+        if dataset is not None:
+            labels = labels_from_index(TrialDataset.open(dataset).index)
+        else:
+            pairs = list(dict.fromkeys((p.grasped, p.target) for p in robot.pairs))
+            config = SimConfig(trials=trials, seed=seed,
+                               catalog_files=tuple(str(p) for p in catalog))
+            with _progress() as bar:
+                task = bar.add_task("simulating (physics only)", total=len(pairs) * trials)
+                outcomes = simulate_outcomes(pairs, config, workers=workers,
+                                             progress=lambda n: bar.advance(task, n))
+            labels = {pair: outcome_labels(found) for pair, found in outcomes.items()}
+        report = compare(robot.pairs, labels)
+        if json_out == "-":
+            typer.echo(json.dumps(report.to_dict(), indent=2))
+            return
+        if json_out is not None:
+            write_json(json_out, report.to_dict())
+    except InonError as error:
+        raise _fail(error) from None
+    for line in report.lines():
+        typer.echo(line)
+
+
+@app.command("catalog")
+def show_catalog(
+    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+) -> None:
+    """List the simulator's objects (checks a user catalog file too)."""
+    from inon.sim.catalog import catalog_summary, load_catalog
+
+    try:
+        rows = catalog_summary(load_catalog(catalog))
+    except InonError as error:
+        raise _fail(error) from None
+    for row in rows:
+        size = " x ".join(f"{v * 1000:.0f}" for v in row["size_m"])
+        kind = "container" if row["container"] else ""
+        typer.echo(f"{row['name']:<28}{size + ' mm':<22}{row['mass_kg'] * 1000:>8.1f} g  "
+                   f"{row['material']:<12}{kind:<10}{row['source']}")

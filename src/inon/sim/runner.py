@@ -1,0 +1,272 @@
+"""Run many drop trials (in worker processes) and write them as a trial dataset.
+
+Each trial is seeded from (seed, grasped, target, trial) alone, so the same seed gives the same
+trials bit for bit whatever the number of workers, the order, or how often a run was resumed.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import multiprocessing
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from inon.sim.camera import HEIGHT, WIDTH, Camera, SensorNoise
+from inon.sim.catalog import Catalog, load_catalog
+from inon.sim.errors import SimError
+from inon.sim.scene import DropScene, DropSettings, Outcome
+from inon.trials import Trial, TrialDataset, make_key, pool
+
+Pair = tuple[str, str]
+Progress = Callable[[int], None]  # called with the number of trials just finished
+
+
+def trial_seed(seed: int, grasped: str, target: str, trial: int) -> int:
+    """A 64-bit seed that depends on nothing but the run seed and the trial's identity."""
+    digest = hashlib.sha256(f"inon-sim|{seed}|{grasped}|{target}|{trial}".encode()).digest()
+    return int.from_bytes(digest[:8], "little")
+
+
+def read_pairs_csv(path: Path) -> list[Pair]:
+    """Pairs from a CSV of `grasped,target` rows (a header row naming them is skipped)."""
+    try:
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+    except OSError as error:
+        raise SimError(f"cannot read pair list: {error}", path) from error
+    pairs: list[Pair] = []
+    for line, row in enumerate(rows, start=1):
+        cells = [cell.strip() for cell in row]
+        if not any(cells):
+            continue
+        if len(cells) < 2 or not cells[0] or not cells[1]:
+            raise SimError(f"line {line}: expected 'grasped,target', got {row!r}", path)
+        if line == 1 and cells[0].lower() in ("grasped", "o_g", "ob1"):
+            continue
+        pairs.append((cells[0], cells[1]))
+    if not pairs:
+        raise SimError("the pair list is empty", path)
+    return pairs
+
+
+def select_pairs(spec: str, data_root: Path | None = None) -> list[Pair]:
+    """`robot`: the paper's Robot Pairs of every fold; `all`: every ordered pair of objects
+    within a fold (All Pairs, ON); otherwise a CSV file of pairs."""
+    if spec == "robot":
+        from inon.data import load_robot_pairs
+
+        robot = load_robot_pairs(data_root)
+        return list(dict.fromkeys((p.grasped, p.target) for p in robot.pairs))
+    if spec == "all":
+        from inon.data import load_objects
+
+        table = load_objects(data_root)
+        pairs: list[Pair] = []
+        for fold in ("train", "dev", "test"):
+            names = [info.name for info in table.in_fold(fold)]
+            pairs += [(g, t) for g in names for t in names]
+        return pairs
+    path = Path(spec)
+    if not path.exists():
+        raise SimError(f"--pairs must be 'robot', 'all' or a CSV file; no file {spec!r}")
+    return read_pairs_csv(path)
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Everything that decides what a trial looks like: equal configs give equal trials."""
+
+    trials: int = 5
+    seed: int = 0
+    full_res: bool = False
+    render: bool = True
+    width: int = WIDTH
+    height: int = HEIGHT
+    noise: SensorNoise = field(default_factory=SensorNoise)
+    settings: DropSettings = field(default_factory=DropSettings)
+    catalog_files: tuple[str, ...] = ()
+
+
+class TrialSimulator:
+    """A scene, a camera and the catalog: simulates one trial at a time in this process."""
+
+    def __init__(self, config: SimConfig, catalog: Catalog | None = None) -> None:
+        self.config = config
+        self.catalog = catalog or load_catalog(config.catalog_files)
+        self.scene = DropScene(config.settings, render=config.render)
+        self.camera = Camera(config.width, config.height, config.noise)
+
+    def close(self) -> None:
+        self.scene.close()
+
+    def __enter__(self) -> TrialSimulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def outcome(self, grasped: str, target: str, trial: int) -> Outcome:
+        """Physics only: the end state of the trial (the same physics as `simulate`)."""
+        rng = np.random.default_rng(trial_seed(self.config.seed, grasped, target, trial))
+        _ = rng.integers(0, 2**63)  # the camera's stream, drawn first in `simulate` too
+        outcome, _, _ = self.scene.run(self.catalog.resolve(grasped),
+                                       self.catalog.resolve(target), rng)
+        return outcome
+
+    def simulate(self, grasped: str, target: str, trial: int) -> tuple[Trial, Outcome]:
+        config = self.config
+        rng = np.random.default_rng(trial_seed(config.seed, grasped, target, trial))
+        # The camera draws from its own stream so that rendering never changes the physics.
+        camera_rng = np.random.default_rng(rng.integers(0, 2**63))
+        camera = self.camera
+        survey = camera.survey_pose(camera_rng)
+        lighting = camera.lighting(camera_rng)
+
+        def capture(scene: DropScene) -> object:
+            pose = camera.survey_pose(camera_rng, jitter_m=config.noise.rescan_jitter_m,
+                                      base=survey)
+            return camera.capture(scene, pose, lighting, camera_rng)
+
+        outcome, pre, post = self.scene.run(
+            self.catalog.resolve(grasped), self.catalog.resolve(target), rng,
+            capture_pre=capture, capture_post=capture)
+        result = Trial(
+            grasped=grasped, target=target, trial=trial,
+            pre_rgb=pre.rgb, post_rgb=post.rgb,  # type: ignore[attr-defined]
+            pre_depth=pre.depth, post_depth=post.depth,  # type: ignore[attr-defined]
+            intrinsics=camera.intrinsics, label_in=outcome.label_in,
+            label_on=outcome.label_on, source=f"sim:seed={config.seed}",
+        )
+        if not config.full_res:
+            result = pool(result)
+        return result, outcome
+
+
+# --- worker processes: one simulator each, built once
+_WORKER: TrialSimulator | None = None
+_WORKER_DATASET: TrialDataset | None = None
+
+
+def _init_worker(config: SimConfig, dataset_path: str | None) -> None:
+    global _WORKER, _WORKER_DATASET
+    _WORKER = TrialSimulator(config)
+    _WORKER_DATASET = TrialDataset.open(dataset_path) if dataset_path else None
+
+
+def _store_job(job: tuple[str, str, int]) -> dict:
+    assert _WORKER is not None and _WORKER_DATASET is not None
+    trial, _ = _WORKER.simulate(*job)
+    return _WORKER_DATASET.store(trial)
+
+
+def _outcome_job(job: tuple[str, str, int]) -> tuple[str, str, int, Outcome]:
+    assert _WORKER is not None
+    return (*job, _WORKER.outcome(*job))
+
+
+def _check_names(catalog: Catalog, pairs: Iterable[Pair]) -> None:
+    for grasped, target in pairs:
+        catalog.resolve(grasped)
+        catalog.resolve(target)
+
+
+def check_pairs(pairs: Iterable[Pair], config: SimConfig) -> None:
+    """Fail now, with the closest names, if a pair names an object the catalog lacks."""
+    _check_names(load_catalog(config.catalog_files), pairs)
+
+
+def _jobs(pairs: Sequence[Pair], trials: int) -> list[tuple[str, str, int]]:
+    if trials < 1:
+        raise SimError(f"--trials must be at least 1, got {trials}")
+    return [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(trials)]
+
+
+def _pool(workers: int, config: SimConfig, dataset_path: str | None
+          ) -> multiprocessing.pool.Pool:
+    # spawn, not fork: the parent may run a progress-bar thread, and fork copies locks.
+    context = multiprocessing.get_context("spawn")
+    return context.Pool(workers, initializer=_init_worker, initargs=(config, dataset_path))
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    added: int
+    already_present: int
+    seconds: float
+
+
+def run_simulation(pairs: Sequence[Pair], out: str | Path, config: SimConfig,
+                   workers: int = 1, progress: Progress | None = None,
+                   on_total: Callable[[int], None] | None = None,
+                   flush_every: int = 50) -> RunSummary:
+    """Simulate `config.trials` trials of each pair into the dataset at `out`, resumably:
+    trials already in the dataset are skipped; finished trials are indexed in batches."""
+    if workers < 1:
+        raise SimError(f"--workers must be at least 1, got {workers}")
+    if not config.render:
+        raise SimError("a dataset needs rendered scans; use simulate_outcomes for physics only")
+    started = time.perf_counter()
+    catalog = load_catalog(config.catalog_files)
+    _check_names(catalog, pairs)
+    dataset = TrialDataset.create(out, "full" if config.full_res else "pooled", exist_ok=True)
+    all_jobs = _jobs(pairs, config.trials)
+    todo = [job for job in all_jobs if make_key(*job) not in dataset]
+    if on_total is not None:
+        on_total(len(todo))
+    pending: list[dict] = []
+
+    def finished(row: dict) -> None:
+        pending.append(row)
+        if len(pending) >= flush_every:
+            dataset.register(pending)
+            pending.clear()
+        if progress is not None:
+            progress(1)
+
+    try:
+        if workers == 1 or len(todo) <= 1:
+            with TrialSimulator(config, catalog) as simulator:
+                for job in todo:
+                    trial, _ = simulator.simulate(*job)
+                    finished(dataset.store(trial))
+        else:
+            with _pool(workers, config, str(dataset.path)) as workers_pool:
+                for row in workers_pool.imap_unordered(_store_job, todo, chunksize=2):
+                    finished(row)
+    finally:
+        # Whatever finished is indexed, even when interrupted: the next run resumes from it.
+        if pending:
+            dataset.register(pending)
+    return RunSummary(len(todo), len(all_jobs) - len(todo), time.perf_counter() - started)
+
+
+def simulate_outcomes(pairs: Sequence[Pair], config: SimConfig, workers: int = 1,
+                      progress: Progress | None = None) -> dict[Pair, list[Outcome]]:
+    """Physics only (no rendering): the outcomes of every trial of every pair, trial order."""
+    config = SimConfig(**{**config.__dict__, "render": False})
+    catalog = load_catalog(config.catalog_files)
+    _check_names(catalog, pairs)
+    jobs = _jobs(pairs, config.trials)
+    found: dict[tuple[str, str, int], Outcome] = {}
+    if workers == 1 or len(jobs) <= 1:
+        with TrialSimulator(config, catalog) as simulator:
+            for job in jobs:
+                found[job] = simulator.outcome(*job)
+                if progress is not None:
+                    progress(1)
+    else:
+        with _pool(workers, config, None) as workers_pool:
+            for grasped, target, trial, outcome in workers_pool.imap_unordered(
+                    _outcome_job, jobs, chunksize=4):
+                found[(grasped, target, trial)] = outcome
+                if progress is not None:
+                    progress(1)
+    result: dict[Pair, list[Outcome]] = {}
+    for grasped, target, trial in jobs:
+        result.setdefault((grasped, target), []).append(found[(grasped, target, trial)])
+    return result

@@ -1,0 +1,420 @@
+"""The drop trial in PyBullet: a table, the target at the origin, the grasped object released
+3 cm above the target's top, simulated until at rest; the outcome read from the end state."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import pybullet
+
+from inon.sim.catalog import (
+    ObjectModel,
+    Opening,
+    Primitive,
+    Quat,
+    Rgb,
+    Vec3,
+    euler_quat,
+    quat_matrix,
+    quat_multiply,
+)
+from inon.sim.errors import SimError
+
+Role = Literal["table", "target", "grasped"]
+
+TABLE_SIZE_M = (1.2, 1.0, 0.04)
+TABLE_COLOR: Rgb = (0.62, 0.6, 0.56)
+FLOOR_DROP_M = 0.75
+FLOOR_COLOR: Rgb = (0.3, 0.3, 0.32)
+
+
+@dataclass(frozen=True)
+class DropSettings:
+    """How the robot performs the drop and when the physics counts as settled."""
+
+    drop_gap_m: float = 0.03  # the paper: held within 3 cm of the target's top
+    lateral_sigma_m: float = 0.008  # placement error of the arm, per axis
+    lateral_max_m: float = 0.02
+    target_jitter_m: float = 0.004  # the operator sets the target roughly at the origin
+    target_yaw_jitter_deg: float = 10.0
+    hold_tilt_sigma_deg: float = 4.0  # the grasp is never perfectly level
+    hold_yaw_range_deg: float = 30.0
+    time_step_s: float = 1 / 480  # small: 2 mm walls and a 2 mm key must not tunnel
+    max_time_s: float = 4.0
+    rest_linear_mps: float = 0.008
+    rest_angular_rps: float = 0.08
+    rest_time_s: float = 0.15
+    contact_tolerance_m: float = 0.002
+    # Opening the gripper never lets go perfectly: a small push and spin at release.
+    release_speed_sigma_mps: float = 0.03
+    release_spin_sigma_rps: float = 0.3
+    # The operator turns O_G to fit a container's mouth when some orientation does: the
+    # footprint must fit within this fraction of the opening's radius.
+    fit_margin: float = 0.92
+    # A body this tilted no longer holds anything: its opening is no longer up.
+    max_container_tilt_deg: float = 35.0
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """The physical end state of one drop."""
+
+    label_in: int  # 1: O_G inside O_T's opening, below its rim
+    label_on: int  # 1: O_G supported by O_T and not touching the table
+    touches_target: bool
+    touches_table: bool
+    lateral_offset_m: float  # O_G's centre from O_T's axis at rest
+    depth_below_rim_m: float  # how far O_G's lowest point is below the rim (neg: above)
+    rests_on_floor: bool  # O_G touches the container's floor (contained, not perched)
+    settle_time_s: float
+    settled: bool
+
+
+@dataclass(frozen=True)
+class BodyHandle:
+    body_id: int
+    model: ObjectModel
+    com_offset: Vec3  # the centre of mass in the object frame
+
+
+Capture = Callable[["DropScene"], object]
+
+
+def _shape_arrays(parts: tuple[Primitive, ...], offset: Vec3) -> dict[str, list]:
+    types, radii, halves, lengths, positions, orientations = [], [], [], [], [], []
+    for part in parts:
+        types.append({"box": pybullet.GEOM_BOX, "cylinder": pybullet.GEOM_CYLINDER,
+                      "sphere": pybullet.GEOM_SPHERE}[part.kind])
+        radii.append(part.radius)
+        halves.append(list(part.half_extents))
+        lengths.append(part.length)
+        positions.append([part.position[i] - offset[i] for i in range(3)])
+        orientations.append(list(part.orientation))
+    return {"shapeTypes": types, "radii": radii, "halfExtents": halves, "lengths": lengths,
+            "frame_positions": positions, "frame_orientations": orientations}
+
+
+def _rotate(q: Quat, v: Vec3) -> Vec3:
+    m = quat_matrix(q)
+    return (
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    )
+
+
+class DropScene:
+    """One PyBullet client (DIRECT, CPU) that runs drop trials one after another.
+
+    With `render=True` every object also gets visual-only bodies (one per colour), posed onto
+    the physics body before each capture; the physics-only mode skips them entirely.
+    """
+
+    def __init__(self, settings: DropSettings | None = None, render: bool = True) -> None:
+        self.settings = settings or DropSettings()
+        self.render = render
+        self.client = pybullet.connect(pybullet.DIRECT)
+        if self.client < 0:
+            raise SimError("cannot start a PyBullet DIRECT client")
+        self.bodies: dict[str, BodyHandle] = {}
+        self.segment_roles: dict[int, Role] = {}
+        self._visuals: list[tuple[int, BodyHandle, int]] = []  # (visual body, owner, colour)
+        self.table_id = -1
+
+    def close(self) -> None:
+        if self.client >= 0:
+            pybullet.disconnect(physicsClientId=self.client)
+            self.client = -1
+
+    def __enter__(self) -> DropScene:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # --- building
+    def _reset(self) -> None:
+        c = self.client
+        pybullet.resetSimulation(physicsClientId=c)
+        pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
+        pybullet.setPhysicsEngineParameter(
+            fixedTimeStep=self.settings.time_step_s, numSolverIterations=60,
+            deterministicOverlappingPairs=1, physicsClientId=c)
+        self.bodies = {}
+        self.segment_roles = {}
+        self._visuals = []
+        half = [s / 2 for s in TABLE_SIZE_M]
+        collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half,
+                                                  physicsClientId=c)
+        visual = -1
+        if self.render:
+            visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
+                                                rgbaColor=[*TABLE_COLOR, 1], physicsClientId=c)
+        self.table_id = pybullet.createMultiBody(0, collision, visual, [0, 0, -half[2]],
+                                                 physicsClientId=c)
+        pybullet.changeDynamics(self.table_id, -1, lateralFriction=0.8, restitution=0.2,
+                                physicsClientId=c)
+        self.segment_roles[self.table_id] = "table"
+        if self.render:
+            floor = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=[3, 3, 0.01],
+                                               rgbaColor=[*FLOOR_COLOR, 1], physicsClientId=c)
+            pybullet.createMultiBody(0, -1, floor, [0, 0, -FLOOR_DROP_M], physicsClientId=c)
+
+    def _spawn(self, role: Role, model: ObjectModel, position: Vec3, orientation: Quat
+               ) -> BodyHandle:
+        """Create the body with its object-frame origin at `position` (orientation applied)."""
+        c = self.client
+        com = model.center_of_mass()
+        arrays = _shape_arrays(model.parts, com)
+        collision = pybullet.createCollisionShapeArray(
+            shapeTypes=arrays["shapeTypes"], radii=arrays["radii"],
+            halfExtents=arrays["halfExtents"], lengths=arrays["lengths"],
+            collisionFramePositions=arrays["frame_positions"],
+            collisionFrameOrientations=arrays["frame_orientations"], physicsClientId=c)
+        com_world = _add(position, _rotate(orientation, com))
+        # The first colour's parts are the body's own visual (a body without one would be drawn
+        # from its collision shapes); each further colour is a visual-only body kept on it.
+        visuals = self._visual_shapes(model, com) if self.render else []
+        own_visual = visuals[0][1] if visuals else -1
+        body = pybullet.createMultiBody(model.mass, collision, own_visual, list(com_world),
+                                        list(orientation), physicsClientId=c)
+        smallest = min(min(p.half_extents) for p in model.parts)
+        pybullet.changeDynamics(
+            body, -1, lateralFriction=model.friction, restitution=model.restitution,
+            rollingFriction=0.0004, spinningFriction=0.001,
+            # Continuous collision for fast small pieces against thin walls.
+            ccdSweptSphereRadius=max(0.0008, 0.5 * smallest), physicsClientId=c)
+        handle = BodyHandle(body, model, com)
+        self.bodies[role] = handle
+        self.segment_roles[body] = role
+        for index, (color_index, visual) in enumerate(visuals):
+            if index == 0:
+                ghost = body
+            else:
+                ghost = pybullet.createMultiBody(0, -1, visual, list(com_world),
+                                                 list(orientation), physicsClientId=c)
+                self._visuals.append((ghost, handle, color_index))
+                self.segment_roles[ghost] = role
+            pybullet.changeVisualShape(ghost, -1, rgbaColor=[*model.colors[color_index], 1],
+                                       physicsClientId=c)
+        return handle
+
+    def _visual_shapes(self, model: ObjectModel, com: Vec3) -> list[tuple[int, int]]:
+        """(colour index, visual shape) for each colour that some part has."""
+        shapes = []
+        for color_index in range(len(model.colors)):
+            parts = tuple(p for p in model.parts if p.color == color_index)
+            if not parts:
+                continue
+            arrays = _shape_arrays(parts, com)
+            visual = pybullet.createVisualShapeArray(
+                shapeTypes=arrays["shapeTypes"], radii=arrays["radii"],
+                halfExtents=arrays["halfExtents"], lengths=arrays["lengths"],
+                visualFramePositions=arrays["frame_positions"],
+                visualFrameOrientations=arrays["frame_orientations"],
+                physicsClientId=self.client)
+            shapes.append((color_index, visual))
+        return shapes
+
+    def sync_visuals(self) -> None:
+        """Put every visual body onto its physics body (called before each capture)."""
+        for ghost, owner, _ in self._visuals:
+            position, orientation = pybullet.getBasePositionAndOrientation(
+                owner.body_id, physicsClientId=self.client)
+            pybullet.resetBasePositionAndOrientation(ghost, position, orientation,
+                                                     physicsClientId=self.client)
+
+    def object_pose(self, role: Role) -> tuple[Vec3, Quat]:
+        """Pose of the object frame (base centre) of the body with `role`."""
+        handle = self.bodies[role]
+        com, orientation = pybullet.getBasePositionAndOrientation(handle.body_id,
+                                                                  physicsClientId=self.client)
+        origin = _sub(tuple(com), _rotate(tuple(orientation), handle.com_offset))
+        return origin, tuple(orientation)  # type: ignore[return-value]
+
+    # --- the trial
+    def run(self, grasped: ObjectModel, target: ObjectModel, rng: np.random.Generator,
+            capture_pre: Capture | None = None, capture_post: Capture | None = None
+            ) -> tuple[Outcome, object, object]:
+        """Perform one drop; returns the outcome and what the two captures returned."""
+        s = self.settings
+        self._reset()
+        jitter = rng.normal(0.0, s.target_jitter_m, size=2)
+        target_yaw = rng.uniform(-s.target_yaw_jitter_deg, s.target_yaw_jitter_deg)
+        # A hair above the table: no initial interpenetration.
+        self._spawn("target", target, (float(jitter[0]), float(jitter[1]), 0.0005),
+                    euler_quat(0, 0, target_yaw))
+        self._settle(max_time_s=0.5)  # let it sit (a tall bottle may rock)
+        self.sync_visuals()
+        pre = capture_pre(self) if capture_pre is not None else None
+
+        tilt = rng.normal(0.0, s.hold_tilt_sigma_deg, size=2)
+        yaw = rng.uniform(-s.hold_yaw_range_deg, s.hold_yaw_range_deg)
+        hold = choose_hold(grasped, target, s.fit_margin)
+        orientation = quat_multiply(euler_quat(float(tilt[0]), float(tilt[1]), yaw), hold)
+        handle = self._spawn("grasped", grasped, (0.0, 0.0, 2.0), orientation)
+        low, high = self._aabb(handle.body_id)
+        target_low, target_high = self._aabb(self.bodies["target"].body_id)
+        aim = self._drop_point(target)
+        offset = rng.normal(0.0, s.lateral_sigma_m, size=2)
+        norm = float(np.hypot(*offset))
+        if norm > s.lateral_max_m:
+            offset = offset * (s.lateral_max_m / norm)
+        centre = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, low[2])
+        shift = (aim[0] + float(offset[0]) - centre[0], aim[1] + float(offset[1]) - centre[1],
+                 target_high[2] + s.drop_gap_m - centre[2])
+        com, quat = pybullet.getBasePositionAndOrientation(handle.body_id,
+                                                           physicsClientId=self.client)
+        pybullet.resetBasePositionAndOrientation(handle.body_id, _add(tuple(com), shift), quat,
+                                                 physicsClientId=self.client)
+        push = rng.normal(0.0, s.release_speed_sigma_mps, size=2)
+        spin = rng.normal(0.0, s.release_spin_sigma_rps, size=3)
+        pybullet.resetBaseVelocity(handle.body_id, [float(push[0]), float(push[1]), 0.0],
+                                   spin.tolist(), physicsClientId=self.client)
+        settle_time, settled = self._settle(max_time_s=s.max_time_s)
+        outcome = self.outcome(settle_time, settled)
+        self.sync_visuals()
+        post = capture_post(self) if capture_post is not None else None
+        return outcome, pre, post
+
+    def _drop_point(self, target: ObjectModel) -> Vec3:
+        """Where the arm aims: the opening's centre, else the middle of the target's top."""
+        origin, orientation = self.object_pose("target")
+        if target.opening is not None:
+            local: Vec3 = (0.0, 0.0, 0.0)
+        else:
+            low, high = target.bounds()
+            local = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, 0.0)
+        return _add(origin, _rotate(orientation, local))
+
+    def _aabb(self, body: int) -> tuple[Vec3, Vec3]:
+        low, high = pybullet.getAABB(body, physicsClientId=self.client)
+        return tuple(low), tuple(high)  # type: ignore[return-value]
+
+    def _settle(self, max_time_s: float) -> tuple[float, bool]:
+        """Step until every dynamic body has been still for rest_time_s, or the time cap."""
+        s = self.settings
+        c = self.client
+        check_every = 8
+        still_needed = max(1, round(s.rest_time_s / (s.time_step_s * check_every)))
+        still = 0
+        steps = 0
+        max_steps = round(max_time_s / s.time_step_s)
+        dynamic = [h.body_id for h in self.bodies.values()]
+        while steps < max_steps:
+            for _ in range(check_every):
+                pybullet.stepSimulation(physicsClientId=c)
+            steps += check_every
+            moving = False
+            for body in dynamic:
+                linear, angular = pybullet.getBaseVelocity(body, physicsClientId=c)
+                if (math.hypot(*linear) > s.rest_linear_mps
+                        or math.hypot(*angular) > s.rest_angular_rps):
+                    moving = True
+                    break
+            still = 0 if moving else still + 1
+            if still >= still_needed:
+                return steps * s.time_step_s, True
+        return steps * s.time_step_s, False
+
+    def _touching(self, a: int, b: int) -> bool:
+        return bool(pybullet.getClosestPoints(a, b, self.settings.contact_tolerance_m,
+                                              physicsClientId=self.client))
+
+    def _touches_floor(self, opening: Opening) -> bool:
+        """Whether O_G's contacts with O_T include one on the container's floor."""
+        origin, orientation = self.object_pose("target")
+        rotation = np.array(quat_matrix(orientation))
+        contacts = pybullet.getClosestPoints(
+            self.bodies["grasped"].body_id, self.bodies["target"].body_id,
+            self.settings.contact_tolerance_m, physicsClientId=self.client)
+        for contact in contacts:
+            point = (np.array(contact[6]) - np.array(origin)) @ rotation
+            if point[2] < opening.floor_z + 0.01:
+                return True
+        return False
+
+    def outcome(self, settle_time_s: float, settled: bool) -> Outcome:
+        """IN / ON from the physical end state."""
+        grasped = self.bodies["grasped"]
+        target = self.bodies["target"]
+        touches_target = self._touching(grasped.body_id, target.body_id)
+        touches_table = self._touching(grasped.body_id, self.table_id)
+        on = touches_target and not touches_table
+
+        origin, orientation = self.object_pose("target")
+        rotation = np.array(quat_matrix(orientation))
+        g_origin, g_orientation = self.object_pose("grasped")
+        points = (grasped.model.surface_points() @ np.array(quat_matrix(g_orientation)).T
+                  + np.array(g_origin))
+        local = (points - np.array(origin)) @ rotation  # O_G's points in O_T's frame
+        centre = (local.min(axis=0) + local.max(axis=0)) / 2
+        lateral = float(np.hypot(centre[0], centre[1]))
+        opening = target.model.opening
+        depth_below_rim = -math.inf
+        inside = False
+        on_floor = False
+        if opening is not None:
+            upright = rotation[2, 2] >= math.cos(math.radians(self.settings.max_container_tilt_deg))
+            depth_below_rim = opening.rim_z - float(local[:, 2].min())
+            extent = float(np.ptp(local[:, 2]))
+            below = local[local[:, 2] < opening.rim_z]
+            radial = np.hypot(below[:, 0], below[:, 1]) if len(below) else np.zeros(1)
+            # Inside: whatever of O_G is below the rim is within the mouth, and O_G has sunk
+            # below the rim by at least 40% of the smaller of its own height and the
+            # container's depth (a cube wedged in a cup's mouth counts; a can perched on the
+            # rim with most of it sticking out does not).
+            needed = 0.4 * min(extent, opening.depth)
+            inside = (upright and touches_target and not touches_table
+                      and float(radial.max()) < opening.inner_radius + 0.003
+                      and depth_below_rim >= needed)
+            on_floor = inside and self._touches_floor(opening)
+        return Outcome(
+            label_in=int(inside),
+            label_on=int(on),
+            touches_target=touches_target,
+            touches_table=touches_table,
+            lateral_offset_m=lateral,
+            depth_below_rim_m=depth_below_rim,
+            rests_on_floor=on_floor,
+            settle_time_s=settle_time_s,
+            settled=settled,
+        )
+
+
+_AXIS_HOLDS: tuple[Vec3, ...] = ((0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
+
+
+def footprint_radius(model: ObjectModel, orientation: Quat) -> float:
+    """Radius of the smallest centred circle around O_G's horizontal footprint when held so."""
+    points = model.surface_points() @ np.array(quat_matrix(orientation)).T
+    centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    return float(np.hypot(points[:, 0] - centre[0], points[:, 1] - centre[1]).max())
+
+
+def choose_hold(grasped: ObjectModel, target: ObjectModel, fit_margin: float) -> Quat:
+    """The operator's grasp: the catalog's hold, unless the target has an opening that O_G
+    fits through only when turned (a spoon handle-down, a box on end); then that turn."""
+    default = euler_quat(*grasped.hold_euler_deg)
+    opening = target.opening
+    if opening is None:
+        return default
+    room = opening.inner_radius * fit_margin
+    if footprint_radius(grasped, default) <= room:
+        return default
+    candidates = sorted((footprint_radius(grasped, q), index, q) for index, q in
+                        enumerate(euler_quat(*e) for e in _AXIS_HOLDS))
+    radius, _, best = candidates[0]
+    return best if radius <= room else default
+
+
+def _add(a: tuple[float, ...], b: tuple[float, ...]) -> Vec3:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+def _sub(a: tuple[float, ...], b: tuple[float, ...]) -> Vec3:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])

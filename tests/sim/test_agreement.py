@@ -1,0 +1,47 @@
+from __future__ import annotations
+
+from inon.data import RobotPair
+from inon.sim.agreement import compare, labels_from_index
+
+
+def _pair(
+    grasped: str, target: str, label_in: int | None, label_on: int, fold: str = "dev"
+) -> RobotPair:
+    return RobotPair(grasped, target, fold, label_in, label_on, "", "")
+
+
+def test_five_of_five_is_yes_and_mixed_is_no() -> None:
+    robot = [
+        _pair("a", "cup", 1, 1),
+        _pair("b", "cup", 0, 1),
+        _pair("c", "box", None, 0),
+        _pair("d", "cup", 1, 0),
+    ]
+    labels = {
+        ("a", "cup"): {"in": [1] * 5, "on": [1] * 5},
+        ("b", "cup"): {"in": [1, 1, 1, 1, 0], "on": [1, 0, 1, 1, 1]},  # mixed: no
+        ("c", "box"): {"in": [0] * 5, "on": [0] * 5},
+    }
+    report = compare(robot, labels)
+    assert report.rate("dev", "in") == (2, 2)  # a yes/yes, b no/no; c is not an IN pair
+    assert report.rate("dev", "on") == (2, 3)  # b: robot yes, sim mixed -> no
+    assert report.missing == [("d", "cup")]
+    assert report.confusion("on") == {
+        "robot_y_sim_y": 1,
+        "robot_y_sim_n": 1,
+        "robot_n_sim_y": 0,
+        "robot_n_sim_n": 1,
+    }
+    wrong = report.disagreements()
+    assert [(c.grasped, c.relation, c.sim_yes_trials) for c in wrong] == [("b", "on", 4)]
+    as_json = report.to_dict()
+    assert {"agreement", "confusion", "disagreements", "missing_pairs"} <= set(as_json)
+    assert any("b -> cup" in line for line in report.lines())
+
+
+def test_labels_from_index_groups_by_pair_in_trial_order() -> None:
+    rows = [
+        {"grasped": "a", "target": "b", "trial": t, "label_in": t % 2, "label_on": 1}
+        for t in (2, 0, 1)
+    ]
+    assert labels_from_index(rows) == {("a", "b"): {"in": [0, 1, 0], "on": [1, 1, 1]}}

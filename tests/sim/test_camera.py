@@ -1,0 +1,103 @@
+"""The camera: shapes, depth ranges, intrinsics and the sensor model's hard cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from inon.sim.camera import (
+    SEGMENT_GRASPED,
+    SEGMENT_TABLE,
+    SEGMENT_TARGET,
+    Camera,
+    CameraPose,
+    SensorNoise,
+)
+from inon.sim.catalog import Catalog
+from inon.sim.runner import SimConfig, TrialSimulator
+from inon.sim.scene import DropScene
+from inon.trials import pool
+
+
+def _scene_with(catalog: Catalog, grasped: str, target: str, seed: int = 0) -> DropScene:
+    scene = DropScene(render=True)
+    scene.run(catalog.resolve(grasped), catalog.resolve(target), np.random.default_rng(seed))
+    return scene
+
+
+@pytest.fixture(scope="module")
+def marble_scene(catalog: Catalog):
+    scene = _scene_with(catalog, "063-f_marbles", "065-j_cups")
+    yield scene
+    scene.close()
+
+
+def test_ideal_depth_is_metric_z_depth(marble_scene: DropScene) -> None:
+    camera = Camera(160, 120, SensorNoise.none())
+    pose = camera.survey_pose(np.random.default_rng(0))
+    rgb, depth, segmentation = camera.render(
+        marble_scene, pose, camera.lighting(np.random.default_rng(0))
+    )
+    assert rgb.shape == (120, 160, 3) and depth.shape == (120, 160)
+    table = segmentation == SEGMENT_TABLE
+    assert table.mean() > 0.5
+    # The linearised depth buffer agrees with the analytic depth of the table plane.
+    assert np.abs(depth[table] - camera.plane_depth(pose)[table]).max() < 0.003
+    assert 0.3 < float(np.median(depth[segmentation == SEGMENT_TARGET])) < 0.6
+    assert depth[segmentation == SEGMENT_TARGET].min() < depth[table].min() + 0.05
+
+
+def test_full_size_frame_and_pooled_trial(catalog: Catalog) -> None:
+    with TrialSimulator(SimConfig(full_res=True), catalog) as simulator:
+        trial, outcome = simulator.simulate("063-f_marbles", "065-j_cups", 0)
+    assert trial.pre_rgb.shape == (480, 640, 3) and trial.pre_rgb.dtype == np.uint8
+    assert trial.post_depth.shape == (480, 640) and trial.post_depth.dtype == np.float32
+    assert trial.intrinsics == (615.0, 615.0, 319.5, 239.5)
+    valid = trial.post_depth[np.isfinite(trial.post_depth)]
+    assert valid.min() > 0.25 and valid.max() <= 3.0  # a D415 range, in metres
+    assert 0 < np.isnan(trial.post_depth).mean() < 0.2  # some holes, mostly valid
+    assert (trial.label_in, trial.label_on) == (outcome.label_in, outcome.label_on)
+    pooled = pool(trial)
+    assert pooled.pre_rgb.shape == (48, 64, 3)
+    # The marble changes only a handful of pixels at 64x48: hard, as in the paper.
+    changed = np.abs(pooled.post_rgb.astype(int) - pooled.pre_rgb.astype(int)).sum(axis=2) > 30
+    assert changed.sum() <= 12
+
+
+def _grasped_nan_fraction(catalog: Catalog, grasped: str) -> float:
+    scene = _scene_with(catalog, grasped, "029_plate", seed=1)
+    try:
+        camera = Camera(320, 240)
+        pose = CameraPose((0.0, -0.25, 0.35), (0.0, 0.0, 0.0))
+        rng = np.random.default_rng(0)
+        frame = camera.capture(scene, pose, camera.lighting(rng), rng)
+    finally:
+        scene.close()
+    mask = frame.segmentation == SEGMENT_GRASPED
+    assert mask.sum() > 50, grasped
+    return float(np.isnan(frame.depth[mask]).mean())
+
+
+def test_metal_and_glass_lose_depth_matte_does_not(catalog: Catalog) -> None:
+    matte = _grasped_nan_fraction(catalog, "036_wood_block")
+    metal = _grasped_nan_fraction(catalog, "042_adjustable_wrench")
+    glass = _grasped_nan_fraction(catalog, "023_wine_glass")
+    assert matte < 0.1
+    assert metal > matte + 0.1
+    assert glass > matte + 0.2
+
+
+def test_noise_changes_pixels_but_is_seeded(marble_scene: DropScene) -> None:
+    camera = Camera(80, 60)
+    pose = CameraPose((0.0, -0.34, 0.40), (0.0, 0.0, 0.04))
+    lighting = camera.lighting(np.random.default_rng(5))
+    a = camera.capture(marble_scene, pose, lighting, np.random.default_rng(7))
+    b = camera.capture(marble_scene, pose, lighting, np.random.default_rng(7))
+    c = camera.capture(marble_scene, pose, lighting, np.random.default_rng(8))
+    assert np.array_equal(a.rgb, b.rgb) and np.array_equal(a.depth, b.depth, equal_nan=True)
+    assert not np.array_equal(a.rgb, c.rgb)
+
+
+def test_camera_refuses_a_non_4_3_size() -> None:
+    with pytest.raises(ValueError, match="4:3"):
+        Camera(100, 100)

@@ -1,0 +1,115 @@
+"""The runner: dataset writing, resuming, determinism across runs and workers, the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from inon.cli import app
+from inon.sim.errors import SimError
+from inon.sim.runner import SimConfig, read_pairs_csv, run_simulation, trial_seed
+from inon.trials import TrialDataset
+
+PAIRS = [("063-d_marbles", "065-h_cups"), ("062_dice", "002_master_chef_can")]
+
+
+def _same(a: TrialDataset, b: TrialDataset, key: str) -> bool:
+    x, y = a[key], b[key]
+    return (
+        np.array_equal(x.pre_rgb, y.pre_rgb)
+        and np.array_equal(x.post_rgb, y.post_rgb)
+        and np.array_equal(x.pre_depth, y.pre_depth, equal_nan=True)
+        and np.array_equal(x.post_depth, y.post_depth, equal_nan=True)
+        and (x.label_in, x.label_on) == (y.label_in, y.label_on)
+    )
+
+
+def test_trial_seed_depends_on_the_trial_only() -> None:
+    assert trial_seed(0, "a", "b", 1) == trial_seed(0, "a", "b", 1)
+    assert (
+        len(
+            {
+                trial_seed(0, "a", "b", 1),
+                trial_seed(1, "a", "b", 1),
+                trial_seed(0, "b", "a", 1),
+                trial_seed(0, "a", "b", 2),
+            }
+        )
+        == 4
+    )
+
+
+def test_resume_and_workers_give_the_same_trials(tmp_path: Path) -> None:
+    whole = tmp_path / "whole"
+    summary = run_simulation(PAIRS, whole, SimConfig(trials=2, seed=3), workers=2)
+    assert summary.added == 4
+    # Resumed in two steps, one process: the same bits.
+    part = tmp_path / "part"
+    run_simulation(PAIRS, part, SimConfig(trials=1, seed=3))
+    second = run_simulation(PAIRS, part, SimConfig(trials=2, seed=3))
+    assert (second.added, second.already_present) == (2, 2)
+    a, b = TrialDataset.open(whole), TrialDataset.open(part)
+    assert a.resolution == "pooled" and len(a) == len(b) == 4
+    for key in a:
+        assert _same(a, b, key), key
+        assert a[key].source == "sim:seed=3"
+        assert a[key].pre_rgb.shape == (48, 64, 3)
+    other = tmp_path / "other"
+    run_simulation(PAIRS[:1], other, SimConfig(trials=1, seed=4))
+    assert not _same(a, TrialDataset.open(other), "063-d_marbles#065-h_cups#0")
+
+
+def test_unknown_names_fail_before_anything_is_written(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    with pytest.raises(SimError, match="unknown object 'marble'"):
+        run_simulation(
+            [("063-d_marbles", "065-h_cups"), ("marble", "065-h_cups")], out, SimConfig(trials=1)
+        )
+    assert not out.exists()
+
+
+def test_pairs_csv(tmp_path: Path) -> None:
+    path = tmp_path / "pairs.csv"
+    path.write_text("grasped,target\n063-d_marbles, 065-h_cups\n\n062_dice,024_bowl\n")
+    assert read_pairs_csv(path) == [("063-d_marbles", "065-h_cups"), ("062_dice", "024_bowl")]
+    path.write_text("063-d_marbles\n")
+    with pytest.raises(SimError, match="line 1"):
+        read_pairs_csv(path)
+
+
+def test_cli_run_and_agreement(tmp_path: Path, ycb_root: Path) -> None:
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("063-d_marbles,065-h_cups\n")
+    out = tmp_path / "ds"
+    runner = CliRunner()
+    result = runner.invoke(
+        app, ["sim", "run", "--pairs", str(pairs), "--trials", "2", "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "2 trials simulated" in result.output
+    result = runner.invoke(
+        app, ["sim", "agreement", str(out), "--json", "-", "--data-root", str(ycb_root)]
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.output)
+    rows = {(r["fold"], r["relation"]): r for r in report["agreement"]}
+    # That pair is a train Robot Pair (IN yes, ON no); the rest are reported missing.
+    assert rows[("train", "in")]["pairs"] == 1
+    assert ["063-d_marbles", "065-h_cups"] not in report["missing_pairs"]
+    assert len(report["missing_pairs"]) > 200
+
+
+def test_cli_reports_bad_input_in_one_line(tmp_path: Path) -> None:
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("063-d_marbles,065-z_cups\n")
+    result = CliRunner().invoke(
+        app, ["sim", "run", "--pairs", str(pairs), "--out", str(tmp_path / "ds")]
+    )
+    assert result.exit_code == 1
+    assert result.output.startswith("error: unknown object '065-z_cups'")
+    result = CliRunner().invoke(app, ["sim", "run", "--help"])
+    assert result.exit_code == 0 and "--full-res" in result.output
