@@ -59,7 +59,7 @@ def test_cache_is_used_and_keyed_by_input(objects: ObjectTable, tmp_path: Path) 
 
     second = encode_objects(cups, vision=Exploding(), cache=cache)
     np.testing.assert_array_equal(first.vision, second.vision)
-    other_crop = encode_objects(cups[:1], vision=EfficientNetLite0(crop="full"), cache=cache)
+    other_crop = encode_objects(cups[:1], vision=EfficientNetLite0(crop="object"), cache=cache)
     assert not np.allclose(other_crop.vision[0], first.vision[0])
 
 
