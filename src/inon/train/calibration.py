@@ -1,0 +1,79 @@
+"""Calibrated probabilities: temperature scaling fitted on dev, expected calibration error, and
+abstention (answer only when confident; report coverage and accuracy at that setting).
+
+Temperature scaling divides a model's logits by one scalar T > 0 chosen to minimise the
+negative log-likelihood of held-out (dev) labels. It changes confidence, never the predicted
+class (Guo et al., 2017).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+
+def fit_temperature(logits: np.ndarray | torch.Tensor, labels: np.ndarray | torch.Tensor) -> float:
+    """The T > 0 minimising the NLL of softmax(logits / T) on these labels (log T optimised,
+    so T stays positive)."""
+    z = torch.as_tensor(np.asarray(logits), dtype=torch.float64)
+    y = torch.as_tensor(np.asarray(labels), dtype=torch.int64)
+    if z.ndim != 2 or len(z) != len(y) or len(y) == 0:
+        raise ValueError("logits must be (N, C) and labels (N,), N > 0")
+    log_t = torch.zeros(1, dtype=torch.float64, requires_grad=True)
+    optimizer = torch.optim.LBFGS([log_t], lr=0.1, max_iter=200, line_search_fn="strong_wolfe")
+
+    def closure() -> torch.Tensor:
+        optimizer.zero_grad()
+        loss = torch.nn.functional.cross_entropy(z / log_t.exp(), y)
+        loss.backward()
+        return loss
+
+    optimizer.step(closure)
+    return float(log_t.detach().exp().clamp(1e-3, 1e3))
+
+
+def softmax(logits: np.ndarray, temperature: float = 1.0) -> np.ndarray:
+    z = np.asarray(logits, dtype=np.float64) / temperature
+    z = z - z.max(axis=1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=1, keepdims=True)
+
+
+def expected_calibration_error(
+    probabilities: np.ndarray, labels: np.ndarray, bins: int = 10
+) -> float:
+    """ECE: the mean |accuracy - confidence| over equal-width confidence bins, weighted by the
+    share of examples in each bin (confidence = the predicted class's probability)."""
+    p = np.asarray(probabilities, dtype=np.float64)
+    y = np.asarray(labels)
+    confidence = p.max(axis=1)
+    correct = (p.argmax(axis=1) == y).astype(np.float64)
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    ece = 0.0
+    for low, high in zip(edges[:-1], edges[1:], strict=True):
+        inside = (confidence > low) & (confidence <= high)
+        if inside.any():
+            ece += inside.mean() * abs(correct[inside].mean() - confidence[inside].mean())
+    return float(ece)
+
+
+@dataclass(frozen=True)
+class Abstention:
+    threshold: float
+    coverage: float  # share of examples answered
+    accuracy: float | None  # accuracy on the answered ones (None when none is answered)
+
+
+def abstain(probabilities: np.ndarray, labels: np.ndarray, threshold: float) -> Abstention:
+    """Answer only where the predicted class's probability is at least `threshold`."""
+    if not 0.0 <= threshold <= 1.0:
+        raise ValueError(f"threshold must be in [0, 1], got {threshold}")
+    p = np.asarray(probabilities, dtype=np.float64)
+    answered = p.max(axis=1) >= threshold
+    coverage = float(answered.mean()) if len(p) else 0.0
+    if not answered.any():
+        return Abstention(threshold, coverage, None)
+    accuracy = float((p[answered].argmax(axis=1) == np.asarray(labels)[answered]).mean())
+    return Abstention(threshold, coverage, accuracy)
