@@ -1,0 +1,47 @@
+"""`inon reproduce`: thin wrapper over inon.reproduce."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from inon._cli_util import err_console, progress_bar, reports_errors
+from inon.reproduce import ReproduceConfig, reproduce
+
+
+@reports_errors
+def reproduce_command(
+    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("results"),
+    quick: Annotated[
+        bool, typer.Option("--quick", help="Fewer seeds, epochs and trials: minutes, not tens.")
+    ] = False,
+    trials: Annotated[
+        Path | None,
+        typer.Option("--trials", help="Your own ingested trial dataset instead of simulated."),
+    ] = None,
+    mirror: Annotated[
+        Path | None, typer.Option("--mirror", help="Local mirror of the paper's data.")
+    ] = None,
+    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+    seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
+    epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
+) -> None:
+    """Verify or fetch the data, encode the objects, run every experiment of the paper and
+    write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
+    config = ReproduceConfig(out, quick, trials, mirror, workers, seeds, epochs)
+    with progress_bar() as progress:
+        objects = progress.add_task("encoding objects", total=90)
+        rows = progress.add_task("experiment rows", total=None)
+        log = reproduce(
+            config,
+            say=lambda text: progress.console.print(text, highlight=False),
+            on_object=lambda _: progress.advance(objects),
+            on_row=lambda _: progress.advance(rows),
+        )
+    err_console.print(
+        "done: "
+        + ", ".join(f"{k} {v:.0f}s" for k, v in log.seconds.items())
+        + (f"; already done: {', '.join(log.skipped)}" if log.skipped else "")
+    )
