@@ -1,0 +1,44 @@
+"""`inon report build RESULTS_DIR`: thin; the work is `inon.report.build_report`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from inon._cli_util import err_console, reports_errors
+
+app = typer.Typer(help="Build the results report (markdown and HTML).", no_args_is_help=True)
+
+
+@app.command("build")
+@reports_errors
+def build_command(
+    results_dir: Annotated[
+        Path, typer.Argument(help="Results folder written by `inon experiment ...`.")
+    ],
+    trials: Annotated[
+        Path | None,
+        typer.Option(
+            "--trials",
+            help="Trial dataset for the RGB-D thumbnails and Table III's post scans "
+            "(default: the one robotpairs_ego.json names).",
+        ),
+    ] = None,
+    root: Annotated[
+        Path | None,
+        typer.Option("--root", help="The paper's data (photos, expressions); default: installed."),
+    ] = None,
+) -> None:
+    """Write RESULTS_DIR/report.md, a self-contained RESULTS_DIR/report.html and the figures
+    under RESULTS_DIR/figures/. Sections whose inputs are missing are left out with a note."""
+    from inon.report import build_report  # matplotlib loads only when a report is built
+
+    start = time.perf_counter()
+    with err_console.status("building the report"):
+        md_path, html_path = build_report(results_dir, trials=trials, data_root=root)
+    print(md_path)
+    print(html_path)
+    err_console.print(f"report built in {time.perf_counter() - start:.1f} s")

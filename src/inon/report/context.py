@@ -1,0 +1,110 @@
+"""What every report section reads from: the results, the optional trial dataset and object
+table (opened once, on first use), and the images the sections add."""
+
+from __future__ import annotations
+
+import html
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from inon.data import DataError, ObjectTable, load_objects
+from inon.report.errors import ReportError
+from inon.report.media import data_uri
+from inon.report.results import Results
+from inon.trials import TrialDataset, TrialsError
+
+FIGURES_DIR = "figures"
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
+
+
+@dataclass(frozen=True)
+class Asset:
+    """An image of the report: written under results/figures/, inlined in the HTML."""
+
+    path: str  # relative to the results folder
+    data: bytes
+    mime: str
+
+    @property
+    def uri(self) -> str:
+        return data_uri(self.data, self.mime)
+
+
+@dataclass
+class Section:
+    """One part of the report; `omitted` says why it is absent (its bodies are then empty)."""
+
+    anchor: str
+    title: str
+    markdown: str = ""
+    html: str = ""
+    omitted: str | None = None
+
+    @classmethod
+    def missing(cls, anchor: str, title: str, reason: str) -> Section:
+        return cls(anchor, title, omitted=reason)
+
+
+def safe_name(text: str) -> str:
+    """A file name part from an object name or trial key ('#' and the like become '_')."""
+    return _UNSAFE.sub("_", text).strip("_") or "item"
+
+
+@dataclass
+class ReportContext:
+    results: Results
+    trials_path: Path | None = None
+    trials_explicit: bool = False  # given by the user: failing to open it is an error
+    data_root: Path | None = None
+    data_root_explicit: bool = False
+    assets: dict[str, Asset] = field(default_factory=dict)
+    _trials: TrialDataset | str | None = None
+    _objects: ObjectTable | str | None = None
+
+    def add_asset(self, name: str, data: bytes, mime: str = "image/png") -> Asset:
+        """Register an image under figures/<name>; the same name twice keeps the first."""
+        path = f"{FIGURES_DIR}/{name}"
+        return self.assets.setdefault(path, Asset(path, data, mime))
+
+    def trials(self) -> TrialDataset | str:
+        """The trial dataset, or the reason there is none to show."""
+        if self._trials is None:
+            self._trials = self._open_trials()
+        return self._trials
+
+    def _open_trials(self) -> TrialDataset | str:
+        if self.trials_path is None:
+            return (
+                "no trial dataset given (pass --trials DATASET; robotpairs_ego.json names "
+                "the one it ran on)"
+            )
+        try:
+            return TrialDataset.open(self.trials_path)
+        except TrialsError as error:
+            if self.trials_explicit:
+                raise
+            return f"the trial dataset named by the results cannot be opened: {error}"
+
+    def objects(self) -> ObjectTable | str:
+        """The object table (photos, expressions), or the reason it is not available."""
+        if self._objects is None:
+            try:
+                self._objects = load_objects(self.data_root)
+            except DataError as error:
+                if self.data_root_explicit:
+                    raise ReportError(f"cannot load the object table: {error}") from error
+                self._objects = f"the object data is not installed ({error}); pass --root DATA"
+        return self._objects
+
+
+def image_html(asset: Asset, alt: str, css: str = "figure") -> str:
+    return f'<img class="{css}" src="{asset.uri}" alt="{html.escape(alt, quote=True)}">'
+
+
+def image_markdown(asset: Asset, alt: str) -> str:
+    return f"![{alt}]({asset.path})"
+
+
+def escape(text: object) -> str:
+    return html.escape(str(text), quote=True)

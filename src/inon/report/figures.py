@@ -1,0 +1,201 @@
+"""The report's figures as PNG bytes, drawn with matplotlib's object API on the Agg canvas (no
+pyplot state, no display needed)."""
+
+from __future__ import annotations
+
+import io
+from typing import Any
+
+import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from inon.experiments.spec import BASELINES
+from inon.report.results import FOLDS, RELATIONS
+from inon.report.tables import by_cell, row_order
+
+DPI = 110
+OURS_PAPER_PROTOCOL = "#4C72B0"
+OURS_HONEST = "#55A868"
+PAPER = "#B0B0B0"
+CORRECT = "#3B6FB6"
+WRONG = "#C44E52"
+
+
+def png_bytes(figure: Figure) -> bytes:
+    FigureCanvasAgg(figure)
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI, bbox_inches="tight", facecolor="white")
+    return buffer.getvalue()
+
+
+def _style(axis: Any) -> None:
+    axis.spines[["top", "right"]].set_visible(False)
+    axis.grid(axis="y", color="#e5e5e5", linewidth=0.8)
+    axis.set_axisbelow(True)
+
+
+def bar_chart(records: list[dict[str, Any]], title: str) -> bytes:
+    """Accuracy per model, one panel per fold and relation: ours under both protocols and the
+    paper's figure, each with its standard deviation over seeds as the error bar."""
+    cells = by_cell(records)
+    rows = row_order(records)
+    width = max(6.0, 0.55 * len(rows) + 1.5)
+    figure = Figure(figsize=(2 * width, 6.2), layout="constrained")
+    axes = figure.subplots(len(FOLDS), len(RELATIONS), sharey=True, squeeze=False)
+    positions = np.arange(len(rows))
+    bars = (
+        ("paper_protocol", "ours, paper protocol", OURS_PAPER_PROTOCOL),
+        ("honest", "ours, honest", OURS_HONEST),
+        ("paper", "paper", PAPER),
+    )
+    for i, fold in enumerate(FOLDS):
+        for j, relation in enumerate(RELATIONS):
+            axis = axes[i][j]
+            for k, (key, label, color) in enumerate(bars):
+                means, stds = [], []
+                for row in rows:
+                    record = cells.get((fold, row, relation), {})
+                    value = record.get(key)
+                    if key == "paper":
+                        mean, std = (np.nan, 0.0) if value is None else value
+                    else:
+                        mean, std = (np.nan, 0.0) if not value else (value["mean"], value["std"])
+                    means.append(mean)
+                    stds.append(std)
+                axis.bar(
+                    positions + (k - 1) * 0.27,
+                    means,
+                    0.27,
+                    yerr=stds,
+                    color=color,
+                    label=label,
+                    error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"},
+                )
+            axis.set_title(f"{relation.upper()} — {fold}", fontsize=10)
+            axis.set_xticks(positions, rows, rotation=35, ha="right", fontsize=8)
+            axis.set_ylim(0, 1.05)
+            _style(axis)
+        axes[i][0].set_ylabel("accuracy")
+    axes[0][0].legend(fontsize=8, ncols=3, loc="upper left", frameon=False)
+    figure.suptitle(title, fontsize=11)
+    return png_bytes(figure)
+
+
+def confusion_counts(record: dict[str, Any]) -> np.ndarray:
+    """[[TN, FP], [FN, TP]] summed over seeds (each seed at its dev-chosen epoch)."""
+    counts = np.zeros((2, 2), dtype=int)
+    truth = [int(pair[2]) for pair in record["pairs"]]
+    for predictions in record["predictions"]:
+        for label, predicted in zip(truth, predictions, strict=True):
+            counts[label, int(predicted)] += 1
+    return counts
+
+
+def learned_rows(records: list[dict[str, Any]], fold: str, relation: str) -> list[dict[str, Any]]:
+    cells = by_cell(records)
+    found = [cells.get((fold, row, relation)) for row in row_order(records)]
+    return [
+        r for r in found if r is not None and r.get("predictions") and r["row"] not in BASELINES
+    ]
+
+
+def confusion_grid(records: list[dict[str, Any]], fold: str, title: str) -> bytes | None:
+    """One confusion matrix per model (columns) and relation (rows) on `fold`, counts summed
+    over seeds; None when no record carries per-pair predictions."""
+    per_relation = {rel: learned_rows(records, fold, rel) for rel in RELATIONS}
+    per_relation = {rel: rows for rel, rows in per_relation.items() if rows}
+    if not per_relation:
+        return None
+    columns = max(len(rows) for rows in per_relation.values())
+    figure = Figure(
+        figsize=(1.75 * columns + 0.6, 2.1 * len(per_relation) + 0.5), layout="constrained"
+    )
+    axes = figure.subplots(len(per_relation), columns, squeeze=False)
+    for i, (relation, rows) in enumerate(per_relation.items()):
+        for j in range(columns):
+            axis = axes[i][j]
+            if j >= len(rows):
+                axis.set_axis_off()
+                continue
+            record = rows[j]
+            counts = confusion_counts(record)
+            shares = counts / max(1, counts.sum(axis=1, keepdims=True).max())
+            axis.imshow(shares, cmap="Blues", vmin=0, vmax=1)
+            for (t, p), count in np.ndenumerate(counts):
+                color = "white" if shares[t, p] > 0.55 else "#222222"
+                axis.text(p, t, str(count), ha="center", va="center", fontsize=9, color=color)
+            axis.set_xticks([0, 1], ["no", "yes"], fontsize=7)
+            axis.set_yticks([0, 1], ["no", "yes"], fontsize=7)
+            axis.set_title(f"{record['row']} {relation.upper()}", fontsize=8)
+            if j == 0:
+                axis.set_ylabel("truth", fontsize=7)
+            axis.set_xlabel("predicted", fontsize=7)
+    figure.suptitle(title, fontsize=10)
+    return png_bytes(figure)
+
+
+def training_curves(records: list[dict[str, Any]], relation: str, title: str) -> bytes | None:
+    """Mean over seeds per epoch (band: ± std) of the training loss and of the dev and test
+    accuracy, one line per model; None when no record carries curves."""
+    cells = by_cell(records)
+    rows = [
+        cells[("dev", row, relation)]
+        for row in row_order(records)
+        if ("dev", row, relation) in cells and cells[("dev", row, relation)].get("curves")
+    ]
+    if not rows:
+        return None
+    panels = (("train_loss", "training loss"), ("dev", "dev accuracy"), ("test", "test accuracy"))
+    figure = Figure(figsize=(13, 3.6), layout="constrained")
+    axes = figure.subplots(1, len(panels), squeeze=False)[0]
+    # tab10 holds ten distinct colours; the 13-row Table A2 needs tab20's.
+    palette = matplotlib.colormaps["tab20" if len(rows) > 10 else "tab10"]
+    colors = [palette(i) for i in range(len(rows))]
+    for axis, (key, label) in zip(axes, panels, strict=True):
+        for color, record in zip(colors, rows, strict=True):
+            values = record["curves"].get(key)
+            if not values:
+                continue
+            array = np.asarray(values, dtype=float)
+            epochs = np.arange(1, array.shape[1] + 1)
+            mean, std = array.mean(axis=0), array.std(axis=0)
+            axis.plot(epochs, mean, color=color, label=record["row"], linewidth=1.4, marker=".")
+            axis.fill_between(epochs, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
+        axis.set_title(label, fontsize=10)
+        axis.set_xlabel("epoch")
+        _style(axis)
+    axes[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
+    figure.suptitle(f"{title} — {relation.upper()}", fontsize=11)
+    return png_bytes(figure)
+
+
+def rgbd_difference(
+    pre_rgb: np.ndarray,
+    post_rgb: np.ndarray,
+    chroma_change: np.ndarray,
+    depth_change: np.ndarray,
+    caption: str,
+) -> bytes:
+    """One trial: pre and post colour scans, the chromaticity L2 change and the depth change
+    (post - pre, metres; blue = closer to the camera after the drop)."""
+    figure = Figure(figsize=(10.5, 2.3), layout="constrained")
+    axes = figure.subplots(1, 4)
+    axes[0].imshow(pre_rgb)
+    axes[0].set_title("pre", fontsize=9)
+    axes[1].imshow(post_rgb)
+    axes[1].set_title("post", fontsize=9)
+    chroma = axes[2].imshow(chroma_change, cmap="magma", vmin=0)
+    axes[2].set_title("chromaticity change (L2)", fontsize=9)
+    figure.colorbar(chroma, ax=axes[2], shrink=0.8)
+    limit = float(np.nanmax(np.abs(depth_change))) if np.isfinite(depth_change).any() else 0.0
+    limit = max(limit, 1e-3)
+    depth = axes[3].imshow(depth_change, cmap="RdBu", vmin=-limit, vmax=limit)
+    axes[3].set_title("depth change (m)", fontsize=9)
+    figure.colorbar(depth, ax=axes[3], shrink=0.8)
+    for axis in axes:
+        axis.set_xticks([])
+        axis.set_yticks([])
+    figure.suptitle(caption, fontsize=9)
+    return png_bytes(figure)

@@ -1,0 +1,42 @@
+"""Images for the report: object photo thumbnails, scans as PNG, and data: URIs."""
+
+from __future__ import annotations
+
+import base64
+import io
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from inon.report.errors import ReportError
+
+
+def data_uri(data: bytes, mime: str) -> str:
+    return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
+
+
+def photo_thumbnail(path: object, max_side: int = 220) -> bytes:
+    """A JPEG of the photo at `path`, its longer side at most `max_side` pixels."""
+    try:
+        with Image.open(path) as image:  # type: ignore[arg-type]
+            image = image.convert("RGB")
+            image.thumbnail((max_side, max_side), Image.Resampling.LANCZOS)
+            buffer = io.BytesIO()
+            image.save(buffer, format="JPEG", quality=82, optimize=True)
+    except (OSError, UnidentifiedImageError) as error:
+        raise ReportError(f"cannot read the object photo: {error}", path) from error  # type: ignore[arg-type]
+    return buffer.getvalue()
+
+
+def scan_png(rgb: np.ndarray, min_width: int = 256) -> bytes:
+    """An HxWx3 uint8 scan as PNG, enlarged by a whole factor (nearest neighbour, so pooled
+    64x48 cells stay visible as cells) until it is at least `min_width` wide."""
+    image = Image.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8), mode="RGB")
+    factor = max(1, -(-min_width // image.width))
+    if factor > 1:
+        image = image.resize(
+            (image.width * factor, image.height * factor), Image.Resampling.NEAREST
+        )
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG", optimize=True)
+    return buffer.getvalue()

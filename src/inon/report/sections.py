@@ -1,0 +1,405 @@
+"""The report's sections, one function each: `(ReportContext) -> Section`.
+
+To add a section, write a function here and list it in SECTIONS; a section whose input is
+missing returns `Section.missing(...)` with a note saying how to produce it.
+"""
+
+from __future__ import annotations
+
+import platform
+from collections.abc import Callable
+from datetime import UTC, datetime
+from typing import Any
+
+from inon import __version__
+from inon.features.rgbd import rgbd_features
+from inon.report import figures
+from inon.report.context import (
+    ReportContext,
+    Section,
+    escape,
+    image_html,
+    image_markdown,
+    safe_name,
+)
+from inon.report.disagreements import OBJECT_ROW, find_disagreements
+from inon.report.media import photo_thumbnail, scan_png
+from inon.report.results import RELATIONS, Experiment
+from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdown, table_records
+from inon.trials import TrialDataset
+
+SectionFunction = Callable[[ReportContext], Section]
+EXPRESSIONS_SHOWN = 9  # as the paper's Table III
+MAX_DISAGREEMENTS = 40  # per relation; the rest are counted
+SAMPLE_TRIALS = 6
+
+
+def _seconds(value: Any) -> str:
+    return f"{value:.0f} s" if isinstance(value, int | float) else "—"
+
+
+def _config(meta: dict[str, Any]) -> str:
+    config = meta.get("train_config") or {}
+    seeds = config.get("seeds")
+    seeds_text = (
+        f"{len(seeds)} ({seeds[0]}–{seeds[-1]})" if isinstance(seeds, list) and seeds else "—"
+    )
+    return f"seeds {seeds_text}, epochs {config.get('epochs', '—')}"
+
+
+def _encoders(meta: dict[str, Any]) -> str:
+    encoders = meta.get("encoders") or {}
+    return ", ".join(f"{kind}: {name}" for kind, name in encoders.items()) or "—"
+
+
+def run_section(ctx: ReportContext) -> Section:
+    """What was run: each results file with its configuration, encoders, data and versions."""
+    experiments = list(ctx.results.experiments.values())
+    header = ["experiment", "file", "records", "training", "encoders", "time", "sha256"]
+    rows = []
+    for exp in experiments:
+        rows.append(
+            [
+                exp.name,
+                exp.path.name,
+                str(len(exp.records)),
+                _config(exp.meta),
+                _encoders(exp.meta),
+                _seconds(exp.meta.get("seconds")),
+                exp.sha256[:12],
+            ]
+        )
+    manifests = sorted({str(e.meta.get("data_manifest_sha256", "—")) for e in experiments})
+    environments = {
+        e.name: e.meta.get("environment") for e in experiments if e.meta.get("environment")
+    }
+    trials = ctx.trials()
+    trials_text = (
+        f"`{ctx.trials_path}` ({len(trials)} trials, {trials.resolution})"
+        if isinstance(trials, TrialDataset)
+        else f"none — {trials}"
+    )
+    built = (
+        f"inon {__version__} on Python {platform.python_version()}, "
+        f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}"
+    )
+    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    md += ["| " + " | ".join(row) + " |" for row in rows]
+    md += [
+        "",
+        f"- Data manifest sha256: {', '.join(f'`{m}`' for m in manifests) or '—'}",
+        f"- Trial dataset: {trials_text}",
+        f"- Report built with {built}",
+    ]
+    for name, env in environments.items():
+        md.append(f"- {name} ran with " + ", ".join(f"{k} {v}" for k, v in env.items()))
+    manifest_html = ", ".join(f"<code>{escape(m)}</code>" for m in manifests)
+    html_rows = "".join(
+        "<tr>" + "".join(f"<td>{escape(cell)}</td>" for cell in row) + "</tr>" for row in rows
+    )
+    env_items = "".join(
+        f"<li><b>{escape(name)}</b>: "
+        + ", ".join(f"{escape(k)} <code>{escape(v)}</code>" for k, v in env.items())
+        + "</li>"
+        for name, env in environments.items()
+    )
+    html_body = (
+        "<table class='plain'><thead><tr>"
+        + "".join(f"<th>{escape(h)}</th>" for h in header)
+        + f"</tr></thead><tbody>{html_rows}</tbody></table>"
+        + "<ul class='facts'>"
+        + f"<li><b>data manifest sha256</b>: {manifest_html}</li>"
+        + f"<li><b>trial dataset</b>: {escape(trials_text.replace('`', ''))}</li>"
+        + f"<li><b>report built with</b> {escape(built)}</li>"
+        + env_items
+        + "</ul>"
+        + "<p class='note'><b>Paper protocol</b>: per seed, the best accuracy over the epochs on "
+        "the fold shown, as the paper reports. <b>Honest</b>: per seed, the epoch with the best "
+        "dev accuracy, evaluated on the fold shown (for dev the two coincide). Mean ± standard "
+        "deviation over seeds. <span class='beat-chip'>Highlighted</span> cells are above the "
+        "paper's figure, by the difference shown.</p>"
+    )
+    return Section("run", "What was run", "\n".join(md) + "\n", html_body)
+
+
+def _table_section(spec: TableSpec) -> SectionFunction:
+    def section(ctx: ReportContext) -> Section:
+        records = table_records(ctx.results, spec)
+        if not records:
+            return Section.missing(
+                spec.anchor,
+                spec.title,
+                f"no {spec.experiment}.json in the results folder (run `{spec.run_hint}`)",
+            )
+        chart = ctx.add_asset(f"bars-{spec.anchor}.png", figures.bar_chart(records, spec.title))
+        beaten, compared = beat_count(records)
+        summary = (
+            f"Ours (paper protocol) is above the paper in {beaten} of {compared} cells."
+            if compared
+            else "The paper reports no figures for these rows."
+        )
+        md = markdown(spec, records).split("\n", 2)[2]  # drop its own heading
+        md += f"\n{summary}\n\n{image_markdown(chart, spec.title)}\n"
+        body = (
+            f"<p class='summary'>{escape(summary)}</p>"
+            + html_table(records)
+            + f"<figure>{image_html(chart, 'Accuracy per model: ' + spec.title)}"
+            "<figcaption>Accuracy per model and relation; error bars: standard deviation over "
+            "seeds (the paper's as reported).</figcaption></figure>"
+        )
+        return Section(spec.anchor, spec.title, md, body)
+
+    section.__name__ = f"table_section_{spec.anchor.replace('-', '_')}"
+    return section
+
+
+def _experiments_with(ctx: ReportContext, key: str) -> list[Experiment]:
+    return [
+        exp
+        for exp in ctx.results.experiments.values()
+        if any(record.get(key) for record in exp.records)
+    ]
+
+
+def confusion_section(ctx: ReportContext) -> Section:
+    """Test-fold confusion matrices of every learned row, summed over seeds."""
+    anchor, title = "confusion", "Confusion matrices (test fold)"
+    md, body = [], []
+    for exp in _experiments_with(ctx, "predictions"):
+        png = figures.confusion_grid(exp.records, "test", f"{exp.name}: test fold")
+        if png is None:
+            continue
+        asset = ctx.add_asset(f"confusion-{safe_name(exp.name)}.png", png)
+        md.append(f"**{exp.name}**\n\n{image_markdown(asset, exp.name)}\n")
+        body.append(f"<h3>{escape(exp.name)}</h3><figure>{image_html(asset, exp.name)}</figure>")
+    if not md:
+        return Section.missing(anchor, title, "no results record per-pair predictions")
+    note = (
+        "Rows: truth, columns: prediction; each seed's pair predictions at its dev-chosen "
+        "epoch, counts summed over seeds."
+    )
+    return Section(anchor, title, note + "\n\n" + "\n".join(md), f"<p>{note}</p>" + "".join(body))
+
+
+def curves_section(ctx: ReportContext) -> Section:
+    """Training loss and dev/test accuracy per epoch, mean ± std over seeds."""
+    anchor, title = "curves", "Training curves"
+    md, body = [], []
+    for exp in _experiments_with(ctx, "curves"):
+        for relation in RELATIONS:
+            png = figures.training_curves(exp.records, relation, exp.name)
+            if png is None:
+                continue
+            asset = ctx.add_asset(f"curves-{safe_name(exp.name)}-{relation}.png", png)
+            alt = f"{exp.name} {relation.upper()}"
+            md.append(image_markdown(asset, alt) + "\n")
+            body.append(f"<figure>{image_html(asset, alt)}</figure>")
+    if not md:
+        return Section.missing(anchor, title, "no results record training curves")
+    return Section(anchor, title, "\n".join(md), "".join(body))
+
+
+def _category(row: dict[str, Any]) -> str:
+    if row.get("label_in") == 1:
+        return "IN"
+    if row.get("label_on") == 1:
+        return "ON"
+    if row.get("label_on") == 0:
+        return "neither IN nor ON"
+    return "outcome unknown"
+
+
+def sample_keys(dataset: TrialDataset, count: int = SAMPLE_TRIALS) -> list[str]:
+    """A few trials spread over the dataset, taken in turn from each outcome (IN, ON, neither)
+    so every kind of change is shown; deterministic."""
+    by_category: dict[str, list[str]] = {}
+    for row in sorted(dataset.index, key=lambda r: r["key"]):
+        by_category.setdefault(_category(row), []).append(row["key"])
+    picks: list[str] = []
+    per_category = {name: keys for name, keys in sorted(by_category.items())}
+    rank = 0
+    while len(picks) < count and any(rank < len(keys) for keys in per_category.values()):
+        for keys in per_category.values():
+            if rank < len(keys) and len(picks) < count:
+                # Evenly spaced through the sorted keys: different objects, not one pair's trials.
+                step = max(1, len(keys) // max(1, count))
+                picks.append(keys[(rank * step) % len(keys)])
+        rank += 1
+    return list(dict.fromkeys(picks))
+
+
+def samples_section(ctx: ReportContext) -> Section:
+    """RGB-D differences of sample trials: the model's two change maps (inon.features.rgbd)."""
+    anchor, title = "rgbd", "RGB-D differences of sample trials"
+    dataset = ctx.trials()
+    if not isinstance(dataset, TrialDataset):
+        return Section.missing(anchor, title, dataset)
+    if len(dataset) == 0:
+        return Section.missing(anchor, title, f"the trial dataset {ctx.trials_path} is empty")
+    md, body = [], []
+    for key in sample_keys(dataset):
+        trial = dataset[key]
+        color, depth = rgbd_features(
+            trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth
+        )
+        row = next(r for r in dataset.index if r["key"] == key)
+        caption = f"{trial.grasped} → {trial.target}, trial {trial.trial}: {_category(row)}"
+        png = figures.rgbd_difference(trial.pre_rgb, trial.post_rgb, color[3], depth[0], caption)
+        asset = ctx.add_asset(f"rgbd-{safe_name(key)}.png", png)
+        md.append(image_markdown(asset, caption) + "\n")
+        body.append(f"<figure>{image_html(asset, caption)}</figure>")
+    note = (
+        "The egocentric input of the models: the chromaticity L2 change between the pooled pre "
+        "and post scans and the depth change (post − pre), both on the 64×48 grid."
+    )
+    return Section(anchor, title, note + "\n\n" + "\n".join(md), f"<p>{note}</p>" + "".join(body))
+
+
+def _verdict(prediction: int, truth: int, relation: str) -> tuple[str, str]:
+    """(css class, text) of a prediction cell: blue when right, red when wrong, as the paper."""
+    word = relation.upper() if prediction else f"not {relation.upper()}"
+    return ("right", f"✓ {word}") if prediction == truth else ("wrong", f"✗ {word}")
+
+
+def table_iii_section(ctx: ReportContext) -> Section:
+    """Pairs where the egocentric and egocentric + pretrained object models disagree."""
+    anchor, title = "table-iii", "Table III — where the object data changes the answer"
+    experiment = ctx.results.get("robotpairs_ego")
+    if experiment is None:
+        return Section.missing(
+            anchor, title, "no robotpairs_ego.json (run `inon experiment robotpairs --trials`)"
+        )
+    found = find_disagreements(experiment)
+    if not found:
+        return Section.missing(
+            anchor,
+            title,
+            f"robotpairs_ego.json has no per-pair predictions of Ego and {OBJECT_ROW}",
+        )
+    objects = ctx.objects()
+    dataset = ctx.trials()
+    notes = [n for n in (objects, dataset) if isinstance(n, str)]
+    pair_keys = dataset.pairs() if isinstance(dataset, TrialDataset) else {}
+
+    def photo(name: str) -> tuple[str, str, str]:
+        """(img html, markdown image, expressions text) of one object."""
+        if isinstance(objects, str):
+            return "<span class='missing'>no photo</span>", "", ""
+        info = objects.resolve(name)
+        expressions = ", ".join(" ".join(tokens) for tokens in info.expressions[:EXPRESSIONS_SHOWN])
+        if not info.image_paths:
+            return "<span class='missing'>no photo</span>", "", expressions
+        asset = ctx.add_asset(
+            f"objects/{safe_name(name)}.jpg", photo_thumbnail(info.image_paths[0]), "image/jpeg"
+        )
+        return image_html(asset, name, "photo"), image_markdown(asset, name), expressions
+
+    def post_scan(grasped: str, target: str) -> tuple[str, str]:
+        keys = pair_keys.get((grasped, target))
+        if not keys:
+            return "<span class='missing'>no trial in the dataset</span>", "—"
+        key = sorted(keys)[0]
+        asset = ctx.add_asset(f"scans/{safe_name(key)}.png", scan_png(dataset[key].post_rgb))  # type: ignore[index]
+        return image_html(asset, f"post scan of {key}", "scan"), image_markdown(asset, key)
+
+    md = [
+        "Each model at its best seed (highest dev accuracy), as the paper; test pairs where "
+        f"Ego and {OBJECT_ROW} disagree. Post scan: the first trial of the pair.",
+        "",
+    ]
+    body = [
+        "<p>Each model at its best seed (highest dev accuracy), as the paper chose; the test "
+        f"pairs where <b>Ego</b> and <b>{escape(OBJECT_ROW)}</b> disagree, with the post scan "
+        "of one trial, both objects' photos and expressions, both predictions and the truth. "
+        "<span class='right-chip'>blue</span>: right, <span class='wrong-chip'>red</span>: "
+        "wrong.</p>"
+    ]
+    body += [f"<p class='note'>{escape(note)}</p>" for note in notes]
+    for group in found:
+        heading = (
+            f"{group.relation.upper()}: {len(group.items)} of {group.test_pairs} test pairs "
+            f"(Ego seed {group.ego_seed}, dev {group.ego_dev:.2f}; {OBJECT_ROW} seed "
+            f"{group.object_seed}, dev {group.object_dev:.2f})"
+        )
+        md += [f"**{heading}**", ""]
+        body.append(f"<h3>{escape(heading)}</h3>")
+        if not group.items:
+            md += ["The two models agree on every test pair.", ""]
+            body.append("<p>The two models agree on every test pair.</p>")
+            continue
+        md += [
+            f"| post scan | grasped | target | Ego | {OBJECT_ROW} | truth |",
+            "|---|---|---|---|---|---|",
+        ]
+        rows = []
+        for item in group.items[:MAX_DISAGREEMENTS]:
+            scan_img, scan_md = post_scan(item.grasped, item.target)
+            grasped_img, grasped_md, grasped_words = photo(item.grasped)
+            target_img, target_md, target_words = photo(item.target)
+            ego_css, ego_text = _verdict(item.ego, item.truth, item.relation)
+            obj_css, obj_text = _verdict(item.with_objects, item.truth, item.relation)
+            truth = item.relation.upper() if item.truth else f"not {item.relation.upper()}"
+            md.append(
+                f"| {scan_md} | {grasped_md} {item.grasped} | {target_md} {item.target} "
+                f"| {ego_text} | {obj_text} | {truth} |"
+            )
+            rows.append(
+                f"<tr class='first'><td rowspan='2' class='scan'>{scan_img}</td>"
+                f"<td rowspan='2' class='verdict {ego_css}'>{escape(ego_text)}</td>"
+                f"<td class='photo'>{grasped_img}</td><td class='words'><b>"
+                f"{escape(item.grasped)}</b> (grasped)<br><i>{escape(grasped_words)}</i></td>"
+                f"<td rowspan='2' class='verdict {obj_css}'>{escape(obj_text)}</td>"
+                f"<td rowspan='2' class='truth'>{escape(truth)}</td></tr>"
+                f"<tr><td class='photo'>{target_img}</td><td class='words'><b>"
+                f"{escape(item.target)}</b> (target)<br><i>{escape(target_words)}</i></td></tr>"
+            )
+        if len(group.items) > MAX_DISAGREEMENTS:
+            extra = len(group.items) - MAX_DISAGREEMENTS
+            md.append(f"\n… and {extra} more.")
+            rows.append(f"<tr><td colspan='6' class='note'>… and {extra} more.</td></tr>")
+        md.append("")
+        body.append(
+            "<table class='disagree'><thead><tr><th>post scan</th><th>Ego</th>"
+            "<th colspan='2'>objects: photo and expressions</th>"
+            f"<th>{escape(OBJECT_ROW)}</th><th>truth</th></tr></thead>"
+            f"<tbody>{''.join(rows)}</tbody></table>"
+        )
+    md += [f"_{note}_" for note in notes]
+    return Section(anchor, title, "\n".join(md) + "\n", "".join(body))
+
+
+def _covered(name: str) -> bool:
+    return any(spec.experiment == name for spec in TABLES)
+
+
+def other_results_section(ctx: ReportContext) -> Section:
+    """Result files that no section above knows: experiments as a generic table, other JSON
+    listed (so a new analysis shows up before it has a section of its own)."""
+    anchor, title = "other", "Other results"
+    md, body = [], []
+    for name, exp in ctx.results.experiments.items():
+        if _covered(name):
+            continue
+        spec = TableSpec(f"other-{safe_name(name)}", name, name, None, "")
+        md.append(markdown(spec, exp.records))
+        body.append(f"<h3>{escape(name)}</h3>" + html_table(exp.records))
+    for path, document in ctx.results.other.values():
+        keys = (
+            ", ".join(map(str, document)) if isinstance(document, dict) else type(document).__name__
+        )
+        md.append(f"- `{path.name}`: {keys}")
+        body.append(f"<p><code>{escape(path.name)}</code>: {escape(keys)}</p>")
+    if not md:
+        return Section.missing(anchor, title, "no other result files")
+    return Section(anchor, title, "\n".join(md) + "\n", "".join(body))
+
+
+SECTIONS: tuple[SectionFunction, ...] = (
+    run_section,
+    *(_table_section(spec) for spec in TABLES),
+    confusion_section,
+    curves_section,
+    samples_section,
+    table_iii_section,
+    other_results_section,
+)
