@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -190,7 +191,8 @@ def test_embeddings_from_other_encoders_are_refused(
         "resnet152/object",
         embeddings.language_encoder,
     )
-    with pytest.raises(ModelError, match="vision encoder 'efficientnet-lite0/object'"):
+    saved = re.escape(f"vision encoder '{embeddings.vision_encoder}'")
+    with pytest.raises(ModelError, match=f"{saved}.*'resnet152/object'"):
         Predictor.load(model_dir, root=ycb_root, embeddings=other)
     same = Predictor.load(model_dir, root=ycb_root, embeddings=embeddings)
     assert same.embeddings is embeddings

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -19,6 +20,14 @@ from inon.models.ego import (
 )
 
 OBJECT_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_torch_thread() -> Iterator[None]:
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny models; spare threads only spin on a busy machine
+    yield
+    torch.set_num_threads(threads)
 
 
 def _inputs(count: int, seed: int = 0) -> dict[str, torch.Tensor]:
@@ -167,3 +176,54 @@ def test_pretrained_encoder_weights_are_copied() -> None:
     assert not torch.equal(source.head.weight, target.head.weight)
     with pytest.raises(ModelError, match="no object-data layers"):
         load_pretrained_encoder(build_ego_model(EgoConfig(), 1), {})
+
+
+def test_stacked_models_compute_what_each_model_computes() -> None:
+    models = [build_ego_model(OBJECT_CONFIG, seed).eval() for seed in (1, 2, 3)]
+    stacked = EgoModel.stack(models)  # type: ignore[attr-defined]
+    inputs = _inputs(5)
+    with torch.no_grad():
+        together = stacked.eval_logits(inputs)
+        alone = torch.stack([model(**inputs) for model in models])
+    torch.testing.assert_close(together, alone, atol=1e-6, rtol=1e-5)
+    assert [name for name, _ in stacked.named_parameters()] == [
+        name for name, _ in models[0].named_parameters()
+    ]
+    reloaded = EgoModel(OBJECT_CONFIG).eval()
+    reloaded.load_state_dict(stacked.state_dict_of(1))
+    torch.testing.assert_close(reloaded(**inputs), alone[1])
+    # Training: each seed sees its own batch (M_ego has no dropout, so train == eval here).
+    ego_models = [build_ego_model(EgoConfig(), seed) for seed in (4, 5)]
+    ego_stacked = EgoModel.stack(ego_models)  # type: ignore[attr-defined]
+    batches = [_inputs(3, seed=10), _inputs(3, seed=11)]
+    per_seed = {k: torch.stack([b[k] for b in batches]) for k in ("color", "depth")}
+    with torch.no_grad():
+        torch.testing.assert_close(
+            ego_stacked.train_logits(per_seed),
+            torch.stack([m(**b) for m, b in zip(ego_models, batches, strict=True)]),
+            atol=1e-6,
+            rtol=1e-5,
+        )
+
+
+def test_seeds_trained_together_follow_their_solo_runs() -> None:
+    from inon.train.loop import Examples
+    from inon.train.protocol import run_seeds
+
+    inputs = _inputs(24, seed=3)
+    labels = torch.arange(24) % 2
+    inputs["depth"][labels == 1, :, 10:20, 10:30] += 0.1
+    examples = Examples(inputs, labels, torch.arange(24) // 3)
+
+    def build(seed: int) -> EgoModel:
+        return build_ego_model(EgoConfig(), seed)  # no dropout: runs are deterministic
+
+    together = run_seeds(build, examples, {"dev": examples}, [1, 2], epochs=2)
+    alone = run_seeds(build, examples, {"dev": examples}, [2], epochs=2)
+    torch.testing.assert_close(
+        torch.tensor(together.histories[1].train_loss),
+        torch.tensor(alone.histories[0].train_loss),
+        atol=1e-3,
+        rtol=1e-3,
+    )
+    assert together.histories[1].accuracy["dev"] == alone.histories[0].accuracy["dev"]

@@ -25,7 +25,7 @@ trainer adds) and one `<relation>.safetensors` per relation. Loading never unpic
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,7 +81,9 @@ class EgoBranch(nn.Module):
         self.linear = nn.Linear(previous * height * width, out_dim)
 
     def forward(self, image: Tensor) -> Tensor:
-        return self.linear(self.conv(image).flatten(1))
+        # channels-last runs this CPU's max-pool ~7x and a training step ~1.7x faster.
+        features = self.conv(image.contiguous(memory_format=torch.channels_last))
+        return self.linear(features.flatten(1))
 
 
 @dataclass(frozen=True)
@@ -158,6 +160,83 @@ def build_ego_model(config: EgoConfig, seed: int) -> EgoModel:
     with torch.random.fork_rng(devices=[]):  # leave the caller's global RNG untouched
         torch.manual_seed(seed)
         return EgoModel(config)
+
+
+class StackedEgoModels:
+    """Several seeds' EgoModels trained as one (`inon.train.stacked` protocol): the seed axis
+    leads every parameter, the convolutions of all seeds run as one grouped convolution and
+    the linear layers as batched matrix products. (Generic vmap stacking cannot run the
+    channels-last layout that makes this CPU's max-pool fast.)"""
+
+    def __init__(self, models: Sequence[EgoModel]) -> None:
+        configs = {model.config for model in models}
+        if len(configs) != 1:
+            raise ModelError("only models of one architecture can be stacked")
+        self.config = configs.pop()
+        self.n_seeds = len(models)
+        self._names = [name for name, _ in models[0].named_parameters()]
+        self._params = {
+            name: torch.stack([dict(m.named_parameters())[name].detach() for m in models])
+            .clone()
+            .requires_grad_(True)
+            for name in self._names
+        }
+        encoder = models[0].object_encoder
+        self._dropout = 0.0 if encoder is None else float(encoder.vision[2].p)
+
+    def named_parameters(self) -> list[tuple[str, Tensor]]:
+        return [(name, self._params[name]) for name in self._names]
+
+    def state_dict_of(self, seed_index: int) -> dict[str, Tensor]:
+        return {name: self._params[name][seed_index].detach().clone() for name in self._names}
+
+    def _linear(self, prefix: str, x: Tensor) -> Tensor:
+        """(S, B, in) -> (S, B, out) with each seed's own weights."""
+        weight, bias = self._params[f"{prefix}.weight"], self._params[f"{prefix}.bias"]
+        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+
+    def _branch(self, prefix: str, image: Tensor) -> Tensor:
+        """(S, B, C, H, W) -> (S, B, hidden): the seeds side by side as channel groups."""
+        seeds, batch = image.shape[:2]
+        x = image.transpose(0, 1).reshape(batch, -1, *image.shape[3:])
+        x = x.contiguous(memory_format=torch.channels_last)
+        for index in (0, 3, 6):  # the Conv2d positions in EgoBranch.conv
+            weight = self._params[f"{prefix}.conv.{index}.weight"]
+            bias = self._params[f"{prefix}.conv.{index}.bias"]
+            x = nn.functional.conv2d(
+                x, weight.flatten(0, 1), bias.flatten(), padding=1, groups=seeds
+            )
+            x = torch.relu(nn.functional.max_pool2d(x, kernel_size=3, stride=3, padding=1))
+        flat = x.reshape(batch, seeds, -1).transpose(0, 1)  # per seed: (C, h, w) flattened
+        return self._linear(f"{prefix}.linear", flat)
+
+    def _projection(self, prefix: str, x: Tensor, train: bool) -> Tensor:
+        hidden = torch.relu(self._linear(f"{prefix}.0", x))
+        hidden = nn.functional.dropout(hidden, self._dropout, training=train)
+        return self._linear(f"{prefix}.3", hidden)
+
+    def _logits(self, inputs: Mapping[str, Tensor], train: bool) -> Tensor:
+        features = self._branch("color_net", inputs["color"]) * self._branch(
+            "depth_net", inputs["depth"]
+        )
+        if self.config.object_data:
+            objects = self._projection(
+                "object_encoder.vision", inputs["vision_delta"], train
+            ) * self._projection("object_encoder.language", inputs["language_delta"], train)
+            features = torch.cat([features, objects], dim=2)
+        return self._linear("head", features)
+
+    def train_logits(self, inputs: dict[str, Tensor]) -> Tensor:
+        """Inputs (S, B, ...) -> logits (S, B, 2), dropout on."""
+        return self._logits(inputs, train=True)
+
+    def eval_logits(self, inputs: dict[str, Tensor]) -> Tensor:
+        """Inputs (N, ...) shared by every seed -> logits (S, N, 2)."""
+        shared = {k: v.unsqueeze(0).expand(self.n_seeds, *v.shape) for k, v in inputs.items()}
+        return self._logits(shared, train=False)
+
+
+EgoModel.stack = staticmethod(StackedEgoModels)  # type: ignore[attr-defined]
 
 
 def load_pretrained_encoder(model: EgoModel, encoder_state: Mapping[str, Tensor]) -> EgoModel:

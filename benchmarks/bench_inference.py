@@ -1,0 +1,151 @@
+"""Inference speed: one trial through `Predictor` (RGB-D features + IN and ON models).
+
+Saves an M_ego+obj model folder (IN and ON, with the real object embeddings; the weights are
+freshly initialised, which does not change the work done), loads it with `Predictor.load`, then
+times, as the median of many repeats after a warm-up:
+  1. the RGB-D features alone, from 640x480 scans (pooled here) and from 64x48 scans;
+  2. the two models alone on one trial's features;
+  3. `Predictor.predict` end to end, from 640x480 and from 64x48 scans;
+  4. reading the scans from a two-frame ROS 1 bag plus predicting (what `inon predict --bag`
+     does after loading);
+with 1 and 2 torch threads. Also the one-off `Predictor.load` time.
+
+    .venv/bin/python benchmarks/bench_inference.py [--repeats 200] [--root DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from inon.data import load_objects
+from inon.features.objects import encode_objects
+from inon.features.rgbd import rgbd_features
+from inon.ingest.bagwriter import synthetic_frames, write_bag
+from inon.models.ego import EgoConfig, build_ego_model
+from inon.predict import Predictor, Scan, read_bag_scans, save_predictor
+from inon.trials import Trial, pool
+
+GRASPED, TARGET = "063-f_marbles", "065-a_cups"
+
+
+def median_ms(function: Callable[[], object], repeats: int) -> float:
+    for _ in range(max(3, repeats // 20)):
+        function()
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return 1000 * statistics.median(times)
+
+
+def scans_from_frames() -> tuple[Scan, Scan, Scan, Scan, list]:
+    frames = list(synthetic_frames(2, seed=7))
+    full = [Scan(f.rgb, np.where(f.depth_mm > 0, f.depth_mm / 1000, np.nan)) for f in frames]
+    trial = Trial(
+        grasped=GRASPED,
+        target=TARGET,
+        trial=0,
+        pre_rgb=full[0].rgb,
+        post_rgb=full[1].rgb,
+        pre_depth=full[0].depth.astype(np.float32),
+        post_depth=full[1].depth.astype(np.float32),
+        intrinsics=None,
+        label_in=None,
+        label_on=None,
+        source="bench",
+    )
+    pooled = pool(trial)
+    return (
+        full[0],
+        full[1],
+        Scan(pooled.pre_rgb, pooled.pre_depth),
+        Scan(pooled.post_rgb, pooled.post_depth),
+        frames,
+    )
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--root", type=Path, default=None, help="the paper's data directory")
+    args = parser.parse_args()
+
+    embeddings = encode_objects(load_objects(args.root))
+    config = EgoConfig(
+        object_data=True,
+        vision_dim=embeddings.vision.shape[1],
+        language_dim=embeddings.language.shape[1],
+    )
+    pre, post, pre_small, post_small, frames = scans_from_frames()
+    with tempfile.TemporaryDirectory(prefix="inon-bench-inference-") as folder:
+        model_dir = Path(folder) / "model"
+        models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
+        save_predictor(model_dir, models, embeddings=embeddings)
+        start = time.perf_counter()
+        predictor = Predictor.load(model_dir, root=args.root)
+        load_seconds = time.perf_counter() - start
+        bag = write_bag(Path(folder) / "trial.bag", frames)
+
+        print(f"Predictor.load (M_ego+obj, IN + ON, 90 object embeddings): {load_seconds:.2f} s")
+        print(f"median of {args.repeats} repeats, milliseconds per trial")
+        color, depth = rgbd_features(pre.rgb, post.rgb, pre.depth, post.depth)
+        vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
+        inputs = {
+            "color": torch.from_numpy(color[None]),
+            "depth": torch.from_numpy(depth[None]),
+            "vision_delta": torch.from_numpy(vision),
+            "language_delta": torch.from_numpy(language),
+        }
+
+        def models_only() -> None:
+            with torch.inference_mode():
+                for model in predictor.saved.models.values():
+                    torch.softmax(model(**inputs), 1)
+
+        threads = torch.get_num_threads()
+        cases: list[tuple[str, Callable[[], object]]] = [
+            (
+                "features, 640x480 scans",
+                lambda: rgbd_features(pre.rgb, post.rgb, pre.depth, post.depth),
+            ),
+            (
+                "features, 64x48 scans",
+                lambda: rgbd_features(
+                    pre_small.rgb, post_small.rgb, pre_small.depth, post_small.depth
+                ),
+            ),
+            ("IN + ON models on the features", models_only),
+            (
+                "predict, 640x480 scans",
+                lambda: predictor.predict(pre, post, grasped=GRASPED, target=TARGET),
+            ),
+            (
+                "predict, 64x48 scans",
+                lambda: predictor.predict(pre_small, post_small, grasped=GRASPED, target=TARGET),
+            ),
+            (
+                "read 2-frame bag + predict",
+                lambda: predictor.predict(*read_bag_scans(bag), grasped=GRASPED, target=TARGET),
+            ),
+        ]
+        print(f"{'':34s} {'1 thread':>10s} {'2 threads':>10s}")
+        for name, function in cases:
+            figures = []
+            for count in (1, 2):
+                torch.set_num_threads(count)
+                figures.append(median_ms(function, args.repeats))
+            print(f"{name:34s} {figures[0]:10.2f} {figures[1]:10.2f}")
+        torch.set_num_threads(threads)
+
+
+if __name__ == "__main__":
+    main()
