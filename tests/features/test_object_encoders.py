@@ -156,3 +156,16 @@ def test_resnet152_loads_torchvision_named_weights(tmp_path: Path, ycb_root: Pat
     torch.save({"fc.weight": torch.zeros(3, 3)}, wrong)
     with pytest.raises(FeatureError, match="not ResNet-152 weights"):
         ResNet152File(wrong).encode([Image.new("RGB", (64, 64))])
+
+
+def test_minilm_sentence_embeddings(objects: ObjectTable, tmp_path: Path) -> None:
+    pytest.importorskip("sentence_transformers", reason="the optional extra inon[minilm]")
+    from inon.features.language import MiniLM
+
+    names = ["065-a_cups", "065-b_cups", "035_power_drill"]
+    emb = encode_objects(
+        [objects.resolve(n) for n in names], language=MiniLM(), cache=EmbeddingCache(tmp_path)
+    )
+    assert emb.language.shape == (3, 384) and emb.language_encoder == "all-minilm-l6-v2"
+    cups = np.linalg.norm(emb.language[0] - emb.language[1])
+    assert cups < np.linalg.norm(emb.language[0] - emb.language[2])
