@@ -357,6 +357,8 @@ def predict_command(
         raise PredictError("give either --bag or --pre and --post, not both")
     if bag is None and not (pre and post):
         raise PredictError("give --pre and --post scans, or --bag with both")
+    # One trial through two small nets: extra intra-op threads cost more than they give.
+    torch.set_num_threads(1)
     predictor = Predictor.load(model, root=root)
     if bag is not None:
         pre_scan, post_scan = read_bag_scans(bag)
