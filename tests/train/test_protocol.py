@@ -112,3 +112,22 @@ def test_generic_models_train_stacked() -> None:
         lambda s: _TwoInput(), _toy(200, 1), {"dev": _toy(100, 2)}, seeds=[1, 2], epochs=5
     )
     assert min(runs.per_seed_paper("dev")) > 0.7
+
+
+def test_constant_parameters_change_nothing() -> None:
+    """Leaving the weights of a zeroed input out of the optimiser gives identical results."""
+    train, evals = (
+        _toy(64, 1).zeroed(["vision_delta"]),
+        {"dev": _toy(40, 2).zeroed(["vision_delta"])},
+    )
+    build = lambda seed: ObjectDataClassifier(12, 5)  # noqa: E731
+    full = run_seeds(build, train, evals, seeds=[1, 2], epochs=3)
+    lean = run_seeds(
+        build, train, evals, seeds=[1, 2], epochs=3, constant=["encoder.vision.0.weight"]
+    )
+    for a, b in zip(full.histories, lean.histories, strict=True):
+        assert a.train_loss == pytest.approx(b.train_loss, rel=1e-6)
+        assert a.accuracy == b.accuracy
+        assert a.best_state is not None and b.best_state is not None
+        for key in a.best_state:
+            torch.testing.assert_close(a.best_state[key], b.best_state[key])

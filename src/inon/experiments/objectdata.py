@@ -49,6 +49,16 @@ class TrainConfig:
         }
 
 
+def constant_parameters(row: Row) -> tuple[str, ...]:
+    """Object-layer weights that see only zeros in this row's ablation (see run_seeds)."""
+    out = []
+    if not row.vision:
+        out.append("encoder.vision.0.weight")
+    if not row.language:
+        out.append("encoder.language.0.weight")
+    return tuple(out)
+
+
 def pair_examples(
     pairs: list[LabelledPair] | list[RobotPair], emb: ObjectEmbeddings, relation: str, row: Row
 ) -> Examples:
@@ -168,6 +178,7 @@ def allpairs_row(
         lr=config.lr,
         lr_overrides=config.lr_overrides(relation),
         keep_state_for="dev",
+        constant=constant_parameters(row),
     )
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
@@ -264,6 +275,7 @@ def robot_no_ego_row(
         lr=config.lr,
         lr_overrides=config.lr_overrides(relation),
         keep_state_for="dev",
+        constant=constant_parameters(row),
     )
     listed = {
         f: [

@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 import random
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +78,7 @@ def run_seeds(
     batch_size: int = 8,
     lr: float = 0.01,
     lr_overrides: dict[str, float] | None = None,
+    constant: Sequence[str] = (),
     keep_state_for: str | None = "dev",
     on_epoch: Callable[[int], None] | None = None,
 ) -> SeedRuns:
@@ -88,6 +89,10 @@ def run_seeds(
     examples (a generator seeded with it) and its own dropout masks. Adam works elementwise
     and the loss is a sum of per-seed losses, so every seed follows exactly the optimisation
     it would follow alone, and the per-step overhead is paid once for all seeds.
+
+    `constant` names parameters whose gradient is identically zero (the first-layer weight of
+    an input zeroed by the ablation): they are left out of the optimiser, which changes no
+    result (Adam moves a parameter with zero gradients by exactly zero) and saves the work.
     """
     seeds = list(seeds)
     if not seeds:
@@ -99,7 +104,15 @@ def run_seeds(
         seed_everything(seed)
         models.append(build_model(seed))
     stacked = stack_models(models)
-    params = stacked.named_parameters()
+    # Parameters whose gradient is identically zero (the first-layer weights of an input that
+    # is zeroed for the ablation) would get zero Adam updates: leaving them out of the
+    # optimiser gives the same result, without computing and updating 90% of the weights.
+    params = []
+    for name, param in stacked.named_parameters():
+        if name in constant:
+            param.requires_grad_(False)
+        else:
+            params.append((name, param))
     # fused: one kernel over all parameters; ~6x faster than the default for small models.
     optimizer = torch.optim.Adam(_stacked_groups(params, lr, lr_overrides or {}), lr=lr, fused=True)
     generators = [torch.Generator().manual_seed(seed) for seed in seeds]
