@@ -13,6 +13,12 @@ from inon._cli_util import err_console, reports_errors
 app = typer.Typer(help="Build the results report (markdown and HTML).", no_args_is_help=True)
 
 
+@app.callback()
+def report() -> None:
+    """Build the results report (markdown and HTML)."""
+    # A callback keeps `build` a sub-command even while it is the only one.
+
+
 @app.command("build")
 @reports_errors
 def build_command(

@@ -10,6 +10,7 @@ import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from inon.experiments.spec import BASELINES
 from inon.report.results import FOLDS, RELATIONS
@@ -26,8 +27,23 @@ WRONG = "#C44E52"
 def png_bytes(figure: Figure) -> bytes:
     FigureCanvasAgg(figure)
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=DPI, bbox_inches="tight", facecolor="white")
+    figure.savefig(buffer, format="png", dpi=DPI, facecolor="white")
     return buffer.getvalue()
+
+
+def _margins(
+    figure: Figure, left: float, right: float, top: float, bottom: float, **space: float
+) -> None:
+    """Fixed margins in inches. Matplotlib's automatic layouts draw each figure two or three
+    times over, which made them most of the report's build time."""
+    width, height = figure.get_size_inches()
+    figure.subplots_adjust(
+        left=left / width,
+        right=1 - right / width,
+        top=1 - top / height,
+        bottom=bottom / height,
+        **space,
+    )
 
 
 def _style(axis: Any) -> None:
@@ -42,7 +58,8 @@ def bar_chart(records: list[dict[str, Any]], title: str) -> bytes:
     cells = by_cell(records)
     rows = row_order(records)
     width = max(6.0, 0.55 * len(rows) + 1.5)
-    figure = Figure(figsize=(2 * width, 6.2), layout="constrained")
+    figure = Figure(figsize=(2 * width, 6.6))
+    _margins(figure, 0.65, 0.15, 0.55, 0.85, hspace=0.75, wspace=0.05)
     axes = figure.subplots(len(FOLDS), len(RELATIONS), sharey=True, squeeze=False)
     positions = np.arange(len(rows))
     bars = (
@@ -109,9 +126,8 @@ def confusion_grid(records: list[dict[str, Any]], fold: str, title: str) -> byte
     if not per_relation:
         return None
     columns = max(len(rows) for rows in per_relation.values())
-    figure = Figure(
-        figsize=(1.75 * columns + 0.6, 2.1 * len(per_relation) + 0.5), layout="constrained"
-    )
+    figure = Figure(figsize=(1.6 * columns + 0.6, 2.0 * len(per_relation) + 0.5))
+    _margins(figure, 0.5, 0.1, 0.55, 0.4, hspace=0.65, wspace=0.45)
     axes = figure.subplots(len(per_relation), columns, squeeze=False)
     for i, (relation, rows) in enumerate(per_relation.items()):
         for j in range(columns):
@@ -148,7 +164,8 @@ def training_curves(records: list[dict[str, Any]], relation: str, title: str) ->
     if not rows:
         return None
     panels = (("train_loss", "training loss"), ("dev", "dev accuracy"), ("test", "test accuracy"))
-    figure = Figure(figsize=(13, 3.6), layout="constrained")
+    figure = Figure(figsize=(13, 3.6))
+    _margins(figure, 0.6, 1.5, 0.55, 0.5, wspace=0.22)
     axes = figure.subplots(1, len(panels), squeeze=False)[0]
     # tab10 holds ten distinct colours; the 13-row Table A2 needs tab20's.
     palette = matplotlib.colormaps["tab20" if len(rows) > 10 else "tab10"]
@@ -165,6 +182,7 @@ def training_curves(records: list[dict[str, Any]], relation: str, title: str) ->
             axis.fill_between(epochs, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
         axis.set_title(label, fontsize=10)
         axis.set_xlabel("epoch")
+        axis.xaxis.set_major_locator(MaxNLocator(integer=True))
         _style(axis)
     axes[-1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5), frameon=False)
     figure.suptitle(f"{title} — {relation.upper()}", fontsize=11)
@@ -180,7 +198,8 @@ def rgbd_difference(
 ) -> bytes:
     """One trial: pre and post colour scans, the chromaticity L2 change and the depth change
     (post - pre, metres; blue = closer to the camera after the drop)."""
-    figure = Figure(figsize=(10.5, 2.3), layout="constrained")
+    figure = Figure(figsize=(10.5, 2.4))
+    _margins(figure, 0.1, 0.1, 0.5, 0.1, wspace=0.12)
     axes = figure.subplots(1, 4)
     axes[0].imshow(pre_rgb)
     axes[0].set_title("pre", fontsize=9)

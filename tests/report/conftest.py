@@ -1,0 +1,60 @@
+"""Fixtures of the report tests: one real results folder and trial dataset per session."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import torch
+
+from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
+from inon.data.manifest import load_manifest
+from inon.experiments.context import ExperimentContext
+from inon.features import ObjectEmbeddings
+
+# Lets the test modules import the shared helpers beside them (a name no other folder uses).
+sys.path.insert(0, str(Path(__file__).parent))
+
+from reportcases import make_results, make_trials  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def trials_dir(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> Path:
+    return make_trials(
+        tmp_path_factory.mktemp("report-trials") / "trials", load_robot_pairs(ycb_root)
+    )
+
+
+@pytest.fixture(scope="session")
+def source_results(
+    tmp_path_factory: pytest.TempPathFactory,
+    ycb_root: Path,
+    objects: ObjectTable,
+    embeddings: ObjectEmbeddings,
+    trials_dir: Path,
+) -> Path:
+    """The experiments' results, computed once; tests build reports in copies of it."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # tiny models: a second thread only spins
+    try:
+        ctx = ExperimentContext(
+            objects,
+            load_all_pairs(ycb_root),
+            load_robot_pairs(ycb_root, objects=objects),
+            embeddings,
+            load_manifest().digest,
+        )
+        return make_results(tmp_path_factory.mktemp("report-results"), ctx, trials_dir)
+    finally:
+        torch.set_num_threads(threads)
+
+
+@pytest.fixture
+def results_dir(source_results: Path, tmp_path: Path) -> Iterator[Path]:
+    """A fresh copy of the results folder (a test may build, break or trim it)."""
+    copy = tmp_path / "results"
+    shutil.copytree(source_results, copy)
+    yield copy

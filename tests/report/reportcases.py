@@ -1,0 +1,93 @@
+"""A small real results folder for the report tests: the object-data experiments and the
+egocentric one (Table I rows) at 2 seeds x 1 epoch, on a synthetic pooled trial dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from inon.data import RobotPair, RobotPairs
+from inon.experiments.context import ExperimentContext
+from inon.experiments.egocentric import run_egocentric_experiment, write_egocentric_results
+from inon.experiments.objectdata import TrainConfig
+from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.results import write_results
+from inon.experiments.spec import TABLE_I_ROWS
+from inon.trials import Trial, TrialDataset
+
+CONFIG = TrainConfig(seeds=(1, 2), epochs=1)
+PAIRS_PER_FOLD = {"train": 4, "dev": 2, "test": 3}  # per outcome (IN yes, IN no, ON only)
+TRIALS_PER_PAIR = 2
+
+
+def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
+    """A pooled trial whose colour and depth change shows the outcome (a blob on top of the
+    target for ON, lower inside it for IN, beside it otherwise)."""
+    rng = np.random.default_rng(seed)
+    pre_rgb = rng.integers(120, 140, size=(48, 64, 3), dtype=np.uint8)
+    pre_depth = np.full((48, 64), 0.7, np.float32) + rng.normal(0, 0.002, (48, 64)).astype(
+        np.float32
+    )
+    pre_rgb[18:34, 22:42] = (60, 60, 160)  # the target
+    pre_depth[18:34, 22:42] -= 0.08
+    post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
+    if pair.label_in:
+        post_rgb[22:30, 28:36] = (210, 60, 40)
+        post_depth[22:30, 28:36] += 0.03
+    elif pair.label_on:
+        post_rgb[14:26, 26:38] = (230, 200, 40)
+        post_depth[14:26, 26:38] -= 0.05
+    else:
+        post_rgb[6:14, 48:58] = (40, 190, 70)
+        post_depth[6:14, 48:58] -= 0.04
+    post_depth[0, :] = np.nan  # a row without sensor returns
+    return Trial(
+        grasped=pair.grasped,
+        target=pair.target,
+        trial=trial,
+        pre_rgb=pre_rgb,
+        post_rgb=post_rgb,
+        pre_depth=pre_depth,
+        post_depth=post_depth,
+        intrinsics=None,
+        label_in=pair.label_in,
+        label_on=pair.label_on,
+        source=f"test:seed={seed}",
+    )
+
+
+def chosen_pairs(robot_pairs: RobotPairs) -> list[RobotPair]:
+    chosen: list[RobotPair] = []
+    for fold, count in PAIRS_PER_FOLD.items():
+        inside = robot_pairs.get(fold, "in")
+        chosen += [p for p in inside if p.label_in == 1][:count]
+        chosen += [p for p in inside if p.label_in == 0][:count]
+        chosen += [p for p in robot_pairs.get(fold, "on") if p.label_in is None][:count]
+    return chosen
+
+
+def make_trials(path: Path, robot_pairs: RobotPairs) -> Path:
+    dataset = TrialDataset.create(path, resolution="pooled")
+    dataset.add_many(
+        synthetic_trial(pair, trial, seed=100 * index + trial)
+        for index, pair in enumerate(chosen_pairs(robot_pairs))
+        for trial in range(TRIALS_PER_PAIR)
+    )
+    return path
+
+
+def make_results(out: Path, ctx: ExperimentContext, trials: Path) -> Path:
+    """allpairs.json, robotpairs_no_ego.json and robotpairs_ego.json under `out`, as the
+    experiment CLI writes them."""
+    pretrained = out / "pretrained"
+    meta = ctx.metadata() | {"train_config": CONFIG.as_dict()}
+    allpairs = run_allpairs_table(ctx, CONFIG, pretrained)
+    write_results(out, "allpairs", allpairs, meta, "Table A1")
+    no_ego = run_robot_no_ego_table(ctx, CONFIG, pretrained)
+    write_results(out, "robotpairs_no_ego", no_ego, meta, "Table A2 (no ego)")
+    result = run_egocentric_experiment(
+        trials, ctx=ctx, config=CONFIG, pretrained_dir=pretrained, rows=TABLE_I_ROWS
+    )
+    write_egocentric_results(out, result)
+    return out

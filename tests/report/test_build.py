@@ -1,0 +1,139 @@
+"""Building the report from a small real results folder: markdown, figures, the HTML page."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from inon.report import ReportError, build_report
+
+
+class PageParser(HTMLParser):
+    """Collects the attributes that can point outside the page, the ids, and table rows."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.images: list[str] = []
+        self.links: list[str] = []
+        self.external: list[tuple[str, str, str]] = []
+        self.ids: set[str] = set()
+        self.rows_per_table: list[int] = []
+        self._open_tables: list[int] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        values = {name: value or "" for name, value in attrs}
+        if "id" in values:
+            self.ids.add(values["id"])
+        if tag == "img":
+            self.images.append(values.get("src", ""))
+        if tag == "table":
+            self._open_tables.append(0)
+        if tag == "tr" and self._open_tables:
+            self._open_tables[-1] += 1
+        for name in ("src", "href", "srcset", "action", "poster", "data"):
+            if name not in values:
+                continue
+            value = values[name]
+            if name == "href":
+                self.links.append(value)
+                if not value.startswith("#"):
+                    self.external.append((tag, name, value))
+            elif not value.startswith("data:"):
+                self.external.append((tag, name, value))
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag == "table" and self._open_tables:
+            self.rows_per_table.append(self._open_tables.pop())
+
+
+def parse(page: str) -> PageParser:
+    parser = PageParser()
+    parser.feed(page)
+    return parser
+
+
+def decode_image(uri: str) -> Image.Image:
+    match = re.fullmatch(r"data:image/(png|jpeg);base64,([A-Za-z0-9+/=]+)", uri)
+    assert match, uri[:80]
+    image = Image.open(io.BytesIO(base64.b64decode(match.group(2), validate=True)))
+    image.load()
+    return image
+
+
+@pytest.fixture
+def built(results_dir: Path, trials_dir: Path, ycb_root: Path) -> tuple[Path, Path]:
+    return build_report(results_dir, trials=trials_dir, data_root=ycb_root)
+
+
+def test_markdown_holds_every_table_beside_the_papers_figures(built: tuple[Path, Path]) -> None:
+    md_path, _ = built
+    markdown = md_path.read_text()
+    for title in (
+        "Table I —",
+        "Table A1 —",
+        "Table A2 —",
+        "Table A2 without egocentric",
+        "Table III",
+    ):
+        assert f"## {title}" in markdown
+    # The paper's figures sit beside ours: Ego IN test, All Pairs L IN dev, L+V pre ON test.
+    assert re.search(
+        r"\| test \| Ego \| [\d.]+ ± [\d.]+ \| [\d.]+ ± [\d.]+ \| 0\.77 ± 0\.05 \|", markdown
+    )
+    assert re.search(r"\| dev \| L \| .* \| 0\.86 ± 0\.02 \|", markdown)
+    assert "| test | L+V pre |" in markdown and "0.55 ± 0.04" in markdown
+    # Every figure it references was written.
+    figures = re.findall(r"\]\((figures/[^)]+)\)", markdown)
+    assert len(figures) >= 8
+    for figure in figures:
+        assert (md_path.parent / figure).stat().st_size > 1000
+    assert "Omitted" not in markdown.split("## Other results")[0]
+
+
+def test_html_is_self_contained_with_decodable_images_and_filled_tables(
+    built: tuple[Path, Path],
+) -> None:
+    _, html_path = built
+    page = html_path.read_text()
+    parser = parse(page)
+    assert parser.external == []  # no src/href leaves the page: images inline, links anchors
+    assert not re.search(r"url\(\s*['\"]?(?!data:)", page)  # nor does the CSS
+    assert "<script" not in page and "<link" not in page
+    assert {link[1:] for link in parser.links} <= parser.ids  # every anchor has its target
+    assert len(parser.images) >= 8
+    for uri in parser.images:
+        image = decode_image(uri)
+        assert image.width > 10 and image.height > 10
+    assert parser.rows_per_table and min(parser.rows_per_table) >= 2
+    assert max(parser.rows_per_table) >= 10
+
+
+def test_report_json_lists_sources_sections_and_figures(built: tuple[Path, Path]) -> None:
+    folder = built[0].parent
+    summary = json.loads((folder / "report.json").read_text())
+    experiments = {s["experiment"] for s in summary["sources"]}
+    assert experiments == {"allpairs", "robotpairs_no_ego", "robotpairs_ego"}
+    for figure in summary["figures"]:
+        assert (folder / figure).is_file()
+    omitted = {s["anchor"]: s["omitted"] for s in summary["sections"]}
+    assert omitted["table-i"] is None and omitted["rgbd"] is None
+
+
+def test_a_broken_results_file_names_itself_and_keeps_the_last_report(
+    built: tuple[Path, Path], trials_dir: Path, ycb_root: Path
+) -> None:
+    md_path, html_path = built
+    before = md_path.read_bytes(), html_path.read_bytes()
+    broken = md_path.parent / "allpairs.json"
+    broken.write_text('{"experiment": "allpairs", "records": [')
+    with pytest.raises(ReportError, match="not valid JSON") as raised:
+        build_report(md_path.parent, trials=trials_dir, data_root=ycb_root)
+    assert raised.value.path == broken
+    assert (md_path.read_bytes(), html_path.read_bytes()) == before

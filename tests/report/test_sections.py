@@ -1,0 +1,147 @@
+"""Sections with missing inputs are left out with a note; the pieces they are drawn from."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from inon.report import ReportError, build_report
+from inon.report.cli import app
+from inon.report.figures import confusion_counts
+from inon.report.sections import sample_keys
+from inon.report.tables import beat_count, beats_paper, html_table
+from inon.trials import TrialDataset
+
+
+def test_missing_results_and_dataset_leave_sections_out_with_a_note(results_dir: Path) -> None:
+    (results_dir / "robotpairs_ego.json").unlink()
+    (results_dir / "robotpairs_no_ego.json").unlink()
+    md_path, html_path = build_report(results_dir, data_root=None)
+    markdown, page = md_path.read_text(), html_path.read_text()
+    assert "## Table A1 — object data on All Pairs" in markdown
+    assert (
+        "_Omitted: no robotpairs_ego.json in the results folder (run `inon experiment " in markdown
+    )
+    assert "_Omitted: no trial dataset given" in markdown
+    assert (
+        "[Table III — where the object data changes the answer](#table-iii) (omitted)" in markdown
+    )
+    assert page.count("class='omitted'") == markdown.count("_Omitted:")
+    summary = json.loads((results_dir / "report.json").read_text())
+    assert [s["experiment"] for s in summary["sources"]] == ["allpairs"]
+
+
+def test_a_later_analysis_file_shows_up_under_other_results(results_dir: Path) -> None:
+    (results_dir / "calibration.json").write_text(json.dumps({"bins": [0.1], "ece": 0.02}))
+    md_path, _ = build_report(results_dir, trials=None)
+    other = md_path.read_text().split("## Other results")[1]
+    assert "`calibration.json`: bins, ece" in other
+
+
+def test_rebuilding_drops_figures_the_report_no_longer_shows(
+    results_dir: Path, trials_dir: Path
+) -> None:
+    build_report(results_dir, trials=trials_dir)
+    stale = results_dir / "figures" / "bars-table-a2-no-ego.png"
+    assert stale.is_file()
+    (results_dir / "robotpairs_no_ego.json").unlink()
+    build_report(results_dir, trials=trials_dir)
+    assert not stale.exists() and (results_dir / "figures" / "bars-table-a1.png").is_file()
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ('{"experiment": "x", "records": [{"table": "t"}]}', "record 0 has no 'fold'"),
+        (
+            '{"experiment": "x", "records": [{"table": "t", "fold": "dev", "row": "L", '
+            '"relation": "in", "paper_protocol": {"mean": "high"}}]}',
+            "paper_protocol: expected",
+        ),
+        (
+            '{"experiment": "x", "records": [{"table": "t", "fold": "dev", "row": "L", '
+            '"relation": "in", "paper_protocol": {"mean": 0.5, "std": 0}, "pairs": '
+            '[["a", "b", 1]], "predictions": [[1, 0]]}]}',
+            "seed 0 has 2 predictions for 1 pairs",
+        ),
+    ],
+)
+def test_malformed_records_are_refused_naming_file_and_record(
+    results_dir: Path, content: str, message: str
+) -> None:
+    bad = results_dir / "x.json"
+    bad.write_text(content)
+    with pytest.raises(ReportError, match=message) as raised:
+        build_report(results_dir)
+    assert raised.value.path == bad
+    assert not (results_dir / "report.md").exists()  # nothing half-built is written
+
+
+def test_an_explicit_trials_path_that_is_not_a_dataset_is_an_error(
+    results_dir: Path, tmp_path: Path
+) -> None:
+    with pytest.raises(Exception, match="index.json"):
+        build_report(results_dir, trials=tmp_path / "nothing")
+
+
+def test_beating_the_paper_is_judged_at_the_shown_precision_and_not_for_baselines() -> None:
+    assert beats_paper({"mean": 0.786, "std": 0.0}, [0.78, 0.01]) is True
+    assert beats_paper({"mean": 0.784, "std": 0.0}, [0.78, 0.01]) is False
+    assert beats_paper({"mean": 0.9, "std": 0.0}, None) is None
+    records = [
+        {
+            "fold": "test",
+            "row": row,
+            "relation": "in",
+            "paper": [0.5, 0.1],
+            "paper_protocol": {"mean": mean, "std": 0.01},
+            "honest": {"mean": 0.4, "std": 0.0},
+        }
+        for row, mean in (("Ego", 0.61), ("L", 0.3), ("Random", 0.7))
+    ]
+    assert beat_count(records) == (1, 2)
+    page = html_table(records)
+    assert page.count('class="num beat"') == 1 and "+0.11" in page
+
+
+def test_confusion_counts_sum_over_seeds() -> None:
+    record = {
+        "pairs": [["a", "b", 1], ["c", "d", 0], ["e", "f", 1]],
+        "predictions": [[1, 0, 0], [1, 1, 1]],
+    }
+    assert confusion_counts(record).tolist() == [[1, 1], [1, 3]]
+
+
+def test_sample_trials_cover_each_outcome(trials_dir: Path) -> None:
+    dataset = TrialDataset.open(trials_dir)
+    keys = sample_keys(dataset, count=6)
+    assert len(keys) == len(set(keys)) == 6
+    rows = {row["key"]: row for row in dataset.index}
+    kinds = {
+        "in" if rows[k]["label_in"] == 1 else "on" if rows[k]["label_on"] == 1 else "neither"
+        for k in keys
+    }
+    assert kinds == {"in", "on", "neither"}
+    assert sample_keys(dataset, count=6) == keys
+
+
+def test_cli_builds_and_reports_errors_on_one_line(
+    results_dir: Path, trials_dir: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    runner = CliRunner()
+    result = runner.invoke(
+        app, ["build", str(results_dir), "--trials", str(trials_dir), "--root", str(ycb_root)]
+    )
+    assert result.exit_code == 0, result.output
+    assert str(results_dir / "report.html") in result.stdout
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    result = runner.invoke(app, ["build", str(empty)])
+    assert result.exit_code == 1
+    assert result.output.strip().startswith("error: ") and "no results JSON" in result.output
+    shutil.rmtree(empty)
+    assert "--trials" in runner.invoke(app, ["build", "--help"]).output
