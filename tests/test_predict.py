@@ -265,7 +265,7 @@ def test_cli_errors_are_one_line_and_exit_non_zero(
     common = ["--grasped", GRASPED, "--target", TARGET, "--root", str(ycb_root)]
     cases = [
         (["--model", str(model_dir), *common], "give --pre and --post"),
-        (["--model", str(tmp_path), *common, "--bag", str(tmp_path / "x.bag")], "model.json"),
+        (["--model", str(tmp_path), *common, "--bag", str(tmp_path / "x.bag")], "not a saved"),
         (["--model", str(model_dir), *common, "--bag", "x.bag", "--pre", "y.bag"], "not both"),
     ]
     for arguments, message in cases:

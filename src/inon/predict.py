@@ -309,7 +309,7 @@ def _load_saved_embeddings(directory: Path, saved: SavedEgoModels) -> ObjectEmbe
     if vision is None or language is None or not (len(names) == len(vision) == len(language)):
         raise PredictError(
             "saved object embeddings are incomplete: need vision and language tensors with one "
-            "row per name in model.json metadata.object_names",
+            "row per name in the model's metadata.object_names",
             path,
         )
     if (vision.shape[1], language.shape[1]) != (saved.config.vision_dim, saved.config.language_dim):

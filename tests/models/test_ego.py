@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import torch
 
+from inon.models.checkpoint import load_checkpoint, save_checkpoint
 from inon.models.ego import (
     EgoConfig,
     EgoModel,
@@ -117,9 +117,11 @@ def test_save_and_load_round_trip(tmp_path: Path) -> None:
     assert sorted(p.name for p in (tmp_path / "m").iterdir()) == [
         "extra.safetensors",
         "in.safetensors",
-        "model.json",
         "on.safetensors",
     ]
+    # Saving fewer relations into the folder leaves one consistent set, not a stale "in".
+    save_ego_models(tmp_path / "m", {"on": models["on"]}, encoders=encoders)
+    assert set(load_ego_models(tmp_path / "m").models) == {"on"}
 
 
 def test_loading_with_other_encoders_or_data_is_refused(tmp_path: Path) -> None:
@@ -136,24 +138,30 @@ def test_loading_with_other_encoders_or_data_is_refused(tmp_path: Path) -> None:
 
 
 def test_newer_or_broken_folders_give_clear_errors(tmp_path: Path) -> None:
-    save_ego_models(tmp_path, {"in": build_ego_model(EgoConfig(), 1)})
-    index_path = tmp_path / "model.json"
-    index = json.loads(index_path.read_text())
+    model = build_ego_model(EgoConfig(), 1)
+    save_ego_models(tmp_path, {"in": model})
+    weights = tmp_path / "in.safetensors"
+    _, meta = load_checkpoint(weights)
+    saved = {k: v for k, v in meta.items() if k not in ("format", "inon_version")}
 
-    index_path.write_text(json.dumps(index | {"version": 99}))
+    save_checkpoint(weights, model.state_dict(), saved | {"format_version": 99})
     with pytest.raises(ModelError, match="newer than this inon"):
         load_ego_models(tmp_path)
 
-    index_path.write_text(json.dumps(index | {"architecture": {"channels": 8}}))
-    with pytest.raises(ModelError, match="does not fit the saved architecture"):
+    narrower = saved | {"architecture": saved["architecture"] | {"channels": 8}}
+    save_checkpoint(weights, model.state_dict(), narrower)
+    with pytest.raises(ModelError, match="do not fit the saved architecture"):
         load_ego_models(tmp_path)
 
-    index_path.write_text(json.dumps(index))
-    (tmp_path / "in.safetensors").write_bytes(b"not safetensors")
-    with pytest.raises(ModelError, match="unreadable weights"):
+    save_checkpoint(weights, model.state_dict(), saved | {"relations": ["in", "on"]})
+    with pytest.raises(ModelError, match="save the models again"):
         load_ego_models(tmp_path)
 
-    with pytest.raises(ModelError, match="no model.json"):
+    weights.write_bytes(b"not safetensors")
+    with pytest.raises(ModelError, match="not an inon checkpoint"):
+        load_ego_models(tmp_path)
+
+    with pytest.raises(ModelError, match="not a saved inon model folder"):
         load_ego_models(tmp_path / "absent")
 
 
@@ -163,7 +171,7 @@ def test_saving_refuses_mixed_architectures_and_unnamed_encoders(tmp_path: Path)
         save_ego_models(tmp_path, mixed)
     with pytest.raises(ModelError, match="encoder names"):
         save_ego_models(tmp_path, {"on": build_ego_model(OBJECT_CONFIG, 1)})
-    assert not (tmp_path / "model.json").exists()
+    assert not list(tmp_path.iterdir())  # nothing written
 
 
 def test_pretrained_encoder_weights_are_copied() -> None:

@@ -17,27 +17,24 @@ M_ego+obj: the ego vector concatenated with the object-data vector of
 linear layer (128 -> 2). M_ego+pre is the same network with the encoder's weights copied from
 All Pairs pretraining (`load_pretrained_encoder`). Separate models are trained for IN and ON.
 
-Saved form (`save_ego_models` / `load_ego_models`): a folder with `model.json` (format,
-version, package version, architecture, object encoder names, data manifest hash, anything the
-trainer adds) and one `<relation>.safetensors` per relation. Loading never unpickles code.
+Saved form (`save_ego_models` / `load_ego_models`): a folder with one `<relation>.safetensors`
+per relation, each an `inon.models.checkpoint` (safetensors weights; metadata: format version,
+inon version, architecture, object encoder names, data manifest hash, anything the trainer
+adds), and optionally further tensor files (the object embeddings). Loading never runs code.
 """
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save
 from torch import Tensor, nn
 
-from inon import __version__
-from inon._io import atomic_open, write_json
 from inon.errors import InonError
+from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from inon.models.object_data import ObjectPairEncoder
 
 EGO_VECTOR_DIM = 64
@@ -47,9 +44,8 @@ COLOR_CHANNELS = 4
 DEPTH_CHANNELS = 1
 RELATIONS = ("in", "on")
 
-MODEL_FORMAT = "inon-ego-model"
-MODEL_VERSION = 1
-MODEL_INDEX = "model.json"
+MODEL_KIND = "inon-ego-model"  # `kind` in the checkpoint metadata of each relation's weights
+TENSORS_KIND = "inon-model-tensors"  # tensors kept beside the weights (object embeddings)
 
 
 class ModelError(InonError):
@@ -276,7 +272,9 @@ def save_ego_models(
     ({"vision": ..., "language": ...}); required when the models use object data.
     extra_tensors: further named tensor files to keep beside the weights (e.g. the object
     embeddings used in training), each saved as `<name>.safetensors`.
-    Weights are written first and `model.json` last, so a folder with an index is complete.
+    Every file is written atomically; the weights come last, so a folder whose weights load is
+    complete. Weights of a relation not in `models` left from an earlier save are removed,
+    so the folder holds one consistent set.
     """
     if not models:
         raise ModelError("no models to save", directory)
@@ -291,62 +289,47 @@ def save_ego_models(
         raise ModelError("object-data models must record their encoder names", directory)
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    for relation, model in models.items():
-        state = {name: value.detach().contiguous() for name, value in model.state_dict().items()}
-        _save_tensors(directory / f"{relation}.safetensors", state)
     for name, tensors in (extra_tensors or {}).items():
-        _save_tensors(directory / f"{name}.safetensors", dict(tensors))
-    index = {
-        "format": MODEL_FORMAT,
-        "version": MODEL_VERSION,
-        "package_version": __version__,
+        save_checkpoint(
+            directory / f"{name}.safetensors", dict(tensors), {"kind": TENSORS_KIND, "name": name}
+        )
+    for relation in RELATIONS:
+        if relation not in models:
+            (directory / f"{relation}.safetensors").unlink(missing_ok=True)
+    meta = {
+        "kind": MODEL_KIND,
         "relations": sorted(models),
         "architecture": asdict(config),
         "encoders": dict(encoders or {}),
-        "manifest_sha256": manifest_sha256,
+        "data_manifest_sha256": manifest_sha256,
         "extra_tensors": sorted(extra_tensors or {}),
         "metadata": dict(metadata or {}),
     }
-    write_json(directory / MODEL_INDEX, index)
+    for relation, model in models.items():
+        save_checkpoint(
+            directory / f"{relation}.safetensors",
+            model.state_dict(),
+            meta | {"relation": relation},
+        )
     return directory
 
 
-def _save_tensors(path: Path, tensors: dict[str, Tensor]) -> None:
-    # Serialised in memory, then written under a temporary name and renamed (atomic_open).
-    with atomic_open(path) as handle:
-        handle.write(save({name: t.detach().cpu().contiguous() for name, t in tensors.items()}))
-
-
-def read_model_index(directory: str | Path) -> dict[str, Any]:
-    """model.json of a saved model folder, checked for format and version."""
-    path = Path(directory) / MODEL_INDEX
+def _load(path: Path, kind: str) -> tuple[dict[str, Tensor], dict[str, Any]]:
     try:
-        index = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError as error:
-        raise ModelError("not a saved inon model folder (no model.json)", directory) from error
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise ModelError(f"unreadable model index: {error}", path) from error
-    if not isinstance(index, dict) or index.get("format") != MODEL_FORMAT:
-        raise ModelError(f"not an {MODEL_FORMAT} index", path)
-    version = index.get("version")
-    if not isinstance(version, int) or version > MODEL_VERSION:
-        raise ModelError(
-            f"model format version {version!r} is newer than this inon {__version__} reads "
-            f"(up to {MODEL_VERSION}); upgrade inon",
-            path,
-        )
-    return index
+        tensors, meta = load_checkpoint(path)
+    except CheckpointError as error:
+        raise ModelError(error.reason, error.path) from error
+    if meta.get("kind") != kind:
+        raise ModelError(f"not an {kind} file (kind {meta.get('kind')!r})", path)
+    return tensors, meta
 
 
 def load_tensors(directory: str | Path, name: str) -> dict[str, Tensor]:
-    """`<name>.safetensors` of a saved model folder."""
+    """`<name>.safetensors`, saved beside a model's weights by `save_ego_models`."""
     path = Path(directory) / f"{name}.safetensors"
-    try:
-        return load_file(path)
-    except FileNotFoundError as error:
-        raise ModelError("missing weights file", path) from error
-    except (SafetensorError, OSError) as error:
-        raise ModelError(f"unreadable weights: {error}", path) from error
+    if not path.is_file():
+        raise ModelError("missing tensor file", path)
+    return _load(path, TENSORS_KIND)[0]
 
 
 def load_ego_models(
@@ -362,14 +345,29 @@ def load_ego_models(
     object-data layers would read embeddings they were not trained on.
     """
     directory = Path(directory)
-    index = read_model_index(directory)
-    path = directory / MODEL_INDEX
+    paths = {r: directory / f"{r}.safetensors" for r in RELATIONS}
+    present = {r: p for r, p in paths.items() if p.is_file()}
+    if not present:
+        raise ModelError(
+            "not a saved inon model folder (no in.safetensors or on.safetensors)", directory
+        )
+    loaded = {relation: _load(path, MODEL_KIND) for relation, path in present.items()}
+    first_meta = next(iter(loaded.values()))[1]
+    for relation, (_, meta) in loaded.items():
+        if meta.get("relations") != sorted(present) or meta.get("relation") != relation:
+            raise ModelError(
+                f"{relation}.safetensors belongs to a save of {meta.get('relations')}, but "
+                f"the folder holds {sorted(present)}: save the models again",
+                present[relation],
+            )
+        for key in ("architecture", "encoders", "data_manifest_sha256"):
+            if meta.get(key) != first_meta.get(key):
+                raise ModelError(f"the relations' files disagree on {key}", present[relation])
     try:
-        config = EgoConfig(**index["architecture"])
-        relations = list(index["relations"])
-        encoders = {str(k): str(v) for k, v in dict(index.get("encoders") or {}).items()}
+        config = EgoConfig(**first_meta["architecture"])
+        encoders = {str(k): str(v) for k, v in dict(first_meta.get("encoders") or {}).items()}
     except (KeyError, TypeError, ValueError) as error:
-        raise ModelError(f"malformed model index: {error!r}", path) from error
+        raise ModelError(f"malformed model metadata: {error!r}", directory) from error
     if config.object_data and expect_encoders is not None:
         for modality, name in expect_encoders.items():
             saved = encoders.get(modality)
@@ -377,26 +375,26 @@ def load_ego_models(
                 raise ModelError(
                     f"model was trained with {modality} encoder {saved!r} but the embeddings "
                     f"given come from {name!r}; retrain it or use the {saved!r} encoder",
-                    path,
+                    directory,
                 )
-    saved_manifest = index.get("manifest_sha256")
-    if expect_manifest_sha256 is not None and saved_manifest not in (None, expect_manifest_sha256):
+    saved_manifest = first_meta.get("data_manifest_sha256")
+    if expect_manifest_sha256 is not None and saved_manifest not in (
+        None,
+        expect_manifest_sha256,
+    ):
         raise ModelError(
             f"model was trained on object data with manifest sha256 {saved_manifest}, "
             f"but the installed data has {expect_manifest_sha256}",
-            path,
+            directory,
         )
     models: dict[str, EgoModel] = {}
-    for relation in relations:
-        if relation not in RELATIONS:
-            raise ModelError(f"unknown relation {relation!r} in the index", path)
+    for relation, (state, _) in loaded.items():
         model = EgoModel(config)
-        state = load_tensors(directory, relation)
         try:
             model.load_state_dict(state, strict=True)
         except RuntimeError as error:
             raise ModelError(
-                f"{relation}.safetensors does not fit the saved architecture: {error}", directory
+                f"the weights do not fit the saved architecture: {error}", present[relation]
             ) from error
         model.eval()
         models[relation] = model
@@ -405,5 +403,5 @@ def load_ego_models(
         config=config,
         encoders=encoders,
         manifest_sha256=saved_manifest,
-        metadata=dict(index.get("metadata") or {}),
+        metadata=dict(first_meta.get("metadata") or {}),
     )
