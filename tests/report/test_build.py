@@ -6,6 +6,7 @@ import base64
 import io
 import json
 import re
+import shutil
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -67,9 +68,14 @@ def decode_image(uri: str) -> Image.Image:
     return image
 
 
-@pytest.fixture
-def built(results_dir: Path, trials_dir: Path, ycb_root: Path) -> tuple[Path, Path]:
-    return build_report(results_dir, trials=trials_dir, data_root=ycb_root)
+@pytest.fixture(scope="module")
+def built(
+    source_results: Path, trials_dir: Path, ycb_root: Path, tmp_path_factory: pytest.TempPathFactory
+) -> tuple[Path, Path]:
+    """One report the read-only tests share (building takes seconds)."""
+    folder = tmp_path_factory.mktemp("built") / "results"
+    shutil.copytree(source_results, folder)
+    return build_report(folder, trials=trials_dir, data_root=ycb_root)
 
 
 def test_markdown_holds_every_table_beside_the_papers_figures(built: tuple[Path, Path]) -> None:
@@ -127,9 +133,9 @@ def test_report_json_lists_sources_sections_and_figures(built: tuple[Path, Path]
 
 
 def test_a_broken_results_file_names_itself_and_keeps_the_last_report(
-    built: tuple[Path, Path], trials_dir: Path, ycb_root: Path
+    results_dir: Path, trials_dir: Path, ycb_root: Path
 ) -> None:
-    md_path, html_path = built
+    md_path, html_path = build_report(results_dir, trials=trials_dir)
     before = md_path.read_bytes(), html_path.read_bytes()
     broken = md_path.parent / "allpairs.json"
     broken.write_text('{"experiment": "allpairs", "records": [')

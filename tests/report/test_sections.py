@@ -45,6 +45,7 @@ def test_a_later_analysis_file_shows_up_under_other_results(results_dir: Path) -
 def test_rebuilding_drops_figures_the_report_no_longer_shows(
     results_dir: Path, trials_dir: Path
 ) -> None:
+    (results_dir / "robotpairs_ego.json").unlink()  # (fewer figures: a faster test)
     build_report(results_dir, trials=trials_dir)
     stale = results_dir / "figures" / "bars-table-a2-no-ego.png"
     assert stale.is_file()
@@ -132,6 +133,8 @@ def test_sample_trials_cover_each_outcome(trials_dir: Path) -> None:
 def test_cli_builds_and_reports_errors_on_one_line(
     results_dir: Path, trials_dir: Path, ycb_root: Path, tmp_path: Path
 ) -> None:
+    for name in ("robotpairs_ego.json", "robotpairs_no_ego.json"):  # a faster build
+        (results_dir / name).unlink()
     runner = CliRunner()
     result = runner.invoke(
         app, ["build", str(results_dir), "--trials", str(trials_dir), "--root", str(ycb_root)]

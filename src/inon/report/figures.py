@@ -95,8 +95,9 @@ def bar_chart(records: list[dict[str, Any]], title: str) -> bytes:
             axis.set_ylim(0, 1.05)
             _style(axis)
         axes[i][0].set_ylabel("accuracy")
-    axes[0][0].legend(fontsize=8, ncols=3, loc="upper left", frameon=False)
-    figure.suptitle(title, fontsize=11)
+    handles, labels = axes[0][0].get_legend_handles_labels()
+    figure.legend(handles, labels, loc="upper right", ncols=3, fontsize=8, frameon=False)
+    figure.suptitle(title, fontsize=11, x=0.02, ha="left")
     return png_bytes(figure)
 
 
@@ -198,8 +199,8 @@ def rgbd_difference(
 ) -> bytes:
     """One trial: pre and post colour scans, the chromaticity L2 change and the depth change
     (post - pre, metres; blue = closer to the camera after the drop)."""
-    figure = Figure(figsize=(10.5, 2.4))
-    _margins(figure, 0.1, 0.1, 0.5, 0.1, wspace=0.12)
+    figure = Figure(figsize=(11, 2.4))
+    _margins(figure, 0.1, 0.45, 0.5, 0.1, wspace=0.3)
     axes = figure.subplots(1, 4)
     axes[0].imshow(pre_rgb)
     axes[0].set_title("pre", fontsize=9)
@@ -208,10 +209,12 @@ def rgbd_difference(
     chroma = axes[2].imshow(chroma_change, cmap="magma", vmin=0)
     axes[2].set_title("chromaticity change (L2)", fontsize=9)
     figure.colorbar(chroma, ax=axes[2], shrink=0.8)
-    limit = float(np.nanmax(np.abs(depth_change))) if np.isfinite(depth_change).any() else 0.0
-    limit = max(limit, 1e-3)
+    # A robust range: a few cells at the frame's edge (background, table border) can change by
+    # metres and would wash out the centimetres the dropped object makes.
+    changes = np.abs(depth_change[np.isfinite(depth_change)])
+    limit = max(float(np.percentile(changes, 98)) if changes.size else 0.0, 1e-3)
     depth = axes[3].imshow(depth_change, cmap="RdBu", vmin=-limit, vmax=limit)
-    axes[3].set_title("depth change (m)", fontsize=9)
+    axes[3].set_title("depth change (m, clipped at 98%)", fontsize=9)
     figure.colorbar(depth, ax=axes[3], shrink=0.8)
     for axis in axes:
         axis.set_xticks([])

@@ -8,6 +8,7 @@ import io
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
+from inon.features.vision import crop_image
 from inon.report.errors import ReportError
 
 
@@ -16,10 +17,13 @@ def data_uri(data: bytes, mime: str) -> str:
 
 
 def photo_thumbnail(path: object, max_side: int = 220) -> bytes:
-    """A JPEG of the photo at `path`, its longer side at most `max_side` pixels."""
+    """A JPEG of the photo at `path` cropped around the object (the crop the vision encoder
+    can use: the photos show a whole turntable rig), its longer side at most `max_side`."""
     try:
-        with Image.open(path) as image:  # type: ignore[arg-type]
-            image = image.convert("RGB")
+        with Image.open(path) as photo:  # type: ignore[arg-type]
+            # JPEG decodes at a reduced scale directly: the thumbnail needs a fraction of it.
+            photo.draft("RGB", (4 * max_side, 4 * max_side))
+            image = crop_image(photo.convert("RGB"), "object")
             image.thumbnail((max_side, max_side), Image.Resampling.LANCZOS)
             buffer = io.BytesIO()
             image.save(buffer, format="JPEG", quality=82, optimize=True)
@@ -38,5 +42,5 @@ def scan_png(rgb: np.ndarray, min_width: int = 256) -> bytes:
             (image.width * factor, image.height * factor), Image.Resampling.NEAREST
         )
     buffer = io.BytesIO()
-    image.save(buffer, format="PNG", optimize=True)
+    image.save(buffer, format="PNG")
     return buffer.getvalue()

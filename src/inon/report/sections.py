@@ -15,6 +15,7 @@ from inon import __version__
 from inon.features.rgbd import rgbd_features
 from inon.report import figures
 from inon.report.context import (
+    FIGURES_DIR,
     ReportContext,
     Section,
     escape,
@@ -289,9 +290,13 @@ def table_iii_section(ctx: ReportContext) -> Section:
         expressions = ", ".join(" ".join(tokens) for tokens in info.expressions[:EXPRESSIONS_SHOWN])
         if not info.image_paths:
             return "<span class='missing'>no photo</span>", "", expressions
-        asset = ctx.add_asset(
-            f"objects/{safe_name(name)}.jpg", photo_thumbnail(info.image_paths[0]), "image/jpeg"
-        )
+        asset = ctx.assets.get(f"{FIGURES_DIR}/objects/{safe_name(name)}.jpg")
+        if asset is None:  # each object's photo is decoded once, however often it appears
+            asset = ctx.add_asset(
+                f"objects/{safe_name(name)}.jpg",
+                photo_thumbnail(info.image_paths[0]),
+                "image/jpeg",
+            )
         return image_html(asset, name, "photo"), image_markdown(asset, name), expressions
 
     def post_scan(grasped: str, target: str) -> tuple[str, str]:
