@@ -27,7 +27,7 @@ def _scene_with(catalog: Catalog, grasped: str, target: str, seed: int = 0) -> D
 
 @pytest.fixture(scope="module")
 def marble_scene(catalog: Catalog):
-    scene = _scene_with(catalog, "063-f_marbles", "065-j_cups")
+    scene = _scene_with(catalog, "063-f_marbles", "029_plate")  # in view: a shallow dish
     yield scene
     scene.close()
 
@@ -44,12 +44,16 @@ def test_ideal_depth_is_metric_z_depth(marble_scene: DropScene) -> None:
     # The linearised depth buffer agrees with the analytic depth of the table plane.
     assert np.abs(depth[table] - camera.plane_depth(pose)[table]).max() < 0.003
     assert 0.3 < float(np.median(depth[segmentation == SEGMENT_TARGET])) < 0.6
-    assert depth[segmentation == SEGMENT_TARGET].min() < depth[table].min() + 0.05
+    target = segmentation == SEGMENT_TARGET
+    # The plate stands on the table: it is in front of the table plane it hides.
+    assert (depth[target] < camera.plane_depth(pose)[target] + 1e-4).all()
 
 
-def test_full_size_frame_and_pooled_trial(catalog: Catalog) -> None:
+def test_full_size_frame_and_pooled_trial(catalog: Catalog, physics: TrialSimulator) -> None:
     with TrialSimulator(SimConfig(full_res=True), catalog) as simulator:
         trial, outcome = simulator.simulate("063-f_marbles", "065-j_cups", 0)
+    # Rendering never changes the physics: the physics-only run ends the same way.
+    assert physics.outcome("063-f_marbles", "065-j_cups", 0) == outcome
     assert trial.pre_rgb.shape == (480, 640, 3) and trial.pre_rgb.dtype == np.uint8
     assert trial.post_depth.shape == (480, 640) and trial.post_depth.dtype == np.float32
     assert trial.intrinsics == (615.0, 615.0, 319.5, 239.5)
@@ -58,10 +62,19 @@ def test_full_size_frame_and_pooled_trial(catalog: Catalog) -> None:
     assert 0 < np.isnan(trial.post_depth).mean() < 0.2  # some holes, mostly valid
     assert (trial.label_in, trial.label_on) == (outcome.label_in, outcome.label_on)
     pooled = pool(trial)
-    assert pooled.pre_rgb.shape == (48, 64, 3)
-    # The marble changes only a handful of pixels at 64x48: hard, as in the paper.
-    changed = np.abs(pooled.post_rgb.astype(int) - pooled.pre_rgb.astype(int)).sum(axis=2) > 30
-    assert changed.sum() <= 12
+    assert pooled.pre_rgb.shape == (48, 64, 3) and pooled.intrinsics[0] == 61.5
+
+
+def test_a_marble_is_a_few_pixels_at_64x48(marble_scene: DropScene) -> None:
+    camera = Camera(noise=SensorNoise.none())
+    pose = camera.survey_pose(np.random.default_rng(0))
+    _, _, segmentation = camera.render(marble_scene, pose, camera.lighting(
+        np.random.default_rng(0)))
+    marble = segmentation == SEGMENT_GRASPED
+    # A 16 mm marble at ~0.5 m: a few hundred pixels at 640x480, a handful of 10x10 blocks.
+    assert 20 < marble.sum() < 600
+    blocks = marble.reshape(48, 10, 64, 10).any(axis=(1, 3))
+    assert blocks.sum() <= 9
 
 
 def _grasped_nan_fraction(catalog: Catalog, grasped: str) -> float:

@@ -33,7 +33,7 @@ def test_a_cracker_box_lands_on_a_small_cup_not_in_it(physics: TrialSimulator) -
         ("054_softball", "065-a_cups"),  # 96 mm ball, 55 mm cup
         ("053_mini_soccer_ball", "065-j_cups"),  # 140 mm ball, 100 mm cup
         ("002_master_chef_can", "065-e_cups"),  # 102 mm can, 75 mm cup
-        ("036_wood_block", "024_bowl"),  # 85 x 85 x 200 mm block, 159 mm bowl
+        ("003_cracker_box", "024_bowl"),  # no face of 60 x 158 x 210 mm fits 151 mm
     ],
 )
 def test_wider_than_the_opening_is_never_in(

@@ -125,7 +125,9 @@ class Camera:
         eye = np.array(base.eye) + rng.normal(0.0, jitter, 3)
         distance = float(np.linalg.norm(np.array(base.look_at) - np.array(base.eye)))
         aim_shift = distance * math.tan(math.radians(self.noise.pose_jitter_deg))
-        look = np.array(base.look_at) + rng.normal(0.0, aim_shift if jitter else 0.0, 3)
+        if self.noise.pose_jitter_m > 0:
+            aim_shift *= jitter / self.noise.pose_jitter_m  # a re-scan wobbles less
+        look = np.array(base.look_at) + rng.normal(0.0, aim_shift, 3)
         return CameraPose(tuple(eye.tolist()), tuple(look.tolist()))  # type: ignore[arg-type]
 
     def lighting(self, rng: np.random.Generator) -> Lighting:

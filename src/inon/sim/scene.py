@@ -37,11 +37,11 @@ class DropSettings:
     """How the robot performs the drop and when the physics counts as settled."""
 
     drop_gap_m: float = 0.03  # the paper: held within 3 cm of the target's top
-    lateral_sigma_m: float = 0.008  # placement error of the arm, per axis
-    lateral_max_m: float = 0.02
+    lateral_sigma_m: float = 0.004  # placement error of the arm, per axis
+    lateral_max_m: float = 0.015
     target_jitter_m: float = 0.004  # the operator sets the target roughly at the origin
     target_yaw_jitter_deg: float = 10.0
-    hold_tilt_sigma_deg: float = 4.0  # the grasp is never perfectly level
+    hold_tilt_sigma_deg: float = 2.0  # the grasp is never perfectly level
     hold_yaw_range_deg: float = 30.0
     time_step_s: float = 1 / 480  # small: 2 mm walls and a 2 mm key must not tunnel
     max_time_s: float = 4.0
@@ -50,7 +50,7 @@ class DropSettings:
     rest_time_s: float = 0.15
     contact_tolerance_m: float = 0.002
     # Opening the gripper never lets go perfectly: a small push and spin at release.
-    release_speed_sigma_mps: float = 0.03
+    release_speed_sigma_mps: float = 0.015
     release_spin_sigma_rps: float = 0.3
     # The operator turns O_G to fit a container's mouth when some orientation does: the
     # footprint must fit within this fraction of the opening's radius.
@@ -258,17 +258,19 @@ class DropScene:
         orientation = quat_multiply(euler_quat(float(tilt[0]), float(tilt[1]), yaw), hold)
         handle = self._spawn("grasped", grasped, (0.0, 0.0, 2.0), orientation)
         low, high = self._aabb(handle.body_id)
-        target_low, target_high = self._aabb(self.bodies["target"].body_id)
+        _, target_high = self._aabb(self.bodies["target"].body_id)
         aim = self._drop_point(target)
         offset = rng.normal(0.0, s.lateral_sigma_m, size=2)
         norm = float(np.hypot(*offset))
         if norm > s.lateral_max_m:
             offset = offset * (s.lateral_max_m / norm)
-        centre = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2, low[2])
-        shift = (aim[0] + float(offset[0]) - centre[0], aim[1] + float(offset[1]) - centre[1],
-                 target_high[2] + s.drop_gap_m - centre[2])
         com, quat = pybullet.getBasePositionAndOrientation(handle.body_id,
                                                            physicsClientId=self.client)
+        # The arm centres the middle of what it holds over the target (the operator puts
+        # objects in the gripper by eye, not at their balance point).
+        middle = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2)
+        shift = (aim[0] + float(offset[0]) - middle[0], aim[1] + float(offset[1]) - middle[1],
+                 target_high[2] + s.drop_gap_m - low[2])
         pybullet.resetBasePositionAndOrientation(handle.body_id, _add(tuple(com), shift), quat,
                                                  physicsClientId=self.client)
         push = rng.normal(0.0, s.release_speed_sigma_mps, size=2)
@@ -369,10 +371,10 @@ class DropScene:
             # container's depth (a cube wedged in a cup's mouth counts; a can perched on the
             # rim with most of it sticking out does not).
             needed = 0.4 * min(extent, opening.depth)
-            inside = (upright and touches_target and not touches_table
+            inside = bool(upright and touches_target and not touches_table
                       and float(radial.max()) < opening.inner_radius + 0.003
                       and depth_below_rim >= needed)
-            on_floor = inside and self._touches_floor(opening)
+            on_floor = bool(inside) and self._touches_floor(opening)
         return Outcome(
             label_in=int(inside),
             label_on=int(on),
