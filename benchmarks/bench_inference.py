@@ -3,7 +3,8 @@
 Saves an M_ego+obj model folder (IN and ON, with the real object embeddings; the weights are
 freshly initialised, which does not change the work done), loads it with `Predictor.load`, then
 times, as the median of many repeats after a warm-up:
-  1. the RGB-D features alone, from 640x480 scans (pooled here) and from 64x48 scans;
+  1. the RGB-D features alone, from 640x480 scans (pooled here: `inon.trials.pool`, timed
+     alone too) and from 64x48 scans;
   2. the two models alone on one trial's features;
   3. `Predictor.predict` end to end, from 640x480 and from 64x48 scans;
   4. reading the scans from a two-frame ROS 1 bag plus predicting (what `inon predict --bag`
@@ -47,7 +48,7 @@ def median_ms(function: Callable[[], object], repeats: int) -> float:
     return 1000 * statistics.median(times)
 
 
-def scans_from_frames() -> tuple[Scan, Scan, Scan, Scan, list]:
+def scans_from_frames() -> tuple[Trial, Scan, Scan, Scan, Scan, list]:
     frames = list(synthetic_frames(2, seed=7))
     full = [Scan(f.rgb, np.where(f.depth_mm > 0, f.depth_mm / 1000, np.nan)) for f in frames]
     trial = Trial(
@@ -65,6 +66,7 @@ def scans_from_frames() -> tuple[Scan, Scan, Scan, Scan, list]:
     )
     pooled = pool(trial)
     return (
+        trial,
         full[0],
         full[1],
         Scan(pooled.pre_rgb, pooled.pre_depth),
@@ -85,7 +87,7 @@ def main() -> None:
         vision_dim=embeddings.vision.shape[1],
         language_dim=embeddings.language.shape[1],
     )
-    pre, post, pre_small, post_small, frames = scans_from_frames()
+    trial, pre, post, pre_small, post_small, frames = scans_from_frames()
     with tempfile.TemporaryDirectory(prefix="inon-bench-inference-") as folder:
         model_dir = Path(folder) / "model"
         models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
@@ -117,6 +119,7 @@ def main() -> None:
                 "features, 640x480 scans",
                 lambda: rgbd_features(pre.rgb, post.rgb, pre.depth, post.depth),
             ),
+            ("  of which inon.trials.pool", lambda: pool(trial)),
             (
                 "features, 64x48 scans",
                 lambda: rgbd_features(
