@@ -17,6 +17,8 @@ from inon.report.results import FOLDS, RELATIONS
 from inon.report.tables import by_cell, row_order
 
 DPI = 110
+WIDE_ROWS = 8  # bar charts with more models than this stack their panels
+CONFUSION_COLUMNS = 7  # confusion matrices per line
 OURS_PAPER_PROTOCOL = "#4C72B0"
 OURS_HONEST = "#55A868"
 PAPER = "#B0B0B0"
@@ -58,44 +60,49 @@ def bar_chart(records: list[dict[str, Any]], title: str) -> bytes:
     cells = by_cell(records)
     rows = row_order(records)
     width = max(6.0, 0.55 * len(rows) + 1.5)
-    figure = Figure(figsize=(2 * width, 6.6))
+    # Up to 8 models two panels fit side by side; more (Table A2) get a full-width row each.
+    wide = len(rows) > WIDE_ROWS
+    layout = [(fold, rel) for fold in FOLDS for rel in RELATIONS]
+    shape = (len(layout), 1) if wide else (len(FOLDS), len(RELATIONS))
+    figure = Figure(figsize=(width, 2.9 * len(layout) + 0.3) if wide else (2 * width, 6.6))
     _margins(figure, 0.65, 0.15, 0.55, 0.85, hspace=0.75, wspace=0.05)
-    axes = figure.subplots(len(FOLDS), len(RELATIONS), sharey=True, squeeze=False)
+    grid = figure.subplots(*shape, sharey=True, squeeze=False)
+    flat = [axis for line in grid for axis in line]
     positions = np.arange(len(rows))
     bars = (
         ("paper_protocol", "ours, paper protocol", OURS_PAPER_PROTOCOL),
         ("honest", "ours, honest", OURS_HONEST),
         ("paper", "paper", PAPER),
     )
-    for i, fold in enumerate(FOLDS):
-        for j, relation in enumerate(RELATIONS):
-            axis = axes[i][j]
-            for k, (key, label, color) in enumerate(bars):
-                means, stds = [], []
-                for row in rows:
-                    record = cells.get((fold, row, relation), {})
-                    value = record.get(key)
-                    if key == "paper":
-                        mean, std = (np.nan, 0.0) if value is None else value
-                    else:
-                        mean, std = (np.nan, 0.0) if not value else (value["mean"], value["std"])
-                    means.append(mean)
-                    stds.append(std)
-                axis.bar(
-                    positions + (k - 1) * 0.27,
-                    means,
-                    0.27,
-                    yerr=stds,
-                    color=color,
-                    label=label,
-                    error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"},
-                )
-            axis.set_title(f"{relation.upper()} — {fold}", fontsize=10)
-            axis.set_xticks(positions, rows, rotation=35, ha="right", fontsize=8)
-            axis.set_ylim(0, 1.05)
-            _style(axis)
-        axes[i][0].set_ylabel("accuracy")
-    handles, labels = axes[0][0].get_legend_handles_labels()
+    for axis, (fold, relation) in zip(flat, layout, strict=True):
+        for k, (key, label, color) in enumerate(bars):
+            means, stds = [], []
+            for row in rows:
+                value = cells.get((fold, row, relation), {}).get(key)
+                if not value:
+                    mean, std = np.nan, 0.0
+                elif key == "paper":
+                    mean, std = value
+                else:
+                    mean, std = value["mean"], value["std"]
+                means.append(mean)
+                stds.append(std)
+            axis.bar(
+                positions + (k - 1) * 0.27,
+                means,
+                0.27,
+                yerr=stds,
+                color=color,
+                label=label,
+                error_kw={"elinewidth": 0.9, "capsize": 2, "ecolor": "#333333"},
+            )
+        axis.set_title(f"{relation.upper()} — {fold}", fontsize=10)
+        axis.set_xticks(positions, rows, rotation=35, ha="right", fontsize=8)
+        axis.set_ylim(0, 1.05)
+        _style(axis)
+    for line in grid:
+        line[0].set_ylabel("accuracy")
+    handles, labels = flat[0].get_legend_handles_labels()
     figure.legend(handles, labels, loc="upper right", ncols=3, fontsize=8, frameon=False)
     figure.suptitle(title, fontsize=11, x=0.02, ha="left")
     return png_bytes(figure)
@@ -126,17 +133,23 @@ def confusion_grid(records: list[dict[str, Any]], fold: str, title: str) -> byte
     per_relation = {rel: rows for rel, rows in per_relation.items() if rows}
     if not per_relation:
         return None
-    columns = max(len(rows) for rows in per_relation.values())
-    figure = Figure(figsize=(1.6 * columns + 0.6, 2.0 * len(per_relation) + 0.5))
+    # Each relation's models, wrapped at CONFUSION_COLUMNS per line of the grid.
+    lines = [
+        (relation, rows[i : i + CONFUSION_COLUMNS])
+        for relation, rows in per_relation.items()
+        for i in range(0, len(rows), CONFUSION_COLUMNS)
+    ]
+    columns = max(len(chunk) for _, chunk in lines)
+    figure = Figure(figsize=(1.6 * columns + 0.6, 2.0 * len(lines) + 0.5))
     _margins(figure, 0.5, 0.1, 0.55, 0.4, hspace=0.65, wspace=0.45)
-    axes = figure.subplots(len(per_relation), columns, squeeze=False)
-    for i, (relation, rows) in enumerate(per_relation.items()):
+    axes = figure.subplots(len(lines), columns, squeeze=False)
+    for i, (relation, chunk) in enumerate(lines):
         for j in range(columns):
             axis = axes[i][j]
-            if j >= len(rows):
+            if j >= len(chunk):
                 axis.set_axis_off()
                 continue
-            record = rows[j]
+            record = chunk[j]
             counts = confusion_counts(record)
             shares = counts / max(1, counts.sum(axis=1, keepdims=True).max())
             axis.imshow(shares, cmap="Blues", vmin=0, vmax=1)
