@@ -197,18 +197,20 @@ class Camera:
 
     def _blotches(self, rng: np.random.Generator, probability: float) -> np.ndarray:
         """A mask covering about `probability` of the image in blobs ~8 px wide (not salt)."""
-        coarse = rng.random((self.height // 8 + 2, self.width // 8 + 2))
-        fine = np.kron(coarse, np.ones((8, 8)))[: self.height, : self.width]
-        fine = 0.6 * fine + 0.4 * rng.random((self.height, self.width))
+        coarse = rng.random((self.height // 8 + 2, self.width // 8 + 2), dtype=np.float32)
+        fine = np.repeat(np.repeat(coarse, 8, axis=0), 8, axis=1)[: self.height, : self.width]
+        fine = 0.6 * fine + 0.4 * rng.random((self.height, self.width), dtype=np.float32)
         return fine < probability
 
     def _depth_sensor(self, depth: np.ndarray, rgb: np.ndarray, segmentation: np.ndarray,
                       scene: DropScene, pose: CameraPose, rng: np.random.Generator
                       ) -> np.ndarray:
         noise = self.noise
+        depth = depth.astype(np.float32)  # float32 throughout: this runs on every frame
         z = depth.copy()
         if noise.depth_sigma_per_m2 > 0:
-            z += rng.normal(0.0, 1.0, z.shape) * noise.depth_sigma_per_m2 * z * z
+            z += (rng.standard_normal(z.shape, dtype=np.float32)
+                  * np.float32(noise.depth_sigma_per_m2) * depth * depth)
         if noise.depth_offset_sigma_per_m2 > 0:
             coarse = rng.normal(0.0, 1.0, (4, 5))
             rows = np.linspace(0, 3, self.height)
@@ -224,7 +226,7 @@ class Camera:
             z += smooth * noise.depth_offset_sigma_per_m2 * depth * depth
         invalid = np.zeros(z.shape, dtype=bool)
         if noise.edge_hole_probability > 0:
-            jump = np.zeros(z.shape)
+            jump = np.zeros(z.shape, dtype=np.float32)
             jump[:, 1:] = np.maximum(jump[:, 1:], np.abs(np.diff(depth, axis=1)))
             jump[:, :-1] = np.maximum(jump[:, :-1], np.abs(np.diff(depth, axis=1)))
             jump[1:, :] = np.maximum(jump[1:, :], np.abs(np.diff(depth, axis=0)))
@@ -234,7 +236,8 @@ class Camera:
             band = edges.copy()
             band[:, 1:] |= edges[:, :-1]
             band[:, :-1] |= edges[:, 1:]
-            invalid |= band & (rng.random(z.shape) < noise.edge_hole_probability)
+            invalid |= band & (rng.random(z.shape, dtype=np.float32)
+                               < noise.edge_hole_probability)
         if noise.material_artifacts:
             brightness = rgb.mean(axis=2)
             behind = self.plane_depth(pose)
@@ -254,7 +257,7 @@ class Camera:
                     else:
                         z[wrong] += rng.uniform(-0.05, 0.05, int(wrong.sum()))
         invalid |= (z < D415_MIN_Z_M) | (z > D415_MAX_Z_M) | ~np.isfinite(z)
-        z = np.round(z * 1000.0) / 1000.0  # 16UC1 millimetres
+        z = np.round(z * 1000) / 1000  # 16UC1 millimetres
         z[invalid] = np.nan
         return z.astype(np.float32)
 
@@ -270,7 +273,9 @@ class Camera:
                 if MATERIALS[material_name].see_through:
                     mask = segmentation == code
                     out[mask] = 0.45 * out[mask] + 0.55 * behind  # mostly see the table
-        out = out * lighting.exposure * np.array(lighting.white_balance, dtype=np.float32)
+        out = out * (np.float32(lighting.exposure)
+                     * np.array(lighting.white_balance, dtype=np.float32))
         if noise.color_sigma > 0:
-            out = out + rng.normal(0.0, noise.color_sigma, out.shape).astype(np.float32)
+            out = out + rng.standard_normal(out.shape, dtype=np.float32) * np.float32(
+                noise.color_sigma)
         return np.clip(np.round(out), 0, 255).astype(np.uint8)
