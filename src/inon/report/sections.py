@@ -6,6 +6,7 @@ missing returns `Section.missing(...)` with a note saying how to produce it.
 
 from __future__ import annotations
 
+import contextlib
 import platform
 from collections.abc import Callable
 from datetime import UTC, datetime
@@ -53,6 +54,19 @@ def _encoders(meta: dict[str, Any]) -> str:
     return ", ".join(f"{kind}: {name}" for kind, name in encoders.items()) or "—"
 
 
+def _coverage_text(experiment: Experiment | None) -> str:
+    """How many of each fold's Robot Pairs the egocentric experiment's trials covered."""
+    if experiment is None or not isinstance(experiment.meta.get("coverage"), list):
+        return ""
+    parts = []
+    for row in experiment.meta["coverage"]:
+        with contextlib.suppress(KeyError, TypeError):
+            parts.append(
+                f"{row['relation'].upper()} {row['fold']} {row['found']}/{row['expected']}"
+            )
+    return ", ".join(parts)
+
+
 def run_section(ctx: ReportContext) -> Section:
     """What was run: each results file with its configuration, encoders, data and versions."""
     experiments = list(ctx.results.experiments.values())
@@ -84,6 +98,9 @@ def run_section(ctx: ReportContext) -> Section:
         f"inon {__version__} on Python {platform.python_version()}, "
         f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}"
     )
+    coverage = _coverage_text(ctx.results.get("robotpairs_ego"))
+    if coverage:
+        trials_text += f"; Robot Pairs with trials: {coverage}"
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(row) + " |" for row in rows]
     md += [
@@ -345,7 +362,8 @@ def table_iii_section(ctx: ReportContext) -> Section:
             obj_css, obj_text = _verdict(item.with_objects, item.truth, item.relation)
             truth = item.relation.upper() if item.truth else f"not {item.relation.upper()}"
             md.append(
-                f"| {scan_md} | {grasped_md} {item.grasped} | {target_md} {item.target} "
+                f"| {scan_md} | {grasped_md} {item.grasped}: _{grasped_words}_ "
+                f"| {target_md} {item.target}: _{target_words}_ "
                 f"| {ego_text} | {obj_text} | {truth} |"
             )
             rows.append(
