@@ -4,6 +4,7 @@ disagree, with the post scan, both objects' photos and expressions, both verdict
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -76,5 +77,7 @@ def test_page_shows_scan_photos_expressions_verdicts_and_truth(
     assert table.count("class='verdict wrong'") >= 2  # Ego+L+V pre, wrong: red
     markdown = md_path.read_text()
     grasped, target = pairs[0]
-    assert f"{grasped} |" in markdown and "figures/scans/" in markdown
+    words = " ".join(objects.resolve(grasped).expressions[0])
+    assert re.search(rf"\) {re.escape(grasped)}: _{re.escape(words)}, .*_ \|", markdown)
+    assert "figures/scans/" in markdown
     assert (md_path.parent / "figures" / "objects" / f"{target}.jpg").is_file()
