@@ -119,6 +119,13 @@ def test_html_is_self_contained_with_decodable_images_and_filled_tables(
         assert image.width > 10 and image.height > 10
     assert parser.rows_per_table and min(parser.rows_per_table) >= 2
     assert max(parser.rows_per_table) >= 10
+    # Four results tables, each with the paper's column beside ours.
+    tables = page.split("<table class='results'>")[1:]
+    assert len(tables) == 4
+    for table in tables:
+        table = table.split("</table>")[0]
+        assert "<th class='paper'>paper</th>" in table
+        assert re.search(r"<td class='num paper'>0\.\d\d<span class='sd'> ± 0\.\d\d", table)
 
 
 def test_report_json_lists_sources_sections_and_figures(built: tuple[Path, Path]) -> None:
