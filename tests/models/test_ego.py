@@ -42,10 +42,11 @@ def _inputs(count: int, seed: int = 0) -> dict[str, torch.Tensor]:
 
 def test_branch_shapes_are_the_documented_ones() -> None:
     model = EgoModel(EgoConfig())
-    assert model.color_net.flat_shape == (64, 2, 3)
-    assert model.depth_net.flat_shape == (64, 2, 3)
+    assert model.color_net.flat_shape == (32, 2, 3)
+    assert model.depth_net.flat_shape == (8, 2, 3)
     inputs = _inputs(3)
-    assert model.color_net.conv(inputs["color"]).shape == (3, 64, 2, 3)
+    assert model.color_net.conv(inputs["color"]).shape == (3, 32, 2, 3)
+    assert model.depth_net.conv(inputs["depth"]).shape == (3, 8, 2, 3)
     assert model.ego_vector(inputs["color"], inputs["depth"]).shape == (3, 64)
     assert model.head.in_features == 64
 
@@ -84,7 +85,7 @@ def test_ego_model_learns_a_depth_change_signal() -> None:
     color = torch.rand(count, 4, 48, 64, generator=generator)
     model = build_ego_model(EgoConfig(), seed=2)
     optimiser = torch.optim.Adam(model.parameters(), lr=0.01)
-    for _ in range(40):
+    for _ in range(100):
         loss = torch.nn.functional.cross_entropy(model(color, depth), labels)
         optimiser.zero_grad()
         loss.backward()
@@ -148,7 +149,7 @@ def test_newer_or_broken_folders_give_clear_errors(tmp_path: Path) -> None:
     with pytest.raises(ModelError, match="newer than this inon"):
         load_ego_models(tmp_path)
 
-    narrower = saved | {"architecture": saved["architecture"] | {"channels": 8}}
+    narrower = saved | {"architecture": saved["architecture"] | {"channels": 4}}
     save_checkpoint(weights, model.state_dict(), narrower)
     with pytest.raises(ModelError, match="do not fit the saved architecture"):
         load_ego_models(tmp_path)
@@ -235,3 +236,22 @@ def test_seeds_trained_together_follow_their_solo_runs() -> None:
         rtol=1e-3,
     )
     assert together.histories[1].accuracy["dev"] == alone.histories[0].accuracy["dev"]
+
+
+def test_stacked_zero_ego_input_shortcut_is_exact() -> None:
+    """Rows without egocentric input feed zeros: the stacked model computes the branch once
+    and broadcasts it; outputs and gradients equal each single model's per-example ones."""
+    models = [build_ego_model(OBJECT_CONFIG, seed).eval() for seed in (1, 2)]
+    inputs = _inputs(6)
+    inputs["color"] = torch.zeros_like(inputs["color"])
+    inputs["depth"] = torch.zeros_like(inputs["depth"])
+    stacked = EgoModel.stack(models)
+    logits = stacked.eval_logits(inputs)  # dropout off, gradients on
+    logits.sum().backward()
+    params = dict(stacked.named_parameters())
+    for index, model in enumerate(models):
+        single = model(**inputs)
+        torch.testing.assert_close(logits[index], single)
+        single.sum().backward()
+        for name, param in model.named_parameters():
+            torch.testing.assert_close(params[name].grad[index], param.grad, msg=name)

@@ -188,6 +188,19 @@ def lr_overrides(row: Row, relation: str, config: TrainConfig) -> dict[str, floa
     return {}
 
 
+def constant_parameters(row: Row) -> tuple[str, ...]:
+    """First-layer weights that only ever see zeros in this row's ablation (`run_seeds` leaves
+    them out of the optimiser; results are unchanged)."""
+    out: list[str] = []
+    if not row.ego:
+        out += ["color_net.conv.0.weight", "depth_net.conv.0.weight"]
+    if row.uses_object_data and not row.vision:
+        out.append(f"{OBJECT_LAYER_PREFIX}vision.0.weight")
+    if row.uses_object_data and not row.language:
+        out.append(f"{OBJECT_LAYER_PREFIX}language.0.weight")
+    return tuple(out)
+
+
 @dataclass
 class PreparedTrials:
     """What the rows train and evaluate on, per relation and fold."""
@@ -311,6 +324,7 @@ def ego_row(
         batch_size=config.batch_size,
         lr=config.lr,
         lr_overrides=lr_overrides(row, relation, config),
+        constant=constant_parameters(row),
         keep_state_for=None,  # the protocols need the accuracies only
     )
     return summarise("robotpairs", row.label, relation, runs, pairs)
@@ -500,6 +514,7 @@ def train_predictor(
             batch_size=config.batch_size,
             lr=config.lr,
             lr_overrides=lr_overrides(row, relation, config),
+            constant=constant_parameters(row),
             keep_state_for="dev",
             on_epoch=on_epoch,
         )

@@ -2,12 +2,14 @@
 saved form.
 
 M_ego: two 3-layer conv nets, one for the 4-channel colour input and one for the 1-channel depth
-input (`inon.features.rgbd`). Each layer is conv 3x3 (padding 1, channels doubling from
-`channels`), max-pool 3x3 stride 3 (padding 1), ReLU. Padding the pools keeps three of them
-valid on 48x64 and keeps the border cells; the shapes, for channels=16, are
+input (`inon.features.rgbd`). Each layer is conv 3x3 (padding 1, channels doubling),
+max-pool 3x3 stride 3 (padding 1), ReLU. As in the paper's code, the channels double from the
+input's (colour 4 -> 8 -> 16 -> 32, depth 1 -> 2 -> 4 -> 8); `channels` sets another width
+for the first layer. Padding the pools keeps three of them valid on 48x64 and keeps the
+border cells; the shapes are
 
-    colour (N, 4, 48, 64) -> (N, 16, 16, 22) -> (N, 32, 6, 8) -> (N, 64, 2, 3) -> flatten 384
-    depth  (N, 1, 48, 64) -> (N, 16, 16, 22) -> (N, 32, 6, 8) -> (N, 64, 2, 3) -> flatten 384
+    colour (N, 4, 48, 64) -> (N, 8, 16, 22) -> (N, 16, 6, 8) -> (N, 32, 2, 3) -> flatten 192
+    depth  (N, 1, 48, 64) -> (N, 2, 16, 22) -> (N, 4, 6, 8)  -> (N, 8, 2, 3)  -> flatten 48
 
 then a linear layer to 64 each; the two 64-d vectors are multiplied element-wise (the ego
 vector) and a linear layer gives the two class logits (no, yes).
@@ -60,8 +62,11 @@ def _pooled_size(size: int) -> int:
 class EgoBranch(nn.Module):
     """One conv net of M_ego: 3 x (conv 3x3 -> max-pool 3x3/3 -> ReLU), then Linear to 64."""
 
-    def __init__(self, in_channels: int, channels: int = 16, out_dim: int = EGO_VECTOR_DIM):
+    def __init__(
+        self, in_channels: int, channels: int | None = None, out_dim: int = EGO_VECTOR_DIM
+    ):
         super().__init__()
+        channels = channels or 2 * in_channels
         layers: list[nn.Module] = []
         height, width, previous = INPUT_HEIGHT, INPUT_WIDTH, in_channels
         for layer in range(3):
@@ -73,7 +78,7 @@ class EgoBranch(nn.Module):
             ]
             height, width, previous = _pooled_size(height), _pooled_size(width), current
         self.conv = nn.Sequential(*layers)
-        self.flat_shape = (previous, height, width)  # (64, 2, 3) for channels=16
+        self.flat_shape = (previous, height, width)  # (32, 2, 3) for the colour branch
         self.linear = nn.Linear(previous * height * width, out_dim)
 
     def forward(self, image: Tensor) -> Tensor:
@@ -93,7 +98,7 @@ class EgoConfig:
     object_data: bool = False
     vision_dim: int = 0
     language_dim: int = 0
-    channels: int = 16
+    channels: int | None = None  # first conv layer's width; None: twice the input's (paper)
     hidden: int = EGO_VECTOR_DIM
     dropout: float = 0.3
 
@@ -103,7 +108,7 @@ class EgoConfig:
                 "an object-data model needs vision_dim and language_dim > 0, got "
                 f"{self.vision_dim} and {self.language_dim}"
             )
-        if self.channels <= 0 or self.hidden <= 0:
+        if (self.channels is not None and self.channels <= 0) or self.hidden <= 0:
             raise ModelError(f"channels and hidden must be > 0, got {self.channels}, {self.hidden}")
 
 
@@ -194,6 +199,12 @@ class StackedEgoModels:
     def _branch(self, prefix: str, image: Tensor) -> Tensor:
         """(S, B, C, H, W) -> (S, B, hidden): the seeds side by side as channel groups."""
         seeds, batch = image.shape[:2]
+        if batch > 1 and not image.any():
+            # An ablated (all-zero) input gives every example the same output: compute it
+            # once and broadcast (the gradient of the broadcast sums over the batch, exactly
+            # as computing each example would).
+            single = self._branch(prefix, image[:, :1])
+            return single.expand(seeds, batch, single.shape[-1])
         x = image.transpose(0, 1).reshape(batch, -1, *image.shape[3:])
         x = x.contiguous(memory_format=torch.channels_last)
         for index in (0, 3, 6):  # the Conv2d positions in EgoBranch.conv
