@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Annotated
@@ -10,6 +11,12 @@ import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
 from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.egocentric import (
+    EGO_TABLE_ROWS,
+    run_egocentric_experiment,
+    train_predictor,
+    write_egocentric_results,
+)
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import (
     pretrained_ready,
@@ -169,4 +176,54 @@ def robotpairs_command(
         print(md_path.read_text())
         err_console.print(f"wrote {json_path} and {md_path}")
         return
-    raise typer.Exit(code=3)  # the egocentric tables are wired in below
+    with progress_bar() as progress:
+        features = progress.add_task("trial features", total=None)
+        task = progress.add_task("Robot Pairs, egocentric", total=2 * len(EGO_TABLE_ROWS))
+        result = run_egocentric_experiment(
+            trials,
+            ctx=ctx,
+            config=config,
+            pretrained_dir=out / "pretrained",
+            workers=workers,
+            on_trial=lambda _: progress.advance(features),
+            on_done=lambda _: progress.advance(task),
+        )
+    json_path, md_path = write_egocentric_results(out, result)
+    print(md_path.read_text())
+    err_console.print(f"wrote {json_path} and {md_path}")
+
+
+@app.command("train-model")
+@reports_errors
+def train_model_command(
+    trials: Annotated[Path, typer.Option("--trials", help="Trial dataset to train on.")],
+    model: Annotated[Path, typer.Option("--model", help="Folder to save the model in.")],
+    row: Annotated[
+        str, typer.Option("--row", help="Which model: Ego, Ego+L+V, Ego+L+V pre, ...")
+    ] = "Ego+L+V pre",
+    seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
+    out: Annotated[
+        Path, typer.Option("--out", help="Results folder holding pretrained/ (for pre rows).")
+    ] = Path("results"),
+    epochs: Epochs = 30,
+    root: Root = None,
+) -> None:
+    """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
+    save them (weights from the epoch with the best dev accuracy) for `inon predict`."""
+    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
+    config = TrainConfig(seeds=(seed,), epochs=epochs)
+    if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
+        _ensure_pretrained(ctx, config, out, workers=2)
+    with progress_bar() as progress:
+        task = progress.add_task(f"training {row}", total=None)
+        summary = train_predictor(
+            trials,
+            model,
+            ctx=ctx,
+            row_label=row,
+            seed=seed,
+            config=config,
+            pretrained_dir=out / "pretrained",
+            on_epoch=lambda _: progress.advance(task),
+        )
+    print(json.dumps(summary, indent=2))
