@@ -11,19 +11,29 @@ from PIL import Image, UnidentifiedImageError
 from inon.features.vision import crop_image
 from inon.report.errors import ReportError
 
+# Where the objects stand in every YCB photo's turntable crop (fractions of left, top, right,
+# bottom): checked on a montage of the photos, it holds even the widest (the pitcher).
+PHOTO_BOX = (0.22, 0.1, 0.78, 0.8)
+
 
 def data_uri(data: bytes, mime: str) -> str:
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
 
 
 def photo_thumbnail(path: object, max_side: int = 220) -> bytes:
-    """A JPEG of the photo at `path` cropped around the object (the crop the vision encoder
-    can use: the photos show a whole turntable rig), its longer side at most `max_side`."""
+    """A JPEG of the middle of the turntable in the photo at `path` (the photos show the whole
+    rig; the vision encoder's object crop misses thin or transparent objects), its longer
+    side at most `max_side` pixels."""
     try:
         with Image.open(path) as photo:  # type: ignore[arg-type]
             # JPEG decodes at a reduced scale directly: the thumbnail needs a fraction of it.
-            photo.draft("RGB", (4 * max_side, 4 * max_side))
-            image = crop_image(photo.convert("RGB"), "object")
+            photo.draft("RGB", (2 * max_side, 2 * max_side))
+            table = crop_image(photo.convert("RGB"), "turntable")
+            width, height = table.size
+            left, top, right, bottom = PHOTO_BOX
+            image = table.crop(
+                (int(left * width), int(top * height), int(right * width), int(bottom * height))
+            )
             image.thumbnail((max_side, max_side), Image.Resampling.LANCZOS)
             buffer = io.BytesIO()
             image.save(buffer, format="JPEG", quality=82, optimize=True)

@@ -67,7 +67,7 @@ img.figure { max-width:min(100%, 1100px); height:auto; border:1px solid var(--li
 table.disagree td { border-bottom:1px solid var(--line); }
 table.disagree tr.first td { border-top:2px solid #bcccdc; }
 table.disagree img.scan { width:240px; image-rendering:pixelated; border-radius:4px; }
-table.disagree img.photo { width:110px; border-radius:4px; }
+table.disagree img.photo { width:150px; border-radius:4px; }
 table.disagree td.words { max-width:420px; font-size:13px; }
 table.disagree td.verdict, table.disagree td.truth { text-align:center; font-weight:600;
   white-space:nowrap; }
