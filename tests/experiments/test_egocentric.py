@@ -315,3 +315,26 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
         recorded = summary["relations"][relation]
         assert 0 <= recorded["best_epoch"] < 3
         assert np.mean(correct) == pytest.approx(recorded["dev_accuracy"])
+
+
+def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:
+    """--labels trials: a pair is yes when all its trials say yes; mixed rounds to no."""
+    from inon.experiments.egocentric import relabel_from_trials
+
+    robot_pairs = load_robot_pairs(ycb_root)
+    inside = next(p for p in robot_pairs.get("dev", "in") if p.label_in == 0)
+    beside = next(
+        p for p in robot_pairs.get("dev", "on") if p.label_on == 1 and p.target != inside.target
+    )
+    dataset = TrialDataset.create(tmp_path / "sim", resolution="pooled")
+    flipped = RobotPair(inside.grasped, inside.target, "dev", 1, 1, "y", "y")
+    mixed = [RobotPair(beside.grasped, beside.target, "dev", None, on, "", "") for on in (1, 0)]
+    dataset.add_many(
+        [synthetic_trial(flipped, t, seed=t) for t in range(3)]
+        + [synthetic_trial(pair, t, seed=10 + t) for t, pair in enumerate(mixed)]
+    )
+    relabelled = {(p.grasped, p.target): p for p in relabel_from_trials(dataset, robot_pairs).pairs}
+    assert relabelled[(inside.grasped, inside.target)].label_in == 1  # all three trials: IN
+    assert relabelled[(beside.grasped, beside.target)].label_on == 0  # one of two: no
+    untouched = next(p for p in robot_pairs.pairs if p.fold == "test")
+    assert relabelled[(untouched.grasped, untouched.target)] == untouched

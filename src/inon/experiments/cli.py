@@ -128,6 +128,14 @@ def robotpairs_command(
     trials: Annotated[
         Path | None, typer.Option("--trials", help="Trial dataset (simulated or ingested).")
     ] = None,
+    labels: Annotated[
+        str,
+        typer.Option(
+            "--labels",
+            help="With --trials: 'robot' (the real robot's pair labels, as the paper) or "
+            "'trials' (each pair's label from its trials' own, e.g. the simulator's physics).",
+        ),
+    ] = "robot",
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -185,6 +193,7 @@ def robotpairs_command(
             config=config,
             pretrained_dir=out / "pretrained",
             workers=workers,
+            labels=labels,
             on_trial=lambda _: progress.advance(features),
             on_done=lambda _: progress.advance(task),
         )

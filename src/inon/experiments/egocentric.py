@@ -13,7 +13,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -118,6 +118,43 @@ def match_robot_pairs(
             missing=tuple(missing),
         )
     return matched, coverage
+
+
+LABEL_SOURCES = ("robot", "trials")
+
+
+def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> RobotPairs:
+    """The Robot Pairs with each pair's labels taken from its trials in the dataset (a
+    simulator's outcomes, or a user's per-trial annotations) instead of the robot's: yes when
+    every trial says yes, else no (mixed outcomes round to no, as the paper's). Pairs the
+    dataset lacks keep the robot's label (they are reported missing and not used anyway)."""
+    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in dataset.index:
+        rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
+    relabelled = []
+    for pair in robot_pairs.pairs:
+        rows = rows_of_pair.get((pair.grasped, pair.target))
+        if not rows:
+            relabelled.append(pair)
+            continue
+        labels = {}
+        for relation in RELATIONS:
+            values = [row[f"label_{relation}"] for row in rows]
+            if any(v is None for v in values):
+                raise ExperimentError(
+                    f"--labels trials: a trial of {pair.grasped} + {pair.target} has no "
+                    f"{relation.upper()} label",
+                    dataset.path,
+                )
+            labels[relation] = int(all(v == 1 for v in values))
+        relabelled.append(
+            replace(
+                pair,
+                label_in=None if pair.label_in is None else labels["in"],
+                label_on=labels["on"],
+            )
+        )
+    return RobotPairs(relabelled, list(robot_pairs.skipped), robot_pairs.keep_maybe)
 
 
 @dataclass(frozen=True)
@@ -361,10 +398,14 @@ def run_egocentric_experiment(
     rows: Sequence[Row] = EGO_TABLE_ROWS,
     relations: Sequence[str] = RELATIONS,
     workers: int = 1,
+    labels: str = "robot",
     on_trial: Callable[[str], None] | None = None,
     on_done: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     """Table I and all twelve rows of Table A2 on the RGB-D trials of a dataset.
+
+    labels: "robot" (each pair's label is the real robot's, as in the paper) or "trials"
+    (each pair's label comes from its trials' own labels, e.g. a simulator's physics).
 
     ctx: data and object embeddings (default: `prepare(root)`); config: seeds, epochs, batch
     size, learning rates (default: the paper's); pretrained_dir: the All Pairs object layers
@@ -382,8 +423,13 @@ def run_egocentric_experiment(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained(rows, relations, pretrained)
+    if labels not in LABEL_SOURCES:
+        raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
     dataset = TrialDataset.open(dataset_path)
-    prepared = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial)
+    robot_pairs = (
+        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
+    )
+    prepared = prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
     examples, coverage = prepared.examples, prepared.coverage
     with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
         examples_dir = Path(folder)
@@ -417,6 +463,7 @@ def run_egocentric_experiment(
             config.seeds,
         )
     meta = ctx.metadata() | {
+        "labels": labels,
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
         "dataset_trials": len(dataset),
