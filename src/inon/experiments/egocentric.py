@@ -139,6 +139,8 @@ def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> Robot
             continue
         labels = {}
         for relation in RELATIONS:
+            if pair.label(relation) is None:
+                continue  # not an IN pair (the target is no container)
             values = [row[f"label_{relation}"] for row in rows]
             if any(v is None for v in values):
                 raise ExperimentError(
@@ -150,7 +152,7 @@ def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> Robot
         relabelled.append(
             replace(
                 pair,
-                label_in=None if pair.label_in is None else labels["in"],
+                label_in=labels.get("in"),
                 label_on=labels["on"],
             )
         )
