@@ -328,7 +328,7 @@ def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -
     )
     dataset = TrialDataset.create(tmp_path / "sim", resolution="pooled")
     flipped = RobotPair(inside.grasped, inside.target, "dev", 1, 1, "y", "y")
-    mixed = [RobotPair(beside.grasped, beside.target, "dev", None, on, "", "") for on in (1, 0)]
+    mixed = [RobotPair(beside.grasped, beside.target, "dev", 0, on, "", "") for on in (1, 0)]
     dataset.add_many(
         [synthetic_trial(flipped, t, seed=t) for t in range(3)]
         + [synthetic_trial(pair, t, seed=10 + t) for t, pair in enumerate(mixed)]
