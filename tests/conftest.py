@@ -32,3 +32,9 @@ def objects(ycb_root: Path) -> ObjectTable:
 def embeddings(objects: ObjectTable) -> ObjectEmbeddings:
     """The default encoders' embeddings of all 90 objects."""
     return encode_objects(objects, cache=EmbeddingCache(TEST_CACHE))
+
+
+@pytest.fixture(scope="session")
+def embeddings_cache_root() -> Path:
+    """An INON_CACHE value under which the `embeddings` fixture's vectors are cached."""
+    return TEST_CACHE

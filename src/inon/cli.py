@@ -8,6 +8,7 @@ from inon.data.cli import app as data_app
 from inon.experiments.cli import app as experiment_app
 from inon.ingest.cli import app as ingest_app
 from inon.predict import predict_command
+from inon.report.cli import app as report_app
 from inon.reproduce_cli import reproduce_command
 from inon.sim.cli import app as sim_app
 from inon.trials.cli import app as trials_app
@@ -26,3 +27,4 @@ app.add_typer(ingest_app, name="ingest", help="Ingest ROS bags or the paper's tr
 app.add_typer(sim_app, name="sim", help="Simulate drop trials in PyBullet.")
 app.command("reproduce")(reproduce_command)
 app.command("predict")(predict_command)
+app.add_typer(report_app, name="report", help="Build the results report (markdown and HTML).")

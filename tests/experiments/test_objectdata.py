@@ -82,9 +82,11 @@ def test_allpairs_row_then_pretrained_robot_row(
         robot_no_ego_row(other, robot, "in", lv_pre, QUICK, tmp_path)
 
 
-def test_cli_robotpairs_no_ego_pretrains_once(tmp_path: Path, ycb_root: Path) -> None:
+def test_cli_robotpairs_no_ego_pretrains_once(
+    tmp_path: Path, ycb_root: Path, embeddings_cache_root: Path, embeddings: ObjectEmbeddings
+) -> None:
     runner = CliRunner()
-    cache = tmp_path.parent / "embeddings-cache"
+    cache = embeddings_cache_root  # the session's embeddings, already computed
     args = [
         "experiment",
         "robotpairs",
