@@ -258,6 +258,17 @@ def test_cli_prints_json_for_files_and_for_one_bag(
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["p_on"] == pytest.approx(printed["p_on"], abs=1e-4)
 
+    arguments = [*common, *paths["pre"], *paths["post"], "--min-confidence", "0.99"]
+    result = CliRunner().invoke(cli, arguments)
+    assert result.exit_code == 0, result.output
+    answer = json.loads(result.stdout)
+    for relation in ("in", "on"):
+        p = answer[f"p_{relation}"]
+        assert answer["decision"][relation] == (
+            "abstain" if max(p, 1 - p) < 0.99 else ("yes" if p >= 0.5 else "no")
+        )
+    assert set(answer["expected_at_this_setting"]) <= {"in", "on"}
+
 
 def test_cli_errors_are_one_line_and_exit_non_zero(
     cli: typer.Typer, model_dir: Path, ycb_root: Path, tmp_path: Path

@@ -59,6 +59,16 @@ class Prediction:
     p_in: float | None  # None when the model folder has no IN model
     p_on: float | None
     target_is_container: bool  # IN models were trained on container targets only
+    calibrated: bool = False  # probabilities temperature-scaled on dev at training time
+
+    def decision(self, relation: str, min_confidence: float) -> str | None:
+        """yes / no when the model is at least this confident either way, else abstain."""
+        p = self.p_in if relation == "in" else self.p_on
+        if p is None:
+            return None
+        if max(p, 1 - p) < min_confidence:
+            return "abstain"
+        return "yes" if p >= 0.5 else "no"
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -66,6 +76,7 @@ class Prediction:
             "target": self.target,
             "p_in": self.p_in,
             "p_on": self.p_on,
+            "calibrated": self.calibrated,
             "target_is_container": self.target_is_container,
         }
 
@@ -166,6 +177,10 @@ class Predictor:
         if saved.config.object_data and embeddings is None:
             raise PredictError("an object-data model needs object embeddings")
         self.saved = saved
+        # Temperature scaling fitted on dev by the trainer (absent: raw probabilities).
+        self.temperature: dict[str, float] = {
+            r: float(t) for r, t in (saved.metadata.get("temperature") or {}).items()
+        }
         self.objects = objects
         self.embeddings = embeddings if saved.config.object_data else None
 
@@ -238,7 +253,8 @@ class Predictor:
             for relation in RELATIONS:
                 model = self.saved.models.get(relation)
                 if model is not None:
-                    yes = torch.softmax(model(**inputs), dim=1)[:, 1]
+                    logits = model(**inputs) / self.temperature.get(relation, 1.0)
+                    yes = torch.softmax(logits, dim=1)[:, 1]
                     probabilities[relation] = [float(p) for p in yes]
         return [
             Prediction(
@@ -247,9 +263,21 @@ class Predictor:
                 p_in=probabilities["in"][i] if "in" in probabilities else None,
                 p_on=probabilities["on"][i] if "on" in probabilities else None,
                 target_is_container=t.is_container,
+                calibrated=bool(self.temperature),
             )
             for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
         ]
+
+    def abstention_stats(self, min_confidence: float) -> dict[str, Any]:
+        """Per relation, the test-fold coverage and accuracy measured at training time at the
+        highest threshold not above `min_confidence` (None when the folder has none)."""
+        relations = self.saved.metadata.get("relations") or {}
+        out: dict[str, Any] = {}
+        for relation, info in relations.items():
+            table = (info.get("calibration") or {}).get("abstention_test") or []
+            below = [row for row in table if row["threshold"] <= min_confidence + 1e-9]
+            out[relation] = below[-1] if below else None
+        return out
 
     def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:
         """P(in), P(on) for one trial."""
@@ -351,8 +379,18 @@ def predict_command(
     root: Annotated[
         Path | None, typer.Option("--root", help="The paper's data (default: installed).")
     ] = None,
+    min_confidence: Annotated[
+        float | None,
+        typer.Option(
+            "--min-confidence",
+            min=0.5,
+            max=1.0,
+            help="Answer yes/no only when this confident (calibrated), else abstain; also "
+            "prints the test coverage and accuracy measured at this setting.",
+        ),
+    ] = None,
 ) -> None:
-    """P(in) and P(on) for one drop trial, printed as JSON."""
+    """P(in) and P(on) for one drop trial (calibrated when the model was), printed as JSON."""
     if bag is not None and (pre or post):
         raise PredictError("give either --bag or --pre and --post, not both")
     if bag is None and not (pre and post):
@@ -366,4 +404,11 @@ def predict_command(
         pre_scan = read_scan(pre or [], which="pre")
         post_scan = read_scan(post or [], which="post")
     prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
-    print(json.dumps(prediction.to_json()))
+    answer = prediction.to_json()
+    if min_confidence is not None:
+        answer["min_confidence"] = min_confidence
+        answer["decision"] = {
+            r: prediction.decision(r, min_confidence) for r in predictor.saved.models
+        }
+        answer["expected_at_this_setting"] = predictor.abstention_stats(min_confidence)
+    print(json.dumps(answer))

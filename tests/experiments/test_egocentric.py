@@ -314,7 +314,20 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
             correct.append(voted == found.label(relation))
         recorded = summary["relations"][relation]
         assert 0 <= recorded["best_epoch"] < 3
+        # temperature scaling never changes a prediction, only its confidence
         assert np.mean(correct) == pytest.approx(recorded["dev_accuracy"])
+        calibration = recorded["calibration"]
+        assert calibration["temperature"] > 0
+        assert summary["temperature"][relation] == calibration["temperature"]
+        assert 0 <= calibration["ece_test_after"] <= 1 and 0 <= calibration["ece_test_before"] <= 1
+        coverage = [row["coverage"] for row in calibration["abstention_test"]]
+        assert coverage[0] == 1.0 and coverage == sorted(coverage, reverse=True)
+        assert predictions[0].calibrated
+        stats = predictor.abstention_stats(0.72)[relation]
+        assert stats["threshold"] == 0.7
+    certain = predictions[0]
+    assert certain.decision("on", 0.5) in ("yes", "no")
+    assert certain.decision("on", 1.0) == "abstain"
 
 
 def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:

@@ -13,7 +13,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -39,6 +39,7 @@ from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROW
 from inon.features.objects import ObjectEmbeddings
 from inon.features.rgbd import trial_features
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
+from inon.train.calibration import abstain, expected_calibration_error, fit_temperature, softmax
 from inon.train.loop import Examples
 from inon.train.protocol import run_seeds
 from inon.trials import TrialDataset
@@ -516,6 +517,28 @@ def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tup
     return json_path, md_path
 
 
+ABSTENTION_THRESHOLDS = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.50 .. 0.95
+
+
+def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> dict[str, Any]:
+    """Temperature scaling fitted on the dev trials; expected calibration error of the test
+    trials before and after; per confidence threshold, the share of test trials answered and
+    the accuracy on them (calibrated probabilities)."""
+    with torch.inference_mode():
+        dev_logits = model(**dev.inputs).numpy()
+        test_logits = model(**test.inputs).numpy()
+    temperature = fit_temperature(dev_logits, dev.labels.numpy())
+    labels = test.labels.numpy()
+    before, after = softmax(test_logits), softmax(test_logits, temperature)
+    return {
+        "temperature": temperature,
+        "fitted_on": "dev trials",
+        "ece_test_before": expected_calibration_error(before, labels),
+        "ece_test_after": expected_calibration_error(after, labels),
+        "abstention_test": [asdict(abstain(after, labels, t)) for t in ABSTENTION_THRESHOLDS],
+    }
+
+
 def train_predictor(
     dataset_path: str | Path,
     out_dir: str | Path,
@@ -579,8 +602,10 @@ def train_predictor(
             "dev_accuracy": history.accuracy["dev"][history.best_epoch],
             "test_accuracy": history.accuracy["test"][history.best_epoch],
             "coverage": [coverage[relation][fold].to_json() for fold in FOLDS],
+            "calibration": calibrate(model, by_fold["dev"], by_fold["test"]),
         }
     metadata = {
+        "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
         "row": row.label,
         "seed": seed,
         "train_config": config.as_dict(),
