@@ -211,6 +211,9 @@ def train_model_command(
         str, typer.Option("--row", help="Which model: Ego, Ego+L+V, Ego+L+V pre, ...")
     ] = "Ego+L+V pre",
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
+    labels: Annotated[
+        str, typer.Option("--labels", help="'robot' (the robot's pair labels) or 'trials'.")
+    ] = "robot",
     out: Annotated[
         Path, typer.Option("--out", help="Results folder holding pretrained/ (for pre rows).")
     ] = Path("results"),
@@ -233,6 +236,7 @@ def train_model_command(
             seed=seed,
             config=config,
             pretrained_dir=out / "pretrained",
+            labels=labels,
             on_epoch=lambda _: progress.advance(task),
         )
     print(json.dumps(summary, indent=2))

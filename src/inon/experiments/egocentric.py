@@ -550,6 +550,7 @@ def train_predictor(
     config: TrainConfig | None = None,
     pretrained_dir: str | Path | None = None,
     relations: Sequence[str] = RELATIONS,
+    labels: str = "robot",
     on_trial: Callable[[str], None] | None = None,
     on_epoch: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
@@ -569,8 +570,13 @@ def train_predictor(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained([row], relations, pretrained)
+    if labels not in LABEL_SOURCES:
+        raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
     dataset = TrialDataset.open(dataset_path)
-    prepared = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings, relations, on_trial)
+    robot_pairs = (
+        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
+    )
+    prepared = prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
     examples, coverage = prepared.examples, prepared.coverage
     models: dict[str, EgoModel] = {}
     summary: dict[str, Any] = {}
@@ -607,6 +613,7 @@ def train_predictor(
     metadata = {
         "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
         "row": row.label,
+        "labels": labels,
         "seed": seed,
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
