@@ -36,7 +36,8 @@ def test_five_of_five_is_yes_and_mixed_is_no() -> None:
     assert [(c.grasped, c.relation, c.sim_yes_trials) for c in wrong] == [("b", "on", 4)]
     as_json = report.to_dict()
     assert {"agreement", "confusion", "disagreements", "missing_pairs"} <= set(as_json)
-    assert any("b -> cup" in line for line in report.lines())
+    assert any("b -> cup: robot yes, sim maybe (4/5" in line for line in report.lines())
+    assert as_json["disagreements"][0]["sim_annotation"] == "maybe"
 
 
 def test_labels_from_index_groups_by_pair_in_trial_order() -> None:

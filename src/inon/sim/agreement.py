@@ -22,6 +22,13 @@ SECONDARY = "on_top"
 FOLDS = ("train", "dev", "test")
 
 
+def three_way(yes_trials: int, trials: int) -> str:
+    """The paper's pair annotation: yes (all trials), no (none) or maybe (mixed)."""
+    if yes_trials == trials:
+        return "yes"
+    return "no" if yes_trials == 0 else "maybe"
+
+
 @dataclass(frozen=True)
 class PairComparison:
     grasped: str
@@ -70,7 +77,9 @@ class AgreementReport:
         return {
             "agreement": table,
             "confusion": {relation: self.confusion(relation) for relation in RELATIONS},
-            "disagreements": [asdict(c) for c in self.disagreements()],
+            "disagreements": [
+                {**asdict(c), "sim_annotation": three_way(c.sim_yes_trials, c.sim_trials)}
+                for c in self.disagreements()],
             "missing_pairs": [list(pair) for pair in self.missing],
         }
 
@@ -95,8 +104,10 @@ class AgreementReport:
         wrong = self.disagreements()
         out.append(f"{len(wrong)} disagreeing pair-relations:")
         for c in wrong:
+            verdict = three_way(c.sim_yes_trials, c.sim_trials)
             out.append(f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
-                       f"{'yes' if c.robot else 'no'}, sim {c.sim_yes_trials}/{c.sim_trials} yes")
+                       f"{'yes' if c.robot else 'no'}, sim {verdict} "
+                       f"({c.sim_yes_trials}/{c.sim_trials} trials yes)")
         if self.missing:
             out.append(f"{len(self.missing)} robot pairs have no simulated trials, e.g. "
                        f"{self.missing[0][0]} -> {self.missing[0][1]}")
