@@ -2,9 +2,11 @@
 
 Stages, in order, each skipped when its output is already there for the same settings:
 data (verify, else fetch), object encodings (cached by inon.features), Table A1 (All Pairs,
-which also saves the pretraining), Table A2 without egocentric input, then (when a trial
-dataset is available: --trials, or the simulator's default set) the egocentric tables, and
-the report.
+which also saves the pretraining), Table A2 without egocentric input, the trial dataset (a
+user's own with --trials, else the simulator's default set of every Robot Pair, simulated
+once into the cache and resumed if interrupted) with the simulator's agreement with the
+robot, Table I and Table A2 from the RGB-D trials, a calibrated model for `inon predict`,
+and the report.
 """
 
 from __future__ import annotations
@@ -17,10 +19,17 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
-from inon.data.cache import default_data_root
+from inon._io import write_json
+from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
 from inon.data.fetch import fetch, verify
+from inon.data.pairs import load_robot_pairs
 from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.egocentric import (
+    run_egocentric_experiment,
+    train_predictor,
+    write_egocentric_results,
+)
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import (
     pretrained_ready,
@@ -28,6 +37,10 @@ from inon.experiments.objectdata_jobs import (
     run_robot_no_ego_table,
 )
 from inon.experiments.results import write_results
+from inon.report import build_report
+from inon.sim.agreement import compare, labels_from_index
+from inon.sim.runner import SimConfig, run_simulation, select_pairs
+from inon.trials import TrialDataset
 
 Say = Callable[[str], None]
 
@@ -41,6 +54,10 @@ class ReproduceConfig:
     workers: int = 2
     seeds: int | None = None  # default: 10, or 2 with --quick
     epochs: int | None = None  # default: 30, or 10 with --quick
+    sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's), 2 quick
+
+    def sim_trials_per_pair(self) -> int:
+        return self.sim_trials or (2 if self.quick else 5)
 
     def train_config(self) -> TrainConfig:
         seeds = self.seeds or (2 if self.quick else 10)
@@ -86,6 +103,8 @@ def reproduce(
     on_object: Callable[[str], None] | None = None,
     on_row: Callable[[str], None] | None = None,
 ) -> StageLog:
+    if config.trials is not None:
+        TrialDataset.open(config.trials)  # a clear error now, not after the first stages
     log = StageLog()
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
@@ -140,9 +159,101 @@ def reproduce(
             )
 
         timed("robotpairs_no_ego", robot_no_ego)
-    from inon._io import write_json
+    trials, labels = _trial_dataset(config, log, timed, say)
+    ego_meta = base_meta | {"trials": _dataset_stamp(trials), "labels": labels}
+    key = _stage_key("robotpairs_ego", ego_meta)
+    if _finished(out / "robotpairs_ego.json", key):
+        log.skipped.append("robotpairs_ego")
+        say("Table I and Table A2 from the RGB-D trials: already done")
+    else:
 
-    write_json(
-        out / "reproduce.json", {"config": asdict(config) | {"out": str(out)}, "log": asdict(log)}
-    )
+        def robot_ego() -> None:
+            say(f"Table I and Table A2 from the RGB-D trials of {trials} ({labels} labels)")
+            result = run_egocentric_experiment(
+                trials,
+                ctx=ctx,
+                config=train,
+                pretrained_dir=pretrained,
+                workers=config.workers,
+                labels=labels,
+                on_done=on_row,
+            )
+            result["meta"]["stage_key"] = key
+            write_egocentric_results(out, result)
+
+        timed("robotpairs_ego", robot_ego)
+
+    key = _stage_key("calibration", ego_meta)
+    if _finished(out / "calibration.json", key):
+        log.skipped.append("calibration")
+        say("calibrated model: already done")
+    else:
+
+        def calibrated_model() -> None:
+            say("training the calibrated Ego+L+V pre model for `inon predict` (seed 1)")
+            summary = train_predictor(
+                trials,
+                out / "model",
+                ctx=ctx,
+                config=TrainConfig(seeds=(1,), epochs=train.epochs),
+                pretrained_dir=pretrained,
+                labels=labels,
+            )
+            write_json(
+                out / "calibration.json",
+                {
+                    "experiment": "calibration",
+                    "meta": ctx.metadata() | {"stage_key": key, "model": str(out / "model")},
+                    "relations": summary["relations"],
+                },
+            )
+
+        timed("calibration", calibrated_model)
+
+    def report() -> None:
+        say("building the report")
+        build_report(out, trials=trials)
+
+    timed("report", report)
+    settings = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(config).items()}
+    write_json(out / "reproduce.json", {"config": settings, "log": asdict(log)})
     return log
+
+
+def _dataset_stamp(path: Path) -> dict[str, Any]:
+    """What identifies a trial dataset's content for resuming: its path and index hash."""
+    index = path / "index.json"
+    return {"path": str(path), "index_sha256": hashlib.sha256(index.read_bytes()).hexdigest()}
+
+
+def _trial_dataset(
+    config: ReproduceConfig,
+    log: StageLog,
+    timed: Callable[[str, Callable[[], None]], None],
+    say: Say,
+) -> tuple[Path, str]:
+    """The user's trial dataset (robot labels), or the simulated default set, simulated now
+    if it is not complete yet (the simulator resumes), with its physics as labels."""
+    if config.trials is not None:
+        return config.trials, "robot"
+    sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)
+    path = cache_dir() / "sim" / f"robot-pairs-seed{sim.seed}-{sim.trials}-trials"
+    pairs = select_pairs("robot")
+
+    def simulate() -> None:
+        say(f"simulating {len(pairs)} Robot Pairs x {sim.trials} trials into {path}")
+        summary = run_simulation(pairs, path, sim, workers=config.workers)
+        say(f"{summary.added} trials simulated ({summary.already_present} already there)")
+
+    timed("simulate", simulate)
+
+    def agreement() -> None:
+        robot = load_robot_pairs()
+        report = compare(robot.pairs, labels_from_index(TrialDataset.open(path).index))
+        write_json(
+            config.out / "sim_agreement.json",
+            {"experiment": "sim_agreement", "dataset": str(path)} | report.to_dict(),
+        )
+
+    timed("sim_agreement", agreement)
+    return path, "trials"

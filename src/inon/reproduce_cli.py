@@ -27,10 +27,14 @@ def reproduce_command(
     workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
     seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
+    sim_trials: Annotated[
+        int | None,
+        typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 2 quick)."),
+    ] = None,
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
-    config = ReproduceConfig(out, quick, trials, mirror, workers, seeds, epochs)
+    config = ReproduceConfig(out, quick, trials, mirror, workers, seeds, epochs, sim_trials)
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)
         rows = progress.add_task("experiment rows", total=None)

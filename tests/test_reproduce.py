@@ -1,0 +1,100 @@
+"""`inon reproduce` end to end on a small trial dataset (1 seed, 1 epoch): every stage's
+output, and a second run that resumes instead of recomputing."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from inon.data import ObjectTable, load_robot_pairs
+from inon.reproduce import ReproduceConfig, reproduce
+from inon.trials import Trial, TrialDataset
+
+
+def _robot_pair_trials(ycb_root: Path, objects: ObjectTable) -> list[Trial]:
+    """Two trials of a few Robot Pairs of every fold; the depth change shows the outcome."""
+    robot = load_robot_pairs(ycb_root, objects=objects)
+    trials = []
+    for fold in ("train", "dev", "test"):
+        for index, pair in enumerate(robot.get(fold, "in")[:6]):
+            for number in range(2):
+                rng = np.random.default_rng(1000 * index + number)
+                pre_rgb = rng.integers(80, 120, size=(48, 64, 3), dtype=np.uint8)
+                pre_depth = np.full((48, 64), 0.55, np.float32)
+                post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
+                post_depth[18:30, 24:40] -= 0.05 if pair.label_in else 0.09
+                post_rgb[18:30, 24:40] = (180, 60, 60)
+                trials.append(
+                    Trial(
+                        pair.grasped,
+                        pair.target,
+                        number,
+                        pre_rgb,
+                        post_rgb,
+                        pre_depth,
+                        post_depth,
+                        None,
+                        pair.label_in,
+                        pair.label_on,
+                        "test",
+                    )
+                )
+    return trials
+
+
+@pytest.fixture()
+def cache(monkeypatch: pytest.MonkeyPatch, embeddings_cache_root: Path, ycb_root: Path) -> Path:
+    """INON_CACHE with the session's embeddings and the data installed (from the mirror)."""
+    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
+    return embeddings_cache_root
+
+
+def test_reproduce_runs_every_stage_then_resumes(
+    cache: Path, ycb_root: Path, objects: ObjectTable, tmp_path: Path
+) -> None:
+    dataset = TrialDataset.create(tmp_path / "trials", resolution="pooled")
+    dataset.add_many(_robot_pair_trials(ycb_root, objects))
+    out = tmp_path / "results"
+    config = ReproduceConfig(
+        out=out, trials=tmp_path / "trials", mirror=ycb_root, workers=1, seeds=1, epochs=1
+    )
+    said: list[str] = []
+    log = reproduce(config, say=said.append)
+    assert log.done == [
+        "data",
+        "encode",
+        "allpairs",
+        "robotpairs_no_ego",
+        "robotpairs_ego",
+        "calibration",
+        "report",
+    ]
+    for name in ("allpairs", "robotpairs_no_ego", "robotpairs_ego"):
+        doc = json.loads((out / f"{name}.json").read_text())
+        assert doc["meta"]["train_config"]["seeds"] == [1]
+        assert (out / f"{name}.md").exists()
+    ego = json.loads((out / "robotpairs_ego.json").read_text())
+    assert ego["meta"]["labels"] == "robot"
+    calibration = json.loads((out / "calibration.json").read_text())
+    assert set(calibration["relations"]) == {"in", "on"}
+    assert (out / "model" / "in.safetensors").exists()
+    html = (out / "report.html").read_text()
+    assert "Table I" in html and "data:image/png;base64," in html
+    again = reproduce(config, say=said.append)
+    assert set(again.skipped) == {"allpairs", "robotpairs_no_ego", "robotpairs_ego", "calibration"}
+    assert "Table A1 (All Pairs): already done" in said
+
+
+def test_reproduce_rejects_a_folder_that_is_no_dataset(
+    cache: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    from inon.errors import InonError
+
+    config = ReproduceConfig(
+        out=tmp_path / "r", trials=tmp_path, mirror=ycb_root, seeds=1, epochs=1, workers=1
+    )
+    with pytest.raises(InonError):
+        reproduce(config, say=lambda _: None)
