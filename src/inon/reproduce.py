@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+from inon import __version__
 from inon._io import write_json
 from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
@@ -39,6 +40,7 @@ from inon.experiments.objectdata_jobs import (
 from inon.experiments.results import write_results
 from inon.report import build_report
 from inon.sim.agreement import compare, labels_from_index
+from inon.sim.catalog import builtin_catalog_path
 from inon.sim.runner import SimConfig, run_simulation, select_pairs
 from inon.trials import TrialDataset
 
@@ -237,7 +239,10 @@ def _trial_dataset(
     if config.trials is not None:
         return config.trials, "robot"
     sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)
-    path = cache_dir() / "sim" / f"robot-pairs-seed{sim.seed}-{sim.trials}-trials"
+    # The folder is named after everything that shapes a trial (settings, catalog, simulator
+    # version), so a changed simulator never resumes into trials made by an older one.
+    shape = _stage_key(repr(sim), builtin_catalog_path().read_text(), __version__)
+    path = cache_dir() / "sim" / f"robot-pairs-seed{sim.seed}-{sim.trials}-trials-{shape[:10]}"
     pairs = select_pairs("robot")
 
     def simulate() -> None:
