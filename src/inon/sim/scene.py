@@ -43,7 +43,7 @@ class DropSettings:
     target_yaw_jitter_deg: float = 10.0
     hold_tilt_sigma_deg: float = 2.0  # the grasp is never perfectly level
     hold_yaw_range_deg: float = 30.0
-    time_step_s: float = 1 / 480  # small: 2 mm walls and a 2 mm key must not tunnel
+    time_step_s: float = 1 / 960  # small: a 2 mm key must not tunnel through a 3 mm cup floor
     max_time_s: float = 4.0
     rest_linear_mps: float = 0.008
     rest_angular_rps: float = 0.08
