@@ -39,9 +39,6 @@ from inon.experiments.objectdata_jobs import (
 )
 from inon.experiments.results import write_results
 from inon.report import build_report
-from inon.sim.agreement import compare, labels_from_index
-from inon.sim.catalog import builtin_catalog_path
-from inon.sim.runner import SimConfig, run_simulation, select_pairs
 from inon.trials import TrialDataset
 
 Say = Callable[[str], None]
@@ -238,6 +235,11 @@ def _trial_dataset(
     if it is not complete yet (the simulator resumes), with its physics as labels."""
     if config.trials is not None:
         return config.trials, "robot"
+    # The simulator (and pybullet) load only when the simulated set is needed.
+    from inon.sim.agreement import compare, labels_from_index
+    from inon.sim.catalog import builtin_catalog_path
+    from inon.sim.runner import SimConfig, run_simulation, select_pairs
+
     sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)
     # The folder is named after everything that shapes a trial (settings, catalog, simulator
     # version), so a changed simulator never resumes into trials made by an older one.
