@@ -15,7 +15,7 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from inon.data import load_objects
-from inon.features.objects import ObjectEmbeddings, encode_objects
+from inon.features.objects import ObjectEmbeddings
 from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
@@ -30,16 +30,6 @@ from inon.predict import (
 )
 
 GRASPED, TARGET = "063-f_marbles", "065-a_cups"
-
-
-@pytest.fixture(scope="module")
-def ycb_root() -> Path:
-    return Path(__file__).resolve().parents[2] / "shared" / "ycblanguage"
-
-
-@pytest.fixture(scope="module")
-def embeddings(ycb_root: Path) -> ObjectEmbeddings:
-    return encode_objects(load_objects(ycb_root))
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from inon.data import RobotPair, load_objects, load_robot_pairs
+from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
@@ -26,7 +26,7 @@ from inon.experiments.egocentric import (
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import run_allpairs_table
 from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
-from inon.features.objects import ObjectEmbeddings, encode_objects
+from inon.features.objects import ObjectEmbeddings
 from inon.predict import Predictor
 from inon.trials import Trial, TrialDataset
 
@@ -42,16 +42,6 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(threads)
-
-
-@pytest.fixture(scope="module")
-def ycb_root() -> Path:
-    return Path(__file__).resolve().parents[3] / "shared" / "ycblanguage"
-
-
-@pytest.fixture(scope="module")
-def embeddings(ycb_root: Path) -> ObjectEmbeddings:
-    return encode_objects(load_objects(ycb_root))
 
 
 def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
