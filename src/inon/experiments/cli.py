@@ -24,7 +24,7 @@ from inon.experiments.objectdata_jobs import (
     run_robot_no_ego_table,
 )
 from inon.experiments.results import write_results
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
 from inon.features.vision import CROPS, DEFAULT_CROP
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
@@ -136,6 +136,10 @@ def robotpairs_command(
             "'trials' (each pair's label from its trials' own, e.g. the simulator's physics).",
         ),
     ] = "robot",
+    table: Annotated[
+        str,
+        typer.Option("--table", help="With --trials: 'all' (Table I and A2), 'I' or 'A2'."),
+    ] = "all",
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -150,6 +154,11 @@ def robotpairs_command(
     """Robot Pairs on the robot's labels. --no-ego: Table A2's six rows without egocentric
     input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table I
     and all twelve rows of Table A2 from the dataset's RGB-D trials."""
+    tables = {"all": EGO_TABLE_ROWS, "I": TABLE_I_ROWS, "A2": (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)}
+    if table not in tables:
+        err_console.print(f"error: --table must be one of {', '.join(tables)}, not {table!r}")
+        raise typer.Exit(code=2)
+    rows = tables[table]
     if no_ego == (trials is not None):
         err_console.print("error: give exactly one of --no-ego or --trials DATASET")
         raise typer.Exit(code=2)
@@ -186,7 +195,7 @@ def robotpairs_command(
         return
     with progress_bar() as progress:
         features = progress.add_task("trial features", total=None)
-        task = progress.add_task("Robot Pairs, egocentric", total=2 * len(EGO_TABLE_ROWS))
+        task = progress.add_task("Robot Pairs, egocentric", total=2 * len(rows))
         result = run_egocentric_experiment(
             trials,
             ctx=ctx,
@@ -194,6 +203,7 @@ def robotpairs_command(
             pretrained_dir=out / "pretrained",
             workers=workers,
             labels=labels,
+            rows=rows,
             on_trial=lambda _: progress.advance(features),
             on_done=lambda _: progress.advance(task),
         )
