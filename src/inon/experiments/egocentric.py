@@ -41,7 +41,6 @@ from inon.features.rgbd import trial_features
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.train.calibration import abstain, expected_calibration_error, fit_temperature, softmax
 from inon.train.loop import Examples
-from inon.train.protocol import run_seeds
 from inon.trials import TrialDataset
 
 FOLDS = ("train", "dev", "test")
@@ -355,16 +354,13 @@ def ego_row(
         )
         for fold in FOLDS
     }
-    runs = run_seeds(
+    runs = config.run(
         model_builder(row, relation, embeddings, pretrained_dir),
         examples["train"],
         {fold: examples[fold] for fold in EVAL_FOLDS},
-        config.seeds,
-        epochs=config.epochs,
-        batch_size=config.batch_size,
-        lr=config.lr,
+        relation,
+        constant_parameters(row),
         lr_overrides=lr_overrides(row, relation, config),
-        constant=constant_parameters(row),
         keep_state_for=None,  # the protocols need the accuracies only
     )
     return summarise("robotpairs", row.label, relation, runs, pairs)
@@ -389,6 +385,23 @@ def _check_pretrained(
                 "`inon experiment allpairs` first)",
                 path,
             )
+
+
+def _labelled_examples(
+    dataset_path: str | Path,
+    ctx: ExperimentContext,
+    labels: str,
+    relations: Sequence[str],
+    on_trial: Callable[[str], None] | None,
+) -> tuple[TrialDataset, PreparedTrials]:
+    """The dataset and its examples, each pair labelled by the robot or by its own trials."""
+    if labels not in LABEL_SOURCES:
+        raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
+    dataset = TrialDataset.open(dataset_path)
+    robot_pairs = (
+        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
+    )
+    return dataset, prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
 
 
 def run_egocentric_experiment(
@@ -426,13 +439,7 @@ def run_egocentric_experiment(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained(rows, relations, pretrained)
-    if labels not in LABEL_SOURCES:
-        raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
-    dataset = TrialDataset.open(dataset_path)
-    robot_pairs = (
-        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
-    )
-    prepared = prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
+    dataset, prepared = _labelled_examples(dataset_path, ctx, labels, relations, on_trial)
     examples, coverage = prepared.examples, prepared.coverage
     with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
         examples_dir = Path(folder)
@@ -570,29 +577,20 @@ def train_predictor(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     _check_pretrained([row], relations, pretrained)
-    if labels not in LABEL_SOURCES:
-        raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
-    dataset = TrialDataset.open(dataset_path)
-    robot_pairs = (
-        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
-    )
-    prepared = prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
+    dataset, prepared = _labelled_examples(dataset_path, ctx, labels, relations, on_trial)
     examples, coverage = prepared.examples, prepared.coverage
     models: dict[str, EgoModel] = {}
     summary: dict[str, Any] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         build = model_builder(row, relation, ctx.embeddings, pretrained)
-        runs = run_seeds(
+        runs = replace(config, seeds=(seed,)).run(
             build,
             by_fold["train"],
             {fold: by_fold[fold] for fold in EVAL_FOLDS},
-            [seed],
-            epochs=config.epochs,
-            batch_size=config.batch_size,
-            lr=config.lr,
+            relation,
+            constant_parameters(row),
             lr_overrides=lr_overrides(row, relation, config),
-            constant=constant_parameters(row),
             keep_state_for="dev",
             on_epoch=on_epoch,
         )

@@ -36,8 +36,31 @@ class TrainConfig:
     lr: float = 0.01
     object_lr_on: float = 0.001  # the paper's rate for the object-data layers on `on`
 
-    def lr_overrides(self, relation: str) -> dict[str, float]:
-        return {"encoder.": self.object_lr_on} if relation == "on" else {}
+    def lr_overrides(self, relation: str, object_prefix: str = "encoder.") -> dict[str, float]:
+        return {object_prefix: self.object_lr_on} if relation == "on" else {}
+
+    def run(
+        self,
+        build: Callable[[int], torch.nn.Module],
+        train: Examples,
+        evals: dict[str, Examples],
+        relation: str,
+        constant: tuple[str, ...] = (),
+        **options: Any,
+    ) -> SeedRuns:
+        """`run_seeds` with these settings (the paper's protocol)."""
+        return run_seeds(
+            build,
+            train,
+            evals,
+            self.seeds,
+            epochs=self.epochs,
+            batch_size=self.batch_size,
+            lr=self.lr,
+            lr_overrides=options.pop("lr_overrides", self.lr_overrides(relation)),
+            constant=constant,
+            **options,
+        )
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -168,17 +191,8 @@ def allpairs_row(
     """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers."""
     train = pair_examples(all_pairs.get("train", relation), emb, relation, row)
     evals = {f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
-    runs = run_seeds(
-        _build(emb),
-        train,
-        evals,
-        config.seeds,
-        epochs=config.epochs,
-        batch_size=config.batch_size,
-        lr=config.lr,
-        lr_overrides=config.lr_overrides(relation),
-        keep_state_for="dev",
-        constant=constant_parameters(row),
+    runs = config.run(
+        _build(emb), train, evals, relation, constant_parameters(row), keep_state_for="dev"
     )
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
@@ -265,18 +279,7 @@ def robot_no_ego_row(
             model.encoder.load_state_dict(load_pretrained(source, seed, emb))
         return model
 
-    runs = run_seeds(
-        build,
-        train,
-        evals,
-        config.seeds,
-        epochs=config.epochs,
-        batch_size=config.batch_size,
-        lr=config.lr,
-        lr_overrides=config.lr_overrides(relation),
-        keep_state_for="dev",
-        constant=constant_parameters(row),
-    )
+    runs = config.run(build, train, evals, relation, constant_parameters(row), keep_state_for="dev")
     listed = {
         f: [
             (p.grasped, p.target, int(p.label(relation) or 0)) for p in robot_pairs.get(f, relation)
