@@ -164,3 +164,15 @@ def test_mirror_missing_a_file(tmp_path: Path) -> None:
     report = fetch(tmp_path / "out", mirror=mirror, manifest=_manifest("http://unused", FILES))
     assert [p for p, _ in report.failed] == ["src/c.csv"]
     assert "not found in mirror" in report.failed[0][1]
+
+
+def test_atomic_writes_get_the_usual_file_mode(tmp_path: Path) -> None:
+    import os
+    import stat
+
+    from inon._io import write_text
+
+    write_text(tmp_path / "x.txt", "hello")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert stat.S_IMODE((tmp_path / "x.txt").stat().st_mode) == 0o666 & ~mask
