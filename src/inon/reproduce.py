@@ -51,16 +51,17 @@ class ReproduceConfig:
     trials: Path | None = None  # a user's own trial dataset instead of the simulated one
     mirror: Path | None = None
     workers: int = 2
-    seeds: int | None = None  # default: 10, or 2 with --quick
-    epochs: int | None = None  # default: 30, or 10 with --quick
-    sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's), 2 quick
+    # --quick is a smoke run of every stage: 2 seeds, 5 epochs, 1 simulated trial per pair.
+    seeds: int | None = None  # default: 10 (the paper's)
+    epochs: int | None = None  # default: 30 (the paper's)
+    sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's)
 
     def sim_trials_per_pair(self) -> int:
-        return self.sim_trials or (2 if self.quick else 5)
+        return self.sim_trials or (1 if self.quick else 5)
 
     def train_config(self) -> TrainConfig:
         seeds = self.seeds or (2 if self.quick else 10)
-        epochs = self.epochs or (10 if self.quick else 30)
+        epochs = self.epochs or (5 if self.quick else 30)
         return TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
 
 

@@ -15,7 +15,11 @@ from inon.reproduce import ReproduceConfig, reproduce
 def reproduce_command(
     out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("results"),
     quick: Annotated[
-        bool, typer.Option("--quick", help="Fewer seeds, epochs and trials: minutes, not tens.")
+        bool,
+        typer.Option(
+            "--quick",
+            help="A smoke run of every stage: 2 seeds, 5 epochs, 1 simulated trial per pair.",
+        ),
     ] = False,
     trials: Annotated[
         Path | None,
@@ -29,7 +33,7 @@ def reproduce_command(
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
     sim_trials: Annotated[
         int | None,
-        typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 2 quick)."),
+        typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 1 quick)."),
     ] = None,
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
