@@ -148,3 +148,23 @@ def test_cli_builds_and_reports_errors_on_one_line(
     assert result.output.strip().startswith("error: ") and "no results JSON" in result.output
     shutil.rmtree(empty)
     assert "--trials" in runner.invoke(app, ["build", "--help"]).output
+
+
+def test_tables_on_trial_labels_warn_that_the_paper_ran_another_task(tmp_path: Path) -> None:
+    """Pairs labelled by their own trials (simulated physics) are not the paper's task."""
+    record = {
+        "table": "robotpairs",
+        "fold": "test",
+        "row": "Ego",
+        "relation": "in",
+        "paper_protocol": {"mean": 0.9, "std": 0.0, "per_seed": [0.9]},
+        "honest": {"mean": 0.9, "std": 0.0, "per_seed": [0.9]},
+        "paper": [0.77, 0.05],
+    }
+    for labels, warned in (("trials", True), ("robot", False)):
+        folder = tmp_path / labels
+        folder.mkdir()
+        doc = {"experiment": "robotpairs_ego", "meta": {"labels": labels}, "records": [record]}
+        (folder / "robotpairs_ego.json").write_text(json.dumps(doc))
+        md_path, _ = build_report(folder)
+        assert ("not by the real robot" in md_path.read_text()) is warned

@@ -156,6 +156,13 @@ def _table_section(spec: TableSpec) -> SectionFunction:
             if compared
             else "The paper reports no figures for these rows."
         )
+        experiment = ctx.results.experiments.get(spec.experiment)
+        if experiment is not None and experiment.meta.get("labels") == "trials":
+            summary += (
+                " These pairs are labelled by their trials' own outcomes (e.g. the simulator's "
+                "physics), not by the real robot: the paper's column is the robot's task, shown "
+                "for reference, so above or below it compares two different tasks."
+            )
         md = markdown(spec, records).split("\n", 2)[2]  # drop its own heading
         md += f"\n{summary}\n\n{image_markdown(chart, spec.title)}\n"
         body = (
