@@ -5,10 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from inon.data import ObjectTable, load_objects
+from inon.data import ObjectTable, load_objects, load_robot_pairs
 from inon.features import EmbeddingCache, ObjectEmbeddings, encode_objects
+from inon.trials import Trial, TrialDataset
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 MIRROR = REPO_ROOT.parent / "shared" / "ycblanguage"
@@ -38,3 +40,45 @@ def embeddings(objects: ObjectTable) -> ObjectEmbeddings:
 def embeddings_cache_root() -> Path:
     """An INON_CACHE value under which the `embeddings` fixture's vectors are cached."""
     return TEST_CACHE
+
+
+@pytest.fixture(scope="session")
+def small_trials(
+    tmp_path_factory: pytest.TempPathFactory, ycb_root: Path, objects: ObjectTable
+) -> Path:
+    """A pooled trial dataset: two trials of six IN Robot Pairs of every fold, each trial's
+    depth change showing the robot's outcome (labels as the robot's)."""
+    path = tmp_path_factory.mktemp("small-trials") / "trials"
+    TrialDataset.create(path, resolution="pooled").add_many(_robot_pair_trials(ycb_root, objects))
+    return path
+
+
+def _robot_pair_trials(ycb_root: Path, objects: ObjectTable) -> list[Trial]:
+    """Two trials of a few Robot Pairs of every fold; the depth change shows the outcome."""
+    robot = load_robot_pairs(ycb_root, objects=objects)
+    trials = []
+    for fold in ("train", "dev", "test"):
+        for index, pair in enumerate(robot.get(fold, "in")[:6]):
+            for number in range(2):
+                rng = np.random.default_rng(1000 * index + number)
+                pre_rgb = rng.integers(80, 120, size=(48, 64, 3), dtype=np.uint8)
+                pre_depth = np.full((48, 64), 0.55, np.float32)
+                post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
+                post_depth[18:30, 24:40] -= 0.05 if pair.label_in else 0.09
+                post_rgb[18:30, 24:40] = (180, 60, 60)
+                trials.append(
+                    Trial(
+                        pair.grasped,
+                        pair.target,
+                        number,
+                        pre_rgb,
+                        post_rgb,
+                        pre_depth,
+                        post_depth,
+                        None,
+                        pair.label_in,
+                        pair.label_on,
+                        "test",
+                    )
+                )
+    return trials

@@ -6,43 +6,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 import pytest
 
-from inon.data import ObjectTable, load_robot_pairs
 from inon.reproduce import ReproduceConfig, reproduce
-from inon.trials import Trial, TrialDataset
-
-
-def _robot_pair_trials(ycb_root: Path, objects: ObjectTable) -> list[Trial]:
-    """Two trials of a few Robot Pairs of every fold; the depth change shows the outcome."""
-    robot = load_robot_pairs(ycb_root, objects=objects)
-    trials = []
-    for fold in ("train", "dev", "test"):
-        for index, pair in enumerate(robot.get(fold, "in")[:6]):
-            for number in range(2):
-                rng = np.random.default_rng(1000 * index + number)
-                pre_rgb = rng.integers(80, 120, size=(48, 64, 3), dtype=np.uint8)
-                pre_depth = np.full((48, 64), 0.55, np.float32)
-                post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
-                post_depth[18:30, 24:40] -= 0.05 if pair.label_in else 0.09
-                post_rgb[18:30, 24:40] = (180, 60, 60)
-                trials.append(
-                    Trial(
-                        pair.grasped,
-                        pair.target,
-                        number,
-                        pre_rgb,
-                        post_rgb,
-                        pre_depth,
-                        post_depth,
-                        None,
-                        pair.label_in,
-                        pair.label_on,
-                        "test",
-                    )
-                )
-    return trials
 
 
 @pytest.fixture()
@@ -53,13 +19,11 @@ def cache(monkeypatch: pytest.MonkeyPatch, embeddings_cache_root: Path, ycb_root
 
 
 def test_reproduce_runs_every_stage_then_resumes(
-    cache: Path, ycb_root: Path, objects: ObjectTable, tmp_path: Path
+    cache: Path, ycb_root: Path, small_trials: Path, tmp_path: Path
 ) -> None:
-    dataset = TrialDataset.create(tmp_path / "trials", resolution="pooled")
-    dataset.add_many(_robot_pair_trials(ycb_root, objects))
     out = tmp_path / "results"
     config = ReproduceConfig(
-        out=out, trials=tmp_path / "trials", mirror=ycb_root, workers=1, seeds=1, epochs=1
+        out=out, trials=small_trials, mirror=ycb_root, workers=1, seeds=1, epochs=1
     )
     said: list[str] = []
     log = reproduce(config, say=said.append)

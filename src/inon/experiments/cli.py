@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
+from inon._io import write_json
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
@@ -17,6 +18,7 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
+from inon.experiments.learning_curve import run_learning_curve
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import (
     pretrained_ready,
@@ -250,3 +252,59 @@ def train_model_command(
             on_epoch=lambda _: progress.advance(task),
         )
     print(json.dumps(summary, indent=2))
+
+
+@app.command("learning-curve")
+@reports_errors
+def learning_curve_command(
+    pretrain: Annotated[
+        Path, typer.Option("--pretrain", help="Large trial dataset to pretrain M_ego on.")
+    ],
+    finetune: Annotated[
+        Path, typer.Option("--finetune", help="Smaller trial dataset to fine-tune on.")
+    ],
+    sizes: Annotated[
+        str, typer.Option("--sizes", help="Numbers of fine-tuning train pairs, comma-separated.")
+    ] = "10,25,50,100",
+    pretrain_labels: Annotated[
+        str, typer.Option("--pretrain-labels", help="'trials' (e.g. simulated physics) or 'robot'.")
+    ] = "trials",
+    finetune_labels: Annotated[
+        str, typer.Option("--finetune-labels", help="'robot' (the robot's labels) or 'trials'.")
+    ] = "robot",
+    out: Out = Path("results"),
+    seeds: Seeds = 10,
+    epochs: Epochs = 30,
+    root: Root = None,
+) -> None:
+    """Sim-to-real: pretrain the egocentric model on PRETRAIN, fine-tune it on n train pairs of
+    FINETUNE for each n of --sizes, and write how the test accuracy (honest protocol) grows
+    with n, beside the same model trained from scratch (OUT/learning_curve.json)."""
+    try:
+        counts = [int(s) for s in sizes.split(",") if s.strip()]
+    except ValueError:
+        err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
+        raise typer.Exit(code=2) from None
+    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
+    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    with progress_bar() as progress:
+        task = progress.add_task("learning curve", total=2 * (len(counts) + 1))
+        result = run_learning_curve(
+            pretrain,
+            finetune,
+            ctx=ctx,
+            config=config,
+            sizes=counts,
+            pretrain_labels=pretrain_labels,
+            finetune_labels=finetune_labels,
+            on_step=lambda _: progress.advance(task),
+        )
+    path = out / "learning_curve.json"
+    write_json(path, result)
+    for point in result["points"]:
+        print(
+            f"{point['relation'].upper():<3} {point['pairs']:>4} pairs: "
+            f"scratch {point['scratch']['mean']:.3f} ± {point['scratch']['std']:.3f}, "
+            f"pretrained {point['pretrained']['mean']:.3f} ± {point['pretrained']['std']:.3f}"
+        )
+    err_console.print(f"wrote {path}")

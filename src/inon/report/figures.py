@@ -234,3 +234,32 @@ def rgbd_difference(
         axis.set_yticks([])
     figure.suptitle(caption, fontsize=9)
     return png_bytes(figure)
+
+
+def learning_curve(points: list[dict[str, Any]], title: str) -> bytes:
+    """Honest test accuracy against the number of fine-tuning pairs, one panel per relation:
+    from scratch and from the pretrained model, with the std over seeds as a band."""
+    relations = [r for r in ("in", "on") if any(p["relation"] == r for p in points)]
+    figure = Figure(figsize=(4.6 * len(relations), 3.4))
+    _margins(figure, 0.7, 0.2, 0.55, 0.55, wspace=0.25)
+    for index, relation in enumerate(relations):
+        axis = figure.add_subplot(1, len(relations), index + 1)
+        mine = sorted((p for p in points if p["relation"] == relation), key=lambda p: p["pairs"])
+        pairs = [p["pairs"] for p in mine]
+        for key, colour, label in (
+            ("scratch", PAPER, "from scratch"),
+            ("pretrained", OURS_PAPER_PROTOCOL, "pretrained, fine-tuned"),
+        ):
+            mean = np.array([p[key]["mean"] for p in mine])
+            std = np.array([p[key]["std"] for p in mine])
+            axis.plot(pairs, mean, marker="o", color=colour, label=label)
+            axis.fill_between(pairs, mean - std, mean + std, color=colour, alpha=0.2)
+        axis.set_title(f"{relation.upper()} — test", fontsize=10)
+        axis.set_xlabel("fine-tuning train pairs")
+        axis.set_ylim(0, 1)
+        if index == 0:
+            axis.set_ylabel("accuracy (honest)")
+            axis.legend(frameon=False, fontsize=8, loc="lower right")
+        _style(axis)
+    figure.suptitle(title, x=0.01, ha="left", fontsize=11)
+    return png_bytes(figure)

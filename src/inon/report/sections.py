@@ -31,6 +31,7 @@ from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdo
 from inon.trials import TrialDataset
 
 SectionFunction = Callable[[ReportContext], Section]
+OWN_SECTIONS = ("learning_curve",)  # non-experiment result files with a section of their own
 EXPRESSIONS_SHOWN = 9  # as the paper's Table III
 MAX_DISAGREEMENTS = 40  # per relation; the rest are counted
 SAMPLE_TRIALS = 6
@@ -398,6 +399,32 @@ def table_iii_section(ctx: ReportContext) -> Section:
     return Section(anchor, title, "\n".join(md) + "\n", "".join(body))
 
 
+def learning_curve_section(ctx: ReportContext) -> Section:
+    """How accuracy grows with the number of fine-tuning pairs, pretrained vs from scratch."""
+    anchor, title = "learning-curve", "Sim-to-real learning curve"
+    found = ctx.results.other.get("learning_curve")
+    if found is None:
+        return Section.missing(
+            anchor, title, "no learning_curve.json (run `inon experiment learning-curve`)"
+        )
+    _, doc = found
+    points = doc.get("points") if isinstance(doc, dict) else None
+    if not points:
+        return Section.missing(anchor, title, "learning_curve.json holds no points")
+    meta = doc.get("meta", {})
+    pretrain, finetune = meta.get("pretrain", {}), meta.get("finetune", {})
+    note = (
+        f"M_ego pretrained on `{pretrain.get('dataset')}` ({pretrain.get('labels')} labels), "
+        f"then fine-tuned on n train pairs of `{finetune.get('dataset')}` "
+        f"({finetune.get('labels')} labels); test accuracy at the epoch chosen on dev, mean ± "
+        "std over seeds, beside the same model trained from scratch on the same pairs."
+    )
+    asset = ctx.add_asset("learning-curve.png", figures.learning_curve(points, title))
+    md = f"{note}\n\n{image_markdown(asset, title)}\n"
+    body = f"<p>{escape(note)}</p><figure>{image_html(asset, title)}</figure>"
+    return Section(anchor, title, md, body)
+
+
 def _covered(name: str) -> bool:
     return any(spec.experiment == name for spec in TABLES)
 
@@ -413,7 +440,9 @@ def other_results_section(ctx: ReportContext) -> Section:
         spec = TableSpec(f"other-{safe_name(name)}", name, name, None, "")
         md.append(markdown(spec, exp.records))
         body.append(f"<h3>{escape(name)}</h3>" + html_table(exp.records))
-    for path, document in ctx.results.other.values():
+    for name, (path, document) in ctx.results.other.items():
+        if name in OWN_SECTIONS:
+            continue
         keys = (
             ", ".join(map(str, document)) if isinstance(document, dict) else type(document).__name__
         )
@@ -431,5 +460,6 @@ SECTIONS: tuple[SectionFunction, ...] = (
     curves_section,
     samples_section,
     table_iii_section,
+    learning_curve_section,
     other_results_section,
 )

@@ -1,0 +1,112 @@
+"""Sim-to-real readiness: pretrain the egocentric model on a large (simulated) trial set, then
+fine-tune it on a smaller one, and measure how test accuracy grows with the number of
+fine-tuning pairs — against the same model trained from scratch on those pairs.
+
+For each relation: M_ego is trained on every train pair of the pretraining set (each seed
+keeps its best epoch on that set's dev fold). Then, for each size n, the first n train pairs of
+the fine-tuning set (in an order shuffled once, seed 0, so a larger n adds pairs to a smaller
+one) train two models per seed: one from scratch, one starting from that seed's pretrained
+weights. Reported: the honest test accuracy (epoch chosen on dev) of both, mean ± std.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from inon.experiments.context import ExperimentContext
+from inon.experiments.egocentric import (
+    RELATIONS,
+    ExperimentError,
+    _labelled_examples,
+    model_builder,
+)
+from inon.experiments.objectdata import TrainConfig
+from inon.experiments.spec import TABLE_I_ROWS
+from inon.train.loop import Examples
+
+EGO_ROW = TABLE_I_ROWS[0]  # M_ego: the egocentric layers alone
+DEFAULT_SIZES = (10, 25, 50, 100)
+
+
+def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
+    """The examples of the first `n` groups (pairs) in `order`."""
+    chosen = torch.from_numpy(order[:n])
+    mask = torch.isin(examples.groups, chosen)
+    return Examples(
+        {k: v[mask] for k, v in examples.inputs.items()},
+        examples.labels[mask],
+        examples.groups[mask],
+    )
+
+
+def run_learning_curve(
+    pretrain_path: str | Path,
+    finetune_path: str | Path,
+    *,
+    ctx: ExperimentContext,
+    config: TrainConfig | None = None,
+    sizes: Sequence[int] = DEFAULT_SIZES,
+    pretrain_labels: str = "trials",
+    finetune_labels: str = "robot",
+    relations: Sequence[str] = RELATIONS,
+    on_step: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    config = config or TrainConfig()
+    if not sizes or min(sizes) < 1:
+        raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
+    _, pretrain = _labelled_examples(pretrain_path, ctx, pretrain_labels, relations, None)
+    _, finetune = _labelled_examples(finetune_path, ctx, finetune_labels, relations, None)
+    points: list[dict[str, Any]] = []
+    for relation in relations:
+        build = model_builder(EGO_ROW, relation, ctx.embeddings, None)
+        source = pretrain.examples[relation]
+        runs = config.run(
+            build, source["train"], {"dev": source["dev"]}, relation, keep_state_for="dev"
+        )
+        states = {seed: h.best_state for seed, h in zip(runs.seeds, runs.histories, strict=True)}
+
+        def from_pretrained(
+            seed: int, states: dict = states, build: Callable = build
+        ) -> torch.nn.Module:
+            model = build(seed)
+            model.load_state_dict(states[seed])
+            return model
+
+        if on_step is not None:
+            on_step(f"pretrained {relation.upper()}")
+        target = finetune.examples[relation]
+        available = len(torch.unique(target["train"].groups))
+        order = np.random.default_rng(0).permutation(torch.unique(target["train"].groups).numpy())
+        evals = {"dev": target["dev"], "test": target["test"]}
+        for n in sorted({min(s, available) for s in sizes}):
+            subset = first_pairs(target["train"], n, order)
+            point: dict[str, Any] = {"relation": relation, "pairs": int(n)}
+            for name, builder in (("scratch", build), ("pretrained", from_pretrained)):
+                result = config.run(builder, subset, evals, relation, keep_state_for=None)
+                mean, std = result.honest("test", "dev")
+                point[name] = {
+                    "mean": mean,
+                    "std": std,
+                    "per_seed": result.per_seed_honest("test", "dev"),
+                }
+            points.append(point)
+            if on_step is not None:
+                on_step(f"{relation.upper()} {n} pairs")
+    return {
+        "experiment": "learning_curve",
+        "meta": ctx.metadata()
+        | {
+            "train_config": replace(config).as_dict(),
+            "pretrain": {"dataset": str(pretrain_path), "labels": pretrain_labels},
+            "finetune": {"dataset": str(finetune_path), "labels": finetune_labels},
+            "model": EGO_ROW.label,
+            "protocol": "honest: test accuracy at the epoch with the best dev accuracy",
+        },
+        "points": points,
+    }
