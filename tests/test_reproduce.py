@@ -23,7 +23,13 @@ def test_reproduce_runs_every_stage_then_resumes(
 ) -> None:
     out = tmp_path / "results"
     config = ReproduceConfig(
-        out=out, trials=small_trials, mirror=ycb_root, workers=1, seeds=1, epochs=1
+        out=out,
+        trials=small_trials,
+        mirror=ycb_root,
+        workers=1,
+        seeds=1,
+        epochs=1,
+        learning_curve=False,  # tested in tests/experiments (it would simulate every pair)
     )
     said: list[str] = []
     log = reproduce(config, say=said.append)
@@ -50,6 +56,7 @@ def test_reproduce_runs_every_stage_then_resumes(
     again = reproduce(config, say=said.append)
     assert set(again.skipped) == {"allpairs", "robotpairs_no_ego", "robotpairs_ego", "calibration"}
     assert "Table A1 (All Pairs): already done" in said
+    assert any(line.startswith("learning curve (sim to real): skipped") for line in said)
 
 
 def test_reproduce_rejects_a_folder_that_is_no_dataset(

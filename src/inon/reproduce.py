@@ -6,7 +6,8 @@ which also saves the pretraining), Table A2 without egocentric input, the trial 
 user's own with --trials, else the simulator's default set of every Robot Pair, simulated
 once into the cache and resumed if interrupted) with the simulator's agreement with the
 robot, Table I and Table A2 from the RGB-D trials, a calibrated model for `inon predict`,
-and the report.
+with --trials the sim-to-real learning curve (pretrained on the simulated set, fine-tuned on
+yours), and the report.
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
+from inon.experiments.learning_curve import run_learning_curve
 from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import (
     pretrained_ready,
@@ -55,6 +57,7 @@ class ReproduceConfig:
     seeds: int | None = None  # default: 10 (the paper's)
     epochs: int | None = None  # default: 30 (the paper's)
     sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's)
+    learning_curve: bool = True  # with --trials: also simulate, pretrain and fine-tune
 
     def sim_trials_per_pair(self) -> int:
         return self.sim_trials or (1 if self.quick else 5)
@@ -159,7 +162,10 @@ def reproduce(
             )
 
         timed("robotpairs_no_ego", robot_no_ego)
-    trials, labels = _trial_dataset(config, log, timed, say)
+    if config.trials is not None:
+        trials, labels = config.trials, "robot"  # a user's own recordings: the robot's labels
+    else:
+        trials, labels = _simulated_set(config, timed, say), "trials"
     ego_meta = base_meta | {"trials": _dataset_stamp(trials), "labels": labels}
     key = _stage_key("robotpairs_ego", ego_meta)
     if _finished(out / "robotpairs_ego.json", key):
@@ -210,6 +216,32 @@ def reproduce(
 
         timed("calibration", calibrated_model)
 
+    if config.trials is None or not config.learning_curve:
+        say("learning curve (sim to real): skipped (it needs your own trials, --trials)")
+    else:
+        key = _stage_key("learning_curve", ego_meta)
+        if _finished(out / "learning_curve.json", key):
+            log.skipped.append("learning_curve")
+            say("learning curve: already done")
+        else:
+
+            def curve() -> None:
+                simulated = _simulated_set(config, timed, say)
+                say(f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}")
+                result = run_learning_curve(
+                    simulated,
+                    trials,
+                    ctx=ctx,
+                    config=train,
+                    pretrain_labels="trials",
+                    finetune_labels="robot",
+                    on_step=on_row,
+                )
+                result["meta"]["stage_key"] = key
+                write_json(out / "learning_curve.json", result)
+
+            timed("learning_curve", curve)
+
     def report() -> None:
         say("building the report")
         build_report(out, trials=trials)
@@ -226,16 +258,11 @@ def _dataset_stamp(path: Path) -> dict[str, Any]:
     return {"path": str(path), "index_sha256": hashlib.sha256(index.read_bytes()).hexdigest()}
 
 
-def _trial_dataset(
-    config: ReproduceConfig,
-    log: StageLog,
-    timed: Callable[[str, Callable[[], None]], None],
-    say: Say,
-) -> tuple[Path, str]:
-    """The user's trial dataset (robot labels), or the simulated default set, simulated now
-    if it is not complete yet (the simulator resumes), with its physics as labels."""
-    if config.trials is not None:
-        return config.trials, "robot"
+def _simulated_set(
+    config: ReproduceConfig, timed: Callable[[str, Callable[[], None]], None], say: Say
+) -> Path:
+    """The simulated default set (every Robot Pair), simulated now if it is not complete yet
+    (the simulator resumes), and its agreement with the robot's labels."""
     # The simulator (and pybullet) load only when the simulated set is needed.
     from inon.sim.agreement import compare, labels_from_index
     from inon.sim.catalog import builtin_catalog_path
@@ -264,4 +291,4 @@ def _trial_dataset(
         )
 
     timed("sim_agreement", agreement)
-    return path, "trials"
+    return path

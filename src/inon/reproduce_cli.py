@@ -31,6 +31,13 @@ def reproduce_command(
     workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
     seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
+    learning_curve: Annotated[
+        bool,
+        typer.Option(
+            "--learning-curve/--no-learning-curve",
+            help="With --trials: pretrain on the simulated set, fine-tune on yours.",
+        ),
+    ] = True,
     sim_trials: Annotated[
         int | None,
         typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 1 quick)."),
@@ -38,7 +45,9 @@ def reproduce_command(
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
-    config = ReproduceConfig(out, quick, trials, mirror, workers, seeds, epochs, sim_trials)
+    config = ReproduceConfig(
+        out, quick, trials, mirror, workers, seeds, epochs, sim_trials, learning_curve
+    )
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)
         rows = progress.add_task("experiment rows", total=None)
