@@ -100,7 +100,8 @@ def test_markdown_holds_every_table_beside_the_papers_figures(built: tuple[Path,
     assert len(figures) >= 8
     for figure in figures:
         assert (md_path.parent / figure).stat().st_size > 1000
-    assert "Omitted" not in markdown.split("## Other results")[0]
+    # Every section up to Table III has its input (the analyses after it come from reproduce).
+    assert "Omitted" not in markdown.split("## Simulator against the real robot")[0]
 
 
 def test_html_is_self_contained_with_decodable_images_and_filled_tables(

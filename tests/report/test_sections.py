@@ -36,10 +36,10 @@ def test_missing_results_and_dataset_leave_sections_out_with_a_note(results_dir:
 
 
 def test_a_later_analysis_file_shows_up_under_other_results(results_dir: Path) -> None:
-    (results_dir / "calibration.json").write_text(json.dumps({"bins": [0.1], "ece": 0.02}))
+    (results_dir / "ablation_notes.json").write_text(json.dumps({"bins": [0.1], "ece": 0.02}))
     md_path, _ = build_report(results_dir, trials=None)
     other = md_path.read_text().split("## Other results")[1]
-    assert "`calibration.json`: bins, ece" in other
+    assert "`ablation_notes.json`: bins, ece" in other
 
 
 def test_rebuilding_drops_figures_the_report_no_longer_shows(
@@ -168,3 +168,38 @@ def test_tables_on_trial_labels_warn_that_the_paper_ran_another_task(tmp_path: P
         (folder / "robotpairs_ego.json").write_text(json.dumps(doc))
         md_path, _ = build_report(folder)
         assert ("not by the real robot" in md_path.read_text()) is warned
+
+
+def test_agreement_and_calibration_sections(tmp_path: Path) -> None:
+    agreement = {
+        "experiment": "sim_agreement",
+        "agreement": [
+            {"fold": "all", "relation": "in", "pairs": 304, "agree": 277, "agreement": 277 / 304},
+            {"fold": "all", "relation": "on_top", "pairs": 0, "agree": 0, "agreement": None},
+        ],
+    }
+    abstention = [
+        {"threshold": 0.5, "coverage": 1.0, "accuracy": 0.8},
+        {"threshold": 0.9, "coverage": 0.0, "accuracy": None},
+    ]
+    calibration = {
+        "experiment": "calibration",
+        "relations": {
+            "on": {
+                "calibration": {
+                    "temperature": 1.8,
+                    "fitted_on": "dev trials",
+                    "ece_test_before": 0.2,
+                    "ece_test_after": 0.05,
+                    "abstention_test": abstention,
+                }
+            }
+        },
+    }
+    (tmp_path / "sim_agreement.json").write_text(json.dumps(agreement))
+    (tmp_path / "calibration.json").write_text(json.dumps(calibration))
+    md = build_report(tmp_path)[0].read_text()
+    assert "| IN | all | 277/304 | 91.1% |" in md
+    assert "on_top" not in md.split("## Simulator against the real robot")[1].split("##")[0]
+    assert "temperature 1.80" in md and "0.200 before, 0.050 after" in md
+    assert "| 0.90 | 0.0% | — |" in md

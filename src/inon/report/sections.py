@@ -31,7 +31,11 @@ from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdo
 from inon.trials import TrialDataset
 
 SectionFunction = Callable[[ReportContext], Section]
-OWN_SECTIONS = ("learning_curve",)  # non-experiment result files with a section of their own
+OWN_SECTIONS = (
+    "learning_curve",
+    "sim_agreement",
+    "calibration",
+)  # non-experiment result files with a section of their own
 EXPRESSIONS_SHOWN = 9  # as the paper's Table III
 MAX_DISAGREEMENTS = 40  # per relation; the rest are counted
 SAMPLE_TRIALS = 6
@@ -425,6 +429,77 @@ def learning_curve_section(ctx: ReportContext) -> Section:
     return Section(anchor, title, md, body)
 
 
+def _simple_table(header: list[str], rows: list[list[str]]) -> tuple[str, str]:
+    """A small table as markdown and as HTML."""
+    md = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
+    md += "".join("| " + " | ".join(row) + " |\n" for row in rows)
+    html = "<table class='results'><thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header)
+    html += "</tr></thead><tbody>"
+    html += "".join(
+        "<tr>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>" for row in rows
+    )
+    return md, html + "</tbody></table>"
+
+
+def _percent(value: float | None) -> str:
+    return "—" if value is None else f"{100 * value:.1f}%"
+
+
+def sim_agreement_section(ctx: ReportContext) -> Section:
+    """How often the simulator's five-trial outcome matches the real robot's label."""
+    anchor, title = "sim-agreement", "Simulator against the real robot"
+    found = ctx.results.other.get("sim_agreement")
+    if found is None:
+        return Section.missing(anchor, title, "no sim_agreement.json (run `inon reproduce`)")
+    _, doc = found
+    rows = [
+        [r["relation"].upper(), r["fold"], f"{r['agree']}/{r['pairs']}", _percent(r["agreement"])]
+        for r in doc.get("agreement", [])
+        if r.get("pairs")
+    ]
+    md, html = _simple_table(["relation", "fold", "pairs agreeing", "agreement"], rows)
+    note = (
+        "Per Robot Pair: the simulator says yes when all its trials say yes (mixed rounds to "
+        "no, as the paper's labels do), compared with the robot's label. "
+        "`inon sim agreement DATASET` lists every disagreeing pair."
+    )
+    return Section(anchor, title, f"{note}\n\n{md}", f"<p>{escape(note)}</p>{html}")
+
+
+def calibration_section(ctx: ReportContext) -> Section:
+    """Temperature scaling of the saved model: ECE before and after, and abstention."""
+    anchor, title = "calibration", "Calibrated answers"
+    found = ctx.results.other.get("calibration")
+    if found is None:
+        return Section.missing(anchor, title, "no calibration.json (run `inon reproduce`)")
+    _, doc = found
+    md_parts, html_parts = [], []
+    for relation, info in (doc.get("relations") or {}).items():
+        cal = info.get("calibration") or {}
+        head = (
+            f"{relation.upper()}: temperature {cal.get('temperature', float('nan')):.2f} "
+            f"(fitted on {cal.get('fitted_on', 'dev')}); test ECE "
+            f"{cal.get('ece_test_before', float('nan')):.3f} before, "
+            f"{cal.get('ece_test_after', float('nan')):.3f} after."
+        )
+        rows = [
+            [f"{r['threshold']:.2f}", _percent(r["coverage"]), _percent(r["accuracy"])]
+            for r in cal.get("abstention_test", [])
+        ]
+        md, html = _simple_table(["min confidence", "test trials answered", "accuracy"], rows)
+        md_parts.append(f"**{head}**\n\n{md}")
+        html_parts.append(f"<p><b>{escape(head)}</b></p>{html}")
+    if not md_parts:
+        return Section.missing(anchor, title, "calibration.json holds no relation")
+    note = "`inon predict --min-confidence X` answers only at or above X, else abstains."
+    return Section(
+        anchor,
+        title,
+        note + "\n\n" + "\n".join(md_parts),
+        f"<p>{escape(note)}</p>" + "".join(html_parts),
+    )
+
+
 def _covered(name: str) -> bool:
     return any(spec.experiment == name for spec in TABLES)
 
@@ -460,6 +535,8 @@ SECTIONS: tuple[SectionFunction, ...] = (
     curves_section,
     samples_section,
     table_iii_section,
+    sim_agreement_section,
+    calibration_section,
     learning_curve_section,
     other_results_section,
 )
