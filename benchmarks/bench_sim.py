@@ -22,8 +22,11 @@ def _peak_rss_mib(who: int = resource.RUSAGE_SELF) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--trials", type=int, default=30, help="trials for the per-core rates")
-    parser.add_argument("--full-set", action="store_true",
-                        help="also time the default set (Robot Pairs x 5) with --workers")
+    parser.add_argument(
+        "--full-set",
+        action="store_true",
+        help="also time the default set (Robot Pairs x 5) with --workers",
+    )
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--data-root", type=Path, default=None)
     args = parser.parse_args()
@@ -45,22 +48,29 @@ def main() -> None:
             simulator.outcome(grasped, target, 0)
         physics = time.perf_counter() - started
     print(f"sample: {len(sample)} Robot Pairs, one trial each")
-    print(f"rendered 640x480 (pre + post scan, noise): {len(sample) / rendered:.2f} trials/s "
-          f"per core ({rendered / len(sample) * 1000:.0f} ms/trial)")
-    print(f"physics only: {len(sample) / physics:.2f} trials/s per core "
-          f"({physics / len(sample) * 1000:.0f} ms/trial)")
+    print(
+        f"rendered 640x480 (pre + post scan, noise): {len(sample) / rendered:.2f} trials/s "
+        f"per core ({rendered / len(sample) * 1000:.0f} ms/trial)"
+    )
+    print(
+        f"physics only: {len(sample) / physics:.2f} trials/s per core "
+        f"({physics / len(sample) * 1000:.0f} ms/trial)"
+    )
     print(f"peak memory of this process: {_peak_rss_mib():.0f} MiB")
     total = len(pairs) * 5
-    print(f"default set: {len(pairs)} pairs x 5 = {total} trials; at the per-core rate with "
-          f"{args.workers} workers ~{total / (len(sample) / rendered) / args.workers / 60:.1f} min")
+    print(
+        f"default set: {len(pairs)} pairs x 5 = {total} trials; at the per-core rate with "
+        f"{args.workers} workers ~{total / (len(sample) / rendered) / args.workers / 60:.1f} min"
+    )
 
     if args.full_set:
         with tempfile.TemporaryDirectory() as folder:
-            summary = run_simulation(pairs, Path(folder) / "sim", SimConfig(),
-                                     workers=args.workers)
-        print(f"default set, pooled, {args.workers} workers: {summary.added} trials in "
-              f"{summary.seconds / 60:.1f} min ({summary.added / summary.seconds:.2f} trials/s); "
-              f"peak worker memory {_peak_rss_mib(resource.RUSAGE_CHILDREN):.0f} MiB")
+            summary = run_simulation(pairs, Path(folder) / "sim", SimConfig(), workers=args.workers)
+        print(
+            f"default set, pooled, {args.workers} workers: {summary.added} trials in "
+            f"{summary.seconds / 60:.1f} min ({summary.added / summary.seconds:.2f} trials/s); "
+            f"peak worker memory {_peak_rss_mib(resource.RUSAGE_CHILDREN):.0f} MiB"
+        )
 
 
 if __name__ == "__main__":

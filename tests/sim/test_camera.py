@@ -68,8 +68,9 @@ def test_full_size_frame_and_pooled_trial(catalog: Catalog, physics: TrialSimula
 def test_a_marble_is_a_few_pixels_at_64x48(marble_scene: DropScene) -> None:
     camera = Camera(noise=SensorNoise.none())
     pose = camera.survey_pose(np.random.default_rng(0))
-    _, _, segmentation = camera.render(marble_scene, pose, camera.lighting(
-        np.random.default_rng(0)))
+    _, _, segmentation = camera.render(
+        marble_scene, pose, camera.lighting(np.random.default_rng(0))
+    )
     marble = segmentation == SEGMENT_GRASPED
     # A 16 mm marble at ~0.5 m: a few hundred pixels at 640x480, a handful of 10x10 blocks.
     assert 20 < marble.sum() < 600

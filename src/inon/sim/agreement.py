@@ -46,11 +46,12 @@ class AgreementReport:
     comparisons: list[PairComparison]
     missing: list[tuple[str, str]] = field(default_factory=list)  # robot pairs not simulated
 
-    def subset(self, fold: str | None = None, relation: str | None = None
-               ) -> list[PairComparison]:
-        return [c for c in self.comparisons
-                if (fold is None or c.fold == fold)
-                and (relation is None or c.relation == relation)]
+    def subset(self, fold: str | None = None, relation: str | None = None) -> list[PairComparison]:
+        return [
+            c
+            for c in self.comparisons
+            if (fold is None or c.fold == fold) and (relation is None or c.relation == relation)
+        ]
 
     def rate(self, fold: str | None = None, relation: str | None = None) -> tuple[int, int]:
         """(agreeing pairs, pairs)."""
@@ -72,51 +73,71 @@ class AgreementReport:
         for relation in (*RELATIONS, SECONDARY):
             for fold in (*FOLDS, None):
                 agree, total = self.rate(fold, relation)
-                table.append({"fold": fold or "all", "relation": relation, "pairs": total,
-                              "agree": agree, "agreement": agree / total if total else None})
+                table.append(
+                    {
+                        "fold": fold or "all",
+                        "relation": relation,
+                        "pairs": total,
+                        "agree": agree,
+                        "agreement": agree / total if total else None,
+                    }
+                )
         return {
             "agreement": table,
             "confusion": {relation: self.confusion(relation) for relation in RELATIONS},
             "disagreements": [
                 {**asdict(c), "sim_annotation": three_way(c.sim_yes_trials, c.sim_trials)}
-                for c in self.disagreements()],
+                for c in self.disagreements()
+            ],
             "missing_pairs": [list(pair) for pair in self.missing],
         }
 
     def lines(self) -> list[str]:
-        out = ["agreement of the simulator's 5-trial outcome with the robot's label",
-               f"{'relation':<9}{'fold':<7}{'pairs':>6}{'agree':>7}{'rate':>8}"]
+        out = [
+            "agreement of the simulator's 5-trial outcome with the robot's label",
+            f"{'relation':<9}{'fold':<7}{'pairs':>6}{'agree':>7}{'rate':>8}",
+        ]
         for relation in (*RELATIONS, SECONDARY):
             for fold in (*FOLDS, None):
                 agree, total = self.rate(fold, relation)
                 if not total:
                     continue
-                out.append(f"{relation:<9}{fold or 'all':<7}{total:>6}{agree:>7}"
-                           f"{agree / total:>8.1%}")
+                out.append(
+                    f"{relation:<9}{fold or 'all':<7}{total:>6}{agree:>7}{agree / total:>8.1%}"
+                )
         if self.subset(relation=SECONDARY):
-            out.append("on_top: ON read as 'perched on O_T, not resting on its floor' (the "
-                       "train labels' reading; dev/test labels count inside as ON too)")
+            out.append(
+                "on_top: ON read as 'perched on O_T, not resting on its floor' (the "
+                "train labels' reading; dev/test labels count inside as ON too)"
+            )
         for relation in RELATIONS:
             c = self.confusion(relation)
-            out.append(f"confusion {relation}: robot yes -> sim yes {c['robot_y_sim_y']}, "
-                       f"sim no {c['robot_y_sim_n']}; robot no -> sim yes {c['robot_n_sim_y']}, "
-                       f"sim no {c['robot_n_sim_n']}")
+            out.append(
+                f"confusion {relation}: robot yes -> sim yes {c['robot_y_sim_y']}, "
+                f"sim no {c['robot_y_sim_n']}; robot no -> sim yes {c['robot_n_sim_y']}, "
+                f"sim no {c['robot_n_sim_n']}"
+            )
         wrong = self.disagreements()
         out.append(f"{len(wrong)} disagreeing pair-relations:")
         for c in wrong:
             verdict = three_way(c.sim_yes_trials, c.sim_trials)
-            out.append(f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
-                       f"{'yes' if c.robot else 'no'}, sim {verdict} "
-                       f"({c.sim_yes_trials}/{c.sim_trials} trials yes)")
+            out.append(
+                f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
+                f"{'yes' if c.robot else 'no'}, sim {verdict} "
+                f"({c.sim_yes_trials}/{c.sim_trials} trials yes)"
+            )
         if self.missing:
-            out.append(f"{len(self.missing)} robot pairs have no simulated trials, e.g. "
-                       f"{self.missing[0][0]} -> {self.missing[0][1]}")
+            out.append(
+                f"{len(self.missing)} robot pairs have no simulated trials, e.g. "
+                f"{self.missing[0][0]} -> {self.missing[0][1]}"
+            )
         return out
 
 
-def compare(robot_pairs: Sequence[RobotPair],
-            sim_labels: Mapping[tuple[str, str], Mapping[str, Sequence[int | None]]]
-            ) -> AgreementReport:
+def compare(
+    robot_pairs: Sequence[RobotPair],
+    sim_labels: Mapping[tuple[str, str], Mapping[str, Sequence[int | None]]],
+) -> AgreementReport:
     """`sim_labels[(grasped, target)]["in" | "on"]` holds the per-trial labels (1/0)."""
     report = AgreementReport([])
     for pair in robot_pairs:
@@ -130,14 +151,24 @@ def compare(robot_pairs: Sequence[RobotPair],
             if robot is None or not trials:
                 continue
             yes = sum(trials)
-            report.comparisons.append(PairComparison(
-                pair.grasped, pair.target, pair.fold, relation, int(robot),
-                int(yes == len(trials)), yes, len(trials)))
+            report.comparisons.append(
+                PairComparison(
+                    pair.grasped,
+                    pair.target,
+                    pair.fold,
+                    relation,
+                    int(robot),
+                    int(yes == len(trials)),
+                    yes,
+                    len(trials),
+                )
+            )
     return report
 
 
-def labels_from_index(rows: Sequence[Mapping[str, Any]]
-                      ) -> dict[tuple[str, str], dict[str, list[int | None]]]:
+def labels_from_index(
+    rows: Sequence[Mapping[str, Any]],
+) -> dict[tuple[str, str], dict[str, list[int | None]]]:
     """Per-pair trial labels from a trial dataset's index rows."""
     labels: dict[tuple[str, str], dict[str, list[int | None]]] = {}
     for row in sorted(rows, key=lambda r: (r["grasped"], r["target"], r["trial"])):

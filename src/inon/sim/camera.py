@@ -90,16 +90,21 @@ def _normalize(v: np.ndarray) -> np.ndarray:
 class Camera:
     """Renders frames of a DropScene at `width` x `height` (intrinsics scaled from 640x480)."""
 
-    def __init__(self, width: int = WIDTH, height: int = HEIGHT,
-                 noise: SensorNoise | None = None) -> None:
+    def __init__(
+        self, width: int = WIDTH, height: int = HEIGHT, noise: SensorNoise | None = None
+    ) -> None:
         if width < 8 or height < 8 or width * HEIGHT != height * WIDTH:
             raise ValueError(f"camera size {width}x{height} must be 4:3 and at least 8x8")
         self.width = width
         self.height = height
         scale = width / WIDTH
         fx, fy, cx, cy = D415_INTRINSICS
-        self.intrinsics = (fx * scale, fy * scale, (cx + 0.5) * scale - 0.5,
-                           (cy + 0.5) * scale - 0.5)
+        self.intrinsics = (
+            fx * scale,
+            fy * scale,
+            (cx + 0.5) * scale - 0.5,
+            (cy + 0.5) * scale - 0.5,
+        )
         self.noise = noise if noise is not None else SensorNoise()
         self._projection = self._projection_matrix()
 
@@ -109,16 +114,22 @@ class Camera:
         # OpenGL projection from pinhole intrinsics. TinyRenderer samples pixel u at window
         # x = u and flips rows (row v is window y = h - 1 - v): hence cx and cy + 1 here, so
         # that pixel (u, v) sees exactly the ray of (u, v) under (fx, fy, cx, cy).
-        matrix = np.array([
-            [2 * fx / w, 0, 1 - 2 * cx / w, 0],
-            [0, 2 * fy / h, 2 * (cy + 1) / h - 1, 0],
-            [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
-            [0, 0, -1, 0],
-        ])
+        matrix = np.array(
+            [
+                [2 * fx / w, 0, 1 - 2 * cx / w, 0],
+                [0, 2 * fy / h, 2 * (cy + 1) / h - 1, 0],
+                [0, 0, -(f + n) / (f - n), -2 * f * n / (f - n)],
+                [0, 0, -1, 0],
+            ]
+        )
         return [float(v) for v in matrix.T.flatten()]  # pybullet wants column-major
 
-    def survey_pose(self, rng: np.random.Generator, jitter_m: float | None = None,
-                    base: CameraPose | None = None) -> CameraPose:
+    def survey_pose(
+        self,
+        rng: np.random.Generator,
+        jitter_m: float | None = None,
+        base: CameraPose | None = None,
+    ) -> CameraPose:
         """The survey pose, perturbed: position by jitter_m, aim by pose_jitter_deg."""
         base = base or CameraPose(SURVEY_EYE, SURVEY_LOOK_AT)
         jitter = self.noise.pose_jitter_m if jitter_m is None else jitter_m
@@ -135,13 +146,21 @@ class Camera:
             return Lighting((0.3, -0.5, 1.0), 0.6, 0.45, 0.1, 1.0, (1.0, 1.0, 1.0))
         azimuth = rng.uniform(0, 2 * math.pi)
         elevation = rng.uniform(math.radians(45), math.radians(80))
-        direction = (math.cos(azimuth) * math.cos(elevation),
-                     math.sin(azimuth) * math.cos(elevation), math.sin(elevation))
+        direction = (
+            math.cos(azimuth) * math.cos(elevation),
+            math.sin(azimuth) * math.cos(elevation),
+            math.sin(elevation),
+        )
         j = self.noise.exposure_jitter
         balance = 1.0 + rng.normal(0.0, self.noise.white_balance_sigma, 3)
-        return Lighting(direction, float(rng.uniform(0.5, 0.7)), float(rng.uniform(0.35, 0.55)),
-                        float(rng.uniform(0.05, 0.2)), float(rng.uniform(1 - j, 1 + j)),
-                        tuple(balance.tolist()))  # type: ignore[arg-type]
+        return Lighting(
+            direction,
+            float(rng.uniform(0.5, 0.7)),
+            float(rng.uniform(0.35, 0.55)),
+            float(rng.uniform(0.05, 0.2)),
+            float(rng.uniform(1 - j, 1 + j)),
+            tuple(balance.tolist()),
+        )  # type: ignore[arg-type]
 
     def axes(self, pose: CameraPose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Right, down and forward unit vectors (OpenCV camera axes) in the world."""
@@ -161,16 +180,27 @@ class Camera:
             depth = (plane_z - pose.eye[2]) / ray_z
         return np.where(depth > 0, depth, np.inf)
 
-    def render(self, scene: DropScene, pose: CameraPose, lighting: Lighting
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def render(
+        self, scene: DropScene, pose: CameraPose, lighting: Lighting
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Ideal colour (float 0..255), z-depth (metres) and segmentation of the scene."""
-        view = pybullet.computeViewMatrix(list(pose.eye), list(pose.look_at), [0, 0, 1],
-                                          physicsClientId=scene.client)
+        view = pybullet.computeViewMatrix(
+            list(pose.eye), list(pose.look_at), [0, 0, 1], physicsClientId=scene.client
+        )
         _, _, rgba, depth_buffer, body_ids = pybullet.getCameraImage(
-            self.width, self.height, view, self._projection, renderer=pybullet.ER_TINY_RENDERER,
-            shadow=1, lightDirection=list(lighting.direction), lightColor=[1, 1, 1],
-            lightAmbientCoeff=lighting.ambient, lightDiffuseCoeff=lighting.diffuse,
-            lightSpecularCoeff=lighting.specular, physicsClientId=scene.client)
+            self.width,
+            self.height,
+            view,
+            self._projection,
+            renderer=pybullet.ER_TINY_RENDERER,
+            shadow=1,
+            lightDirection=list(lighting.direction),
+            lightColor=[1, 1, 1],
+            lightAmbientCoeff=lighting.ambient,
+            lightDiffuseCoeff=lighting.diffuse,
+            lightSpecularCoeff=lighting.specular,
+            physicsClientId=scene.client,
+        )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(self.height, self.width, 4)[..., :3]
         buffer = np.asarray(depth_buffer, dtype=np.float64).reshape(self.height, self.width)
         # Undo the perspective division: buffer value -> distance along the optical axis.
@@ -181,8 +211,9 @@ class Camera:
             segmentation[ids == body] = _ROLE_SEGMENT[role]
         return rgb.astype(np.float32), depth, segmentation
 
-    def capture(self, scene: DropScene, pose: CameraPose, lighting: Lighting,
-                rng: np.random.Generator) -> Frame:
+    def capture(
+        self, scene: DropScene, pose: CameraPose, lighting: Lighting, rng: np.random.Generator
+    ) -> Frame:
         rgb, depth, segmentation = self.render(scene, pose, lighting)
         depth_out = self._depth_sensor(depth, rgb, segmentation, scene, pose, rng)
         rgb_out = self._color_sensor(rgb, segmentation, scene, lighting, rng)
@@ -202,15 +233,25 @@ class Camera:
         fine = 0.6 * fine + 0.4 * rng.random((self.height, self.width), dtype=np.float32)
         return fine < probability
 
-    def _depth_sensor(self, depth: np.ndarray, rgb: np.ndarray, segmentation: np.ndarray,
-                      scene: DropScene, pose: CameraPose, rng: np.random.Generator
-                      ) -> np.ndarray:
+    def _depth_sensor(
+        self,
+        depth: np.ndarray,
+        rgb: np.ndarray,
+        segmentation: np.ndarray,
+        scene: DropScene,
+        pose: CameraPose,
+        rng: np.random.Generator,
+    ) -> np.ndarray:
         noise = self.noise
         depth = depth.astype(np.float32)  # float32 throughout: this runs on every frame
         z = depth.copy()
         if noise.depth_sigma_per_m2 > 0:
-            z += (rng.standard_normal(z.shape, dtype=np.float32)
-                  * np.float32(noise.depth_sigma_per_m2) * depth * depth)
+            z += (
+                rng.standard_normal(z.shape, dtype=np.float32)
+                * np.float32(noise.depth_sigma_per_m2)
+                * depth
+                * depth
+            )
         if noise.depth_offset_sigma_per_m2 > 0:
             coarse = rng.normal(0.0, 1.0, (4, 5))
             rows = np.linspace(0, 3, self.height)
@@ -221,8 +262,12 @@ class Camera:
             fr = (rows - r0)[:, None]
             fc = (cols - c0)[None, :]
             top, bottom = coarse[r0], coarse[r0 + 1]
-            smooth = ((1 - fr) * (1 - fc) * top[:, c0] + fr * (1 - fc) * bottom[:, c0]
-                      + (1 - fr) * fc * top[:, c0 + 1] + fr * fc * bottom[:, c0 + 1])
+            smooth = (
+                (1 - fr) * (1 - fc) * top[:, c0]
+                + fr * (1 - fc) * bottom[:, c0]
+                + (1 - fr) * fc * top[:, c0 + 1]
+                + fr * fc * bottom[:, c0 + 1]
+            )
             z += smooth * noise.depth_offset_sigma_per_m2 * depth * depth
         invalid = np.zeros(z.shape, dtype=bool)
         if noise.edge_hole_probability > 0:
@@ -236,8 +281,7 @@ class Camera:
             band = edges.copy()
             band[:, 1:] |= edges[:, :-1]
             band[:, :-1] |= edges[:, 1:]
-            invalid |= band & (rng.random(z.shape, dtype=np.float32)
-                               < noise.edge_hole_probability)
+            invalid |= band & (rng.random(z.shape, dtype=np.float32) < noise.edge_hole_probability)
         if noise.material_artifacts:
             brightness = rgb.mean(axis=2)
             behind = self.plane_depth(pose)
@@ -261,21 +305,32 @@ class Camera:
         z[invalid] = np.nan
         return z.astype(np.float32)
 
-    def _color_sensor(self, rgb: np.ndarray, segmentation: np.ndarray, scene: DropScene,
-                      lighting: Lighting, rng: np.random.Generator) -> np.ndarray:
+    def _color_sensor(
+        self,
+        rgb: np.ndarray,
+        segmentation: np.ndarray,
+        scene: DropScene,
+        lighting: Lighting,
+        rng: np.random.Generator,
+    ) -> np.ndarray:
         noise = self.noise
         out = rgb
         if noise.material_artifacts:
             table = segmentation == SEGMENT_TABLE
-            behind = (rgb[table].mean(axis=0) if table.any()
-                      else np.array(TABLE_COLOR, dtype=np.float32) * 255 * 0.8)
+            behind = (
+                rgb[table].mean(axis=0)
+                if table.any()
+                else np.array(TABLE_COLOR, dtype=np.float32) * 255 * 0.8
+            )
             for code, material_name in self._materials(scene).items():
                 if MATERIALS[material_name].see_through:
                     mask = segmentation == code
                     out[mask] = 0.45 * out[mask] + 0.55 * behind  # mostly see the table
-        out = out * (np.float32(lighting.exposure)
-                     * np.array(lighting.white_balance, dtype=np.float32))
+        out = out * (
+            np.float32(lighting.exposure) * np.array(lighting.white_balance, dtype=np.float32)
+        )
         if noise.color_sigma > 0:
             out = out + rng.standard_normal(out.shape, dtype=np.float32) * np.float32(
-                noise.color_sigma)
+                noise.color_sigma
+            )
         return np.clip(np.round(out), 0, 255).astype(np.uint8)

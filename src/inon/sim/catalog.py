@@ -155,10 +155,13 @@ class ObjectModel:
 
 
 _CORNERS = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
-_RING = np.array([[math.cos(a), math.sin(a)] for a in np.linspace(0, 2 * math.pi, 12,
-                                                                    endpoint=False)])
-_SHELL = np.array([v for v in (
-    [x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)) if any(v)], float)
+_RING = np.array(
+    [[math.cos(a), math.sin(a)] for a in np.linspace(0, 2 * math.pi, 12, endpoint=False)]
+)
+_SHELL = np.array(
+    [v for v in ([x, y, z] for x in (-1, 0, 1) for y in (-1, 0, 1) for z in (-1, 0, 1)) if any(v)],
+    float,
+)
 _SHELL /= np.linalg.norm(_SHELL, axis=1, keepdims=True)
 
 
@@ -167,8 +170,9 @@ def _part_points(part: Primitive) -> np.ndarray:
         local = _CORNERS * np.array(part.half_extents)
     elif part.kind == "cylinder":
         r, hz = part.radius, part.half_extents[2]
-        local = np.concatenate([
-            np.column_stack([_RING * r, np.full(len(_RING), z)]) for z in (-hz, hz)])
+        local = np.concatenate(
+            [np.column_stack([_RING * r, np.full(len(_RING), z)]) for z in (-hz, hz)]
+        )
     else:
         local = _SHELL * part.radius
     rotation = np.array(quat_matrix(part.orientation))
@@ -197,8 +201,14 @@ def _rotated_extent(part: Primitive) -> Vec3:
 def euler_quat(roll_deg: float, pitch_deg: float, yaw_deg: float) -> Quat:
     """Quaternion (x, y, z, w) of extrinsic x-y-z rotations (as getQuaternionFromEuler)."""
     r, p, y = (math.radians(v) / 2 for v in (roll_deg, pitch_deg, yaw_deg))
-    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), \
-        math.sin(y)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r),
+        math.sin(r),
+        math.cos(p),
+        math.sin(p),
+        math.cos(y),
+        math.sin(y),
+    )
     return (
         sr * cp * cy - cr * sp * sy,
         cr * sp * cy + sr * cp * sy,
@@ -280,15 +290,17 @@ def read_catalog_file(path: Path) -> Catalog:
     except json.JSONDecodeError as error:
         raise SimError(f"not valid JSON: {error}", path) from error
     if not isinstance(document, dict) or document.get("format") != CATALOG_FORMAT:
-        raise SimError(f"not an {CATALOG_FORMAT} file (missing \"format\")", path)
+        raise SimError(f'not an {CATALOG_FORMAT} file (missing "format")', path)
     version = document.get("version")
     if not isinstance(version, int) or version > CATALOG_VERSION:
         raise SimError(
             f"catalog version {version!r} is not supported (this inon reads up to "
-            f"{CATALOG_VERSION}; upgrade inon)", path)
+            f"{CATALOG_VERSION}; upgrade inon)",
+            path,
+        )
     entries = document.get("objects")
     if not isinstance(entries, list) or not entries:
-        raise SimError("\"objects\" must be a non-empty list", path)
+        raise SimError('"objects" must be a non-empty list', path)
     models = []
     seen: set[str] = set()
     for index, entry in enumerate(entries):
@@ -308,8 +320,9 @@ class _EntryError(Exception):
     """A problem inside one catalog entry; re-raised as SimError naming file and object."""
 
 
-def _number(mapping: Mapping[str, Any], key: str, low: float, high: float,
-            default: float | None = None) -> float:
+def _number(
+    mapping: Mapping[str, Any], key: str, low: float, high: float, default: float | None = None
+) -> float:
     value = mapping.get(key, default)
     if value is None:
         raise _EntryError(f"missing {key!r}")
@@ -325,8 +338,11 @@ def _size(mapping: Mapping[str, Any], key: str, default: float | None = None) ->
 
 
 def _vector(value: object, key: str, length: int = 3) -> tuple[float, ...]:
-    if (not isinstance(value, list | tuple) or len(value) != length
-            or not all(isinstance(v, int | float) and math.isfinite(v) for v in value)):
+    if (
+        not isinstance(value, list | tuple)
+        or len(value) != length
+        or not all(isinstance(v, int | float) and math.isfinite(v) for v in value)
+    ):
         raise _EntryError(f"{key!r} must be a list of {length} numbers, got {value!r}")
     return tuple(float(v) for v in value)
 
@@ -377,8 +393,9 @@ def parse_object(entry: object) -> ObjectModel:
 _IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
 
 
-def build_shape(shape: Mapping[str, Any], n_colors: int) -> tuple[tuple[Primitive, ...],
-                                                                  Opening | None]:
+def build_shape(
+    shape: Mapping[str, Any], n_colors: int
+) -> tuple[tuple[Primitive, ...], Opening | None]:
     kind = shape.get("type")
     if kind == "box":
         x, y, z = _vector(shape.get("size"), "size")
@@ -404,8 +421,9 @@ def build_shape(shape: Mapping[str, Any], n_colors: int) -> tuple[tuple[Primitiv
             raise _EntryError("compound needs a non-empty 'parts' list")
         parts = [_compound_part(p, n_colors) for p in raw_parts]
         return tuple(parts), None
-    raise _EntryError(f"shape type {kind!r} is not one of box, cylinder, sphere, container, "
-                      "compound")
+    raise _EntryError(
+        f"shape type {kind!r} is not one of box, cylinder, sphere, container, compound"
+    )
 
 
 def _compound_part(raw: object, n_colors: int) -> Primitive:
@@ -434,8 +452,15 @@ def _compound_part(raw: object, n_colors: int) -> Primitive:
     raise _EntryError(f"part type {kind!r} is not one of box, cylinder, sphere")
 
 
-def _ring(radius_bottom: float, radius_top: float, z0: float, z1: float, wall: float,
-          segments: int, color: int) -> list[Primitive]:
+def _ring(
+    radius_bottom: float,
+    radius_top: float,
+    z0: float,
+    z1: float,
+    wall: float,
+    segments: int,
+    color: int,
+) -> list[Primitive]:
     """A slanted ring wall of `segments` slabs, outer surface from radius_bottom to radius_top."""
     slope = math.atan2(radius_top - radius_bottom, z1 - z0)
     # A slanted slab's inner bottom edge dips below its centre line: start it that much higher
@@ -449,8 +474,9 @@ def _ring(radius_bottom: float, radius_top: float, z0: float, z1: float, wall: f
     parts = []
     for index in range(segments):
         angle = 2 * math.pi * index / segments
-        quat = quat_multiply(euler_quat(0, 0, math.degrees(angle)),
-                             euler_quat(0, math.degrees(slope), 0))
+        quat = quat_multiply(
+            euler_quat(0, 0, math.degrees(angle)), euler_quat(0, math.degrees(slope), 0)
+        )
         position = (mid_radius * math.cos(angle), mid_radius * math.sin(angle), (z0 + z1) / 2)
         parts.append(Primitive("box", (wall / 2, half_width, slant / 2), position, quat, color))
     return parts
@@ -476,7 +502,8 @@ def _container(shape: Mapping[str, Any]) -> tuple[tuple[Primitive, ...], Opening
         raise _EntryError(f"segments must be an integer in [8, 64], got {segments!r}")
     if wall * 2 >= min(top, bottom_radius):
         raise _EntryError(
-            f"wall {wall} m is impossible: the walls would fill the opening (radius {top} m)")
+            f"wall {wall} m is impossible: the walls would fill the opening (radius {top} m)"
+        )
     if floor >= height:
         raise _EntryError(f"bottom {floor} m is impossible: not below the rim ({height} m)")
     lift = 0.0
@@ -488,12 +515,29 @@ def _container(shape: Mapping[str, Any]) -> tuple[tuple[Primitive, ...], Opening
         lift = _size(stem, "height")
         stem_radius, foot = _size(stem, "radius"), _size(stem, "foot_radius")
         foot_thickness = 0.004
-        parts.append(Primitive("cylinder", (foot, foot, foot_thickness / 2),
-                               (0, 0, foot_thickness / 2), _IDENTITY, 0))
-        parts.append(Primitive("cylinder", (stem_radius, stem_radius, lift / 2),
-                               (0, 0, lift / 2), _IDENTITY, 0))
-    parts.append(Primitive("cylinder", (bottom_radius, bottom_radius, floor / 2),
-                           (0, 0, lift + floor / 2), _IDENTITY, 0))
+        parts.append(
+            Primitive(
+                "cylinder",
+                (foot, foot, foot_thickness / 2),
+                (0, 0, foot_thickness / 2),
+                _IDENTITY,
+                0,
+            )
+        )
+        parts.append(
+            Primitive(
+                "cylinder", (stem_radius, stem_radius, lift / 2), (0, 0, lift / 2), _IDENTITY, 0
+            )
+        )
+    parts.append(
+        Primitive(
+            "cylinder",
+            (bottom_radius, bottom_radius, floor / 2),
+            (0, 0, lift + floor / 2),
+            _IDENTITY,
+            0,
+        )
+    )
     parts += _ring(bottom_radius, top, lift, lift + height, wall, segments, 0)
     handle = shape.get("handle")
     if handle is not None:
@@ -505,24 +549,28 @@ def _container(shape: Mapping[str, Any]) -> tuple[tuple[Primitive, ...], Opening
 def _handle(handle: object, top: float, bottom: float, rim_z: float) -> list[Primitive]:
     if not isinstance(handle, dict):
         raise _EntryError("handle must be an object {reach, height, thickness}")
-    reach, height, thick = _size(handle, "reach"), _size(handle, "height"), \
-        _size(handle, "thickness")
+    reach, height, thick = (
+        _size(handle, "reach"),
+        _size(handle, "height"),
+        _size(handle, "thickness"),
+    )
     side = (top + bottom) / 2
     z = _number(handle, "z", 0.0, _MAX_SIZE_M, rim_z / 2)
     color = 0
     if height <= thick * 1.5:
         # A pan handle: one flat bar sticking out sideways.
-        return [Primitive("box", (reach / 2, thick / 2, height / 2), (top + reach / 2, 0, z),
-                          _IDENTITY, color)]
+        return [
+            Primitive(
+                "box", (reach / 2, thick / 2, height / 2), (top + reach / 2, 0, z), _IDENTITY, color
+            )
+        ]
     # A mug handle: a vertical grip and two arms joining it to the wall.
     grip_x = side + reach - thick / 2
     arm = (reach / 2, thick / 2, thick / 2)
     return [
         Primitive("box", (thick / 2, thick / 2, height / 2), (grip_x, 0, z), _IDENTITY, color),
-        Primitive("box", arm, (side + reach / 2, 0, z + height / 2 - thick / 2), _IDENTITY,
-                  color),
-        Primitive("box", arm, (side + reach / 2, 0, z - height / 2 + thick / 2), _IDENTITY,
-                  color),
+        Primitive("box", arm, (side + reach / 2, 0, z + height / 2 - thick / 2), _IDENTITY, color),
+        Primitive("box", arm, (side + reach / 2, 0, z - height / 2 + thick / 2), _IDENTITY, color),
     ]
 
 
@@ -532,12 +580,14 @@ def catalog_summary(catalog: Catalog) -> list[dict[str, Any]]:
     for name in catalog.names:
         model = catalog.resolve(name)
         low, high = model.bounds()
-        rows.append({
-            "name": name,
-            "size_m": [round(h - lo, 4) for lo, h in zip(low, high, strict=True)],
-            "mass_kg": model.mass,
-            "material": model.material,
-            "container": model.opening is not None,
-            "source": model.source,
-        })
+        rows.append(
+            {
+                "name": name,
+                "size_m": [round(h - lo, 4) for lo, h in zip(low, high, strict=True)],
+                "mass_kg": model.mass,
+                "material": model.material,
+                "container": model.opening is not None,
+                "source": model.source,
+            }
+        )
     return rows

@@ -13,14 +13,20 @@ from inon.errors import InonError
 
 app = typer.Typer(help="Simulate drop trials in PyBullet.", no_args_is_help=True)
 
-_CATALOG_HELP = "Extra catalog file(s) of the built-in form; their objects add to or replace " \
-    "the built-in ones."
+_CATALOG_HELP = (
+    "Extra catalog file(s) of the built-in form; their objects add to or replace the built-in ones."
+)
 _DATA_HELP = "Folder holding the YCBLanguage data/ and src/ (default: the installed cache)."
 
 
 def _progress() -> Progress:
-    return Progress("[progress.description]{task.description}", BarColumn(),
-                    MofNCompleteColumn(), TimeRemainingColumn(), transient=True)
+    return Progress(
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        transient=True,
+    )
 
 
 def _fail(error: InonError) -> typer.Exit:
@@ -31,13 +37,19 @@ def _fail(error: InonError) -> typer.Exit:
 @app.command()
 def run(
     out: Path = typer.Option(..., "--out", help="Trial dataset folder to create or resume."),
-    pairs: str = typer.Option("robot", help="'robot' (the paper's Robot Pairs, every fold), "
-                              "'all' (every pair within a fold) or a CSV of grasped,target."),
+    pairs: str = typer.Option(
+        "robot",
+        help="'robot' (the paper's Robot Pairs, every fold), "
+        "'all' (every pair within a fold) or a CSV of grasped,target.",
+    ),
     trials: int = typer.Option(5, help="Trials per pair."),
     seed: int = typer.Option(0, help="Run seed; each trial is seeded from it and its key."),
     workers: int = typer.Option(1, help="Worker processes."),
-    full_res: bool = typer.Option(False, "--full-res", help="Keep 640x480 (default: pooled "
-                                  "64x48 as the paper's downsampled trials)."),
+    full_res: bool = typer.Option(
+        False,
+        "--full-res",
+        help="Keep 640x480 (default: pooled 64x48 as the paper's downsampled trials).",
+    ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
 ) -> None:
@@ -46,28 +58,42 @@ def run(
 
     try:
         chosen = select_pairs(pairs, data_root)
-        config = SimConfig(trials=trials, seed=seed, full_res=full_res,
-                           catalog_files=tuple(str(p) for p in catalog))
+        config = SimConfig(
+            trials=trials,
+            seed=seed,
+            full_res=full_res,
+            catalog_files=tuple(str(p) for p in catalog),
+        )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
         with _progress() as bar:
             task = bar.add_task("simulating", total=None)
             summary = run_simulation(
-                chosen, out, config, workers=workers,
+                chosen,
+                out,
+                config,
+                workers=workers,
                 progress=lambda n: bar.advance(task, n),
-                on_total=lambda total: bar.update(task, total=total))
+                on_total=lambda total: bar.update(task, total=total),
+            )
     except InonError as error:
         raise _fail(error) from None
     rate = summary.added / summary.seconds if summary.seconds else 0.0
-    typer.echo(f"{out}: {summary.added} trials simulated ({summary.already_present} already "
-               f"there) in {summary.seconds:.1f} s ({rate:.2f} trials/s)")
+    typer.echo(
+        f"{out}: {summary.added} trials simulated ({summary.already_present} already "
+        f"there) in {summary.seconds:.1f} s ({rate:.2f} trials/s)"
+    )
 
 
 @app.command()
 def agreement(
-    dataset: Path | None = typer.Argument(None, help="A simulated trial dataset; without one, "
-                                          "the Robot Pairs are simulated now (physics only)."),
-    json_out: str | None = typer.Option(None, "--json", help="Write the report as JSON to "
-                                        "this file ('-' for standard output)."),
+    dataset: Path | None = typer.Argument(
+        None,
+        help="A simulated trial dataset; without one, "
+        "the Robot Pairs are simulated now (physics only).",
+    ),
+    json_out: str | None = typer.Option(
+        None, "--json", help="Write the report as JSON to this file ('-' for standard output)."
+    ),
     trials: int = typer.Option(5, help="Trials per pair (without DATASET)."),
     seed: int = typer.Option(0, help="Run seed (without DATASET)."),
     workers: int = typer.Option(1, help="Worker processes (without DATASET)."),
@@ -86,12 +112,14 @@ def agreement(
             labels = labels_from_index(TrialDataset.open(dataset).index)
         else:
             pairs = list(dict.fromkeys((p.grasped, p.target) for p in robot.pairs))
-            config = SimConfig(trials=trials, seed=seed,
-                               catalog_files=tuple(str(p) for p in catalog))
+            config = SimConfig(
+                trials=trials, seed=seed, catalog_files=tuple(str(p) for p in catalog)
+            )
             with _progress() as bar:
                 task = bar.add_task("simulating (physics only)", total=len(pairs) * trials)
-                outcomes = simulate_outcomes(pairs, config, workers=workers,
-                                             progress=lambda n: bar.advance(task, n))
+                outcomes = simulate_outcomes(
+                    pairs, config, workers=workers, progress=lambda n: bar.advance(task, n)
+                )
             labels = {pair: outcome_labels(found) for pair, found in outcomes.items()}
         report = compare(robot.pairs, labels)
         if json_out == "-":
@@ -119,5 +147,7 @@ def show_catalog(
     for row in rows:
         size = " x ".join(f"{v * 1000:.0f}" for v in row["size_m"])
         kind = "container" if row["container"] else ""
-        typer.echo(f"{row['name']:<28}{size + ' mm':<22}{row['mass_kg'] * 1000:>8.1f} g  "
-                   f"{row['material']:<12}{kind:<10}{row['source']}")
+        typer.echo(
+            f"{row['name']:<28}{size + ' mm':<22}{row['mass_kg'] * 1000:>8.1f} g  "
+            f"{row['material']:<12}{kind:<10}{row['source']}"
+        )

@@ -114,8 +114,9 @@ class TrialSimulator:
         """Physics only: the end state of the trial (the same physics as `simulate`)."""
         rng = np.random.default_rng(trial_seed(self.config.seed, grasped, target, trial))
         _ = rng.integers(0, 2**63)  # the camera's stream, drawn first in `simulate` too
-        outcome, _, _ = self.scene.run(self.catalog.resolve(grasped),
-                                       self.catalog.resolve(target), rng)
+        outcome, _, _ = self.scene.run(
+            self.catalog.resolve(grasped), self.catalog.resolve(target), rng
+        )
         return outcome
 
     def simulate(self, grasped: str, target: str, trial: int) -> tuple[Trial, Outcome]:
@@ -128,19 +129,30 @@ class TrialSimulator:
         lighting = camera.lighting(camera_rng)
 
         def capture(scene: DropScene) -> object:
-            pose = camera.survey_pose(camera_rng, jitter_m=config.noise.rescan_jitter_m,
-                                      base=survey)
+            pose = camera.survey_pose(
+                camera_rng, jitter_m=config.noise.rescan_jitter_m, base=survey
+            )
             return camera.capture(scene, pose, lighting, camera_rng)
 
         outcome, pre, post = self.scene.run(
-            self.catalog.resolve(grasped), self.catalog.resolve(target), rng,
-            capture_pre=capture, capture_post=capture)
+            self.catalog.resolve(grasped),
+            self.catalog.resolve(target),
+            rng,
+            capture_pre=capture,
+            capture_post=capture,
+        )
         result = Trial(
-            grasped=grasped, target=target, trial=trial,
-            pre_rgb=pre.rgb, post_rgb=post.rgb,  # type: ignore[attr-defined]
-            pre_depth=pre.depth, post_depth=post.depth,  # type: ignore[attr-defined]
-            intrinsics=camera.intrinsics, label_in=outcome.label_in,
-            label_on=outcome.label_on, source=f"sim:seed={config.seed}",
+            grasped=grasped,
+            target=target,
+            trial=trial,
+            pre_rgb=pre.rgb,
+            post_rgb=post.rgb,  # type: ignore[attr-defined]
+            pre_depth=pre.depth,
+            post_depth=post.depth,  # type: ignore[attr-defined]
+            intrinsics=camera.intrinsics,
+            label_in=outcome.label_in,
+            label_on=outcome.label_on,
+            source=f"sim:seed={config.seed}",
         )
         if not config.full_res:
             result = pool(result)
@@ -186,8 +198,7 @@ def _jobs(pairs: Sequence[Pair], trials: int) -> list[tuple[str, str, int]]:
     return [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(trials)]
 
 
-def _pool(workers: int, config: SimConfig, dataset_path: str | None
-          ) -> multiprocessing.pool.Pool:
+def _pool(workers: int, config: SimConfig, dataset_path: str | None) -> multiprocessing.pool.Pool:
     # spawn, not fork: the parent may run a progress-bar thread, and fork copies locks.
     context = multiprocessing.get_context("spawn")
     return context.Pool(workers, initializer=_init_worker, initargs=(config, dataset_path))
@@ -200,10 +211,15 @@ class RunSummary:
     seconds: float
 
 
-def run_simulation(pairs: Sequence[Pair], out: str | Path, config: SimConfig,
-                   workers: int = 1, progress: Progress | None = None,
-                   on_total: Callable[[int], None] | None = None,
-                   flush_every: int = 50) -> RunSummary:
+def run_simulation(
+    pairs: Sequence[Pair],
+    out: str | Path,
+    config: SimConfig,
+    workers: int = 1,
+    progress: Progress | None = None,
+    on_total: Callable[[int], None] | None = None,
+    flush_every: int = 50,
+) -> RunSummary:
     """Simulate `config.trials` trials of each pair into the dataset at `out`, resumably:
     trials already in the dataset are skipped; finished trials are indexed in batches."""
     if workers < 1:
@@ -245,8 +261,9 @@ def run_simulation(pairs: Sequence[Pair], out: str | Path, config: SimConfig,
     return RunSummary(len(todo), len(all_jobs) - len(todo), time.perf_counter() - started)
 
 
-def simulate_outcomes(pairs: Sequence[Pair], config: SimConfig, workers: int = 1,
-                      progress: Progress | None = None) -> dict[Pair, list[Outcome]]:
+def simulate_outcomes(
+    pairs: Sequence[Pair], config: SimConfig, workers: int = 1, progress: Progress | None = None
+) -> dict[Pair, list[Outcome]]:
     """Physics only (no rendering): the outcomes of every trial of every pair, trial order."""
     config = SimConfig(**{**config.__dict__, "render": False})
     catalog = load_catalog(config.catalog_files)
@@ -262,7 +279,8 @@ def simulate_outcomes(pairs: Sequence[Pair], config: SimConfig, workers: int = 1
     else:
         with _pool(workers, config, None) as workers_pool:
             for grasped, target, trial, outcome in workers_pool.imap_unordered(
-                    _outcome_job, jobs, chunksize=4):
+                _outcome_job, jobs, chunksize=4
+            ):
                 found[(grasped, target, trial)] = outcome
                 if progress is not None:
                     progress(1)

@@ -87,15 +87,26 @@ Capture = Callable[["DropScene"], object]
 def _shape_arrays(parts: tuple[Primitive, ...], offset: Vec3) -> dict[str, list]:
     types, radii, halves, lengths, positions, orientations = [], [], [], [], [], []
     for part in parts:
-        types.append({"box": pybullet.GEOM_BOX, "cylinder": pybullet.GEOM_CYLINDER,
-                      "sphere": pybullet.GEOM_SPHERE}[part.kind])
+        types.append(
+            {
+                "box": pybullet.GEOM_BOX,
+                "cylinder": pybullet.GEOM_CYLINDER,
+                "sphere": pybullet.GEOM_SPHERE,
+            }[part.kind]
+        )
         radii.append(part.radius)
         halves.append(list(part.half_extents))
         lengths.append(part.length)
         positions.append([part.position[i] - offset[i] for i in range(3)])
         orientations.append(list(part.orientation))
-    return {"shapeTypes": types, "radii": radii, "halfExtents": halves, "lengths": lengths,
-            "frame_positions": positions, "frame_orientations": orientations}
+    return {
+        "shapeTypes": types,
+        "radii": radii,
+        "halfExtents": halves,
+        "lengths": lengths,
+        "frame_positions": positions,
+        "frame_orientations": orientations,
+    }
 
 
 def _rotate(q: Quat, v: Vec3) -> Vec3:
@@ -142,52 +153,75 @@ class DropScene:
         pybullet.resetSimulation(physicsClientId=c)
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
         pybullet.setPhysicsEngineParameter(
-            fixedTimeStep=self.settings.time_step_s, numSolverIterations=60,
-            deterministicOverlappingPairs=1, physicsClientId=c)
+            fixedTimeStep=self.settings.time_step_s,
+            numSolverIterations=60,
+            deterministicOverlappingPairs=1,
+            physicsClientId=c,
+        )
         self.bodies = {}
         self.segment_roles = {}
         self._visuals = []
         half = [s / 2 for s in TABLE_SIZE_M]
-        collision = pybullet.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half,
-                                                  physicsClientId=c)
+        collision = pybullet.createCollisionShape(
+            pybullet.GEOM_BOX, halfExtents=half, physicsClientId=c
+        )
         visual = -1
         if self.render:
-            visual = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=half,
-                                                rgbaColor=[*TABLE_COLOR, 1], physicsClientId=c)
-        self.table_id = pybullet.createMultiBody(0, collision, visual, [0, 0, -half[2]],
-                                                 physicsClientId=c)
-        pybullet.changeDynamics(self.table_id, -1, lateralFriction=0.8, restitution=0.2,
-                                physicsClientId=c)
+            visual = pybullet.createVisualShape(
+                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[*TABLE_COLOR, 1], physicsClientId=c
+            )
+        self.table_id = pybullet.createMultiBody(
+            0, collision, visual, [0, 0, -half[2]], physicsClientId=c
+        )
+        pybullet.changeDynamics(
+            self.table_id, -1, lateralFriction=0.8, restitution=0.2, physicsClientId=c
+        )
         self.segment_roles[self.table_id] = "table"
         if self.render:
-            floor = pybullet.createVisualShape(pybullet.GEOM_BOX, halfExtents=[3, 3, 0.01],
-                                               rgbaColor=[*FLOOR_COLOR, 1], physicsClientId=c)
+            floor = pybullet.createVisualShape(
+                pybullet.GEOM_BOX,
+                halfExtents=[3, 3, 0.01],
+                rgbaColor=[*FLOOR_COLOR, 1],
+                physicsClientId=c,
+            )
             pybullet.createMultiBody(0, -1, floor, [0, 0, -FLOOR_DROP_M], physicsClientId=c)
 
-    def _spawn(self, role: Role, model: ObjectModel, position: Vec3, orientation: Quat
-               ) -> BodyHandle:
+    def _spawn(
+        self, role: Role, model: ObjectModel, position: Vec3, orientation: Quat
+    ) -> BodyHandle:
         """Create the body with its object-frame origin at `position` (orientation applied)."""
         c = self.client
         com = model.center_of_mass()
         arrays = _shape_arrays(model.parts, com)
         collision = pybullet.createCollisionShapeArray(
-            shapeTypes=arrays["shapeTypes"], radii=arrays["radii"],
-            halfExtents=arrays["halfExtents"], lengths=arrays["lengths"],
+            shapeTypes=arrays["shapeTypes"],
+            radii=arrays["radii"],
+            halfExtents=arrays["halfExtents"],
+            lengths=arrays["lengths"],
             collisionFramePositions=arrays["frame_positions"],
-            collisionFrameOrientations=arrays["frame_orientations"], physicsClientId=c)
+            collisionFrameOrientations=arrays["frame_orientations"],
+            physicsClientId=c,
+        )
         com_world = _add(position, _rotate(orientation, com))
         # The first colour's parts are the body's own visual (a body without one would be drawn
         # from its collision shapes); each further colour is a visual-only body kept on it.
         visuals = self._visual_shapes(model, com) if self.render else []
         own_visual = visuals[0][1] if visuals else -1
-        body = pybullet.createMultiBody(model.mass, collision, own_visual, list(com_world),
-                                        list(orientation), physicsClientId=c)
+        body = pybullet.createMultiBody(
+            model.mass, collision, own_visual, list(com_world), list(orientation), physicsClientId=c
+        )
         smallest = min(min(p.half_extents) for p in model.parts)
         pybullet.changeDynamics(
-            body, -1, lateralFriction=model.friction, restitution=model.restitution,
-            rollingFriction=0.0004, spinningFriction=0.001,
+            body,
+            -1,
+            lateralFriction=model.friction,
+            restitution=model.restitution,
+            rollingFriction=0.0004,
+            spinningFriction=0.001,
             # Continuous collision for fast small pieces against thin walls.
-            ccdSweptSphereRadius=max(0.0008, 0.5 * smallest), physicsClientId=c)
+            ccdSweptSphereRadius=max(0.0008, 0.5 * smallest),
+            physicsClientId=c,
+        )
         handle = BodyHandle(body, model, com)
         self.bodies[role] = handle
         self.segment_roles[body] = role
@@ -195,12 +229,14 @@ class DropScene:
             if index == 0:
                 ghost = body
             else:
-                ghost = pybullet.createMultiBody(0, -1, visual, list(com_world),
-                                                 list(orientation), physicsClientId=c)
+                ghost = pybullet.createMultiBody(
+                    0, -1, visual, list(com_world), list(orientation), physicsClientId=c
+                )
                 self._visuals.append((ghost, handle, color_index))
                 self.segment_roles[ghost] = role
-            pybullet.changeVisualShape(ghost, -1, rgbaColor=[*model.colors[color_index], 1],
-                                       physicsClientId=c)
+            pybullet.changeVisualShape(
+                ghost, -1, rgbaColor=[*model.colors[color_index], 1], physicsClientId=c
+            )
         return handle
 
     def _visual_shapes(self, model: ObjectModel, com: Vec3) -> list[tuple[int, int]]:
@@ -212,11 +248,14 @@ class DropScene:
                 continue
             arrays = _shape_arrays(parts, com)
             visual = pybullet.createVisualShapeArray(
-                shapeTypes=arrays["shapeTypes"], radii=arrays["radii"],
-                halfExtents=arrays["halfExtents"], lengths=arrays["lengths"],
+                shapeTypes=arrays["shapeTypes"],
+                radii=arrays["radii"],
+                halfExtents=arrays["halfExtents"],
+                lengths=arrays["lengths"],
                 visualFramePositions=arrays["frame_positions"],
                 visualFrameOrientations=arrays["frame_orientations"],
-                physicsClientId=self.client)
+                physicsClientId=self.client,
+            )
             shapes.append((color_index, visual))
         return shapes
 
@@ -224,30 +263,42 @@ class DropScene:
         """Put every visual body onto its physics body (called before each capture)."""
         for ghost, owner, _ in self._visuals:
             position, orientation = pybullet.getBasePositionAndOrientation(
-                owner.body_id, physicsClientId=self.client)
-            pybullet.resetBasePositionAndOrientation(ghost, position, orientation,
-                                                     physicsClientId=self.client)
+                owner.body_id, physicsClientId=self.client
+            )
+            pybullet.resetBasePositionAndOrientation(
+                ghost, position, orientation, physicsClientId=self.client
+            )
 
     def object_pose(self, role: Role) -> tuple[Vec3, Quat]:
         """Pose of the object frame (base centre) of the body with `role`."""
         handle = self.bodies[role]
-        com, orientation = pybullet.getBasePositionAndOrientation(handle.body_id,
-                                                                  physicsClientId=self.client)
+        com, orientation = pybullet.getBasePositionAndOrientation(
+            handle.body_id, physicsClientId=self.client
+        )
         origin = _sub(tuple(com), _rotate(tuple(orientation), handle.com_offset))
         return origin, tuple(orientation)  # type: ignore[return-value]
 
     # --- the trial
-    def run(self, grasped: ObjectModel, target: ObjectModel, rng: np.random.Generator,
-            capture_pre: Capture | None = None, capture_post: Capture | None = None
-            ) -> tuple[Outcome, object, object]:
+    def run(
+        self,
+        grasped: ObjectModel,
+        target: ObjectModel,
+        rng: np.random.Generator,
+        capture_pre: Capture | None = None,
+        capture_post: Capture | None = None,
+    ) -> tuple[Outcome, object, object]:
         """Perform one drop; returns the outcome and what the two captures returned."""
         s = self.settings
         self._reset()
         jitter = rng.normal(0.0, s.target_jitter_m, size=2)
         target_yaw = rng.uniform(-s.target_yaw_jitter_deg, s.target_yaw_jitter_deg)
         # A hair above the table: no initial interpenetration.
-        self._spawn("target", target, (float(jitter[0]), float(jitter[1]), 0.0005),
-                    euler_quat(0, 0, target_yaw))
+        self._spawn(
+            "target",
+            target,
+            (float(jitter[0]), float(jitter[1]), 0.0005),
+            euler_quat(0, 0, target_yaw),
+        )
         self._settle(max_time_s=0.5)  # let it sit (a tall bottle may rock)
         self.sync_visuals()
         pre = capture_pre(self) if capture_pre is not None else None
@@ -264,19 +315,28 @@ class DropScene:
         norm = float(np.hypot(*offset))
         if norm > s.lateral_max_m:
             offset = offset * (s.lateral_max_m / norm)
-        com, quat = pybullet.getBasePositionAndOrientation(handle.body_id,
-                                                           physicsClientId=self.client)
+        com, quat = pybullet.getBasePositionAndOrientation(
+            handle.body_id, physicsClientId=self.client
+        )
         # The arm centres the middle of what it holds over the target (the operator puts
         # objects in the gripper by eye, not at their balance point).
         middle = ((low[0] + high[0]) / 2, (low[1] + high[1]) / 2)
-        shift = (aim[0] + float(offset[0]) - middle[0], aim[1] + float(offset[1]) - middle[1],
-                 target_high[2] + s.drop_gap_m - low[2])
-        pybullet.resetBasePositionAndOrientation(handle.body_id, _add(tuple(com), shift), quat,
-                                                 physicsClientId=self.client)
+        shift = (
+            aim[0] + float(offset[0]) - middle[0],
+            aim[1] + float(offset[1]) - middle[1],
+            target_high[2] + s.drop_gap_m - low[2],
+        )
+        pybullet.resetBasePositionAndOrientation(
+            handle.body_id, _add(tuple(com), shift), quat, physicsClientId=self.client
+        )
         push = rng.normal(0.0, s.release_speed_sigma_mps, size=2)
         spin = rng.normal(0.0, s.release_spin_sigma_rps, size=3)
-        pybullet.resetBaseVelocity(handle.body_id, [float(push[0]), float(push[1]), 0.0],
-                                   spin.tolist(), physicsClientId=self.client)
+        pybullet.resetBaseVelocity(
+            handle.body_id,
+            [float(push[0]), float(push[1]), 0.0],
+            spin.tolist(),
+            physicsClientId=self.client,
+        )
         settle_time, settled = self._settle(max_time_s=s.max_time_s)
         outcome = self.outcome(settle_time, settled)
         self.sync_visuals()
@@ -314,8 +374,10 @@ class DropScene:
             moving = False
             for body in dynamic:
                 linear, angular = pybullet.getBaseVelocity(body, physicsClientId=c)
-                if (math.hypot(*linear) > s.rest_linear_mps
-                        or math.hypot(*angular) > s.rest_angular_rps):
+                if (
+                    math.hypot(*linear) > s.rest_linear_mps
+                    or math.hypot(*angular) > s.rest_angular_rps
+                ):
                     moving = True
                     break
             still = 0 if moving else still + 1
@@ -324,16 +386,22 @@ class DropScene:
         return steps * s.time_step_s, False
 
     def _touching(self, a: int, b: int) -> bool:
-        return bool(pybullet.getClosestPoints(a, b, self.settings.contact_tolerance_m,
-                                              physicsClientId=self.client))
+        return bool(
+            pybullet.getClosestPoints(
+                a, b, self.settings.contact_tolerance_m, physicsClientId=self.client
+            )
+        )
 
     def _touches_floor(self, opening: Opening) -> bool:
         """Whether O_G's contacts with O_T include one on the container's floor."""
         origin, orientation = self.object_pose("target")
         rotation = np.array(quat_matrix(orientation))
         contacts = pybullet.getClosestPoints(
-            self.bodies["grasped"].body_id, self.bodies["target"].body_id,
-            self.settings.contact_tolerance_m, physicsClientId=self.client)
+            self.bodies["grasped"].body_id,
+            self.bodies["target"].body_id,
+            self.settings.contact_tolerance_m,
+            physicsClientId=self.client,
+        )
         for contact in contacts:
             point = (np.array(contact[6]) - np.array(origin)) @ rotation
             if point[2] < opening.floor_z + 0.01:
@@ -351,8 +419,9 @@ class DropScene:
         origin, orientation = self.object_pose("target")
         rotation = np.array(quat_matrix(orientation))
         g_origin, g_orientation = self.object_pose("grasped")
-        points = (grasped.model.surface_points() @ np.array(quat_matrix(g_orientation)).T
-                  + np.array(g_origin))
+        points = grasped.model.surface_points() @ np.array(quat_matrix(g_orientation)).T + np.array(
+            g_origin
+        )
         local = (points - np.array(origin)) @ rotation  # O_G's points in O_T's frame
         centre = (local.min(axis=0) + local.max(axis=0)) / 2
         lateral = float(np.hypot(centre[0], centre[1]))
@@ -371,9 +440,13 @@ class DropScene:
             # container's depth (a cube wedged in a cup's mouth counts; a can perched on the
             # rim with most of it sticking out does not).
             needed = 0.4 * min(extent, opening.depth)
-            inside = bool(upright and touches_target and not touches_table
-                      and float(radial.max()) < opening.inner_radius + 0.003
-                      and depth_below_rim >= needed)
+            inside = bool(
+                upright
+                and touches_target
+                and not touches_table
+                and float(radial.max()) < opening.inner_radius + 0.003
+                and depth_below_rim >= needed
+            )
             on_floor = bool(inside) and self._touches_floor(opening)
         return Outcome(
             label_in=int(inside),
@@ -408,8 +481,10 @@ def choose_hold(grasped: ObjectModel, target: ObjectModel, fit_margin: float) ->
     room = opening.inner_radius * fit_margin
     if footprint_radius(grasped, default) <= room:
         return default
-    candidates = sorted((footprint_radius(grasped, q), index, q) for index, q in
-                        enumerate(euler_quat(*e) for e in _AXIS_HOLDS))
+    candidates = sorted(
+        (footprint_radius(grasped, q), index, q)
+        for index, q in enumerate(euler_quat(*e) for e in _AXIS_HOLDS)
+    )
     radius, _, best = candidates[0]
     return best if radius <= room else default
 
