@@ -39,7 +39,7 @@ from inon.experiments.objectdata_jobs import (
     run_allpairs_table,
     run_robot_no_ego_table,
 )
-from inon.experiments.results import write_results
+from inon.experiments.results import TITLES, write_results
 from inon.report import build_report
 from inon.trials import TrialDataset
 
@@ -138,7 +138,7 @@ def reproduce(
             start = time.perf_counter()
             records = run_allpairs_table(ctx, train, pretrained, config.workers, on_row)
             meta = base_meta | {"stage_key": key, "seconds": time.perf_counter() - start}
-            write_results(out, "allpairs", records, meta, "Table A1 — object data on All Pairs")
+            write_results(out, "allpairs", records, meta, TITLES["allpairs"])
 
         timed("allpairs", allpairs)
 
@@ -158,7 +158,7 @@ def reproduce(
                 "robotpairs_no_ego",
                 records,
                 meta,
-                "Table A2 (no egocentric input) — Robot Pairs, robot labels",
+                TITLES["robotpairs_no_ego"],
             )
 
         timed("robotpairs_no_ego", robot_no_ego)

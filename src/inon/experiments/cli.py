@@ -25,7 +25,7 @@ from inon.experiments.objectdata_jobs import (
     run_allpairs_table,
     run_robot_no_ego_table,
 )
-from inon.experiments.results import write_results
+from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
 from inon.features.vision import CROPS, DEFAULT_CROP
 
@@ -85,6 +85,24 @@ def _ensure_pretrained(
         )
 
 
+def _write_and_show(
+    out: Path,
+    name: str,
+    records: list[dict],
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    start: float,
+) -> None:
+    """Write an object-data table's JSON and markdown, print the table, say where it went."""
+    meta = ctx.metadata() | {
+        "train_config": config.as_dict(),
+        "seconds": time.perf_counter() - start,
+    }
+    json_path, md_path = write_results(out, name, records, meta, TITLES[name])
+    print(md_path.read_text())
+    err_console.print(f"wrote {json_path} and {md_path}")
+
+
 @app.command("allpairs")
 @reports_errors
 def allpairs_command(
@@ -110,15 +128,7 @@ def allpairs_command(
         records = run_allpairs_table(
             ctx, config, out / "pretrained", workers, on_done=lambda _: progress.advance(task)
         )
-    meta = ctx.metadata() | {
-        "train_config": config.as_dict(),
-        "seconds": time.perf_counter() - start,
-    }
-    json_path, md_path = write_results(
-        out, "allpairs", records, meta, "Table A1 — object data on All Pairs"
-    )
-    print(md_path.read_text())
-    err_console.print(f"wrote {json_path} and {md_path}")
+    _write_and_show(out, "allpairs", records, ctx, config, start)
 
 
 @app.command("robotpairs")
@@ -170,7 +180,7 @@ def robotpairs_command(
     allpairs = _ensure_pretrained(ctx, config, out, workers)
     if allpairs is not None:
         meta = ctx.metadata() | {"train_config": config.as_dict()}
-        write_results(out, "allpairs", allpairs, meta, "Table A1 — object data on All Pairs")
+        write_results(out, "allpairs", allpairs, meta, TITLES["allpairs"])
     if trials is None:
         with progress_bar() as progress:
             task = progress.add_task("Robot Pairs, no ego", total=2 * len(ROBOT_NO_EGO_ROWS))
@@ -181,19 +191,7 @@ def robotpairs_command(
                 workers,
                 on_done=lambda _: progress.advance(task),
             )
-        meta = ctx.metadata() | {
-            "train_config": config.as_dict(),
-            "seconds": time.perf_counter() - start,
-        }
-        json_path, md_path = write_results(
-            out,
-            "robotpairs_no_ego",
-            records,
-            meta,
-            "Table A2 (no egocentric input) — Robot Pairs, robot labels",
-        )
-        print(md_path.read_text())
-        err_console.print(f"wrote {json_path} and {md_path}")
+        _write_and_show(out, "robotpairs_no_ego", records, ctx, config, start)
         return
     with progress_bar() as progress:
         features = progress.add_task("trial features", total=None)

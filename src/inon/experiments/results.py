@@ -10,6 +10,11 @@ from typing import Any
 from inon import __version__
 from inon._io import write_json, write_text
 
+# The heading each object-data results file's markdown table gets.
+TITLES = {
+    "allpairs": "Table A1 — object data on All Pairs",
+    "robotpairs_no_ego": "Table A2 (no egocentric input) — Robot Pairs, robot labels",
+}
 ROW_ORDER = [
     "Ego",
     "L",
