@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 import torch
 
+import inon.models.ego as ego_module
 from inon.models.checkpoint import load_checkpoint, save_checkpoint
 from inon.models.ego import (
     EgoConfig,
@@ -18,6 +19,7 @@ from inon.models.ego import (
     load_pretrained_encoder,
     save_ego_models,
 )
+from inon.train.loop import Examples
 
 OBJECT_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7)
 
@@ -216,7 +218,6 @@ def test_stacked_models_compute_what_each_model_computes() -> None:
 
 
 def test_seeds_trained_together_follow_their_solo_runs() -> None:
-    from inon.train.loop import Examples
     from inon.train.protocol import run_seeds
 
     inputs = _inputs(24, seed=3)
@@ -238,15 +239,26 @@ def test_seeds_trained_together_follow_their_solo_runs() -> None:
     assert together.histories[1].accuracy["dev"] == alone.histories[0].accuracy["dev"]
 
 
-def test_stacked_zero_ego_input_shortcut_is_exact() -> None:
-    """Rows without egocentric input feed zeros: the stacked model computes the branch once
-    and broadcasts it; outputs and gradients equal each single model's per-example ones."""
+def test_stacked_zero_ego_input_shortcut_is_exact(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Rows without egocentric input feed zeros broadcast over the examples
+    (`Examples.zeroed`): the stacked model computes the branch once and broadcasts it; outputs
+    and gradients equal each single model's per-example ones."""
     models = [build_ego_model(OBJECT_CONFIG, seed).eval() for seed in (1, 2)]
-    inputs = _inputs(6)
-    inputs["color"] = torch.zeros_like(inputs["color"])
-    inputs["depth"] = torch.zeros_like(inputs["depth"])
+    examples = Examples(_inputs(6), torch.zeros(6, dtype=torch.long), torch.arange(6))
+    inputs = examples.zeroed(["color", "depth"]).inputs
+    assert inputs["color"].stride(0) == 0 and not inputs["color"].any()
+    batches: list[int] = []
+    real_conv_pool = ego_module.conv_pool
+
+    def counting(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+        batches.append(x.shape[1])
+        return real_conv_pool(x, weight, bias)
+
+    monkeypatch.setattr(ego_module, "conv_pool", counting)
     stacked = EgoModel.stack(models)
     logits = stacked.eval_logits(inputs)  # dropout off, gradients on
+    assert batches == [1] * 6  # 3 layers x 2 branches, each on one image
+    monkeypatch.setattr(ego_module, "conv_pool", real_conv_pool)
     logits.sum().backward()
     params = dict(stacked.named_parameters())
     for index, model in enumerate(models):

@@ -35,8 +35,10 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from inon._tensor import is_broadcast
 from inon.errors import InonError
 from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from inon.models.convpool import conv_pool
 from inon.models.object_data import ObjectPairEncoder
 
 EGO_VECTOR_DIM = 64
@@ -45,6 +47,7 @@ INPUT_WIDTH = 64
 COLOR_CHANNELS = 4
 DEPTH_CHANNELS = 1
 RELATIONS = ("in", "on")
+IMAGE_INPUTS = ("color", "depth")
 
 MODEL_KIND = "inon-ego-model"  # `kind` in the checkpoint metadata of each relation's weights
 TENSORS_KIND = "inon-model-tensors"  # tensors kept beside the weights (object embeddings)
@@ -82,9 +85,14 @@ class EgoBranch(nn.Module):
         self.linear = nn.Linear(previous * height * width, out_dim)
 
     def forward(self, image: Tensor) -> Tensor:
-        # channels-last runs this CPU's max-pool ~7x and a training step ~1.7x faster.
-        features = self.conv(image.contiguous(memory_format=torch.channels_last))
-        return self.linear(features.flatten(1))
+        # Each conv + max-pool pair runs as `conv_pool` with one seed, the very arithmetic of
+        # the seed-stacked training (StackedEgoModels), so a saved model answers exactly as it
+        # was evaluated in training.
+        x = image.unsqueeze(0)
+        for index in (0, 3, 6):  # the Conv2d positions in self.conv
+            conv = self.conv[index]
+            x = torch.relu(conv_pool(x, conv.weight.unsqueeze(0), conv.bias.unsqueeze(0)))
+        return self.linear(x[0].flatten(1))
 
 
 @dataclass(frozen=True)
@@ -197,25 +205,21 @@ class StackedEgoModels:
         return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
 
     def _branch(self, prefix: str, image: Tensor) -> Tensor:
-        """(S, B, C, H, W) -> (S, B, hidden): the seeds side by side as channel groups."""
-        seeds, batch = image.shape[:2]
-        if batch > 1 and not image.any():
-            # An ablated (all-zero) input gives every example the same output: compute it
-            # once and broadcast (the gradient of the broadcast sums over the batch, exactly
-            # as computing each example would).
+        """(S, B, C, H, W), or (1, B, C, H, W) read by every seed -> (S, B, hidden)."""
+        seeds, batch = self.n_seeds, image.shape[1]
+        if is_broadcast(image, 1):
+            # One image broadcast over the batch (the ablation's zeros, `Examples.zeroed`)
+            # gives every example the same output: compute it once and broadcast it (the
+            # gradient of the broadcast sums over the batch, exactly as computing each would).
             single = self._branch(prefix, image[:, :1])
             return single.expand(seeds, batch, single.shape[-1])
-        x = image.transpose(0, 1).reshape(batch, -1, *image.shape[3:])
-        x = x.contiguous(memory_format=torch.channels_last)
+        x = image
         for index in (0, 3, 6):  # the Conv2d positions in EgoBranch.conv
             weight = self._params[f"{prefix}.conv.{index}.weight"]
             bias = self._params[f"{prefix}.conv.{index}.bias"]
-            x = nn.functional.conv2d(
-                x, weight.flatten(0, 1), bias.flatten(), padding=1, groups=seeds
-            )
-            x = torch.relu(nn.functional.max_pool2d(x, kernel_size=3, stride=3, padding=1))
-        flat = x.reshape(batch, seeds, -1).transpose(0, 1)  # per seed: (C, h, w) flattened
-        return self._linear(f"{prefix}.linear", flat)
+            x = torch.relu(conv_pool(x, weight, bias))
+        # per seed: (C, h, w) flattened, as EgoBranch flattens
+        return self._linear(f"{prefix}.linear", x.flatten(2))
 
     def _projection(self, prefix: str, x: Tensor, train: bool) -> Tensor:
         hidden = torch.relu(self._linear(f"{prefix}.0", x))
@@ -239,7 +243,12 @@ class StackedEgoModels:
 
     def eval_logits(self, inputs: dict[str, Tensor]) -> Tensor:
         """Inputs (N, ...) shared by every seed -> logits (S, N, 2)."""
-        shared = {k: v.unsqueeze(0).expand(self.n_seeds, *v.shape) for k, v in inputs.items()}
+        # The images stay one copy that every seed's conv reads; the object-data vectors are
+        # broadcast for the batched matrix products.
+        shared = {
+            k: v[None] if k in IMAGE_INPUTS else v[None].expand(self.n_seeds, *v.shape)
+            for k, v in inputs.items()
+        }
         return self._logits(shared, train=False)
 
 

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
+from inon._tensor import take_rows
+
 
 @dataclass
 class Examples:
@@ -32,9 +34,20 @@ class Examples:
         return len(self.labels)
 
     def zeroed(self, keys: Sequence[str]) -> Examples:
-        """The ablation: these inputs replaced by zero tensors of the same shape."""
-        inputs = {k: (torch.zeros_like(v) if k in keys else v) for k, v in self.inputs.items()}
+        """The ablation: these inputs replaced by zeros of the same shape.
+
+        The zeros are one example broadcast over the rows (stride 0), which takes no memory and
+        tells a model that every example of the input is the same (`take` keeps that)."""
+        inputs = {
+            k: (torch.zeros((1, *v.shape[1:]), dtype=v.dtype).expand(v.shape) if k in keys else v)
+            for k, v in self.inputs.items()
+        }
         return Examples(inputs, self.labels, self.groups)
+
+    def take(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The inputs of the examples `index` (any shape), each (*index.shape, ...). A broadcast
+        input (every row the same) stays a broadcast view instead of being copied."""
+        return {k: take_rows(v, index) for k, v in self.inputs.items()}
 
     def group_labels(self) -> torch.Tensor:
         """One label per group (the first example's), in group order."""
@@ -106,7 +119,7 @@ def fit(
         total = 0.0
         for start in range(0, len(order), batch_size):
             index = order[start : start + batch_size]
-            batch = {k: v[index] for k, v in train.inputs.items()}
+            batch = train.take(index)
             optimizer.zero_grad()
             loss = loss_fn(model(**batch), train.labels[index])
             loss.backward()

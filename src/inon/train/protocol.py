@@ -127,7 +127,7 @@ def run_seeds(
         totals = torch.zeros(n_seeds)
         for start in range(0, n, batch_size):
             index = orders[:, start : start + batch_size]  # (S, B)
-            batch = {k: v[index] for k, v in train.inputs.items()}
+            batch = train.take(index)
             labels = train.labels[index]
             optimizer.zero_grad()
             logits = stacked.train_logits(batch)  # (S, B, 2)

@@ -1,0 +1,130 @@
+"""The C conv + max-pool kernel against PyTorch's conv2d + max_pool2d (and the backend choice)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from torch.nn import functional
+
+from inon.models.convpool import _conv_pool_torch, conv_backend, conv_pool, pooled_size
+
+pytestmark = pytest.mark.skipif(conv_backend() != "c", reason="no C compiler: torch backend only")
+
+
+def _reference(x: torch.Tensor, weight: torch.Tensor, bias: torch.Tensor) -> torch.Tensor:
+    """Each seed on its own, in float64: the exact answer up to float32 input rounding."""
+    outs = []
+    for s in range(weight.shape[0]):
+        images = (x[0] if x.shape[0] == 1 else x[s]).double()
+        y = functional.conv2d(images, weight[s].double(), bias[s].double(), padding=1)
+        outs.append(functional.max_pool2d(y, kernel_size=3, stride=3, padding=1))
+    return torch.stack(outs)
+
+
+SHAPES = [
+    # seeds of x, seeds, n, C, O, H, W: the paper's three layers of each branch, and odd ones
+    (10, 10, 8, 4, 8, 48, 64),
+    (10, 10, 8, 8, 16, 16, 22),
+    (10, 10, 8, 16, 32, 6, 8),
+    (3, 3, 5, 1, 2, 48, 64),
+    (2, 2, 3, 3, 5, 7, 11),  # 5 channels: blocks of 4 and 1; sizes not multiples of 3
+    (1, 4, 6, 4, 8, 48, 64),  # one x read by every seed (evaluation)
+    (1, 1, 2, 2, 3, 2, 2),  # tinier than one pooling window's stride
+]
+
+
+@pytest.mark.parametrize(("sx", "seeds", "n", "c", "o", "h", "w"), SHAPES)
+def test_forward_and_gradients_match_float64(
+    sx: int, seeds: int, n: int, c: int, o: int, h: int, w: int
+) -> None:
+    generator = torch.Generator().manual_seed(sx * 1000 + h * 10 + w)
+    x = torch.randn(sx, n, c, h, w, generator=generator).requires_grad_(True)
+    weight = (torch.randn(seeds, o, c, 3, 3, generator=generator) * 0.3).requires_grad_(True)
+    bias = (torch.randn(seeds, o, generator=generator) * 0.1).requires_grad_(True)
+    out = conv_pool(x, weight, bias)
+    assert out.shape == (seeds, n, o, pooled_size(h), pooled_size(w))
+    expected = _reference(x.detach(), weight.detach(), bias.detach())
+    torch.testing.assert_close(out.double(), expected, atol=1e-5, rtol=1e-5)
+
+    grad = torch.relu(torch.randn(out.shape, generator=generator))  # ReLU zeroes about half
+    out.backward(grad)
+    x64 = x.detach().double().requires_grad_(True)
+    w64 = weight.detach().double().requires_grad_(True)
+    b64 = bias.detach().double().requires_grad_(True)
+    _reference(x64, w64, b64).backward(grad.double())
+    for name, ours, exact in (("x", x, x64), ("weight", weight, w64), ("bias", bias, b64)):
+        assert ours.grad is not None and exact.grad is not None
+        torch.testing.assert_close(ours.grad.double(), exact.grad, atol=1e-4, rtol=1e-4, msg=name)
+
+
+def test_ties_pick_the_first_maximum_like_max_pool2d() -> None:
+    """A constant image makes every window a tie: the gradient goes to the first position of
+    each window (row-major), exactly where PyTorch's max_pool2d sends it."""
+    x = torch.ones(1, 2, 1, 9, 10)
+    weight = torch.ones(1, 1, 1, 3, 3).requires_grad_(True)
+    bias = torch.zeros(1, 1).requires_grad_(True)
+    x_ours = x.clone().requires_grad_(True)
+    x_torch = x.clone().requires_grad_(True)
+    ours = conv_pool(x_ours, weight, bias)
+    reference = _conv_pool_torch(x_torch, weight, bias)
+    torch.testing.assert_close(ours, reference)
+    grad = torch.arange(ours.numel(), dtype=torch.float32).reshape(ours.shape)
+    ours.backward(grad)
+    assert x_ours.grad is not None
+    weight_grad = weight.grad.clone()  # type: ignore[union-attr]
+    weight.grad = None
+    reference.backward(grad)
+    torch.testing.assert_close(x_ours.grad, x_torch.grad)
+    torch.testing.assert_close(weight_grad, weight.grad)
+
+
+def test_no_gradient_is_computed_for_inputs_that_do_not_need_one() -> None:
+    x = torch.randn(2, 3, 4, 12, 12)
+    weight = torch.randn(2, 8, 4, 3, 3, requires_grad=True)
+    bias = torch.randn(2, 8)  # constant
+    conv_pool(x, weight, bias).sum().backward()
+    assert weight.grad is not None and x.grad is None and bias.grad is None
+
+
+def test_shapes_that_do_not_fit_are_refused() -> None:
+    with pytest.raises(ValueError, match="does not fit"):
+        conv_pool(torch.zeros(3, 1, 4, 8, 8), torch.zeros(2, 8, 4, 3, 3), torch.zeros(2, 8))
+    with pytest.raises(ValueError, match="takes x"):
+        conv_pool(torch.zeros(1, 4, 8, 8), torch.zeros(2, 8, 4, 3, 3), torch.zeros(2, 8))
+
+
+def _backend_in_subprocess(env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    code = "from inon.models.convpool import conv_backend; print(conv_backend())"
+    return subprocess.run(
+        [sys.executable, "-W", "always", "-c", code],
+        capture_output=True,
+        text=True,
+        env=os.environ | env,
+        timeout=120,
+    )
+
+
+def test_backend_can_be_forced_to_torch() -> None:
+    run = _backend_in_subprocess({"INON_CONV_BACKEND": "torch"})
+    assert run.returncode == 0 and run.stdout.strip() == "torch"
+
+
+def test_without_a_compiler_it_falls_back_to_torch_with_a_warning(tmp_path: Path) -> None:
+    # an empty cache (nothing compiled yet) and a "compiler" that always fails
+    env = {"INON_CACHE": str(tmp_path), "CC": "/bin/false"}
+    run = _backend_in_subprocess(env)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip() == "torch"
+    assert "using PyTorch for M_ego's convolutions" in run.stderr
+    forced = _backend_in_subprocess(env | {"INON_CONV_BACKEND": "c"})
+    assert forced.returncode != 0 and "failed" in forced.stderr
+
+
+def test_an_unknown_backend_name_is_an_error() -> None:
+    run = _backend_in_subprocess({"INON_CONV_BACKEND": "cuda"})
+    assert run.returncode != 0 and "INON_CONV_BACKEND must be one of" in run.stderr
