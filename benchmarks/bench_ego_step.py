@@ -53,7 +53,7 @@ def _measure(steps: int) -> dict[str, float]:
             nn.functional.cross_entropy(logits.reshape(-1, 2), labels).backward()  # noqa: B023
             optimizer.step()  # noqa: B023
 
-        for _ in range(10):
+        for _ in range(max(10, steps // 4)):  # warm up (allocator, caches)
             step()
         started = time.perf_counter()
         for _ in range(steps):
@@ -92,7 +92,9 @@ def main() -> None:
     print(f"{'':18}" + "".join(f"{row['backend']:>10}" for row in rows) + "   speed-up")
     for key in keys:
         values = [row[key] for row in rows]
-        print(f"{key:18}" + "".join(f"{v:10.1f}" for v in values) + f"   {values[1] / values[0]:.1f}x")
+        print(
+            f"{key:18}" + "".join(f"{v:10.1f}" for v in values) + f"   {values[1] / values[0]:.1f}x"
+        )
 
 
 if __name__ == "__main__":

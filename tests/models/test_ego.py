@@ -266,4 +266,5 @@ def test_stacked_zero_ego_input_shortcut_is_exact(monkeypatch: pytest.MonkeyPatc
         torch.testing.assert_close(logits[index], single)
         single.sum().backward()
         for name, param in model.named_parameters():
-            torch.testing.assert_close(params[name].grad[index], param.grad, msg=name)
+            grad = stacked.single_layout(name, params[name].grad[index])
+            torch.testing.assert_close(grad, param.grad, msg=name)

@@ -459,6 +459,9 @@ def run_egocentric_experiment(
                     ctx.embeddings,
                     {fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
                 ),
+                # measured: an egocentric row costs ~2x one without (the conv nets), and the
+                # vision layers add a little
+                cost=(2.0 if row.ego else 1.0) + (0.3 if row.vision else 0.0),
             )
             for relation in relations
             for row in rows

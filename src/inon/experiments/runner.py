@@ -20,6 +20,7 @@ class Job:
     name: str  # shown in progress
     function: Callable[..., list[dict[str, Any]]]  # a module-level function (picklable)
     args: tuple[Any, ...]
+    cost: float = 1.0  # relative run time: the dearest jobs start first (no long tail)
 
 
 def _run(job: Job) -> tuple[str, list[dict[str, Any]]]:
@@ -41,7 +42,8 @@ def run_jobs(
     else:
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            futures = [pool.submit(_run, job) for job in jobs]
+            dearest_first = sorted(jobs, key=lambda job: -job.cost)  # stable for equal costs
+            futures = [pool.submit(_run, job) for job in dearest_first]
             for future in as_completed(futures):
                 name, records = future.result()
                 results[name] = records

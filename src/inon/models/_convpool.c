@@ -133,8 +133,9 @@ int inon_convpool_backward(const float *x, int64_t x_seed_stride, const float *w
     float *dxp = dx ? malloc(sizeof(float) * C * H2 * W2) : NULL;
     v4 *acc = malloc(sizeof(v4) * C * 3);
     v4 *w4 = malloc(sizeof(v4) * O * C * 3);
-    if (!xp || (dx && !dxp) || !acc || !w4) {
-        free(xp); free(dxp); free(acc); free(w4);
+    int *cells = malloc(sizeof(int) * P);
+    if (!xp || (dx && !dxp) || !acc || !w4 || !cells) {
+        free(xp); free(dxp); free(acc); free(w4); free(cells);
         return 1;
     }
     for (int s = 0; s < S; s++) {
@@ -149,10 +150,19 @@ int inon_convpool_backward(const float *x, int64_t x_seed_stride, const float *w
                 const v4 *wo = w4 + (size_t)o * C * 3;
                 float gsum = 0.0f;
                 for (int r = 0; r < C * 3; r++) acc[r] = (v4){0};
+                /* The cells with a gradient (the ReLU after the pool zeroes about half),
+                 * listed without a branch: a per-cell branch mispredicts more than the work
+                 * it saves. */
+                int active = 0;
                 for (int p = 0; p < P; p++) {
                     float g = grad[base + p];
-                    if (g == 0.0f) continue; /* ReLU after the pool zeroes about half */
+                    cells[active] = p;
+                    active += g != 0.0f;
                     gsum += g;
+                }
+                for (int k = 0; k < active; k++) {
+                    int p = cells[k];
+                    float g = grad[base + p];
                     int code = argmax[base + p], i = p / Wp, j = p - i * Wp;
                     /* the maximum's conv output position; its patch starts there in xp */
                     int yy = 3 * i + code / 3 - 1, xx = 3 * j + code % 3 - 1;
@@ -182,6 +192,6 @@ int inon_convpool_backward(const float *x, int64_t x_seed_stride, const float *w
             }
         }
     }
-    free(xp); free(dxp); free(acc); free(w4);
+    free(xp); free(dxp); free(acc); free(w4); free(cells);
     return 0;
 }

@@ -173,9 +173,9 @@ def build_ego_model(config: EgoConfig, seed: int) -> EgoModel:
 
 class StackedEgoModels:
     """Several seeds' EgoModels trained as one (`inon.train.stacked` protocol): the seed axis
-    leads every parameter, the convolutions of all seeds run as one grouped convolution and
-    the linear layers as batched matrix products. (Generic vmap stacking cannot run the
-    channels-last layout that makes this CPU's max-pool fast.)"""
+    leads every parameter, each conv + max-pool layer of all seeds is one `conv_pool` call and
+    the linear layers are batched matrix products. Each seed computes exactly what its
+    EgoModel computes alone (the same kernels, seed by seed)."""
 
     def __init__(self, models: Sequence[EgoModel]) -> None:
         configs = {model.config for model in models}
@@ -184,25 +184,44 @@ class StackedEgoModels:
         self.config = configs.pop()
         self.n_seeds = len(models)
         self._names = [name for name, _ in models[0].named_parameters()]
-        self._params = {
-            name: torch.stack([dict(m.named_parameters())[name].detach() for m in models])
-            .clone()
-            .requires_grad_(True)
-            for name in self._names
+        # Linear layers' weights are kept as (S, in, out) and their biases as (S, 1, out):
+        # batched products then need no transposed copy, in the forward or in the gradient
+        # (~2 ms a step for the 1280-wide vision layer). state_dict_of gives nn.Linear's layout.
+        self._linear_names = {
+            name
+            for name, param in models[0].named_parameters()
+            if ".conv." not in f".{name}" and param.dim() <= 2
         }
+        self._params = {}
+        for name in self._names:
+            value = torch.stack([dict(m.named_parameters())[name].detach() for m in models])
+            if name in self._linear_names:
+                value = value.transpose(1, 2) if value.dim() == 3 else value.unsqueeze(1)
+            self._params[name] = value.contiguous().requires_grad_(True)
         encoder = models[0].object_encoder
         self._dropout = 0.0 if encoder is None else float(encoder.vision[2].p)
 
     def named_parameters(self) -> list[tuple[str, Tensor]]:
+        """The stacked leaves (linear weights as (S, in, out), see __init__)."""
         return [(name, self._params[name]) for name in self._names]
 
+    def single_layout(self, name: str, value: Tensor) -> Tensor:
+        """One seed's slice of a stacked tensor (a parameter or its gradient), in the single
+        model's layout."""
+        if name not in self._linear_names:
+            return value
+        return value.transpose(0, 1) if "weight" in name.rsplit(".", 1)[-1] else value[0]
+
     def state_dict_of(self, seed_index: int) -> dict[str, Tensor]:
-        return {name: self._params[name][seed_index].detach().clone() for name in self._names}
+        return {
+            name: self.single_layout(name, self._params[name][seed_index].detach()).clone()
+            for name in self._names
+        }
 
     def _linear(self, prefix: str, x: Tensor) -> Tensor:
         """(S, B, in) -> (S, B, out) with each seed's own weights."""
         weight, bias = self._params[f"{prefix}.weight"], self._params[f"{prefix}.bias"]
-        return torch.baddbmm(bias.unsqueeze(1), x, weight.transpose(1, 2))
+        return torch.baddbmm(bias, x, weight)
 
     def _branch(self, prefix: str, image: Tensor) -> Tensor:
         """(S, B, C, H, W), or (1, B, C, H, W) read by every seed -> (S, B, hidden)."""
