@@ -47,11 +47,16 @@ def _measure(steps: int) -> dict[str, float]:
         inputs = batch((SEEDS, BATCH))
         labels = torch.randint(0, 2, (SEEDS * BATCH,), generator=generator)
 
-        def step() -> None:
+        def step(
+            optimizer: torch.optim.Optimizer = optimizer,
+            inputs: dict[str, torch.Tensor] = inputs,
+            labels: torch.Tensor = labels,
+            stacked: object = stacked,
+        ) -> None:
             optimizer.zero_grad()
-            logits = stacked.train_logits(inputs)  # noqa: B023
-            nn.functional.cross_entropy(logits.reshape(-1, 2), labels).backward()  # noqa: B023
-            optimizer.step()  # noqa: B023
+            logits = stacked.train_logits(inputs)  # type: ignore[attr-defined]
+            nn.functional.cross_entropy(logits.reshape(-1, 2), labels).backward()
+            optimizer.step()
 
         for _ in range(max(10, steps // 4)):  # warm up (allocator, caches)
             step()

@@ -1,5 +1,6 @@
-"""Simulator speed and memory: trials per second per core at 640x480, physics-only rate, peak
-memory, and (with --full-set) the wall time of the default set (every Robot Pair x 5 trials).
+"""Simulator speed and memory: trials per second per core at 640x480 and at the default set's
+320x240 (pooled), the physics-only rate, peak memory, and (with --full-set) the wall time of
+the default set (every Robot Pair x 5 trials).
 
     .venv/bin/python benchmarks/bench_sim.py [--trials N] [--full-set] [--workers 2]
 """
@@ -36,31 +37,34 @@ def main() -> None:
     step = max(1, len(pairs) // args.trials)
     sample = pairs[::step][: args.trials]
 
-    with TrialSimulator(SimConfig(full_res=True)) as simulator:
-        simulator.simulate(*sample[0], 0)  # warm up
-        started = time.perf_counter()
-        for grasped, target in sample:
-            simulator.simulate(grasped, target, 0)
-        rendered = time.perf_counter() - started
+    def rate(config: SimConfig) -> float:
+        """Seconds per trial (pre + post scan, noise, pooled or not as configured)."""
+        with TrialSimulator(config) as simulator:
+            simulator.simulate(*sample[0], 0)  # warm up
+            started = time.perf_counter()
+            for grasped, target in sample:
+                simulator.simulate(grasped, target, 0)
+            return (time.perf_counter() - started) / len(sample)
+
+    full = rate(SimConfig(full_res=True))
+    pooled = rate(SimConfig())
     with TrialSimulator(SimConfig(render=False)) as simulator:
         started = time.perf_counter()
         for grasped, target in sample:
             simulator.outcome(grasped, target, 0)
-        physics = time.perf_counter() - started
+        physics = (time.perf_counter() - started) / len(sample)
     print(f"sample: {len(sample)} Robot Pairs, one trial each")
-    print(
-        f"rendered 640x480 (pre + post scan, noise): {len(sample) / rendered:.2f} trials/s "
-        f"per core ({rendered / len(sample) * 1000:.0f} ms/trial)"
-    )
-    print(
-        f"physics only: {len(sample) / physics:.2f} trials/s per core "
-        f"({physics / len(sample) * 1000:.0f} ms/trial)"
-    )
+    for name, seconds in (
+        ("rendered 640x480, kept full size", full),
+        ("rendered 320x240, pooled to 64x48 (the default set)", pooled),
+        ("physics only", physics),
+    ):
+        print(f"{name}: {1 / seconds:.2f} trials/s per core ({seconds * 1000:.0f} ms/trial)")
     print(f"peak memory of this process: {_peak_rss_mib():.0f} MiB")
     total = len(pairs) * 5
     print(
         f"default set: {len(pairs)} pairs x 5 = {total} trials; at the per-core rate with "
-        f"{args.workers} workers ~{total / (len(sample) / rendered) / args.workers / 60:.1f} min"
+        f"{args.workers} workers ~{total * pooled / args.workers / 60:.1f} min"
     )
 
     if args.full_set:

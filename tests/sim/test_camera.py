@@ -14,6 +14,7 @@ from inon.sim.camera import (
     SensorNoise,
 )
 from inon.sim.catalog import Catalog
+from inon.sim.errors import SimError
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.scene import DropScene
 from inon.trials import pool
@@ -115,3 +116,32 @@ def test_noise_changes_pixels_but_is_seeded(marble_scene: DropScene) -> None:
 def test_camera_refuses_a_non_4_3_size() -> None:
     with pytest.raises(ValueError, match="4:3"):
         Camera(100, 100)
+
+
+def test_pooled_sets_render_at_half_size_and_match_a_full_size_render(catalog: Catalog) -> None:
+    """The default pooled set renders 320x240 and pools 5x5; with an ideal sensor its 64x48
+    cells match those of the same trial rendered at the D415's 640x480 and pooled 10x10, and
+    the physics is the same. (With noise, each render draws its own pose jitter and noise.)"""
+    assert SimConfig().render_size == (320, 240) and SimConfig().pool_factor == 5
+    assert SimConfig(full_res=True).render_size == (640, 480)
+    pair = ("062_dice", "065-h_cups")
+    ideal = SensorNoise.none()
+    with TrialSimulator(SimConfig(noise=ideal), catalog) as half:
+        small, outcome = half.simulate(*pair, 0)
+    with TrialSimulator(SimConfig(width=640, height=480, noise=ideal), catalog) as full:
+        large, same_outcome = full.simulate(*pair, 0)
+    assert outcome == same_outcome
+    assert small.post_rgb.shape == large.post_rgb.shape == (48, 64, 3)
+    assert small.intrinsics == pytest.approx(large.intrinsics)
+    both = np.isfinite(small.post_depth) & np.isfinite(large.post_depth)
+    assert both.mean() > 0.95
+    difference = np.abs(small.post_depth[both] - large.post_depth[both])
+    assert np.median(difference) < 0.0005 and np.mean(difference < 0.005) > 0.95
+    colour = np.abs(small.post_rgb.astype(float) - large.post_rgb.astype(float))
+    assert np.median(colour) <= 2 and np.mean(colour < 10) > 0.95  # 0..255; edges differ
+
+
+def test_a_render_size_that_does_not_pool_to_64x48_is_refused() -> None:
+    with pytest.raises(SimError, match="whole multiple of 64x48"):
+        SimConfig(width=100, height=75)
+    assert SimConfig(width=100, height=75, full_res=True).render_size == (100, 75)

@@ -113,3 +113,14 @@ def test_cli_reports_bad_input_in_one_line(tmp_path: Path) -> None:
     assert result.output.startswith("error: unknown object '065-z_cups'")
     result = CliRunner().invoke(app, ["sim", "run", "--help"])
     assert result.exit_code == 0 and "--full-res" in result.output
+
+
+def test_cli_render_size_must_be_width_x_height(tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        app, ["sim", "run", "--out", str(tmp_path / "x"), "--render-size", "320by240"]
+    )
+    assert result.exit_code == 2 and "WIDTHxHEIGHT" in result.output
+    result = CliRunner().invoke(
+        app, ["sim", "run", "--out", str(tmp_path / "x"), "--render-size", "100x75"]
+    )
+    assert result.exit_code == 1 and "whole multiple of 64x48" in result.output

@@ -88,7 +88,12 @@ def _normalize(v: np.ndarray) -> np.ndarray:
 
 
 class Camera:
-    """Renders frames of a DropScene at `width` x `height` (intrinsics scaled from 640x480)."""
+    """Renders frames of a DropScene at `width` x `height` (intrinsics scaled from 640x480).
+
+    The sensor model is written for the D415's 640x480 pixels; at another size, what has a
+    size in pixels keeps its physical size: the dropout blobs scale with the image, and the
+    edge-hole probability with the pixel width (the hole band is whole pixels wide).
+    """
 
     def __init__(
         self, width: int = WIDTH, height: int = HEIGHT, noise: SensorNoise | None = None
@@ -98,6 +103,7 @@ class Camera:
         self.width = width
         self.height = height
         scale = width / WIDTH
+        self.pixel_scale = scale  # this camera's pixels per D415 pixel (0.5 at 320x240)
         fx, fy, cx, cy = D415_INTRINSICS
         self.intrinsics = (
             fx * scale,
@@ -227,9 +233,12 @@ class Camera:
         return codes
 
     def _blotches(self, rng: np.random.Generator, probability: float) -> np.ndarray:
-        """A mask covering about `probability` of the image in blobs ~8 px wide (not salt)."""
-        coarse = rng.random((self.height // 8 + 2, self.width // 8 + 2), dtype=np.float32)
-        fine = np.repeat(np.repeat(coarse, 8, axis=0), 8, axis=1)[: self.height, : self.width]
+        """A mask covering about `probability` of the image in blobs ~8 D415 pixels wide (not
+        salt)."""
+        block = max(1, round(8 * self.pixel_scale))
+        coarse = rng.random((self.height // block + 2, self.width // block + 2), dtype=np.float32)
+        fine = np.repeat(np.repeat(coarse, block, axis=0), block, axis=1)
+        fine = fine[: self.height, : self.width]
         fine = 0.6 * fine + 0.4 * rng.random((self.height, self.width), dtype=np.float32)
         return fine < probability
 
@@ -281,7 +290,9 @@ class Camera:
             band = edges.copy()
             band[:, 1:] |= edges[:, :-1]
             band[:, :-1] |= edges[:, 1:]
-            invalid |= band & (rng.random(z.shape, dtype=np.float32) < noise.edge_hole_probability)
+            # (a coarser pixel makes the band physically wider: fewer of its pixels are lost)
+            lost = noise.edge_hole_probability * min(1.0, self.pixel_scale)
+            invalid |= band & (rng.random(z.shape, dtype=np.float32) < lost)
         if noise.material_artifacts:
             brightness = rgb.mean(axis=2)
             behind = self.plane_depth(pose)

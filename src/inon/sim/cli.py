@@ -29,6 +29,15 @@ def _progress() -> Progress:
     )
 
 
+def _parse_size(text: str | None) -> tuple[int | None, int | None]:
+    if text is None:
+        return None, None
+    parts = text.lower().split("x")
+    if len(parts) != 2 or not all(part.strip().isdigit() for part in parts):
+        raise typer.BadParameter(f"expected WIDTHxHEIGHT such as 320x240, got {text!r}")
+    return int(parts[0]), int(parts[1])
+
+
 def _fail(error: InonError) -> typer.Exit:
     typer.echo(f"error: {error}", err=True)
     return typer.Exit(code=1)
@@ -48,7 +57,15 @@ def run(
     full_res: bool = typer.Option(
         False,
         "--full-res",
-        help="Keep 640x480 (default: pooled 64x48 as the paper's downsampled trials).",
+        help="Keep the frames as rendered, 640x480 (default: pooled 64x48 as the paper's "
+        "downsampled trials).",
+    ),
+    render_size: str | None = typer.Option(
+        None,
+        "--render-size",
+        metavar="WxH",
+        help="Rendered frame size (default: 320x240 pooled 5x5 to 64x48, which gives the "
+        "robot's 64x48 cells in half the time; 640x480 with --full-res).",
     ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
@@ -57,11 +74,14 @@ def run(
     from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
 
     try:
+        width, height = _parse_size(render_size)
         chosen = select_pairs(pairs, data_root)
         config = SimConfig(
             trials=trials,
             seed=seed,
             full_res=full_res,
+            width=width,
+            height=height,
             catalog_files=tuple(str(p) for p in catalog),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line

@@ -20,7 +20,7 @@ from inon.sim.camera import HEIGHT, WIDTH, Camera, SensorNoise
 from inon.sim.catalog import Catalog, load_catalog
 from inon.sim.errors import SimError
 from inon.sim.scene import DropScene, DropSettings, Outcome
-from inon.trials import Trial, TrialDataset, make_key, pool
+from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset, make_key, pool
 
 Pair = tuple[str, str]
 Progress = Callable[[int], None]  # called with the number of trials just finished
@@ -77,19 +77,53 @@ def select_pairs(spec: str, data_root: Path | None = None) -> list[Pair]:
     return read_pairs_csv(path)
 
 
+# A pooled set is rendered at half the D415's stream and pooled 5x5: the same 64x48 cells as
+# the robot's 640x480 pooled 10x10, in half the time (rendering is most of a trial's cost);
+# the sensor noise is scaled to keep its physical size (`inon.sim.camera.Camera`).
+POOLED_RENDER_SIZE = (WIDTH // 2, HEIGHT // 2)
+
+
 @dataclass(frozen=True)
 class SimConfig:
-    """Everything that decides what a trial looks like: equal configs give equal trials."""
+    """Everything that decides what a trial looks like: equal configs give equal trials.
+
+    full_res: store the frames as rendered, at width x height (default 640x480, the D415's
+    stream); otherwise store them pooled to 64x48, rendered at width x height (default
+    320x240), which must be a whole multiple of 64x48.
+    """
 
     trials: int = 5
     seed: int = 0
     full_res: bool = False
     render: bool = True
-    width: int = WIDTH
-    height: int = HEIGHT
+    width: int | None = None  # None: 640 with full_res, else 320
+    height: int | None = None  # None: 480 with full_res, else 240
     noise: SensorNoise = field(default_factory=SensorNoise)
     settings: DropSettings = field(default_factory=DropSettings)
     catalog_files: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        self.pool_factor  # noqa: B018 (a size that cannot be pooled is refused here)
+
+    @property
+    def render_size(self) -> tuple[int, int]:
+        """(width, height) of the rendered frames."""
+        default = (WIDTH, HEIGHT) if self.full_res else POOLED_RENDER_SIZE
+        return (self.width or default[0], self.height or default[1])
+
+    @property
+    def pool_factor(self) -> int:
+        """How many rendered pixels a side of a 64x48 cell covers (1 with full_res)."""
+        if self.full_res:
+            return 1
+        width, height = self.render_size
+        factor = width // POOLED_WIDTH
+        if factor < 1 or width != factor * POOLED_WIDTH or height != factor * POOLED_HEIGHT:
+            raise SimError(
+                f"a pooled set is rendered at a whole multiple of {POOLED_WIDTH}x"
+                f"{POOLED_HEIGHT}; got {width}x{height}"
+            )
+        return factor
 
 
 class TrialSimulator:
@@ -99,7 +133,7 @@ class TrialSimulator:
         self.config = config
         self.catalog = catalog or load_catalog(config.catalog_files)
         self.scene = DropScene(config.settings, render=config.render)
-        self.camera = Camera(config.width, config.height, config.noise)
+        self.camera = Camera(*config.render_size, config.noise)
 
     def close(self) -> None:
         self.scene.close()
@@ -155,7 +189,7 @@ class TrialSimulator:
             source=f"sim:seed={config.seed}",
         )
         if not config.full_res:
-            result = pool(result)
+            result = pool(result, config.pool_factor)
         return result, outcome
 
 
