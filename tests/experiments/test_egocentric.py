@@ -228,7 +228,8 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     assert result["meta"]["trials_used"] == result["meta"]["dataset_trials"] - 1  # the stray
 
     json_path, md_path = write_egocentric_results(tmp_path, result)
-    assert json.loads(json_path.read_text())["meta"]["environment"]["torch"]
+    environment = json.loads(json_path.read_text())["meta"]["environment"]
+    assert environment["torch"] and environment["conv_backend"] in ("c", "torch")
     markdown = md_path.read_text()
     assert "Table I" in markdown and "Table A2" in markdown
     assert "| test | Ego+L+V pre |" in markdown and "| dev | MC |" in markdown

@@ -31,6 +31,7 @@ from inon.experiments.objectdata import (
     baseline_records,
     load_pretrained,
     pretrained_path,
+    robot_no_ego_row,
     summarise,
 )
 from inon.experiments.results import environment, markdown_table
@@ -248,6 +249,7 @@ class PreparedTrials:
     coverage: dict[str, dict[str, FoldCoverage]]
     pairs: dict[str, dict[str, list[tuple[str, str, int]]]]  # (grasped, target, label)
     trial_keys: set[str]  # every trial used
+    covered: RobotPairs  # the Robot Pairs with trials, with the labels in use
 
 
 def prepare_examples(
@@ -294,6 +296,18 @@ def prepare_examples(
             for relation, (found, _) in matched.items()
         },
         trial_keys=set(keys),
+        covered=RobotPairs(
+            list(
+                {
+                    (m.pair.grasped, m.pair.target, m.pair.fold): m.pair
+                    for found, _ in matched.values()
+                    for fold in FOLDS
+                    for m in found[fold]
+                }.values()
+            ),
+            list(robot_pairs.skipped),
+            robot_pairs.keep_maybe,
+        ),
     )
 
 
@@ -446,7 +460,21 @@ def run_egocentric_experiment(
         for relation, by_fold in examples.items():
             for fold, fold_examples in by_fold.items():
                 save_examples(examples_dir / f"{relation}-{fold}.safetensors", fold_examples)
+        # A row without egocentric input reads the same object data in every trial of a
+        # pair: it is the paper's object-data model, trained on the covered pairs (one
+        # example per pair, as in Table A2), with the labels in use.
         jobs = [
+            Job(
+                f"Robot Pairs {relation.upper()} {row.label} (no ego)",
+                robot_no_ego_row,
+                (ctx.embeddings, prepared.covered, relation, row, config, pretrained),
+                cost=0.1,
+            )
+            for relation in relations
+            for row in rows
+            if not row.ego
+        ]
+        jobs += [
             Job(
                 f"Robot Pairs ego {relation.upper()} {row.label}",
                 ego_row,
@@ -459,12 +487,11 @@ def run_egocentric_experiment(
                     ctx.embeddings,
                     {fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
                 ),
-                # measured: an egocentric row costs ~2x one without (the conv nets), and the
-                # vision layers add a little
-                cost=(2.0 if row.ego else 1.0) + (0.3 if row.vision else 0.0),
+                cost=1.3 if row.uses_object_data else 1.0,  # measured: ~85 s and ~65 s
             )
             for relation in relations
             for row in rows
+            if row.ego
         ]
         records = run_jobs(jobs, workers, on_done)
     for relation in relations:

@@ -38,12 +38,15 @@ def environment() -> dict[str, str]:
     import numpy
     import torch
 
+    from inon.models.convpool import conv_backend
+
     return {
         "inon": __version__,
         "python": sys.version.split()[0],
         "torch": torch.__version__,
         "numpy": numpy.__version__,
         "platform": platform.platform(),
+        "conv_backend": conv_backend(),  # M_ego's conv layers: the C kernel or PyTorch
     }
 
 
