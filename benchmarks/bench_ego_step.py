@@ -26,6 +26,10 @@ def _measure(steps: int) -> dict[str, float]:
     from inon.models.ego import EgoConfig, EgoModel, build_ego_model
 
     torch.set_num_threads(1)
+    # Random inputs drive the Ego model's gradients into denormal floats, which are ~100x
+    # slower on this CPU; real trials do not (3 epochs on the simulated set take the same time
+    # either way), so flush them to keep this a measure of the kernels.
+    torch.set_flush_denormal(True)
     generator = torch.Generator().manual_seed(0)
     result: dict[str, float] = {"backend": conv_backend()}  # type: ignore[dict-item]
     for name, config in (

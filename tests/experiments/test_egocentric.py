@@ -23,7 +23,7 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
-from inon.experiments.objectdata import TrainConfig
+from inon.experiments.objectdata import TrainConfig, robot_no_ego_row
 from inon.experiments.objectdata_jobs import run_allpairs_table
 from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings
@@ -251,6 +251,34 @@ def test_same_seeds_give_the_same_results(
         for _ in range(2)
     ]
     assert runs[0] == runs[1]
+
+
+def test_rows_without_ego_are_the_object_data_model_on_the_covered_pairs(
+    dataset_path: Path, ctx: ExperimentContext, pretrained_dir: Path
+) -> None:
+    """Their input is the same in every trial of a pair: they train the paper's object-data
+    model on one example per covered pair, exactly as Table A2 without trials does."""
+    config = TrainConfig(seeds=(1, 2), epochs=2)
+    rows = [row for row in EGO_TABLE_ROWS if row.label in ("L+V", "V pre")]
+    result = run_egocentric_experiment(
+        dataset_path, ctx=ctx, config=config, pretrained_dir=pretrained_dir, rows=rows
+    )
+    dataset = TrialDataset.open(dataset_path)
+    covered = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings).covered
+    assert {(p.grasped, p.target) for p in covered.pairs} <= set(dataset.pairs())
+    trained = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
+    expected = [
+        record
+        for relation in ("in", "on")
+        for row in rows
+        for record in robot_no_ego_row(
+            ctx.embeddings, covered, relation, row, config, pretrained_dir
+        )
+    ]
+    assert trained == expected
+    train_pairs = {relation: len(covered.get("train", relation)) for relation in ("in", "on")}
+    assert all(len(r["curves"]["train_loss"][0]) == 2 for r in trained)
+    assert train_pairs["in"] == len(match_robot_pairs(dataset, ctx.robot_pairs, "in")[0]["train"])
 
 
 def test_missing_trials_or_pretraining_are_clear_errors(
