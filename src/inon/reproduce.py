@@ -105,7 +105,12 @@ def reproduce(
     say: Say = print,
     on_object: Callable[[str], None] | None = None,
     on_row: Callable[[str], None] | None = None,
+    on_simulated: Callable[[int], None] | None = None,
+    on_simulation_total: Callable[[int], None] | None = None,
 ) -> StageLog:
+    """Run every stage (see the module doc). The callbacks report progress: each object
+    encoded, each experiment row done, trials simulated (a count) and, once known, the total
+    trials to simulate."""
     if config.trials is not None:
         TrialDataset.open(config.trials)  # a clear error now, not after the first stages
     log = StageLog()
@@ -165,7 +170,10 @@ def reproduce(
     if config.trials is not None:
         trials, labels = config.trials, "robot"  # a user's own recordings: the robot's labels
     else:
-        trials, labels = _simulated_set(config, timed, say), "trials"
+        trials, labels = (
+            _simulated_set(config, timed, say, on_simulated, on_simulation_total),
+            "trials",
+        )
     ego_meta = base_meta | {"trials": _dataset_stamp(trials), "labels": labels}
     key = _stage_key("robotpairs_ego", ego_meta)
     if _finished(out / "robotpairs_ego.json", key):
@@ -226,7 +234,9 @@ def reproduce(
         else:
 
             def curve() -> None:
-                simulated = _simulated_set(config, timed, say)
+                simulated = _simulated_set(
+                    config, timed, say, on_simulated, on_simulation_total
+                )
                 say(f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}")
                 result = run_learning_curve(
                     simulated,
@@ -259,7 +269,11 @@ def _dataset_stamp(path: Path) -> dict[str, Any]:
 
 
 def _simulated_set(
-    config: ReproduceConfig, timed: Callable[[str, Callable[[], None]], None], say: Say
+    config: ReproduceConfig,
+    timed: Callable[[str, Callable[[], None]], None],
+    say: Say,
+    on_simulated: Callable[[int], None] | None = None,
+    on_total: Callable[[int], None] | None = None,
 ) -> Path:
     """The simulated default set (every Robot Pair), simulated now if it is not complete yet
     (the simulator resumes), and its agreement with the robot's labels."""
@@ -277,7 +291,9 @@ def _simulated_set(
 
     def simulate() -> None:
         say(f"simulating {len(pairs)} Robot Pairs x {sim.trials} trials into {path}")
-        summary = run_simulation(pairs, path, sim, workers=config.workers)
+        summary = run_simulation(
+            pairs, path, sim, workers=config.workers, progress=on_simulated, on_total=on_total
+        )
         say(f"{summary.added} trials simulated ({summary.already_present} already there)")
 
     timed("simulate", simulate)
