@@ -409,7 +409,11 @@ def learning_curve_section(ctx: ReportContext) -> Section:
     found = ctx.results.other.get("learning_curve")
     if found is None:
         return Section.missing(
-            anchor, title, "no learning_curve.json (run `inon experiment learning-curve`)"
+            anchor,
+            title,
+            "no learning_curve.json. The curve fine-tunes on a second, real trial set: "
+            "`inon reproduce --trials YOUR_DATASET` runs it (pretraining on the simulated set), "
+            "or `inon experiment learning-curve --pretrain SIM --finetune YOURS`",
         )
     _, doc = found
     points = doc.get("points") if isinstance(doc, dict) else None
