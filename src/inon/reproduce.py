@@ -234,9 +234,7 @@ def reproduce(
         else:
 
             def curve() -> None:
-                simulated = _simulated_set(
-                    config, timed, say, on_simulated, on_simulation_total
-                )
+                simulated = _simulated_set(config, timed, say, on_simulated, on_simulation_total)
                 say(f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}")
                 result = run_learning_curve(
                     simulated,

@@ -38,7 +38,7 @@ from torch import Tensor, nn
 from inon._tensor import is_broadcast
 from inon.errors import InonError
 from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
-from inon.models.convpool import conv_pool
+from inon.models.convpool import conv_pool, pooled_size
 from inon.models.object_data import ObjectPairEncoder
 
 EGO_VECTOR_DIM = 64
@@ -55,11 +55,6 @@ TENSORS_KIND = "inon-model-tensors"  # tensors kept beside the weights (object e
 
 class ModelError(InonError):
     """A saved egocentric model that cannot be loaded or does not fit what it is used with."""
-
-
-def _pooled_size(size: int) -> int:
-    # max-pool kernel 3, stride 3, padding 1
-    return (size + 2 * 1 - 3) // 3 + 1
 
 
 class EgoBranch(nn.Module):
@@ -79,7 +74,7 @@ class EgoBranch(nn.Module):
                 nn.MaxPool2d(kernel_size=3, stride=3, padding=1),
                 nn.ReLU(),
             ]
-            height, width, previous = _pooled_size(height), _pooled_size(width), current
+            height, width, previous = pooled_size(height), pooled_size(width), current
         self.conv = nn.Sequential(*layers)
         self.flat_shape = (previous, height, width)  # (32, 2, 3) for the colour branch
         self.linear = nn.Linear(previous * height * width, out_dim)
