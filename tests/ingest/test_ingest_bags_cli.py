@@ -167,3 +167,46 @@ def test_an_interrupted_run_keeps_the_finished_trials_indexed(
     assert len(TrialDataset.open(tmp_path / "ds")) == 2
     report = ingest_bags([bag_folder], tmp_path / "ds", object_names)
     assert (len(report.added), len(report.already_present)) == (1, 2)
+
+
+def test_a_rerun_recreates_deleted_and_truncated_trial_files(
+    tmp_path: Path, bag_folder: Path, ycb_root: Path
+) -> None:
+    out = tmp_path / "ds"
+    args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
+    assert run(*args)[0] == 0
+    dataset = TrialDataset.open(out)
+    deleted, truncated, _ = sorted(dataset.keys())
+    expected = {key: dataset[key] for key in dataset}
+    dataset.trial_path(deleted).unlink()
+    file = dataset.trial_path(truncated)
+    file.write_bytes(file.read_bytes()[:300])
+    code, stdout, _ = run(*args)
+    assert code == 0, stdout
+    assert "2 trial(s) added (2 of them re-created: file missing or broken)" in stdout
+    assert "1 already present" in stdout
+    dataset = TrialDataset.open(out)
+    assert len(dataset) == 3 and dataset.verify().ok
+    for key in (deleted, truncated):
+        np.testing.assert_array_equal(dataset[key].post_rgb, expected[key].post_rgb)
+
+
+def test_every_name_that_is_not_exact_is_printed_and_recorded(
+    tmp_path: Path, ycb_root: Path
+) -> None:
+    folder = tmp_path / "bags"
+    make_bag(folder, "062_dise#065-h_cups#1", "ros1", frames(2, seed=1))
+    make_bag(folder, "062_DICE#065-H_CUPS#2", "ros1", frames(2, seed=2))
+    make_bag(folder, "062_dice#065-h_cups#3", "ros1", frames(2, seed=3))
+    code, stdout, stderr = run(
+        "ingest", "bags", str(folder), "--out", str(tmp_path / "ds"), "--data-root", str(ycb_root)
+    )
+    assert code == 0 and "3 trial(s) added" in stdout
+    assert "name '062_dise' read as '062_dice'" in stderr
+    assert "name '062_DICE' read as '062_dice'" in stderr
+    assert "name '065-H_CUPS' read as '065-h_cups'" in stderr
+    assert "'062_dice' read as" not in stderr  # the exact name is not reported
+    dataset = TrialDataset.open(tmp_path / "ds")
+    assert dataset["062_dice#065-h_cups#1"].source.endswith("(named 062_dise#065-h_cups)")
+    assert dataset["062_dice#065-h_cups#2"].source.endswith("(named 062_DICE#065-H_CUPS)")
+    assert "(named" not in dataset["062_dice#065-h_cups#3"].source

@@ -124,3 +124,17 @@ def test_cli_render_size_must_be_width_x_height(tmp_path: Path) -> None:
         app, ["sim", "run", "--out", str(tmp_path / "x"), "--render-size", "100x75"]
     )
     assert result.exit_code == 1 and "whole multiple of 64x48" in result.output
+
+
+def test_a_rerun_recreates_a_deleted_trial_file_bit_for_bit(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    run_simulation(PAIRS[:1], out, SimConfig(trials=2, seed=3))
+    dataset = TrialDataset.open(out)
+    key = dataset.keys()[0]
+    before = dataset[key]
+    dataset.trial_path(key).unlink()
+    summary = run_simulation(PAIRS[:1], out, SimConfig(trials=2, seed=3))
+    assert (summary.added, summary.already_present, summary.rewritten) == (1, 1, 1)
+    after = TrialDataset.open(out)[key]
+    assert np.array_equal(before.post_depth, after.post_depth, equal_nan=True)
+    assert np.array_equal(before.post_rgb, after.post_rgb)

@@ -118,7 +118,7 @@ def test_damaged_trial_files_are_reported_with_their_path(tmp_path: Path, damage
         dataset.trial_path("z#z#0").write_bytes(file.read_bytes())
         index_path = tmp_path / "ds" / "index.json"
         index = json.loads(index_path.read_text())
-        index["trials"][0].update(key="z#z#0")
+        index["trials"][0].update(key="z#z#0", grasped="z", target="z")
         index_path.write_text(json.dumps(index))
         dataset.refresh()
         file = dataset.trial_path("z#z#0")

@@ -49,10 +49,18 @@ class BagJob:
     trial: int
     label_in: int | None = None
     label_on: int | None = None
+    typed: tuple[str, str] | None = None  # the names as given, when either was not exact
 
     @property
     def key(self) -> str:
         return make_key(self.grasped, self.target, self.trial)
+
+    @property
+    def source(self) -> str:
+        source = f"rosbag:{self.path.resolve()}"
+        if self.typed is not None:
+            source += f" (named {self.typed[0]}#{self.typed[1]})"
+        return source
 
 
 @dataclass(frozen=True)
@@ -145,13 +153,17 @@ def plan_bag_jobs(
                 entry = PairsEntry(
                     match["grasped"], match["target"], int(match["trial"]), None, None
                 )
+            grasped = resolve_typed_name(entry.grasped, names)
+            target = resolve_typed_name(entry.target, names)
+            exact = (grasped, target) == (entry.grasped, entry.target)
             job = BagJob(
                 bag,
-                resolve_typed_name(entry.grasped, names),
-                resolve_typed_name(entry.target, names),
+                grasped,
+                target,
                 entry.trial,
                 entry.label_in,
                 entry.label_on,
+                None if exact else (entry.grasped, entry.target),
             )
         except IngestError as error:
             skipped.append(Skipped(str(bag), error.reason))
@@ -188,7 +200,7 @@ def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str,
             intrinsics,
             job.label_in,
             job.label_on,
-            f"rosbag:{job.path.resolve()}",
+            job.source,
         )
         if options.resolution == "pooled":
             trial = pool(trial)
@@ -238,25 +250,39 @@ def ingest_bags(
     report.skipped += skipped
     todo: list[BagJob] = []
     for job in jobs:
-        if job.key in dataset:
+        if job.typed is not None:
+            for typed, name in zip(job.typed, (job.grasped, job.target), strict=True):
+                if typed != name:
+                    report.renamed[typed] = name
+        if not dataset.needs_write(job.key):
             report.already_present.append(job.key)
         else:
+            if job.key in dataset:
+                report.rewritten.append(job.key)
             todo.append(job)
     if on_planned is not None:
         on_planned(len(todo))
     pending_rows: list[dict[str, Any]] = []
     last_index_write = time.monotonic()
+    rewrite = set(report.rewritten)
+
+    def flush() -> None:
+        # Count what this process indexed: another one may have indexed some keys first.
+        new = set(dataset.register(pending_rows)) | rewrite
+        for row in pending_rows:
+            (report.added if row["key"] in new else report.added_elsewhere).append(row["key"])
+        pending_rows.clear()
 
     def finish(job: BagJob, row: dict[str, Any] | None, reason: str | None) -> None:
         nonlocal last_index_write
         if row is not None:
             pending_rows.append(row)
-            report.added.append(row["key"])
         else:
             report.skipped.append(Skipped(str(job.path), reason or "failed"))
+            if job.key in rewrite:
+                report.rewritten.remove(job.key)
         if pending_rows and time.monotonic() - last_index_write > _INDEX_WRITE_INTERVAL_S:
-            dataset.register(pending_rows)
-            pending_rows.clear()
+            flush()
             last_index_write = time.monotonic()
         if on_done is not None:
             on_done(str(job.path))
@@ -269,7 +295,7 @@ def ingest_bags(
             _run_in_processes(todo, options, str(out), workers, finish)
     finally:
         if pending_rows:
-            dataset.register(pending_rows)
+            flush()
     return report
 
 

@@ -97,10 +97,16 @@ def run(
             )
     except InonError as error:
         raise _fail(error) from None
-    rate = summary.added / summary.seconds if summary.seconds else 0.0
+    simulated = summary.added + summary.added_elsewhere
+    rate = simulated / summary.seconds if summary.seconds else 0.0
+    extra = ""
+    if summary.rewritten:
+        extra += f", {summary.rewritten} re-created (file missing or broken)"
+    if summary.added_elsewhere:
+        extra += f", {summary.added_elsewhere} indexed first by another process"
     typer.echo(
         f"{out}: {summary.added} trials simulated ({summary.already_present} already "
-        f"there) in {summary.seconds:.1f} s ({rate:.2f} trials/s)"
+        f"there{extra}) in {summary.seconds:.1f} s ({rate:.2f} trials/s)"
     )
 
 

@@ -240,9 +240,11 @@ def _pool(workers: int, config: SimConfig, dataset_path: str | None) -> multipro
 
 @dataclass(frozen=True)
 class RunSummary:
-    added: int
+    added: int  # trials this run simulated and indexed (re-created ones included)
     already_present: int
     seconds: float
+    rewritten: int = 0  # indexed trials whose file was missing or broken, simulated again
+    added_elsewhere: int = 0  # simulated here but indexed first by another process
 
 
 def run_simulation(
@@ -265,16 +267,25 @@ def run_simulation(
     _check_names(catalog, pairs)
     dataset = TrialDataset.create(out, "full" if config.full_res else "pooled", exist_ok=True)
     all_jobs = _jobs(pairs, config.trials)
-    todo = [job for job in all_jobs if make_key(*job) not in dataset]
+    # A trial whose file was deleted or damaged is simulated again (the same, bit for bit).
+    todo = [job for job in all_jobs if dataset.needs_write(make_key(*job))]
+    rewrite = {make_key(*job) for job in todo if make_key(*job) in dataset}
     if on_total is not None:
         on_total(len(todo))
     pending: list[dict] = []
+    counts = {"added": 0, "elsewhere": 0}
+
+    def flush() -> None:
+        new = set(dataset.register(pending)) | rewrite
+        added = sum(row["key"] in new for row in pending)
+        counts["added"] += added
+        counts["elsewhere"] += len(pending) - added
+        pending.clear()
 
     def finished(row: dict) -> None:
         pending.append(row)
         if len(pending) >= flush_every:
-            dataset.register(pending)
-            pending.clear()
+            flush()
         if progress is not None:
             progress(1)
 
@@ -291,8 +302,14 @@ def run_simulation(
     finally:
         # Whatever finished is indexed, even when interrupted: the next run resumes from it.
         if pending:
-            dataset.register(pending)
-    return RunSummary(len(todo), len(all_jobs) - len(todo), time.perf_counter() - started)
+            flush()
+    return RunSummary(
+        counts["added"],
+        len(all_jobs) - len(todo),
+        time.perf_counter() - started,
+        rewritten=len(rewrite),
+        added_elsewhere=counts["elsewhere"],
+    )
 
 
 def simulate_outcomes(

@@ -4,6 +4,11 @@ Every file is written to a temporary name and renamed, and a trial's file is wri
 index names it, so a crash or a bad input leaves the dataset as it was before (at worst an
 unindexed .npz that the next write of that key replaces). The index is rewritten under a lock
 file after re-reading it, so several processes may add trials to one dataset.
+
+What a crash cannot do, a user can: delete or truncate a trial file, or the index. `verify`
+reads every file and says which are bad; `repair` rebuilds the index from the files; writers
+that resume (`needs_write`) re-create a trial whose file is missing or broken. Keys read from
+an index are checked as keys written are, so an index cannot name a file outside `trials/`.
 """
 
 from __future__ import annotations
@@ -11,8 +16,10 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import os
 import zipfile
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -20,7 +27,7 @@ import numpy as np
 
 from inon._io import atomic_open, write_json
 from inon.trials.errors import TrialsError
-from inon.trials.trial import POOLED_HEIGHT, POOLED_WIDTH, Trial, make_key, pool
+from inon.trials.trial import POOLED_HEIGHT, POOLED_WIDTH, Trial, check_name, make_key, pool
 
 FORMAT_NAME = "inon-trials"
 FORMAT_VERSION = 1
@@ -28,6 +35,7 @@ Resolution = Literal["full", "pooled"]
 RESOLUTIONS: tuple[str, ...] = ("full", "pooled")
 INDEX_NAME = "index.json"
 TRIALS_DIR = "trials"
+BROKEN_DIR = "broken"  # where `repair` moves trial files it cannot read
 _ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
 _ROW_FIELDS = (
     "key",
@@ -89,11 +97,94 @@ def _read_index(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
     if not isinstance(rows, list):
         raise TrialsError('"trials" must be a list of rows', index_path)
     for number, row in enumerate(rows):
-        if not isinstance(row, dict) or any(field not in row for field in _ROW_FIELDS):
+        if not isinstance(row, dict) or any(name not in row for name in _ROW_FIELDS):
             raise TrialsError(
                 f"trial row {number} lacks one of the fields {_ROW_FIELDS}", index_path
             )
+        problem = _row_key_problem(row)
+        if problem is not None:
+            raise TrialsError(f"trial row {number}: {problem}", index_path)
     return resolution, rows
+
+
+def _row_key_problem(row: dict[str, Any]) -> str | None:
+    """Why a row's key cannot name a trial file (None when it can), as a key written would."""
+    try:
+        check_name("grasped", row["grasped"])
+        check_name("target", row["target"])
+    except TrialsError as error:
+        return error.reason
+    number = row["trial"]
+    if isinstance(number, bool) or not isinstance(number, int) or number < 0:
+        return f"trial must be an integer >= 0, got {number!r}"
+    expected = make_key(row["grasped"], row["target"], number)
+    if row["key"] != expected:
+        return f"key {row['key']!r} is not grasped#target#trial ({expected!r})"
+    return None
+
+
+def check_key(key: object) -> str:
+    """`key` when it is a well-formed trial key (GRASPED#TARGET#N), else TrialsError."""
+    parts = key.split("#") if isinstance(key, str) else []
+    if len(parts) != 3 or not parts[2].isdigit():
+        raise TrialsError(f"not a trial key (GRASPED#TARGET#N): {key!r}")
+    row = {"grasped": parts[0], "target": parts[1], "trial": int(parts[2]), "key": key}
+    problem = _row_key_problem(row)
+    if problem is not None:
+        raise TrialsError(f"not a trial key: {problem}")
+    return str(key)
+
+
+@dataclass
+class VerifyReport:
+    """What `TrialDataset.verify` found: (key, problem) per bad trial, and stray files."""
+
+    dataset: Path
+    checked: int = 0
+    bad: list[tuple[str, str]] = field(default_factory=list)
+    unindexed: list[str] = field(default_factory=list)  # trial files the index does not name
+    temporary: list[str] = field(default_factory=list)  # leftovers of interrupted writes
+
+    @property
+    def ok(self) -> bool:
+        return not self.bad
+
+    def summary(self) -> str:
+        return (
+            f"{self.dataset}: {self.checked} trial(s) checked, {len(self.bad)} bad, "
+            f"{len(self.unindexed)} file(s) not in the index, "
+            f"{len(self.temporary)} temporary file(s)"
+        )
+
+    def advice(self) -> str | None:
+        if self.bad:
+            return (
+                "rerun the command that wrote them (it re-creates missing and broken trials), "
+                "or `inon trials repair` to rebuild the index from the readable files"
+            )
+        if self.unindexed:
+            return "`inon trials repair` adds the files the index does not name"
+        return None
+
+
+@dataclass
+class RepairReport:
+    dataset: Path
+    indexed: int = 0
+    was_indexed: int = 0
+    moved: list[tuple[str, str]] = field(default_factory=list)  # (file, why) moved to broken/
+    removed_temporary: int = 0
+
+    def lines(self) -> list[str]:
+        lines = [
+            f"{self.dataset}: {file}: {why} (moved to {BROKEN_DIR}/)" for file, why in self.moved
+        ]
+        lines.append(
+            f"{self.dataset}: index rebuilt from the files: {self.indexed} trial(s) "
+            f"(the index named {self.was_indexed}), {len(self.moved)} unreadable file(s) moved "
+            f"to {BROKEN_DIR}/, {self.removed_temporary} temporary file(s) removed"
+        )
+        return lines
 
 
 class TrialDataset:
@@ -130,12 +221,75 @@ class TrialDataset:
             return dataset
         if path.exists() and not path.is_dir():
             raise TrialsError("exists and is not a directory", path)
+        if any((path / TRIALS_DIR).glob("*.npz")):
+            raise TrialsError(
+                "index.json is missing but trials/ holds trial files; "
+                f"rebuild the index with `inon trials repair {path}`",
+                path,
+            )
         (path / TRIALS_DIR).mkdir(parents=True, exist_ok=True)
         dataset = cls(path, resolution, [])
         with dataset._locked():
             if not (path / INDEX_NAME).exists():  # another process may have won the race
                 dataset._write_index()
         return cls.open(path)
+
+    @classmethod
+    def repair(
+        cls,
+        path: str | Path,
+        resolution: Resolution | None = None,
+        on_file: Callable[[str], None] | None = None,
+    ) -> tuple[TrialDataset, RepairReport]:
+        """Rebuild index.json from the trial files alone (after it was deleted or damaged, or
+        files were deleted). Every file is read in full; one that cannot be read is moved to
+        broken/ (kept, never deleted) and left out. The resolution is the old index's, else
+        `resolution`, else "pooled" when every trial is 64x48 and "full" otherwise."""
+        path = Path(path)
+        folder = path / TRIALS_DIR
+        if not folder.is_dir():
+            raise TrialsError("not a trial dataset: no trials/ folder to rebuild from", path)
+        report = RepairReport(path)
+        old_resolution: str | None = None
+        with contextlib.suppress(TrialsError):
+            old_resolution, old_rows = _read_index(path / INDEX_NAME)
+            report.was_indexed = len(old_rows)
+        if resolution is not None and resolution not in RESOLUTIONS:
+            raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", path)
+        probe = cls(path, "full", [])
+        rows: list[dict[str, Any]] = []
+        with probe._locked():
+            for file in sorted(folder.iterdir()):
+                if file.name.startswith(".") and file.name.endswith(".tmp"):
+                    file.unlink(missing_ok=True)
+                    report.removed_temporary += 1
+                    continue
+                if file.suffix != ".npz":
+                    continue
+                try:
+                    rows.append(trial_row(probe._read_trial(check_key(file.stem))))
+                except TrialsError as error:
+                    report.moved.append((file.name, error.reason))
+                    (path / BROKEN_DIR).mkdir(exist_ok=True)
+                    os.replace(file, path / BROKEN_DIR / file.name)
+                if on_file is not None:
+                    on_file(file.name)
+            chosen = resolution or old_resolution
+            if chosen is None:
+                size = (POOLED_HEIGHT, POOLED_WIDTH)
+                pooled = all((r["height"], r["width"]) == size for r in rows)
+                chosen = "pooled" if rows and pooled else "full"
+            dataset = cls(path, chosen, rows)  # type: ignore[arg-type]
+            bad = [r["key"] for r in rows if dataset._size_problem(r["height"], r["width"])]
+            if bad:
+                raise TrialsError(
+                    f"{len(bad)} trial(s) are not 64x48, e.g. {bad[0]}: a pooled dataset cannot "
+                    "hold them (repair with resolution full)",
+                    path,
+                )
+            dataset._write_index()
+        report.indexed = len(rows)
+        return dataset, report
 
     @classmethod
     def open(cls, path: str | Path) -> TrialDataset:
@@ -177,7 +331,56 @@ class TrialDataset:
         }
 
     def trial_path(self, key: str) -> Path:
-        return self.path / TRIALS_DIR / f"{key}.npz"
+        return self.path / TRIALS_DIR / f"{check_key(key)}.npz"
+
+    def file_problem(self, key: str) -> str | None:
+        """A quick look at a trial's file (no decompression): None when it is in place and its
+        archive is whole, else what is wrong. Catches deleted and truncated files."""
+        file = self.trial_path(key)
+        try:
+            with zipfile.ZipFile(file) as archive:
+                names = set(archive.namelist())
+        except FileNotFoundError:
+            return "trial file is missing"
+        except (OSError, zipfile.BadZipFile, ValueError) as error:
+            return f"trial file is unreadable ({error})"
+        missing = [name for name in (*_ARRAYS, "meta") if f"{name}.npy" not in names]
+        return f"trial file lacks arrays {missing}" if missing else None
+
+    def needs_write(self, key: str) -> bool:
+        """Whether a resuming writer must (re-)create this trial: it is not indexed, or its
+        file is missing or broken (`file_problem`)."""
+        return key not in self._rows or self.file_problem(key) is not None
+
+    def verify(self, on_trial: Callable[[str], None] | None = None) -> VerifyReport:
+        """Read every indexed trial in full (arrays, metadata, the index row) and list stray
+        files; nothing is changed."""
+        self.refresh()
+        report = VerifyReport(self.path)
+        for key, row in self._rows.items():
+            report.checked += 1
+            problem = self.file_problem(key)
+            if problem is None:
+                try:
+                    trial = self._read_trial(key)
+                except TrialsError as error:
+                    problem = error.reason
+                else:
+                    differ = [k for k, v in trial_row(trial).items() if row.get(k) != v]
+                    if differ:
+                        problem = f"the index row disagrees with the file on {differ}"
+            if problem is not None:
+                report.bad.append((key, f"{self.trial_path(key).name}: {problem}"))
+            if on_trial is not None:
+                on_trial(key)
+        folder = self.path / TRIALS_DIR
+        if folder.is_dir():
+            for file in sorted(folder.iterdir()):
+                if file.name.startswith(".") and file.name.endswith(".tmp"):
+                    report.temporary.append(file.name)
+                elif file.suffix == ".npz" and file.stem not in self._rows:
+                    report.unindexed.append(file.name)
+        return report
 
     def __getitem__(self, key: str) -> Trial:
         return self.get(key)
@@ -287,11 +490,14 @@ class TrialDataset:
             )
         return trial_row(trial)
 
-    def register(self, rows: Iterable[dict[str, Any]]) -> None:
-        """Add rows returned by `store` (in this or another process) to the index, in one write."""
+    def register(self, rows: Iterable[dict[str, Any]]) -> list[str]:
+        """Add rows returned by `store` (in this or another process) to the index, in one write.
+
+        Returns the keys this call added: those not in the index when it took the lock (another
+        process writing the same dataset may have indexed some of them first)."""
         rows = list(rows)
         for row in rows:
-            if any(field not in row for field in _ROW_FIELDS):
+            if any(name not in row for name in _ROW_FIELDS):
                 raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
             if not self.trial_path(row["key"]).is_file():
                 raise TrialsError(
@@ -299,15 +505,17 @@ class TrialDataset:
                 )
         with self._locked():
             self._reload_rows()
+            new = [row["key"] for row in rows if row["key"] not in self._rows]
             self._merge_rows(rows)
+        return new
+
+    def _size_problem(self, height: int, width: int) -> bool:
+        return self.resolution == "pooled" and (height, width) != (POOLED_HEIGHT, POOLED_WIDTH)
 
     def _check_addable(self, trial: Trial) -> None:
         if not isinstance(trial, Trial):
             raise TrialsError(f"expected a Trial, got {type(trial).__name__}", self.path)
-        if self.resolution == "pooled" and (trial.height, trial.width) != (
-            POOLED_HEIGHT,
-            POOLED_WIDTH,
-        ):
+        if self._size_problem(trial.height, trial.width):
             raise TrialsError(
                 f"trial {trial.key} is {trial.width}x{trial.height} (WxH); this pooled dataset "
                 f"holds {POOLED_WIDTH}x{POOLED_HEIGHT} trials only (use inon.trials.pool)",
@@ -320,7 +528,7 @@ class TrialDataset:
 
     def _merge_rows(self, rows: list[dict[str, Any]]) -> None:
         for row in rows:
-            self._rows[row["key"]] = {field: row[field] for field in _ROW_FIELDS}
+            self._rows[row["key"]] = {name: row[name] for name in _ROW_FIELDS}
         self._write_index()
 
     def _write_index(self) -> None:
@@ -351,6 +559,9 @@ class TrialDataset:
 
 __all__ = [
     "FORMAT_NAME",
+    "RepairReport",
+    "VerifyReport",
+    "check_key",
     "FORMAT_VERSION",
     "RESOLUTIONS",
     "Resolution",

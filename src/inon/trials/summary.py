@@ -1,4 +1,5 @@
-"""A summary of a trial dataset, read from its index alone (no trial file is opened)."""
+"""A summary of a trial dataset, read from its index (trial files are only looked for, not
+opened: `TrialDataset.verify` reads them)."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ class DatasetSummary:
     label_on: dict[str, int]
     frame_sizes: dict[str, int]  # "WxH" -> count of trials
     sources: dict[str, int]  # source kind -> count of trials
+    missing_files: list[str]  # keys the index names whose file is not there
 
     def lines(self) -> list[str]:
         def counts(mapping: dict[str, int] | dict[int, int]) -> str:
@@ -43,7 +45,16 @@ class DatasetSummary:
             f"label on    {counts(self.label_on)}",
             f"frames      {counts(self.frame_sizes)}",
             f"sources     {counts(self.sources)}",
+            f"files       {self._files_line()}",
         ]
+
+    def _files_line(self) -> str:
+        if not self.missing_files:
+            return "all present"
+        return (
+            f"{len(self.missing_files)} missing, e.g. {self.missing_files[0]} "
+            f"(`inon trials verify {self.path}` checks every file)"
+        )
 
 
 def _label_counts(values: list[int | None]) -> dict[str, int]:
@@ -64,4 +75,5 @@ def summarize(dataset: TrialDataset) -> DatasetSummary:
         label_on=_label_counts([row["label_on"] for row in rows]),
         frame_sizes=dict(Counter(f"{row['width']}x{row['height']}" for row in rows).most_common()),
         sources=dict(Counter(source_kind(row["source"]) for row in rows).most_common()),
+        missing_files=[row["key"] for row in rows if not dataset.trial_path(row["key"]).is_file()],
     )

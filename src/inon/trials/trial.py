@@ -19,7 +19,8 @@ Intrinsics = tuple[float, float, float, float]
 _FORBIDDEN_NAME_CHARS = ("#", "/", "\\", "\0")
 
 
-def _check_name(field: str, value: object) -> None:
+def check_name(field: str, value: object) -> None:
+    """An object name usable in a trial key: non-empty, without '#', '/', '\\' or NUL."""
     if not isinstance(value, str) or not value.strip():
         raise TrialsError(f"{field} must be a non-empty object name, got {value!r}")
     for char in _FORBIDDEN_NAME_CHARS:
@@ -105,8 +106,8 @@ class Trial:
     source: str
 
     def __post_init__(self) -> None:
-        _check_name("grasped", self.grasped)
-        _check_name("target", self.target)
+        check_name("grasped", self.grasped)
+        check_name("target", self.target)
         if isinstance(self.trial, bool) or not isinstance(self.trial, int | np.integer):
             raise TrialsError(f"trial must be an int, got {self.trial!r}")
         if self.trial < 0:
