@@ -16,8 +16,8 @@ from pathlib import Path
 import torch
 
 from inon.data import load_all_pairs, load_objects, load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.features import EmbeddingCache, encode_objects
 

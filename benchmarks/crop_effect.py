@@ -14,7 +14,8 @@ import time
 import torch
 
 from inon.data import load_all_pairs, load_objects
-from inon.experiments.objectdata import TrainConfig, allpairs_row
+from inon.experiments.config import TrainConfig
+from inon.experiments.objectdata import allpairs_row
 from inon.experiments.spec import ALLPAIRS_ROWS
 from inon.features import encode_objects
 from inon.features.vision import CROPS, EfficientNetLite0

@@ -26,6 +26,7 @@ from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
 from inon.data.fetch import fetch, verify
 from inon.data.pairs import load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     run_egocentric_experiment,
@@ -33,12 +34,8 @@ from inon.experiments.egocentric import (
     write_egocentric_results,
 )
 from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.objectdata import TrainConfig
-from inon.experiments.objectdata_jobs import (
-    pretrained_ready,
-    run_allpairs_table,
-    run_robot_no_ego_table,
-)
+from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.report import build_report
 from inon.trials import TrialDataset

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from inon.data import RobotPair, load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
@@ -23,7 +24,7 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
-from inon.experiments.objectdata import TrainConfig, robot_no_ego_row
+from inon.experiments.objectdata import robot_no_ego_row
 from inon.experiments.objectdata_jobs import run_allpairs_table
 from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings

@@ -12,9 +12,9 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.learning_curve import first_pairs, run_learning_curve
-from inon.experiments.objectdata import TrainConfig
 from inon.features import ObjectEmbeddings
 from inon.report import build_report
 from inon.train.loop import Examples

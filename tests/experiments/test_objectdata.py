@@ -11,14 +11,14 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import AllPairs, ObjectTable, load_all_pairs, load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.objectdata import (
-    TrainConfig,
     allpairs_baselines,
     allpairs_row,
-    pretrained_path,
     robot_baselines,
     robot_no_ego_row,
 )
+from inon.experiments.pretraining import pretrained_path
 from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
 from inon.features import ObjectEmbeddings
 from inon.models.checkpoint import CheckpointError, load_checkpoint

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from inon.data import RobotPair, RobotPairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.egocentric import run_egocentric_experiment, write_egocentric_results
-from inon.experiments.objectdata import TrainConfig
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.experiments.results import write_results
 from inon.experiments.spec import TABLE_I_ROWS

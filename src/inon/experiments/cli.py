@@ -11,6 +11,7 @@ import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
 from inon._io import write_json
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
@@ -19,12 +20,8 @@ from inon.experiments.egocentric import (
     write_egocentric_results,
 )
 from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.objectdata import TrainConfig
-from inon.experiments.objectdata_jobs import (
-    pretrained_ready,
-    run_allpairs_table,
-    run_robot_no_ego_table,
-)
+from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
 from inon.features.vision import CROPS, DEFAULT_CROP

@@ -19,14 +19,12 @@ from typing import Any
 import numpy as np
 import torch
 
+from inon.choices import RELATIONS, LabelSource, Relation
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric import (
-    RELATIONS,
-    ExperimentError,
-    _labelled_examples,
-    model_builder,
-)
-from inon.experiments.objectdata import TrainConfig
+from inon.experiments.egocentric.examples import labelled_examples
+from inon.experiments.errors import ExperimentError
+from inon.experiments.models import row_model
 from inon.experiments.spec import TABLE_I_ROWS
 from inon.train.loop import Examples
 
@@ -52,32 +50,31 @@ def run_learning_curve(
     ctx: ExperimentContext,
     config: TrainConfig | None = None,
     sizes: Sequence[int] = DEFAULT_SIZES,
-    pretrain_labels: str = "trials",
-    finetune_labels: str = "robot",
-    relations: Sequence[str] = RELATIONS,
+    pretrain_labels: LabelSource = "trials",
+    finetune_labels: LabelSource = "robot",
+    relations: Sequence[Relation] = RELATIONS,
     on_step: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     config = config or TrainConfig()
     if not sizes or min(sizes) < 1:
         raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
-    _, pretrain = _labelled_examples(pretrain_path, ctx, pretrain_labels, relations, None)
-    _, finetune = _labelled_examples(finetune_path, ctx, finetune_labels, relations, None)
+    _, pretrain = labelled_examples(pretrain_path, ctx, pretrain_labels, relations)
+    _, finetune = labelled_examples(finetune_path, ctx, finetune_labels, relations)
     points: list[dict[str, Any]] = []
     for relation in relations:
-        build = model_builder(EGO_ROW, relation, ctx.embeddings, None)
+        scratch = row_model(EGO_ROW, relation, ctx.embeddings, config)
         source = pretrain.examples[relation]
-        runs = config.run(
-            build, source["train"], {"dev": source["dev"]}, relation, keep_state_for="dev"
-        )
+        runs = scratch.run(config, source["train"], {"dev": source["dev"]}, keep_state_for="dev")
         states = {seed: h.best_state for seed, h in zip(runs.seeds, runs.histories, strict=True)}
 
         def from_pretrained(
-            seed: int, states: dict = states, build: Callable = build
+            seed: int, states: dict = states, build: Callable = scratch.build
         ) -> torch.nn.Module:
             model = build(seed)
             model.load_state_dict(states[seed])
             return model
 
+        pretrained = replace(scratch, build=from_pretrained)
         if on_step is not None:
             on_step(f"pretrained {relation.upper()}")
         target = finetune.examples[relation]
@@ -87,8 +84,8 @@ def run_learning_curve(
         for n in sorted({min(s, available) for s in sizes}):
             subset = first_pairs(target["train"], n, order)
             point: dict[str, Any] = {"relation": relation, "pairs": int(n)}
-            for name, builder in (("scratch", build), ("pretrained", from_pretrained)):
-                result = config.run(builder, subset, evals, relation, keep_state_for=None)
+            for name, model in (("scratch", scratch), ("pretrained", pretrained)):
+                result = model.run(config, subset, evals, keep_state_for=None)
                 mean, std = result.honest("test", "dev")
                 point[name] = {
                     "mean": mean,

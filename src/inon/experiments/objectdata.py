@@ -7,83 +7,26 @@ Pairs dev epoch. Those layers are saved as checkpoints.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import torch
 
+from inon.choices import EVAL_FOLDS, RELATIONS, Relation
 from inon.data.pairs import AllPairs, LabelledPair, RobotPair, RobotPairs
-from inon.experiments.spec import ALLPAIRS_ROWS, Row, paper_value
+from inon.experiments.config import TrainConfig
+from inon.experiments.models import row_model
+from inon.experiments.pretraining import pretrained_path, save_pretrained
+from inon.experiments.spec import Row, paper_value
 from inon.features.objects import ObjectEmbeddings
 from inon.models.baselines import majority_accuracy, random_accuracies
-from inon.models.checkpoint import load_checkpoint, save_checkpoint
-from inon.models.object_data import ObjectDataClassifier
 from inon.train.loop import Examples
-from inon.train.protocol import PAPER_SEEDS, SeedRuns, run_seeds
-
-EVAL_FOLDS = ("dev", "test")
-RELATIONS = ("in", "on")
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    seeds: tuple[int, ...] = PAPER_SEEDS
-    epochs: int = 30
-    batch_size: int = 8
-    lr: float = 0.01
-    object_lr_on: float = 0.001  # the paper's rate for the object-data layers on `on`
-
-    def lr_overrides(self, relation: str, object_prefix: str = "encoder.") -> dict[str, float]:
-        return {object_prefix: self.object_lr_on} if relation == "on" else {}
-
-    def run(
-        self,
-        build: Callable[[int], torch.nn.Module],
-        train: Examples,
-        evals: dict[str, Examples],
-        relation: str,
-        constant: tuple[str, ...] = (),
-        **options: Any,
-    ) -> SeedRuns:
-        """`run_seeds` with these settings (the paper's protocol)."""
-        return run_seeds(
-            build,
-            train,
-            evals,
-            self.seeds,
-            epochs=self.epochs,
-            batch_size=self.batch_size,
-            lr=self.lr,
-            lr_overrides=options.pop("lr_overrides", self.lr_overrides(relation)),
-            constant=constant,
-            **options,
-        )
-
-    def as_dict(self) -> dict[str, Any]:
-        return {
-            "seeds": list(self.seeds),
-            "epochs": self.epochs,
-            "batch_size": self.batch_size,
-            "lr": self.lr,
-            "object_lr_on": self.object_lr_on,
-        }
-
-
-def constant_parameters(row: Row) -> tuple[str, ...]:
-    """Object-layer weights that see only zeros in this row's ablation (see run_seeds)."""
-    out = []
-    if not row.vision:
-        out.append("encoder.vision.0.weight")
-    if not row.language:
-        out.append("encoder.language.0.weight")
-    return tuple(out)
+from inon.train.protocol import SeedRuns
 
 
 def pair_examples(
-    pairs: list[LabelledPair] | list[RobotPair], emb: ObjectEmbeddings, relation: str, row: Row
+    pairs: list[LabelledPair] | list[RobotPair], emb: ObjectEmbeddings, relation: Relation, row: Row
 ) -> Examples:
     """One example per pair (O_G minus O_T per modality), ablated inputs zeroed."""
     labels = [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs]
@@ -99,7 +42,7 @@ def pair_examples(
 def summarise(
     table: str,
     row_label: str,
-    relation: str,
+    relation: Relation,
     runs: SeedRuns,
     pairs: dict[str, list[tuple[str, str, int]]] | None = None,
     curves: bool = True,
@@ -143,7 +86,7 @@ def summarise(
 
 def baseline_records(
     table: str,
-    relation: str,
+    relation: Relation,
     train_labels: np.ndarray,
     fold_labels: dict[str, np.ndarray],
     seeds: tuple[int, ...],
@@ -169,20 +112,10 @@ def baseline_records(
     return out
 
 
-def _build(emb: ObjectEmbeddings) -> Callable[[int], ObjectDataClassifier]:
-    vision_dim, language_dim = emb.vision.shape[1], emb.language.shape[1]
-    return lambda seed: ObjectDataClassifier(vision_dim, language_dim)
-
-
-def pretrained_path(directory: Path, relation: str, row: Row) -> Path:
-    name = row.label.replace("+", "").replace(" ", "-")
-    return directory / f"allpairs-{relation}-{name}.safetensors"
-
-
 def allpairs_row(
     emb: ObjectEmbeddings,
     all_pairs: AllPairs,
-    relation: str,
+    relation: Relation,
     row: Row,
     config: TrainConfig,
     pretrained_dir: Path | None = None,
@@ -191,9 +124,7 @@ def allpairs_row(
     """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers."""
     train = pair_examples(all_pairs.get("train", relation), emb, relation, row)
     evals = {f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
-    runs = config.run(
-        _build(emb), train, evals, relation, constant_parameters(row), keep_state_for="dev"
-    )
+    runs = row_model(row, relation, emb, config).run(config, train, evals, keep_state_for="dev")
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
         save_pretrained(path, runs, row, relation, emb, metadata or {})
@@ -216,50 +147,10 @@ def allpairs_baselines(all_pairs: AllPairs, config: TrainConfig) -> list[dict[st
     return records
 
 
-def save_pretrained(
-    path: Path,
-    runs: SeedRuns,
-    row: Row,
-    relation: str,
-    emb: ObjectEmbeddings,
-    metadata: dict[str, Any],
-) -> None:
-    """The object layers (`encoder.*`) of every seed at its best All Pairs dev epoch."""
-    state = {}
-    for seed, history in zip(runs.seeds, runs.histories, strict=True):
-        assert history.best_state is not None
-        for key, value in history.best_state.items():
-            if key.startswith("encoder."):
-                state[f"seed{seed}.{key}"] = value
-    meta = metadata | {
-        "kind": "allpairs-pretrained-object-layers",
-        "relation": relation,
-        "row": row.label,
-        "seeds": runs.seeds,
-        "best_epochs": [h.best_epoch for h in runs.histories],
-        "encoders": emb.encoders,
-    }
-    save_checkpoint(path, state, meta)
-
-
-def load_pretrained(path: Path, seed: int, emb: ObjectEmbeddings) -> dict[str, torch.Tensor]:
-    """Seed `seed`'s pretrained object layers, named as in ObjectPairEncoder (no prefix)."""
-    tensors, meta = load_checkpoint(path, expect={"encoders": emb.encoders})
-    prefix = f"seed{seed}.encoder."
-    state = {k[len(prefix) :]: v for k, v in tensors.items() if k.startswith(prefix)}
-    if not state:
-        from inon.models.checkpoint import CheckpointError
-
-        raise CheckpointError(
-            f"no pretrained layers for seed {seed} (has {meta.get('seeds')})", path
-        )
-    return state
-
-
 def robot_no_ego_row(
     emb: ObjectEmbeddings,
     robot_pairs: RobotPairs,
-    relation: str,
+    relation: Relation,
     row: Row,
     config: TrainConfig,
     pretrained_dir: Path | None = None,
@@ -267,19 +158,8 @@ def robot_no_ego_row(
     """One Table A2 row without egocentric input, on the robot's labels."""
     train = pair_examples(robot_pairs.get("train", relation), emb, relation, row)
     evals = {f: pair_examples(robot_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
-    source = None
-    if row.pretrained:
-        if pretrained_dir is None:
-            raise ValueError(f"row {row.label} needs pretrained All Pairs layers")
-        source = pretrained_path(pretrained_dir, relation, _allpairs_row(row))
-
-    def build(seed: int) -> ObjectDataClassifier:
-        model = _build(emb)(seed)
-        if source is not None:
-            model.encoder.load_state_dict(load_pretrained(source, seed, emb))
-        return model
-
-    runs = config.run(build, train, evals, relation, constant_parameters(row), keep_state_for="dev")
+    model = row_model(row, relation, emb, config, pretrained_dir)
+    runs = model.run(config, train, evals, keep_state_for="dev")
     listed = {
         f: [
             (p.grasped, p.target, int(p.label(relation) or 0)) for p in robot_pairs.get(f, relation)
@@ -303,11 +183,3 @@ def robot_baselines(robot_pairs: RobotPairs, config: TrainConfig) -> list[dict[s
             config.seeds,
         )
     return records
-
-
-def _allpairs_row(row: Row) -> Row:
-    """The All Pairs row whose layers pretrain `row` (same modalities)."""
-    for candidate in ALLPAIRS_ROWS:
-        if (candidate.language, candidate.vision) == (row.language, row.vision):
-            return candidate
-    raise ValueError(f"no All Pairs row has the modalities of {row.label}")

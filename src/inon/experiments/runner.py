@@ -1,7 +1,9 @@
 """Run experiment rows in parallel worker processes (one row = one relation x one table row).
 
 Rows are independent; each worker trains its row's seeds with one thread (small models gain
-nothing from more threads, and two processes use both cores of a small machine).
+nothing from more threads, and two processes use both cores of a small machine). A job's `run`
+is a `functools.partial` of a module-level function with its arguments named (picklable, and
+checked against the function's signature by the type checker).
 """
 
 from __future__ import annotations
@@ -18,14 +20,13 @@ import torch
 @dataclass(frozen=True)
 class Job:
     name: str  # shown in progress
-    function: Callable[..., list[dict[str, Any]]]  # a module-level function (picklable)
-    args: tuple[Any, ...]
+    run: Callable[[], list[dict[str, Any]]]  # picklable: a partial of a module-level function
     cost: float = 1.0  # relative run time: the dearest jobs start first (no long tail)
 
 
 def _run(job: Job) -> tuple[str, list[dict[str, Any]]]:
     torch.set_num_threads(1)
-    return job.name, job.function(*job.args)
+    return job.name, job.run()
 
 
 def run_jobs(

@@ -1,0 +1,57 @@
+"""The training settings every experiment shares (the paper's by default)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+
+from inon.train.loop import Examples
+from inon.train.protocol import PAPER_SEEDS, SeedRuns, run_seeds
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    seeds: tuple[int, ...] = PAPER_SEEDS
+    epochs: int = 30
+    batch_size: int = 8
+    lr: float = 0.01
+    object_lr_on: float = 0.001  # the paper's rate for the object-data layers on `on`
+
+    def run(
+        self,
+        build: Callable[[int], torch.nn.Module],
+        train: Examples,
+        evals: dict[str, Examples],
+        *,
+        constant: tuple[str, ...] = (),
+        lr_overrides: dict[str, float] | None = None,
+        keep_state_for: str | None = "dev",
+        on_epoch: Callable[[int], None] | None = None,
+    ) -> SeedRuns:
+        """`run_seeds` with these settings (the paper's protocol). A table row's model, its
+        constant weights and learning rates come from `inon.experiments.models.row_model`."""
+        return run_seeds(
+            build,
+            train,
+            evals,
+            self.seeds,
+            epochs=self.epochs,
+            batch_size=self.batch_size,
+            lr=self.lr,
+            lr_overrides=lr_overrides,
+            constant=constant,
+            keep_state_for=keep_state_for,
+            on_epoch=on_epoch,
+        )
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "seeds": list(self.seeds),
+            "epochs": self.epochs,
+            "batch_size": self.batch_size,
+            "lr": self.lr,
+            "object_lr_on": self.object_lr_on,
+        }

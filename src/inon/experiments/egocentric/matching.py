@@ -1,0 +1,116 @@
+"""Trials -> Robot Pairs: which trials of a dataset belong to each fold's Robot Pairs, how
+much of each fold the dataset covers, and the pairs relabelled from their own trials."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+from inon.choices import FOLDS, RELATIONS, Fold, Relation
+from inon.data import RobotPair, RobotPairs
+from inon.experiments.errors import ExperimentError
+from inon.trials import TrialDataset
+
+
+@dataclass(frozen=True)
+class MatchedPair:
+    """A Robot Pair and the keys of its trials in the dataset (in trial order)."""
+
+    pair: RobotPair
+    keys: tuple[str, ...]
+
+    def label(self, relation: Relation) -> int:
+        label = self.pair.label(relation)
+        if label is None:
+            raise ExperimentError(
+                f"{self.pair.grasped} + {self.pair.target} is not an {relation.upper()} pair"
+            )
+        return label
+
+
+@dataclass(frozen=True)
+class FoldCoverage:
+    """How much of one fold's Robot Pairs (for one relation) the dataset holds."""
+
+    relation: Relation
+    fold: Fold
+    expected: int  # Robot Pairs of this fold and relation
+    found: int  # of them, pairs with at least one trial in the dataset
+    trials: int  # trials of the found pairs
+    missing: tuple[str, ...]  # "grasped + target" of the pairs with no trial
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "relation": self.relation,
+            "fold": self.fold,
+            "expected": self.expected,
+            "found": self.found,
+            "trials": self.trials,
+            "missing": list(self.missing),
+        }
+
+
+def match_robot_pairs(
+    dataset: TrialDataset, robot_pairs: RobotPairs, relation: Relation
+) -> tuple[dict[Fold, list[MatchedPair]], dict[Fold, FoldCoverage]]:
+    """The dataset's trials of each fold's Robot Pairs for `relation`, and the coverage."""
+    if relation not in RELATIONS:
+        raise ExperimentError(f"unknown relation {relation!r}; expected one of {RELATIONS}")
+    trials_of_pair = dataset.pairs()
+    matched: dict[Fold, list[MatchedPair]] = {}
+    coverage: dict[Fold, FoldCoverage] = {}
+    for fold in FOLDS:
+        found: list[MatchedPair] = []
+        missing: list[str] = []
+        for pair in robot_pairs.get(fold, relation):
+            keys = trials_of_pair.get((pair.grasped, pair.target))
+            if keys:
+                found.append(MatchedPair(pair, tuple(keys)))
+            else:
+                missing.append(f"{pair.grasped} + {pair.target}")
+        matched[fold] = found
+        coverage[fold] = FoldCoverage(
+            relation=relation,
+            fold=fold,
+            expected=len(found) + len(missing),
+            found=len(found),
+            trials=sum(len(m.keys) for m in found),
+            missing=tuple(missing),
+        )
+    return matched, coverage
+
+
+def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> RobotPairs:
+    """The Robot Pairs with each pair's labels taken from its trials in the dataset (a
+    simulator's outcomes, or a user's per-trial annotations) instead of the robot's: yes when
+    every trial says yes, else no (mixed outcomes round to no, as the paper's). Pairs the
+    dataset lacks keep the robot's label (they are reported missing and not used anyway)."""
+    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in dataset.index:
+        rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
+    relabelled = []
+    for pair in robot_pairs.pairs:
+        rows = rows_of_pair.get((pair.grasped, pair.target))
+        if not rows:
+            relabelled.append(pair)
+            continue
+        labels = {}
+        for relation in RELATIONS:
+            if pair.label(relation) is None:
+                continue  # not an IN pair (the target is no container)
+            values = [row[f"label_{relation}"] for row in rows]
+            if any(v is None for v in values):
+                raise ExperimentError(
+                    f"--labels trials: a trial of {pair.grasped} + {pair.target} has no "
+                    f"{relation.upper()} label",
+                    dataset.path,
+                )
+            labels[relation] = int(all(v == 1 for v in values))
+        relabelled.append(
+            replace(
+                pair,
+                label_in=labels.get("in"),
+                label_on=labels["on"],
+            )
+        )
+    return RobotPairs(relabelled, list(robot_pairs.skipped), robot_pairs.keep_maybe)

@@ -1,0 +1,49 @@
+"""The egocentric results on disk: the JSON with every number, and its markdown."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from inon._io import write_json, write_text
+from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_I_LABELS
+from inon.experiments.results import environment, markdown_table
+
+
+def render_markdown(result: dict[str, Any]) -> str:
+    """Coverage of the Robot Pairs, then Table I and Table A2 beside the paper's numbers."""
+    meta = result["meta"]
+    lines = [
+        f"Trials: `{meta['dataset']}` ({meta['trials_used']} of {meta['dataset_trials']} "
+        "trials belong to Robot Pairs).",
+        "",
+        "| relation | fold | Robot Pairs found | trials | missing (first 5) |",
+        "|---|---|---:|---:|---|",
+    ]
+    for row in meta["coverage"]:
+        missing = ", ".join(row["missing"][:5]) + (" …" if len(row["missing"]) > 5 else "")
+        lines.append(
+            f"| {row['relation']} | {row['fold']} | {row['found']}/{row['expected']} "
+            f"| {row['trials']} | {missing or '—'} |"
+        )
+    records = result["records"]
+    tables = (
+        ("Table I — egocentric models on Robot Pairs (RGB-D trials)", TABLE_I_LABELS),
+        ("Table A2 — ablations on Robot Pairs (RGB-D trials)", TABLE_A2_LABELS),
+    )
+    for title, labels in tables:
+        chosen = [record for record in records if record["row"] in labels]
+        if chosen:
+            lines += ["", markdown_table(chosen, title)]
+    return "\n".join(lines) + "\n"
+
+
+def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tuple[Path, Path]:
+    """`<out>/robotpairs_ego.json` (every number, with the environment) and `.md`."""
+    out_dir = Path(out_dir)
+    json_path = out_dir / f"{EXPERIMENT_NAME}.json"
+    md_path = out_dir / f"{EXPERIMENT_NAME}.md"
+    document = dict(result) | {"meta": result["meta"] | {"environment": environment()}}
+    write_json(json_path, document)
+    write_text(md_path, render_markdown(result))
+    return json_path, md_path

@@ -1,0 +1,163 @@
+"""Table I and Table A2 on the RGB-D trials of a dataset: the rows as parallel jobs, and the
+baselines over the covered pairs."""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
+from inon.experiments.config import TrainConfig
+from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.egocentric.examples import (
+    ListedPair,
+    examples_file,
+    labelled_examples,
+    load_examples,
+    save_examples,
+)
+from inon.experiments.errors import ExperimentError
+from inon.experiments.models import row_model
+from inon.experiments.objectdata import baseline_records, summarise
+from inon.experiments.objectdata_jobs import robot_no_ego_jobs
+from inon.experiments.pretraining import check_pretrained
+from inon.experiments.runner import Job, run_jobs
+from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS, Row
+from inon.features.objects import ObjectEmbeddings
+
+# Every row of Table I and Table A2, once (Table I's Ego+L+V and Ego+L+V pre are A2 rows too).
+EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
+    dict.fromkeys((*TABLE_I_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
+)
+TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), "MC", "Random")
+TABLE_A2_LABELS = (*(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)), "MC", "Random")
+EXPERIMENT_NAME = "robotpairs_ego"
+# Relative run times of the jobs (measured: ~85 s with object data, ~65 s without, ~8 s for
+# a row without egocentric input), so the dearest start first.
+COST_EGO_OBJECT, COST_EGO, COST_NO_EGO = 1.3, 1.0, 0.1
+
+
+def ego_row(
+    examples_dir: Path,
+    relation: Relation,
+    row: Row,
+    config: TrainConfig,
+    pretrained_dir: Path | None,
+    embeddings: ObjectEmbeddings,
+    pairs: dict[str, list[ListedPair]],
+) -> list[dict[str, Any]]:
+    """One row and relation of Table I / A2 on the trials (a worker job): all seeds trained
+    together; the records of both protocols on dev and test, with every seed's per-pair
+    predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order)."""
+    examples = {
+        fold: load_examples(examples_file(examples_dir, relation, fold)).zeroed(row.zeroed_inputs)
+        for fold in FOLDS
+    }
+    model = row_model(row, relation, embeddings, config, pretrained_dir)
+    runs = model.run(
+        config,
+        examples["train"],
+        {fold: examples[fold] for fold in EVAL_FOLDS},
+        keep_state_for=None,  # the protocols need the accuracies only
+    )
+    return summarise("robotpairs", row.label, relation, runs, pairs)
+
+
+def run_egocentric_experiment(
+    dataset_path: str | Path,
+    *,
+    ctx: ExperimentContext | None = None,
+    root: str | Path | None = None,
+    config: TrainConfig | None = None,
+    pretrained_dir: str | Path | None = None,
+    rows: Sequence[Row] = EGO_TABLE_ROWS,
+    relations: Sequence[Relation] = RELATIONS,
+    workers: int = 1,
+    labels: LabelSource = "robot",
+    on_trial: Callable[[str], None] | None = None,
+    on_done: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Table I and all twelve rows of Table A2 on the RGB-D trials of a dataset.
+
+    labels: "robot" (each pair's label is the real robot's, as in the paper) or "trials"
+    (each pair's label comes from its trials' own labels, e.g. a simulator's physics).
+
+    ctx: data and object embeddings (default: `prepare(root)`); config: seeds, epochs, batch
+    size, learning rates (default: the paper's); pretrained_dir: the All Pairs object layers
+    for the "pre" rows (`inon experiment allpairs` writes OUT/pretrained). Rows run as parallel
+    jobs (`workers` processes), all seeds of a row together. Returns {"experiment", "meta",
+    "records"}: per row, relation and fold the paper protocol (best epoch on that fold) and the
+    honest one (test at the best dev epoch), the paper's figure, and the MC / random baselines
+    over the covered pairs; meta holds the coverage of the Robot Pairs.
+    """
+    start = time.perf_counter()
+    unknown = [relation for relation in relations if relation not in RELATIONS]
+    if unknown:
+        raise ExperimentError(f"unknown relations {unknown}; expected some of {RELATIONS}")
+    ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
+    config = config if config is not None else TrainConfig()
+    pretrained = None if pretrained_dir is None else Path(pretrained_dir)
+    check_pretrained(rows, relations, pretrained)
+    dataset, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial)
+    examples, coverage = prepared.examples, prepared.coverage
+    with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
+        examples_dir = Path(folder)
+        for relation, by_fold in examples.items():
+            for fold, fold_examples in by_fold.items():
+                save_examples(examples_file(examples_dir, relation, fold), fold_examples)
+        # A row without egocentric input reads the same object data in every trial of a
+        # pair: it is the paper's object-data model, trained on the covered pairs (one
+        # example per pair, as in Table A2), with the labels in use.
+        jobs = robot_no_ego_jobs(
+            ctx.embeddings,
+            prepared.covered,
+            config,
+            pretrained,
+            rows,
+            relations,
+            suffix=" (no ego)",
+            cost=COST_NO_EGO,
+        )
+        jobs += [
+            Job(
+                f"Robot Pairs ego {relation.upper()} {row.label}",
+                partial(
+                    ego_row,
+                    examples_dir=examples_dir,
+                    relation=relation,
+                    row=row,
+                    config=config,
+                    pretrained_dir=pretrained,
+                    embeddings=ctx.embeddings,
+                    pairs={fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
+                ),
+                cost=COST_EGO_OBJECT if row.uses_object_data else COST_EGO,
+            )
+            for relation in relations
+            for row in rows
+            if row.ego
+        ]
+        records = run_jobs(jobs, workers, on_done)
+    for relation in relations:
+        records += baseline_records(
+            "robotpairs",
+            relation,
+            examples[relation]["train"].group_labels().numpy(),
+            {fold: examples[relation][fold].group_labels().numpy() for fold in EVAL_FOLDS},
+            config.seeds,
+        )
+    meta = ctx.metadata() | {
+        "labels": labels,
+        "train_config": config.as_dict(),
+        "dataset": str(Path(dataset_path)),
+        "dataset_trials": len(dataset),
+        "trials_used": len(prepared.trial_keys),
+        "coverage": [coverage[r][f].to_json() for r in relations for f in FOLDS],
+        "pretrained_dir": None if pretrained is None else str(pretrained),
+        "seconds": time.perf_counter() - start,
+    }
+    return {"experiment": EXPERIMENT_NAME, "meta": meta, "records": records}

@@ -1,0 +1,107 @@
+"""One model builder for every row of every table.
+
+A row (`inon.experiments.spec.Row`) names its inputs and whether its object layers start from
+All Pairs pretraining. `row_model` turns it into what training needs: build(seed), the
+first-layer weights that only ever see zeros in the row's ablation (left out of the optimiser;
+results are unchanged, see `run_seeds`), and the learning rates that differ from the default
+(the paper's rate for the object-data layers of ON models).
+
+Rows without egocentric input use the paper's object-data model (M_obj); rows with it, M_ego
+(+obj when the row has object data). `egocentric=True` builds M_ego for any row (the model
+`inon predict` loads), with the ablated inputs zeroed.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from torch import nn
+
+from inon.choices import Relation
+from inon.experiments.config import TrainConfig
+from inon.experiments.pretraining import load_pretrained, pretraining_source
+from inon.experiments.spec import Row
+from inon.features.objects import ObjectEmbeddings
+from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
+from inon.models.object_data import ObjectDataClassifier
+from inon.train.loop import Examples
+from inon.train.protocol import SeedRuns
+
+# Where each model keeps its ObjectPairEncoder (the layers All Pairs pretrains).
+OBJECT_LAYERS = {ObjectDataClassifier: "encoder.", EgoModel: "object_encoder."}
+IMAGE_FIRST_LAYERS = ("color_net.conv.0.weight", "depth_net.conv.0.weight")
+
+
+@dataclass(frozen=True)
+class RowModel:
+    """How one row's model is built and trained, for one relation."""
+
+    build: Callable[[int], nn.Module]
+    constant: tuple[str, ...] = ()
+    lr_overrides: dict[str, float] = field(default_factory=dict)
+
+    def run(
+        self, config: TrainConfig, train: Examples, evals: dict[str, Examples], **options: Any
+    ) -> SeedRuns:
+        """All of `config`'s seeds of this model (options: keep_state_for, on_epoch)."""
+        return config.run(
+            self.build,
+            train,
+            evals,
+            constant=self.constant,
+            lr_overrides=self.lr_overrides,
+            **options,
+        )
+
+
+def row_model(
+    row: Row,
+    relation: Relation,
+    embeddings: ObjectEmbeddings,
+    config: TrainConfig,
+    pretrained_dir: Path | None = None,
+    *,
+    egocentric: bool | None = None,
+) -> RowModel:
+    """The model of `row` for `relation` (M_ego when `egocentric`, default: `row.ego`); a
+    "pre" row's object layers start from seed s's All Pairs model of the same modalities
+    (`inon experiment allpairs` writes them under `pretrained_dir`)."""
+    ego = row.ego if egocentric is None else egocentric
+    source = pretraining_source(row, relation, pretrained_dir)
+    vision_dim, language_dim = int(embeddings.vision.shape[1]), int(embeddings.language.shape[1])
+    build: Callable[[int], nn.Module]
+    if ego:
+        ego_config = EgoConfig(
+            object_data=row.uses_object_data,
+            vision_dim=vision_dim if row.uses_object_data else 0,
+            language_dim=language_dim if row.uses_object_data else 0,
+        )
+
+        def build_ego(seed: int) -> EgoModel:
+            model = build_ego_model(ego_config, seed)
+            if source is not None:
+                load_pretrained_encoder(model, load_pretrained(source, seed, embeddings))
+            return model
+
+        build, prefix = build_ego, OBJECT_LAYERS[EgoModel]
+    else:
+
+        def build_object_data(seed: int) -> ObjectDataClassifier:
+            model = ObjectDataClassifier(vision_dim, language_dim)
+            if source is not None:
+                model.encoder.load_state_dict(load_pretrained(source, seed, embeddings))
+            return model
+
+        build, prefix = build_object_data, OBJECT_LAYERS[ObjectDataClassifier]
+    constant: list[str] = []
+    if ego and not row.ego:
+        constant += IMAGE_FIRST_LAYERS
+    if row.uses_object_data and not row.vision:
+        constant.append(f"{prefix}vision.0.weight")
+    if row.uses_object_data and not row.language:
+        constant.append(f"{prefix}language.0.weight")
+    overrides = {prefix: config.object_lr_on} if relation == "on" and row.uses_object_data else {}
+    return RowModel(build, tuple(constant), overrides)

@@ -1,0 +1,48 @@
+"""The one model builder: every row's model, its constant weights and its learning rates."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from inon.experiments.config import TrainConfig
+from inon.experiments.errors import ExperimentError
+from inon.experiments.models import row_model
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
+from inon.features.objects import ObjectEmbeddings
+from inon.models.ego import EgoModel
+from inon.models.object_data import ObjectDataClassifier
+
+ROWS = tuple(dict.fromkeys((*ALLPAIRS_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, *TABLE_I_ROWS)))
+
+
+@pytest.mark.parametrize("egocentric", [None, True])
+@pytest.mark.parametrize("relation", ["in", "on"])
+def test_constant_weights_and_lr_prefixes_name_real_parameters(
+    embeddings: ObjectEmbeddings, relation: str, egocentric: bool | None
+) -> None:
+    config = TrainConfig()
+    for row in ROWS:
+        spec = row_model(row, relation, embeddings, config, Path("unused"), egocentric=egocentric)
+        if row.pretrained:
+            continue  # building would load the (absent) checkpoint
+        model = spec.build(1)
+        ego = row.ego if egocentric is None else egocentric
+        assert isinstance(model, EgoModel if ego else ObjectDataClassifier)
+        names = {name for name, _ in model.named_parameters()}
+        assert set(spec.constant) <= names, row.label
+        for prefix, rate in spec.lr_overrides.items():
+            assert any(name.startswith(prefix) for name in names), (row.label, prefix)
+            assert rate == config.object_lr_on
+        # The ablation's zeroed inputs are exactly those whose first layer is constant.
+        assert ("vision.0.weight" in " ".join(spec.constant)) == (
+            row.uses_object_data and not row.vision
+        )
+        assert bool(spec.lr_overrides) == (relation == "on" and row.uses_object_data)
+
+
+def test_a_pre_row_needs_the_pretraining_folder(embeddings: ObjectEmbeddings) -> None:
+    pre = next(row for row in ROBOT_NO_EGO_ROWS if row.pretrained)
+    with pytest.raises(ExperimentError, match="needs All Pairs pretrained"):
+        row_model(pre, "in", embeddings, TrainConfig(), None)
