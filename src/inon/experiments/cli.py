@@ -10,7 +10,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon._io import write_json
+from inon._io import write_json, write_text
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
@@ -303,3 +303,37 @@ def learning_curve_command(
             f"pretrained {point['pretrained']['mean']:.3f} ± {point['pretrained']['std']:.3f}"
         )
     err_console.print(f"wrote {path}")
+
+
+@app.command("visibility")
+@reports_errors
+def visibility_command(
+    visibility: Annotated[
+        Path, typer.Option("--visibility", help="Records of `inon sim visibility`.")
+    ],
+    trials: Annotated[
+        Path, typer.Option("--trials", help="The trial dataset the same simulator wrote.")
+    ],
+    results: Annotated[
+        Path | None,
+        typer.Option("--results", help="robotpairs_ego.json: accuracy by visibility of --row."),
+    ] = None,
+    row: Annotated[list[str], typer.Option("--row", help="Result rows to break down.")] = [],  # noqa: B006
+    out: Out = Path("results"),
+    root: Root = None,
+) -> None:
+    """What the camera can see: O_G's visibility by fold and outcome, the mask oracle, the
+    ceiling the pair labels set, and (with --results) accuracy by visibility
+    (OUT/visibility.json and .md)."""
+    from inon.data import load_robot_pairs
+    from inon.experiments.egocentric import relabel_from_trials
+    from inon.experiments.visibility import render_markdown, visibility_report
+    from inon.trials import TrialDataset
+
+    robot = relabel_from_trials(TrialDataset.open(trials), load_robot_pairs(root))
+    report = visibility_report(visibility, trials, robot, results, row)
+    write_json(out / "visibility.json", report)
+    text = render_markdown(report)
+    write_text(out / "visibility.md", text)
+    print(text)
+    err_console.print(f"wrote {out / 'visibility.json'} and {out / 'visibility.md'}")

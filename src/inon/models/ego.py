@@ -150,6 +150,7 @@ class EgoModel(nn.Module):
         depth: Tensor,
         vision_delta: Tensor | None = None,
         language_delta: Tensor | None = None,
+        **_: Tensor,  # inputs of other egocentric models (M_att's relief), not read
     ) -> Tensor:
         features = self.ego_vector(color, depth)
         if self.object_encoder is not None:

@@ -27,9 +27,16 @@ FAR_M = 4.0
 D415_MIN_Z_M = 0.16  # closer than this the stereo matcher returns nothing
 D415_MAX_Z_M = 3.0
 
-# Survey pose: above and in front of the target, looking down at it from about half a metre.
-SURVEY_EYE: Vec3 = (0.0, -0.34, 0.40)
-SURVEY_LOOK_AT: Vec3 = (0.0, 0.0, 0.04)
+# Survey pose: the fixed pose the arm moves the wrist camera to before and after the drop.
+# Above and a little in front of the target, looking down at it at ~70 degrees from about
+# 0.45 m: steep enough to see into a container's mouth (from the earlier ~47 degree pose,
+# (0, -0.34, 0.40), a cup's walls hid a third of what lay inside and all of a handful of
+# marbles; `inon sim visibility` measures it), not straight down, where a glossy table or
+# ceramic reflects the D415's projector back and its stereo matcher returns holes.
+SURVEY_EYE: Vec3 = (0.0, -0.16, 0.44)
+SURVEY_LOOK_AT: Vec3 = (0.0, 0.0, 0.03)
+SIDE_SURVEY_EYE: Vec3 = (0.0, -0.34, 0.40)  # the earlier, oblique survey pose
+SIDE_SURVEY_LOOK_AT: Vec3 = (0.0, 0.0, 0.04)
 
 SEGMENT_BACKGROUND = 0
 SEGMENT_TABLE = 1
@@ -66,6 +73,13 @@ class CameraPose:
     look_at: Vec3
 
 
+SURVEY_POSES = {
+    "overhead": CameraPose(SURVEY_EYE, SURVEY_LOOK_AT),
+    "side": CameraPose(SIDE_SURVEY_EYE, SIDE_SURVEY_LOOK_AT),
+}
+DEFAULT_SURVEY = "overhead"
+
+
 @dataclass(frozen=True)
 class Lighting:
     direction: Vec3
@@ -96,7 +110,11 @@ class Camera:
     """
 
     def __init__(
-        self, width: int = WIDTH, height: int = HEIGHT, noise: SensorNoise | None = None
+        self,
+        width: int = WIDTH,
+        height: int = HEIGHT,
+        noise: SensorNoise | None = None,
+        survey: CameraPose | None = None,
     ) -> None:
         if width < 8 or height < 8 or width * HEIGHT != height * WIDTH:
             raise ValueError(f"camera size {width}x{height} must be 4:3 and at least 8x8")
@@ -112,6 +130,7 @@ class Camera:
             (cy + 0.5) * scale - 0.5,
         )
         self.noise = noise if noise is not None else SensorNoise()
+        self.survey = survey if survey is not None else SURVEY_POSES[DEFAULT_SURVEY]
         self._projection = self._projection_matrix()
 
     def _projection_matrix(self) -> list[float]:
@@ -136,8 +155,9 @@ class Camera:
         jitter_m: float | None = None,
         base: CameraPose | None = None,
     ) -> CameraPose:
-        """The survey pose, perturbed: position by jitter_m, aim by pose_jitter_deg."""
-        base = base or CameraPose(SURVEY_EYE, SURVEY_LOOK_AT)
+        """The survey pose (`self.survey` unless `base`), perturbed: position by jitter_m,
+        aim by pose_jitter_deg."""
+        base = base or self.survey
         jitter = self.noise.pose_jitter_m if jitter_m is None else jitter_m
         eye = np.array(base.eye) + rng.normal(0.0, jitter, 3)
         distance = float(np.linalg.norm(np.array(base.look_at) - np.array(base.eye)))

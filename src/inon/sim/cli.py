@@ -67,6 +67,11 @@ def run(
         help="Rendered frame size (default: 320x240 pooled 5x5 to 64x48, which gives the "
         "robot's 64x48 cells in half the time; 640x480 with --full-res).",
     ),
+    survey: str = typer.Option(
+        "overhead",
+        help="The wrist camera's survey pose: 'overhead' (~70 degrees down, sees into "
+        "containers) or 'side' (the earlier ~47 degree pose).",
+    ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
 ) -> None:
@@ -82,6 +87,7 @@ def run(
             full_res=full_res,
             width=width,
             height=height,
+            survey=survey,
             catalog_files=tuple(str(p) for p in catalog),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
@@ -177,3 +183,47 @@ def show_catalog(
             f"{row['name']:<28}{size + ' mm':<22}{row['mass_kg'] * 1000:>8.1f} g  "
             f"{row['material']:<12}{kind:<10}{row['source']}"
         )
+
+
+@app.command()
+def visibility(
+    out: Path = typer.Option(..., help="JSON file to write: one record per trial."),
+    pairs: str = typer.Option(
+        "robot", help="'robot' (the Robot Pairs), 'all' or a CSV of grasped,target."
+    ),
+    trials: int = typer.Option(5, help="Trials per pair."),
+    seed: int = typer.Option(0, help="Run seed (as `inon sim run`: the same trials)."),
+    workers: int = typer.Option(1, help="Worker processes."),
+    render_size: str | None = typer.Option(
+        None, "--render-size", metavar="WxH", help="Rendered size (default 320x240)."
+    ),
+    survey: str = typer.Option("overhead", help="Survey pose: 'overhead' or 'side'."),
+    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+) -> None:
+    """How much of O_G each trial's post scan shows, inside and outside O_T's outline (from
+    the segmentation masks; the trials are those `inon sim run` makes with the same options)."""
+    from inon.sim.runner import SimConfig, check_pairs, select_pairs
+    from inon.sim.visibility import measure_visibility
+
+    try:
+        width, height = _parse_size(render_size)
+        chosen = select_pairs(pairs, data_root)
+        config = SimConfig(trials=trials, seed=seed, width=width, height=height, survey=survey)
+        check_pairs(chosen, config)
+        with _progress() as bar:
+            task = bar.add_task("measuring", total=len(chosen) * trials)
+            records = measure_visibility(
+                chosen, config, workers=workers, progress=lambda n: bar.advance(task, n)
+            )
+        write_json(
+            out,
+            {
+                "experiment": "visibility",
+                "config": repr(config),
+                "trials": [record.to_json() for record in records],
+            },
+        )
+    except InonError as error:
+        raise _fail(error) from None
+    seen = sum(1 for r in records if r.grasped_pixels > 0)
+    typer.echo(f"{out}: {len(records)} trials, O_G visible in {seen}")

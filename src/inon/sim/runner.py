@@ -16,7 +16,17 @@ from pathlib import Path
 
 import numpy as np
 
-from inon.sim.camera import HEIGHT, WIDTH, Camera, SensorNoise
+from inon.sim.camera import (
+    DEFAULT_SURVEY,
+    HEIGHT,
+    SURVEY_POSES,
+    WIDTH,
+    Camera,
+    CameraPose,
+    Frame,
+    Lighting,
+    SensorNoise,
+)
 from inon.sim.catalog import Catalog, load_catalog
 from inon.sim.errors import SimError
 from inon.sim.scene import DropScene, DropSettings, Outcome
@@ -99,11 +109,16 @@ class SimConfig:
     width: int | None = None  # None: 640 with full_res, else 320
     height: int | None = None  # None: 480 with full_res, else 240
     noise: SensorNoise = field(default_factory=SensorNoise)
+    survey: str = DEFAULT_SURVEY  # the camera's survey pose, a key of SURVEY_POSES
     settings: DropSettings = field(default_factory=DropSettings)
     catalog_files: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         self.pool_factor  # noqa: B018 (a size that cannot be pooled is refused here)
+        if self.survey not in SURVEY_POSES:
+            raise SimError(
+                f"unknown survey pose {self.survey!r}; expected one of {', '.join(SURVEY_POSES)}"
+            )
 
     @property
     def render_size(self) -> tuple[int, int]:
@@ -126,6 +141,18 @@ class SimConfig:
         return factor
 
 
+@dataclass(frozen=True)
+class SimulatedFrames:
+    """One trial's two scans as rendered (before pooling), where the camera took them, and
+    the trial's lighting."""
+
+    pre: Frame
+    post: Frame
+    pre_pose: CameraPose
+    post_pose: CameraPose
+    lighting: Lighting
+
+
 class TrialSimulator:
     """A scene, a camera and the catalog: simulates one trial at a time in this process."""
 
@@ -133,7 +160,7 @@ class TrialSimulator:
         self.config = config
         self.catalog = catalog or load_catalog(config.catalog_files)
         self.scene = DropScene(config.settings, render=config.render)
-        self.camera = Camera(*config.render_size, config.noise)
+        self.camera = Camera(*config.render_size, config.noise, SURVEY_POSES[config.survey])
 
     def close(self) -> None:
         self.scene.close()
@@ -154,6 +181,14 @@ class TrialSimulator:
         return outcome
 
     def simulate(self, grasped: str, target: str, trial: int) -> tuple[Trial, Outcome]:
+        trial_, outcome, _ = self.simulate_frames(grasped, target, trial)
+        return trial_, outcome
+
+    def simulate_frames(
+        self, grasped: str, target: str, trial: int
+    ) -> tuple[Trial, Outcome, SimulatedFrames]:
+        """`simulate`, also returning both scans as rendered (with their segmentation masks)
+        and the camera poses; `self.scene` stays in the trial's end state until the next one."""
         config = self.config
         rng = np.random.default_rng(trial_seed(config.seed, grasped, target, trial))
         # The camera draws from its own stream so that rendering never changes the physics.
@@ -161,11 +196,13 @@ class TrialSimulator:
         camera = self.camera
         survey = camera.survey_pose(camera_rng)
         lighting = camera.lighting(camera_rng)
+        poses: list[CameraPose] = []
 
         def capture(scene: DropScene) -> object:
             pose = camera.survey_pose(
                 camera_rng, jitter_m=config.noise.rescan_jitter_m, base=survey
             )
+            poses.append(pose)
             return camera.capture(scene, pose, lighting, camera_rng)
 
         outcome, pre, post = self.scene.run(
@@ -190,7 +227,8 @@ class TrialSimulator:
         )
         if not config.full_res:
             result = pool(result, config.pool_factor)
-        return result, outcome
+        frames = SimulatedFrames(pre, post, poses[0], poses[1], lighting)  # type: ignore[arg-type]
+        return result, outcome, frames
 
 
 # --- worker processes: one simulator each, built once

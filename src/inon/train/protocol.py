@@ -81,6 +81,8 @@ def run_seeds(
     constant: Sequence[str] = (),
     keep_state_for: str | None = "dev",
     on_epoch: Callable[[int], None] | None = None,
+    augment: Callable[[dict[str, torch.Tensor], torch.Generator], dict[str, torch.Tensor]]
+    | None = None,
 ) -> SeedRuns:
     """Train one model per seed, all seeds at once.
 
@@ -89,6 +91,10 @@ def run_seeds(
     examples (a generator seeded with it) and its own dropout masks. Adam works elementwise
     and the loss is a sum of per-seed losses, so every seed follows exactly the optimisation
     it would follow alone, and the per-step overhead is paid once for all seeds.
+
+    `augment(batch, generator)` (e.g. `inon.train.augment.Augmentation`) changes each
+    training batch (inputs (S, B, ...)); its draws come from a generator seeded with the first
+    seed, so a run is repeatable. Evaluation never sees it.
 
     `constant` names parameters whose gradient is identically zero (the first-layer weight of
     an input zeroed by the ablation): they are left out of the optimiser, which changes no
@@ -117,6 +123,7 @@ def run_seeds(
     optimizer = torch.optim.Adam(_stacked_groups(params, lr, lr_overrides or {}), lr=lr, fused=True)
     generators = [torch.Generator().manual_seed(seed) for seed in seeds]
     torch.manual_seed(seeds[0])  # dropout masks of the stacked model come from the global generator
+    augment_generator = torch.Generator().manual_seed(1_000_003 * seeds[0] + 17)
     n_seeds, n = len(seeds), len(train)
     runs = SeedRuns(seeds, [History(accuracy={name: [] for name in evals}) for _ in seeds])
     best = [-1.0] * n_seeds
@@ -128,6 +135,8 @@ def run_seeds(
         for start in range(0, n, batch_size):
             index = orders[:, start : start + batch_size]  # (S, B)
             batch = train.take(index)
+            if augment is not None:
+                batch = augment(batch, augment_generator)
             labels = train.labels[index]
             optimizer.zero_grad()
             logits = stacked.train_logits(batch)  # (S, B, 2)

@@ -1,0 +1,279 @@
+"""What the simulated trials let any detector reach: O_G's visibility by fold and outcome, the
+mask oracle, the ceiling the pair labels set, and a result's accuracy by visibility.
+
+Inputs: the records of `inon sim visibility` (`inon.sim.visibility`) and the trial dataset
+the same simulator wrote (for every trial's own outcome). Pairs are the Robot Pairs, each
+labelled as `--labels trials` labels it (yes when every one of its trials says yes).
+
+- The mask oracle reads the true segmentation of the post scan at the stored 64x48 and
+  answers from one number, the share of O_G's visible cells inside O_T's outline (1 when O_G
+  is not visible at all: hidden by O_T). Its one threshold per relation is fitted on the
+  train trials' own outcomes; it is then scored on dev and test, per trial and per pair (the
+  measured trial of each pair against the pair's label).
+- The label ceiling: a detector right on every trial, voting over a pair's trials as the
+  protocol does (majority, ties no), against the pair label (all trials yes): a pair whose
+  trials disagree costs it, whatever it sees.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inon.data import RobotPairs
+from inon.errors import InonError
+from inon.trials import TrialDataset
+
+RELATIONS = ("in", "on")
+FOLDS = ("train", "dev", "test")
+VISIBILITY_BINS = ((0.0, 0.25), (0.25, 0.75), (0.75, 1.01))  # share of O_G's silhouette seen
+
+
+class VisibilityError(InonError):
+    """Visibility records that cannot be read or do not match the trials."""
+
+
+@dataclass(frozen=True)
+class PairTruth:
+    fold: str
+    label: int  # the pair's label (every trial yes)
+    trial_labels: tuple[int, ...]  # each trial's own outcome, trial order
+
+
+def read_visibility(path: str | Path) -> list[dict[str, Any]]:
+    """The per-trial records of an `inon sim visibility` JSON file."""
+    path = Path(path)
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+        records = list(document["trials"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise VisibilityError(f"not a visibility file: {error}", path) from error
+    return records
+
+
+def pair_truths(
+    dataset: TrialDataset, robot_pairs: RobotPairs, relation: str
+) -> dict[tuple[str, str], PairTruth]:
+    """Per Robot Pair of `relation` in the dataset: its fold, label and trials' outcomes."""
+    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in dataset.index:
+        rows.setdefault((row["grasped"], row["target"]), []).append(row)
+    out = {}
+    for pair in robot_pairs.pairs:
+        if pair.label(relation) is None or (pair.grasped, pair.target) not in rows:
+            continue
+        found = sorted(rows[(pair.grasped, pair.target)], key=lambda r: r["trial"])
+        labels = tuple(int(r[f"label_{relation}"]) for r in found)
+        out[(pair.grasped, pair.target)] = PairTruth(pair.fold, int(all(labels)), labels)
+    return out
+
+
+def _vote(labels: Sequence[int]) -> int:
+    return int(2 * sum(labels) > len(labels))
+
+
+def label_ceiling(truths: Mapping[tuple[str, str], PairTruth], fold: str) -> float:
+    """Pair accuracy of a detector right on every trial, majority-voting per pair."""
+    chosen = [t for t in truths.values() if t.fold == fold]
+    if not chosen:
+        return float("nan")
+    return float(np.mean([_vote(t.trial_labels) == t.label for t in chosen]))
+
+
+def inside_share(record: Mapping[str, Any]) -> float:
+    """Share of O_G's visible 64x48 cells inside O_T's outline; 1 when none is visible."""
+    cells = int(record["grasped_cells"])
+    return 1.0 if cells == 0 else int(record["inside_cells"]) / cells
+
+
+def _fit_threshold(shares: np.ndarray, labels: np.ndarray) -> float:
+    """The threshold t (yes when share >= t) with the best accuracy on these trials."""
+    candidates = np.unique(np.concatenate([shares, [0.0, 1.01]]))
+    scores = [float(np.mean((shares >= t) == labels)) for t in candidates]
+    return float(candidates[int(np.argmax(scores))])
+
+
+def mask_oracle(
+    records: Iterable[Mapping[str, Any]], truths: Mapping[tuple[str, str], PairTruth], relation: str
+) -> dict[str, Any]:
+    """The oracle's threshold (fitted on train trials) and its accuracy per fold."""
+    by_fold: dict[str, list[tuple[float, int, int]]] = {fold: [] for fold in FOLDS}
+    for record in records:
+        truth = truths.get((record["grasped"], record["target"]))
+        if truth is None:
+            continue
+        own = int(record[f"label_{relation}"])
+        by_fold[truth.fold].append((inside_share(record), own, truth.label))
+    if not by_fold["train"]:
+        raise VisibilityError(f"no measured train trial of a {relation.upper()} Robot Pair")
+    train = np.array(by_fold["train"])
+    threshold = _fit_threshold(train[:, 0], train[:, 1])
+    result: dict[str, Any] = {"relation": relation, "threshold": threshold}
+    for fold, rows in by_fold.items():
+        if not rows:
+            continue
+        values = np.array(rows)
+        predicted = values[:, 0] >= threshold
+        result[fold] = {
+            "trials": len(rows),
+            "trial_accuracy": float(np.mean(predicted == values[:, 1])),
+            "pair_accuracy": float(np.mean(predicted == values[:, 2])),
+            "majority_class": float(max(values[:, 2].mean(), 1 - values[:, 2].mean())),
+        }
+    return result
+
+
+def visibility_summary(
+    records: Iterable[Mapping[str, Any]], truths: Mapping[tuple[str, str], PairTruth]
+) -> list[dict[str, Any]]:
+    """Per fold and IN outcome of the measured trial: how much of O_G the post scan shows."""
+    groups: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
+    for record in records:
+        truth = truths.get((record["grasped"], record["target"]))
+        if truth is not None:
+            groups.setdefault((truth.fold, int(record["label_in"])), []).append(record)
+    out = []
+    for (fold, label), rows in sorted(groups.items()):
+        out.append(
+            {
+                "fold": fold,
+                "label_in": label,
+                "trials": len(rows),
+                "not_visible": sum(1 for r in rows if int(r["grasped_pixels"]) == 0),
+                "visible_fraction": float(np.mean([r["visible_fraction"] for r in rows])),
+                "pixels": float(np.mean([r["grasped_pixels"] for r in rows])),
+                "inside_pixel_share": float(
+                    np.mean(
+                        [
+                            r["inside_pixels"] / r["grasped_pixels"]
+                            for r in rows
+                            if r["grasped_pixels"]
+                        ]
+                        or [float("nan")]
+                    )
+                ),
+                "cells": float(np.mean([r["grasped_cells"] for r in rows])),
+                "inside_cell_share": float(np.mean([inside_share(r) for r in rows])),
+            }
+        )
+    return out
+
+
+def accuracy_by_visibility(
+    result_records: Iterable[Mapping[str, Any]],
+    records: Iterable[Mapping[str, Any]],
+    row: str,
+    relation: str,
+    fold: str = "test",
+) -> list[dict[str, Any]]:
+    """A result row's honest per-pair predictions (every seed), binned by how much of O_G the
+    pair's measured trial shows: pairs and mean accuracy per bin."""
+    found = [
+        r
+        for r in result_records
+        if r.get("row") == row and r.get("relation") == relation and r.get("fold") == fold
+    ]
+    if not found or "predictions" not in found[0]:
+        raise VisibilityError(f"no per-pair predictions of {row} {relation.upper()} on {fold}")
+    record = found[0]
+    fraction = {(r["grasped"], r["target"]): float(r["visible_fraction"]) for r in records}
+    predictions = np.array(record["predictions"])  # (seeds, pairs)
+    labels = np.array([int(p[2]) for p in record["pairs"]])
+    correct = (predictions == labels[None]).mean(axis=0)
+    out = []
+    for low, high in VISIBILITY_BINS:
+        chosen = [
+            i
+            for i, p in enumerate(record["pairs"])
+            if (p[0], p[1]) in fraction and low <= fraction[(p[0], p[1])] < high
+        ]
+        out.append(
+            {
+                "visible_fraction": [low, min(high, 1.0)],
+                "pairs": len(chosen),
+                "accuracy": float(correct[chosen].mean()) if chosen else None,
+            }
+        )
+    return out
+
+
+def render_markdown(report: Mapping[str, Any]) -> str:
+    """The report of `visibility_report` as markdown tables."""
+    lines = [
+        f"Visibility of O_G ({report['source']}; {report['render']}, the trial measured per "
+        "pair), by fold and IN outcome:",
+        "",
+        "| fold | IN | trials | O_G not visible | visible share of O_G | O_G pixels | inside "
+        "share (pixels) | O_G cells (64x48) | inside share (cells) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in report["summary"]:
+        lines.append(
+            f"| {row['fold']} | {row['label_in']} | {row['trials']} | {row['not_visible']} | "
+            f"{row['visible_fraction']:.2f} | {row['pixels']:.0f} | "
+            f"{row['inside_pixel_share']:.2f} | {row['cells']:.1f} | "
+            f"{row['inside_cell_share']:.2f} |"
+        )
+    lines += [
+        "",
+        "Mask oracle (inside share of O_G's 64x48 cells >= threshold fitted on train trials) "
+        "and the pair-label ceiling (every trial right, majority vote):",
+        "",
+        "| relation | threshold | fold | oracle, trials | oracle, pairs | label ceiling | MC |",
+        "|---|---:|---|---:|---:|---:|---:|",
+    ]
+    for relation, oracle in report["oracle"].items():
+        for fold in ("dev", "test"):
+            if fold in oracle:
+                row = oracle[fold]
+                lines.append(
+                    f"| {relation} | {oracle['threshold']:.2f} | {fold} | "
+                    f"{row['trial_accuracy']:.3f} | {row['pair_accuracy']:.3f} | "
+                    f"{report['ceiling'][relation][fold]:.3f} | {row['majority_class']:.3f} |"
+                )
+    for title, rows in report.get("accuracy_by_visibility", {}).items():
+        lines += ["", f"Accuracy by visibility, {title} (test pairs, honest protocol):", ""]
+        lines += ["| visible share of O_G | pairs | accuracy |", "|---|---:|---:|"]
+        for row in rows:
+            low, high = row["visible_fraction"]
+            accuracy = "—" if row["accuracy"] is None else f"{row['accuracy']:.3f}"
+            lines.append(f"| {low:.2f}–{high:.2f} | {row['pairs']} | {accuracy} |")
+    return "\n".join(lines) + "\n"
+
+
+def visibility_report(
+    visibility_path: str | Path,
+    dataset_path: str | Path,
+    robot_pairs: RobotPairs,
+    result_path: str | Path | None = None,
+    rows: Sequence[str] = (),
+) -> dict[str, Any]:
+    """Summary, mask oracle and label ceiling per relation, and (with a result file of the
+    egocentric experiment) each named row's test accuracy by visibility."""
+    records = read_visibility(visibility_path)
+    if not records:
+        raise VisibilityError("no trial in the visibility file", visibility_path)
+    dataset = TrialDataset.open(dataset_path)
+    truths = {relation: pair_truths(dataset, robot_pairs, relation) for relation in RELATIONS}
+    report: dict[str, Any] = {
+        "source": str(visibility_path),
+        "render": f"{records[0]['width']}x{records[0]['height']}",
+        "summary": visibility_summary(records, truths["on"]),
+        "oracle": {r: mask_oracle(records, truths[r], r) for r in RELATIONS},
+        "ceiling": {r: {f: label_ceiling(truths[r], f) for f in FOLDS} for r in RELATIONS},
+    }
+    if result_path is not None:
+        result = json.loads(Path(result_path).read_text(encoding="utf-8"))
+        report["accuracy_by_visibility"] = {
+            f"{row} {relation.upper()}": accuracy_by_visibility(
+                result["records"], records, row, relation
+            )
+            for row in rows
+            for relation in RELATIONS
+        }
+    return report

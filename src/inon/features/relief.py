@@ -1,0 +1,107 @@
+"""The target-relative RGB-D input of the attention model (`inon.models.ego_attention`).
+
+The paper's input (`inon.features.rgbd`) gives the post scan's colour and the change between
+the scans. What decides IN / ON is *where* O_G came to rest relative to O_T: inside its
+outline, below its rim, above its top, or beside it on the table. This input makes that
+explicit, from the same two scans (pooled to 64x48 first, as the paper's):
+
+- the table's depth in each image row of each scan, estimated as the median of the row's
+  valid depths (the objects fill a minority of any row; the camera's pitch changes the
+  table's depth along the rows, hardly along a row);
+- relief before and after: how far in front of its scan's table each cell is (table depth
+  minus depth, metres x 10), in the pre scan (O_T alone) and the post scan;
+- the depth change (post minus pre relief's negative: post minus pre depth with the re-scan's
+  tilt taken out, metres x 10) and the colour change (the distance between the pre and post
+  chromaticities, as in the paper's colour input);
+- O_T's outline found in the pre scan: cells standing more than 1 cm in front of the table.
+
+Then the attention: the window of WINDOW x WINDOW cells (about 23 cm square from the survey
+pose) centred on the outline's centre in the pre scan (the middle of the scan when no outline
+is found), kept inside the scan. Five channels (5, 32, 32), float32; a cell without valid depth
+reads 0 (no relief, no change).
+No colour of either object enters: the test fold's objects are new, and a colour is what a
+network memorises a training object by.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+
+from inon.features.rgbd import _pooled_scans, chromaticity
+from inon.trials import Trial
+
+RELIEF_CHANNELS = 5
+RELIEF_SCALE = 10.0  # metres -> decimetres: values of order 1 for the convolutions
+OUTLINE_MIN_HEIGHT_M = 0.01
+CHANNEL_NAMES = ("pre_relief", "post_relief", "depth_change", "color_change", "target_outline")
+WINDOW = 32  # cells of the window around O_T
+
+
+def table_depth(depth: np.ndarray) -> np.ndarray:
+    """(N, H, W) depths (NaN invalid) -> (N, H, 1): each row's median valid depth (NaN when
+    a row has none)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN row is NaN, silently
+        return np.nanmedian(depth, axis=2, keepdims=True)
+
+
+def _relief_from_pooled(
+    pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
+) -> np.ndarray:
+    """Pooled (N, 48, 64, 3) colours and (N, 48, 64) depths -> (N, 5, 32, 32)."""
+    pre_depth = np.asarray(pre_depth, np.float32)
+    post_depth = np.asarray(post_depth, np.float32)
+    # Each scan against its own table: the arm's re-scan wobble tilts the whole post scan by a
+    # few millimetres (a ramp along the columns), which the row medians take out.
+    pre_relief = table_depth(pre_depth) - pre_depth
+    post_relief = table_depth(post_depth) - post_depth
+    change = pre_relief - post_relief  # post minus pre depth, with the wobble taken out
+    color = np.sqrt(np.square(chromaticity(post_rgb) - chromaticity(pre_rgb)).sum(axis=-1))
+    outline = (pre_relief > OUTLINE_MIN_HEIGHT_M).astype(np.float32)
+    scale = np.float32(RELIEF_SCALE)
+    stacked = np.stack(
+        [pre_relief * scale, post_relief * scale, change * scale, color, outline], axis=1
+    )
+    stacked = np.nan_to_num(stacked, nan=0.0)
+    windows = [
+        stacked[i, :, rows, cols] for i, (rows, cols) in enumerate(map(target_window, outline))
+    ]
+    return np.ascontiguousarray(np.stack(windows), dtype=np.float32)
+
+
+def target_window(outline: np.ndarray, size: int = WINDOW) -> tuple[slice, slice]:
+    """Rows and columns of the size x size window centred on the outline's centre (the scan's
+    middle without one), moved inside the (H, W) scan."""
+    height, width = outline.shape
+    if size > min(height, width):
+        raise ValueError(f"a {size}-cell window does not fit a {width}x{height} scan")
+    ys, xs = np.nonzero(outline)
+    centre_y = float(ys.mean()) if len(ys) else (height - 1) / 2
+    centre_x = float(xs.mean()) if len(xs) else (width - 1) / 2
+    top = int(np.clip(round(centre_y - (size - 1) / 2), 0, height - size))
+    left = int(np.clip(round(centre_x - (size - 1) / 2), 0, width - size))
+    return slice(top, top + size), slice(left, left + size)
+
+
+def relief_features(
+    pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
+) -> np.ndarray:
+    """The target-relative input of one trial: scans as `inon.features.rgbd.rgbd_features`
+    takes them (480x640 or 48x64) -> (5, 32, 32) float32."""
+    pooled = _pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    return _relief_from_pooled(*(array[None] for array in pooled))[0]
+
+
+def trial_relief(trial: Trial) -> np.ndarray:
+    """`relief_features` of a Trial (full size or pooled)."""
+    return relief_features(trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth)
+
+
+def trials_relief(trials: Sequence[Trial]) -> np.ndarray:
+    """`relief_features` of N Trials -> (N, 5, 32, 32) float32."""
+    if not trials:
+        return np.zeros((0, RELIEF_CHANNELS, WINDOW, WINDOW), np.float32)
+    return np.concatenate([trial_relief(trial)[None] for trial in trials])

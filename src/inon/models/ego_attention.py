@@ -1,0 +1,174 @@
+"""M_att: an egocentric detector that attends to the target's region found in the pre scan.
+
+The paper's M_ego (`inon.models.ego`) pools 3x3 with stride 3 three times, so by its last
+layer a 64x48 scan is 3x2 cells and where O_G lies relative to O_T is mostly gone; it also
+reads the post scan's colours, by which it can memorise the training objects (the folds share
+no object). M_att reads the target-relative input of `inon.features.relief` (relief before
+and after, depth and colour change, O_T's outline from the pre scan; no object colour) and
+keeps the grid fine:
+
+    relief (N, 5, 32, 32) -> conv 3x3, ReLU, max-pool 2 -> (N, c1, 16, 16)
+                          -> conv 3x3, ReLU, max-pool 2 -> (N, c2, 8, 8)
+                          -> conv 3x3, ReLU             -> (N, c3, 8, 8)
+
+on the 32x32-cell window around O_T that the pre scan finds (`inon.features.relief`: the
+attention, at the full 64x48 resolution of the scan), then three summaries of the last
+feature map: its mean over O_T's region (the outline pooled to the 8x8 grid: a cell holding
+any of it), its mean over the rest of the window, and its
+maximum anywhere; concatenated (3 c3), a hidden layer (ReLU, dropout) and the two logits.
+"Inside the outline and below its rim", "above it", "beside it on the table" are then each a
+direction of the first two summaries, wherever in the image the target stands.
+
+It takes the inputs by keyword like M_ego and ignores the ones it does not read, so one set of
+examples serves M_ego and M_att alike.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+from torch.nn import functional
+
+from inon.features.relief import RELIEF_CHANNELS, WINDOW
+
+OUTLINE_CHANNEL = 4  # inon.features.relief.CHANNEL_NAMES
+GRID_POOL = 4  # 32x32 -> 8x8 after the two 2x2 pools
+
+
+class AttentionError(ValueError):
+    """An M_att configuration or input that does not fit."""
+
+
+@dataclass(frozen=True)
+class AttentionConfig:
+    """M_att's layer sizes (weights aside)."""
+
+    channels: tuple[int, int, int] = (8, 16, 16)
+    hidden: int = 32
+    dropout: float = 0.2
+
+    def __post_init__(self) -> None:
+        if len(self.channels) != 3 or min(self.channels) <= 0 or self.hidden <= 0:
+            raise AttentionError(
+                f"channels must be 3 positive widths and hidden > 0, got {self.channels}, "
+                f"{self.hidden}"
+            )
+        if not 0.0 <= self.dropout < 1.0:
+            raise AttentionError(f"dropout must be in [0, 1), got {self.dropout}")
+
+
+class TargetAttentionModel(nn.Module):
+    """forward(relief=(N, 5, 32, 32), **ignored) -> logits (N, 2)."""
+
+    def __init__(self, config: AttentionConfig | None = None) -> None:
+        super().__init__()
+        self.config = config or AttentionConfig()
+        c1, c2, c3 = self.config.channels
+        self.conv1 = nn.Conv2d(RELIEF_CHANNELS, c1, kernel_size=3, padding=1)
+        self.conv2 = nn.Conv2d(c1, c2, kernel_size=3, padding=1)
+        self.conv3 = nn.Conv2d(c2, c3, kernel_size=3, padding=1)
+        self.hidden = nn.Linear(3 * c3, self.config.hidden)
+        self.dropout = nn.Dropout(self.config.dropout)
+        self.head = nn.Linear(self.config.hidden, 2)
+
+    def summaries(self, relief: Tensor) -> Tensor:
+        """(N, 5, 32, 32) -> (N, 3 c3): mean over O_T's region, mean elsewhere, maximum."""
+        if relief.dim() != 4 or relief.shape[1:] != (RELIEF_CHANNELS, WINDOW, WINDOW):
+            raise AttentionError(
+                f"relief must be (N, {RELIEF_CHANNELS}, {WINDOW}, {WINDOW}), got "
+                f"{tuple(relief.shape)}"
+            )
+        x = functional.max_pool2d(torch.relu(self.conv1(relief)), 2)
+        x = functional.max_pool2d(torch.relu(self.conv2(x)), 2)
+        x = torch.relu(self.conv3(x))
+        region = functional.max_pool2d(relief[:, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1], GRID_POOL)
+        rest = 1.0 - region
+        inside = (x * region).sum((2, 3)) / region.sum((2, 3)).clamp_min(1.0)
+        outside = (x * rest).sum((2, 3)) / rest.sum((2, 3)).clamp_min(1.0)
+        return torch.cat([inside, outside, x.amax((2, 3))], dim=1)
+
+    def forward(self, relief: Tensor, **_: Tensor) -> Tensor:
+        hidden = self.dropout(torch.relu(self.hidden(self.summaries(relief))))
+        return self.head(hidden)
+
+
+def build_attention_model(config: AttentionConfig, seed: int) -> TargetAttentionModel:
+    """A freshly initialised M_att; the initial weights depend only on `seed`."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        return TargetAttentionModel(config)
+
+
+class StackedAttentionModels:
+    """Several seeds' M_att trained as one (`inon.train.stacked` protocol): each conv layer of
+    all seeds is one grouped convolution (seeds as groups; the first layer of an evaluation,
+    whose input every seed shares, one plain convolution to all seeds' channels), the linear
+    layers batched matrix products. Each seed computes what its model computes alone."""
+
+    def __init__(self, models: list[TargetAttentionModel]) -> None:
+        configs = {model.config for model in models}
+        if len(configs) != 1:
+            raise AttentionError("only models of one architecture can be stacked")
+        self.config = configs.pop()
+        self.n_seeds = len(models)
+        self._names = [name for name, _ in models[0].named_parameters()]
+        self._params = {
+            name: torch.stack([dict(m.named_parameters())[name].detach() for m in models])
+            .contiguous()
+            .requires_grad_(True)
+            for name in self._names
+        }
+
+    def named_parameters(self) -> list[tuple[str, Tensor]]:
+        return [(name, self._params[name]) for name in self._names]
+
+    def state_dict_of(self, seed_index: int) -> dict[str, Tensor]:
+        return {name: self._params[name][seed_index].detach().clone() for name in self._names}
+
+    def _conv(self, name: str, x: Tensor, shared: bool) -> Tensor:
+        """x (B, S*C, H, W), or (B, C, H, W) when every seed reads it -> (B, S*C', H, W)."""
+        weight = self._params[f"{name}.weight"]  # (S, C', C, 3, 3)
+        bias = self._params[f"{name}.bias"].reshape(-1)
+        flat = weight.reshape(-1, *weight.shape[2:])
+        groups = 1 if shared else self.n_seeds
+        return functional.conv2d(x, flat, bias, padding=1, groups=groups)
+
+    def _linear(self, name: str, x: Tensor) -> Tensor:
+        """(S, B, in) -> (S, B, out)."""
+        weight, bias = self._params[f"{name}.weight"], self._params[f"{name}.bias"]
+        return torch.baddbmm(bias[:, None, :], x, weight.transpose(1, 2))
+
+    def _logits(self, relief: Tensor, shared: bool, train: bool) -> Tensor:
+        seeds = self.n_seeds
+        if shared:  # (N, 5, H, W)
+            x, outline = relief, relief[:, None, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1]
+        else:  # (S, B, 5, H, W)
+            x = relief.transpose(0, 1).reshape(relief.shape[1], -1, *relief.shape[3:])
+            outline = relief.transpose(0, 1)[:, :, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1]
+        x = functional.max_pool2d(torch.relu(self._conv("conv1", x, shared)), 2)
+        x = functional.max_pool2d(torch.relu(self._conv("conv2", x, False)), 2)
+        x = torch.relu(self._conv("conv3", x, False))
+        batch = x.shape[0]
+        x = x.reshape(batch, seeds, -1, *x.shape[2:])  # (B, S, c3, 8, 8)
+        region = functional.max_pool2d(outline.flatten(0, 1), GRID_POOL)
+        region = region.reshape(batch, -1, 1, *region.shape[2:])  # (B, S or 1, 1, 8, 8)
+        rest = 1.0 - region
+        inside = (x * region).sum((3, 4)) / region.sum((3, 4)).clamp_min(1.0)
+        outside = (x * rest).sum((3, 4)) / rest.sum((3, 4)).clamp_min(1.0)
+        summaries = torch.cat([inside, outside, x.amax((3, 4))], dim=2).transpose(0, 1)
+        hidden = torch.relu(self._linear("hidden", summaries))
+        hidden = functional.dropout(hidden, self.config.dropout, training=train)
+        return self._linear("head", hidden)
+
+    def train_logits(self, inputs: dict[str, Tensor]) -> Tensor:
+        """Inputs (S, B, ...) -> logits (S, B, 2), dropout on."""
+        return self._logits(inputs["relief"], shared=False, train=True)
+
+    def eval_logits(self, inputs: dict[str, Tensor]) -> Tensor:
+        """Inputs (N, ...) shared by every seed -> logits (S, N, 2)."""
+        return self._logits(inputs["relief"], shared=True, train=False)
+
+
+TargetAttentionModel.stack = staticmethod(StackedAttentionModels)  # type: ignore[attr-defined]

@@ -1,0 +1,108 @@
+"""The visibility report on real simulated trials: summary, mask oracle, label ceiling."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+
+from inon.cli import app
+from inon.data import load_robot_pairs
+from inon.experiments.egocentric import relabel_from_trials
+from inon.experiments.visibility import (
+    PairTruth,
+    VisibilityError,
+    inside_share,
+    label_ceiling,
+    visibility_report,
+)
+from inon.sim.runner import SimConfig, run_simulation
+from inon.sim.visibility import measure_visibility
+from inon.trials import TrialDataset
+
+CONFIG = SimConfig(trials=2, width=64, height=48)
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> tuple[Path, Path]:
+    robot = load_robot_pairs(ycb_root)
+    pairs = [
+        (p.grasped, p.target) for f in ("train", "dev", "test") for p in robot.get(f, "in")[:2]
+    ]
+    folder = tmp_path_factory.mktemp("visibility")
+    run_simulation(pairs, folder / "trials", CONFIG)
+    records = measure_visibility(pairs, CONFIG)
+    path = folder / "visibility.json"
+    path.write_text(json.dumps({"trials": [r.to_json() for r in records]}))
+    return folder / "trials", path
+
+
+def test_report_on_simulated_trials(simulated: tuple[Path, Path], ycb_root: Path) -> None:
+    trials, visibility = simulated
+    robot = relabel_from_trials(TrialDataset.open(trials), load_robot_pairs(ycb_root))
+    report = visibility_report(visibility, trials, robot)
+    assert report["render"] == "64x48"
+    assert sum(row["trials"] for row in report["summary"]) == 12
+    for relation in ("in", "on"):
+        oracle = report["oracle"][relation]
+        assert 0.0 <= oracle["threshold"] <= 1.01
+        assert oracle["train"]["trials"] == 4 and oracle["test"]["trials"] == 4
+        assert 0.0 <= oracle["test"]["pair_accuracy"] <= 1.0
+        assert 0.0 <= report["ceiling"][relation]["test"] <= 1.0
+
+
+def test_ceiling_counts_pairs_whose_trials_disagree() -> None:
+    truths = {
+        ("a", "b"): PairTruth("test", 0, (1, 1, 0)),  # 2 of 3 in: votes yes, labelled no
+        ("c", "d"): PairTruth("test", 1, (1, 1, 1)),
+        ("e", "f"): PairTruth("test", 0, (0, 0, 1)),
+    }
+    assert label_ceiling(truths, "test") == pytest.approx(2 / 3)
+
+
+def test_hidden_object_counts_as_inside() -> None:
+    assert inside_share({"grasped_cells": 0, "inside_cells": 0}) == 1.0
+    assert inside_share({"grasped_cells": 4, "inside_cells": 1}) == 0.25
+
+
+def test_bad_file_is_one_clear_error(tmp_path: Path, simulated: tuple[Path, Path]) -> None:
+    bad = tmp_path / "vis.json"
+    bad.write_text("{}")
+    with pytest.raises(VisibilityError, match="not a visibility file"):
+        visibility_report(bad, simulated[0], load_robot_pairs(None))
+    result = CliRunner().invoke(
+        app,
+        [
+            "experiment",
+            "visibility",
+            "--visibility",
+            str(bad),
+            "--trials",
+            str(simulated[0]),
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert result.exit_code != 0 and "not a visibility file" in result.output
+
+
+def test_cli_writes_json_and_markdown(tmp_path: Path, simulated: tuple[Path, Path]) -> None:
+    trials, visibility = simulated
+    result = CliRunner().invoke(
+        app,
+        [
+            "experiment",
+            "visibility",
+            "--visibility",
+            str(visibility),
+            "--trials",
+            str(trials),
+            "--out",
+            str(tmp_path),
+        ],
+    )
+    assert result.exit_code == 0, result.output
+    assert "Mask oracle" in (tmp_path / "visibility.md").read_text()
+    assert json.loads((tmp_path / "visibility.json").read_text())["oracle"]["in"]["threshold"] >= 0

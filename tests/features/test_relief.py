@@ -1,0 +1,75 @@
+"""The target-relative input: O_T's outline, relief and change, from real simulated scans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from inon.features.relief import (
+    CHANNEL_NAMES,
+    RELIEF_CHANNELS,
+    WINDOW,
+    relief_features,
+    target_window,
+    trial_relief,
+)
+from inon.features.rgbd import RgbdFeatureError
+from inon.sim.camera import SEGMENT_GRASPED, SEGMENT_TARGET
+from inon.sim.runner import SimConfig, TrialSimulator
+from inon.trials import pool
+
+
+@pytest.fixture(scope="module")
+def cube_in_bowl():
+    with TrialSimulator(SimConfig(width=64, height=48)) as simulator:
+        yield simulator.simulate_frames("077_rubiks_cube", "024_bowl", 0)
+
+
+def test_outline_is_the_target_in_the_pre_scan(cube_in_bowl) -> None:
+    trial, _, frames = cube_in_bowl
+    relief = trial_relief(trial)
+    assert relief.shape == (RELIEF_CHANNELS, WINDOW, WINDOW) == (len(CHANNEL_NAMES), 32, 32)
+    assert relief.dtype == np.float32 and np.isfinite(relief).all()
+    outline = relief[CHANNEL_NAMES.index("target_outline")] > 0.5
+    rows, cols = target_window(outline)  # the window is centred on the outline already
+    assert (rows, cols) == (slice(0, 32), slice(0, 32))
+    target = frames.pre.segmentation == SEGMENT_TARGET
+    window = target_window(target)
+    target = target[window]
+    assert target.sum() == (frames.pre.segmentation == SEGMENT_TARGET).sum()  # all of O_T
+    overlap = (outline & target).sum() / (outline | target).sum()
+    assert overlap > 0.6  # the bowl's flat rim band is the part a height threshold misses
+    table = ~target & (frames.pre.segmentation[window] != SEGMENT_GRASPED)
+    assert np.abs(relief[0][table]).mean() < 0.03  # the table: no relief (within 3 mm)
+
+
+def test_change_is_where_the_object_landed(cube_in_bowl) -> None:
+    trial, outcome, frames = cube_in_bowl
+    relief = trial_relief(trial)
+    change = np.abs(relief[CHANNEL_NAMES.index("depth_change")])
+    window = target_window(frames.pre.segmentation == SEGMENT_TARGET)
+    cube = (frames.post.segmentation == SEGMENT_GRASPED)[window]
+    assert outcome.label_in == 1 and cube.any()
+    assert change[cube].mean() > 10 * change[~cube].mean()
+
+
+def test_full_size_and_pooled_scans_agree() -> None:
+    with TrialSimulator(SimConfig(full_res=True, width=640, height=480)) as simulator:
+        trial, _ = simulator.simulate("077_rubiks_cube", "024_bowl", 0)
+    assert np.array_equal(trial_relief(trial), trial_relief(pool(trial)))
+
+
+def test_window_stays_inside_the_scan() -> None:
+    outline = np.zeros((48, 64), bool)
+    outline[0:3, 60:64] = True  # a target in the top right corner
+    assert target_window(outline) == (slice(0, 32), slice(32, 64))
+    assert target_window(np.zeros((48, 64), bool)) == (slice(8, 40), slice(16, 48))
+    with pytest.raises(ValueError, match="does not fit"):
+        target_window(np.zeros((20, 20), bool))
+
+
+def test_bad_scans_are_refused() -> None:
+    rgb = np.zeros((10, 10, 3), np.uint8)
+    depth = np.ones((10, 10), np.float32)
+    with pytest.raises(RgbdFeatureError, match="640x480 or 64x48"):
+        relief_features(rgb, rgb, depth, depth)
