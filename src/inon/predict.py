@@ -25,6 +25,7 @@ from inon._cli_util import reports_errors
 from inon.data import ObjectTable, load_manifest, load_objects
 from inon.errors import InonError
 from inon.features.objects import ObjectEmbeddings
+from inon.features.relief import relief_features_batch
 from inon.features.rgbd import rgbd_features_batch
 from inon.models.ego import (
     RELATIONS,
@@ -227,6 +228,15 @@ class Predictor:
             [s.depth for s in post],
         )
         inputs = {"color": torch.from_numpy(color), "depth": torch.from_numpy(depth)}
+        if self.saved.config.detector == "attention":
+            inputs["relief"] = torch.from_numpy(
+                relief_features_batch(
+                    [s.rgb for s in pre],
+                    [s.rgb for s in post],
+                    [s.depth for s in pre],
+                    [s.depth for s in post],
+                )
+            )
         if self.embeddings is not None:
             vision_delta, language_delta = self.embeddings.pair_deltas(grasped, target)
             inputs["vision_delta"] = torch.from_numpy(vision_delta)

@@ -156,9 +156,9 @@ def test_examples_are_one_per_trial_with_the_robot_pair_label(
 
 def test_rows_cover_table_i_and_all_of_table_a2_once() -> None:
     labels = [row.label for row in EGO_TABLE_ROWS]
-    assert len(labels) == len(set(labels)) == 13  # Ego + the twelve A2 rows
+    assert len(labels) == len(set(labels)) == 14  # Ego, Ego att + the twelve A2 rows
     assert set(TABLE_I_LABELS) - {"MC", "Random"} <= set(labels)
-    assert len(TABLE_A2_LABELS) == 12 + 2
+    assert len(TABLE_A2_LABELS) == 12 + 1 + 2  # the paper's twelve, Ego att, MC, random
 
 
 @pytest.fixture(scope="module")
@@ -190,8 +190,8 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     )
     json.dumps(result)  # JSON-able
     records = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
-    assert len(records) == 13 * 2 * 2  # rows x relations x folds
-    assert len(done) == 13 * 2
+    assert len(records) == 14 * 2 * 2  # rows x relations x folds
+    assert len(done) == 14 * 2
     for record in records:
         protocol = record["paper_protocol"]
         assert 0.0 <= protocol["mean"] <= 1.0 and len(protocol["per_seed"]) == 2
@@ -204,8 +204,11 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
             for seed in record["predictions"]
         ]
         assert correct == pytest.approx(record["honest"]["per_seed"])
-        reported = paper_numbers()["robotpairs"][record["fold"]][record["row"]]
-        assert record["paper"] == tuple(reported[record["relation"]])
+        reported = paper_numbers()["robotpairs"][record["fold"]].get(record["row"])
+        if reported is None:  # M_att is not the paper's
+            assert record["row"] == "Ego att" and record["paper"] is None
+        else:
+            assert record["paper"] == tuple(reported[record["relation"]])
         # The paper protocol's best-over-epochs is never below the honest pick.
         assert protocol["mean"] >= record["honest"]["mean"] - 1e-9
 
@@ -371,3 +374,26 @@ def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -
     assert relabelled[(beside.grasped, beside.target)].label_on == 0  # one of two: no
     untouched = next(p for p in robot_pairs.pairs if p.fold == "test")
     assert relabelled[(untouched.grasped, untouched.target)] == untouched
+
+
+def test_attention_model_serves_predict_as_it_was_evaluated(
+    dataset_path: Path, ycb_root: Path, ctx: ExperimentContext, tmp_path: Path
+) -> None:
+    summary = train_predictor(
+        dataset_path,
+        tmp_path / "att",
+        ctx=ctx,
+        row_label="Ego att",
+        config=TrainConfig(seeds=(1,), epochs=3),
+        seed=1,
+    )
+    assert summary["row"] == "Ego att"
+    predictor = Predictor.load(tmp_path / "att", root=ycb_root)
+    assert predictor.saved.config.detector == "attention" and predictor.embeddings is None
+    dataset = TrialDataset.open(dataset_path)
+    matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), "in")
+    correct = []
+    for found in matched["dev"]:
+        yes = [predictor.predict_trial(dataset.get(key)).p_in > 0.5 for key in found.keys]
+        correct.append(int(2 * sum(yes) > len(yes)) == found.label("in"))
+    assert np.mean(correct) == pytest.approx(summary["relations"]["in"]["dev_accuracy"])

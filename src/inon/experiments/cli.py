@@ -149,6 +149,10 @@ def robotpairs_command(
         str,
         typer.Option("--table", help="With --trials: 'all' (Table I and A2), 'I' or 'A2'."),
     ] = "all",
+    row: Annotated[
+        list[str],
+        typer.Option("--row", help="With --trials: only these rows (e.g. 'Ego', 'Ego att')."),
+    ] = [],  # noqa: B006
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -168,6 +172,13 @@ def robotpairs_command(
         err_console.print(f"error: --table must be one of {', '.join(tables)}, not {table!r}")
         raise typer.Exit(code=2)
     rows = tables[table]
+    if row:
+        known = {r.label: r for r in EGO_TABLE_ROWS}
+        unknown = [label for label in row if label not in known]
+        if unknown:
+            err_console.print(f"error: unknown --row {unknown}; choose from {', '.join(known)}")
+            raise typer.Exit(code=2)
+        rows = tuple(known[label] for label in row)
     if no_ego == (trials is not None):
         err_console.print("error: give exactly one of --no-ego or --trials DATASET")
         raise typer.Exit(code=2)

@@ -14,7 +14,7 @@ Rows without egocentric input use the paper's object-data model (M_obj); rows wi
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +23,7 @@ from torch import nn
 from inon.choices import Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.pretraining import load_pretrained, pretraining_source
-from inon.experiments.spec import Row
+from inon.experiments.spec import ATTENTION_TRAINING, Row
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.models.object_data import ObjectDataClassifier
@@ -42,12 +42,14 @@ class RowModel:
     build: Callable[[int], nn.Module]
     constant: tuple[str, ...] = ()
     lr_overrides: dict[str, float] = field(default_factory=dict)
+    # Training settings of this model that differ from the table's (M_att's batch and rate).
+    training: dict[str, Any] = field(default_factory=dict)
 
     def run(
         self, config: TrainConfig, train: Examples, evals: dict[str, Examples], **options: Any
     ) -> SeedRuns:
         """All of `config`'s seeds of this model (options: keep_state_for, on_epoch)."""
-        return config.run(
+        return replace(config, **self.training).run(
             self.build,
             train,
             evals,
@@ -78,6 +80,7 @@ def row_model(
             object_data=row.uses_object_data,
             vision_dim=vision_dim if row.uses_object_data else 0,
             language_dim=language_dim if row.uses_object_data else 0,
+            detector=row.detector,
         )
 
         def build_ego(seed: int) -> EgoModel:
@@ -104,4 +107,5 @@ def row_model(
     if row.uses_object_data and not row.language:
         constant.append(f"{prefix}language.0.weight")
     overrides = {prefix: config.object_lr_on} if relation == "on" and row.uses_object_data else {}
-    return RowModel(build, tuple(constant), overrides)
+    training = dict(ATTENTION_TRAINING) if ego and row.detector == "attention" else {}
+    return RowModel(build, tuple(constant), overrides, training)

@@ -17,6 +17,7 @@ TITLES = {
 }
 ROW_ORDER = [
     "Ego",
+    "Ego att",
     "L",
     "L pre",
     "V",

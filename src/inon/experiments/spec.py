@@ -18,6 +18,9 @@ class Row:
     language: bool
     vision: bool
     pretrained: bool = False
+    # The egocentric detector: "paper" (M_ego, `inon.models.ego`) or "attention" (M_att,
+    # `inon.models.ego_attention`, trained with ATTENTION_TRAINING).
+    detector: str = "paper"
 
     @property
     def zeroed_inputs(self) -> tuple[str, ...]:
@@ -55,11 +58,16 @@ ALLPAIRS_ROWS = (
 ROBOT_NO_EGO_ROWS = tuple(_object_rows(ego=False))
 ROBOT_EGO_ROWS = tuple(_object_rows(ego=True))
 # Table I: egocentric alone, with object data, with pretrained object data.
+ATTENTION_ROW = Row("Ego att", True, False, False, detector="attention")
 TABLE_I_ROWS = (
     Row("Ego", True, False, False),
     Row("Ego+L+V", True, True, True),
     Row("Ego+L+V pre", True, True, True, True),
+    ATTENTION_ROW,  # not the paper's: beside its M_ego
 )
+# M_att's training (chosen on train pairs held out by target; the paper's M_ego keeps the
+# paper's batch 8 and lr 0.01): fewer, larger steps at a lower rate.
+ATTENTION_TRAINING = {"batch_size": 32, "lr": 0.003}
 BASELINES = ("MC", "Random")
 
 

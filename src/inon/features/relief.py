@@ -30,7 +30,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from inon.features.rgbd import _pooled_scans, chromaticity
+from inon.features.rgbd import RgbdFeatureError, _pooled_scans, chromaticity
 from inon.trials import Trial
 
 RELIEF_CHANNELS = 5
@@ -100,8 +100,30 @@ def trial_relief(trial: Trial) -> np.ndarray:
     return relief_features(trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth)
 
 
+def relief_features_batch(
+    pre_rgb: Sequence[np.ndarray],
+    post_rgb: Sequence[np.ndarray],
+    pre_depth: Sequence[np.ndarray],
+    post_depth: Sequence[np.ndarray],
+) -> np.ndarray:
+    """`relief_features` of N trials (per-trial arrays, 640x480 or 64x48) -> (N, 5, 32, 32)."""
+    if not len(pre_rgb) == len(post_rgb) == len(pre_depth) == len(post_depth):
+        raise RgbdFeatureError("batch inputs differ in length")
+    if not len(pre_rgb):
+        return np.zeros((0, RELIEF_CHANNELS, WINDOW, WINDOW), np.float32)
+    return np.stack(
+        [
+            relief_features(*scans)
+            for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
+        ]
+    )
+
+
 def trials_relief(trials: Sequence[Trial]) -> np.ndarray:
     """`relief_features` of N Trials -> (N, 5, 32, 32) float32."""
-    if not trials:
-        return np.zeros((0, RELIEF_CHANNELS, WINDOW, WINDOW), np.float32)
-    return np.concatenate([trial_relief(trial)[None] for trial in trials])
+    return relief_features_batch(
+        [t.pre_rgb for t in trials],
+        [t.post_rgb for t in trials],
+        [t.pre_depth for t in trials],
+        [t.post_depth for t in trials],
+    )

@@ -39,6 +39,11 @@ from inon._tensor import is_broadcast
 from inon.errors import InonError
 from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from inon.models.convpool import conv_pool, pooled_size
+from inon.models.ego_attention import (
+    AttentionConfig,
+    StackedAttentionModels,
+    TargetAttentionModel,
+)
 from inon.models.object_data import ObjectPairEncoder
 
 EGO_VECTOR_DIM = 64
@@ -47,7 +52,8 @@ INPUT_WIDTH = 64
 COLOR_CHANNELS = 4
 DEPTH_CHANNELS = 1
 RELATIONS = ("in", "on")
-IMAGE_INPUTS = ("color", "depth")
+IMAGE_INPUTS = ("color", "depth", "relief")
+DETECTORS = ("paper", "attention")
 
 MODEL_KIND = "inon-ego-model"  # `kind` in the checkpoint metadata of each relation's weights
 TENSORS_KIND = "inon-model-tensors"  # tensors kept beside the weights (object embeddings)
@@ -104,8 +110,15 @@ class EgoConfig:
     channels: int | None = None  # first conv layer's width; None: twice the input's (paper)
     hidden: int = EGO_VECTOR_DIM
     dropout: float = 0.3
+    # "paper": M_ego's two conv nets; "attention": M_att (`inon.models.ego_attention`), which
+    # reads the target-relative input (`relief`) and takes no object data.
+    detector: str = "paper"
 
     def __post_init__(self) -> None:
+        if self.detector not in DETECTORS:
+            raise ModelError(f"unknown detector {self.detector!r}; expected one of {DETECTORS}")
+        if self.detector == "attention" and self.object_data:
+            raise ModelError("the attention detector takes no object data")
         if self.object_data and (self.vision_dim <= 0 or self.language_dim <= 0):
             raise ModelError(
                 "an object-data model needs vision_dim and language_dim > 0, got "
@@ -126,6 +139,10 @@ class EgoModel(nn.Module):
     def __init__(self, config: EgoConfig) -> None:
         super().__init__()
         self.config = config
+        self.attention: TargetAttentionModel | None = None
+        if config.detector == "attention":
+            self.attention = TargetAttentionModel(AttentionConfig())
+            return
         self.color_net = EgoBranch(COLOR_CHANNELS, config.channels, config.hidden)
         self.depth_net = EgoBranch(DEPTH_CHANNELS, config.channels, config.hidden)
         self.object_encoder: ObjectPairEncoder | None = None
@@ -150,8 +167,13 @@ class EgoModel(nn.Module):
         depth: Tensor,
         vision_delta: Tensor | None = None,
         language_delta: Tensor | None = None,
-        **_: Tensor,  # inputs of other egocentric models (M_att's relief), not read
+        relief: Tensor | None = None,
+        **_: Tensor,
     ) -> Tensor:
+        if self.attention is not None:
+            if relief is None:
+                raise ModelError("the attention detector needs the relief input")
+            return self.attention(relief=relief)
         features = self.ego_vector(color, depth)
         if self.object_encoder is not None:
             if vision_delta is None or language_delta is None:
@@ -267,7 +289,19 @@ class StackedEgoModels:
         return self._logits(shared, train=False)
 
 
-EgoModel.stack = staticmethod(StackedEgoModels)  # type: ignore[attr-defined]
+def stack_ego_models(models: Sequence[EgoModel]) -> StackedEgoModels | StackedAttentionModels:
+    """The seed-stacked form of M_ego or M_att models (`inon.train.stacked`)."""
+    if models and models[0].attention is not None:
+        if len({model.config for model in models}) != 1:
+            raise ModelError("only models of one architecture can be stacked")
+        return StackedAttentionModels(
+            [model.attention for model in models if model.attention is not None],
+            prefix="attention.",
+        )
+    return StackedEgoModels(models)
+
+
+EgoModel.stack = staticmethod(stack_ego_models)  # type: ignore[attr-defined]
 
 
 def load_pretrained_encoder(model: EgoModel, encoder_state: Mapping[str, Tensor]) -> EgoModel:

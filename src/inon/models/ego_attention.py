@@ -107,12 +107,13 @@ class StackedAttentionModels:
     whose input every seed shares, one plain convolution to all seeds' channels), the linear
     layers batched matrix products. Each seed computes what its model computes alone."""
 
-    def __init__(self, models: list[TargetAttentionModel]) -> None:
+    def __init__(self, models: list[TargetAttentionModel], prefix: str = "") -> None:
         configs = {model.config for model in models}
         if len(configs) != 1:
             raise AttentionError("only models of one architecture can be stacked")
         self.config = configs.pop()
         self.n_seeds = len(models)
+        self.prefix = prefix  # what the parameters' names start with in the enclosing model
         self._names = [name for name, _ in models[0].named_parameters()]
         self._params = {
             name: torch.stack([dict(m.named_parameters())[name].detach() for m in models])
@@ -122,10 +123,13 @@ class StackedAttentionModels:
         }
 
     def named_parameters(self) -> list[tuple[str, Tensor]]:
-        return [(name, self._params[name]) for name in self._names]
+        return [(self.prefix + name, self._params[name]) for name in self._names]
 
     def state_dict_of(self, seed_index: int) -> dict[str, Tensor]:
-        return {name: self._params[name][seed_index].detach().clone() for name in self._names}
+        return {
+            self.prefix + name: self._params[name][seed_index].detach().clone()
+            for name in self._names
+        }
 
     def _conv(self, name: str, x: Tensor, shared: bool) -> Tensor:
         """x (B, S*C, H, W), or (B, C, H, W) when every seed reads it -> (B, S*C', H, W)."""

@@ -9,6 +9,7 @@ from typing import Any
 
 from inon.experiments.results import ROW_ORDER, markdown_table
 from inon.experiments.spec import (
+    ATTENTION_ROW,
     BASELINES,
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
@@ -17,7 +18,10 @@ from inon.experiments.spec import (
 from inon.report.results import FOLDS, RELATIONS, Results
 
 TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), *BASELINES)
-TABLE_A2_LABELS = (*(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)), *BASELINES)
+TABLE_A2_LABELS = (
+    *(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, ATTENTION_ROW)),
+    *BASELINES,
+)
 PROTOCOLS = (("paper_protocol", "paper protocol"), ("honest", "honest"))
 
 

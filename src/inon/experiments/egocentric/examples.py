@@ -24,6 +24,7 @@ from inon.experiments.egocentric.matching import (
 )
 from inon.experiments.errors import ExperimentError
 from inon.features.objects import ObjectEmbeddings
+from inon.features.relief import RELIEF_CHANNELS, WINDOW, trial_relief
 from inon.features.rgbd import trial_features
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
@@ -38,10 +39,11 @@ class TrialFeatures:
     row_of: dict[str, int]
     color: np.ndarray  # (T, 4, 48, 64) float32
     depth: np.ndarray  # (T, 1, 48, 64) float32
+    relief: np.ndarray  # (T, 5, 32, 32) float32: M_att's input (`inon.features.relief`)
 
-    def take(self, keys: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    def take(self, keys: Sequence[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         rows = [self.row_of[key] for key in keys]
-        return self.color[rows], self.depth[rows]
+        return self.color[rows], self.depth[rows], self.relief[rows]
 
 
 def load_trial_features(
@@ -51,11 +53,14 @@ def load_trial_features(
     unique = list(dict.fromkeys(keys))
     color = np.empty((len(unique), 4, 48, 64), np.float32)
     depth = np.empty((len(unique), 1, 48, 64), np.float32)
+    relief = np.empty((len(unique), RELIEF_CHANNELS, WINDOW, WINDOW), np.float32)
     for row, key in enumerate(unique):
-        color[row], depth[row] = trial_features(dataset.get(key, pooled=True))
+        trial = dataset.get(key, pooled=True)
+        color[row], depth[row] = trial_features(trial)
+        relief[row] = trial_relief(trial)
         if on_trial is not None:
             on_trial(key)
-    return TrialFeatures({key: row for row, key in enumerate(unique)}, color, depth)
+    return TrialFeatures({key: row for row, key in enumerate(unique)}, color, depth, relief)
 
 
 def example_arrays(
@@ -64,10 +69,10 @@ def example_arrays(
     embeddings: ObjectEmbeddings,
     relation: Relation,
 ) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
-    """One example per trial: inputs (color, depth, vision_delta, language_delta), the pair's
-    label, and the index of its pair (for the majority vote)."""
+    """One example per trial: inputs (color, depth, relief, vision_delta, language_delta), the
+    pair's label, and the index of its pair (for the majority vote)."""
     keys = [key for m in matched for key in m.keys]
-    color, depth = features.take(keys)
+    color, depth, relief = features.take(keys)
     grasped = [m.pair.grasped for m in matched for _ in m.keys]
     target = [m.pair.target for m in matched for _ in m.keys]
     vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
@@ -76,6 +81,7 @@ def example_arrays(
     inputs = {
         "color": torch.from_numpy(color),
         "depth": torch.from_numpy(depth),
+        "relief": torch.from_numpy(relief),
         "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
         "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
     }

@@ -26,7 +26,13 @@ from inon.experiments.objectdata import baseline_records, summarise
 from inon.experiments.objectdata_jobs import robot_no_ego_jobs
 from inon.experiments.pretraining import check_pretrained
 from inon.experiments.runner import Job, run_jobs
-from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS, Row
+from inon.experiments.spec import (
+    ATTENTION_ROW,
+    ROBOT_EGO_ROWS,
+    ROBOT_NO_EGO_ROWS,
+    TABLE_I_ROWS,
+    Row,
+)
 from inon.features.objects import ObjectEmbeddings
 
 # Every row of Table I and Table A2, once (Table I's Ego+L+V and Ego+L+V pre are A2 rows too).
@@ -34,11 +40,16 @@ EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
     dict.fromkeys((*TABLE_I_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
 )
 TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), "MC", "Random")
-TABLE_A2_LABELS = (*(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)), "MC", "Random")
+TABLE_A2_LABELS = (
+    *(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, ATTENTION_ROW)),
+    "MC",
+    "Random",
+)
 EXPERIMENT_NAME = "robotpairs_ego"
 # Relative run times of the jobs (measured: ~85 s with object data, ~65 s without, ~8 s for
 # a row without egocentric input), so the dearest start first.
 COST_EGO_OBJECT, COST_EGO, COST_NO_EGO = 1.3, 1.0, 0.1
+COST_ATTENTION = 3.0  # M_att: about three M_ego
 
 
 def ego_row(
@@ -135,7 +146,11 @@ def run_egocentric_experiment(
                     embeddings=ctx.embeddings,
                     pairs={fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
                 ),
-                cost=COST_EGO_OBJECT if row.uses_object_data else COST_EGO,
+                cost=COST_ATTENTION
+                if row.detector == "attention"
+                else COST_EGO_OBJECT
+                if row.uses_object_data
+                else COST_EGO,
             )
             for relation in relations
             for row in rows
