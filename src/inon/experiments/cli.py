@@ -185,7 +185,9 @@ def robotpairs_command(
     ctx = _context(root, vision, vision_weights, crop, language, glove_file)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
-    allpairs = _ensure_pretrained(ctx, config, out, workers)
+    # All Pairs pretraining only when a row starts from it (every no-ego table has some).
+    needs_pretraining = trials is None or any(r.pretrained for r in rows)
+    allpairs = _ensure_pretrained(ctx, config, out, workers) if needs_pretraining else None
     if allpairs is not None:
         meta = ctx.metadata() | {"train_config": config.as_dict()}
         write_results(out, "allpairs", allpairs, meta, TITLES["allpairs"])
@@ -348,3 +350,59 @@ def visibility_command(
     write_text(out / "visibility.md", text)
     print(text)
     err_console.print(f"wrote {out / 'visibility.json'} and {out / 'visibility.md'}")
+
+
+@app.command("ego-diagnosis")
+@reports_errors
+def ego_diagnosis_command(
+    trials: Annotated[Path, typer.Option("--trials", help="Trial dataset (e.g. simulated).")],
+    labels: Annotated[
+        str, typer.Option("--labels", help="'trials' (each pair's from its trials) or 'robot'.")
+    ] = "trials",
+    row: Annotated[str, typer.Option("--row", help="The egocentric row to diagnose.")] = "Ego",
+    sizes: Annotated[
+        str, typer.Option("--sizes", help="Trials per train pair, comma-separated.")
+    ] = "1,2,3,5",
+    augment: Annotated[
+        bool, typer.Option("--augment/--no-augment", help="Also try the augmentations.")
+    ] = True,
+    out: Out = Path("results"),
+    seeds: Seeds = 3,
+    epochs: Epochs = 30,
+    root: Root = None,
+) -> None:
+    """Why an egocentric row does (not) learn: train/dev/test curves, a data-size curve and
+    augmentation; the setting chosen on dev, its test (OUT/ego_diagnosis.json and .md)."""
+    from inon.experiments.ego_diagnosis import (
+        DEFAULT_AUGMENTATIONS,
+        render_markdown,
+        run_ego_diagnosis,
+    )
+
+    try:
+        counts = [int(s) for s in sizes.split(",") if s.strip()]
+    except ValueError:
+        err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
+        raise typer.Exit(code=2) from None
+    if labels not in ("trials", "robot"):
+        err_console.print(f"error: --labels must be 'trials' or 'robot', not {labels!r}")
+        raise typer.Exit(code=2)
+    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
+    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    with progress_bar() as progress:
+        task = progress.add_task("settings", total=None)
+        result = run_ego_diagnosis(
+            trials,
+            ctx=ctx,
+            config=config,
+            row_label=row,
+            labels=labels,  # type: ignore[arg-type]
+            sizes=counts,
+            augmentations=DEFAULT_AUGMENTATIONS if augment else (),
+            on_step=lambda _: progress.advance(task),
+        )
+    write_json(out / "ego_diagnosis.json", result)
+    text = render_markdown(result)
+    write_text(out / "ego_diagnosis.md", text)
+    print(text)
+    err_console.print(f"wrote {out / 'ego_diagnosis.json'} and {out / 'ego_diagnosis.md'}")

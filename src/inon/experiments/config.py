@@ -30,6 +30,8 @@ class TrainConfig:
         lr_overrides: dict[str, float] | None = None,
         keep_state_for: str | None = "dev",
         on_epoch: Callable[[int], None] | None = None,
+        augment: Callable[[dict[str, torch.Tensor], torch.Generator], dict[str, torch.Tensor]]
+        | None = None,
     ) -> SeedRuns:
         """`run_seeds` with these settings (the paper's protocol). A table row's model, its
         constant weights and learning rates come from `inon.experiments.models.row_model`."""
@@ -45,6 +47,7 @@ class TrainConfig:
             constant=constant,
             keep_state_for=keep_state_for,
             on_epoch=on_epoch,
+            augment=augment,
         )
 
     def as_dict(self) -> dict[str, Any]:

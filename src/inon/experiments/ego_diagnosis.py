@@ -1,0 +1,170 @@
+"""Why a detector does (not) learn from the trials: training curves per fold with the train
+accuracy, a data-size curve (the first n trials of every train pair) and augmentation
+(`inon.train.augment`), for one row (the paper's M_ego by default).
+
+Each setting trains `config.seeds` seeds; per setting the record holds, per seed and epoch,
+the training loss and the pair accuracy on train (the pairs trained on, all their trials),
+dev and test. The setting chosen is the one with the best mean dev accuracy (best epoch on
+dev, per seed); only for it is the test accuracy at each seed's dev-chosen epoch the
+reported figure (the honest protocol). Test never chooses anything.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from inon.choices import RELATIONS, LabelSource, Relation
+from inon.experiments.config import TrainConfig
+from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.egocentric.examples import labelled_examples
+from inon.experiments.egocentric.tables import EGO_TABLE_ROWS
+from inon.experiments.errors import ExperimentError
+from inon.experiments.models import row_model
+from inon.train.augment import Augmentation
+from inon.train.loop import Examples
+
+DEFAULT_SIZES = (1, 2, 3, 5)
+DEFAULT_AUGMENTATIONS = (
+    Augmentation(),
+    Augmentation(flip=True),
+    Augmentation(shift=2),
+    Augmentation(color_jitter=0.1),
+    Augmentation(flip=True, shift=2, color_jitter=0.1),
+)
+
+
+def first_trials(examples: Examples, n: int) -> Examples:
+    """The first n examples (trials) of every group (pair), in their order."""
+    if n < 1:
+        raise ExperimentError(f"trials per pair must be at least 1, got {n}")
+    groups = examples.groups.tolist()
+    seen: dict[int, int] = {}
+    keep = []
+    for index, group in enumerate(groups):
+        seen[group] = seen.get(group, 0) + 1
+        if seen[group] <= n:
+            keep.append(index)
+    index = torch.tensor(keep, dtype=torch.int64)
+    return Examples(examples.take(index), examples.labels[index], examples.groups[index])
+
+
+def _setting_record(
+    runs: Any, trials_per_pair: int, augmentation: Augmentation, train_trials: int
+) -> dict[str, Any]:
+    dev_best = [max(h.accuracy["dev"]) for h in runs.histories]
+    epochs = [int(np.argmax(h.accuracy["dev"])) for h in runs.histories]
+    return {
+        "trials_per_pair": trials_per_pair,
+        "train_trials": train_trials,
+        "augmentation": augmentation.describe(),
+        "dev": float(np.mean(dev_best)),
+        "dev_std": float(np.std(dev_best)),
+        "train_final": float(np.mean([h.accuracy["train"][-1] for h in runs.histories])),
+        "test_honest_per_seed": [
+            h.accuracy["test"][e] for h, e in zip(runs.histories, epochs, strict=True)
+        ],
+        "curves": {
+            "train_loss": [h.train_loss for h in runs.histories],
+            **{
+                fold: [h.accuracy[fold] for h in runs.histories]
+                for fold in ("train", "dev", "test")
+            },
+        },
+    }
+
+
+def run_ego_diagnosis(
+    dataset_path: str | Path,
+    *,
+    ctx: ExperimentContext | None = None,
+    root: str | Path | None = None,
+    config: TrainConfig | None = None,
+    row_label: str = "Ego",
+    labels: LabelSource = "trials",
+    relations: Sequence[Relation] = RELATIONS,
+    sizes: Sequence[int] = DEFAULT_SIZES,
+    augmentations: Sequence[Augmentation] = DEFAULT_AUGMENTATIONS,
+    on_step: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Every data size without augmentation, and every augmentation at the largest size;
+    per relation the settings, the one chosen on dev and its honest test accuracy."""
+    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    if row_label not in rows or not rows[row_label].ego:
+        raise ExperimentError(f"unknown egocentric row {row_label!r}")
+    if not sizes or min(sizes) < 1:
+        raise ExperimentError(f"sizes must be trials per pair >= 1, got {list(sizes)}")
+    row = rows[row_label]
+    ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
+    config = config if config is not None else TrainConfig(seeds=(1, 2, 3))
+    _, prepared = labelled_examples(dataset_path, ctx, labels, relations)
+    largest = max(sizes)
+    settings = [(n, Augmentation()) for n in sorted(set(sizes))]
+    settings += [(largest, a) for a in augmentations if a.active]
+    result: dict[str, Any] = {
+        "experiment": "ego_diagnosis",
+        "row": row.label,
+        "labels": labels,
+        "train_config": config.as_dict(),
+        "relations": {},
+    }
+    for relation in relations:
+        examples = {f: e.zeroed(row.zeroed_inputs) for f, e in prepared.examples[relation].items()}
+        model = row_model(row, relation, ctx.embeddings, config)
+        records = []
+        for n, augmentation in settings:
+            train = first_trials(examples["train"], n)
+            runs = model.run(
+                config,
+                train,
+                {"train": examples["train"], "dev": examples["dev"], "test": examples["test"]},
+                keep_state_for=None,
+                augment=augmentation if augmentation.active else None,
+            )
+            records.append(_setting_record(runs, n, augmentation, len(train)))
+            if on_step is not None:
+                on_step(f"{relation} {n} {augmentation.describe()}")
+        chosen = int(np.argmax([r["dev"] for r in records]))
+        test = records[chosen]["test_honest_per_seed"]
+        labels_test = examples["test"].group_labels().float()
+        labels_train = examples["train"].group_labels().float()
+        majority = float(labels_train.mean() >= 0.5)
+        result["relations"][relation] = {
+            "settings": records,
+            "chosen": chosen,
+            "test_honest": {"mean": float(np.mean(test)), "std": float(np.std(test))},
+            "majority_class_test": float((labels_test == majority).float().mean()),
+        }
+    return result
+
+
+def render_markdown(result: dict[str, Any]) -> str:
+    lines = [
+        f"{result['row']} on the trials ({result['labels']} labels), "
+        f"{len(result['train_config']['seeds'])} seeds x {result['train_config']['epochs']} "
+        "epochs; chosen on dev (*), its test at each seed's dev-chosen epoch:",
+        "",
+        "| relation | trials/pair | augmentation | train acc (last epoch) | dev (best epoch) "
+        "| test, honest |",
+        "|---|---:|---|---:|---:|---:|",
+    ]
+    for relation, found in result["relations"].items():
+        for index, r in enumerate(found["settings"]):
+            star = " *" if index == found["chosen"] else ""
+            test = (
+                f"{found['test_honest']['mean']:.3f} ± {found['test_honest']['std']:.3f}"
+                if index == found["chosen"]
+                else ""
+            )
+            lines.append(
+                f"| {relation} | {r['trials_per_pair']} | {r['augmentation']}{star} | "
+                f"{r['train_final']:.3f} | {r['dev']:.3f} ± {r['dev_std']:.3f} | {test} |"
+            )
+        lines.append(
+            f"| {relation} | | majority class (test) | | | {found['majority_class_test']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
