@@ -30,6 +30,7 @@ def test_reproduce_runs_every_stage_then_resumes(
         seeds=1,
         epochs=1,
         learning_curve=False,  # tested in tests/experiments (it would simulate every pair)
+        prior_drops=0,  # tests/sim/test_prior.py, tests/experiments/test_physical.py
     )
     said: list[str] = []
     log = reproduce(config, say=said.append)
@@ -52,7 +53,7 @@ def test_reproduce_runs_every_stage_then_resumes(
     assert set(calibration["relations"]) == {"in", "on"}
     assert (out / "model" / "in.safetensors").exists()
     html = (out / "report.html").read_text()
-    assert "Table I" in html and "data:image/png;base64," in html
+    assert "Table II" in html and "data:image/png;base64," in html
     again = reproduce(config, say=said.append)
     assert set(again.skipped) == {"allpairs", "robotpairs_no_ego", "robotpairs_ego", "calibration"}
     assert "Table A1 (All Pairs): already done" in said

@@ -5,7 +5,7 @@ data (verify, else fetch), object encodings (cached by inon.features), Table A1 
 which also saves the pretraining), Table A2 without egocentric input, the trial dataset (a
 user's own with --trials, else the simulator's default set of every Robot Pair, simulated
 once into the cache and resumed if interrupted) with the simulator's agreement with the
-robot, Table I and Table A2 from the RGB-D trials, a calibrated model for `inon predict`,
+robot, Table II and Table A2 from the RGB-D trials, a calibrated model for `inon predict`,
 with --trials the sim-to-real learning curve (pretrained on the simulated set, fine-tuned on
 yours), and the report.
 """
@@ -26,6 +26,7 @@ from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
 from inon.data.fetch import fetch, verify
 from inon.data.pairs import load_robot_pairs
+from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
@@ -34,7 +35,11 @@ from inon.experiments.egocentric import (
     write_egocentric_results,
 )
 from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.objectdata_jobs import (
+    ensure_prior,
+    run_allpairs_table,
+    run_robot_no_ego_table,
+)
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.report import build_report
@@ -55,6 +60,14 @@ class ReproduceConfig:
     epochs: int | None = None  # default: 30 (the paper's)
     sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's)
     learning_curve: bool = True  # with --trials: also simulate, pretrain and fine-tune
+    # Physics prior P: simulated drops per All Pairs pair (3 per Robot Pair; physics only,
+    # cached); 0 leaves the prior rows out. Default 1 (0 with --quick).
+    prior_drops: int | None = None
+
+    def prior_drops_per_pair(self) -> int:
+        if self.prior_drops is not None:
+            return self.prior_drops
+        return 0 if self.quick else 1
 
     def sim_trials_per_pair(self) -> int:
         return self.sim_trials or (1 if self.quick else 5)
@@ -125,6 +138,23 @@ def reproduce(
     context: list[ExperimentContext] = []
     timed("encode", lambda: context.append(prepare(root, on_object=on_object)))
     ctx = context[0]
+    drops = config.prior_drops_per_pair()
+    if drops:
+
+        def prior() -> None:
+            from inon.sim.prior import PriorConfig
+
+            say(f"physics prior: {drops} drop(s) per pair, 3 per Robot Pair (physics only, cached)")
+            context[0] = ensure_prior(
+                context[0],
+                PriorConfig(drops=drops),
+                config.workers,
+                progress=on_simulated,
+                on_total=on_simulation_total,
+            )
+
+        timed("physics_prior", prior)
+        ctx = context[0]
     train = config.train_config()
     base_meta = ctx.metadata() | {"train_config": train.as_dict()}
     pretrained = out / "pretrained"
@@ -144,7 +174,7 @@ def reproduce(
 
         timed("allpairs", allpairs)
 
-    key = _stage_key("robotpairs_no_ego", base_meta)
+    key = _stage_key("robotpairs_no_ego", base_meta, ON_READINGS)
     if _finished(out / "robotpairs_no_ego.json", key):
         log.skipped.append("robotpairs_no_ego")
         say("Table A2 without egocentric input: already done")
@@ -175,11 +205,11 @@ def reproduce(
     key = _stage_key("robotpairs_ego", ego_meta)
     if _finished(out / "robotpairs_ego.json", key):
         log.skipped.append("robotpairs_ego")
-        say("Table I and Table A2 from the RGB-D trials: already done")
+        say("Table II and Table A2 from the RGB-D trials: already done")
     else:
 
         def robot_ego() -> None:
-            say(f"Table I and Table A2 from the RGB-D trials of {trials} ({labels} labels)")
+            say(f"Table II and Table A2 from the RGB-D trials of {trials} ({labels} labels)")
             result = run_egocentric_experiment(
                 trials,
                 ctx=ctx,

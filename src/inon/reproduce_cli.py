@@ -42,11 +42,20 @@ def reproduce_command(
         int | None,
         typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 1 quick)."),
     ] = None,
+    prior_drops: Annotated[
+        int | None,
+        typer.Option(
+            "--prior-drops",
+            min=0,
+            help="Physics prior: simulated drops per All Pairs pair, 3 per Robot Pair, physics "
+            "only, cached (1; 0 with --quick: no prior rows).",
+        ),
+    ] = None,
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
     config = ReproduceConfig(
-        out, quick, trials, mirror, workers, seeds, epochs, sim_trials, learning_curve
+        out, quick, trials, mirror, workers, seeds, epochs, sim_trials, learning_curve, prior_drops
     )
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)
@@ -58,7 +67,7 @@ def reproduce_command(
             on_object=lambda _: progress.advance(objects),
             on_row=lambda _: progress.advance(rows),
             on_simulated=lambda n: progress.advance(trials, n),
-            on_simulation_total=lambda n: progress.update(trials, total=n, visible=True),
+            on_simulation_total=lambda n: progress.reset(trials, total=n, visible=True),
         )
     err_console.print(
         "done: "

@@ -16,7 +16,7 @@ from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
     TABLE_A2_LABELS,
-    TABLE_I_LABELS,
+    TABLE_II_LABELS,
     ExperimentError,
     match_robot_pairs,
     prepare_examples,
@@ -26,7 +26,7 @@ from inon.experiments.egocentric import (
 )
 from inon.experiments.objectdata import robot_no_ego_row
 from inon.experiments.objectdata_jobs import run_allpairs_table
-from inon.experiments.spec import TABLE_I_ROWS, paper_numbers
+from inon.experiments.spec import TABLE_II_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings
 from inon.predict import Predictor
 from inon.trials import Trial, TrialDataset
@@ -157,7 +157,7 @@ def test_examples_are_one_per_trial_with_the_robot_pair_label(
 def test_rows_cover_table_i_and_all_of_table_a2_once() -> None:
     labels = [row.label for row in EGO_TABLE_ROWS]
     assert len(labels) == len(set(labels)) == 14  # Ego, Ego att + the twelve A2 rows
-    assert set(TABLE_I_LABELS) - {"MC", "Random"} <= set(labels)
+    assert set(TABLE_II_LABELS) - {"MC", "Random"} <= set(labels)
     assert len(TABLE_A2_LABELS) == 12 + 1 + 2  # the paper's twelve, Ego att, MC, random
 
 
@@ -235,7 +235,7 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     environment = json.loads(json_path.read_text())["meta"]["environment"]
     assert environment["torch"] and environment["conv_backend"] in ("c", "torch")
     markdown = md_path.read_text()
-    assert "Table I" in markdown and "Table A2" in markdown
+    assert "Table II" in markdown and "Table A2" in markdown
     assert "| test | Ego+L+V pre |" in markdown and "| dev | MC |" in markdown
     assert "0.77 ± 0.05" in markdown  # the paper's Ego IN test figure beside ours
 
@@ -249,7 +249,7 @@ def test_same_seeds_give_the_same_results(
             ctx=ctx,
             config=TrainConfig(seeds=(2,), epochs=1),
             pretrained_dir=pretrained_dir,
-            rows=TABLE_I_ROWS,
+            rows=TABLE_II_ROWS,
             relations=["on"],
         )["records"]
         for _ in range(2)
@@ -294,16 +294,16 @@ def test_missing_trials_or_pretraining_are_clear_errors(
     config = TrainConfig(seeds=(1,), epochs=1)
     with pytest.raises(ExperimentError, match="no trial of any dev Robot Pair"):
         run_egocentric_experiment(
-            tmp_path / "train-only", ctx=ctx, config=config, rows=TABLE_I_ROWS[:1]
+            tmp_path / "train-only", ctx=ctx, config=config, rows=TABLE_II_ROWS[:1]
         )
     with pytest.raises(ExperimentError, match="inon experiment allpairs"):
-        run_egocentric_experiment(dataset_path, ctx=ctx, config=config, rows=TABLE_I_ROWS)
+        run_egocentric_experiment(dataset_path, ctx=ctx, config=config, rows=TABLE_II_ROWS)
     with pytest.raises(ExperimentError, match="no All Pairs pretraining for IN"):
         run_egocentric_experiment(
             dataset_path,
             ctx=ctx,
             config=config,
-            rows=TABLE_I_ROWS,
+            rows=TABLE_II_ROWS,
             pretrained_dir=tmp_path / "empty",
         )
 

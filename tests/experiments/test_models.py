@@ -9,12 +9,12 @@ import pytest
 from inon.experiments.config import TrainConfig
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_ROWS
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoModel
 from inon.models.object_data import ObjectDataClassifier
 
-ROWS = tuple(dict.fromkeys((*ALLPAIRS_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, *TABLE_I_ROWS)))
+ROWS = tuple(dict.fromkeys((*ALLPAIRS_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, *TABLE_II_ROWS)))
 
 
 @pytest.mark.parametrize("egocentric", [None, True])

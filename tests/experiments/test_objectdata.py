@@ -19,7 +19,7 @@ from inon.experiments.objectdata import (
     robot_no_ego_row,
 )
 from inon.experiments.pretraining import pretrained_path
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
 from inon.features import ObjectEmbeddings
 from inon.models.checkpoint import CheckpointError, load_checkpoint
 
@@ -101,15 +101,28 @@ def test_cli_robotpairs_no_ego_pretrains_once(
         str(tmp_path),
         "--root",
         str(ycb_root),
+        "--prior-drops",
+        "0",  # the prior of all 3362 pairs is minutes of physics: tests/experiments/test_physical
     ]
     env = {"INON_CACHE": str(cache)}
     result = runner.invoke(app, args, env=env)
     assert result.exit_code == 0, result.output
     doc = json.loads((tmp_path / "robotpairs_no_ego.json").read_text())
+    geometry_rows = {r.label for r in ROBOT_PHYSICAL_ROWS if not r.prior}
     assert {r["row"] for r in doc["records"]} == {r.label for r in ROBOT_NO_EGO_ROWS} | {
         "MC",
         "Random",
-    }
+        "people",
+    } | geometry_rows
+    people = [r for r in doc["records"] if r["row"] == "people" and r["relation"] == "in"]
+    assert {r["fold"] for r in people} == {"dev", "test"}  # three people judged dev and test
+    # ON under both readings side by side, IN once; the reading named in every record.
+    readings = {(r["relation"], r["on_reading"]) for r in doc["records"]}
+    assert readings == {("in", "both"), ("on", "labelled"), ("on", "paper")}
+    md = (tmp_path / "robotpairs_no_ego.md").read_text()
+    assert "ON as labelled (honest)" in md and "ON, paper's reading (honest)" in md
+    train = [r for r in doc["records"] if r["row"] == "L+V" and r["fold"] == "test"]
+    assert all(0 <= r["train_accuracy"]["at_dev_epoch"]["mean"] <= 1 for r in train)
     assert doc["meta"]["encoders"]["vision"] == "efficientnet-lite0/full"
     assert len(doc["meta"]["data_manifest_sha256"]) == 64
     assert (tmp_path / "allpairs.md").exists() and "| test | L+V pre |" in (

@@ -1,5 +1,5 @@
 """A small real results folder for the report tests: the object-data experiments and the
-egocentric one (Table I rows) at 2 seeds x 1 epoch, on a synthetic pooled trial dataset."""
+egocentric one (Table II rows) at 2 seeds x 1 epoch, on a synthetic pooled trial dataset."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from inon.experiments.context import ExperimentContext
 from inon.experiments.egocentric import run_egocentric_experiment, write_egocentric_results
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.experiments.results import write_results
-from inon.experiments.spec import TABLE_I_ROWS
+from inon.experiments.spec import TABLE_II_ROWS
 from inon.trials import Trial, TrialDataset
 
 CONFIG = TrainConfig(seeds=(1, 2), epochs=1)
@@ -87,7 +87,7 @@ def make_results(out: Path, ctx: ExperimentContext, trials: Path) -> Path:
     no_ego = run_robot_no_ego_table(ctx, CONFIG, pretrained)
     write_results(out, "robotpairs_no_ego", no_ego, meta, "Table A2 (no ego)")
     result = run_egocentric_experiment(
-        trials, ctx=ctx, config=CONFIG, pretrained_dir=pretrained, rows=TABLE_I_ROWS
+        trials, ctx=ctx, config=CONFIG, pretrained_dir=pretrained, rows=TABLE_II_ROWS
     )
     write_egocentric_results(out, result)
     return out

@@ -54,7 +54,7 @@ def test_headless_chromium_renders_the_images_and_tables(
     assert pixels.shape[:2] == (3000, 1400)
     assert pixels.std() > 20  # not blank or uniform
     assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 200
-    # Table I's bar chart is on the first screen: its bars' colour is only in the figures.
+    # Table II's bar chart is on the first screen: its bars' colour is only in the figures.
     bar = np.array([int(OURS_PAPER_PROTOCOL[i : i + 2], 16) for i in (1, 3, 5)])
     assert (np.abs(pixels.astype(int) - bar).sum(axis=-1) < 12).sum() > 2000
 

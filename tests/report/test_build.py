@@ -82,7 +82,7 @@ def test_markdown_holds_every_table_beside_the_papers_figures(built: tuple[Path,
     md_path, _ = built
     markdown = md_path.read_text()
     for title in (
-        "Table I —",
+        "Table II —",
         "Table A1 —",
         "Table A2 —",
         "Table A2 without egocentric",
@@ -137,7 +137,7 @@ def test_report_json_lists_sources_sections_and_figures(built: tuple[Path, Path]
     for figure in summary["figures"]:
         assert (folder / figure).is_file()
     omitted = {s["anchor"]: s["omitted"] for s in summary["sections"]}
-    assert omitted["table-i"] is None and omitted["rgbd"] is None
+    assert omitted["table-ii"] is None and omitted["rgbd"] is None
 
 
 def test_a_broken_results_file_names_itself_and_keeps_the_last_report(

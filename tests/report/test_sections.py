@@ -175,6 +175,14 @@ def test_agreement_and_calibration_sections(tmp_path: Path) -> None:
         "experiment": "sim_agreement",
         "agreement": [
             {"fold": "all", "relation": "in", "pairs": 304, "agree": 277, "agreement": 277 / 304},
+            {
+                "fold": "all",
+                "relation": "on",
+                "on_reading": "paper",
+                "pairs": 315,
+                "agree": 270,
+                "agreement": 270 / 315,
+            },
             {"fold": "all", "relation": "on_top", "pairs": 0, "agree": 0, "agreement": None},
         ],
     }
@@ -199,7 +207,8 @@ def test_agreement_and_calibration_sections(tmp_path: Path) -> None:
     (tmp_path / "sim_agreement.json").write_text(json.dumps(agreement))
     (tmp_path / "calibration.json").write_text(json.dumps(calibration))
     md = build_report(tmp_path)[0].read_text()
-    assert "| IN | all | 277/304 | 91.1% |" in md
+    assert "| IN | both | all | 277/304 | 91.1% |" in md
+    assert "| ON | paper | all | 270/315 | 85.7% |" in md
     assert "on_top" not in md.split("## Simulator against the real robot")[1].split("##")[0]
     assert "temperature 1.80" in md and "0.200 before, 0.050 after" in md
     assert "| 0.90 | 0.0% | — |" in md

@@ -40,6 +40,27 @@ def test_five_of_five_is_yes_and_mixed_is_no() -> None:
     assert as_json["disagreements"][0]["sim_annotation"] == "maybe"
 
 
+def test_on_is_compared_under_both_readings() -> None:
+    # Train-fold style labels: dice in a cup is IN yes, ON no as labelled.
+    robot = [_pair("dice", "cup", 1, 0, "train"), _pair("ball", "plate", None, 1, "train")]
+    labels = {
+        ("dice", "cup"): {"in": [1] * 5, "on": [1] * 5},  # the simulator: inside is supported
+        ("ball", "plate"): {"in": [0] * 5, "on": [1] * 5},
+    }
+    report = compare(robot, labels)
+    assert report.rate("train", "on") == (1, 2)  # as labelled: dice ON no, sim yes
+    assert report.rate("train", "on", "labelled") == (1, 2)
+    assert report.rate("train", "on", "paper") == (2, 2)  # ON := ON or IN
+    assert report.rate("train", "in") == (1, 1)  # IN is the same under both
+    table = {(r["relation"], r["on_reading"], r["fold"]): r for r in report.to_dict()["agreement"]}
+    assert table[("on", "paper", "all")]["agree"] == 2
+    assert table[("on", "labelled", "all")]["agree"] == 1
+    assert table[("in", "both", "all")]["pairs"] == 1
+    assert "on_top" not in str(report.to_dict())
+    wrong = report.to_dict()["disagreements"]
+    assert [(d["grasped"], d["on_reading"]) for d in wrong] == [("dice", "labelled")]
+
+
 def test_labels_from_index_groups_by_pair_in_trial_order() -> None:
     rows = [
         {"grasped": "a", "target": "b", "trial": t, "label_in": t % 2, "label_on": 1}

@@ -118,6 +118,8 @@ class RobotPairs:
     pairs: list[RobotPair]
     skipped: list[SkippedRow] = field(default_factory=list)
     keep_maybe: bool = False
+    # Which reading of the ON labels these are (`inon.data.readings`): "labelled" as loaded.
+    on_reading: str = "labelled"
 
     def get(self, fold: str, relation: str) -> list[RobotPair]:
         """The pairs of `fold` that count for `relation` (IN needs a container target)."""

@@ -11,6 +11,7 @@ import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
 from inon._io import write_json, write_text
+from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric import (
@@ -20,10 +21,15 @@ from inon.experiments.egocentric import (
     write_egocentric_results,
 )
 from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
-from inon.experiments.pretraining import pretrained_ready
+from inon.experiments.objectdata_jobs import (
+    ensure_prior,
+    robot_rows,
+    run_allpairs_table,
+    run_robot_no_ego_table,
+)
+from inon.experiments.pretraining import allpairs_rows, pretrained_ready
 from inon.experiments.results import TITLES, write_results
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_I_ROWS
+from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_ROWS
 from inon.features.vision import CROPS, DEFAULT_CROP
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
@@ -44,6 +50,30 @@ Language = Annotated[
     str, typer.Option("--language", help="Language encoder: glove-6b-50d, glove-file, minilm.")
 ]
 GloveFile = Annotated[Path | None, typer.Option("--glove-file", help="GloVe text file.")]
+PriorDrops = Annotated[
+    int,
+    typer.Option(
+        "--prior-drops",
+        min=0,
+        help="Physics prior P: simulated drops per All Pairs pair (3 per Robot Pair; physics "
+        "only, cached); 0 leaves the "
+        "prior rows out.",
+    ),
+]
+OnReadingOne = Annotated[
+    str,
+    typer.Option(
+        "--on-reading",
+        help="How the robot's ON labels are read: 'labelled' (the files as they are, the "
+        "paper's tables) or 'paper' (ON := ON or IN, the paper's definition of ON).",
+    ),
+]
+
+
+def _check_on_reading(value: str, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        err_console.print(f"error: --on-reading must be one of {', '.join(allowed)}, not {value!r}")
+        raise typer.Exit(code=2)
 
 
 def _context(
@@ -53,10 +83,12 @@ def _context(
     crop: str,
     language: str,
     glove_file: Path | None,
+    prior_drops: int = 0,
+    workers: int = 1,
 ) -> ExperimentContext:
     with progress_bar() as progress:
         task = progress.add_task("encoding objects", total=90)
-        return prepare(
+        ctx = prepare(
             root,
             vision=vision,
             vision_weights=vision_weights,
@@ -64,6 +96,19 @@ def _context(
             language=language,
             glove_file=glove_file,
             on_object=lambda _: progress.advance(task),
+        )
+    if prior_drops == 0:
+        return ctx
+    from inon.sim.prior import PriorConfig
+
+    with progress_bar() as progress:
+        task = progress.add_task("physics prior (cached)", total=None)
+        return ensure_prior(
+            ctx,
+            PriorConfig(drops=prior_drops),
+            workers,
+            progress=lambda n: progress.advance(task, n),
+            on_total=lambda n: progress.update(task, total=n),
         )
 
 
@@ -76,7 +121,7 @@ def _ensure_pretrained(
         err_console.print(f"using All Pairs pretraining in {pretrained_dir}")
         return None
     with progress_bar() as progress:
-        task = progress.add_task("All Pairs (pretraining)", total=2 * len(ALLPAIRS_ROWS))
+        task = progress.add_task("All Pairs (pretraining)", total=2 * len(allpairs_rows(ctx)))
         return run_allpairs_table(
             ctx, config, pretrained_dir, workers, on_done=lambda _: progress.advance(task)
         )
@@ -113,15 +158,16 @@ def allpairs_command(
     crop: Crop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
+    prior_drops: PriorDrops = 1,
 ) -> None:
     """Table A1: object data alone (language, vision, both; MC and random) on All Pairs, dev
     and test, under the paper's protocol and the honest one. Saves the object layers as All
     Pairs pretraining for the "pre" models (OUT/pretrained/)."""
-    ctx = _context(root, vision, vision_weights, crop, language, glove_file)
+    ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, workers)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
     with progress_bar() as progress:
-        task = progress.add_task("All Pairs", total=2 * len(ALLPAIRS_ROWS))
+        task = progress.add_task("All Pairs", total=2 * len(allpairs_rows(ctx)))
         records = run_allpairs_table(
             ctx, config, out / "pretrained", workers, on_done=lambda _: progress.advance(task)
         )
@@ -147,12 +193,24 @@ def robotpairs_command(
     ] = "robot",
     table: Annotated[
         str,
-        typer.Option("--table", help="With --trials: 'all' (Table I and A2), 'I' or 'A2'."),
+        typer.Option(
+            "--table",
+            help="With --trials: 'all' (Table II and A2), 'II' or 'A2' (the paper's numbering).",
+        ),
     ] = "all",
     row: Annotated[
         list[str],
         typer.Option("--row", help="With --trials: only these rows (e.g. 'Ego', 'Ego att')."),
     ] = [],  # noqa: B006
+    on_reading: Annotated[
+        str | None,
+        typer.Option(
+            "--on-reading",
+            help="How the robot's ON labels are read: 'labelled' (the files as they are), "
+            "'paper' (ON := ON or IN) or 'both' side by side (default with --no-ego; with "
+            "--trials one reading, default 'labelled').",
+        ),
+    ] = None,
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -163,11 +221,16 @@ def robotpairs_command(
     crop: Crop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
+    prior_drops: PriorDrops = 1,
 ) -> None:
     """Robot Pairs on the robot's labels. --no-ego: Table A2's six rows without egocentric
-    input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table I
+    input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table II
     and all twelve rows of Table A2 from the dataset's RGB-D trials."""
-    tables = {"all": EGO_TABLE_ROWS, "I": TABLE_I_ROWS, "A2": (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS)}
+    tables = {
+        "all": EGO_TABLE_ROWS,
+        "II": TABLE_II_ROWS,
+        "A2": (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS),
+    }
     if table not in tables:
         err_console.print(f"error: --table must be one of {', '.join(tables)}, not {table!r}")
         raise typer.Exit(code=2)
@@ -182,7 +245,19 @@ def robotpairs_command(
     if no_ego == (trials is not None):
         err_console.print("error: give exactly one of --no-ego or --trials DATASET")
         raise typer.Exit(code=2)
-    ctx = _context(root, vision, vision_weights, crop, language, glove_file)
+    reading = on_reading or ("both" if no_ego else "labelled")
+    _check_on_reading(reading, (*ON_READINGS, "both") if no_ego else ON_READINGS)
+    readings = ON_READINGS if reading == "both" else (reading,)
+    ctx = _context(
+        root,
+        vision,
+        vision_weights,
+        crop,
+        language,
+        glove_file,
+        prior_drops if no_ego else 0,
+        workers,
+    )
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
     # All Pairs pretraining only when a row starts from it (every no-ego table has some).
@@ -193,13 +268,16 @@ def robotpairs_command(
         write_results(out, "allpairs", allpairs, meta, TITLES["allpairs"])
     if trials is None:
         with progress_bar() as progress:
-            task = progress.add_task("Robot Pairs, no ego", total=2 * len(ROBOT_NO_EGO_ROWS))
+            task = progress.add_task(
+                "Robot Pairs, no ego", total=(1 + len(readings)) * len(robot_rows(ctx))
+            )
             records = run_robot_no_ego_table(
                 ctx,
                 config,
                 out / "pretrained",
                 workers,
                 on_done=lambda _: progress.advance(task),
+                on_readings=readings,
             )
         _write_and_show(out, "robotpairs_no_ego", records, ctx, config, start)
         return
@@ -213,6 +291,7 @@ def robotpairs_command(
             pretrained_dir=out / "pretrained",
             workers=workers,
             labels=labels,
+            on_reading=reading,
             rows=rows,
             on_trial=lambda _: progress.advance(features),
             on_done=lambda _: progress.advance(task),
@@ -234,6 +313,7 @@ def train_model_command(
     labels: Annotated[
         str, typer.Option("--labels", help="'robot' (the robot's pair labels) or 'trials'.")
     ] = "robot",
+    on_reading: OnReadingOne = "labelled",
     out: Annotated[
         Path, typer.Option("--out", help="Results folder holding pretrained/ (for pre rows).")
     ] = Path("results"),
@@ -242,6 +322,7 @@ def train_model_command(
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`."""
+    _check_on_reading(on_reading, ON_READINGS)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=(seed,), epochs=epochs)
     if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
@@ -257,6 +338,7 @@ def train_model_command(
             config=config,
             pretrained_dir=out / "pretrained",
             labels=labels,
+            on_reading=on_reading,
             on_epoch=lambda _: progress.advance(task),
         )
     print(json.dumps(summary, indent=2))
@@ -280,6 +362,7 @@ def learning_curve_command(
     finetune_labels: Annotated[
         str, typer.Option("--finetune-labels", help="'robot' (the robot's labels) or 'trials'.")
     ] = "robot",
+    on_reading: OnReadingOne = "labelled",
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -293,6 +376,7 @@ def learning_curve_command(
     except ValueError:
         err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
         raise typer.Exit(code=2) from None
+    _check_on_reading(on_reading, ON_READINGS)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     with progress_bar() as progress:
@@ -305,6 +389,7 @@ def learning_curve_command(
             sizes=counts,
             pretrain_labels=pretrain_labels,
             finetune_labels=finetune_labels,
+            on_reading=on_reading,
             on_step=lambda _: progress.advance(task),
         )
     path = out / "learning_curve.json"

@@ -25,10 +25,10 @@ from inon.experiments.context import ExperimentContext
 from inon.experiments.egocentric.examples import labelled_examples
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
-from inon.experiments.spec import TABLE_I_ROWS
+from inon.experiments.spec import TABLE_II_ROWS
 from inon.train.loop import Examples
 
-EGO_ROW = TABLE_I_ROWS[0]  # M_ego: the egocentric layers alone
+EGO_ROW = TABLE_II_ROWS[0]  # M_ego: the egocentric layers alone
 DEFAULT_SIZES = (10, 25, 50, 100)
 
 
@@ -53,13 +53,18 @@ def run_learning_curve(
     pretrain_labels: LabelSource = "trials",
     finetune_labels: LabelSource = "robot",
     relations: Sequence[Relation] = RELATIONS,
+    on_reading: str = "labelled",
     on_step: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
     config = config or TrainConfig()
     if not sizes or min(sizes) < 1:
         raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
-    _, pretrain = labelled_examples(pretrain_path, ctx, pretrain_labels, relations)
-    _, finetune = labelled_examples(finetune_path, ctx, finetune_labels, relations)
+    _, pretrain = labelled_examples(
+        pretrain_path, ctx, pretrain_labels, relations, on_reading=on_reading
+    )
+    _, finetune = labelled_examples(
+        finetune_path, ctx, finetune_labels, relations, on_reading=on_reading
+    )
     points: list[dict[str, Any]] = []
     for relation in relations:
         scratch = row_model(EGO_ROW, relation, ctx.embeddings, config)
@@ -102,6 +107,7 @@ def run_learning_curve(
             "train_config": replace(config).as_dict(),
             "pretrain": {"dataset": str(pretrain_path), "labels": pretrain_labels},
             "finetune": {"dataset": str(finetune_path), "labels": finetune_labels},
+            "on_reading": on_reading,
             "model": EGO_ROW.label,
             "protocol": "honest: test accuracy at the epoch with the best dev accuracy",
         },

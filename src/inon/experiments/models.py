@@ -22,11 +22,14 @@ from torch import nn
 
 from inon.choices import Relation
 from inon.experiments.config import TrainConfig
+from inon.experiments.errors import ExperimentError
 from inon.experiments.pretraining import load_pretrained, pretraining_source
 from inon.experiments.spec import ATTENTION_TRAINING, Row
+from inon.features.geometry import GEOMETRY_DIM
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.models.object_data import ObjectDataClassifier
+from inon.sim.prior import PRIOR_DIM
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 
@@ -75,6 +78,8 @@ def row_model(
     source = pretraining_source(row, relation, pretrained_dir)
     vision_dim, language_dim = int(embeddings.vision.shape[1]), int(embeddings.language.shape[1])
     build: Callable[[int], nn.Module]
+    if ego and row.physical:
+        raise ExperimentError(f"row {row.label!r}: M_ego+obj takes no geometry or prior yet")
     if ego:
         ego_config = EgoConfig(
             object_data=row.uses_object_data,
@@ -91,9 +96,15 @@ def row_model(
 
         build, prefix = build_ego, OBJECT_LAYERS[EgoModel]
     else:
+        # Geometry G and the physics prior P (rows beyond the paper) feed a third, physical
+        # branch; a row without them has the paper's model exactly.
+        geometry_dim = GEOMETRY_DIM if row.geometry else 0
+        prior_dim = PRIOR_DIM if row.prior else 0
 
         def build_object_data(seed: int) -> ObjectDataClassifier:
-            model = ObjectDataClassifier(vision_dim, language_dim)
+            model = ObjectDataClassifier(
+                vision_dim, language_dim, geometry_dim=geometry_dim, prior_dim=prior_dim
+            )
             if source is not None:
                 model.encoder.load_state_dict(load_pretrained(source, seed, embeddings))
             return model

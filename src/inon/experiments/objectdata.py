@@ -17,6 +17,7 @@ from inon.choices import EVAL_FOLDS, RELATIONS, Relation
 from inon.data.pairs import AllPairs, LabelledPair, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.models import row_model
+from inon.experiments.physical import PhysicalData
 from inon.experiments.pretraining import pretrained_path, save_pretrained
 from inon.experiments.spec import Row, paper_value
 from inon.features.objects import ObjectEmbeddings
@@ -26,17 +27,57 @@ from inon.train.protocol import SeedRuns
 
 
 def pair_examples(
-    pairs: list[LabelledPair] | list[RobotPair], emb: ObjectEmbeddings, relation: Relation, row: Row
+    pairs: list[LabelledPair] | list[RobotPair],
+    emb: ObjectEmbeddings,
+    relation: Relation,
+    row: Row,
+    physical: PhysicalData | None = None,
+    soft: bool = False,
 ) -> Examples:
-    """One example per pair (O_G minus O_T per modality), ablated inputs zeroed."""
+    """One example per pair (O_G minus O_T per modality), ablated inputs zeroed; with a
+    physical row, its geometry / prior inputs; with `soft`, the crowd's vote shares as
+    targets (All Pairs)."""
     labels = [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs]
-    vision, language = emb.pair_deltas([p.grasped for p in pairs], [p.target for p in pairs])
+    grasped, target = [p.grasped for p in pairs], [p.target for p in pairs]
+    vision, language = emb.pair_deltas(grasped, target)
+    inputs = {
+        "vision_delta": torch.from_numpy(vision),
+        "language_delta": torch.from_numpy(language),
+    }
+    targets = None
+    if row.physical or soft:
+        physical = physical or PhysicalData()
+        inputs |= physical.inputs(row, grasped, target)
+        if soft:
+            targets = physical.soft_targets(pairs, relation)  # type: ignore[arg-type]
     examples = Examples(
-        {"vision_delta": torch.from_numpy(vision), "language_delta": torch.from_numpy(language)},
-        torch.tensor(labels, dtype=torch.int64),
-        torch.arange(len(pairs)),
+        inputs, torch.tensor(labels, dtype=torch.int64), torch.arange(len(pairs)), targets
     )
     return examples.zeroed(row.zeroed_inputs)
+
+
+def train_accuracy(runs: SeedRuns, fold: str) -> dict[str, Any]:
+    """Train accuracy at the epoch each protocol picks for `fold` (the paper's footnote: every
+    model >= .85 on train at the epoch of its best test / dev accuracy)."""
+    honest = runs.per_seed_honest("train", "dev")
+    at_fold = runs.per_seed_honest("train", fold)
+    return {
+        "at_dev_epoch": {"mean": float(np.mean(honest)), "per_seed": honest},
+        f"at_best_{fold}_epoch": {"mean": float(np.mean(at_fold)), "per_seed": at_fold},
+    }
+
+
+def with_reading(
+    records: list[dict[str, Any]], robot_pairs: RobotPairs, relation: str
+) -> list[dict[str, Any]]:
+    """Name the reading of the robot's ON labels in each record ("both" for IN, whose labels
+    are the same under either); the paper's figure only beside the labels as they are."""
+    reading = "both" if relation == "in" else robot_pairs.on_reading
+    for record in records:
+        record["on_reading"] = reading
+        if reading == "paper":
+            record["paper"] = None  # the paper reports ON as labelled only
+    return records
 
 
 def summarise(
@@ -73,6 +114,8 @@ def summarise(
             }
         else:
             record["honest"] = {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)}
+        if "train" in runs.histories[0].accuracy:
+            record["train_accuracy"] = train_accuracy(runs, fold)
         if pairs is not None:
             record["pairs"] = [list(p) for p in pairs[fold]]
             record["predictions"] = runs.honest_predictions(fold, "dev")
@@ -120,11 +163,21 @@ def allpairs_row(
     config: TrainConfig,
     pretrained_dir: Path | None = None,
     metadata: dict[str, Any] | None = None,
+    physical: PhysicalData | None = None,
 ) -> list[dict[str, Any]]:
-    """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers."""
-    train = pair_examples(all_pairs.get("train", relation), emb, relation, row)
-    evals = {f: pair_examples(all_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
-    runs = row_model(row, relation, emb, config).run(config, train, evals, keep_state_for="dev")
+    """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers.
+    A soft row trains on the share of crowd votes; accuracy is always on the rounded labels,
+    and on train too (the paper's footnote)."""
+    train = pair_examples(
+        all_pairs.get("train", relation), emb, relation, row, physical, soft=row.soft
+    )
+    evals = {
+        f: pair_examples(all_pairs.get(f, relation), emb, relation, row, physical)
+        for f in EVAL_FOLDS
+    }
+    runs = row_model(row, relation, emb, config).run(
+        config, train, evals | {"train": train}, keep_state_for="dev"
+    )
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
         save_pretrained(path, runs, row, relation, emb, metadata or {})
@@ -154,32 +207,45 @@ def robot_no_ego_row(
     row: Row,
     config: TrainConfig,
     pretrained_dir: Path | None = None,
+    physical: PhysicalData | None = None,
 ) -> list[dict[str, Any]]:
-    """One Table A2 row without egocentric input, on the robot's labels."""
-    train = pair_examples(robot_pairs.get("train", relation), emb, relation, row)
-    evals = {f: pair_examples(robot_pairs.get(f, relation), emb, relation, row) for f in EVAL_FOLDS}
+    """One Table A2 row without egocentric input, on the robot's labels (their ON reading
+    named in the records)."""
+    train = pair_examples(robot_pairs.get("train", relation), emb, relation, row, physical)
+    evals = {
+        f: pair_examples(robot_pairs.get(f, relation), emb, relation, row, physical)
+        for f in EVAL_FOLDS
+    }
     model = row_model(row, relation, emb, config, pretrained_dir)
-    runs = model.run(config, train, evals, keep_state_for="dev")
+    runs = model.run(config, train, evals | {"train": train}, keep_state_for="dev")
     listed = {
         f: [
             (p.grasped, p.target, int(p.label(relation) or 0)) for p in robot_pairs.get(f, relation)
         ]
         for f in EVAL_FOLDS
     }
-    return summarise("robotpairs", row.label, relation, runs, listed)
+    return with_reading(
+        summarise("robotpairs", row.label, relation, runs, listed), robot_pairs, relation
+    )
 
 
-def robot_baselines(robot_pairs: RobotPairs, config: TrainConfig) -> list[dict[str, Any]]:
+def robot_baselines(
+    robot_pairs: RobotPairs, config: TrainConfig, relations: tuple[Relation, ...] = RELATIONS
+) -> list[dict[str, Any]]:
     records = []
-    for relation in RELATIONS:
-        records += baseline_records(
-            "robotpairs",
+    for relation in relations:
+        records += with_reading(
+            baseline_records(
+                "robotpairs",
+                relation,
+                np.array([p.label(relation) for p in robot_pairs.get("train", relation)]),
+                {
+                    f: np.array([p.label(relation) for p in robot_pairs.get(f, relation)])
+                    for f in EVAL_FOLDS
+                },
+                config.seeds,
+            ),
+            robot_pairs,
             relation,
-            np.array([p.label(relation) for p in robot_pairs.get("train", relation)]),
-            {
-                f: np.array([p.label(relation) for p in robot_pairs.get(f, relation)])
-                for f in EVAL_FOLDS
-            },
-            config.seeds,
         )
     return records

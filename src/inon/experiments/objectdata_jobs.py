@@ -9,6 +9,7 @@ from typing import Any
 
 from inon.choices import RELATIONS, Relation
 from inon.data.pairs import RobotPairs
+from inon.data.readings import ON_READINGS, check_reading, read_on
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.objectdata import (
@@ -16,10 +17,15 @@ from inon.experiments.objectdata import (
     allpairs_row,
     robot_baselines,
     robot_no_ego_row,
+    with_reading,
 )
+from inon.experiments.people import people_records
+from inon.experiments.physical import PhysicalData, physics_records
+from inon.experiments.pretraining import allpairs_rows
 from inon.experiments.runner import Job, run_jobs
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, Row
+from inon.experiments.spec import ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS, Row
 from inon.features.objects import ObjectEmbeddings
+from inon.sim.prior import PriorConfig
 
 # All Pairs has three times as many ON pairs as IN pairs: the ON rows start first, so that the
 # workers finish together.
@@ -33,7 +39,8 @@ def run_allpairs_table(
     workers: int = 1,
     on_done: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes."""
+    """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes.
+    With a physics prior in the context, also the "physics, no training" row."""
     meta = ctx.metadata() | {"train_config": config.as_dict()}
     jobs = [
         Job(
@@ -47,13 +54,34 @@ def run_allpairs_table(
                 config,
                 pretrained_dir=pretrained_dir,
                 metadata=meta,
+                physical=ctx.physical,
             ),
             cost=ALLPAIRS_COST[relation],
         )
         for relation in RELATIONS
-        for row in ALLPAIRS_ROWS
+        for row in allpairs_rows(ctx)
     ]
-    return run_jobs(jobs, workers, on_done) + allpairs_baselines(ctx.all_pairs, config)
+    records = run_jobs(jobs, workers, on_done) + allpairs_baselines(ctx.all_pairs, config)
+    prior = ctx.physical.prior
+    if prior is not None:
+        for relation in RELATIONS:
+            folds = {f: ctx.all_pairs.get(f, relation) for f in ("train", "dev", "test")}
+            records += physics_records("allpairs", prior, relation, folds)
+    return records
+
+
+def robot_rows(ctx: ExperimentContext) -> tuple[Row, ...]:
+    """Table A2's rows without egocentric input: the paper's six, then the physical rows
+    whose data the context holds."""
+    return (*ROBOT_NO_EGO_ROWS, *(r for r in ROBOT_PHYSICAL_ROWS if ctx.physical.has(r)))
+
+
+def robot_columns(on_readings: Sequence[str] = ON_READINGS) -> list[tuple[Relation, str]]:
+    """(relation, reading) of a Robot Pairs table's columns: IN (the same under every
+    reading, computed on the labels as they are), then ON under each reading."""
+    if not on_readings:
+        raise ValueError("at least one ON reading")
+    return [("in", "labelled")] + [("on", check_reading(r)) for r in on_readings]
 
 
 def robot_no_ego_jobs(
@@ -66,13 +94,23 @@ def robot_no_ego_jobs(
     *,
     suffix: str = "",
     cost: float = 1.0,
+    physical: PhysicalData | None = None,
 ) -> list[Job]:
     """One job per relation and row of Table A2 without egocentric input, on `robot_pairs`
     (the robot's, or the pairs a trial dataset covers with the labels in use)."""
     return [
         Job(
             f"Robot Pairs {relation.upper()} {row.label}{suffix}",
-            partial(robot_no_ego_row, emb, robot_pairs, relation, row, config, pretrained_dir),
+            partial(
+                robot_no_ego_row,
+                emb,
+                robot_pairs,
+                relation,
+                row,
+                config,
+                pretrained_dir,
+                physical=physical,
+            ),
             cost=cost,
         )
         for relation in relations
@@ -87,7 +125,58 @@ def run_robot_no_ego_table(
     pretrained_dir: Path,
     workers: int = 1,
     on_done: Callable[[str], None] | None = None,
+    on_readings: Sequence[str] = ON_READINGS,
 ) -> list[dict[str, Any]]:
-    """Table A2's rows without egocentric input (pretraining must be ready)."""
-    jobs = robot_no_ego_jobs(ctx.embeddings, ctx.robot_pairs, config, pretrained_dir)
-    return run_jobs(jobs, workers, on_done) + robot_baselines(ctx.robot_pairs, config)
+    """Table A2's rows without egocentric input (pretraining must be ready), IN once and ON
+    under each of `on_readings` (`inon.data.readings`), side by side; with the baselines,
+    the "physics, no training" row (with a prior) and the "people" row."""
+    jobs, baselines = [], []
+    for relation, reading in robot_columns(on_readings):
+        robot_pairs = read_on(ctx.robot_pairs, reading)
+        jobs += robot_no_ego_jobs(
+            ctx.embeddings,
+            robot_pairs,
+            config,
+            pretrained_dir,
+            robot_rows(ctx),
+            (relation,),
+            suffix="" if relation == "in" else f" ({reading})",
+            physical=ctx.physical,
+        )
+        baselines += robot_baselines(robot_pairs, config, (relation,))
+        prior = ctx.physical.prior
+        if prior is not None:
+            folds = {f: robot_pairs.get(f, relation) for f in ("train", "dev", "test")}
+            baselines += with_reading(
+                physics_records("robotpairs", prior, relation, folds), robot_pairs, relation
+            )
+        if ctx.judgements:
+            by_fold = {f: robot_pairs.get(f, relation) for f in ("dev", "test")}
+            baselines += with_reading(
+                people_records("robotpairs", ctx.judgements, by_fold, relation),
+                robot_pairs,
+                relation,
+            )
+    return run_jobs(jobs, workers, on_done) + baselines
+
+
+def ensure_prior(
+    ctx: ExperimentContext,
+    config: PriorConfig | None = None,
+    workers: int = 1,
+    progress: Callable[[int], None] | None = None,
+    on_total: Callable[[int], None] | None = None,
+) -> ExperimentContext:
+    """The context with the physics prior of every pair a table uses (All Pairs and Robot
+    Pairs), from the cache, simulating (physics only) the pairs it lacks."""
+    from inon.sim.prior import physics_prior
+
+    prior = physics_prior(
+        ctx.table_pairs(),
+        config,
+        robot_pairs=[(p.grasped, p.target) for p in ctx.robot_pairs.pairs],
+        workers=workers,
+        progress=progress,
+        on_total=on_total,
+    )
+    return ctx.with_prior(prior)

@@ -17,7 +17,7 @@ from inon.choices import RELATIONS, Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.errors import ExperimentError
-from inon.experiments.spec import ALLPAIRS_ROWS, Row
+from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, ALLPAIRS_ROWS, Row
 from inon.features.objects import ObjectEmbeddings
 from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
 from inon.train.protocol import SeedRuns
@@ -25,10 +25,15 @@ from inon.train.protocol import SeedRuns
 CHECKPOINT_KIND = "allpairs-pretrained-object-layers"
 
 
+def _inputs(row: Row) -> tuple[bool, ...]:
+    return (row.language, row.vision, row.geometry, row.prior, row.soft)
+
+
 def pretraining_row(row: Row) -> Row:
-    """The All Pairs row whose layers pretrain `row` (same modalities)."""
-    for candidate in ALLPAIRS_ROWS:
-        if (candidate.language, candidate.vision) == (row.language, row.vision):
+    """The All Pairs row whose layers pretrain `row` (same inputs, and soft crowd targets for
+    a soft "pre" row)."""
+    for candidate in (*ALLPAIRS_ROWS, *ALLPAIRS_PHYSICAL_ROWS):
+        if _inputs(candidate) == _inputs(row):
             return candidate
     raise ExperimentError(f"no All Pairs row has the modalities of {row.label}")
 
@@ -109,10 +114,18 @@ def check_pretrained(
             )
 
 
+def allpairs_rows(ctx: ExperimentContext) -> tuple[Row, ...]:
+    """Table A1's rows: the paper's, then the geometry / prior / soft-vote rows beyond it
+    whose data the context holds (the prior once computed)."""
+    return (*ALLPAIRS_ROWS, *(r for r in ALLPAIRS_PHYSICAL_ROWS if ctx.physical.has(r)))
+
+
 def pretrained_ready(ctx: ExperimentContext, config: TrainConfig, directory: Path) -> bool:
-    """True when every All Pairs checkpoint exists for these encoders, seeds and epochs."""
+    """True when every All Pairs checkpoint exists for these encoders, seeds and epochs (and
+    the same geometry and physics prior for the rows that read them)."""
+    wanted = ctx.metadata()
     for relation in RELATIONS:
-        for row in ALLPAIRS_ROWS:
+        for row in allpairs_rows(ctx):
             try:
                 _, meta = load_checkpoint(
                     pretrained_path(directory, relation, row),
@@ -121,5 +134,9 @@ def pretrained_ready(ctx: ExperimentContext, config: TrainConfig, directory: Pat
             except CheckpointError:
                 return False
             if meta.get("train_config") != config.as_dict():
+                return False
+            if row.physical and meta.get("geometry") != wanted.get("geometry"):
+                return False
+            if row.prior and meta.get("physics_prior") != wanted.get("physics_prior"):
                 return False
     return True

@@ -24,6 +24,17 @@ ROW_ORDER = [
     "V pre",
     "L+V",
     "L+V pre",
+    "L+V soft",
+    "G",
+    "G pre",
+    "L+V+G",
+    "L+V+G pre",
+    "L+V+G+P",
+    "L+V+G+P pre",
+    "L+V+G+P soft",
+    "L+V+G+P pre-soft",
+    "physics, no training",
+    "people",
     "Ego+L",
     "Ego+L pre",
     "Ego+V",
@@ -61,25 +72,45 @@ def _paper_cell(value: list[float] | tuple[float, float] | None) -> str:
     return "—" if value is None else f"{value[0]:.2f} ± {value[1]:.2f}"
 
 
+COLUMNS = ("in", "on", "on:paper")
+
+
+def column(record: dict[str, Any]) -> str:
+    """The table column of a record: its relation, and for ON read the paper's way
+    (`inon.data.readings`: ON := ON or IN) a column of its own beside ON as labelled."""
+    if record["relation"] == "on" and record.get("on_reading") == "paper":
+        return "on:paper"
+    return str(record["relation"])
+
+
+def column_titles(records: list[dict[str, Any]]) -> dict[str, str]:
+    """The columns the records fill, in order, with their headings."""
+    present = [c for c in COLUMNS if any(column(r) == c for r in records)]
+    two_readings = "on:paper" in present
+    titles = {"in": "IN", "on": "ON as labelled" if two_readings else "ON"}
+    titles["on:paper"] = "ON, paper's reading"
+    return {c: titles[c] for c in present}
+
+
 def markdown_table(records: list[dict[str, Any]], title: str) -> str:
-    """Rows x (IN, ON): ours under the paper's protocol, ours honest (test: epoch chosen on
-    dev), and the paper's reported figure."""
+    """Rows x (IN, ON[, ON read the paper's way]): ours under the paper's protocol, ours
+    honest (test: epoch chosen on dev), and the paper's reported figure."""
     lines = [f"### {title}", ""]
-    header = (
-        "| Fold | Model | IN (paper protocol) | IN (honest) | IN paper "
-        "| ON (paper protocol) | ON (honest) | ON paper |"
+    columns = column_titles(records) or {"in": "IN", "on": "ON"}
+    header = "| Fold | Model | " + " | ".join(
+        f"{t} (paper protocol) | {t} (honest) | {t} paper" for t in columns.values()
     )
-    lines += [header, "|---|---|---:|---:|---:|---:|---:|---:|"]
+    lines += [header + " |", "|---|---|" + "---:|---:|---:|" * len(columns)]
     for fold in ("dev", "test"):
         by_row: dict[str, dict[str, dict[str, Any]]] = {}
         for record in records:
             if record["fold"] == fold:
-                by_row.setdefault(record["row"], {})[record["relation"]] = record
+                by_row.setdefault(record["row"], {})[column(record)] = record
         order = sorted(by_row, key=lambda r: ROW_ORDER.index(r) if r in ROW_ORDER else 99)
         for row in order:
             cells = []
-            for relation in ("in", "on"):
-                record = by_row[row].get(relation)
+            for key in columns:
+                record = by_row[row].get(key)
                 if record is None:
                     cells += ["—", "—", "—"]
                     continue
@@ -95,6 +126,13 @@ def markdown_table(records: list[dict[str, Any]], title: str) -> str:
         "paper reports). Honest: per seed, the epoch with the best dev accuracy, evaluated on "
         "the fold shown (for dev the two coincide). Mean ± std over seeds.",
     ]
+    if "on:paper" in columns:
+        lines.append(
+            "ON as labelled: the robot's label files as they are (in train an object inside a "
+            "cup is mostly ON = no; in dev and test it is yes). ON, paper's reading: ON := ON "
+            "or IN in every fold (the paper's two modalities of ON; it changes train only). "
+            "The paper's figures are for the labels as they are."
+        )
     return "\n".join(lines) + "\n"
 
 

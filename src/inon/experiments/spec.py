@@ -21,6 +21,18 @@ class Row:
     # The egocentric detector: "paper" (M_ego, `inon.models.ego`) or "attention" (M_att,
     # `inon.models.ego_attention`, trained with ATTENTION_TRAINING).
     detector: str = "paper"
+    # Beyond the paper: geometry G (`inon.features.geometry`) and the physics prior P
+    # (`inon.sim.prior`) as inputs of a third, physical branch of the object-data encoder; a
+    # row without them has the paper's encoder exactly.
+    geometry: bool = False
+    prior: bool = False
+    # All Pairs trained on the share of crowd votes (soft targets) instead of the rounded
+    # labels; for a "pre" row: pretrained on such an All Pairs row.
+    soft: bool = False
+
+    @property
+    def physical(self) -> bool:
+        return self.geometry or self.prior
 
     @property
     def zeroed_inputs(self) -> tuple[str, ...]:
@@ -36,7 +48,7 @@ class Row:
 
     @property
     def uses_object_data(self) -> bool:
-        return self.language or self.vision
+        return self.language or self.vision or self.physical
 
 
 def _object_rows(ego: bool) -> list[Row]:
@@ -57,9 +69,10 @@ ALLPAIRS_ROWS = (
 # Table A2, the six rows without egocentric input, and the six with it.
 ROBOT_NO_EGO_ROWS = tuple(_object_rows(ego=False))
 ROBOT_EGO_ROWS = tuple(_object_rows(ego=True))
-# Table I: egocentric alone, with object data, with pretrained object data.
+# Table II (the paper's results table): egocentric alone, with object data, with pretrained
+# object data.
 ATTENTION_ROW = Row("Ego att", True, False, False, detector="attention")
-TABLE_I_ROWS = (
+TABLE_II_ROWS = (
     Row("Ego", True, False, False),
     Row("Ego+L+V", True, True, True),
     Row("Ego+L+V pre", True, True, True, True),
@@ -69,6 +82,43 @@ TABLE_I_ROWS = (
 # paper's batch 8 and lr 0.01): fewer, larger steps at a lower rate.
 ATTENTION_TRAINING = {"batch_size": 32, "lr": 0.003}
 BASELINES = ("MC", "Random")
+# The physics prior read as an answer, no training (`inon.experiments.physical`).
+PHYSICS_ROW = "physics, no training"
+
+
+def _physical(label: str, pretrained: bool = False, soft: bool = False) -> Row:
+    """A row without egocentric input named by its inputs: L, V, G, P joined with '+'."""
+    inputs = label.split()[0].split("+")
+    return Row(
+        label,
+        False,
+        "L" in inputs,
+        "V" in inputs,
+        pretrained,
+        geometry="G" in inputs,
+        prior="P" in inputs,
+        soft=soft,
+    )
+
+
+# Table A1's rows beyond the paper: geometry, the physics prior, soft crowd targets.
+ALLPAIRS_PHYSICAL_ROWS = (
+    _physical("G"),
+    _physical("L+V+G"),
+    _physical("L+V+G+P"),
+    _physical("L+V soft", soft=True),
+    _physical("L+V+G+P soft", soft=True),
+)
+# Table A2's object-data rows beyond the paper (Robot Pairs, robot labels).
+ROBOT_PHYSICAL_ROWS = (
+    _physical("G"),
+    _physical("G pre", pretrained=True),
+    _physical("L+V+G"),
+    _physical("L+V+G pre", pretrained=True),
+    _physical("L+V+G+P"),
+    _physical("L+V+G+P pre", pretrained=True),
+    _physical("L+V+G+P pre-soft", pretrained=True, soft=True),
+)
 
 
 @cache

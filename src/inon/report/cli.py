@@ -48,3 +48,19 @@ def build_command(
     print(md_path)
     print(html_path)
     err_console.print(f"report built in {time.perf_counter() - start:.1f} s")
+
+
+@app.command("readme")
+@reports_errors
+def readme_command(
+    results_dir: Annotated[Path, typer.Argument(help="Results folder of one run.")],
+    readme: Annotated[Path, typer.Option("--readme", help="The README to update.")] = Path(
+        "README.md"
+    ),
+) -> None:
+    """Rewrite the README's measured-figures block from RESULTS_DIR's JSON files, so the
+    README's figures are one run's and cannot drift."""
+    from inon.report.readme import update_readme
+
+    changed = update_readme(results_dir, readme)
+    err_console.print(f"{readme}: {'updated' if changed else 'already up to date'}")

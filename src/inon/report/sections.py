@@ -457,14 +457,24 @@ def sim_agreement_section(ctx: ReportContext) -> Section:
         return Section.missing(anchor, title, "no sim_agreement.json (run `inon reproduce`)")
     _, doc = found
     rows = [
-        [r["relation"].upper(), r["fold"], f"{r['agree']}/{r['pairs']}", _percent(r["agreement"])]
+        [
+            r["relation"].upper(),
+            r.get("on_reading", "both" if r["relation"] == "in" else "labelled"),
+            r["fold"],
+            f"{r['agree']}/{r['pairs']}",
+            _percent(r["agreement"]),
+        ]
         for r in doc.get("agreement", [])
-        if r.get("pairs")
+        if r.get("pairs") and r["relation"] in ("in", "on")
     ]
-    md, html = _simple_table(["relation", "fold", "pairs agreeing", "agreement"], rows)
+    md, html = _simple_table(
+        ["relation", "robot's ON read", "fold", "pairs agreeing", "agreement"], rows
+    )
     note = (
         "Per Robot Pair: the simulator says yes when all its trials say yes (mixed rounds to "
-        "no, as the paper's labels do), compared with the robot's label. "
+        "no, as the paper's labels do), compared with the robot's label. The robot's ON "
+        "labels are read two ways: as labelled (in train an object inside a cup is mostly ON "
+        "= no; in dev and test it is yes) and as the paper defines ON (ON or IN, every fold). "
         "`inon sim agreement DATASET` lists every disagreeing pair."
     )
     return Section(anchor, title, f"{note}\n\n{md}", f"<p>{escape(note)}</p>{html}")

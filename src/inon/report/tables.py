@@ -7,17 +7,17 @@ import html
 from dataclasses import dataclass
 from typing import Any
 
-from inon.experiments.results import ROW_ORDER, markdown_table
+from inon.experiments.results import ROW_ORDER, column, column_titles, markdown_table
 from inon.experiments.spec import (
     ATTENTION_ROW,
     BASELINES,
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
-    TABLE_I_ROWS,
+    TABLE_II_ROWS,
 )
 from inon.report.results import FOLDS, RELATIONS, Results
 
-TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), *BASELINES)
+TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), *BASELINES)
 TABLE_A2_LABELS = (
     *(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, ATTENTION_ROW)),
     *BASELINES,
@@ -38,10 +38,10 @@ class TableSpec:
 
 TABLES = (
     TableSpec(
-        "table-i",
-        "Table I — egocentric models on Robot Pairs (RGB-D trials)",
+        "table-ii",
+        "Table II — egocentric models on Robot Pairs (RGB-D trials)",
         "robotpairs_ego",
-        TABLE_I_LABELS,
+        TABLE_II_LABELS,
         "inon experiment robotpairs --trials DATASET",
     ),
     TableSpec(
@@ -80,8 +80,9 @@ def row_order(records: list[dict[str, Any]]) -> list[str]:
 
 
 def by_cell(records: list[dict[str, Any]]) -> dict[tuple[str, str, str], dict[str, Any]]:
-    """(fold, row, relation) -> record."""
-    return {(r["fold"], r["row"], r["relation"]): r for r in records}
+    """(fold, row, column) -> record; the column is the relation, or "on:paper" for ON read
+    the paper's way (`inon.experiments.results.column`)."""
+    return {(r["fold"], r["row"], column(r)): r for r in records}
 
 
 def beats_paper(ours: dict[str, float] | None, paper: list[float] | None) -> bool | None:
@@ -122,27 +123,28 @@ def html_table(records: list[dict[str, Any]]) -> str:
     where our mean is above the paper's is highlighted and shows the difference."""
     cells = by_cell(records)
     rows = row_order(records)
+    columns = column_titles(records) or {rel: rel.upper() for rel in RELATIONS}
     head = (
         "<thead><tr><th rowspan='2'>Fold</th><th rowspan='2'>Model</th>"
-        + "".join(f"<th colspan='3' class='group'>{rel.upper()}</th>" for rel in RELATIONS)
+        + "".join(f"<th colspan='3' class='group'>{html.escape(t)}</th>" for t in columns.values())
         + "</tr><tr>"
         + "".join(
             "<th>ours, paper protocol</th><th>ours, honest</th><th class='paper'>paper</th>"
-            for _ in RELATIONS
+            for _ in columns
         )
         + "</tr></thead>"
     )
     body = []
     for fold in FOLDS:
-        fold_rows = [row for row in rows if any((fold, row, rel) in cells for rel in RELATIONS)]
+        fold_rows = [row for row in rows if any((fold, row, c) in cells for c in columns)]
         for position, row in enumerate(fold_rows):
             baseline = " class='baseline'" if row in BASELINES else ""
             parts = [f"<tr{baseline}>"]
             if position == 0:
                 parts.append(f"<th rowspan='{len(fold_rows)}' class='fold'>{fold}</th>")
             parts.append(f"<th class='model'>{html.escape(row)}</th>")
-            for relation in RELATIONS:
-                record = cells.get((fold, row, relation))
+            for key in columns:
+                record = cells.get((fold, row, key))
                 if record is None:
                     parts.append('<td class="num missing" colspan="3">—</td>')
                     continue

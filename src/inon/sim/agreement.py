@@ -1,6 +1,9 @@
 """How often the simulator's five-trial outcome matches the real robot's label.
 
 As the paper rounds a mixed outcome to no, a pair is yes only when every one of its trials is.
+ON is compared under both readings of the robot's ON labels (`inon.data.readings`): as
+labelled, and as the paper defines ON (ON or IN). The simulator's own ON is one thing in every
+fold: O_G supported by O_T and not touching the table (so an object inside a cup is ON it).
 """
 
 from __future__ import annotations
@@ -10,16 +13,13 @@ from dataclasses import asdict, dataclass, field
 from typing import Any
 
 from inon.data import RobotPair
+from inon.data.readings import ON_READINGS, READING_TITLES, read_pair
 from inon.sim.scene import Outcome
 
 RELATIONS = ("in", "on")
-# The robot's ON labels follow two readings: in dev and test an object inside a cup is also ON
-# it (supported by it, the definition the simulator labels with), while in train it is not
-# (ON = perched on the target, not contained in it). `on_top` scores the simulator under the
-# second reading: supported, and not resting on a container's floor. It is reported beside
-# `on`, never instead of it.
-SECONDARY = "on_top"
 FOLDS = ("train", "dev", "test")
+# IN labels do not depend on the reading of ON: their rows say "both".
+BOTH = "both"
 
 
 def three_way(yes_trials: int, trials: int) -> str:
@@ -39,6 +39,7 @@ class PairComparison:
     sim: int
     sim_yes_trials: int
     sim_trials: int
+    on_reading: str = BOTH  # the reading of the robot's ON label ("both" for IN)
 
 
 @dataclass
@@ -46,48 +47,67 @@ class AgreementReport:
     comparisons: list[PairComparison]
     missing: list[tuple[str, str]] = field(default_factory=list)  # robot pairs not simulated
 
-    def subset(self, fold: str | None = None, relation: str | None = None) -> list[PairComparison]:
+    def subset(
+        self, fold: str | None = None, relation: str | None = None, reading: str | None = None
+    ) -> list[PairComparison]:
+        """`reading` None: ON as labelled (and every IN row)."""
+        wanted = _reading_of(reading)
         return [
             c
             for c in self.comparisons
-            if (fold is None or c.fold == fold) and (relation is None or c.relation == relation)
+            if (fold is None or c.fold == fold)
+            and (relation is None or c.relation == relation)
+            and (c.relation == "in" or c.on_reading == wanted)
         ]
 
-    def rate(self, fold: str | None = None, relation: str | None = None) -> tuple[int, int]:
-        """(agreeing pairs, pairs)."""
-        rows = self.subset(fold, relation)
+    def rate(
+        self, fold: str | None = None, relation: str | None = None, reading: str | None = None
+    ) -> tuple[int, int]:
+        """(agreeing pairs, pairs); ON as labelled unless `reading` says otherwise."""
+        rows = self.subset(fold, relation, reading)
         return sum(c.robot == c.sim for c in rows), len(rows)
 
-    def confusion(self, relation: str) -> dict[str, int]:
+    def confusion(self, relation: str, reading: str | None = None) -> dict[str, int]:
         """Counts keyed robot_<y|n>_sim_<y|n>."""
         counts = {f"robot_{r}_sim_{s}": 0 for r in "yn" for s in "yn"}
-        for c in self.subset(relation=relation):
+        for c in self.subset(relation=relation, reading=reading):
             counts[f"robot_{'y' if c.robot else 'n'}_sim_{'y' if c.sim else 'n'}"] += 1
         return counts
 
-    def disagreements(self) -> list[PairComparison]:
-        return [c for c in self.comparisons if c.robot != c.sim and c.relation in RELATIONS]
+    def disagreements(self, reading: str | None = None) -> list[PairComparison]:
+        return [c for c in self.subset(reading=reading) if c.robot != c.sim]
+
+    def _rows(self) -> list[tuple[str, str, str | None]]:
+        """(relation, reading, fold) of every line of the agreement table."""
+        keys = [("in", BOTH)] + [("on", r) for r in ON_READINGS]
+        return [(rel, reading, fold) for rel, reading in keys for fold in (*FOLDS, None)]
 
     def to_dict(self) -> dict[str, Any]:
         table = []
-        for relation in (*RELATIONS, SECONDARY):
-            for fold in (*FOLDS, None):
-                agree, total = self.rate(fold, relation)
-                table.append(
-                    {
-                        "fold": fold or "all",
-                        "relation": relation,
-                        "pairs": total,
-                        "agree": agree,
-                        "agreement": agree / total if total else None,
-                    }
-                )
+        for relation, reading, fold in self._rows():
+            agree, total = self.rate(fold, relation, None if reading == BOTH else reading)
+            table.append(
+                {
+                    "fold": fold or "all",
+                    "relation": relation,
+                    "on_reading": reading,
+                    "pairs": total,
+                    "agree": agree,
+                    "agreement": agree / total if total else None,
+                }
+            )
         return {
             "agreement": table,
-            "confusion": {relation: self.confusion(relation) for relation in RELATIONS},
+            "on_readings": dict(READING_TITLES),
+            "confusion": {
+                "in": self.confusion("in"),
+                **{f"on:{r}": self.confusion("on", r) for r in ON_READINGS},
+            },
             "disagreements": [
                 {**asdict(c), "sim_annotation": three_way(c.sim_yes_trials, c.sim_trials)}
-                for c in self.disagreements()
+                for r in ON_READINGS
+                for c in self.disagreements(r)
+                if c.relation == "on" or r == ON_READINGS[0]
             ],
             "missing_pairs": [list(pair) for pair in self.missing],
         }
@@ -95,37 +115,35 @@ class AgreementReport:
     def lines(self) -> list[str]:
         out = [
             "agreement of the simulator's 5-trial outcome with the robot's label",
-            f"{'relation':<9}{'fold':<7}{'pairs':>6}{'agree':>7}{'rate':>8}",
+            f"{'relation':<9}{'ON reading':<12}{'fold':<7}{'pairs':>6}{'agree':>7}{'rate':>8}",
         ]
-        for relation in (*RELATIONS, SECONDARY):
-            for fold in (*FOLDS, None):
-                agree, total = self.rate(fold, relation)
-                if not total:
-                    continue
-                out.append(
-                    f"{relation:<9}{fold or 'all':<7}{total:>6}{agree:>7}{agree / total:>8.1%}"
-                )
-        if self.subset(relation=SECONDARY):
+        for relation, reading, fold in self._rows():
+            agree, total = self.rate(fold, relation, None if reading == BOTH else reading)
+            if not total:
+                continue
             out.append(
-                "on_top: ON read as 'perched on O_T, not resting on its floor' (the "
-                "train labels' reading; dev/test labels count inside as ON too)"
+                f"{relation:<9}{reading:<12}{fold or 'all':<7}{total:>6}{agree:>7}"
+                f"{agree / total:>8.1%}"
             )
-        for relation in RELATIONS:
-            c = self.confusion(relation)
+        out.append("ON readings: " + "; ".join(f"{k} = {v}" for k, v in READING_TITLES.items()))
+        for relation, reading in (("in", None), *(("on", r) for r in ON_READINGS)):
+            c = self.confusion(relation, reading)
+            name = relation if reading is None else f"{relation} ({reading})"
             out.append(
-                f"confusion {relation}: robot yes -> sim yes {c['robot_y_sim_y']}, "
+                f"confusion {name}: robot yes -> sim yes {c['robot_y_sim_y']}, "
                 f"sim no {c['robot_y_sim_n']}; robot no -> sim yes {c['robot_n_sim_y']}, "
                 f"sim no {c['robot_n_sim_n']}"
             )
-        wrong = self.disagreements()
-        out.append(f"{len(wrong)} disagreeing pair-relations:")
-        for c in wrong:
-            verdict = three_way(c.sim_yes_trials, c.sim_trials)
-            out.append(
-                f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
-                f"{'yes' if c.robot else 'no'}, sim {verdict} "
-                f"({c.sim_yes_trials}/{c.sim_trials} trials yes)"
-            )
+        for reading in ON_READINGS:
+            wrong = self.disagreements(reading)
+            out.append(f"{len(wrong)} disagreeing pair-relations (ON {reading}):")
+            for c in wrong:
+                verdict = three_way(c.sim_yes_trials, c.sim_trials)
+                out.append(
+                    f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
+                    f"{'yes' if c.robot else 'no'}, sim {verdict} "
+                    f"({c.sim_yes_trials}/{c.sim_trials} trials yes)"
+                )
         if self.missing:
             out.append(
                 f"{len(self.missing)} robot pairs have no simulated trials, e.g. "
@@ -134,35 +152,47 @@ class AgreementReport:
         return out
 
 
+def _reading_of(reading: str | None) -> str:
+    """The reading that ON rows are filtered by: as labelled unless named."""
+    if reading is not None and reading not in ON_READINGS:
+        raise ValueError(f"reading must be one of {ON_READINGS}, got {reading!r}")
+    return reading if reading is not None else ON_READINGS[0]
+
+
 def compare(
     robot_pairs: Sequence[RobotPair],
     sim_labels: Mapping[tuple[str, str], Mapping[str, Sequence[int | None]]],
 ) -> AgreementReport:
-    """`sim_labels[(grasped, target)]["in" | "on"]` holds the per-trial labels (1/0)."""
+    """`sim_labels[(grasped, target)]["in" | "on"]` holds the per-trial labels (1/0). The robot
+    pairs are as loaded (labelled); ON is compared under every reading."""
     report = AgreementReport([])
     for pair in robot_pairs:
         labels = sim_labels.get((pair.grasped, pair.target))
         if not labels:
             report.missing.append((pair.grasped, pair.target))
             continue
-        for relation in (*RELATIONS, SECONDARY):
-            robot = pair.label("on" if relation == SECONDARY else relation)
+        for relation in RELATIONS:
             trials = [v for v in labels.get(relation, ()) if v is not None]
-            if robot is None or not trials:
-                continue
-            yes = sum(trials)
-            report.comparisons.append(
-                PairComparison(
-                    pair.grasped,
-                    pair.target,
-                    pair.fold,
-                    relation,
-                    int(robot),
-                    int(yes == len(trials)),
-                    yes,
-                    len(trials),
+            readings = (BOTH,) if relation == "in" else ON_READINGS
+            for reading in readings:
+                read = pair if reading == BOTH else read_pair(pair, reading)  # type: ignore[arg-type]
+                robot = read.label(relation)
+                if robot is None or not trials:
+                    continue
+                yes = sum(trials)
+                report.comparisons.append(
+                    PairComparison(
+                        pair.grasped,
+                        pair.target,
+                        pair.fold,
+                        relation,
+                        int(robot),
+                        int(yes == len(trials)),
+                        yes,
+                        len(trials),
+                        reading,
+                    )
                 )
-            )
     return report
 
 
@@ -179,9 +209,5 @@ def labels_from_index(
 
 
 def outcome_labels(outcomes: Sequence[Outcome]) -> dict[str, list[int | None]]:
-    """Per-trial labels of one pair from physics outcomes, with the secondary ON reading."""
-    return {
-        "in": [o.label_in for o in outcomes],
-        "on": [o.label_on for o in outcomes],
-        SECONDARY: [int(bool(o.label_on) and not o.rests_on_floor) for o in outcomes],
-    }
+    """Per-trial labels of one pair from physics outcomes."""
+    return {"in": [o.label_in for o in outcomes], "on": [o.label_on for o in outcomes]}

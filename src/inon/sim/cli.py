@@ -165,6 +165,39 @@ def agreement(
         typer.echo(line)
 
 
+@app.command("tune")
+def tune_command(
+    out: Path = typer.Option(Path("results/sim_tuning.json"), "--out", help="JSON to write."),
+    trials: int = typer.Option(3, min=1, help="Physics-only drops per Robot Pair."),
+    workers: int = typer.Option(2, min=1, help="Worker processes."),
+    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+) -> None:
+    """Choose the drop settings on the train and dev Robot Pairs' agreement with the robot
+    (ON read as the paper defines it); the test fold is scored for the chosen one only."""
+    from inon.data import load_robot_pairs
+    from inon.sim.tuning import CANDIDATES, tune
+
+    try:
+        robot = load_robot_pairs(data_root)
+        with _progress() as bar:
+            task = bar.add_task("candidate settings (train+dev)", total=len(CANDIDATES))
+            result = tune(
+                robot.pairs,
+                trials=trials,
+                workers=workers,
+                on_candidate=lambda _: bar.advance(task),
+            )
+        write_json(out, result)
+    except InonError as error:
+        raise _fail(error) from None
+    for candidate in result["candidates"]:
+        rates = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in candidate["train_dev"].items())
+        typer.echo(f"{candidate['name']:<26} train+dev: {rates}; score {candidate['score']:.3f}")
+    test = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in result["test_of_chosen"].items())
+    typer.echo(f"chosen on train+dev: {result['chosen']}; its test agreement: {test}")
+    typer.echo(f"wrote {out}")
+
+
 @app.command("catalog")
 def show_catalog(
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),

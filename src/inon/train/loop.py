@@ -21,6 +21,9 @@ class Examples:
     inputs: dict[str, torch.Tensor]  # each (N, ...) float32, passed to the model as keywords
     labels: torch.Tensor  # (N,) int64
     groups: torch.Tensor  # (N,) int64
+    # (N,) float32 P(yes) to train on instead of the labels (soft targets, e.g. the share of
+    # crowd votes); accuracy is always against `labels`.
+    targets: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         n = len(self.labels)
@@ -29,6 +32,10 @@ class Examples:
                 raise ValueError(f"input {key!r} has {len(value)} rows, labels have {n}")
         if len(self.groups) != n:
             raise ValueError(f"groups has {len(self.groups)} rows, labels have {n}")
+        if self.targets is not None and (
+            len(self.targets) != n or bool(((self.targets < 0) | (self.targets > 1)).any())
+        ):
+            raise ValueError(f"targets must be {n} probabilities in [0, 1]")
 
     def __len__(self) -> int:
         return len(self.labels)
@@ -42,7 +49,7 @@ class Examples:
             k: (torch.zeros((1, *v.shape[1:]), dtype=v.dtype).expand(v.shape) if k in keys else v)
             for k, v in self.inputs.items()
         }
-        return Examples(inputs, self.labels, self.groups)
+        return Examples(inputs, self.labels, self.groups, self.targets)
 
     def take(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
         """The inputs of the examples `index` (any shape), each (*index.shape, ...). A broadcast
@@ -53,6 +60,18 @@ class Examples:
         """One label per group (the first example's), in group order."""
         order = torch.unique(self.groups)
         return torch.stack([self.labels[self.groups == g][0] for g in order])
+
+
+def pair_loss(
+    logits: torch.Tensor, labels: torch.Tensor, targets: torch.Tensor | None
+) -> torch.Tensor:
+    """Per-example cross-entropy (no reduction) against the labels, or against the soft
+    targets P(yes) when given."""
+    flat = logits.reshape(-1, logits.shape[-1])
+    if targets is None:
+        return nn.functional.cross_entropy(flat, labels.reshape(-1), reduction="none")
+    t = targets.reshape(-1).to(flat.dtype)
+    return nn.functional.cross_entropy(flat, torch.stack([1 - t, t], dim=1), reduction="none")
 
 
 def vote(predictions: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:
@@ -110,7 +129,6 @@ def fit(
         keep_state_for = None
     generator = torch.Generator().manual_seed(seed)
     optimizer = torch.optim.Adam(_param_groups(model, lr, lr_overrides or {}), lr=lr)
-    loss_fn = nn.CrossEntropyLoss()
     history = History(accuracy={name: [] for name in evals})
     best = -1.0
     for epoch in range(epochs):
@@ -121,7 +139,8 @@ def fit(
             index = order[start : start + batch_size]
             batch = train.take(index)
             optimizer.zero_grad()
-            loss = loss_fn(model(**batch), train.labels[index])
+            targets = None if train.targets is None else train.targets[index]
+            loss = pair_loss(model(**batch), train.labels[index], targets).mean()
             loss.backward()
             optimizer.step()
             total += float(loss.detach()) * len(index)

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from inon.train.loop import Examples, History, vote
+from inon.train.loop import Examples, History, pair_loss, vote
 from inon.train.stacked import StackedModel, stack_models
 
 PAPER_SEEDS = tuple(range(1, 11))
@@ -138,11 +138,10 @@ def run_seeds(
             if augment is not None:
                 batch = augment(batch, augment_generator)
             labels = train.labels[index]
+            targets = None if train.targets is None else train.targets[index]
             optimizer.zero_grad()
             logits = stacked.train_logits(batch)  # (S, B, 2)
-            losses = nn.functional.cross_entropy(
-                logits.reshape(-1, logits.shape[-1]), labels.reshape(-1), reduction="none"
-            ).view(n_seeds, -1)
+            losses = pair_loss(logits, labels, targets).view(n_seeds, -1)
             per_seed = losses.mean(dim=1)
             per_seed.sum().backward()
             optimizer.step()

@@ -1,4 +1,4 @@
-"""The egocentric experiments on Robot Pairs: Table I (M_ego, M_ego+obj, M_ego+pre, majority
+"""The egocentric experiments on Robot Pairs: Table II (M_ego, M_ego+obj, M_ego+pre, majority
 class, random) and the twelve ablation rows of Table A2, on the dev and test folds.
 
 Works on any trial dataset that covers the Robot Pairs (the simulator's or a user's): each
@@ -30,7 +30,7 @@ from inon.experiments.egocentric.tables import (
     EGO_TABLE_ROWS,
     EXPERIMENT_NAME,
     TABLE_A2_LABELS,
-    TABLE_I_LABELS,
+    TABLE_II_LABELS,
     run_egocentric_experiment,
 )
 from inon.experiments.errors import ExperimentError
@@ -39,7 +39,7 @@ __all__ = [
     "EGO_TABLE_ROWS",
     "EXPERIMENT_NAME",
     "TABLE_A2_LABELS",
-    "TABLE_I_LABELS",
+    "TABLE_II_LABELS",
     "ExperimentError",
     "FoldCoverage",
     "MatchedPair",

@@ -15,6 +15,7 @@ from safetensors.torch import load_file, save
 from inon._io import write_bytes
 from inon.choices import FOLDS, LABEL_SOURCES, RELATIONS, Fold, LabelSource, Relation
 from inon.data import RobotPairs
+from inon.data.readings import read_on
 from inon.experiments.context import ExperimentContext
 from inon.experiments.egocentric.matching import (
     FoldCoverage,
@@ -164,13 +165,17 @@ def labelled_examples(
     labels: LabelSource,
     relations: Sequence[Relation],
     on_trial: Callable[[str], None] | None = None,
+    on_reading: str = "labelled",
 ) -> tuple[TrialDataset, PreparedTrials]:
-    """The dataset and its examples, each pair labelled by the robot or by its own trials."""
+    """The dataset and its examples, each pair labelled by the robot (its ON labels read as
+    `on_reading`, `inon.data.readings`) or by its own trials."""
     if labels not in LABEL_SOURCES:
         raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
     dataset = TrialDataset.open(dataset_path)
     robot_pairs = (
-        relabel_from_trials(dataset, ctx.robot_pairs) if labels == "trials" else ctx.robot_pairs
+        relabel_from_trials(dataset, ctx.robot_pairs)
+        if labels == "trials"
+        else read_on(ctx.robot_pairs, on_reading)
     )
     return dataset, prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
 

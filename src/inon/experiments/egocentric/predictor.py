@@ -56,6 +56,7 @@ def train_predictor(
     pretrained_dir: str | Path | None = None,
     relations: Sequence[Relation] = RELATIONS,
     labels: LabelSource = "robot",
+    on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,
     on_epoch: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
@@ -75,7 +76,7 @@ def train_predictor(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     check_pretrained([row], relations, pretrained)
-    _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial)
+    _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial, on_reading)
     examples, coverage = prepared.examples, prepared.coverage
     models: dict[str, EgoModel] = {}
     summary: dict[str, Any] = {}
@@ -109,6 +110,7 @@ def train_predictor(
         "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
         "row": row.label,
         "labels": labels,
+        "on_reading": on_reading if labels == "robot" else None,
         "seed": seed,
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),

@@ -6,12 +6,12 @@ from pathlib import Path
 from typing import Any
 
 from inon._io import write_json, write_text
-from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_I_LABELS
+from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_II_LABELS
 from inon.experiments.results import environment, markdown_table
 
 
 def render_markdown(result: dict[str, Any]) -> str:
-    """Coverage of the Robot Pairs, then Table I and Table A2 beside the paper's numbers."""
+    """Coverage of the Robot Pairs, then Table II and Table A2 beside the paper's numbers."""
     meta = result["meta"]
     lines = [
         f"Trials: `{meta['dataset']}` ({meta['trials_used']} of {meta['dataset_trials']} "
@@ -28,7 +28,7 @@ def render_markdown(result: dict[str, Any]) -> str:
         )
     records = result["records"]
     tables = (
-        ("Table I — egocentric models on Robot Pairs (RGB-D trials)", TABLE_I_LABELS),
+        ("Table II — egocentric models on Robot Pairs (RGB-D trials)", TABLE_II_LABELS),
         ("Table A2 — ablations on Robot Pairs (RGB-D trials)", TABLE_A2_LABELS),
     )
     for title, labels in tables:

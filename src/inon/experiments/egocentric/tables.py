@@ -1,4 +1,4 @@
-"""Table I and Table A2 on the RGB-D trials of a dataset: the rows as parallel jobs, and the
+"""Table II and Table A2 on the RGB-D trials of a dataset: the rows as parallel jobs, and the
 baselines over the covered pairs."""
 
 from __future__ import annotations
@@ -30,16 +30,16 @@ from inon.experiments.spec import (
     ATTENTION_ROW,
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
-    TABLE_I_ROWS,
+    TABLE_II_ROWS,
     Row,
 )
 from inon.features.objects import ObjectEmbeddings
 
-# Every row of Table I and Table A2, once (Table I's Ego+L+V and Ego+L+V pre are A2 rows too).
+# Every row of Table II and Table A2, once (Table II's Ego+L+V and Ego+L+V pre are A2 rows too).
 EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
-    dict.fromkeys((*TABLE_I_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
+    dict.fromkeys((*TABLE_II_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
 )
-TABLE_I_LABELS = (*(row.label for row in TABLE_I_ROWS), "MC", "Random")
+TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), "MC", "Random")
 TABLE_A2_LABELS = (
     *(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, ATTENTION_ROW)),
     "MC",
@@ -61,7 +61,7 @@ def ego_row(
     embeddings: ObjectEmbeddings,
     pairs: dict[str, list[ListedPair]],
 ) -> list[dict[str, Any]]:
-    """One row and relation of Table I / A2 on the trials (a worker job): all seeds trained
+    """One row and relation of Table II / A2 on the trials (a worker job): all seeds trained
     together; the records of both protocols on dev and test, with every seed's per-pair
     predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order)."""
     examples = {
@@ -89,10 +89,11 @@ def run_egocentric_experiment(
     relations: Sequence[Relation] = RELATIONS,
     workers: int = 1,
     labels: LabelSource = "robot",
+    on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,
     on_done: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Table I and all twelve rows of Table A2 on the RGB-D trials of a dataset.
+    """Table II and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
     labels: "robot" (each pair's label is the real robot's, as in the paper) or "trials"
     (each pair's label comes from its trials' own labels, e.g. a simulator's physics).
@@ -113,7 +114,9 @@ def run_egocentric_experiment(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     check_pretrained(rows, relations, pretrained)
-    dataset, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial)
+    dataset, prepared = labelled_examples(
+        dataset_path, ctx, labels, relations, on_trial, on_reading
+    )
     examples, coverage = prepared.examples, prepared.coverage
     with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
         examples_dir = Path(folder)
@@ -167,6 +170,7 @@ def run_egocentric_experiment(
         )
     meta = ctx.metadata() | {
         "labels": labels,
+        "on_reading": on_reading if labels == "robot" else None,
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
         "dataset_trials": len(dataset),

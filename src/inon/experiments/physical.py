@@ -1,0 +1,147 @@
+"""Object data beyond the paper's: geometry G, the physics prior P and the crowd's vote shares,
+and the physics prior read as an answer without training ("physics, no training").
+
+`PhysicalData` is what the object-data rows need besides the embeddings; it is small and
+picklable, so worker processes get it with their job.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+
+from inon.data.pairs import LabelledPair, RobotPair
+from inon.data.votes import VoteShares
+from inon.experiments.spec import PHYSICS_ROW, Row, paper_value
+from inon.features.geometry import GEOMETRY_DIM, GeometryFeatures
+from inon.sim.prior import PRIOR_DIM, PhysicsPrior
+
+EVAL_FOLDS = ("dev", "test")
+
+
+class PhysicalDataError(ValueError):
+    """A row asks for physical data that was not prepared."""
+
+
+@dataclass(frozen=True)
+class PhysicalData:
+    geometry: GeometryFeatures | None = None
+    prior: PhysicsPrior | None = None
+    votes: VoteShares | None = None
+
+    def has(self, row: Row) -> bool:
+        """Whether this holds what `row` needs beyond the embeddings."""
+        return (
+            (not row.geometry or self.geometry is not None)
+            and (not row.prior or self.prior is not None)
+            and (not row.soft or self.votes is not None)
+        )
+
+    def dims(self, row: Row) -> tuple[int, int]:
+        """(geometry_dim, prior_dim) of the row's physical branch (0: not used)."""
+        return (GEOMETRY_DIM if row.geometry else 0, PRIOR_DIM if row.prior else 0)
+
+    def inputs(
+        self, row: Row, grasped: Sequence[str], target: Sequence[str]
+    ) -> dict[str, torch.Tensor]:
+        """The row's physical inputs for these pairs: `geometry` and/or `prior`."""
+        out: dict[str, torch.Tensor] = {}
+        if row.geometry:
+            if self.geometry is None:
+                raise PhysicalDataError(f"row {row.label!r} needs geometry features")
+            out["geometry"] = torch.from_numpy(self.geometry.pairs(grasped, target))
+        if row.prior:
+            if self.prior is None:
+                raise PhysicalDataError(f"row {row.label!r} needs the physics prior")
+            out["prior"] = torch.from_numpy(self.prior.features(grasped, target))
+        return out
+
+    def soft_targets(self, pairs: Sequence[LabelledPair], relation: str) -> torch.Tensor:
+        """The share of crowd votes saying yes, per All Pairs pair."""
+        if self.votes is None:
+            raise PhysicalDataError("soft targets need the crowd's vote shares")
+        try:
+            shares = [self.votes[(relation, p.grasped, p.target)] for p in pairs]
+        except KeyError as missing:
+            raise PhysicalDataError(f"no crowd votes for {missing}") from None
+        return torch.tensor(shares, dtype=torch.float32)
+
+
+# The physics prior as an answer: yes when the share of drops is at least a threshold. For ON
+# the rule may read ON as the simulator does (supported by O_T) or as "supported, not inside"
+# (the train labels' reading of ON); which rule and which threshold is chosen on train.
+_ON_RULES = ("on", "on-not-in")
+
+
+def _rule_scores(prior: PhysicsPrior, pairs: Sequence[Any], relation: str, rule: str) -> np.ndarray:
+    shares = prior.features([p.grasped for p in pairs], [p.target for p in pairs])
+    if relation == "in":
+        return shares[:, 0]
+    return shares[:, 1] if rule == "on" else np.clip(shares[:, 1] - shares[:, 0], 0.0, 1.0)
+
+
+def _labels(pairs: Sequence[Any], relation: str) -> np.ndarray:
+    return np.array(
+        [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs],
+        dtype=np.int64,
+    )
+
+
+def physics_rule(
+    prior: PhysicsPrior, train: Sequence[LabelledPair] | Sequence[RobotPair], relation: str
+) -> tuple[str, float, float]:
+    """(rule, threshold, train accuracy) with the best train accuracy (first on ties)."""
+    labels = _labels(train, relation)
+    drops = {prior.counts[(p.grasped, p.target)][2] for p in train}
+    thresholds = sorted({k / n for n in drops for k in range(1, n + 1)})
+    best: tuple[str, float, float] | None = None
+    for rule in ("in",) if relation == "in" else _ON_RULES:
+        scores = _rule_scores(prior, train, relation, rule)
+        for threshold in thresholds:
+            accuracy = float(np.mean((scores >= threshold - 1e-9) == labels))
+            if best is None or accuracy > best[2]:
+                best = (rule, threshold, accuracy)
+    assert best is not None
+    return best
+
+
+def physics_records(
+    table: str,
+    prior: PhysicsPrior,
+    relation: str,
+    folds: dict[str, Sequence[LabelledPair] | Sequence[RobotPair]],
+) -> list[dict[str, Any]]:
+    """The "physics, no training" row: the rule and threshold chosen on `folds["train"]`,
+    then read on dev and test (no epochs: both protocols give the same figure)."""
+    rule, threshold, train_accuracy = physics_rule(prior, folds["train"], relation)
+    out = []
+    for fold in EVAL_FOLDS:
+        pairs = folds[fold]
+        predicted = _rule_scores(prior, pairs, relation, rule) >= threshold - 1e-9
+        accuracy = float(np.mean(predicted == _labels(pairs, relation)))
+        stats = {"mean": accuracy, "std": 0.0, "per_seed": [accuracy]}
+        out.append(
+            {
+                "table": table,
+                "fold": fold,
+                "row": PHYSICS_ROW,
+                "relation": relation,
+                "paper_protocol": stats,
+                "honest": stats,
+                "paper": paper_value(table, fold, PHYSICS_ROW, relation),
+                "train_accuracy": train_accuracy,
+                "physics_rule": {
+                    "rule": rule,
+                    "threshold": threshold,
+                    "chosen_on": "train",
+                    "drops_per_pair": sorted(
+                        {prior.counts[(p.grasped, p.target)][2] for p in folds[fold]}
+                    ),
+                },
+            }
+        )
+    return out

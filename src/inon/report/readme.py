@@ -1,0 +1,212 @@
+"""The README's measured figures, written from one results folder so that they cannot drift.
+
+`inon report readme RESULTS --readme README.md` replaces the block between the markers below
+with tables computed from RESULTS' JSON files (each figure names the file it comes from).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from inon._io import write_text
+from inon.report.errors import ReportError
+from inon.report.results import Experiment, Results, load_results
+
+BEGIN = "<!-- inon:figures:begin (written by `inon report readme`; do not edit by hand) -->"
+END = "<!-- inon:figures:end -->"
+
+# The goals of the work on the real robot's outcomes (test fold, honest protocol).
+HEADLINE_ROBOT_ROW = "L+V+G+P pre"  # the complete object-data model, named before any run
+HEADLINE_ALLPAIRS_ROW = "L+V+G+P soft"
+ROBOT_ABLATION = ("L+V pre", "L+V+G pre", "L+V+G+P pre", "L+V+G+P pre-soft")
+ALLPAIRS_ABLATION = ("L+V", "L+V+G", "L+V+G+P", "L+V+G+P soft")
+BASELINE_ROWS = ("MC", "physics, no training", "people")
+
+
+def _find(
+    experiment: Experiment | None, row: str, relation: str, reading: str | None, fold: str = "test"
+) -> dict[str, Any] | None:
+    if experiment is None:
+        return None
+    for record in experiment.records:
+        if (record["row"], record["relation"], record["fold"]) != (row, relation, fold):
+            continue
+        if reading is None or relation == "in" or record.get("on_reading", "labelled") == reading:
+            return record
+    return None
+
+
+def _value(record: dict[str, Any] | None, protocol: str = "honest") -> float | None:
+    if record is None or not record.get(protocol):
+        return None
+    return float(record[protocol]["mean"])
+
+
+def _fmt(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def _goal(value: float | None, goal: float) -> str:
+    if value is None:
+        return "not measured"
+    return "reached" if round(value, 2) >= goal else "not reached"
+
+
+def _agreement(results: Results, relation: str, reading: str, fold: str = "all") -> float | None:
+    found = results.other.get("sim_agreement")
+    if found is None:
+        return None
+    for row in found[1].get("agreement", []):
+        wanted = "both" if relation == "in" else reading
+        if (row["relation"], row.get("on_reading"), row["fold"]) == (relation, wanted, fold):
+            return row["agreement"]
+    return None
+
+
+def figures_markdown(results: Results) -> str:
+    """The README block: goals against what this results folder measured, and the ablation."""
+    robot = results.get("robotpairs_no_ego")
+    allpairs = results.get("allpairs")
+    lines = [
+        BEGIN,
+        "",
+        f"From `{results.folder.name}/` of one run (`inon report readme {results.folder.name}`"
+        " rewrites this block). Test fold, honest protocol (epoch chosen on dev), mean of the "
+        "seeds; the robot's ON read as labelled and as the paper defines ON (ON or IN).",
+        "",
+        "| Goal | Measured | | Source |",
+        "|---|---:|---|---|",
+    ]
+    goals = [
+        ("Robot Pairs IN >= .92", _find(robot, HEADLINE_ROBOT_ROW, "in", None), 0.92, robot),
+        (
+            "Robot Pairs ON >= .80, paper's reading",
+            _find(robot, HEADLINE_ROBOT_ROW, "on", "paper"),
+            0.80,
+            robot,
+        ),
+        (
+            "Robot Pairs ON >= .62, as labelled",
+            _find(robot, HEADLINE_ROBOT_ROW, "on", "labelled"),
+            0.62,
+            robot,
+        ),
+        ("All Pairs IN >= .90", _find(allpairs, HEADLINE_ALLPAIRS_ROW, "in", None), 0.90, allpairs),
+        ("All Pairs ON >= .86", _find(allpairs, HEADLINE_ALLPAIRS_ROW, "on", None), 0.86, allpairs),
+    ]
+    for name, record, goal, experiment in goals:
+        value = _value(record)
+        source = (
+            "—"
+            if experiment is None
+            else f"`{experiment.path.name}`, row {record and record['row']}"
+        )
+        lines.append(f"| {name} | {_fmt(value)} | {_goal(value, goal)} | {source} |")
+    for relation, reading, goal in (("in", "paper", 0.93), ("on", "paper", 0.85)):
+        value = _agreement(results, relation, reading)
+        lines.append(
+            f"| Simulator agreement, all folds, {relation.upper()} >= {goal:.2f} (paper's "
+            f"reading) | {_fmt(value)} | {_goal(value, goal)} | `sim_agreement.json` |"
+        )
+    lines += [
+        "",
+        "What each ingredient adds (test, honest; Robot Pairs rows are pretrained on the All "
+        "Pairs row of the same inputs):",
+        "",
+        "| Robot Pairs row | IN | ON as labelled | ON, paper's reading |",
+        "|---|---:|---:|---:|",
+    ]
+    for row in (*ROBOT_ABLATION, *BASELINE_ROWS):
+        cells = [
+            _fmt(_value(_find(robot, row, "in", None))),
+            _fmt(_value(_find(robot, row, "on", "labelled"))),
+            _fmt(_value(_find(robot, row, "on", "paper"))),
+        ]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += ["", "| All Pairs row | IN | ON |", "|---|---:|---:|"]
+    for row in (*ALLPAIRS_ABLATION, "MC", "physics, no training"):
+        cells = [_fmt(_value(_find(allpairs, row, r, None))) for r in ("in", "on")]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += _tuning_lines(results)
+    footnote = _train_footnote(robot, allpairs)
+    if footnote:
+        lines += ["", footnote]
+    lines += ["", END]
+    return "\n".join(lines)
+
+
+def _tuning_lines(results: Results) -> list[str]:
+    """The simulator settings tried, scored on train+dev only, and the chosen one's test."""
+    found = results.other.get("sim_tuning")
+    if found is None:
+        return []
+    doc = found[1]
+    lines = [
+        "",
+        f"Simulator drop settings, chosen on {' and '.join(doc['chosen_on'])} agreement only "
+        f"(`inon sim tune`, {doc['trials_per_pair']} physics-only drops per pair, ON read the "
+        "paper's way; `sim_tuning.json`):",
+        "",
+        "| Candidate | train+dev IN | train+dev ON | score |",
+        "|---|---:|---:|---:|",
+    ]
+    for c in doc["candidates"]:
+        chosen = " (chosen)" if c["name"] == doc["chosen"] else ""
+        lines.append(
+            f"| {c['name']}{chosen} | {c['train_dev']['in']['agreement']:.3f} | "
+            f"{c['train_dev']['on:paper']['agreement']:.3f} | {c['score']:.3f} |"
+        )
+    test = doc["test_of_chosen"]
+    lines.append(
+        f"| test, the chosen one only (reported, never used) | {test['in']['agreement']:.3f} | "
+        f"{test['on:paper']['agreement']:.3f} | |"
+    )
+    return lines
+
+
+def _train_footnote(*experiments: Experiment | None) -> str:
+    """The paper's footnote: every learned model >= .85 on train at its chosen epoch."""
+    below, total = [], 0
+    for experiment in experiments:
+        if experiment is None:
+            continue
+        for record in experiment.records:
+            train = record.get("train_accuracy")
+            if record["fold"] != "test" or not train:
+                continue
+            total += 1
+            value = float(train["at_dev_epoch"]["mean"])
+            if value < 0.85:
+                label = f"{experiment.name} {record['row']} {record['relation'].upper()}"
+                if record.get("on_reading") == "paper":
+                    label += " (paper's reading)"
+                below.append(f"{label} {value:.2f}")
+    if not total:
+        return ""
+    if not below:
+        return f"Train accuracy at the dev-chosen epoch is >= .85 for all {total} learned cells."
+    return (
+        f"Train accuracy at the dev-chosen epoch (the paper's footnote says >= .85 for every "
+        f"model): {total - len(below)} of {total} learned cells reach .85; below: "
+        + "; ".join(below)
+        + "."
+    )
+
+
+def update_readme(results_dir: str | Path, readme: str | Path) -> bool:
+    """Rewrite the figures block of `readme` from `results_dir`; True when it changed."""
+    readme = Path(readme)
+    try:
+        text = readme.read_text(encoding="utf-8")
+    except OSError as error:
+        raise ReportError(f"cannot read: {error.strerror or error}", readme) from error
+    if BEGIN not in text or END not in text:
+        raise ReportError(f"no figures block (a line {BEGIN!r} ... {END!r})", readme)
+    head, rest = text.split(BEGIN, 1)
+    _, tail = rest.split(END, 1)
+    new = head + figures_markdown(load_results(results_dir)) + tail
+    if new == text:
+        return False
+    write_text(readme, new)
+    return True

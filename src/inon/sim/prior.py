@@ -1,0 +1,184 @@
+"""The physics prior (P): per pair, the share of simulated drops that end IN and ON.
+
+Physics only (no rendering): each drop is the simulator's drop trial (`inon.sim.scene`), seeded
+from the run seed and the trial's identity, so a pair's prior does not depend on the other
+pairs, on the number of workers or on how often a run was resumed. Priors are cached under
+the inon cache, in a file named after everything that shapes a drop (settings, catalog,
+drops per pair, seed); a run computes only the pairs the cache lacks, and saves as it goes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from inon._io import write_json
+from inon.data.cache import cache_dir
+from inon.sim.catalog import builtin_catalog_path
+from inon.sim.errors import SimError
+
+if TYPE_CHECKING:  # pybullet loads only when drops are simulated
+    from inon.sim.scene import DropSettings
+
+Pair = tuple[str, str]
+PRIOR_FORMAT = "inon-physics-prior"
+PRIOR_DIM = 2  # share IN, share ON
+# Physics-only drops at half the simulated set's time step: about half the cost per drop; the
+# outcome agreed with the 1/960 s step on 59 of 60 sampled Robot Pair drops.
+PRIOR_TIME_STEP_S = 1 / 480
+
+
+def prior_settings(**changes: object) -> DropSettings:
+    """The simulator's drop settings at the prior's time step (and any `changes`)."""
+    from inon.sim.scene import DropSettings
+
+    return DropSettings(**{"time_step_s": PRIOR_TIME_STEP_S, **changes})  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class PriorConfig:
+    """What shapes the prior: drops per pair (more for the Robot Pairs, whose tables are
+    small and whose prior is read as an answer), the run seed, the drop settings."""
+
+    drops: int = 1
+    robot_drops: int = 3
+    seed: int = 0
+    settings: DropSettings = field(default_factory=lambda: prior_settings())
+    catalog_files: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if self.drops < 1 or self.robot_drops < 1:
+            raise SimError(
+                f"the prior needs at least 1 drop per pair, got {self.drops} / {self.robot_drops}"
+            )
+
+    def key(self) -> str:
+        """A digest of everything that shapes a drop (a changed simulator gets a new cache)."""
+        from inon import __version__
+
+        catalogs = [builtin_catalog_path().read_text(encoding="utf-8")]
+        catalogs += [Path(p).read_text(encoding="utf-8") for p in self.catalog_files]
+        text = json.dumps([repr(self.settings), self.seed, catalogs, __version__], sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+    def as_dict(self) -> dict[str, object]:
+        return {
+            "drops": self.drops,
+            "robot_drops": self.robot_drops,
+            "seed": self.seed,
+            "time_step_s": self.settings.time_step_s,
+            "settings": repr(self.settings),
+            "key": self.key(),
+        }
+
+
+@dataclass(frozen=True)
+class PhysicsPrior:
+    """Per pair: (drops ending IN, drops ending ON, drops)."""
+
+    counts: dict[Pair, tuple[int, int, int]]
+    config: PriorConfig
+
+    def shares(self, grasped: str, target: str) -> tuple[float, float]:
+        found = self.counts.get((grasped, target))
+        if found is None:
+            raise SimError(f"no physics prior for {grasped} -> {target} (not simulated)")
+        yes_in, yes_on, drops = found
+        return yes_in / drops, yes_on / drops
+
+    def features(self, grasped: Sequence[str], target: Sequence[str]) -> np.ndarray:
+        """(N, 2) float32: the share of drops ending IN and ON, per pair."""
+        rows = [self.shares(g, t) for g, t in zip(grasped, target, strict=True)]
+        return np.array(rows, dtype=np.float32).reshape(len(rows), PRIOR_DIM)
+
+
+def prior_path(config: PriorConfig, root: Path | None = None) -> Path:
+    return (root or cache_dir() / "prior") / f"physics-prior-{config.key()}.json"
+
+
+def _read(path: Path, config: PriorConfig) -> dict[Pair, tuple[int, int, int]]:
+    if not path.exists():
+        return {}
+    try:
+        document = json.loads(path.read_text(encoding="utf-8"))
+        if document.get("format") != PRIOR_FORMAT or document.get("key") != config.key():
+            raise SimError("not a physics prior of these settings", path)
+        return {
+            (str(row[0]), str(row[1])): (int(row[2]), int(row[3]), int(row[4]))
+            for row in document["pairs"]
+        }
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
+        raise SimError(
+            f"unreadable physics prior ({error}); delete it to recompute", path
+        ) from None
+
+
+def _write(path: Path, config: PriorConfig, counts: dict[Pair, tuple[int, int, int]]) -> None:
+    write_json(
+        path,
+        {
+            "format": PRIOR_FORMAT,
+            "key": config.key(),
+            "config": config.as_dict(),
+            "pairs": [[g, t, *counts[(g, t)]] for g, t in sorted(counts)],
+        },
+    )
+
+
+def physics_prior(
+    pairs: Iterable[Pair],
+    config: PriorConfig | None = None,
+    *,
+    robot_pairs: Iterable[Pair] = (),
+    workers: int = 1,
+    cache_root: Path | None = None,
+    chunk: int = 400,
+    progress: Callable[[int], None] | None = None,
+    on_total: Callable[[int], None] | None = None,
+) -> PhysicsPrior:
+    """The prior of every pair (`config.drops` drops each; `config.robot_drops` for
+    `robot_pairs`), simulating (physics only, `workers` processes) what the cache lacks,
+    `chunk` pairs at a time, each chunk saved before the next (resumable). A pair's drops are
+    its trials 0, 1, ...: a cached pair with fewer drops than wanted is simulated again."""
+    from inon.sim.runner import SimConfig, simulate_outcomes
+
+    config = config or PriorConfig()
+    wanted = {pair: config.drops for pair in pairs}
+    for pair in robot_pairs:
+        wanted[pair] = max(wanted.get(pair, 0), config.robot_drops)
+    path = prior_path(config, cache_root)
+    counts = _read(path, config)
+    todo = [pair for pair, drops in wanted.items() if counts.get(pair, (0, 0, 0))[2] < drops]
+    if on_total is not None:
+        on_total(sum(wanted[pair] for pair in todo))
+    for drops in sorted({wanted[pair] for pair in todo}):
+        group = [pair for pair in todo if wanted[pair] == drops]
+        sim = SimConfig(
+            trials=drops,
+            seed=config.seed,
+            render=False,
+            settings=config.settings,
+            catalog_files=config.catalog_files,
+        )
+        for start in range(0, len(group), chunk):
+            block = group[start : start + chunk]
+            outcomes = simulate_outcomes(block, sim, workers=workers, progress=progress)
+            for pair, found in outcomes.items():
+                counts[pair] = (
+                    sum(o.label_in for o in found),
+                    sum(o.label_on for o in found),
+                    len(found),
+                )
+            _write(path, config, counts)
+    return PhysicsPrior({pair: counts[pair] for pair in wanted}, config)
+
+
+def with_settings(config: PriorConfig, **changes: object) -> PriorConfig:
+    """The config with drop settings changed (e.g. placement error), for settings sweeps."""
+    return replace(config, settings=replace(config.settings, **changes))

@@ -1,0 +1,116 @@
+"""Choosing the simulator's drop settings without the test fold.
+
+Each candidate setting (placement error, release push, release height, ...) is scored by the
+agreement of its physics-only outcomes with the real robot's Robot Pairs labels on the train
+and dev folds only, ON read as the paper defines it (ON or IN). The best candidate by the mean
+of IN and ON agreement over train+dev pairs is chosen; the test fold's agreement is computed
+for the chosen setting alone, after the choice, and reported, never used.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+from typing import Any
+
+from inon.data import RobotPair
+from inon.sim.agreement import compare, outcome_labels
+from inon.sim.prior import prior_settings
+from inon.sim.runner import SimConfig, simulate_outcomes
+from inon.sim.scene import DropSettings
+
+CHOICE_FOLDS = ("train", "dev")
+CHOICE_READING = "paper"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    name: str
+    changes: dict[str, float]
+
+    def settings(self, base: DropSettings) -> DropSettings:
+        return replace(base, **self.changes)  # type: ignore[arg-type]
+
+
+# What the train and dev disagreements point at: the simulator keeps large objects balanced on
+# small targets where the robot's fell off (a toy airplane, a chips can, a plate on a cup or a
+# tuna can), so the candidates are more placement error and a harder, less even release.
+CANDIDATES = (
+    Candidate("as built", {}),
+    Candidate("placement error x2", {"lateral_sigma_m": 0.008, "lateral_max_m": 0.03}),
+    Candidate("release push x3", {"release_speed_sigma_mps": 0.045, "release_spin_sigma_rps": 0.9}),
+    Candidate("released 6 cm above", {"drop_gap_m": 0.06}),
+    Candidate(
+        "placement x2 + push x3",
+        {
+            "lateral_sigma_m": 0.008,
+            "lateral_max_m": 0.03,
+            "release_speed_sigma_mps": 0.045,
+            "release_spin_sigma_rps": 0.9,
+        },
+    ),
+)
+
+
+def _agreement(
+    robot: Sequence[RobotPair], settings: DropSettings, trials: int, seed: int, workers: int
+) -> dict[str, dict[str, float | int]]:
+    pairs = list(dict.fromkeys((p.grasped, p.target) for p in robot))
+    config = SimConfig(trials=trials, seed=seed, render=False, settings=settings)
+    outcomes = simulate_outcomes(pairs, config, workers=workers)
+    report = compare(robot, {pair: outcome_labels(found) for pair, found in outcomes.items()})
+    out: dict[str, dict[str, float | int]] = {}
+    for relation, reading in (("in", None), ("on", CHOICE_READING), ("on", "labelled")):
+        key = relation if reading is None else f"{relation}:{reading}"
+        agree, total = report.rate(None, relation, reading)
+        out[key] = {"agree": agree, "pairs": total, "agreement": agree / total if total else 0.0}
+    return out
+
+
+def tune(
+    robot_pairs: Sequence[RobotPair],
+    candidates: Sequence[Candidate] = CANDIDATES,
+    *,
+    trials: int = 3,
+    seed: int = 0,
+    base: DropSettings | None = None,
+    workers: int = 1,
+    on_candidate: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Score every candidate on train+dev, choose, then report the chosen one on test."""
+    base = base or prior_settings()
+    choice_pairs = [p for p in robot_pairs if p.fold in CHOICE_FOLDS]
+    scored = []
+    for candidate in candidates:
+        start = time.perf_counter()
+        found = _agreement(choice_pairs, candidate.settings(base), trials, seed, workers)
+        score = (found["in"]["agreement"] + found[f"on:{CHOICE_READING}"]["agreement"]) / 2
+        scored.append(
+            {
+                "name": candidate.name,
+                "changes": candidate.changes,
+                "train_dev": found,
+                "score": score,
+                "seconds": time.perf_counter() - start,
+            }
+        )
+        if on_candidate is not None:
+            on_candidate(candidate.name)
+    best = max(scored, key=lambda s: s["score"])  # first on ties: "as built" wins a tie
+    chosen = next(c for c in candidates if c.name == best["name"])
+    test_pairs = [p for p in robot_pairs if p.fold == "test"]
+    test = _agreement(test_pairs, chosen.settings(base), trials, seed, workers)
+    return {
+        "experiment": "sim_tuning",
+        "chosen_on": list(CHOICE_FOLDS),
+        "on_reading": CHOICE_READING,
+        "score": "mean of IN and ON (paper's reading) agreement over train+dev Robot Pairs",
+        "trials_per_pair": trials,
+        "seed": seed,
+        "base_settings": asdict(base),
+        "candidates": scored,
+        "chosen": best["name"],
+        "chosen_changes": chosen.changes,
+        "test_of_chosen": test,
+    }

@@ -1,0 +1,136 @@
+"""Rows beyond the paper: geometry G, the physics prior P, soft crowd targets, and the
+physics prior read without training, on the real data (few seeds, epochs and pairs)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from inon.data import AllPairs, ObjectTable, RobotPairs, load_all_pairs, load_robot_pairs
+from inon.data.readings import read_on
+from inon.data.votes import load_vote_shares
+from inon.experiments.config import TrainConfig
+from inon.experiments.objectdata import allpairs_row, pair_examples, robot_no_ego_row
+from inon.experiments.physical import PhysicalData, PhysicalDataError, physics_records
+from inon.experiments.pretraining import pretrained_path
+from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, PHYSICS_ROW, ROBOT_PHYSICAL_ROWS
+from inon.features import ObjectEmbeddings
+from inon.features.geometry import GEOMETRY_DIM, geometry_features
+from inon.sim.prior import PriorConfig, physics_prior
+
+QUICK = TrainConfig(seeds=(1, 2), epochs=2)
+
+
+def _row(rows: tuple, label: str):  # type: ignore[no-untyped-def]
+    return next(r for r in rows if r.label == label)
+
+
+@pytest.fixture(scope="module")
+def robot_subset(ycb_root: Path, objects: ObjectTable) -> RobotPairs:
+    """Four container-target Robot Pairs of every fold (a prior of every Robot Pair would be
+    a minute of physics)."""
+    robot = load_robot_pairs(ycb_root, objects=objects)
+    kept = []
+    for fold in ("train", "dev", "test"):
+        kept += [p for p in robot.pairs if p.fold == fold and p.label_in is not None][:4]
+    return RobotPairs(kept, [], robot.keep_maybe)
+
+
+@pytest.fixture(scope="module")
+def physical(
+    ycb_root: Path,
+    objects: ObjectTable,
+    robot_subset: RobotPairs,
+    tmp_path_factory: pytest.TempPathFactory,
+) -> PhysicalData:
+    folds = [[i.name for i in objects.in_fold(f)] for f in ("train", "dev", "test")]
+    names = [n for fold in folds for n in fold]
+    prior = physics_prior(
+        [(p.grasped, p.target) for p in robot_subset.pairs],
+        PriorConfig(drops=1),
+        cache_root=tmp_path_factory.mktemp("prior"),
+    )
+    return PhysicalData(geometry_features(names, groups=folds), prior, load_vote_shares(ycb_root))
+
+
+def test_vote_shares_round_to_the_three_way_labels(ycb_root: Path) -> None:
+    votes = load_vote_shares(ycb_root)
+    three = load_all_pairs(ycb_root, three_class=True)
+    for relation in ("in", "on"):
+        for pair in three.get("dev", relation):
+            share = votes[(relation, pair.grasped, pair.target)]
+            assert pair.label == (2 if share == 1 else 0 if share == 0 else 1)
+
+
+def test_soft_and_geometry_all_pairs_rows_train_and_pretrain(
+    embeddings: ObjectEmbeddings, ycb_root: Path, physical: PhysicalData, tmp_path: Path
+) -> None:
+    all_pairs: AllPairs = load_all_pairs(ycb_root)
+    soft = _row(ALLPAIRS_PHYSICAL_ROWS, "L+V soft")
+    train = pair_examples(all_pairs.get("train", "in"), embeddings, "in", soft, physical, True)
+    assert train.targets is not None and 0 < float(train.targets.mean()) < 1
+    hard = train.labels.float()
+    assert torch.all((train.targets == 1) <= (hard == 1))  # unanimous yes is the label yes
+    records = allpairs_row(embeddings, all_pairs, "in", soft, QUICK, tmp_path, {}, physical)
+    test = next(r for r in records if r["fold"] == "test")
+    assert 0.5 < test["honest"]["mean"] <= 1 and "train_accuracy" in test
+    lvg = _row(ALLPAIRS_PHYSICAL_ROWS, "L+V+G")
+    examples = pair_examples(all_pairs.get("dev", "on"), embeddings, "on", lvg, physical)
+    assert examples.inputs["geometry"].shape == (400, GEOMETRY_DIM)
+    allpairs_row(embeddings, all_pairs, "in", lvg, QUICK, tmp_path, {}, physical)
+    assert pretrained_path(tmp_path, "in", lvg).is_file()
+
+
+def test_geometry_and_prior_robot_rows_under_both_readings(
+    embeddings: ObjectEmbeddings,
+    robot_subset: RobotPairs,
+    physical: PhysicalData,
+    ycb_root: Path,
+    tmp_path: Path,
+) -> None:
+    row = _row(ROBOT_PHYSICAL_ROWS, "L+V+G+P")
+    for reading in ("labelled", "paper"):
+        records = robot_no_ego_row(
+            embeddings, read_on(robot_subset, reading), "on", row, QUICK, None, physical
+        )
+        assert {r["on_reading"] for r in records} == {reading}
+        assert all(r["paper"] is None for r in records)  # the paper has no such row
+    with pytest.raises(PhysicalDataError, match="physics prior"):
+        no_prior = PhysicalData(physical.geometry, None, physical.votes)
+        robot_no_ego_row(embeddings, robot_subset, "in", row, QUICK, None, no_prior)
+
+
+def test_physics_row_chooses_its_rule_on_train(
+    robot_subset: RobotPairs, physical: PhysicalData
+) -> None:
+    assert physical.prior is not None
+    folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
+    records = physics_records("robotpairs", physical.prior, "in", folds)
+    assert [r["fold"] for r in records] == ["dev", "test"]
+    for record in records:
+        assert record["row"] == PHYSICS_ROW and record["physics_rule"]["chosen_on"] == "train"
+        assert record["honest"] == record["paper_protocol"]
+        assert 0 <= record["honest"]["mean"] <= 1
+
+
+def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: ObjectTable) -> None:
+    from inon.data import load_human_judgements
+    from inon.experiments.people import people_answers, people_records
+
+    judgements = load_human_judgements(ycb_root, objects=objects)
+    robot = load_robot_pairs(ycb_root, objects=objects)
+    answers = people_answers(judgements, "in")
+    votes = [
+        j for j in judgements if (j.fold, j.grasped, j.target) == ("dev", "062_dice", "065-d_cups")
+    ]
+    if votes:
+        yes = sum(j.answer == "in" for j in votes)
+        assert answers[("dev", "062_dice", "065-d_cups")] == int(2 * yes > len(votes))
+    folds = {f: robot.get(f, "on") for f in ("dev", "test")}
+    records = people_records("robotpairs", judgements, folds, "on")
+    assert [r["fold"] for r in records] == ["dev", "test"]
+    for record in records:
+        assert record["people"]["pairs_answered"] == record["people"]["pairs"]  # all answered
+        assert 0.5 < record["honest"]["mean"] < 1

@@ -1,0 +1,70 @@
+"""The README's figures block is written from one results folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from inon.report.errors import ReportError
+from inon.report.readme import BEGIN, END, update_readme
+
+
+def _record(row: str, relation: str, mean: float, reading: str | None = None) -> dict:
+    stats = {"mean": mean, "std": 0.01, "per_seed": [mean]}
+    record = {
+        "table": "robotpairs",
+        "fold": "test",
+        "row": row,
+        "relation": relation,
+        "paper_protocol": stats,
+        "honest": stats,
+        "paper": None,
+        "train_accuracy": {"at_dev_epoch": {"mean": 0.9 if row != "G" else 0.7}},
+    }
+    if reading:
+        record["on_reading"] = reading
+    return record
+
+
+def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    results.mkdir()
+    robot = [
+        _record("L+V+G+P pre", "in", 0.931, "both"),
+        _record("L+V+G+P pre", "on", 0.61, "labelled"),
+        _record("L+V+G+P pre", "on", 0.83, "paper"),
+        _record("G", "in", 0.7, "both"),
+    ]
+    (results / "robotpairs_no_ego.json").write_text(
+        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
+    )
+    agreement = {
+        "agreement": [
+            {"fold": "all", "relation": "in", "on_reading": "both", "agreement": 0.911},
+            {"fold": "all", "relation": "on", "on_reading": "paper", "agreement": 0.819},
+        ]
+    }
+    (results / "sim_agreement.json").write_text(json.dumps(agreement))
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# inon\n\nbefore\n\n{BEGIN}\nold figures\n{END}\n\nafter\n")
+    assert update_readme(results, readme)
+    text = readme.read_text()
+    assert "old figures" not in text and text.startswith("# inon\n\nbefore")
+    assert text.rstrip().endswith("after")
+    assert "| Robot Pairs IN >= .92 | 0.93 | reached |" in text
+    assert "| Robot Pairs ON >= .80, paper's reading | 0.83 | reached |" in text
+    assert "| Robot Pairs ON >= .62, as labelled | 0.61 | not reached |" in text
+    assert "| All Pairs IN >= .90 | — | not measured |" in text
+    assert "IN >= 0.93 (paper's reading) | 0.91 | not reached |" in text
+    assert "below: robotpairs_no_ego G IN 0.70" in text
+    assert not update_readme(results, readme)  # the same results: nothing to change
+
+
+def test_a_readme_without_the_block_is_named(tmp_path: Path) -> None:
+    readme = tmp_path / "README.md"
+    readme.write_text("# no block\n")
+    (tmp_path / "r").mkdir()
+    with pytest.raises(ReportError, match="no figures block"):
+        update_readme(tmp_path / "r", readme)

@@ -1,0 +1,64 @@
+"""The physics prior: shares of simulated drops, cached and resumed."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from inon.sim.errors import SimError
+from inon.sim.prior import PriorConfig, physics_prior, prior_path, with_settings
+from inon.sim.runner import SimConfig, TrialSimulator
+
+PAIRS = [("063-b_marbles", "065-j_cups"), ("003_cracker_box", "065-a_cups")]
+
+
+def test_prior_counts_drops_and_is_cached(tmp_path: Path) -> None:
+    config = PriorConfig(drops=2)
+    prior = physics_prior(PAIRS, config, cache_root=tmp_path)
+    assert prior.shares("063-b_marbles", "065-j_cups") == (1.0, 1.0)  # marble: inside a cup
+    assert prior.shares("003_cracker_box", "065-a_cups")[0] == 0.0  # a box never in a cup
+    features = prior.features([p[0] for p in PAIRS], [p[1] for p in PAIRS])
+    assert features.shape == (2, 2)
+    # The drops are the simulator's own trials at the prior's settings (physics only).
+    with TrialSimulator(SimConfig(trials=2, render=False, settings=config.settings)) as sim:
+        outcomes = [sim.outcome("003_cracker_box", "065-a_cups", t) for t in range(2)]
+    assert prior.counts[PAIRS[1]] == (
+        sum(o.label_in for o in outcomes),
+        sum(o.label_on for o in outcomes),
+        2,
+    )
+    # Cached: a second call simulates nothing (no total to do), a new pair only itself.
+    totals: list[int] = []
+    physics_prior(PAIRS, config, cache_root=tmp_path, on_total=totals.append)
+    physics_prior(
+        [*PAIRS, ("062_dice", "065-a_cups")], config, cache_root=tmp_path, on_total=totals.append
+    )
+    assert totals == [0, 2]
+    # A Robot Pair gets more drops: the cached 2 are not enough, its 3 are simulated.
+    more = physics_prior(
+        PAIRS,
+        PriorConfig(drops=2, robot_drops=3),
+        robot_pairs=PAIRS[:1],
+        cache_root=tmp_path,
+        on_total=totals.append,
+    )
+    assert totals[-1] == 3 and more.counts[PAIRS[0]][2] == 3 and more.counts[PAIRS[1]][2] == 2
+    document = json.loads(prior_path(config, tmp_path).read_text())
+    assert document["config"]["robot_drops"] == 3 and len(document["pairs"]) == 3
+    with pytest.raises(SimError, match="no physics prior"):
+        prior.shares("062_dice", "065-b_cups")
+
+
+def test_settings_change_the_cache_key_and_bad_files_are_named(tmp_path: Path) -> None:
+    assert PriorConfig().key() != with_settings(PriorConfig(), lateral_sigma_m=0.01).key()
+    assert PriorConfig(drops=2).key() == PriorConfig(drops=3).key()  # counts say the drops
+    config = PriorConfig(drops=1)
+    path = prior_path(config, tmp_path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("{not json")
+    with pytest.raises(SimError, match="delete it to recompute"):
+        physics_prior(PAIRS[:1], config, cache_root=tmp_path)
+    with pytest.raises(SimError, match="at least 1 drop"):
+        PriorConfig(drops=0)
