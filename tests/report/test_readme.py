@@ -22,6 +22,7 @@ def _record(row: str, relation: str, mean: float, reading: str | None = None) ->
         "honest": stats,
         "paper": None,
         "train_accuracy": {"at_dev_epoch": {"mean": 0.9 if row != "G" else 0.7}},
+        "curves": {},
     }
     if reading:
         record["on_reading"] = reading

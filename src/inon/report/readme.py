@@ -37,6 +37,25 @@ def _find(
     return None
 
 
+def _chosen_on_dev(
+    experiment: Experiment | None, relation: str, reading: str | None
+) -> dict[str, Any] | None:
+    """The test record of the learned row (not a baseline) with the best dev mean (first on
+    ties, in file order): a row chosen without the test fold."""
+    if experiment is None:
+        return None
+    best: tuple[float, str] | None = None
+    for record in experiment.records:
+        if record["fold"] != "dev" or record["relation"] != relation or "curves" not in record:
+            continue
+        if relation == "on" and reading and record.get("on_reading", "labelled") != reading:
+            continue
+        value = _value(record)
+        if value is not None and (best is None or value > best[0]):
+            best = (value, record["row"])
+    return None if best is None else _find(experiment, best[1], relation, reading)
+
+
 def _value(record: dict[str, Any] | None, protocol: str = "honest") -> float | None:
     if record is None or not record.get(protocol):
         return None
@@ -103,6 +122,27 @@ def figures_markdown(results: Results) -> str:
             else f"`{experiment.path.name}`, row {record and record['row']}"
         )
         lines.append(f"| {name} | {_fmt(value)} | {_goal(value, goal)} | {source} |")
+    for name, relation, reading, goal in (
+        ("IN >= .92", "in", None, 0.92),
+        ("ON >= .80, paper's reading", "on", "paper", 0.80),
+        ("ON >= .62, as labelled", "on", "labelled", 0.62),
+    ):
+        record = _chosen_on_dev(robot, relation, reading)
+        value = _value(record)
+        row = record["row"] if record else "—"
+        lines.append(
+            f"| Robot Pairs {name}, the learned row with the best dev accuracy | {_fmt(value)} "
+            f"| {_goal(value, goal)} | `robotpairs_no_ego.json`, row {row} (chosen on dev) |"
+        )
+    for relation, goal in (("in", 0.90), ("on", 0.86)):
+        record = _chosen_on_dev(allpairs, relation, None)
+        value = _value(record)
+        row = record["row"] if record else "—"
+        lines.append(
+            f"| All Pairs {relation.upper()} >= {goal:.2f}, the learned row with the best dev "
+            f"accuracy | {_fmt(value)} | {_goal(value, goal)} | `allpairs.json`, row {row} "
+            "(chosen on dev) |"
+        )
     for relation, reading, goal in (("in", "paper", 0.93), ("on", "paper", 0.85)):
         value = _agreement(results, relation, reading)
         lines.append(
@@ -173,8 +213,8 @@ def _train_footnote(*experiments: Experiment | None) -> str:
             continue
         for record in experiment.records:
             train = record.get("train_accuracy")
-            if record["fold"] != "test" or not train:
-                continue
+            if record["fold"] != "test" or not isinstance(train, dict) or "curves" not in record:
+                continue  # learned rows only (the physics row's train figure is its rule's)
             total += 1
             value = float(train["at_dev_epoch"]["mean"])
             if value < 0.85:
