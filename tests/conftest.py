@@ -3,6 +3,8 @@ the real object embeddings (computed once, cached under .cache/ in the checkout)
 
 from __future__ import annotations
 
+import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +17,19 @@ from inon.trials import Trial, TrialDataset
 REPO_ROOT = Path(__file__).resolve().parents[1]
 MIRROR = REPO_ROOT.parent / "shared" / "ycblanguage"
 TEST_CACHE = REPO_ROOT / ".cache" / "tests"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def empty_object_registry(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """Commands that read the per-user object registry read an empty one, not the user's."""
+    folder = tmp_path_factory.mktemp("object-registry") / "objects"
+    previous = os.environ.get("INON_OBJECTS")
+    os.environ["INON_OBJECTS"] = str(folder)
+    yield folder
+    if previous is None:
+        os.environ.pop("INON_OBJECTS", None)
+    else:
+        os.environ["INON_OBJECTS"] = previous
 
 
 @pytest.fixture(scope="session")

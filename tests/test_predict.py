@@ -19,6 +19,8 @@ from inon.features.objects import ObjectEmbeddings
 from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
+from inon.models.object_data import ObjectDataClassifier
+from inon.models.prior import load_prior
 from inon.predict import (
     PredictError,
     Predictor,
@@ -265,7 +267,8 @@ def test_cli_errors_are_one_line_and_exit_non_zero(
 ) -> None:
     common = ["--grasped", GRASPED, "--target", TARGET, "--root", str(ycb_root)]
     cases = [
-        (["--model", str(model_dir), *common], "give --pre and --post"),
+        (["--model", str(model_dir), *common], "no object-data prior"),
+        (["--model", str(model_dir), *common, "--pre", "x.bag"], "give both --pre and --post"),
         (["--model", str(tmp_path), *common, "--bag", str(tmp_path / "x.bag")], "not a saved"),
         (["--model", str(model_dir), *common, "--bag", "x.bag", "--pre", "y.bag"], "not both"),
     ]
@@ -273,3 +276,81 @@ def test_cli_errors_are_one_line_and_exit_non_zero(
         result = CliRunner().invoke(cli, arguments)
         assert result.exit_code == 1
         assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def _prior_models(embeddings: ObjectEmbeddings) -> dict[str, ObjectDataClassifier]:
+    dims = embeddings.vision.shape[1], embeddings.language.shape[1]
+    models = {}
+    for seed, relation in enumerate(("in", "on"), start=7):
+        torch.manual_seed(seed)
+        models[relation] = ObjectDataClassifier(*dims).eval()
+    return models
+
+
+@pytest.fixture(scope="module")
+def prior_dir(tmp_path_factory: pytest.TempPathFactory, embeddings: ObjectEmbeddings) -> Path:
+    """An Ego-only model folder with an object-data prior beside it (as train-model saves)."""
+    folder = tmp_path_factory.mktemp("prior") / "ego-with-prior"
+    save_predictor(
+        folder,
+        {"in": build_ego_model(EgoConfig(), 1), "on": build_ego_model(EgoConfig(), 2)},
+        embeddings=embeddings,
+        prior=_prior_models(embeddings),
+        prior_metadata={"row": "L+V", "temperature": {"in": 2.0, "on": 0.5}},
+    )
+    return folder
+
+
+def test_the_prior_answers_from_object_data_alone(
+    prior_dir: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+) -> None:
+    predictor = Predictor.load(prior_dir, root=ycb_root)
+    prediction = predictor.predict_prior(grasped=GRASPED, target=TARGET)
+    assert not prediction.scan_used and prediction.to_json()["scan_used"] is False
+    vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
+    inputs = {
+        "vision_delta": torch.from_numpy(vision),
+        "language_delta": torch.from_numpy(language),
+    }
+    saved = load_prior(prior_dir)
+    assert saved is not None and saved.encoders == embeddings.encoders
+    for relation, temperature in (("in", 2.0), ("on", 0.5)):
+        with torch.no_grad():
+            logits = _prior_models(embeddings)[relation](**inputs) / temperature
+        expected = float(torch.softmax(logits, 1)[0, 1])
+        assert getattr(prediction, f"p_{relation}") == pytest.approx(expected, abs=1e-6)
+    # the scans' models are untouched by the prior: an Ego model still reads scans only
+    with_scans = predictor.predict(*_scans(seed=6), grasped=GRASPED, target=TARGET)
+    assert with_scans.scan_used and with_scans.p_on != prediction.p_on
+    many = predictor.predict_prior_many([GRASPED, "024_bowl"], [TARGET, TARGET])
+    assert many[0] == prediction and many[1].p_in != prediction.p_in
+
+
+def test_saving_again_without_a_prior_removes_the_old_one(
+    tmp_path: Path, ycb_root: Path, embeddings: ObjectEmbeddings
+) -> None:
+    folder = tmp_path / "model"
+    models = {"on": build_ego_model(EgoConfig(), 3)}
+    save_predictor(folder, models, embeddings=embeddings, prior=_prior_models(embeddings))
+    assert load_prior(folder) is not None
+    save_predictor(folder, models)
+    assert load_prior(folder) is None
+    with pytest.raises(PredictError, match="no object-data prior"):
+        Predictor.load(folder, root=ycb_root).predict_prior(grasped=GRASPED, target=TARGET)
+
+
+def test_cli_without_scans_answers_from_the_prior(
+    cli: typer.Typer, prior_dir: Path, ycb_root: Path
+) -> None:
+    arguments = ["--model", str(prior_dir), "--grasped", GRASPED, "--target", TARGET]
+    result = CliRunner().invoke(cli, [*arguments, "--root", str(ycb_root)])
+    assert result.exit_code == 0, result.output
+    answer = json.loads(result.stdout)
+    assert answer["scan_used"] is False and "prior" in answer["answered_by"]
+    expected = Predictor.load(prior_dir, root=ycb_root).predict_prior(
+        grasped=GRASPED, target=TARGET
+    )
+    assert answer["p_in"] == pytest.approx(expected.p_in) and answer["calibrated"] is True
+    result = CliRunner().invoke(cli, [*arguments, "--min-confidence", "0.5"])
+    assert result.exit_code == 0, result.output
+    assert set(json.loads(result.stdout)["decision"]) == {"in", "on"}

@@ -7,6 +7,7 @@ import typer
 from inon.data.cli import app as data_app
 from inon.experiments.cli import app as experiment_app
 from inon.ingest.cli import app as ingest_app
+from inon.objects.cli import app as objects_app
 from inon.predict import predict_command
 from inon.report.cli import app as report_app
 from inon.reproduce_cli import reproduce_command
@@ -25,6 +26,9 @@ app.add_typer(
 )
 app.add_typer(ingest_app, name="ingest", help="Ingest ROS bags or the paper's trial JSON files.")
 app.add_typer(sim_app, name="sim", help="Simulate drop trials in PyBullet.")
+app.add_typer(
+    objects_app, name="objects", help="Register your own objects (photos, descriptions, geometry)."
+)
 app.command("reproduce")(reproduce_command)
 app.command("predict")(predict_command)
 app.add_typer(report_app, name="report", help="Build the results report (markdown and HTML).")

@@ -11,6 +11,7 @@ float .npy in metres).
 from __future__ import annotations
 
 import json
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,11 +23,14 @@ import typer
 from PIL import Image, UnidentifiedImageError
 
 from inon._cli_util import reports_errors
-from inon.data import ObjectTable, load_manifest, load_objects
+from inon.data import ObjectTable, load_manifest
 from inon.errors import InonError
-from inon.features.objects import ObjectEmbeddings
+from inon.features.errors import FeatureError
+from inon.features.language import LanguageEncoder
+from inon.features.objects import ObjectEmbeddings, encoders_from_names
 from inon.features.relief import relief_features_batch
 from inon.features.rgbd import rgbd_features_batch
+from inon.features.vision import VisionEncoder
 from inon.models.ego import (
     RELATIONS,
     EgoModel,
@@ -35,6 +39,10 @@ from inon.models.ego import (
     load_tensors,
     save_ego_models,
 )
+from inon.models.object_data import ObjectDataClassifier
+from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
+from inon.objects import ObjectRegistry, embed_registered, known_objects
+from inon.objects.cli import RegistryOption
 from inon.trials import Trial, normalize_depth
 
 OBJECT_EMBEDDINGS = "object_embeddings"
@@ -61,6 +69,7 @@ class Prediction:
     p_on: float | None
     target_is_container: bool  # IN models were trained on container targets only
     calibrated: bool = False  # probabilities temperature-scaled on dev at training time
+    scan_used: bool = True  # False: answered from object data alone (the prior, no scan)
 
     def decision(self, relation: str, min_confidence: float) -> str | None:
         """yes / no when the model is at least this confident either way, else abstain."""
@@ -79,6 +88,7 @@ class Prediction:
             "p_on": self.p_on,
             "calibrated": self.calibrated,
             "target_is_container": self.target_is_container,
+            "scan_used": self.scan_used,
         }
 
 
@@ -167,23 +177,49 @@ def _is_16_bit_png(path: Path) -> bool:
 
 
 class Predictor:
-    """A loaded model folder ready to answer P(in), P(on) for trials of named objects."""
+    """A loaded model folder ready to answer P(in), P(on) for trials of named objects.
+
+    Names resolve against the paper's objects and, given a registry, the registered ones.
+    A registered object (or a paper object with registered extra photos) is embedded with
+    the model's own encoders the first time it is asked about (cached in the registry);
+    the paper's objects use the embeddings saved with the model.
+    """
 
     def __init__(
         self,
         saved: SavedEgoModels,
         objects: ObjectTable,
         embeddings: ObjectEmbeddings | None = None,
+        prior: SavedPrior | None = None,
+        *,
+        registry: ObjectRegistry | None = None,
+        vision_weights: Path | None = None,
+        glove_file: Path | None = None,
     ) -> None:
-        if saved.config.object_data and embeddings is None:
+        if (saved.config.object_data or prior is not None) and embeddings is None:
             raise PredictError("an object-data model needs object embeddings")
         self.saved = saved
+        self.prior = prior
         # Temperature scaling fitted on dev by the trainer (absent: raw probabilities).
         self.temperature: dict[str, float] = {
             r: float(t) for r, t in (saved.metadata.get("temperature") or {}).items()
         }
         self.objects = objects
-        self.embeddings = embeddings if saved.config.object_data else None
+        self.embeddings = embeddings if saved.config.object_data or prior is not None else None
+        self.registry = registry
+        self._from_registry = set() if registry is None else set(registry.names)
+        self._embedded: set[str] = set()
+        self._encoder_files = (vision_weights, glove_file)
+        self._encoders: tuple[VisionEncoder, LanguageEncoder] | None = None
+        self._lock = threading.Lock()
+        if prior is not None and embeddings is not None:
+            given = embeddings.encoders
+            for modality, name in prior.encoders.items():
+                if given.get(modality) != name:
+                    raise PredictError(
+                        f"the model's object-data prior was trained with {modality} encoder "
+                        f"{name!r} but the embeddings given come from {given.get(modality)!r}"
+                    )
 
     @classmethod
     def load(
@@ -192,12 +228,18 @@ class Predictor:
         *,
         root: str | Path | None = None,
         embeddings: ObjectEmbeddings | None = None,
+        registry: ObjectRegistry | None = None,
+        vision_weights: Path | None = None,
+        glove_file: Path | None = None,
     ) -> Predictor:
         """Load a model folder.
 
         root: the paper's data (default: the installed copy), for the object table.
         embeddings: object embeddings to use instead of those saved with the model; they must
         come from the encoders the model was trained with.
+        registry: the user's objects (`inon.objects.ObjectRegistry`), answered for too.
+        vision_weights, glove_file: the files of a model's ResNet-152 / GloVe-file encoder,
+        needed only to embed registered objects for such a model.
         """
         directory = Path(directory)
         try:
@@ -209,10 +251,50 @@ class Predictor:
             expect_encoders=None if embeddings is None else embeddings.encoders,
             expect_manifest_sha256=manifest_sha256,
         )
-        objects = load_objects(root)
-        if saved.config.object_data and embeddings is None:
-            embeddings = _load_saved_embeddings(directory, saved)
-        return cls(saved, objects, embeddings)
+        objects = known_objects(root, registry)
+        prior = load_prior(directory)
+        if (saved.config.object_data or prior is not None) and embeddings is None:
+            embeddings = _load_saved_embeddings(directory, saved, prior)
+        return cls(
+            saved,
+            objects,
+            embeddings,
+            prior,
+            registry=registry,
+            vision_weights=vision_weights,
+            glove_file=glove_file,
+        )
+
+    def object_embeddings(self, names: Sequence[str]) -> ObjectEmbeddings:
+        """Embeddings holding every one of `names` (resolved names): registered objects are
+        embedded with the model's encoders on first use."""
+        if self.embeddings is None:
+            raise PredictError("this model reads no object data")
+        with self._lock:
+            todo = [
+                n
+                for n in dict.fromkeys(names)
+                if n in self._from_registry and n not in self._embedded
+            ]
+            if todo and self.registry is not None:
+                if self._encoders is None:
+                    try:
+                        self._encoders = encoders_from_names(
+                            self.embeddings.encoders,
+                            vision_weights=self._encoder_files[0],
+                            glove_file=self._encoder_files[1],
+                        )
+                    except FeatureError as error:
+                        raise PredictError(
+                            f"cannot answer for registered object(s) {', '.join(todo)}: "
+                            f"{error.reason}"
+                        ) from error
+                fresh = embed_registered(
+                    [self.objects.resolve(n) for n in todo], self.registry, *self._encoders
+                )
+                self.embeddings = self.embeddings.updated(fresh)
+                self._embedded.update(todo)
+            return self.embeddings
 
     def _inputs(
         self,
@@ -237,8 +319,9 @@ class Predictor:
                     [s.depth for s in post],
                 )
             )
-        if self.embeddings is not None:
-            vision_delta, language_delta = self.embeddings.pair_deltas(grasped, target)
+        if self.saved.config.object_data and self.embeddings is not None:
+            embeddings = self.object_embeddings([*grasped, *target])
+            vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
             inputs["vision_delta"] = torch.from_numpy(vision_delta)
             inputs["language_delta"] = torch.from_numpy(language_delta)
         return inputs
@@ -278,10 +361,52 @@ class Predictor:
             for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
         ]
 
-    def abstention_stats(self, min_confidence: float) -> dict[str, Any]:
+    def predict_prior_many(self, grasped: Sequence[str], target: Sequence[str]) -> list[Prediction]:
+        """P(in), P(on) for N pairs from object data alone (no scan): the object-data prior
+        saved with the model, for planning before a drop ("will A go in B?")."""
+        if len(grasped) != len(target):
+            raise PredictError("grasped and target must have one entry per pair")
+        if self.prior is None or self.embeddings is None:
+            raise PredictError(
+                "this model folder has no object-data prior, so it cannot answer without "
+                "scans; train it again with `inon experiment train-model` (it saves one)"
+            )
+        grasped_info = [self.objects.resolve(name) for name in grasped]
+        target_info = [self.objects.resolve(name) for name in target]
+        names_g, names_t = [o.name for o in grasped_info], [o.name for o in target_info]
+        embeddings = self.object_embeddings([*names_g, *names_t])
+        vision_delta, language_delta = embeddings.pair_deltas(names_g, names_t)
+        inputs = {
+            "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
+            "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
+        }
+        probabilities: dict[str, list[float]] = {}
+        with torch.inference_mode():
+            for relation, model in self.prior.models.items():
+                logits = model(**inputs) / self.prior.temperature(relation)
+                probabilities[relation] = [float(p) for p in torch.softmax(logits, dim=1)[:, 1]]
+        return [
+            Prediction(
+                grasped=g.name,
+                target=t.name,
+                p_in=probabilities["in"][i] if "in" in probabilities else None,
+                p_on=probabilities["on"][i] if "on" in probabilities else None,
+                target_is_container=t.is_container,
+                calibrated="temperature" in self.prior.metadata,
+                scan_used=False,
+            )
+            for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
+        ]
+
+    def predict_prior(self, *, grasped: str, target: str) -> Prediction:
+        """P(in), P(on) for one pair from object data alone (no scan)."""
+        return self.predict_prior_many([grasped], [target])[0]
+
+    def abstention_stats(self, min_confidence: float, *, prior: bool = False) -> dict[str, Any]:
         """Per relation, the test-fold coverage and accuracy measured at training time at the
         highest threshold not above `min_confidence` (None when the folder has none)."""
-        relations = self.saved.metadata.get("relations") or {}
+        source = self.prior.metadata if prior and self.prior is not None else self.saved.metadata
+        relations = source.get("relations") or {}
         out: dict[str, Any] = {}
         for relation, info in relations.items():
             table = (info.get("calibration") or {}).get("abstention_test") or []
@@ -308,13 +433,17 @@ def save_predictor(
     *,
     embeddings: ObjectEmbeddings | None = None,
     metadata: Mapping[str, Any] | None = None,
+    prior: Mapping[str, ObjectDataClassifier] | None = None,
+    prior_metadata: Mapping[str, Any] | None = None,
 ) -> Path:
     """Save trained models ({"in": ..., "on": ...}) as a folder `Predictor.load` reads.
 
     Object-data models keep the object embeddings they were trained with beside the weights,
     so prediction needs neither the encoders nor their weights on the machine it runs on.
+    `prior`: object-data models ({"in": ..., "on": ...}, `ObjectDataClassifier`) that answer
+    with no scan (`Predictor.predict_prior`), saved with their embeddings too.
     """
-    object_data = any(model.config.object_data for model in models.values())
+    object_data = any(model.config.object_data for model in models.values()) or bool(prior)
     if object_data and embeddings is None:
         raise PredictError("saving an object-data model needs the embeddings it was trained on")
     try:
@@ -329,17 +458,27 @@ def save_predictor(
             "language": torch.from_numpy(np.ascontiguousarray(embeddings.language, np.float32)),
         }
         info["object_names"] = list(embeddings.names)
+    encoders = embeddings.encoders if object_data and embeddings is not None else None
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    if prior and encoders is not None:
+        save_prior(directory, prior, encoders=encoders, metadata=prior_metadata)
+    else:  # a prior an earlier save left would not match these models
+        for relation in RELATIONS:
+            prior_path(directory, relation).unlink(missing_ok=True)
     return save_ego_models(
         directory,
         models,
-        encoders=embeddings.encoders if object_data and embeddings is not None else None,
+        encoders=encoders,
         manifest_sha256=manifest_sha256,
         metadata=info,
         extra_tensors=extra,
     )
 
 
-def _load_saved_embeddings(directory: Path, saved: SavedEgoModels) -> ObjectEmbeddings:
+def _load_saved_embeddings(
+    directory: Path, saved: SavedEgoModels, prior: SavedPrior | None = None
+) -> ObjectEmbeddings:
     path = directory / f"{OBJECT_EMBEDDINGS}.safetensors"
     tensors = load_tensors(directory, OBJECT_EMBEDDINGS)
     names = tuple(str(n) for n in saved.metadata.get("object_names", ()))
@@ -350,18 +489,23 @@ def _load_saved_embeddings(directory: Path, saved: SavedEgoModels) -> ObjectEmbe
             "row per name in the model's metadata.object_names",
             path,
         )
-    if (vision.shape[1], language.shape[1]) != (saved.config.vision_dim, saved.config.language_dim):
-        raise PredictError(
-            f"saved object embeddings are {vision.shape[1]}/{language.shape[1]}-d but the "
-            f"model takes {saved.config.vision_dim}/{saved.config.language_dim}-d",
-            path,
-        )
+    wanted = [(saved.config.vision_dim, saved.config.language_dim)] * saved.config.object_data
+    if prior is not None:
+        wanted.append((prior.vision_dim, prior.language_dim))
+    for dims in wanted:
+        if (vision.shape[1], language.shape[1]) != dims:
+            raise PredictError(
+                f"saved object embeddings are {vision.shape[1]}/{language.shape[1]}-d but the "
+                f"model takes {dims[0]}/{dims[1]}-d",
+                path,
+            )
+    encoders = saved.encoders or (prior.encoders if prior is not None else {})
     return ObjectEmbeddings(
         names=names,
         vision=vision.numpy(),
         language=language.numpy(),
-        vision_encoder=saved.encoders.get("vision", ""),
-        language_encoder=saved.encoders.get("language", ""),
+        vision_encoder=encoders.get("vision", ""),
+        language_encoder=encoders.get("language", ""),
     )
 
 
@@ -389,6 +533,7 @@ def predict_command(
     root: Annotated[
         Path | None, typer.Option("--root", help="The paper's data (default: installed).")
     ] = None,
+    registry: RegistryOption = None,
     min_confidence: Annotated[
         float | None,
         typer.Option(
@@ -400,14 +545,25 @@ def predict_command(
         ),
     ] = None,
 ) -> None:
-    """P(in) and P(on) for one drop trial (calibrated when the model was), printed as JSON."""
+    """P(in) and P(on) for one drop trial (calibrated when the model was), printed as JSON.
+
+    With no scan at all (no --bag, --pre or --post), the answer comes from the two objects'
+    data alone (the object-data prior saved with the model: "will A go in B?" before the
+    drop), and the JSON says "scan_used": false."""
     if bag is not None and (pre or post):
         raise PredictError("give either --bag or --pre and --post, not both")
-    if bag is None and not (pre and post):
-        raise PredictError("give --pre and --post scans, or --bag with both")
+    if bag is None and bool(pre) != bool(post):
+        raise PredictError("give both --pre and --post scans (or --bag, or no scan at all)")
     # One trial through two small nets: extra intra-op threads cost more than they give.
     torch.set_num_threads(1)
-    predictor = Predictor.load(model, root=root)
+    predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
+    if bag is None and not pre:
+        prediction = predictor.predict_prior(grasped=grasped, target=target)
+        answer = prediction.to_json() | {"answered_by": "object-data prior (no scan)"}
+        if min_confidence is not None:
+            answer |= _abstention(predictor, prediction, min_confidence, prior=True)
+        print(json.dumps(answer))
+        return
     if bag is not None:
         pre_scan, post_scan = read_bag_scans(bag)
     else:
@@ -416,9 +572,16 @@ def predict_command(
     prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
     answer = prediction.to_json()
     if min_confidence is not None:
-        answer["min_confidence"] = min_confidence
-        answer["decision"] = {
-            r: prediction.decision(r, min_confidence) for r in predictor.saved.models
-        }
-        answer["expected_at_this_setting"] = predictor.abstention_stats(min_confidence)
+        answer |= _abstention(predictor, prediction, min_confidence)
     print(json.dumps(answer))
+
+
+def _abstention(
+    predictor: Predictor, prediction: Prediction, min_confidence: float, *, prior: bool = False
+) -> dict[str, Any]:
+    relations = predictor.prior.models if prior and predictor.prior else predictor.saved.models
+    return {
+        "min_confidence": min_confidence,
+        "decision": {r: prediction.decision(r, min_confidence) for r in relations},
+        "expected_at_this_setting": predictor.abstention_stats(min_confidence, prior=prior),
+    }

@@ -351,6 +351,19 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
     certain = predictions[0]
     assert certain.decision("on", 0.5) in ("yes", "no")
     assert certain.decision("on", 1.0) == "abstain"
+    # the object-data prior saved beside: no scan, its own dev accuracy reproduced
+    prior = summary["prior"]
+    assert prior["row"] == "L+V pre"
+    for relation in ("in", "on"):
+        matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), relation)
+        dev = [found.pair for found in matched["dev"]]
+        answers = predictor.predict_prior_many([p.grasped for p in dev], [p.target for p in dev])
+        assert all(not a.scan_used for a in answers)
+        correct = [
+            int(getattr(a, f"p_{relation}") > 0.5) == p.label(relation)
+            for a, p in zip(answers, dev, strict=True)
+        ]
+        assert np.mean(correct) == pytest.approx(prior["relations"][relation]["dev_accuracy"])
 
 
 def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:

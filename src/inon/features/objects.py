@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from inon.data.objects import ObjectInfo, ObjectTable
 from inon.features.errors import FeatureError
 from inon.features.language import Glove6B50d, GloveTextFile, LanguageEncoder, MiniLM
 from inon.features.vision import (
+    CROPS,
     DEFAULT_CROP,
     EfficientNetLite0,
     ResNet152File,
@@ -62,6 +63,29 @@ class ObjectEmbeddings:
     def encoders(self) -> dict[str, str]:
         return {"vision": self.vision_encoder, "language": self.language_encoder}
 
+    def updated(self, other: ObjectEmbeddings) -> ObjectEmbeddings:
+        """These embeddings with `other`'s rows added (a name in both takes `other`'s row);
+        both must come from the same encoders."""
+        if other.encoders != self.encoders:
+            raise FeatureError(
+                f"cannot merge embeddings of encoders {other.encoders} into {self.encoders}"
+            )
+        names = list(self.names) + [n for n in other.names if n not in self._row]
+        vision = np.empty((len(names), self.vision.shape[1]), np.float32)
+        language = np.empty((len(names), self.language.shape[1]), np.float32)
+        for row, name in enumerate(names):
+            source = other if name in other._row else self
+            vision[row] = source.vision[source.row(name)]
+            language[row] = source.language[source.row(name)]
+        return ObjectEmbeddings(
+            tuple(names),
+            vision,
+            language,
+            self.vision_encoder,
+            self.language_encoder,
+            self.out_of_vocabulary | other.out_of_vocabulary,
+        )
+
 
 def vision_encoder(
     name: str, weights: Path | None = None, crop: str = DEFAULT_CROP
@@ -91,6 +115,59 @@ def language_encoder(name: str, glove_file: Path | None = None) -> LanguageEncod
     raise FeatureError(
         f"unknown language encoder {name!r}; choose glove-6b-50d, glove-file, minilm"
     )
+
+
+def encoders_from_names(
+    encoders: Mapping[str, str],
+    *,
+    vision_weights: Path | None = None,
+    glove_file: Path | None = None,
+) -> tuple[VisionEncoder, LanguageEncoder]:
+    """The encoders a model recorded by name (`ObjectEmbeddings.encoders`), rebuilt to embed
+    objects it has not seen. Encoders whose weights are a user's file (ResNet-152, a GloVe
+    file) need that file, and it must be the very one (its name holds a digest)."""
+    vision_name, language_name = encoders.get("vision", ""), encoders.get("language", "")
+    if not vision_name or not language_name:
+        raise FeatureError(
+            "the model records no object encoders (it was trained without object data), so it "
+            "cannot embed new objects"
+        )
+    model, _, crop = vision_name.partition("/")
+    if crop not in CROPS:
+        raise FeatureError(f"the model's vision encoder {vision_name!r} is not one inon knows")
+    vision: VisionEncoder
+    if model == "efficientnet-lite0":
+        vision = EfficientNetLite0(crop=crop)  # type: ignore[arg-type]
+    elif model.startswith("resnet152:"):
+        if vision_weights is None:
+            raise FeatureError(
+                f"the model's vision encoder is {vision_name!r}: give its ResNet-152 weights "
+                "file to embed new objects"
+            )
+        vision = ResNet152File(vision_weights, crop=crop)  # type: ignore[arg-type]
+    else:
+        raise FeatureError(f"the model's vision encoder {vision_name!r} is not one inon knows")
+    language: LanguageEncoder
+    if language_name == "glove-6b-50d":
+        language = Glove6B50d()
+    elif language_name == "all-minilm-l6-v2":
+        language = MiniLM()
+    elif language_name.startswith("glove-file:"):
+        if glove_file is None:
+            raise FeatureError(
+                f"the model's language encoder is {language_name!r}: give its GloVe file to "
+                "embed new objects"
+            )
+        language = GloveTextFile(glove_file)
+    else:
+        raise FeatureError(f"the model's language encoder {language_name!r} is not one inon knows")
+    for built, wanted in ((vision.name, vision_name), (language.name, language_name)):
+        if built != wanted:
+            raise FeatureError(
+                f"the file given builds encoder {built!r}, but the model was trained with "
+                f"{wanted!r}"
+            )
+    return vision, language
 
 
 def _safe(name: str) -> str:

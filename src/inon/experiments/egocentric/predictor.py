@@ -65,7 +65,10 @@ def train_predictor(
 
     The weights kept are those of the epoch with the best dev accuracy (the honest choice);
     returns what was saved: row, seed, per relation that epoch and its dev and test accuracy.
+    Beside them it saves the object-data prior (`inon.experiments.prior`: "L+V pre" for a
+    "pre" row, else "L+V", on the same pairs and labels), which answers with no scan.
     """
+    from inon.experiments.prior import train_prior
     from inon.predict import save_predictor  # predict imports the models, not experiments
 
     rows = {row.label: row for row in EGO_TABLE_ROWS}
@@ -106,6 +109,16 @@ def train_predictor(
             "coverage": [coverage[relation][fold].to_json() for fold in FOLDS],
             "calibration": calibrate(model, by_fold["dev"], by_fold["test"]),
         }
+    prior_row = "L+V pre" if row.pretrained else "L+V"
+    prior, prior_metadata = train_prior(
+        ctx.embeddings,
+        prepared.covered,
+        row_label=prior_row,
+        seed=seed,
+        config=config,
+        pretrained_dir=pretrained,
+        relations=relations,
+    )
     metadata = {
         "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
         "row": row.label,
@@ -119,7 +132,9 @@ def train_predictor(
     save_predictor(
         out_dir,
         models,
-        embeddings=ctx.embeddings if row.uses_object_data else None,
+        embeddings=ctx.embeddings,
         metadata=metadata,
+        prior=prior,
+        prior_metadata=prior_metadata | {"labels": labels, "dataset": str(Path(dataset_path))},
     )
-    return metadata
+    return metadata | {"prior": prior_metadata}

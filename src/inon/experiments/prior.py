@@ -1,0 +1,82 @@
+"""The object-data prior that `inon experiment train-model` saves beside the egocentric models:
+M_obj (Table A2's rows without egocentric input) trained on the same train pairs with the same
+labels, its epoch chosen on dev, temperature-scaled on dev. It answers with no scan at all.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from inon.choices import Relation
+from inon.data.pairs import RobotPairs
+from inon.experiments.config import TrainConfig
+from inon.experiments.errors import ExperimentError
+from inon.experiments.models import row_model
+from inon.experiments.objectdata import pair_examples
+from inon.experiments.spec import ROBOT_NO_EGO_ROWS
+from inon.features.objects import ObjectEmbeddings
+from inon.models.object_data import ObjectDataClassifier
+
+PRIOR_ROWS = {row.label: row for row in ROBOT_NO_EGO_ROWS}
+
+
+def train_prior(
+    embeddings: ObjectEmbeddings,
+    pairs: RobotPairs,
+    *,
+    row_label: str,
+    seed: int,
+    config: TrainConfig,
+    pretrained_dir: Path | None,
+    relations: Sequence[Relation],
+) -> tuple[dict[str, ObjectDataClassifier], dict[str, Any]]:
+    """One seed of a Table A2 object-data row per relation, trained on `pairs`' train fold
+    (one example per pair), kept at its best dev epoch and calibrated on dev. Returns the
+    models and their metadata (row, seed, per relation the epoch, dev and test accuracy,
+    calibration; the temperatures)."""
+    from inon.experiments.egocentric.predictor import calibrate  # which imports this module
+
+    if row_label not in PRIOR_ROWS:
+        raise ExperimentError(f"unknown prior row {row_label!r}; choose from {list(PRIOR_ROWS)}")
+    row = PRIOR_ROWS[row_label]
+    models: dict[str, ObjectDataClassifier] = {}
+    summary: dict[str, Any] = {}
+    for relation in relations:
+        folds = {
+            fold: pair_examples(pairs.get(fold, relation), embeddings, relation, row)
+            for fold in ("train", "dev", "test")
+        }
+        spec = row_model(row, relation, embeddings, config, pretrained_dir, egocentric=False)
+        runs = spec.run(
+            replace(config, seeds=(seed,)),
+            folds["train"],
+            {"dev": folds["dev"], "test": folds["test"]},
+            keep_state_for="dev",
+        )
+        history = runs.histories[0]
+        model = spec.build(seed)
+        if not isinstance(model, ObjectDataClassifier):
+            raise ExperimentError(f"row {row.label!r} built {type(model).__name__}, not M_obj")
+        if history.best_state is None or history.best_epoch is None:
+            raise ExperimentError(f"training the {relation.upper()} prior kept no state")
+        model.load_state_dict(history.best_state)
+        model.eval()
+        models[relation] = model
+        summary[relation] = {
+            "best_epoch": history.best_epoch,
+            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
+            "test_accuracy": history.accuracy["test"][history.best_epoch],
+            "train_pairs": len(folds["train"].labels),
+            "calibration": calibrate(model, folds["dev"], folds["test"]),
+        }
+    metadata = {
+        "row": row.label,
+        "seed": seed,
+        "trained_on": "the train pairs with trials, one example per pair, the labels in use",
+        "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
+        "relations": summary,
+    }
+    return models, metadata
