@@ -28,7 +28,7 @@ from inon.data.fetch import fetch, verify
 from inon.data.pairs import load_robot_pairs
 from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.context import ExperimentContext, prepare, with_folds
 from inon.experiments.egocentric import (
     run_egocentric_experiment,
     train_predictor,
@@ -42,8 +42,10 @@ from inon.experiments.objectdata_jobs import (
 )
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
+from inon.objects import ObjectRegistry
 from inon.report import build_report
 from inon.trials import TrialDataset
+from inon.trials.folds import read_folds
 
 Say = Callable[[str], None]
 
@@ -68,6 +70,9 @@ class ReproduceConfig:
         if self.prior_drops is not None:
             return self.prior_drops
         return 0 if self.quick else 1
+
+    folds: Path | None = None  # with trials: the user's folds file in place of the paper's
+    registry: Path | None = None  # the user's object registry (default: the per-user one)
 
     def sim_trials_per_pair(self) -> int:
         return self.sim_trials or (1 if self.quick else 5)
@@ -123,6 +128,11 @@ def reproduce(
     trials to simulate."""
     if config.trials is not None:
         TrialDataset.open(config.trials)  # a clear error now, not after the first stages
+    if config.folds is not None:
+        if config.trials is None:
+            raise DataError("--folds needs --trials: the folds' pairs take their trials' labels")
+        read_folds(config.folds)
+    registry = ObjectRegistry.open(config.registry)
     log = StageLog()
     out = config.out
     out.mkdir(parents=True, exist_ok=True)
@@ -136,7 +146,7 @@ def reproduce(
 
     timed("data", lambda: ensure_data(root, config.mirror, say))
     context: list[ExperimentContext] = []
-    timed("encode", lambda: context.append(prepare(root, on_object=on_object)))
+    timed("encode", lambda: context.append(prepare(root, on_object=on_object, registry=registry)))
     ctx = context[0]
     drops = config.prior_drops_per_pair()
     if drops:
@@ -155,6 +165,9 @@ def reproduce(
 
         timed("physics_prior", prior)
         ctx = context[0]
+    if config.folds is not None and config.trials is not None:
+        ctx = with_folds(ctx, config.trials, config.folds)
+        say(f"your folds {config.folds} replace the paper's Robot Pairs (labels from the trials)")
     train = config.train_config()
     base_meta = ctx.metadata() | {"train_config": train.as_dict()}
     pretrained = out / "pretrained"
@@ -251,7 +264,9 @@ def reproduce(
 
         timed("calibration", calibrated_model)
 
-    if config.trials is None or not config.learning_curve:
+    if config.folds is not None:
+        say("learning curve (sim to real): skipped (the simulated set's pairs are not your folds')")
+    elif config.trials is None or not config.learning_curve:
         say("learning curve (sim to real): skipped (it needs your own trials, --trials)")
     else:
         key = _stage_key("learning_curve", ego_meta)

@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
+from inon.objects.cli import RegistryOption
 from inon.reproduce import ReproduceConfig, reproduce
 
 
@@ -38,6 +39,14 @@ def reproduce_command(
             help="With --trials: pretrain on the simulated set, fine-tune on yours.",
         ),
     ] = True,
+    folds: Annotated[
+        Path | None,
+        typer.Option(
+            "--folds",
+            help="With --trials: your folds file (`inon trials split`) in place of the paper's.",
+        ),
+    ] = None,
+    registry: RegistryOption = None,
     sim_trials: Annotated[
         int | None,
         typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 1 quick)."),
@@ -55,7 +64,18 @@ def reproduce_command(
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
     config = ReproduceConfig(
-        out, quick, trials, mirror, workers, seeds, epochs, sim_trials, learning_curve, prior_drops
+        out,
+        quick,
+        trials,
+        mirror,
+        workers,
+        seeds,
+        epochs,
+        sim_trials,
+        learning_curve,
+        prior_drops,
+        folds=folds,
+        registry=registry,
     )
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)

@@ -13,9 +13,10 @@ from inon._cli_util import err_console, progress_bar, reports_errors
 from inon._io import write_json, write_text
 from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.context import ExperimentContext, prepare, with_folds
 from inon.experiments.egocentric import (
     EGO_TABLE_ROWS,
+    ExperimentError,
     run_egocentric_experiment,
     train_predictor,
     write_egocentric_results,
@@ -31,6 +32,8 @@ from inon.experiments.pretraining import allpairs_rows, pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_ROWS
 from inon.features.vision import CROPS, DEFAULT_CROP
+from inon.objects import ObjectRegistry
+from inon.objects.cli import RegistryOption
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 
@@ -50,6 +53,14 @@ Language = Annotated[
     str, typer.Option("--language", help="Language encoder: glove-6b-50d, glove-file, minilm.")
 ]
 GloveFile = Annotated[Path | None, typer.Option("--glove-file", help="GloVe text file.")]
+Folds = Annotated[
+    Path | None,
+    typer.Option(
+        "--folds",
+        help="With --trials: your folds file (`inon trials split`) in place of the paper's "
+        "Robot Pairs; each pair labelled from its trials.",
+    ),
+]
 PriorDrops = Annotated[
     int,
     typer.Option(
@@ -85,9 +96,17 @@ def _context(
     glove_file: Path | None,
     prior_drops: int = 0,
     workers: int = 1,
+    registry: Path | None = None,
+    trials: Path | None = None,
+    folds: Path | None = None,
 ) -> ExperimentContext:
+    """The data and embeddings (registered objects included); with `folds`, the user's folds
+    in place of the paper's Robot Pairs (after the physics prior, which is the paper's)."""
+    objects = ObjectRegistry.open(registry)
+    if folds is not None and trials is None:
+        raise ExperimentError("--folds needs --trials: the folds' pairs take their trials' labels")
     with progress_bar() as progress:
-        task = progress.add_task("encoding objects", total=90)
+        task = progress.add_task("encoding objects", total=90 + len(objects))
         ctx = prepare(
             root,
             vision=vision,
@@ -96,20 +115,22 @@ def _context(
             language=language,
             glove_file=glove_file,
             on_object=lambda _: progress.advance(task),
+            registry=objects,
         )
     if prior_drops == 0:
-        return ctx
+        return ctx if folds is None or trials is None else with_folds(ctx, trials, folds)
     from inon.sim.prior import PriorConfig
 
     with progress_bar() as progress:
         task = progress.add_task("physics prior (cached)", total=None)
-        return ensure_prior(
+        ctx = ensure_prior(
             ctx,
             PriorConfig(drops=prior_drops),
             workers,
             progress=lambda n: progress.advance(task, n),
             on_total=lambda n: progress.update(task, total=n),
         )
+    return ctx if folds is None or trials is None else with_folds(ctx, trials, folds)
 
 
 def _ensure_pretrained(
@@ -222,10 +243,13 @@ def robotpairs_command(
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
     prior_drops: PriorDrops = 1,
+    folds: Folds = None,
+    registry: RegistryOption = None,
 ) -> None:
     """Robot Pairs on the robot's labels. --no-ego: Table A2's six rows without egocentric
     input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table II
-    and all twelve rows of Table A2 from the dataset's RGB-D trials."""
+    and all twelve rows of Table A2 from the dataset's RGB-D trials. --folds FILE (with
+    --trials): the same tables on your own object-disjoint folds and your trials' labels."""
     tables = {
         "all": EGO_TABLE_ROWS,
         "II": TABLE_II_ROWS,
@@ -257,6 +281,9 @@ def robotpairs_command(
         glove_file,
         prior_drops if no_ego else 0,
         workers,
+        registry,
+        trials,
+        folds,
     )
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
@@ -319,11 +346,24 @@ def train_model_command(
     ] = Path("results"),
     epochs: Epochs = 30,
     root: Root = None,
+    folds: Folds = None,
+    registry: RegistryOption = None,
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
-    save them (weights from the epoch with the best dev accuracy) for `inon predict`."""
+    save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
+    the object-data prior that answers with no scan. --folds: your folds' train pairs."""
     _check_on_reading(on_reading, ON_READINGS)
-    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
+    ctx = _context(
+        root,
+        "efficientnet-lite0",
+        None,
+        DEFAULT_CROP,
+        "glove-6b-50d",
+        None,
+        registry=registry,
+        trials=trials,
+        folds=folds,
+    )
     config = TrainConfig(seeds=(seed,), epochs=epochs)
     if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
         _ensure_pretrained(ctx, config, out, workers=2)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -28,6 +29,7 @@ from inon.features.objects import (
     vision_encoder,
 )
 from inon.features.vision import DEFAULT_CROP
+from inon.objects import ObjectRegistry
 from inon.sim.prior import PhysicsPrior
 
 
@@ -44,6 +46,9 @@ class ExperimentContext:
     # Three people's answers per dev/test pair (`inon.experiments.people`).
     judgements: list[HumanJudgement] = field(default_factory=list)
 
+    # Set by `with_folds`: the user's folds file, whose pairs replace the paper's Robot Pairs.
+    folds: dict[str, str] | None = None
+
     def metadata(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "data_manifest_sha256": self.manifest_digest,
@@ -54,6 +59,11 @@ class ExperimentContext:
             out["geometry"] = self.physical.geometry.digest
         if self.physical.prior is not None:
             out["physics_prior"] = self.physical.prior.config.as_dict()
+        registered = [o.name for o in self.objects if not o.fold]
+        if registered:
+            out["registered_objects"] = registered
+        if self.folds is not None:
+            out["folds"] = self.folds
         return out
 
     def with_prior(self, prior: PhysicsPrior) -> ExperimentContext:
@@ -72,6 +82,22 @@ class ExperimentContext:
         return list(dict.fromkeys(pairs))
 
 
+def with_folds(ctx: ExperimentContext, trials: Path, folds_file: Path) -> ExperimentContext:
+    """The context with the user's folds (`inon trials split`) in place of the paper's Robot
+    Pairs: each pair of the folds file labelled from its trials in `trials`. Experiments then
+    read `robot_pairs` as before (with labels "robot": these pairs already hold the trials')."""
+    from inon.trials import TrialDataset
+    from inon.trials.folds import read_folds, robot_pairs_from_folds
+
+    folds = read_folds(folds_file)
+    for name in folds.objects:
+        ctx.objects.resolve(name)  # every object of the folds must be known (or registered)
+    containers = {o.name: o.is_container for o in ctx.objects}
+    pairs = robot_pairs_from_folds(TrialDataset.open(trials), folds, containers)
+    digest = hashlib.sha256(Path(folds_file).read_bytes()).hexdigest()
+    return replace(ctx, robot_pairs=pairs, folds={"path": str(folds_file), "sha256": digest})
+
+
 def prepare(
     root: Path | None = None,
     *,
@@ -82,8 +108,12 @@ def prepare(
     glove_file: Path | None = None,
     cache_root: Path | None = None,
     on_object: Callable[[str], None] | None = None,
+    registry: ObjectRegistry | None = None,
 ) -> ExperimentContext:
-    objects = load_objects(root)
+    """The paper's data and the embeddings of every object (with a registry: the registered
+    objects too, so the user's folds and trials may name them)."""
+    paper = load_objects(root)
+    objects = paper if registry is None else registry.object_table(paper)
     embeddings = encode_objects(
         objects,
         vision_encoder(vision, vision_weights, crop),
@@ -91,9 +121,10 @@ def prepare(
         cache=EmbeddingCache(cache_root),
         on_object=on_object,
     )
-    folds = [[info.name for info in objects.in_fold(fold)] for fold in FOLDS]
+    # Geometry of the paper's objects only (registered ones would change its standardisation).
+    folds = [[info.name for info in paper.in_fold(fold)] for fold in FOLDS]
     physical = PhysicalData(
-        geometry=geometry_features(embeddings.names, groups=folds),
+        geometry=geometry_features(paper.names, groups=folds),
         votes=load_vote_shares(root),
     )
     return ExperimentContext(

@@ -21,10 +21,16 @@ _EXIT_NOTE = (
 )
 
 
-def _object_names(data_root: Path | None) -> tuple[str, ...]:
-    from inon.data import load_objects
+def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, ...]:
+    """The paper's objects and the registered ones: what typed names resolve against."""
+    from inon.objects import ObjectRegistry, known_objects
 
-    return load_objects(data_root).names
+    return known_objects(data_root, ObjectRegistry.open(registry)).names
+
+
+_REGISTRY_HELP = (
+    "Object registry folder (default: $INON_OBJECTS, else ~/.local/share/inon/objects)."
+)
 
 
 def _progress() -> Progress:
@@ -95,6 +101,7 @@ def bags(
     data_root: Path | None = typer.Option(
         None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
     ),
+    registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
 ) -> None:
     options = BagOptions(
         color_topic=color_topic,
@@ -105,7 +112,7 @@ def bags(
         resolution="pooled" if pooled else "full",
     )
     try:
-        names = _object_names(data_root)
+        names = _object_names(data_root, registry)
         with _progress() as progress:
             task = progress.add_task("bags", total=None)
             report = ingest_bags(
@@ -143,9 +150,10 @@ def legacy_json(
     data_root: Path | None = typer.Option(
         None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
     ),
+    registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
 ) -> None:
     try:
-        names = _object_names(data_root)
+        names = _object_names(data_root, registry)
         with _progress() as progress:
             task = progress.add_task("files", total=len(files))
             report = ingest_legacy_json(

@@ -8,7 +8,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from inon.data import DataError, ObjectTable, load_objects
+from inon.data import DataError, ObjectTable
+from inon.objects import ObjectRegistry, RegistryError, known_objects
 from inon.report.errors import ReportError
 from inon.report.media import data_uri
 from inon.report.results import Results
@@ -58,6 +59,7 @@ class ReportContext:
     trials_explicit: bool = False  # given by the user: failing to open it is an error
     data_root: Path | None = None
     data_root_explicit: bool = False
+    registry: Path | None = None  # the user's object registry (default: the per-user one)
     assets: dict[str, Asset] = field(default_factory=dict)
     _trials: TrialDataset | str | None = None
     _objects: ObjectTable | str | None = None
@@ -90,8 +92,8 @@ class ReportContext:
         """The object table (photos, expressions), or the reason it is not available."""
         if self._objects is None:
             try:
-                self._objects = load_objects(self.data_root)
-            except DataError as error:
+                self._objects = known_objects(self.data_root, ObjectRegistry.open(self.registry))
+            except (DataError, RegistryError) as error:
                 if self.data_root_explicit:
                     raise ReportError(f"cannot load the object table: {error}") from error
                 self._objects = f"the object data is not installed ({error}); pass --root DATA"

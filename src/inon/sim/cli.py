@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemaining
 
 from inon._io import write_json
 from inon.errors import InonError
+from inon.sim.errors import SimError
 
 app = typer.Typer(help="Simulate drop trials in PyBullet.", no_args_is_help=True)
 
@@ -36,6 +37,26 @@ def _parse_size(text: str | None) -> tuple[int | None, int | None]:
     if len(parts) != 2 or not all(part.strip().isdigit() for part in parts):
         raise typer.BadParameter(f"expected WIDTHxHEIGHT such as 320x240, got {text!r}")
     return int(parts[0]), int(parts[1])
+
+
+def _registry_catalog(registry: Path | None, pairs: list[tuple[str, str]]) -> list[str]:
+    """The registry's objects with geometry as a catalog file (first, so --catalog files
+    win); a pair naming a registered object without geometry is an error that says so."""
+    from inon.objects import ObjectRegistry
+
+    objects = ObjectRegistry.open(registry)
+    if not len(objects):
+        return []
+    entries = {entry.name: entry for entry in objects}
+    for name in dict.fromkeys(n for pair in pairs for n in pair):
+        entry = entries.get(name)
+        if entry is not None and entry.geometry is None and not entry.extends_paper_object:
+            raise SimError(
+                f"{name!r} is registered without geometry, so it cannot be simulated: register "
+                "it again with --shape, --size and --mass"
+            )
+    path = objects.write_sim_catalog()
+    return [] if path is None else [str(path)]
 
 
 def _fail(error: InonError) -> typer.Exit:
@@ -74,13 +95,21 @@ def run(
     ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    registry: Path | None = typer.Option(
+        None,
+        "--registry",
+        help="Object registry (default: $INON_OBJECTS, else ~/.local/share/inon/objects): "
+        "registered objects with geometry are catalog entries.",
+    ),
 ) -> None:
-    """Simulate drop trials and write them as a trial dataset (resumable, deterministic)."""
+    """Simulate drop trials and write them as a trial dataset (resumable, deterministic).
+    A pairs CSV may name the paper's objects and registered ones with geometry."""
     from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
 
     try:
         width, height = _parse_size(render_size)
         chosen = select_pairs(pairs, data_root)
+        files = _registry_catalog(registry, chosen) + [str(p) for p in catalog]
         config = SimConfig(
             trials=trials,
             seed=seed,
@@ -88,7 +117,7 @@ def run(
             width=width,
             height=height,
             survey=survey,
-            catalog_files=tuple(str(p) for p in catalog),
+            catalog_files=tuple(files),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
         with _progress() as bar:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import typer
 
+from inon._cli_util import reports_errors
 from inon.errors import InonError
 
 app = typer.Typer(help="Inspect, verify and repair trial datasets.", no_args_is_help=True)
@@ -81,3 +82,53 @@ def repair(
     for line in lines[:-1]:
         typer.echo(line, err=True)
     typer.echo(lines[-1])
+
+
+@app.command("label")
+@reports_errors
+def label(
+    dataset: Path = typer.Argument(..., help="Trial dataset directory."),
+    labels: Path = typer.Option(
+        ...,
+        "--labels",
+        help="CSV with header grasped,target,in,on (per pair) or grasped,target,trial,in,on "
+        "(per trial); labels 1/0/y/n, empty = unknown.",
+    ),
+) -> None:
+    """Set the IN / ON labels of ingested trials from a CSV (a per-trial row wins over its
+    pair's row)."""
+    from inon.trials.dataset import TrialDataset
+    from inon.trials.folds import label_trials
+
+    done = label_trials(TrialDataset.open(dataset), labels)
+    typer.echo(f"labelled {done['trials']} trials of {done['pairs']} pairs")
+
+
+@app.command("split")
+@reports_errors
+def split(
+    dataset: Path = typer.Argument(..., help="Labelled trial dataset directory."),
+    out: Path = typer.Option(..., "--out", help="Folds file to write (JSON)."),
+    shares: str = typer.Option(
+        "0.6,0.2,0.2", "--shares", help="Shares of the objects in train,dev,test."
+    ),
+    seed: int = typer.Option(1, "--seed", help="Seed of the random partitions."),
+    tries: int = typer.Option(500, "--tries", min=1, help="Random partitions tried."),
+) -> None:
+    """Object-disjoint train/dev/test folds of a dataset's labelled pairs (no object in two
+    folds, as the paper's), written as a file that experiments take with --folds."""
+    from inon.trials.dataset import TrialDataset
+    from inon.trials.errors import TrialsError
+    from inon.trials.folds import split_objects, write_folds
+
+    try:
+        parts = tuple(float(v) for v in shares.split(","))
+    except ValueError:
+        raise TrialsError(f"--shares {shares!r}: expected three numbers like 0.6,0.2,0.2") from None
+    folds = split_objects(TrialDataset.open(dataset), shares=parts, seed=seed, tries=tries)
+    write_folds(out, folds)
+    counts = folds.counts()
+    summary = ", ".join(
+        f"{fold} {c['objects']} objects / {c['pairs']} pairs" for fold, c in counts.items()
+    )
+    typer.echo(f"{out}: {summary}; {len(folds.dropped)} pairs span two folds and are dropped")
