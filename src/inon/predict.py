@@ -23,7 +23,7 @@ import typer
 from PIL import Image, UnidentifiedImageError
 
 from inon._cli_util import reports_errors
-from inon.data import ObjectTable, load_manifest
+from inon.data import ObjectTable, load_manifest, load_objects
 from inon.errors import InonError
 from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
@@ -41,7 +41,7 @@ from inon.models.ego import (
 )
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
-from inon.objects import ObjectRegistry, embed_registered, known_objects
+from inon.objects import ObjectRegistry, embed_registered
 from inon.objects.cli import RegistryOption
 from inon.trials import Trial, normalize_depth
 
@@ -204,7 +204,8 @@ class Predictor:
         self.temperature: dict[str, float] = {
             r: float(t) for r, t in (saved.metadata.get("temperature") or {}).items()
         }
-        self.objects = objects
+        self.objects = objects if registry is None else registry.object_table(objects)
+        self._paper_objects = objects
         self.embeddings = embeddings if saved.config.object_data or prior is not None else None
         self.registry = registry
         self._from_registry = set() if registry is None else set(registry.names)
@@ -251,7 +252,7 @@ class Predictor:
             expect_encoders=None if embeddings is None else embeddings.encoders,
             expect_manifest_sha256=manifest_sha256,
         )
-        objects = known_objects(root, registry)
+        objects = load_objects(root)
         prior = load_prior(directory)
         if (saved.config.object_data or prior is not None) and embeddings is None:
             embeddings = _load_saved_embeddings(directory, saved, prior)
@@ -264,6 +265,16 @@ class Predictor:
             vision_weights=vision_weights,
             glove_file=glove_file,
         )
+
+    def refresh_objects(self) -> None:
+        """Re-read the registry: objects registered (or removed, or given new photos) since
+        the predictor was loaded are answered for as they are now."""
+        if self.registry is None:
+            return
+        with self._lock:
+            self.objects = self.registry.object_table(self._paper_objects)
+            self._from_registry = set(self.registry.names)
+            self._embedded.clear()  # recomputed on next use (from the registry's cache)
 
     def object_embeddings(self, names: Sequence[str]) -> ObjectEmbeddings:
         """Embeddings holding every one of `names` (resolved names): registered objects are

@@ -34,7 +34,7 @@ def trained_dir(
         robot,
         row_label="L+V",
         seed=1,
-        config=TrainConfig(seeds=(1,), epochs=8),
+        config=TrainConfig(seeds=(1,), epochs=4),
         pretrained_dir=None,
         relations=("in", "on"),
     )

@@ -1,0 +1,57 @@
+"""Registered objects with geometry are simulator catalog entries: `inon sim run` takes a pairs
+CSV naming them beside the paper's objects."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+from typer.testing import CliRunner
+
+from inon.cli import app
+from inon.data import ObjectTable
+from inon.objects import Geometry, ObjectRegistry
+from inon.trials import TrialDataset
+
+
+def test_sim_run_drops_a_registered_object_into_a_registered_bin(
+    tmp_path: Path, objects: ObjectTable
+) -> None:
+    registry = ObjectRegistry.open(tmp_path / "registry", create=True)
+    photo = tmp_path / "p.png"
+    Image.fromarray(np.full((32, 32, 3), 120, np.uint8)).save(photo)
+    registry.add(
+        "lab_bin",
+        photos=[photo],
+        descriptions=["wide grey bin"],
+        paper=objects,
+        container=True,
+        geometry=Geometry("container", (0.24, 0.2, 0.12), 0.5, opening=0.22),
+    )
+    registry.add(
+        "widget",
+        photos=[photo],
+        descriptions=["small wooden block"],
+        paper=objects,
+        geometry=Geometry("box", (0.03, 0.03, 0.03), 0.02, material="matte"),
+    )
+    registry.add("flat_thing", photos=[photo], descriptions=["a thing"], paper=objects)
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("grasped,target\nwidget,lab_bin\n061_foam_brick,lab_bin\n")
+    out = tmp_path / "ds"
+    arguments = ["sim", "run", "--pairs", str(pairs), "--trials", "1", "--out", str(out)]
+    result = CliRunner().invoke(app, [*arguments, "--registry", str(registry.path)])
+    assert result.exit_code == 0, result.output
+    rows = {(r["grasped"], r["target"]): r for r in TrialDataset.open(out).index}
+    assert set(rows) == {("widget", "lab_bin"), ("061_foam_brick", "lab_bin")}
+    # a small block dropped from above the middle of a wide bin lands in it
+    assert rows[("widget", "lab_bin")]["label_in"] == 1
+
+    pairs.write_text("flat_thing,lab_bin\n")
+    result = CliRunner().invoke(
+        app, [*arguments[:-1], str(tmp_path / "ds2"), "--registry", str(registry.path)]
+    )
+    assert result.exit_code == 1
+    assert "registered without geometry" in result.output
+    assert len(result.output.strip().splitlines()) == 1
