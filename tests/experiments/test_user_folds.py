@@ -10,9 +10,9 @@ import pytest
 import torch
 
 from inon.data import load_robot_pairs
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare, with_folds
 from inon.experiments.egocentric import ExperimentError, train_predictor
-from inon.experiments.objectdata import TrainConfig
 from inon.trials import TrialDataset
 from inon.trials.folds import Folds, write_folds
 
