@@ -402,7 +402,9 @@ def test_attention_model_serves_predict_as_it_was_evaluated(
     )
     assert summary["row"] == "Ego att"
     predictor = Predictor.load(tmp_path / "att", root=ycb_root)
-    assert predictor.saved.config.detector == "attention" and predictor.embeddings is None
+    assert predictor.saved.config.detector == "attention"
+    # M_att reads no object data; the embeddings are kept for the object-data prior beside it
+    assert predictor.prior is not None and predictor.embeddings is not None
     dataset = TrialDataset.open(dataset_path)
     matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), "in")
     correct = []
