@@ -47,7 +47,7 @@ def test_report_on_simulated_trials(simulated: tuple[Path, Path], ycb_root: Path
     assert sum(row["trials"] for row in report["summary"]) == 12
     for relation in ("in", "on"):
         oracle = report["oracle"][relation]
-        assert 0.0 <= oracle["threshold"] <= 1.01
+        assert oracle["rule"].startswith("if ")
         assert oracle["train"]["trials"] == 4 and oracle["test"]["trials"] == 4
         assert 0.0 <= oracle["test"]["pair_accuracy"] <= 1.0
         assert 0.0 <= report["ceiling"][relation]["test"] <= 1.0
@@ -105,4 +105,17 @@ def test_cli_writes_json_and_markdown(tmp_path: Path, simulated: tuple[Path, Pat
     )
     assert result.exit_code == 0, result.output
     assert "Mask oracle" in (tmp_path / "visibility.md").read_text()
-    assert json.loads((tmp_path / "visibility.json").read_text())["oracle"]["in"]["threshold"] >= 0
+    assert "rule" in json.loads((tmp_path / "visibility.json").read_text())["oracle"]["in"]
+
+
+def test_mask_tree_finds_a_two_feature_rule() -> None:
+    import numpy as np
+
+    from inon.experiments.visibility import fit_mask_tree
+
+    rng = np.random.default_rng(0)
+    x = rng.random((200, 3))
+    y = ((x[:, 0] >= 0.5) & (x[:, 1] < 0.3)).astype(int)  # inside, and small
+    tree = fit_mask_tree(x, y)
+    assert np.mean(tree(x) == y) == 1.0
+    assert "inside_share" in tree.describe() and "size_ratio" in tree.describe()

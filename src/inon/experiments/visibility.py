@@ -5,11 +5,12 @@ Inputs: the records of `inon sim visibility` (`inon.sim.visibility`) and the tri
 the same simulator wrote (for every trial's own outcome). Pairs are the Robot Pairs, each
 labelled as `--labels trials` labels it (yes when every one of its trials says yes).
 
-- The mask oracle reads the true segmentation of the post scan at the stored 64x48 and
-  answers from one number, the share of O_G's visible cells inside O_T's outline (1 when O_G
-  is not visible at all: hidden by O_T). Its one threshold per relation is fitted on the
-  train trials' own outcomes; it is then scored on dev and test, per trial and per pair (the
-  measured trial of each pair against the pair's label).
+- The mask oracle reads the true segmentation masks (`mask_features`: the share of O_G's
+  visible 64x48 cells inside O_T's outline, 1 when O_G is not visible at all; O_G's visible
+  size per outline; the share of O_G's silhouette seen) and answers with a depth-2 decision
+  tree fitted on the train trials' own outcomes; it is then scored on dev and test, per trial
+  and per pair (the measured trial of each pair against the pair's label). It knows where O_G
+  is exactly, but not how deep: a detector with depth can beat it.
 - The label ceiling: a detector right on every trial, voting over a pair's trials as the
   protocol does (majority, ties no), against the pair label (all trials yes): a pair whose
   trials disagree costs it, whatever it sees.
@@ -91,39 +92,111 @@ def inside_share(record: Mapping[str, Any]) -> float:
     return 1.0 if cells == 0 else int(record["inside_cells"]) / cells
 
 
-def _fit_threshold(shares: np.ndarray, labels: np.ndarray) -> float:
-    """The threshold t (yes when share >= t) with the best accuracy on these trials."""
-    candidates = np.unique(np.concatenate([shares, [0.0, 1.01]]))
-    scores = [float(np.mean((shares >= t) == labels)) for t in candidates]
-    return float(candidates[int(np.argmax(scores))])
+ORACLE_FEATURES = ("inside_share", "size_ratio", "visible_fraction")
+
+
+def mask_features(record: Mapping[str, Any]) -> tuple[float, float, float]:
+    """What the oracle reads of a trial's masks: the inside share of O_G's cells, O_G's visible
+    cells per cell of O_T's outline (an O_G larger than the mouth lies across it, not in it),
+    and the share of O_G's silhouette the post scan shows."""
+    outline = max(1, int(record["outline_pixels"]))
+    return (
+        inside_share(record),
+        int(record["grasped_pixels"]) / outline,
+        float(record["visible_fraction"]),
+    )
+
+
+@dataclass(frozen=True)
+class Stump:
+    """yes when x[feature] >= threshold (or < it, when `above` is False)."""
+
+    feature: int
+    threshold: float
+    above: bool
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        side = x[:, self.feature] >= self.threshold
+        return side if self.above else ~side
+
+
+def _best_stump(x: np.ndarray, y: np.ndarray) -> tuple[Stump, float]:
+    best, score = Stump(0, -np.inf, True), float(np.mean(y == 1))  # constant yes
+    if 1 - score > score:
+        best, score = Stump(0, np.inf, True), 1 - score  # constant no
+    for feature in range(x.shape[1]):
+        for threshold in np.unique(x[:, feature]):
+            for above in (True, False):
+                stump = Stump(feature, float(threshold), above)
+                accuracy = float(np.mean(stump(x) == y))
+                if accuracy > score + 1e-12:
+                    best, score = stump, accuracy
+    return best, score
+
+
+@dataclass(frozen=True)
+class MaskTree:
+    """A depth-2 decision tree on `mask_features`: a root split, then one split per side."""
+
+    root: Stump
+    yes_side: Stump
+    no_side: Stump
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        root = self.root(x)
+        return np.where(root, self.yes_side(x), self.no_side(x))
+
+    def describe(self) -> str:
+        def text(stump: Stump) -> str:
+            if not np.isfinite(stump.threshold):
+                return "yes" if stump.threshold < 0 else "no"
+            sign = ">=" if stump.above else "<"
+            return f"{ORACLE_FEATURES[stump.feature]} {sign} {stump.threshold:.2f}"
+
+        return f"if {text(self.root)}: {text(self.yes_side)} else: {text(self.no_side)}"
+
+
+def fit_mask_tree(x: np.ndarray, y: np.ndarray) -> MaskTree:
+    """The depth-2 tree fitted greedily for accuracy on these trials."""
+    root, _ = _best_stump(x, y)
+    side = root(x)
+    children = []
+    for chosen in (side, ~side):
+        if chosen.any():
+            children.append(_best_stump(x[chosen], y[chosen])[0])
+        else:
+            children.append(Stump(0, np.inf, True))
+    return MaskTree(root, children[0], children[1])
 
 
 def mask_oracle(
     records: Iterable[Mapping[str, Any]], truths: Mapping[tuple[str, str], PairTruth], relation: str
 ) -> dict[str, Any]:
-    """The oracle's threshold (fitted on train trials) and its accuracy per fold."""
-    by_fold: dict[str, list[tuple[float, int, int]]] = {fold: [] for fold in FOLDS}
+    """The oracle's tree (fitted on train trials' own outcomes) and its accuracy per fold."""
+    by_fold: dict[str, list[tuple[float, ...]]] = {fold: [] for fold in FOLDS}
     for record in records:
         truth = truths.get((record["grasped"], record["target"]))
         if truth is None:
             continue
         own = int(record[f"label_{relation}"])
-        by_fold[truth.fold].append((inside_share(record), own, truth.label))
+        by_fold[truth.fold].append((*mask_features(record), own, truth.label))
     if not by_fold["train"]:
         raise VisibilityError(f"no measured train trial of a {relation.upper()} Robot Pair")
     train = np.array(by_fold["train"])
-    threshold = _fit_threshold(train[:, 0], train[:, 1])
-    result: dict[str, Any] = {"relation": relation, "threshold": threshold}
+    tree = fit_mask_tree(train[:, :-2], train[:, -2].astype(int))
+    train_labels = train[:, -1]
+    majority = float(train_labels.mean() >= 0.5)
+    result: dict[str, Any] = {"relation": relation, "rule": tree.describe()}
     for fold, rows in by_fold.items():
         if not rows:
             continue
         values = np.array(rows)
-        predicted = values[:, 0] >= threshold
+        predicted = tree(values[:, :-2])
         result[fold] = {
             "trials": len(rows),
-            "trial_accuracy": float(np.mean(predicted == values[:, 1])),
-            "pair_accuracy": float(np.mean(predicted == values[:, 2])),
-            "majority_class": float(max(values[:, 2].mean(), 1 - values[:, 2].mean())),
+            "trial_accuracy": float(np.mean(predicted == values[:, -2])),
+            "pair_accuracy": float(np.mean(predicted == values[:, -1])),
+            "majority_class": float(np.mean(values[:, -1] == majority)),
         }
     return result
 
@@ -221,18 +294,20 @@ def render_markdown(report: Mapping[str, Any]) -> str:
         )
     lines += [
         "",
-        "Mask oracle (inside share of O_G's 64x48 cells >= threshold fitted on train trials) "
-        "and the pair-label ceiling (every trial right, majority vote):",
+        "Mask oracle (a depth-2 tree on what the true masks say: inside share of O_G's "
+        "64x48 cells, O_G's size per outline, visible share; fitted on train trials' own "
+        "outcomes), scored on the measured trial of each pair; the pair-label ceiling (every "
+        "trial right, majority vote over all trials of a pair); MC (train's majority class):",
         "",
-        "| relation | threshold | fold | oracle, trials | oracle, pairs | label ceiling | MC |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "| relation | oracle rule | fold | oracle, trials | oracle, pairs | label ceiling | MC |",
+        "|---|---|---|---:|---:|---:|---:|",
     ]
     for relation, oracle in report["oracle"].items():
         for fold in ("dev", "test"):
             if fold in oracle:
                 row = oracle[fold]
                 lines.append(
-                    f"| {relation} | {oracle['threshold']:.2f} | {fold} | "
+                    f"| {relation} | {oracle['rule']} | {fold} | "
                     f"{row['trial_accuracy']:.3f} | {row['pair_accuracy']:.3f} | "
                     f"{report['ceiling'][relation][fold]:.3f} | {row['majority_class']:.3f} |"
                 )
