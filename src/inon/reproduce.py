@@ -50,6 +50,12 @@ from inon.trials.folds import read_folds
 Say = Callable[[str], None]
 
 
+# The row whose model `inon predict` serves: M_att, the best egocentric row on the simulated
+# trials' dev fold (IN .85, ON .91 against M_ego's .71, .85; 10 seeds, `inon experiment
+# robotpairs --trials SIM --labels trials --row Ego --row "Ego att"`).
+PREDICT_ROW = "Ego att"
+
+
 @dataclass(frozen=True)
 class ReproduceConfig:
     out: Path = Path("results")
@@ -244,11 +250,12 @@ def reproduce(
     else:
 
         def calibrated_model() -> None:
-            say("training the calibrated Ego+L+V pre model for `inon predict` (seed 1)")
+            say(f"training the calibrated {PREDICT_ROW} model for `inon predict` (seed 1)")
             summary = train_predictor(
                 trials,
                 out / "model",
                 ctx=ctx,
+                row_label=PREDICT_ROW,
                 config=TrainConfig(seeds=(1,), epochs=train.epochs),
                 pretrained_dir=pretrained,
                 labels=labels,

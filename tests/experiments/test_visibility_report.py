@@ -119,3 +119,26 @@ def test_mask_tree_finds_a_two_feature_rule() -> None:
     tree = fit_mask_tree(x, y)
     assert np.mean(tree(x) == y) >= 0.98  # greedy, accuracy-driven splits
     assert "inside_share" in tree.describe() and "size_ratio" in tree.describe()
+
+
+def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
+    from inon.experiments.visibility import accuracy_by_agreement
+
+    truths = {
+        ("a", "b"): PairTruth("test", 0, (1, 1, 0)),
+        ("c", "d"): PairTruth("test", 1, (1, 1, 1)),
+    }
+    record = {
+        "row": "Ego att",
+        "relation": "on",
+        "fold": "test",
+        "pairs": [["a", "b", 0], ["c", "d", 1]],
+        "predictions": [[1, 1], [0, 1]],  # two seeds
+    }
+    rows = accuracy_by_agreement([record], truths, "Ego att", "on")
+    assert rows == [
+        {"pairs": "trials agree", "count": 1, "accuracy": 1.0},
+        {"pairs": "trials disagree", "count": 1, "accuracy": 0.5},
+    ]
+    with pytest.raises(VisibilityError, match="no per-pair predictions"):
+        accuracy_by_agreement([record], truths, "Ego", "on")

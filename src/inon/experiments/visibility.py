@@ -275,6 +275,43 @@ def accuracy_by_visibility(
     return out
 
 
+def accuracy_by_agreement(
+    result_records: Iterable[Mapping[str, Any]],
+    truths: Mapping[tuple[str, str], PairTruth],
+    row: str,
+    relation: str,
+    fold: str = "test",
+) -> list[dict[str, Any]]:
+    """A result row's honest per-pair accuracy (every seed) on the pairs whose trials all
+    agree, and on those whose trials disagree (labelled no, whatever most trials did)."""
+    found = [
+        r
+        for r in result_records
+        if r.get("row") == row and r.get("relation") == relation and r.get("fold") == fold
+    ]
+    if not found or "predictions" not in found[0]:
+        raise VisibilityError(f"no per-pair predictions of {row} {relation.upper()} on {fold}")
+    record = found[0]
+    predictions = np.array(record["predictions"])
+    labels = np.array([int(p[2]) for p in record["pairs"]])
+    correct = (predictions == labels[None]).mean(axis=0)
+    out = []
+    for name, mixed in (("trials agree", False), ("trials disagree", True)):
+        chosen = [
+            i
+            for i, p in enumerate(record["pairs"])
+            if (p[0], p[1]) in truths and (len(set(truths[(p[0], p[1])].trial_labels)) > 1) == mixed
+        ]
+        out.append(
+            {
+                "pairs": name,
+                "count": len(chosen),
+                "accuracy": float(correct[chosen].mean()) if chosen else None,
+            }
+        )
+    return out
+
+
 def render_markdown(report: Mapping[str, Any]) -> str:
     """The report of `visibility_report` as markdown tables."""
     lines = [
@@ -311,6 +348,12 @@ def render_markdown(report: Mapping[str, Any]) -> str:
                     f"{row['trial_accuracy']:.3f} | {row['pair_accuracy']:.3f} | "
                     f"{report['ceiling'][relation][fold]:.3f} | {row['majority_class']:.3f} |"
                 )
+    for title, rows in report.get("accuracy_by_agreement", {}).items():
+        lines += ["", f"Accuracy by agreement of a pair's trials, {title} (test, honest):", ""]
+        lines += ["| pairs | count | accuracy |", "|---|---:|---:|"]
+        for row in rows:
+            accuracy = "—" if row["accuracy"] is None else f"{row['accuracy']:.3f}"
+            lines.append(f"| {row['pairs']} | {row['count']} | {accuracy} |")
     for title, rows in report.get("accuracy_by_visibility", {}).items():
         lines += ["", f"Accuracy by visibility, {title} (test pairs, honest protocol):", ""]
         lines += ["| visible share of O_G | pairs | accuracy |", "|---|---:|---:|"]
@@ -347,6 +390,13 @@ def visibility_report(
         report["accuracy_by_visibility"] = {
             f"{row} {relation.upper()}": accuracy_by_visibility(
                 result["records"], records, row, relation
+            )
+            for row in rows
+            for relation in RELATIONS
+        }
+        report["accuracy_by_agreement"] = {
+            f"{row} {relation.upper()}": accuracy_by_agreement(
+                result["records"], truths[relation], row, relation
             )
             for row in rows
             for relation in RELATIONS
