@@ -57,6 +57,8 @@ class DropSettings:
     fit_margin: float = 0.92
     # A body this tilted no longer holds anything: its opening is no longer up.
     max_container_tilt_deg: float = 35.0
+    # Scales every object's catalog friction (a setting `inon sim tune` tries; 1: as built).
+    friction_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -214,7 +216,7 @@ class DropScene:
         pybullet.changeDynamics(
             body,
             -1,
-            lateralFriction=model.friction,
+            lateralFriction=model.friction * self.settings.friction_scale,
             restitution=model.restitution,
             rollingFriction=0.0004,
             spinningFriction=0.001,

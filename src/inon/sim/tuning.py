@@ -35,12 +35,18 @@ class Candidate:
 
 # What the train and dev disagreements point at: the simulator keeps large objects balanced on
 # small targets where the robot's fell off (a toy airplane, a chips can, a plate on a cup or a
-# tuna can), so the candidates are more placement error and a harder, less even release.
+# tuna can), so the candidates are more placement error, a harder, less even or more tilted
+# release, and slipperier contacts.
 CANDIDATES = (
     Candidate("as built", {}),
     Candidate("placement error x2", {"lateral_sigma_m": 0.008, "lateral_max_m": 0.03}),
     Candidate("release push x3", {"release_speed_sigma_mps": 0.045, "release_spin_sigma_rps": 0.9}),
     Candidate("released 6 cm above", {"drop_gap_m": 0.06}),
+    Candidate("friction x0.6", {"friction_scale": 0.6}),
+    Candidate("grasp tilt 6 degrees", {"hold_tilt_sigma_deg": 6.0}),
+    Candidate(
+        "friction x0.6 + tilt 6 degrees", {"friction_scale": 0.6, "hold_tilt_sigma_deg": 6.0}
+    ),
     Candidate(
         "placement x2 + push x3",
         {
