@@ -168,12 +168,35 @@ def figures_markdown(results: Results) -> str:
     for row in (*ALLPAIRS_ABLATION, "MC", "physics, no training"):
         cells = [_fmt(_value(_find(allpairs, row, r, None))) for r in ("in", "on")]
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += _agreement_lines(results)
     lines += _tuning_lines(results)
     footnote = _train_footnote(robot, allpairs)
     if footnote:
         lines += ["", footnote]
     lines += ["", END]
     return "\n".join(lines)
+
+
+def _agreement_lines(results: Results) -> list[str]:
+    """The simulator's agreement with the robot per fold, under both readings of ON."""
+    if results.other.get("sim_agreement") is None:
+        return []
+    lines = [
+        "",
+        "The simulator's five-trial outcome against the robot's label, per Robot Pair "
+        "(`inon sim agreement`; `sim_agreement.json`):",
+        "",
+        "| Fold | IN | ON as labelled | ON, paper's reading |",
+        "|---|---:|---:|---:|",
+    ]
+    for fold in ("train", "dev", "test", "all"):
+        cells = [
+            _fmt(_agreement(results, "in", "paper", fold)),
+            _fmt(_agreement(results, "on", "labelled", fold)),
+            _fmt(_agreement(results, "on", "paper", fold)),
+        ]
+        lines.append(f"| {fold} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def _tuning_lines(results: Results) -> list[str]:

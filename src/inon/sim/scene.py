@@ -57,8 +57,10 @@ class DropSettings:
     fit_margin: float = 0.92
     # A body this tilted no longer holds anything: its opening is no longer up.
     max_container_tilt_deg: float = 35.0
-    # Scales every object's catalog friction (a setting `inon sim tune` tries; 1: as built).
-    friction_scale: float = 1.0
+    # Scales every object's catalog friction. 0.6 was chosen by `inon sim tune` on the train
+    # and dev Robot Pairs' agreement with the robot only (results/sim_tuning.json; the
+    # catalog's values, 1.0, came second): objects slide off small targets a little more.
+    friction_scale: float = 0.6
 
 
 @dataclass(frozen=True)

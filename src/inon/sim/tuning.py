@@ -38,12 +38,18 @@ class Candidate:
 # tuna can), so the candidates are more placement error, a harder, less even or more tilted
 # release, and slipperier contacts.
 CANDIDATES = (
-    Candidate("as built", {}),
-    Candidate("placement error x2", {"lateral_sigma_m": 0.008, "lateral_max_m": 0.03}),
-    Candidate("release push x3", {"release_speed_sigma_mps": 0.045, "release_spin_sigma_rps": 0.9}),
-    Candidate("released 6 cm above", {"drop_gap_m": 0.06}),
+    Candidate("as built", {"friction_scale": 1.0}),
+    Candidate(
+        "placement error x2",
+        {"lateral_sigma_m": 0.008, "lateral_max_m": 0.03, "friction_scale": 1.0},
+    ),
+    Candidate(
+        "release push x3",
+        {"release_speed_sigma_mps": 0.045, "release_spin_sigma_rps": 0.9, "friction_scale": 1.0},
+    ),
+    Candidate("released 6 cm above", {"drop_gap_m": 0.06, "friction_scale": 1.0}),
     Candidate("friction x0.6", {"friction_scale": 0.6}),
-    Candidate("grasp tilt 6 degrees", {"hold_tilt_sigma_deg": 6.0}),
+    Candidate("grasp tilt 6 degrees", {"hold_tilt_sigma_deg": 6.0, "friction_scale": 1.0}),
     Candidate(
         "friction x0.6 + tilt 6 degrees", {"friction_scale": 0.6, "hold_tilt_sigma_deg": 6.0}
     ),
@@ -54,6 +60,7 @@ CANDIDATES = (
             "lateral_max_m": 0.03,
             "release_speed_sigma_mps": 0.045,
             "release_spin_sigma_rps": 0.9,
+            "friction_scale": 1.0,
         },
     ),
 )
