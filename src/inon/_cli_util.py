@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
 from inon.errors import InonError
+from inon.parallel import ExecutorConfig
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -42,3 +43,18 @@ def progress_bar(console: Console | None = None) -> Progress:
         console=console or err_console,
         transient=False,
     )
+
+
+EXECUTOR_HELP = (
+    "Where the parallel work runs: 'local' (worker processes on this machine) or 'ray' "
+    "(a Ray cluster; needs inon[ray]). Results are the same bit for bit either way."
+)
+RAY_ADDRESS_HELP = (
+    "With --executor ray: the cluster's address (HOST:PORT, or 'auto' for the one started "
+    "on this machine by `ray start`); without it a private one-machine cluster is started."
+)
+
+
+def executor_config(kind: str, workers: int, ray_address: str | None) -> ExecutorConfig:
+    """The validated executor settings of a command (an ExecutorError, one line, if bad)."""
+    return ExecutorConfig(kind, workers, ray_address)  # type: ignore[arg-type]

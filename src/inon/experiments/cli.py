@@ -9,7 +9,14 @@ from typing import Annotated
 
 import typer
 
-from inon._cli_util import err_console, progress_bar, reports_errors
+from inon._cli_util import (
+    EXECUTOR_HELP,
+    RAY_ADDRESS_HELP,
+    err_console,
+    executor_config,
+    progress_bar,
+    reports_errors,
+)
 from inon._io import write_json, write_text
 from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
@@ -34,6 +41,7 @@ from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_RO
 from inon.features.vision import CROPS, DEFAULT_CROP
 from inon.objects import ObjectRegistry
 from inon.objects.cli import RegistryOption
+from inon.parallel import ExecutorConfig
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 
@@ -41,6 +49,8 @@ Out = Annotated[Path, typer.Option("--out", help="Results directory.")]
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
 Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]
 Workers = Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes.")]
+Executor = Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)]
+RayAddress = Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)]
 Root = Annotated[Path | None, typer.Option("--root", help="Installed data directory.")]
 Vision = Annotated[
     str, typer.Option("--vision", help="Vision encoder: efficientnet-lite0 or resnet152.")
@@ -134,7 +144,7 @@ def _context(
 
 
 def _ensure_pretrained(
-    ctx: ExperimentContext, config: TrainConfig, out: Path, workers: int
+    ctx: ExperimentContext, config: TrainConfig, out: Path, workers: int | ExecutorConfig
 ) -> list[dict] | None:
     """All Pairs runs (Table A1) when the saved pretraining is missing or stale, else None."""
     pretrained_dir = out / "pretrained"
@@ -173,6 +183,8 @@ def allpairs_command(
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     workers: Workers = 2,
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     root: Root = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
@@ -184,13 +196,14 @@ def allpairs_command(
     """Table A1: object data alone (language, vision, both; MC and random) on All Pairs, dev
     and test, under the paper's protocol and the honest one. Saves the object layers as All
     Pairs pretraining for the "pre" models (OUT/pretrained/)."""
+    where = executor_config(executor, workers, ray_address)
     ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, workers)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
     with progress_bar() as progress:
         task = progress.add_task("All Pairs", total=2 * len(allpairs_rows(ctx)))
         records = run_allpairs_table(
-            ctx, config, out / "pretrained", workers, on_done=lambda _: progress.advance(task)
+            ctx, config, out / "pretrained", where, on_done=lambda _: progress.advance(task)
         )
     _write_and_show(out, "allpairs", records, ctx, config, start)
 
@@ -236,6 +249,8 @@ def robotpairs_command(
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     workers: Workers = 2,
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     root: Root = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
@@ -266,6 +281,7 @@ def robotpairs_command(
             err_console.print(f"error: unknown --row {unknown}; choose from {', '.join(known)}")
             raise typer.Exit(code=2)
         rows = tuple(known[label] for label in row)
+    where = executor_config(executor, workers, ray_address)
     if no_ego == (trials is not None):
         err_console.print("error: give exactly one of --no-ego or --trials DATASET")
         raise typer.Exit(code=2)
@@ -289,7 +305,7 @@ def robotpairs_command(
     start = time.perf_counter()
     # All Pairs pretraining only when a row starts from it (every no-ego table has some).
     needs_pretraining = trials is None or any(r.pretrained for r in rows)
-    allpairs = _ensure_pretrained(ctx, config, out, workers) if needs_pretraining else None
+    allpairs = _ensure_pretrained(ctx, config, out, where) if needs_pretraining else None
     if allpairs is not None:
         meta = ctx.metadata() | {"train_config": config.as_dict()}
         write_results(out, "allpairs", allpairs, meta, TITLES["allpairs"])
@@ -302,7 +318,7 @@ def robotpairs_command(
                 ctx,
                 config,
                 out / "pretrained",
-                workers,
+                where,
                 on_done=lambda _: progress.advance(task),
                 on_readings=readings,
             )
@@ -316,7 +332,7 @@ def robotpairs_command(
             ctx=ctx,
             config=config,
             pretrained_dir=out / "pretrained",
-            workers=workers,
+            workers=where,
             labels=labels,
             on_reading=reading,
             rows=rows,
@@ -403,6 +419,14 @@ def learning_curve_command(
         str, typer.Option("--finetune-labels", help="'robot' (the robot's labels) or 'trials'.")
     ] = "robot",
     on_reading: OnReadingOne = "labelled",
+    pretrain_pairs: Annotated[
+        str,
+        typer.Option(
+            "--pretrain-pairs",
+            help="'robot' (PRETRAIN's trials of the Robot Pairs) or 'dataset' (every pair "
+            "PRETRAIN holds, e.g. a simulated All Pairs set, labelled by its trials).",
+        ),
+    ] = "robot",
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -431,6 +455,7 @@ def learning_curve_command(
             finetune_labels=finetune_labels,
             on_reading=on_reading,
             on_step=lambda _: progress.advance(task),
+            pretrain_pairs=pretrain_pairs,
         )
     path = out / "learning_curve.json"
     write_json(path, result)

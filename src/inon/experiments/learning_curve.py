@@ -20,16 +20,49 @@ import numpy as np
 import torch
 
 from inon.choices import RELATIONS, LabelSource, Relation
+from inon.data import ObjectTable, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric.examples import labelled_examples
+from inon.experiments.egocentric.examples import labelled_examples, prepare_examples
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
 from inon.experiments.spec import TABLE_II_ROWS
 from inon.train.loop import Examples
+from inon.trials import TrialDataset
 
 EGO_ROW = TABLE_II_ROWS[0]  # M_ego: the egocentric layers alone
 DEFAULT_SIZES = (10, 25, 50, 100)
+PRETRAIN_PAIRS = ("robot", "dataset")
+
+
+def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
+    """Every pair the dataset holds (e.g. a simulated All Pairs set), labelled by its own
+    trials (yes when every trial says yes), in the fold its two objects share; IN only for a
+    container target. Pairs across folds, or naming an object the table lacks, are left out."""
+    fold_of = {info.name: info.fold for info in objects}
+    container = {info.name: info.is_container for info in objects}
+    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for row in dataset.index:
+        rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
+    pairs: list[RobotPair] = []
+    for (grasped, target), rows in rows_of_pair.items():
+        fold = fold_of.get(grasped)
+        if fold is None or fold_of.get(target) != fold:
+            continue
+        labels: dict[str, int | None] = {}
+        for relation in RELATIONS:
+            values = [row[f"label_{relation}"] for row in rows]
+            if any(value is None for value in values):
+                raise ExperimentError(
+                    f"a trial of {grasped} + {target} has no {relation.upper()} label",
+                    dataset.path,
+                )
+            labels[relation] = int(all(value == 1 for value in values))
+        label_in = labels["in"] if container[target] else None
+        on = labels["on"]
+        assert on is not None
+        pairs.append(RobotPair(grasped, target, fold, label_in, on, "trials", "trials"))
+    return RobotPairs(pairs)
 
 
 def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
@@ -55,13 +88,28 @@ def run_learning_curve(
     relations: Sequence[Relation] = RELATIONS,
     on_reading: str = "labelled",
     on_step: Callable[[str], None] | None = None,
+    pretrain_pairs: str = "robot",
 ) -> dict[str, Any]:
+    """pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
+    `pretrain_labels` says) or "dataset" (every pair the set holds, e.g. simulated All Pairs,
+    each labelled by its own trials: `pairs_of_dataset`)."""
     config = config or TrainConfig()
     if not sizes or min(sizes) < 1:
         raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
-    _, pretrain = labelled_examples(
-        pretrain_path, ctx, pretrain_labels, relations, on_reading=on_reading
-    )
+    if pretrain_pairs not in PRETRAIN_PAIRS:
+        raise ExperimentError(
+            f"pretrain pairs must be one of {PRETRAIN_PAIRS}, got {pretrain_pairs!r}"
+        )
+    if pretrain_pairs == "dataset":
+        source_set = TrialDataset.open(pretrain_path)
+        pretrain = prepare_examples(
+            source_set, pairs_of_dataset(source_set, ctx.objects), ctx.embeddings, relations
+        )
+        pretrain_labels = "trials"
+    else:
+        _, pretrain = labelled_examples(
+            pretrain_path, ctx, pretrain_labels, relations, on_reading=on_reading
+        )
     _, finetune = labelled_examples(
         finetune_path, ctx, finetune_labels, relations, on_reading=on_reading
     )
@@ -105,7 +153,15 @@ def run_learning_curve(
         "meta": ctx.metadata()
         | {
             "train_config": replace(config).as_dict(),
-            "pretrain": {"dataset": str(pretrain_path), "labels": pretrain_labels},
+            "pretrain": {
+                "dataset": str(pretrain_path),
+                "labels": pretrain_labels,
+                "pairs": pretrain_pairs,
+                "train_pairs": {
+                    relation: len(torch.unique(pretrain.examples[relation]["train"].groups))
+                    for relation in relations
+                },
+            },
             "finetune": {"dataset": str(finetune_path), "labels": finetune_labels},
             "on_reading": on_reading,
             "model": EGO_ROW.label,

@@ -25,6 +25,7 @@ from inon.experiments.pretraining import allpairs_rows
 from inon.experiments.runner import Job, run_jobs
 from inon.experiments.spec import ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS, Row
 from inon.features.objects import ObjectEmbeddings
+from inon.parallel import ExecutorConfig
 from inon.sim.prior import PriorConfig
 
 # All Pairs has three times as many ON pairs as IN pairs: the ON rows start first, so that the
@@ -36,7 +37,7 @@ def run_allpairs_table(
     ctx: ExperimentContext,
     config: TrainConfig,
     pretrained_dir: Path,
-    workers: int = 1,
+    workers: int | ExecutorConfig = 1,
     on_done: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes.
@@ -123,7 +124,7 @@ def run_robot_no_ego_table(
     ctx: ExperimentContext,
     config: TrainConfig,
     pretrained_dir: Path,
-    workers: int = 1,
+    workers: int | ExecutorConfig = 1,
     on_done: Callable[[str], None] | None = None,
     on_readings: Sequence[str] = ON_READINGS,
 ) -> list[dict[str, Any]]:

@@ -1,20 +1,24 @@
-"""Run experiment rows in parallel worker processes (one row = one relation x one table row).
+"""Run experiment rows as parallel tasks (one row = one relation x one table row).
 
-Rows are independent; each worker trains its row's seeds with one thread (small models gain
+Rows are independent; each task trains its row's seeds with one thread (small models gain
 nothing from more threads, and two processes use both cores of a small machine). A job's `run`
 is a `functools.partial` of a module-level function with its arguments named (picklable, and
-checked against the function's signature by the type checker).
+checked against the function's signature by the type checker). The tasks run on an
+`inon.parallel` executor: local worker processes or a Ray cluster. Records come back to the
+caller; the All Pairs rows also save their checkpoints under the results folder and the
+egocentric rows read their examples from a temporary folder, so on a cluster of several
+machines those folders must be shared (the same path on every node).
 """
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from typing import Any
 
 import torch
+
+from inon.parallel import ExecutorConfig, ExecutorError, run_tasks
 
 
 @dataclass(frozen=True)
@@ -24,30 +28,32 @@ class Job:
     cost: float = 1.0  # relative run time: the dearest jobs start first (no long tail)
 
 
-def _run(job: Job) -> tuple[str, list[dict[str, Any]]]:
+def _run(_state: None, job: Job) -> tuple[str, list[dict[str, Any]]]:
     torch.set_num_threads(1)
     return job.name, job.run()
 
 
 def run_jobs(
-    jobs: Sequence[Job], workers: int = 1, on_done: Callable[[str], None] | None = None
+    jobs: Sequence[Job],
+    workers: int | ExecutorConfig = 1,
+    on_done: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
-    """Records of all jobs, in job order whatever order they finish in."""
+    """Records of all jobs, in job order whatever order they finish in.
+
+    workers: a number of local worker processes, or where to run (`ExecutorConfig`)."""
+    executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
     results: dict[str, list[dict[str, Any]]] = {}
-    if workers <= 1:
-        for job in jobs:
-            name, records = _run(job)
+    dearest_first = sorted(jobs, key=lambda job: -job.cost)  # stable for equal costs
+    if executor.kind == "local" and executor.workers == 1:
+        dearest_first = list(jobs)  # in this process: the order given
+    with run_tasks(_run, dearest_first, executor, label=lambda job: job.name) as run:
+        for result in run:
+            if result.value is None:
+                raise ExecutorError(
+                    f"experiment row {dearest_first[result.index].name!r} was lost: {result.lost}"
+                )
+            name, records = result.value
             results[name] = records
             if on_done is not None:
                 on_done(name)
-    else:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            dearest_first = sorted(jobs, key=lambda job: -job.cost)  # stable for equal costs
-            futures = [pool.submit(_run, job) for job in dearest_first]
-            for future in as_completed(futures):
-                name, records = future.result()
-                results[name] = records
-                if on_done is not None:
-                    on_done(name)
     return [record for job in jobs for record in results[job.name]]

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
+from inon._cli_util import EXECUTOR_HELP, RAY_ADDRESS_HELP, executor_config
 from inon.errors import InonError
 from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.ingest.legacy import DEFAULT_DEPTH_SCALE, ingest_legacy_json
@@ -98,6 +99,8 @@ def bags(
         False, "--pooled", help="Store 64x48 pooled trials instead of full resolution."
     ),
     workers: int = typer.Option(1, "--workers", min=1, help="Bags read in parallel processes."),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     data_root: Path | None = typer.Option(
         None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
     ),
@@ -112,6 +115,7 @@ def bags(
         resolution="pooled" if pooled else "full",
     )
     try:
+        where = executor_config(executor, workers, ray_address)
         names = _object_names(data_root, registry)
         with _progress() as progress:
             task = progress.add_task("bags", total=None)
@@ -121,7 +125,7 @@ def bags(
                 names,
                 options,
                 pairs_csv=pairs,
-                workers=workers,
+                executor=where,
                 on_planned=lambda count: progress.update(task, total=count),
                 on_done=lambda _bag: progress.advance(task),
             )

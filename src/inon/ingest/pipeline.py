@@ -1,20 +1,18 @@
 """Ingest ROS bags into a trial dataset: plan (name -> pair, trial), read in parallel, index.
 
 Each bag becomes one trial. Bags whose trial is already in the dataset are not opened, so a
-rerun resumes. Worker processes read the bag and write the trial's file; the parent process
-alone writes the index, every couple of seconds and at the end (also when interrupted), so
-the dataset on disk is always valid and holds every trial finished so far.
+rerun resumes. Workers (local processes or Ray tasks, `inon.parallel`) read the bag and encode
+the trial's file; the parent process alone writes the files and the index, every couple of
+seconds and at the end (also when interrupted), so the dataset on disk is always valid and
+holds every trial finished so far.
 """
 
 from __future__ import annotations
 
 import csv
-import multiprocessing
 import re
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,7 +21,17 @@ from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC, find_bags
 from inon.ingest.errors import IngestError
 from inon.ingest.names import resolve_typed_name
 from inon.ingest.report import IngestReport, Skipped
-from inon.trials import Resolution, Trial, TrialDataset, TrialsError, make_key, pool
+from inon.parallel import ExecutorConfig, run_tasks
+from inon.trials import (
+    Resolution,
+    Trial,
+    TrialDataset,
+    TrialsError,
+    encode_trial,
+    make_key,
+    pool,
+    trial_row,
+)
 
 # OBJA#OBJB#TRIAL, optionally followed by a ROS 2 storage file's split number ("_0").
 _BAG_NAME = re.compile(r"^(?P<grasped>[^#]+)#(?P<target>[^#]+)#(?P<trial>\d+)(?:_\d+)?$")
@@ -178,8 +186,8 @@ def plan_bag_jobs(
     return jobs, skipped
 
 
-def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str, Any]:
-    """Read one bag and write its trial's file (not the index); returns the index row."""
+def read_bag_trial(job: BagJob, options: BagOptions) -> Trial:
+    """Read one bag into its trial (pooled if the options say so)."""
     pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(
         job.path,
         color_topic=options.color_topic,
@@ -206,20 +214,26 @@ def ingest_bag(job: BagJob, options: BagOptions, dataset_path: str) -> dict[str,
             trial = pool(trial)
     except TrialsError as error:
         raise IngestError(error.reason, job.path) from error
-    # store() only writes the trial file; the rows are indexed by the parent process.
-    return TrialDataset(Path(dataset_path), options.resolution, []).store(trial)
+    return trial
 
 
-def _ingest_bag_safely(
-    job: BagJob,
-    options: BagOptions,
-    dataset_path: str,
-) -> tuple[dict[str, Any] | None, str | None]:
-    """Worker entry: (row, None) on success, (None, reason) for a bag that cannot be ingested."""
+EncodedTrial = tuple[dict[str, Any], bytes]
+
+
+def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | None, str | None]:
+    """Executor task: (row and encoded trial file, None), or (None, reason) for a bad bag.
+
+    The worker reads the bag (at its path: on a cluster, a folder every node sees) and
+    encodes the trial; the driver writes it, so a retried task cannot write twice."""
     try:
-        return ingest_bag(job, options, dataset_path), None
+        trial = read_bag_trial(job, options)
+        return (trial_row(trial), encode_trial(trial)), None
     except (IngestError, TrialsError) as error:
         return None, error.reason
+
+
+def _options_state(options: BagOptions) -> BagOptions:
+    return options
 
 
 def ingest_bags(
@@ -231,15 +245,20 @@ def ingest_bags(
     workers: int = 1,
     on_planned: Callable[[int], None] | None = None,
     on_done: Callable[[str], None] | None = None,
+    executor: ExecutorConfig | None = None,
 ) -> IngestReport:
     """Ingest bags (files or folders of them) into the dataset `out`, created if missing.
 
     `on_planned(n)` is told how many bags will be read; `on_done(bag)` after each one.
     Raises IngestError/TrialsError only for problems with the whole run (the dataset or the
-    pairs CSV); a bad bag is recorded in the report's `skipped` and the rest go on.
+    pairs CSV); a bad bag is recorded in the report's `skipped` and the rest go on. The bags
+    are read where `executor` says (default: `workers` local processes); this process alone
+    writes the dataset.
     """
-    if workers < 1:
-        raise IngestError(f"--workers must be at least 1, got {workers}")
+    if executor is None:
+        if workers < 1:
+            raise IngestError(f"--workers must be at least 1, got {workers}")
+        executor = ExecutorConfig("local", workers)
     dataset = TrialDataset.create(out, resolution=options.resolution, exist_ok=True)
     pairs = read_pairs_csv(pairs_csv) if pairs_csv is not None else None
     report = IngestReport(dataset=out)
@@ -287,43 +306,25 @@ def ingest_bags(
         if on_done is not None:
             on_done(str(job.path))
 
+    run = run_tasks(
+        _encoded_bag_task,
+        todo,
+        executor,
+        setup=_options_state,
+        setup_args=(options,),
+        label=lambda job: str(job.path),
+    )
     try:
-        if workers == 1 or len(todo) <= 1:
-            for job in todo:
-                finish(job, *_ingest_bag_safely(job, options, str(out)))
-        else:
-            _run_in_processes(todo, options, str(out), workers, finish)
+        for result in run:
+            job = todo[result.index]
+            if result.value is None:
+                finish(job, None, f"the worker reading it died on every try ({result.lost})")
+                continue
+            encoded, reason = result.value
+            row = None if encoded is None else dataset.store_encoded(*encoded)
+            finish(job, row, reason)
     finally:
         if pending_rows:
             flush()
+    report.retried += [f"{task.label}: {task.reason}" for task in run.retried]
     return report
-
-
-def _run_in_processes(
-    jobs: list[BagJob],
-    options: BagOptions,
-    dataset_path: str,
-    workers: int,
-    finish: Callable[[BagJob, dict[str, Any] | None, str | None], None],
-) -> None:
-    # spawn, not fork: the parent runs a progress-bar thread, and forking threads can deadlock.
-    context = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as executor:
-        futures: dict[Future[tuple[dict[str, Any] | None, str | None]], BagJob] = {
-            executor.submit(_ingest_bag_safely, job, options, dataset_path): job for job in jobs
-        }
-        try:
-            remaining = set(futures)
-            while remaining:
-                done, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-                for future in done:
-                    job = futures[future]
-                    try:
-                        row, reason = future.result()
-                    except BrokenProcessPool:
-                        row, reason = None, "the worker process reading it died"
-                    finish(job, row, reason)
-        except BaseException:
-            for future in futures:
-                future.cancel()
-            raise

@@ -29,6 +29,7 @@ class IngestReport:
     # trials already indexed whose file was missing or broken, written again
     rewritten: list[str] = field(default_factory=list)
     renamed: dict[str, str] = field(default_factory=dict)  # typed name -> catalog name
+    retried: list[str] = field(default_factory=list)  # "bag: why", run again after a worker died
 
     @property
     def ok(self) -> bool:
@@ -49,4 +50,5 @@ class IngestReport:
             for typed, name in sorted(self.renamed.items())
         ]
         lines += [f"  skipped {item.line()}" for item in self.skipped]
+        lines += [f"  retried {item}" for item in self.retried]
         return lines

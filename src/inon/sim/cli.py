@@ -8,6 +8,7 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
+from inon._cli_util import EXECUTOR_HELP, RAY_ADDRESS_HELP, executor_config
 from inon._io import write_json
 from inon.errors import InonError
 from inon.sim.errors import SimError
@@ -59,6 +60,27 @@ def _registry_catalog(registry: Path | None, pairs: list[tuple[str, str]]) -> li
     return [] if path is None else [str(path)]
 
 
+def _parse_eye(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(part) for part in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3:
+        raise typer.BadParameter(f"--camera-eye expects X,Y,Z in metres, got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def _domains(eyes: list[str], scales: list[float]) -> tuple:
+    """Each --camera-eye crossed with each --noise-scale; none given: the default set-up."""
+    from inon.sim.runner import SimDomain
+
+    if not eyes and not scales:
+        return ()
+    parsed = [_parse_eye(eye) for eye in eyes] or [None]
+    return tuple(SimDomain(eye, scale) for eye in parsed for scale in (scales or [1.0]))
+
+
 def _fail(error: InonError) -> typer.Exit:
     typer.echo(f"error: {error}", err=True)
     return typer.Exit(code=1)
@@ -74,7 +96,9 @@ def run(
     ),
     trials: int = typer.Option(5, help="Trials per pair."),
     seed: int = typer.Option(0, help="Run seed; each trial is seeded from it and its key."),
-    workers: int = typer.Option(1, help="Worker processes."),
+    workers: int = typer.Option(1, help="Worker processes (with Ray: tasks queued at once / 2)."),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     full_res: bool = typer.Option(
         False,
         "--full-res",
@@ -93,6 +117,18 @@ def run(
         help="The wrist camera's survey pose: 'overhead' (~70 degrees down, sees into "
         "containers) or 'side' (the earlier ~47 degree pose).",
     ),
+    camera_eye: list[str] = typer.Option(
+        [],
+        "--camera-eye",
+        metavar="X,Y,Z",
+        help="A survey camera position in metres (repeatable); each is a camera domain, "
+        "crossed with each --noise-scale. Default: the built-in survey pose.",
+    ),
+    noise_scale: list[float] = typer.Option(
+        [],
+        "--noise-scale",
+        help="A factor on every sensor-noise magnitude (repeatable; default 1).",
+    ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
     registry: Path | None = typer.Option(
@@ -103,10 +139,14 @@ def run(
     ),
 ) -> None:
     """Simulate drop trials and write them as a trial dataset (resumable, deterministic).
-    A pairs CSV may name the paper's objects and registered ones with geometry."""
+    A pairs CSV may name the paper's objects and registered ones with geometry.
+
+    With --camera-eye / --noise-scale, every pair gets --trials trials in each domain (each
+    eye x each scale), numbered domain by domain; the trial's source names its domain."""
     from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
 
     try:
+        where = executor_config(executor, workers, ray_address)
         width, height = _parse_size(render_size)
         chosen = select_pairs(pairs, data_root)
         files = _registry_catalog(registry, chosen) + [str(p) for p in catalog]
@@ -118,6 +158,7 @@ def run(
             height=height,
             survey=survey,
             catalog_files=tuple(files),
+            domains=_domains(camera_eye, noise_scale),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
         with _progress() as bar:
@@ -126,9 +167,9 @@ def run(
                 chosen,
                 out,
                 config,
-                workers=workers,
                 progress=lambda n: bar.advance(task, n),
                 on_total=lambda total: bar.update(task, total=total),
+                executor=where,
             )
     except InonError as error:
         raise _fail(error) from None
@@ -141,8 +182,12 @@ def run(
         extra += f", {summary.added_elsewhere} indexed first by another process"
     typer.echo(
         f"{out}: {summary.added} trials simulated ({summary.already_present} already "
-        f"there{extra}) in {summary.seconds:.1f} s ({rate:.2f} trials/s)"
+        f"there{extra}) in {summary.seconds:.1f} s ({rate:.2f} trials/s; {summary.executor})"
     )
+    if summary.retried:
+        typer.echo(f"{len(summary.retried)} trial(s) retried after their worker died:", err=True)
+        for line in summary.retried:
+            typer.echo(f"  retried {line}", err=True)
 
 
 @app.command()
@@ -158,6 +203,8 @@ def agreement(
     trials: int = typer.Option(5, help="Trials per pair (without DATASET)."),
     seed: int = typer.Option(0, help="Run seed (without DATASET)."),
     workers: int = typer.Option(1, help="Worker processes (without DATASET)."),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
 ) -> None:
@@ -179,7 +226,10 @@ def agreement(
             with _progress() as bar:
                 task = bar.add_task("simulating (physics only)", total=len(pairs) * trials)
                 outcomes = simulate_outcomes(
-                    pairs, config, workers=workers, progress=lambda n: bar.advance(task, n)
+                    pairs,
+                    config,
+                    progress=lambda n: bar.advance(task, n),
+                    executor=executor_config(executor, workers, ray_address),
                 )
             labels = {pair: outcome_labels(found) for pair, found in outcomes.items()}
         report = compare(robot.pairs, labels)

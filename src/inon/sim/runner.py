@@ -1,4 +1,4 @@
-"""Run many drop trials (in worker processes) and write them as a trial dataset.
+"""Run many drop trials (on an `inon.parallel` executor) and write them as a trial dataset.
 
 Each trial is seeded from (seed, grasped, target, trial) alone, so the same seed gives the same
 trials bit for bit whatever the number of workers, the order, or how often a run was resumed.
@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import multiprocessing
+import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 
+from inon.parallel import ExecutorConfig, run_tasks
 from inon.sim.camera import (
     DEFAULT_SURVEY,
     HEIGHT,
@@ -27,10 +28,19 @@ from inon.sim.camera import (
     Lighting,
     SensorNoise,
 )
-from inon.sim.catalog import Catalog, load_catalog
+from inon.sim.catalog import Catalog, Vec3, load_catalog
 from inon.sim.errors import SimError
 from inon.sim.scene import DropScene, DropSettings, Outcome
-from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset, make_key, pool
+from inon.trials import (
+    POOLED_HEIGHT,
+    POOLED_WIDTH,
+    Trial,
+    TrialDataset,
+    encode_trial,
+    make_key,
+    pool,
+    trial_row,
+)
 
 Pair = tuple[str, str]
 Progress = Callable[[int], None]  # called with the number of trials just finished
@@ -93,6 +103,53 @@ def select_pairs(spec: str, data_root: Path | None = None) -> list[Pair]:
 POOLED_RENDER_SIZE = (WIDTH // 2, HEIGHT // 2)
 
 
+# The magnitudes of SensorNoise that a domain's noise_scale multiplies (the switches and the
+# edge threshold, a geometric fact about where holes appear, stay as they are).
+_SCALED_NOISE = (
+    "depth_sigma_per_m2",
+    "depth_offset_sigma_per_m2",
+    "color_sigma",
+    "exposure_jitter",
+    "white_balance_sigma",
+    "pose_jitter_m",
+    "pose_jitter_deg",
+    "rescan_jitter_m",
+)
+
+
+def scaled_noise(noise: SensorNoise, factor: float) -> SensorNoise:
+    """The sensor with every noise magnitude times `factor` (hole probability capped at 1)."""
+    if not math.isfinite(factor) or factor < 0:
+        raise SimError(f"a noise scale must be a finite number >= 0, got {factor}")
+    if factor == 1.0:
+        return noise
+    changes = {name: getattr(noise, name) * factor for name in _SCALED_NOISE}
+    changes["edge_hole_probability"] = min(1.0, noise.edge_hole_probability * factor)
+    return replace(noise, **changes)
+
+
+@dataclass(frozen=True)
+class SimDomain:
+    """One camera set-up: where the survey camera's eye is (None: the run's survey pose,
+    `SimConfig.survey`; an eye still looks at that pose's point) and a factor on every
+    sensor-noise magnitude (1: the default sensor)."""
+
+    eye: Vec3 | None = None
+    noise_scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.eye is not None and (
+            len(self.eye) != 3 or not all(math.isfinite(v) for v in self.eye)
+        ):
+            raise SimError(f"a camera eye is three finite numbers x,y,z (m), got {self.eye}")
+        scaled_noise(SensorNoise(), self.noise_scale)  # refuses a bad scale
+
+    @property
+    def name(self) -> str:
+        eye = "survey" if self.eye is None else ",".join(f"{v:g}" for v in self.eye)
+        return f"eye={eye};noise={self.noise_scale:g}"
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Everything that decides what a trial looks like: equal configs give equal trials.
@@ -102,7 +159,7 @@ class SimConfig:
     320x240), which must be a whole multiple of 64x48.
     """
 
-    trials: int = 5
+    trials: int = 5  # per pair and domain
     seed: int = 0
     full_res: bool = False
     render: bool = True
@@ -112,6 +169,9 @@ class SimConfig:
     survey: str = DEFAULT_SURVEY  # the camera's survey pose, a key of SURVEY_POSES
     settings: DropSettings = field(default_factory=DropSettings)
     catalog_files: tuple[str, ...] = ()
+    # Camera set-ups; each pair gets `trials` trials in each, numbered domain by domain
+    # (domain d holds trials d*trials .. d*trials + trials - 1). Empty: the default one.
+    domains: tuple[SimDomain, ...] = ()
 
     def __post_init__(self) -> None:
         self.pool_factor  # noqa: B018 (a size that cannot be pooled is refused here)
@@ -119,6 +179,16 @@ class SimConfig:
             raise SimError(
                 f"unknown survey pose {self.survey!r}; expected one of {', '.join(SURVEY_POSES)}"
             )
+        if len(set(self.domains)) != len(self.domains):
+            raise SimError("the same camera domain is given twice")
+
+    @property
+    def trials_per_pair(self) -> int:
+        return self.trials * max(1, len(self.domains))
+
+    def domain_of(self, trial: int) -> SimDomain | None:
+        """The domain trial number `trial` is simulated in (None: the default set-up)."""
+        return self.domains[trial // self.trials] if self.domains else None
 
     @property
     def render_size(self) -> tuple[int, int]:
@@ -160,7 +230,16 @@ class TrialSimulator:
         self.config = config
         self.catalog = catalog or load_catalog(config.catalog_files)
         self.scene = DropScene(config.settings, render=config.render)
-        self.camera = Camera(*config.render_size, config.noise, SURVEY_POSES[config.survey])
+        survey = SURVEY_POSES[config.survey]
+        self.camera = Camera(*config.render_size, config.noise, survey)
+        self._cameras = {
+            domain: Camera(
+                *config.render_size,
+                scaled_noise(config.noise, domain.noise_scale),
+                survey if domain.eye is None else CameraPose(domain.eye, survey.look_at),
+            )
+            for domain in config.domains
+        }
 
     def close(self) -> None:
         self.scene.close()
@@ -193,14 +272,15 @@ class TrialSimulator:
         rng = np.random.default_rng(trial_seed(config.seed, grasped, target, trial))
         # The camera draws from its own stream so that rendering never changes the physics.
         camera_rng = np.random.default_rng(rng.integers(0, 2**63))
-        camera = self.camera
+        domain = config.domain_of(trial)
+        camera = self.camera if domain is None else self._cameras[domain]
         survey = camera.survey_pose(camera_rng)
         lighting = camera.lighting(camera_rng)
         poses: list[CameraPose] = []
 
         def capture(scene: DropScene) -> object:
             pose = camera.survey_pose(
-                camera_rng, jitter_m=config.noise.rescan_jitter_m, base=survey
+                camera_rng, jitter_m=camera.noise.rescan_jitter_m, base=survey
             )
             poses.append(pose)
             return camera.capture(scene, pose, lighting, camera_rng)
@@ -223,7 +303,8 @@ class TrialSimulator:
             intrinsics=camera.intrinsics,
             label_in=outcome.label_in,
             label_on=outcome.label_on,
-            source=f"sim:seed={config.seed}",
+            source=f"sim:seed={config.seed}"
+            + ("" if domain is None else f";domain={config.domains.index(domain)};{domain.name}"),
         )
         if not config.full_res:
             result = pool(result, config.pool_factor)
@@ -231,26 +312,19 @@ class TrialSimulator:
         return result, outcome, frames
 
 
-# --- worker processes: one simulator each, built once
-_WORKER: TrialSimulator | None = None
-_WORKER_DATASET: TrialDataset | None = None
+# --- tasks of the executor (inon.parallel): one simulator per worker, built once
+def _make_simulator(config: SimConfig) -> TrialSimulator:
+    return TrialSimulator(config)
 
 
-def _init_worker(config: SimConfig, dataset_path: str | None) -> None:
-    global _WORKER, _WORKER_DATASET
-    _WORKER = TrialSimulator(config)
-    _WORKER_DATASET = TrialDataset.open(dataset_path) if dataset_path else None
+def _encoded_trial_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> tuple[dict, bytes]:
+    """Simulate one trial and encode its file; the driver writes it (workers write nothing)."""
+    trial, _ = simulator.simulate(*job)
+    return trial_row(trial), encode_trial(trial)
 
 
-def _store_job(job: tuple[str, str, int]) -> dict:
-    assert _WORKER is not None and _WORKER_DATASET is not None
-    trial, _ = _WORKER.simulate(*job)
-    return _WORKER_DATASET.store(trial)
-
-
-def _outcome_job(job: tuple[str, str, int]) -> tuple[str, str, int, Outcome]:
-    assert _WORKER is not None
-    return (*job, _WORKER.outcome(*job))
+def _outcome_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> Outcome:
+    return simulator.outcome(*job)
 
 
 def _check_names(catalog: Catalog, pairs: Iterable[Pair]) -> None:
@@ -264,16 +338,10 @@ def check_pairs(pairs: Iterable[Pair], config: SimConfig) -> None:
     _check_names(load_catalog(config.catalog_files), pairs)
 
 
-def _jobs(pairs: Sequence[Pair], trials: int) -> list[tuple[str, str, int]]:
+def _jobs(pairs: Sequence[Pair], trials: int, per_pair: int) -> list[tuple[str, str, int]]:
     if trials < 1:
         raise SimError(f"--trials must be at least 1, got {trials}")
-    return [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(trials)]
-
-
-def _pool(workers: int, config: SimConfig, dataset_path: str | None) -> multiprocessing.pool.Pool:
-    # spawn, not fork: the parent may run a progress-bar thread, and fork copies locks.
-    context = multiprocessing.get_context("spawn")
-    return context.Pool(workers, initializer=_init_worker, initargs=(config, dataset_path))
+    return [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(per_pair)]
 
 
 @dataclass(frozen=True)
@@ -283,6 +351,16 @@ class RunSummary:
     seconds: float
     rewritten: int = 0  # indexed trials whose file was missing or broken, simulated again
     added_elsewhere: int = 0  # simulated here but indexed first by another process
+    executor: str = "local, 1 worker process"
+    retried: tuple[str, ...] = ()  # "key: why" of each task run again after its worker died
+
+
+def _executor(workers: int, executor: ExecutorConfig | None) -> ExecutorConfig:
+    if executor is not None:
+        return executor
+    if workers < 1:
+        raise SimError(f"--workers must be at least 1, got {workers}")
+    return ExecutorConfig("local", workers)
 
 
 def run_simulation(
@@ -293,18 +371,24 @@ def run_simulation(
     progress: Progress | None = None,
     on_total: Callable[[int], None] | None = None,
     flush_every: int = 50,
+    executor: ExecutorConfig | None = None,
 ) -> RunSummary:
     """Simulate `config.trials` trials of each pair into the dataset at `out`, resumably:
-    trials already in the dataset are skipped; finished trials are indexed in batches."""
-    if workers < 1:
-        raise SimError(f"--workers must be at least 1, got {workers}")
+    trials already in the dataset are skipped; finished trials are indexed in batches.
+
+    The trials run where `executor` says (default: `workers` local processes). Workers
+    return each trial's encoded file and this process alone writes the dataset, so a
+    task retried after its worker died writes its trial once, and no worker needs to
+    reach the dataset's folder (a multi-machine cluster needs no shared storage).
+    """
+    executor = _executor(workers, executor)
     if not config.render:
         raise SimError("a dataset needs rendered scans; use simulate_outcomes for physics only")
     started = time.perf_counter()
     catalog = load_catalog(config.catalog_files)
     _check_names(catalog, pairs)
     dataset = TrialDataset.create(out, "full" if config.full_res else "pooled", exist_ok=True)
-    all_jobs = _jobs(pairs, config.trials)
+    all_jobs = _jobs(pairs, config.trials, config.trials_per_pair)
     # A trial whose file was deleted or damaged is simulated again (the same, bit for bit).
     todo = [job for job in all_jobs if dataset.needs_write(make_key(*job))]
     rewrite = {make_key(*job) for job in todo if make_key(*job) in dataset}
@@ -320,59 +404,73 @@ def run_simulation(
         counts["elsewhere"] += len(pending) - added
         pending.clear()
 
-    def finished(row: dict) -> None:
-        pending.append(row)
-        if len(pending) >= flush_every:
-            flush()
-        if progress is not None:
-            progress(1)
-
+    run = run_tasks(
+        _encoded_trial_task,
+        todo,
+        executor,
+        setup=_make_simulator,
+        setup_args=(config,),
+        label=lambda job: make_key(*job),
+    )
     try:
-        if workers == 1 or len(todo) <= 1:
-            with TrialSimulator(config, catalog) as simulator:
-                for job in todo:
-                    trial, _ = simulator.simulate(*job)
-                    finished(dataset.store(trial))
-        else:
-            with _pool(workers, config, str(dataset.path)) as workers_pool:
-                for row in workers_pool.imap_unordered(_store_job, todo, chunksize=2):
-                    finished(row)
+        for result in run:
+            if result.value is None:
+                continue  # lost: reported below, simulated by the next run
+            row, payload = result.value
+            pending.append(dataset.store_encoded(row, payload))
+            if len(pending) >= flush_every:
+                flush()
+            if progress is not None:
+                progress(1)
     finally:
         # Whatever finished is indexed, even when interrupted: the next run resumes from it.
         if pending:
             flush()
+    if run.lost:
+        raise SimError(
+            f"{len(run.lost)} trial(s) were lost with their workers, e.g. {run.lost[0].label} "
+            f"({run.lost[0].reason}); rerun the same command to simulate them",
+            dataset.path,
+        )
     return RunSummary(
         counts["added"],
         len(all_jobs) - len(todo),
         time.perf_counter() - started,
         rewritten=len(rewrite),
         added_elsewhere=counts["elsewhere"],
+        executor=executor.describe(),
+        retried=tuple(f"{task.label}: {task.reason}" for task in run.retried),
     )
 
 
 def simulate_outcomes(
-    pairs: Sequence[Pair], config: SimConfig, workers: int = 1, progress: Progress | None = None
+    pairs: Sequence[Pair],
+    config: SimConfig,
+    workers: int = 1,
+    progress: Progress | None = None,
+    executor: ExecutorConfig | None = None,
 ) -> dict[Pair, list[Outcome]]:
     """Physics only (no rendering): the outcomes of every trial of every pair, trial order."""
+    executor = _executor(workers, executor)
     config = SimConfig(**{**config.__dict__, "render": False})
     catalog = load_catalog(config.catalog_files)
     _check_names(catalog, pairs)
-    jobs = _jobs(pairs, config.trials)
+    jobs = _jobs(pairs, config.trials, config.trials_per_pair)
     found: dict[tuple[str, str, int], Outcome] = {}
-    if workers == 1 or len(jobs) <= 1:
-        with TrialSimulator(config, catalog) as simulator:
-            for job in jobs:
-                found[job] = simulator.outcome(*job)
-                if progress is not None:
-                    progress(1)
-    else:
-        with _pool(workers, config, None) as workers_pool:
-            for grasped, target, trial, outcome in workers_pool.imap_unordered(
-                _outcome_job, jobs, chunksize=4
-            ):
-                found[(grasped, target, trial)] = outcome
-                if progress is not None:
-                    progress(1)
+    run = run_tasks(
+        _outcome_task,
+        jobs,
+        executor,
+        setup=_make_simulator,
+        setup_args=(config,),
+        label=lambda job: make_key(*job),
+    )
+    for task in run:
+        if task.value is None:
+            raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
+        found[jobs[task.index]] = task.value
+        if progress is not None:
+            progress(1)
     result: dict[Pair, list[Outcome]] = {}
     for grasped, target, trial in jobs:
         result.setdefault((grasped, target), []).append(found[(grasped, target, trial)])

@@ -5,7 +5,14 @@ A dataset is a directory: `index.json` ({"format": "inon-trials", "version": 1, 
 per trial, read lazily.
 """
 
-from inon.trials.dataset import FORMAT_VERSION, RESOLUTIONS, Resolution, TrialDataset
+from inon.trials.dataset import (
+    FORMAT_VERSION,
+    RESOLUTIONS,
+    Resolution,
+    TrialDataset,
+    encode_trial,
+    trial_row,
+)
 from inon.trials.errors import TrialsError
 from inon.trials.trial import (
     POOL_FACTOR,
@@ -29,7 +36,9 @@ __all__ = [
     "Trial",
     "TrialDataset",
     "TrialsError",
+    "encode_trial",
     "make_key",
     "normalize_depth",
     "pool",
+    "trial_row",
 ]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import io
 import json
 import os
 import zipfile
@@ -63,6 +64,25 @@ def trial_row(trial: Trial) -> dict[str, Any]:
         "height": trial.height,
         "width": trial.width,
     }
+
+
+def encode_trial(trial: Trial) -> bytes:
+    """A trial's file as bytes (compressed .npz: the four arrays and a JSON `meta`)."""
+    meta = {
+        "format": FORMAT_NAME,
+        "version": FORMAT_VERSION,
+        "grasped": trial.grasped,
+        "target": trial.target,
+        "trial": trial.trial,
+        "intrinsics": None if trial.intrinsics is None else list(trial.intrinsics),
+        "label_in": trial.label_in,
+        "label_on": trial.label_on,
+        "source": trial.source,
+    }
+    meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=meta_bytes, **{name: getattr(trial, name) for name in _ARRAYS})
+    return buffer.getvalue()
 
 
 def _check_version(version: object, path: Path) -> None:
@@ -472,23 +492,23 @@ class TrialDataset:
         Lets worker processes do the compression in parallel while one process owns the index.
         """
         self._check_addable(trial)
-        meta = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "grasped": trial.grasped,
-            "target": trial.target,
-            "trial": trial.trial,
-            "intrinsics": None if trial.intrinsics is None else list(trial.intrinsics),
-            "label_in": trial.label_in,
-            "label_on": trial.label_on,
-            "source": trial.source,
-        }
-        meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-        with atomic_open(self.trial_path(trial.key)) as handle:
-            np.savez_compressed(
-                handle, meta=meta_bytes, **{name: getattr(trial, name) for name in _ARRAYS}
+        return self.store_encoded(trial_row(trial), encode_trial(trial))
+
+    def store_encoded(self, row: dict[str, Any], payload: bytes) -> dict[str, Any]:
+        """Write a trial file encoded elsewhere (`encode_trial`, e.g. in a worker on another
+        machine) under its row's key; returns the row, for `register`."""
+        if any(name not in row for name in _ROW_FIELDS):
+            raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
+        key = check_key(row["key"])  # never a path outside the dataset
+        if self._size_problem(row["height"], row["width"]):
+            raise TrialsError(
+                f"trial {key} is {row['width']}x{row['height']} (WxH); this pooled "
+                f"dataset holds {POOLED_WIDTH}x{POOLED_HEIGHT} trials only",
+                self.path,
             )
-        return trial_row(trial)
+        with atomic_open(self.trial_path(key)) as handle:
+            handle.write(payload)
+        return {name: row[name] for name in _ROW_FIELDS}
 
     def register(self, rows: Iterable[dict[str, Any]]) -> list[str]:
         """Add rows returned by `store` (in this or another process) to the index, in one write.
@@ -566,6 +586,7 @@ __all__ = [
     "RESOLUTIONS",
     "Resolution",
     "TrialDataset",
+    "encode_trial",
     "make_key",
     "trial_row",
 ]

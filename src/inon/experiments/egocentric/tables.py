@@ -34,6 +34,7 @@ from inon.experiments.spec import (
     Row,
 )
 from inon.features.objects import ObjectEmbeddings
+from inon.parallel import ExecutorConfig
 
 # Every row of Table II and Table A2, once (Table II's Ego+L+V and Ego+L+V pre are A2 rows too).
 EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
@@ -87,7 +88,7 @@ def run_egocentric_experiment(
     pretrained_dir: str | Path | None = None,
     rows: Sequence[Row] = EGO_TABLE_ROWS,
     relations: Sequence[Relation] = RELATIONS,
-    workers: int = 1,
+    workers: int | ExecutorConfig = 1,
     labels: LabelSource = "robot",
     on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,

@@ -1,0 +1,211 @@
+"""The executor interface and its local backend (worker processes on this machine).
+
+`run_tasks(fn, items, config, setup=..., setup_args=...)` runs `fn(state, item)` for every
+item and yields a `TaskResult` per item as it finishes (in any order; `index` says which).
+`state` is `setup(*setup_args)`, built once per worker process and kept while it lives.
+
+Faults: a worker process that dies (killed, out of memory, a crash in native code) loses
+the tasks it was running; they are run again, up to `max_retries` times each, and the run's
+`retried` list names them. A task given up after that comes back with `lost` set. An
+exception raised by `fn` itself is not retried (the same input would fail again): it is
+raised in the calling process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass, field
+from typing import Any, Generic, Literal, TypeVar, get_args
+
+from inon.errors import InonError
+
+ExecutorKind = Literal["local", "ray"]
+EXECUTOR_KINDS: tuple[str, ...] = get_args(ExecutorKind)
+DEFAULT_MAX_RETRIES = 2
+
+T = TypeVar("T")
+R = TypeVar("R")
+TaskFn = Callable[[Any, T], R]  # fn(state, item); a module-level function (picklable)
+Setup = Callable[..., Any]
+
+
+class ExecutorError(InonError):
+    """A run that cannot start or go on (no Ray installed, no cluster at an address, ...)."""
+
+
+@dataclass(frozen=True)
+class ExecutorConfig:
+    """Where a stage's tasks run.
+
+    kind: "local" (worker processes on this machine; `workers` of them, 1 = in this process)
+    or "ray" (tasks on a Ray cluster: the one at `address`, or a private one started on this
+    machine with `workers` CPUs when address is None). With Ray, `workers` bounds how many
+    tasks are queued at once (2 x workers); the cluster's CPUs bound how many run.
+    max_retries: how often a task whose worker died is run again before it is given up.
+    """
+
+    kind: ExecutorKind = "local"
+    workers: int = 1
+    address: str | None = None
+    max_retries: int = DEFAULT_MAX_RETRIES
+
+    def __post_init__(self) -> None:
+        if self.kind not in EXECUTOR_KINDS:
+            raise ExecutorError(
+                f"--executor must be one of {', '.join(EXECUTOR_KINDS)}, not {self.kind!r}"
+            )
+        if isinstance(self.workers, bool) or not isinstance(self.workers, int) or self.workers < 1:
+            raise ExecutorError(f"--workers must be at least 1, got {self.workers!r}")
+        if self.max_retries < 0:
+            raise ExecutorError(f"max_retries must be 0 or more, got {self.max_retries}")
+        if self.address is not None and self.kind != "ray":
+            raise ExecutorError("--ray-address needs --executor ray")
+
+    def describe(self) -> str:
+        if self.kind == "local":
+            return f"local, {self.workers} worker process{'es' if self.workers > 1 else ''}"
+        return f"ray at {self.address}" if self.address else f"ray, private ({self.workers} CPUs)"
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"kind": self.kind, "workers": self.workers, "address": self.address}
+
+
+@dataclass(frozen=True)
+class TaskResult(Generic[R]):
+    index: int  # the item's position in `items`
+    value: R | None
+    lost: str | None = None  # why the task was given up (its worker died on every try)
+
+
+@dataclass(frozen=True)
+class TaskLost:
+    label: str
+    reason: str
+
+
+@dataclass
+class TaskRun(Generic[R]):
+    """An iterable over a run's results, once; `retried` and `lost` fill as it goes."""
+
+    _results: Iterator[TaskResult[R]]
+    retried: list[TaskLost] = field(default_factory=list)
+    lost: list[TaskLost] = field(default_factory=list)
+
+    def __iter__(self) -> Iterator[TaskResult[R]]:
+        return self._results
+
+
+RunLog = TaskRun  # what a stage keeps of a run: retried and lost tasks
+
+
+def run_tasks(
+    fn: Callable[[Any, T], R],
+    items: Sequence[T],
+    config: ExecutorConfig,
+    *,
+    setup: Setup | None = None,
+    setup_args: tuple[Any, ...] = (),
+    label: Callable[[T], str] = str,
+) -> TaskRun[R]:
+    """Run fn(state, item) for every item where `config` says; see the module doc.
+
+    Items are started in the order given (put the dearest first to avoid a long tail).
+    """
+    run: TaskRun[R] = TaskRun(iter(()))
+    if config.kind == "ray":
+        from inon.parallel.ray_backend import run_on_ray  # Ray is imported only here
+
+        run._results = run_on_ray(fn, items, config, setup, setup_args, label, run)
+    elif config.workers == 1 or len(items) <= 1:
+        run._results = _run_inline(fn, items, setup, setup_args)
+    else:
+        run._results = _run_in_processes(fn, items, config, setup, setup_args, label, run)
+    return run
+
+
+def close_state(state: Any) -> None:
+    close = getattr(state, "close", None)
+    if callable(close):
+        close()
+
+
+def _run_inline(
+    fn: Callable[[Any, T], R], items: Sequence[T], setup: Setup | None, setup_args: tuple
+) -> Iterator[TaskResult[R]]:
+    state = setup(*setup_args) if setup is not None else None
+    try:
+        for index, item in enumerate(items):
+            yield TaskResult(index, fn(state, item))
+    finally:
+        close_state(state)
+
+
+# --- local worker processes
+_LOCAL_STATE: Any = None
+
+
+def _init_local_worker(setup: Setup | None, setup_args: tuple) -> None:
+    global _LOCAL_STATE
+    _LOCAL_STATE = setup(*setup_args) if setup is not None else None
+
+
+def _call_local(fn: Callable[[Any, Any], Any], item: Any) -> Any:
+    return fn(_LOCAL_STATE, item)
+
+
+def _run_in_processes(
+    fn: Callable[[Any, T], R],
+    items: Sequence[T],
+    config: ExecutorConfig,
+    setup: Setup | None,
+    setup_args: tuple,
+    label: Callable[[T], str],
+    run: TaskRun[R],
+) -> Iterator[TaskResult[R]]:
+    # spawn, not fork: the parent may run a progress-bar thread, and fork copies its locks.
+    context = multiprocessing.get_context("spawn")
+    queue: deque[int] = deque(range(len(items)))
+    tries = [0] * len(items)
+    window = 4 * config.workers  # tasks handed to the pool at once: bounded memory
+    while queue:
+        with ProcessPoolExecutor(
+            max_workers=config.workers,
+            mp_context=context,
+            initializer=_init_local_worker,
+            initargs=(setup, setup_args),
+        ) as pool:
+            running: dict[Future[R], int] = {}
+            broken = False
+            try:
+                while queue or running:
+                    while queue and len(running) < window and not broken:
+                        index = queue.popleft()
+                        running[pool.submit(_call_local, fn, items[index])] = index
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        index = running.pop(future)
+                        try:
+                            value = future.result()
+                        except BrokenProcessPool:
+                            broken = True
+                            tries[index] += 1
+                            reason = "a worker process died while it ran"
+                            lost = TaskLost(label(items[index]), reason)
+                            if tries[index] > config.max_retries:
+                                run.lost.append(lost)
+                                yield TaskResult(index, None, reason)
+                            else:
+                                run.retried.append(lost)
+                                queue.appendleft(index)
+                            continue
+                        yield TaskResult(index, value)
+                    if broken and not running:
+                        break  # a fresh pool for what is left
+            except BaseException:
+                for future in running:
+                    future.cancel()
+                raise

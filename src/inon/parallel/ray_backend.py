@@ -1,0 +1,138 @@
+"""The Ray backend of `inon.parallel.run_tasks` (imported only when `--executor ray`).
+
+Each item is one Ray task (one CPU). A worker process builds the stage's state once
+(`setup(*setup_args)`, e.g. a simulator) and keeps it for the next tasks of the same run.
+Ray's own retries are off (`max_retries=0`): when a worker or its node dies, the driver
+sees the task's failure, records it and submits the task again, so the run's summary can
+say which tasks were retried. Results travel back through Ray's object store to the driver,
+which writes them: workers need no shared folder (ingestion aside, which reads the bags at
+their paths).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import pickle
+from collections import deque
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, TypeVar
+
+from inon.parallel.executor import (
+    ExecutorConfig,
+    ExecutorError,
+    Setup,
+    TaskLost,
+    TaskResult,
+    TaskRun,
+    close_state,
+)
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+# The private cluster started when no address is given: small, as the machine is shared.
+PRIVATE_OBJECT_STORE_BYTES = 200 * 1024 * 1024
+
+# --- in the Ray worker process: the current run's state, built on its first task
+_STATE_KEY: str | None = None
+_STATE: Any = None
+
+
+def _ray_task(setup_key: str, setup: Setup | None, setup_args: tuple, fn: Any, item: Any) -> Any:
+    global _STATE_KEY, _STATE
+    if setup_key != _STATE_KEY:
+        close_state(_STATE)
+        _STATE_KEY, _STATE = None, None
+        _STATE = setup(*setup_args) if setup is not None else None
+        _STATE_KEY = setup_key
+    return fn(_STATE, item)
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError:
+        raise ExecutorError(
+            "--executor ray needs Ray: pip install 'inon[ray]' (or pip install ray==2.60.0)"
+        ) from None
+    return ray
+
+
+def connect(config: ExecutorConfig) -> bool:
+    """Connect this process to the cluster (or start a private one); True if we did so."""
+    ray = _import_ray()
+    if ray.is_initialized():
+        return False
+    common: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
+    try:
+        if config.address is not None:
+            ray.init(address=config.address, **common)
+        else:
+            ray.init(
+                num_cpus=config.workers,
+                include_dashboard=False,
+                object_store_memory=PRIVATE_OBJECT_STORE_BYTES,
+                **common,
+            )
+    except (ConnectionError, RuntimeError, ValueError) as error:
+        where = config.address or "a private cluster"
+        first_line = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
+        raise ExecutorError(f"cannot connect to Ray at {where}: {first_line}") from None
+    return True
+
+
+def _system_errors(ray: Any) -> tuple[type[BaseException], ...]:
+    """What Ray raises for a task whose worker (or node, or result) was lost."""
+    exceptions = ray.exceptions
+    names = ("WorkerCrashedError", "NodeDiedError", "ObjectLostError")
+    return tuple(getattr(exceptions, name) for name in names if hasattr(exceptions, name))
+
+
+def run_on_ray(
+    fn: Callable[[Any, T], R],
+    items: Sequence[T],
+    config: ExecutorConfig,
+    setup: Setup | None,
+    setup_args: tuple,
+    label: Callable[[T], str],
+    run: TaskRun[R],
+) -> Iterator[TaskResult[R]]:
+    ray = _import_ray()
+    started_here = connect(config)
+    lost_errors = _system_errors(ray)
+    remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
+    setup_key = hashlib.sha256(pickle.dumps((setup, setup_args))).hexdigest()
+    args_ref = ray.put(setup_args)
+    queue: deque[int] = deque(range(len(items)))
+    tries = [0] * len(items)
+    window = 2 * config.workers
+    running: dict[Any, int] = {}
+    try:
+        while queue or running:
+            while queue and len(running) < window:
+                index = queue.popleft()
+                ref = remote.remote(setup_key, setup, args_ref, fn, items[index])
+                running[ref] = index
+            done, _ = ray.wait(list(running), num_returns=1)
+            for ref in done:
+                index = running.pop(ref)
+                try:
+                    value = ray.get(ref)
+                except lost_errors as error:
+                    tries[index] += 1
+                    reason = f"its Ray worker was lost ({type(error).__name__})"
+                    lost = TaskLost(label(items[index]), reason)
+                    if tries[index] > config.max_retries:
+                        run.lost.append(lost)
+                        yield TaskResult(index, None, reason)
+                    else:
+                        run.retried.append(lost)
+                        queue.appendleft(index)
+                    continue
+                yield TaskResult(index, value)
+    finally:
+        for ref in running:
+            ray.cancel(ref, force=True)
+        if started_here:
+            ray.shutdown()
