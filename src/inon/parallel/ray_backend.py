@@ -78,7 +78,13 @@ def connect(config: ExecutorConfig) -> bool:
     except (ConnectionError, RuntimeError, ValueError) as error:
         where = config.address or "a private cluster"
         first_line = str(error).strip().splitlines()[0] if str(error).strip() else repr(error)
-        raise ExecutorError(f"cannot connect to Ray at {where}: {first_line}") from None
+        hint = (
+            " (a cluster with token authentication also needs RAY_AUTH_MODE=token and its "
+            "token in ~/.ray/auth_token or RAY_AUTH_TOKEN)"
+            if config.address
+            else ""
+        )
+        raise ExecutorError(f"cannot connect to Ray at {where}: {first_line}{hint}") from None
     return True
 
 

@@ -1,0 +1,25 @@
+"""A real Ray cluster on 127.0.0.1 for the tests of this folder, started once per test run."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from raycluster import RayCluster, ray_head  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def ray_cluster() -> Iterator[RayCluster]:
+    with ray_head() as cluster:
+        yield cluster
+
+
+@pytest.fixture(scope="session")
+def object_names(ycb_root: Path) -> tuple[str, ...]:
+    from inon.data import load_objects
+
+    return load_objects(ycb_root).names
