@@ -43,6 +43,7 @@ from inon.experiments.objectdata_jobs import (
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.objects import ObjectRegistry
+from inon.parallel import ExecutorConfig
 from inon.report import build_report
 from inon.trials import TrialDataset
 from inon.trials.folds import read_folds
@@ -63,6 +64,8 @@ class ReproduceConfig:
     trials: Path | None = None  # a user's own trial dataset instead of the simulated one
     mirror: Path | None = None
     workers: int = 2
+    executor: str = "local"  # or "ray": the parallel stages on a Ray cluster (inon.parallel)
+    ray_address: str | None = None
     # --quick is a smoke run of every stage: 2 seeds, 5 epochs, 1 simulated trial per pair.
     seeds: int | None = None  # default: 10 (the paper's)
     epochs: int | None = None  # default: 30 (the paper's)
@@ -79,6 +82,9 @@ class ReproduceConfig:
 
     folds: Path | None = None  # with trials: the user's folds file in place of the paper's
     registry: Path | None = None  # the user's object registry (default: the per-user one)
+
+    def executor_config(self) -> ExecutorConfig:
+        return ExecutorConfig(self.executor, self.workers, self.ray_address)  # type: ignore[arg-type]
 
     def sim_trials_per_pair(self) -> int:
         return self.sim_trials or (1 if self.quick else 5)
@@ -132,6 +138,7 @@ def reproduce(
     """Run every stage (see the module doc). The callbacks report progress: each object
     encoded, each experiment row done, trials simulated (a count) and, once known, the total
     trials to simulate."""
+    where = config.executor_config()  # a bad --executor is a clear error now
     if config.trials is not None:
         TrialDataset.open(config.trials)  # a clear error now, not after the first stages
     if config.folds is not None:
@@ -187,7 +194,7 @@ def reproduce(
         def allpairs() -> None:
             say("Table A1 (All Pairs) and the All Pairs pretraining")
             start = time.perf_counter()
-            records = run_allpairs_table(ctx, train, pretrained, config.workers, on_row)
+            records = run_allpairs_table(ctx, train, pretrained, where, on_row)
             meta = base_meta | {"stage_key": key, "seconds": time.perf_counter() - start}
             write_results(out, "allpairs", records, meta, TITLES["allpairs"])
 
@@ -202,7 +209,7 @@ def reproduce(
         def robot_no_ego() -> None:
             say("Table A2 without egocentric input (Robot Pairs, robot labels)")
             start = time.perf_counter()
-            records = run_robot_no_ego_table(ctx, train, pretrained, config.workers, on_row)
+            records = run_robot_no_ego_table(ctx, train, pretrained, where, on_row)
             meta = base_meta | {"stage_key": key, "seconds": time.perf_counter() - start}
             write_results(
                 out,
@@ -234,7 +241,7 @@ def reproduce(
                 ctx=ctx,
                 config=train,
                 pretrained_dir=pretrained,
-                workers=config.workers,
+                workers=where,
                 labels=labels,
                 on_done=on_row,
             )
@@ -339,7 +346,12 @@ def _simulated_set(
     def simulate() -> None:
         say(f"simulating {len(pairs)} Robot Pairs x {sim.trials} trials into {path}")
         summary = run_simulation(
-            pairs, path, sim, workers=config.workers, progress=on_simulated, on_total=on_total
+            pairs,
+            path,
+            sim,
+            progress=on_simulated,
+            on_total=on_total,
+            executor=config.executor_config(),
         )
         say(f"{summary.added} trials simulated ({summary.already_present} already there)")
 

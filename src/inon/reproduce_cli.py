@@ -7,7 +7,13 @@ from typing import Annotated
 
 import typer
 
-from inon._cli_util import err_console, progress_bar, reports_errors
+from inon._cli_util import (
+    EXECUTOR_HELP,
+    RAY_ADDRESS_HELP,
+    err_console,
+    progress_bar,
+    reports_errors,
+)
 from inon.objects.cli import RegistryOption
 from inon.reproduce import ReproduceConfig, reproduce
 
@@ -30,6 +36,8 @@ def reproduce_command(
         Path | None, typer.Option("--mirror", help="Local mirror of the paper's data.")
     ] = None,
     workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
+    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
+    ray_address: Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)] = None,
     seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
     learning_curve: Annotated[
@@ -64,16 +72,18 @@ def reproduce_command(
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
     config = ReproduceConfig(
-        out,
-        quick,
-        trials,
-        mirror,
-        workers,
-        seeds,
-        epochs,
-        sim_trials,
-        learning_curve,
-        prior_drops,
+        out=out,
+        quick=quick,
+        trials=trials,
+        mirror=mirror,
+        workers=workers,
+        executor=executor,
+        ray_address=ray_address,
+        seeds=seeds,
+        epochs=epochs,
+        sim_trials=sim_trials,
+        learning_curve=learning_curve,
+        prior_drops=prior_drops,
         folds=folds,
         registry=registry,
     )

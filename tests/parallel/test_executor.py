@@ -4,13 +4,17 @@ worker state built once per worker, a worker that dies has its task run again.""
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
 
 from inon.parallel import ExecutorConfig, ExecutorError, run_tasks
+from inon.sim.runner import SimConfig, run_simulation
+from inon.trials import TrialDataset
 
 
 def _square(offset: int, item: int) -> tuple[int, int]:
@@ -30,10 +34,6 @@ def _fail(_state: None, item: int) -> int:
     if item == 2:
         raise ValueError(f"bad item {item}")
     return item
-
-
-def _identity(state: object, _item: int) -> object:
-    return state
 
 
 def _setup(value: int) -> int:
@@ -97,3 +97,24 @@ def test_the_local_executor_does_not_import_ray(tmp_path: Path) -> None:
         "assert 'ray' not in sys.modules, 'ray was imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_ctrl_c_stops_a_local_run_at_once_and_the_rerun_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("062_dice,065-h_cups\n077_rubiks_cube,024_bowl\n")
+    command = [str(Path(sys.executable).with_name("inon")), "sim", "run", "--pairs", str(pairs)]
+    command += ["--trials", "3", "--workers", "2", "--out", str(out)]
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 300
+    while not list(out.glob("trials/*.npz")):
+        assert run.poll() is None and time.monotonic() < deadline, "no trial was written"
+        time.sleep(0.1)
+    run.send_signal(signal.SIGINT)  # to the driver alone: it stops its workers itself
+    run.wait(timeout=60)
+    assert run.returncode != 0
+    written = len(TrialDataset.open(out))
+    assert 1 <= written < 6  # what was finished is indexed
+    chosen = [(line.split(",")[0], line.split(",")[1]) for line in pairs.read_text().split()]
+    summary = run_simulation(chosen, out, SimConfig(trials=3), workers=2)
+    assert (summary.added, summary.already_present) == (6 - written, written)

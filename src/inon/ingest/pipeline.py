@@ -315,14 +315,15 @@ def ingest_bags(
         label=lambda job: str(job.path),
     )
     try:
-        for result in run:
-            job = todo[result.index]
-            if result.value is None:
-                finish(job, None, f"the worker reading it died on every try ({result.lost})")
-                continue
-            encoded, reason = result.value
-            row = None if encoded is None else dataset.store_encoded(*encoded)
-            finish(job, row, reason)
+        with run:
+            for result in run:
+                job = todo[result.index]
+                if result.value is None:
+                    finish(job, None, f"the worker reading it died on every try ({result.lost})")
+                    continue
+                encoded, reason = result.value
+                row = None if encoded is None else dataset.store_encoded(*encoded)
+                finish(job, row, reason)
     finally:
         if pending_rows:
             flush()

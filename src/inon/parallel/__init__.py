@@ -12,9 +12,9 @@ from inon.parallel.executor import (
     ExecutorConfig,
     ExecutorError,
     ExecutorKind,
-    RunLog,
     TaskLost,
     TaskResult,
+    TaskRun,
     run_tasks,
 )
 
@@ -23,8 +23,8 @@ __all__ = [
     "ExecutorConfig",
     "ExecutorError",
     "ExecutorKind",
-    "RunLog",
     "TaskLost",
     "TaskResult",
+    "TaskRun",
     "run_tasks",
 ]

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import multiprocessing
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
@@ -89,17 +89,31 @@ class TaskLost:
 
 @dataclass
 class TaskRun(Generic[R]):
-    """An iterable over a run's results, once; `retried` and `lost` fill as it goes."""
+    """An iterable over a run's results, once; `retried` and `lost` fill as it goes.
 
-    _results: Iterator[TaskResult[R]]
+    Use it as a context manager (or call `close`): leaving it early, by an exception or a
+    Ctrl-C in the caller, stops the workers at once and drops the tasks not yet finished.
+    """
+
+    _results: Generator[TaskResult[R], None, None]
     retried: list[TaskLost] = field(default_factory=list)
     lost: list[TaskLost] = field(default_factory=list)
 
     def __iter__(self) -> Iterator[TaskResult[R]]:
         return self._results
 
+    def close(self) -> None:
+        self._results.close()
 
-RunLog = TaskRun  # what a stage keeps of a run: retried and lost tasks
+    def __enter__(self) -> TaskRun[R]:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _no_results() -> Generator[TaskResult[Any], None, None]:
+    yield from ()
 
 
 def run_tasks(
@@ -115,7 +129,7 @@ def run_tasks(
 
     Items are started in the order given (put the dearest first to avoid a long tail).
     """
-    run: TaskRun[R] = TaskRun(iter(()))
+    run: TaskRun[R] = TaskRun(_no_results())
     if config.kind == "ray":
         from inon.parallel.ray_backend import run_on_ray  # Ray is imported only here
 
@@ -135,7 +149,7 @@ def close_state(state: Any) -> None:
 
 def _run_inline(
     fn: Callable[[Any, T], R], items: Sequence[T], setup: Setup | None, setup_args: tuple
-) -> Iterator[TaskResult[R]]:
+) -> Generator[TaskResult[R], None, None]:
     state = setup(*setup_args) if setup is not None else None
     try:
         for index, item in enumerate(items):
@@ -165,7 +179,7 @@ def _run_in_processes(
     setup_args: tuple,
     label: Callable[[T], str],
     run: TaskRun[R],
-) -> Iterator[TaskResult[R]]:
+) -> Generator[TaskResult[R], None, None]:
     # spawn, not fork: the parent may run a progress-bar thread, and fork copies its locks.
     context = multiprocessing.get_context("spawn")
     queue: deque[int] = deque(range(len(items)))
@@ -206,6 +220,9 @@ def _run_in_processes(
                     if broken and not running:
                         break  # a fresh pool for what is left
             except BaseException:
-                for future in running:
-                    future.cancel()
+                # Interrupted (or closed early): stop now; what finished was yielded already.
+                processes = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=False, cancel_futures=True)
+                for process in processes:
+                    process.terminate()
                 raise

@@ -15,7 +15,7 @@ import hashlib
 import logging
 import pickle
 from collections import deque
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from typing import Any, TypeVar
 
 from inon.parallel.executor import (
@@ -103,7 +103,7 @@ def run_on_ray(
     setup_args: tuple,
     label: Callable[[T], str],
     run: TaskRun[R],
-) -> Iterator[TaskResult[R]]:
+) -> Generator[TaskResult[R], None, None]:
     ray = _import_ray()
     started_here = connect(config)
     lost_errors = _system_errors(ray)

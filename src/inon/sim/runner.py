@@ -413,15 +413,16 @@ def run_simulation(
         label=lambda job: make_key(*job),
     )
     try:
-        for result in run:
-            if result.value is None:
-                continue  # lost: reported below, simulated by the next run
-            row, payload = result.value
-            pending.append(dataset.store_encoded(row, payload))
-            if len(pending) >= flush_every:
-                flush()
-            if progress is not None:
-                progress(1)
+        with run:
+            for result in run:
+                if result.value is None:
+                    continue  # lost: reported below, simulated by the next run
+                row, payload = result.value
+                pending.append(dataset.store_encoded(row, payload))
+                if len(pending) >= flush_every:
+                    flush()
+                if progress is not None:
+                    progress(1)
     finally:
         # Whatever finished is indexed, even when interrupted: the next run resumes from it.
         if pending:
@@ -465,12 +466,13 @@ def simulate_outcomes(
         setup_args=(config,),
         label=lambda job: make_key(*job),
     )
-    for task in run:
-        if task.value is None:
-            raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
-        found[jobs[task.index]] = task.value
-        if progress is not None:
-            progress(1)
+    with run:
+        for task in run:
+            if task.value is None:
+                raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
+            found[jobs[task.index]] = task.value
+            if progress is not None:
+                progress(1)
     result: dict[Pair, list[Outcome]] = {}
     for grasped, target, trial in jobs:
         result.setdefault((grasped, target), []).append(found[(grasped, target, trial)])
