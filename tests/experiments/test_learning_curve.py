@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 import torch
 from typer.testing import CliRunner
@@ -14,10 +15,11 @@ from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.learning_curve import first_pairs, run_learning_curve
+from inon.experiments.learning_curve import first_pairs, pairs_of_dataset, run_learning_curve
 from inon.features import ObjectEmbeddings
 from inon.report import build_report
 from inon.train.loop import Examples
+from inon.trials import Trial, TrialDataset
 
 
 def test_first_pairs_keeps_whole_pairs_in_order() -> None:
@@ -78,3 +80,57 @@ def test_learning_curve_cli_rejects_bad_sizes(small_trials: Path, tmp_path: Path
         ],
     )
     assert result.exit_code == 2 and "comma-separated integers" in result.output
+
+
+def _trial(grasped: str, target: str, number: int, label_in: int, label_on: int) -> Trial:
+    rng = np.random.default_rng(number)
+    rgb = rng.integers(0, 255, size=(48, 64, 3), dtype=np.uint8)
+    depth = np.full((48, 64), 0.5, np.float32)
+    return Trial(grasped, target, number, rgb, rgb, depth, depth, None, label_in, label_on, "t")
+
+
+def test_pairs_of_dataset_takes_every_pair_with_its_trials_labels_and_fold(
+    objects: ObjectTable, tmp_path: Path
+) -> None:
+    train = [info for info in objects if info.fold == "train"]
+    container = next(info.name for info in train if info.is_container)
+    plain = next(info.name for info in train if not info.is_container)
+    other = next(info.name for info in objects if info.fold == "test")
+    dataset = TrialDataset.create(tmp_path / "ds", "pooled")
+    dataset.add_many(
+        [
+            _trial(plain, container, 0, 1, 1),
+            _trial(plain, container, 1, 1, 0),  # mixed ON: rounds to no, as the paper's
+            _trial(container, plain, 0, 0, 1),  # not a container target: ON only
+            _trial(plain, other, 0, 1, 1),  # across folds: left out
+        ]
+    )
+    pairs = {(p.grasped, p.target): p for p in pairs_of_dataset(dataset, objects).pairs}
+    assert set(pairs) == {(plain, container), (container, plain)}
+    assert (pairs[(plain, container)].label_in, pairs[(plain, container)].label_on) == (1, 0)
+    assert (pairs[(container, plain)].label_in, pairs[(container, plain)].label_on) == (None, 1)
+    assert {p.fold for p in pairs.values()} == {"train"}
+
+
+def test_learning_curve_can_pretrain_on_every_pair_of_a_set(
+    small_trials: Path, objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path
+) -> None:
+    ctx = ExperimentContext(
+        objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
+    )
+    result = run_learning_curve(
+        small_trials,
+        small_trials,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=1),
+        sizes=(3,),
+        relations=("in",),
+        pretrain_pairs="dataset",
+        finetune_labels="trials",
+    )
+    pretrain = result["meta"]["pretrain"]
+    assert (pretrain["pairs"], pretrain["labels"]) == ("dataset", "trials")
+    assert pretrain["train_pairs"] == {"in": 6}  # every train pair the set holds
+    assert [point["pairs"] for point in result["points"]] == [3]
+    with pytest.raises(Exception, match="pretrain pairs must be one of"):
+        run_learning_curve(small_trials, small_trials, ctx=ctx, pretrain_pairs="all")
