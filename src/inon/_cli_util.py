@@ -47,7 +47,7 @@ def progress_bar(console: Console | None = None) -> Progress:
 
 EXECUTOR_HELP = (
     "Where the parallel work runs: 'local' (worker processes on this machine) or 'ray' "
-    "(a Ray cluster; needs inon[ray]). Results are the same bit for bit either way."
+    "(a Ray cluster, every CPU of it; needs inon[ray]). Results are the same bit for bit."
 )
 RAY_ADDRESS_HELP = (
     "With --executor ray: the cluster's address (HOST:PORT, or 'auto' for the one started "

@@ -43,8 +43,8 @@ class ExecutorConfig:
 
     kind: "local" (worker processes on this machine; `workers` of them, 1 = in this process)
     or "ray" (tasks on a Ray cluster: the one at `address`, or a private one started on this
-    machine with `workers` CPUs when address is None). With Ray, `workers` bounds how many
-    tasks are queued at once (2 x workers); the cluster's CPUs bound how many run.
+    machine with `workers` CPUs when address is None). On Ray every CPU of the cluster runs
+    tasks, one each.
     max_retries: how often a task whose worker died is run again before it is given up.
     """
 

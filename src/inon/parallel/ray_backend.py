@@ -112,7 +112,10 @@ def run_on_ray(
     args_ref = ray.put(setup_args)
     queue: deque[int] = deque(range(len(items)))
     tries = [0] * len(items)
-    window = 2 * config.workers
+    # Every CPU of the cluster works: twice as many tasks queued as there are CPUs (or
+    # workers, if more), so a finished task's CPU never waits for the driver.
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    window = 2 * max(config.workers, cpus)
     running: dict[Any, int] = {}
     try:
         while queue or running:

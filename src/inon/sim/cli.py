@@ -96,7 +96,9 @@ def run(
     ),
     trials: int = typer.Option(5, help="Trials per pair."),
     seed: int = typer.Option(0, help="Run seed; each trial is seeded from it and its key."),
-    workers: int = typer.Option(1, help="Worker processes (with Ray: tasks queued at once / 2)."),
+    workers: int = typer.Option(
+        1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
+    ),
     executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
     ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     full_res: bool = typer.Option(
