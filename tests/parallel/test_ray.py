@@ -21,7 +21,7 @@ from inon.cli import app
 from inon.experiments.context import prepare
 from inon.experiments.egocentric import run_egocentric_experiment
 from inon.experiments.objectdata import TrainConfig
-from inon.experiments.spec import TABLE_I_ROWS
+from inon.experiments.spec import TABLE_II_ROWS
 from inon.ingest.pipeline import ingest_bags
 from inon.parallel import ExecutorConfig
 from inon.sim.runner import SimConfig, SimDomain, run_simulation
@@ -127,7 +127,7 @@ def test_experiment_rows_on_ray_equal_the_local_pool(
     ray_cluster: RayCluster, small_trials: Path, ycb_root: Path
 ) -> None:
     ctx = prepare(ycb_root)
-    rows = [row for row in TABLE_I_ROWS if not row.pretrained]  # Ego, Ego+L+V
+    rows = [row for row in TABLE_II_ROWS if row.label in ("Ego", "Ego+L+V")]
     config = TrainConfig(seeds=(1, 2), epochs=1)
     threads = torch.get_num_threads()
     runs = {
