@@ -15,7 +15,7 @@ import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Any
+from typing import IO, Annotated, Any
 
 import numpy as np
 import torch
@@ -29,7 +29,7 @@ from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
 from inon.features.objects import ObjectEmbeddings, encoders_from_names
 from inon.features.relief import relief_features_batch
-from inon.features.rgbd import rgbd_features_batch
+from inon.features.rgbd import FULL_HEIGHT, FULL_WIDTH, rgbd_features_batch
 from inon.features.vision import VisionEncoder
 from inon.models.ego import (
     RELATIONS,
@@ -43,10 +43,11 @@ from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
 from inon.objects import ObjectRegistry, embed_registered
 from inon.objects.cli import RegistryOption
-from inon.trials import Trial, normalize_depth
+from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, normalize_depth
 
 OBJECT_EMBEDDINGS = "object_embeddings"
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
+_NPY_MAGIC = b"\x93NUMPY"
 
 
 class PredictError(InonError):
@@ -92,31 +93,114 @@ class Prediction:
         }
 
 
-def _read_rgb(path: Path) -> np.ndarray:
+def _read_rgb(
+    source: Path | IO[bytes], label: str | Path | None = None, max_pixels: int | None = None
+) -> np.ndarray:
+    """HxWx3 uint8 RGB from a PNG/JPEG file, or from an open binary stream (`label` names it)
+    holding a PNG/JPEG or an HxWx3 uint8 .npy."""
+    label = source if label is None and isinstance(source, Path) else label
+    if not isinstance(source, Path) and _is_npy(source):
+        return _read_rgb_npy(source, label)
     try:
-        with Image.open(path) as image:
+        with Image.open(source) as image:
+            _check_pixels(image, max_pixels, label)
             return np.asarray(image.convert("RGB"), dtype=np.uint8)
-    except (OSError, UnidentifiedImageError) as error:
-        raise PredictError(f"not a readable colour image: {error}", path) from error
+    except (OSError, UnidentifiedImageError, Image.DecompressionBombError) as error:
+        raise PredictError(f"not a readable colour image: {error}", label) from error
 
 
-def _read_depth(path: Path) -> np.ndarray:
-    """Depth in metres from a 16-bit PNG / integer .npy (millimetres) or a float .npy (metres)."""
+def _read_rgb_npy(source: IO[bytes], label: str | Path | None) -> np.ndarray:
+    """An HxWx3 uint8 .npy colour array (what a program holding camera frames sends)."""
     try:
-        if path.suffix.lower() == ".npy":
-            raw = np.load(path, allow_pickle=False)
+        raw = np.load(source, allow_pickle=False)
+    except (OSError, ValueError) as error:
+        raise PredictError(f"not a readable colour array: {error}", label) from error
+    if raw.dtype != np.uint8 or raw.ndim != 3 or raw.shape[2] != 3:
+        raise PredictError(
+            f"a colour .npy must be HxWx3 uint8, got shape {raw.shape} dtype {raw.dtype}", label
+        )
+    return raw
+
+
+def _read_depth(
+    source: Path | IO[bytes], label: str | Path | None = None, max_pixels: int | None = None
+) -> np.ndarray:
+    """Depth in metres from a 16-bit PNG / integer .npy (millimetres) or a float .npy (metres),
+    from a file or an open binary stream (`label` names it); .npy is told by its magic bytes."""
+    label = source if label is None and isinstance(source, Path) else label
+    try:
+        if _is_npy(source):
+            raw = np.load(source, allow_pickle=False)
         else:
-            with Image.open(path) as image:
+            with Image.open(source) as image:
+                _check_pixels(image, max_pixels, label)
                 raw = np.asarray(image)
-    except (OSError, ValueError, UnidentifiedImageError) as error:
-        raise PredictError(f"not a readable depth map: {error}", path) from error
+    except (OSError, ValueError, UnidentifiedImageError, Image.DecompressionBombError) as error:
+        raise PredictError(f"not a readable depth map: {error}", label) from error
     if raw.ndim != 2:
-        raise PredictError(f"a depth map must be HxW, got shape {raw.shape}", path)
+        raise PredictError(f"a depth map must be HxW, got shape {raw.shape}", label)
     if raw.dtype.kind in "iu":
         return normalize_depth(raw.astype(np.float32) / 1000.0)  # sensor millimetres
     if raw.dtype.kind == "f":
         return normalize_depth(raw)
-    raise PredictError(f"depth must be integer millimetres or float metres, got {raw.dtype}", path)
+    raise PredictError(f"depth must be integer millimetres or float metres, got {raw.dtype}", label)
+
+
+def _check_pixels(image: Image.Image, max_pixels: int | None, label: str | Path | None) -> None:
+    """Refuse an image larger than `max_pixels` before decoding it (a small compressed file
+    can hold a huge image)."""
+    if max_pixels is not None and image.width * image.height > max_pixels:
+        raise PredictError(
+            f"image is {image.width}x{image.height}, larger than any scan inon reads "
+            f"({FULL_WIDTH}x{FULL_HEIGHT} or {POOLED_WIDTH}x{POOLED_HEIGHT})",
+            label,
+        )
+
+
+def _is_npy(source: Path | IO[bytes]) -> bool:
+    if isinstance(source, Path):
+        if source.suffix.lower() == ".npy":
+            return True
+        with source.open("rb") as handle:
+            return handle.read(len(_NPY_MAGIC)) == _NPY_MAGIC
+    start = source.tell()
+    magic = source.read(len(_NPY_MAGIC))
+    source.seek(start)
+    return magic == _NPY_MAGIC
+
+
+def read_scan_streams(
+    colour: IO[bytes],
+    depth: IO[bytes],
+    *,
+    which: str,
+    colour_label: str | None = None,
+    depth_label: str | None = None,
+) -> Scan:
+    """A scan from two open binary streams (an uploaded colour image and depth map): the
+    same decoding and checks as `read_scan` gives files; images larger than a full-size scan
+    are refused before they are decoded. The labels name the streams in errors."""
+    colour_label = colour_label or f"{which} colour"
+    depth_label = depth_label or f"{which} depth"
+    limit = FULL_WIDTH * FULL_HEIGHT
+    rgb = _read_rgb(colour, colour_label, max_pixels=limit)
+    metres = _read_depth(depth, depth_label, max_pixels=limit)
+    if metres.size > limit:
+        raise PredictError(
+            f"depth map is {metres.shape[1]}x{metres.shape[0]}, larger than any scan inon reads",
+            depth_label,
+        )
+    return _checked_scan(rgb, metres, which, depth_label)
+
+
+def _checked_scan(rgb: np.ndarray, depth: np.ndarray, which: str, label: str | Path) -> Scan:
+    if rgb.shape[:2] != depth.shape:
+        raise PredictError(
+            f"{which} scan: colour is {rgb.shape[1]}x{rgb.shape[0]} but depth is "
+            f"{depth.shape[1]}x{depth.shape[0]} (WxH)",
+            label,
+        )
+    return Scan(rgb, depth)
 
 
 def read_bag_scans(path: str | Path) -> tuple[Scan, Scan]:
@@ -157,13 +241,7 @@ def read_scan(paths: Sequence[str | Path], *, which: str) -> Scan:
             f".npy), got {', '.join(str(p) for p in files)}"
         )
     rgb, depth = _read_rgb(colour_files[0]), _read_depth(depth_files[0])
-    if rgb.shape[:2] != depth.shape:
-        raise PredictError(
-            f"{which} scan: colour is {rgb.shape[1]}x{rgb.shape[0]} but depth is "
-            f"{depth.shape[1]}x{depth.shape[0]} (WxH)",
-            depth_files[0],
-        )
-    return Scan(rgb, depth)
+    return _checked_scan(rgb, depth, which, depth_files[0])
 
 
 def _is_16_bit_png(path: Path) -> bool:
@@ -425,6 +503,22 @@ class Predictor:
             out[relation] = below[-1] if below else None
         return out
 
+    def answer(self, prediction: Prediction, min_confidence: float | None = None) -> dict[str, Any]:
+        """The JSON answer of `inon predict` (and of `inon serve`): the prediction (saying so
+        when it came from object data alone), and with `min_confidence` the decision per
+        relation (yes / no / abstain) and the test-fold coverage and accuracy measured at that
+        setting (the prior's own, for an answer without scans)."""
+        prior = not prediction.scan_used
+        answer = prediction.to_json()
+        if prior:
+            answer["answered_by"] = "object-data prior (no scan)"
+        if min_confidence is not None:
+            relations = self.prior.models if prior and self.prior else self.saved.models
+            answer["min_confidence"] = min_confidence
+            answer["decision"] = {r: prediction.decision(r, min_confidence) for r in relations}
+            answer["expected_at_this_setting"] = self.abstention_stats(min_confidence, prior=prior)
+        return answer
+
     def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:
         """P(in), P(on) for one trial."""
         return self.predict_many([pre], [post], [grasped], [target])[0]
@@ -570,10 +664,7 @@ def predict_command(
     predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
     if bag is None and not pre:
         prediction = predictor.predict_prior(grasped=grasped, target=target)
-        answer = prediction.to_json() | {"answered_by": "object-data prior (no scan)"}
-        if min_confidence is not None:
-            answer |= _abstention(predictor, prediction, min_confidence, prior=True)
-        print(json.dumps(answer))
+        print(json.dumps(predictor.answer(prediction, min_confidence)))
         return
     if bag is not None:
         pre_scan, post_scan = read_bag_scans(bag)
@@ -581,10 +672,7 @@ def predict_command(
         pre_scan = read_scan(pre or [], which="pre")
         post_scan = read_scan(post or [], which="post")
     prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
-    answer = prediction.to_json()
-    if min_confidence is not None:
-        answer |= _abstention(predictor, prediction, min_confidence)
-    print(json.dumps(answer))
+    print(json.dumps(predictor.answer(prediction, min_confidence)))
 
 
 def _abstention(

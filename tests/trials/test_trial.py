@@ -90,3 +90,28 @@ def test_pooled_depth_equals_nanmean_of_each_block(
                 assert np.isnan(pooled.pre_depth[row, col])
             else:
                 assert pooled.pre_depth[row, col] == pytest.approx(np.nanmean(block), rel=1e-5)
+
+
+@pytest.mark.parametrize("factor", [2, 5, 10])
+def test_pool_equals_the_plain_block_mean_bit_for_bit(factor: int) -> None:
+    """The fast pooling (rows first, then columns) gives exactly what one float32 mean /
+    float64 nan-aware mean over each reshaped block gives."""
+    rng = np.random.default_rng(factor)
+    height, width = 48 * factor, 64 * factor
+    rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    depth = rng.uniform(0.2, 6.0, size=(height, width)).astype(np.float32)
+    depth[rng.random((height, width)) < 0.3] = np.nan
+    depth[: 2 * factor, : 3 * factor] = np.nan  # whole blocks without a valid pixel
+    trial = Trial("a", "b", 0, rgb, rgb, depth, depth, None, None, None, "test")
+    pooled = pool(trial, factor)
+
+    blocks = rgb.reshape(48, factor, 64, factor, 3).astype(np.float32)
+    expected_rgb = np.rint(blocks.mean(axis=(1, 3))).astype(np.uint8)
+    depth_blocks = depth.reshape(48, factor, 64, factor)
+    valid = np.isfinite(depth_blocks)
+    sums = np.where(valid, depth_blocks, 0).sum(axis=(1, 3), dtype=np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        expected_depth = (sums / valid.sum(axis=(1, 3))).astype(np.float32)
+    np.testing.assert_array_equal(pooled.pre_rgb, expected_rgb)
+    np.testing.assert_array_equal(pooled.pre_depth, expected_depth)  # NaN where no valid pixel
+    assert np.isnan(pooled.pre_depth[:2, :3]).all()

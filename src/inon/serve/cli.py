@@ -1,0 +1,126 @@
+"""`inon serve` and `inon ros`: thin commands over `inon.serve.app` and `inon.serve.ros`.
+
+The web framework and rospy are imported inside the commands, so `inon --help` stays quick.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import sys
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from inon._cli_util import reports_errors
+from inon.serve.errors import ServeError
+
+TOKEN_ENV = "INON_SERVE_TOKEN"
+
+
+def read_token(token_file: Path | None) -> str | None:
+    """The access token from --token-file (first line) or $INON_SERVE_TOKEN, else None. Never
+    from the command line, where other users of the machine could read it."""
+    if token_file is not None:
+        try:
+            token = token_file.read_text(encoding="utf-8").strip()
+        except (OSError, UnicodeDecodeError) as error:
+            raise ServeError(f"cannot read the token file: {error}", token_file) from error
+        if not token:
+            raise ServeError("the token file is empty", token_file)
+        return token
+    token = os.environ.get(TOKEN_ENV, "").strip()
+    return token or None
+
+
+def bind_socket(host: str, port: int) -> socket.socket:
+    """A listening TCP socket (port 0: any free port), so the port is known before serving."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((host.strip("[]"), port))
+    except OSError as error:
+        sock.close()
+        raise ServeError(f"cannot listen on {host}:{port}: {error.strerror or error}") from error
+    sock.listen(2048)
+    sock.set_inheritable(True)
+    return sock
+
+
+@reports_errors
+def serve_command(
+    model: Annotated[Path, typer.Option("--model", help="Saved model folder (train-model).")],
+    host: Annotated[
+        str,
+        typer.Option(
+            "--host", help="Address to listen on; beyond loopback an access token is required."
+        ),
+    ] = "127.0.0.1",
+    port: Annotated[int, typer.Option("--port", min=0, max=65535, help="0: any free port.")] = 8000,
+    token_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--token-file",
+            help=f"File whose first line is the access token (or set ${TOKEN_ENV}). Clients "
+            "send it as 'Authorization: Bearer TOKEN'; checked on all but /v1/health.",
+        ),
+    ] = None,
+    max_upload_mb: Annotated[
+        float, typer.Option("--max-upload-mb", min=0.01, help="Largest request body accepted.")
+    ] = 16.0,
+    samples: Annotated[
+        bool,
+        typer.Option("--samples/--no-samples", help="Offer simulated sample trials on the page."),
+    ] = True,
+    root: Annotated[
+        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
+    ] = None,
+    access_log: Annotated[
+        bool, typer.Option("--access-log/--no-access-log", help="Log every request.")
+    ] = False,
+) -> None:
+    """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
+    try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
+    from inon.serve.security import check_binding
+
+    token = read_token(token_file)
+    check_binding(host, token)
+    import torch
+    import uvicorn
+
+    from inon.predict import Predictor
+    from inon.serve.app import create_app
+    from inon.serve.samples import SampleTrials
+
+    # One request is two small nets: extra intra-op threads only contend; requests run in
+    # parallel threads instead.
+    torch.set_num_threads(1)
+    predictor = Predictor.load(model, root=root)
+    app = create_app(
+        predictor,
+        model_dir=model,
+        token=token,
+        max_upload_bytes=int(max_upload_mb * 1024 * 1024),
+        samples=SampleTrials(root=root) if samples else None,
+    )
+    sock = bind_socket(host, port)
+    bound_host, bound_port = sock.getsockname()[:2]
+    shown = f"[{bound_host}]" if ":" in bound_host else bound_host
+    # The first line on stdout says where it listens (scripts and tests read it).
+    print(f"inon serve: listening on http://{shown}:{bound_port}/", flush=True)
+    print(
+        f"inon serve: model {model} ({', '.join(sorted(predictor.saved.models))}), "
+        f"token {'required' if token else 'not required (loopback only)'}",
+        file=sys.stderr,
+        flush=True,
+    )
+    config = uvicorn.Config(
+        app,
+        log_level="warning",
+        access_log=access_log,
+        timeout_graceful_shutdown=5,
+        http="h11" if os.environ.get("INON_SERVE_HTTP") == "h11" else "auto",
+    )
+    uvicorn.Server(config).run(sockets=[sock])
