@@ -11,9 +11,9 @@ import torch
 from servecases import running
 
 from inon.client import InonClient
+from inon.experiments.config import TrainConfig
 from inon.experiments.context import prepare
 from inon.experiments.egocentric import train_predictor
-from inon.experiments.objectdata import TrainConfig
 from inon.predict import Predictor
 from inon.serve.app import create_app
 

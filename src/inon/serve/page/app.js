@@ -209,6 +209,9 @@ async function start() {
   const params = new URLSearchParams(location.search);
   if (params.get("sample")) {
     const [grasped, target] = params.get("sample").split(",");
+    const option = [...$("sample-pair").options].find((o) => o.value === `${grasped}|${target}`);
+    if (option) $("sample-pair").value = option.value;
+    $("sample-trial").value = params.get("trial") || "0";
     if (params.get("min_confidence")) $("min-confidence").value = params.get("min_confidence");
     $("confidence-value").textContent = Number($("min-confidence").value).toFixed(2);
     await guarded(async () => {

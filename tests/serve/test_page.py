@@ -1,0 +1,149 @@
+"""The page at `/` in a real headless Chromium: a link that picks a simulated sample trial and
+asks at once shows the verdict `inon predict` gives for the same scan files, and the colour and
+depth change images (DOM); the screenshot shows the page drawn, verdict colours included."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import re
+import shutil
+import subprocess
+from collections.abc import Iterator
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from servecases import GRASPED, TARGET, cli_predict_files, running
+
+from inon.client import InonClient
+from inon.predict import Predictor
+from inon.serve.app import create_app
+from inon.serve.samples import SampleTrials
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    # Virtual time runs until the page's fetches (simulation, prediction) are done.
+    "--virtual-time-budget=60000",
+]
+pytestmark = pytest.mark.skipif(
+    CHROMIUM is None, reason="Debian chromium is not installed (apt-get install -y chromium)"
+)
+ABSTAIN_BORDER = (0x9A, 0x67, 0x00)
+YES_BORDER = (0x1A, 0x7F, 0x37)
+NO_BORDER = (0xB4, 0x23, 0x18)
+
+
+def chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    profile = tmp_path / f"profile-{len(list(tmp_path.glob('profile-*')))}"
+    return subprocess.run(
+        [CHROMIUM or "chromium", *FLAGS, f"--user-data-dir={profile}", *args],
+        capture_output=True,
+        text=True,
+        timeout=180,
+        check=True,
+    )
+
+
+class Elements(HTMLParser):
+    """Text and attributes of the elements that have an id."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.attrs: dict[str, dict[str, str]] = {}
+        self.text: dict[str, str] = {}
+        self._open: list[str | None] = []
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        values = {k: v or "" for k, v in attrs}
+        element_id = values.get("id")
+        if element_id:
+            self.attrs[element_id] = values
+            self.text.setdefault(element_id, "")
+        if tag not in ("img", "input", "br", "meta", "link"):
+            self._open.append(element_id)
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag not in ("img", "input", "br", "meta", "link") and self._open:
+            self._open.pop()
+
+    def handle_data(self, data: str) -> None:
+        for element_id in self._open:
+            if element_id:
+                self.text[element_id] += data
+
+
+@pytest.fixture(scope="module")
+def page_service(predictor: Predictor, served_model: Path, ycb_root: Path) -> Iterator[str]:
+    samples = SampleTrials(root=ycb_root)
+    with running(create_app(predictor, model_dir=served_model, samples=samples)) as url:
+        yield url
+    samples.close()
+
+
+def test_the_page_shows_the_verdict_of_inon_predict_and_the_change_images(
+    page_service: str, served_model: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    # What the page will be given: the sample's files, as the service hands them out.
+    with InonClient(page_service) as client:
+        status, body = client.request(
+            "GET", f"/v1/samples/trial?grasped={GRASPED}&target={TARGET}&trial=2"
+        )
+    assert status == 200
+    sample = json.loads(body)
+    paths = {}
+    for field, uri in sample["files"].items():
+        paths[field] = tmp_path / f"{field}.png"
+        paths[field].write_bytes(base64.b64decode(uri.split(",", 1)[1]))
+    expected = cli_predict_files(served_model, ycb_root, paths, min_confidence=0.8)
+
+    url = f"{page_service}/?sample={GRASPED},{TARGET}&trial=2&predict=1"
+    dom = chromium(tmp_path, "--dump-dom", url).stdout
+    page = Elements()
+    page.feed(dom)
+    assert page.attrs["status"].get("data-state") == "done", page.text.get("error")
+    assert "hidden" not in page.attrs["answer"]
+    for relation in ("in", "on"):
+        shown = page.text[f"p-{relation}"]
+        assert re.search(rf"P\({relation}\) = {expected[f'p_{relation}']:.3f}", shown), shown
+        assert page.text[f"decision-{relation}"] == expected["decision"][relation]
+    assert "Ego+L+V" in page.text["model-line"]
+    for image in ("img-pre", "img-post", "img-color-change", "img-depth-change"):
+        src = page.attrs[image]["src"]
+        assert src.startswith("data:image/png;base64,")
+        picture = Image.open(io.BytesIO(base64.b64decode(src.split(",", 1)[1])))
+        assert picture.size == (320, 240)
+    change = np.asarray(
+        Image.open(io.BytesIO(base64.b64decode(page.attrs["img-depth-change"]["src"][22:])))
+    )
+    assert change.std() > 5  # the drop shows: not a uniform picture
+    answer_json = json.loads(page.text["answer-json"])
+    assert answer_json == expected
+
+    screenshot = tmp_path / "page.png"
+    chromium(tmp_path, f"--screenshot={screenshot}", "--window-size=1200,1600", url)
+    pixels = np.asarray(Image.open(screenshot).convert("RGB")).astype(int)
+    assert pixels.shape[:2] == (1600, 1200) and pixels.std() > 20
+    borders = {"abstain": ABSTAIN_BORDER, "yes": YES_BORDER, "no": NO_BORDER}
+    for relation in ("in", "on"):
+        colour = np.array(borders[expected["decision"][relation]])
+        assert (np.abs(pixels - colour).sum(axis=-1) < 30).sum() > 500  # the verdict's box
+
+
+def test_the_page_reports_a_bad_request_in_one_line(page_service: str, tmp_path: Path) -> None:
+    url = f"{page_service}/?sample={GRASPED},no-such-object&predict=1"
+    page = Elements()
+    page.feed(chromium(tmp_path, "--dump-dom", url).stdout)
+    assert "unknown object name 'no-such-object'" in page.text["error"]
+    assert "hidden" not in page.attrs["error"] and "hidden" in page.attrs["answer"]
