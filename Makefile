@@ -7,7 +7,7 @@ INON := $(VENV)/bin/inon
 MIRROR := $(wildcard ../shared/ycblanguage)
 MIRROR_FLAG := $(if $(MIRROR),--mirror $(MIRROR),)
 
-.PHONY: venv demo test lint data bench clean
+.PHONY: venv demo test lint data bench clean ros
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,13 +17,28 @@ $(VENV)/.installed: pyproject.toml
 
 venv: $(VENV)/.installed
 
+# `inon ros` uses Debian's rospy (apt-get install python3-rospy python3-rosmaster
+# python3-sensor-msgs; pure Python, built for Python 3.11). The venv sees exactly these
+# packages of Debian's dist-packages, linked into .venv/ros-dist and named by one .pth file;
+# PyYAML and the rest come from the venv itself. Without the Debian packages nothing is
+# linked and the ROS tests are skipped.
+ROS_DIST := /usr/lib/python3/dist-packages
+ROS_MODULES := rospy rosgraph roslib rospkg genpy genmsg std_msgs sensor_msgs geometry_msgs \
+	rosgraph_msgs roscpp catkin catkin_pkg
+
+ros: venv
+	@mkdir -p $(VENV)/ros-dist
+	@for m in $(ROS_MODULES); do \
+	  if [ -e $(ROS_DIST)/$$m ]; then ln -sfn $(ROS_DIST)/$$m $(VENV)/ros-dist/$$m; fi; done
+	@echo "$(abspath $(VENV))/ros-dist" > "$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')/inon-ros.pth"
+
 data: venv
 	$(INON) data fetch $(MIRROR_FLAG)
 
 demo: data
 	$(INON) reproduce --out results
 
-test: data
+test: data ros
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(PY) -m pytest
 

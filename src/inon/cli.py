@@ -11,7 +11,7 @@ from inon.objects.cli import app as objects_app
 from inon.predict import predict_command
 from inon.report.cli import app as report_app
 from inon.reproduce_cli import reproduce_command
-from inon.serve.cli import serve_command
+from inon.serve.cli import ros_command, serve_command
 from inon.sim.cli import app as sim_app
 from inon.trials.cli import app as trials_app
 
@@ -33,4 +33,5 @@ app.add_typer(
 app.command("reproduce")(reproduce_command)
 app.command("predict")(predict_command)
 app.command("serve")(serve_command)
+app.command("ros")(ros_command)
 app.add_typer(report_app, name="report", help="Build the results report (markdown and HTML).")

@@ -124,3 +124,53 @@ def serve_command(
         http="h11" if os.environ.get("INON_SERVE_HTTP") == "h11" else "auto",
     )
     uvicorn.Server(config).run(sockets=[sock])
+
+
+@reports_errors
+def ros_command(
+    model: Annotated[Path, typer.Option("--model", help="Saved model folder (train-model).")],
+    color_topic: Annotated[
+        str, typer.Option("--color-topic", help="sensor_msgs/Image colour topic.")
+    ] = "/camera/color/image_raw",
+    depth_topic: Annotated[
+        str,
+        typer.Option("--depth-topic", help="sensor_msgs/Image depth topic (16UC1 mm or 32FC1 m)."),
+    ] = "/camera/depth/image_rect_raw",
+    name: Annotated[str, typer.Option("--name", help="The node's name.")] = "inon",
+    grasped: Annotated[
+        str | None, typer.Option("--grasped", help="O_G when triggers do not name it.")
+    ] = None,
+    target: Annotated[
+        str | None, typer.Option("--target", help="O_T when triggers do not name it.")
+    ] = None,
+    min_confidence: Annotated[
+        float | None,
+        typer.Option(
+            "--min-confidence", min=0.5, max=1.0, help="Decide yes/no at this confidence."
+        ),
+    ] = None,
+    root: Annotated[
+        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
+    ] = None,
+) -> None:
+    """A ROS 1 node: keeps the latest colour and depth frames, takes the pre and post scans on
+    ~trigger ("pre" / "post" or JSON with the objects) and publishes the answer of `inon
+    predict` as JSON on ~answer. Needs a running master ($ROS_MASTER_URI)."""
+    from inon.serve.ros import import_rospy, run_node
+
+    import_rospy()  # a clear error before the model loads
+    import torch
+
+    from inon.predict import Predictor
+
+    torch.set_num_threads(1)
+    predictor = Predictor.load(model, root=root)
+    run_node(
+        predictor,
+        name=name,
+        color_topic=color_topic,
+        depth_topic=depth_topic,
+        grasped=grasped,
+        target=target,
+        min_confidence=min_confidence,
+    )

@@ -1,0 +1,248 @@
+"""`inon serve` under load, over loopback: latency p50 / p99 and throughput at 1, 8 and 32
+concurrent clients, for 64x48 and 640x480 scans; the server's CPU use (both cores busy = 200%).
+
+Starts `inon serve` as its own process on 127.0.0.1 (any free port) with a model folder
+(--model, or a freshly initialised M_ego+obj with the real object embeddings: the same work per
+request as a trained one). Each client is a thread of a client process (several processes, so
+the clients' own Python does not serialise on one GIL) holding one keep-alive connection and
+posting a ready-made multipart body (colour and depth as .npy, `inon.client`'s default) with
+`inon.client.InonClient`. Every answer is checked (status 200, the expected P(on)). Bounded:
+each level stops after --requests requests or --seconds seconds, whichever comes first.
+
+    .venv/bin/python benchmarks/bench_serve.py [--model DIR] [--root DIR] [--levels 1 8 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inon.client import InonClient, encode_scan, multipart_body
+from inon.predict import Scan
+
+GRASPED, TARGET = "063-f_marbles", "065-a_cups"
+CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def fresh_model(folder: Path, root: Path | None) -> Path:
+    """An M_ego+obj folder (IN and ON) with the real object embeddings, weights untrained."""
+    from inon.data import load_objects
+    from inon.features.objects import encode_objects
+    from inon.models.ego import EgoConfig, build_ego_model
+    from inon.predict import save_predictor
+
+    embeddings = encode_objects(load_objects(root))
+    config = EgoConfig(
+        object_data=True,
+        vision_dim=embeddings.vision.shape[1],
+        language_dim=embeddings.language.shape[1],
+    )
+    models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
+    return save_predictor(folder / "model", models, embeddings=embeddings)
+
+
+@contextmanager
+def serving(model: Path, root: Path | None, *extra: str) -> Iterator[tuple[str, int]]:
+    """`inon serve` in its own process: yields (url, pid); stopped on exit."""
+    command = [str(Path(sys.executable).parent / "inon"), "serve", "--model", str(model)]
+    command += ["--port", "0", *(["--root", str(root)] if root else []), *extra]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline() if process.stdout else ""
+        if "listening on" not in line:
+            raise RuntimeError(f"inon serve did not start: {line!r}")
+        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        with InonClient(url) as client:
+            client.health()
+        yield url, process.pid
+    finally:
+        process.terminate()
+        process.wait(timeout=30)
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process and its threads so far."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+
+
+def rss_mib(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmRSS")
+
+
+def scans(size: str, seed: int = 0) -> tuple[Scan, Scan]:
+    width, height = (int(v) for v in size.split("x"))
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(2):
+        depth = rng.uniform(0.45, 0.9, size=(height, width)).astype(np.float32)
+        depth[rng.random((height, width)) < 0.05] = np.nan  # missing returns, as a sensor's
+        out.append(Scan(rng.integers(0, 256, (height, width, 3), dtype=np.uint8), depth))
+    return out[0], out[1]
+
+
+def request_body(pre: Scan, post: Scan) -> tuple[bytes, str]:
+    files = []
+    for which, scan in (("pre", pre), ("post", post)):
+        colour, depth, colour_name, depth_name = encode_scan(scan)
+        files += [(f"{which}_color", colour_name, colour), (f"{which}_depth", depth_name, depth)]
+    return multipart_body({"grasped": GRASPED, "target": TARGET}, files)
+
+
+def _client_process(
+    url: str,
+    body: bytes,
+    content_type: str,
+    expected_p_on: float,
+    threads: int,
+    requests: int,
+    deadline: float,
+    results: Any,
+) -> None:
+    """`threads` clients; each sends until the shared count or the deadline is reached."""
+    latencies: list[float] = []
+    errors: list[str] = []
+    lock = threading.Lock()
+    remaining = [requests]
+
+    def client_loop() -> None:
+        with InonClient(url) as client:
+            while True:
+                with lock:
+                    if remaining[0] <= 0 or time.monotonic() > deadline:
+                        return
+                    remaining[0] -= 1
+                started = time.perf_counter()
+                status, data = client.predict_multipart(body, content_type)
+                elapsed = time.perf_counter() - started
+                with lock:
+                    latencies.append(elapsed)
+                    if status != 200:
+                        errors.append(f"HTTP {status}: {data[:100]!r}")
+                    elif json.loads(data)["p_on"] != expected_p_on:
+                        errors.append("wrong answer")
+
+    workers = [threading.Thread(target=client_loop) for _ in range(threads)]
+    for worker in workers:
+        worker.start()
+    for worker in workers:
+        worker.join()
+    results.put((latencies, errors))
+
+
+def run_level(
+    url: str,
+    pid: int,
+    body: bytes,
+    content_type: str,
+    expected_p_on: float,
+    clients: int,
+    requests: int,
+    seconds: float,
+) -> dict[str, float]:
+    processes = min(clients, 4)
+    per_process = [clients // processes + (i < clients % processes) for i in range(processes)]
+    share = [requests * n // clients for n in per_process]
+    context = multiprocessing.get_context("fork")
+    results = context.Queue()
+    cpu_before, started = cpu_seconds(pid), time.perf_counter()
+    deadline = time.monotonic() + seconds
+    workers = [
+        context.Process(
+            target=_client_process,
+            args=(url, body, content_type, expected_p_on, n, s, deadline, results),
+        )
+        for n, s in zip(per_process, share, strict=True)
+    ]
+    for worker in workers:
+        worker.start()
+    latencies: list[float] = []
+    errors: list[str] = []
+    for _ in workers:
+        got_latencies, got_errors = results.get()
+        latencies += got_latencies
+        errors += got_errors
+    for worker in workers:
+        worker.join()
+    wall = time.perf_counter() - started
+    cpu = cpu_seconds(pid) - cpu_before
+    ordered = sorted(latencies)
+    return {
+        "requests": len(latencies),
+        "errors": len(errors),
+        "p50_ms": 1000 * statistics.median(ordered),
+        "p99_ms": 1000 * ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))],
+        "throughput_rps": len(latencies) / wall,
+        "server_cpu_percent": 100 * cpu / wall,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--model", type=Path, help="model folder (default: a fresh one)")
+    parser.add_argument("--root", type=Path, default=None, help="the paper's data directory")
+    parser.add_argument("--levels", type=int, nargs="*", default=[1, 8, 32])
+    parser.add_argument("--sizes", nargs="*", default=["64x48", "640x480"])
+    parser.add_argument("--requests", type=int, default=2000, help="per level, at most")
+    parser.add_argument("--seconds", type=float, default=15.0, help="per level, at most")
+    args = parser.parse_args()
+
+    from inon.predict import Predictor
+
+    with tempfile.TemporaryDirectory(prefix="inon-bench-serve-") as folder:
+        model = args.model or fresh_model(Path(folder), args.root)
+        predictor = Predictor.load(model, root=args.root)
+        print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
+        with serving(model, args.root) as (url, pid):
+            print(f"inon serve {url} (pid {pid}), RSS {rss_mib(pid):.0f} MiB after start")
+            header = f"{'scans':>8s} {'clients':>7s} {'requests':>8s} {'errors':>6s} "
+            print(header + f"{'p50 ms':>7s} {'p99 ms':>7s} {'req/s':>7s} {'server CPU':>10s}")
+            for size in args.sizes:
+                pre, post = scans(size)
+                expected = predictor.predict(pre, post, grasped=GRASPED, target=TARGET).p_on
+                assert expected is not None
+                body, content_type = request_body(pre, post)
+                # Warm-up: first requests pay for lazy imports and allocator growth.
+                with InonClient(url) as client:
+                    for _ in range(20):
+                        client.predict_multipart(body, content_type)
+                for clients in args.levels:
+                    row = run_level(
+                        url,
+                        pid,
+                        body,
+                        content_type,
+                        expected,
+                        clients,
+                        args.requests,
+                        args.seconds,
+                    )
+                    print(
+                        f"{size:>8s} {clients:7d} {row['requests']:8d} {row['errors']:6d} "
+                        f"{row['p50_ms']:7.2f} {row['p99_ms']:7.2f} {row['throughput_rps']:7.0f} "
+                        f"{row['server_cpu_percent']:9.0f}%",
+                        flush=True,
+                    )
+            print(f"server RSS {rss_mib(pid):.0f} MiB at the end")
+        print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,233 @@
+"""The ROS 1 node `inon ros`: answers for a running robot on its own topics.
+
+It subscribes to the RealSense colour and depth topics and keeps only the latest message of
+each (decoded only when used). A **trigger topic** (`~trigger`, std_msgs/String) takes the
+scans: "pre" before the drop, "post" after it; on "post" the node predicts and publishes the
+answer on `~answer` (std_msgs/String holding the JSON of `inon predict`, plus which frames it
+used).
+
+Why a topic rather than a service: the robot's task loop never blocks on the node (the answer
+arrives on `~answer` whenever it is ready, latched for late subscribers); a trigger is
+recorded by `rosbag record` beside the camera streams, so a session replays offline exactly;
+it can be sent from anything, `rostopic pub` included; and it needs no message package of its
+own (std_srvs/Trigger carries no object names, and a custom .srv needs catkin's code
+generation).
+
+A trigger is either a bare "pre" / "post" (the objects then come from --grasped / --target)
+or JSON: {"scan": "pre"|"post", "grasped": A, "target": B, "min_confidence": 0.8, "id": any}.
+The answer repeats the "id", so a robot can match answers to its drops. A trigger that cannot
+be answered (no frame yet, unknown object, bad frame) publishes {"error": one line, "id": ...}
+on `~answer` and logs it; the node goes on.
+
+rospy and the message packages come from Debian (python3-rospy, python3-sensor-msgs); `make
+ros` makes this venv see them (see the Makefile).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from inon.errors import InonError
+from inon.ingest.images import decode_colour, decode_depth
+from inon.predict import Predictor, Scan
+from inon.serve.errors import ServeError
+
+DEFAULT_COLOR_TOPIC = "/camera/color/image_raw"
+DEFAULT_DEPTH_TOPIC = "/camera/depth/image_rect_raw"
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+ROS_PACKAGES_HINT = (
+    "rospy is not importable: install Debian's python3-rospy python3-rosmaster "
+    "python3-sensor-msgs (apt-get) and run `make ros` to let this venv see them"
+)
+
+
+def import_rospy() -> Any:
+    try:
+        import rospy
+    except ImportError as error:
+        raise ServeError(ROS_PACKAGES_HINT, status=500) from error
+    return rospy
+
+
+@dataclass(frozen=True)
+class Trigger:
+    scan: str  # "pre" or "post"
+    grasped: str | None = None
+    target: str | None = None
+    min_confidence: float | None = None
+    id: Any = None
+
+
+def parse_trigger(text: str) -> Trigger:
+    """A trigger message: "pre", "post", or a JSON object (see the module docstring)."""
+    text = text.strip()
+    if text in ("pre", "post"):
+        return Trigger(text)
+    try:
+        data = json.loads(text)
+    except ValueError as error:
+        raise ServeError(
+            f"a trigger is 'pre', 'post' or a JSON object, got {text[:80]!r}"
+        ) from error
+    if not isinstance(data, dict) or data.get("scan") not in ("pre", "post"):
+        raise ServeError(f'a JSON trigger needs "scan": "pre" or "post", got {text[:80]!r}')
+    confidence = data.get("min_confidence")
+    if confidence is not None and (
+        not isinstance(confidence, int | float) or not 0.5 <= float(confidence) <= 1.0
+    ):
+        raise ServeError(f"min_confidence must be a number from 0.5 to 1, got {confidence!r}")
+    for key in ("grasped", "target"):
+        if data.get(key) is not None and not isinstance(data[key], str):
+            raise ServeError(f"{key} must be an object name, got {data[key]!r}")
+    return Trigger(
+        scan=data["scan"],
+        grasped=data.get("grasped"),
+        target=data.get("target"),
+        min_confidence=None if confidence is None else float(confidence),
+        id=data.get("id"),
+    )
+
+
+def _stamp(message: Any) -> float:
+    stamp = message.header.stamp
+    return float(stamp.secs) + float(stamp.nsecs) * 1e-9
+
+
+class DropAnswerer:
+    """The node's logic without ROS: latest frames in, triggers in, answers out (JSON-able
+    dicts). Thread-safe: rospy calls the callbacks from one thread per subscription."""
+
+    def __init__(
+        self,
+        predictor: Predictor,
+        *,
+        grasped: str | None = None,
+        target: str | None = None,
+        min_confidence: float | None = None,
+    ) -> None:
+        self.predictor = predictor
+        self.grasped = grasped
+        self.target = target
+        self.min_confidence = min_confidence
+        self._lock = threading.Lock()
+        self._colour: Any = None
+        self._depth: Any = None
+        self._pre: tuple[Scan, dict[str, float]] | None = None
+        self._pre_trigger: Trigger | None = None
+
+    def on_colour(self, message: Any) -> None:
+        with self._lock:
+            self._colour = message
+
+    def on_depth(self, message: Any) -> None:
+        with self._lock:
+            self._depth = message
+
+    def _latest_scan(self, which: str) -> tuple[Scan, dict[str, float]]:
+        with self._lock:
+            colour, depth = self._colour, self._depth
+        if colour is None or depth is None:
+            missing = [n for n, m in (("colour", colour), ("depth", depth)) if m is None]
+            raise ServeError(f"{which} trigger before any {' or '.join(missing)} frame arrived")
+        try:
+            rgb = decode_colour(colour, IMAGE_TYPE)
+            metres = decode_depth(depth, IMAGE_TYPE)
+        except InonError as error:
+            raise ServeError(f"{which} frame: {error.reason}") from error
+        if rgb.shape[:2] != metres.shape:
+            raise ServeError(
+                f"{which} frames differ in size: colour {rgb.shape[1]}x{rgb.shape[0]}, depth "
+                f"{metres.shape[1]}x{metres.shape[0]} (use the aligned depth topic)"
+            )
+        return Scan(rgb, metres), {"color_stamp": _stamp(colour), "depth_stamp": _stamp(depth)}
+
+    def on_trigger(self, text: str) -> dict[str, Any] | None:
+        """The answer to publish (None after a "pre" trigger, which only takes the scan)."""
+        trigger: Trigger | None = None
+        try:
+            trigger = parse_trigger(text)
+            if trigger.scan == "pre":
+                scan = self._latest_scan("pre")
+                with self._lock:
+                    self._pre, self._pre_trigger = scan, trigger
+                return None
+            return self._answer(trigger)
+        except InonError as error:
+            return {"error": str(error), "id": None if trigger is None else trigger.id}
+
+    def _answer(self, trigger: Trigger) -> dict[str, Any]:
+        with self._lock:
+            pre, pre_trigger = self._pre, self._pre_trigger
+        if pre is None or pre_trigger is None:
+            raise ServeError("post trigger without a pre scan: send 'pre' before the drop")
+        post = self._latest_scan("post")
+
+        def choose(key: str) -> Any:
+            for source in (getattr(trigger, key), getattr(pre_trigger, key)):
+                if source is not None:
+                    return source
+            return getattr(self, key)
+
+        grasped, target = choose("grasped"), choose("target")
+        if grasped is None or target is None:
+            raise ServeError(
+                "no objects named: give grasped and target in the trigger or --grasped/--target"
+            )
+        prediction = self.predictor.predict(pre[0], post[0], grasped=grasped, target=target)
+        for relation, p in (("in", prediction.p_in), ("on", prediction.p_on)):
+            if p is not None and not math.isfinite(p):
+                raise ServeError(f"the model gave a non-finite P({relation}) for these scans")
+        answer = self.predictor.answer(prediction, choose("min_confidence"))
+        answer["frames"] = {"pre": pre[1], "post": post[1]}
+        answer["id"] = trigger.id if trigger.id is not None else pre_trigger.id
+        with self._lock:
+            self._pre, self._pre_trigger = None, None  # one answer per drop
+        return answer
+
+
+def run_node(
+    predictor: Predictor,
+    *,
+    name: str = "inon",
+    color_topic: str = DEFAULT_COLOR_TOPIC,
+    depth_topic: str = DEFAULT_DEPTH_TOPIC,
+    grasped: str | None = None,
+    target: str | None = None,
+    min_confidence: float | None = None,
+) -> None:
+    """Start the node and serve until ROS shuts it down."""
+    rospy = import_rospy()
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    rospy.init_node(name)
+    answerer = DropAnswerer(
+        predictor, grasped=grasped, target=target, min_confidence=min_confidence
+    )
+    publisher = rospy.Publisher("~answer", String, queue_size=10, latch=True)
+
+    def on_trigger(message: Any) -> None:
+        answer = answerer.on_trigger(message.data)
+        if answer is None:
+            rospy.loginfo("inon: pre scan taken")
+            return
+        if "error" in answer:
+            rospy.logerr("inon: %s", answer["error"])
+        publisher.publish(String(data=json.dumps(answer)))
+
+    big = 1 << 24  # a 640x480 rgb8 frame is 0.9 MB: room for a few in the socket buffer
+    rospy.Subscriber(color_topic, Image, answerer.on_colour, queue_size=1, buff_size=big)
+    rospy.Subscriber(depth_topic, Image, answerer.on_depth, queue_size=1, buff_size=big)
+    rospy.Subscriber("~trigger", String, on_trigger, queue_size=10)
+    rospy.loginfo(
+        "inon: listening to %s and %s; triggers on %s, answers on %s",
+        color_topic,
+        depth_topic,
+        rospy.resolve_name("~trigger"),
+        rospy.resolve_name("~answer"),
+    )
+    rospy.spin()

@@ -1,0 +1,201 @@
+"""`inon ros` end to end against a real ROS 1 master on 127.0.0.1: this test publishes the
+RealSense topics of a simulated 640x480 trial and the triggers, and the answer the node
+publishes equals `inon predict --bag` on a bag of the same frames."""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import xmlrpc.client
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from servecases import GRASPED, TARGET, cli_predict, simulated
+
+from inon.ingest.bagwriter import BagFrame, write_bag
+from inon.serve.errors import ServeError
+from inon.serve.ros import parse_trigger
+from inon.serve.samples import depth_millimetres
+from inon.trials import Trial
+
+ROSMASTER = shutil.which("rosmaster")
+
+
+def _rospy_importable() -> bool:
+    try:
+        import rospy  # noqa: F401
+        import sensor_msgs.msg  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_ros = pytest.mark.skipif(
+    ROSMASTER is None or not _rospy_importable(),
+    reason="Debian's ROS 1 packages are missing (apt-get install python3-rospy "
+    "python3-rosmaster python3-sensor-msgs; then make ros)",
+)
+
+
+def test_triggers_parse_or_fail_in_one_line() -> None:
+    assert parse_trigger(" pre ").scan == "pre"
+    trigger = parse_trigger(
+        json.dumps({"scan": "post", "grasped": "a", "target": "b", "min_confidence": 0.9, "id": 7})
+    )
+    assert (trigger.grasped, trigger.target, trigger.min_confidence, trigger.id) == (
+        "a",
+        "b",
+        0.9,
+        7,
+    )
+    for bad, message in [
+        ("go", "a trigger is 'pre', 'post' or a JSON object"),
+        ('{"scan": "during"}', '"scan": "pre" or "post"'),
+        ('{"scan": "post", "min_confidence": 2}', "min_confidence must be"),
+        ('{"scan": "pre", "grasped": 3}', "grasped must be an object name"),
+    ]:
+        with pytest.raises(ServeError, match=message):
+            parse_trigger(bad)
+
+
+def _free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
+
+
+def _wait(condition: Any, seconds: float, what: str) -> None:
+    deadline = time.monotonic() + seconds
+    while not condition():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+@pytest.fixture(scope="module")
+def ros_env(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, str]]:
+    """A real master (`rosmaster --core`) on a free port of 127.0.0.1; ROS variables that
+    keep every node on loopback."""
+    home = tmp_path_factory.mktemp("ros-home")
+    port = _free_port()
+    env = {
+        **os.environ,
+        "ROS_MASTER_URI": f"http://127.0.0.1:{port}",
+        "ROS_HOSTNAME": "127.0.0.1",
+        "ROS_HOME": str(home),
+        "ROS_LOG_DIR": str(home / "log"),
+    }
+    master = subprocess.Popen(
+        [ROSMASTER or "rosmaster", "--core", "-p", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+
+    def up() -> bool:
+        try:
+            xmlrpc.client.ServerProxy(env["ROS_MASTER_URI"]).getPid("/inon_test")
+        except OSError:
+            return False
+        return True
+
+    try:
+        _wait(up, 60, "the ROS master")
+        yield env
+    finally:
+        master.terminate()
+        master.wait(timeout=30)
+
+
+def _image(rospy: Any, image_type: Any, array: np.ndarray, stamp: int, encoding: str) -> Any:
+    message = image_type()
+    message.header.stamp = rospy.Time(stamp, 0)
+    message.header.frame_id = "camera_color_optical_frame"
+    message.height, message.width = array.shape[:2]
+    message.encoding = encoding
+    message.is_bigendian = 0
+    message.step = array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1)
+    message.data = np.ascontiguousarray(array).tobytes()
+    return message
+
+
+@needs_ros
+def test_the_node_answers_as_inon_predict_on_the_same_frames(
+    ros_env: dict[str, str], served_model: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    trial: Trial = simulated(GRASPED, TARGET, full_res=True, trial=3)
+    frames = [
+        (trial.pre_rgb, depth_millimetres(trial.pre_depth), 1),
+        (trial.post_rgb, depth_millimetres(trial.post_depth), 2),
+    ]
+    bag = write_bag(
+        tmp_path / "trial.bag", [BagFrame(s * 10**9, rgb, mm) for rgb, mm, s in frames]
+    )
+    expected = cli_predict(
+        ["--model", str(served_model), "--root", str(ycb_root), "--bag", str(bag)]
+        + ["--grasped", GRASPED, "--target", TARGET, "--min-confidence", "0.8"]
+    )
+
+    node = subprocess.Popen(
+        [str(Path(sys.executable).parent / "inon"), "ros", "--model", str(served_model)]
+        + ["--root", str(ycb_root), "--name", "inon", "--min-confidence", "0.8"],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    os.environ.update({k: ros_env[k] for k in ("ROS_MASTER_URI", "ROS_HOSTNAME", "ROS_HOME")})
+    import rospy
+    from sensor_msgs.msg import Image
+    from std_msgs.msg import String
+
+    answers: queue.Queue[dict[str, Any]] = queue.Queue()
+    try:
+        rospy.init_node("inon_test", anonymous=True, disable_signals=True)
+        colour = rospy.Publisher("/camera/color/image_raw", Image, queue_size=2)
+        depth = rospy.Publisher("/camera/depth/image_rect_raw", Image, queue_size=2)
+        trigger = rospy.Publisher("/inon/trigger", String, queue_size=10)
+        rospy.Subscriber("/inon/answer", String, lambda m: answers.put(json.loads(m.data)))
+        for publisher in (colour, depth, trigger):
+            _wait(
+                lambda p=publisher: p.get_num_connections() > 0 or node.poll() is not None,
+                240,
+                f"the node to subscribe to {publisher.resolved_name}",
+            )
+        assert node.poll() is None, node.stdout.read() if node.stdout else ""
+
+        def stream(rgb: np.ndarray, mm: np.ndarray, stamp: int) -> None:
+            for _ in range(10):  # a camera streams; the node keeps the latest frame
+                colour.publish(_image(rospy, Image, rgb, stamp, "rgb8"))
+                depth.publish(_image(rospy, Image, mm, stamp, "16UC1"))
+                time.sleep(0.1)
+
+        trigger.publish(String(data="post"))  # before any pre scan: an error, not a crash
+        refused = answers.get(timeout=60)
+        assert "post trigger without a pre scan" in refused["error"]
+
+        stream(*frames[0])
+        trigger.publish(String(data=json.dumps({"scan": "pre", "grasped": GRASPED, "id": 1})))
+        stream(*frames[1])
+        trigger.publish(String(data=json.dumps({"scan": "post", "target": TARGET})))
+        answer = answers.get(timeout=120)
+    finally:
+        rospy.signal_shutdown("test done")
+        node.terminate()
+        output = node.communicate(timeout=30)[0]
+    assert "error" not in answer, (answer, output)
+    assert answer.pop("frames") == {
+        "pre": {"color_stamp": 1.0, "depth_stamp": 1.0},
+        "post": {"color_stamp": 2.0, "depth_stamp": 2.0},
+    }
+    assert answer.pop("id") == 1
+    assert answer == expected
