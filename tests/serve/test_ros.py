@@ -15,6 +15,7 @@ import time
 import xmlrpc.client
 from collections.abc import Iterator
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -22,8 +23,9 @@ import pytest
 from servecases import GRASPED, TARGET, cli_predict, simulated
 
 from inon.ingest.bagwriter import BagFrame, write_bag
+from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
-from inon.serve.ros import parse_trigger
+from inon.serve.ros import DropAnswerer, parse_trigger
 from inon.serve.samples import depth_millimetres
 from inon.trials import Trial
 
@@ -65,6 +67,46 @@ def test_triggers_parse_or_fail_in_one_line() -> None:
     ]:
         with pytest.raises(ServeError, match=message):
             parse_trigger(bad)
+
+
+def _message(array: np.ndarray, stamp: float, encoding: str) -> SimpleNamespace:
+    """A sensor_msgs/Image's fields (what the node reads), without ROS."""
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(secs=int(stamp), nsecs=int(stamp % 1 * 1e9))),
+        height=array.shape[0],
+        width=array.shape[1],
+        encoding=encoding,
+        is_bigendian=0,
+        step=array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1),
+        data=np.ascontiguousarray(array).tobytes(),
+    )
+
+
+def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predictor) -> None:
+    answerer = DropAnswerer(predictor, grasped=GRASPED, target=TARGET, frame_wait_s=0.2)
+    rng = np.random.default_rng(0)
+    scans = []
+    for stamp in (1.0, 1.5, 2.0, 3.0):
+        rgb = rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
+        mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
+        answerer.on_colour(_message(rgb, stamp, "rgb8"))
+        answerer.on_depth(_message(mm, stamp, "16UC1"))
+        scans.append(Scan(rgb, mm.astype(np.float32) * np.float32(0.001)))
+    # Both triggers are handled after every frame arrived: the stamps decide.
+    assert answerer.on_trigger(json.dumps({"scan": "pre", "stamp": 1.2}), arrived=9.0) is None
+    answer = answerer.on_trigger("post", arrived=2.5)  # no stamp: when it arrived
+    assert answer is not None and answer["frames"] == {
+        "pre": {"color_stamp": 1.0, "depth_stamp": 1.0},
+        "post": {"color_stamp": 2.0, "depth_stamp": 2.0},
+    }
+    expected = predictor.predict(scans[0], scans[2], grasped=GRASPED, target=TARGET)
+    assert answer["p_on"] == expected.p_on and answer["id"] is None
+    refused = answerer.on_trigger(json.dumps({"scan": "pre", "stamp": 0.5, "id": 4}), 9.0)
+    assert refused == {
+        "error": "no colour frame at or before 0.500 s (the oldest kept is 1.000 s)",
+        "id": 4,
+    }
+    assert "without a pre scan" in answerer.on_trigger("post", 9.0)["error"]
 
 
 def _free_port() -> int:
@@ -137,9 +179,7 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
         (trial.pre_rgb, depth_millimetres(trial.pre_depth), 1),
         (trial.post_rgb, depth_millimetres(trial.post_depth), 2),
     ]
-    bag = write_bag(
-        tmp_path / "trial.bag", [BagFrame(s * 10**9, rgb, mm) for rgb, mm, s in frames]
-    )
+    bag = write_bag(tmp_path / "trial.bag", [BagFrame(s * 10**9, rgb, mm) for rgb, mm, s in frames])
     expected = cli_predict(
         ["--model", str(served_model), "--root", str(ycb_root), "--bag", str(bag)]
         + ["--grasped", GRASPED, "--target", TARGET, "--min-confidence", "0.8"]
@@ -183,10 +223,13 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
         refused = answers.get(timeout=60)
         assert "post trigger without a pre scan" in refused["error"]
 
+        # The camera's clock: pre frames at 1 s, post frames at 2 s; each trigger names its
+        # moment, so however late the node handles it, it takes that moment's frames.
         stream(*frames[0])
-        trigger.publish(String(data=json.dumps({"scan": "pre", "grasped": GRASPED, "id": 1})))
+        pre = {"scan": "pre", "grasped": GRASPED, "id": 1, "stamp": 1.5}
+        trigger.publish(String(data=json.dumps(pre)))
         stream(*frames[1])
-        trigger.publish(String(data=json.dumps({"scan": "post", "target": TARGET})))
+        trigger.publish(String(data=json.dumps({"scan": "post", "target": TARGET, "stamp": 2.5})))
         answer = answers.get(timeout=120)
     finally:
         rospy.signal_shutdown("test done")

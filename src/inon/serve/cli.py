@@ -121,7 +121,6 @@ def serve_command(
         log_level="warning",
         access_log=access_log,
         timeout_graceful_shutdown=5,
-        http="h11" if os.environ.get("INON_SERVE_HTTP") == "h11" else "auto",
     )
     uvicorn.Server(config).run(sockets=[sock])
 

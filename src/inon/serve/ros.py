@@ -1,10 +1,10 @@
 """The ROS 1 node `inon ros`: answers for a running robot on its own topics.
 
-It subscribes to the RealSense colour and depth topics and keeps only the latest message of
-each (decoded only when used). A **trigger topic** (`~trigger`, std_msgs/String) takes the
-scans: "pre" before the drop, "post" after it; on "post" the node predicts and publishes the
-answer on `~answer` (std_msgs/String holding the JSON of `inon predict`, plus which frames it
-used).
+It subscribes to the RealSense colour and depth topics and keeps their last frames (decoded
+only when used). A **trigger topic** (`~trigger`, std_msgs/String) takes the scans: "pre"
+before the drop, "post" after it, each the latest frames at the trigger's moment; on "post"
+the node predicts and publishes the answer on `~answer` (std_msgs/String holding the JSON of
+`inon predict`, plus the stamps of the frames it used).
 
 Why a topic rather than a service: the robot's task loop never blocks on the node (the answer
 arrives on `~answer` whenever it is ready, latched for late subscribers); a trigger is
@@ -14,7 +14,8 @@ own (std_srvs/Trigger carries no object names, and a custom .srv needs catkin's 
 generation).
 
 A trigger is either a bare "pre" / "post" (the objects then come from --grasped / --target)
-or JSON: {"scan": "pre"|"post", "grasped": A, "target": B, "min_confidence": 0.8, "id": any}.
+or JSON: {"scan": "pre"|"post", "grasped": A, "target": B, "min_confidence": 0.8,
+"stamp": ROS time in s (the moment of the scan; default: when the trigger arrives), "id": any}.
 The answer repeats the "id", so a robot can match answers to its drops. A trigger that cannot
 be answered (no frame yet, unknown object, bad frame) publishes {"error": one line, "id": ...}
 on `~answer` and logs it; the node goes on.
@@ -28,6 +29,7 @@ from __future__ import annotations
 import json
 import math
 import threading
+from collections import deque
 from dataclasses import dataclass
 from typing import Any
 
@@ -59,6 +61,7 @@ class Trigger:
     grasped: str | None = None
     target: str | None = None
     min_confidence: float | None = None
+    stamp: float | None = None  # ROS time (s) the scan is of; None: when the trigger arrived
     id: Any = None
 
 
@@ -80,6 +83,9 @@ def parse_trigger(text: str) -> Trigger:
         not isinstance(confidence, int | float) or not 0.5 <= float(confidence) <= 1.0
     ):
         raise ServeError(f"min_confidence must be a number from 0.5 to 1, got {confidence!r}")
+    stamp = data.get("stamp")
+    if stamp is not None and (not isinstance(stamp, int | float) or not math.isfinite(stamp)):
+        raise ServeError(f"stamp must be a time in seconds, got {stamp!r}")
     for key in ("grasped", "target"):
         if data.get(key) is not None and not isinstance(data[key], str):
             raise ServeError(f"{key} must be an object name, got {data[key]!r}")
@@ -88,6 +94,7 @@ def parse_trigger(text: str) -> Trigger:
         grasped=data.get("grasped"),
         target=data.get("target"),
         min_confidence=None if confidence is None else float(confidence),
+        stamp=None if stamp is None else float(stamp),
         id=data.get("id"),
     )
 
@@ -98,8 +105,15 @@ def _stamp(message: Any) -> float:
 
 
 class DropAnswerer:
-    """The node's logic without ROS: latest frames in, triggers in, answers out (JSON-able
-    dicts). Thread-safe: rospy calls the callbacks from one thread per subscription."""
+    """The node's logic without ROS: frames in, triggers in, answers out (JSON-able dicts).
+
+    A scan is the pair of the latest colour and depth frames stamped at or before the
+    trigger's moment (its "stamp", else when it arrived). Each topic's frames arrive in order,
+    so once a frame stamped later has arrived on both topics (or `frame_wait_s` has passed)
+    the choice is final: a trigger handled late, on a busy machine, still gets the frames of
+    its moment, not newer ones. The last `history` frames of each topic are kept (raw,
+    decoded only when used). Thread-safe: rospy calls each callback from its own thread.
+    """
 
     def __init__(
         self,
@@ -108,31 +122,57 @@ class DropAnswerer:
         grasped: str | None = None,
         target: str | None = None,
         min_confidence: float | None = None,
+        history: int = 30,
+        frame_wait_s: float = 1.0,
     ) -> None:
         self.predictor = predictor
         self.grasped = grasped
         self.target = target
         self.min_confidence = min_confidence
-        self._lock = threading.Lock()
-        self._colour: Any = None
-        self._depth: Any = None
+        self.frame_wait_s = frame_wait_s
+        self._arrived = threading.Condition()
+        self._frames: dict[str, deque[tuple[float, Any]]] = {
+            "colour": deque(maxlen=history),
+            "depth": deque(maxlen=history),
+        }
         self._pre: tuple[Scan, dict[str, float]] | None = None
         self._pre_trigger: Trigger | None = None
 
     def on_colour(self, message: Any) -> None:
-        with self._lock:
-            self._colour = message
+        self._add("colour", message)
 
     def on_depth(self, message: Any) -> None:
-        with self._lock:
-            self._depth = message
+        self._add("depth", message)
 
-    def _latest_scan(self, which: str) -> tuple[Scan, dict[str, float]]:
-        with self._lock:
-            colour, depth = self._colour, self._depth
-        if colour is None or depth is None:
-            missing = [n for n, m in (("colour", colour), ("depth", depth)) if m is None]
+    def _add(self, topic: str, message: Any) -> None:
+        with self._arrived:
+            self._frames[topic].append((_stamp(message), message))
+            self._arrived.notify_all()
+
+    def _frames_at(self, moment: float) -> dict[str, tuple[float, Any]]:
+        def settled() -> bool:
+            return all(f and f[-1][0] > moment for f in self._frames.values())
+
+        with self._arrived:
+            self._arrived.wait_for(settled, timeout=self.frame_wait_s)
+            chosen = {}
+            for topic, frames in self._frames.items():
+                before = [frame for frame in frames if frame[0] <= moment]
+                if before:
+                    chosen[topic] = before[-1]
+                elif frames:
+                    raise ServeError(
+                        f"no {topic} frame at or before {moment:.3f} s (the oldest kept is "
+                        f"{frames[0][0]:.3f} s)"
+                    )
+            return chosen
+
+    def _scan(self, which: str, moment: float) -> tuple[Scan, dict[str, float]]:
+        chosen = self._frames_at(moment)
+        missing = [topic for topic in ("colour", "depth") if topic not in chosen]
+        if missing:
             raise ServeError(f"{which} trigger before any {' or '.join(missing)} frame arrived")
+        (colour_stamp, colour), (depth_stamp, depth) = chosen["colour"], chosen["depth"]
         try:
             rgb = decode_colour(colour, IMAGE_TYPE)
             metres = decode_depth(depth, IMAGE_TYPE)
@@ -143,28 +183,30 @@ class DropAnswerer:
                 f"{which} frames differ in size: colour {rgb.shape[1]}x{rgb.shape[0]}, depth "
                 f"{metres.shape[1]}x{metres.shape[0]} (use the aligned depth topic)"
             )
-        return Scan(rgb, metres), {"color_stamp": _stamp(colour), "depth_stamp": _stamp(depth)}
+        return Scan(rgb, metres), {"color_stamp": colour_stamp, "depth_stamp": depth_stamp}
 
-    def on_trigger(self, text: str) -> dict[str, Any] | None:
-        """The answer to publish (None after a "pre" trigger, which only takes the scan)."""
+    def on_trigger(self, text: str, arrived: float) -> dict[str, Any] | None:
+        """The answer to publish (None after a "pre" trigger, which only takes the scan).
+        `arrived`: the ROS time (s) the trigger came, its moment when it names none."""
         trigger: Trigger | None = None
         try:
             trigger = parse_trigger(text)
+            moment = trigger.stamp if trigger.stamp is not None else arrived
             if trigger.scan == "pre":
-                scan = self._latest_scan("pre")
-                with self._lock:
+                scan = self._scan("pre", moment)
+                with self._arrived:
                     self._pre, self._pre_trigger = scan, trigger
                 return None
-            return self._answer(trigger)
+            return self._answer(trigger, moment)
         except InonError as error:
             return {"error": str(error), "id": None if trigger is None else trigger.id}
 
-    def _answer(self, trigger: Trigger) -> dict[str, Any]:
-        with self._lock:
+    def _answer(self, trigger: Trigger, moment: float) -> dict[str, Any]:
+        with self._arrived:
             pre, pre_trigger = self._pre, self._pre_trigger
         if pre is None or pre_trigger is None:
             raise ServeError("post trigger without a pre scan: send 'pre' before the drop")
-        post = self._latest_scan("post")
+        post = self._scan("post", moment)
 
         def choose(key: str) -> Any:
             for source in (getattr(trigger, key), getattr(pre_trigger, key)):
@@ -184,7 +226,7 @@ class DropAnswerer:
         answer = self.predictor.answer(prediction, choose("min_confidence"))
         answer["frames"] = {"pre": pre[1], "post": post[1]}
         answer["id"] = trigger.id if trigger.id is not None else pre_trigger.id
-        with self._lock:
+        with self._arrived:
             self._pre, self._pre_trigger = None, None  # one answer per drop
         return answer
 
@@ -211,7 +253,7 @@ def run_node(
     publisher = rospy.Publisher("~answer", String, queue_size=10, latch=True)
 
     def on_trigger(message: Any) -> None:
-        answer = answerer.on_trigger(message.data)
+        answer = answerer.on_trigger(message.data, rospy.get_rostime().to_sec())
         if answer is None:
             rospy.loginfo("inon: pre scan taken")
             return
