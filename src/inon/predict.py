@@ -673,14 +673,3 @@ def predict_command(
         post_scan = read_scan(post or [], which="post")
     prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
     print(json.dumps(predictor.answer(prediction, min_confidence)))
-
-
-def _abstention(
-    predictor: Predictor, prediction: Prediction, min_confidence: float, *, prior: bool = False
-) -> dict[str, Any]:
-    relations = predictor.prior.models if prior and predictor.prior else predictor.saved.models
-    return {
-        "min_confidence": min_confidence,
-        "decision": {r: prediction.decision(r, min_confidence) for r in relations},
-        "expected_at_this_setting": predictor.abstention_stats(min_confidence, prior=prior),
-    }

@@ -319,3 +319,17 @@ def test_metrics_count_requests_and_latency_in_prometheus_format(
     assert buckets[0].value == 4
     answers = {s.labels["source"]: s.value for s in families["inon_answers"].samples}
     assert answers["scans"] == 3
+
+
+def test_object_data_alone_answers_as_inon_predict_without_scans(
+    client: InonClient, served_model: Path, ycb_root: Path
+) -> None:
+    common = ["--model", str(served_model), "--root", str(ycb_root)]
+    for confidence in (None, 0.8):
+        extra = [] if confidence is None else ["--min-confidence", str(confidence)]
+        expected = cli_predict([*common, "--grasped", GRASPED, "--target", TARGET, *extra])
+        answer = client.predict_objects(grasped=GRASPED, target=TARGET, min_confidence=confidence)
+        assert answer == expected
+    assert answer["scan_used"] is False and answer["answered_by"].startswith("object-data prior")
+    with pytest.raises(ServiceError, match="422.*unknown object name 'no-such'"):
+        client.predict_objects(grasped="no-such", target=TARGET)

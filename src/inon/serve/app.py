@@ -191,12 +191,9 @@ def create_app(
 
     @app.post("/v1/predict/objects")
     def predict_objects(request: ObjectsRequest) -> dict[str, Any]:
-        # Object-data-only answers come with the object registry's prior (not yet in every
-        # inon): until then, a clear refusal rather than a 500.
-        predict_prior = getattr(predictor, "predict_prior", None)
-        if predict_prior is None:
-            raise ServeError("this inon cannot answer from object data alone yet", status=501)
-        prediction = _checked(predict_prior(grasped=request.grasped, target=request.target))
+        prediction = _checked(
+            predictor.predict_prior(grasped=request.grasped, target=request.target)
+        )
         metrics.answers.labels("objects").inc()
         return predictor.answer(prediction, request.min_confidence)
 

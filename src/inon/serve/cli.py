@@ -14,6 +14,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
+from inon.objects.cli import RegistryOption
 from inon.serve.errors import ServeError
 
 TOKEN_ENV = "INON_SERVE_TOKEN"
@@ -80,6 +81,7 @@ def serve_command(
     access_log: Annotated[
         bool, typer.Option("--access-log/--no-access-log", help="Log every request.")
     ] = False,
+    registry: RegistryOption = None,
 ) -> None:
     """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
     try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
@@ -90,6 +92,7 @@ def serve_command(
     import torch
     import uvicorn
 
+    from inon.objects import ObjectRegistry
     from inon.predict import Predictor
     from inon.serve.app import create_app
     from inon.serve.samples import SampleTrials
@@ -97,7 +100,7 @@ def serve_command(
     # One request is two small nets: extra intra-op threads only contend; requests run in
     # parallel threads instead.
     torch.set_num_threads(1)
-    predictor = Predictor.load(model, root=root)
+    predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
     app = create_app(
         predictor,
         model_dir=model,
@@ -151,6 +154,7 @@ def ros_command(
     root: Annotated[
         Path | None, typer.Option("--root", help="The paper's data (default: installed).")
     ] = None,
+    registry: RegistryOption = None,
 ) -> None:
     """A ROS 1 node: keeps the latest colour and depth frames, takes the pre and post scans on
     ~trigger ("pre" / "post" or JSON with the objects) and publishes the answer of `inon
@@ -160,10 +164,11 @@ def ros_command(
     import_rospy()  # a clear error before the model loads
     import torch
 
+    from inon.objects import ObjectRegistry
     from inon.predict import Predictor
 
     torch.set_num_threads(1)
-    predictor = Predictor.load(model, root=root)
+    predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
     run_node(
         predictor,
         name=name,
