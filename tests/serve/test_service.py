@@ -3,7 +3,6 @@ for every bad upload (and the service goes on), the token, the model card and th
 
 from __future__ import annotations
 
-import copy
 import io
 import json
 import threading
@@ -210,12 +209,10 @@ def test_a_bad_upload_gets_one_clear_4xx_and_the_service_goes_on(
     assert client.predict(pre, post, grasped=GRASPED, target=TARGET) == expected
 
 
-def test_a_non_finite_answer_is_refused_never_returned(
-    predictor: Predictor, served_model: Path
-) -> None:
+def test_a_non_finite_answer_is_refused_never_returned(served_model: Path, ycb_root: Path) -> None:
     """A model that answers NaN (here: its output bias set to NaN) gets a 4xx naming the problem,
     never `"p_on": NaN` (which is not even JSON)."""
-    broken = copy.deepcopy(predictor)
+    broken = Predictor.load(served_model, root=ycb_root)
     with torch.no_grad():
         list(broken.saved.models["on"].parameters())[-1].fill_(float("nan"))  # the output bias
     with running(create_app(broken, model_dir=served_model)) as url, InonClient(url) as own:
