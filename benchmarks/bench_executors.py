@@ -14,6 +14,7 @@ shared, so the best is the least disturbed).
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -60,6 +61,7 @@ def main() -> None:
     if args.ray_address:
         ray.init(address=args.ray_address, log_to_driver=False)
     else:
+        os.environ.setdefault("RAY_worker_niceness", "0")  # as inon's private cluster does
         ray.init(
             num_cpus=args.workers,
             include_dashboard=False,

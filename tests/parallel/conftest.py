@@ -14,8 +14,12 @@ from raycluster import RayCluster, ray_head  # noqa: E402
 
 @pytest.fixture(scope="session")
 def ray_cluster() -> Iterator[RayCluster]:
-    with ray_head() as cluster:
-        yield cluster
+    # Workers at the tests' own priority: Ray's default (niceness 15) starves them on a busy
+    # machine. `ray start` takes it from the environment.
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("RAY_worker_niceness", "0")
+        with ray_head() as cluster:
+            yield cluster
 
 
 @pytest.fixture(scope="session")

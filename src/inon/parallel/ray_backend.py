@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import logging
+import os
 import pickle
 from collections import deque
 from collections.abc import Callable, Generator, Sequence
@@ -69,6 +70,9 @@ def connect(config: ExecutorConfig) -> bool:
         if config.address is not None:
             ray.init(address=config.address, **common)
         else:
+            # Ray lowers its workers' priority (niceness 15) by default; on a shared machine
+            # that starves them behind every other process. Ours run as the driver does.
+            os.environ.setdefault("RAY_worker_niceness", "0")
             ray.init(
                 num_cpus=config.workers,
                 include_dashboard=False,
