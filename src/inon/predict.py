@@ -481,7 +481,7 @@ class Predictor:
                 p_in=probabilities["in"][i] if "in" in probabilities else None,
                 p_on=probabilities["on"][i] if "on" in probabilities else None,
                 target_is_container=t.is_container,
-                calibrated="temperature" in self.prior.metadata,
+                calibrated=self.prior.calibrated,
                 scan_used=False,
             )
             for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))

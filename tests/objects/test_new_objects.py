@@ -145,3 +145,23 @@ def test_a_model_whose_encoders_cannot_embed_new_objects_is_refused(
         predictor.predict(scan, scan, grasped=name, target="065-a_cups")
     # the paper's objects still answer from the saved embeddings
     assert predictor.predict(scan, scan, grasped="063-f_marbles", target="065-a_cups").p_on
+
+
+def test_a_prior_whose_dev_pairs_are_one_class_is_not_calibrated(
+    ycb_root: Path, embeddings: ObjectEmbeddings
+) -> None:
+    from dataclasses import replace as replaced
+
+    robot = load_robot_pairs(ycb_root)
+    pairs = [p for p in robot.pairs if p.fold != "dev" or p.label_on == 1]
+    _, meta = train_prior(
+        embeddings,
+        replaced(robot, pairs=pairs),
+        row_label="L+V",
+        seed=1,
+        config=TrainConfig(seeds=(1,), epochs=1),
+        pretrained_dir=None,
+        relations=("on",),
+    )
+    assert meta["temperature"] == {"on": 1.0}
+    assert "one class" in meta["relations"]["on"]["calibration"]["note"]

@@ -30,6 +30,7 @@ from inon.features.objects import (
 )
 from inon.features.vision import DEFAULT_CROP
 from inon.objects import ObjectRegistry
+from inon.sim.catalog import load_catalog
 from inon.sim.prior import PhysicsPrior
 
 
@@ -121,10 +122,18 @@ def prepare(
         cache=EmbeddingCache(cache_root),
         on_object=on_object,
     )
-    # Geometry of the paper's objects only (registered ones would change its standardisation).
+    # Geometry of the paper's objects and of the registered ones with geometry (their catalog
+    # entries), standardised over the paper's alone, so the paper's features stay as they are.
     folds = [[info.name for info in paper.in_fold(fold)] for fold in FOLDS]
+    extra = None if registry is None else registry.write_sim_catalog()
+    shaped = [] if registry is None else [e.name for e in registry if e.geometry is not None]
     physical = PhysicalData(
-        geometry=geometry_features(paper.names, groups=folds),
+        geometry=geometry_features(
+            (*paper.names, *shaped),
+            load_catalog([] if extra is None else [extra]),
+            groups=folds,
+            standardise_over=paper.names,
+        ),
         votes=load_vote_shares(root),
     )
     return ExperimentContext(

@@ -19,6 +19,7 @@ from inon.experiments.objectdata import pair_examples
 from inon.experiments.spec import ROBOT_NO_EGO_ROWS
 from inon.features.objects import ObjectEmbeddings
 from inon.models.object_data import ObjectDataClassifier
+from inon.train.loop import Examples
 
 PRIOR_ROWS = {row.label: row for row in ROBOT_NO_EGO_ROWS}
 
@@ -70,7 +71,7 @@ def train_prior(
             "dev_accuracy": history.accuracy["dev"][history.best_epoch],
             "test_accuracy": history.accuracy["test"][history.best_epoch],
             "train_pairs": len(folds["train"].labels),
-            "calibration": calibrate(model, folds["dev"], folds["test"]),
+            "calibration": _calibration(model, folds["dev"], folds["test"], calibrate),
         }
     metadata = {
         "row": row.label,
@@ -80,3 +81,18 @@ def train_prior(
         "relations": summary,
     }
     return models, metadata
+
+
+def _calibration(
+    model: ObjectDataClassifier, dev: Examples, test: Examples, calibrate: Any
+) -> dict[str, Any]:
+    """Temperature scaling on the dev pairs, unless they are all of one class: then no
+    temperature fits (the NLL falls as T goes to 0 and every answer would read 0 or 1), and
+    the prior keeps its raw probabilities (T = 1), saying so."""
+    if len(set(dev.labels.tolist())) < 2:
+        return {
+            "temperature": 1.0,
+            "fitted_on": None,
+            "note": "not calibrated: the dev pairs are all of one class",
+        }
+    return calibrate(model, dev, test)

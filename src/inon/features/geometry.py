@@ -196,10 +196,9 @@ class GeometryFeatures:
             raise FeatureError("grasped and target lists differ in length")
         rows = []
         for g, t in zip(grasped, target, strict=True):
+            g_row, t_row = self._row(g), self._row(t)  # unknown names: a FeatureError
             pair = (pair_vector(self.raw[g], self.raw[t]) - self.pair_mean) / self.pair_std
-            rows.append(
-                np.concatenate([self.objects[self._row(g)], self.objects[self._row(t)], pair])
-            )
+            rows.append(np.concatenate([self.objects[g_row], self.objects[t_row], pair]))
         if not rows:
             return np.zeros((0, GEOMETRY_DIM), dtype=np.float32)
         return np.stack(rows).astype(np.float32)
@@ -215,10 +214,12 @@ def geometry_features(
     names: Sequence[str],
     catalog: Catalog | None = None,
     groups: Sequence[Sequence[str]] | None = None,
+    standardise_over: Sequence[str] | None = None,
 ) -> GeometryFeatures:
     """Geometry of `names` from the catalog (the built-in one by default). The pair columns
     are standardised over every ordered pair within each of `groups` (the folds; default: all
-    of `names` as one group)."""
+    of `names` as one group), the object columns over `standardise_over` (default: `names`;
+    the paper's objects, so that registered objects change none of the paper's features)."""
     catalog = catalog or load_catalog()
     names = tuple(names)
     missing = [n for n in names if n not in catalog]
@@ -229,7 +230,8 @@ def geometry_features(
         )
     raw = {n: object_geometry(catalog.resolve(n)) for n in names}
     objects = np.stack([raw[n].vector() for n in names])
-    mean, std = _standardise(objects)
+    over = names if standardise_over is None else tuple(standardise_over)
+    mean, std = _standardise(np.stack([raw[n].vector() for n in over]))
     pair_rows = [
         pair_vector(raw[g], raw[t]) for group in (groups or [names]) for g in group for t in group
     ]

@@ -38,6 +38,18 @@ class SavedPrior:
     def temperature(self, relation: str) -> float:
         return float((self.metadata.get("temperature") or {}).get(relation, 1.0))
 
+    @property
+    def calibrated(self) -> bool:
+        """Whether every relation's temperature was fitted on dev (not left at 1 because the
+        dev pairs were all of one class)."""
+        relations = self.metadata.get("relations") or {}
+        temperatures = self.metadata.get("temperature") or {}
+        for relation in self.models:
+            calibration = (relations.get(relation) or {}).get("calibration") or {}
+            if relation not in temperatures or calibration.get("fitted_on", "dev") is None:
+                return False
+        return True
+
 
 def save_prior(
     directory: str | Path,
