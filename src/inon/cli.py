@@ -1,37 +1,114 @@
-"""The `inon` command line: thin; each stage's package owns its sub-commands."""
+"""The `inon` command line: thin; each stage's package owns its sub-commands.
+
+Sub-commands are imported when they are run, not to list them: `inon --help` imports no
+stage (no torch, numpy or rosbags), and `inon trials info` imports only inon.trials.
+"""
 
 from __future__ import annotations
 
+import importlib
+import sys
+from typing import Any
+
 import typer
+from typer.core import TyperCommand, TyperGroup
 
-from inon.data.cli import app as data_app
-from inon.experiments.cli import app as experiment_app
-from inon.ingest.cli import app as ingest_app
-from inon.objects.cli import app as objects_app
-from inon.predict import predict_command
-from inon.report.cli import app as report_app
-from inon.reproduce_cli import reproduce_command
-from inon.serve.cli import ros_command, serve_command
-from inon.sim.cli import app as sim_app
-from inon.trials.cli import app as trials_app
+from inon._entry import INTERRUPTED_EXIT, say_interrupted
 
-app = typer.Typer(
+# name -> (module:attribute, one-line help). The attribute is a Typer sub-app or a command
+# function; the help is shown by `inon --help` without importing the module.
+COMMANDS: dict[str, tuple[str, str]] = {
+    "data": ("inon.data.cli:app", "Fetch, verify and summarise the paper's public data."),
+    "experiment": ("inon.experiments.cli:app", "Run the paper's experiments."),
+    "trials": (
+        "inon.trials.cli:app",
+        "Inspect, verify and repair trial datasets (RGB-D scans of drop trials).",
+    ),
+    "ingest": ("inon.ingest.cli:app", "Ingest ROS bags or the paper's trial JSON files."),
+    "sim": ("inon.sim.cli:app", "Simulate drop trials in PyBullet."),
+    "objects": (
+        "inon.objects.cli:app",
+        "Register your own objects (photos, descriptions, geometry).",
+    ),
+    "reproduce": (
+        "inon.reproduce_cli:reproduce_command",
+        "Verify or fetch the data, encode the objects, run every experiment of the paper and "
+        "write results/.",
+    ),
+    "predict": (
+        "inon.predict:predict_command",
+        "P(in) and P(on) for one drop trial, printed as JSON.",
+    ),
+    "serve": ("inon.serve.cli:serve_command", "Serve the model over HTTP."),
+    "ros": ("inon.serve.cli:ros_command", "A ROS 1 node answering inon predict on ~answer."),
+    "report": ("inon.report.cli:app", "Build the results report (markdown and HTML)."),
+}
+
+
+def load_command(name: str) -> Any:
+    """The click command behind `inon NAME` (imports its module)."""
+    import typer.main
+
+    target, help_text = COMMANDS[name]
+    module_name, attribute = target.split(":")
+    obj = getattr(importlib.import_module(module_name), attribute)
+    if isinstance(obj, typer.Typer):
+        command = typer.main.get_command(obj)
+        command.help = help_text
+    else:
+        single = typer.Typer()
+        single.command(name)(obj)
+        command = typer.main.get_command(single)
+    command.name = name
+    return command
+
+
+class LazyGroup(TyperGroup):
+    """A group whose sub-commands are listed from `COMMANDS` and imported when resolved."""
+
+    def __init__(self, **attrs: Any) -> None:
+        super().__init__(**attrs)
+        for name, (_, help_text) in COMMANDS.items():
+            # A stand-in that only knows its help, until the command is run.
+            self.commands.setdefault(name, TyperCommand(name=name, help=help_text))
+        self._loaded: set[str] = set()
+
+    def resolve_command(self, ctx: Any, args: list[str]) -> Any:
+        name = args[0] if args else None
+        if name in COMMANDS and name not in self._loaded:
+            self.commands[name] = load_command(name)
+            self._loaded.add(name)
+        return super().resolve_command(ctx, args)
+
+
+class InonApp(typer.Typer):
+    """The top-level app: Ctrl-C ends with one line and exit 130; an unforeseen OSError (a
+    read-only folder, a full disk) with one line naming the file, not a traceback."""
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return super().__call__(*args, **kwargs)
+        except KeyboardInterrupt:
+            pass
+        except SystemExit as exit_:
+            if exit_.code != INTERRUPTED_EXIT:
+                raise
+        except OSError as error:
+            where = f"{error.filename}: " if error.filename else ""
+            sys.stderr.write(f"error: {where}{error.strerror or error}\n")
+            sys.exit(1)
+        say_interrupted()
+        sys.exit(INTERRUPTED_EXIT)
+
+
+app = InonApp(
+    cls=LazyGroup,
     help="inon: detect whether a dropped object landed IN or ON another object.",
     no_args_is_help=True,
     pretty_exceptions_enable=False,
 )
-app.add_typer(data_app, name="data", help="Fetch, verify and summarise the paper's public data.")
-app.add_typer(experiment_app, name="experiment", help="Run the paper's experiments.")
-app.add_typer(
-    trials_app, name="trials", help="Inspect trial datasets (RGB-D scans of drop trials)."
-)
-app.add_typer(ingest_app, name="ingest", help="Ingest ROS bags or the paper's trial JSON files.")
-app.add_typer(sim_app, name="sim", help="Simulate drop trials in PyBullet.")
-app.add_typer(
-    objects_app, name="objects", help="Register your own objects (photos, descriptions, geometry)."
-)
-app.command("reproduce")(reproduce_command)
-app.command("predict")(predict_command)
-app.command("serve")(serve_command)
-app.command("ros")(ros_command)
-app.add_typer(report_app, name="report", help="Build the results report (markdown and HTML).")
+
+
+@app.callback()
+def _root() -> None:
+    """inon: detect whether a dropped object landed IN or ON another object."""

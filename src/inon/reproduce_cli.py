@@ -15,7 +15,6 @@ from inon._cli_util import (
     reports_errors,
 )
 from inon.objects.cli import RegistryOption
-from inon.reproduce import ReproduceConfig, reproduce
 
 
 @reports_errors
@@ -71,6 +70,8 @@ def reproduce_command(
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
+    from inon.reproduce import ReproduceConfig, reproduce  # torch and the rest, when run
+
     config = ReproduceConfig(
         out=out,
         quick=quick,

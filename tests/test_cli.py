@@ -1,0 +1,73 @@
+"""The `inon` command itself: fast to start, and Ctrl-C at any moment is one line, exit 130."""
+
+from __future__ import annotations
+
+import os
+import resource
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from inon.trials import TrialDataset
+
+INON = Path(sys.executable).with_name("inon")
+HEAVY = ("torch", "numpy", "rosbags", "pybullet", "matplotlib", "PIL", "safetensors")
+
+
+def test_help_imports_no_stage_and_takes_well_under_half_a_second() -> None:
+    code = (
+        "import sys\nfrom inon.cli import app\n"
+        "try:\n    app(['--help'])\nexcept SystemExit:\n    pass\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().endswith("[]"), out.stdout[-300:]
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    result = subprocess.run([str(INON), "--help"], capture_output=True, text=True)
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    assert result.returncode == 0 and "trials" in result.stdout
+    # CPU time, not wall time: this machine is shared, and waiting for a core is not inon's.
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    assert cpu < 0.5, f"inon --help took {cpu:.2f} s of CPU"
+
+
+def _interrupt(args: list[str], after_s: float, cwd: Path) -> subprocess.CompletedProcess[str]:
+    # Its own process group, signalled as a whole: what a terminal's Ctrl-C does.
+    process = subprocess.Popen(
+        [str(INON), *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    time.sleep(after_s)
+    if process.poll() is None:
+        os.killpg(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=120)
+    return subprocess.CompletedProcess(process.args, process.returncode, stdout, stderr)
+
+
+@pytest.mark.parametrize("after_s", [0.8, 2.5, 8.0])
+def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path: Path, after_s: float) -> None:
+    """Early (while importing), while the workers start, and while they simulate."""
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("063-d_marbles,065-h_cups\n062_dice,002_master_chef_can\n")
+    out = tmp_path / "ds"
+    args = ["sim", "run", "--pairs", str(pairs), "--trials", "200", "--workers", "2"]
+    result = _interrupt([*args, "--out", str(out)], after_s, tmp_path)
+    assert result.returncode == 130, result.stderr[-2000:]
+    assert "Traceback" not in result.stderr, result.stderr[-2000:]
+    # pybullet prints its build time on import, in every process; nothing else may be there.
+    lines = [
+        line
+        for line in result.stderr.splitlines()
+        if line.strip() and not line.startswith("pybullet build time")
+    ]
+    assert lines == ["inon: interrupted"], result.stderr[-2000:]
+    if (out / "index.json").exists():  # whatever was finished is indexed and readable
+        assert TrialDataset.open(out).verify().ok
