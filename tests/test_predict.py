@@ -168,6 +168,10 @@ def test_mismatched_sizes_and_unreadable_depth_are_refused(tmp_path: Path) -> No
     np.save(tmp_path / "small.npy", np.ones((40, 64), np.float32))
     with pytest.raises(PredictError, match="colour is 64x48 but depth is 64x40"):
         read_scan([tmp_path / "rgb.png", tmp_path / "small.npy"], which="post")
+    np.save(tmp_path / "millimetres.npy", np.full((48, 64), 450.0, np.float32))
+    with pytest.raises(PredictError, match="450 m.*millimetres read as metres") as error:
+        read_scan([tmp_path / "rgb.png", tmp_path / "millimetres.npy"], which="post")
+    assert error.value.path == tmp_path / "millimetres.npy"
     (tmp_path / "broken.npy").write_bytes(b"not numpy")
     with pytest.raises(PredictError, match="not a readable depth map"):
         read_scan([tmp_path / "rgb.png", tmp_path / "broken.npy"], which="post")
@@ -354,3 +358,16 @@ def test_cli_without_scans_answers_from_the_prior(
     result = CliRunner().invoke(cli, [*arguments, "--min-confidence", "0.5"])
     assert result.exit_code == 0, result.output
     assert set(json.loads(result.stdout)["decision"]) == {"in", "on"}
+
+
+def test_a_folder_that_is_not_a_bag_says_so(
+    cli: typer.Typer, model_dir: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    folder = tmp_path / "bagx"
+    folder.mkdir()
+    arguments = ["--model", str(model_dir), "--grasped", GRASPED, "--target", TARGET]
+    result = CliRunner().invoke(cli, [*arguments, "--root", str(ycb_root), "--bag", str(folder)])
+    assert result.exit_code == 1
+    assert "not a ROS 2 bag (a bag folder holds metadata.yaml)" in result.stderr
+    assert "Expected metadata file" not in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

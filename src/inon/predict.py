@@ -43,7 +43,8 @@ from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
 from inon.objects import ObjectRegistry, embed_registered
 from inon.objects.cli import RegistryOption
-from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, normalize_depth
+from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
+from inon.trials.trial import check_depth_scan
 
 OBJECT_EMBEDDINGS = "object_embeddings"
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -140,10 +141,28 @@ def _read_depth(
     if raw.ndim != 2:
         raise PredictError(f"a depth map must be HxW, got shape {raw.shape}", label)
     if raw.dtype.kind in "iu":
-        return normalize_depth(raw.astype(np.float32) / 1000.0)  # sensor millimetres
-    if raw.dtype.kind == "f":
-        return normalize_depth(raw)
-    raise PredictError(f"depth must be integer millimetres or float metres, got {raw.dtype}", label)
+        metres = normalize_depth(raw.astype(np.float32) / 1000.0)  # sensor millimetres
+    elif raw.dtype.kind == "f":
+        metres = normalize_depth(raw)
+    else:
+        raise PredictError(
+            f"depth must be integer millimetres or float metres, got {raw.dtype}", label
+        )
+    try:
+        check_depth_scan("depth map", metres)
+    except TrialsError as error:
+        raise PredictError(error.reason, label) from None
+    return metres
+
+
+def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
+    """Never a NaN as an answer: a non-finite probability means damaged weights or inputs."""
+    if not bool(torch.isfinite(probabilities).all()):
+        bad = float(probabilities[~torch.isfinite(probabilities)][0])
+        raise PredictError(
+            f"the {relation.upper()} model gave {bad}, not a finite probability: its weights "
+            "or inputs are damaged"
+        )
 
 
 def _check_pixels(image: Image.Image, max_pixels: int | None, label: str | Path | None) -> None:
@@ -437,6 +456,7 @@ class Predictor:
                 if model is not None:
                     logits = model(**inputs) / self.temperature.get(relation, 1.0)
                     yes = torch.softmax(logits, dim=1)[:, 1]
+                    _check_finite(yes, relation)
                     probabilities[relation] = [float(p) for p in yes]
         return [
             Prediction(
@@ -473,7 +493,9 @@ class Predictor:
         with torch.inference_mode():
             for relation, model in self.prior.models.items():
                 logits = model(**inputs) / self.prior.temperature(relation)
-                probabilities[relation] = [float(p) for p in torch.softmax(logits, dim=1)[:, 1]]
+                yes = torch.softmax(logits, dim=1)[:, 1]
+                _check_finite(yes, relation)
+                probabilities[relation] = [float(p) for p in yes]
         return [
             Prediction(
                 grasped=g.name,
@@ -664,7 +686,7 @@ def predict_command(
     predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
     if bag is None and not pre:
         prediction = predictor.predict_prior(grasped=grasped, target=target)
-        print(json.dumps(predictor.answer(prediction, min_confidence)))
+        print(json.dumps(predictor.answer(prediction, min_confidence), allow_nan=False))
         return
     if bag is not None:
         pre_scan, post_scan = read_bag_scans(bag)
@@ -672,4 +694,4 @@ def predict_command(
         pre_scan = read_scan(pre or [], which="pre")
         post_scan = read_scan(post or [], which="post")
     prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
-    print(json.dumps(predictor.answer(prediction, min_confidence)))
+    print(json.dumps(predictor.answer(prediction, min_confidence), allow_nan=False))

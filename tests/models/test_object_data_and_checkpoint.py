@@ -66,3 +66,13 @@ def test_checkpoint_round_trip_and_mismatch(tmp_path: Path) -> None:
         load_checkpoint(tmp_path / "junk.safetensors")
     with pytest.raises(CheckpointError, match="cannot read"):
         load_checkpoint(tmp_path / "absent.safetensors")
+
+
+def test_a_damaged_checkpoint_header_is_a_short_error(tmp_path: Path) -> None:
+    path = tmp_path / "bad.safetensors"
+    header = b'{"w": {"dtype": "F32", "shape": [2], "data_offsets": [0, 8]}, ' + b"x" * 24_000
+    path.write_bytes(len(header).to_bytes(8, "little") + header + b"\0" * 8)
+    with pytest.raises(CheckpointError) as error:
+        load_checkpoint(path)
+    message = str(error.value)
+    assert str(path) in message and len(message) < 600 and "\n" not in message

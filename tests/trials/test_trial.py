@@ -79,6 +79,7 @@ def test_pooled_depth_equals_nanmean_of_each_block(
     rng = np.random.default_rng(seed)
     depth = rng.uniform(0.2, 3.0, size=(10, 10)).astype(np.float32)
     depth[rng.random((10, 10)) < invalid_fraction] = np.nan
+    depth[rng.integers(10), rng.integers(10)] = 1.0  # one valid pixel: none is not a scan
     image = rng.integers(0, 256, size=(10, 10, 3), dtype=np.uint8)
     trial = Trial("a", "b", 0, image, image, depth, depth, None, None, None, "test:x")
     pooled = pool(trial, factor)
@@ -115,3 +116,23 @@ def test_pool_equals_the_plain_block_mean_bit_for_bit(factor: int) -> None:
     np.testing.assert_array_equal(pooled.pre_rgb, expected_rgb)
     np.testing.assert_array_equal(pooled.pre_depth, expected_depth)  # NaN where no valid pixel
     assert np.isnan(pooled.pre_depth[:2, :3]).all()
+
+
+@pytest.mark.parametrize(
+    ("depth", "message"),
+    [
+        (
+            np.full((48, 64), 450.0, np.float32),
+            "has a median depth of 450 m.*millimetres read as metres",
+        ),
+        (np.full((48, 64), np.nan, np.float32), "has no valid depth pixel"),
+        (np.full((48, 64), -0.5, np.float32), "has no valid depth pixel"),
+        (np.zeros((48, 64), np.float32), "has no valid depth pixel"),
+    ],
+)
+def test_depth_that_cannot_be_a_tabletop_scan_is_refused(depth: np.ndarray, message: str) -> None:
+    image = np.zeros((48, 64, 3), np.uint8)
+    good = np.full((48, 64), 0.45, np.float32)
+    with pytest.raises(TrialsError, match=f"post_depth {message}"):
+        Trial("a", "b", 0, image, image, good, depth, None, None, None, "test:x")
+    Trial("a", "b", 0, image, image, good, good, None, None, None, "test:x")  # metres: fine

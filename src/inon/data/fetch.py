@@ -63,10 +63,14 @@ def fetch(
     """
     manifest = manifest or load_manifest()
     dest = Path(dest)
-    dest.mkdir(parents=True, exist_ok=True)
     mirror_root = None if mirror is None else Path(mirror)
     if mirror_root is not None and not mirror_root.is_dir():
-        raise DataError("mirror directory does not exist", mirror_root)
+        what = "is a file, not a directory" if mirror_root.exists() else "does not exist"
+        raise DataError(f"mirror directory {what}", mirror_root)
+    try:
+        dest.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise DataError(f"cannot create the data folder: {error.strerror}", dest) from None
     stamps = _read_stamps(dest)
     report = FetchReport()
 
@@ -83,6 +87,9 @@ def fetch(
                 )
         except (_VerificationError, DataError) as exc:
             return entry.path, "failed", str(exc)
+        except OSError as exc:  # a read-only or full cache folder
+            where = exc.filename or target
+            return entry.path, "failed", f"cannot write {where}: {exc.strerror}"
         return entry.path, "installed", None
 
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
@@ -98,7 +105,13 @@ def fetch(
                 stamps[path] = [stat.st_size, stat.st_mtime_ns, manifest.entry(path).sha256]
             if on_file is not None:
                 on_file(path, outcome)
-    write_json(dest / STAMP_NAME, stamps)
+    try:
+        write_json(dest / STAMP_NAME, stamps)
+    except OSError as error:
+        # The stamps only spare re-hashing next time: a read-only cache whose files are all
+        # verified is fine as it is.
+        if report.installed:
+            raise DataError(f"cannot write {STAMP_NAME}: {error.strerror}", dest) from None
     return report
 
 

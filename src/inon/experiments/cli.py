@@ -397,7 +397,23 @@ def train_model_command(
             on_reading=on_reading,
             on_epoch=lambda _: progress.advance(task),
         )
-    print(json.dumps(summary, indent=2))
+    # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one):
+    # it goes to a file; the printed one says how many.
+    write_json(model / "training_summary.json", summary)
+    print(json.dumps(_count_missing(summary), indent=2))
+    err_console.print(f"full summary (every missing pair): {model / 'training_summary.json'}")
+
+
+def _count_missing(value: object) -> object:
+    """The summary with each "missing" list replaced by its length."""
+    if isinstance(value, dict):
+        return {
+            key: len(item) if key == "missing" and isinstance(item, list) else _count_missing(item)
+            for key, item in value.items()
+        }
+    if isinstance(value, list):
+        return [_count_missing(item) for item in value]
+    return value
 
 
 @app.command("learning-curve")

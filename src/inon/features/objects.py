@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +43,14 @@ class ObjectEmbeddings:
 
     def __post_init__(self) -> None:
         self._row = {n: i for i, n in enumerate(self.names)}
+        for modality, table in (("vision", self.vision), ("language", self.language)):
+            finite = np.isfinite(np.asarray(table)).all(axis=-1)
+            if not finite.all():
+                bad = [self.names[i] for i in np.flatnonzero(~finite)]
+                raise FeatureError(
+                    f"the {modality} embedding of {len(bad)} object(s) holds NaN or infinite "
+                    f"values (e.g. {bad[0]}): recompute them (their cache entry is damaged)"
+                )
 
     def row(self, name: str) -> int:
         try:
@@ -179,21 +188,45 @@ class EmbeddingCache:
 
     def __init__(self, root: Path | None = None) -> None:
         self.root = (root or cache_dir()) / "embeddings"
+        self._warned_unwritable = False
 
     def path(self, encoder: str, digest: str) -> Path:
         return self.root / _safe(encoder) / f"{digest}.npy"
 
     def get(self, encoder: str, digest: str) -> np.ndarray | None:
+        """The cached vector, or None (absent, unreadable or damaged: recompute and put)."""
         path = self.path(encoder, digest)
         try:
-            return np.load(path, allow_pickle=False)
+            vector = np.load(path, allow_pickle=False)
         except (OSError, ValueError):
-            return None  # absent, or unreadable: recompute and overwrite
+            return None
+        if vector.ndim != 1 or vector.dtype.kind != "f" or not np.isfinite(vector).all():
+            warnings.warn(
+                f"inon: {path}: damaged cached embedding (NaN, infinite or not a vector); "
+                "recomputing it",
+                stacklevel=2,
+            )
+            return None
+        return vector
 
     def put(self, encoder: str, digest: str, vector: np.ndarray) -> None:
+        """Cache a vector; a cache that cannot be written (read-only) only costs speed."""
+        vector = np.asarray(vector, dtype=np.float32)
+        path = self.path(encoder, digest)
+        if not np.isfinite(vector).all():
+            raise FeatureError(f"encoder {encoder} gave NaN or infinite values", path)
         buffer = io.BytesIO()
-        np.save(buffer, np.asarray(vector, dtype=np.float32), allow_pickle=False)
-        write_bytes(self.path(encoder, digest), buffer.getvalue())
+        np.save(buffer, vector, allow_pickle=False)
+        try:
+            write_bytes(path, buffer.getvalue())
+        except OSError as error:
+            if not self._warned_unwritable:
+                warnings.warn(
+                    f"inon: cannot write the embedding cache ({error.strerror}: "
+                    f"{error.filename or self.root}); embeddings are computed without it",
+                    stacklevel=2,
+                )
+                self._warned_unwritable = True
 
 
 def _vision_digest(obj: ObjectInfo) -> str:

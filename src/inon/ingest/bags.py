@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from inon.errors import short_reason
 from inon.ingest.errors import IngestError
 from inon.ingest.images import decode_colour, decode_depth, decode_intrinsics
 from inon.ingest.ros1index import IndexEntry, Ros1Bag
@@ -431,12 +432,19 @@ def read_scan_pair(
     Raises IngestError naming the bag and the reason for any unreadable or unusable bag.
     """
     path = Path(path)
+    if path.is_dir() and not (path / "metadata.yaml").is_file():
+        raise IngestError(
+            "a folder but not a ROS 2 bag (a bag folder holds metadata.yaml); give a .bag, "
+            ".db3 or .mcap file or a ROS 2 bag folder",
+            path,
+        )
     try:
         return _read_scan_pair(path, color_topic, depth_topic, info_topic, pre_time, post_time)
     except IngestError as error:
         raise IngestError(error.reason, path) from error
     except Exception as error:  # noqa: BLE001 - a damaged bag can fail anywhere in the reader
-        raise IngestError(f"unreadable bag ({type(error).__name__}: {error})", path) from error
+        reason = f"unreadable bag ({type(error).__name__}: {short_reason(error)})"
+        raise IngestError(reason, path) from error
 
 
 def _read_scan_pair(

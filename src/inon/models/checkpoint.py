@@ -1,7 +1,8 @@
 """Checkpoints: safetensors weights plus JSON metadata (encoders, data manifest, versions).
 
 safetensors holds only tensors, so loading a checkpoint never runs code. Loading one made
-with other object encoders than the caller's is a clear error: its layers expect other inputs.
+with other object encoders than the caller's is a clear error: its layers expect other inputs,
+and so is one whose weights hold NaN or infinity (damaged bytes): never an answer from it.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from safetensors.torch import load, save
 
 from inon import __version__
 from inon._io import write_bytes
-from inon.errors import InonError
+from inon.errors import InonError, short_reason
 
 FORMAT = "inon-checkpoint"
 FORMAT_VERSION = 1
@@ -53,8 +54,19 @@ def load_checkpoint(
         meta = json.loads(header.get("__metadata__", {}).get("inon", "{}"))
     except (SafetensorError, ValueError, KeyError) as exc:
         raise CheckpointError(
-            f"not an inon checkpoint (bad safetensors file): {exc}", path
+            f"not an inon checkpoint (bad safetensors file): {short_reason(exc)}", path
         ) from exc
+    damaged = [
+        name
+        for name, tensor in tensors.items()
+        if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all())
+    ]
+    if damaged:
+        raise CheckpointError(
+            f"{len(damaged)} tensor(s) hold NaN or infinite values (e.g. {damaged[0]!r}): "
+            "the file is damaged; save or train the model again",
+            path,
+        )
     if meta.get("format") != FORMAT:
         raise CheckpointError("not an inon checkpoint (no inon metadata)", path)
     if int(meta.get("format_version", 0)) > FORMAT_VERSION:

@@ -58,6 +58,28 @@ def normalize_depth(depth: np.ndarray) -> np.ndarray:
     return np.where(valid, metres, np.float32(np.nan))
 
 
+# A RealSense D415 reads up to about 10 m; a tabletop scan's typical depth is well under it.
+MAX_TABLETOP_DEPTH_M = 20.0
+
+
+def check_depth_scan(field: str, metres: np.ndarray) -> None:
+    """Refuse depth that cannot be a tabletop scan in metres: no valid pixel at all (all NaN,
+    zero, negative or infinite), or a median depth beyond MAX_TABLETOP_DEPTH_M (millimetres
+    read as metres)."""
+    sample = metres[::4, ::4] if metres.size > 4096 else metres  # the median of a grid
+    valid = sample[np.isfinite(sample)]
+    if valid.size == 0 and not np.isfinite(metres).any():
+        raise TrialsError(
+            f"{field} has no valid depth pixel (all NaN, zero, negative or infinite): "
+            "not a depth scan"
+        )
+    if valid.size and (median := float(np.median(valid))) > MAX_TABLETOP_DEPTH_M:
+        raise TrialsError(
+            f"{field} has a median depth of {median:.0f} m, which cannot be a tabletop scan: "
+            "millimetres read as metres? (divide by 1000)"
+        )
+
+
 def _readonly_depth(field: str, depth: object) -> np.ndarray:
     if not isinstance(depth, np.ndarray):
         raise TrialsError(f"{field} must be a numpy array, got {type(depth).__name__}")
@@ -70,6 +92,7 @@ def _readonly_depth(field: str, depth: object) -> np.ndarray:
             "(convert 16UC1 millimetres by dividing by 1000)"
         )
     metres = normalize_depth(depth)
+    check_depth_scan(field, metres)
     if metres is depth:
         metres = depth.view()
     metres.flags.writeable = False
@@ -93,7 +116,8 @@ class Trial:
     """A drop trial. Arrays are read-only; depth is float32 metres with NaN for invalid pixels.
 
     Construction validates every field and normalises depth (0, negative and non-finite values,
-    as sensors report missing returns, become NaN), so a Trial that exists is consistent.
+    as sensors report missing returns, become NaN), so a Trial that exists is consistent; depth
+    that cannot be a tabletop scan in metres is refused (`check_depth_scan`).
     """
 
     grasped: str
