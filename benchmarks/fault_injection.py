@@ -1,0 +1,282 @@
+"""Fault injection: kill -9 `inon ingest bags`, `inon sim run` and `inon reproduce` at random
+moments, rerun, and check that nothing was lost or corrupted.
+
+Each command is first run once uninterrupted (the reference). Then, into a fresh folder, it is
+started again and again and killed with SIGKILL (its whole process group, workers included)
+at a moment drawn uniformly from the reference's run time, `--kills` times; a last run is let
+finish. The result is compared with the reference: every trial present exactly once in the
+index, every file readable (`TrialDataset.verify`), every array equal to the reference's; for
+reproduce, every result file's numbers equal. Prints "N kills, L lost, C corrupt" per command.
+
+    python benchmarks/fault_injection.py                 # 20 kills each
+    python benchmarks/fault_injection.py --kills 5 --skip reproduce
+
+Temporary files a kill leaves beside the trial files (never under a trial's name) are
+counted and reported; `inon trials repair` removes them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+INON = Path(sys.executable).with_name("inon")
+ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
+
+
+@dataclass
+class Outcome:
+    command: str
+    kills: int = 0  # runs actually killed (a run that finished before its moment is not)
+    runs: int = 0  # folders written (a chain of killed runs, then one that finished)
+    lost: list[str] = field(default_factory=list)
+    corrupt: list[str] = field(default_factory=list)
+    duplicated: list[str] = field(default_factory=list)
+    temporary_files: int = 0
+    seconds: float = 0.0
+
+    def line(self) -> str:
+        extra = f", {len(self.duplicated)} duplicated" if self.duplicated else ""
+        litter = f" ({self.temporary_files} temporary files left)" if self.temporary_files else ""
+        return (
+            f"{self.command}: {self.kills} kills, {len(self.lost)} lost, "
+            f"{len(self.corrupt)} corrupt{extra}{litter} [{self.seconds:.0f} s]"
+        )
+
+
+def run_inon(args: Sequence[str], env: dict[str, str] | None = None) -> float:
+    """Run `inon ARGS` to the end; its wall time. Raises if it fails."""
+    started = time.perf_counter()
+    done = subprocess.run([str(INON), *args], capture_output=True, text=True, env=env)
+    if done.returncode != 0:
+        raise RuntimeError(
+            f"inon {' '.join(args)} failed ({done.returncode}): {done.stderr[-800:]}"
+        )
+    return time.perf_counter() - started
+
+
+def run_with_kills(
+    args: Sequence[str],
+    out: Path,
+    kills: int,
+    window_s: float,
+    rng: random.Random,
+    env: dict[str, str] | None = None,
+) -> tuple[int, list[Path]]:
+    """Kill `inon ARGS --out FOLDER` `kills` times (SIGKILL to its process group at a moment
+    drawn uniformly from [0, window_s)), each rerun resuming the same folder, and let the
+    last run finish. A run that finishes before its moment ends that folder's chain and the
+    next kill starts a fresh folder. Returns the kills and the folders (each finished)."""
+    folders = [out.with_name(f"{out.name}-0")]
+    killed = attempts = 0
+    while killed < kills and attempts < 4 * kills:
+        attempts += 1
+        process = subprocess.Popen(
+            [str(INON), *args, "--out", str(folders[-1])],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+            env=env,
+        )
+        try:
+            process.wait(timeout=rng.uniform(0.0, window_s))
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+            killed += 1
+        else:  # finished before its moment: this folder is complete; go on in a fresh one
+            folders.append(out.with_name(f"{out.name}-{len(folders)}"))
+    run_inon([*args, "--out", str(folders[-1])], env)
+    return killed, folders
+
+
+def compare_datasets(reference: Path, dataset: Path, outcome: Outcome) -> None:
+    """Add to `outcome` what `dataset` lost or holds damaged, against `reference`."""
+    from inon.trials import TrialDataset
+
+    keys = [row["key"] for row in json.loads((dataset / "index.json").read_text())["trials"]]
+    outcome.duplicated += sorted({key for key in keys if keys.count(key) > 1})
+    expected, found = TrialDataset.open(reference), TrialDataset.open(dataset)
+    outcome.lost += sorted(set(expected.keys()) - set(found.keys()))
+    report = found.verify()
+    bad = {key for key, _ in report.bad}
+    outcome.corrupt += sorted(bad)
+    outcome.temporary_files += len(report.temporary)
+    for key in sorted(set(expected.keys()) & set(found.keys()) - bad):
+        a, b = expected[key], found[key]
+        same = all(np.array_equal(getattr(a, n), getattr(b, n), equal_nan=True) for n in ARRAYS)
+        if not same or (a.label_in, a.label_on) != (b.label_in, b.label_on):
+            outcome.corrupt.append(key)
+
+
+def _kill_and_compare(
+    args: Sequence[str],
+    out: Path,
+    reference: Path,
+    kills: int,
+    window_s: float,
+    rng: random.Random,
+    outcome: Outcome,
+) -> None:
+    outcome.kills, folders = run_with_kills(args, out, kills, window_s, rng)
+    outcome.runs = len(folders)
+    for folder in folders:
+        compare_datasets(reference, folder, outcome)
+
+
+def make_bags(folder: Path, count: int, seed: int = 0) -> None:
+    """`count` small real ROS 1 bags named GRASPED#TARGET#TRIAL."""
+    from inon.ingest.bagwriter import synthetic_frames, write_bag
+
+    folder.mkdir(parents=True, exist_ok=True)
+    pairs = [("063-d_marbles", "065-h_cups"), ("062_dice", "024_bowl"), ("065-a_cups", "025_mug")]
+    for number in range(count):
+        grasped, target = pairs[number % len(pairs)]
+        frames = list(synthetic_frames(3, height=48, width=64, seed=seed + number))
+        write_bag(folder / f"{grasped}#{target}#{number}.bag", frames)
+
+
+def inject_ingest(work: Path, kills: int, bags: int, rng: random.Random) -> Outcome:
+    outcome = Outcome("ingest bags")
+    started = time.perf_counter()
+    make_bags(work / "bags", bags)
+    common = ["ingest", "bags", str(work / "bags"), "--workers", "2"]
+    window = run_inon([*common, "--out", str(work / "ingest-reference")])
+    _kill_and_compare(
+        common, work / "ingest", work / "ingest-reference", kills, window, rng, outcome
+    )
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def inject_sim(work: Path, kills: int, trials: int, rng: random.Random) -> Outcome:
+    outcome = Outcome("sim run")
+    started = time.perf_counter()
+    pairs = work / "pairs.csv"
+    pairs.write_text("063-d_marbles,065-h_cups\n062_dice,002_master_chef_can\n")
+    common = ["sim", "run", "--pairs", str(pairs), "--trials", str(trials), "--workers", "2"]
+    window = run_inon([*common, "--out", str(work / "sim-reference")])
+    _kill_and_compare(common, work / "sim", work / "sim-reference", kills, window, rng, outcome)
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def _numbers(value: object, drop: tuple[str, ...]) -> object:
+    """A result document without its timings and environment (what may differ run to run)."""
+    if isinstance(value, dict):
+        return {k: _numbers(v, drop) for k, v in value.items() if k not in drop}
+    if isinstance(value, list):
+        return [_numbers(v, drop) for v in value]
+    return value
+
+
+def inject_reproduce(work: Path, kills: int, mirror: Path, rng: random.Random) -> Outcome:
+    """`inon reproduce --quick --seeds 1 --epochs 1 --no-learning-curve`, each run with its
+    own INON_CACHE (data, encodings, the simulated trials) and results folder, against an
+    uninterrupted reference."""
+    outcome = Outcome("reproduce")
+    started = time.perf_counter()
+    common = ["reproduce", "--quick", "--seeds", "1", "--epochs", "1", "--mirror", str(mirror)]
+    common += ["--no-learning-curve"]
+
+    def args(folder: Path) -> tuple[list[str], dict[str, str]]:
+        return [*common, "--out", str(folder / "results")], {
+            **os.environ,
+            "INON_CACHE": str(folder / "cache"),
+        }
+
+    reference = work / "reproduce-reference"
+    window = run_inon(*args(reference))
+    folder = work / "reproduce"
+    for _ in range(kills):
+        command, env = args(folder)
+        process = subprocess.Popen(
+            [str(INON), *command],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            start_new_session=True,
+            env=env,
+        )
+        try:
+            process.wait(timeout=rng.uniform(0.0, window))
+        except subprocess.TimeoutExpired:
+            os.killpg(process.pid, signal.SIGKILL)
+            process.wait()
+            outcome.kills += 1
+        else:
+            break
+    run_inon(*args(folder))
+    outcome.runs = 1
+    drop = ("seconds", "log", "environment", "generated", "time", "duration_s", "started")
+    for file in sorted((reference / "results").glob("*.json")):
+        if file.name == "reproduce.json":  # timings and the log of stages skipped
+            continue
+        other = folder / "results" / file.name
+        if not other.is_file():
+            outcome.lost.append(file.name)
+            continue
+        try:
+            same = _numbers(json.loads(file.read_text()), drop) == _numbers(
+                json.loads(other.read_text()), drop
+            )
+        except ValueError:
+            same = False
+        if not same:
+            outcome.corrupt.append(file.name)
+    sets = [sorted((f / "cache").rglob("index.json")) for f in (reference, folder)]
+    if sets[0] and sets[1]:  # the simulated trial set
+        compare_datasets(sets[0][0].parent, sets[1][0].parent, outcome)
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--kills", type=int, default=20, help="kills per command")
+    parser.add_argument("--bags", type=int, default=60, help="bags for ingest bags")
+    parser.add_argument("--sim-trials", type=int, default=15, help="trials per pair (2 pairs)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--work", type=Path, default=None, help="folder (default: a temp one)")
+    parser.add_argument(
+        "--mirror", type=Path, default=Path(__file__).parents[2] / "shared" / "ycblanguage"
+    )
+    parser.add_argument(
+        "--skip", action="append", default=[], choices=["ingest", "sim", "reproduce"]
+    )
+    options = parser.parse_args()
+    import tempfile
+
+    rng = random.Random(options.seed)
+    with tempfile.TemporaryDirectory(prefix="inon-faults-") as temporary:
+        work = options.work or Path(temporary)
+        work.mkdir(parents=True, exist_ok=True)
+        outcomes = []
+        if "ingest" not in options.skip:
+            outcomes.append(inject_ingest(work, options.kills, options.bags, rng))
+            print(outcomes[-1].line(), flush=True)
+        if "sim" not in options.skip:
+            outcomes.append(inject_sim(work, options.kills, options.sim_trials, rng))
+            print(outcomes[-1].line(), flush=True)
+        if "reproduce" not in options.skip:
+            outcomes.append(inject_reproduce(work, options.kills, options.mirror, rng))
+            print(outcomes[-1].line(), flush=True)
+    total = sum(o.kills for o in outcomes)
+    lost = sum(len(o.lost) for o in outcomes)
+    corrupt = sum(len(o.corrupt) + len(o.duplicated) for o in outcomes)
+    print(f"total: {total} kills, {lost} lost, {corrupt} corrupt")
+    sys.exit(1 if lost or corrupt else 0)
+
+
+if __name__ == "__main__":
+    main()
