@@ -1,5 +1,8 @@
 # Set-up and checks. `make demo` and `make test` do everything on a fresh machine.
-PYTHON ?= python3.11
+# The one prerequisite is Python 3.11 (pybullet has no wheels for newer Pythons): python3.11,
+# or python3 when it is 3.11, or uv (which fetches a 3.11); PYTHON=... picks one by hand.
+PYTHON ?= $(shell command -v python3.11 2>/dev/null || { python3 -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))' 2>/dev/null && command -v python3; })
+NO_PYTHON := inon needs Python 3.11 (pybullet has no wheels for newer Pythons): install python3.11 (e.g. apt install python3.11-venv) or uv (https://docs.astral.sh/uv/), then run make again
 VENV := .venv
 PY := $(VENV)/bin/python
 INON := $(VENV)/bin/inon
@@ -10,7 +13,10 @@ MIRROR_FLAG := $(if $(MIRROR),--mirror $(MIRROR),)
 .PHONY: venv demo test lint data bench clean ros
 
 $(VENV)/.installed: pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+	@if [ -n "$(PYTHON)" ]; then echo "$(PYTHON) -m venv $(VENV)"; $(PYTHON) -m venv $(VENV); \
+	elif command -v uv >/dev/null 2>&1; then echo "uv venv --seed --python 3.11 $(VENV)"; \
+		uv venv --seed --python 3.11 $(VENV); \
+	else echo "$(NO_PYTHON)" >&2; exit 1; fi
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev,minilm]'
 	touch $@

@@ -371,3 +371,24 @@ def test_a_folder_that_is_not_a_bag_says_so(
     assert "not a ROS 2 bag (a bag folder holds metadata.yaml)" in result.stderr
     assert "Expected metadata file" not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_a_name_that_is_not_exact_is_said_and_recorded_as_in_ingest(
+    cli: typer.Typer, model_dir: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    pre, post = _scans(seed=6)
+    arguments = ["--model", str(model_dir), "--root", str(ycb_root), "--target", TARGET]
+    for name, scan in (("pre", pre), ("post", post)):
+        Image.fromarray(scan.rgb).save(tmp_path / f"{name}.png")
+        np.save(tmp_path / f"{name}.npy", scan.depth.astype(np.float32))
+        arguments += [f"--{name}", str(tmp_path / f"{name}.png")]
+        arguments += [f"--{name}", str(tmp_path / f"{name}.npy")]
+    result = CliRunner().invoke(cli, [*arguments, "--grasped", "063-F_Marbles"])
+    assert result.exit_code == 0, result.output
+    answer = json.loads(result.stdout)
+    assert answer["grasped"] == GRASPED and answer["typed"] == {"grasped": "063-F_Marbles"}
+    assert f"note: grasped '063-F_Marbles' read as '{GRASPED}'" in result.stderr
+    exact = CliRunner().invoke(cli, [*arguments, "--grasped", GRASPED])
+    assert "typed" not in json.loads(exact.stdout) and "note:" not in exact.stderr
+    unknown = CliRunner().invoke(cli, [*arguments, "--grasped", "zebra"])
+    assert unknown.exit_code == 1 and "object name 'zebra' matches no object" in unknown.stderr

@@ -11,6 +11,7 @@ float .npy in metres).
 from __future__ import annotations
 
 import json
+import sys
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -603,6 +604,16 @@ def save_predictor(
     )
 
 
+def _resolve_name(typed: str, names: Sequence[str]) -> str:
+    from inon.ingest.errors import NameResolutionError
+    from inon.ingest.names import resolve_typed_name
+
+    try:
+        return resolve_typed_name(typed, names)
+    except NameResolutionError as error:
+        raise PredictError(str(error)) from None
+
+
 def _load_saved_embeddings(
     directory: Path, saved: SavedEgoModels, prior: SavedPrior | None = None
 ) -> ObjectEmbeddings:
@@ -684,14 +695,22 @@ def predict_command(
     # One trial through two small nets: extra intra-op threads cost more than they give.
     torch.set_num_threads(1)
     predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
+    # One rule with ingest: a name that is not exact is read as the closest object and said so.
+    typed = {"grasped": grasped, "target": target}
+    names = {role: _resolve_name(name, predictor.objects.names) for role, name in typed.items()}
+    renamed = {role: name for role, name in typed.items() if names[role] != name}
+    for role, name in renamed.items():
+        print(f"note: {role} {name!r} read as {names[role]!r}", file=sys.stderr)
     if bag is None and not pre:
-        prediction = predictor.predict_prior(grasped=grasped, target=target)
-        print(json.dumps(predictor.answer(prediction, min_confidence), allow_nan=False))
-        return
-    if bag is not None:
-        pre_scan, post_scan = read_bag_scans(bag)
+        prediction = predictor.predict_prior(**names)
     else:
-        pre_scan = read_scan(pre or [], which="pre")
-        post_scan = read_scan(post or [], which="post")
-    prediction = predictor.predict(pre_scan, post_scan, grasped=grasped, target=target)
-    print(json.dumps(predictor.answer(prediction, min_confidence), allow_nan=False))
+        if bag is not None:
+            pre_scan, post_scan = read_bag_scans(bag)
+        else:
+            pre_scan = read_scan(pre or [], which="pre")
+            post_scan = read_scan(post or [], which="post")
+        prediction = predictor.predict(pre_scan, post_scan, **names)
+    answer = predictor.answer(prediction, min_confidence)
+    if renamed:
+        answer["typed"] = renamed
+    print(json.dumps(answer, allow_nan=False))

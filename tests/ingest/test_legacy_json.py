@@ -102,7 +102,9 @@ def test_files_merge_with_names_resolved_and_bad_trials_reported(
     np.testing.assert_array_equal(
         trial.pre_rgb, np.rint(np.asarray(entry["t0_rgbmap"]).transpose(1, 2, 0))
     )
-    assert trial.source == f"legacy-json:{first.resolve()}" and trial.intrinsics is None
+    # the hand-typed names are resolved, said and recorded, never corrected in silence
+    assert trial.source == f"legacy-json:{first.resolve()} (named 65-h_cup#002_master_chef_ca)"
+    assert report.renamed["65-h_cup"] == "065-h_cups" and trial.intrinsics is None
 
 
 def test_depth_scale_is_settable(tmp_path: Path, object_names: tuple[str, ...]) -> None:

@@ -179,6 +179,9 @@ def _file_trials(
             typed_grasped, typed_target = parse_pair_key(pair_key)
             grasped = resolve_typed_name(typed_grasped, names)
             target = resolve_typed_name(typed_target, names)
+            for typed, name in ((typed_grasped, grasped), (typed_target, target)):
+                if typed != name:
+                    report.renamed[typed] = name
             if not isinstance(entries, dict):
                 raise IngestError(f"maps to a {type(entries).__name__}, expected trials")
         except IngestError as error:
@@ -195,7 +198,13 @@ def _file_trials(
                     raise IngestError(
                         f"trial {key} is also in {first_file_of[key]} (kept from there)"
                     )
-                trial = legacy_trial(entry, grasped, target, number, source, depth_scale)
+                named = (typed_grasped, typed_target)
+                trial_source = (
+                    source
+                    if named == (grasped, target)
+                    else (f"{source} (named {typed_grasped}#{typed_target})")
+                )
+                trial = legacy_trial(entry, grasped, target, number, trial_source, depth_scale)
             except IngestError as error:
                 report.skipped.append(Skipped(f"{where} trial {trial_text}", error.reason))
                 continue
