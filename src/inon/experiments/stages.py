@@ -1,0 +1,306 @@
+"""Stages of a run, driven by one loop: resume, skip, timing and progress in one place.
+
+A `Stage` names its output (a results JSON), the inputs that key it, and how it runs. The loop
+skips a stage whose output was written for the same key (an interrupted or repeated run picks
+up where it stopped), runs the stages it needs first when it does run, times it and logs it.
+`inon reproduce` runs the whole list; the `inon experiment` commands run the stages they need.
+
+Stages are taken from an iterable one at a time, so a generator can key a stage on what the
+stages before it made (the simulated trial dataset, say).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from inon._io import write_json
+from inon.choices import LabelSource
+from inon.data.readings import DEFAULT_ON_READING, ON_READINGS
+from inon.experiments.config import TrainConfig
+from inon.experiments.context import ExperimentContext
+from inon.experiments.egocentric import (
+    EGO_TABLE_ROWS,
+    run_egocentric_experiment,
+    train_predictor,
+    write_egocentric_results,
+)
+from inon.experiments.learning_curve import run_learning_curve
+from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.pretraining import pretrained_ready
+from inon.experiments.results import TITLES, write_results
+from inon.experiments.spec import Row
+from inon.parallel import ExecutorConfig
+from inon.trials import TrialDataset
+
+Say = Callable[[str], None]
+Progress = Callable[[str], None]
+
+
+def stage_key(*parts: Any) -> str:
+    """A short digest of what a stage's output depends on."""
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def finished(path: Path, key: str) -> bool:
+    """True when `path` is a results file written by the same stage settings."""
+    try:
+        return json.loads(path.read_text())["meta"].get("stage_key") == key
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        return False
+
+
+@dataclass(frozen=True)
+class Stage:
+    name: str  # in the log
+    run: Callable[[str], object]  # does the work; gets the key to stamp into its output's meta
+    output: Path | None = None  # done when this results file holds the same stage_key
+    inputs: Any = None  # JSON-able: what the output depends on (a change re-runs the stage)
+    title: str = ""  # said when it runs ("": the stage speaks for itself)
+    skipped: str = ""  # said when it is skipped
+    ready: Callable[[], bool] | None = None  # what else "done" needs (e.g. checkpoints)
+    needs: tuple[Stage, ...] = ()  # run just before this stage, and only when it runs
+
+    @property
+    def key(self) -> str:
+        return stage_key(self.name, self.inputs)
+
+    def done(self) -> bool:
+        if self.output is None and self.ready is None:
+            return False
+        if self.output is not None and not finished(self.output, self.key):
+            return False
+        return self.ready is None or self.ready()
+
+
+@dataclass
+class StageLog:
+    done: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    seconds: dict[str, float] = field(default_factory=dict)
+
+
+def run_stages(
+    stages: Iterable[Stage], say: Say, log: StageLog | None = None, *, resume: bool = True
+) -> StageLog:
+    """Run each stage in order, skipping (with `resume`) those already done."""
+    log = log if log is not None else StageLog()
+    for stage in stages:
+        if resume and stage.done():
+            log.skipped.append(stage.name)
+            say(stage.skipped or f"{stage.name}: already done")
+            continue
+        run_stages(stage.needs, say, log, resume=resume)
+        if stage.title:
+            say(stage.title)
+        start = time.perf_counter()
+        stage.run(stage.key)
+        log.seconds[stage.name] = time.perf_counter() - start
+        log.done.append(stage.name)
+    return log
+
+
+def base_inputs(ctx: ExperimentContext, config: TrainConfig) -> dict[str, Any]:
+    """What every experiment's output depends on: the data, the encoders, the training."""
+    return ctx.metadata() | {"train_config": config.as_dict()}
+
+
+def _results_stage(
+    name: str,
+    out: Path,
+    inputs: dict[str, Any],
+    records: Callable[[], list[dict[str, Any]]],
+    *,
+    title: str,
+    skipped: str,
+) -> Stage:
+    """A table whose `records` are written as OUT/<name>.json and .md."""
+
+    def run(key: str) -> None:
+        start = time.perf_counter()
+        made = records()
+        meta = inputs | {"stage_key": key, "seconds": time.perf_counter() - start}
+        write_results(out, name, made, meta, TITLES[name])
+
+    return Stage(name, run, out / f"{name}.json", inputs, title=title, skipped=skipped)
+
+
+def allpairs_stage(
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    out: Path,
+    workers: int | ExecutorConfig,
+    on_row: Progress | None = None,
+) -> Stage:
+    """Table A1, which also saves the All Pairs pretraining (OUT/pretrained): done when its
+    results and the pretraining checkpoints are there for the same settings."""
+    pretrained = out / "pretrained"
+    stage = _results_stage(
+        "allpairs",
+        out,
+        base_inputs(ctx, config),
+        partial(run_allpairs_table, ctx, config, pretrained, workers, on_row),
+        title="Table A1 (All Pairs) and the All Pairs pretraining",
+        skipped="Table A1 (All Pairs): already done",
+    )
+    return replace(stage, ready=lambda: pretrained_ready(ctx, config, pretrained))
+
+
+def robot_no_ego_stage(
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    out: Path,
+    workers: int | ExecutorConfig,
+    on_row: Progress | None = None,
+    on_readings: Sequence[str] = ON_READINGS,
+) -> Stage:
+    """Table A2's rows without egocentric input, on the robot's labels (ON under each of
+    `on_readings`, side by side)."""
+    table = partial(
+        run_robot_no_ego_table, ctx, config, out / "pretrained", workers, on_row, on_readings
+    )
+    return _results_stage(
+        "robotpairs_no_ego",
+        out,
+        base_inputs(ctx, config) | {"on_readings": list(on_readings)},
+        table,
+        title="Table A2 without egocentric input (Robot Pairs, robot labels)",
+        skipped="Table A2 without egocentric input: already done",
+    )
+
+
+def trials_inputs(
+    ctx: ExperimentContext, config: TrainConfig, trials: Path, labels: LabelSource
+) -> dict[str, Any]:
+    """What the trial experiments depend on: `base_inputs`, the dataset's content, the labels."""
+    return base_inputs(ctx, config) | {"trials": dataset_stamp(trials), "labels": labels}
+
+
+def dataset_stamp(path: Path) -> dict[str, Any]:
+    """What identifies a trial dataset's content for resuming: its path and index hash."""
+    index = TrialDataset.open(path).path / "index.json"  # a clear error if it is no dataset
+    return {"path": str(path), "index_sha256": hashlib.sha256(index.read_bytes()).hexdigest()}
+
+
+def robot_ego_stage(
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    out: Path,
+    trials: Path,
+    labels: LabelSource,
+    workers: int | ExecutorConfig,
+    *,
+    rows: Sequence[Row] = EGO_TABLE_ROWS,
+    on_reading: str = DEFAULT_ON_READING,
+    on_trial: Progress | None = None,
+    on_row: Progress | None = None,
+) -> Stage:
+    """Table II and Table A2 from the RGB-D trials of `trials` (the robot's ON labels under
+    `on_reading` when `labels` is "robot")."""
+
+    def run(key: str) -> None:
+        result = run_egocentric_experiment(
+            trials,
+            ctx=ctx,
+            config=config,
+            pretrained_dir=out / "pretrained",
+            workers=workers,
+            labels=labels,
+            on_reading=on_reading,
+            rows=rows,
+            on_trial=on_trial,
+            on_done=on_row,
+        )
+        result["meta"]["stage_key"] = key
+        write_egocentric_results(out, result)
+
+    return Stage(
+        "robotpairs_ego",
+        run,
+        out / "robotpairs_ego.json",
+        trials_inputs(ctx, config, trials, labels),
+        title=f"Table II and Table A2 from the RGB-D trials of {trials} ({labels} labels)",
+        skipped="Table II and Table A2 from the RGB-D trials: already done",
+    )
+
+
+def calibration_stage(
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    out: Path,
+    trials: Path,
+    labels: LabelSource,
+    row_label: str,
+) -> Stage:
+    """The calibrated model of row `row_label` (seed 1) for `inon predict` (OUT/model)."""
+
+    def run(key: str) -> None:
+        summary = train_predictor(
+            trials,
+            out / "model",
+            ctx=ctx,
+            row_label=row_label,
+            config=TrainConfig(seeds=(1,), epochs=config.epochs),
+            pretrained_dir=out / "pretrained",
+            labels=labels,
+        )
+        write_json(
+            out / "calibration.json",
+            {
+                "experiment": "calibration",
+                "meta": ctx.metadata() | {"stage_key": key, "model": str(out / "model")},
+                "relations": summary["relations"],
+            },
+        )
+
+    return Stage(
+        "calibration",
+        run,
+        out / "calibration.json",
+        trials_inputs(ctx, config, trials, labels),
+        title=f"training the calibrated {row_label} model for `inon predict` (seed 1)",
+        skipped="calibrated model: already done",
+    )
+
+
+def learning_curve_stage(
+    ctx: ExperimentContext,
+    config: TrainConfig,
+    out: Path,
+    simulated: Path,
+    trials: Path,
+    *,
+    needs: tuple[Stage, ...] = (),
+    on_step: Progress | None = None,
+) -> Stage:
+    """M_ego pretrained on the simulated set, fine-tuned on n pairs of the user's trials
+    (`needs`: the stages that make the simulated set, run only when the curve is)."""
+
+    def run(key: str) -> None:
+        result = run_learning_curve(
+            simulated,
+            trials,
+            ctx=ctx,
+            config=config,
+            pretrain_labels="trials",
+            finetune_labels="robot",
+            on_step=on_step,
+        )
+        result["meta"]["stage_key"] = key
+        write_json(out / "learning_curve.json", result)
+
+    return Stage(
+        "learning_curve",
+        run,
+        out / "learning_curve.json",
+        trials_inputs(ctx, config, trials, "robot"),
+        title=f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}",
+        skipped="learning curve: already done",
+        needs=needs,
+    )
