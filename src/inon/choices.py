@@ -17,3 +17,13 @@ RELATIONS: tuple[Relation, ...] = ("in", "on")
 FOLDS: tuple[Fold, ...] = ("train", "dev", "test")
 EVAL_FOLDS: tuple[EvalFold, ...] = ("dev", "test")
 LABEL_SOURCES: tuple[LabelSource, ...] = ("robot", "trials")
+
+_LABEL_SOURCES: dict[str, LabelSource] = {source: source for source in LABEL_SOURCES}
+
+
+def label_source(value: str) -> LabelSource:
+    """`value` as a LabelSource, or a ValueError naming the choices (the CLI's parser)."""
+    try:
+        return _LABEL_SOURCES[value]
+    except KeyError:
+        raise ValueError(f"must be one of {', '.join(LABEL_SOURCES)}, not {value!r}") from None

@@ -91,14 +91,14 @@ def reproduce_command(
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)
         rows = progress.add_task("experiment rows", total=None)
-        trials = progress.add_task("simulated trials", total=None, visible=False)
+        simulated = progress.add_task("simulated trials", total=None, visible=False)
         log = reproduce(
             config,
             say=lambda text: progress.console.print(text, highlight=False),
             on_object=lambda _: progress.advance(objects),
             on_row=lambda _: progress.advance(rows),
-            on_simulated=lambda n: progress.advance(trials, n),
-            on_simulation_total=lambda n: progress.reset(trials, total=n, visible=True),
+            on_simulated=lambda n: progress.advance(simulated, n),
+            on_simulation_total=lambda n: progress.reset(simulated, total=n, visible=True),
         )
     err_console.print(
         "done: "

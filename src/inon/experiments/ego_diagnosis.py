@@ -45,10 +45,10 @@ def first_trials(examples: Examples, n: int) -> Examples:
     groups = examples.groups.tolist()
     seen: dict[int, int] = {}
     keep = []
-    for index, group in enumerate(groups):
+    for position, group in enumerate(groups):
         seen[group] = seen.get(group, 0) + 1
         if seen[group] <= n:
-            keep.append(index)
+            keep.append(position)
     index = torch.tensor(keep, dtype=torch.int64)
     return Examples(examples.take(index), examples.labels[index], examples.groups[index])
 

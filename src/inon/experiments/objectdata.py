@@ -181,7 +181,7 @@ def allpairs_row(
     if pretrained_dir is not None:
         path = pretrained_path(pretrained_dir, relation, row)
         save_pretrained(path, runs, row, relation, emb, metadata or {})
-    listed = {
+    listed: dict[str, list[tuple[str, str, int]]] = {
         f: [(p.grasped, p.target, p.label) for p in all_pairs.get(f, relation)] for f in EVAL_FOLDS
     }
     return summarise("allpairs", row.label, relation, runs, listed)
@@ -218,7 +218,7 @@ def robot_no_ego_row(
     }
     model = row_model(row, relation, emb, config, pretrained_dir)
     runs = model.run(config, train, evals | {"train": train}, keep_state_for="dev")
-    listed = {
+    listed: dict[str, list[tuple[str, str, int]]] = {
         f: [
             (p.grasped, p.target, int(p.label(relation) or 0)) for p in robot_pairs.get(f, relation)
         ]

@@ -82,7 +82,8 @@ def robot_columns(on_readings: Sequence[str] = ON_READINGS) -> list[tuple[Relati
     reading, computed on the labels as they are), then ON under each reading."""
     if not on_readings:
         raise ValueError("at least one ON reading")
-    return [("in", "labelled")] + [("on", check_reading(r)) for r in on_readings]
+    columns: list[tuple[Relation, str]] = [("in", "labelled")]
+    return columns + [("on", check_reading(r)) for r in on_readings]
 
 
 def robot_no_ego_jobs(

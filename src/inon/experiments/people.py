@@ -9,7 +9,7 @@ no, as the trial vote); pairs nobody answered are left out and counted.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from inon.data.pairs import HumanJudgement, RobotPair
@@ -36,7 +36,7 @@ def people_answers(
 def people_records(
     table: str,
     judgements: Sequence[HumanJudgement],
-    folds: dict[str, Sequence[RobotPair]],
+    folds: Mapping[str, Sequence[RobotPair]],
     relation: str,
 ) -> list[dict[str, Any]]:
     """The people row for dev and test: agreement with the robot's labels (in use)."""

@@ -7,7 +7,7 @@ picklable, so worker processes get it with their job.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -113,7 +113,7 @@ def physics_records(
     table: str,
     prior: PhysicsPrior,
     relation: str,
-    folds: dict[str, Sequence[LabelledPair] | Sequence[RobotPair]],
+    folds: Mapping[str, Sequence[LabelledPair] | Sequence[RobotPair]],
 ) -> list[dict[str, Any]]:
     """The "physics, no training" row: the rule and threshold chosen on `folds["train"]`,
     then read on dev and test (no epochs: both protocols give the same figure)."""

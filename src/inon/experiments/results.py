@@ -110,14 +110,14 @@ def markdown_table(records: list[dict[str, Any]], title: str) -> str:
         for row in order:
             cells = []
             for key in columns:
-                record = by_row[row].get(key)
-                if record is None:
+                found = by_row[row].get(key)
+                if found is None:
                     cells += ["—", "—", "—"]
                     continue
                 cells += [
-                    _cell(record.get("paper_protocol")),
-                    _cell(record.get("honest")),
-                    _paper_cell(record.get("paper")),
+                    _cell(found.get("paper_protocol")),
+                    _cell(found.get("honest")),
+                    _paper_cell(found.get("paper")),
                 ]
             lines.append(f"| {fold} | {row} | " + " | ".join(cells) + " |")
     lines += [

@@ -23,8 +23,11 @@ Expressions = Sequence[Sequence[str]]
 
 
 class LanguageEncoder(Protocol):
-    name: str
-    dim: int
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def dim(self) -> int: ...
 
     def encode(self, expressions: Expressions) -> np.ndarray:
         """(dim,) float32 vector for one object's expressions."""

@@ -28,6 +28,7 @@ from inon.features.vision import (
     EfficientNetLite0,
     ResNet152File,
     VisionEncoder,
+    check_crop,
     load_image,
 )
 
@@ -101,13 +102,13 @@ def vision_encoder(
 ) -> VisionEncoder:
     """By name: efficientnet-lite0 (default, shipped weights) or resnet152 (needs `weights`)."""
     if name == "efficientnet-lite0":
-        return EfficientNetLite0(crop=crop)  # type: ignore[arg-type]
+        return EfficientNetLite0(crop=check_crop(crop))
     if name == "resnet152":
         if weights is None:
             raise FeatureError(
                 "resnet152 needs a torchvision-format weights file (--vision-weights)"
             )
-        return ResNet152File(weights, crop=crop)  # type: ignore[arg-type]
+        return ResNet152File(weights, crop=check_crop(crop))
     raise FeatureError(f"unknown vision encoder {name!r}; choose efficientnet-lite0 or resnet152")
 
 

@@ -122,6 +122,7 @@ def _depth_message(
             format="16UC1; compressedDepth png",
             data=np.frombuffer(data, dtype=np.uint8),
         )
+    pixels: np.ndarray
     if layout.depth_encoding == "32FC1":
         pixels = (depth_mm.astype(np.float32) / 1000.0)[:, :, None]
     else:
@@ -240,7 +241,7 @@ def write_bag(
                     types, _stamp(types, timestamp, ros1, "camera_depth"), frame.depth_mm, layout
                 )
                 writer.write(depth_connection, timestamp, serialize(depth, depth.__msgtype__))
-            if number == 0 and info_connection is not None:
+            if number == 0 and info_connection is not None and intrinsics is not None:
                 height, width = frame.depth_mm.shape
                 info = _camera_info(
                     types,
@@ -249,7 +250,7 @@ def write_bag(
                     height,
                     intrinsics,
                     ros1,
-                )  # type: ignore[arg-type]
+                )
                 writer.write(info_connection, timestamp, serialize(info, info.__msgtype__))
     return path
 

@@ -82,6 +82,10 @@ class EgoBranch(nn.Module):
             ]
             height, width, previous = pooled_size(height), pooled_size(width), current
         self.conv = nn.Sequential(*layers)
+        # The conv layers and where they stand in self.conv (the stacked training reads its
+        # parameters by these positions, so an architecture change is made here only).
+        self.convs = [m for m in self.conv if isinstance(m, nn.Conv2d)]
+        self.conv_positions = tuple(i for i, m in enumerate(self.conv) if isinstance(m, nn.Conv2d))
         self.flat_shape = (previous, height, width)  # (32, 2, 3) for the colour branch
         self.linear = nn.Linear(previous * height * width, out_dim)
 
@@ -90,9 +94,9 @@ class EgoBranch(nn.Module):
         # the seed-stacked training (StackedEgoModels), so a saved model answers exactly as it
         # was evaluated in training.
         x = image.unsqueeze(0)
-        for index in (0, 3, 6):  # the Conv2d positions in self.conv
-            conv = self.conv[index]
-            x = torch.relu(conv_pool(x, conv.weight.unsqueeze(0), conv.bias.unsqueeze(0)))
+        for conv in self.convs:
+            bias = conv.bias if conv.bias is not None else torch.zeros(conv.out_channels)
+            x = torch.relu(conv_pool(x, conv.weight.unsqueeze(0), bias.unsqueeze(0)))
         return self.linear(x[0].flatten(1))
 
 
@@ -217,7 +221,8 @@ class StackedEgoModels:
                 value = value.transpose(1, 2) if value.dim() == 3 else value.unsqueeze(1)
             self._params[name] = value.contiguous().requires_grad_(True)
         encoder = models[0].object_encoder
-        self._dropout = 0.0 if encoder is None else float(encoder.vision[2].p)
+        self._dropout = 0.0 if encoder is None else encoder.dropout
+        self._conv_positions = models[0].color_net.conv_positions
 
     def named_parameters(self) -> list[tuple[str, Tensor]]:
         """The stacked leaves (linear weights as (S, in, out), see __init__)."""
@@ -251,7 +256,7 @@ class StackedEgoModels:
             single = self._branch(prefix, image[:, :1])
             return single.expand(seeds, batch, single.shape[-1])
         x = image
-        for index in (0, 3, 6):  # the Conv2d positions in EgoBranch.conv
+        for index in self._conv_positions:  # where EgoBranch.conv holds its Conv2d layers
             weight = self._params[f"{prefix}.conv.{index}.weight"]
             bias = self._params[f"{prefix}.conv.{index}.bias"]
             x = torch.relu(conv_pool(x, weight, bias))

@@ -45,6 +45,7 @@ class ObjectPairEncoder(nn.Module):
             raise ValueError(f"dropout must be in [0, 1), got {dropout}")
         self.vision_dim, self.language_dim, self.out_dim = vision_dim, language_dim, hidden
         self.geometry_dim, self.prior_dim = geometry_dim, prior_dim
+        self.dropout = dropout
         self.vision = _projection(vision_dim, hidden, dropout)
         self.language = _projection(language_dim, hidden, dropout)
         self.physical: nn.Sequential | None = None
@@ -118,7 +119,7 @@ class _StackedObjectData:
 
     def __init__(self, models: list[ObjectDataClassifier]) -> None:
         self.n_seeds = len(models)
-        self.dropout = models[0].encoder.vision[2].p
+        self.dropout = models[0].encoder.dropout
         encoder = models[0].encoder
         self.geometry_dim, self.prior_dim = encoder.geometry_dim, encoder.prior_dim
         self._names: list[str] = []

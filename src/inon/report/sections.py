@@ -25,6 +25,7 @@ from inon.report.context import (
     safe_name,
 )
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
+from inon.report.errors import ReportError
 from inon.report.media import photo_thumbnail, scan_png
 from inon.report.results import RELATIONS, Experiment
 from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdown, table_records
@@ -90,8 +91,8 @@ def run_section(ctx: ReportContext) -> Section:
             ]
         )
     manifests = sorted({str(e.meta.get("data_manifest_sha256", "—")) for e in experiments})
-    environments = {
-        e.name: e.meta.get("environment") for e in experiments if e.meta.get("environment")
+    environments: dict[str, dict[str, Any]] = {
+        e.name: e.meta["environment"] for e in experiments if e.meta.get("environment")
     }
     trials = ctx.trials()
     trials_text = (
@@ -333,7 +334,9 @@ def table_iii_section(ctx: ReportContext) -> Section:
         if not keys:
             return "<span class='missing'>no trial in the dataset</span>", "—"
         key = sorted(keys)[0]
-        asset = ctx.add_asset(f"scans/{safe_name(key)}.png", scan_png(dataset[key].post_rgb))  # type: ignore[index]
+        if not isinstance(dataset, TrialDataset):
+            raise ReportError(f"no trial dataset to show the scan of {key}")
+        asset = ctx.add_asset(f"scans/{safe_name(key)}.png", scan_png(dataset[key].post_rgb))
         return image_html(asset, f"post scan of {key}", "scan"), image_markdown(asset, key)
 
     md = [

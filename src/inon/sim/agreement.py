@@ -126,9 +126,9 @@ class AgreementReport:
                 f"{agree / total:>8.1%}"
             )
         out.append("ON readings: " + "; ".join(f"{k} = {v}" for k, v in READING_TITLES.items()))
-        for relation, reading in (("in", None), *(("on", r) for r in ON_READINGS)):
-            c = self.confusion(relation, reading)
-            name = relation if reading is None else f"{relation} ({reading})"
+        for relation, read in (("in", None), *(("on", r) for r in ON_READINGS)):
+            c = self.confusion(relation, read)
+            name = relation if read is None else f"{relation} ({read})"
             out.append(
                 f"confusion {name}: robot yes -> sim yes {c['robot_y_sim_y']}, "
                 f"sim no {c['robot_y_sim_n']}; robot no -> sim yes {c['robot_n_sim_y']}, "
@@ -137,12 +137,12 @@ class AgreementReport:
         for reading in ON_READINGS:
             wrong = self.disagreements(reading)
             out.append(f"{len(wrong)} disagreeing pair-relations (ON {reading}):")
-            for c in wrong:
-                verdict = three_way(c.sim_yes_trials, c.sim_trials)
+            for pair in wrong:
+                verdict = three_way(pair.sim_yes_trials, pair.sim_trials)
                 out.append(
-                    f"  {c.relation:<3}{c.fold:<6}{c.grasped} -> {c.target}: robot "
-                    f"{'yes' if c.robot else 'no'}, sim {verdict} "
-                    f"({c.sim_yes_trials}/{c.sim_trials} trials yes)"
+                    f"  {pair.relation:<3}{pair.fold:<6}{pair.grasped} -> {pair.target}: robot "
+                    f"{'yes' if pair.robot else 'no'}, sim {verdict} "
+                    f"({pair.sim_yes_trials}/{pair.sim_trials} trials yes)"
                 )
         if self.missing:
             out.append(

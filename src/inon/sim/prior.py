@@ -14,7 +14,7 @@ import json
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -179,6 +179,6 @@ def physics_prior(
     return PhysicsPrior({pair: counts[pair] for pair in wanted}, config)
 
 
-def with_settings(config: PriorConfig, **changes: object) -> PriorConfig:
+def with_settings(config: PriorConfig, **changes: Any) -> PriorConfig:
     """The config with drop settings changed (e.g. placement error), for settings sweeps."""
     return replace(config, settings=replace(config.settings, **changes))

@@ -292,14 +292,16 @@ class TrialSimulator:
             capture_pre=capture,
             capture_post=capture,
         )
+        if not (isinstance(pre, Frame) and isinstance(post, Frame)):
+            raise SimError(f"the scene of {grasped} + {target} returned no scans")
         result = Trial(
             grasped=grasped,
             target=target,
             trial=trial,
             pre_rgb=pre.rgb,
-            post_rgb=post.rgb,  # type: ignore[attr-defined]
+            post_rgb=post.rgb,
             pre_depth=pre.depth,
-            post_depth=post.depth,  # type: ignore[attr-defined]
+            post_depth=post.depth,
             intrinsics=camera.intrinsics,
             label_in=outcome.label_in,
             label_on=outcome.label_on,

@@ -94,7 +94,7 @@ def tune(
     """Score every candidate on train+dev, choose, then report the chosen one on test."""
     base = base or prior_settings()
     choice_pairs = [p for p in robot_pairs if p.fold in CHOICE_FOLDS]
-    scored = []
+    scored: list[dict[str, Any]] = []
     for candidate in candidates:
         start = time.perf_counter()
         found = _agreement(choice_pairs, candidate.settings(base), trials, seed, workers)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,7 +104,9 @@ def _check_intrinsics(value: object) -> Intrinsics | None:
     if value is None:
         return None
     try:
-        values = tuple(float(v) for v in value)  # type: ignore[union-attr]
+        if not isinstance(value, Iterable):
+            raise TypeError(value)
+        values = tuple(float(v) for v in value)
     except (TypeError, ValueError) as error:
         raise TrialsError(f"intrinsics must be (fx, fy, cx, cy) or None, got {value!r}") from error
     if len(values) != 4 or not all(np.isfinite(values)) or values[0] <= 0 or values[1] <= 0:
