@@ -51,6 +51,7 @@ test: data ros
 lint: venv
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/ruff format --check src tests benchmarks
+	$(VENV)/bin/mypy
 
 bench: data
 	$(PY) benchmarks/run_all.py
