@@ -18,6 +18,7 @@ from inon._cli_util import (
     reports_errors,
 )
 from inon._io import write_json, write_text
+from inon.choices import LabelSource, label_source
 from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare, with_folds
@@ -218,9 +219,10 @@ def robotpairs_command(
         Path | None, typer.Option("--trials", help="Trial dataset (simulated or ingested).")
     ] = None,
     labels: Annotated[
-        str,
+        LabelSource,
         typer.Option(
             "--labels",
+            parser=label_source,
             help="With --trials: 'robot' (the real robot's pair labels, as the paper) or "
             "'trials' (each pair's label from its trials' own, e.g. the simulator's physics).",
         ),
@@ -354,7 +356,10 @@ def train_model_command(
     ] = "Ego att",
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
     labels: Annotated[
-        str, typer.Option("--labels", help="'robot' (the robot's pair labels) or 'trials'.")
+        LabelSource,
+        typer.Option(
+            "--labels", parser=label_source, help="'robot' (the robot's pair labels) or 'trials'."
+        ),
     ] = "robot",
     on_reading: OnReadingOne = "labelled",
     out: Annotated[
@@ -429,10 +434,20 @@ def learning_curve_command(
         str, typer.Option("--sizes", help="Numbers of fine-tuning train pairs, comma-separated.")
     ] = "10,25,50,100",
     pretrain_labels: Annotated[
-        str, typer.Option("--pretrain-labels", help="'trials' (e.g. simulated physics) or 'robot'.")
+        LabelSource,
+        typer.Option(
+            "--pretrain-labels",
+            parser=label_source,
+            help="'trials' (e.g. simulated physics) or 'robot'.",
+        ),
     ] = "trials",
     finetune_labels: Annotated[
-        str, typer.Option("--finetune-labels", help="'robot' (the robot's labels) or 'trials'.")
+        LabelSource,
+        typer.Option(
+            "--finetune-labels",
+            parser=label_source,
+            help="'robot' (the robot's labels) or 'trials'.",
+        ),
     ] = "robot",
     on_reading: OnReadingOne = "labelled",
     pretrain_pairs: Annotated[
@@ -523,7 +538,12 @@ def visibility_command(
 def ego_diagnosis_command(
     trials: Annotated[Path, typer.Option("--trials", help="Trial dataset (e.g. simulated).")],
     labels: Annotated[
-        str, typer.Option("--labels", help="'trials' (each pair's from its trials) or 'robot'.")
+        LabelSource,
+        typer.Option(
+            "--labels",
+            parser=label_source,
+            help="'trials' (each pair's from its trials) or 'robot'.",
+        ),
     ] = "trials",
     row: Annotated[str, typer.Option("--row", help="The egocentric row to diagnose.")] = "Ego",
     sizes: Annotated[
@@ -550,9 +570,6 @@ def ego_diagnosis_command(
     except ValueError:
         err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
         raise typer.Exit(code=2) from None
-    if labels not in ("trials", "robot"):
-        err_console.print(f"error: --labels must be 'trials' or 'robot', not {labels!r}")
-        raise typer.Exit(code=2)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     with progress_bar() as progress:
@@ -562,7 +579,7 @@ def ego_diagnosis_command(
             ctx=ctx,
             config=config,
             row_label=row,
-            labels=labels,  # type: ignore[arg-type]
+            labels=labels,
             sizes=counts,
             augmentations=DEFAULT_AUGMENTATIONS if augment else (),
             on_step=lambda _: progress.advance(task),

@@ -5,13 +5,20 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, cast
 
 import typer
 
 from inon._cli_util import err_console, reports_errors
 from inon.data.objects import ObjectInfo, ObjectTable
-from inon.objects.registry import MATERIALS, SHAPES, Geometry, ObjectRegistry, RegistryError
+from inon.objects.registry import (
+    MATERIALS,
+    SHAPES,
+    Geometry,
+    ObjectRegistry,
+    RegistryError,
+    Shape,
+)
 
 # The encoders `inon objects add` embeds with (those `inon experiment` uses by default).
 DEFAULT_ENCODERS = {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}
@@ -62,7 +69,7 @@ def geometry_from_options(
     x, y, z = _numbers(size, "--size", 3)
     rgb = (0.6, 0.6, 0.6) if color is None else _numbers(color, "--color", 3)
     return Geometry(
-        shape=shape,  # type: ignore[arg-type]  (validated by Geometry)
+        shape=cast(Shape, shape),  # validated by Geometry
         size=(x, y, z),
         mass=mass,
         opening=opening,

@@ -77,7 +77,7 @@ def _domains(eyes: list[str], scales: list[float]) -> tuple:
 
     if not eyes and not scales:
         return ()
-    parsed = [_parse_eye(eye) for eye in eyes] or [None]
+    parsed: list[tuple[float, float, float] | None] = [_parse_eye(eye) for eye in eyes] or [None]
     return tuple(SimDomain(eye, scale) for eye in parsed for scale in (scales or [1.0]))
 
 
