@@ -110,5 +110,5 @@ def test_a_non_finite_output_is_an_error_not_an_answer(tmp_path: Path, ycb_root:
     assert math.isfinite(predictor.predict(pre, post, grasped=GRASPED, target=TARGET).p_on or 0)
     with torch.no_grad():  # weights damaged in memory, after the file's check
         list(predictor.saved.models["on"].parameters())[-1].fill_(float("nan"))
-    with pytest.raises(PredictError, match="not a finite probability"):
+    with pytest.raises(PredictError, match="non-finite P\\(on\\)"):
         predictor.predict(pre, post, grasped=GRASPED, target=TARGET)

@@ -161,8 +161,8 @@ def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
     if not bool(torch.isfinite(probabilities).all()):
         bad = float(probabilities[~torch.isfinite(probabilities)][0])
         raise PredictError(
-            f"the {relation.upper()} model gave {bad}, not a finite probability: its weights "
-            "or inputs are damaged"
+            f"the model gave a non-finite P({relation}) ({bad}), not a probability: its "
+            "weights or inputs are damaged"
         )
 
 
