@@ -207,7 +207,7 @@ class EfficientNetLite0:
     def __post_init__(self) -> None:
         if self.crop not in CROPS:
             raise FeatureError(f"unknown crop {self.crop!r}; choose one of {', '.join(CROPS)}")
-        self._model: Any  # efficientnet_lite_pytorch.EfficientNet (untyped) = None
+        self._model: Any = None  # efficientnet_lite_pytorch.EfficientNet (untyped)
 
     @property
     def name(self) -> str:
