@@ -19,6 +19,7 @@ unexpected failure is a 500 with the same shape, logged, and the service goes on
 from __future__ import annotations
 
 import math
+from collections.abc import MutableMapping
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
@@ -228,7 +229,7 @@ def create_app(
             raise ServeError(f"no page file {name!r}", status=404)
         return _page_file(name)
 
-    def route_of(scope: dict[str, Any]) -> str:
+    def route_of(scope: MutableMapping[str, Any]) -> str:
         """The route template a request matched (bounded label values for the metrics)."""
         for route in app.router.routes:
             match, _ = route.matches(scope)
