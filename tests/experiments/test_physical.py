@@ -134,3 +134,32 @@ def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: Obj
     for record in records:
         assert record["people"]["pairs_answered"] == record["people"]["pairs"]  # all answered
         assert 0.5 < record["honest"]["mean"] < 1
+
+
+def test_linear_row_chooses_its_penalty_on_dev(
+    robot_subset: RobotPairs, physical: PhysicalData
+) -> None:
+    from inon.experiments.linear import L2_GRID, linear_features, linear_records
+    from inon.experiments.spec import LINEAR_ROW
+
+    folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
+    features = linear_features(physical, folds["train"])
+    assert features.shape == (len(folds["train"]), GEOMETRY_DIM + 2)
+    assert features[:, -2:].min() >= -1 and features[:, -2:].max() <= 1  # 2 x share - 1
+    records = linear_records("robotpairs", physical, "in", folds)
+    assert [r["fold"] for r in records] == ["dev", "test"]
+    dev = records[0]
+    chosen = dev["linear"]
+    assert dev["row"] == LINEAR_ROW and chosen["chosen_on"] == "dev"
+    by_l2 = {float(k): v for k, v in chosen["dev_accuracy_by_l2"].items()}
+    assert set(by_l2) == set(L2_GRID)
+    best = max(by_l2.values())
+    assert dev["honest"]["mean"] == best  # the chosen penalty has the best dev accuracy
+    assert chosen["l2"] == max(l2 for l2, v in by_l2.items() if v == best)  # ties: stronger
+    for record in records:
+        assert record["honest"] == record["paper_protocol"]
+        labels = [p[2] for p in record["pairs"]]
+        hits = [int(a == b) for a, b in zip(record["predictions"][0], labels, strict=True)]
+        assert record["honest"]["mean"] == sum(hits) / len(hits)
+    with pytest.raises(PhysicalDataError, match="geometry features and the prior"):
+        linear_records("robotpairs", PhysicalData(physical.geometry), "in", folds)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from inon.data import ObjectTable, load_robot_pairs
+from inon.sim.catalog import Catalog
 from inon.sim.tuning import Candidate, tune
 
 
@@ -22,3 +23,49 @@ def test_the_choice_reads_train_and_dev_only(ycb_root: Path, objects: ObjectTabl
     best = max(result["candidates"], key=lambda c: c["score"])
     assert result["chosen"] == best["name"]
     assert result["test_of_chosen"]["in"]["pairs"] == 2
+
+
+def test_candidates_are_chosen_by_name_and_unknown_names_refused() -> None:
+    import pytest
+
+    from inon.sim.errors import SimError
+    from inon.sim.tuning import CANDIDATES, candidates_named
+
+    assert candidates_named([]) == CANDIDATES
+    picked = candidates_named(["friction x0.6 + placement 5% of size", "friction x0.6"])
+    assert [c.name for c in picked] == ["friction x0.6", "friction x0.6 + placement 5% of size"]
+    with pytest.raises(SimError, match="unknown candidate"):
+        candidates_named(["no such setting"])
+
+
+def test_size_proportional_placement_error_moves_a_large_object_off_centre(
+    catalog: Catalog,
+) -> None:
+    """0 (as built) keeps the prior's cache key and the outcomes; a large error puts a long
+    screwdriver further off a tuna can's middle than the arm's own error does."""
+    from dataclasses import replace
+
+    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.runner import SimConfig, TrialSimulator
+
+    base = prior_settings()
+    assert replace(base, placement_error_per_m=0.0).key_text() == repr(base)
+    assert PriorConfig(settings=replace(base, placement_error_per_m=0.1)).key() != (
+        PriorConfig(settings=base).key()
+    )
+    offsets = {}
+    for scale in (0.0, 0.3):
+        settings = replace(base, placement_error_per_m=scale)
+        with TrialSimulator(SimConfig(render=False, settings=settings), catalog) as sim:
+            found = [
+                sim.outcome("043_phillips_screwdriver", "007_tuna_fish_can", t) for t in range(4)
+            ]
+        offsets[scale] = sum(o.lateral_offset_m for o in found) / len(found)
+        if scale == 0.0:
+            with TrialSimulator(SimConfig(render=False, settings=base), catalog) as sim:
+                same = [
+                    sim.outcome("043_phillips_screwdriver", "007_tuna_fish_can", t)
+                    for t in range(4)
+                ]
+            assert found == same
+    assert offsets[0.3] > offsets[0.0]

@@ -12,6 +12,7 @@ from inon.data.pairs import RobotPairs
 from inon.data.readings import ON_READINGS, check_reading, read_on
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
+from inon.experiments.linear import linear_records
 from inon.experiments.objectdata import (
     allpairs_baselines,
     allpairs_row,
@@ -41,7 +42,8 @@ def run_allpairs_table(
     on_done: Callable[[str], None] | None = None,
 ) -> list[dict[str, Any]]:
     """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes.
-    With a physics prior in the context, also the "physics, no training" row."""
+    With a physics prior in the context, also the "physics, no training" and "G+P linear"
+    rows."""
     meta = ctx.metadata() | {"train_config": config.as_dict()}
     jobs = [
         Job(
@@ -68,6 +70,8 @@ def run_allpairs_table(
         for relation in RELATIONS:
             folds = {f: ctx.all_pairs.get(f, relation) for f in ("train", "dev", "test")}
             records += physics_records("allpairs", prior, relation, folds)
+            if ctx.physical.geometry is not None:
+                records += linear_records("allpairs", ctx.physical, relation, folds)
     return records
 
 
@@ -131,7 +135,7 @@ def run_robot_no_ego_table(
 ) -> list[dict[str, Any]]:
     """Table A2's rows without egocentric input (pretraining must be ready), IN once and ON
     under each of `on_readings` (`inon.data.readings`), side by side; with the baselines,
-    the "physics, no training" row (with a prior) and the "people" row."""
+    the "physics, no training" and "G+P linear" rows (with a prior) and the "people" row."""
     jobs, baselines = [], []
     for relation, reading in robot_columns(on_readings):
         robot_pairs = read_on(ctx.robot_pairs, reading)
@@ -152,6 +156,12 @@ def run_robot_no_ego_table(
             baselines += with_reading(
                 physics_records("robotpairs", prior, relation, folds), robot_pairs, relation
             )
+            if ctx.physical.geometry is not None:
+                baselines += with_reading(
+                    linear_records("robotpairs", ctx.physical, relation, folds),
+                    robot_pairs,
+                    relation,
+                )
         if ctx.judgements:
             by_fold = {f: robot_pairs.get(f, relation) for f in ("dev", "test")}
             baselines += with_reading(

@@ -84,6 +84,9 @@ ATTENTION_TRAINING = {"batch_size": 32, "lr": 0.003}
 BASELINES = ("MC", "Random")
 # The physics prior read as an answer, no training (`inon.experiments.physical`).
 PHYSICS_ROW = "physics, no training"
+# A logistic regression on G and P alone, its L2 penalty chosen on dev
+# (`inon.experiments.linear`).
+LINEAR_ROW = "G+P linear"
 
 
 def _physical(label: str, pretrained: bool = False, soft: bool = False) -> Row:

@@ -19,8 +19,8 @@ END = "<!-- inon:figures:end -->"
 # The goals of the work on the real robot's outcomes (test fold, honest protocol).
 HEADLINE_ROBOT_ROW = "L+V+G+P pre"  # the complete object-data model, named before any run
 HEADLINE_ALLPAIRS_ROW = "L+V+G+P soft"
-ROBOT_ABLATION = ("L+V pre", "L+V+G pre", "L+V+G+P pre", "L+V+G+P pre-soft")
-ALLPAIRS_ABLATION = ("L+V", "L+V+G", "L+V+G+P", "L+V+G+P soft")
+ROBOT_ABLATION = ("L+V pre", "L+V+G pre", "L+V+G+P pre", "L+V+G+P pre-soft", "G+P linear")
+ALLPAIRS_ABLATION = ("L+V", "L+V+G", "L+V+G+P", "L+V+G+P soft", "G+P linear")
 BASELINE_ROWS = ("MC", "physics, no training", "people")
 
 
@@ -40,13 +40,15 @@ def _find(
 def _chosen_on_dev(
     experiment: Experiment | None, relation: str, reading: str | None
 ) -> dict[str, Any] | None:
-    """The test record of the learned row (not a baseline) with the best dev mean (first on
-    ties, in file order): a row chosen without the test fold."""
+    """The test record of the learned row (not a baseline; the seeded rows and the "G+P
+    linear" row) with the best dev mean (first on ties, in file order): a row chosen without
+    the test fold."""
     if experiment is None:
         return None
     best: tuple[float, str] | None = None
     for record in experiment.records:
-        if record["fold"] != "dev" or record["relation"] != relation or "curves" not in record:
+        learned = "curves" in record or "linear" in record
+        if record["fold"] != "dev" or record["relation"] != relation or not learned:
             continue
         if relation == "on" and reading and record.get("on_reading", "labelled") != reading:
             continue

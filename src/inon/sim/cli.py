@@ -252,18 +252,23 @@ def tune_command(
     trials: int = typer.Option(3, min=1, help="Physics-only drops per Robot Pair."),
     workers: int = typer.Option(2, min=1, help="Worker processes."),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    candidate: list[str] = typer.Option(  # noqa: B008
+        [], "--candidate", help="Score only these candidates (repeat; default: all)."
+    ),
 ) -> None:
     """Choose the drop settings on the train and dev Robot Pairs' agreement with the robot
     (ON read as the paper defines it); the test fold is scored for the chosen one only."""
     from inon.data import load_robot_pairs
-    from inon.sim.tuning import CANDIDATES, tune
+    from inon.sim.tuning import candidates_named, tune
 
     try:
+        candidates = candidates_named(candidate)
         robot = load_robot_pairs(data_root)
         with _progress() as bar:
-            task = bar.add_task("candidate settings (train+dev)", total=len(CANDIDATES))
+            task = bar.add_task("candidate settings (train+dev)", total=len(candidates))
             result = tune(
                 robot.pairs,
+                candidates,
                 trials=trials,
                 workers=workers,
                 on_candidate=lambda _: bar.advance(task),
@@ -271,9 +276,9 @@ def tune_command(
         write_json(out, result)
     except InonError as error:
         raise _fail(error) from None
-    for candidate in result["candidates"]:
-        rates = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in candidate["train_dev"].items())
-        typer.echo(f"{candidate['name']:<26} train+dev: {rates}; score {candidate['score']:.3f}")
+    for scored in result["candidates"]:
+        rates = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in scored["train_dev"].items())
+        typer.echo(f"{scored['name']:<38} train+dev: {rates}; score {scored['score']:.3f}")
     test = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in result["test_of_chosen"].items())
     typer.echo(f"chosen on train+dev: {result['chosen']}; its test agreement: {test}")
     typer.echo(f"wrote {out}")

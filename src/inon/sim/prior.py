@@ -64,7 +64,9 @@ class PriorConfig:
 
         catalogs = [builtin_catalog_path().read_text(encoding="utf-8")]
         catalogs += [Path(p).read_text(encoding="utf-8") for p in self.catalog_files]
-        text = json.dumps([repr(self.settings), self.seed, catalogs, __version__], sort_keys=True)
+        text = json.dumps(
+            [self.settings.key_text(), self.seed, catalogs, __version__], sort_keys=True
+        )
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def as_dict(self) -> dict[str, object]:
@@ -73,7 +75,7 @@ class PriorConfig:
             "robot_drops": self.robot_drops,
             "seed": self.seed,
             "time_step_s": self.settings.time_step_s,
-            "settings": repr(self.settings),
+            "settings": self.settings.key_text(),
             "key": self.key(),
         }
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
@@ -61,6 +61,22 @@ class DropSettings:
     # and dev Robot Pairs' agreement with the robot only (results/sim_tuning.json; the
     # catalog's values, 1.0, came second): objects slide off small targets a little more.
     friction_scale: float = 0.6
+    # The operator puts O_G in the gripper by eye, so the arm misses the target's middle by
+    # more for a larger object: extra placement error (per axis, sigma) per metre of O_G's
+    # longest horizontal extent as held; the cap grows in proportion (0: as built). Left out
+    # of the repr when 0, so the caches keyed by the repr of earlier settings stay valid.
+    placement_error_per_m: float = field(default=0.0, repr=False)
+
+    def key_text(self) -> str:
+        """The repr, with the settings that are left out of it when at their no-op value."""
+        text = repr(self)
+        if self.placement_error_per_m:
+            text += f"+placement_error_per_m={self.placement_error_per_m!r}"
+        return text
+
+
+# The size-proportional placement error is capped as the arm's own is (15 mm at 4 mm sigma).
+_PLACEMENT_CAP_RATIO = 0.015 / 0.004
 
 
 @dataclass(frozen=True)
@@ -315,10 +331,14 @@ class DropScene:
         low, high = self._aabb(handle.body_id)
         _, target_high = self._aabb(self.bodies["target"].body_id)
         aim = self._drop_point(target)
-        offset = rng.normal(0.0, s.lateral_sigma_m, size=2)
+        # Placement error: the arm's own, and the operator's, which grows with O_G's size.
+        extra = s.placement_error_per_m * max(high[0] - low[0], high[1] - low[1])
+        sigma = s.lateral_sigma_m + extra
+        cap = s.lateral_max_m + _PLACEMENT_CAP_RATIO * extra
+        offset = rng.normal(0.0, sigma, size=2)
         norm = float(np.hypot(*offset))
-        if norm > s.lateral_max_m:
-            offset = offset * (s.lateral_max_m / norm)
+        if norm > cap:
+            offset = offset * (cap / norm)
         com, quat = pybullet.getBasePositionAndOrientation(
             handle.body_id, physicsClientId=self.client
         )

@@ -16,6 +16,7 @@ from typing import Any
 
 from inon.data import RobotPair
 from inon.sim.agreement import compare, outcome_labels
+from inon.sim.errors import SimError
 from inon.sim.prior import prior_settings
 from inon.sim.runner import SimConfig, simulate_outcomes
 from inon.sim.scene import DropSettings
@@ -63,7 +64,26 @@ CANDIDATES = (
             "friction_scale": 1.0,
         },
     ),
+    # The operator places O_G by eye: the miss grows with O_G's size (a toy airplane, a
+    # screwdriver or a chips can overhangs a small cup, pushing it off or tipping it).
+    Candidate(
+        "friction x0.6 + placement 5% of size",
+        {"friction_scale": 0.6, "placement_error_per_m": 0.05},
+    ),
+    Candidate(
+        "friction x0.6 + placement 10% of size",
+        {"friction_scale": 0.6, "placement_error_per_m": 0.1},
+    ),
 )
+
+
+def candidates_named(names: Sequence[str]) -> tuple[Candidate, ...]:
+    """The candidates of these names, in CANDIDATES' order (all of them for no names)."""
+    known = {c.name for c in CANDIDATES}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise SimError(f"unknown candidate(s) {unknown}; choose from {sorted(known)}")
+    return tuple(c for c in CANDIDATES if not names or c.name in names)
 
 
 def _agreement(

@@ -1,0 +1,95 @@
+"""The "G+P linear" row: a logistic regression on geometry G and the physics prior P alone.
+
+Why a row of its own: with 196 train Robot Pairs the paper's two-layer encoders reach .99 on
+train and fall back to about the majority class on ON, while P read as an answer (no training)
+already beats them on dev. This row keeps the physical inputs and drops the capacity: one
+weight per feature (the pair's 33 geometry columns, `inon.features.geometry`, and the two
+shares of the prior, centred to [-1, 1]), with an L2 penalty chosen on dev from `L2_GRID`
+(best dev accuracy, the stronger penalty on ties). No seeds and no epochs, so both protocols
+give one figure; test is read once, at the chosen penalty.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from inon.data.pairs import LabelledPair, RobotPair
+from inon.experiments.physical import PhysicalData, PhysicalDataError
+from inon.experiments.spec import LINEAR_ROW, paper_value
+from inon.models.linear import fit_logistic
+
+L2_GRID = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0)
+LINEAR_FEATURES = ("geometry (33)", "physics prior, 2 x share - 1 (2)")
+EVAL_FOLDS = ("dev", "test")
+
+Pairs = Sequence[LabelledPair | RobotPair]
+
+
+def linear_features(physical: PhysicalData, pairs: Pairs) -> np.ndarray:
+    """(N, 35): G of each pair, then its prior's IN and ON shares as 2 * share - 1."""
+    if physical.geometry is None or physical.prior is None:
+        raise PhysicalDataError(f"row {LINEAR_ROW!r} needs geometry features and the prior")
+    grasped, target = [p.grasped for p in pairs], [p.target for p in pairs]
+    geometry = physical.geometry.pairs(grasped, target).astype(np.float64)
+    prior = physical.prior.features(grasped, target).astype(np.float64) * 2.0 - 1.0
+    return np.concatenate([geometry, prior], axis=1)
+
+
+def _labels(pairs: Pairs, relation: str) -> np.ndarray:
+    values = [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs]
+    return np.array([int(v or 0) for v in values], dtype=np.int64)
+
+
+def linear_records(
+    table: str,
+    physical: PhysicalData,
+    relation: str,
+    folds: Mapping[str, Pairs],
+    l2_grid: Sequence[float] = L2_GRID,
+) -> list[dict[str, Any]]:
+    """The "G+P linear" row of `table` for `relation`: fitted on `folds["train"]`, its
+    penalty chosen on `folds["dev"]`, then read on dev and test."""
+    if not l2_grid:
+        raise ValueError("at least one L2 penalty to choose from")
+    data = {f: (linear_features(physical, folds[f]), _labels(folds[f], relation)) for f in folds}
+    train_x, train_y = data["train"]
+    dev_x, dev_y = data["dev"]
+    tried = []
+    for l2 in l2_grid:
+        model = fit_logistic(train_x, train_y, l2)
+        tried.append((float(np.mean(model.predict(dev_x) == dev_y)), float(l2), model))
+    # Best dev accuracy; on ties the stronger penalty (the simpler model).
+    _, chosen_l2, model = max(tried, key=lambda t: (t[0], t[1]))
+    train_accuracy = float(np.mean(model.predict(train_x) == train_y))
+    out = []
+    for fold in EVAL_FOLDS:
+        x, y = data[fold]
+        listed = [[p.grasped, p.target, int(v)] for p, v in zip(folds[fold], y, strict=True)]
+        predicted = model.predict(x)
+        accuracy = float(np.mean(predicted == y))
+        stats = {"mean": accuracy, "std": 0.0, "per_seed": [accuracy]}
+        out.append(
+            {
+                "table": table,
+                "fold": fold,
+                "row": LINEAR_ROW,
+                "relation": relation,
+                "paper_protocol": stats,
+                "honest": stats,
+                "paper": paper_value(table, fold, LINEAR_ROW, relation),
+                "train_accuracy": train_accuracy,
+                "pairs": listed,
+                "predictions": [predicted.tolist()],
+                "linear": {
+                    "features": list(LINEAR_FEATURES),
+                    "l2": chosen_l2,
+                    "chosen_on": "dev",
+                    "dev_accuracy_by_l2": {str(l2): acc for acc, l2, _ in tried},
+                    "yes_rate": float(predicted.mean()),
+                },
+            }
+        )
+    return out
