@@ -412,3 +412,34 @@ def test_attention_model_serves_predict_as_it_was_evaluated(
         yes = [predictor.predict_trial(dataset.get(key)).p_in > 0.5 for key in found.keys]
         correct.append(int(2 * sum(yes) > len(yes)) == found.label("in"))
     assert np.mean(correct) == pytest.approx(summary["relations"]["in"]["dev_accuracy"])
+
+
+def test_rows_with_geometry_train_on_the_trials_and_log_train_accuracy(
+    dataset_path: Path, ctx: ExperimentContext, pretrained_dir: Path
+) -> None:
+    """M_ego+obj with G (not in the default tables), from scratch and from the All Pairs
+    L+V+G layers; with train_accuracy the egocentric rows record the paper's footnote."""
+    from inon.experiments.spec import EGO_GEOMETRY_ROWS
+
+    result = run_egocentric_experiment(
+        dataset_path,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=1),
+        pretrained_dir=pretrained_dir,
+        rows=EGO_GEOMETRY_ROWS,
+        relations=("in",),
+        train_accuracy=True,
+    )
+    trained = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
+    assert sorted({r["row"] for r in trained}) == ["Ego+L+V+G", "Ego+L+V+G pre"]
+    for record in trained:
+        train = record["train_accuracy"]["at_dev_epoch"]
+        assert 0 <= train["mean"] <= 1 and len(train["per_seed"]) == 1
+    plain = run_egocentric_experiment(
+        dataset_path,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=1),
+        rows=[r for r in EGO_TABLE_ROWS if r.label == "Ego+L+V"],
+        relations=("in",),
+    )
+    assert all("train_accuracy" not in r for r in plain["records"])

@@ -46,3 +46,22 @@ def test_a_pre_row_needs_the_pretraining_folder(embeddings: ObjectEmbeddings) ->
     pre = next(row for row in ROBOT_NO_EGO_ROWS if row.pretrained)
     with pytest.raises(ExperimentError, match="needs All Pairs pretrained"):
         row_model(pre, "in", embeddings, TrainConfig(), None)
+
+
+def test_ego_rows_take_geometry_beside_l_v_but_no_prior(embeddings: ObjectEmbeddings) -> None:
+    from inon.experiments.errors import ExperimentError
+    from inon.experiments.spec import EGO_GEOMETRY_ROWS, Row
+    from inon.features.geometry import GEOMETRY_DIM
+
+    config = TrainConfig(seeds=(1,), epochs=1)
+    model = row_model(EGO_GEOMETRY_ROWS[0], "in", embeddings, config).build(1)
+    assert model.config.geometry_dim == GEOMETRY_DIM  # type: ignore[union-attr]
+    with pytest.raises(ExperimentError, match="no physics prior"):
+        row_model(
+            Row("Ego+L+V+G+P", True, True, True, geometry=True, prior=True),
+            "in",
+            embeddings,
+            config,
+        )
+    with pytest.raises(ExperimentError, match="beside L\\+V only"):
+        row_model(Row("Ego+G", True, False, False, geometry=True), "in", embeddings, config)

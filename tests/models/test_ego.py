@@ -268,3 +268,29 @@ def test_stacked_zero_ego_input_shortcut_is_exact(monkeypatch: pytest.MonkeyPatc
         for name, param in model.named_parameters():
             grad = stacked.single_layout(name, params[name].grad[index])
             torch.testing.assert_close(grad, param.grad, msg=name)
+
+
+GEOMETRY_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7, geometry_dim=5)
+
+
+def test_geometry_feeds_the_object_encoder_and_stacks_exactly(tmp_path: Path) -> None:
+    """M_ego+obj with G: the pair's geometry enters the object-data encoder's physical branch
+    (its output changes with G); the stacked seeds compute what each model computes; a save
+    keeps geometry_dim."""
+    models = [build_ego_model(GEOMETRY_CONFIG, seed).eval() for seed in (1, 2)]
+    inputs = _inputs(4) | {
+        "geometry": torch.randn(4, 5, generator=torch.Generator().manual_seed(3))
+    }
+    with torch.no_grad():
+        alone = torch.stack([model(**inputs) for model in models])
+        moved = models[0](**(inputs | {"geometry": inputs["geometry"] + 1.0}))
+        together = EgoModel.stack(models).eval_logits(inputs)  # type: ignore[attr-defined]
+    assert not torch.allclose(moved, alone[0])
+    torch.testing.assert_close(together, alone, atol=1e-6, rtol=1e-5)
+    with pytest.raises(ValueError, match="geometry input of width 5"):
+        models[0](**_inputs(4))
+    with pytest.raises(ModelError, match="needs object data"):
+        EgoConfig(geometry_dim=5)
+    save_ego_models(tmp_path, {"in": models[0]}, encoders={"vision": "v", "language": "l"})
+    loaded = load_ego_models(tmp_path)
+    assert loaded.models["in"].config.geometry_dim == 5

@@ -38,7 +38,12 @@ from inon.experiments.objectdata_jobs import (
 )
 from inon.experiments.pretraining import allpairs_rows, pretrained_ready
 from inon.experiments.results import TITLES, write_results
-from inon.experiments.spec import ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_ROWS
+from inon.experiments.spec import (
+    EGO_GEOMETRY_ROWS,
+    ROBOT_EGO_ROWS,
+    ROBOT_NO_EGO_ROWS,
+    TABLE_II_ROWS,
+)
 from inon.features.vision import CROPS, DEFAULT_CROP
 from inon.objects import ObjectRegistry
 from inon.objects.cli import RegistryOption
@@ -236,8 +241,20 @@ def robotpairs_command(
     ] = "all",
     row: Annotated[
         list[str],
-        typer.Option("--row", help="With --trials: only these rows (e.g. 'Ego', 'Ego att')."),
+        typer.Option(
+            "--row",
+            help="With --trials: only these rows (e.g. 'Ego', 'Ego att'; also the rows with "
+            "geometry, 'Ego+L+V+G' and 'Ego+L+V+G pre', which no table runs by default).",
+        ),
     ] = [],  # noqa: B006
+    train_accuracy: Annotated[
+        bool,
+        typer.Option(
+            "--train-accuracy",
+            help="With --trials: evaluate the egocentric rows on train too and record it "
+            "(the paper's footnote; about a third more time).",
+        ),
+    ] = False,
     on_reading: Annotated[
         str | None,
         typer.Option(
@@ -277,7 +294,7 @@ def robotpairs_command(
         raise typer.Exit(code=2)
     rows = tables[table]
     if row:
-        known = {r.label: r for r in EGO_TABLE_ROWS}
+        known = {r.label: r for r in (*EGO_TABLE_ROWS, *EGO_GEOMETRY_ROWS)}
         unknown = [label for label in row if label not in known]
         if unknown:
             err_console.print(f"error: unknown --row {unknown}; choose from {', '.join(known)}")
@@ -340,6 +357,7 @@ def robotpairs_command(
             rows=rows,
             on_trial=lambda _: progress.advance(features),
             on_done=lambda _: progress.advance(task),
+            train_accuracy=train_accuracy,
         )
     json_path, md_path = write_egocentric_results(out, result)
     print(md_path.read_text())

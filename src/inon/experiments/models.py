@@ -78,14 +78,17 @@ def row_model(
     source = pretraining_source(row, relation, pretrained_dir)
     vision_dim, language_dim = int(embeddings.vision.shape[1]), int(embeddings.language.shape[1])
     build: Callable[[int], nn.Module]
-    if ego and row.physical:
-        raise ExperimentError(f"row {row.label!r}: M_ego+obj takes no geometry or prior yet")
+    if ego and row.prior:
+        raise ExperimentError(f"row {row.label!r}: M_ego+obj takes no physics prior")
+    if ego and row.geometry and not (row.language and row.vision):
+        raise ExperimentError(f"row {row.label!r}: M_ego+obj takes geometry beside L+V only")
     if ego:
         ego_config = EgoConfig(
             object_data=row.uses_object_data,
             vision_dim=vision_dim if row.uses_object_data else 0,
             language_dim=language_dim if row.uses_object_data else 0,
             detector=row.detector,
+            geometry_dim=GEOMETRY_DIM if row.geometry else 0,
         )
 
         def build_ego(seed: int) -> EgoModel:

@@ -112,6 +112,12 @@ ALLPAIRS_PHYSICAL_ROWS = (
     _physical("L+V soft", soft=True),
     _physical("L+V+G+P soft", soft=True),
 )
+# M_ego+obj with geometry G beside L+V (the object-data encoder's physical branch), on the
+# RGB-D trials; not in the default tables (`inon experiment robotpairs --trials ... --row`).
+EGO_GEOMETRY_ROWS = (
+    Row("Ego+L+V+G", True, True, True, geometry=True),
+    Row("Ego+L+V+G pre", True, True, True, True, geometry=True),
+)
 # Table A2's object-data rows beyond the paper (Robot Pairs, robot labels).
 ROBOT_PHYSICAL_ROWS = (
     _physical("G"),

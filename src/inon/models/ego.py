@@ -44,7 +44,7 @@ from inon.models.ego_attention import (
     StackedAttentionModels,
     TargetAttentionModel,
 )
-from inon.models.object_data import ObjectPairEncoder
+from inon.models.object_data import ObjectPairEncoder, physical_input
 
 EGO_VECTOR_DIM = 64
 INPUT_HEIGHT = 48
@@ -117,6 +117,9 @@ class EgoConfig:
     # "paper": M_ego's two conv nets; "attention": M_att (`inon.models.ego_attention`), which
     # reads the target-relative input (`relief`) and takes no object data.
     detector: str = "paper"
+    # Beyond the paper: the width of the pair's geometry G (`inon.features.geometry`), fed to
+    # the object-data encoder's physical branch (0: the paper's M_ego+obj exactly).
+    geometry_dim: int = 0
 
     def __post_init__(self) -> None:
         if self.detector not in DETECTORS:
@@ -127,6 +130,10 @@ class EgoConfig:
             raise ModelError(
                 "an object-data model needs vision_dim and language_dim > 0, got "
                 f"{self.vision_dim} and {self.language_dim}"
+            )
+        if self.geometry_dim < 0 or (self.geometry_dim and not self.object_data):
+            raise ModelError(
+                f"geometry_dim must be >= 0 and needs object data, got {self.geometry_dim}"
             )
         if (self.channels is not None and self.channels <= 0) or self.hidden <= 0:
             raise ModelError(f"channels and hidden must be > 0, got {self.channels}, {self.hidden}")
@@ -157,6 +164,7 @@ class EgoModel(nn.Module):
                 config.language_dim,
                 hidden=config.hidden,
                 dropout=config.dropout,
+                geometry_dim=config.geometry_dim,
             )
             head_in += self.object_encoder.out_dim
         self.head = nn.Linear(head_in, 2)
@@ -172,6 +180,7 @@ class EgoModel(nn.Module):
         vision_delta: Tensor | None = None,
         language_delta: Tensor | None = None,
         relief: Tensor | None = None,
+        geometry: Tensor | None = None,
         **_: Tensor,
     ) -> Tensor:
         if self.attention is not None:
@@ -182,7 +191,8 @@ class EgoModel(nn.Module):
         if self.object_encoder is not None:
             if vision_delta is None or language_delta is None:
                 raise ModelError("this M_ego+obj model needs vision_delta and language_delta")
-            features = torch.cat([features, self.object_encoder(vision_delta, language_delta)], 1)
+            objects = self.object_encoder(vision_delta, language_delta, geometry)
+            features = torch.cat([features, objects], 1)
         return self.head(features)
 
 
@@ -276,6 +286,9 @@ class StackedEgoModels:
             objects = self._projection(
                 "object_encoder.vision", inputs["vision_delta"], train
             ) * self._projection("object_encoder.language", inputs["language_delta"], train)
+            if self.config.geometry_dim:
+                geometry = physical_input(self.config.geometry_dim, 0, inputs.get("geometry"), None)
+                objects = objects + self._projection("object_encoder.physical", geometry, train)
             features = torch.cat([features, objects], dim=2)
         return self._linear("head", features)
 

@@ -10,6 +10,8 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
+import torch
+
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
@@ -33,8 +35,10 @@ from inon.experiments.spec import (
     TABLE_II_ROWS,
     Row,
 )
+from inon.features.geometry import GeometryFeatures
 from inon.features.objects import ObjectEmbeddings
 from inon.parallel import ExecutorConfig
+from inon.train.loop import Examples
 
 # Every row of Table II and Table A2, once (Table II's Ego+L+V and Ego+L+V pre are A2 rows too).
 EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
@@ -61,22 +65,44 @@ def ego_row(
     pretrained_dir: Path | None,
     embeddings: ObjectEmbeddings,
     pairs: dict[str, list[ListedPair]],
+    geometry: GeometryFeatures | None = None,
+    train_accuracy: bool = False,
 ) -> list[dict[str, Any]]:
     """One row and relation of Table II / A2 on the trials (a worker job): all seeds trained
     together; the records of both protocols on dev and test, with every seed's per-pair
-    predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order)."""
+    predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order, every fold
+    for a row with geometry, whose trials read their pair's G). With `train_accuracy`, the
+    train fold is evaluated every epoch too (about a third more time) and its accuracy at
+    the chosen epochs recorded (the paper's footnote)."""
     examples = {
         fold: load_examples(examples_file(examples_dir, relation, fold)).zeroed(row.zeroed_inputs)
         for fold in FOLDS
     }
+    if row.geometry:
+        if geometry is None:
+            raise ExperimentError(f"row {row.label!r} needs geometry features")
+        examples = {f: with_geometry(e, geometry, pairs[f]) for f, e in examples.items()}
     model = row_model(row, relation, embeddings, config, pretrained_dir)
+    evals: dict[str, Examples] = {fold: examples[fold] for fold in EVAL_FOLDS}
+    if train_accuracy:
+        evals["train"] = examples["train"]
     runs = model.run(
         config,
         examples["train"],
-        {fold: examples[fold] for fold in EVAL_FOLDS},
+        evals,
         keep_state_for=None,  # the protocols need the accuracies only
     )
     return summarise("robotpairs", row.label, relation, runs, pairs)
+
+
+def with_geometry(
+    examples: Examples, geometry: GeometryFeatures, pairs: Sequence[ListedPair]
+) -> Examples:
+    """The examples with each trial's pair geometry G as the input `geometry`."""
+    groups = examples.groups.tolist()
+    rows = geometry.pairs([pairs[g][0] for g in groups], [pairs[g][1] for g in groups])
+    inputs = examples.inputs | {"geometry": torch.from_numpy(rows)}
+    return Examples(inputs, examples.labels, examples.groups, examples.targets)
 
 
 def run_egocentric_experiment(
@@ -93,6 +119,7 @@ def run_egocentric_experiment(
     on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,
     on_done: Callable[[str], None] | None = None,
+    train_accuracy: bool = False,
 ) -> dict[str, Any]:
     """Table II and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
@@ -105,7 +132,8 @@ def run_egocentric_experiment(
     jobs (`workers` processes), all seeds of a row together. Returns {"experiment", "meta",
     "records"}: per row, relation and fold the paper protocol (best epoch on that fold) and the
     honest one (test at the best dev epoch), the paper's figure, and the MC / random baselines
-    over the covered pairs; meta holds the coverage of the Robot Pairs.
+    over the covered pairs; meta holds the coverage of the Robot Pairs. `train_accuracy`:
+    the egocentric rows record their train accuracy too (`ego_row`).
     """
     start = time.perf_counter()
     unknown = [relation for relation in relations if relation not in RELATIONS]
@@ -148,7 +176,12 @@ def run_egocentric_experiment(
                     config=config,
                     pretrained_dir=pretrained,
                     embeddings=ctx.embeddings,
-                    pairs={fold: prepared.pairs[relation][fold] for fold in EVAL_FOLDS},
+                    pairs={
+                        fold: prepared.pairs[relation][fold]
+                        for fold in (FOLDS if row.geometry else EVAL_FOLDS)
+                    },
+                    geometry=ctx.physical.geometry if row.geometry else None,
+                    train_accuracy=train_accuracy,
                 ),
                 cost=COST_ATTENTION
                 if row.detector == "attention"
