@@ -18,6 +18,7 @@ from inon.experiments.egocentric import (
     TABLE_A2_LABELS,
     TABLE_II_LABELS,
     ExperimentError,
+    labelled_examples,
     match_robot_pairs,
     prepare_examples,
     run_egocentric_experiment,
@@ -189,6 +190,7 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
         on_done=done.append,
     )
     json.dumps(result)  # JSON-able
+    assert "the robot's label" in result["meta"]["scoring"]  # the protocol is named
     records = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
     assert len(records) == 14 * 2 * 2  # rows x relations x folds
     assert len(done) == 14 * 2
@@ -367,7 +369,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
 
 
 def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:
-    """--labels trials: a pair is yes when all its trials say yes; mixed rounds to no."""
+    """--labels trials: a pair is yes when most of its trials say yes; a tie is no."""
     from inon.experiments.egocentric import relabel_from_trials
 
     robot_pairs = load_robot_pairs(ycb_root)
@@ -384,9 +386,37 @@ def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -
     )
     relabelled = {(p.grasped, p.target): p for p in relabel_from_trials(dataset, robot_pairs).pairs}
     assert relabelled[(inside.grasped, inside.target)].label_in == 1  # all three trials: IN
-    assert relabelled[(beside.grasped, beside.target)].label_on == 0  # one of two: no
+    assert relabelled[(beside.grasped, beside.target)].label_on == 0  # one of two: a tie, no
     untouched = next(p for p in robot_pairs.pairs if p.fold == "test")
     assert relabelled[(untouched.grasped, untouched.target)] == untouched
+
+
+def test_labels_from_trials_label_each_trial_and_pairs_by_their_majority(
+    tmp_path: Path, ycb_root: Path, ctx: ExperimentContext
+) -> None:
+    """--labels trials: every trial is an example with its own label, and a pair's truth is
+    the majority of its trials' (as its prediction is the majority vote): two ON trials and
+    one not make an ON pair, which the paper's all-trials rule would call no."""
+    robot_pairs = load_robot_pairs(ycb_root)
+    beside = next(p for p in robot_pairs.get("dev", "on") if p.label_on == 1)
+    others = [robot_pairs.get(fold, "on")[0] for fold in ("train", "test")]
+    outcomes = (1, 0, 1)
+    dataset = TrialDataset.create(tmp_path / "sim", resolution="pooled")
+    dataset.add_many(
+        [
+            synthetic_trial(RobotPair(beside.grasped, beside.target, "dev", 0, on, "", ""), t, t)
+            for t, on in enumerate(outcomes)
+        ]
+        + [synthetic_trial(pair, 0, seed=7 + i) for i, pair in enumerate(others)]
+    )
+    _, prepared = labelled_examples(dataset.path, ctx, "trials", ("on",))
+    dev = prepared.examples["on"]["dev"]
+    assert dev.labels.tolist() == list(outcomes)
+    assert dev.groups.tolist() == [0, 0, 0]
+    assert dev.group_labels().tolist() == [1]
+    assert prepared.pairs["on"]["dev"] == [(beside.grasped, beside.target, 1)]
+    _, robot = labelled_examples(dataset.path, ctx, "robot", ("on",))
+    assert robot.examples["on"]["dev"].labels.tolist() == [beside.label_on] * 3
 
 
 def test_attention_model_serves_predict_as_it_was_evaluated(

@@ -26,6 +26,15 @@ def test_vote_majority_and_ties() -> None:
     assert vote(predictions, groups).tolist() == [1, 0, 0]  # group 2 ties 1-1: no
 
 
+def test_group_labels_are_the_majority_of_their_examples_labels() -> None:
+    """Examples of a group may carry their own labels; the group's truth aggregates them as
+    `vote` aggregates predictions (a tie is no)."""
+    labels = torch.tensor([1, 1, 0, 1, 0, 0, 1, 0])
+    groups = torch.tensor([0, 0, 0, 1, 1, 1, 2, 2])
+    examples = Examples({"x": torch.zeros(8, 1)}, labels, groups)
+    assert examples.group_labels().tolist() == [1, 0, 0]
+
+
 def test_examples_validate_and_zero() -> None:
     with pytest.raises(ValueError, match="rows"):
         Examples({"x": torch.zeros(3, 2)}, torch.zeros(4, dtype=torch.long), torch.arange(4))

@@ -57,9 +57,10 @@ class Examples:
         return {k: take_rows(v, index) for k, v in self.inputs.items()}
 
     def group_labels(self) -> torch.Tensor:
-        """One label per group (the first example's), in group order."""
-        order = torch.unique(self.groups)
-        return torch.stack([self.labels[self.groups == g][0] for g in order])
+        """One label per group, in group order: the majority of its examples' labels, a tie
+        no, as `vote` aggregates the predictions (examples of a group may carry their own
+        labels, e.g. a simulated pair's trials)."""
+        return vote(self.labels, self.groups)
 
 
 def pair_loss(

@@ -4,7 +4,7 @@ and the examples as safetensors files, so worker processes read them instead of 
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +22,7 @@ from inon.experiments.egocentric.matching import (
     MatchedPair,
     match_robot_pairs,
     relabel_from_trials,
+    trial_labels,
 )
 from inon.experiments.errors import ExperimentError
 from inon.features.objects import ObjectEmbeddings
@@ -69,15 +70,21 @@ def example_arrays(
     features: TrialFeatures,
     embeddings: ObjectEmbeddings,
     relation: Relation,
+    own_labels: Mapping[str, Mapping[Relation, int | None]] | None = None,
 ) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
-    """One example per trial: inputs (color, depth, relief, vision_delta, language_delta), the
-    pair's label, and the index of its pair (for the majority vote)."""
+    """One example per trial: inputs (color, depth, relief, vision_delta, language_delta), its
+    label (the pair's, or with `own_labels` (key -> relation -> label) the trial's own), and
+    the index of its pair (for the majority vote)."""
     keys = [key for m in matched for key in m.keys]
     color, depth, relief = features.take(keys)
     grasped = [m.pair.grasped for m in matched for _ in m.keys]
     target = [m.pair.target for m in matched for _ in m.keys]
     vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
-    labels = [m.label(relation) for m in matched for _ in m.keys]
+    labels = [
+        m.label(relation) if own_labels is None else _own_label(own_labels, key, relation)
+        for m in matched
+        for key in m.keys
+    ]
     groups = [index for index, m in enumerate(matched) for _ in m.keys]
     inputs = {
         "color": torch.from_numpy(color),
@@ -87,6 +94,15 @@ def example_arrays(
         "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
     }
     return inputs, torch.tensor(labels, dtype=torch.int64), torch.tensor(groups, dtype=torch.int64)
+
+
+def _own_label(
+    own_labels: Mapping[str, Mapping[Relation, int | None]], key: str, relation: Relation
+) -> int:
+    label = own_labels.get(key, {}).get(relation)
+    if label is None:
+        raise ExperimentError(f"trial {key} has no {relation.upper()} label of its own")
+    return int(label)
 
 
 @dataclass
@@ -106,9 +122,11 @@ def prepare_examples(
     embeddings: ObjectEmbeddings,
     relations: Sequence[Relation] = RELATIONS,
     on_trial: Callable[[str], None] | None = None,
+    own_labels: Mapping[str, Mapping[Relation, int | None]] | None = None,
 ) -> PreparedTrials:
     """Examples per relation and fold (features of each trial computed once for all), the
-    coverage of the Robot Pairs, and the pairs in group order."""
+    coverage of the Robot Pairs, and the pairs in group order. With `own_labels` (key ->
+    relation -> label) each trial is labelled by its own outcome (`example_arrays`)."""
     matched = {
         relation: match_robot_pairs(dataset, robot_pairs, relation) for relation in relations
     }
@@ -130,7 +148,7 @@ def prepare_examples(
                     dataset.path,
                 )
         examples[relation] = {
-            fold: Examples(*example_arrays(pairs[fold], features, embeddings, relation))
+            fold: Examples(*example_arrays(pairs[fold], features, embeddings, relation, own_labels))
             for fold in FOLDS
         }
     return PreparedTrials(
@@ -168,7 +186,10 @@ def labelled_examples(
     on_reading: str = "labelled",
 ) -> tuple[TrialDataset, PreparedTrials]:
     """The dataset and its examples, each pair labelled by the robot (its ON labels read as
-    `on_reading`, `inon.data.readings`) or by its own trials."""
+    `on_reading`, `inon.data.readings`; every trial of a pair takes its label) or by its own
+    trials ("trials": each trial takes its own label, a pair the majority of its trials',
+    `relabel_from_trials`, so that a pair's truth and its voted prediction are aggregated
+    alike)."""
     if labels not in LABEL_SOURCES:
         raise ExperimentError(f"labels must be one of {LABEL_SOURCES}, got {labels!r}")
     dataset = TrialDataset.open(dataset_path)
@@ -177,7 +198,8 @@ def labelled_examples(
         if labels == "trials"
         else read_on(ctx.robot_pairs, on_reading)
     )
-    return dataset, prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial)
+    own = trial_labels(dataset) if labels == "trials" else None
+    return dataset, prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial, own)
 
 
 def examples_file(folder: Path, relation: Relation, fold: Fold) -> Path:

@@ -3,6 +3,7 @@ much of each fold the dataset covers, and the pairs relabelled from their own tr
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -80,11 +81,28 @@ def match_robot_pairs(
     return matched, coverage
 
 
+def majority(values: Sequence[int]) -> int:
+    """The majority of binary labels; a tie is no (the rule of `inon.train.loop.vote`)."""
+    return int(2 * sum(values) > len(values))
+
+
+def trial_labels(dataset: TrialDataset) -> dict[str, dict[Relation, int | None]]:
+    """Each trial's own labels (the simulator's physics, or a user's annotation), by key."""
+    return {
+        row["key"]: {relation: row[f"label_{relation}"] for relation in RELATIONS}
+        for row in dataset.index
+    }
+
+
 def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> RobotPairs:
     """The Robot Pairs with each pair's labels taken from its trials in the dataset (a
-    simulator's outcomes, or a user's per-trial annotations) instead of the robot's: yes when
-    every trial says yes, else no (mixed outcomes round to no, as the paper's). Pairs the
-    dataset lacks keep the robot's label (they are reported missing and not used anyway)."""
+    simulator's outcomes, or a user's per-trial annotations) instead of the robot's: the
+    majority of its trials' labels, a tie no. This is the rule by which a pair's prediction is
+    the majority vote of its trials' predictions (`inon.train.loop.vote`), so labels and
+    predictions are aggregated alike and a detector that reads every trial right scores 1.0.
+    (The paper's robot labels round mixed outcomes to no, `inon.data.pairs`; with trials that
+    disagree, that rule caps a voting detector below 1.0.) Pairs the dataset lacks keep the
+    robot's label (they are reported missing and not used anyway)."""
     rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for row in dataset.index:
         rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
@@ -105,7 +123,7 @@ def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> Robot
                     f"{relation.upper()} label",
                     dataset.path,
                 )
-            labels[relation] = int(all(v == 1 for v in values))
+            labels[relation] = majority(values)
         relabelled.append(
             replace(
                 pair,

@@ -26,6 +26,8 @@ def render_markdown(result: dict[str, Any]) -> str:
             f"| {row['relation']} | {row['fold']} | {row['found']}/{row['expected']} "
             f"| {row['trials']} | {missing or '—'} |"
         )
+    if meta.get("scoring"):
+        lines += ["", f"Labels: {meta['labels']}; scored {meta['scoring']}."]
     records = result["records"]
     tables = (
         ("Table II — egocentric models on Robot Pairs (RGB-D trials)", TABLE_II_LABELS),

@@ -51,6 +51,20 @@ TABLE_A2_LABELS = (
     "Random",
 )
 EXPERIMENT_NAME = "robotpairs_ego"
+# How every row and baseline is scored, by label source (named in the results' meta). Both
+# score pairs; a pair's prediction is always the majority vote of its trials' predictions.
+SCORING: dict[str, str] = {
+    "robot": (
+        "per pair, against the robot's label for the pair; every trial of a pair trains on "
+        "that label; a pair's prediction is the majority vote of its trials' (a tie is no)"
+    ),
+    "trials": (
+        "per pair, against the majority of its trials' own labels (a tie is no), the rule by "
+        "which its prediction is the majority vote of its trials' predictions, so a detector "
+        "that reads every trial right scores 1.0; every trial trains on its own label; rows "
+        "without egocentric input and the MC / Random baselines take the same pair labels"
+    ),
+}
 # Relative run times of the jobs (measured: ~85 s with object data, ~65 s without, ~8 s for
 # a row without egocentric input), so the dearest start first.
 COST_EGO_OBJECT, COST_EGO, COST_NO_EGO = 1.3, 1.0, 0.1
@@ -124,7 +138,8 @@ def run_egocentric_experiment(
     """Table II and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
     labels: "robot" (each pair's label is the real robot's, as in the paper) or "trials"
-    (each pair's label comes from its trials' own labels, e.g. a simulator's physics).
+    (each trial is labelled by its own outcome, e.g. a simulator's physics, and a pair by the
+    majority of its trials'; `SCORING` says how each is scored, and meta["scoring"] names it).
 
     ctx: data and object embeddings (default: `prepare(root)`); config: seeds, epochs, batch
     size, learning rates (default: the paper's); pretrained_dir: the All Pairs object layers
@@ -204,6 +219,7 @@ def run_egocentric_experiment(
         )
     meta = ctx.metadata() | {
         "labels": labels,
+        "scoring": SCORING[labels],
         "on_reading": on_reading if labels == "robot" else None,
         "train_config": config.as_dict(),
         "dataset": str(Path(dataset_path)),
