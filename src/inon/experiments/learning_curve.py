@@ -24,6 +24,7 @@ from inon.data import ObjectTable, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.egocentric.examples import labelled_examples, prepare_examples
+from inon.experiments.egocentric.matching import majority, trial_labels
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
 from inon.experiments.spec import TABLE_II_ROWS
@@ -37,8 +38,9 @@ PRETRAIN_PAIRS = ("robot", "dataset")
 
 def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
     """Every pair the dataset holds (e.g. a simulated All Pairs set), labelled by its own
-    trials (yes when every trial says yes), in the fold its two objects share; IN only for a
-    container target. Pairs across folds, or naming an object the table lacks, are left out."""
+    trials (the majority of its trials' labels, a tie no: `relabel_from_trials`' rule), in the
+    fold its two objects share; IN only for a container target. Pairs across folds, or naming
+    an object the table lacks, are left out. Each trial trains on its own label."""
     fold_of = {info.name: info.fold for info in objects}
     container = {info.name: info.is_container for info in objects}
     rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
@@ -57,7 +59,7 @@ def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
                     f"a trial of {grasped} + {target} has no {relation.upper()} label",
                     dataset.path,
                 )
-            labels[relation] = int(all(value == 1 for value in values))
+            labels[relation] = majority(values)
         label_in = labels["in"] if container[target] else None
         on = labels["on"]
         assert on is not None
@@ -103,7 +105,11 @@ def run_learning_curve(
     if pretrain_pairs == "dataset":
         source_set = TrialDataset.open(pretrain_path)
         pretrain = prepare_examples(
-            source_set, pairs_of_dataset(source_set, ctx.objects), ctx.embeddings, relations
+            source_set,
+            pairs_of_dataset(source_set, ctx.objects),
+            ctx.embeddings,
+            relations,
+            own_labels=trial_labels(source_set),
         )
         pretrain_labels = "trials"
     else:
