@@ -49,6 +49,15 @@ def test_reproduce_runs_every_stage_then_resumes(
         assert (out / f"{name}.md").exists()
     ego = json.loads((out / "robotpairs_ego.json").read_text())
     assert ego["meta"]["labels"] == "robot"
+    # By default Table II's rows and Table A2's rows without egocentric input (--full: all)
+    ego_rows = {record["row"] for record in ego["records"]}
+    assert {"Ego", "Ego+L+V", "Ego+L+V pre", "Ego att", "L", "L+V pre"} <= ego_rows
+    assert not {"Ego+L", "Ego+V", "Ego+L pre", "Ego+V pre"} & ego_rows
+    assert set(ego["meta"]["rows"]) == ego_rows - {"MC", "Random"}
+    assert (
+        "Rows not run here: Ego+L, Ego+L pre, Ego+V, Ego+V pre"
+        in (out / "robotpairs_ego.md").read_text()
+    )
     calibration = json.loads((out / "calibration.json").read_text())
     assert set(calibration["relations"]) == {"in", "on"}
     assert (out / "model" / "in.safetensors").exists()

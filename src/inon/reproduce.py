@@ -5,9 +5,10 @@ data (verify, else fetch), object encodings (cached by inon.features), Table A1 
 which also saves the pretraining), Table A2 without egocentric input, the trial dataset (a
 user's own with --trials, else the simulator's default set of every Robot Pair, simulated
 once into the cache and resumed if interrupted) with the simulator's agreement with the
-robot, Table II and Table A2 from the RGB-D trials, a calibrated model for `inon predict`,
-with --trials the sim-to-real learning curve (pretrained on the simulated set, fine-tuned on
-yours), and the report. One loop runs them (`inon.experiments.stages.run_stages`).
+robot, Table II and Table A2 from the RGB-D trials (Table A2's egocentric rows that are not
+in Table II only with --full), a calibrated model for `inon predict`, with --trials the
+sim-to-real learning curve (pretrained on the simulated set, fine-tuned on yours), and the
+report. One loop runs them (`inon.experiments.stages.run_stages`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from inon.data.fetch import fetch, verify
 from inon.data.pairs import load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare, with_folds
+from inon.experiments.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE_ROWS
 from inon.experiments.objectdata_jobs import ensure_prior
 from inon.experiments.stages import (
     Say,
@@ -65,6 +67,9 @@ class ReproduceConfig:
     epochs: int | None = None  # default: 30 (the paper's)
     sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's)
     learning_curve: bool = True  # with --trials: also simulate, pretrain and fine-tune
+    # Also Table A2's egocentric rows that are not in Table II (Ego+L, Ego+V and their "pre"):
+    # about as dear as Table II again, so `make demo` leaves them out.
+    full: bool = False
     # Physics prior P: simulated drops per All Pairs pair (3 per Robot Pair; physics only,
     # cached); 0 leaves the prior rows out. Default 1 (0 with --quick).
     prior_drops: int | None = None
@@ -169,7 +174,8 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
         labels = "trials"  # the simulator's physics labels its trials
     else:
         trials, labels = config.trials, "robot"  # a user's own recordings: the robot's labels
-    yield robot_ego_stage(ctx, train, out, trials, labels, where, on_row=progress.on_row)
+    rows = EGO_TABLE_ROWS if config.full else DEFAULT_EGO_TABLE_ROWS
+    yield robot_ego_stage(ctx, train, out, trials, labels, where, rows=rows, on_row=progress.on_row)
     yield calibration_stage(ctx, train, out, trials, labels, PREDICT_ROW)
     if config.folds is not None:
         say("learning curve (sim to real): skipped (the simulated set's pairs are not your folds')")

@@ -39,6 +39,14 @@ def reproduce_command(
     ray_address: Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)] = None,
     seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
+    full: Annotated[
+        bool,
+        typer.Option(
+            "--full",
+            help="Also Table A2's egocentric rows that are not in Table II (Ego+L, Ego+V, "
+            "Ego+L pre, Ego+V pre; about as long again as Table II).",
+        ),
+    ] = False,
     learning_curve: Annotated[
         bool,
         typer.Option(
@@ -84,6 +92,7 @@ def reproduce_command(
         epochs=epochs,
         sim_trials=sim_trials,
         learning_curve=learning_curve,
+        full=full,
         prior_drops=prior_drops,
         folds=folds,
         registry=registry,

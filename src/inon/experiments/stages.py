@@ -224,7 +224,7 @@ def robot_ego_stage(
         "robotpairs_ego",
         run,
         out / "robotpairs_ego.json",
-        trials_inputs(ctx, config, trials, labels),
+        trials_inputs(ctx, config, trials, labels) | {"rows": [row.label for row in rows]},
         title=f"Table II and Table A2 from the RGB-D trials of {trials} ({labels} labels)",
         skipped="Table II and Table A2 from the RGB-D trials: already done",
     )

@@ -8,6 +8,7 @@ from typing import Any
 from inon._io import write_json, write_text
 from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_II_LABELS
 from inon.experiments.results import environment, markdown_table
+from inon.experiments.spec import BASELINES
 
 
 def render_markdown(result: dict[str, Any]) -> str:
@@ -37,7 +38,22 @@ def render_markdown(result: dict[str, Any]) -> str:
         chosen = [record for record in records if record["row"] in labels]
         if chosen:
             lines += ["", markdown_table(chosen, title)]
+    not_run = rows_not_run(result)
+    if not_run:
+        lines += [
+            "",
+            f"Rows not run here: {', '.join(not_run)} (`inon reproduce --full`, or "
+            "`inon experiment robotpairs --trials DATASET --table A2`).",
+        ]
     return "\n".join(lines) + "\n"
+
+
+def rows_not_run(result: dict[str, Any]) -> list[str]:
+    """The learned rows of Table II and A2 that this result does not have (a run of some rows:
+    `inon reproduce` leaves out Table A2's egocentric rows that are not in Table II)."""
+    present = {record["row"] for record in result["records"]}
+    learned = (label for label in (*TABLE_II_LABELS, *TABLE_A2_LABELS) if label not in BASELINES)
+    return [label for label in dict.fromkeys(learned) if label not in present]
 
 
 def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tuple[Path, Path]:

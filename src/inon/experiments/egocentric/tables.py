@@ -44,6 +44,11 @@ from inon.train.loop import Examples
 EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
     dict.fromkeys((*TABLE_II_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
 )
+# What `inon reproduce` runs by default: Table II's rows and Table A2's rows without
+# egocentric input (cheap: one example per pair). Table A2's four egocentric rows that are not
+# in Table II (Ego+L, Ego+V and their "pre") cost about as much as Table II again; they run with
+# `inon reproduce --full` or `inon experiment robotpairs --trials DATASET`.
+DEFAULT_EGO_TABLE_ROWS: tuple[Row, ...] = tuple(dict.fromkeys((*TABLE_II_ROWS, *ROBOT_NO_EGO_ROWS)))
 TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), "MC", "Random")
 TABLE_A2_LABELS = (
     *(row.label for row in (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS, ATTENTION_ROW)),
@@ -227,6 +232,7 @@ def run_egocentric_experiment(
         "trials_used": len(prepared.trial_keys),
         "coverage": [coverage[r][f].to_json() for r in relations for f in FOLDS],
         "pretrained_dir": None if pretrained is None else str(pretrained),
+        "rows": [row.label for row in rows],
         "seconds": time.perf_counter() - start,
     }
     return {"experiment": EXPERIMENT_NAME, "meta": meta, "records": records}
