@@ -154,7 +154,7 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
     ctx = encoded()  # what the encode stage made
     drops = config.prior_drops_per_pair()
     if drops:
-        with_prior = cache(partial(_physics_prior, ctx, drops, config.workers, progress))
+        with_prior = cache(partial(_physics_prior, ctx, drops, where, progress))
         yield Stage(
             "physics_prior",
             lambda _: with_prior(),
@@ -190,7 +190,7 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
 
 
 def _physics_prior(
-    ctx: ExperimentContext, drops: int, workers: int, progress: Progress
+    ctx: ExperimentContext, drops: int, where: ExecutorConfig, progress: Progress
 ) -> ExperimentContext:
     """The context with the physics prior P of every pair (simulated once, cached)."""
     from inon.sim.prior import PriorConfig
@@ -198,7 +198,7 @@ def _physics_prior(
     return ensure_prior(
         ctx,
         PriorConfig(drops=drops),
-        workers,
+        where,
         progress=progress.on_simulated,
         on_total=progress.on_simulation_total,
     )

@@ -76,7 +76,7 @@ def test_simulation_on_ray_equals_the_local_pool(
 def test_cli_sim_run_with_ray_and_camera_domains(ray_cluster: RayCluster, tmp_path: Path) -> None:
     pairs_csv = tmp_path / "pairs.csv"
     pairs_csv.write_text("grasped,target\n062_dice,065-h_cups\n")
-    domains = ["--camera-eye", "0.05,-0.30,0.45", "--noise-scale", "1", "--noise-scale", "2"]
+    domains = ["--survey", "0.05,-0.30,0.45", "--noise-scale", "1", "--noise-scale", "2"]
     args = ["sim", "run", "--pairs", str(pairs_csv), "--trials", "1", "--seed", "7", *domains]
     result = CliRunner().invoke(
         app,
@@ -218,3 +218,20 @@ def test_an_interrupted_ray_run_resumes_locally_and_the_reverse(
         resumed = run_simulation(PAIRS, out, CONFIG, executor=executors[then])
         assert (resumed.added, resumed.already_present) == (4, 2)
         assert_same_datasets(local_sim, out)
+
+
+def test_physics_prior_and_visibility_on_ray_equal_the_local_run(
+    ray_cluster: RayCluster, tmp_path: Path
+) -> None:
+    from inon.sim.prior import PriorConfig, physics_prior
+    from inon.sim.visibility import measure_visibility
+
+    config = PriorConfig(drops=2)
+    pairs = PAIRS[:2]
+    local = physics_prior(pairs, config, workers=2, cache_root=tmp_path / "local")
+    on_ray = physics_prior(pairs, config, executor=_ray(ray_cluster), cache_root=tmp_path / "ray")
+    assert on_ray.counts == local.counts and len(on_ray.counts) == 2
+    small = SimConfig(trials=1, width=64, height=48)
+    records = measure_visibility(pairs, small, executor=_ray(ray_cluster))
+    assert records == measure_visibility(pairs, small, executor=ExecutorConfig("local", 2))
+    assert [(r.grasped, r.target) for r in records] == pairs

@@ -111,7 +111,7 @@ def _context(
     language: str,
     glove_file: Path | None,
     prior_drops: int = 0,
-    workers: int = 1,
+    workers: int | ExecutorConfig = 1,
     registry: Path | None = None,
     trials: Path | None = None,
     folds: Path | None = None,
@@ -203,7 +203,7 @@ def allpairs_command(
     and test, under the paper's protocol and the honest one. Saves the object layers as All
     Pairs pretraining for the "pre" models (OUT/pretrained/)."""
     where = executor_config(executor, workers, ray_address)
-    ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, workers)
+    ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, where)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     start = time.perf_counter()
     with progress_bar() as progress:
@@ -315,7 +315,7 @@ def robotpairs_command(
         language,
         glove_file,
         prior_drops if no_ego else 0,
-        workers,
+        where,
         registry,
         trials,
         folds,

@@ -175,19 +175,22 @@ def run_robot_no_ego_table(
 def ensure_prior(
     ctx: ExperimentContext,
     config: PriorConfig | None = None,
-    workers: int = 1,
+    workers: int | ExecutorConfig = 1,
     progress: Callable[[int], None] | None = None,
     on_total: Callable[[int], None] | None = None,
 ) -> ExperimentContext:
     """The context with the physics prior of every pair a table uses (All Pairs and Robot
-    Pairs), from the cache, simulating (physics only) the pairs it lacks."""
+    Pairs), from the cache, simulating (physics only; `workers` local processes, or where an
+    ExecutorConfig says) the pairs it lacks."""
     from inon.sim.prior import physics_prior
+
+    executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
 
     prior = physics_prior(
         ctx.table_pairs(),
         config,
         robot_pairs=[(p.grasped, p.target) for p in ctx.robot_pairs.pairs],
-        workers=workers,
+        executor=executor,
         progress=progress,
         on_total=on_total,
     )

@@ -38,6 +38,7 @@ from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import Row
 from inon.parallel import ExecutorConfig
 from inon.trials import TrialDataset
+from inon.trials.dataset import INDEX_NAME, JOURNAL_NAME
 
 Say = Callable[[str], None]
 Progress = Callable[[str], None]
@@ -184,8 +185,12 @@ def trials_inputs(
 
 def dataset_stamp(path: Path) -> dict[str, Any]:
     """What identifies a trial dataset's content for resuming: its path and index hash."""
-    index = TrialDataset.open(path).path / "index.json"  # a clear error if it is no dataset
-    return {"path": str(path), "index_sha256": hashlib.sha256(index.read_bytes()).hexdigest()}
+    index = TrialDataset.open(path).path / INDEX_NAME  # a clear error if it is no dataset
+    digest = hashlib.sha256(index.read_bytes())
+    journal = index.parent / JOURNAL_NAME  # rows an interrupted run added (none once compacted)
+    if journal.exists():
+        digest.update(journal.read_bytes())
+    return {"path": str(path), "index_sha256": digest.hexdigest()}
 
 
 def robot_ego_stage(

@@ -327,5 +327,6 @@ def ingest_bags(
     finally:
         if pending_rows:
             flush()
+        dataset.compact()  # the index whole in index.json again (appends went to its journal)
     report.retried += [f"{task.label}: {task.reason}" for task in run.retried]
     return report

@@ -112,6 +112,40 @@ class TaskRun(Generic[R]):
         self.close()
 
 
+@dataclass
+class TaskQueue:
+    """The items of a run still to start (by index, first in line first) and how often each
+    was tried: the bookkeeping of retries, shared by both backends."""
+
+    run: TaskRun[Any]
+    size: int
+    max_retries: int
+    waiting: deque[int] = field(init=False)
+    tries: list[int] = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.waiting = deque(range(self.size))
+        self.tries = [0] * self.size
+
+    def __bool__(self) -> bool:
+        return bool(self.waiting)
+
+    def next(self) -> int:
+        return self.waiting.popleft()
+
+    def worker_died(self, index: int, label: str, reason: str) -> TaskResult[Any] | None:
+        """A task whose worker died: queued again first in line and listed in `retried`
+        while it has tries left; else listed in `lost` and returned as a lost result."""
+        self.tries[index] += 1
+        lost = TaskLost(label, reason)
+        if self.tries[index] > self.max_retries:
+            self.run.lost.append(lost)
+            return TaskResult(index, None, reason)
+        self.run.retried.append(lost)
+        self.waiting.appendleft(index)
+        return None
+
+
 def _no_results() -> Generator[TaskResult[Any], None, None]:
     yield from ()
 
@@ -182,8 +216,7 @@ def _run_in_processes(
 ) -> Generator[TaskResult[R], None, None]:
     # spawn, not fork: the parent may run a progress-bar thread, and fork copies its locks.
     context = multiprocessing.get_context("spawn")
-    queue: deque[int] = deque(range(len(items)))
-    tries = [0] * len(items)
+    queue = TaskQueue(run, len(items), config.max_retries)
     window = 4 * config.workers  # tasks handed to the pool at once: bounded memory
     while queue:
         with ProcessPoolExecutor(
@@ -197,7 +230,7 @@ def _run_in_processes(
             try:
                 while queue or running:
                     while queue and len(running) < window and not broken:
-                        index = queue.popleft()
+                        index = queue.next()
                         running[pool.submit(_call_local, fn, items[index])] = index
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in done:
@@ -206,15 +239,10 @@ def _run_in_processes(
                             value = future.result()
                         except BrokenProcessPool:
                             broken = True
-                            tries[index] += 1
                             reason = "a worker process died while it ran"
-                            lost = TaskLost(label(items[index]), reason)
-                            if tries[index] > config.max_retries:
-                                run.lost.append(lost)
-                                yield TaskResult(index, None, reason)
-                            else:
-                                run.retried.append(lost)
-                                queue.appendleft(index)
+                            given_up = queue.worker_died(index, label(items[index]), reason)
+                            if given_up is not None:
+                                yield given_up
                             continue
                         yield TaskResult(index, value)
                     if broken and not running:

@@ -15,7 +15,6 @@ import hashlib
 import logging
 import os
 import pickle
-from collections import deque
 from collections.abc import Callable, Generator, Sequence
 from typing import Any, TypeVar
 
@@ -23,7 +22,7 @@ from inon.parallel.executor import (
     ExecutorConfig,
     ExecutorError,
     Setup,
-    TaskLost,
+    TaskQueue,
     TaskResult,
     TaskRun,
     close_state,
@@ -114,8 +113,7 @@ def run_on_ray(
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
     setup_key = hashlib.sha256(pickle.dumps((setup, setup_args))).hexdigest()
     args_ref = ray.put(setup_args)
-    queue: deque[int] = deque(range(len(items)))
-    tries = [0] * len(items)
+    queue = TaskQueue(run, len(items), config.max_retries)
     # Every CPU of the cluster works: twice as many tasks queued as there are CPUs (or
     # workers, if more), so a finished task's CPU never waits for the driver.
     cpus = int(ray.cluster_resources().get("CPU", 1))
@@ -124,7 +122,7 @@ def run_on_ray(
     try:
         while queue or running:
             while queue and len(running) < window:
-                index = queue.popleft()
+                index = queue.next()
                 ref = remote.remote(setup_key, setup, args_ref, fn, items[index])
                 running[ref] = index
             done, _ = ray.wait(list(running), num_returns=1)
@@ -133,15 +131,10 @@ def run_on_ray(
                 try:
                     value = ray.get(ref)
                 except lost_errors as error:
-                    tries[index] += 1
                     reason = f"its Ray worker was lost ({type(error).__name__})"
-                    lost = TaskLost(label(items[index]), reason)
-                    if tries[index] > config.max_retries:
-                        run.lost.append(lost)
-                        yield TaskResult(index, None, reason)
-                    else:
-                        run.retried.append(lost)
-                        queue.appendleft(index)
+                    given_up = queue.worker_died(index, label(items[index]), reason)
+                    if given_up is not None:
+                        yield given_up
                     continue
                 yield TaskResult(index, value)
     finally:

@@ -60,25 +60,19 @@ def _registry_catalog(registry: Path | None, pairs: list[tuple[str, str]]) -> li
     return [] if path is None else [str(path)]
 
 
-def _parse_eye(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
-    try:
-        values = tuple(float(part) for part in parts)
-    except ValueError:
-        values = ()
-    if len(values) != 3:
-        raise typer.BadParameter(f"--camera-eye expects X,Y,Z in metres, got {text!r}")
-    return values  # type: ignore[return-value]
+def _surveys(poses: list[str], scales: list[float]) -> tuple[str, tuple]:
+    """--survey (each a named pose or an eye X,Y,Z) and --noise-scale as SimConfig's survey
+    pose and camera domains (`inon.sim.runner.survey_domains`); a bad pose is one line."""
+    from inon.sim.runner import parse_survey, survey_domains
+
+    return survey_domains([parse_survey(pose) for pose in poses], scales)
 
 
-def _domains(eyes: list[str], scales: list[float]) -> tuple:
-    """Each --camera-eye crossed with each --noise-scale; none given: the default set-up."""
-    from inon.sim.runner import SimDomain
-
-    if not eyes and not scales:
-        return ()
-    parsed: list[tuple[float, float, float] | None] = [_parse_eye(eye) for eye in eyes] or [None]
-    return tuple(SimDomain(eye, scale) for eye in parsed for scale in (scales or [1.0]))
+_SURVEY_HELP = (
+    "The wrist camera's survey pose: 'overhead' (the default: ~70 degrees down, sees into "
+    "containers), 'side' (the earlier ~47 degree pose) or an eye X,Y,Z in metres looking at "
+    "the overhead pose's point (above it, 0.1 m away at least)."
+)
 
 
 def _fail(error: InonError) -> typer.Exit:
@@ -114,17 +108,12 @@ def run(
         help="Rendered frame size (default: 320x240 pooled 5x5 to 64x48, which gives the "
         "robot's 64x48 cells in half the time; 640x480 with --full-res).",
     ),
-    survey: str = typer.Option(
-        "overhead",
-        help="The wrist camera's survey pose: 'overhead' (~70 degrees down, sees into "
-        "containers) or 'side' (the earlier ~47 degree pose).",
-    ),
-    camera_eye: list[str] = typer.Option(
+    survey: list[str] = typer.Option(
         [],
-        "--camera-eye",
-        metavar="X,Y,Z",
-        help="A survey camera position in metres (repeatable); each is a camera domain, "
-        "crossed with each --noise-scale. Default: the built-in survey pose.",
+        "--survey",
+        metavar="POSE",
+        help=_SURVEY_HELP + " Repeatable: each pose is a camera domain, crossed with each "
+        "--noise-scale.",
     ),
     noise_scale: list[float] = typer.Option(
         [],
@@ -143,13 +132,15 @@ def run(
     """Simulate drop trials and write them as a trial dataset (resumable, deterministic).
     A pairs CSV may name the paper's objects and registered ones with geometry.
 
-    With --camera-eye / --noise-scale, every pair gets --trials trials in each domain (each
-    eye x each scale), numbered domain by domain; the trial's source names its domain."""
+    With several --survey poses, an eye X,Y,Z, or --noise-scale, every pair gets --trials trials
+    in each domain (each pose x each scale), numbered domain by domain; the trial's source
+    names its domain. One named pose alone is the default set's camera, bit for bit."""
     from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
 
     try:
         where = executor_config(executor, workers, ray_address)
         width, height = _parse_size(render_size)
+        pose, domains = _surveys(survey, noise_scale)
         chosen = select_pairs(pairs, data_root)
         files = _registry_catalog(registry, chosen) + [str(p) for p in catalog]
         config = SimConfig(
@@ -158,9 +149,9 @@ def run(
             full_res=full_res,
             width=width,
             height=height,
-            survey=survey,
+            survey=pose,
             catalog_files=tuple(files),
-            domains=_domains(camera_eye, noise_scale),
+            domains=domains,
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
         with _progress() as bar:
@@ -312,11 +303,20 @@ def visibility(
     ),
     trials: int = typer.Option(5, help="Trials per pair."),
     seed: int = typer.Option(0, help="Run seed (as `inon sim run`: the same trials)."),
-    workers: int = typer.Option(1, help="Worker processes."),
+    workers: int = typer.Option(
+        1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
+    ),
+    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
+    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     render_size: str | None = typer.Option(
         None, "--render-size", metavar="WxH", help="Rendered size (default 320x240)."
     ),
-    survey: str = typer.Option("overhead", help="Survey pose: 'overhead' or 'side'."),
+    survey: list[str] = typer.Option(
+        [], "--survey", metavar="POSE", help=_SURVEY_HELP + " Repeatable, as for `sim run`."
+    ),
+    noise_scale: list[float] = typer.Option(
+        [], "--noise-scale", help="A factor on every sensor-noise magnitude (as `sim run`)."
+    ),
     data_root: Path | None = typer.Option(None, help=_DATA_HELP),
 ) -> None:
     """How much of O_G each trial's post scan shows, inside and outside O_T's outline (from
@@ -325,14 +325,18 @@ def visibility(
     from inon.sim.visibility import measure_visibility
 
     try:
+        where = executor_config(executor, workers, ray_address)
         width, height = _parse_size(render_size)
+        pose, domains = _surveys(survey, noise_scale)
         chosen = select_pairs(pairs, data_root)
-        config = SimConfig(trials=trials, seed=seed, width=width, height=height, survey=survey)
+        config = SimConfig(
+            trials=trials, seed=seed, width=width, height=height, survey=pose, domains=domains
+        )
         check_pairs(chosen, config)
         with _progress() as bar:
-            task = bar.add_task("measuring", total=len(chosen) * trials)
+            task = bar.add_task("measuring", total=len(chosen) * config.trials_per_pair)
             records = measure_visibility(
-                chosen, config, workers=workers, progress=lambda n: bar.advance(task, n)
+                chosen, config, progress=lambda n: bar.advance(task, n), executor=where
             )
         write_json(
             out,

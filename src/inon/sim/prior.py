@@ -24,6 +24,7 @@ from inon.sim.catalog import builtin_catalog_path
 from inon.sim.errors import SimError
 
 if TYPE_CHECKING:  # pybullet loads only when drops are simulated
+    from inon.parallel import ExecutorConfig
     from inon.sim.scene import DropSettings
 
 Pair = tuple[str, str]
@@ -139,13 +140,15 @@ def physics_prior(
     *,
     robot_pairs: Iterable[Pair] = (),
     workers: int = 1,
+    executor: ExecutorConfig | None = None,
     cache_root: Path | None = None,
     chunk: int = 400,
     progress: Callable[[int], None] | None = None,
     on_total: Callable[[int], None] | None = None,
 ) -> PhysicsPrior:
     """The prior of every pair (`config.drops` drops each; `config.robot_drops` for
-    `robot_pairs`), simulating (physics only, `workers` processes) what the cache lacks,
+    `robot_pairs`), simulating (physics only, where `executor` says: default `workers` local
+    processes; `inon.parallel`) what the cache lacks,
     `chunk` pairs at a time, each chunk saved before the next (resumable). A pair's drops are
     its trials 0, 1, ...: a cached pair with fewer drops than wanted is simulated again."""
     from inon.sim.runner import SimConfig, simulate_outcomes
@@ -170,7 +173,9 @@ def physics_prior(
         )
         for start in range(0, len(group), chunk):
             block = group[start : start + chunk]
-            outcomes = simulate_outcomes(block, sim, workers=workers, progress=progress)
+            outcomes = simulate_outcomes(
+                block, sim, workers=workers, progress=progress, executor=executor
+            )
             for pair, found in outcomes.items():
                 counts[pair] = (
                     sum(o.label_in for o in found),

@@ -128,26 +128,106 @@ def scaled_noise(noise: SensorNoise, factor: float) -> SensorNoise:
     return replace(noise, **changes)
 
 
+MIN_EYE_DISTANCE_M = 0.1  # an eye closer to the point it looks at sees no scene
+MIN_EYE_OFFSET_M = 0.01  # straight above the point, the camera's up vector is undefined
+
+
+def check_eye(eye: Sequence[float], look_at: Vec3) -> Vec3:
+    """`eye` as a survey camera position looking at `look_at`, or SimError saying why not:
+    three finite numbers (m), above the point, 0.1 m from it at least, not straight above."""
+    values = tuple(float(v) for v in eye)
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise SimError(f"a camera eye is three finite numbers x,y,z (m), got {tuple(eye)}")
+    offset = np.array(values) - np.array(look_at)
+    if offset[2] <= 0:
+        raise SimError(
+            f"camera eye {values} is not above the point it looks at {look_at}: it must look down"
+        )
+    if float(np.linalg.norm(offset)) < MIN_EYE_DISTANCE_M:
+        raise SimError(
+            f"camera eye {values} is within {MIN_EYE_DISTANCE_M} m of the point it looks at"
+        )
+    if float(np.linalg.norm(offset[:2])) < MIN_EYE_OFFSET_M:
+        raise SimError(
+            f"camera eye {values} is straight above the point it looks at; move it "
+            f"{MIN_EYE_OFFSET_M} m or more sideways"
+        )
+    return values  # type: ignore[return-value]
+
+
+def parse_survey(text: str) -> str | Vec3:
+    """A survey pose as the CLI's --survey gives it: a name of SURVEY_POSES ('overhead',
+    'side') or an eye X,Y,Z in metres (looking at the overhead pose's point), checked."""
+    name = text.strip()
+    if name in SURVEY_POSES:
+        return name
+    parts = name.split(",")
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        values = []
+    if len(parts) != 3 or len(values) != 3:
+        raise SimError(
+            f"--survey must be one of {', '.join(SURVEY_POSES)} or an eye X,Y,Z in metres, "
+            f"got {text!r}"
+        )
+    return check_eye(values, SURVEY_POSES[DEFAULT_SURVEY].look_at)
+
+
+def survey_domains(
+    surveys: Sequence[str | Vec3], noise_scales: Sequence[float] = ()
+) -> tuple[str, tuple[SimDomain, ...]]:
+    """The `SimConfig.survey` and `SimConfig.domains` of the CLI's --survey (each a pose:
+    `parse_survey`) and --noise-scale options: one named pose and no scale is that pose, as
+    the default set is made; otherwise each pose crossed with each scale is a domain."""
+    if not noise_scales and len(surveys) <= 1 and all(isinstance(s, str) for s in surveys):
+        return (str(surveys[0]) if surveys else DEFAULT_SURVEY), ()
+    domains: list[SimDomain] = []
+    for survey in surveys or [DEFAULT_SURVEY]:
+        for scale in noise_scales or [1.0]:
+            if survey == DEFAULT_SURVEY:
+                domains.append(SimDomain(None, scale))
+            elif isinstance(survey, str):
+                pose = SURVEY_POSES[survey]
+                domains.append(SimDomain(pose.eye, scale, look_at=pose.look_at))
+            else:
+                domains.append(SimDomain(survey, scale))
+    return DEFAULT_SURVEY, tuple(domains)
+
+
 @dataclass(frozen=True)
 class SimDomain:
     """One camera set-up: where the survey camera's eye is (None: the run's survey pose,
-    `SimConfig.survey`; an eye still looks at that pose's point) and a factor on every
-    sensor-noise magnitude (1: the default sensor)."""
+    `SimConfig.survey`), the point it looks at (None: the run's survey pose's) and a factor
+    on every sensor-noise magnitude (1: the default sensor). Made from the CLI's --survey
+    and --noise-scale by `survey_domains`."""
 
     eye: Vec3 | None = None
     noise_scale: float = 1.0
+    look_at: Vec3 | None = None
 
     def __post_init__(self) -> None:
-        if self.eye is not None and (
-            len(self.eye) != 3 or not all(math.isfinite(v) for v in self.eye)
+        if self.look_at is not None and (
+            len(self.look_at) != 3 or not all(math.isfinite(v) for v in self.look_at)
         ):
-            raise SimError(f"a camera eye is three finite numbers x,y,z (m), got {self.eye}")
+            raise SimError(f"a look-at point is three finite numbers (m), got {self.look_at}")
+        if self.look_at is not None and self.eye is None:
+            raise SimError("a camera domain with a look-at point needs an eye")
+        if self.eye is not None:
+            check_eye(self.eye, self.look_at or SURVEY_POSES[DEFAULT_SURVEY].look_at)
         scaled_noise(SensorNoise(), self.noise_scale)  # refuses a bad scale
 
     @property
     def name(self) -> str:
         eye = "survey" if self.eye is None else ",".join(f"{v:g}" for v in self.eye)
-        return f"eye={eye};noise={self.noise_scale:g}"
+        look = "" if self.look_at is None else ";look=" + ",".join(f"{v:g}" for v in self.look_at)
+        return f"eye={eye}{look};noise={self.noise_scale:g}"
+
+    def pose(self, survey: CameraPose) -> CameraPose:
+        """The survey pose of this domain in a run whose survey pose is `survey`."""
+        if self.eye is None:
+            return survey
+        return CameraPose(self.eye, self.look_at or survey.look_at)
 
 
 @dataclass(frozen=True)
@@ -236,13 +316,18 @@ class TrialSimulator:
             domain: Camera(
                 *config.render_size,
                 scaled_noise(config.noise, domain.noise_scale),
-                survey if domain.eye is None else CameraPose(domain.eye, survey.look_at),
+                domain.pose(survey),
             )
             for domain in config.domains
         }
 
     def close(self) -> None:
         self.scene.close()
+
+    def camera_of(self, trial: int) -> Camera:
+        """The camera trial number `trial` is taken with (its domain's, or the run's)."""
+        domain = self.config.domain_of(trial)
+        return self.camera if domain is None else self._cameras[domain]
 
     def __enter__(self) -> TrialSimulator:
         return self
@@ -272,8 +357,8 @@ class TrialSimulator:
         rng = np.random.default_rng(trial_seed(config.seed, grasped, target, trial))
         # The camera draws from its own stream so that rendering never changes the physics.
         camera_rng = np.random.default_rng(rng.integers(0, 2**63))
+        camera = self.camera_of(trial)
         domain = config.domain_of(trial)
-        camera = self.camera if domain is None else self._cameras[domain]
         survey = camera.survey_pose(camera_rng)
         lighting = camera.lighting(camera_rng)
         poses: list[CameraPose] = []
@@ -315,7 +400,7 @@ class TrialSimulator:
 
 
 # --- tasks of the executor (inon.parallel): one simulator per worker, built once
-def _make_simulator(config: SimConfig) -> TrialSimulator:
+def make_simulator(config: SimConfig) -> TrialSimulator:
     return TrialSimulator(config)
 
 
@@ -410,7 +495,7 @@ def run_simulation(
         _encoded_trial_task,
         todo,
         executor,
-        setup=_make_simulator,
+        setup=make_simulator,
         setup_args=(config,),
         label=lambda job: make_key(*job),
     )
@@ -429,6 +514,7 @@ def run_simulation(
         # Whatever finished is indexed, even when interrupted: the next run resumes from it.
         if pending:
             flush()
+        dataset.compact()  # the index whole in index.json again (appends went to its journal)
     if run.lost:
         raise SimError(
             f"{len(run.lost)} trial(s) were lost with their workers, e.g. {run.lost[0].label} "
@@ -464,7 +550,7 @@ def simulate_outcomes(
         _outcome_task,
         jobs,
         executor,
-        setup=_make_simulator,
+        setup=make_simulator,
         setup_args=(config,),
         label=lambda job: make_key(*job),
     )

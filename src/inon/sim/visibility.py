@@ -14,17 +14,18 @@ config) and its two scans' masks are read:
 
 from __future__ import annotations
 
-import multiprocessing
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 import pybullet
 
+from inon.parallel import ExecutorConfig, run_tasks
 from inon.sim.camera import SEGMENT_GRASPED, SEGMENT_TARGET
-from inon.sim.runner import Pair, SimConfig, TrialSimulator
+from inon.sim.errors import SimError
+from inon.sim.runner import Pair, SimConfig, TrialSimulator, make_simulator
 from inon.sim.scene import DropScene
-from inon.trials import POOLED_HEIGHT, POOLED_WIDTH
+from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, make_key
 
 HIDDEN_POSITION = (0.0, 0.0, -50.0)  # far below the floor: out of every view
 
@@ -97,7 +98,8 @@ def measure_trial(
     outline = frames.pre.segmentation == SEGMENT_TARGET
     seen = frames.post.segmentation == SEGMENT_GRASPED
     _hide_target(simulator.scene)
-    _, _, alone = simulator.camera.render(simulator.scene, frames.post_pose, frames.lighting)
+    camera = simulator.camera_of(trial)
+    _, _, alone = camera.render(simulator.scene, frames.post_pose, frames.lighting)
     seen_cells = cell_shares(seen) >= 0.5
     inside_cells = seen_cells & (cell_shares(outline) >= 0.5)
     return TrialVisibility(
@@ -106,8 +108,8 @@ def measure_trial(
         trial=trial,
         label_in=outcome.label_in,
         label_on=outcome.label_on,
-        width=simulator.camera.width,
-        height=simulator.camera.height,
+        width=camera.width,
+        height=camera.height,
         grasped_pixels=int(seen.sum()),
         unoccluded_pixels=int((alone == SEGMENT_GRASPED).sum()),
         inside_pixels=int((seen & outline).sum()),
@@ -117,17 +119,8 @@ def measure_trial(
     )
 
 
-_WORKER: TrialSimulator | None = None
-
-
-def _init(config: SimConfig) -> None:
-    global _WORKER
-    _WORKER = TrialSimulator(config)
-
-
-def _job(job: tuple[str, str, int]) -> TrialVisibility:
-    assert _WORKER is not None
-    return measure_trial(_WORKER, *job)
+def _visibility_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> TrialVisibility:
+    return measure_trial(simulator, *job)
 
 
 def measure_visibility(
@@ -135,23 +128,29 @@ def measure_visibility(
     config: SimConfig,
     workers: int = 1,
     progress: Callable[[int], None] | None = None,
+    executor: ExecutorConfig | None = None,
 ) -> list[TrialVisibility]:
-    """`measure_trial` for `config.trials` trials of every pair, in (pair, trial) order."""
-    if workers < 1:
-        raise ValueError(f"workers must be at least 1, got {workers}")
-    jobs = [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(config.trials)]
-    found: dict[tuple[str, str, int], TrialVisibility] = {}
-    if workers == 1 or len(jobs) <= 1:
-        with TrialSimulator(config) as simulator:
-            for job in jobs:
-                found[job] = measure_trial(simulator, *job)
-                if progress is not None:
-                    progress(1)
-    else:
-        context = multiprocessing.get_context("spawn")
-        with context.Pool(workers, initializer=_init, initargs=(config,)) as pool:
-            for record in pool.imap_unordered(_job, jobs, chunksize=2):
-                found[(record.grasped, record.target, record.trial)] = record
-                if progress is not None:
-                    progress(1)
-    return [found[job] for job in jobs]
+    """`measure_trial` for `config.trials` trials of every pair, in (pair, trial) order, run
+    where `executor` says (default: `workers` local processes; `inon.parallel`)."""
+    if executor is None:
+        if workers < 1:
+            raise SimError(f"--workers must be at least 1, got {workers}")
+        executor = ExecutorConfig("local", workers)
+    jobs = [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(config.trials_per_pair)]
+    found: dict[int, TrialVisibility] = {}
+    run = run_tasks(
+        _visibility_task,
+        jobs,
+        executor,
+        setup=make_simulator,
+        setup_args=(config,),
+        label=lambda job: make_key(*job),
+    )
+    with run:
+        for task in run:
+            if task.value is None:
+                raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
+            found[task.index] = task.value
+            if progress is not None:
+                progress(1)
+    return [found[index] for index in range(len(jobs))]

@@ -2,8 +2,16 @@
 
 Every file is written to a temporary name and renamed, and a trial's file is written before the
 index names it, so a crash or a bad input leaves the dataset as it was before (at worst an
-unindexed .npz that the next write of that key replaces). The index is rewritten under a lock
-file after re-reading it, so several processes may add trials to one dataset.
+unindexed .npz that the next write of that key replaces). The index is written under a lock
+file after catching up with what other writers added, so several processes may add trials to
+one dataset.
+
+Adding a batch costs the batch, not the dataset: `register` (the path of `sim run` and
+`ingest bags`) appends its rows to `index.journal` (one JSON row a line) and rewrites
+`index.json` only when the journal holds as many rows as the index (so the rewrites cost O(1)
+amortized per trial), and at `compact` (the end of a run). A reader takes the index and then
+the journal's rows (the last row of a key wins); a line a crashed writer left half-written
+is ignored, and cut off by the next writer.
 
 What a crash cannot do, a user can: delete or truncate a trial file, or the index. `verify`
 reads every file and says which are bad; `repair` rebuilds the index from the files; writers
@@ -35,6 +43,8 @@ FORMAT_VERSION = 1
 Resolution = Literal["full", "pooled"]
 RESOLUTIONS: tuple[str, ...] = ("full", "pooled")
 INDEX_NAME = "index.json"
+JOURNAL_NAME = "index.journal"  # rows added since index.json was last written, one a line
+JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the index
 TRIALS_DIR = "trials"
 BROKEN_DIR = "broken"  # where `repair` moves trial files it cannot read
 _ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
@@ -99,6 +109,15 @@ def _check_version(version: object, path: Path) -> None:
 
 
 def _read_index(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
+    """The resolution and the rows of index.json and its journal (see the module doc)."""
+    # The journal first: a writer folds it into index.json before emptying it, so a reader
+    # that races with that sees each row at least once (a key seen twice is one row).
+    journal, _ = _read_journal(index_path.parent / JOURNAL_NAME, 0)
+    resolution, rows = _read_index_file(index_path)
+    return resolution, rows + journal
+
+
+def _read_index_file(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
     try:
         document = json.loads(index_path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -117,14 +136,39 @@ def _read_index(index_path: Path) -> tuple[str, list[dict[str, Any]]]:
     if not isinstance(rows, list):
         raise TrialsError('"trials" must be a list of rows', index_path)
     for number, row in enumerate(rows):
-        if not isinstance(row, dict) or any(name not in row for name in _ROW_FIELDS):
-            raise TrialsError(
-                f"trial row {number} lacks one of the fields {_ROW_FIELDS}", index_path
-            )
-        problem = _row_key_problem(row)
-        if problem is not None:
-            raise TrialsError(f"trial row {number}: {problem}", index_path)
+        _check_row(row, f"trial row {number}", index_path)
     return resolution, rows
+
+
+def _check_row(row: object, where: str, path: Path) -> None:
+    if not isinstance(row, dict) or any(name not in row for name in _ROW_FIELDS):
+        raise TrialsError(f"{where} lacks one of the fields {_ROW_FIELDS}", path)
+    problem = _row_key_problem(row)
+    if problem is not None:
+        raise TrialsError(f"{where}: {problem}", path)
+
+
+def _read_journal(path: Path, offset: int) -> tuple[list[dict[str, Any]], int]:
+    """The rows of the journal's whole lines from byte `offset` on, and the offset after the
+    last whole line (a line without its newline is a crashed writer's and is left out)."""
+    try:
+        with path.open("rb") as handle:
+            handle.seek(offset)
+            data = handle.read()
+    except FileNotFoundError:
+        return [], 0
+    except OSError as error:
+        raise TrialsError(f"unreadable index journal: {error}", path) from error
+    whole = data[: data.rfind(b"\n") + 1]
+    rows: list[dict[str, Any]] = []
+    for number, line in enumerate(whole.splitlines()):
+        try:
+            row = json.loads(line)
+        except (UnicodeDecodeError, json.JSONDecodeError) as error:
+            raise TrialsError(f"unreadable index journal line: {error}", path) from error
+        _check_row(row, f"journal row {number}", path)
+        rows.append(row)
+    return rows, offset + len(whole)
 
 
 def _row_key_problem(row: dict[str, Any]) -> str | None:
@@ -213,7 +257,15 @@ class TrialDataset:
     def __init__(self, path: Path, resolution: Resolution, rows: list[dict[str, Any]]) -> None:
         self.path = path
         self.resolution: Resolution = resolution
-        self._rows: dict[str, dict[str, Any]] = {row["key"]: row for row in rows}
+        self._rows: dict[str, dict[str, Any]] = {}
+        self._set_rows(rows)
+        # What this object has read of the files, so a writer catches up with what others
+        # added by reading the journal's new lines only: index.json's identity when read,
+        # the journal's length read, and the number of rows in index.json.
+        self._index_stamp: tuple[int, int, int] | None = None
+        self._journal_offset = 0
+        self._indexed_rows = 0
+        self._holding_lock = False
 
     # ----- opening -------------------------------------------------------------------------
 
@@ -313,14 +365,13 @@ class TrialDataset:
 
     @classmethod
     def open(cls, path: str | Path) -> TrialDataset:
-        path = Path(path)
-        resolution, rows = _read_index(path / INDEX_NAME)
-        return cls(path, resolution, rows)  # type: ignore[arg-type]
+        dataset = cls(Path(path), "full", [])
+        dataset._reload_rows()
+        return dataset
 
     def refresh(self) -> None:
         """Re-read the index (another process may have added trials)."""
-        self.resolution, rows = _read_index(self.path / INDEX_NAME)  # type: ignore[assignment]
-        self._rows = {row["key"]: row for row in rows}
+        self._reload_rows()
 
     # ----- reading -------------------------------------------------------------------------
 
@@ -334,16 +385,22 @@ class TrialDataset:
         return iter(self.keys())
 
     def keys(self) -> list[str]:
-        return list(self._rows)
+        return list(self._sorted_rows())
 
     @property
     def index(self) -> list[dict[str, Any]]:
-        return [dict(row) for row in self._rows.values()]
+        return [dict(row) for row in self._sorted_rows().values()]
+
+    def _sorted_rows(self) -> dict[str, dict[str, Any]]:
+        """The rows in (grasped, target, trial) order, as index.json holds them."""
+        if not self._in_order:
+            self._set_rows(list(self._rows.values()))
+        return self._rows
 
     def pairs(self) -> dict[tuple[str, str], list[str]]:
         """The keys of each (grasped, target) pair, in trial-number order."""
         grouped: dict[tuple[str, str], list[dict[str, Any]]] = {}
-        for row in self._rows.values():
+        for row in self._sorted_rows().values():
             grouped.setdefault((row["grasped"], row["target"]), []).append(row)
         return {
             pair: [row["key"] for row in sorted(rows, key=lambda r: r["trial"])]
@@ -377,7 +434,7 @@ class TrialDataset:
         files; nothing is changed."""
         self.refresh()
         report = VerifyReport(self.path)
-        for key, row in self._rows.items():
+        for key, row in self._sorted_rows().items():
             report.checked += 1
             problem = self.file_problem(key)
             if problem is None:
@@ -473,7 +530,7 @@ class TrialDataset:
                 raise TrialsError(f"trial {trial.key} is given twice", self.path)
             seen.add(trial.key)
         with self._locked():
-            self._reload_rows()
+            self._catch_up()
             if not overwrite:
                 present = sorted(seen & self._rows.keys())
                 if present:
@@ -524,10 +581,17 @@ class TrialDataset:
                     "no trial file for this row: store() it first", self.trial_path(row["key"])
                 )
         with self._locked():
-            self._reload_rows()
+            self._catch_up()
             new = [row["key"] for row in rows if row["key"] not in self._rows]
-            self._merge_rows(rows)
+            self._append_rows(rows)
         return new
+
+    def compact(self) -> None:
+        """Fold the journal into index.json (the end of a run does it; reading needs none)."""
+        with self._locked():
+            self._catch_up()
+            if self._journal_offset:
+                self._write_index()
 
     def _size_problem(self, height: int, width: int) -> bool:
         return self.resolution == "pooled" and (height, width) != (POOLED_HEIGHT, POOLED_WIDTH)
@@ -542,18 +606,75 @@ class TrialDataset:
                 self.path,
             )
 
+    def _set_rows(self, rows: Iterable[dict[str, Any]]) -> None:
+        merged = {row["key"]: row for row in rows}  # a key given twice: the last row wins
+        ordered = sorted(merged.values(), key=lambda r: (r["grasped"], r["target"], r["trial"]))
+        self._rows = {row["key"]: row for row in ordered}
+        self._in_order = True
+
+    def _index_file_stamp(self) -> tuple[int, int, int]:
+        stat = (self.path / INDEX_NAME).stat()
+        return (stat.st_ino, stat.st_size, stat.st_mtime_ns)
+
     def _reload_rows(self) -> None:
-        _, rows = _read_index(self.path / INDEX_NAME)
-        self._rows = {row["key"]: row for row in rows}
+        """Read index.json and the journal in full (under the lock: the state to catch up
+        from; without it, as `open` does: a snapshot)."""
+        journal, offset = _read_journal(self.path / JOURNAL_NAME, 0)
+        try:
+            stamp: tuple[int, int, int] | None = self._index_file_stamp()
+        except FileNotFoundError:
+            stamp = None  # _read_index_file says so
+        self.resolution, rows = _read_index_file(self.path / INDEX_NAME)  # type: ignore[assignment]
+        self._set_rows(rows + journal)
+        # Read without the lock, the files may have changed between the reads: the next
+        # writer under the lock reads them again in full.
+        known = stamp if self._holding_lock else None
+        self._index_stamp, self._journal_offset, self._indexed_rows = known, offset, len(rows)
+
+    def _catch_up(self) -> None:
+        """Under the lock: take in what other writers added since this object last read
+        (only the journal's new lines, unless index.json was rewritten meanwhile)."""
+        try:
+            stamp = self._index_file_stamp()
+        except FileNotFoundError:
+            stamp = None
+        if stamp is None or stamp != self._index_stamp:
+            self._reload_rows()
+            return
+        rows, self._journal_offset = _read_journal(self.path / JOURNAL_NAME, self._journal_offset)
+        self._merge_in_memory(rows)
+
+    def _merge_in_memory(self, rows: Iterable[dict[str, Any]]) -> None:
+        for row in rows:
+            if row["key"] not in self._rows:
+                self._in_order = False
+            self._rows[row["key"]] = {name: row[name] for name in _ROW_FIELDS}
+
+    def _append_rows(self, rows: list[dict[str, Any]]) -> None:
+        """Under the lock, caught up: add rows to the journal (index.json once it is as long)."""
+        rows = [{name: row[name] for name in _ROW_FIELDS} for row in rows]
+        self._merge_in_memory(rows)
+        journal_rows = len(self._rows) - self._indexed_rows  # at least (keys may repeat)
+        if journal_rows >= max(JOURNAL_MIN_ROWS, self._indexed_rows):
+            self._write_index()
+            return
+        text = "".join(json.dumps(row) + "\n" for row in rows).encode("utf-8")
+        with open(self.path / JOURNAL_NAME, "ab") as handle:
+            handle.truncate(self._journal_offset)  # a crashed writer's half line goes
+            handle.seek(self._journal_offset)
+            handle.write(text)
+            handle.flush()
+            os.fsync(handle.fileno())
+        self._journal_offset += len(text)
 
     def _merge_rows(self, rows: list[dict[str, Any]]) -> None:
-        for row in rows:
-            self._rows[row["key"]] = {name: row[name] for name in _ROW_FIELDS}
+        self._merge_in_memory(rows)
         self._write_index()
 
     def _write_index(self) -> None:
-        ordered = sorted(self._rows.values(), key=lambda r: (r["grasped"], r["target"], r["trial"]))
-        self._rows = {row["key"]: row for row in ordered}
+        """index.json with every row, then the journal emptied (a crash in between leaves
+        its rows in both: read as one)."""
+        ordered = list(self._sorted_rows().values())
         write_json(
             self.path / INDEX_NAME,
             {
@@ -564,6 +685,9 @@ class TrialDataset:
             },
             indent=1,
         )
+        (self.path / JOURNAL_NAME).unlink(missing_ok=True)
+        self._index_stamp = self._index_file_stamp()
+        self._journal_offset, self._indexed_rows = 0, len(ordered)
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:
@@ -571,9 +695,11 @@ class TrialDataset:
         self.path.mkdir(parents=True, exist_ok=True)
         with open(self.path / ".lock", "a+b") as lock_file:
             fcntl.flock(lock_file.fileno(), fcntl.LOCK_EX)
+            self._holding_lock = True
             try:
                 yield
             finally:
+                self._holding_lock = False
                 fcntl.flock(lock_file.fileno(), fcntl.LOCK_UN)
 
 
