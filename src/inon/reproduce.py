@@ -31,6 +31,7 @@ from inon.experiments.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE
 from inon.experiments.objectdata_jobs import ensure_prior
 from inon.experiments.stages import (
     Say,
+    Setting,
     Stage,
     StageLog,
     allpairs_stage,
@@ -165,8 +166,9 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
     if config.folds is not None and config.trials is not None:
         ctx = with_folds(ctx, config.trials, config.folds)
         say(f"your folds {config.folds} replace the paper's Robot Pairs (labels from the trials)")
-    yield allpairs_stage(ctx, train, out, where, progress.on_row)
-    yield robot_no_ego_stage(ctx, train, out, where, progress.on_row)
+    setting = Setting(ctx, train, out, where)
+    yield allpairs_stage(setting, progress.on_row)
+    yield robot_no_ego_stage(setting, progress.on_row)
     labels: LabelSource
     if config.trials is None:
         trials, simulation = _simulation(config, progress, say)
@@ -175,8 +177,8 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
     else:
         trials, labels = config.trials, "robot"  # a user's own recordings: the robot's labels
     rows = EGO_TABLE_ROWS if config.full else DEFAULT_EGO_TABLE_ROWS
-    yield robot_ego_stage(ctx, train, out, trials, labels, where, rows=rows, on_row=progress.on_row)
-    yield calibration_stage(ctx, train, out, trials, labels, PREDICT_ROW)
+    yield robot_ego_stage(setting, trials, labels, rows=rows, on_row=progress.on_row)
+    yield calibration_stage(setting, trials, labels, PREDICT_ROW)
     if config.folds is not None:
         say("learning curve (sim to real): skipped (the simulated set's pairs are not your folds')")
     elif config.trials is None or not config.learning_curve:
@@ -184,7 +186,7 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
     else:
         simulated, simulation = _simulation(config, progress, say)
         yield learning_curve_stage(
-            ctx, train, out, simulated, trials, needs=simulation, on_step=progress.on_row
+            setting, simulated, trials, needs=simulation, on_step=progress.on_row
         )
     yield Stage("report", lambda _: build_report(out, trials=trials), title="building the report")
 

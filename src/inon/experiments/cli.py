@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import json
-import time
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
@@ -22,27 +23,24 @@ from inon.choices import LabelSource, label_source
 from inon.data.readings import ON_READINGS
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare, with_folds
-from inon.experiments.egocentric import (
-    EGO_TABLE_ROWS,
-    ExperimentError,
-    run_egocentric_experiment,
-    train_predictor,
-    write_egocentric_results,
-)
-from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.objectdata_jobs import (
-    ensure_prior,
-    robot_rows,
-    run_allpairs_table,
-    run_robot_no_ego_table,
-)
+from inon.experiments.egocentric import EGO_TABLE_ROWS, ExperimentError, train_predictor
+from inon.experiments.objectdata_jobs import ensure_prior, robot_rows
 from inon.experiments.pretraining import allpairs_rows, pretrained_ready
-from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import (
     EGO_GEOMETRY_ROWS,
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
     TABLE_II_ROWS,
+)
+from inon.experiments.stages import (
+    CurveOptions,
+    Setting,
+    Stage,
+    allpairs_stage,
+    learning_curve_stage,
+    robot_ego_stage,
+    robot_no_ego_stage,
+    run_stages,
 )
 from inon.features.vision import CROPS, DEFAULT_CROP
 from inon.objects import ObjectRegistry
@@ -149,37 +147,43 @@ def _context(
     return ctx if folds is None or trials is None else with_folds(ctx, trials, folds)
 
 
+Advance = Callable[[str], None]
+
+
+def _run_stage(
+    make: Callable[[Advance], Stage], label: str, total: int | None, *, resume: bool = False
+) -> Stage:
+    """Run the stage `make` builds around a progress bar's advance (with `resume`, not when
+    its output is there for the same settings); the stages say what they do on stderr."""
+    with progress_bar() as progress:
+        task = progress.add_task(label, total=total)
+        stage = make(lambda _: progress.advance(task))
+        run_stages([stage], err_console.print, resume=resume)
+    return stage
+
+
 def _ensure_pretrained(
     ctx: ExperimentContext, config: TrainConfig, out: Path, workers: int | ExecutorConfig
-) -> list[dict] | None:
-    """All Pairs runs (Table A1) when the saved pretraining is missing or stale, else None."""
-    pretrained_dir = out / "pretrained"
-    if pretrained_ready(ctx, config, pretrained_dir):
-        err_console.print(f"using All Pairs pretraining in {pretrained_dir}")
-        return None
-    with progress_bar() as progress:
-        task = progress.add_task("All Pairs (pretraining)", total=2 * len(allpairs_rows(ctx)))
-        return run_allpairs_table(
-            ctx, config, pretrained_dir, workers, on_done=lambda _: progress.advance(task)
-        )
-
-
-def _write_and_show(
-    out: Path,
-    name: str,
-    records: list[dict],
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    start: float,
 ) -> None:
-    """Write an object-data table's JSON and markdown, print the table, say where it went."""
-    meta = ctx.metadata() | {
-        "train_config": config.as_dict(),
-        "seconds": time.perf_counter() - start,
-    }
-    json_path, md_path = write_results(out, name, records, meta, TITLES[name])
+    """All Pairs (Table A1, which saves the pretraining) unless it is there for the same
+    settings."""
+    skipped = f"using All Pairs pretraining in {out / 'pretrained'}"
+    _run_stage(
+        lambda advance: replace(
+            allpairs_stage(Setting(ctx, config, out, workers), advance), skipped=skipped
+        ),
+        "All Pairs (pretraining)",
+        2 * len(allpairs_rows(ctx)),
+        resume=True,
+    )
+
+
+def _show(stage: Stage) -> None:
+    """Print the table a stage wrote (its output's markdown twin) and say where it went."""
+    assert stage.output is not None
+    md_path = stage.output.with_suffix(".md")
     print(md_path.read_text())
-    err_console.print(f"wrote {json_path} and {md_path}")
+    err_console.print(f"wrote {stage.output} and {md_path}")
 
 
 @app.command("allpairs")
@@ -205,13 +209,12 @@ def allpairs_command(
     where = executor_config(executor, workers, ray_address)
     ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, where)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
-    start = time.perf_counter()
-    with progress_bar() as progress:
-        task = progress.add_task("All Pairs", total=2 * len(allpairs_rows(ctx)))
-        records = run_allpairs_table(
-            ctx, config, out / "pretrained", where, on_done=lambda _: progress.advance(task)
-        )
-    _write_and_show(out, "allpairs", records, ctx, config, start)
+    stage = _run_stage(
+        lambda advance: allpairs_stage(Setting(ctx, config, out, where), advance),
+        "All Pairs",
+        2 * len(allpairs_rows(ctx)),
+    )
+    _show(stage)
 
 
 @app.command("robotpairs")
@@ -321,47 +324,34 @@ def robotpairs_command(
         folds,
     )
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
-    start = time.perf_counter()
+    setting = Setting(ctx, config, out, where)
     # All Pairs pretraining only when a row starts from it (every no-ego table has some).
-    needs_pretraining = trials is None or any(r.pretrained for r in rows)
-    allpairs = _ensure_pretrained(ctx, config, out, where) if needs_pretraining else None
-    if allpairs is not None:
-        meta = ctx.metadata() | {"train_config": config.as_dict()}
-        write_results(out, "allpairs", allpairs, meta, TITLES["allpairs"])
+    if trials is None or any(r.pretrained for r in rows):
+        _ensure_pretrained(ctx, config, out, where)
     if trials is None:
-        with progress_bar() as progress:
-            task = progress.add_task(
-                "Robot Pairs, no ego", total=(1 + len(readings)) * len(robot_rows(ctx))
-            )
-            records = run_robot_no_ego_table(
-                ctx,
-                config,
-                out / "pretrained",
-                where,
-                on_done=lambda _: progress.advance(task),
-                on_readings=readings,
-            )
-        _write_and_show(out, "robotpairs_no_ego", records, ctx, config, start)
+        stage = _run_stage(
+            lambda advance: robot_no_ego_stage(setting, advance, readings),
+            "Robot Pairs, no ego",
+            (1 + len(readings)) * len(robot_rows(ctx)),
+        )
+        _show(stage)
         return
+    dataset = trials
     with progress_bar() as progress:
         features = progress.add_task("trial features", total=None)
         task = progress.add_task("Robot Pairs, egocentric", total=2 * len(rows))
-        result = run_egocentric_experiment(
-            trials,
-            ctx=ctx,
-            config=config,
-            pretrained_dir=out / "pretrained",
-            workers=where,
-            labels=labels,
-            on_reading=reading,
+        stage = robot_ego_stage(
+            setting,
+            dataset,
+            labels,
             rows=rows,
+            on_reading=reading,
             on_trial=lambda _: progress.advance(features),
-            on_done=lambda _: progress.advance(task),
+            on_row=lambda _: progress.advance(task),
             train_accuracy=train_accuracy,
         )
-    json_path, md_path = write_egocentric_results(out, result)
-    print(md_path.read_text())
-    err_console.print(f"wrote {json_path} and {md_path}")
+        run_stages([stage], err_console.print, resume=False)
+    _show(stage)
 
 
 @app.command("train-model")
@@ -405,7 +395,7 @@ def train_model_command(
     )
     config = TrainConfig(seeds=(seed,), epochs=epochs)
     if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
-        _ensure_pretrained(ctx, config, out, workers=2)
+        _ensure_pretrained(ctx, config, out, 2)
     with progress_bar() as progress:
         task = progress.add_task(f"training {row}", total=None)
         summary = train_predictor(
@@ -492,22 +482,22 @@ def learning_curve_command(
     _check_on_reading(on_reading, ON_READINGS)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
-    with progress_bar() as progress:
-        task = progress.add_task("learning curve", total=2 * (len(counts) + 1))
-        result = run_learning_curve(
+    stage = _run_stage(
+        lambda advance: learning_curve_stage(
+            Setting(ctx, config, out),
             pretrain,
             finetune,
-            ctx=ctx,
-            config=config,
-            sizes=counts,
-            pretrain_labels=pretrain_labels,
-            finetune_labels=finetune_labels,
-            on_reading=on_reading,
-            on_step=lambda _: progress.advance(task),
-            pretrain_pairs=pretrain_pairs,
-        )
-    path = out / "learning_curve.json"
-    write_json(path, result)
+            CurveOptions(
+                tuple(counts), pretrain_labels, finetune_labels, on_reading, pretrain_pairs
+            ),
+            on_step=advance,
+        ),
+        "learning curve",
+        2 * (len(counts) + 1),
+    )
+    assert stage.output is not None
+    path = stage.output
+    result = json.loads(path.read_text())
     for point in result["points"]:
         print(
             f"{point['relation'].upper():<3} {point['pairs']:>4} pairs: "

@@ -15,7 +15,7 @@ import hashlib
 import json
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import Any
@@ -31,7 +31,7 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
-from inon.experiments.learning_curve import run_learning_curve
+from inon.experiments.learning_curve import DEFAULT_SIZES, run_learning_curve
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
@@ -112,75 +112,27 @@ def base_inputs(ctx: ExperimentContext, config: TrainConfig) -> dict[str, Any]:
     return ctx.metadata() | {"train_config": config.as_dict()}
 
 
-def _results_stage(
-    name: str,
-    out: Path,
-    inputs: dict[str, Any],
-    records: Callable[[], list[dict[str, Any]]],
-    *,
-    title: str,
-    skipped: str,
-) -> Stage:
-    """A table whose `records` are written as OUT/<name>.json and .md."""
+@dataclass(frozen=True)
+class Setting:
+    """What every experiment stage shares: the data and embeddings, the training settings,
+    the results folder (its pretrained/ holds the All Pairs pretraining) and where the jobs
+    run."""
 
-    def run(key: str) -> None:
-        start = time.perf_counter()
-        made = records()
-        meta = inputs | {"stage_key": key, "seconds": time.perf_counter() - start}
-        write_results(out, name, made, meta, TITLES[name])
+    ctx: ExperimentContext
+    config: TrainConfig
+    out: Path
+    workers: int | ExecutorConfig = 1
 
-    return Stage(name, run, out / f"{name}.json", inputs, title=title, skipped=skipped)
+    @property
+    def pretrained(self) -> Path:
+        return self.out / "pretrained"
 
+    def inputs(self) -> dict[str, Any]:
+        return base_inputs(self.ctx, self.config)
 
-def allpairs_stage(
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    out: Path,
-    workers: int | ExecutorConfig,
-    on_row: Progress | None = None,
-) -> Stage:
-    """Table A1, which also saves the All Pairs pretraining (OUT/pretrained): done when its
-    results and the pretraining checkpoints are there for the same settings."""
-    pretrained = out / "pretrained"
-    stage = _results_stage(
-        "allpairs",
-        out,
-        base_inputs(ctx, config),
-        partial(run_allpairs_table, ctx, config, pretrained, workers, on_row),
-        title="Table A1 (All Pairs) and the All Pairs pretraining",
-        skipped="Table A1 (All Pairs): already done",
-    )
-    return replace(stage, ready=lambda: pretrained_ready(ctx, config, pretrained))
-
-
-def robot_no_ego_stage(
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    out: Path,
-    workers: int | ExecutorConfig,
-    on_row: Progress | None = None,
-    on_readings: Sequence[str] = ON_READINGS,
-) -> Stage:
-    """Table A2's rows without egocentric input, on the robot's labels (ON under each of
-    `on_readings`, side by side)."""
-    table = partial(
-        run_robot_no_ego_table, ctx, config, out / "pretrained", workers, on_row, on_readings
-    )
-    return _results_stage(
-        "robotpairs_no_ego",
-        out,
-        base_inputs(ctx, config) | {"on_readings": list(on_readings)},
-        table,
-        title="Table A2 without egocentric input (Robot Pairs, robot labels)",
-        skipped="Table A2 without egocentric input: already done",
-    )
-
-
-def trials_inputs(
-    ctx: ExperimentContext, config: TrainConfig, trials: Path, labels: LabelSource
-) -> dict[str, Any]:
-    """What the trial experiments depend on: `base_inputs`, the dataset's content, the labels."""
-    return base_inputs(ctx, config) | {"trials": dataset_stamp(trials), "labels": labels}
+    def trials_inputs(self, trials: Path, labels: LabelSource) -> dict[str, Any]:
+        """What the trial experiments depend on: `inputs`, the dataset's content, the labels."""
+        return self.inputs() | {"trials": dataset_stamp(trials), "labels": labels}
 
 
 def dataset_stamp(path: Path) -> dict[str, Any]:
@@ -193,118 +145,203 @@ def dataset_stamp(path: Path) -> dict[str, Any]:
     return {"path": str(path), "index_sha256": digest.hexdigest()}
 
 
+def _results_stage(
+    name: str,
+    setting: Setting,
+    inputs: dict[str, Any],
+    records: Callable[[], list[dict[str, Any]]],
+    *,
+    title: str,
+    skipped: str,
+) -> Stage:
+    """A table whose `records` are written as OUT/<name>.json and .md."""
+
+    def run(key: str) -> None:
+        start = time.perf_counter()
+        made = records()
+        meta = inputs | {"stage_key": key, "seconds": time.perf_counter() - start}
+        write_results(setting.out, name, made, meta, TITLES[name])
+
+    path = setting.out / f"{name}.json"
+    return Stage(name, run, path, inputs, title=title, skipped=skipped)
+
+
+def _document_stage(
+    name: str,
+    setting: Setting,
+    inputs: dict[str, Any],
+    document: Callable[[], dict[str, Any]],
+    *,
+    write: Callable[[dict[str, Any]], object] | None = None,
+    title: str,
+    skipped: str,
+    needs: tuple[Stage, ...] = (),
+) -> Stage:
+    """A stage whose output is the results document `document` makes, its meta stamped with
+    the stage key, written as OUT/<name>.json (or by `write`)."""
+    path = setting.out / f"{name}.json"
+
+    def run(key: str) -> None:
+        made = document()
+        made["meta"]["stage_key"] = key
+        (write or partial(write_json, path))(made)
+
+    return Stage(name, run, path, inputs, title=title, skipped=skipped, needs=needs)
+
+
+def allpairs_stage(setting: Setting, on_row: Progress | None = None) -> Stage:
+    """Table A1, which also saves the All Pairs pretraining (OUT/pretrained): done when its
+    results and the pretraining checkpoints are there for the same settings."""
+    ctx, config, pretrained = setting.ctx, setting.config, setting.pretrained
+    stage = _results_stage(
+        "allpairs",
+        setting,
+        setting.inputs(),
+        partial(run_allpairs_table, ctx, config, pretrained, setting.workers, on_row),
+        title="Table A1 (All Pairs) and the All Pairs pretraining",
+        skipped="Table A1 (All Pairs): already done",
+    )
+    return replace(stage, ready=lambda: pretrained_ready(ctx, config, pretrained))
+
+
+def robot_no_ego_stage(
+    setting: Setting, on_row: Progress | None = None, on_readings: Sequence[str] = ON_READINGS
+) -> Stage:
+    """Table A2's rows without egocentric input, on the robot's labels (ON under each of
+    `on_readings`, side by side)."""
+    table = partial(
+        run_robot_no_ego_table,
+        setting.ctx,
+        setting.config,
+        setting.pretrained,
+        setting.workers,
+        on_row,
+        on_readings,
+    )
+    return _results_stage(
+        "robotpairs_no_ego",
+        setting,
+        setting.inputs() | {"on_readings": list(on_readings)},
+        table,
+        title="Table A2 without egocentric input (Robot Pairs, robot labels)",
+        skipped="Table A2 without egocentric input: already done",
+    )
+
+
 def robot_ego_stage(
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    out: Path,
+    setting: Setting,
     trials: Path,
     labels: LabelSource,
-    workers: int | ExecutorConfig,
     *,
     rows: Sequence[Row] = EGO_TABLE_ROWS,
     on_reading: str = DEFAULT_ON_READING,
     on_trial: Progress | None = None,
     on_row: Progress | None = None,
+    train_accuracy: bool = False,
 ) -> Stage:
-    """Table II and Table A2 from the RGB-D trials of `trials` (the robot's ON labels under
-    `on_reading` when `labels` is "robot")."""
-
-    def run(key: str) -> None:
-        result = run_egocentric_experiment(
-            trials,
-            ctx=ctx,
-            config=config,
-            pretrained_dir=out / "pretrained",
-            workers=workers,
-            labels=labels,
-            on_reading=on_reading,
-            rows=rows,
-            on_trial=on_trial,
-            on_done=on_row,
-        )
-        result["meta"]["stage_key"] = key
-        write_egocentric_results(out, result)
-
-    return Stage(
+    """Table II and Table A2 (`rows`) from the RGB-D trials of `trials` (the robot's ON labels
+    under `on_reading` when `labels` is "robot"; with `train_accuracy`, the egocentric rows
+    evaluated on train too)."""
+    inputs = setting.trials_inputs(trials, labels) | {"rows": [row.label for row in rows]}
+    if on_reading != DEFAULT_ON_READING or train_accuracy:
+        inputs |= {"on_reading": on_reading, "train_accuracy": train_accuracy}
+    experiment = partial(
+        run_egocentric_experiment,
+        trials,
+        ctx=setting.ctx,
+        config=setting.config,
+        pretrained_dir=setting.pretrained,
+        workers=setting.workers,
+        labels=labels,
+        on_reading=on_reading,
+        rows=rows,
+        on_trial=on_trial,
+        on_done=on_row,
+        train_accuracy=train_accuracy,
+    )
+    return _document_stage(
         "robotpairs_ego",
-        run,
-        out / "robotpairs_ego.json",
-        trials_inputs(ctx, config, trials, labels) | {"rows": [row.label for row in rows]},
+        setting,
+        inputs,
+        experiment,
+        write=partial(write_egocentric_results, setting.out),
         title=f"Table II and Table A2 from the RGB-D trials of {trials} ({labels} labels)",
         skipped="Table II and Table A2 from the RGB-D trials: already done",
     )
 
 
-def calibration_stage(
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    out: Path,
-    trials: Path,
-    labels: LabelSource,
-    row_label: str,
-) -> Stage:
+def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_label: str) -> Stage:
     """The calibrated model of row `row_label` (seed 1) for `inon predict` (OUT/model)."""
+    model = setting.out / "model"
 
-    def run(key: str) -> None:
+    def calibrated() -> dict[str, Any]:
         summary = train_predictor(
             trials,
-            out / "model",
-            ctx=ctx,
+            model,
+            ctx=setting.ctx,
             row_label=row_label,
-            config=TrainConfig(seeds=(1,), epochs=config.epochs),
-            pretrained_dir=out / "pretrained",
+            config=TrainConfig(seeds=(1,), epochs=setting.config.epochs),
+            pretrained_dir=setting.pretrained,
             labels=labels,
         )
-        write_json(
-            out / "calibration.json",
-            {
-                "experiment": "calibration",
-                "meta": ctx.metadata() | {"stage_key": key, "model": str(out / "model")},
-                "relations": summary["relations"],
-            },
-        )
+        return {
+            "experiment": "calibration",
+            "meta": setting.ctx.metadata() | {"model": str(model)},
+            "relations": summary["relations"],
+        }
 
-    return Stage(
+    return _document_stage(
         "calibration",
-        run,
-        out / "calibration.json",
-        trials_inputs(ctx, config, trials, labels),
+        setting,
+        setting.trials_inputs(trials, labels),
+        calibrated,
         title=f"training the calibrated {row_label} model for `inon predict` (seed 1)",
         skipped="calibrated model: already done",
     )
 
 
+@dataclass(frozen=True)
+class CurveOptions:
+    """How the learning curve pretrains and fine-tunes (`run_learning_curve`'s options);
+    the defaults are `inon reproduce`'s."""
+
+    sizes: tuple[int, ...] = DEFAULT_SIZES
+    pretrain_labels: LabelSource = "trials"
+    finetune_labels: LabelSource = "robot"
+    on_reading: str = DEFAULT_ON_READING
+    pretrain_pairs: str = "robot"
+
+
 def learning_curve_stage(
-    ctx: ExperimentContext,
-    config: TrainConfig,
-    out: Path,
+    setting: Setting,
     simulated: Path,
     trials: Path,
+    options: CurveOptions = CurveOptions(),
     *,
     needs: tuple[Stage, ...] = (),
     on_step: Progress | None = None,
 ) -> Stage:
-    """M_ego pretrained on the simulated set, fine-tuned on n pairs of the user's trials
-    (`needs`: the stages that make the simulated set, run only when the curve is)."""
-
-    def run(key: str) -> None:
-        result = run_learning_curve(
-            simulated,
-            trials,
-            ctx=ctx,
-            config=config,
-            pretrain_labels="trials",
-            finetune_labels="robot",
-            on_step=on_step,
-        )
-        result["meta"]["stage_key"] = key
-        write_json(out / "learning_curve.json", result)
-
-    return Stage(
+    """M_ego pretrained on `simulated` (the pretraining set), fine-tuned on n pairs of the
+    user's `trials` for each n of `options.sizes` (`needs`: the stages that make the
+    pretraining set, run only when the curve is)."""
+    inputs = setting.trials_inputs(trials, options.finetune_labels)
+    if options != CurveOptions():
+        # `inon reproduce`'s curve keeps its key; another curve is keyed on how it differs.
+        inputs |= {"pretrain": str(simulated), "options": asdict(options)}
+    curve = partial(
+        run_learning_curve,
+        simulated,
+        trials,
+        ctx=setting.ctx,
+        config=setting.config,
+        on_step=on_step,
+        **asdict(options),
+    )
+    return _document_stage(
         "learning_curve",
-        run,
-        out / "learning_curve.json",
-        trials_inputs(ctx, config, trials, "robot"),
+        setting,
+        inputs,
+        curve,
         title=f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}",
         skipped="learning curve: already done",
         needs=needs,
