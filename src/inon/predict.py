@@ -13,8 +13,8 @@ from __future__ import annotations
 import json
 import sys
 import threading
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import IO, Annotated, Any
 
@@ -25,6 +25,7 @@ from PIL import Image, UnidentifiedImageError
 
 from inon._cli_util import reports_errors
 from inon.data import ObjectTable, load_manifest, load_objects
+from inon.data.objects import ObjectInfo
 from inon.errors import InonError
 from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
@@ -44,6 +45,7 @@ from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
 from inon.objects import ObjectRegistry, embed_registered
 from inon.objects.cli import RegistryOption
+from inon.records import Calibration
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
 from inon.trials.trial import check_depth_scan
 
@@ -164,6 +166,45 @@ def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
             f"the model gave a non-finite P({relation}) ({bad}), not a probability: its "
             "weights or inputs are damaged"
         )
+
+
+def _yes_probabilities(
+    models: Mapping[str, torch.nn.Module],
+    inputs: dict[str, torch.Tensor],
+    temperature: Callable[[str], float],
+) -> dict[str, list[float]]:
+    """Per relation, each example's calibrated P(yes) from its model (never a non-finite)."""
+    probabilities: dict[str, list[float]] = {}
+    with torch.inference_mode():
+        for relation, model in models.items():
+            logits = model(**inputs) / temperature(relation)
+            yes = torch.softmax(logits, dim=1)[:, 1]
+            _check_finite(yes, relation)
+            probabilities[relation] = [float(p) for p in yes]
+    return probabilities
+
+
+def _predictions(
+    grasped: Sequence[ObjectInfo],
+    target: Sequence[ObjectInfo],
+    probabilities: dict[str, list[float]],
+    *,
+    calibrated: bool,
+    scan_used: bool = True,
+) -> list[Prediction]:
+    """One `Prediction` per (grasped, target) pair, from `_yes_probabilities`."""
+    return [
+        Prediction(
+            grasped=g.name,
+            target=t.name,
+            p_in=probabilities["in"][i] if "in" in probabilities else None,
+            p_on=probabilities["on"][i] if "on" in probabilities else None,
+            target_is_container=t.is_container,
+            calibrated=calibrated,
+            scan_used=scan_used,
+        )
+        for i, (g, t) in enumerate(zip(grasped, target, strict=True))
+    ]
 
 
 def _check_pixels(image: Image.Image, max_pixels: int | None, label: str | Path | None) -> None:
@@ -450,26 +491,13 @@ class Predictor:
         inputs = self._inputs(
             pre, post, [o.name for o in grasped_info], [o.name for o in target_info]
         )
-        probabilities: dict[str, list[float]] = {}
-        with torch.inference_mode():
-            for relation in RELATIONS:
-                model = self.saved.models.get(relation)
-                if model is not None:
-                    logits = model(**inputs) / self.temperature.get(relation, 1.0)
-                    yes = torch.softmax(logits, dim=1)[:, 1]
-                    _check_finite(yes, relation)
-                    probabilities[relation] = [float(p) for p in yes]
-        return [
-            Prediction(
-                grasped=g.name,
-                target=t.name,
-                p_in=probabilities["in"][i] if "in" in probabilities else None,
-                p_on=probabilities["on"][i] if "on" in probabilities else None,
-                target_is_container=t.is_container,
-                calibrated=bool(self.temperature),
-            )
-            for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
-        ]
+        models = {r: self.saved.models[r] for r in RELATIONS if r in self.saved.models}
+        probabilities = _yes_probabilities(
+            models, inputs, lambda relation: self.temperature.get(relation, 1.0)
+        )
+        return _predictions(
+            grasped_info, target_info, probabilities, calibrated=bool(self.temperature)
+        )
 
     def predict_prior_many(self, grasped: Sequence[str], target: Sequence[str]) -> list[Prediction]:
         """P(in), P(on) for N pairs from object data alone (no scan): the object-data prior
@@ -490,25 +518,14 @@ class Predictor:
             "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
             "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
         }
-        probabilities: dict[str, list[float]] = {}
-        with torch.inference_mode():
-            for relation, model in self.prior.models.items():
-                logits = model(**inputs) / self.prior.temperature(relation)
-                yes = torch.softmax(logits, dim=1)[:, 1]
-                _check_finite(yes, relation)
-                probabilities[relation] = [float(p) for p in yes]
-        return [
-            Prediction(
-                grasped=g.name,
-                target=t.name,
-                p_in=probabilities["in"][i] if "in" in probabilities else None,
-                p_on=probabilities["on"][i] if "on" in probabilities else None,
-                target_is_container=t.is_container,
-                calibrated=self.prior.calibrated,
-                scan_used=False,
-            )
-            for i, (g, t) in enumerate(zip(grasped_info, target_info, strict=True))
-        ]
+        probabilities = _yes_probabilities(self.prior.models, inputs, self.prior.temperature)
+        return _predictions(
+            grasped_info,
+            target_info,
+            probabilities,
+            calibrated=self.prior.calibrated,
+            scan_used=False,
+        )
 
     def predict_prior(self, *, grasped: str, target: str) -> Prediction:
         """P(in), P(on) for one pair from object data alone (no scan)."""
@@ -521,9 +538,9 @@ class Predictor:
         relations = source.get("relations") or {}
         out: dict[str, Any] = {}
         for relation, info in relations.items():
-            table = (info.get("calibration") or {}).get("abstention_test") or []
-            below = [row for row in table if row["threshold"] <= min_confidence + 1e-9]
-            out[relation] = below[-1] if below else None
+            found = info.get("calibration")
+            at = None if not found else Calibration.from_json(found).abstention_at(min_confidence)
+            out[relation] = None if at is None else asdict(at)
         return out
 
     def answer(self, prediction: Prediction, min_confidence: float | None = None) -> dict[str, Any]:

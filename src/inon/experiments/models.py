@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from torch import nn
 
@@ -36,6 +36,7 @@ from inon.train.protocol import SeedRuns
 # Where each model keeps its ObjectPairEncoder (the layers All Pairs pretrains).
 OBJECT_LAYERS = {ObjectDataClassifier: "encoder.", EgoModel: "object_encoder."}
 IMAGE_FIRST_LAYERS = ("color_net.conv.0.weight", "depth_net.conv.0.weight")
+M = TypeVar("M", bound=nn.Module)
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,37 @@ class RowModel:
             lr_overrides=self.lr_overrides,
             **options,
         )
+
+    def kept(
+        self,
+        config: TrainConfig,
+        seed: int,
+        train: Examples,
+        evals: dict[str, Examples],
+        kind: type[M],
+        *,
+        what: str,
+        on_epoch: Callable[[int], None] | None = None,
+    ) -> tuple[M, dict[str, Any]]:
+        """One `seed` trained, its weights kept from the epoch with the best dev accuracy, in
+        eval mode; with that epoch and its dev and test accuracy (`evals` holds dev and test).
+        `what` names the model in errors."""
+        runs = self.run(
+            replace(config, seeds=(seed,)), train, evals, keep_state_for="dev", on_epoch=on_epoch
+        )
+        history = runs.histories[0]
+        model = self.build(seed)
+        if not isinstance(model, kind):
+            raise ExperimentError(f"{what} built {type(model).__name__}, not {kind.__name__}")
+        if history.best_state is None or history.best_epoch is None:
+            raise ExperimentError(f"training {what} kept no state")
+        model.load_state_dict(history.best_state)
+        model.eval()
+        return model, {
+            "best_epoch": history.best_epoch,
+            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
+            "test_accuracy": history.accuracy["test"][history.best_epoch],
+        }
 
 
 def row_model(

@@ -6,7 +6,6 @@ labels, its epoch chosen on dev, temperature-scaled on dev. It answers with no s
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,8 @@ from inon.experiments.objectdata import pair_examples
 from inon.experiments.spec import ROBOT_NO_EGO_ROWS
 from inon.features.objects import ObjectEmbeddings
 from inon.models.object_data import ObjectDataClassifier
+from inon.records import Calibration
+from inon.train.calibration import calibrate
 from inon.train.loop import Examples
 
 PRIOR_ROWS = {row.label: row for row in ROBOT_NO_EGO_ROWS}
@@ -38,8 +39,6 @@ def train_prior(
     (one example per pair), kept at its best dev epoch and calibrated on dev. Returns the
     models and their metadata (row, seed, per relation the epoch, dev and test accuracy,
     calibration; the temperatures)."""
-    from inon.experiments.egocentric.predictor import calibrate  # which imports this module
-
     if row_label not in PRIOR_ROWS:
         raise ExperimentError(f"unknown prior row {row_label!r}; choose from {list(PRIOR_ROWS)}")
     row = PRIOR_ROWS[row_label]
@@ -51,27 +50,18 @@ def train_prior(
             for fold in ("train", "dev", "test")
         }
         spec = row_model(row, relation, embeddings, config, pretrained_dir, egocentric=False)
-        runs = spec.run(
-            replace(config, seeds=(seed,)),
+        model, kept = spec.kept(
+            config,
+            seed,
             folds["train"],
             {"dev": folds["dev"], "test": folds["test"]},
-            keep_state_for="dev",
+            ObjectDataClassifier,
+            what=f"the {relation.upper()} prior (row {row.label!r})",
         )
-        history = runs.histories[0]
-        model = spec.build(seed)
-        if not isinstance(model, ObjectDataClassifier):
-            raise ExperimentError(f"row {row.label!r} built {type(model).__name__}, not M_obj")
-        if history.best_state is None or history.best_epoch is None:
-            raise ExperimentError(f"training the {relation.upper()} prior kept no state")
-        model.load_state_dict(history.best_state)
-        model.eval()
         models[relation] = model
-        summary[relation] = {
-            "best_epoch": history.best_epoch,
-            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
-            "test_accuracy": history.accuracy["test"][history.best_epoch],
+        summary[relation] = kept | {
             "train_pairs": len(folds["train"].labels),
-            "calibration": _calibration(model, folds["dev"], folds["test"], calibrate),
+            "calibration": _calibration(model, folds["dev"], folds["test"]).to_json(),
         }
     metadata = {
         "row": row.label,
@@ -83,16 +73,10 @@ def train_prior(
     return models, metadata
 
 
-def _calibration(
-    model: ObjectDataClassifier, dev: Examples, test: Examples, calibrate: Any
-) -> dict[str, Any]:
+def _calibration(model: ObjectDataClassifier, dev: Examples, test: Examples) -> Calibration:
     """Temperature scaling on the dev pairs, unless they are all of one class: then no
     temperature fits (the NLL falls as T goes to 0 and every answer would read 0 or 1), and
     the prior keeps its raw probabilities (T = 1), saying so."""
     if len(set(dev.labels.tolist())) < 2:
-        return {
-            "temperature": 1.0,
-            "fitted_on": None,
-            "note": "not calibrated: the dev pairs are all of one class",
-        }
+        return Calibration(1.0, None, note="not calibrated: the dev pairs are all of one class")
     return calibrate(model, dev, test)

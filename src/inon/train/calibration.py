@@ -8,10 +8,11 @@ class (Guo et al., 2017).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
+
+from inon.records import Abstention, Calibration
+from inon.train.loop import Examples
 
 
 def fit_temperature(logits: np.ndarray | torch.Tensor, labels: np.ndarray | torch.Tensor) -> float:
@@ -59,13 +60,6 @@ def expected_calibration_error(
     return float(ece)
 
 
-@dataclass(frozen=True)
-class Abstention:
-    threshold: float
-    coverage: float  # share of examples answered
-    accuracy: float | None  # accuracy on the answered ones (None when none is answered)
-
-
 def abstain(probabilities: np.ndarray, labels: np.ndarray, threshold: float) -> Abstention:
     """Answer only where the predicted class's probability is at least `threshold`."""
     if not 0.0 <= threshold <= 1.0:
@@ -77,3 +71,25 @@ def abstain(probabilities: np.ndarray, labels: np.ndarray, threshold: float) -> 
         return Abstention(threshold, coverage, None)
     accuracy = float((p[answered].argmax(axis=1) == np.asarray(labels)[answered]).mean())
     return Abstention(threshold, coverage, accuracy)
+
+
+ABSTENTION_THRESHOLDS = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.50 .. 0.95
+
+
+def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibration:
+    """Temperature scaling fitted on the dev examples; expected calibration error of the test
+    examples before and after; per confidence threshold, the share of test examples answered
+    and the accuracy on them (calibrated probabilities)."""
+    with torch.inference_mode():
+        dev_logits = model(**dev.inputs).numpy()
+        test_logits = model(**test.inputs).numpy()
+    temperature = fit_temperature(dev_logits, dev.labels.numpy())
+    labels = test.labels.numpy()
+    before, after = softmax(test_logits), softmax(test_logits, temperature)
+    return Calibration(
+        temperature=temperature,
+        fitted_on="dev trials",
+        ece_test_before=expected_calibration_error(before, labels),
+        ece_test_after=expected_calibration_error(after, labels),
+        abstention_test=tuple(abstain(after, labels, t) for t in ABSTENTION_THRESHOLDS),
+    )

@@ -4,11 +4,8 @@ their weights from the epoch with the best dev accuracy, calibrated on the dev t
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
-
-import torch
 
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
 from inon.experiments.config import TrainConfig
@@ -19,29 +16,7 @@ from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
 from inon.experiments.pretraining import check_pretrained
 from inon.models.ego import EgoModel
-from inon.train.calibration import abstain, expected_calibration_error, fit_temperature, softmax
-from inon.train.loop import Examples
-
-ABSTENTION_THRESHOLDS = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.50 .. 0.95
-
-
-def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> dict[str, Any]:
-    """Temperature scaling fitted on the dev trials; expected calibration error of the test
-    trials before and after; per confidence threshold, the share of test trials answered and
-    the accuracy on them (calibrated probabilities)."""
-    with torch.inference_mode():
-        dev_logits = model(**dev.inputs).numpy()
-        test_logits = model(**test.inputs).numpy()
-    temperature = fit_temperature(dev_logits, dev.labels.numpy())
-    labels = test.labels.numpy()
-    before, after = softmax(test_logits), softmax(test_logits, temperature)
-    return {
-        "temperature": temperature,
-        "fitted_on": "dev trials",
-        "ece_test_before": expected_calibration_error(before, labels),
-        "ece_test_after": expected_calibration_error(after, labels),
-        "abstention_test": [asdict(abstain(after, labels, t)) for t in ABSTENTION_THRESHOLDS],
-    }
+from inon.train.calibration import calibrate
 
 
 def train_predictor(
@@ -86,28 +61,19 @@ def train_predictor(
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         spec = row_model(row, relation, ctx.embeddings, config, pretrained, egocentric=True)
-        runs = spec.run(
-            replace(config, seeds=(seed,)),
+        model, kept = spec.kept(
+            config,
+            seed,
             by_fold["train"],
             {fold: by_fold[fold] for fold in EVAL_FOLDS},
-            keep_state_for="dev",
+            EgoModel,
+            what=f"row {row.label!r} ({relation.upper()})",
             on_epoch=on_epoch,
         )
-        history = runs.histories[0]
-        model = spec.build(seed)
-        if not isinstance(model, EgoModel):
-            raise ExperimentError(f"row {row.label!r} built {type(model).__name__}, not M_ego")
-        if history.best_state is None or history.best_epoch is None:
-            raise ExperimentError(f"training {relation.upper()} kept no state")
-        model.load_state_dict(history.best_state)
-        model.eval()
         models[relation] = model
-        summary[relation] = {
-            "best_epoch": history.best_epoch,
-            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
-            "test_accuracy": history.accuracy["test"][history.best_epoch],
+        summary[relation] = kept | {
             "coverage": [coverage[relation][fold].to_json() for fold in FOLDS],
-            "calibration": calibrate(model, by_fold["dev"], by_fold["test"]),
+            "calibration": calibrate(model, by_fold["dev"], by_fold["test"]).to_json(),
         }
     prior_row = "L+V pre" if row.pretrained else "L+V"
     prior, prior_metadata = train_prior(

@@ -1,0 +1,243 @@
+"""Typed results: the records the experiments write and the report and `inon predict` read.
+
+A results file (`inon.experiments.results.write_results`) holds one `Record` per (table, fold,
+row, relation): the accuracy under the paper's protocol and the honest one (`Stats`), the
+paper's figure, and what only some rows carry (the pairs and each seed's predictions, the
+reading of the robot's ON labels, and row-specific details: train accuracy, curves, the
+physics rule, the people who answered). A calibrated model's summary is a `Calibration`
+(temperature, calibration error, `Abstention` per confidence threshold).
+
+Each class turns into the JSON the files hold (`to_json`, key for key what the writers wrote
+before these types, so older results files still read) and back (`from_json`, which checks
+the value and names what is wrong in a `RecordError`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, cast
+
+from inon.choices import EVAL_FOLDS, RELATIONS, EvalFold, Relation
+
+
+class RecordError(ValueError):
+    """A results value that is not what its type says (the message names where)."""
+
+
+def _number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class Stats:
+    """Accuracy over seeds: mean and standard deviation, and (when kept) each seed's figure
+    and, for the honest test figure, the epoch dev chose for each seed."""
+
+    mean: float
+    std: float
+    per_seed: tuple[float, ...] | None = None
+    epochs: tuple[int, ...] | None = None
+
+    @classmethod
+    def single(cls, accuracy: float) -> Stats:
+        """One figure with no seeds to vary (a rule, people's answers)."""
+        return cls(accuracy, 0.0, (accuracy,))
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"mean": self.mean, "std": self.std}
+        if self.per_seed is not None:
+            out["per_seed"] = list(self.per_seed)
+        if self.epochs is not None:
+            out["epochs"] = list(self.epochs)
+        return out
+
+    @classmethod
+    def from_json(cls, value: Any, where: str) -> Stats:
+        if not isinstance(value, dict) or not _number(value.get("mean")):
+            raise RecordError(f"{where}: expected {{'mean': number, 'std': number, ...}}")
+        if not _number(value.get("std")):
+            raise RecordError(f"{where}: expected {{'mean': number, 'std': number, ...}}")
+        per_seed, epochs = value.get("per_seed"), value.get("epochs")
+        return cls(
+            float(value["mean"]),
+            float(value["std"]),
+            None if per_seed is None else tuple(per_seed),
+            None if epochs is None else tuple(epochs),
+        )
+
+
+Pair = tuple[str, str, int]  # grasped, target, label
+
+
+@dataclass(frozen=True)
+class Record:
+    """One cell of a table: a row's accuracy on one fold for one relation."""
+
+    table: str
+    fold: EvalFold
+    row: str
+    relation: Relation
+    paper_protocol: Stats
+    honest: Stats | None = None
+    paper: tuple[float, float] | None = None  # the paper's (mean, std), when it reports one
+    # With `pairs` (in the order the predictions follow): each seed's prediction per pair at
+    # its dev-chosen epoch (for confusion matrices and per-pair comparisons).
+    pairs: tuple[Pair, ...] | None = None
+    predictions: tuple[tuple[int, ...], ...] | None = None
+    on_reading: str | None = None  # how the robot's ON labels were read ("both" for IN)
+    details: Mapping[str, Any] = field(default_factory=dict)  # what only this row carries
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "table": self.table,
+            "fold": self.fold,
+            "row": self.row,
+            "relation": self.relation,
+            "paper_protocol": self.paper_protocol.to_json(),
+            "paper": self.paper,
+        }
+        if self.honest is not None:
+            out["honest"] = self.honest.to_json()
+        if self.pairs is not None:
+            out["pairs"] = [list(p) for p in self.pairs]
+        if self.predictions is not None:
+            out["predictions"] = [list(p) for p in self.predictions]
+        if self.on_reading is not None:
+            out["on_reading"] = self.on_reading
+        return out | dict(self.details)
+
+    @classmethod
+    def from_json(cls, value: Any, index: int) -> Record:
+        """Record `index` of a results file, checked."""
+        where = f"record {index}"
+        if not isinstance(value, dict):
+            raise RecordError(f"{where} is not an object")
+        for key in ("table", "fold", "row", "relation", "paper_protocol"):
+            if key not in value:
+                raise RecordError(f"{where} has no {key!r}")
+        if value["fold"] not in EVAL_FOLDS:
+            raise RecordError(f"{where}: fold {value['fold']!r} is not one of {EVAL_FOLDS}")
+        if value["relation"] not in RELATIONS:
+            raise RecordError(f"{where}: relation {value['relation']!r} is not one of {RELATIONS}")
+        where = f"{where} ({value['fold']} {value['row']} {value['relation']})"
+        paper_protocol = Stats.from_json(value["paper_protocol"], f"{where} paper_protocol")
+        honest = None
+        if "honest" in value:
+            honest = Stats.from_json(value["honest"], f"{where} honest")
+        paper = value.get("paper")
+        if paper is not None and not (
+            isinstance(paper, list | tuple) and len(paper) == 2 and all(map(_number, paper))
+        ):
+            raise RecordError(f"{where}: paper must be [mean, std] or null, got {paper!r}")
+        pairs, predictions = _pairs_and_predictions(value, where)
+        known = {*cls.__dataclass_fields__} - {"details"}
+        return cls(
+            table=str(value["table"]),
+            fold=cast(EvalFold, value["fold"]),
+            row=str(value["row"]),
+            relation=cast(Relation, value["relation"]),
+            paper_protocol=paper_protocol,
+            honest=honest,
+            paper=None if paper is None else (float(paper[0]), float(paper[1])),
+            pairs=pairs,
+            predictions=predictions,
+            on_reading=value.get("on_reading"),
+            details={k: v for k, v in value.items() if k not in known},
+        )
+
+
+def _pairs_and_predictions(
+    value: dict[str, Any], where: str
+) -> tuple[tuple[Pair, ...] | None, tuple[tuple[int, ...], ...] | None]:
+    pairs = value.get("pairs")
+    if "predictions" not in value:
+        return (None if pairs is None else tuple(tuple(p) for p in pairs)), None
+    if not isinstance(pairs, list) or not all(isinstance(p, list) and len(p) == 3 for p in pairs):
+        raise RecordError(f"{where}: predictions without [grasped, target, label] pairs")
+    predictions = value["predictions"]
+    for seed, predicted in enumerate(predictions):
+        if not isinstance(predicted, list) or len(predicted) != len(pairs):
+            raise RecordError(
+                f"{where}: seed {seed} has {len(predicted)} predictions for {len(pairs)} pairs"
+            )
+    return (
+        tuple((str(g), str(t), int(label)) for g, t, label in pairs),
+        tuple(tuple(int(x) for x in p) for p in predictions),
+    )
+
+
+def records_to_json(records: Sequence[Record]) -> list[dict[str, Any]]:
+    return [record.to_json() for record in records]
+
+
+@dataclass(frozen=True)
+class Abstention:
+    """Answering only when the predicted class's probability is at least `threshold`."""
+
+    threshold: float
+    coverage: float  # share of examples answered
+    accuracy: float | None  # accuracy on the answered ones (None when none is answered)
+
+    @classmethod
+    def from_json(cls, value: Any, where: str) -> Abstention:
+        if not isinstance(value, dict) or not all(
+            _number(value.get(k)) for k in ("threshold", "coverage")
+        ):
+            raise RecordError(f"{where}: expected {{'threshold', 'coverage', 'accuracy'}}")
+        accuracy = value.get("accuracy")
+        return cls(
+            float(value["threshold"]),
+            float(value["coverage"]),
+            None if accuracy is None else float(accuracy),
+        )
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Temperature scaling of one model: T, what it was fitted on (None: not fitted), the
+    test examples' expected calibration error before and after, and per confidence
+    threshold the test coverage and accuracy; `note` says why a model was left uncalibrated."""
+
+    temperature: float
+    fitted_on: str | None
+    ece_test_before: float | None = None
+    ece_test_after: float | None = None
+    abstention_test: tuple[Abstention, ...] | None = None
+    note: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"temperature": self.temperature, "fitted_on": self.fitted_on}
+        if self.ece_test_before is not None:
+            out["ece_test_before"] = self.ece_test_before
+        if self.ece_test_after is not None:
+            out["ece_test_after"] = self.ece_test_after
+        if self.abstention_test is not None:
+            out["abstention_test"] = [asdict(a) for a in self.abstention_test]
+        if self.note is not None:
+            out["note"] = self.note
+        return out
+
+    @classmethod
+    def from_json(cls, value: Any, where: str = "calibration") -> Calibration:
+        if not isinstance(value, dict) or not _number(value.get("temperature")):
+            raise RecordError(f"{where}: expected {{'temperature': number, ...}}")
+        table = value.get("abstention_test")
+        if table is not None and not isinstance(table, list):
+            raise RecordError(f"{where}: abstention_test is not a list")
+        before, after = value.get("ece_test_before"), value.get("ece_test_after")
+        return cls(
+            temperature=float(value["temperature"]),
+            fitted_on=value.get("fitted_on"),
+            ece_test_before=None if before is None else float(before),
+            ece_test_after=None if after is None else float(after),
+            abstention_test=None
+            if table is None
+            else tuple(Abstention.from_json(a, f"{where} abstention_test") for a in table),
+            note=value.get("note"),
+        )
+
+    def abstention_at(self, min_confidence: float) -> Abstention | None:
+        """The measured setting at the highest threshold not above `min_confidence`."""
+        below = [a for a in self.abstention_test or () if a.threshold <= min_confidence + 1e-9]
+        return below[-1] if below else None
