@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from inon.choices import EVAL_FOLDS, RELATIONS, Relation
+from inon.choices import EVAL_FOLDS, RELATIONS, EvalFold, Relation
 from inon.data.pairs import AllPairs, LabelledPair, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.models import row_model
@@ -22,6 +22,7 @@ from inon.experiments.pretraining import pretrained_path, save_pretrained
 from inon.experiments.spec import Row, paper_value
 from inon.features.objects import ObjectEmbeddings
 from inon.models.baselines import majority_accuracy, random_accuracies
+from inon.records import Record, Stats
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 
@@ -96,42 +97,44 @@ def summarise(
     out = []
     for fold in EVAL_FOLDS:
         mean, std = runs.paper(fold)
-        record: dict[str, Any] = {
-            "table": table,
-            "fold": fold,
-            "row": row_label,
-            "relation": relation,
-            "paper_protocol": {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)},
-            "paper": paper_value(table, fold, row_label, relation),
-        }
+        paper_protocol = Stats(mean, std, tuple(runs.per_seed_paper(fold)))
+        honest = paper_protocol
         if fold == "test":
             h_mean, h_std = runs.honest("test", "dev")
-            record["honest"] = {
-                "mean": h_mean,
-                "std": h_std,
-                "per_seed": runs.per_seed_honest("test", "dev"),
-                "epochs": runs.honest_epochs("dev"),
-            }
-        else:
-            record["honest"] = {"mean": mean, "std": std, "per_seed": runs.per_seed_paper(fold)}
+            per_seed = tuple(runs.per_seed_honest("test", "dev"))
+            honest = Stats(h_mean, h_std, per_seed, tuple(runs.honest_epochs("dev")))
+        details: dict[str, Any] = {}
         if "train" in runs.histories[0].accuracy:
-            record["train_accuracy"] = train_accuracy(runs, fold)
-        if pairs is not None:
-            record["pairs"] = [list(p) for p in pairs[fold]]
-            record["predictions"] = runs.honest_predictions(fold, "dev")
+            details["train_accuracy"] = train_accuracy(runs, fold)
         if curves:
-            record["curves"] = {"train_loss": [h.train_loss for h in runs.histories]} | {
+            details["curves"] = {"train_loss": [h.train_loss for h in runs.histories]} | {
                 f: runs.curves(f) for f in EVAL_FOLDS
             }
-        out.append(record)
+        record = Record(
+            table,
+            fold,
+            row_label,
+            relation,
+            paper_protocol,
+            honest,
+            paper_value(table, fold, row_label, relation),
+            pairs=None if pairs is None else tuple(pairs[fold]),
+            predictions=None if pairs is None else _tuples(runs.honest_predictions(fold, "dev")),
+            details=details,
+        )
+        out.append(record.to_json())
     return out
+
+
+def _tuples(rows: list[list[int]]) -> tuple[tuple[int, ...], ...]:
+    return tuple(tuple(row) for row in rows)
 
 
 def baseline_records(
     table: str,
     relation: Relation,
     train_labels: np.ndarray,
-    fold_labels: dict[str, np.ndarray],
+    fold_labels: dict[EvalFold, np.ndarray],
     seeds: tuple[int, ...],
 ) -> list[dict[str, Any]]:
     out = []
@@ -139,19 +142,9 @@ def baseline_records(
         mc = majority_accuracy(train_labels, labels)
         rand = random_accuracies(labels, list(seeds))
         for name, values in (("MC", [mc]), ("Random", rand)):
-            mean, std = float(np.mean(values)), float(np.std(values))
-            stats = {"mean": mean, "std": std, "per_seed": values}
-            out.append(
-                {
-                    "table": table,
-                    "fold": fold,
-                    "row": name,
-                    "relation": relation,
-                    "paper_protocol": stats,
-                    "honest": stats,
-                    "paper": paper_value(table, fold, name, relation),
-                }
-            )
+            stats = Stats(float(np.mean(values)), float(np.std(values)), tuple(values))
+            paper = paper_value(table, fold, name, relation)
+            out.append(Record(table, fold, name, relation, stats, stats, paper).to_json())
     return out
 
 

@@ -12,11 +12,12 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from inon.choices import EVAL_FOLDS, Relation
 from inon.data.pairs import HumanJudgement, RobotPair
 from inon.experiments.spec import paper_value
+from inon.records import Record, Stats
 
 PEOPLE_ROW = "people"
-EVAL_FOLDS = ("dev", "test")
 
 
 def says_yes(answer: str, relation: str) -> bool:
@@ -37,7 +38,7 @@ def people_records(
     table: str,
     judgements: Sequence[HumanJudgement],
     folds: Mapping[str, Sequence[RobotPair]],
-    relation: str,
+    relation: Relation,
 ) -> list[dict[str, Any]]:
     """The people row for dev and test: agreement with the robot's labels (in use)."""
     answers = people_answers(judgements, relation)
@@ -52,17 +53,9 @@ def people_records(
         if not found:
             continue  # nobody answered any pair of this fold
         accuracy = sum(a == b for a, b in found) / len(found)
-        stats = {"mean": accuracy, "std": 0.0, "per_seed": [accuracy]}
-        out.append(
-            {
-                "table": table,
-                "fold": fold,
-                "row": PEOPLE_ROW,
-                "relation": relation,
-                "paper_protocol": stats,
-                "honest": stats,
-                "paper": paper_value(table, fold, PEOPLE_ROW, relation),
-                "people": {"pairs_answered": len(found), "pairs": len(pairs)},
-            }
-        )
+        stats = Stats.single(accuracy)
+        paper = paper_value(table, fold, PEOPLE_ROW, relation)
+        answered = {"people": {"pairs_answered": len(found), "pairs": len(pairs)}}
+        record = Record(table, fold, PEOPLE_ROW, relation, stats, stats, paper, details=answered)
+        out.append(record.to_json())
     return out

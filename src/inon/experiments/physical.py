@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 import torch
 
+from inon.choices import EVAL_FOLDS, Relation
 from inon.data.pairs import LabelledPair, RobotPair
 from inon.data.votes import VoteShares
 from inon.experiments.spec import PHYSICS_ROW, Row, paper_value
 from inon.features.geometry import GEOMETRY_DIM, GeometryFeatures
+from inon.records import Record, Stats
 from inon.sim.prior import PRIOR_DIM, PhysicsPrior
-
-EVAL_FOLDS = ("dev", "test")
 
 
 class PhysicalDataError(ValueError):
@@ -112,7 +112,7 @@ def physics_rule(
 def physics_records(
     table: str,
     prior: PhysicsPrior,
-    relation: str,
+    relation: Relation,
     folds: Mapping[str, Sequence[LabelledPair] | Sequence[RobotPair]],
 ) -> list[dict[str, Any]]:
     """The "physics, no training" row: the rule and threshold chosen on `folds["train"]`,
@@ -123,25 +123,15 @@ def physics_records(
         pairs = folds[fold]
         predicted = _rule_scores(prior, pairs, relation, rule) >= threshold - 1e-9
         accuracy = float(np.mean(predicted == _labels(pairs, relation)))
-        stats = {"mean": accuracy, "std": 0.0, "per_seed": [accuracy]}
-        out.append(
-            {
-                "table": table,
-                "fold": fold,
-                "row": PHYSICS_ROW,
-                "relation": relation,
-                "paper_protocol": stats,
-                "honest": stats,
-                "paper": paper_value(table, fold, PHYSICS_ROW, relation),
-                "train_accuracy": train_accuracy,
-                "physics_rule": {
-                    "rule": rule,
-                    "threshold": threshold,
-                    "chosen_on": "train",
-                    "drops_per_pair": sorted(
-                        {prior.counts[(p.grasped, p.target)][2] for p in folds[fold]}
-                    ),
-                },
-            }
-        )
+        stats = Stats.single(accuracy)
+        rule_chosen = {
+            "rule": rule,
+            "threshold": threshold,
+            "chosen_on": "train",
+            "drops_per_pair": sorted({prior.counts[(p.grasped, p.target)][2] for p in pairs}),
+        }
+        paper = paper_value(table, fold, PHYSICS_ROW, relation)
+        details = {"train_accuracy": train_accuracy, "physics_rule": rule_chosen}
+        record = Record(table, fold, PHYSICS_ROW, relation, stats, stats, paper, details=details)
+        out.append(record.to_json())
     return out

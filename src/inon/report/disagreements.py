@@ -6,8 +6,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from inon.choices import RELATIONS
 from inon.report.errors import ReportError
-from inon.report.results import RELATIONS, Experiment
+from inon.report.results import Experiment
 
 EGO_ROW = "Ego"
 OBJECT_ROW = "Ego+L+V pre"

@@ -12,8 +12,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from inon.choices import EVAL_FOLDS as FOLDS
+from inon.choices import RELATIONS
 from inon.experiments.spec import BASELINES
-from inon.report.results import FOLDS, RELATIONS
 from inon.report.tables import by_cell, row_order
 
 DPI = 110

@@ -12,10 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from inon.records import Record, RecordError
 from inon.report.errors import ReportError
 
-FOLDS = ("dev", "test")
-RELATIONS = ("in", "on")
 # Files the report writes itself; never read back as results.
 OWN_FILES = ("report.json",)
 
@@ -53,56 +52,6 @@ class Results:
         return self.experiments.get(name)
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _check_stats(stats: Any, where: str, path: Path) -> None:
-    if (
-        not isinstance(stats, dict)
-        or not _number(stats.get("mean"))
-        or not _number(stats.get("std"))
-    ):
-        raise ReportError(f"{where}: expected {{'mean': number, 'std': number, ...}}", path)
-
-
-def _check_record(record: Any, index: int, path: Path) -> None:
-    where = f"record {index}"
-    if not isinstance(record, dict):
-        raise ReportError(f"{where} is not an object", path)
-    for key in ("table", "fold", "row", "relation", "paper_protocol"):
-        if key not in record:
-            raise ReportError(f"{where} has no {key!r}", path)
-    if record["fold"] not in FOLDS:
-        raise ReportError(f"{where}: fold {record['fold']!r} is not one of {FOLDS}", path)
-    if record["relation"] not in RELATIONS:
-        raise ReportError(
-            f"{where}: relation {record['relation']!r} is not one of {RELATIONS}", path
-        )
-    where = f"{where} ({record['fold']} {record['row']} {record['relation']})"
-    _check_stats(record["paper_protocol"], f"{where} paper_protocol", path)
-    if "honest" in record:
-        _check_stats(record["honest"], f"{where} honest", path)
-    paper = record.get("paper")
-    if paper is not None and not (
-        isinstance(paper, list | tuple) and len(paper) == 2 and all(map(_number, paper))
-    ):
-        raise ReportError(f"{where}: paper must be [mean, std] or null, got {paper!r}", path)
-    if "predictions" in record:
-        pairs = record.get("pairs")
-        if not isinstance(pairs, list) or not all(
-            isinstance(p, list) and len(p) == 3 for p in pairs
-        ):
-            raise ReportError(f"{where}: predictions without [grasped, target, label] pairs", path)
-        for seed, predictions in enumerate(record["predictions"]):
-            if not isinstance(predictions, list) or len(predictions) != len(pairs):
-                raise ReportError(
-                    f"{where}: seed {seed} has {len(predictions)} predictions for "
-                    f"{len(pairs)} pairs",
-                    path,
-                )
-
-
 def load_experiment(path: Path) -> Experiment | tuple[Path, Any]:
     """An experiment document, or (path, parsed JSON) when the file is some other result."""
     try:
@@ -118,7 +67,10 @@ def load_experiment(path: Path) -> Experiment | tuple[Path, Any]:
     if not isinstance(records, list):
         raise ReportError("'records' is not a list", path)
     for index, record in enumerate(records):
-        _check_record(record, index, path)
+        try:
+            Record.from_json(record, index)
+        except RecordError as error:
+            raise ReportError(str(error), path) from None
     meta = document.get("meta") or {}
     if not isinstance(meta, dict):
         raise ReportError("'meta' is not an object", path)

@@ -13,6 +13,7 @@ from datetime import UTC, datetime
 from typing import Any
 
 from inon import __version__
+from inon.choices import RELATIONS
 from inon.features.rgbd import rgbd_features
 from inon.report import figures
 from inon.report.context import (
@@ -27,7 +28,7 @@ from inon.report.context import (
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
 from inon.report.errors import ReportError
 from inon.report.media import photo_thumbnail, scan_png
-from inon.report.results import RELATIONS, Experiment
+from inon.report.results import Experiment
 from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdown, table_records
 from inon.trials import TrialDataset
 

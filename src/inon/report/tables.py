@@ -7,6 +7,8 @@ import html
 from dataclasses import dataclass
 from typing import Any
 
+from inon.choices import EVAL_FOLDS as FOLDS
+from inon.choices import RELATIONS
 from inon.experiments.results import ROW_ORDER, column, column_titles, markdown_table
 from inon.experiments.spec import (
     ATTENTION_ROW,
@@ -15,7 +17,7 @@ from inon.experiments.spec import (
     ROBOT_NO_EGO_ROWS,
     TABLE_II_ROWS,
 )
-from inon.report.results import FOLDS, RELATIONS, Results
+from inon.report.results import Results
 
 TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), *BASELINES)
 TABLE_A2_LABELS = (
