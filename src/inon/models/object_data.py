@@ -8,8 +8,26 @@ test time (the architecture does not change), which the training data takes care
 
 from __future__ import annotations
 
+from typing import TypedDict, Unpack
+
 import torch
 from torch import nn
+
+
+class EncoderOptions(TypedDict, total=False):
+    """`ObjectPairEncoder`'s settings beyond its input widths (their defaults are its own)."""
+
+    hidden: int
+    dropout: float
+    geometry_dim: int
+    prior_dim: int
+
+
+class PhysicalInputs(TypedDict, total=False):
+    """The physical branch's inputs (geometry G, physics prior P), for models that have it."""
+
+    geometry: torch.Tensor | None
+    prior: torch.Tensor | None
 
 
 def _projection(in_dim: int, hidden: int, dropout: float) -> nn.Sequential:
@@ -89,28 +107,19 @@ class ObjectDataClassifier(nn.Module):
     """M_obj: object data alone -> logits over (no, yes)."""
 
     def __init__(
-        self,
-        vision_dim: int,
-        language_dim: int,
-        hidden: int = 64,
-        dropout: float = 0.3,
-        geometry_dim: int = 0,
-        prior_dim: int = 0,
-    ):
+        self, vision_dim: int, language_dim: int, **options: Unpack[EncoderOptions]
+    ) -> None:
         super().__init__()
-        self.encoder = ObjectPairEncoder(
-            vision_dim, language_dim, hidden, dropout, geometry_dim, prior_dim
-        )
-        self.head = nn.Linear(hidden, 2)
+        self.encoder = ObjectPairEncoder(vision_dim, language_dim, **options)
+        self.head = nn.Linear(self.encoder.out_dim, 2)
 
     def forward(
         self,
         vision_delta: torch.Tensor,
         language_delta: torch.Tensor,
-        geometry: torch.Tensor | None = None,
-        prior: torch.Tensor | None = None,
+        **physical: Unpack[PhysicalInputs],
     ) -> torch.Tensor:
-        return self.head(self.encoder(vision_delta, language_delta, geometry, prior))
+        return self.head(self.encoder(vision_delta, language_delta, **physical))
 
 
 class _StackedObjectData:

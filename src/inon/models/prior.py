@@ -105,7 +105,7 @@ def load_prior(directory: str | Path) -> SavedPrior | None:
             )
         try:
             model = ObjectDataClassifier(
-                int(meta["vision_dim"]), int(meta["language_dim"]), int(meta["hidden"])
+                int(meta["vision_dim"]), int(meta["language_dim"]), hidden=int(meta["hidden"])
             )
             model.load_state_dict(state, strict=True)
         except (KeyError, TypeError, ValueError, RuntimeError) as error:
