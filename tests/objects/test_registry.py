@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
+from registrycases import register_bin_block_and_shapeless
 from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import ObjectTable
 from inon.ingest.names import resolve_typed_name
 from inon.objects import (
-    Geometry,
     ObjectRegistry,
     RegistryError,
     default_registry_dir,
@@ -214,22 +214,7 @@ def test_geometry_becomes_a_simulator_catalog_entry(tmp_path: Path, objects: Obj
 
     registry = ObjectRegistry.open(tmp_path / "r", create=True)
     photo = _photo(tmp_path / "p.png")
-    registry.add(
-        "lab_bin",
-        photos=[photo],
-        descriptions=["grey bin"],
-        paper=objects,
-        container=True,
-        geometry=Geometry("container", (0.2, 0.16, 0.15), 0.4, opening=0.19),
-    )
-    registry.add(
-        "widget",
-        photos=[photo],
-        descriptions=["small block"],
-        paper=objects,
-        geometry=Geometry("box", (0.04, 0.03, 0.02), 0.05, material="matte"),
-    )
-    registry.add("no_shape", photos=[photo], descriptions=["thing"], paper=objects)
+    register_bin_block_and_shapeless(registry, objects, photo, shapeless="no_shape")
     path = registry.write_sim_catalog()
     assert path is not None
     catalog = read_catalog_file(path)
