@@ -16,14 +16,15 @@ from typing import Any
 
 import numpy as np
 
+from inon.choices import EVAL_FOLDS, Relation
 from inon.data.pairs import LabelledPair, RobotPair
 from inon.experiments.physical import PhysicalData, PhysicalDataError
 from inon.experiments.spec import LINEAR_ROW, paper_value
 from inon.models.linear import fit_logistic
+from inon.records import Record, Stats
 
 L2_GRID = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0)
 LINEAR_FEATURES = ("geometry (33)", "physics prior, 2 x share - 1 (2)")
-EVAL_FOLDS = ("dev", "test")
 
 Pairs = Sequence[LabelledPair | RobotPair]
 
@@ -46,7 +47,7 @@ def _labels(pairs: Pairs, relation: str) -> np.ndarray:
 def linear_records(
     table: str,
     physical: PhysicalData,
-    relation: str,
+    relation: Relation,
     folds: Mapping[str, Pairs],
     l2_grid: Sequence[float] = L2_GRID,
 ) -> list[dict[str, Any]]:
@@ -67,29 +68,27 @@ def linear_records(
     out = []
     for fold in EVAL_FOLDS:
         x, y = data[fold]
-        listed = [[p.grasped, p.target, int(v)] for p, v in zip(folds[fold], y, strict=True)]
+        listed = tuple((p.grasped, p.target, int(v)) for p, v in zip(folds[fold], y, strict=True))
         predicted = model.predict(x)
-        accuracy = float(np.mean(predicted == y))
-        stats = {"mean": accuracy, "std": 0.0, "per_seed": [accuracy]}
-        out.append(
-            {
-                "table": table,
-                "fold": fold,
-                "row": LINEAR_ROW,
-                "relation": relation,
-                "paper_protocol": stats,
-                "honest": stats,
-                "paper": paper_value(table, fold, LINEAR_ROW, relation),
-                "train_accuracy": train_accuracy,
-                "pairs": listed,
-                "predictions": [predicted.tolist()],
-                "linear": {
-                    "features": list(LINEAR_FEATURES),
-                    "l2": chosen_l2,
-                    "chosen_on": "dev",
-                    "dev_accuracy_by_l2": {str(l2): acc for acc, l2, _ in tried},
-                    "yes_rate": float(predicted.mean()),
-                },
-            }
+        stats = Stats.single(float(np.mean(predicted == y)))
+        chosen = {
+            "features": list(LINEAR_FEATURES),
+            "l2": chosen_l2,
+            "chosen_on": "dev",
+            "dev_accuracy_by_l2": {str(l2): acc for acc, l2, _ in tried},
+            "yes_rate": float(predicted.mean()),
+        }
+        record = Record(
+            table,
+            fold,
+            LINEAR_ROW,
+            relation,
+            stats,
+            stats,
+            paper_value(table, fold, LINEAR_ROW, relation),
+            pairs=listed,
+            predictions=(tuple(predicted.tolist()),),
+            details={"train_accuracy": train_accuracy, "linear": chosen},
         )
+        out.append(record.to_json())
     return out
