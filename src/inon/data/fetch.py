@@ -2,6 +2,18 @@
 
 Each file is written to a temporary name, checked against the manifest's size and sha256,
 and only then renamed into place: a corrupted or truncated file is never installed.
+
+Why not pooch (hash-verified downloads with retries into a cache folder, as SciPy and
+scikit-image fetch their data): the download itself is the part pooch would replace
+(`_download_verified` and `_download_once`, about 40 lines of urllib with a retry loop), and
+what is around it pooch does not do for us: installing from a local verified mirror
+(`--mirror`, what CI and the dev machines use) through the same size-and-sha256 check; the
+stamp file that lets `verify` and a repeated fetch skip re-hashing files unchanged since they
+were checked; one manifest (`inon.data.manifest`) naming size, hash and upstream URL of
+every file, whose errors name the file; and several files fetched at once. Those would stay
+beside pooch, with a new pinned dependency (not installed today) for the 40 lines it takes
+over; the retry and truncation paths are tested against a real HTTP server
+(tests/data/test_fetch.py), so the hand-written loop is not untested code. Kept, for now.
 """
 
 from __future__ import annotations

@@ -21,6 +21,9 @@ _EXIT_NOTE = (
     "the command exits with status 1 if anything was skipped."
 )
 
+# --root as every other command names it; --data-root, its older name, still works.
+_DATA_HELP = "Folder holding the paper's data/ and src/ (default: the installed copy)."
+
 
 def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, ...]:
     """The paper's objects and the registered ones: what typed names resolve against."""
@@ -101,9 +104,7 @@ def bags(
     workers: int = typer.Option(1, "--workers", min=1, help="Bags read in parallel processes."),
     executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
     ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
-    data_root: Path | None = typer.Option(
-        None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
-    ),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
     registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
 ) -> None:
     options = BagOptions(
@@ -151,9 +152,7 @@ def legacy_json(
     depth_scale: float = typer.Option(
         DEFAULT_DEPTH_SCALE, help="Metres per depth map unit (0.001: millimetres)."
     ),
-    data_root: Path | None = typer.Option(
-        None, help="Folder holding the paper's data/ and src/ (default: the installed copy)."
-    ),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
     registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
 ) -> None:
     try:

@@ -18,6 +18,7 @@ app = typer.Typer(help="Simulate drop trials in PyBullet.", no_args_is_help=True
 _CATALOG_HELP = (
     "Extra catalog file(s) of the built-in form; their objects add to or replace the built-in ones."
 )
+# --root as every other command names it; --data-root, its older name, still works.
 _DATA_HELP = "Folder holding the YCBLanguage data/ and src/ (default: the installed cache)."
 
 
@@ -121,7 +122,7 @@ def run(
         help="A factor on every sensor-noise magnitude (repeatable; default 1).",
     ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
-    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
     registry: Path | None = typer.Option(
         None,
         "--registry",
@@ -199,7 +200,7 @@ def agreement(
     executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
     ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
-    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
 ) -> None:
     """Compare the simulator's 5-trial outcomes with the real robot's Robot Pair labels."""
     from inon.data import load_robot_pairs
@@ -242,7 +243,7 @@ def tune_command(
     out: Path = typer.Option(Path("results/sim_tuning.json"), "--out", help="JSON to write."),
     trials: int = typer.Option(3, min=1, help="Physics-only drops per Robot Pair."),
     workers: int = typer.Option(2, min=1, help="Worker processes."),
-    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
     candidate: list[str] = typer.Option(  # noqa: B008
         [], "--candidate", help="Score only these candidates (repeat; default: all)."
     ),
@@ -317,7 +318,7 @@ def visibility(
     noise_scale: list[float] = typer.Option(
         [], "--noise-scale", help="A factor on every sensor-noise magnitude (as `sim run`)."
     ),
-    data_root: Path | None = typer.Option(None, help=_DATA_HELP),
+    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
 ) -> None:
     """How much of O_G each trial's post scan shows, inside and outside O_T's outline (from
     the segmentation masks; the trials are those `inon sim run` makes with the same options)."""
