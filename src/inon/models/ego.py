@@ -82,10 +82,9 @@ class EgoBranch(nn.Module):
             ]
             height, width, previous = pooled_size(height), pooled_size(width), current
         self.conv = nn.Sequential(*layers)
-        # The conv layers and where they stand in self.conv (the stacked training reads its
-        # parameters by these positions, so an architecture change is made here only).
+        # The conv layers (the stacked training finds their parameters through these modules,
+        # `_EgoLayout`, so an architecture change is made here only).
         self.convs = [m for m in self.conv if isinstance(m, nn.Conv2d)]
-        self.conv_positions = tuple(i for i, m in enumerate(self.conv) if isinstance(m, nn.Conv2d))
         self.flat_shape = (previous, height, width)  # (32, 2, 3) for the colour branch
         self.linear = nn.Linear(previous * height * width, out_dim)
 
@@ -203,6 +202,49 @@ def build_ego_model(config: EgoConfig, seed: int) -> EgoModel:
         return EgoModel(config)
 
 
+@dataclass(frozen=True)
+class _BranchLayout:
+    """Where one EgoBranch's parameters are named: its conv layers, then its linear layer."""
+
+    convs: tuple[str, ...]
+    linear: str
+
+
+@dataclass(frozen=True)
+class _EgoLayout:
+    """The parameter names of an EgoModel's layers, read from its module tree (so that an
+    architecture change in EgoBranch or ObjectPairEncoder is made there only)."""
+
+    color: _BranchLayout
+    depth: _BranchLayout
+    head: str
+    # Per object-data projection (vision, language, physical): its two linear layers.
+    projections: dict[str, tuple[str, str]]
+    dropout: float
+
+    @classmethod
+    def of(cls, model: EgoModel) -> _EgoLayout:
+        name = {module: key for key, module in model.named_modules()}
+
+        def branch(net: EgoBranch) -> _BranchLayout:
+            return _BranchLayout(tuple(name[conv] for conv in net.convs), name[net.linear])
+
+        projections: dict[str, tuple[str, str]] = {}
+        dropout = 0.0
+        encoder = model.object_encoder
+        if encoder is not None:
+            dropout = encoder.dropout
+            for label in ("vision", "language", "physical"):
+                projection = getattr(encoder, label)
+                if projection is None:
+                    continue
+                first, second = (name[m] for m in projection if isinstance(m, nn.Linear))
+                projections[label] = (first, second)
+        return cls(
+            branch(model.color_net), branch(model.depth_net), name[model.head], projections, dropout
+        )
+
+
 class StackedEgoModels:
     """Several seeds' EgoModels trained as one (`inon.train.stacked` protocol): the seed axis
     leads every parameter, each conv + max-pool layer of all seeds is one `conv_pool` call and
@@ -230,9 +272,7 @@ class StackedEgoModels:
             if name in self._linear_names:
                 value = value.transpose(1, 2) if value.dim() == 3 else value.unsqueeze(1)
             self._params[name] = value.contiguous().requires_grad_(True)
-        encoder = models[0].object_encoder
-        self._dropout = 0.0 if encoder is None else encoder.dropout
-        self._conv_positions = models[0].color_net.conv_positions
+        self._layout = _EgoLayout.of(models[0])
 
     def named_parameters(self) -> list[tuple[str, Tensor]]:
         """The stacked leaves (linear weights as (S, in, out), see __init__)."""
@@ -256,41 +296,42 @@ class StackedEgoModels:
         weight, bias = self._params[f"{prefix}.weight"], self._params[f"{prefix}.bias"]
         return torch.baddbmm(bias, x, weight)
 
-    def _branch(self, prefix: str, image: Tensor) -> Tensor:
+    def _branch(self, layout: _BranchLayout, image: Tensor) -> Tensor:
         """(S, B, C, H, W), or (1, B, C, H, W) read by every seed -> (S, B, hidden)."""
         seeds, batch = self.n_seeds, image.shape[1]
         if is_broadcast(image, 1):
             # One image broadcast over the batch (the ablation's zeros, `Examples.zeroed`)
             # gives every example the same output: compute it once and broadcast it (the
             # gradient of the broadcast sums over the batch, exactly as computing each would).
-            single = self._branch(prefix, image[:, :1])
+            single = self._branch(layout, image[:, :1])
             return single.expand(seeds, batch, single.shape[-1])
         x = image
-        for index in self._conv_positions:  # where EgoBranch.conv holds its Conv2d layers
-            weight = self._params[f"{prefix}.conv.{index}.weight"]
-            bias = self._params[f"{prefix}.conv.{index}.bias"]
+        for conv in layout.convs:
+            weight, bias = self._params[f"{conv}.weight"], self._params[f"{conv}.bias"]
             x = torch.relu(conv_pool(x, weight, bias))
         # per seed: (C, h, w) flattened, as EgoBranch flattens
-        return self._linear(f"{prefix}.linear", x.flatten(2))
+        return self._linear(layout.linear, x.flatten(2))
 
-    def _projection(self, prefix: str, x: Tensor, train: bool) -> Tensor:
-        hidden = torch.relu(self._linear(f"{prefix}.0", x))
-        hidden = nn.functional.dropout(hidden, self._dropout, training=train)
-        return self._linear(f"{prefix}.3", hidden)
+    def _projection(self, label: str, x: Tensor, train: bool) -> Tensor:
+        first, second = self._layout.projections[label]
+        hidden = torch.relu(self._linear(first, x))
+        hidden = nn.functional.dropout(hidden, self._layout.dropout, training=train)
+        return self._linear(second, hidden)
 
     def _logits(self, inputs: Mapping[str, Tensor], train: bool) -> Tensor:
-        features = self._branch("color_net", inputs["color"]) * self._branch(
-            "depth_net", inputs["depth"]
+        layout = self._layout
+        features = self._branch(layout.color, inputs["color"]) * self._branch(
+            layout.depth, inputs["depth"]
         )
         if self.config.object_data:
-            objects = self._projection(
-                "object_encoder.vision", inputs["vision_delta"], train
-            ) * self._projection("object_encoder.language", inputs["language_delta"], train)
+            objects = self._projection("vision", inputs["vision_delta"], train) * (
+                self._projection("language", inputs["language_delta"], train)
+            )
             if self.config.geometry_dim:
                 geometry = physical_input(self.config.geometry_dim, 0, inputs.get("geometry"), None)
-                objects = objects + self._projection("object_encoder.physical", geometry, train)
+                objects = objects + self._projection("physical", geometry, train)
             features = torch.cat([features, objects], dim=2)
-        return self._linear("head", features)
+        return self._linear(layout.head, features)
 
     def train_logits(self, inputs: dict[str, Tensor]) -> Tensor:
         """Inputs (S, B, ...) -> logits (S, B, 2), dropout on."""
