@@ -50,12 +50,14 @@ def test_report_on_simulated_trials(simulated: tuple[Path, Path], ycb_root: Path
         assert oracle["rule"].startswith("if ")
         assert oracle["train"]["trials"] == 4 and oracle["test"]["trials"] == 4
         assert 0.0 <= oracle["test"]["pair_accuracy"] <= 1.0
-        assert 0.0 <= report["ceiling"][relation]["test"] <= 1.0
+        # pairs take the majority of their trials' labels, as their predictions are voted
+        assert report["ceiling"][relation]["test"] == 1.0
 
 
 def test_ceiling_counts_pairs_whose_trials_disagree() -> None:
     truths = {
-        ("a", "b"): PairTruth("test", 0, (1, 1, 0)),  # 2 of 3 in: votes yes, labelled no
+        # labelled by the paper's rule (yes when every trial is): 2 of 3 in votes yes
+        ("a", "b"): PairTruth("test", 0, (1, 1, 0)),
         ("c", "d"): PairTruth("test", 1, (1, 1, 1)),
         ("e", "f"): PairTruth("test", 0, (0, 0, 1)),
     }

@@ -3,7 +3,7 @@ mask oracle, the ceiling the pair labels set, and a result's accuracy by visibil
 
 Inputs: the records of `inon sim visibility` (`inon.sim.visibility`) and the trial dataset
 the same simulator wrote (for every trial's own outcome). Pairs are the Robot Pairs, each
-labelled as `--labels trials` labels it (yes when every one of its trials says yes).
+labelled as `--labels trials` labels it (the majority of its trials' outcomes, a tie no).
 
 - The mask oracle reads the true segmentation masks (`mask_features`: the share of O_G's
   visible 64x48 cells inside O_T's outline, 1 when O_G is not visible at all; O_G's visible
@@ -12,8 +12,9 @@ labelled as `--labels trials` labels it (yes when every one of its trials says y
   and per pair (the measured trial of each pair against the pair's label). It knows where O_G
   is exactly, but not how deep: a detector with depth can beat it.
 - The label ceiling: a detector right on every trial, voting over a pair's trials as the
-  protocol does (majority, ties no), against the pair label (all trials yes): a pair whose
-  trials disagree costs it, whatever it sees.
+  protocol does (majority, ties no), against the pair label. With the pair label the
+  majority of its trials' outcomes it is 1.0 by construction (under the paper's rule, yes
+  only when every trial is, each pair whose trials disagree could cost it).
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ class VisibilityError(InonError):
 @dataclass(frozen=True)
 class PairTruth:
     fold: str
-    label: int  # the pair's label (every trial yes)
+    label: int  # the pair's label (the majority of its trials', a tie no)
     trial_labels: tuple[int, ...]  # each trial's own outcome, trial order
 
 
@@ -70,7 +71,7 @@ def pair_truths(
             continue
         found = sorted(rows[(pair.grasped, pair.target)], key=lambda r: r["trial"])
         labels = tuple(int(r[f"label_{relation}"]) for r in found)
-        out[(pair.grasped, pair.target)] = PairTruth(pair.fold, int(all(labels)), labels)
+        out[(pair.grasped, pair.target)] = PairTruth(pair.fold, _vote(labels), labels)
     return out
 
 
@@ -283,7 +284,7 @@ def accuracy_by_agreement(
     fold: str = "test",
 ) -> list[dict[str, Any]]:
     """A result row's honest per-pair accuracy (every seed) on the pairs whose trials all
-    agree, and on those whose trials disagree (labelled no, whatever most trials did)."""
+    agree, and on those whose trials disagree (labelled by the majority of their trials)."""
     found = [
         r
         for r in result_records
