@@ -8,6 +8,8 @@ import pytest
 from inon.features.relief import (
     CHANNEL_NAMES,
     RELIEF_CHANNELS,
+    RELIEF_SCALE,
+    RIM_FLOOR_M,
     WINDOW,
     relief_features,
     target_window,
@@ -41,6 +43,22 @@ def test_outline_is_the_target_in_the_pre_scan(cube_in_bowl) -> None:
     assert overlap > 0.6  # the bowl's flat rim band is the part a height threshold misses
     table = ~target & (frames.pre.segmentation[window] != SEGMENT_GRASPED)
     assert np.abs(relief[0][table]).mean() < 0.03  # the table: no relief (within 3 mm)
+
+
+def test_relief_is_read_against_the_targets_rim(cube_in_bowl) -> None:
+    """Inside the outline the pre scan reads 0 at O_T's rim and below it in the bowl's mouth;
+    the post scan is floored RIM_FLOOR_M below the rim, so the table gives no O_T height."""
+    trial, _, _ = cube_in_bowl
+    relief = trial_relief(trial)
+    outline = relief[CHANNEL_NAMES.index("target_outline")] > 0.5
+    below = relief[CHANNEL_NAMES.index("pre_below_rim")]
+    assert below[outline].max() == pytest.approx(0.0, abs=1e-6)
+    assert below[outline].min() < -0.1  # the bowl is open: its inside lies > 1 cm below the rim
+    assert np.all(below[~outline] == 0.0)
+    above = relief[CHANNEL_NAMES.index("post_above_rim")]
+    floor = -RIM_FLOOR_M * RELIEF_SCALE
+    assert above.min() >= floor - 1e-6
+    assert np.mean(np.isclose(above[~outline], floor)) > 0.5  # the table, beside the bowl
 
 
 def test_change_is_where_the_object_landed(cube_in_bowl) -> None:

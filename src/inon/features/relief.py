@@ -8,8 +8,13 @@ explicit, from the same two scans (pooled to 64x48 first, as the paper's):
 - the table's depth in each image row of each scan, estimated as the median of the row's
   valid depths (the objects fill a minority of any row; the camera's pitch changes the
   table's depth along the rows, hardly along a row);
-- relief before and after: how far in front of its scan's table each cell is (table depth
-  minus depth, metres x 10), in the pre scan (O_T alone) and the post scan;
+- relief: how far in front of its scan's table each cell is (table depth minus depth), in
+  the pre scan (O_T alone) and the post scan; O_T's rim is the highest relief of its outline
+  in the pre scan. Both enter relative to the rim (metres x 10): the pre scan's inside the
+  outline (0 on a flat top, negative inside an open container's mouth: whether O_T can hold
+  anything at all), and the post scan's everywhere, floored RIM_FLOOR_M below the rim (is O_G
+  below O_T's rim or above it; how tall O_T stands, by which the six training containers are
+  told apart, is not given);
 - the depth change (post minus pre relief's negative: post minus pre depth with the re-scan's
   tilt taken out, metres x 10) and the colour change (the distance between the pre and post
   chromaticities, as in the paper's colour input);
@@ -36,7 +41,14 @@ from inon.trials import Trial
 RELIEF_CHANNELS = 5
 RELIEF_SCALE = 10.0  # metres -> decimetres: values of order 1 for the convolutions
 OUTLINE_MIN_HEIGHT_M = 0.01
-CHANNEL_NAMES = ("pre_relief", "post_relief", "depth_change", "color_change", "target_outline")
+RIM_FLOOR_M = 0.03  # the post scan's relief is read down to this far below O_T's rim
+CHANNEL_NAMES = (
+    "pre_below_rim",
+    "post_above_rim",
+    "depth_change",
+    "color_change",
+    "target_outline",
+)
 WINDOW = 32  # cells of the window around O_T
 
 
@@ -61,15 +73,26 @@ def _relief_from_pooled(
     change = pre_relief - post_relief  # post minus pre depth, with the wobble taken out
     color = np.sqrt(np.square(chromaticity(post_rgb) - chromaticity(pre_rgb)).sum(axis=-1))
     outline = (pre_relief > OUTLINE_MIN_HEIGHT_M).astype(np.float32)
+    rim = rim_height(pre_relief, outline > 0)
+    pre_below = np.where(outline > 0, pre_relief - rim, 0.0)
+    post_above = np.maximum(post_relief - rim, -RIM_FLOOR_M)  # NaN stays NaN
     scale = np.float32(RELIEF_SCALE)
     stacked = np.stack(
-        [pre_relief * scale, post_relief * scale, change * scale, color, outline], axis=1
+        [pre_below * scale, post_above * scale, change * scale, color, outline], axis=1
     )
     stacked = np.nan_to_num(stacked, nan=0.0)
     windows = [
         stacked[i, :, rows, cols] for i, (rows, cols) in enumerate(map(target_window, outline))
     ]
     return np.ascontiguousarray(np.stack(windows), dtype=np.float32)
+
+
+def rim_height(relief: np.ndarray, outline: np.ndarray) -> np.ndarray:
+    """(N, H, W) relief and outline -> (N, 1, 1): the highest relief within each outline (0
+    without one)."""
+    masked = np.where(outline, np.nan_to_num(relief, nan=0.0), -np.inf).reshape(len(relief), -1)
+    rim = masked.max(axis=1) if masked.shape[1] else np.zeros(len(relief))
+    return np.where(np.isfinite(rim), rim, 0.0).astype(np.float32)[:, None, None]
 
 
 def target_window(outline: np.ndarray, size: int = WINDOW) -> tuple[slice, slice]:

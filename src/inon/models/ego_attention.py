@@ -4,8 +4,8 @@ The paper's M_ego (`inon.models.ego`) pools 3x3 with stride 3 three times, so by
 layer a 64x48 scan is 3x2 cells and where O_G lies relative to O_T is mostly gone; it also
 reads the post scan's colours, by which it can memorise the training objects (the folds share
 no object). M_att reads the target-relative input of `inon.features.relief` (relief before
-and after, depth and colour change, O_T's outline from the pre scan; no object colour) and
-keeps the grid fine:
+and after relative to O_T's rim, depth and colour change, O_T's outline from the pre scan; no
+object colour, no absolute height of O_T) and keeps the grid fine:
 
     relief (N, 5, 32, 32) -> conv 3x3, ReLU, max-pool 2 -> (N, c1, 16, 16)
                           -> conv 3x3, ReLU, max-pool 2 -> (N, c2, 8, 8)
