@@ -232,7 +232,8 @@ def robotpairs_command(
             "--labels",
             parser=label_source,
             help="With --trials: 'robot' (the real robot's pair labels, as the paper) or "
-            "'trials' (each pair's label from its trials' own, e.g. the simulator's physics).",
+            "'trials' (each trial its own label, e.g. the simulator's physics; a pair the "
+            "majority of its trials', as its prediction is their majority vote).",
         ),
     ] = "robot",
     table: Annotated[
