@@ -13,6 +13,7 @@ import pytest
 from inon.data import ObjectTable, load_objects, load_robot_pairs
 from inon.features import EmbeddingCache, ObjectEmbeddings, encode_objects
 from inon.trials import Trial, TrialDataset
+from trialcases import pair_trial
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 MIRROR = REPO_ROOT.parent / "shared" / "ycblanguage"
@@ -81,19 +82,6 @@ def _robot_pair_trials(ycb_root: Path, objects: ObjectTable) -> list[Trial]:
                 post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
                 post_depth[18:30, 24:40] -= 0.05 if pair.label_in else 0.09
                 post_rgb[18:30, 24:40] = (180, 60, 60)
-                trials.append(
-                    Trial(
-                        pair.grasped,
-                        pair.target,
-                        number,
-                        pre_rgb,
-                        post_rgb,
-                        pre_depth,
-                        post_depth,
-                        None,
-                        pair.label_in,
-                        pair.label_on,
-                        "test",
-                    )
-                )
+                scans = (pre_rgb, post_rgb, pre_depth, post_depth)
+                trials.append(pair_trial(pair, number, scans, "test"))
     return trials

@@ -31,6 +31,7 @@ from inon.experiments.spec import TABLE_II_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings
 from inon.predict import Predictor
 from inon.trials import Trial, TrialDataset
+from trialcases import Blob, Scene, outcome_trial
 
 PAIRS_PER_FOLD = {"train": 6, "dev": 3, "test": 3}
 TRIALS_PER_PAIR = 2
@@ -46,39 +47,20 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(threads)
 
 
+# The grasped object raises the target's top when ON, lands lower inside it when IN, and
+# beside it otherwise.
+SCENE = Scene(
+    background=(90, 110),
+    depth=0.60,
+    inside=Blob((slice(20, 28), slice(28, 36)), -0.02, (200, 40, 40)),
+    on_top=Blob((slice(16, 30), slice(24, 40)), -0.06, (40, 40, 200)),
+    beside=Blob((slice(5, 12), slice(50, 60)), -0.04, (40, 200, 40)),
+)
+
+
 def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
-    """A pooled trial whose depth change shows the outcome: the grasped object raises the
-    target's top when ON, lands lower inside it when IN, and beside it otherwise."""
-    rng = np.random.default_rng(seed)
-    pre_rgb = rng.integers(90, 110, size=(48, 64, 3), dtype=np.uint8)
-    post_rgb = pre_rgb.copy()
-    pre_depth = np.full((48, 64), 0.60, np.float32) + rng.normal(0, 0.002, (48, 64)).astype(
-        np.float32
-    )
-    post_depth = pre_depth.copy()
-    if pair.label_in:
-        post_depth[20:28, 28:36] -= 0.02
-        post_rgb[20:28, 28:36] = (200, 40, 40)
-    elif pair.label_on:
-        post_depth[16:30, 24:40] -= 0.06
-        post_rgb[16:30, 24:40] = (40, 40, 200)
-    else:
-        post_depth[5:12, 50:60] -= 0.04
-        post_rgb[5:12, 50:60] = (40, 200, 40)
-    post_depth[0, :] = np.nan  # a row without returns
-    return Trial(
-        grasped=pair.grasped,
-        target=pair.target,
-        trial=trial,
-        pre_rgb=pre_rgb,
-        post_rgb=post_rgb,
-        pre_depth=pre_depth,
-        post_depth=post_depth,
-        intrinsics=None,
-        label_in=pair.label_in,
-        label_on=pair.label_on,
-        source=f"test:seed={seed}",
-    )
+    """A pooled trial whose depth change shows the outcome (`SCENE`)."""
+    return outcome_trial(pair, trial, seed, SCENE)
 
 
 def _chosen_pairs(ycb_root: Path) -> list[RobotPair]:

@@ -20,6 +20,14 @@ from inon.features import ObjectEmbeddings
 from inon.report import build_report
 from inon.train.loop import Examples
 from inon.trials import Trial, TrialDataset
+from trialcases import make_trial
+
+
+@pytest.fixture(scope="module")
+def ctx(objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path) -> ExperimentContext:
+    return ExperimentContext(
+        objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
+    )
 
 
 def test_first_pairs_keeps_whole_pairs_in_order() -> None:
@@ -31,15 +39,8 @@ def test_first_pairs_keeps_whole_pairs_in_order() -> None:
 
 
 def test_learning_curve_points_and_report(
-    small_trials: Path,
-    objects: ObjectTable,
-    embeddings: ObjectEmbeddings,
-    ycb_root: Path,
-    tmp_path: Path,
+    small_trials: Path, ctx: ExperimentContext, tmp_path: Path
 ) -> None:
-    ctx = ExperimentContext(
-        objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
-    )
     result = run_learning_curve(
         small_trials,
         small_trials,
@@ -86,7 +87,17 @@ def _trial(grasped: str, target: str, number: int, label_in: int, label_on: int)
     rng = np.random.default_rng(number)
     rgb = rng.integers(0, 255, size=(48, 64, 3), dtype=np.uint8)
     depth = np.full((48, 64), 0.5, np.float32)
-    return Trial(grasped, target, number, rgb, rgb, depth, depth, None, label_in, label_on, "t")
+    scans = (rgb, rgb, depth, depth)
+    return make_trial(
+        grasped,
+        target,
+        number,
+        scans=scans,
+        label_in=label_in,
+        label_on=label_on,
+        intrinsics=None,
+        source="t",
+    )
 
 
 def test_pairs_of_dataset_takes_every_pair_with_its_trials_labels_and_fold(
@@ -113,11 +124,8 @@ def test_pairs_of_dataset_takes_every_pair_with_its_trials_labels_and_fold(
 
 
 def test_learning_curve_can_pretrain_on_every_pair_of_a_set(
-    small_trials: Path, objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path
+    small_trials: Path, ctx: ExperimentContext
 ) -> None:
-    ctx = ExperimentContext(
-        objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
-    )
     result = run_learning_curve(
         small_trials,
         small_trials,

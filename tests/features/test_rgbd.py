@@ -17,30 +17,18 @@ from inon.features.rgbd import (
     trials_features,
 )
 from inon.trials import Trial, pool
+from trialcases import Scans, make_trial, random_scans
 
 
-def _scans(height: int, width: int, seed: int) -> tuple[np.ndarray, ...]:
-    rng = np.random.default_rng(seed)
-    pre_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
-    post_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
-    pre_depth = rng.uniform(0.3, 1.2, size=(height, width)).astype(np.float32)
-    post_depth = rng.uniform(0.3, 1.2, size=(height, width)).astype(np.float32)
-    return pre_rgb, post_rgb, pre_depth, post_depth
-
-
-def _trial(scans: tuple[np.ndarray, ...], trial: int = 0) -> Trial:
-    pre_rgb, post_rgb, pre_depth, post_depth = scans
-    return Trial(
-        grasped="065-a_cups",
-        target="024_bowl",
-        trial=trial,
-        pre_rgb=pre_rgb,
-        post_rgb=post_rgb,
-        pre_depth=pre_depth,
-        post_depth=post_depth,
-        intrinsics=None,
+def _trial(scans: Scans, trial: int = 0) -> Trial:
+    return make_trial(
+        "065-a_cups",
+        "024_bowl",
+        trial,
+        scans=scans,
         label_in=None,
         label_on=None,
+        intrinsics=None,
         source="test",
     )
 
@@ -62,7 +50,7 @@ def test_uniform_scans_give_known_chromaticity_distance_and_depth_change() -> No
 
 
 def test_unchanged_scene_has_zero_distance_and_zero_depth_change() -> None:
-    pre_rgb, _, pre_depth, _ = _scans(48, 64, seed=1)
+    pre_rgb, _, pre_depth, _ = random_scans(48, 64, seed=1)
     color, depth = rgbd_features(pre_rgb, pre_rgb, pre_depth, pre_depth)
     assert np.all(color[3] == 0)
     assert np.all(depth == 0)
@@ -78,7 +66,7 @@ def test_black_pixel_is_neutral_not_nan() -> None:
 
 
 def test_full_resolution_input_equals_pooled_input() -> None:
-    scans = _scans(480, 640, seed=2)
+    scans = random_scans(480, 640, seed=2)
     scans[2][:30, :30] = 0.0  # sensor holes, some whole 10x10 blocks
     scans[3][100:105, 200:260] = np.nan
     full = rgbd_features(*scans)
@@ -93,7 +81,7 @@ def test_full_resolution_input_equals_pooled_input() -> None:
 
 
 def test_depth_invalid_in_either_scan_gives_zero_difference() -> None:
-    pre_rgb, post_rgb, pre_depth, post_depth = _scans(48, 64, seed=3)
+    pre_rgb, post_rgb, pre_depth, post_depth = random_scans(48, 64, seed=3)
     pre_depth[0, 0] = np.nan
     post_depth[1, 1] = 0.0  # a missing sensor return
     pre_depth[2, 2] = np.inf
@@ -105,9 +93,9 @@ def test_depth_invalid_in_either_scan_gives_zero_difference() -> None:
 
 def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
     trials = [
-        _trial(_scans(480, 640, seed=4), 0),
-        pool(_trial(_scans(480, 640, seed=5), 1)),
-        _trial(_scans(48, 64, seed=6), 2),
+        _trial(random_scans(480, 640, seed=4), 0),
+        pool(_trial(random_scans(480, 640, seed=5), 1)),
+        _trial(random_scans(48, 64, seed=6), 2),
     ]
     color, depth = trials_features(trials)
     assert color.shape == (3, 4, 48, 64) and depth.shape == (3, 1, 48, 64)
@@ -117,10 +105,11 @@ def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
         np.testing.assert_array_equal(depth[index], single_depth)
 
     stacked = [
-        np.stack(part) for part in zip(*(_scans(48, 64, seed) for seed in (7, 8)), strict=True)
+        np.stack(part)
+        for part in zip(*(random_scans(48, 64, seed) for seed in (7, 8)), strict=True)
     ]
     batch_color, _ = rgbd_features_batch(*stacked)
-    np.testing.assert_array_equal(batch_color[1], rgbd_features(*_scans(48, 64, 8))[0])
+    np.testing.assert_array_equal(batch_color[1], rgbd_features(*random_scans(48, 64, 8))[0])
     empty_color, empty_depth = rgbd_features_batch([], [], [], [])
     assert empty_color.shape == (0, 4, 48, 64) and empty_depth.shape == (0, 1, 48, 64)
 
@@ -135,13 +124,13 @@ def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
     ],
 )
 def test_bad_scans_raise_a_clear_error(change: object, message: str) -> None:
-    scans = change(_scans(48, 64, seed=9))  # type: ignore[operator]
+    scans = change(random_scans(48, 64, seed=9))  # type: ignore[operator]
     with pytest.raises(RgbdFeatureError, match=message):
         rgbd_features(*scans)
 
 
 def test_batch_of_unequal_lengths_is_refused() -> None:
-    scans = _scans(48, 64, seed=10)
+    scans = random_scans(48, 64, seed=10)
     with pytest.raises(RgbdFeatureError, match="differ in length"):
         rgbd_features_batch([scans[0]], [scans[1]], [scans[2], scans[2]], [scans[3]])
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from inon.data import RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
@@ -15,46 +13,28 @@ from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_eg
 from inon.experiments.results import write_results
 from inon.experiments.spec import TABLE_II_ROWS
 from inon.trials import Trial, TrialDataset
+from trialcases import Blob, Scene, outcome_trial
 
 CONFIG = TrainConfig(seeds=(1, 2), epochs=1)
 PAIRS_PER_FOLD = {"train": 4, "dev": 2, "test": 3}  # per outcome (IN yes, IN no, ON only)
 TRIALS_PER_PAIR = 2
 
 
+# A blob on top of the target (drawn in the pre scan) for ON, lower inside it for IN, beside
+# it otherwise.
+SCENE = Scene(
+    background=(120, 140),
+    depth=0.7,
+    target=Blob((slice(18, 34), slice(22, 42)), -0.08, (60, 60, 160)),
+    inside=Blob((slice(22, 30), slice(28, 36)), 0.03, (210, 60, 40)),
+    on_top=Blob((slice(14, 26), slice(26, 38)), -0.05, (230, 200, 40)),
+    beside=Blob((slice(6, 14), slice(48, 58)), -0.04, (40, 190, 70)),
+)
+
+
 def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
-    """A pooled trial whose colour and depth change shows the outcome (a blob on top of the
-    target for ON, lower inside it for IN, beside it otherwise)."""
-    rng = np.random.default_rng(seed)
-    pre_rgb = rng.integers(120, 140, size=(48, 64, 3), dtype=np.uint8)
-    pre_depth = np.full((48, 64), 0.7, np.float32) + rng.normal(0, 0.002, (48, 64)).astype(
-        np.float32
-    )
-    pre_rgb[18:34, 22:42] = (60, 60, 160)  # the target
-    pre_depth[18:34, 22:42] -= 0.08
-    post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
-    if pair.label_in:
-        post_rgb[22:30, 28:36] = (210, 60, 40)
-        post_depth[22:30, 28:36] += 0.03
-    elif pair.label_on:
-        post_rgb[14:26, 26:38] = (230, 200, 40)
-        post_depth[14:26, 26:38] -= 0.05
-    else:
-        post_rgb[6:14, 48:58] = (40, 190, 70)
-        post_depth[6:14, 48:58] -= 0.04
-    post_depth[0, :] = np.nan  # a row without sensor returns
-    return Trial(
-        grasped=pair.grasped,
-        target=pair.target,
-        trial=trial,
-        pre_rgb=pre_rgb,
-        post_rgb=post_rgb,
-        pre_depth=pre_depth,
-        post_depth=post_depth,
-        intrinsics=None,
-        label_in=pair.label_in,
-        label_on=pair.label_on,
-        source=f"test:seed={seed}",
-    )
+    """A pooled trial whose colour and depth change shows the outcome (`SCENE`)."""
+    return outcome_trial(pair, trial, seed, SCENE)
 
 
 def chosen_pairs(robot_pairs: RobotPairs) -> list[RobotPair]:

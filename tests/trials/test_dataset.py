@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import make_trial
 
 from inon.trials import Trial, TrialDataset, TrialsError, pool
+from trialcases import make_trial
 
 
 def assert_same_trial(a: Trial, b: Trial) -> None:

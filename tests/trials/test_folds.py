@@ -7,7 +7,6 @@ import json
 from pathlib import Path
 
 import pytest
-from helpers import make_trial
 from typer.testing import CliRunner
 
 from inon.cli import app
@@ -20,6 +19,7 @@ from inon.trials.folds import (
     robot_pairs_from_folds,
     split_objects,
 )
+from trialcases import make_trial
 
 # Six grasped objects dropped on four targets, two trials each, labels unknown at first.
 GRASPED = ("g1", "g2", "g3", "g4", "g5", "g6")

@@ -7,11 +7,11 @@ import multiprocessing
 from pathlib import Path
 
 import pytest
-from helpers import make_trial
 from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.trials import TrialDataset, TrialsError
+from trialcases import make_trial
 
 
 def run(*args: str) -> tuple[int, str, str]:

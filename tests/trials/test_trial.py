@@ -2,11 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from helpers import make_trial
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from inon.trials import Trial, TrialsError, pool
+from trialcases import make_trial
 
 
 def test_zero_and_nonfinite_depth_become_nan_and_arrays_are_read_only() -> None:

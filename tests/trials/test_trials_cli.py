@@ -3,11 +3,11 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from helpers import make_trial
 from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.trials import TrialDataset
+from trialcases import make_trial
 
 
 def test_info_summarises_pairs_labels_sizes_and_sources(tmp_path: Path) -> None:

@@ -1,0 +1,123 @@
+"""The tests' one trial factory: `make_trial` builds every synthetic `Trial` the tests use,
+from scans they give or from random ones, and `outcome_trial` the pooled trials whose scans
+show the outcome (a blob where the grasped object landed), in the scene a test module names.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from inon.data import RobotPair
+from inon.trials import Trial
+
+Scans = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # pre/post RGB, pre/post depth
+Patch = tuple[slice, slice]
+
+
+def random_scans(height: int, width: int, seed: int) -> Scans:
+    """Independent random pre and post scans (RGB, then depth in metres)."""
+    rng = np.random.default_rng(seed)
+    pre_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    post_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    pre_depth = rng.uniform(0.3, 1.2, size=(height, width)).astype(np.float32)
+    post_depth = rng.uniform(0.3, 1.2, size=(height, width)).astype(np.float32)
+    return pre_rgb, post_rgb, pre_depth, post_depth
+
+
+def _scans_with_a_dark_corner(height: int, width: int, seed: int) -> Scans:
+    rng = np.random.default_rng(seed)
+    depth = rng.uniform(0.3, 1.2, size=(2, height, width)).astype(np.float32)
+    depth[:, : height // 8, : width // 8] = 0.0  # a corner without sensor returns
+    pre_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    post_rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
+    return pre_rgb, post_rgb, depth[0], depth[1]
+
+
+def make_trial(
+    grasped: str = "065-a_cups",
+    target: str = "063-f_marbles",
+    trial: int = 0,
+    *,
+    scans: Scans | None = None,
+    height: int = 480,
+    width: int = 640,
+    seed: int = 0,
+    label_in: int | None = 1,
+    label_on: int | None = 0,
+    intrinsics: tuple[float, float, float, float] | None = (615.0, 615.5, 320.5, 240.5),
+    source: str = "sim:seed=0",
+) -> Trial:
+    """A trial of `scans` (default: random HEIGHT x WIDTH scans from `seed`, depth with a
+    corner of no returns)."""
+    pre_rgb, post_rgb, pre_depth, post_depth = (
+        scans if scans is not None else _scans_with_a_dark_corner(height, width, seed)
+    )
+    return Trial(
+        grasped=grasped,
+        target=target,
+        trial=trial,
+        pre_rgb=pre_rgb,
+        post_rgb=post_rgb,
+        pre_depth=pre_depth,
+        post_depth=post_depth,
+        intrinsics=intrinsics,
+        label_in=label_in,
+        label_on=label_on,
+        source=source,
+    )
+
+
+@dataclass(frozen=True)
+class Blob:
+    """Where the grasped object shows in the post scan: a patch, its depth change, its colour."""
+
+    patch: Patch
+    depth_change: float
+    colour: tuple[int, int, int]
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A 48x64 pooled scene: background colour range and depth (with a little noise), the
+    target drawn in the pre scan (optional) and the blob of each outcome."""
+
+    background: tuple[int, int]
+    depth: float
+    inside: Blob
+    on_top: Blob
+    beside: Blob
+    target: Blob | None = None
+
+
+def outcome_trial(pair: RobotPair, trial: int, seed: int, scene: Scene) -> Trial:
+    """A pooled trial of `pair` whose colour and depth change shows its outcome in `scene`
+    (IN, else ON, else beside the target); a row of the post depth has no returns."""
+    rng = np.random.default_rng(seed)
+    pre_rgb = rng.integers(*scene.background, size=(48, 64, 3), dtype=np.uint8)
+    noise = rng.normal(0, 0.002, (48, 64)).astype(np.float32)
+    pre_depth = np.full((48, 64), scene.depth, np.float32) + noise
+    if scene.target is not None:
+        pre_rgb[scene.target.patch] = scene.target.colour
+        pre_depth[scene.target.patch] += scene.target.depth_change
+    post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
+    blob = scene.inside if pair.label_in else scene.on_top if pair.label_on else scene.beside
+    post_rgb[blob.patch] = blob.colour
+    post_depth[blob.patch] += blob.depth_change
+    post_depth[0, :] = np.nan  # a row without sensor returns
+    return pair_trial(pair, trial, (pre_rgb, post_rgb, pre_depth, post_depth), f"test:seed={seed}")
+
+
+def pair_trial(pair: RobotPair, trial: int, scans: Scans, source: str) -> Trial:
+    """A trial of `pair` with its labels (the robot's), from `scans` (no intrinsics)."""
+    return make_trial(
+        pair.grasped,
+        pair.target,
+        trial,
+        scans=scans,
+        label_in=pair.label_in,
+        label_on=pair.label_on,
+        intrinsics=None,
+        source=source,
+    )
