@@ -6,10 +6,9 @@ import json
 import multiprocessing
 from pathlib import Path
 
-from tests.trials.helpers import make_trial
-
 from inon.trials import TrialDataset
 from inon.trials.dataset import INDEX_NAME, JOURNAL_MIN_ROWS, JOURNAL_NAME
+from trialcases import make_trial
 
 
 def _store(dataset: TrialDataset, numbers: range, grasped: str = "065-a_cups") -> list[dict]:
