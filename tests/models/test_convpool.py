@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
+import shutil
 import subprocess
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 import torch
 from torch.nn import functional
 
-from inon.models.convpool import _conv_pool_torch, conv_backend, conv_pool, pooled_size
+from inon.models.convpool import (
+    _conv_pool_torch,
+    _library,
+    _verified_image,
+    conv_backend,
+    conv_pool,
+    library_path,
+    pooled_size,
+)
 
 pytestmark = pytest.mark.skipif(conv_backend() != "c", reason="no C compiler: torch backend only")
 
@@ -128,3 +139,112 @@ def test_without_a_compiler_it_falls_back_to_torch_with_a_warning(tmp_path: Path
 def test_an_unknown_backend_name_is_an_error() -> None:
     run = _backend_in_subprocess({"INON_CONV_BACKEND": "cuda"})
     assert run.returncode != 0 and "INON_CONV_BACKEND must be one of" in run.stderr
+
+
+# The compiled-kernel cache: only the bytes inon built (their sha256 recorded beside them) load.
+
+_EVIL_C = """
+#include <stdio.h>
+#include <stdlib.h>
+__attribute__((constructor)) static void planted(void) {
+    FILE *f = fopen(getenv("INON_TEST_MARKER"), "w");
+    if (f) { fputs("ran", f); fclose(f); }
+}
+int inon_convpool_forward(void) { return 0; }
+int inon_convpool_backward(void) { return 0; }
+"""
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The kernel as inon builds it into an empty cache (compiled once for these tests)."""
+    cache = tmp_path_factory.mktemp("built-cache")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("INON_CACHE", str(cache))
+        _library.cache_clear()
+        _library()
+        target = library_path()
+    _library.cache_clear()
+    return target
+
+
+@pytest.fixture
+def cache_with_kernel(
+    built: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> Iterator[Path]:
+    """A cache holding the built kernel and its record; `_library()` looks it up anew."""
+    monkeypatch.setenv("INON_CACHE", str(tmp_path / "cache"))
+    target = library_path()
+    target.parent.mkdir(parents=True)
+    for name in (built.name, built.name + ".sha256"):
+        shutil.copy2(built.parent / name, target.parent / name)
+    _library.cache_clear()
+    yield target
+    _library.cache_clear()
+
+
+def _check_kernel_works() -> None:
+    x, weight, bias = torch.randn(1, 2, 3, 7, 7), torch.randn(2, 4, 3, 3, 3), torch.randn(2, 4)
+    torch.testing.assert_close(conv_pool(x, weight, bias), _conv_pool_torch(x, weight, bias))
+
+
+def _record(target: Path) -> Path:
+    return target.with_name(target.name + ".sha256")
+
+
+def test_the_built_library_is_recorded_by_its_hash(built: Path) -> None:
+    assert _record(built).read_text().strip() == hashlib.sha256(built.read_bytes()).hexdigest()
+    assert _record(built).stat().st_mode & 0o777 == 0o644  # whatever the umask
+
+
+def test_a_recorded_library_is_loaded_as_is(cache_with_kernel: Path) -> None:
+    before = cache_with_kernel.stat().st_mtime_ns
+    _library()
+    assert cache_with_kernel.stat().st_mtime_ns == before  # not rebuilt
+    _check_kernel_works()
+
+
+def test_a_truncated_library_is_rebuilt_not_given_up_on(cache_with_kernel: Path) -> None:
+    good = cache_with_kernel.read_bytes()
+    cache_with_kernel.write_bytes(good[: len(good) // 3])  # a crash or a full disk mid-write
+    _library()  # before, dlopen failed and every run fell back to PyTorch for good
+    assert hashlib.sha256(cache_with_kernel.read_bytes()).hexdigest() == (
+        _record(cache_with_kernel).read_text().strip()
+    )
+    _check_kernel_works()
+
+
+def test_a_library_is_loaded_only_when_its_bytes_are_the_recorded_ones(
+    cache_with_kernel: Path,
+) -> None:
+    good = cache_with_kernel.read_bytes()
+    assert _verified_image(cache_with_kernel) == good
+    flipped = bytearray(good)
+    flipped[len(flipped) // 2] ^= 0xFF  # same size, one byte changed
+    cache_with_kernel.write_bytes(bytes(flipped))
+    assert _verified_image(cache_with_kernel) is None  # so it is rebuilt
+    cache_with_kernel.write_bytes(good)
+    _record(cache_with_kernel).chmod(0o664)  # a record others may write is no record
+    assert _verified_image(cache_with_kernel) is None
+    _record(cache_with_kernel).unlink()  # nor is a library with none (an older inon's)
+    assert _verified_image(cache_with_kernel) is None
+
+
+def test_a_planted_library_is_never_loaded(
+    cache_with_kernel: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # someone who can write the cache puts their own library where inon's lives, with a
+    # record of its hash that anyone may write
+    marker = tmp_path / "marker"
+    monkeypatch.setenv("INON_TEST_MARKER", str(marker))
+    source = tmp_path / "evil.c"
+    source.write_text(_EVIL_C)
+    target = cache_with_kernel
+    subprocess.run(["cc", "-shared", "-fPIC", str(source), "-o", str(target)], check=True)
+    planted = target.read_bytes()
+    _record(target).write_text(hashlib.sha256(planted).hexdigest() + "\n")
+    _record(target).chmod(0o666)
+    _library()
+    assert not marker.exists(), "inon ran code it did not build"
+    assert target.read_bytes() != planted  # rebuilt in its place
+    _check_kernel_works()

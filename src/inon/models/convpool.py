@@ -6,9 +6,13 @@
 
 Two backends compute it:
 - "c": a small C kernel (`_convpool.c`), compiled with the system C compiler on first use into
-  the inon cache and loaded with ctypes. It is 2-4x faster than PyTorch's grouped convolution
-  on this CPU for these small layers, and its backward visits only each pooling window's
-  maximum (`benchmarks/bench_ego_step.py`).
+  the inon cache (build/inon-convpool-*.so, with the sha256 of what was built recorded beside
+  it in *.so.sha256) and loaded with ctypes. Only bytes whose hash is the recorded one are
+  loaded (from memory, not by path, so the file cannot change in between), and the record is
+  trusted only when this user owns it and no one else may write it; a truncated, corrupt or
+  replaced library is rebuilt, so a cache writable by others cannot make inon run their code.
+  It is 2-4x faster than PyTorch's grouped convolution on this CPU for these small layers,
+  and its backward visits only each pooling window's maximum (`benchmarks/bench_ego_step.py`).
 - "torch": PyTorch's grouped conv2d and max_pool2d, for any device and dtype, and wherever no C
   compiler is found.
 
@@ -20,11 +24,13 @@ results are bit-identical run to run within one backend. `conv_backend()` names 
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import hashlib
 import os
 import platform
 import shutil
+import stat
 import subprocess
 import tempfile
 import warnings
@@ -64,7 +70,66 @@ def _cpu_signature() -> str:
     return "\n".join(sorted(set(keep)))
 
 
-def _compile(source: Path, target: Path) -> None:
+def _sidecar(target: Path) -> Path:
+    """Where inon records the sha256 of the library it built."""
+    return target.with_name(target.name + ".sha256")
+
+
+def _write_sidecar(target: Path, digest: str) -> None:
+    """The record, written atomically with mode 0644 whatever the umask (see `_recorded_digest`)."""
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+    try:
+        with os.fdopen(fd, "w") as handle:
+            handle.write(digest + "\n")
+            handle.flush()
+            os.fchmod(handle.fileno(), 0o644)
+            os.fsync(handle.fileno())
+        os.replace(tmp, _sidecar(target))
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+
+
+def _read_regular(path: Path) -> tuple[bytes, os.stat_result] | None:
+    """A regular file's bytes and status, read through one descriptor (no symlink followed)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+    except OSError:
+        return None
+    with os.fdopen(fd, "rb") as handle:
+        status = os.fstat(handle.fileno())
+        if not stat.S_ISREG(status.st_mode):
+            return None
+        return handle.read(), status
+
+
+def _recorded_digest(target: Path) -> str | None:
+    """The sha256 inon recorded when it built `target`, if the record can be trusted: a
+    regular file owned by this user that no one else may write."""
+    read = _read_regular(_sidecar(target))
+    if read is None:
+        return None
+    data, status = read
+    if status.st_uid != os.getuid() or status.st_mode & 0o022:
+        return None
+    digest = data.decode("ascii", errors="replace").strip()
+    return digest if len(digest) == 64 and all(c in "0123456789abcdef" for c in digest) else None
+
+
+def _verified_image(target: Path) -> bytes | None:
+    """The library's bytes when their sha256 is the recorded one; None when the library or its
+    record is missing, truncated, changed, or not trustworthy (then inon rebuilds it)."""
+    recorded = _recorded_digest(target)
+    read = _read_regular(target)
+    if recorded is None or read is None:
+        return None
+    data = read[0]
+    return data if hashlib.sha256(data).hexdigest() == recorded else None
+
+
+def _compile(source: Path, target: Path) -> bytes:
+    """Build the library into `target` (atomically), record its sha256; return its bytes."""
     compiler = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         raise ConvBackendError("no C compiler found (set CC, or install gcc)")
@@ -80,26 +145,58 @@ def _compile(source: Path, target: Path) -> None:
                 text=True,
             )
             if run.returncode == 0:
-                os.replace(built, target)  # atomic: another process may load it meanwhile
-                return
+                data = built.read_bytes()
+                # the record first, then the library: a process loading meanwhile finds the
+                # two disagree and rebuilds; it never loads bytes that were not recorded
+                _write_sidecar(target, hashlib.sha256(data).hexdigest())
+                os.replace(built, target)
+                return data
             errors.append(run.stderr.strip()[-500:])
         raise ConvBackendError(f"{compiler} failed on {source}: {errors[-1]}")
 
 
-@cache
-def _library() -> Any:
-    source = Path(str(resources.files("inon.models").joinpath(_SOURCE)))
+def _dlopen(image: bytes, target: Path) -> Any:
+    """Load exactly these bytes (those whose hash was checked), not whatever `target` holds
+    by the time the loader opens it: from an anonymous memory file, else a private copy."""
+    if hasattr(os, "memfd_create") and Path("/proc/self/fd").is_dir():
+        fd = os.memfd_create("inon-convpool")
+        try:
+            os.write(fd, image)
+            return ctypes.CDLL(f"/proc/self/fd/{fd}")
+        finally:
+            os.close(fd)
+    with tempfile.TemporaryDirectory(prefix="inon-convpool-") as folder:  # mode 0700
+        private = Path(folder) / target.name
+        private.write_bytes(image)
+        return ctypes.CDLL(str(private))
+
+
+def _source() -> Path:
+    return Path(str(resources.files("inon.models").joinpath(_SOURCE)))
+
+
+def library_path() -> Path:
+    """Where the compiled kernel lives in the cache: named by a hash of its source, the flags,
+    and the CPU it was built for."""
     digest = hashlib.sha256(
-        source.read_bytes()
+        _source().read_bytes()
         + repr(_FLAGS).encode()
         + platform.machine().encode()
         + _cpu_signature().encode()
     ).hexdigest()[:16]
-    target = cache_dir() / "build" / f"inon-convpool-{digest}.so"
-    if not target.is_file():
-        _compile(source, target)
+    return cache_dir() / "build" / f"inon-convpool-{digest}.so"
+
+
+@cache
+def _library() -> Any:
+    source, target = _source(), library_path()
+    # a library is loaded only when its bytes are those inon recorded building; a truncated,
+    # corrupt or replaced one (or one with no trustworthy record) is rebuilt
+    image = _verified_image(target)
+    if image is None:
+        image = _compile(source, target)
     try:
-        lib = ctypes.CDLL(str(target))
+        lib = _dlopen(image, target)
     except OSError as error:
         raise ConvBackendError(f"cannot load {target}: {error}") from error
     pointer, i32, i64 = ctypes.c_void_p, ctypes.c_int, ctypes.c_int64
