@@ -35,6 +35,24 @@ def test_help_imports_no_stage_and_takes_well_under_half_a_second() -> None:
     assert cpu < 0.5, f"inon --help took {cpu:.2f} s of CPU"
 
 
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["report", "--help"],
+        ["report", "build", "--help"],
+    ],
+)
+def test_a_sub_command_s_help_imports_no_torch(args: list[str]) -> None:
+    # before, `inon report --help` imported matplotlib and torch through inon.report
+    code = (
+        f"import sys\nfrom inon.cli import app\n"
+        f"try:\n    app({args!r})\nexcept SystemExit:\n    pass\n"
+        f"print(sorted(m for m in {HEAVY!r} if m in sys.modules and m != 'PIL'))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "Usage" in out.stdout and out.stdout.strip().endswith("[]"), out.stdout[-300:]
+
+
 def _interrupt(args: list[str], after_s: float, cwd: Path) -> subprocess.CompletedProcess[str]:
     # Its own process group, signalled as a whole: what a terminal's Ctrl-C does.
     process = subprocess.Popen(

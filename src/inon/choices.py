@@ -12,11 +12,14 @@ Relation = Literal["in", "on"]
 Fold = Literal["train", "dev", "test"]
 EvalFold = Literal["dev", "test"]
 LabelSource = Literal["robot", "trials"]  # the robot's pair labels, or each trial's own
+Crop = Literal["full", "turntable", "object"]  # how an object photo is cropped (features.vision)
 
 RELATIONS: tuple[Relation, ...] = ("in", "on")
 FOLDS: tuple[Fold, ...] = ("train", "dev", "test")
 EVAL_FOLDS: tuple[EvalFold, ...] = ("dev", "test")
 LABEL_SOURCES: tuple[LabelSource, ...] = ("robot", "trials")
+CROPS: tuple[Crop, ...] = ("full", "turntable", "object")
+DEFAULT_CROP: Crop = "full"  # chosen on All Pairs dev, see inon.features.vision
 
 _LABEL_SOURCES: dict[str, LabelSource] = {source: source for source in LABEL_SOURCES}
 

@@ -20,20 +20,18 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal, Protocol, cast
+from typing import TYPE_CHECKING, Any, Protocol, cast
 
 import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 
+from inon.choices import CROPS, DEFAULT_CROP, Crop
 from inon.features.errors import FeatureError
 
 if TYPE_CHECKING:
     from inon.features.resnet import ResNet
 
-Crop = Literal["full", "turntable", "object"]
-CROPS: tuple[str, ...] = ("full", "turntable", "object")
-DEFAULT_CROP: Crop = "full"  # chosen on All Pairs dev, see the module docstring
 INPUT_SIZE = 224
 
 
