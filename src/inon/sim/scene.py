@@ -66,12 +66,18 @@ class DropSettings:
     # longest horizontal extent as held; the cap grows in proportion (0: as built). Left out
     # of the repr when 0, so the caches keyed by the repr of earlier settings stay valid.
     placement_error_per_m: float = field(default=0.0, repr=False)
+    # Scales the mass of a target with an opening (the catalog estimates a stacking cup's
+    # mass from its wall area; a light cup tips when a long object leans in it). 1: as built;
+    # left out of the repr then.
+    container_mass_scale: float = field(default=1.0, repr=False)
 
     def key_text(self) -> str:
         """The repr, with the settings that are left out of it when at their no-op value."""
         text = repr(self)
         if self.placement_error_per_m:
             text += f"+placement_error_per_m={self.placement_error_per_m!r}"
+        if self.container_mass_scale != 1.0:
+            text += f"+container_mass_scale={self.container_mass_scale!r}"
         return text
 
 
@@ -227,8 +233,11 @@ class DropScene:
         # from its collision shapes); each further colour is a visual-only body kept on it.
         visuals = self._visual_shapes(model, com) if self.render else []
         own_visual = visuals[0][1] if visuals else -1
+        mass = model.mass
+        if role == "target" and model.opening is not None:
+            mass *= self.settings.container_mass_scale
         body = pybullet.createMultiBody(
-            model.mass, collision, own_visual, list(com_world), list(orientation), physicsClientId=c
+            mass, collision, own_visual, list(com_world), list(orientation), physicsClientId=c
         )
         smallest = min(min(p.half_extents) for p in model.parts)
         pybullet.changeDynamics(

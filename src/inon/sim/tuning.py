@@ -74,6 +74,13 @@ CANDIDATES = (
         "friction x0.6 + placement 10% of size",
         {"friction_scale": 0.6, "placement_error_per_m": 0.1},
     ),
+    # Long objects (a spoon, a hammer, a mustard bottle) that the robot left leaning in a cup
+    # tip the simulator's cups over: a heavier cup, or a lower release (less impact).
+    Candidate(
+        "friction x0.6 + cups twice as heavy",
+        {"friction_scale": 0.6, "container_mass_scale": 2.0},
+    ),
+    Candidate("friction x0.6 + released 1 cm above", {"friction_scale": 0.6, "drop_gap_m": 0.01}),
 )
 
 
