@@ -69,3 +69,30 @@ def test_size_proportional_placement_error_moves_a_large_object_off_centre(
                 ]
             assert found == same
     assert offsets[0.3] > offsets[0.0]
+
+
+def test_container_mass_scale_makes_a_cup_heavier_and_leaves_other_targets(
+    catalog: Catalog,
+) -> None:
+    from dataclasses import replace
+
+    import numpy as np
+    import pybullet
+
+    from inon.sim.prior import prior_settings
+    from inon.sim.scene import DropScene
+
+    base = prior_settings()
+    assert replace(base, container_mass_scale=1.0).key_text() == base.key_text() == repr(base)
+    assert "container_mass_scale=2.0" in replace(base, container_mass_scale=2.0).key_text()
+    for target in ("065-h_cups", "007_tuna_fish_can"):
+        model = catalog.resolve(target)
+        masses = []
+        for scale in (1.0, 2.0):
+            settings = replace(base, container_mass_scale=scale)
+            with DropScene(settings, render=False) as scene:
+                scene.run(catalog.resolve("062_dice"), model, np.random.default_rng(0))
+                body = scene.bodies["target"].body_id
+                masses.append(pybullet.getDynamicsInfo(body, -1, physicsClientId=scene.client)[0])
+        expected = 2.0 if model.opening is not None else 1.0
+        assert abs(masses[1] - expected * masses[0]) < 1e-9 and abs(masses[0] - model.mass) < 1e-9

@@ -75,7 +75,10 @@ CANDIDATES = (
         {"friction_scale": 0.6, "placement_error_per_m": 0.1},
     ),
     # Long objects (a spoon, a hammer, a mustard bottle) that the robot left leaning in a cup
-    # tip the simulator's cups over: a heavier cup, or a lower release (less impact).
+    # tip the simulator's cups over: a heavier cup, or a lower release (less impact). The
+    # lower release scored .890 on train+dev against friction x0.6's .888 (one pair of 497
+    # more) and is not the default yet: a changed default changes every simulated trial set
+    # and prior, which a resumed trial set would mix silently (README, "Four more candidates").
     Candidate(
         "friction x0.6 + cups twice as heavy",
         {"friction_scale": 0.6, "container_mass_scale": 2.0},
