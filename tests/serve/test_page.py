@@ -8,7 +8,6 @@ import base64
 import io
 import json
 import re
-import shutil
 import subprocess
 from collections.abc import Iterator
 from html.parser import HTMLParser
@@ -19,41 +18,22 @@ import pytest
 from PIL import Image
 from servecases import GRASPED, TARGET, cli_predict_files, running
 
+import browser
+from browser import needs_chromium
 from inon.client import InonClient
 from inon.predict import Predictor
 from inon.serve.app import create_app
 from inon.serve.samples import SampleTrials
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-FLAGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    # Virtual time runs until the page's fetches (simulation, prediction) are done.
-    "--virtual-time-budget=60000",
-]
-pytestmark = pytest.mark.skipif(
-    CHROMIUM is None, reason="Debian chromium is not installed (apt-get install -y chromium)"
-)
+pytestmark = needs_chromium
 ABSTAIN_BORDER = (0x9A, 0x67, 0x00)
 YES_BORDER = (0x1A, 0x7F, 0x37)
 NO_BORDER = (0xB4, 0x23, 0x18)
 
 
 def chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
-    profile = tmp_path / f"profile-{len(list(tmp_path.glob('profile-*')))}"
-    return subprocess.run(
-        [CHROMIUM or "chromium", *FLAGS, f"--user-data-dir={profile}", *args],
-        capture_output=True,
-        text=True,
-        timeout=180,
-        check=True,
-    )
+    # Virtual time runs until the page's fetches (simulation, prediction) are done.
+    return browser.chromium(tmp_path, *args, virtual_time_ms=60000)
 
 
 class Elements(HTMLParser):
