@@ -19,33 +19,90 @@ unexpected failure is a 500 with the same shape, logged, and the service goes on
 from __future__ import annotations
 
 import math
-from collections.abc import MutableMapping
+import os
+from collections.abc import MutableMapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import FastAPI, File, Form, Query, Request, UploadFile
+from fastapi import FastAPI, Query, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse, Response
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, Field, ValidationError
+from starlette.concurrency import run_in_threadpool
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from inon import __version__
 from inon.errors import InonError
 from inon.predict import Prediction, Predictor
+from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher
 from inon.serve.card import model_card
 from inon.serve.errors import ServeError
+from inon.serve.forms import parse_form
+from inon.serve.freshness import RegistryWatch
 from inon.serve.metrics import CONTENT_TYPE, ServiceMetrics
 from inon.serve.samples import SampleTrials
 from inon.serve.security import ServiceMiddleware
-from inon.serve.uploads import BAG_FIELD, SCAN_FIELDS, Upload, scans_from_uploads
+from inon.serve.uploads import BAG_FIELD, scans_from_uploads
 
 DEFAULT_MAX_UPLOAD_BYTES = 16 * 1024 * 1024  # a two-frame 640x480 bag is ~3 MB
+# Bodies up to this size (64x48 scans: ~45 kB) are decoded on the event loop itself; larger
+# ones (640x480: ~4 MB) in a worker thread, so a slow decode never stalls the other requests.
+INLINE_BODY_BYTES = 256 * 1024
 PAGE_FILES = ("index.html", "app.js", "style.css")
 _PAGE_TYPES = {".html": "text/html", ".js": "text/javascript", ".css": "text/css"}
 
 MinConfidence = Annotated[float | None, Field(ge=0.5, le=1.0)]
+
+
+class PredictFields(BaseModel):
+    """The text fields of a /v1/predict form (beside the scan files or the bag)."""
+
+    grasped: str = Field(description="Grasped object (O_G), by name.")
+    target: str = Field(description="Target object (O_T), by name.")
+    min_confidence: MinConfidence = Field(
+        None, description="Decide yes / no / abstain at this confidence."
+    )
+    images: bool = Field(False, description="Add the change images the page shows.")
+
+
+def predict_fields(fields: dict[str, str]) -> PredictFields:
+    """The form's fields, validated; one line naming the first bad field otherwise."""
+    try:
+        return PredictFields.model_validate(fields)
+    except ValidationError as error:
+        raise ServeError(_problems_message(error.errors())) from None
+
+
+_FILE_FIELDS = {
+    "pre_color": "Pre scan, colour: PNG/JPEG, or an HxWx3 uint8 .npy.",
+    "pre_depth": "Pre scan, depth: 16-bit PNG or integer .npy in mm, or a float .npy in m.",
+    "post_color": "Post scan, colour.",
+    "post_depth": "Post scan, depth.",
+    BAG_FIELD: "Instead of the four scans: one bag (first frame pre, last post).",
+}
+# The form /v1/predict reads (it parses the body itself, so FastAPI cannot infer this).
+PREDICT_REQUEST_BODY: dict[str, Any] = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["grasped", "target"],
+                    "properties": {
+                        **PredictFields.model_json_schema()["properties"],
+                        **{
+                            name: {"type": "string", "format": "binary", "description": text}
+                            for name, text in _FILE_FIELDS.items()
+                        },
+                    },
+                }
+            }
+        },
+    }
+}
 
 
 class ObjectsRequest(BaseModel):
@@ -69,9 +126,8 @@ def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": message, "status": status}, status_code=status)
 
 
-def _validation_message(error: RequestValidationError) -> str:
-    """One line for FastAPI's list of validation errors: the first, naming its field."""
-    problems = error.errors()
+def _problems_message(problems: Sequence[Any]) -> str:
+    """One line for a list of validation errors (pydantic's): the first, naming its field."""
     if not problems:
         return "invalid request"
     first = problems[0]
@@ -90,16 +146,21 @@ def create_app(
     token: str | None = None,
     max_upload_bytes: int = DEFAULT_MAX_UPLOAD_BYTES,
     samples: SampleTrials | None = None,
+    max_batch: int = DEFAULT_MAX_BATCH,
+    metrics_dir: Path | None = None,
 ) -> FastAPI:
     """The service's ASGI application around a loaded predictor.
 
     token: required on every request but /v1/health when given (`inon serve` insists on one
     when it binds beyond loopback). max_upload_bytes: larger request bodies get a 413.
     samples: simulated sample trials for the page (None: the page offers none).
+    max_batch: most scan predictions of concurrent requests answered in one model call
+    (`inon.serve.batching`; 1: each alone). metrics_dir: count in prometheus_client's
+    multiprocess mode into this folder (one service of several worker processes).
     """
     if max_upload_bytes <= 0:
         raise ServeError("the upload limit must be positive", status=500)
-    metrics = ServiceMetrics()
+    metrics = ServiceMetrics(multiprocess_dir=metrics_dir)
     metrics.model.labels(
         str(predictor.saved.metadata.get("row", "")),
         ",".join(sorted(predictor.saved.models)),
@@ -123,8 +184,11 @@ def create_app(
             "auto_configure": False,
         },
     )
+    batcher = Batcher(predictor, max_batch=max_batch)
+    watch = RegistryWatch(predictor)
     app.state.predictor = predictor
     app.state.metrics = metrics
+    app.state.batcher = batcher
 
     @app.exception_handler(InonError)
     async def inon_error(_: Request, error: InonError) -> JSONResponse:
@@ -132,7 +196,7 @@ def create_app(
 
     @app.exception_handler(RequestValidationError)
     async def invalid_request(_: Request, error: RequestValidationError) -> JSONResponse:
-        return _error(422, _validation_message(error))
+        return _error(422, _problems_message(error.errors()))
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(_: Request, error: StarletteHTTPException) -> JSONResponse:
@@ -140,7 +204,12 @@ def create_app(
 
     @app.get("/v1/health")
     def health() -> dict[str, Any]:
-        return {"status": "ok", "version": __version__, "relations": sorted(predictor.saved.models)}
+        return {
+            "status": "ok",
+            "version": __version__,
+            "relations": sorted(predictor.saved.models),
+            "worker": os.getpid(),  # which worker process answered (`inon serve --workers`)
+        }
 
     @app.get("/v1/model")
     def model() -> dict[str, Any]:
@@ -148,6 +217,7 @@ def create_app(
 
     @app.get("/v1/objects")
     def objects() -> dict[str, Any]:
+        watch.check()
         return {
             "objects": [
                 {"name": o.name, "container": o.is_container, "fold": o.fold}
@@ -155,43 +225,31 @@ def create_app(
             ]
         }
 
-    @app.post("/v1/predict")
-    def predict(
-        grasped: Annotated[str, Form(description="Grasped object (O_G), by name.")],
-        target: Annotated[str, Form(description="Target object (O_T), by name.")],
-        min_confidence: Annotated[float | None, Form(ge=0.5, le=1.0)] = None,
-        images: Annotated[bool, Form(description="Add the change images the page shows.")] = False,
-        pre_color: Annotated[
-            UploadFile | None, File(description="Pre scan, colour PNG/JPEG")
-        ] = None,
-        pre_depth: Annotated[
-            UploadFile | None, File(description="Pre scan depth: 16-bit PNG / .npy mm, .npy m")
-        ] = None,
-        post_color: Annotated[UploadFile | None, File()] = None,
-        post_depth: Annotated[UploadFile | None, File()] = None,
-        bag: Annotated[
-            UploadFile | None, File(description="One bag: first frame pre, last post")
-        ] = None,
-    ) -> dict[str, Any]:
-        given = (pre_color, pre_depth, post_color, post_depth, bag)
-        files = dict(zip((*SCAN_FIELDS, BAG_FIELD), given, strict=True))
-        uploads = {
-            name: Upload(name, upload.filename or "", upload.file)
-            for name, upload in files.items()
-            if upload is not None
-        }
-        pre, post, source = scans_from_uploads(uploads)
-        prediction = _checked(predictor.predict(pre, post, grasped=grasped, target=target))
+    @app.post("/v1/predict", openapi_extra=PREDICT_REQUEST_BODY)
+    async def predict(request: Request) -> Response:
+        body = await request.body()  # bounded by the middleware's upload limit
+        form = parse_form(body, request.headers.get("content-type", ""))
+        fields = predict_fields(form.fields)
+        watch.check()
+        uploads = form.files
+        if len(body) <= INLINE_BODY_BYTES and BAG_FIELD not in uploads:
+            pre, post, source = scans_from_uploads(uploads)  # ~0.1 ms: not worth a thread
+        else:
+            pre, post, source = await run_in_threadpool(scans_from_uploads, uploads)
+        prediction = _checked(
+            await batcher.predict(pre, post, grasped=fields.grasped, target=fields.target)
+        )
         metrics.answers.labels(source).inc()
-        answer = predictor.answer(prediction, min_confidence)
-        if images:
+        answer = predictor.answer(prediction, fields.min_confidence)
+        if fields.images:
             from inon.serve.images import change_images
 
-            answer["images"] = change_images(pre, post)
-        return answer
+            answer["images"] = await run_in_threadpool(change_images, pre, post)
+        return JSONResponse(answer)
 
     @app.post("/v1/predict/objects")
     def predict_objects(request: ObjectsRequest) -> dict[str, Any]:
+        watch.check()
         prediction = _checked(
             predictor.predict_prior(grasped=request.grasped, target=request.target)
         )
@@ -212,6 +270,7 @@ def create_app(
     ) -> dict[str, Any]:
         if samples is None:
             raise ServeError("this service offers no sample trials", status=404)
+        watch.check()
         g, t = predictor.objects.resolve(grasped), predictor.objects.resolve(target)
         return samples.sample(g.name, t.name, trial)
 
@@ -230,7 +289,12 @@ def create_app(
         return _page_file(name)
 
     def route_of(scope: MutableMapping[str, Any]) -> str:
-        """The route template a request matched (bounded label values for the metrics)."""
+        """The route template a request matched (bounded label values for the metrics): the
+        router leaves the route it chose in the scope; a request refused before routing (a
+        missing token) is matched here."""
+        chosen = scope.get("route")
+        if chosen is not None:
+            return str(getattr(chosen, "path", "other"))
         for route in app.router.routes:
             match, _ = route.matches(scope)
             if match == Match.FULL:

@@ -82,43 +82,66 @@ def serve_command(
         bool, typer.Option("--access-log/--no-access-log", help="Log every request.")
     ] = False,
     registry: RegistryOption = None,
+    workers: Annotated[
+        int,
+        typer.Option(
+            "--workers",
+            min=1,
+            max=64,
+            help="Worker processes (each loads the model; use one per core to use them all).",
+        ),
+    ] = 1,
+    max_batch: Annotated[
+        int,
+        typer.Option(
+            "--max-batch",
+            min=1,
+            max=256,
+            help="Most concurrent scan predictions answered in one model call (1: each alone).",
+        ),
+    ] = 16,
 ) -> None:
     """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
     try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
     from inon.serve.security import check_binding
+    from inon.serve.workers import ServeSettings
 
     token = read_token(token_file)
     check_binding(host, token)
-    import torch
-    import uvicorn
-
-    from inon.objects import ObjectRegistry
-    from inon.predict import Predictor
-    from inon.serve.app import create_app
-    from inon.serve.samples import SampleTrials
-
-    # One request is two small nets: extra intra-op threads only contend; requests run in
-    # parallel threads instead.
-    torch.set_num_threads(1)
-    predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
-    app = create_app(
-        predictor,
-        model_dir=model,
-        token=token,
+    if not model.is_dir():
+        raise ServeError("no model folder here (train one with inon experiment train-model)", model)
+    settings = ServeSettings(
+        model=str(model),
+        root=None if root is None else str(root),
+        registry=None if registry is None else str(registry),
+        token_file=None if token_file is None else str(token_file),
         max_upload_bytes=int(max_upload_mb * 1024 * 1024),
-        samples=SampleTrials(root=root) if samples else None,
+        samples=samples,
+        max_batch=max_batch,
     )
+    if workers == 1:
+        from inon.serve.workers import build_app
+
+        app = build_app(settings)  # the model loads before the port is announced
     sock = bind_socket(host, port)
     bound_host, bound_port = sock.getsockname()[:2]
     shown = f"[{bound_host}]" if ":" in bound_host else bound_host
-    # The first line on stdout says where it listens (scripts and tests read it).
+    # The first line on stdout says where it listens (scripts and tests read it). With several
+    # workers, requests wait in the socket's queue until the first worker has loaded the model.
     print(f"inon serve: listening on http://{shown}:{bound_port}/", flush=True)
     print(
-        f"inon serve: model {model} ({', '.join(sorted(predictor.saved.models))}), "
+        f"inon serve: model {model}, {workers} worker process(es), "
         f"token {'required' if token else 'not required (loopback only)'}",
         file=sys.stderr,
         flush=True,
     )
+    if workers > 1:
+        from inon.serve.workers import serve_workers
+
+        serve_workers(settings, sock, workers=workers, access_log=access_log)
+        return
+    import uvicorn
+
     config = uvicorn.Config(
         app,
         log_level="warning",

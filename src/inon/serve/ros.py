@@ -37,6 +37,7 @@ from inon.errors import InonError
 from inon.ingest.images import decode_colour, decode_depth
 from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
+from inon.serve.freshness import RegistryWatch
 
 DEFAULT_COLOR_TOPIC = "/camera/color/image_raw"
 DEFAULT_DEPTH_TOPIC = "/camera/depth/image_rect_raw"
@@ -126,6 +127,7 @@ class DropAnswerer:
         frame_wait_s: float = 1.0,
     ) -> None:
         self.predictor = predictor
+        self.watch = RegistryWatch(predictor)  # objects registered while the node runs
         self.grasped = grasped
         self.target = target
         self.min_confidence = min_confidence
@@ -219,6 +221,7 @@ class DropAnswerer:
             raise ServeError(
                 "no objects named: give grasped and target in the trigger or --grasped/--target"
             )
+        self.watch.check()
         prediction = self.predictor.predict(pre[0], post[0], grasped=grasped, target=target)
         for relation, p in (("in", prediction.p_in), ("on", prediction.p_on)):
             if p is not None and not math.isfinite(p):

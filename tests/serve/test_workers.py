@@ -1,0 +1,123 @@
+"""`inon serve --workers 2`, a real service of two processes on 127.0.0.1: both workers answer
+as the in-process predictor does, /v1/metrics counts the requests of both, and an object
+registered while the service runs is answered for by every worker without a restart."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import pytest
+from prometheus_client.parser import text_string_to_metric_families
+from servecases import GRASPED, TARGET, random_scans
+
+from inon.client import InonClient, ServiceError
+from inon.data import ObjectTable
+from inon.objects import ObjectRegistry
+from inon.predict import Predictor
+
+NEW = "my-marbles"  # registered while the service runs
+
+
+@contextmanager
+def inon_serve(*args: str) -> Iterator[str]:
+    """`inon serve ARGS --port 0` as its own process; yields its URL, stops it on exit."""
+    command = [str(Path(sys.executable).parent / "inon"), "serve", "--port", "0", *args]
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+    try:
+        line = process.stdout.readline() if process.stdout else ""
+        assert "listening on" in line, line
+        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        # The socket listens at once; the first answer waits until a worker loaded the model.
+        with InonClient(url, timeout=600) as client:
+            client.health()
+        yield url
+    finally:
+        process.terminate()
+        try:
+            process.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+            raise
+
+
+def each_worker(url: str, ask: Callable[[InonClient], Any], tries: int = 200) -> dict[int, Any]:
+    """`ask` on fresh connections until both workers have answered: {worker pid: answer}."""
+    answers: dict[int, Any] = {}
+    for _ in range(tries):
+        with InonClient(url) as client:
+            worker = client.health()["worker"]  # one kept connection: one worker
+            answers.setdefault(worker, ask(client))
+        if len(answers) == 2:
+            return answers
+    raise AssertionError(f"only workers {sorted(answers)} answered in {tries} connections")
+
+
+def test_two_workers_answer_count_and_follow_the_registry(
+    served_model: Path,
+    ycb_root: Path,
+    predictor: Predictor,
+    objects: ObjectTable,
+    tmp_path: Path,
+) -> None:
+    registry = ObjectRegistry.open(tmp_path / "objects", create=True)
+    common = ["--model", str(served_model), "--root", str(ycb_root), "--no-samples"]
+    with inon_serve(*common, "--registry", str(registry.path), "--workers", "2") as url:
+        pre, post = random_scans(4)
+        expected = predictor.predict(pre, post, grasped=GRASPED, target=TARGET).to_json()
+        answers = each_worker(
+            url, lambda client: client.predict(pre, post, grasped=GRASPED, target=TARGET)
+        )
+        assert list(answers.values()) == [expected, expected]
+        predictions = 0
+        for _ in range(10):  # on fresh connections: spread over the workers
+            with InonClient(url) as client:
+                assert client.predict(pre, post, grasped=GRASPED, target=TARGET) == expected
+            predictions += 1
+        with InonClient(url) as client:
+            families = {f.name: f for f in text_string_to_metric_families(client.metrics())}
+        counts = {
+            (s.labels["route"], s.labels["status"]): s.value
+            for s in families["inon_requests"].samples
+            if s.name == "inon_requests_total"
+        }
+        assert counts[("/v1/predict", "200")] == len(answers) + predictions
+        answered = {s.labels["source"]: s.value for s in families["inon_answers"].samples}
+        assert answered["scans"] == len(answers) + predictions
+
+        with InonClient(url) as client, pytest.raises(ServiceError, match=f"'{NEW}'"):
+            client.predict_objects(grasped=NEW, target=TARGET)
+        marbles = objects.resolve(GRASPED)
+        registry.add(
+            NEW,
+            photos=list(marbles.image_paths),
+            descriptions=[" ".join(tokens) for tokens in marbles.expressions],
+            paper=objects,
+        )
+        fresh = Predictor.load(served_model, root=ycb_root, registry=registry)
+        expected_new = fresh.answer(fresh.predict_prior(grasped=NEW, target=TARGET))
+        answers = each_worker(
+            url, lambda client: client.predict_objects(grasped=NEW, target=TARGET)
+        )
+        assert list(answers.values()) == [expected_new, expected_new]
+        assert expected_new["grasped"] == NEW
+        names = each_worker(url, lambda client: {o["name"] for o in client.objects()})
+        assert all(NEW in listed for listed in names.values())
+
+        registry.remove(NEW)
+        refused = each_worker(url, _refusal(NEW))
+        assert set(refused.values()) == {422}
+
+
+def _refusal(name: str) -> Callable[[InonClient], int]:
+    def ask(client: InonClient) -> int:
+        with pytest.raises(ServiceError) as error:
+            client.predict_objects(grasped=name, target=TARGET)
+        return error.value.status
+
+    return ask
