@@ -10,6 +10,7 @@ posting a ready-made multipart body (colour and depth as .npy, `inon.client`'s d
 each level stops after --requests requests or --seconds seconds, whichever comes first.
 
     .venv/bin/python benchmarks/bench_serve.py [--model DIR] [--root DIR] [--levels 1 8 32]
+        [--workers N] [--max-batch N]
 """
 
 from __future__ import annotations
@@ -66,25 +67,41 @@ def serving(model: Path, root: Path | None, *extra: str) -> Iterator[tuple[str, 
         if "listening on" not in line:
             raise RuntimeError(f"inon serve did not start: {line!r}")
         url = line.split("listening on ", 1)[1].strip().rstrip("/")
-        with InonClient(url) as client:
-            client.health()
+        with InonClient(url, timeout=600) as client:
+            client.health()  # with workers: waits until one has loaded the model
         yield url, process.pid
     finally:
         process.terminate()
         process.wait(timeout=30)
 
 
+def family(pid: int) -> list[int]:
+    """A process and its descendants (`inon serve --workers N`: the supervisor and workers)."""
+    pids = [pid]
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        children = (task / "children").read_text().split()
+        for child in children:
+            pids += family(int(child))
+    return pids
+
+
 def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process and its threads so far."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    """User + system CPU time of a process, its threads and its child processes so far."""
+    total = 0.0
+    for member in family(pid):
+        fields = Path(f"/proc/{member}/stat").read_text().rsplit(")", 1)[1].split()
+        total += (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+    return total
 
 
 def rss_mib(pid: int) -> float:
-    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    raise RuntimeError("no VmRSS")
+    """Resident memory of a process and its child processes."""
+    total = 0.0
+    for member in family(pid):
+        for line in Path(f"/proc/{member}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                total += int(line.split()[1]) / 1024
+    return total
 
 
 def scans(size: str, seed: int = 0) -> tuple[Scan, Scan]:
@@ -202,6 +219,8 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="*", default=["64x48", "640x480"])
     parser.add_argument("--requests", type=int, default=2000, help="per level, at most")
     parser.add_argument("--seconds", type=float, default=15.0, help="per level, at most")
+    parser.add_argument("--workers", type=int, default=1, help="inon serve --workers N")
+    parser.add_argument("--max-batch", type=int, default=16, help="inon serve --max-batch N")
     args = parser.parse_args()
 
     from inon.predict import Predictor
@@ -210,8 +229,12 @@ def main() -> None:
         model = args.model or fresh_model(Path(folder), args.root)
         predictor = Predictor.load(model, root=args.root)
         print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
-        with serving(model, args.root) as (url, pid):
-            print(f"inon serve {url} (pid {pid}), RSS {rss_mib(pid):.0f} MiB after start")
+        extra = ["--workers", str(args.workers), "--max-batch", str(args.max_batch)]
+        with serving(model, args.root, *extra) as (url, pid):
+            print(
+                f"inon serve {url} (pid {pid}, {args.workers} worker(s), max batch "
+                f"{args.max_batch}), RSS {rss_mib(pid):.0f} MiB after start"
+            )
             header = f"{'scans':>8s} {'clients':>7s} {'requests':>8s} {'errors':>6s} "
             print(header + f"{'p50 ms':>7s} {'p99 ms':>7s} {'req/s':>7s} {'server CPU':>10s}")
             for size in args.sizes:
