@@ -52,7 +52,8 @@ def each_worker(url: str, ask: Callable[[InonClient], Any], tries: int = 200) ->
     for _ in range(tries):
         with InonClient(url) as client:
             worker = client.health()["worker"]  # one kept connection: one worker
-            answers.setdefault(worker, ask(client))
+            if worker not in answers:
+                answers[worker] = ask(client)
         if len(answers) == 2:
             return answers
     raise AssertionError(f"only workers {sorted(answers)} answered in {tries} connections")
