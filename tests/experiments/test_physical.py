@@ -151,11 +151,18 @@ def test_linear_row_chooses_its_penalty_on_dev(
     dev = records[0]
     chosen = dev["linear"]
     assert dev["row"] == LINEAR_ROW and chosen["chosen_on"] == "dev"
-    by_l2 = {float(k): v for k, v in chosen["dev_accuracy_by_l2"].items()}
-    assert set(by_l2) == set(L2_GRID)
-    best = max(by_l2.values())
-    assert dev["honest"]["mean"] == best  # the chosen penalty has the best dev accuracy
-    assert chosen["l2"] == max(l2 for l2, v in by_l2.items() if v == best)  # ties: stronger
+    grid = {
+        (balanced, float(k)): v
+        for balanced, key in ((False, "dev_accuracy_by_l2"), (True, "dev_accuracy_by_l2_balanced"))
+        for k, v in chosen[key].items()
+    }
+    assert {l2 for _, l2 in grid} == set(L2_GRID) and len(grid) == 2 * len(L2_GRID)
+    best = max(grid.values())
+    assert dev["honest"]["mean"] == best  # the chosen setting has the best dev accuracy
+    # ties: the stronger penalty, then no weighting
+    assert (chosen["l2"], not chosen["balanced"]) == max(
+        (l2, not balanced) for (balanced, l2), v in grid.items() if v == best
+    )
     for record in records:
         assert record["honest"] == record["paper_protocol"]
         labels = [p[2] for p in record["pairs"]]

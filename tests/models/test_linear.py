@@ -65,3 +65,14 @@ def test_a_model_refuses_features_of_another_width() -> None:
     x, y = _separable()
     with pytest.raises(LinearModelError, match="takes 3 features, got 2"):
         fit_logistic(x, y, 0.1).predict(x[:, :2])
+
+
+def test_balanced_weights_move_the_boundary_toward_the_larger_class() -> None:
+    rng = np.random.default_rng(3)
+    # 90 yes around +0.5, 10 no around -0.5, overlapping: unweighted, the fit leans to yes
+    x = np.concatenate([rng.normal(0.5, 1.0, 90), rng.normal(-0.5, 1.0, 10)])[:, None]
+    y = np.array([1] * 90 + [0] * 10)
+    plain, balanced = fit_logistic(x, y, 0.01), fit_logistic(x, y, 0.01, balanced=True)
+    assert balanced.balanced and not plain.balanced
+    assert balanced.predict(x).mean() < plain.predict(x).mean()
+    assert balanced.bias < plain.bias

@@ -4,9 +4,10 @@ Why a row of its own: with 196 train Robot Pairs the paper's two-layer encoders 
 train and fall back to about the majority class on ON, while P read as an answer (no training)
 already beats them on dev. This row keeps the physical inputs and drops the capacity: one
 weight per feature (the pair's 33 geometry columns, `inon.features.geometry`, and the two
-shares of the prior, centred to [-1, 1]), with an L2 penalty chosen on dev from `L2_GRID`
-(best dev accuracy, the stronger penalty on ties). No seeds and no epochs, so both protocols
-give one figure; test is read once, at the chosen penalty.
+shares of the prior, centred to [-1, 1]), with an L2 penalty from `L2_GRID` and the class
+weighting (none, or balanced: the train folds' yes shares differ from dev's) chosen together on
+dev (best dev accuracy; on ties the stronger penalty, then no weighting). No seeds and no
+epochs, so both protocols give one figure; test is read once, at the chosen setting.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from inon.models.linear import fit_logistic
 from inon.records import Record, Stats
 
 L2_GRID = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0)
+WEIGHTINGS = (False, True)  # balanced class weights or not: chosen on dev with the penalty
 LINEAR_FEATURES = ("geometry (33)", "physics prior, 2 x share - 1 (2)")
 
 Pairs = Sequence[LabelledPair | RobotPair]
@@ -50,20 +52,22 @@ def linear_records(
     relation: Relation,
     folds: Mapping[str, Pairs],
     l2_grid: Sequence[float] = L2_GRID,
+    weightings: Sequence[bool] = WEIGHTINGS,
 ) -> list[dict[str, Any]]:
     """The "G+P linear" row of `table` for `relation`: fitted on `folds["train"]`, its
-    penalty chosen on `folds["dev"]`, then read on dev and test."""
-    if not l2_grid:
-        raise ValueError("at least one L2 penalty to choose from")
+    penalty and class weighting chosen on `folds["dev"]`, then read on dev and test."""
+    if not l2_grid or not weightings:
+        raise ValueError("at least one L2 penalty and one weighting to choose from")
     data = {f: (linear_features(physical, folds[f]), _labels(folds[f], relation)) for f in folds}
     train_x, train_y = data["train"]
     dev_x, dev_y = data["dev"]
     tried = []
-    for l2 in l2_grid:
-        model = fit_logistic(train_x, train_y, l2)
-        tried.append((float(np.mean(model.predict(dev_x) == dev_y)), float(l2), model))
-    # Best dev accuracy; on ties the stronger penalty (the simpler model).
-    _, chosen_l2, model = max(tried, key=lambda t: (t[0], t[1]))
+    for balanced in weightings:
+        for l2 in l2_grid:
+            model = fit_logistic(train_x, train_y, l2, balanced=balanced)
+            tried.append((float(np.mean(model.predict(dev_x) == dev_y)), float(l2), model))
+    # Best dev accuracy; on ties the stronger penalty (the simpler model), then no weighting.
+    _, chosen_l2, model = max(tried, key=lambda t: (t[0], t[1], not t[2].balanced))
     train_accuracy = float(np.mean(model.predict(train_x) == train_y))
     out = []
     for fold in EVAL_FOLDS:
@@ -74,8 +78,10 @@ def linear_records(
         chosen = {
             "features": list(LINEAR_FEATURES),
             "l2": chosen_l2,
+            "balanced": model.balanced,
             "chosen_on": "dev",
-            "dev_accuracy_by_l2": {str(l2): acc for acc, l2, _ in tried},
+            "dev_accuracy_by_l2": {str(l2): acc for acc, l2, m in tried if not m.balanced},
+            "dev_accuracy_by_l2_balanced": {str(l2): acc for acc, l2, m in tried if m.balanced},
             "yes_rate": float(predicted.mean()),
         }
         record = Record(

@@ -1,9 +1,10 @@
 """A logistic regression with explicit parameters: the small model on geometry G and the physics
 prior P (`inon.experiments.linear`).
 
-Fitted by Newton's method in float64 on the mean log loss plus `l2` times the squared weights
-(the bias is not penalised). Deterministic: no seed, no dropout, no epochs; the same data give
-the same weights.
+Fitted by Newton's method in float64 on the (weighted) mean log loss plus `l2` times the
+squared weights (the bias is not penalised); `balanced` weighs each class by the inverse of its
+share, so both classes count alike. Deterministic: no seed, no dropout, no epochs; the same
+data give the same weights.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ class LogisticModel:
     weights: np.ndarray  # (features,)
     bias: float
     l2: float
+    balanced: bool = False
 
     def decision(self, features: np.ndarray) -> np.ndarray:
         """The logit of yes, per row of `features`."""
@@ -52,10 +54,12 @@ def fit_logistic(
     labels: np.ndarray,
     l2: float,
     *,
+    balanced: bool = False,
     max_iter: int = 100,
     tolerance: float = 1e-10,
 ) -> LogisticModel:
-    """The weights minimising mean log loss + `l2` * |w|^2 on (`features`, `labels` in 0/1)."""
+    """The weights minimising mean log loss + `l2` * |w|^2 on (`features`, `labels` in 0/1);
+    with `balanced`, each example's loss weighs n / (2 * its class's count)."""
     x = _check_features(features)
     y = np.asarray(labels)
     if y.shape != (x.shape[0],):
@@ -71,15 +75,19 @@ def fit_logistic(
     design = np.concatenate([x, np.ones((n, 1))], axis=1)
     penalty = np.full(d + 1, 2.0 * l2)
     penalty[-1] = 0.0  # the bias is not penalised
+    weight = np.ones(n)
+    if balanced:
+        counts = np.bincount(y.astype(np.int64), minlength=2)
+        weight = n / (2.0 * np.maximum(counts, 1))[y.astype(np.int64)]
     theta = np.zeros(d + 1)
     for _ in range(max_iter):
         p = 1.0 / (1.0 + np.exp(-(design @ theta)))
-        gradient = design.T @ (p - y) / n + penalty * theta
-        hessian = (design.T * (p * (1 - p))) @ design / n + np.diag(penalty)
+        gradient = design.T @ (weight * (p - y)) / n + penalty * theta
+        hessian = (design.T * (weight * p * (1 - p))) @ design / n + np.diag(penalty)
         step = np.linalg.solve(hessian + 1e-12 * np.eye(d + 1), gradient)
         theta = theta - step
         if float(np.abs(step).max()) < tolerance:
             break
     if not np.isfinite(theta).all():
         raise LinearModelError("the fit diverged (one class only and a tiny l2?)")
-    return LogisticModel(theta[:-1].copy(), float(theta[-1]), float(l2))
+    return LogisticModel(theta[:-1].copy(), float(theta[-1]), float(l2), balanced)
