@@ -49,6 +49,8 @@ def test_reproduce_runs_every_stage_then_resumes(
         assert (out / f"{name}.md").exists()
     ego = json.loads((out / "robotpairs_ego.json").read_text())
     assert ego["meta"]["labels"] == "robot"
+    # without --full the learned geometry / prior / soft rows are left out (and say so)
+    assert json.loads((out / "allpairs.json").read_text())["meta"]["physical_rows"] is False
     # By default Table II's rows and Table A2's rows without egocentric input (--full: all)
     ego_rows = {record["row"] for record in ego["records"]}
     assert {"Ego", "Ego+L+V", "Ego+L+V pre", "Ego att", "L", "L+V pre"} <= ego_rows

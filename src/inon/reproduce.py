@@ -14,7 +14,7 @@ report. One loop runs them (`inon.experiments.stages.run_stages`).
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from functools import cache, partial
 from pathlib import Path
 
@@ -68,8 +68,9 @@ class ReproduceConfig:
     epochs: int | None = None  # default: 30 (the paper's)
     sim_trials: int | None = None  # simulated trials per Robot Pair: 5 (the paper's)
     learning_curve: bool = True  # with --trials: also simulate, pretrain and fine-tune
-    # Also Table A2's egocentric rows that are not in Table II (Ego+L, Ego+V and their "pre"):
-    # about as dear as Table II again, so `make demo` leaves them out.
+    # Also Table A2's egocentric rows that are not in Table II (Ego+L, Ego+V and their "pre"),
+    # and Tables A1 and A2's learned rows on geometry, the prior or soft votes (G, L+V+G, ...):
+    # together about as dear as the rest of the run, so `make demo` leaves them out.
     full: bool = False
     # Physics prior P: simulated drops per All Pairs pair (3 per Robot Pair; physics only,
     # cached); 0 leaves the prior rows out. Default 1 (0 with --quick).
@@ -163,6 +164,9 @@ def _stages(config: ReproduceConfig, progress: Progress, say: Say) -> Iterator[S
             "cached)",
         )
         ctx = with_prior()
+    # Without --full, Tables A1 and A2 train only the paper's object-data rows; the physics
+    # prior's rows that need no training ("physics, no training", "G+P linear") stay.
+    ctx = replace(ctx, physical_rows=config.full)
     if config.folds is not None and config.trials is not None:
         ctx = with_folds(ctx, config.trials, config.folds)
         say(f"your folds {config.folds} replace the paper's Robot Pairs (labels from the trials)")

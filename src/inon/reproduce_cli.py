@@ -44,7 +44,9 @@ def reproduce_command(
         typer.Option(
             "--full",
             help="Also Table A2's egocentric rows that are not in Table II (Ego+L, Ego+V, "
-            "Ego+L pre, Ego+V pre; about as long again as Table II).",
+            "Ego+L pre, Ego+V pre) and Tables A1/A2's learned rows on geometry, the physics "
+            "prior or soft votes (G, L+V+G, L+V+G+P, soft; the untrained physics rows run "
+            "anyway): about as long again as the default run.",
         ),
     ] = False,
     learning_curve: Annotated[

@@ -170,3 +170,28 @@ def test_linear_row_chooses_its_penalty_on_dev(
         assert record["honest"]["mean"] == sum(hits) / len(hits)
     with pytest.raises(PhysicalDataError, match="geometry features and the prior"):
         linear_records("robotpairs", PhysicalData(physical.geometry), "in", folds)
+
+
+def test_a_context_can_leave_the_learned_physical_rows_out(
+    ycb_root: Path,
+    objects: ObjectTable,
+    embeddings: ObjectEmbeddings,
+    robot_subset: RobotPairs,
+    physical: PhysicalData,
+) -> None:
+    from dataclasses import replace
+
+    from inon.experiments.context import ExperimentContext
+    from inon.experiments.objectdata_jobs import robot_rows
+    from inon.experiments.pretraining import allpairs_rows
+    from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+
+    all_pairs = load_all_pairs(ycb_root)
+    ctx = ExperimentContext(objects, all_pairs, robot_subset, embeddings, "digest", physical)
+    assert set(ALLPAIRS_PHYSICAL_ROWS) <= set(allpairs_rows(ctx))  # the data is there
+    assert set(ROBOT_PHYSICAL_ROWS) <= set(robot_rows(ctx))
+    assert "physical_rows" not in ctx.metadata()  # earlier results keep their stage keys
+    paper_only = replace(ctx, physical_rows=False)
+    assert allpairs_rows(paper_only) == ALLPAIRS_ROWS
+    assert robot_rows(paper_only) == ROBOT_NO_EGO_ROWS
+    assert paper_only.metadata()["physical_rows"] is False  # a new key: no stale resume

@@ -49,6 +49,11 @@ class ExperimentContext:
 
     # Set by `with_folds`: the user's folds file, whose pairs replace the paper's Robot Pairs.
     folds: dict[str, str] | None = None
+    # Whether Tables A1 and A2 train the learned rows on geometry, the prior or soft votes
+    # (G, L+V+G, ... soft). The rows that need no training ("physics, no training", "G+P
+    # linear", "people") come with the data either way. `inon reproduce` leaves the learned
+    # ones to --full (they more than double Table A1's time).
+    physical_rows: bool = True
 
     def metadata(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -65,6 +70,8 @@ class ExperimentContext:
             out["registered_objects"] = registered
         if self.folds is not None:
             out["folds"] = self.folds
+        if not self.physical_rows:
+            out["physical_rows"] = False  # absent when True: earlier results keep their keys
         return out
 
     def with_prior(self, prior: PhysicsPrior) -> ExperimentContext:

@@ -77,7 +77,9 @@ def run_allpairs_table(
 
 def robot_rows(ctx: ExperimentContext) -> tuple[Row, ...]:
     """Table A2's rows without egocentric input: the paper's six, then the physical rows
-    whose data the context holds."""
+    whose data the context holds, unless it leaves them out."""
+    if not ctx.physical_rows:
+        return ROBOT_NO_EGO_ROWS
     return (*ROBOT_NO_EGO_ROWS, *(r for r in ROBOT_PHYSICAL_ROWS if ctx.physical.has(r)))
 
 

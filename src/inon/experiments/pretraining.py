@@ -116,7 +116,9 @@ def check_pretrained(
 
 def allpairs_rows(ctx: ExperimentContext) -> tuple[Row, ...]:
     """Table A1's rows: the paper's, then the geometry / prior / soft-vote rows beyond it
-    whose data the context holds (the prior once computed)."""
+    whose data the context holds (the prior once computed), unless it leaves them out."""
+    if not ctx.physical_rows:
+        return ALLPAIRS_ROWS
     return (*ALLPAIRS_ROWS, *(r for r in ALLPAIRS_PHYSICAL_ROWS if ctx.physical.has(r)))
 
 
