@@ -13,6 +13,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 
@@ -41,6 +42,8 @@ from inon.trials import (
     pool,
     trial_row,
 )
+
+R = TypeVar("R")  # what a trial job returns
 
 Pair = tuple[str, str]
 Progress = Callable[[int], None]  # called with the number of trials just finished
@@ -545,9 +548,25 @@ def simulate_outcomes(
     catalog = load_catalog(config.catalog_files)
     _check_names(catalog, pairs)
     jobs = _jobs(pairs, config.trials, config.trials_per_pair)
-    found: dict[tuple[str, str, int], Outcome] = {}
+    outcomes = run_trial_jobs(_outcome_task, jobs, config, executor, progress)
+    result: dict[Pair, list[Outcome]] = {}
+    for (grasped, target, _), outcome in zip(jobs, outcomes, strict=True):
+        result.setdefault((grasped, target), []).append(outcome)
+    return result
+
+
+def run_trial_jobs(
+    task: Callable[[TrialSimulator, tuple[str, str, int]], R],
+    jobs: Sequence[tuple[str, str, int]],
+    config: SimConfig,
+    executor: ExecutorConfig,
+    progress: Callable[[int], None] | None = None,
+) -> list[R]:
+    """`task` of every (grasped, target, trial) job on the executor, each worker with its own
+    simulator; the results in the jobs' order. A trial lost past its retries is an error."""
+    found: dict[int, R] = {}
     run = run_tasks(
-        _outcome_task,
+        task,
         jobs,
         executor,
         setup=make_simulator,
@@ -555,13 +574,10 @@ def simulate_outcomes(
         label=lambda job: make_key(*job),
     )
     with run:
-        for task in run:
-            if task.value is None:
-                raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
-            found[jobs[task.index]] = task.value
+        for done in run:
+            if done.value is None:
+                raise SimError(f"trial {make_key(*jobs[done.index])} was lost: {done.lost}")
+            found[done.index] = done.value
             if progress is not None:
                 progress(1)
-    result: dict[Pair, list[Outcome]] = {}
-    for grasped, target, trial in jobs:
-        result.setdefault((grasped, target), []).append(found[(grasped, target, trial)])
-    return result
+    return [found[index] for index in range(len(jobs))]

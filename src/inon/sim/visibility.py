@@ -20,12 +20,12 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pybullet
 
-from inon.parallel import ExecutorConfig, run_tasks
+from inon.parallel import ExecutorConfig
 from inon.sim.camera import SEGMENT_GRASPED, SEGMENT_TARGET
 from inon.sim.errors import SimError
-from inon.sim.runner import Pair, SimConfig, TrialSimulator, make_simulator
+from inon.sim.runner import Pair, SimConfig, TrialSimulator, run_trial_jobs
 from inon.sim.scene import DropScene
-from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, make_key
+from inon.trials import POOLED_HEIGHT, POOLED_WIDTH
 
 HIDDEN_POSITION = (0.0, 0.0, -50.0)  # far below the floor: out of every view
 
@@ -137,20 +137,4 @@ def measure_visibility(
             raise SimError(f"--workers must be at least 1, got {workers}")
         executor = ExecutorConfig("local", workers)
     jobs = [(g, t, i) for g, t in dict.fromkeys(pairs) for i in range(config.trials_per_pair)]
-    found: dict[int, TrialVisibility] = {}
-    run = run_tasks(
-        _visibility_task,
-        jobs,
-        executor,
-        setup=make_simulator,
-        setup_args=(config,),
-        label=lambda job: make_key(*job),
-    )
-    with run:
-        for task in run:
-            if task.value is None:
-                raise SimError(f"trial {make_key(*jobs[task.index])} was lost: {task.lost}")
-            found[task.index] = task.value
-            if progress is not None:
-                progress(1)
-    return [found[index] for index in range(len(jobs))]
+    return run_trial_jobs(_visibility_task, jobs, config, executor, progress)
