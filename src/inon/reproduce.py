@@ -28,6 +28,7 @@ from inon.data.pairs import load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare, with_folds
 from inon.experiments.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE_ROWS
+from inon.experiments.keys import stage_key
 from inon.experiments.objectdata_jobs import ensure_prior
 from inon.experiments.stages import (
     Say,
@@ -40,7 +41,6 @@ from inon.experiments.stages import (
     robot_ego_stage,
     robot_no_ego_stage,
     run_stages,
-    stage_key,
 )
 from inon.objects import ObjectRegistry
 from inon.parallel import ExecutorConfig

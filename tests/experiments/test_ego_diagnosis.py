@@ -124,3 +124,73 @@ def test_robotpairs_refuses_a_bad_or_misplaced_augmentation(small_trials: Path) 
         app, ["experiment", "robotpairs", "--no-ego", "--augment", "flip"]
     )
     assert misplaced.exit_code == 2 and "--augment needs --trials" in misplaced.output
+
+
+def _diagnose(small_trials: Path, ycb_root: Path, parts: Path, **options: object) -> dict:
+    settings: dict = dict(
+        ctx=prepare(ycb_root),
+        config=TrainConfig(seeds=(1, 2), epochs=2),
+        labels="robot",
+        relations=("in",),
+        sizes=(1, 2),
+        augmentations=(),
+        parts=parts,
+    )
+    return run_ego_diagnosis(small_trials, **(settings | options))  # type: ignore[arg-type]
+
+
+def test_each_finished_setting_is_kept_and_a_rerun_reads_it(
+    small_trials: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    parts = tmp_path / "parts"
+    first = _diagnose(small_trials, ycb_root, parts)
+    files = sorted(parts.glob("*.json"))
+    assert [f.name.split("-seeds-")[0] for f in files] == ["in-1-none", "in-2-none"]
+    assert first == _diagnose(small_trials, ycb_root, parts)
+    # The rerun read the kept parts (not trained again): a value written into one shows.
+    kept = json.loads(files[1].read_text())
+    for seed in kept["record"]:
+        seed["accuracy"]["dev"] = [1.0, 1.0]
+    files[1].write_text(json.dumps(kept))
+    assert _diagnose(small_trials, ycb_root, parts)["relations"]["in"]["settings"][1]["dev"] == 1.0
+    # Other training settings never reuse a part: they get their own.
+    _diagnose(small_trials, ycb_root, parts, config=TrainConfig(seeds=(1, 2), epochs=1))
+    assert len(list(parts.glob("*.json"))) == 4
+    files[0].write_text("{not json")
+    with pytest.raises(ExperimentError, match="cannot be read"):
+        _diagnose(small_trials, ycb_root, parts)
+
+
+def test_an_interrupted_diagnosis_resumes_and_runs_of_seeds_are_units(
+    small_trials: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    parts = tmp_path / "parts"
+
+    def stop(step: str) -> None:
+        raise KeyboardInterrupt(step)
+
+    with pytest.raises(KeyboardInterrupt):
+        _diagnose(small_trials, ycb_root, parts, seeds_per_run=1, on_step=stop)
+    # Both seeds of the first setting were kept before the interruption, nothing of the second.
+    assert sorted(f.name.split("-")[4] for f in parts.glob("*.json")) == ["1", "2"]
+    before = {f: f.stat().st_mtime_ns for f in parts.glob("*.json")}
+    resumed = _diagnose(small_trials, ycb_root, parts, seeds_per_run=1)
+    assert all(f.stat().st_mtime_ns == t for f, t in before.items())
+    assert len(list(parts.glob("*.json"))) == 4
+    assert resumed["seeds_per_run"] == [[1], [2]]
+    # A third seed adds one run per setting; the first two seeds' runs are read back.
+    three = _diagnose(
+        small_trials,
+        ycb_root,
+        parts,
+        config=TrainConfig(seeds=(1, 2, 3), epochs=2),
+        seeds_per_run=1,
+    )
+    assert len(list(parts.glob("*.json"))) == 6
+    for kept, more in zip(
+        resumed["relations"]["in"]["settings"], three["relations"]["in"]["settings"], strict=True
+    ):
+        assert more["curves"]["dev"][:2] == kept["curves"]["dev"]
+    # Without a parts folder nothing is kept.
+    assert _diagnose(small_trials, ycb_root, None)["relations"] == resumed["relations"]
+    assert len(list(parts.glob("*.json"))) == 6

@@ -42,6 +42,15 @@ Workers = Annotated[int, typer.Option("--workers", min=1, help="Parallel worker 
 Executor = Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)]
 RayAddress = Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)]
 Root = Annotated[Path | None, typer.Option("--root", help="Installed data directory.")]
+SeedsPerRun = Annotated[
+    int | None,
+    typer.Option(
+        "--seeds-per-run",
+        min=1,
+        help="Train the seeds in runs of this many, each kept when it ends (default: all in "
+        "one run, the fastest; a seed's result depends on the run it is trained in).",
+    ),
+]
 Vision = Annotated[
     str, typer.Option("--vision", help="Vision encoder: efficientnet-lite0 or resnet152.")
 ]
@@ -645,11 +654,14 @@ def ego_diagnosis_command(
     out: Out = Path("results"),
     seeds: Seeds = 3,
     epochs: Epochs = 30,
+    seeds_per_run: SeedsPerRun = None,
     root: Root = None,
 ) -> None:
     """Why an egocentric row does (not) learn: train/dev/test curves, a data-size curve and
     augmentation; the setting chosen on dev, its test (OUT/ego_diagnosis.json and .md).
-    Sizes beyond a set's trials per pair need more simulated trials of the train pairs."""
+    Sizes beyond a set's trials per pair need more simulated trials of the train pairs.
+    Resumable: each finished setting (and run of seeds) is kept in OUT/ego_diagnosis.parts,
+    and a rerun with the same inputs trains only what is missing."""
     from inon.experiments.config import TrainConfig
     from inon.experiments.ego_diagnosis import (
         DEFAULT_AUGMENTATIONS,
@@ -681,6 +693,8 @@ def ego_diagnosis_command(
             augmentations=DEFAULT_AUGMENTATIONS if augment else (),
             augment_size=augment_at,
             on_step=lambda _: progress.advance(task),
+            parts=out / "ego_diagnosis.parts",
+            seeds_per_run=seeds_per_run,
         )
     write_json(out / "ego_diagnosis.json", result)
     text = render_markdown(result)

@@ -15,6 +15,7 @@ seed's dev-chosen epoch the reported figure (the honest protocol). Test never ch
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -27,9 +28,11 @@ from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric.examples import labelled_examples
 from inon.experiments.egocentric.tables import EGO_TABLE_ROWS
 from inon.experiments.errors import ExperimentError
+from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
+from inon.experiments.parts import Parts, seed_runs
 from inon.train.augment import Augmentation
-from inon.train.loop import Examples
+from inon.train.loop import Examples, History
 
 DEFAULT_SIZES = (1, 2, 3, 5)
 DEFAULT_AUGMENTATIONS = (
@@ -62,25 +65,37 @@ def trials_per_group(examples: Examples) -> int:
 
 
 def _setting_record(
-    runs: Any, trials_per_pair: int, augmentation: Augmentation, train_trials: int
+    histories: Sequence[History],
+    trials_per_pair: int,
+    augmentation: Augmentation,
+    train_trials: int,
 ) -> dict[str, Any]:
-    dev_best = [max(h.accuracy["dev"]) for h in runs.histories]
-    epochs = [int(np.argmax(h.accuracy["dev"])) for h in runs.histories]
+    dev_best = [max(h.accuracy["dev"]) for h in histories]
+    epochs = [int(np.argmax(h.accuracy["dev"])) for h in histories]
     return {
         "trials_per_pair": trials_per_pair,
         "train_trials": train_trials,
         "augmentation": augmentation.describe(),
         "dev": float(np.mean(dev_best)),
         "dev_std": float(np.std(dev_best)),
-        "train_final": float(np.mean([h.accuracy["train"][-1] for h in runs.histories])),
+        "train_final": float(np.mean([h.accuracy["train"][-1] for h in histories])),
         "test_honest_per_seed": [
-            h.accuracy["test"][e] for h, e in zip(runs.histories, epochs, strict=True)
+            h.accuracy["test"][e] for h, e in zip(histories, epochs, strict=True)
         ],
         "curves": {
-            "train_loss": [h.train_loss for h in runs.histories],
-            **{fold: [h.accuracy[fold] for h in runs.histories] for fold in FOLDS},
+            "train_loss": [h.train_loss for h in histories],
+            **{fold: [h.accuracy[fold] for h in histories] for fold in FOLDS},
         },
     }
+
+
+def _curves(history: History) -> dict[str, Any]:
+    """What a part keeps of one seed's run: its training loss and accuracy per epoch."""
+    return {"train_loss": history.train_loss, "accuracy": history.accuracy}
+
+
+def _history(curves: dict[str, Any]) -> History:
+    return History(accuracy=curves["accuracy"], train_loss=curves["train_loss"])
 
 
 def run_ego_diagnosis(
@@ -97,10 +112,16 @@ def run_ego_diagnosis(
     augment_size: int | None = None,
     train_eval_trials: int = 5,
     on_step: Callable[[str], None] | None = None,
+    parts: Path | None = None,
+    seeds_per_run: int | None = None,
 ) -> dict[str, Any]:
     """Every data size without augmentation, and every augmentation at `augment_size` trials
     per pair (default: the largest size); per relation the settings, the one chosen on dev
-    and its honest test accuracy."""
+    and its honest test accuracy.
+
+    With `parts` (a folder), each finished (relation, setting, run of seeds) is written there
+    at once (`inon.experiments.parts`) and a rerun with the same inputs reads it back instead
+    of training it again; `seeds_per_run` splits the seeds into runs (None: all at once)."""
     rows = {row.label: row for row in EGO_TABLE_ROWS}
     if row_label not in rows or not rows[row_label].ego:
         raise ExperimentError(f"unknown egocentric row {row_label!r}")
@@ -113,6 +134,19 @@ def run_ego_diagnosis(
     row = rows[row_label]
     ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
     config = config if config is not None else TrainConfig(seeds=(1, 2, 3))
+    runs_of_seeds = seed_runs(config.seeds, seeds_per_run)
+    done = Parts(
+        parts,
+        {
+            "experiment": "ego_diagnosis",
+            "trials": dataset_stamp(Path(dataset_path)) if parts is not None else None,
+            "embeddings": ctx.embeddings.encoders,
+            "row": row.label,
+            "labels": labels,
+            "train_config": replace(config, seeds=()).as_dict(),
+            "train_eval_trials": train_eval_trials,
+        },
+    )
     _, prepared = labelled_examples(dataset_path, ctx, labels, relations)
     largest = max(sizes)
     at = largest if augment_size is None else augment_size
@@ -124,6 +158,7 @@ def run_ego_diagnosis(
         "labels": labels,
         "train_config": config.as_dict(),
         "train_eval_trials": train_eval_trials,
+        "seeds_per_run": [list(run) for run in runs_of_seeds],
         "relations": {},
     }
     for relation in relations:
@@ -139,16 +174,31 @@ def run_ego_diagnosis(
         model = row_model(row, relation, ctx.embeddings, config)
         train_eval = first_trials(examples["train"], min(train_eval_trials, have))
         records = []
+        evals = {"train": train_eval, "dev": examples["dev"], "test": examples["test"]}
         for n, augmentation in settings:
             train = first_trials(examples["train"], n)
-            runs = model.run(
-                config,
-                train,
-                {"train": train_eval, "dev": examples["dev"], "test": examples["test"]},
-                keep_state_for=None,
-                augment=augmentation if augmentation.active else None,
-            )
-            records.append(_setting_record(runs, n, augmentation, len(train)))
+            histories: list[History] = []
+            for seeds in runs_of_seeds:
+                name = f"{relation}-{n}-{augmentation.describe()}-seeds-{'_'.join(map(str, seeds))}"
+                unit = {
+                    "relation": relation,
+                    "trials_per_pair": n,
+                    "augmentation": augmentation.describe(),
+                    "seeds": list(seeds),
+                }
+                found = done.get(name, unit)
+                if found is None:
+                    runs = model.run(
+                        replace(config, seeds=seeds),
+                        train,
+                        evals,
+                        keep_state_for=None,
+                        augment=augmentation if augmentation.active else None,
+                    )
+                    found = [_curves(h) for h in runs.histories]
+                    done.put(name, unit, found)
+                histories += [_history(curves) for curves in found]
+            records.append(_setting_record(histories, n, augmentation, len(train)))
             if on_step is not None:
                 on_step(f"{relation} {n} {augmentation.describe()}")
         chosen = int(np.argmax([r["dev"] for r in records]))

@@ -11,7 +11,6 @@ stages before it made (the simulated trial dataset, say).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import time
 from collections.abc import Callable, Iterable, Sequence
@@ -31,22 +30,16 @@ from inon.experiments.egocentric import (
     train_predictor,
     write_egocentric_results,
 )
+from inon.experiments.keys import dataset_stamp, stage_key
 from inon.experiments.learning_curve import DEFAULT_SIZES, run_learning_curve
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import Row
 from inon.parallel import ExecutorConfig
-from inon.trials import TrialDataset
-from inon.trials.dataset import INDEX_NAME, JOURNAL_NAME
 
 Say = Callable[[str], None]
 Progress = Callable[[str], None]
-
-
-def stage_key(*parts: Any) -> str:
-    """A short digest of what a stage's output depends on."""
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
 def finished(path: Path, key: str) -> bool:
@@ -133,16 +126,6 @@ class Setting:
     def trials_inputs(self, trials: Path, labels: LabelSource) -> dict[str, Any]:
         """What the trial experiments depend on: `inputs`, the dataset's content, the labels."""
         return self.inputs() | {"trials": dataset_stamp(trials), "labels": labels}
-
-
-def dataset_stamp(path: Path) -> dict[str, Any]:
-    """What identifies a trial dataset's content for resuming: its path and index hash."""
-    index = TrialDataset.open(path).path / INDEX_NAME  # a clear error if it is no dataset
-    digest = hashlib.sha256(index.read_bytes())
-    journal = index.parent / JOURNAL_NAME  # rows an interrupted run added (none once compacted)
-    if journal.exists():
-        digest.update(journal.read_bytes())
-    return {"path": str(path), "index_sha256": digest.hexdigest()}
 
 
 def _results_stage(
