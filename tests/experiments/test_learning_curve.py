@@ -188,3 +188,51 @@ def test_a_pretraining_set_of_train_pairs_only_chooses_its_epoch_on_the_finetuni
         run_learning_curve(
             no_train.path, small_trials, ctx=ctx, sizes=(3,), pretrain_pairs="dataset"
         )
+
+
+def test_learning_curve_keeps_each_run_of_seeds_and_reports_dev_and_majority(
+    small_trials: Path, ctx: ExperimentContext, tmp_path: Path
+) -> None:
+    parts = tmp_path / "parts"
+    settings: dict = dict(
+        ctx=ctx,
+        config=TrainConfig(seeds=(1, 2), epochs=2),
+        sizes=(3, 6),
+        relations=("in",),
+        finetune_labels="trials",
+        seeds_per_run=1,
+        parts=parts,
+    )
+    first = run_learning_curve(small_trials, small_trials, **settings)
+    files = sorted(parts.glob("*.json"))
+    assert [f.name.split("-")[:3] for f in files] == [["in", "seeds", "1"], ["in", "seeds", "2"]]
+    assert first["meta"]["seeds_per_run"] == [[1], [2]]
+    for point in first["points"]:
+        for kind in ("scratch", "pretrained"):
+            figures = point[kind]
+            assert len(figures["per_seed"]) == len(figures["dev_per_seed"]) == 2
+            assert all(0 <= e < 2 for e in figures["epochs"])
+            assert figures["dev_mean"] == pytest.approx(float(np.mean(figures["dev_per_seed"])))
+    assert len(first["meta"]["pretrain"]["best_epochs_and_dev"]["in"]["dev"]) == 2
+    majority = first["majority_class"]["in"]
+    assert set(majority) == {"dev", "test"} and all(0 <= v <= 1 for v in majority.values())
+    # A rerun reads the kept runs (a value written into one shows) and trains nothing new.
+    assert run_learning_curve(small_trials, small_trials, **settings) == first
+    kept = json.loads(files[1].read_text())
+    kept["record"]["points"][0]["scratch"]["test"] = [1.0]
+    files[1].write_text(json.dumps(kept))
+    again = run_learning_curve(small_trials, small_trials, **settings)
+    assert again["points"][0]["scratch"]["per_seed"][1] == 1.0
+    assert len(list(parts.glob("*.json"))) == 2
+    # Without parts nothing is kept, and the same seeds give the same figures.
+    alone = run_learning_curve(small_trials, small_trials, **(settings | {"parts": None}))
+    assert alone["points"] == first["points"]
+
+
+def test_learning_curve_cli_refuses_an_unknown_relation(small_trials: Path, tmp_path: Path) -> None:
+    result = CliRunner().invoke(
+        app,
+        ["experiment", "learning-curve", "--pretrain", str(small_trials), "--finetune"]
+        + [str(small_trials), "--relation", "under", "--out", str(tmp_path)],
+    )
+    assert result.exit_code == 2 and "--relation must be" in result.output

@@ -506,6 +506,15 @@ def _printed(value: object) -> object:
     return value
 
 
+def _relations(given: list[str] | None) -> tuple[Relation, ...]:
+    """--relation's values (default both), or a usage error."""
+    relations = tuple(dict.fromkeys(given or RELATIONS))
+    if any(r not in RELATIONS for r in relations):
+        err_console.print(f"error: --relation must be 'in' or 'on', not {given!r}")
+        raise typer.Exit(code=2)
+    return cast("tuple[Relation, ...]", relations)
+
+
 @app.command("learning-curve")
 @reports_errors
 def learning_curve_command(
@@ -543,14 +552,22 @@ def learning_curve_command(
             "PRETRAIN holds, e.g. a simulated All Pairs set, labelled by its trials).",
         ),
     ] = "robot",
+    relation: Annotated[
+        list[str] | None,
+        typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
+    ] = None,
     out: Out = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
+    seeds_per_run: SeedsPerRun = None,
     root: Root = None,
 ) -> None:
     """Sim-to-real: pretrain the egocentric model on PRETRAIN, fine-tune it on n train pairs of
     FINETUNE for each n of --sizes, and write how the test accuracy (honest protocol) grows
-    with n, beside the same model trained from scratch (OUT/learning_curve.json)."""
+    with n, beside the same model trained from scratch and the majority class
+    (OUT/learning_curve.json). Resumable: each finished relation (and run of seeds) is kept
+    in OUT/learning_curve.parts, and a rerun with the same inputs trains only what is
+    missing."""
     from inon.experiments.config import TrainConfig
     from inon.experiments.stages import CurveOptions, Setting, learning_curve_stage
 
@@ -560,6 +577,7 @@ def learning_curve_command(
         err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
         raise typer.Exit(code=2) from None
     _check_on_reading(on_reading, ON_READINGS)
+    relations = _relations(relation)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     stage = _run_stage(
@@ -568,21 +586,31 @@ def learning_curve_command(
             pretrain,
             finetune,
             CurveOptions(
-                tuple(counts), pretrain_labels, finetune_labels, on_reading, pretrain_pairs
+                tuple(counts),
+                pretrain_labels,
+                finetune_labels,
+                on_reading,
+                pretrain_pairs,
+                relations,
+                seeds_per_run,
             ),
             on_step=advance,
         ),
         "learning curve",
-        2 * (len(counts) + 1),
+        len(relations) * (len(counts) + 1),
     )
     assert stage.output is not None
     path = stage.output
     result = json.loads(path.read_text())
+    majority = result.get("majority_class", {})
     for point in result["points"]:
+        rel = point["relation"]
+        base = f", majority class {majority[rel]['test']:.3f}" if rel in majority else ""
         print(
-            f"{point['relation'].upper():<3} {point['pairs']:>4} pairs: "
+            f"{rel.upper():<3} {point['pairs']:>4} pairs, test (honest): "
             f"scratch {point['scratch']['mean']:.3f} ± {point['scratch']['std']:.3f}, "
             f"pretrained {point['pretrained']['mean']:.3f} ± {point['pretrained']['std']:.3f}"
+            f"{base}"
         )
     err_console.print(f"wrote {path}")
 
@@ -674,10 +702,7 @@ def ego_diagnosis_command(
     except ValueError:
         err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
         raise typer.Exit(code=2) from None
-    relations = tuple(dict.fromkeys(relation or RELATIONS))
-    if any(r not in RELATIONS for r in relations):
-        err_console.print(f"error: --relation must be 'in' or 'on', not {relation!r}")
-        raise typer.Exit(code=2)
+    relations = _relations(relation)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
     with progress_bar() as progress:
@@ -689,7 +714,7 @@ def ego_diagnosis_command(
             row_label=row,
             labels=labels,
             sizes=counts,
-            relations=cast("tuple[Relation, ...]", relations),
+            relations=relations,
             augmentations=DEFAULT_AUGMENTATIONS if augment else (),
             augment_size=augment_at,
             on_step=lambda _: progress.advance(task),

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from inon.choices import RELATIONS, LabelSource, Relation
+from inon.choices import RELATIONS, Fold, LabelSource, Relation
 from inon.data import ObjectTable, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
@@ -31,9 +31,12 @@ from inon.experiments.egocentric.examples import (
 )
 from inon.experiments.egocentric.matching import majority, trial_labels
 from inon.experiments.errors import ExperimentError
+from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
+from inon.experiments.parts import Parts, seed_runs
 from inon.experiments.spec import TABLE_II_ROWS
 from inon.train.loop import Examples
+from inon.train.protocol import SeedRuns
 from inon.trials import TrialDataset
 
 EGO_ROW = TABLE_II_ROWS[0]  # M_ego: the egocentric layers alone
@@ -98,6 +101,29 @@ def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
     )
 
 
+def majority_class(examples: dict[Fold, Examples]) -> dict[str, float]:
+    """The accuracy on the dev and test pairs of always answering the train pairs' majority
+    label (a tie is yes, as `inon experiment ego-diagnosis` reads it)."""
+    answer = float(examples["train"].group_labels().float().mean() >= 0.5)
+    return {
+        fold: float((examples[fold].group_labels().float() == answer).float().mean())
+        for fold in ("dev", "test")
+    }
+
+
+def _seed_figures(runs: SeedRuns) -> dict[str, list[Any]]:
+    """Per seed: the test accuracy at the epoch chosen on dev, that dev accuracy, the epoch."""
+    return {
+        "test": runs.per_seed_honest("test", "dev"),
+        "dev": runs.per_seed_honest("dev", "dev"),
+        "epochs": runs.honest_epochs("dev"),
+    }
+
+
+def _mean_std(values: list[float]) -> tuple[float, float]:
+    return float(np.mean(values)), float(np.std(values))
+
+
 def run_learning_curve(
     pretrain_path: str | Path,
     finetune_path: str | Path,
@@ -111,10 +137,17 @@ def run_learning_curve(
     on_reading: str = "labelled",
     on_step: Callable[[str], None] | None = None,
     pretrain_pairs: str = "robot",
+    seeds_per_run: int | None = None,
+    parts: Path | None = None,
 ) -> dict[str, Any]:
     """pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
     `pretrain_labels` says) or "dataset" (every pair the set holds, e.g. simulated All Pairs,
-    each labelled by its own trials: `pairs_of_dataset`)."""
+    each labelled by its own trials: `pairs_of_dataset`).
+
+    The seeds train in runs of `seeds_per_run` (None: all at once); each run pretrains, then
+    fine-tunes at every size. With `parts` (a folder), each finished (relation, run of seeds)
+    is written there at once (`inon.experiments.parts`) and a rerun with the same inputs
+    reads it instead of training it again."""
     config = config or TrainConfig()
     if not sizes or min(sizes) < 1:
         raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
@@ -122,6 +155,7 @@ def run_learning_curve(
         raise ExperimentError(
             f"pretrain pairs must be one of {PRETRAIN_PAIRS}, got {pretrain_pairs!r}"
         )
+    runs_of_seeds = seed_runs(config.seeds, seeds_per_run)
     if pretrain_pairs == "dataset":
         source_set = TrialDataset.open(pretrain_path)
         pretrain = prepare_examples(
@@ -140,8 +174,21 @@ def run_learning_curve(
     _, finetune = labelled_examples(
         finetune_path, ctx, finetune_labels, relations, on_reading=on_reading
     )
+    done = Parts(
+        parts,
+        {
+            "experiment": "learning_curve",
+            "pretrain": dataset_stamp(Path(pretrain_path)) if parts is not None else None,
+            "finetune": dataset_stamp(Path(finetune_path)) if parts is not None else None,
+            "embeddings": ctx.embeddings.encoders,
+            "labels": [pretrain_labels, finetune_labels, on_reading, pretrain_pairs],
+            "sizes": sorted(set(sizes)),
+            "train_config": replace(config, seeds=()).as_dict(),
+        },
+    )
     points: list[dict[str, Any]] = []
     chosen_on: dict[str, str] = {}
+    pretraining: dict[str, dict[str, list[Any]]] = {}
     for relation in relations:
         scratch = row_model(EGO_ROW, relation, ctx.embeddings, config)
         source = pretrain.examples[relation]
@@ -152,33 +199,51 @@ def run_learning_curve(
         if choose is None:
             choose = finetune.examples[relation]["dev"]
             chosen_on[relation] = "fine-tuning set's dev fold"
-        runs = scratch.run(config, source["train"], {"dev": choose}, keep_state_for="dev")
-        states = {seed: h.best_state for seed, h in zip(runs.seeds, runs.histories, strict=True)}
-
-        def from_pretrained(
-            seed: int, states: dict = states, build: Callable = scratch.build
-        ) -> torch.nn.Module:
-            model = build(seed)
-            model.load_state_dict(states[seed])
-            return model
-
-        pretrained = replace(scratch, build=from_pretrained)
-        if on_step is not None:
-            on_step(f"pretrained {relation.upper()}")
         target = finetune.examples[relation]
         available = len(torch.unique(target["train"].groups))
         order = np.random.default_rng(0).permutation(torch.unique(target["train"].groups).numpy())
         evals = {"dev": target["dev"], "test": target["test"]}
-        for n in sorted({min(s, available) for s in sizes}):
-            subset = first_pairs(target["train"], n, order)
+        counts = sorted({min(s, available) for s in sizes})
+        records = []
+        for seeds in runs_of_seeds:
+            name = f"{relation}-seeds-{'_'.join(map(str, seeds))}"
+            unit = {"relation": relation, "seeds": list(seeds)}
+            record = done.get(name, unit)
+            if record is None:
+                record = _curve_run(
+                    replace(config, seeds=seeds),
+                    scratch,
+                    source["train"],
+                    choose,
+                    target,
+                    evals,
+                    counts,
+                    order,
+                )
+                done.put(name, unit, record)
+            records.append(record)
+        if on_step is not None:
+            on_step(f"pretrained {relation.upper()}")
+        pretraining[relation] = {
+            key: [v for r in records for v in r["pretrain"][key]] for key in ("epochs", "dev")
+        }
+        for index, n in enumerate(counts):
             point: dict[str, Any] = {"relation": relation, "pairs": int(n)}
-            for name, model in (("scratch", scratch), ("pretrained", pretrained)):
-                result = model.run(config, subset, evals, keep_state_for=None)
-                mean, std = result.honest("test", "dev")
-                point[name] = {
+            for kind in ("scratch", "pretrained"):
+                per_seed = {
+                    key: [v for r in records for v in r["points"][index][kind][key]]
+                    for key in ("test", "dev", "epochs")
+                }
+                mean, std = _mean_std(per_seed["test"])
+                dev_mean, dev_std = _mean_std(per_seed["dev"])
+                point[kind] = {
                     "mean": mean,
                     "std": std,
-                    "per_seed": result.per_seed_honest("test", "dev"),
+                    "per_seed": per_seed["test"],
+                    "dev_mean": dev_mean,
+                    "dev_std": dev_std,
+                    "dev_per_seed": per_seed["dev"],
+                    "epochs": per_seed["epochs"],
                 }
             points.append(point)
             if on_step is not None:
@@ -188,6 +253,7 @@ def run_learning_curve(
         "meta": ctx.metadata()
         | {
             "train_config": replace(config).as_dict(),
+            "seeds_per_run": [list(run) for run in runs_of_seeds],
             "pretrain": {
                 "dataset": str(pretrain_path),
                 "labels": pretrain_labels,
@@ -201,6 +267,7 @@ def run_learning_curve(
                     for relation in relations
                 },
                 "epoch_chosen_on": chosen_on,
+                "best_epochs_and_dev": pretraining,
                 "train_pairs_sharing_an_object_with_finetune_dev_or_test": {
                     relation: shared_objects(pretrain, finetune, relation) for relation in relations
                 },
@@ -210,5 +277,48 @@ def run_learning_curve(
             "model": EGO_ROW.label,
             "protocol": "honest: test accuracy at the epoch with the best dev accuracy",
         },
+        "majority_class": {
+            relation: majority_class(finetune.examples[relation]) for relation in relations
+        },
         "points": points,
     }
+
+
+def _curve_run(
+    config: TrainConfig,
+    scratch: Any,
+    pretrain_train: Examples,
+    choose: Examples,
+    target: dict[Fold, Examples],
+    evals: dict[str, Examples],
+    counts: list[int],
+    order: np.ndarray,
+) -> dict[str, Any]:
+    """One run of seeds: pretrain (the epoch chosen on `choose`), then fine-tune at every
+    size from those weights and from scratch; per seed the figures of each."""
+    runs = scratch.run(config, pretrain_train, {"dev": choose}, keep_state_for="dev")
+    states = {seed: h.best_state for seed, h in zip(runs.seeds, runs.histories, strict=True)}
+
+    def from_pretrained(
+        seed: int, states: dict = states, build: Callable = scratch.build
+    ) -> torch.nn.Module:
+        model = build(seed)
+        model.load_state_dict(states[seed])
+        return model
+
+    pretrained = replace(scratch, build=from_pretrained)
+    record: dict[str, Any] = {
+        "pretrain": {
+            "epochs": [h.best_epoch for h in runs.histories],
+            "dev": runs.per_seed_honest("dev", "dev"),
+        },
+        "points": [],
+    }
+    for n in counts:
+        subset = first_pairs(target["train"], n, order)
+        figures = {
+            kind: _seed_figures(model.run(config, subset, evals, keep_state_for=None))
+            for kind, model in (("scratch", scratch), ("pretrained", pretrained))
+        }
+        record["points"].append({"pairs": int(n)} | figures)
+    return record

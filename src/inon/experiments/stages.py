@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from inon._io import write_json
-from inon.choices import LabelSource
+from inon.choices import RELATIONS, LabelSource, Relation
 from inon.data.readings import DEFAULT_ON_READING, ON_READINGS
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
@@ -293,6 +293,8 @@ class CurveOptions:
     finetune_labels: LabelSource = "robot"
     on_reading: str = DEFAULT_ON_READING
     pretrain_pairs: str = "robot"
+    relations: tuple[Relation, ...] = RELATIONS
+    seeds_per_run: int | None = None  # None: every seed in one stacked run
 
 
 def learning_curve_stage(
@@ -318,6 +320,7 @@ def learning_curve_stage(
         ctx=setting.ctx,
         config=setting.config,
         on_step=on_step,
+        parts=setting.out / "learning_curve.parts",
         **asdict(options),
     )
     return _document_stage(
