@@ -15,7 +15,12 @@ from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.learning_curve import first_pairs, pairs_of_dataset, run_learning_curve
+from inon.experiments.learning_curve import (
+    first_pairs,
+    joined,
+    pairs_of_dataset,
+    run_learning_curve,
+)
 from inon.features import ObjectEmbeddings
 from inon.report import build_report
 from inon.train.loop import Examples
@@ -236,3 +241,36 @@ def test_learning_curve_cli_refuses_an_unknown_relation(small_trials: Path, tmp_
         + [str(small_trials), "--relation", "under", "--out", str(tmp_path)],
     )
     assert result.exit_code == 2 and "--relation must be" in result.output
+
+
+def test_joined_renumbers_the_second_sets_groups_and_refuses_other_inputs() -> None:
+    first = Examples({"x": torch.zeros(3, 2)}, torch.tensor([0, 1, 1]), torch.tensor([0, 0, 4]))
+    second = Examples({"x": torch.ones(2, 2)}, torch.tensor([1, 0]), torch.tensor([0, 1]))
+    both = joined(first, second)
+    assert both.groups.tolist() == [0, 0, 4, 5, 6]
+    assert both.labels.tolist() == [0, 1, 1, 1, 0]
+    assert both.inputs["x"].sum().item() == 4.0
+    with pytest.raises(Exception, match="different inputs"):
+        joined(first, Examples({"y": torch.ones(2, 2)}, second.labels, second.groups))
+
+
+def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone(
+    small_trials: Path, ctx: ExperimentContext
+) -> None:
+    result = run_learning_curve(
+        small_trials,
+        small_trials,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1, 2), epochs=1),
+        sizes=(3,),
+        relations=("in",),
+        pretrain_pairs="dataset",
+        finetune_labels="trials",
+        joint=True,
+    )
+    (point,) = result["points"]
+    assert set(point) == {"relation", "pairs", "scratch", "pretrained", "joint"}
+    assert len(point["joint"]["per_seed"]) == 2
+    assert all(0 <= e < 1 for e in point["joint"]["epochs"])
+    alone = result["meta"]["pretrain"]["best_epochs_and_dev"]["in"]
+    assert len(alone["test"]) == 2 and all(0 <= v <= 1 for v in alone["test"])

@@ -560,6 +560,13 @@ def learning_curve_command(
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     seeds_per_run: SeedsPerRun = None,
+    joint: Annotated[
+        bool,
+        typer.Option(
+            "--joint/--no-joint",
+            help="Also train from scratch on PRETRAIN's train trials and the n pairs together.",
+        ),
+    ] = False,
     root: Root = None,
 ) -> None:
     """Sim-to-real: pretrain the egocentric model on PRETRAIN, fine-tune it on n train pairs of
@@ -593,6 +600,7 @@ def learning_curve_command(
                 pretrain_pairs,
                 relations,
                 seeds_per_run,
+                joint,
             ),
             on_step=advance,
         ),
@@ -610,7 +618,12 @@ def learning_curve_command(
             f"{rel.upper():<3} {point['pairs']:>4} pairs, test (honest): "
             f"scratch {point['scratch']['mean']:.3f} ± {point['scratch']['std']:.3f}, "
             f"pretrained {point['pretrained']['mean']:.3f} ± {point['pretrained']['std']:.3f}"
-            f"{base}"
+            + (
+                f", joint {point['joint']['mean']:.3f} ± {point['joint']['std']:.3f}"
+                if "joint" in point
+                else ""
+            )
+            + base
         )
     err_console.print(f"wrote {path}")
 

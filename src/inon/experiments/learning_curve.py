@@ -101,6 +101,24 @@ def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
     )
 
 
+def joined(first: Examples, second: Examples) -> Examples:
+    """The examples of both sets as one training set (the second's groups renumbered after
+    the first's), e.g. a large simulated set and the fine-tuning pairs trained on together."""
+    if set(first.inputs) != set(second.inputs):
+        raise ExperimentError(
+            f"the two sets have different inputs: {sorted(first.inputs)} and "
+            f"{sorted(second.inputs)}"
+        )
+    if first.targets is not None or second.targets is not None:
+        raise ExperimentError("sets with soft targets cannot be joined")
+    offset = int(first.groups.max()) + 1 if len(first) else 0
+    return Examples(
+        {k: torch.cat([first.inputs[k], second.inputs[k]]) for k in first.inputs},
+        torch.cat([first.labels, second.labels]),
+        torch.cat([first.groups, second.groups + offset]),
+    )
+
+
 def majority_class(examples: dict[Fold, Examples]) -> dict[str, float]:
     """The accuracy on the dev and test pairs of always answering the train pairs' majority
     label (a tie is yes, as `inon experiment ego-diagnosis` reads it)."""
@@ -139,6 +157,7 @@ def run_learning_curve(
     pretrain_pairs: str = "robot",
     seeds_per_run: int | None = None,
     parts: Path | None = None,
+    joint: bool = False,
 ) -> dict[str, Any]:
     """pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
     `pretrain_labels` says) or "dataset" (every pair the set holds, e.g. simulated All Pairs,
@@ -147,7 +166,12 @@ def run_learning_curve(
     The seeds train in runs of `seeds_per_run` (None: all at once); each run pretrains, then
     fine-tunes at every size. With `parts` (a folder), each finished (relation, run of seeds)
     is written there at once (`inon.experiments.parts`) and a rerun with the same inputs
-    reads it instead of training it again."""
+    reads it instead of training it again.
+
+    With `joint`, a third model per seed and size trains from scratch on the pretraining
+    set's train trials and the n fine-tuning pairs together ("joint"). Every run also scores
+    the pretrained model alone, not fine-tuned, on the fine-tuning set's test fold at its
+    chosen epoch ("pretrain"."test")."""
     config = config or TrainConfig()
     if not sizes or min(sizes) < 1:
         raise ExperimentError("learning-curve sizes must be positive numbers of pairs")
@@ -184,8 +208,11 @@ def run_learning_curve(
             "labels": [pretrain_labels, finetune_labels, on_reading, pretrain_pairs],
             "sizes": sorted(set(sizes)),
             "train_config": replace(config, seeds=()).as_dict(),
-        },
+        }
+        # Only a joint curve names it: an earlier curve's parts keep their key.
+        | ({"joint": True} if joint else {}),
     )
+    kinds = ("scratch", "pretrained", "joint") if joint else ("scratch", "pretrained")
     points: list[dict[str, Any]] = []
     chosen_on: dict[str, str] = {}
     pretraining: dict[str, dict[str, list[Any]]] = {}
@@ -219,17 +246,20 @@ def run_learning_curve(
                     evals,
                     counts,
                     order,
+                    joint,
                 )
                 done.put(name, unit, record)
             records.append(record)
         if on_step is not None:
             on_step(f"pretrained {relation.upper()}")
         pretraining[relation] = {
-            key: [v for r in records for v in r["pretrain"][key]] for key in ("epochs", "dev")
+            key: [v for r in records for v in r["pretrain"][key]]
+            for key in ("epochs", "dev", "test")
+            if all(key in r["pretrain"] for r in records)  # parts of older runs hold no test
         }
         for index, n in enumerate(counts):
             point: dict[str, Any] = {"relation": relation, "pairs": int(n)}
-            for kind in ("scratch", "pretrained"):
+            for kind in kinds:
                 per_seed = {
                     key: [v for r in records for v in r["points"][index][kind][key]]
                     for key in ("test", "dev", "epochs")
@@ -293,10 +323,14 @@ def _curve_run(
     evals: dict[str, Examples],
     counts: list[int],
     order: np.ndarray,
+    joint: bool,
 ) -> dict[str, Any]:
     """One run of seeds: pretrain (the epoch chosen on `choose`), then fine-tune at every
-    size from those weights and from scratch; per seed the figures of each."""
-    runs = scratch.run(config, pretrain_train, {"dev": choose}, keep_state_for="dev")
+    size from those weights and from scratch (and, `joint`, train on both sets together);
+    per seed the figures of each."""
+    runs = scratch.run(
+        config, pretrain_train, {"dev": choose, "test": evals["test"]}, keep_state_for="dev"
+    )
     states = {seed: h.best_state for seed, h in zip(runs.seeds, runs.histories, strict=True)}
 
     def from_pretrained(
@@ -311,6 +345,7 @@ def _curve_run(
         "pretrain": {
             "epochs": [h.best_epoch for h in runs.histories],
             "dev": runs.per_seed_honest("dev", "dev"),
+            "test": runs.per_seed_honest("test", "dev"),
         },
         "points": [],
     }
@@ -320,5 +355,8 @@ def _curve_run(
             kind: _seed_figures(model.run(config, subset, evals, keep_state_for=None))
             for kind, model in (("scratch", scratch), ("pretrained", pretrained))
         }
+        if joint:
+            both = joined(pretrain_train, subset)
+            figures["joint"] = _seed_figures(scratch.run(config, both, evals, keep_state_for=None))
         record["points"].append({"pairs": int(n)} | figures)
     return record

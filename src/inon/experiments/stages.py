@@ -295,6 +295,7 @@ class CurveOptions:
     pretrain_pairs: str = "robot"
     relations: tuple[Relation, ...] = RELATIONS
     seeds_per_run: int | None = None  # None: every seed in one stacked run
+    joint: bool = False  # also train on the pretraining set and the fine-tuning pairs together
 
 
 def learning_curve_stage(
