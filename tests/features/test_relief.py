@@ -12,6 +12,8 @@ from inon.features.relief import (
     RIM_FLOOR_M,
     WINDOW,
     relief_features,
+    target_footprint,
+    target_mouth,
     target_window,
     trial_relief,
 )
@@ -59,6 +61,40 @@ def test_relief_is_read_against_the_targets_rim(cube_in_bowl) -> None:
     floor = -RIM_FLOOR_M * RELIEF_SCALE
     assert above.min() >= floor - 1e-6
     assert np.mean(np.isclose(above[~outline], floor)) > 0.5  # the table, beside the bowl
+
+
+def test_mouth_is_the_open_targets_inside_only() -> None:
+    """The bowl's inside is walled in on all four sides (its mouth, within O_T); a closed box
+    seen from the same pose has no mouth, though its near side face stands below its top."""
+    mouth = CHANNEL_NAMES.index("target_mouth")
+    with TrialSimulator(SimConfig(width=64, height=48)) as simulator:
+        bowl_trial, _, bowl = simulator.simulate_frames("077_rubiks_cube", "024_bowl", 0)
+        box_trial, _, box = simulator.simulate_frames("077_rubiks_cube", "009_gelatin_box", 0)
+    bowl_relief, box_relief = trial_relief(bowl_trial), trial_relief(box_trial)
+    inside = bowl_relief[mouth] > 0.5
+    target = (bowl.pre.segmentation == SEGMENT_TARGET)[
+        target_window(bowl.pre.segmentation == SEGMENT_TARGET)
+    ]
+    assert inside.sum() >= 20 and (inside & target).sum() >= 0.9 * inside.sum()
+    assert np.all(bowl_relief[0][inside] < -0.1)  # over 1 cm below the rim
+    assert (box.pre.segmentation == SEGMENT_TARGET).sum() > 50  # the box is in view ...
+    assert box_relief[mouth].sum() == 0  # ... and has no mouth
+
+
+def test_footprint_fills_a_ring_and_the_mouth_is_walled_in() -> None:
+    ring = np.zeros((1, 12, 12), bool)
+    ring[0, 2:10, 2:10] = True
+    ring[0, 4:8, 4:8] = False  # a dish's inside, under 1 cm above the table
+    footprint = target_footprint(ring)
+    assert footprint[0, 2:10, 2:10].all() and footprint.sum() == 64
+    relief = np.where(footprint, 0.05, 0.0)
+    relief[0, 4:8, 4:8] = 0.005  # 4.5 cm below the rim on every side
+    relief[0, 5, 5] = np.nan  # no valid depth: not a mouth cell
+    mouth = target_mouth(relief.astype(np.float32), footprint)
+    assert mouth.sum() == 15 and mouth[0, 4:8, 4:8].sum() == 15
+    step = np.where(footprint, 0.05, 0.0)
+    step[0, 6:10, 2:10] = 0.02  # a box's lower near face: no wall beyond it
+    assert not target_mouth(step.astype(np.float32), footprint).any()
 
 
 def test_change_is_where_the_object_landed(cube_in_bowl) -> None:

@@ -16,26 +16,33 @@ from inon.train.stacked import stack_models
 
 def test_shapes_and_seeded_initialisation() -> None:
     model = build_attention_model(AttentionConfig(), seed=3)
-    relief = torch.randn(5, 5, 32, 32)
+    relief = torch.randn(5, 6, 32, 32)
     logits = model(relief=relief, color=torch.zeros(5, 4, 48, 64))  # others ignored
     assert logits.shape == (5, 2)
     same = build_attention_model(AttentionConfig(), seed=3)
     assert all(
         torch.equal(a, b) for a, b in zip(model.parameters(), same.parameters(), strict=True)
     )
-    assert model.summaries(relief).shape == (5, 3 * AttentionConfig().channels[2])
+    assert model.summaries(relief).shape == (5, 4 * AttentionConfig().channels[2])
 
 
-def test_inside_summary_reads_only_the_target_region() -> None:
+def test_inside_summaries_read_only_the_target_and_its_mouth() -> None:
     model = build_attention_model(AttentionConfig(), seed=0).eval()
-    relief = torch.zeros(1, 5, 32, 32)
-    relief[0, 4, 12:20, 12:20] = 1.0  # the outline
-    a = relief.clone()
-    a[0, 2, 0:4, 0:4] = 5.0  # a change far from the target
+    relief = torch.zeros(1, 6, 32, 32)
+    relief[0, 4, 16:32, 16:32] = 1.0  # the footprint
+    relief[0, 5, 22:30, 22:30] = 1.0  # its mouth
     width = AttentionConfig().channels[2]
-    base, far = model.summaries(relief), model.summaries(a)
-    assert torch.allclose(base[:, :width], far[:, :width])  # inside: unchanged
-    assert not torch.allclose(base[:, width : 2 * width], far[:, width : 2 * width])
+    footprint, mouth, rest = (slice(i * width, (i + 1) * width) for i in range(3))
+    far = relief.clone()
+    far[0, 2, 0:4, 0:4] = 5.0  # a change beyond the last layer's reach of the target
+    base, moved = model.summaries(relief), model.summaries(far)
+    assert torch.allclose(base[:, footprint], moved[:, footprint])
+    assert torch.allclose(base[:, mouth], moved[:, mouth])
+    assert not torch.allclose(base[:, rest], moved[:, rest])
+    assert not torch.allclose(base[:, mouth], base[:, footprint])
+    closed = relief.clone()
+    closed[0, 5] = 0.0  # no mouth: its summary reads 0 whatever the features
+    assert torch.all(model.summaries(closed)[:, mouth] == 0)
 
 
 def test_bad_config_and_input_are_refused() -> None:
@@ -43,14 +50,14 @@ def test_bad_config_and_input_are_refused() -> None:
         AttentionConfig(channels=(4, 4))
     with pytest.raises(AttentionError, match="dropout"):
         AttentionConfig(dropout=1.0)
-    with pytest.raises(AttentionError, match=r"relief must be \(N, 5, 32, 32\)"):
-        TargetAttentionModel()(relief=torch.zeros(2, 5, 48, 64))
+    with pytest.raises(AttentionError, match=r"relief must be \(N, 6, 32, 32\)"):
+        TargetAttentionModel()(relief=torch.zeros(2, 6, 48, 64))
 
 
 def test_stacked_seeds_learn_where_the_change_is() -> None:
     # Label 1: the change lies inside the outline; 0: beside it. The same total change.
     gen = torch.Generator().manual_seed(0)
-    relief = torch.zeros(64, 5, 32, 32)
+    relief = torch.zeros(64, 6, 32, 32)
     labels = torch.arange(64) % 2
     for i in range(64):
         top, left = (

@@ -18,11 +18,19 @@ explicit, from the same two scans (pooled to 64x48 first, as the paper's):
 - the depth change (post minus pre relief's negative: post minus pre depth with the re-scan's
   tilt taken out, metres x 10) and the colour change (the distance between the pre and post
   chromaticities, as in the paper's colour input);
-- O_T's outline found in the pre scan: cells standing more than 1 cm in front of the table.
+- O_T's footprint found in the pre scan: cells standing more than 1 cm in front of the table,
+  with the holes such a ring leaves filled (a plate's or a skillet's dish lies less than 1 cm
+  above the table, so only its rim stands out; what lies within the rim is the target's too);
+- O_T's mouth, from the pre scan alone: the cells of the footprint lying at least
+  MOUTH_MIN_DEPTH_M below the highest relief of the footprint in each of the four directions
+  along their row and column (left, right, above, below). A cup's or a glass's inside, or a
+  dish, is walled in on all four sides; the top of a closed can or box is not (from the survey
+  pose its near side face stands lower than its top, with nothing higher beyond it). Whether
+  O_T can hold anything, and where, is then in the input, not in what O_T looks like.
 
 Then the attention: the window of WINDOW x WINDOW cells (about 23 cm square from the survey
-pose) centred on the outline's centre in the pre scan (the middle of the scan when no outline
-is found), kept inside the scan. Five channels (5, 32, 32), float32; a cell without valid depth
+pose) centred on the footprint's centre in the pre scan (the middle of the scan when no outline
+is found), kept inside the scan. Six channels (6, 32, 32), float32; a cell without valid depth
 reads 0 (no relief, no change).
 No colour of either object enters: the test fold's objects are new, and a colour is what a
 network memorises a training object by.
@@ -38,16 +46,18 @@ import numpy as np
 from inon.features.rgbd import RgbdFeatureError, _pooled_scans, chromaticity
 from inon.trials import Trial
 
-RELIEF_CHANNELS = 5
+RELIEF_CHANNELS = 6
 RELIEF_SCALE = 10.0  # metres -> decimetres: values of order 1 for the convolutions
 OUTLINE_MIN_HEIGHT_M = 0.01
 RIM_FLOOR_M = 0.03  # the post scan's relief is read down to this far below O_T's rim
+MOUTH_MIN_DEPTH_M = 0.01  # a mouth cell lies this far below O_T's relief on all four sides
 CHANNEL_NAMES = (
     "pre_below_rim",
     "post_above_rim",
     "depth_change",
     "color_change",
     "target_outline",
+    "target_mouth",
 )
 WINDOW = 32  # cells of the window around O_T
 
@@ -63,7 +73,7 @@ def table_depth(depth: np.ndarray) -> np.ndarray:
 def _relief_from_pooled(
     pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
 ) -> np.ndarray:
-    """Pooled (N, 48, 64, 3) colours and (N, 48, 64) depths -> (N, 5, 32, 32)."""
+    """Pooled (N, 48, 64, 3) colours and (N, 48, 64) depths -> (N, 6, 32, 32)."""
     pre_depth = np.asarray(pre_depth, np.float32)
     post_depth = np.asarray(post_depth, np.float32)
     # Each scan against its own table: the arm's re-scan wobble tilts the whole post scan by a
@@ -72,19 +82,58 @@ def _relief_from_pooled(
     post_relief = table_depth(post_depth) - post_depth
     change = pre_relief - post_relief  # post minus pre depth, with the wobble taken out
     color = np.sqrt(np.square(chromaticity(post_rgb) - chromaticity(pre_rgb)).sum(axis=-1))
-    outline = (pre_relief > OUTLINE_MIN_HEIGHT_M).astype(np.float32)
-    rim = rim_height(pre_relief, outline > 0)
-    pre_below = np.where(outline > 0, pre_relief - rim, 0.0)
+    footprint = target_footprint(pre_relief > OUTLINE_MIN_HEIGHT_M)
+    outline = footprint.astype(np.float32)
+    mouth = target_mouth(pre_relief, footprint).astype(np.float32)
+    rim = rim_height(pre_relief, footprint)
+    pre_below = np.where(footprint, pre_relief - rim, 0.0)
     post_above = np.maximum(post_relief - rim, -RIM_FLOOR_M)  # NaN stays NaN
     scale = np.float32(RELIEF_SCALE)
     stacked = np.stack(
-        [pre_below * scale, post_above * scale, change * scale, color, outline], axis=1
+        [pre_below * scale, post_above * scale, change * scale, color, outline, mouth], axis=1
     )
     stacked = np.nan_to_num(stacked, nan=0.0)
     windows = [
         stacked[i, :, rows, cols] for i, (rows, cols) in enumerate(map(target_window, outline))
     ]
     return np.ascontiguousarray(np.stack(windows), dtype=np.float32)
+
+
+def target_footprint(outline: np.ndarray) -> np.ndarray:
+    """(N, H, W) cells standing out of the table -> the same with each scan's enclosed holes
+    filled (a ring's inside is the ring's object's): every cell is in the footprint but those
+    the scan's border reaches through cells outside the outline (4-connected)."""
+    outline = np.asarray(outline, bool)
+    free = ~outline
+    reached = np.zeros_like(free)
+    reached[:, [0, -1], :] = free[:, [0, -1], :]
+    reached[:, :, [0, -1]] |= free[:, :, [0, -1]]
+    while True:  # grow the border's reach one cell a step, through free cells only
+        grown = reached.copy()
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        grown[:, :, 1:] |= reached[:, :, :-1]
+        grown[:, :, :-1] |= reached[:, :, 1:]
+        grown &= free
+        if np.array_equal(grown, reached):
+            return ~reached
+        reached = grown
+
+
+def target_mouth(
+    relief: np.ndarray, footprint: np.ndarray, depth: float = MOUTH_MIN_DEPTH_M
+) -> np.ndarray:
+    """(N, H, W) relief (NaN invalid) and footprint -> (N, H, W) bool: footprint cells lying at
+    least `depth` below the footprint's highest relief to their left, right, above and below
+    (a cell without valid depth is not one)."""
+    walled = np.where(footprint & np.isfinite(relief), relief, -np.inf)
+    left = np.maximum.accumulate(walled, axis=2)
+    right = np.maximum.accumulate(walled[:, :, ::-1], axis=2)[:, :, ::-1]
+    above = np.maximum.accumulate(walled, axis=1)
+    below = np.maximum.accumulate(walled[:, ::-1], axis=1)[:, ::-1]
+    wall = np.minimum(np.minimum(left, right), np.minimum(above, below))
+    with np.errstate(invalid="ignore"):
+        return footprint & np.isfinite(relief) & (relief <= wall - depth)
 
 
 def rim_height(relief: np.ndarray, outline: np.ndarray) -> np.ndarray:
@@ -113,7 +162,7 @@ def relief_features(
     pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
 ) -> np.ndarray:
     """The target-relative input of one trial: scans as `inon.features.rgbd.rgbd_features`
-    takes them (480x640 or 48x64) -> (5, 32, 32) float32."""
+    takes them (480x640 or 48x64) -> (6, 32, 32) float32."""
     pooled = _pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
     return _relief_from_pooled(*(array[None] for array in pooled))[0]
 
@@ -129,7 +178,7 @@ def relief_features_batch(
     pre_depth: Sequence[np.ndarray],
     post_depth: Sequence[np.ndarray],
 ) -> np.ndarray:
-    """`relief_features` of N trials (per-trial arrays, 640x480 or 64x48) -> (N, 5, 32, 32)."""
+    """`relief_features` of N trials (per-trial arrays, 640x480 or 64x48) -> (N, 6, 32, 32)."""
     if not len(pre_rgb) == len(post_rgb) == len(pre_depth) == len(post_depth):
         raise RgbdFeatureError("batch inputs differ in length")
     if not len(pre_rgb):
@@ -143,7 +192,7 @@ def relief_features_batch(
 
 
 def trials_relief(trials: Sequence[Trial]) -> np.ndarray:
-    """`relief_features` of N Trials -> (N, 5, 32, 32) float32."""
+    """`relief_features` of N Trials -> (N, 6, 32, 32) float32."""
     return relief_features_batch(
         [t.pre_rgb for t in trials],
         [t.post_rgb for t in trials],

@@ -518,8 +518,15 @@ def load_ego_models(
         try:
             model.load_state_dict(state, strict=True)
         except RuntimeError as error:
+            hint = ""
+            if config.detector == "attention":
+                hint = (
+                    "; M_att reads a 6-channel input (O_T's mouth added) since inon saved "
+                    "5-channel ones: train it again (inon experiment train-model)"
+                )
             raise ModelError(
-                f"the weights do not fit the saved architecture: {error}", present[relation]
+                f"the weights do not fit the saved architecture: {error}{hint}",
+                present[relation],
             ) from error
         model.eval()
         models[relation] = model

@@ -7,17 +7,18 @@ no object). M_att reads the target-relative input of `inon.features.relief` (rel
 and after relative to O_T's rim, depth and colour change, O_T's outline from the pre scan; no
 object colour, no absolute height of O_T) and keeps the grid fine:
 
-    relief (N, 5, 32, 32) -> conv 3x3, ReLU, max-pool 2 -> (N, c1, 16, 16)
+    relief (N, 6, 32, 32) -> conv 3x3, ReLU, max-pool 2 -> (N, c1, 16, 16)
                           -> conv 3x3, ReLU, max-pool 2 -> (N, c2, 8, 8)
                           -> conv 3x3, ReLU             -> (N, c3, 8, 8)
 
 on the 32x32-cell window around O_T that the pre scan finds (`inon.features.relief`: the
-attention, at the full 64x48 resolution of the scan), then three summaries of the last
-feature map: its mean over O_T's region (the outline pooled to the 8x8 grid: a cell holding
-any of it), its mean over the rest of the window, and its
-maximum anywhere; concatenated (3 c3), a hidden layer (ReLU, dropout) and the two logits.
-"Inside the outline and below its rim", "above it", "beside it on the table" are then each a
-direction of the first two summaries, wherever in the image the target stands.
+attention, at the full 64x48 resolution of the scan), then four summaries of the last
+feature map: its mean over O_T's footprint (pooled to the 8x8 grid: a cell holding any of it),
+its mean over O_T's mouth (likewise; 0 for a target without one), its mean over the rest of the
+window, and its maximum anywhere; concatenated (4 c3), a hidden layer (ReLU, dropout) and the
+two logits. "Inside the mouth and below its rim", "on a closed top", "beside it on the table"
+are then each a direction of the first three summaries, wherever in the image the target
+stands.
 
 It takes the inputs by keyword like M_ego and ignores the ones it does not read, so one set of
 examples serves M_ego and M_att alike.
@@ -33,7 +34,9 @@ from torch.nn import functional
 
 from inon.features.relief import RELIEF_CHANNELS, WINDOW
 
-OUTLINE_CHANNEL = 4  # inon.features.relief.CHANNEL_NAMES
+OUTLINE_CHANNEL = 4  # inon.features.relief.CHANNEL_NAMES: O_T's footprint
+MOUTH_CHANNEL = 5  # and its mouth
+SUMMARIES = 4  # inside the footprint, inside the mouth, elsewhere, maximum
 GRID_POOL = 4  # 32x32 -> 8x8 after the two 2x2 pools
 
 
@@ -60,7 +63,7 @@ class AttentionConfig:
 
 
 class TargetAttentionModel(nn.Module):
-    """forward(relief=(N, 5, 32, 32), **ignored) -> logits (N, 2)."""
+    """forward(relief=(N, 6, 32, 32), **ignored) -> logits (N, 2)."""
 
     def __init__(self, config: AttentionConfig | None = None) -> None:
         super().__init__()
@@ -69,25 +72,22 @@ class TargetAttentionModel(nn.Module):
         self.conv1 = nn.Conv2d(RELIEF_CHANNELS, c1, kernel_size=3, padding=1)
         self.conv2 = nn.Conv2d(c1, c2, kernel_size=3, padding=1)
         self.conv3 = nn.Conv2d(c2, c3, kernel_size=3, padding=1)
-        self.hidden = nn.Linear(3 * c3, self.config.hidden)
+        self.hidden = nn.Linear(SUMMARIES * c3, self.config.hidden)
         self.dropout = nn.Dropout(self.config.dropout)
         self.head = nn.Linear(self.config.hidden, 2)
 
     def summaries(self, relief: Tensor) -> Tensor:
-        """(N, 5, 32, 32) -> (N, 3 c3): mean over O_T's region, mean elsewhere, maximum."""
+        """(N, 6, 32, 32) -> (N, 4 c3): means over O_T's footprint, its mouth and elsewhere,
+        and the maximum."""
         if relief.dim() != 4 or relief.shape[1:] != (RELIEF_CHANNELS, WINDOW, WINDOW):
             raise AttentionError(
                 f"relief must be (N, {RELIEF_CHANNELS}, {WINDOW}, {WINDOW}), got "
                 f"{tuple(relief.shape)}"
             )
-        x = functional.max_pool2d(torch.relu(self.conv1(relief)), 2)
-        x = functional.max_pool2d(torch.relu(self.conv2(x)), 2)
+        x = torch.relu(functional.max_pool2d(self.conv1(relief), 2))
+        x = torch.relu(functional.max_pool2d(self.conv2(x), 2))
         x = torch.relu(self.conv3(x))
-        region = functional.max_pool2d(relief[:, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1], GRID_POOL)
-        rest = 1.0 - region
-        inside = (x * region).sum((2, 3)) / region.sum((2, 3)).clamp_min(1.0)
-        outside = (x * rest).sum((2, 3)) / rest.sum((2, 3)).clamp_min(1.0)
-        return torch.cat([inside, outside, x.amax((2, 3))], dim=1)
+        return _summaries(x[:, None], relief[:, None, [OUTLINE_CHANNEL, MOUTH_CHANNEL]])[:, 0]
 
     def forward(self, relief: Tensor, **_: Tensor) -> Tensor:
         hidden = self.dropout(torch.relu(self.hidden(self.summaries(relief))))
@@ -104,6 +104,22 @@ def build_attention_model(config: AttentionConfig, seed: int) -> TargetAttention
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return TargetAttentionModel(config)
+
+
+def _summaries(x: Tensor, masks: Tensor) -> Tensor:
+    """Features x (B, S, c3, 8, 8) and the footprint and mouth masks (B, S or 1, 2, 32, 32) ->
+    (B, S, 4 c3): the features' means over the footprint, the mouth and the rest of the window
+    (each mask pooled to the 8x8 grid: a cell holding any of it), and their maximum."""
+    batch, seeds = masks.shape[:2]
+    pooled = functional.max_pool2d(masks.flatten(0, 1), GRID_POOL)
+    pooled = pooled.reshape(batch, seeds, 2, 1, *pooled.shape[2:])  # (B, S, 2, 1, 8, 8)
+    region, mouth = pooled[:, :, 0], pooled[:, :, 1]
+    rest = 1.0 - region
+
+    def mean(mask: Tensor) -> Tensor:
+        return (x * mask).sum((3, 4)) / mask.sum((3, 4)).clamp_min(1.0)
+
+    return torch.cat([mean(region), mean(mouth), mean(rest), x.amax((3, 4))], dim=2)
 
 
 class StackedAttentionModels:
@@ -142,6 +158,9 @@ class StackedAttentionModels:
         bias = self._params[f"{name}.bias"].reshape(-1)
         flat = weight.reshape(-1, *weight.shape[2:])
         groups = 1 if shared else self.n_seeds
+        # channels-last: this CPU's grouped convolution, its backward and the max-pools after
+        # it run ~1.7x faster a training step in that layout (benchmarks/bench_att_step.py)
+        x = x.contiguous(memory_format=torch.channels_last)
         return functional.conv2d(x, flat, bias, padding=1, groups=groups)
 
     def _linear(self, name: str, x: Tensor) -> Tensor:
@@ -151,22 +170,17 @@ class StackedAttentionModels:
 
     def _logits(self, relief: Tensor, shared: bool, train: bool) -> Tensor:
         seeds = self.n_seeds
-        if shared:  # (N, 5, H, W)
-            x, outline = relief, relief[:, None, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1]
-        else:  # (S, B, 5, H, W)
+        if shared:  # (N, 6, H, W)
+            x, masks = relief, relief[:, None, [OUTLINE_CHANNEL, MOUTH_CHANNEL]]
+        else:  # (S, B, 6, H, W)
             x = relief.transpose(0, 1).reshape(relief.shape[1], -1, *relief.shape[3:])
-            outline = relief.transpose(0, 1)[:, :, OUTLINE_CHANNEL : OUTLINE_CHANNEL + 1]
-        x = functional.max_pool2d(torch.relu(self._conv("conv1", x, shared)), 2)
-        x = functional.max_pool2d(torch.relu(self._conv("conv2", x, False)), 2)
+            masks = relief.transpose(0, 1)[:, :, [OUTLINE_CHANNEL, MOUTH_CHANNEL]]
+        x = torch.relu(functional.max_pool2d(self._conv("conv1", x, shared), 2))
+        x = torch.relu(functional.max_pool2d(self._conv("conv2", x, False), 2))
         x = torch.relu(self._conv("conv3", x, False))
         batch = x.shape[0]
         x = x.reshape(batch, seeds, -1, *x.shape[2:])  # (B, S, c3, 8, 8)
-        region = functional.max_pool2d(outline.flatten(0, 1), GRID_POOL)
-        region = region.reshape(batch, -1, 1, *region.shape[2:])  # (B, S or 1, 1, 8, 8)
-        rest = 1.0 - region
-        inside = (x * region).sum((3, 4)) / region.sum((3, 4)).clamp_min(1.0)
-        outside = (x * rest).sum((3, 4)) / rest.sum((3, 4)).clamp_min(1.0)
-        summaries = torch.cat([inside, outside, x.amax((3, 4))], dim=2).transpose(0, 1)
+        summaries = _summaries(x, masks).transpose(0, 1)
         hidden = torch.relu(self._linear("hidden", summaries))
         hidden = functional.dropout(hidden, self.config.dropout, training=train)
         return self._linear("head", hidden)
