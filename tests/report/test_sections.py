@@ -13,8 +13,9 @@ from inon.records import Record, Stats, records_from_json
 from inon.report import ReportError, build_report
 from inon.report.cli import app
 from inon.report.figures import confusion_counts
+from inon.report.render import html_table
 from inon.report.sections import sample_keys
-from inon.report.tables import beat_count, beats_paper, html_table
+from inon.report.tables import beat_count, beats_paper, results_table
 from inon.trials import TrialDataset
 
 
@@ -109,8 +110,8 @@ def test_beating_the_paper_is_judged_at_the_shown_precision_and_not_for_baseline
         ]
     )
     assert beat_count(records) == (1, 2)
-    page = html_table(records)
-    assert page.count('class="num beat"') == 1 and "+0.11" in page
+    page = html_table(results_table(records))
+    assert page.count("class='num beat'") == 1 and "+0.11" in page
 
 
 def test_confusion_counts_sum_over_seeds() -> None:

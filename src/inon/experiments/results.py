@@ -76,6 +76,18 @@ def _paper_cell(value: tuple[float, float] | None) -> str:
 
 
 COLUMNS = ("in", "on", "on:paper")
+# What a results table's figures are (below every table, here and in the report).
+PROTOCOL_NOTE = (
+    "Paper protocol: per seed, the best accuracy over the epochs on the fold shown (as the "
+    "paper reports). Honest: per seed, the epoch with the best dev accuracy, evaluated on "
+    "the fold shown (for dev the two coincide). Mean ± std over seeds."
+)
+ON_READINGS_NOTE = (  # below a table with both readings of the robot's ON labels
+    "ON as labelled: the robot's label files as they are (in train an object inside a "
+    "cup is mostly ON = no; in dev and test it is yes). ON, paper's reading: ON := ON "
+    "or IN in every fold (the paper's two modalities of ON; it changes train only). "
+    "The paper's figures are for the labels as they are."
+)
 
 
 def column(record: Record) -> str:
@@ -123,19 +135,9 @@ def markdown_table(records: Sequence[Record], title: str) -> str:
                     _paper_cell(found.paper),
                 ]
             lines.append(f"| {fold} | {row} | " + " | ".join(cells) + " |")
-    lines += [
-        "",
-        "Paper protocol: per seed, the best accuracy over the epochs on the fold shown (as the "
-        "paper reports). Honest: per seed, the epoch with the best dev accuracy, evaluated on "
-        "the fold shown (for dev the two coincide). Mean ± std over seeds.",
-    ]
+    lines += ["", PROTOCOL_NOTE]
     if "on:paper" in columns:
-        lines.append(
-            "ON as labelled: the robot's label files as they are (in train an object inside a "
-            "cup is mostly ON = no; in dev and test it is yes). ON, paper's reading: ON := ON "
-            "or IN in every fold (the paper's two modalities of ON; it changes train only). "
-            "The paper's figures are for the labels as they are."
-        )
+        lines.append(ON_READINGS_NOTE)
     return "\n".join(lines) + "\n"
 
 

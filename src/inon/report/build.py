@@ -8,7 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from inon._io import write_bytes, write_json, write_text
-from inon.report.context import ReportContext, Section
+from inon.report.context import ReportContext
+from inon.report.document import Section
 from inon.report.page import render_html, render_markdown
 from inon.report.results import Results, load_results
 from inon.report.sections import SECTIONS, SectionFunction

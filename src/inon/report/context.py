@@ -3,48 +3,19 @@ table (opened once, on first use), and the images the sections add."""
 
 from __future__ import annotations
 
-import html
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from inon.data import DataError, ObjectTable
 from inon.objects import ObjectRegistry, RegistryError, known_objects
+from inon.report.document import Asset
 from inon.report.errors import ReportError
-from inon.report.media import data_uri
 from inon.report.results import Results
 from inon.trials import TrialDataset, TrialsError
 
 FIGURES_DIR = "figures"
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
-
-
-@dataclass(frozen=True)
-class Asset:
-    """An image of the report: written under results/figures/, inlined in the HTML."""
-
-    path: str  # relative to the results folder
-    data: bytes
-    mime: str
-
-    @property
-    def uri(self) -> str:
-        return data_uri(self.data, self.mime)
-
-
-@dataclass
-class Section:
-    """One part of the report; `omitted` says why it is absent (its bodies are then empty)."""
-
-    anchor: str
-    title: str
-    markdown: str = ""
-    html: str = ""
-    omitted: str | None = None
-
-    @classmethod
-    def missing(cls, anchor: str, title: str, reason: str) -> Section:
-        return cls(anchor, title, omitted=reason)
 
 
 def safe_name(text: str) -> str:
@@ -98,15 +69,3 @@ class ReportContext:
                     raise ReportError(f"cannot load the object table: {error}") from error
                 self._objects = f"the object data is not installed ({error}); pass --root DATA"
         return self._objects
-
-
-def image_html(asset: Asset, alt: str, css: str = "figure") -> str:
-    return f'<img class="{css}" src="{asset.uri}" alt="{html.escape(alt, quote=True)}">'
-
-
-def image_markdown(asset: Asset, alt: str) -> str:
-    return f"![{alt}]({asset.path})"
-
-
-def escape(text: object) -> str:
-    return html.escape(str(text), quote=True)

@@ -1,9 +1,11 @@
-"""The report's two renderings: markdown (figures as files under figures/) and one
-self-contained HTML page (styles inline, every image a data: URI, links only to anchors)."""
+"""The report's two pages: report.md (figures as files under figures/) and one self-contained
+HTML page (styles inline, every image a data: URI, links only to anchors), each a title, the
+contents and the sections rendered by `inon.report.render`."""
 
 from __future__ import annotations
 
-from inon.report.context import Section, escape
+from inon.report.document import Section
+from inon.report.render import escape, html_section, markdown_section
 
 TITLE = "inon — results report"
 SUBTITLE = (
@@ -65,7 +67,6 @@ figcaption { color:var(--muted); font-size:13px; }
 img.figure { max-width:min(100%, 1100px); height:auto; border:1px solid var(--line);
   border-radius:6px; }
 table.disagree td { border-bottom:1px solid var(--line); }
-table.disagree tr.first td { border-top:2px solid #bcccdc; }
 table.disagree img.scan { width:240px; image-rendering:pixelated; border-radius:4px; }
 table.disagree img.photo { width:150px; border-radius:4px; }
 table.disagree td.words { max-width:420px; font-size:13px; }
@@ -85,10 +86,7 @@ def render_markdown(sections: list[Section], chips: list[str]) -> str:
         lines.append(f"{number}. [{section.title}](#{section.anchor}){suffix}")
     for section in sections:
         lines += ["", f'<a id="{section.anchor}"></a>', "", f"## {section.title}", ""]
-        if section.omitted:
-            lines.append(f"_Omitted: {section.omitted}._")
-        else:
-            lines.append(section.markdown.rstrip())
+        lines.append(markdown_section(section))
     return "\n".join(lines) + "\n"
 
 
@@ -101,13 +99,9 @@ def render_html(sections: list[Section], chips: list[str]) -> str:
     )
     parts = []
     for section in sections:
-        body = (
-            f"<p class='omitted'>Omitted: {escape(section.omitted)}.</p>"
-            if section.omitted
-            else section.html
-        )
         parts.append(
-            f"<section id='{section.anchor}'><h2>{escape(section.title)}</h2>{body}</section>"
+            f"<section id='{section.anchor}'><h2>{escape(section.title)}</h2>"
+            f"{html_section(section)}</section>"
         )
     chip_html = "".join(f"<span class='chip'>{escape(chip)}</span>" for chip in chips)
     return (

@@ -1,14 +1,13 @@
-"""The report's sections, one function each: `(ReportContext) -> Section`.
-
-To add a section, write a function here and list it in SECTIONS; a section whose input is
-missing returns `Section.missing(...)` with a note saying how to produce it.
+"""The report's sections, one function each: `(ReportContext) -> Section`, each built once
+from the document model (`inon.report.document`, which says how to add a section) and
+rendered as Markdown and as HTML by `inon.report.render`.
 """
 
 from __future__ import annotations
 
 import contextlib
 import platform
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from typing import Any
 
@@ -17,20 +16,34 @@ from inon.choices import RELATIONS
 from inon.features.rgbd import rgbd_features
 from inon.records import Calibration, Record, RecordError
 from inon.report import figures
-from inon.report.context import (
-    FIGURES_DIR,
-    ReportContext,
-    Section,
-    escape,
-    image_html,
-    image_markdown,
-    safe_name,
-)
+from inon.report.context import FIGURES_DIR, ReportContext, safe_name
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
+from inon.report.document import (
+    Absent,
+    Block,
+    Break,
+    Bullets,
+    Cell,
+    Code,
+    Column,
+    Emphasis,
+    Figure,
+    Heading,
+    Image,
+    Inline,
+    Paragraph,
+    Row,
+    Section,
+    Span,
+    Strong,
+    Table,
+    Text,
+    prose,
+)
 from inon.report.errors import ReportError
 from inon.report.media import photo_thumbnail, scan_png
 from inon.report.results import Experiment
-from inon.report.tables import TABLES, TableSpec, beat_count, html_table, markdown, table_records
+from inon.report.tables import TABLES, TableSpec, beat_count, results_blocks, table_records
 from inon.trials import TrialDataset
 
 SectionFunction = Callable[[ReportContext], Section]
@@ -100,10 +113,10 @@ def run_section(ctx: ReportContext) -> Section:
         e.name: e.meta["environment"] for e in experiments if e.meta.get("environment")
     }
     trials = ctx.trials()
-    trials_text = (
-        f"`{ctx.trials_path}` ({len(trials)} trials, {trials.resolution})"
+    trials_text: list[Inline] = (
+        [Code(str(ctx.trials_path)), f" ({len(trials)} trials, {trials.resolution})"]
         if isinstance(trials, TrialDataset)
-        else f"none — {trials}"
+        else [f"none — {trials}"]
     )
     built = (
         f"inon {__version__} on Python {platform.python_version()}, "
@@ -111,44 +124,33 @@ def run_section(ctx: ReportContext) -> Section:
     )
     coverage = _coverage_text(ctx.results.get("robotpairs_ego"))
     if coverage:
-        trials_text += f"; Robot Pairs with trials: {coverage}"
-    md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    md += ["| " + " | ".join(row) + " |" for row in rows]
-    md += [
-        "",
-        f"- Data manifest sha256: {', '.join(f'`{m}`' for m in manifests) or '—'}",
-        f"- Trial dataset: {trials_text}",
-        f"- Report built with {built}",
+        trials_text.append(f"; Robot Pairs with trials: {coverage}")
+    facts: list[Text] = [
+        (Strong("Data manifest sha256"), ": ", *_joined([(Code(m),) for m in manifests])),
+        (Strong("Trial dataset"), ": ", *trials_text),
+        (Strong("Report built with"), " ", built),
     ]
     for name, env in environments.items():
-        md.append(f"- {name} ran with " + ", ".join(f"{k} {v}" for k, v in env.items()))
-    manifest_html = ", ".join(f"<code>{escape(m)}</code>" for m in manifests)
-    html_rows = "".join(
-        "<tr>" + "".join(f"<td>{escape(cell)}</td>" for cell in row) + "</tr>" for row in rows
+        facts.append(
+            (
+                Strong(name),
+                " ran with ",
+                *_joined([(f"{k} ", Code(str(v))) for k, v in env.items()]),
+            )
+        )
+    return Section(
+        "run",
+        "What was run",
+        (Table.simple(header, rows), Bullets(tuple(facts))),
     )
-    env_items = "".join(
-        f"<li><b>{escape(name)}</b>: "
-        + ", ".join(f"{escape(k)} <code>{escape(v)}</code>" for k, v in env.items())
-        + "</li>"
-        for name, env in environments.items()
-    )
-    html_body = (
-        "<table class='plain'><thead><tr>"
-        + "".join(f"<th>{escape(h)}</th>" for h in header)
-        + f"</tr></thead><tbody>{html_rows}</tbody></table>"
-        + "<ul class='facts'>"
-        + f"<li><b>data manifest sha256</b>: {manifest_html}</li>"
-        + f"<li><b>trial dataset</b>: {escape(trials_text.replace('`', ''))}</li>"
-        + f"<li><b>report built with</b> {escape(built)}</li>"
-        + env_items
-        + "</ul>"
-        + "<p class='note'><b>Paper protocol</b>: per seed, the best accuracy over the epochs on "
-        "the fold shown, as the paper reports. <b>Honest</b>: per seed, the epoch with the best "
-        "dev accuracy, evaluated on the fold shown (for dev the two coincide). Mean ± standard "
-        "deviation over seeds. <span class='beat-chip'>Highlighted</span> cells are above the "
-        "paper's figure, by the difference shown.</p>"
-    )
-    return Section("run", "What was run", "\n".join(md) + "\n", html_body)
+
+
+def _joined(runs: Sequence[Sequence[Inline]]) -> list[Inline]:
+    """Runs of inline pieces joined by ", "; "—" when there are none."""
+    joined: list[Inline] = []
+    for number, run in enumerate(runs):
+        joined += [", ", *run] if number else run
+    return joined or ["—"]
 
 
 def _table_section(spec: TableSpec) -> SectionFunction:
@@ -174,16 +176,13 @@ def _table_section(spec: TableSpec) -> SectionFunction:
                 "physics), not by the real robot: the paper's column is the robot's task, shown "
                 "for reference, so above or below it compares two different tasks."
             )
-        md = markdown(spec, records).split("\n", 2)[2]  # drop its own heading
-        md += f"\n{summary}\n\n{image_markdown(chart, spec.title)}\n"
-        body = (
-            f"<p class='summary'>{escape(summary)}</p>"
-            + html_table(records)
-            + f"<figure>{image_html(chart, 'Accuracy per model: ' + spec.title)}"
-            "<figcaption>Accuracy per model and relation; error bars: standard deviation over "
-            "seeds (the paper's as reported).</figcaption></figure>"
+        figure = Figure(
+            Image(chart, f"Accuracy per model: {spec.title}"),
+            "Accuracy per model and relation; error bars: standard deviation over seeds (the "
+            "paper's as reported).",
         )
-        return Section(spec.anchor, spec.title, md, body)
+        blocks = (Paragraph(summary, "summary"), *results_blocks(records), figure)
+        return Section(spec.anchor, spec.title, blocks)
 
     section.__name__ = f"table_section_{spec.anchor.replace('-', '_')}"
     return section
@@ -205,39 +204,36 @@ def _has_curves(record: Record) -> bool:
 def confusion_section(ctx: ReportContext) -> Section:
     """Test-fold confusion matrices of every learned row, summed over seeds."""
     anchor, title = "confusion", "Confusion matrices (test fold)"
-    md, body = [], []
+    blocks: list[Block] = []
     for exp in _experiments_with(ctx, _has_predictions):
         png = figures.confusion_grid(exp.records, "test", f"{exp.name}: test fold")
         if png is None:
             continue
         asset = ctx.add_asset(f"confusion-{safe_name(exp.name)}.png", png)
-        md.append(f"**{exp.name}**\n\n{image_markdown(asset, exp.name)}\n")
-        body.append(f"<h3>{escape(exp.name)}</h3><figure>{image_html(asset, exp.name)}</figure>")
-    if not md:
+        blocks += [Heading(exp.name), Figure(Image(asset, exp.name))]
+    if not blocks:
         return Section.missing(anchor, title, "no results record per-pair predictions")
-    note = (
+    note = Paragraph(
         "Rows: truth, columns: prediction; each seed's pair predictions at its dev-chosen "
         "epoch, counts summed over seeds."
     )
-    return Section(anchor, title, note + "\n\n" + "\n".join(md), f"<p>{note}</p>" + "".join(body))
+    return Section(anchor, title, (note, *blocks))
 
 
 def curves_section(ctx: ReportContext) -> Section:
     """Training loss and dev/test accuracy per epoch, mean ± std over seeds."""
     anchor, title = "curves", "Training curves"
-    md, body = [], []
+    blocks: list[Block] = []
     for exp in _experiments_with(ctx, _has_curves):
         for relation in RELATIONS:
             png = figures.training_curves(exp.records, relation, exp.name)
             if png is None:
                 continue
             asset = ctx.add_asset(f"curves-{safe_name(exp.name)}-{relation}.png", png)
-            alt = f"{exp.name} {relation.upper()}"
-            md.append(image_markdown(asset, alt) + "\n")
-            body.append(f"<figure>{image_html(asset, alt)}</figure>")
-    if not md:
+            blocks.append(Figure(Image(asset, f"{exp.name} {relation.upper()}")))
+    if not blocks:
         return Section.missing(anchor, title, "no results record training curves")
-    return Section(anchor, title, "\n".join(md), "".join(body))
+    return Section(anchor, title, tuple(blocks))
 
 
 def _category(row: dict[str, Any]) -> str:
@@ -277,7 +273,12 @@ def samples_section(ctx: ReportContext) -> Section:
         return Section.missing(anchor, title, dataset)
     if len(dataset) == 0:
         return Section.missing(anchor, title, f"the trial dataset {ctx.trials_path} is empty")
-    md, body = [], []
+    blocks: list[Block] = [
+        Paragraph(
+            "The egocentric input of the models: the chromaticity L2 change between the pooled "
+            "pre and post scans and the depth change (post − pre), both on the 64×48 grid."
+        )
+    ]
     for key in sample_keys(dataset):
         trial = dataset[key]
         color, depth = rgbd_features(
@@ -287,19 +288,16 @@ def samples_section(ctx: ReportContext) -> Section:
         caption = f"{trial.grasped} → {trial.target}, trial {trial.trial}: {_category(row)}"
         png = figures.rgbd_difference(trial.pre_rgb, trial.post_rgb, color[3], depth[0], caption)
         asset = ctx.add_asset(f"rgbd-{safe_name(key)}.png", png)
-        md.append(image_markdown(asset, caption) + "\n")
-        body.append(f"<figure>{image_html(asset, caption)}</figure>")
-    note = (
-        "The egocentric input of the models: the chromaticity L2 change between the pooled pre "
-        "and post scans and the depth change (post − pre), both on the 64×48 grid."
-    )
-    return Section(anchor, title, note + "\n\n" + "\n".join(md), f"<p>{note}</p>" + "".join(body))
+        blocks.append(Figure(Image(asset, caption)))
+    return Section(anchor, title, tuple(blocks))
 
 
-def _verdict(prediction: int, truth: int, relation: str) -> tuple[str, str]:
-    """(css class, text) of a prediction cell: blue when right, red when wrong, as the paper."""
+def _verdict(prediction: int, truth: int, relation: str) -> Cell:
+    """A prediction cell: blue when right, red when wrong, as the paper."""
     word = relation.upper() if prediction else f"not {relation.upper()}"
-    return ("right", f"✓ {word}") if prediction == truth else ("wrong", f"✗ {word}")
+    if prediction == truth:
+        return Cell(f"✓ {word}", "verdict right")
+    return Cell(f"✗ {word}", "verdict wrong")
 
 
 def table_iii_section(ctx: ReportContext) -> Section:
@@ -322,14 +320,14 @@ def table_iii_section(ctx: ReportContext) -> Section:
     notes = [n for n in (objects, dataset) if isinstance(n, str)]
     pair_keys = dataset.pairs() if isinstance(dataset, TrialDataset) else {}
 
-    def photo(name: str) -> tuple[str, str, str]:
-        """(img html, markdown image, expressions text) of one object."""
+    def described(name: str) -> Cell:
+        """An object's photo, name and first expressions."""
         if isinstance(objects, str):
-            return "<span class='missing'>no photo</span>", "", ""
+            return Cell((Absent("no photo"), " ", name), "words")
         info = objects.resolve(name)
-        expressions = ", ".join(" ".join(tokens) for tokens in info.expressions[:EXPRESSIONS_SHOWN])
+        words = ", ".join(" ".join(tokens) for tokens in info.expressions[:EXPRESSIONS_SHOWN])
         if not info.image_paths:
-            return "<span class='missing'>no photo</span>", "", expressions
+            return Cell((Absent("no photo"), " ", name, ": ", Emphasis(words)), "words")
         asset = ctx.assets.get(f"{FIGURES_DIR}/objects/{safe_name(name)}.jpg")
         if asset is None:  # each object's photo is decoded once, however often it appears
             asset = ctx.add_asset(
@@ -337,83 +335,67 @@ def table_iii_section(ctx: ReportContext) -> Section:
                 photo_thumbnail(info.image_paths[0]),
                 "image/jpeg",
             )
-        return image_html(asset, name, "photo"), image_markdown(asset, name), expressions
+        return Cell((Image(asset, name, "photo"), Break(), name, ": ", Emphasis(words)), "words")
 
-    def post_scan(grasped: str, target: str) -> tuple[str, str]:
+    def post_scan(grasped: str, target: str) -> Cell:
         keys = pair_keys.get((grasped, target))
         if not keys:
-            return "<span class='missing'>no trial in the dataset</span>", "—"
+            return Cell(Absent("no trial in the dataset"), "scan")
         key = sorted(keys)[0]
         if not isinstance(dataset, TrialDataset):
             raise ReportError(f"no trial dataset to show the scan of {key}")
         asset = ctx.add_asset(f"scans/{safe_name(key)}.png", scan_png(dataset[key].post_rgb))
-        return image_html(asset, f"post scan of {key}", "scan"), image_markdown(asset, key)
+        return Cell(Image(asset, f"post scan of {key}", "scan"), "scan")
 
-    md = [
-        "Each model at its best seed (highest dev accuracy), as the paper; test pairs where "
-        f"Ego and {OBJECT_ROW} disagree. Post scan: the first trial of the pair.",
-        "",
+    blocks: list[Block] = [
+        Paragraph(
+            (
+                "Each model at its best seed (highest dev accuracy), as the paper chose; the "
+                "test pairs where ",
+                Strong("Ego"),
+                " and ",
+                Strong(OBJECT_ROW),
+                " disagree, with the post scan of the pair's first trial, both objects' photos "
+                "and expressions, both predictions and the truth. ",
+                Span("✓ right", "right-chip"),
+                ", ",
+                Span("✗ wrong", "wrong-chip"),
+                ".",
+            )
+        ),
+        *(Paragraph(note, "note") for note in notes),
     ]
-    body = [
-        "<p>Each model at its best seed (highest dev accuracy), as the paper chose; the test "
-        f"pairs where <b>Ego</b> and <b>{escape(OBJECT_ROW)}</b> disagree, with the post scan "
-        "of one trial, both objects' photos and expressions, both predictions and the truth. "
-        "<span class='right-chip'>blue</span>: right, <span class='wrong-chip'>red</span>: "
-        "wrong.</p>"
-    ]
-    body += [f"<p class='note'>{escape(note)}</p>" for note in notes]
+    columns = tuple(
+        Column(name) for name in ("post scan", "grasped", "target", "Ego", OBJECT_ROW, "truth")
+    )
     for group in found:
-        heading = (
-            f"{group.relation.upper()}: {len(group.items)} of {group.test_pairs} test pairs "
-            f"(Ego seed {group.ego_seed}, dev {group.ego_dev:.2f}; {OBJECT_ROW} seed "
-            f"{group.object_seed}, dev {group.object_dev:.2f})"
+        blocks.append(
+            Heading(
+                f"{group.relation.upper()}: {len(group.items)} of {group.test_pairs} test pairs "
+                f"(Ego seed {group.ego_seed}, dev {group.ego_dev:.2f}; {OBJECT_ROW} seed "
+                f"{group.object_seed}, dev {group.object_dev:.2f})"
+            )
         )
-        md += [f"**{heading}**", ""]
-        body.append(f"<h3>{escape(heading)}</h3>")
         if not group.items:
-            md += ["The two models agree on every test pair.", ""]
-            body.append("<p>The two models agree on every test pair.</p>")
+            blocks.append(Paragraph("The two models agree on every test pair."))
             continue
-        md += [
-            f"| post scan | grasped | target | Ego | {OBJECT_ROW} | truth |",
-            "|---|---|---|---|---|---|",
-        ]
         rows = []
         for item in group.items[:MAX_DISAGREEMENTS]:
-            scan_img, scan_md = post_scan(item.grasped, item.target)
-            grasped_img, grasped_md, grasped_words = photo(item.grasped)
-            target_img, target_md, target_words = photo(item.target)
-            ego_css, ego_text = _verdict(item.ego, item.truth, item.relation)
-            obj_css, obj_text = _verdict(item.with_objects, item.truth, item.relation)
             truth = item.relation.upper() if item.truth else f"not {item.relation.upper()}"
-            md.append(
-                f"| {scan_md} | {grasped_md} {item.grasped}: _{grasped_words}_ "
-                f"| {target_md} {item.target}: _{target_words}_ "
-                f"| {ego_text} | {obj_text} | {truth} |"
+            cells = (
+                post_scan(item.grasped, item.target),
+                described(item.grasped),
+                described(item.target),
+                _verdict(item.ego, item.truth, item.relation),
+                _verdict(item.with_objects, item.truth, item.relation),
+                Cell(truth, "truth"),
             )
-            rows.append(
-                f"<tr class='first'><td rowspan='2' class='scan'>{scan_img}</td>"
-                f"<td rowspan='2' class='verdict {ego_css}'>{escape(ego_text)}</td>"
-                f"<td class='photo'>{grasped_img}</td><td class='words'><b>"
-                f"{escape(item.grasped)}</b> (grasped)<br><i>{escape(grasped_words)}</i></td>"
-                f"<td rowspan='2' class='verdict {obj_css}'>{escape(obj_text)}</td>"
-                f"<td rowspan='2' class='truth'>{escape(truth)}</td></tr>"
-                f"<tr><td class='photo'>{target_img}</td><td class='words'><b>"
-                f"{escape(item.target)}</b> (target)<br><i>{escape(target_words)}</i></td></tr>"
-            )
+            rows.append(Row(cells))
+        blocks.append(Table(columns, tuple(rows), "disagree"))
         if len(group.items) > MAX_DISAGREEMENTS:
             extra = len(group.items) - MAX_DISAGREEMENTS
-            md.append(f"\n… and {extra} more.")
-            rows.append(f"<tr><td colspan='6' class='note'>… and {extra} more.</td></tr>")
-        md.append("")
-        body.append(
-            "<table class='disagree'><thead><tr><th>post scan</th><th>Ego</th>"
-            "<th colspan='2'>objects: photo and expressions</th>"
-            f"<th>{escape(OBJECT_ROW)}</th><th>truth</th></tr></thead>"
-            f"<tbody>{''.join(rows)}</tbody></table>"
-        )
-    md += [f"_{note}_" for note in notes]
-    return Section(anchor, title, "\n".join(md) + "\n", "".join(body))
+            blocks.append(Paragraph(f"… and {extra} more.", "note"))
+    return Section(anchor, title, tuple(blocks))
 
 
 def learning_curve_section(ctx: ReportContext) -> Section:
@@ -434,28 +416,19 @@ def learning_curve_section(ctx: ReportContext) -> Section:
         return Section.missing(anchor, title, "learning_curve.json holds no points")
     meta = doc.get("meta", {})
     pretrain, finetune = meta.get("pretrain", {}), meta.get("finetune", {})
-    note = (
-        f"M_ego pretrained on `{pretrain.get('dataset')}` ({pretrain.get('labels')} labels), "
-        f"then fine-tuned on n train pairs of `{finetune.get('dataset')}` "
-        f"({finetune.get('labels')} labels); test accuracy at the epoch chosen on dev, mean ± "
-        "std over seeds, beside the same model trained from scratch on the same pairs."
+    note = Paragraph(
+        (
+            "M_ego pretrained on ",
+            Code(str(pretrain.get("dataset"))),
+            f" ({pretrain.get('labels')} labels), then fine-tuned on n train pairs of ",
+            Code(str(finetune.get("dataset"))),
+            f" ({finetune.get('labels')} labels); test accuracy at the epoch chosen on dev, "
+            "mean ± std over seeds, beside the same model trained from scratch on the same "
+            "pairs.",
+        )
     )
     asset = ctx.add_asset("learning-curve.png", figures.learning_curve(points, title))
-    md = f"{note}\n\n{image_markdown(asset, title)}\n"
-    body = f"<p>{escape(note)}</p><figure>{image_html(asset, title)}</figure>"
-    return Section(anchor, title, md, body)
-
-
-def _simple_table(header: list[str], rows: list[list[str]]) -> tuple[str, str]:
-    """A small table as markdown and as HTML."""
-    md = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
-    md += "".join("| " + " | ".join(row) + " |\n" for row in rows)
-    html = "<table class='results'><thead><tr>" + "".join(f"<th>{escape(h)}</th>" for h in header)
-    html += "</tr></thead><tbody>"
-    html += "".join(
-        "<tr>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>" for row in rows
-    )
-    return md, html + "</tbody></table>"
+    return Section(anchor, title, (note, Figure(Image(asset, title))))
 
 
 def _percent(value: float | None) -> str:
@@ -480,17 +453,17 @@ def sim_agreement_section(ctx: ReportContext) -> Section:
         for r in doc.get("agreement", [])
         if r.get("pairs") and r["relation"] in ("in", "on")
     ]
-    md, html = _simple_table(
-        ["relation", "robot's ON read", "fold", "pairs agreeing", "agreement"], rows
+    table = Table.simple(
+        ["relation", "robot's ON read", "fold", "pairs agreeing", "agreement"], rows, "results"
     )
-    note = (
+    note = prose(
         "Per Robot Pair: the simulator says yes when all its trials say yes (mixed rounds to "
         "no, as the paper's labels do), compared with the robot's label. The robot's ON "
         "labels are read two ways: as labelled (in train an object inside a cup is mostly ON "
         "= no; in dev and test it is yes) and as the paper defines ON (ON or IN, every fold). "
         "`inon sim agreement DATASET` lists every disagreeing pair."
     )
-    return Section(anchor, title, f"{note}\n\n{md}", f"<p>{escape(note)}</p>{html}")
+    return Section(anchor, title, (Paragraph(note), table))
 
 
 def _or_nan(value: float | None) -> float:
@@ -504,7 +477,11 @@ def calibration_section(ctx: ReportContext) -> Section:
     if found is None:
         return Section.missing(anchor, title, "no calibration.json (run `inon reproduce`)")
     path, doc = found
-    md_parts, html_parts = [], []
+    blocks: list[Block] = [
+        Paragraph(
+            prose("`inon predict --min-confidence X` answers only at or above X, else abstains.")
+        )
+    ]
     for relation, info in (doc.get("relations") or {}).items():
         try:
             cal = Calibration.from_json(info.get("calibration"), f"{relation} calibration")
@@ -519,18 +496,11 @@ def calibration_section(ctx: ReportContext) -> Section:
             [f"{a.threshold:.2f}", _percent(a.coverage), _percent(a.accuracy)]
             for a in cal.abstention_test or ()
         ]
-        md, html = _simple_table(["min confidence", "test trials answered", "accuracy"], rows)
-        md_parts.append(f"**{head}**\n\n{md}")
-        html_parts.append(f"<p><b>{escape(head)}</b></p>{html}")
-    if not md_parts:
+        header = ["min confidence", "test trials answered", "accuracy"]
+        blocks += [Paragraph(Strong(head)), Table.simple(header, rows, "results")]
+    if len(blocks) == 1:
         return Section.missing(anchor, title, "calibration.json holds no relation")
-    note = "`inon predict --min-confidence X` answers only at or above X, else abstains."
-    return Section(
-        anchor,
-        title,
-        note + "\n\n" + "\n".join(md_parts),
-        f"<p>{escape(note)}</p>" + "".join(html_parts),
-    )
+    return Section(anchor, title, tuple(blocks))
 
 
 def _covered(name: str) -> bool:
@@ -541,24 +511,23 @@ def other_results_section(ctx: ReportContext) -> Section:
     """Result files that no section above knows: experiments as a generic table, other JSON
     listed (so a new analysis shows up before it has a section of its own)."""
     anchor, title = "other", "Other results"
-    md, body = [], []
+    blocks: list[Block] = []
     for name, exp in ctx.results.experiments.items():
-        if _covered(name):
-            continue
-        spec = TableSpec(f"other-{safe_name(name)}", name, name, None, "")
-        md.append(markdown(spec, exp.records))
-        body.append(f"<h3>{escape(name)}</h3>" + html_table(exp.records))
+        if not _covered(name):
+            blocks += [Heading(name), *results_blocks(exp.records)]
+    listed: list[Text] = []
     for name, (path, document) in ctx.results.other.items():
         if name in OWN_SECTIONS:
             continue
         keys = (
             ", ".join(map(str, document)) if isinstance(document, dict) else type(document).__name__
         )
-        md.append(f"- `{path.name}`: {keys}")
-        body.append(f"<p><code>{escape(path.name)}</code>: {escape(keys)}</p>")
-    if not md:
+        listed.append((Code(path.name), f": {keys}"))
+    if listed:
+        blocks.append(Bullets(tuple(listed)))
+    if not blocks:
         return Section.missing(anchor, title, "no other result files")
-    return Section(anchor, title, "\n".join(md) + "\n", "".join(body))
+    return Section(anchor, title, tuple(blocks))
 
 
 SECTIONS: tuple[SectionFunction, ...] = (

@@ -1,15 +1,20 @@
-"""The paper's tables as report data: which experiment file and rows each one shows, and their
-HTML form with the paper's figure beside ours (markdown reuses `inon.experiments.results`)."""
+"""The paper's tables as report data: which experiment file and rows each one shows, and the
+results table, the paper's figure beside ours, as a document table (`inon.report.document`)."""
 
 from __future__ import annotations
 
-import html
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
-from inon.experiments.results import ROW_ORDER, column, column_titles, markdown_table
+from inon.experiments.results import (
+    ON_READINGS_NOTE,
+    PROTOCOL_NOTE,
+    ROW_ORDER,
+    column,
+    column_titles,
+)
 from inon.experiments.spec import (
     ATTENTION_ROW,
     BASELINES,
@@ -18,6 +23,7 @@ from inon.experiments.spec import (
     TABLE_II_ROWS,
 )
 from inon.records import Record, Stats
+from inon.report.document import Block, Cell, Column, Inline, Marginal, Paragraph, Row, Span, Table
 from inon.report.results import Results
 
 TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), *BASELINES)
@@ -95,70 +101,69 @@ def beats_paper(ours: Stats | None, paper: tuple[float, float] | None) -> bool |
     return round(ours.mean, 2) > round(paper[0], 2)
 
 
-def markdown(spec: TableSpec, records: Sequence[Record]) -> str:
-    return markdown_table(records, spec.title)
-
-
-def _stats_cell(stats: Stats | None, paper: tuple[float, float] | None, row: str) -> str:
+def _stats_cell(stats: Stats | None, paper: tuple[float, float] | None, row: str) -> Cell:
     if stats is None:
-        return '<td class="num missing">—</td>'
-    text = f"{stats.mean:.2f}<span class='sd'> ± {stats.std:.2f}</span>"
+        return Cell("—", "num missing")
+    text: list[Inline] = [f"{stats.mean:.2f}", Span(f" ± {stats.std:.2f}", "sd")]
     # Beating the paper's majority class or random guess means nothing: not highlighted.
     beat = None if row in BASELINES else beats_paper(stats, paper)
     if beat is None or paper is None:
-        return f'<td class="num">{text}</td>'
+        return Cell(tuple(text), "num")
     delta = round(stats.mean, 2) - round(paper[0], 2)
-    title = f"{delta:+.2f} vs the paper"
+    hint = f"{delta:+.2f} vs the paper"
     if not beat:
-        return f'<td class="num" title="{title}">{text}</td>'
-    return f'<td class="num beat" title="{title}">{text}<sup class="delta">{delta:+.2f}</sup></td>'
+        return Cell(tuple(text), "num", hint)
+    return Cell((*text, Marginal(f"{delta:+.2f}", "delta")), "num beat", hint)
 
 
-def _paper_cell(paper: tuple[float, float] | None) -> str:
+def _paper_cell(paper: tuple[float, float] | None) -> Cell:
     if paper is None:
-        return '<td class="num paper missing">—</td>'
-    return f"<td class='num paper'>{paper[0]:.2f}<span class='sd'> ± {paper[1]:.2f}</span></td>"
+        return Cell("—", "num paper missing")
+    return Cell((f"{paper[0]:.2f}", Span(f" ± {paper[1]:.2f}", "sd")), "num paper")
 
 
-def html_table(records: Sequence[Record]) -> str:
+def results_table(records: Sequence[Record]) -> Table:
     """Rows grouped by fold; per relation our two protocols, then the paper's figure. A cell
-    where our mean is above the paper's is highlighted and shows the difference."""
+    where our mean is above the paper's is highlighted and shows the difference (HTML)."""
     cells = by_cell(records)
     rows = row_order(records)
-    columns = column_titles(records) or {rel: rel.upper() for rel in RELATIONS}
-    head = (
-        "<thead><tr><th rowspan='2'>Fold</th><th rowspan='2'>Model</th>"
-        + "".join(f"<th colspan='3' class='group'>{html.escape(t)}</th>" for t in columns.values())
-        + "</tr><tr>"
-        + "".join(
-            "<th>ours, paper protocol</th><th>ours, honest</th><th class='paper'>paper</th>"
-            for _ in columns
-        )
-        + "</tr></thead>"
-    )
+    titles = column_titles(records) or {rel: rel.upper() for rel in RELATIONS}
+    columns = [Column("Fold"), Column("Model")]
+    for title in titles.values():
+        columns += [
+            Column("ours, paper protocol", title, numeric=True),
+            Column("ours, honest", title, numeric=True),
+            Column("paper", title, numeric=True, css="paper"),
+        ]
     body = []
     for fold in FOLDS:
-        fold_rows = [row for row in rows if any((fold, row, c) in cells for c in columns)]
+        fold_rows = [row for row in rows if any((fold, row, c) in cells for c in titles)]
         for position, row in enumerate(fold_rows):
-            baseline = " class='baseline'" if row in BASELINES else ""
-            parts = [f"<tr{baseline}>"]
-            if position == 0:
-                parts.append(f"<th rowspan='{len(fold_rows)}' class='fold'>{fold}</th>")
-            parts.append(f"<th class='model'>{html.escape(row)}</th>")
-            for key in columns:
+            parts = [Cell(fold, "fold", rows=len(fold_rows), header=True)] if position == 0 else []
+            parts.append(Cell(row, "model", header=True))
+            for key in titles:
                 record = cells.get((fold, row, key))
                 if record is None:
-                    parts.append('<td class="num missing" colspan="3">—</td>')
+                    parts.append(Cell("—", "num missing", span=3))
                     continue
-                paper = record.paper
                 parts += [
-                    _stats_cell(record.paper_protocol, paper, row),
-                    _stats_cell(record.honest, paper, row),
-                    _paper_cell(paper),
+                    _stats_cell(record.paper_protocol, record.paper, row),
+                    _stats_cell(record.honest, record.paper, row),
+                    _paper_cell(record.paper),
                 ]
-            parts.append("</tr>")
-            body.append("".join(parts))
-    return f"<table class='results'>{head}<tbody>{''.join(body)}</tbody></table>"
+            body.append(Row(tuple(parts), "baseline" if row in BASELINES else None))
+    return Table(tuple(columns), tuple(body), "results")
+
+
+def results_blocks(records: Sequence[Record]) -> list[Block]:
+    """A results table and what its figures are (both protocols; both readings of ON)."""
+    notes = [PROTOCOL_NOTE]
+    if "on:paper" in column_titles(records):
+        notes.append(ON_READINGS_NOTE)
+    notes.append(
+        "In the HTML page, highlighted cells are above the paper's figure, by the difference shown."
+    )
+    return [results_table(records), Paragraph(" ".join(notes), "note")]
 
 
 def beat_count(records: Sequence[Record]) -> tuple[int, int]:
