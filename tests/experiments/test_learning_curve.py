@@ -274,3 +274,27 @@ def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone
     assert all(0 <= e < 1 for e in point["joint"]["epochs"])
     alone = result["meta"]["pretrain"]["best_epochs_and_dev"]["in"]
     assert len(alone["test"]) == 2 and all(0 <= v <= 1 for v in alone["test"])
+
+
+def test_learning_curve_trains_m_att_with_its_own_training_and_refuses_other_rows(
+    small_trials: Path, ctx: ExperimentContext, tmp_path: Path
+) -> None:
+    settings = {
+        "ctx": ctx,
+        "config": TrainConfig(seeds=(1, 2), epochs=2),
+        "sizes": (3,),
+        "relations": ("in",),
+    }
+    parts = tmp_path / "parts"
+    att = run_learning_curve(small_trials, small_trials, row="Ego att", parts=parts, **settings)
+    assert att["meta"]["model"] == "Ego att"
+    point = att["points"][0]
+    assert point["pairs"] == 3 and len(point["pretrained"]["per_seed"]) == 2
+    # M_att's runs are kept under their own key: an M_ego curve in the same folder trains
+    # M_ego (its result is the one without the folder), it does not read M_att's runs
+    ego = run_learning_curve(small_trials, small_trials, parts=parts, **settings)
+    assert ego["meta"]["model"] == "Ego"
+    assert ego["points"] == run_learning_curve(small_trials, small_trials, **settings)["points"]
+    assert len(list(parts.iterdir())) >= 2
+    with pytest.raises(Exception, match="a learning curve trains one of"):
+        run_learning_curve(small_trials, small_trials, row="Ego+L+V", **settings)

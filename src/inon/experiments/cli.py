@@ -567,6 +567,10 @@ def learning_curve_command(
             help="Also train from scratch on PRETRAIN's train trials and the n pairs together.",
         ),
     ] = False,
+    row: Annotated[
+        str,
+        typer.Option("--row", help="The model: 'Ego' (the paper's M_ego) or 'Ego att' (M_att)."),
+    ] = "Ego",
     root: Root = None,
 ) -> None:
     """Sim-to-real: pretrain the egocentric model on PRETRAIN, fine-tune it on n train pairs of
@@ -601,6 +605,7 @@ def learning_curve_command(
                 relations,
                 seeds_per_run,
                 joint,
+                row,
             ),
             on_step=advance,
         ),

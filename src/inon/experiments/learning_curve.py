@@ -34,12 +34,23 @@ from inon.experiments.errors import ExperimentError
 from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
 from inon.experiments.parts import Parts, seed_runs
-from inon.experiments.spec import TABLE_II_ROWS
+from inon.experiments.spec import ATTENTION_ROW, TABLE_II_ROWS, Row
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 from inon.trials import TrialDataset
 
 EGO_ROW = TABLE_II_ROWS[0]  # M_ego: the egocentric layers alone
+# The models a curve can pretrain and fine-tune: the egocentric rows without object data.
+CURVE_ROWS = {row.label: row for row in (EGO_ROW, ATTENTION_ROW)}
+
+
+def curve_row(label: str) -> Row:
+    """The egocentric row a learning curve trains ('Ego': M_ego, 'Ego att': M_att)."""
+    if label not in CURVE_ROWS:
+        raise ExperimentError(f"a learning curve trains one of {sorted(CURVE_ROWS)}, not {label!r}")
+    return CURVE_ROWS[label]
+
+
 DEFAULT_SIZES = (10, 25, 50, 100)
 PRETRAIN_PAIRS = ("robot", "dataset")
 
@@ -158,8 +169,12 @@ def run_learning_curve(
     seeds_per_run: int | None = None,
     parts: Path | None = None,
     joint: bool = False,
+    row: str = EGO_ROW.label,
 ) -> dict[str, Any]:
-    """pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
+    """row: the model pretrained and fine-tuned, 'Ego' (M_ego) or 'Ego att' (M_att, with its
+    own batch and rate, ATTENTION_TRAINING).
+
+    pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
     `pretrain_labels` says) or "dataset" (every pair the set holds, e.g. simulated All Pairs,
     each labelled by its own trials: `pairs_of_dataset`).
 
@@ -179,6 +194,7 @@ def run_learning_curve(
         raise ExperimentError(
             f"pretrain pairs must be one of {PRETRAIN_PAIRS}, got {pretrain_pairs!r}"
         )
+    model_row = curve_row(row)
     runs_of_seeds = seed_runs(config.seeds, seeds_per_run)
     if pretrain_pairs == "dataset":
         source_set = TrialDataset.open(pretrain_path)
@@ -210,14 +226,15 @@ def run_learning_curve(
             "train_config": replace(config, seeds=()).as_dict(),
         }
         # Only a joint curve names it: an earlier curve's parts keep their key.
-        | ({"joint": True} if joint else {}),
+        | ({"joint": True} if joint else {})
+        | ({"row": row} if row != EGO_ROW.label else {}),
     )
     kinds = ("scratch", "pretrained", "joint") if joint else ("scratch", "pretrained")
     points: list[dict[str, Any]] = []
     chosen_on: dict[str, str] = {}
     pretraining: dict[str, dict[str, list[Any]]] = {}
     for relation in relations:
-        scratch = row_model(EGO_ROW, relation, ctx.embeddings, config)
+        scratch = row_model(model_row, relation, ctx.embeddings, config)
         source = pretrain.examples[relation]
         # The pretraining epoch is chosen on a dev fold: the pretraining set's own, else the
         # fine-tuning set's (a set of train pairs only holds none).
@@ -304,7 +321,7 @@ def run_learning_curve(
             },
             "finetune": {"dataset": str(finetune_path), "labels": finetune_labels},
             "on_reading": on_reading,
-            "model": EGO_ROW.label,
+            "model": model_row.label,
             "protocol": "honest: test accuracy at the epoch with the best dev accuracy",
         },
         "majority_class": {

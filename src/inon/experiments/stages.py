@@ -296,6 +296,7 @@ class CurveOptions:
     relations: tuple[Relation, ...] = RELATIONS
     seeds_per_run: int | None = None  # None: every seed in one stacked run
     joint: bool = False  # also train on the pretraining set and the fine-tuning pairs together
+    row: str = "Ego"  # the model: 'Ego' (M_ego) or 'Ego att' (M_att)
 
 
 def learning_curve_stage(
@@ -313,7 +314,9 @@ def learning_curve_stage(
     inputs = setting.trials_inputs(trials, options.finetune_labels)
     if options != CurveOptions():
         # `inon reproduce`'s curve keeps its key; another curve is keyed on how it differs.
-        inputs |= {"pretrain": str(simulated), "options": asdict(options)}
+        # (An M_ego curve's key does not name its row: it keeps the key it had before rows.)
+        named = {k: v for k, v in asdict(options).items() if k != "row" or v != "Ego"}
+        inputs |= {"pretrain": str(simulated), "options": named}
     curve = partial(
         run_learning_curve,
         simulated,
@@ -329,7 +332,7 @@ def learning_curve_stage(
         setting,
         inputs,
         curve,
-        title=f"learning curve: M_ego pretrained on {simulated}, fine-tuned on {trials}",
+        title=f"learning curve: {options.row} pretrained on {simulated}, fine-tuned on {trials}",
         skipped="learning curve: already done",
         needs=needs,
     )
