@@ -122,8 +122,8 @@ def scans(size: str, seed: int = 0) -> tuple[Scan, Scan]:
 def request_body(pre: Scan, post: Scan) -> tuple[bytes, str]:
     files = []
     for which, scan in (("pre", pre), ("post", post)):
-        colour, depth, colour_name, depth_name = encode_scan(scan)
-        files += [(f"{which}_color", colour_name, colour), (f"{which}_depth", depth_name, depth)]
+        color, depth, color_name, depth_name = encode_scan(scan)
+        files += [(f"{which}_color", color_name, color), (f"{which}_depth", depth_name, depth)]
     return multipart_body({"grasped": GRASPED, "target": TARGET}, files)
 
 

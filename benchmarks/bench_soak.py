@@ -64,8 +64,8 @@ def encoded(case: tuple[Scan, Scan, str, str, float | None]) -> tuple[bytes, str
         fields["min_confidence"] = str(min_confidence)
     files = []
     for which, scan in (("pre", pre), ("post", post)):
-        colour, depth, colour_name, depth_name = encode_scan(scan)
-        files += [(f"{which}_color", colour_name, colour), (f"{which}_depth", depth_name, depth)]
+        color, depth, color_name, depth_name = encode_scan(scan)
+        files += [(f"{which}_color", color_name, color), (f"{which}_depth", depth_name, depth)]
     return multipart_body(fields, files)
 
 
@@ -74,8 +74,8 @@ def bad_bodies(case: tuple[Scan, Scan, str, str, float | None]) -> list[tuple[st
     pre, post, grasped, target, _ = case
     good = {}
     for which, scan in (("pre", pre), ("post", post)):
-        colour, depth, _, _ = encode_scan(scan)
-        good[f"{which}_color"], good[f"{which}_depth"] = colour, depth
+        color, depth, _, _ = encode_scan(scan)
+        good[f"{which}_color"], good[f"{which}_depth"] = color, depth
 
     def body(fields: dict[str, str], **replace: bytes) -> tuple[bytes, str]:
         files = {**good, **replace}

@@ -75,7 +75,7 @@ class Blob:
 
     patch: Patch
     depth_change: float
-    colour: tuple[int, int, int]
+    color: tuple[int, int, int]
 
 
 @dataclass(frozen=True)
@@ -99,11 +99,11 @@ def outcome_trial(pair: RobotPair, trial: int, seed: int, scene: Scene) -> Trial
     noise = rng.normal(0, 0.002, (48, 64)).astype(np.float32)
     pre_depth = np.full((48, 64), scene.depth, np.float32) + noise
     if scene.target is not None:
-        pre_rgb[scene.target.patch] = scene.target.colour
+        pre_rgb[scene.target.patch] = scene.target.color
         pre_depth[scene.target.patch] += scene.target.depth_change
     post_rgb, post_depth = pre_rgb.copy(), pre_depth.copy()
     blob = scene.inside if pair.label_in else scene.on_top if pair.label_on else scene.beside
-    post_rgb[blob.patch] = blob.colour
+    post_rgb[blob.patch] = blob.color
     post_depth[blob.patch] += blob.depth_change
     post_depth[0, :] = np.nan  # a row without sensor returns
     return pair_trial(pair, trial, (pre_rgb, post_rgb, pre_depth, post_depth), f"test:seed={seed}")

@@ -62,10 +62,10 @@ def encode_scan(scan: Scan, encoding: Encoding = "npy") -> tuple[bytes, bytes, s
 
     millimetres = np.nan_to_num(np.asarray(scan.depth, np.float64) * 1000.0, nan=0.0)
     depth = np.clip(np.rint(millimetres), 0, 65535).astype(np.uint16)
-    colour_png, depth_png = io.BytesIO(), io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(scan.rgb, np.uint8)).save(colour_png, format="PNG")
+    color_png, depth_png = io.BytesIO(), io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(scan.rgb, np.uint8)).save(color_png, format="PNG")
     Image.fromarray(depth).save(depth_png, format="PNG")
-    return colour_png.getvalue(), depth_png.getvalue(), "color.png", "depth.png"
+    return color_png.getvalue(), depth_png.getvalue(), "color.png", "depth.png"
 
 
 def _npy(array: np.ndarray) -> bytes:
@@ -76,9 +76,9 @@ def _npy(array: np.ndarray) -> bytes:
 
 def _scan_files(which: str, scan: ScanInput, encoding: Encoding) -> list[tuple[str, str, bytes]]:
     if isinstance(scan, Scan):
-        colour, depth, colour_name, depth_name = encode_scan(scan, encoding)
+        color, depth, color_name, depth_name = encode_scan(scan, encoding)
         return [
-            (f"{which}_color", colour_name, colour),
+            (f"{which}_color", color_name, color),
             (f"{which}_depth", depth_name, depth),
         ]
     paths = [Path(p) for p in scan]

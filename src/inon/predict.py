@@ -226,20 +226,20 @@ def _is_npy(source: Path | IO[bytes]) -> bool:
 
 
 def read_scan_streams(
-    colour: IO[bytes],
+    color: IO[bytes],
     depth: IO[bytes],
     *,
     which: str,
-    colour_label: str | None = None,
+    color_label: str | None = None,
     depth_label: str | None = None,
 ) -> Scan:
     """A scan from two open binary streams (an uploaded colour image and depth map): the
     same decoding and checks as `read_scan` gives files; images larger than a full-size scan
     are refused before they are decoded. The labels name the streams in errors."""
-    colour_label = colour_label or f"{which} colour"
+    color_label = color_label or f"{which} colour"
     depth_label = depth_label or f"{which} depth"
     limit = FULL_WIDTH * FULL_HEIGHT
-    rgb = _read_rgb(colour, colour_label, max_pixels=limit)
+    rgb = _read_rgb(color, color_label, max_pixels=limit)
     metres = _read_depth(depth, depth_label, max_pixels=limit)
     if metres.size > limit:
         raise PredictError(
@@ -290,13 +290,13 @@ def read_scan(paths: Sequence[str | Path], *, which: str) -> Scan:
     images = [p for p in files if p.suffix.lower() in _IMAGE_SUFFIXES]
     # A 16-bit PNG is a depth map even though it is an image file.
     depth_files = [p for p in files if p.suffix.lower() == ".npy" or _is_16_bit_png(p)]
-    colour_files = [p for p in images if p not in depth_files]
-    if len(colour_files) != 1 or len(depth_files) != 1:
+    color_files = [p for p in images if p not in depth_files]
+    if len(color_files) != 1 or len(depth_files) != 1:
         raise PredictError(
             f"{which} scan: expected one 8-bit colour image and one depth map (16-bit PNG or "
             f".npy), got {', '.join(str(p) for p in files)}"
         )
-    rgb, depth = _read_rgb(colour_files[0]), _read_depth(depth_files[0])
+    rgb, depth = _read_rgb(color_files[0]), _read_depth(depth_files[0])
     return _checked_scan(rgb, depth, which, depth_files[0])
 
 

@@ -211,7 +211,7 @@ def test_find_bags_expands_folders_and_keeps_ros2_folders_whole(tmp_path: Path) 
     assert find_bags([ros2]) == [ros2]
 
 
-def test_camera_info_is_looked_for_beside_depth_then_colour() -> None:
+def test_camera_info_is_looked_for_beside_depth_then_color() -> None:
     assert info_topic_candidates(
         "/camera/color/image_raw/compressed", "/camera/depth/image_rect_raw/compressedDepth"
     ) == ["/camera/depth/camera_info", "/camera/color/camera_info"]
@@ -239,7 +239,7 @@ def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
     frame_list = frames(2, seed=9)
     bag = tmp_path / "065-a_cups#024_bowl#1.bag"
     with Writer(bag) as writer:
-        colour = writer.add_connection(
+        color = writer.add_connection(
             "/camera/color/image_raw", "sensor_msgs/msg/Image", typestore=custom
         )
         depth = writer.add_connection(
@@ -260,9 +260,7 @@ def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
                 data=frame.rgb.reshape(-1),
                 exposure=7,
             )
-            writer.write(
-                colour, frame.timestamp_ns, custom.serialize_ros1(image, image.__msgtype__)
-            )
+            writer.write(color, frame.timestamp_ns, custom.serialize_ros1(image, image.__msgtype__))
             stock_header = stock.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="d")
             depth_image = stock.types["sensor_msgs/msg/Image"](
                 header=stock_header,

@@ -10,7 +10,7 @@ from PIL import Image as PILImage
 from rosbags.typesys import Stores, get_typestore
 
 from inon.ingest.errors import IngestError
-from inon.ingest.images import decode_colour, decode_depth, decode_intrinsics
+from inon.ingest.images import decode_color, decode_depth, decode_intrinsics
 
 TYPES = get_typestore(Stores.ROS2_HUMBLE).types
 IMAGE = "sensor_msgs/msg/Image"
@@ -44,7 +44,7 @@ RGB = np.random.default_rng(1).integers(0, 256, size=(5, 7, 3), dtype=np.uint8)
 
 
 @pytest.mark.parametrize("padding", [0, 3])
-def test_raw_colour_encodings_decode_to_rgb(padding: int) -> None:
+def test_raw_color_encodings_decode_to_rgb(padding: int) -> None:
     alpha = np.full((5, 7, 1), 9, dtype=np.uint8)
     cases = {
         "rgb8": RGB,
@@ -53,9 +53,9 @@ def test_raw_colour_encodings_decode_to_rgb(padding: int) -> None:
         "bgra8": np.concatenate([RGB[:, :, ::-1], alpha], axis=2),
     }
     for encoding, pixels in cases.items():
-        decoded = decode_colour(raw_image(pixels, encoding, padding), IMAGE)
+        decoded = decode_color(raw_image(pixels, encoding, padding), IMAGE)
         np.testing.assert_array_equal(decoded, RGB, err_msg=encoding)
-    mono = decode_colour(raw_image(RGB[:, :, :1], "mono8", padding), IMAGE)
+    mono = decode_color(raw_image(RGB[:, :, :1], "mono8", padding), IMAGE)
     np.testing.assert_array_equal(mono, np.repeat(RGB[:, :, :1], 3, axis=2))
 
 
@@ -74,7 +74,7 @@ def test_raw_depth_in_millimetres_and_metres(bigendian: bool, padding: int) -> N
 
 
 @pytest.mark.parametrize("image_format", ["png", "jpeg"])
-def test_compressed_colour(image_format: str) -> None:
+def test_compressed_color(image_format: str) -> None:
     smooth = np.repeat(np.linspace(0, 255, 16, dtype=np.uint8)[None, :, None], 8, axis=0)
     smooth = np.repeat(smooth, 3, axis=2)
     buffer = io.BytesIO()
@@ -82,7 +82,7 @@ def test_compressed_colour(image_format: str) -> None:
     message = TYPES[COMPRESSED](
         header=header(), format=image_format, data=np.frombuffer(buffer.getvalue(), dtype=np.uint8)
     )
-    decoded = decode_colour(message, COMPRESSED)
+    decoded = decode_color(message, COMPRESSED)
     assert decoded.shape == (8, 16, 3)
     tolerance = 0 if image_format == "png" else 8
     assert np.abs(decoded.astype(int) - smooth.astype(int)).max() <= tolerance
@@ -116,9 +116,9 @@ def test_compressed_depth_16uc1_and_inverse_depth_32fc1() -> None:
 @pytest.mark.parametrize(
     ("message", "decoder", "message_type", "reason"),
     [
-        (raw_image(RGB, "yuv422"), decode_colour, IMAGE, "unknown colour encoding 'yuv422'"),
+        (raw_image(RGB, "yuv422"), decode_color, IMAGE, "unknown colour encoding 'yuv422'"),
         (raw_image(RGB[:, :, :1], "8UC1"), decode_depth, IMAGE, "unknown depth encoding"),
-        (raw_image(RGB, "rgb8"), decode_colour, IMAGE, None),
+        (raw_image(RGB, "rgb8"), decode_color, IMAGE, None),
     ],
 )
 def test_unknown_encodings_are_refused(

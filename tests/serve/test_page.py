@@ -117,8 +117,8 @@ def test_the_page_shows_the_verdict_of_inon_predict_and_the_change_images(
     assert pixels.shape[:2] == (1600, 1200) and pixels.std() > 20
     borders = {"abstain": ABSTAIN_BORDER, "yes": YES_BORDER, "no": NO_BORDER}
     for relation in ("in", "on"):
-        colour = np.array(borders[expected["decision"][relation]])
-        assert (np.abs(pixels - colour).sum(axis=-1) < 30).sum() > 500  # the verdict's box
+        color = np.array(borders[expected["decision"][relation]])
+        assert (np.abs(pixels - color).sum(axis=-1) < 30).sum() > 500  # the verdict's box
 
 
 def test_the_page_reports_a_bad_request_in_one_line(page_service: str, tmp_path: Path) -> None:

@@ -89,7 +89,7 @@ def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predicto
     for stamp in (1.0, 1.5, 2.0, 3.0):
         rgb = rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
         mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
-        answerer.on_colour(_message(rgb, stamp, "rgb8"))
+        answerer.on_color(_message(rgb, stamp, "rgb8"))
         answerer.on_depth(_message(mm, stamp, "16UC1"))
         scans.append(Scan(rgb, mm.astype(np.float32) * np.float32(0.001)))
     # Both triggers are handled after every frame arrived: the stamps decide.
@@ -201,11 +201,11 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
     answers: queue.Queue[dict[str, Any]] = queue.Queue()
     try:
         rospy.init_node("inon_test", anonymous=True, disable_signals=True)
-        colour = rospy.Publisher("/camera/color/image_raw", Image, queue_size=2)
+        color = rospy.Publisher("/camera/color/image_raw", Image, queue_size=2)
         depth = rospy.Publisher("/camera/depth/image_rect_raw", Image, queue_size=2)
         trigger = rospy.Publisher("/inon/trigger", String, queue_size=10)
         rospy.Subscriber("/inon/answer", String, lambda m: answers.put(json.loads(m.data)))
-        for publisher in (colour, depth, trigger):
+        for publisher in (color, depth, trigger):
             _wait(
                 lambda p=publisher: p.get_num_connections() > 0 or node.poll() is not None,
                 240,
@@ -215,7 +215,7 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
 
         def stream(rgb: np.ndarray, mm: np.ndarray, stamp: int) -> None:
             for _ in range(10):  # a camera streams; the node keeps the latest frame
-                colour.publish(_image(rospy, Image, rgb, stamp, "rgb8"))
+                color.publish(_image(rospy, Image, rgb, stamp, "rgb8"))
                 depth.publish(_image(rospy, Image, mm, stamp, "16UC1"))
                 time.sleep(0.1)
 

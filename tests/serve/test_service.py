@@ -138,8 +138,8 @@ def _files(**replace: bytes) -> list[tuple[str, str, bytes]]:
     pre, post = random_scans(11)
     good = {}
     for which, scan in (("pre", pre), ("post", post)):
-        colour, depth, _, _ = encode_scan(scan)
-        good[f"{which}_color"], good[f"{which}_depth"] = colour, depth
+        color, depth, _, _ = encode_scan(scan)
+        good[f"{which}_color"], good[f"{which}_depth"] = color, depth
     good.update(replace)
     return [(name, f"{name}.bin", data) for name, data in good.items() if data]
 

@@ -137,8 +137,8 @@ def test_pooled_sets_render_at_half_size_and_match_a_full_size_render(catalog: C
     assert both.mean() > 0.95
     difference = np.abs(small.post_depth[both] - large.post_depth[both])
     assert np.median(difference) < 0.0005 and np.mean(difference < 0.005) > 0.95
-    colour = np.abs(small.post_rgb.astype(float) - large.post_rgb.astype(float))
-    assert np.median(colour) <= 2 and np.mean(colour < 10) > 0.95  # 0..255; edges differ
+    color = np.abs(small.post_rgb.astype(float) - large.post_rgb.astype(float))
+    assert np.median(color) <= 2 and np.mean(color < 10) > 0.95  # 0..255; edges differ
 
 
 def test_a_render_size_that_does_not_pool_to_64x48_is_refused() -> None:

@@ -52,7 +52,7 @@ def test_shift_moves_content_and_repeats_the_border() -> None:
     assert len({tuple(image[10, 10:12].tolist()) for image in out}) > 5
 
 
-def test_colour_jitter_keeps_chromaticity_summing_to_one() -> None:
+def test_color_jitter_keeps_chromaticity_summing_to_one() -> None:
     batch = _batch()
     batch["color"][:, :, :3] /= batch["color"][:, :, :3].sum(2, keepdim=True)
     out = Augmentation(color_jitter=0.1)(batch, torch.Generator().manual_seed(0))["color"]

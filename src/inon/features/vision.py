@@ -110,9 +110,9 @@ def object_box(
     top, bottom = pixels.max(axis=2), pixels.min(axis=2)
     saturation = np.where(top > 0, (top - bottom) / np.maximum(top, 1e-6), 0.0)
     # The backdrop is bluish: "coloured" means well above its typical saturation.
-    coloured = (saturation > np.median(saturation) + 0.25) & (top > 0.15)
+    colored = (saturation > np.median(saturation) + 0.25) & (top > 0.15)
     dark = top < 0.35
-    foreground = (coloured | dark) & ~_checkerboard_mask(top)
+    foreground = (colored | dark) & ~_checkerboard_mask(top)
     # The rig's clamps sit at the turntable's left and right edges: look between them.
     height_s, width_s = foreground.shape
     foreground[:, : int(0.12 * width_s)] = False

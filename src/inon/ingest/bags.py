@@ -27,7 +27,7 @@ import numpy as np
 
 from inon.errors import short_reason
 from inon.ingest.errors import IngestError
-from inon.ingest.images import decode_colour, decode_depth, decode_intrinsics
+from inon.ingest.images import decode_color, decode_depth, decode_intrinsics
 from inon.ingest.ros1index import IndexEntry, Ros1Bag
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 
@@ -455,11 +455,11 @@ def _read_scan_pair(
     post_time: float | None,
 ) -> ScanPair:
     with readable_path(path) as readable, _open_bag(readable) as bag:
-        colour_connections = bag.connections(color_topic, _IMAGE_TYPES)
+        color_connections = bag.connections(color_topic, _IMAGE_TYPES)
         depth_connections = bag.connections(depth_topic, _IMAGE_TYPES)
         frames: dict[str, Frame] = {}
         for name, connections, topic in (
-            ("colour", colour_connections, color_topic),
+            ("color", color_connections, color_topic),
             ("depth", depth_connections, depth_topic),
         ):
             count = sum(c.msgcount for c in connections)
@@ -475,8 +475,8 @@ def _read_scan_pair(
                     f"(at {(pre.timestamp - bag.start_time) / _NS_PER_S:g} s)"
                 )
             frames[f"pre_{name}"], frames[f"post_{name}"] = pre, post
-        pre_rgb = decode_colour(frames["pre_colour"].message, frames["pre_colour"].msgtype)
-        post_rgb = decode_colour(frames["post_colour"].message, frames["post_colour"].msgtype)
+        pre_rgb = decode_color(frames["pre_color"].message, frames["pre_color"].msgtype)
+        post_rgb = decode_color(frames["post_color"].message, frames["post_color"].msgtype)
         pre_depth = decode_depth(frames["pre_depth"].message, frames["pre_depth"].msgtype)
         post_depth = decode_depth(frames["post_depth"].message, frames["post_depth"].msgtype)
         sizes = {

@@ -86,7 +86,7 @@ def _raw_image(
     )
 
 
-def _colour_message(types: dict[str, Any], header: Any, rgb: np.ndarray, layout: BagLayout) -> Any:
+def _color_message(types: dict[str, Any], header: Any, rgb: np.ndarray, layout: BagLayout) -> Any:
     encoding = layout.color_encoding
     if encoding in ("jpeg", "png"):
         buffer = io.BytesIO()
@@ -195,7 +195,7 @@ def write_bag(
     ros1 = storage == "ros1"
     typestore = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
     types = typestore.types
-    colour_type = (
+    color_type = (
         "sensor_msgs/msg/CompressedImage"
         if layout.color_encoding in ("jpeg", "png")
         else "sensor_msgs/msg/Image"
@@ -217,8 +217,8 @@ def write_bag(
         writer = Writer2(path, version=9, storage_plugin=plugin)
         serialize = typestore.serialize_cdr
     with writer:
-        colour_connection = writer.add_connection(
-            layout.color_topic, colour_type, typestore=typestore
+        color_connection = writer.add_connection(
+            layout.color_topic, color_type, typestore=typestore
         )
         depth_connection = (
             writer.add_connection(layout.depth_topic, depth_type, typestore=typestore)
@@ -232,10 +232,10 @@ def write_bag(
             )
         for number, frame in enumerate(frames):
             timestamp = frame.timestamp_ns
-            colour = _colour_message(
+            color = _color_message(
                 types, _stamp(types, timestamp, ros1, "camera_color"), frame.rgb, layout
             )
-            writer.write(colour_connection, timestamp, serialize(colour, colour.__msgtype__))
+            writer.write(color_connection, timestamp, serialize(color, color.__msgtype__))
             if depth_connection is not None:
                 depth = _depth_message(
                     types, _stamp(types, timestamp, ros1, "camera_depth"), frame.depth_mm, layout

@@ -19,7 +19,7 @@ from inon.ingest.errors import IngestError
 MILLIMETRE = 0.001
 
 # encoding -> (channels, numpy dtype of one channel)
-_COLOUR_ENCODINGS: dict[str, tuple[int, str]] = {
+_COLOR_ENCODINGS: dict[str, tuple[int, str]] = {
     "rgb8": (3, "u1"),
     "bgr8": (3, "u1"),
     "rgba8": (4, "u1"),
@@ -60,16 +60,16 @@ def _raw_pixels(message: Any, channels: int, dtype: str) -> np.ndarray:
     return pixels.astype(item.newbyteorder("="), copy=False)
 
 
-def decode_colour(message: Any, msgtype: str) -> np.ndarray:
+def decode_color(message: Any, msgtype: str) -> np.ndarray:
     """An HxWx3 uint8 RGB image from a sensor_msgs/Image or sensor_msgs/CompressedImage."""
     if msgtype.endswith("CompressedImage"):
-        return _decode_compressed_colour(message)
+        return _decode_compressed_color(message)
     encoding = str(message.encoding)
-    if encoding not in _COLOUR_ENCODINGS:
+    if encoding not in _COLOR_ENCODINGS:
         raise IngestError(
-            f"unknown colour encoding {encoding!r} (known: {', '.join(_COLOUR_ENCODINGS)})"
+            f"unknown colour encoding {encoding!r} (known: {', '.join(_COLOR_ENCODINGS)})"
         )
-    channels, dtype = _COLOUR_ENCODINGS[encoding]
+    channels, dtype = _COLOR_ENCODINGS[encoding]
     pixels = _raw_pixels(message, channels, dtype)
     if channels == 1:
         return np.repeat(pixels, 3, axis=2)
@@ -78,7 +78,7 @@ def decode_colour(message: Any, msgtype: str) -> np.ndarray:
     return np.ascontiguousarray(pixels[:, :, :3])
 
 
-def _decode_compressed_colour(message: Any) -> np.ndarray:
+def _decode_compressed_color(message: Any) -> np.ndarray:
     fmt = str(message.format).lower()
     if "compresseddepth" in fmt:
         raise IngestError(f"colour topic holds compressed depth (format {message.format!r})")

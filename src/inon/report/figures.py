@@ -251,14 +251,14 @@ def learning_curve(points: list[dict[str, Any]], title: str) -> bytes:
         axis = figure.add_subplot(1, len(relations), index + 1)
         mine = sorted((p for p in points if p["relation"] == relation), key=lambda p: p["pairs"])
         pairs = [p["pairs"] for p in mine]
-        for key, colour, label in (
+        for key, color, label in (
             ("scratch", PAPER, "from scratch"),
             ("pretrained", OURS_PAPER_PROTOCOL, "pretrained, fine-tuned"),
         ):
             mean = np.array([p[key]["mean"] for p in mine])
             std = np.array([p[key]["std"] for p in mine])
-            axis.plot(pairs, mean, marker="o", color=colour, label=label)
-            axis.fill_between(pairs, mean - std, mean + std, color=colour, alpha=0.2)
+            axis.plot(pairs, mean, marker="o", color=color, label=label)
+            axis.fill_between(pairs, mean - std, mean + std, color=color, alpha=0.2)
         axis.set_title(f"{relation.upper()} — test", fontsize=10)
         axis.set_xlabel("fine-tuning train pairs")
         axis.set_ylim(0, 1)

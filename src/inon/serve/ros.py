@@ -34,13 +34,14 @@ from dataclasses import dataclass
 from typing import Any
 
 from inon.errors import InonError
-from inon.ingest.images import decode_colour, decode_depth
+from inon.ingest.images import decode_color, decode_depth
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
 from inon.serve.freshness import RegistryWatch
 
 IMAGE_TYPE = "sensor_msgs/msg/Image"
+_WORDS = {"color": "colour", "depth": "depth"}  # the frames' names in messages
 ROS_PACKAGES_HINT = (
     "rospy is not importable: install Debian's python3-rospy python3-rosmaster "
     "python3-sensor-msgs (apt-get) and run `make ros` to let this venv see them"
@@ -133,14 +134,14 @@ class DropAnswerer:
         self.frame_wait_s = frame_wait_s
         self._arrived = threading.Condition()
         self._frames: dict[str, deque[tuple[float, Any]]] = {
-            "colour": deque(maxlen=history),
+            "color": deque(maxlen=history),
             "depth": deque(maxlen=history),
         }
         self._pre: tuple[Scan, dict[str, float]] | None = None
         self._pre_trigger: Trigger | None = None
 
-    def on_colour(self, message: Any) -> None:
-        self._add("colour", message)
+    def on_color(self, message: Any) -> None:
+        self._add("color", message)
 
     def on_depth(self, message: Any) -> None:
         self._add("depth", message)
@@ -163,19 +164,19 @@ class DropAnswerer:
                     chosen[topic] = before[-1]
                 elif frames:
                     raise ServeError(
-                        f"no {topic} frame at or before {moment:.3f} s (the oldest kept is "
+                        f"no {_WORDS[topic]} frame at or before {moment:.3f} s (the oldest kept is "
                         f"{frames[0][0]:.3f} s)"
                     )
             return chosen
 
     def _scan(self, which: str, moment: float) -> tuple[Scan, dict[str, float]]:
         chosen = self._frames_at(moment)
-        missing = [topic for topic in ("colour", "depth") if topic not in chosen]
+        missing = [_WORDS[topic] for topic in ("color", "depth") if topic not in chosen]
         if missing:
             raise ServeError(f"{which} trigger before any {' or '.join(missing)} frame arrived")
-        (colour_stamp, colour), (depth_stamp, depth) = chosen["colour"], chosen["depth"]
+        (color_stamp, color), (depth_stamp, depth) = chosen["color"], chosen["depth"]
         try:
-            rgb = decode_colour(colour, IMAGE_TYPE)
+            rgb = decode_color(color, IMAGE_TYPE)
             metres = decode_depth(depth, IMAGE_TYPE)
         except InonError as error:
             raise ServeError(f"{which} frame: {error.reason}") from error
@@ -184,7 +185,7 @@ class DropAnswerer:
                 f"{which} frames differ in size: colour {rgb.shape[1]}x{rgb.shape[0]}, depth "
                 f"{metres.shape[1]}x{metres.shape[0]} (use the aligned depth topic)"
             )
-        return Scan(rgb, metres), {"color_stamp": colour_stamp, "depth_stamp": depth_stamp}
+        return Scan(rgb, metres), {"color_stamp": color_stamp, "depth_stamp": depth_stamp}
 
     def on_trigger(self, text: str, arrived: float) -> dict[str, Any] | None:
         """The answer to publish (None after a "pre" trigger, which only takes the scan).
@@ -264,7 +265,7 @@ def run_node(
         publisher.publish(String(data=json.dumps(answer)))
 
     big = 1 << 24  # a 640x480 rgb8 frame is 0.9 MB: room for a few in the socket buffer
-    rospy.Subscriber(color_topic, Image, answerer.on_colour, queue_size=1, buff_size=big)
+    rospy.Subscriber(color_topic, Image, answerer.on_color, queue_size=1, buff_size=big)
     rospy.Subscriber(depth_topic, Image, answerer.on_depth, queue_size=1, buff_size=big)
     rospy.Subscriber("~trigger", String, on_trigger, queue_size=10)
     rospy.loginfo(

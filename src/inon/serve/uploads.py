@@ -54,14 +54,14 @@ def scans_from_uploads(uploads: Mapping[str, Upload]) -> tuple[Scan, Scan, str]:
         )
     scans = []
     for which in ("pre", "post"):
-        colour, depth = uploads[f"{which}_color"], uploads[f"{which}_depth"]
+        color, depth = uploads[f"{which}_color"], uploads[f"{which}_depth"]
         try:
             scans.append(
                 read_scan_streams(
-                    colour.file,
+                    color.file,
                     depth.file,
                     which=which,
-                    colour_label=colour.label,
+                    color_label=color.label,
                     depth_label=depth.label,
                 )
             )
