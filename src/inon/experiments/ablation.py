@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from inon.choices import RELATIONS
+from inon.choices import FOLDS, RELATIONS
 from inon.data.readings import read_on
 from inon.experiments.context import ExperimentContext
 from inon.experiments.linear import FEATURE_SETS, linear_records
@@ -22,7 +22,6 @@ from inon.experiments.objectdata import with_reading
 from inon.experiments.objectdata_jobs import robot_columns
 
 ABLATION_NAME = "ablation"
-FOLDS = ("train", "dev", "test")
 
 
 def ablation_records(ctx: ExperimentContext) -> list[dict[str, Any]]:
@@ -31,15 +30,17 @@ def ablation_records(ctx: ExperimentContext) -> list[dict[str, Any]]:
     records: list[dict[str, Any]] = []
     for relation, reading in robot_columns():
         robot_pairs = read_on(ctx.robot_pairs, reading)
-        folds = {f: robot_pairs.get(f, relation) for f in FOLDS}
+        robot_folds = {f: robot_pairs.get(f, relation) for f in FOLDS}
         for features in FEATURE_SETS:
-            found = linear_records("robotpairs", ctx.physical, relation, folds, features=features)
+            found = linear_records(
+                "robotpairs", ctx.physical, relation, robot_folds, features=features
+            )
             records += with_reading(found, robot_pairs, relation)
     for relation in RELATIONS:
-        folds = {f: ctx.all_pairs.get(f, relation) for f in FOLDS}  # type: ignore[misc]
+        all_folds = {f: ctx.all_pairs.get(f, relation) for f in FOLDS}
         for features in FEATURE_SETS:
             for soft in (False, True):
                 records += linear_records(
-                    "allpairs", ctx.physical, relation, folds, features=features, soft=soft
+                    "allpairs", ctx.physical, relation, all_folds, features=features, soft=soft
                 )
     return records

@@ -17,7 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from inon.choices import EVAL_FOLDS, Relation
+from inon.choices import EVAL_FOLDS, Fold, Relation
 from inon.data.pairs import LabelledPair, RobotPair
 from inon.experiments.errors import ExperimentError
 from inon.experiments.physical import PhysicalData, PhysicalDataError
@@ -71,7 +71,7 @@ def linear_records(
     table: str,
     physical: PhysicalData,
     relation: Relation,
-    folds: Mapping[str, Pairs],
+    folds: Mapping[Fold, Pairs],
     l2_grid: Sequence[float] = L2_GRID,
     weightings: Sequence[bool] = WEIGHTINGS,
     *,

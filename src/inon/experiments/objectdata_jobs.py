@@ -7,7 +7,7 @@ from functools import partial
 from pathlib import Path
 from typing import Any
 
-from inon.choices import RELATIONS, Relation
+from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, Relation
 from inon.data.pairs import RobotPairs
 from inon.data.readings import ON_READINGS, check_reading, read_on
 from inon.experiments.config import TrainConfig
@@ -70,7 +70,7 @@ def run_allpairs_table(
     prior = ctx.physical.prior
     if prior is not None:
         for relation in RELATIONS:
-            folds = {f: ctx.all_pairs.get(f, relation) for f in ("train", "dev", "test")}
+            folds = {f: ctx.all_pairs.get(f, relation) for f in FOLDS}
             records += physics_records("allpairs", prior, relation, folds)
             if ctx.physical.geometry is not None:
                 records += linear_records("allpairs", ctx.physical, relation, folds)
@@ -156,7 +156,7 @@ def run_robot_no_ego_table(
         baselines += robot_baselines(robot_pairs, config, (relation,))
         prior = ctx.physical.prior
         if prior is not None:
-            folds = {f: robot_pairs.get(f, relation) for f in ("train", "dev", "test")}
+            folds = {f: robot_pairs.get(f, relation) for f in FOLDS}
             baselines += with_reading(
                 physics_records("robotpairs", prior, relation, folds), robot_pairs, relation
             )
@@ -167,7 +167,7 @@ def run_robot_no_ego_table(
                     relation,
                 )
         if ctx.judgements:
-            by_fold = {f: robot_pairs.get(f, relation) for f in ("dev", "test")}
+            by_fold = {f: robot_pairs.get(f, relation) for f in EVAL_FOLDS}
             baselines += with_reading(
                 people_records("robotpairs", ctx.judgements, by_fold, relation),
                 robot_pairs,

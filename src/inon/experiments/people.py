@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from inon.choices import EVAL_FOLDS, Relation
+from inon.choices import EVAL_FOLDS, EvalFold, Relation
 from inon.data.pairs import HumanJudgement, RobotPair
 from inon.experiments.spec import paper_value
 from inon.records import Record, Stats
@@ -37,7 +37,7 @@ def people_answers(
 def people_records(
     table: str,
     judgements: Sequence[HumanJudgement],
-    folds: Mapping[str, Sequence[RobotPair]],
+    folds: Mapping[EvalFold, Sequence[RobotPair]],
     relation: Relation,
 ) -> list[dict[str, Any]]:
     """The people row for dev and test: agreement with the robot's labels (in use)."""

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from inon.choices import EVAL_FOLDS, Relation
+from inon.choices import EVAL_FOLDS, Fold, Relation
 from inon.data.pairs import LabelledPair, RobotPair
 from inon.data.votes import VoteShares
 from inon.experiments.spec import PHYSICS_ROW, Row, paper_value
@@ -113,7 +113,7 @@ def physics_records(
     table: str,
     prior: PhysicsPrior,
     relation: Relation,
-    folds: Mapping[str, Sequence[LabelledPair] | Sequence[RobotPair]],
+    folds: Mapping[Fold, Sequence[LabelledPair] | Sequence[RobotPair]],
 ) -> list[dict[str, Any]]:
     """The "physics, no training" row: the rule and threshold chosen on `folds["train"]`,
     then read on dev and test (no epochs: both protocols give the same figure)."""
