@@ -5,6 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from inon.choices import EVAL_FOLDS
+
 
 def _value(
     records: list[dict[str, Any]],
@@ -23,10 +25,40 @@ def _value(
     return "—"
 
 
+# The columns of each table: (relation, ON reading or None for any, heading).
+ROBOT_COLUMNS = (
+    ("in", None, "IN"),
+    ("on", "labelled", "ON as labelled"),
+    ("on", "paper", "ON, paper's reading"),
+)
+ALL_COLUMNS = (("in", None, "IN"), ("on", None, "ON"))
+
+
+def _table(
+    records: list[dict[str, Any]],
+    table: str,
+    name: str,
+    columns: tuple[tuple[str, str | None, str], ...],
+) -> list[str]:
+    """One table's lines: a row per row label of `table`, dev then test of each column."""
+    rows = dict.fromkeys(r["row"] for r in records if r["table"] == table)
+    headings = [f"{fold} {heading}" for fold in EVAL_FOLDS for _, _, heading in columns]
+    lines = [
+        f"| {name} row | " + " | ".join(headings) + " |",
+        "|---|" + "---:|" * len(headings),
+    ]
+    for row in rows:
+        cells = [
+            _value(records, table, row, relation, fold, reading)
+            for fold in EVAL_FOLDS
+            for relation, reading, _ in columns
+        ]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def ablation_markdown(records: list[dict[str, Any]], command: str) -> str:
     """Two tables (Robot Pairs, All Pairs), dev and test of each row, and the command."""
-    robot_rows = dict.fromkeys(r["row"] for r in records if r["table"] == "robotpairs")
-    all_rows = dict.fromkeys(r["row"] for r in records if r["table"] == "allpairs")
     lines = [
         "### Ablation: logistic regressions on G, P and G+P (nothing seeded)",
         "",
@@ -36,27 +68,8 @@ def ablation_markdown(records: list[dict[str, Any]], command: str) -> str:
         "under both). A row ending in soft fits the crowd's vote shares, not the rounded "
         "labels.",
         "",
-        "| Robot Pairs row | dev IN | dev ON as labelled | dev ON, paper's reading "
-        "| test IN | test ON as labelled | test ON, paper's reading |",
-        "|---|---:|---:|---:|---:|---:|---:|",
-    ]
-    for row in robot_rows:
-        cells = [
-            _value(records, "robotpairs", row, relation, fold, reading)
-            for fold in ("dev", "test")
-            for relation, reading in (("in", None), ("on", "labelled"), ("on", "paper"))
-        ]
-        lines.append(f"| {row} | " + " | ".join(cells) + " |")
-    lines += [
+        *_table(records, "robotpairs", "Robot Pairs", ROBOT_COLUMNS),
         "",
-        "| All Pairs row | dev IN | dev ON | test IN | test ON |",
-        "|---|---:|---:|---:|---:|",
+        *_table(records, "allpairs", "All Pairs", ALL_COLUMNS),
     ]
-    for row in all_rows:
-        cells = [
-            _value(records, "allpairs", row, relation, fold, None)
-            for fold in ("dev", "test")
-            for relation in ("in", "on")
-        ]
-        lines.append(f"| {row} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
