@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -33,6 +34,27 @@ def ctx(objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path) -> E
     return ExperimentContext(
         objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
     )
+
+
+def dataset_curve(pretrain: Path, finetune: Path, ctx: ExperimentContext) -> dict[str, Any]:
+    """A one-seed, one-epoch IN curve pretrained on every pair of `pretrain`, fine-tuned on
+    3 pairs of `finetune` by their trials' labels."""
+    return run_learning_curve(
+        pretrain,
+        finetune,
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=1),
+        sizes=(3,),
+        relations=("in",),
+        pretrain_pairs="dataset",
+        finetune_labels="trials",
+    )
+
+
+@pytest.fixture(scope="module")
+def every_pair_curve(small_trials: Path, ctx: ExperimentContext) -> dict[str, Any]:
+    """The curve pretrained on every pair of the small set (two tests read it)."""
+    return dataset_curve(small_trials, small_trials, ctx)
 
 
 def test_first_pairs_keeps_whole_pairs_in_order() -> None:
@@ -129,28 +151,18 @@ def test_pairs_of_dataset_takes_every_pair_with_its_trials_labels_and_fold(
 
 
 def test_learning_curve_can_pretrain_on_every_pair_of_a_set(
-    small_trials: Path, ctx: ExperimentContext
+    small_trials: Path, ctx: ExperimentContext, every_pair_curve: dict[str, Any]
 ) -> None:
-    result = run_learning_curve(
-        small_trials,
-        small_trials,
-        ctx=ctx,
-        config=TrainConfig(seeds=(1,), epochs=1),
-        sizes=(3,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
-    )
-    pretrain = result["meta"]["pretrain"]
+    pretrain = every_pair_curve["meta"]["pretrain"]
     assert (pretrain["pairs"], pretrain["labels"]) == ("dataset", "trials")
     assert pretrain["train_pairs"] == {"in": 6}  # every train pair the set holds
-    assert [point["pairs"] for point in result["points"]] == [3]
+    assert [point["pairs"] for point in every_pair_curve["points"]] == [3]
     with pytest.raises(Exception, match="pretrain pairs must be one of"):
         run_learning_curve(small_trials, small_trials, ctx=ctx, pretrain_pairs="all")
 
 
 def test_a_pretraining_set_of_train_pairs_only_chooses_its_epoch_on_the_finetuning_dev_fold(
-    small_trials: Path, ctx: ExperimentContext, tmp_path: Path
+    small_trials: Path, ctx: ExperimentContext, every_pair_curve: dict[str, Any], tmp_path: Path
 ) -> None:
     source = TrialDataset.open(small_trials)
     fold_of = {info.name: info.fold for info in ctx.objects}
@@ -158,32 +170,15 @@ def test_a_pretraining_set_of_train_pairs_only_chooses_its_epoch_on_the_finetuni
     train_only.add_many(
         source.get(row["key"]) for row in source.index if fold_of[row["grasped"]] == "train"
     )
-    result = run_learning_curve(
-        train_only.path,
-        small_trials,
-        ctx=ctx,
-        config=TrainConfig(seeds=(1,), epochs=1),
-        sizes=(3,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
-    )
+    result = dataset_curve(train_only.path, small_trials, ctx)
     pretrain = result["meta"]["pretrain"]
     assert pretrain["train_pairs"] == {"in": 6} and pretrain["train_trials"] == {"in": 12}
     assert pretrain["epoch_chosen_on"] == {"in": "fine-tuning set's dev fold"}
     assert pretrain["train_pairs_sharing_an_object_with_finetune_dev_or_test"] == {"in": 0}
     # A set holding dev pairs chooses on its own dev fold.
-    mixed = run_learning_curve(
-        small_trials,
-        small_trials,
-        ctx=ctx,
-        config=TrainConfig(seeds=(1,), epochs=1),
-        sizes=(3,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
-    )
-    assert mixed["meta"]["pretrain"]["epoch_chosen_on"] == {"in": "pretraining set's dev fold"}
+    assert every_pair_curve["meta"]["pretrain"]["epoch_chosen_on"] == {
+        "in": "pretraining set's dev fold"
+    }
     # A set without a train pair is refused, naming the set.
     no_train = TrialDataset.create(tmp_path / "no-train", "pooled")
     no_train.add_many(
