@@ -36,24 +36,27 @@ def test_prior_counts_drops_and_is_cached(tmp_path: Path) -> None:
         [*PAIRS, ("062_dice", "065-a_cups")], config, cache_root=tmp_path, on_total=totals.append
     )
     assert totals == [0, 2]
-    # A Robot Pair gets more drops: the cached 2 are not enough, its 3 are simulated.
+    # A Robot Pair gets more drops; within one config every pair has its own count.
+    robot = PriorConfig(drops=2, robot_drops=4)
     more = physics_prior(
-        PAIRS,
-        PriorConfig(drops=2, robot_drops=3),
-        robot_pairs=PAIRS[:1],
-        cache_root=tmp_path,
-        on_total=totals.append,
+        PAIRS, robot, robot_pairs=PAIRS[:1], cache_root=tmp_path, on_total=totals.append
     )
-    assert totals[-1] == 3 and more.counts[PAIRS[0]][2] == 3 and more.counts[PAIRS[1]][2] == 2
-    document = json.loads(prior_path(config, tmp_path).read_text())
-    assert document["config"]["robot_drops"] == 3 and len(document["pairs"]) == 3
+    assert totals[-1] == 4 + 2 and more.counts[PAIRS[0]][2] == 4 and more.counts[PAIRS[1]][2] == 2
+    document = json.loads(prior_path(robot, tmp_path).read_text())
+    assert document["config"]["robot_drops"] == 4 and len(document["pairs"]) == 2
+    # ... cached apart: the 2-drop config's file still holds 2 drops of the marble pair.
+    again = physics_prior(PAIRS, config, cache_root=tmp_path, on_total=totals.append)
+    assert totals[-1] == 0 and again.counts[PAIRS[0]][2] == 2
     with pytest.raises(SimError, match="no physics prior"):
         prior.shares("062_dice", "065-b_cups")
 
 
 def test_settings_change_the_cache_key_and_bad_files_are_named(tmp_path: Path) -> None:
     assert PriorConfig().key() != with_settings(PriorConfig(), lateral_sigma_m=0.01).key()
-    assert PriorConfig(drops=2).key() == PriorConfig(drops=3).key()  # counts say the drops
+    # The drops per pair are keyed: `--prior-drops 3` never fills the default run's cache.
+    assert PriorConfig(drops=3).key() != PriorConfig().key()
+    assert PriorConfig(robot_drops=5).key() != PriorConfig().key()
+    assert PriorConfig(drops=3).key() == PriorConfig(drops=3).key()
     config = PriorConfig(drops=1)
     path = prior_path(config, tmp_path)
     path.parent.mkdir(parents=True, exist_ok=True)

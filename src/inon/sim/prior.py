@@ -4,7 +4,8 @@ Physics only (no rendering): each drop is the simulator's drop trial (`inon.sim.
 from the run seed and the trial's identity, so a pair's prior does not depend on the other
 pairs, on the number of workers or on how often a run was resumed. Priors are cached under
 the inon cache, in a file named after everything that shapes a drop (settings, catalog,
-drops per pair, seed); a run computes only the pairs the cache lacks, and saves as it goes.
+seed) and the drops per pair (All Pairs and Robot Pairs: a 3-drop run caches apart from the
+default 1-drop run); a run computes only the pairs the cache lacks, and saves as it goes.
 
 Pairs naming registered objects (`inon objects add ... --shape`) are dropped with the same
 settings, their objects' catalog entries written as a catalog file named by its content
@@ -70,12 +71,15 @@ class PriorConfig:
             )
 
     def key(self) -> str:
-        """A digest of everything that shapes a drop (a changed simulator gets a new cache)."""
+        """A digest of everything that shapes a drop (a changed simulator gets a new cache)
+        and of the drops per pair: a run with more drops (`--prior-drops 3`) caches apart, so
+        a default run never reads its counts (a pair's share depends on its drops)."""
         from inon import __version__
 
         catalogs = [builtin_catalog_path().read_text(encoding="utf-8")]
         catalogs += [Path(p).read_text(encoding="utf-8") for p in self.catalog_files]
         parts: list[object] = [self.settings.key_text(), self.seed, catalogs, __version__]
+        parts.append({"drops": self.drops, "robot_drops": self.robot_drops})
         text = json.dumps(parts + ([self.scope] if self.scope else []), sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
