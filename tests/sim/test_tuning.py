@@ -152,3 +152,106 @@ def test_heavy_end_first_turns_a_spoon_bowl_down_and_it_stays_in_the_cup(
                 sim.outcome("031_spoon", "065-h_cups", t).label_in for t in range(2)
             ]
     assert found == {False: [0, 0], True: [1, 1]}
+
+
+def test_fixed_targets_are_static_bodies_and_keyed(catalog: Catalog) -> None:
+    """ "containers": a cup is fixed to the table (a static body: it holds still when a heavy
+    hammer hits it), a can is not; "all": both; "none" (as built) keeps the cache key; a
+    misspelt choice is refused."""
+    from dataclasses import replace
+
+    import numpy as np
+    import pybullet
+    import pytest
+
+    from inon.sim.errors import SimError
+    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.scene import DropScene
+
+    base = prior_settings()
+    assert replace(base, fixed_targets="none").key_text() == base.key_text()
+    keys = {PriorConfig(settings=replace(base, fixed_targets=f)).key() for f in FIXED}
+    assert len(keys) == 3
+    with pytest.raises(SimError, match="fixed_targets"):
+        replace(base, fixed_targets="cups")
+    for fixed, expected in (
+        ("none", (False, False)),
+        ("containers", (True, False)),
+        ("all", (True, True)),
+    ):
+        settings = replace(base, fixed_targets=fixed)
+        static = []
+        for target in ("065-h_cups", "002_master_chef_can"):
+            with DropScene(settings, render=False) as scene:
+                scene.run(
+                    catalog.resolve("048_hammer"), catalog.resolve(target), np.random.default_rng(1)
+                )
+                body = scene.bodies["target"].body_id
+                mass = pybullet.getDynamicsInfo(body, -1, physicsClientId=scene.client)[0]
+                position, _ = scene.object_pose("target")
+            static.append(mass == 0.0)
+            if mass == 0.0:  # it has not moved from where it was set
+                assert (
+                    np.hypot(position[0], position[1]) < 0.02 and abs(position[2] - 0.0005) < 1e-6
+                )
+        assert tuple(static) == expected
+
+
+FIXED = ("none", "containers", "all")
+
+
+def test_new_settings_key_only_when_set_and_scale_bounce(catalog: Catalog) -> None:
+    """end_first, in_depth_fraction and restitution_scale at their as-built values keep the
+    cache key; set, each changes it; the bounce scale reaches the bodies (capped at 1)."""
+    from dataclasses import replace
+
+    import numpy as np
+    import pybullet
+
+    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.scene import DropScene
+
+    base = prior_settings()
+    same = replace(base, end_first=False, in_depth_fraction=0.4, restitution_scale=1.0)
+    assert same.key_text() == base.key_text()
+    changed = [
+        replace(base, end_first=True),
+        replace(base, in_depth_fraction=0.5),
+        replace(base, restitution_scale=1.5),
+    ]
+    keys = {PriorConfig(settings=s).key() for s in [base, *changed]}
+    assert len(keys) == 4
+    ball = catalog.resolve("054_softball")  # restitution 0.3 in the catalog
+    for scale, expected in ((1.0, 0.3), (0.5, 0.15), (5.0, 1.0)):
+        with DropScene(replace(base, restitution_scale=scale), render=False) as scene:
+            scene.run(ball, catalog.resolve("002_master_chef_can"), np.random.default_rng(0))
+            body = scene.bodies["grasped"].body_id
+            found = pybullet.getDynamicsInfo(body, -1, physicsClientId=scene.client)[5]
+        assert abs(found - expected) < 1e-9
+
+
+def test_end_first_puts_a_hammer_handle_down_into_a_cup(catalog: Catalog) -> None:
+    """No turn of the hammer fits a 90 mm cup whole; with end_first the operator's hold puts
+    the handle (which fits) down, the head up; without, the catalog's hold (lying flat)."""
+    import numpy as np
+
+    from inon.sim.catalog import quat_matrix
+    from inon.sim.scene import choose_hold
+
+    hammer, cup = catalog.resolve("048_hammer"), catalog.resolve("065-h_cups")
+    flat = choose_hold(hammer, cup, 0.92, True)
+    assert flat == choose_hold(hammer, cup, 0.92)  # as the catalog holds it
+    upright = choose_hold(hammer, cup, 0.92, True, end_first=True)
+    points = hammer.surface_points() @ np.array(quat_matrix(upright)).T
+    head = hammer.parts[2].position  # the head's crosspiece, 100 mm along the handle
+    head_z = (np.array(quat_matrix(upright)) @ np.array(head))[2]
+    assert np.ptp(points[:, 2]) > 0.2 and head_z > points[:, 2].min() + 0.15
+
+
+def test_no_test_scores_train_and_dev_only(ycb_root: Path, objects: ObjectTable) -> None:
+    robot = load_robot_pairs(ycb_root, objects=objects)
+    pairs = [p for p in robot.pairs if p.fold != "test"][:2] + [
+        p for p in robot.pairs if p.fold == "test"
+    ][:1]
+    result = tune(pairs, (Candidate("as built", {}),), trials=1, test=False)
+    assert result["test_of_chosen"] is None and result["chosen"] == "as built"

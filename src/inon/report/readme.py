@@ -240,6 +240,8 @@ def _tuning_lines(results: Results) -> list[str]:
             f"{c['train_dev']['on:paper']['agreement']:.3f} | {c['score']:.3f} |"
         )
     test = doc["test_of_chosen"]
+    if test is None:  # `inon sim tune --no-test`: train+dev only
+        return lines
     lines.append(
         f"| test, the chosen one only (reported, never used) | {test['in']['agreement']:.3f} | "
         f"{test['on:paper']['agreement']:.3f} | |"

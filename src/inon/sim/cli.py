@@ -248,6 +248,12 @@ def tune_command(
     candidate: list[str] = typer.Option(  # noqa: B008
         [], "--candidate", help="Score only these candidates (repeat; default: all)."
     ),
+    test: bool = typer.Option(
+        True,
+        "--test/--no-test",
+        help="Score the chosen one on test (--no-test: a look at "
+        "train+dev only, e.g. before the final run; the README table needs the test line).",
+    ),
 ) -> None:
     """Choose the drop settings on the train and dev Robot Pairs' agreement with the robot
     (ON read as the paper defines it); the test fold is scored for the chosen one only."""
@@ -265,6 +271,7 @@ def tune_command(
                 trials=trials,
                 workers=workers,
                 on_candidate=lambda _: bar.advance(task),
+                test=test,
             )
         write_json(out, result)
     except InonError as error:
@@ -272,8 +279,12 @@ def tune_command(
     for scored in result["candidates"]:
         rates = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in scored["train_dev"].items())
         typer.echo(f"{scored['name']:<38} train+dev: {rates}; score {scored['score']:.3f}")
-    test = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in result["test_of_chosen"].items())
-    typer.echo(f"chosen on train+dev: {result['chosen']}; its test agreement: {test}")
+    found = result["test_of_chosen"]
+    if found is None:
+        typer.echo(f"chosen on train+dev: {result['chosen']} (test not scored)")
+    else:
+        test_line = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in found.items())
+        typer.echo(f"chosen on train+dev: {result['chosen']}; its test agreement: {test_line}")
     typer.echo(f"wrote {out}")
 
 

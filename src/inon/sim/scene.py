@@ -31,6 +31,7 @@ TABLE_SIZE_M = (1.2, 1.0, 0.04)
 TABLE_COLOR: Rgb = (0.62, 0.6, 0.56)
 FLOOR_DROP_M = 0.75
 FLOOR_COLOR: Rgb = (0.3, 0.3, 0.32)
+FIXED_TARGETS = ("none", "containers", "all")
 
 
 @dataclass(frozen=True)
@@ -89,6 +90,31 @@ class DropSettings:
     # third session): with leaning_counts_in and the 1 cm release, score .918 (IN 228/243, ON
     # paper's reading 228/254) against .906 without it. Left out of the repr.
     heavy_end_first: bool = field(default=True, repr=False)
+    # Which targets are fixed to the table (static, as the robot's cups were: "puts some
+    # strain on the cup fixed to table", the robot's notes on 048_hammer + 065-h_cups):
+    # "none" (every target free, as built), "containers" (targets with an opening) or "all".
+    # Left out of the repr when "none".
+    fixed_targets: str = field(default="none", repr=False)
+    # Scales every object's catalog restitution (how much a drop bounces). 1: as built; left
+    # out of the repr then.
+    restitution_scale: float = field(default=1.0, repr=False)
+    # When no turn of O_G fits a container's mouth whole, the operator puts in the end that
+    # fits (a hammer handle-down, its head left out): an end-on turn whose lowest part, as
+    # deep as the container, fits the mouth. Off: the catalog's hold then. Left out of the
+    # repr when off.
+    end_first: bool = field(default=False, repr=False)
+    # How far O_G must have sunk below the rim to be inside: this fraction of the smaller of
+    # its own height and the container's depth (a cube wedged in a cup's mouth counts; a can
+    # perched on the rim does not). Left out of the repr at 0.4, the value since the first
+    # session.
+    in_depth_fraction: float = field(default=0.4, repr=False)
+
+    def __post_init__(self) -> None:
+        if self.fixed_targets not in FIXED_TARGETS:
+            raise SimError(
+                f"fixed_targets must be one of {', '.join(FIXED_TARGETS)}, "
+                f"got {self.fixed_targets!r}"
+            )
 
     def key_text(self) -> str:
         """The repr, with the settings that are left out of it when at their no-op value."""
@@ -101,7 +127,21 @@ class DropSettings:
             text += "+leaning_counts_in=True"
         if self.heavy_end_first:
             text += "+heavy_end_first=True"
+        if self.end_first:
+            text += "+end_first=True"
+        if self.in_depth_fraction != 0.4:
+            text += f"+in_depth_fraction={self.in_depth_fraction!r}"
+        if self.restitution_scale != 1.0:
+            text += f"+restitution_scale={self.restitution_scale!r}"
+        if self.fixed_targets != "none":
+            text += f"+fixed_targets={self.fixed_targets!r}"
         return text
+
+    def target_is_fixed(self, model: ObjectModel) -> bool:
+        """Whether this target is fixed to the table (a static body)."""
+        if self.fixed_targets == "all":
+            return True
+        return self.fixed_targets == "containers" and model.opening is not None
 
 
 # The size-proportional placement error is capped as the arm's own is (15 mm at 4 mm sigma).
@@ -259,6 +299,8 @@ class DropScene:
         mass = model.mass
         if role == "target" and model.opening is not None:
             mass *= self.settings.container_mass_scale
+        if role == "target" and self.settings.target_is_fixed(model):
+            mass = 0.0  # fixed to the table: a static body
         body = pybullet.createMultiBody(
             mass, collision, own_visual, list(com_world), list(orientation), physicsClientId=c
         )
@@ -267,7 +309,7 @@ class DropScene:
             body,
             -1,
             lateralFriction=model.friction * self.settings.friction_scale,
-            restitution=model.restitution,
+            restitution=min(1.0, model.restitution * self.settings.restitution_scale),
             rollingFriction=0.0004,
             spinningFriction=0.001,
             # Continuous collision for fast small pieces against thin walls.
@@ -357,7 +399,7 @@ class DropScene:
 
         tilt = rng.normal(0.0, s.hold_tilt_sigma_deg, size=2)
         yaw = rng.uniform(-s.hold_yaw_range_deg, s.hold_yaw_range_deg)
-        hold = choose_hold(grasped, target, s.fit_margin, s.heavy_end_first)
+        hold = choose_hold(grasped, target, s.fit_margin, s.heavy_end_first, s.end_first)
         orientation = quat_multiply(euler_quat(float(tilt[0]), float(tilt[1]), yaw), hold)
         handle = self._spawn("grasped", grasped, (0.0, 0.0, 2.0), orientation)
         low, high = self._aabb(handle.body_id)
@@ -492,10 +534,10 @@ class DropScene:
             below = local[local[:, 2] < opening.rim_z]
             radial = np.hypot(below[:, 0], below[:, 1]) if len(below) else np.zeros(1)
             # Inside: whatever of O_G is below the rim is within the mouth, and O_G has sunk
-            # below the rim by at least 40% of the smaller of its own height and the
-            # container's depth (a cube wedged in a cup's mouth counts; a can perched on the
-            # rim with most of it sticking out does not).
-            needed = 0.4 * min(extent, opening.depth)
+            # below the rim by at least 40% (in_depth_fraction) of the smaller of its own
+            # height and the container's depth (a cube wedged in a cup's mouth counts; a can
+            # perched on the rim with most of it sticking out does not).
+            needed = self.settings.in_depth_fraction * min(extent, opening.depth)
             inside = bool(
                 upright
                 and touches_target
@@ -527,19 +569,28 @@ class DropScene:
 _AXIS_HOLDS: tuple[Vec3, ...] = ((0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
 
 
-def footprint_radius(model: ObjectModel, orientation: Quat) -> float:
-    """Radius of the smallest centred circle around O_G's horizontal footprint when held so."""
+def footprint_radius(model: ObjectModel, orientation: Quat, lowest_m: float | None = None) -> float:
+    """Radius of the smallest centred circle around O_G's horizontal footprint when held so
+    (`lowest_m`: of its lowest part that high only, centred on the whole's middle)."""
     points = model.surface_points() @ np.array(quat_matrix(orientation)).T
     centre = (points.min(axis=0) + points.max(axis=0)) / 2
+    if lowest_m is not None:
+        points = points[points[:, 2] <= points[:, 2].min() + lowest_m]
     return float(np.hypot(points[:, 0] - centre[0], points[:, 1] - centre[1]).max())
 
 
 def choose_hold(
-    grasped: ObjectModel, target: ObjectModel, fit_margin: float, heavy_end_first: bool = False
+    grasped: ObjectModel,
+    target: ObjectModel,
+    fit_margin: float,
+    heavy_end_first: bool = False,
+    end_first: bool = False,
 ) -> Quat:
     """The operator's grasp: the catalog's hold, unless the target has an opening that O_G
     fits through only when turned (a spoon end-on, a box on end); then that turn, with
-    `heavy_end_first` the way round that puts its heavy end down."""
+    `heavy_end_first` the way round that puts its heavy end down. With `end_first`, when no
+    turn fits whole, the end-on turn whose lowest part (as deep as the container) fits
+    the mouth best, if one does (a hammer handle-down)."""
     default = euler_quat(*grasped.hold_euler_deg)
     opening = target.opening
     if opening is None:
@@ -553,7 +604,7 @@ def choose_hold(
     )
     radius, index, best = candidates[0]
     if radius > room:
-        return default
+        return _end_first(grasped, opening.depth, room) if end_first else default
     if heavy_end_first and index in _END_ON_FLIPS:
         # The same end-on turn the other way round has the same footprint: the operator puts
         # the heavy end first (a spoon bowl-down), the lower centre of mass.
@@ -561,6 +612,16 @@ def choose_hold(
         if _com_height(grasped, flipped) < _com_height(grasped, best) - 1e-6:
             return flipped
     return best
+
+
+def _end_first(grasped: ObjectModel, depth: float, room: float) -> Quat:
+    """The end-on turn (either way round) whose lowest `depth` fits within `room` best; the
+    catalog's hold when none does."""
+    turns = [*(_AXIS_HOLDS[i] for i in _END_ON_FLIPS), *_END_ON_FLIPS.values()]
+    radius, index = min(
+        (footprint_radius(grasped, euler_quat(*e), depth), index) for index, e in enumerate(turns)
+    )
+    return euler_quat(*turns[index]) if radius <= room else euler_quat(*grasped.hold_euler_deg)
 
 
 # The end-on turns of _AXIS_HOLDS (by index) the other way round.

@@ -28,7 +28,7 @@ CHOICE_READING = "paper"
 @dataclass(frozen=True)
 class Candidate:
     name: str
-    changes: dict[str, float | bool]
+    changes: dict[str, float | bool | str]
 
     def settings(self, base: DropSettings) -> DropSettings:
         return replace(base, **self.changes)  # type: ignore[arg-type]
@@ -39,7 +39,7 @@ class Candidate:
 _BEFORE = {"drop_gap_m": 0.03, "leaning_counts_in": False, "heavy_end_first": False}
 
 
-def _before(name: str, changes: dict[str, float | bool]) -> Candidate:
+def _before(name: str, changes: dict[str, float | bool | str]) -> Candidate:
     return Candidate(name, {**_BEFORE, **changes})
 
 
@@ -125,6 +125,30 @@ CANDIDATES = (
         "friction x0.6 + leaning in + cups x2",
         {"friction_scale": 0.6, "leaning_counts_in": True, "container_mass_scale": 2.0},
     ),
+    # Fourth session, on the physics of its time (the mustard bottle's body with round ends,
+    # which fits the 100 mm cup as the robot's did), from the train+dev disagreements and the
+    # robot's notes, each change alone on the third session's choice: "puts some strain on
+    # the cup fixed to table" (048_hammer + 065-h_cups): the robot's cups were fixed to the
+    # table, where the simulator's light cups tip or slide (and a hammer put in handle-down);
+    # objects balanced on small targets where the robot's fell, and the reverse (placement
+    # error, release height, bounce, friction); the operator turning an object to fit a
+    # mouth; how deep "inside" is (a softball sitting in a cup's mouth is ON, not IN, for the
+    # robot; a mug wedged two fifths deep is IN).
+    Candidate("as the third session chose", {}),
+    Candidate("cups fixed to the table", {"fixed_targets": "containers"}),
+    Candidate("every target fixed to the table", {"fixed_targets": "all"}),
+    Candidate("cups fixed + end first", {"fixed_targets": "containers", "end_first": True}),
+    Candidate("placement x1.5", {"lateral_sigma_m": 0.006, "lateral_max_m": 0.0225}),
+    Candidate("placement x0.5", {"lateral_sigma_m": 0.002, "lateral_max_m": 0.0075}),
+    Candidate("released 2 cm above", {"drop_gap_m": 0.02}),
+    Candidate("released 0.5 cm above", {"drop_gap_m": 0.005}),
+    Candidate("bounce x0.5", {"restitution_scale": 0.5}),
+    Candidate("bounce x1.5", {"restitution_scale": 1.5}),
+    Candidate("friction x0.8", {"friction_scale": 0.8}),
+    Candidate("friction x0.5", {"friction_scale": 0.5}),
+    Candidate("turned to fit at 97%", {"fit_margin": 0.97}),
+    Candidate("inside from 30% deep", {"in_depth_fraction": 0.3}),
+    Candidate("inside from 50% deep", {"in_depth_fraction": 0.5}),
 )
 
 
@@ -161,8 +185,10 @@ def tune(
     base: DropSettings | None = None,
     workers: int = 1,
     on_candidate: Callable[[str], None] | None = None,
+    test: bool = True,
 ) -> dict[str, Any]:
-    """Score every candidate on train+dev, choose, then report the chosen one on test."""
+    """Score every candidate on train+dev, choose, then report the chosen one on test
+    (`test` False: not even that, for a look at candidates before the final run)."""
     base = base or prior_settings()
     choice_pairs = [p for p in robot_pairs if p.fold in CHOICE_FOLDS]
     scored: list[dict[str, Any]] = []
@@ -184,7 +210,9 @@ def tune(
     best = max(scored, key=lambda s: s["score"])  # first on ties: "as built" wins a tie
     chosen = next(c for c in candidates if c.name == best["name"])
     test_pairs = [p for p in robot_pairs if p.fold == "test"]
-    test = _agreement(test_pairs, chosen.settings(base), trials, seed, workers)
+    found_test = (
+        _agreement(test_pairs, chosen.settings(base), trials, seed, workers) if test else None
+    )
     return {
         "experiment": "sim_tuning",
         "chosen_on": list(CHOICE_FOLDS),
@@ -196,5 +224,5 @@ def tune(
         "candidates": scored,
         "chosen": best["name"],
         "chosen_changes": chosen.changes,
-        "test_of_chosen": test,
+        "test_of_chosen": found_test,
     }
