@@ -58,3 +58,14 @@ def test_outcomes_are_deterministic_per_trial(physics: TrialSimulator) -> None:
     physics.outcome("055_baseball", "065-b_cups", 0)  # whatever ran before does not matter
     again = physics.outcome("073-d_lego_duplo", "065-h_cups", 3)
     assert first == again
+
+
+def test_the_mustard_bottle_fits_the_largest_cup_but_not_a_small_one(
+    physics: TrialSimulator,
+) -> None:
+    """Its 50 x 85 mm body has round ends (no corners to catch the rim): it goes into the
+    100 mm cup, as the robot's did ("in/on"), and rests on the 60 mm cup's rim."""
+    assert all(o.label_in == 1 for o in _outcomes(physics, "006_mustard_bottle", "065-j_cups"))
+    small = _outcomes(physics, "006_mustard_bottle", "065-b_cups")
+    assert all(o.label_in == 0 for o in small)
+    assert all(o.label_on == 1 for o in small)
