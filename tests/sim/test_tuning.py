@@ -20,8 +20,14 @@ def test_the_choice_reads_train_and_dev_only(ycb_root: Path, objects: ObjectTabl
     assert [c["name"] for c in result["candidates"]] == ["as built", "slippery"]
     for candidate in result["candidates"]:
         assert candidate["train_dev"]["in"]["pairs"] == 4  # two train and two dev pairs
-    best = max(result["candidates"], key=lambda c: c["score"])
-    assert result["chosen"] == best["name"]
+    first, other = result["candidates"]
+    agree = [
+        c["train_dev"]["in"]["agree"] + c["train_dev"]["on:paper"]["agree"] for c in (first, other)
+    ]
+    # The incumbent (the first) stays unless the other agrees on 2 more pair-relations.
+    assert result["chosen"] == (other["name"] if agree[1] - agree[0] >= 2 else "as built")
+    again = tune(pairs, candidates, trials=1, test=False, min_gain=0)
+    assert again["chosen"] == max(again["candidates"], key=lambda c: c["score"])["name"]
     assert result["test_of_chosen"]["in"]["pairs"] == 2
 
 

@@ -3,8 +3,10 @@
 Each candidate setting (placement error, release push, release height, ...) is scored by the
 agreement of its physics-only outcomes with the real robot's Robot Pairs labels on the train
 and dev folds only, ON read as the paper defines it (ON or IN). The best candidate by the mean
-of IN and ON agreement over train+dev pairs is chosen; the test fold's agreement is computed
-for the chosen setting alone, after the choice, and reported, never used.
+of IN and ON agreement over train+dev pairs is chosen, if it agrees on at least MIN_GAIN more
+pair-relations than the first candidate (the incumbent), else the incumbent; the test fold's
+agreement is computed for the chosen setting alone, after the choice, and reported, never
+used.
 """
 
 from __future__ import annotations
@@ -23,6 +25,11 @@ from inon.sim.scene import DropSettings
 
 CHOICE_FOLDS = ("train", "dev")
 CHOICE_READING = "paper"
+# One pair of ~500 pair-relations is within the noise of 3 drops a pair (a 3/3 turning 2/3):
+# the incumbent (the first candidate) stays unless another agrees on at least 2 more. The
+# third session kept its default against a one-pair gain (the lower release, .890 / .888);
+# the fourth made that the rule (its "inside from 50% deep": one dev pair, 3/3 -> 2/3 IN).
+MIN_GAIN = 2
 
 
 @dataclass(frozen=True)
@@ -36,11 +43,26 @@ class Candidate:
 
 # The candidates of the first two sessions were scored against the defaults of their time (a
 # 3 cm release, leaning objects never IN); they keep that physics here, whatever the defaults.
-_BEFORE = {"drop_gap_m": 0.03, "leaning_counts_in": False, "heavy_end_first": False}
+# (The catalog is today's: since the fourth session the mustard bottle has round ends.)
+_BEFORE = {
+    "drop_gap_m": 0.03,
+    "leaning_counts_in": False,
+    "heavy_end_first": False,
+    "in_depth_fraction": 0.4,
+}
 
 
 def _before(name: str, changes: dict[str, float | bool | str]) -> Candidate:
     return Candidate(name, {**_BEFORE, **changes})
+
+
+# The fourth session's candidates keep the physics of its base (the third session's choice,
+# "inside" from 40% deep), whatever the defaults become.
+_FOURTH: dict[str, float | bool | str] = {"in_depth_fraction": 0.4}
+
+
+def _fourth(name: str, changes: dict[str, float | bool | str]) -> Candidate:
+    return Candidate(name, {**_FOURTH, **changes})
 
 
 # What the train and dev disagreements point at: the simulator keeps large objects balanced on
@@ -134,21 +156,21 @@ CANDIDATES = (
     # error, release height, bounce, friction); the operator turning an object to fit a
     # mouth; how deep "inside" is (a softball sitting in a cup's mouth is ON, not IN, for the
     # robot; a mug wedged two fifths deep is IN).
-    Candidate("as the third session chose", {}),
-    Candidate("cups fixed to the table", {"fixed_targets": "containers"}),
-    Candidate("every target fixed to the table", {"fixed_targets": "all"}),
-    Candidate("cups fixed + end first", {"fixed_targets": "containers", "end_first": True}),
-    Candidate("placement x1.5", {"lateral_sigma_m": 0.006, "lateral_max_m": 0.0225}),
-    Candidate("placement x0.5", {"lateral_sigma_m": 0.002, "lateral_max_m": 0.0075}),
-    Candidate("released 2 cm above", {"drop_gap_m": 0.02}),
-    Candidate("released 0.5 cm above", {"drop_gap_m": 0.005}),
-    Candidate("bounce x0.5", {"restitution_scale": 0.5}),
-    Candidate("bounce x1.5", {"restitution_scale": 1.5}),
-    Candidate("friction x0.8", {"friction_scale": 0.8}),
-    Candidate("friction x0.5", {"friction_scale": 0.5}),
-    Candidate("turned to fit at 97%", {"fit_margin": 0.97}),
-    Candidate("inside from 30% deep", {"in_depth_fraction": 0.3}),
-    Candidate("inside from 50% deep", {"in_depth_fraction": 0.5}),
+    _fourth("as the third session chose", {}),
+    _fourth("cups fixed to the table", {"fixed_targets": "containers"}),
+    _fourth("every target fixed to the table", {"fixed_targets": "all"}),
+    _fourth("cups fixed + end first", {"fixed_targets": "containers", "end_first": True}),
+    _fourth("placement x1.5", {"lateral_sigma_m": 0.006, "lateral_max_m": 0.0225}),
+    _fourth("placement x0.5", {"lateral_sigma_m": 0.002, "lateral_max_m": 0.0075}),
+    _fourth("released 2 cm above", {"drop_gap_m": 0.02}),
+    _fourth("released 0.5 cm above", {"drop_gap_m": 0.005}),
+    _fourth("bounce x0.5", {"restitution_scale": 0.5}),
+    _fourth("bounce x1.5", {"restitution_scale": 1.5}),
+    _fourth("friction x0.8", {"friction_scale": 0.8}),
+    _fourth("friction x0.5", {"friction_scale": 0.5}),
+    _fourth("turned to fit at 97%", {"fit_margin": 0.97}),
+    _fourth("inside from 30% deep", {"in_depth_fraction": 0.3}),
+    _fourth("inside from 50% deep", {"in_depth_fraction": 0.5}),
 )
 
 
@@ -186,9 +208,12 @@ def tune(
     workers: int = 1,
     on_candidate: Callable[[str], None] | None = None,
     test: bool = True,
+    min_gain: int = MIN_GAIN,
 ) -> dict[str, Any]:
     """Score every candidate on train+dev, choose, then report the chosen one on test
-    (`test` False: not even that, for a look at candidates before the final run)."""
+    (`test` False: not even that, for a look at candidates before the final run). The first
+    candidate is the incumbent: another replaces it only with at least `min_gain` more
+    agreeing pair-relations (IN + ON) on train+dev; the best score wins among those."""
     base = base or prior_settings()
     choice_pairs = [p for p in robot_pairs if p.fold in CHOICE_FOLDS]
     scored: list[dict[str, Any]] = []
@@ -207,7 +232,13 @@ def tune(
         )
         if on_candidate is not None:
             on_candidate(candidate.name)
-    best = max(scored, key=lambda s: s["score"])  # first on ties: "as built" wins a tie
+
+    def agreeing(entry: dict[str, Any]) -> int:
+        found = entry["train_dev"]
+        return int(found["in"]["agree"] + found[f"on:{CHOICE_READING}"]["agree"])
+
+    enough = [s for s in scored[1:] if agreeing(s) - agreeing(scored[0]) >= min_gain]
+    best = max([scored[0], *enough], key=lambda s: s["score"])  # first on ties
     chosen = next(c for c in candidates if c.name == best["name"])
     test_pairs = [p for p in robot_pairs if p.fold == "test"]
     found_test = (
@@ -218,6 +249,8 @@ def tune(
         "chosen_on": list(CHOICE_FOLDS),
         "on_reading": CHOICE_READING,
         "score": "mean of IN and ON (paper's reading) agreement over train+dev Robot Pairs",
+        "rule": f"the first candidate unless another agrees on at least {min_gain} more "
+        "train+dev pair-relations (IN + ON); then the best score",
         "trials_per_pair": trials,
         "seed": seed,
         "base_settings": asdict(base),
