@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
-from inon.objects.cli import RegistryOption
+from inon.cli_options import DataRoot, Registry
 
 
 def _resolve_name(typed: str, names: Sequence[str]) -> str:
@@ -50,10 +50,8 @@ def predict_command(
         Path | None,
         typer.Option("--bag", help="One bag holding both scans (first frame pre, last post)."),
     ] = None,
-    root: Annotated[
-        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
-    ] = None,
-    registry: RegistryOption = None,
+    root: DataRoot = None,
+    registry: Registry = None,
     min_confidence: Annotated[
         float | None,
         typer.Option(

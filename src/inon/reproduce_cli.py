@@ -8,18 +8,16 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import (
-    EXECUTOR_HELP,
-    RAY_ADDRESS_HELP,
     err_console,
     progress_bar,
     reports_errors,
 )
-from inon.objects.cli import RegistryOption
+from inon.cli_options import Executor, RayAddress, Registry, ResultsOut, Workers
 
 
 @reports_errors
 def reproduce_command(
-    out: Annotated[Path, typer.Option("--out", help="Results directory.")] = Path("results"),
+    out: ResultsOut = Path("results"),
     quick: Annotated[
         bool,
         typer.Option(
@@ -34,9 +32,9 @@ def reproduce_command(
     mirror: Annotated[
         Path | None, typer.Option("--mirror", help="Local mirror of the paper's data.")
     ] = None,
-    workers: Annotated[int, typer.Option("--workers", min=1, help="Worker processes.")] = 2,
-    executor: Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)] = "local",
-    ray_address: Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)] = None,
+    workers: Workers = 2,
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     seeds: Annotated[int | None, typer.Option("--seeds", min=1, help="Override seeds.")] = None,
     epochs: Annotated[int | None, typer.Option("--epochs", min=1, help="Override epochs.")] = None,
     full: Annotated[
@@ -63,7 +61,7 @@ def reproduce_command(
             help="With --trials: your folds file (`inon trials split`) in place of the paper's.",
         ),
     ] = None,
-    registry: RegistryOption = None,
+    registry: Registry = None,
     sim_trials: Annotated[
         int | None,
         typer.Option("--sim-trials", min=1, help="Simulated trials per Robot Pair (5; 1 quick)."),

@@ -14,8 +14,6 @@ from typing import TYPE_CHECKING, Annotated, cast
 import typer
 
 from inon._cli_util import (
-    EXECUTOR_HELP,
-    RAY_ADDRESS_HELP,
     err_console,
     executor_config,
     progress_bar,
@@ -23,9 +21,9 @@ from inon._cli_util import (
 )
 from inon._io import write_json, write_text
 from inon.choices import CROPS, DEFAULT_CROP, RELATIONS, LabelSource, Relation, label_source
+from inon.cli_options import DataRoot, Executor, RayAddress, Registry, ResultsOut, Workers
 from inon.data.readings import ON_READINGS
 from inon.experiments.errors import ExperimentError
-from inon.objects.cli import RegistryOption
 
 if TYPE_CHECKING:
     from inon.experiments.config import TrainConfig
@@ -35,13 +33,8 @@ if TYPE_CHECKING:
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 
-Out = Annotated[Path, typer.Option("--out", help="Results directory.")]
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
 Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]
-Workers = Annotated[int, typer.Option("--workers", min=1, help="Parallel worker processes.")]
-Executor = Annotated[str, typer.Option("--executor", help=EXECUTOR_HELP)]
-RayAddress = Annotated[str | None, typer.Option("--ray-address", help=RAY_ADDRESS_HELP)]
-Root = Annotated[Path | None, typer.Option("--root", help="Installed data directory.")]
 SeedsPerRun = Annotated[
     int | None,
     typer.Option(
@@ -198,13 +191,13 @@ def _show(stage: Stage) -> None:
 @app.command("allpairs")
 @reports_errors
 def allpairs_command(
-    out: Out = Path("results"),
+    out: ResultsOut = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     workers: Workers = 2,
     executor: Executor = "local",
     ray_address: RayAddress = None,
-    root: Root = None,
+    root: DataRoot = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
     crop: Crop = DEFAULT_CROP,
@@ -290,13 +283,13 @@ def robotpairs_command(
             "(see `inon experiment ego-diagnosis`).",
         ),
     ] = "none",
-    out: Out = Path("results"),
+    out: ResultsOut = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     workers: Workers = 2,
     executor: Executor = "local",
     ray_address: RayAddress = None,
-    root: Root = None,
+    root: DataRoot = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
     crop: Crop = DEFAULT_CROP,
@@ -304,7 +297,7 @@ def robotpairs_command(
     glove_file: GloveFile = None,
     prior_drops: PriorDrops = 1,
     folds: Folds = None,
-    registry: RegistryOption = None,
+    registry: Registry = None,
 ) -> None:
     """Robot Pairs on the robot's labels. --no-ego: Table A2's six rows without egocentric
     input (L, L pre, V, V pre, L+V, L+V pre) plus MC and random. --trials DATASET: Table II
@@ -427,9 +420,9 @@ def train_model_command(
         Path, typer.Option("--out", help="Results folder holding pretrained/ (for pre rows).")
     ] = Path("results"),
     epochs: Epochs = 30,
-    root: Root = None,
+    root: DataRoot = None,
     folds: Folds = None,
-    registry: RegistryOption = None,
+    registry: Registry = None,
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
@@ -556,7 +549,7 @@ def learning_curve_command(
         list[str] | None,
         typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
     ] = None,
-    out: Out = Path("results"),
+    out: ResultsOut = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
     seeds_per_run: SeedsPerRun = None,
@@ -571,7 +564,7 @@ def learning_curve_command(
         str,
         typer.Option("--row", help="The model: 'Ego' (the paper's M_ego) or 'Ego att' (M_att)."),
     ] = "Ego",
-    root: Root = None,
+    root: DataRoot = None,
 ) -> None:
     """Sim-to-real: pretrain the egocentric model on PRETRAIN, fine-tune it on n train pairs of
     FINETUNE for each n of --sizes, and write how the test accuracy (honest protocol) grows
@@ -647,8 +640,8 @@ def visibility_command(
         typer.Option("--results", help="robotpairs_ego.json: accuracy by visibility of --row."),
     ] = None,
     row: Annotated[list[str], typer.Option("--row", help="Result rows to break down.")] = [],  # noqa: B006
-    out: Out = Path("results"),
-    root: Root = None,
+    out: ResultsOut = Path("results"),
+    root: DataRoot = None,
 ) -> None:
     """What the camera can see: O_G's visibility by fold and outcome, the mask oracle, the
     ceiling the pair labels set, and (with --results) accuracy by visibility
@@ -697,11 +690,11 @@ def ego_diagnosis_command(
         list[str] | None,
         typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
     ] = None,
-    out: Out = Path("results"),
+    out: ResultsOut = Path("results"),
     seeds: Seeds = 3,
     epochs: Epochs = 30,
     seeds_per_run: SeedsPerRun = None,
-    root: Root = None,
+    root: DataRoot = None,
 ) -> None:
     """Why an egocentric row does (not) learn: train/dev/test curves, a data-size curve and
     augmentation; the setting chosen on dev, its test (OUT/ego_diagnosis.json and .md).
@@ -749,9 +742,9 @@ def ego_diagnosis_command(
 @app.command("ablation")
 @reports_errors
 def ablation_command(
-    out: Out = Path("results"),
+    out: ResultsOut = Path("results"),
     workers: Workers = 2,
-    root: Root = None,
+    root: DataRoot = None,
     prior_drops: Annotated[
         int,
         typer.Option(

@@ -7,7 +7,8 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from inon._cli_util import EXECUTOR_HELP, RAY_ADDRESS_HELP, executor_config
+from inon._cli_util import executor_config
+from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.errors import InonError
 from inon.ingest.report import IngestReport
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_SCALE, DEFAULT_DEPTH_TOPIC
@@ -19,20 +20,12 @@ _EXIT_NOTE = (
     "the command exits with status 1 if anything was skipped."
 )
 
-# --root as every other command names it; --data-root, its older name, still works.
-_DATA_HELP = "Folder holding the paper's data/ and src/ (default: the installed copy)."
-
 
 def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, ...]:
     """The paper's objects and the registered ones: what typed names resolve against."""
     from inon.objects import ObjectRegistry, known_objects
 
     return known_objects(data_root, ObjectRegistry.open(registry)).names
-
-
-_REGISTRY_HELP = (
-    "Object registry folder (default: $INON_OBJECTS, else ~/.local/share/inon/objects)."
-)
 
 
 def _progress() -> Progress:
@@ -100,10 +93,10 @@ def bags(
         False, "--pooled", help="Store 64x48 pooled trials instead of full resolution."
     ),
     workers: int = typer.Option(1, "--workers", min=1, help="Bags read in parallel processes."),
-    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
-    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
-    registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
+    data_root: DataRoot = None,
+    registry: Registry = None,
 ) -> None:
     from inon.ingest.pipeline import BagOptions, ingest_bags
 
@@ -152,8 +145,8 @@ def legacy_json(
     depth_scale: float = typer.Option(
         DEFAULT_DEPTH_SCALE, help="Metres per depth map unit (0.001: millimetres)."
     ),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
-    registry: Path | None = typer.Option(None, "--registry", help=_REGISTRY_HELP),
+    data_root: DataRoot = None,
+    registry: Registry = None,
 ) -> None:
     from inon.ingest.legacy import ingest_legacy_json
 

@@ -10,6 +10,7 @@ from typing import Annotated, cast
 import typer
 
 from inon._cli_util import err_console, reports_errors
+from inon.cli_options import DataRoot, Registry
 from inon.data.objects import ObjectInfo, ObjectTable
 from inon.objects.registry import (
     MATERIALS,
@@ -22,15 +23,6 @@ from inon.objects.registry import (
 
 # The encoders `inon objects add` embeds with (those `inon experiment` uses by default).
 DEFAULT_ENCODERS = {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}
-
-RegistryOption = Annotated[
-    Path | None,
-    typer.Option(
-        "--registry",
-        help="Object registry folder (default: $INON_OBJECTS, else ~/.local/share/inon/objects).",
-    ),
-]
-Root = Annotated[Path | None, typer.Option("--root", help="The paper's data (default: installed).")]
 
 app = typer.Typer(
     help="Register your own objects (photos, descriptions, geometry) so inon answers for them.",
@@ -141,8 +133,8 @@ def add_command(
             help="Compute and cache its embeddings with the default encoders now.",
         ),
     ] = True,
-    registry: RegistryOption = None,
-    root: Root = None,
+    registry: Registry = None,
+    root: DataRoot = None,
 ) -> None:
     """Register an object: its photos are copied, its descriptions kept, everything validated
     first; the entry appears whole or not at all. Prints the entry as JSON."""
@@ -170,8 +162,8 @@ def add_photos_command(
     photo: Annotated[
         list[Path] | None, typer.Option("--photo", help="Another photo of it.")
     ] = None,
-    registry: RegistryOption = None,
-    root: Root = None,
+    registry: Registry = None,
+    root: DataRoot = None,
 ) -> None:
     """More photos of an object: its vision embedding becomes the mean over all its photos
     (for a paper object: its photo and these)."""
@@ -182,7 +174,7 @@ def add_photos_command(
 
 @app.command("list")
 @reports_errors
-def list_command(registry: RegistryOption = None) -> None:
+def list_command(registry: Registry = None) -> None:
     """The registered objects, one line each (name, container, photos, geometry)."""
     folder = ObjectRegistry.open(registry)
     entries = list(folder)
@@ -200,14 +192,14 @@ def list_command(registry: RegistryOption = None) -> None:
 
 @app.command("show")
 @reports_errors
-def show_command(name: str, registry: RegistryOption = None) -> None:
+def show_command(name: str, registry: Registry = None) -> None:
     """One entry as JSON."""
     print(json.dumps(ObjectRegistry.open(registry).get(name).summary(), indent=2))
 
 
 @app.command("remove")
 @reports_errors
-def remove_command(name: str, registry: RegistryOption = None) -> None:
+def remove_command(name: str, registry: Registry = None) -> None:
     """Remove an entry (its photos and entry go; cached embeddings are content-keyed)."""
     entry = ObjectRegistry.open(registry).remove(name)
     err_console.print(f"removed {entry.name}")

@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
-from inon.objects.cli import RegistryOption
+from inon.cli_options import DataRoot, Registry
 from inon.serve.errors import ServeError
 
 TOKEN_ENV = "INON_SERVE_TOKEN"
@@ -75,13 +75,11 @@ def serve_command(
         bool,
         typer.Option("--samples/--no-samples", help="Offer simulated sample trials on the page."),
     ] = True,
-    root: Annotated[
-        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
-    ] = None,
+    root: DataRoot = None,
     access_log: Annotated[
         bool, typer.Option("--access-log/--no-access-log", help="Log every request.")
     ] = False,
-    registry: RegistryOption = None,
+    registry: Registry = None,
     workers: Annotated[
         int,
         typer.Option(
@@ -177,10 +175,8 @@ def ros_command(
             "--min-confidence", min=0.5, max=1.0, help="Decide yes/no at this confidence."
         ),
     ] = None,
-    root: Annotated[
-        Path | None, typer.Option("--root", help="The paper's data (default: installed).")
-    ] = None,
-    registry: RegistryOption = None,
+    root: DataRoot = None,
+    registry: Registry = None,
 ) -> None:
     """A ROS 1 node: keeps the latest colour and depth frames, takes the pre and post scans on
     ~trigger ("pre" / "post" or JSON with the objects) and publishes the answer of `inon

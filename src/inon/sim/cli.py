@@ -8,8 +8,9 @@ from pathlib import Path
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-from inon._cli_util import EXECUTOR_HELP, RAY_ADDRESS_HELP, executor_config
+from inon._cli_util import executor_config
 from inon._io import write_json
+from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.errors import InonError
 from inon.sim.errors import no_geometry
 
@@ -19,7 +20,6 @@ _CATALOG_HELP = (
     "Extra catalog file(s) of the built-in form; their objects add to or replace the built-in ones."
 )
 # --root as every other command names it; --data-root, its older name, still works.
-_DATA_HELP = "Folder holding the YCBLanguage data/ and src/ (default: the installed cache)."
 
 
 def _progress() -> Progress:
@@ -91,8 +91,8 @@ def run(
     workers: int = typer.Option(
         1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
     ),
-    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
-    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     full_res: bool = typer.Option(
         False,
         "--full-res",
@@ -119,13 +119,8 @@ def run(
         help="A factor on every sensor-noise magnitude (repeatable; default 1).",
     ),
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
-    registry: Path | None = typer.Option(
-        None,
-        "--registry",
-        help="Object registry (default: $INON_OBJECTS, else ~/.local/share/inon/objects): "
-        "registered objects with geometry are catalog entries.",
-    ),
+    data_root: DataRoot = None,
+    registry: Registry = None,
 ) -> None:
     """Simulate drop trials and write them as a trial dataset (resumable, deterministic).
     A pairs CSV may name the paper's objects and registered ones with geometry.
@@ -194,10 +189,10 @@ def agreement(
     trials: int = typer.Option(5, help="Trials per pair (without DATASET)."),
     seed: int = typer.Option(0, help="Run seed (without DATASET)."),
     workers: int = typer.Option(1, help="Worker processes (without DATASET)."),
-    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
-    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
+    data_root: DataRoot = None,
 ) -> None:
     """Compare the simulator's 5-trial outcomes with the real robot's Robot Pair labels."""
     from inon.data import load_robot_pairs
@@ -244,7 +239,7 @@ def tune_command(
     out: Path = typer.Option(Path("results/sim_tuning.json"), "--out", help="JSON to write."),
     trials: int = typer.Option(3, min=1, help="Physics-only drops per Robot Pair."),
     workers: int = typer.Option(2, min=1, help="Worker processes."),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
+    data_root: DataRoot = None,
     candidate: list[str] = typer.Option(  # noqa: B008
         [], "--candidate", help="Score only these candidates (repeat; default: all)."
     ),
@@ -319,8 +314,8 @@ def visibility(
     workers: int = typer.Option(
         1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
     ),
-    executor: str = typer.Option("local", "--executor", help=EXECUTOR_HELP),
-    ray_address: str | None = typer.Option(None, "--ray-address", help=RAY_ADDRESS_HELP),
+    executor: Executor = "local",
+    ray_address: RayAddress = None,
     render_size: str | None = typer.Option(
         None, "--render-size", metavar="WxH", help="Rendered size (default 320x240)."
     ),
@@ -330,7 +325,7 @@ def visibility(
     noise_scale: list[float] = typer.Option(
         [], "--noise-scale", help="A factor on every sensor-noise magnitude (as `sim run`)."
     ),
-    data_root: Path | None = typer.Option(None, "--root", "--data-root", help=_DATA_HELP),
+    data_root: DataRoot = None,
 ) -> None:
     """How much of O_G each trial's post scan shows, inside and outside O_T's outline (from
     the segmentation masks; the trials are those `inon sim run` makes with the same options)."""
