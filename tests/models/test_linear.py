@@ -91,3 +91,17 @@ def test_soft_targets_fit_the_shares_and_weigh_by_their_majority() -> None:
     assert weighted.balanced and np.mean(weighted.predict(x) == y) > 0.95
     with pytest.raises(LinearModelError, match=r"shares of yes in \[0, 1\]"):
         fit_logistic(x, shares + 0.5, 0.1)
+
+
+def test_an_unpenalised_column_keeps_its_weight_under_a_strong_penalty() -> None:
+    # The correction rows' prior logit: unpenalised, it stays at its unpenalised optimum
+    # (zero gradient there) while the penalised columns shrink toward zero.
+    x, y = _separable(2)
+    free = fit_logistic(x, y, 100.0, unpenalised=(0,))
+    tight = fit_logistic(x, y, 100.0)
+    assert abs(free.weights[0]) > 10 * abs(tight.weights[0])
+    assert abs(free.weights[2]) < 0.1
+    p = free.probability(x)
+    assert abs(float(x[:, 0] @ (p - y)) / len(y)) < 1e-8  # no penalty term on column 0
+    with pytest.raises(LinearModelError, match="unpenalised column 3 is not one of 0..2"):
+        fit_logistic(x, y, 1.0, unpenalised=(3,))

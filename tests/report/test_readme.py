@@ -89,3 +89,42 @@ def test_a_readme_without_the_block_is_named(tmp_path: Path) -> None:
     (tmp_path / "r").mkdir()
     with pytest.raises(ReportError, match="no figures block"):
         update_readme(tmp_path / "r", readme)
+
+
+def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
+    # Of the rows chosen by cross-validation, the best CV figure (their dev cell) picks the
+    # row whose test figure is reported; their CV figures never enter the dev-chosen line.
+    results = tmp_path / "results"
+    results.mkdir()
+    cv = {"chosen_on": "cv over train+dev"}
+
+    def cell(row: str, fold: str, mean: float, linear: dict) -> dict:
+        record = {**_record(row, "in", mean, "both"), "fold": fold, "linear": linear}
+        del record["curves"]
+        return record
+
+    robot = [
+        cell("G+P linear", "dev", 0.80, {"chosen_on": "dev"}),
+        cell("G+P linear", "test", 0.90, {"chosen_on": "dev"}),
+        cell("G+P linear cv", "dev", 0.95, cv),
+        cell("G+P linear cv", "test", 0.85, cv),
+        cell("G+P correction cv", "dev", 0.93, cv),
+        cell("G+P correction cv", "test", 0.97, cv),
+    ]
+    (results / "robotpairs_no_ego.json").write_text(
+        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
+    )
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{BEGIN}\n{END}\n")
+    assert update_readme(results, readme)
+    text = readme.read_text()
+    assert (
+        "| Robot Pairs IN >= .92, the linear row with the best cross-validated accuracy | 0.85 "
+        "| not reached | `robotpairs_no_ego.json`, row G+P linear cv (chosen by CV" in text
+    )
+    assert (
+        "best dev accuracy | 0.90 | not reached | `robotpairs_no_ego.json`, row G+P linear ("
+        in text
+    )
+    assert "| G+P correction cv | 0.97 | — | — |" in text
+    assert "| L+V+G+P correction |" not in text  # rows the folder lacks are left out

@@ -66,7 +66,18 @@ def ablation_markdown(records: list[dict[str, Any]], command: str) -> str:
         "Robot Pairs ON is trained on the labels as they are (as labelled) or on the paper's "
         "reading (ON := ON or IN; it changes train labels only: dev and test are the same "
         "under both). A row ending in soft fits the crowd's vote shares, not the rounded "
-        "labels.",
+        "labels."
+        + (
+            " A correction row takes the logit of P's shares unpenalised and corrects it "
+            "with G (or L+V+G: 8 principal components per object of each embedding). A row "
+            "ending in cv is chosen by 5-fold cross-validation over train+dev grouped by "
+            "object (Robot Pairs dealt 10 times, All Pairs twice) and fitted on train+dev: "
+            "its dev cell is the cross-validated accuracy over train+dev's held-out pairs "
+            "(as labelled, train's ON labels of pairs that landed IN mean no, dev's yes: "
+            "those cells mix the two)."
+            if any(" correction" in r or r.endswith(" cv") for r in (rec["row"] for rec in records))
+            else ""
+        ),
         "",
         *_table(records, "robotpairs", "Robot Pairs", ROBOT_COLUMNS),
         "",

@@ -761,19 +761,32 @@ def ablation_command(
             "(default: the simulator's defaults); cached apart.",
         ),
     ] = None,
+    select: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--select",
+            help="Where each row's penalty and weighting are chosen (repeatable): 'dev' (fit "
+            "on train, choose on dev: the honest protocol) or 'cv' (5-fold cross-validation "
+            "over train+dev grouped by object, then fit on train+dev; rows named '... cv'). "
+            "Default: dev.",
+        ),
+    ] = None,
 ) -> None:
-    """What G, P, vote shares and the paper's reading of ON add, in rows with nothing seeded:
-    logistic regressions on G alone, P alone and G+P (penalty and weighting chosen on dev),
-    Robot Pairs under both readings, All Pairs with labels and with vote shares. Writes
-    OUT/ablation.json and .md (or OUT/ablation-CANDIDATE.json with --candidate); not part of
-    `inon reproduce`."""
+    """What G, P, vote shares, the paper's reading of ON and a correction of P add, in rows
+    with nothing seeded: logistic regressions on G alone, P alone, G+P, and P's logit
+    corrected by G or by L+V+G (penalty and weighting chosen on dev, or by cross-validation
+    with --select cv), Robot Pairs under both readings, All Pairs with labels and with vote
+    shares. Writes OUT/ablation.json and .md (or OUT/ablation-CANDIDATE.json with
+    --candidate); not part of `inon reproduce`."""
     from inon.experiments.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.ablation_table import ablation_markdown
     from inon.experiments.objectdata_jobs import ensure_prior
     from inon.experiments.results import write_results
+    from inon.experiments.selection import check_selection
     from inon.sim.prior import PriorConfig, prior_settings
     from inon.sim.tuning import candidates_named
 
+    selections = tuple(check_selection(v) for v in dict.fromkeys(select or ["dev"]))
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     settings = prior_settings()
     name = ABLATION_NAME
@@ -790,14 +803,17 @@ def ablation_command(
             progress=lambda n: progress.advance(task, n),
             on_total=lambda n: progress.update(task, total=n),
         )
-    records = ablation_records(ctx)
+    records = ablation_records(ctx, selections)
     command = "inon experiment ablation" + (
         "" if candidate is None else f' --candidate "{candidate}"'
     )
+    if selections != ("dev",):
+        command += "".join(f" --select {v}" for v in selections)
     meta = ctx.metadata() | {
         "prior": prior_config.as_dict(),
         "candidate": candidate,
         "command": command,
+        "selections": list(selections),
     }
     json_path, md_path = write_results(out, name, records, meta, "Ablation")
     write_text(md_path, ablation_markdown(records, command))

@@ -13,7 +13,7 @@ from inon.data.readings import ON_READINGS, check_reading, read_on
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
 from inon.experiments.errors import ExperimentError
-from inon.experiments.linear import linear_records
+from inon.experiments.linear import extra_linear_records, linear_records
 from inon.experiments.objectdata import (
     allpairs_baselines,
     allpairs_row,
@@ -45,7 +45,8 @@ def run_allpairs_table(
 ) -> list[dict[str, Any]]:
     """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes.
     With a physics prior in the context, also the "physics, no training" and "G+P linear"
-    rows."""
+    rows, and with the learned physical rows the other linear rows (`EXTRA_LINEAR_ROWS`:
+    corrections of P, chosen on dev and by cross-validation)."""
     meta = ctx.metadata() | {"train_config": config.as_dict()}
     jobs = [
         Job(
@@ -74,6 +75,10 @@ def run_allpairs_table(
             records += physics_records("allpairs", prior, relation, folds)
             if ctx.physical.geometry is not None:
                 records += linear_records("allpairs", ctx.physical, relation, folds)
+                if ctx.physical_rows:
+                    records += extra_linear_records(
+                        "allpairs", ctx.physical, relation, folds, ctx.embeddings
+                    )
     return records
 
 
@@ -161,11 +166,12 @@ def run_robot_no_ego_table(
                 physics_records("robotpairs", prior, relation, folds), robot_pairs, relation
             )
             if ctx.physical.geometry is not None:
-                baselines += with_reading(
-                    linear_records("robotpairs", ctx.physical, relation, folds),
-                    robot_pairs,
-                    relation,
-                )
+                found = linear_records("robotpairs", ctx.physical, relation, folds)
+                if ctx.physical_rows:
+                    found += extra_linear_records(
+                        "robotpairs", ctx.physical, relation, folds, ctx.embeddings
+                    )
+                baselines += with_reading(found, robot_pairs, relation)
         if ctx.judgements:
             by_fold = {f: robot_pairs.get(f, relation) for f in EVAL_FOLDS}
             baselines += with_reading(

@@ -2,13 +2,15 @@
 prior P (`inon.experiments.linear`).
 
 Fitted by Newton's method in float64 on the (weighted) mean log loss plus `l2` times the
-squared weights (the bias is not penalised); `balanced` weighs each class by the inverse of its
-share, so both classes count alike. Deterministic: no seed, no dropout, no epochs; the same
-data give the same weights.
+squared weights (the bias is not penalised, nor the columns named `unpenalised`: a learned
+correction on top of a prior, whose logit column then keeps its own weight); `balanced`
+weighs each class by the inverse of its share, so both classes count alike. Deterministic:
+no seed, no dropout, no epochs; the same data give the same weights.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,12 +57,14 @@ def fit_logistic(
     l2: float,
     *,
     balanced: bool = False,
+    unpenalised: Sequence[int] = (),
     max_iter: int = 100,
     tolerance: float = 1e-10,
 ) -> LogisticModel:
     """The weights minimising mean log loss + `l2` * |w|^2 on (`features`, `labels` in 0/1,
     or shares of yes in [0, 1]: soft targets); with `balanced`, each example's loss weighs
-    n / (2 * its class's count), a share counting for its majority class."""
+    n / (2 * its class's count), a share counting for its majority class. The columns in
+    `unpenalised` (indices) carry no penalty, like the bias."""
     x = _check_features(features)
     y = np.asarray(labels)
     if y.shape != (x.shape[0],):
@@ -76,6 +80,10 @@ def fit_logistic(
     design = np.concatenate([x, np.ones((n, 1))], axis=1)
     penalty = np.full(d + 1, 2.0 * l2)
     penalty[-1] = 0.0  # the bias is not penalised
+    for column in unpenalised:
+        if not 0 <= column < d:
+            raise LinearModelError(f"unpenalised column {column} is not one of 0..{d - 1}")
+        penalty[column] = 0.0
     weight = np.ones(n)
     if balanced:
         classes = (y >= 0.5).astype(np.int64)  # a share of yes counts for its majority

@@ -19,8 +19,18 @@ END = "<!-- inon:figures:end -->"
 # The goals of the work on the real robot's outcomes (test fold, honest protocol).
 HEADLINE_ROBOT_ROW = "L+V+G+P pre"  # the complete object-data model, named before any run
 HEADLINE_ALLPAIRS_ROW = "L+V+G+P soft"
-ROBOT_ABLATION = ("L+V pre", "L+V+G pre", "L+V+G+P pre", "L+V+G+P pre-soft", "G+P linear")
-ALLPAIRS_ABLATION = ("L+V", "L+V+G", "L+V+G+P", "L+V+G+P soft", "G+P linear")
+# The linear rows: G+P; P's logit corrected by G, by L+V+G; chosen on dev or by CV.
+LINEAR_ABLATION = (
+    "G+P linear",
+    "G+P linear cv",
+    "G+P correction",
+    "G+P correction cv",
+    "L+V+G+P correction",
+    "L+V+G+P correction cv",
+)
+ROBOT_ABLATION = ("L+V pre", "L+V+G pre", "L+V+G+P pre", "L+V+G+P pre-soft", *LINEAR_ABLATION)
+ALLPAIRS_ABLATION = ("L+V", "L+V+G", "L+V+G+P", "L+V+G+P soft", *LINEAR_ABLATION)
+CV_CHOSEN = "cv over train+dev"  # a linear row's `chosen_on` when chosen by cross-validation
 BASELINE_ROWS = ("MC", "physics, no training", "people")
 
 
@@ -41,17 +51,28 @@ def _find(
     return None
 
 
+def _chosen_on(linear: object) -> str:
+    return str(linear.get("chosen_on", "dev")) if isinstance(linear, dict) else "dev"
+
+
 def _chosen_on_dev(
-    experiment: Experiment | None, relation: str, reading: str | None
+    experiment: Experiment | None, relation: str, reading: str | None, by: str = "dev"
 ) -> Record | None:
-    """The test record of the learned row (not a baseline; the seeded rows and the "G+P
-    linear" row) with the best dev mean (first on ties, in file order): a row chosen without
-    the test fold."""
+    """The test record of the learned row (not a baseline; the seeded rows and the linear
+    rows chosen on dev) with the best dev mean (first on ties, in file order): a row chosen
+    without the test fold. With `by` = CV_CHOSEN: of the linear rows chosen by
+    cross-validation, the one with the best cross-validated accuracy (their dev cell)."""
     if experiment is None:
         return None
     best: tuple[float, str] | None = None
     for record in experiment.records:
-        learned = "curves" in record.details or "linear" in record.details
+        linear = record.details.get("linear")
+        if by == CV_CHOSEN:
+            learned = linear is not None and _chosen_on(linear) == CV_CHOSEN
+        else:
+            learned = "curves" in record.details or (
+                linear is not None and _chosen_on(linear) == "dev"
+            )
         if record.fold != "dev" or record.relation != relation or not learned:
             continue
         if relation == "on" and reading and _reading(record) != reading:
@@ -148,6 +169,37 @@ def figures_markdown(results: Results) -> str:
             f"accuracy | {_fmt(value)} | {_goal(value, goal)} | `allpairs.json`, row {row} "
             "(chosen on dev) |"
         )
+    cv_goals = (
+        (robot, "robotpairs_no_ego.json", "Robot Pairs IN >= .92", "in", None, 0.92),
+        (
+            robot,
+            "robotpairs_no_ego.json",
+            "Robot Pairs ON >= .80, paper's reading",
+            "on",
+            "paper",
+            0.80,
+        ),
+        (
+            robot,
+            "robotpairs_no_ego.json",
+            "Robot Pairs ON >= .62, as labelled",
+            "on",
+            "labelled",
+            0.62,
+        ),
+        (allpairs, "allpairs.json", "All Pairs IN >= 0.90", "in", None, 0.90),
+        (allpairs, "allpairs.json", "All Pairs ON >= 0.86", "on", None, 0.86),
+    )
+    for experiment, file, name, relation, reading, goal in cv_goals:
+        record = _chosen_on_dev(experiment, relation, reading, by=CV_CHOSEN)
+        if record is None:
+            continue  # a folder made without the cross-validated rows
+        value = _value(record)
+        lines.append(
+            f"| {name}, the linear row with the best cross-validated accuracy | {_fmt(value)} "
+            f"| {_goal(value, goal)} | `{file}`, row {record.row} (chosen by CV over "
+            "train+dev) |"
+        )
     for relation, reading, goal in (("in", "paper", 0.93), ("on", "paper", 0.85)):
         value = _agreement(results, relation, reading)
         lines.append(
@@ -157,7 +209,10 @@ def figures_markdown(results: Results) -> str:
     lines += [
         "",
         "What each ingredient adds (test, honest; Robot Pairs rows are pretrained on the All "
-        "Pairs row of the same inputs):",
+        "Pairs row of the same inputs; a correction row takes the logit of P unpenalised and "
+        "corrects it with G or L+V+G; a row ending in cv is chosen by cross-validation over "
+        "train+dev grouped by object and fitted on train+dev, the others on dev; "
+        "`inon experiment ablation` says more):",
         "",
         "| Robot Pairs row | IN | ON as labelled | ON, paper's reading |",
         "|---|---:|---:|---:|",
@@ -168,10 +223,14 @@ def figures_markdown(results: Results) -> str:
             _fmt(_value(_find(robot, row, "on", "labelled"))),
             _fmt(_value(_find(robot, row, "on", "paper"))),
         ]
+        if row in LINEAR_ABLATION[1:] and set(cells) == {"—"}:
+            continue  # a folder made before these rows
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
     lines += ["", "| All Pairs row | IN | ON |", "|---|---:|---:|"]
     for row in (*ALLPAIRS_ABLATION, "MC", "physics, no training"):
         cells = [_fmt(_value(_find(allpairs, row, r, None))) for r in ("in", "on")]
+        if row in LINEAR_ABLATION[1:] and set(cells) == {"—"}:
+            continue
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
     lines += _linear_ablation_lines(results)
     lines += _agreement_lines(results)
