@@ -128,3 +128,25 @@ def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
     )
     assert "| G+P correction cv | 0.97 | — | — |" in text
     assert "| L+V+G+P correction |" not in text  # rows the folder lacks are left out
+
+
+def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    results.mkdir()
+    record = _record("L+V+G+P pre", "in", 0.9, "both")
+    # Seeds' dev curves: mean .6, .75, .7 -> epoch 2 for both seeds (each seed's own dev
+    # choice would be epochs 2 and 3); test there: (.2 + .5) / 2.
+    record["curves"] = {
+        "dev": [[0.5, 0.9, 0.6], [0.7, 0.6, 0.8]],
+        "test": [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]],
+    }
+    (results / "robotpairs_no_ego.json").write_text(
+        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": [record]})
+    )
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{BEGIN}\n{END}\n")
+    assert update_readme(results, readme)
+    assert (
+        "| Robot Pairs IN >= .92, one epoch for all seeds (the best mean dev accuracy: epoch 2) "
+        "| 0.35 | not reached | `robotpairs_no_ego.json`, row L+V+G+P pre, its curves |"
+    ) in readme.read_text()

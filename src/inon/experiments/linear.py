@@ -27,9 +27,10 @@ names the row with " cv" (its dev record holds the cross-validated accuracy, not
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -258,6 +259,22 @@ def _targets(physical: PhysicalData, pairs: Pairs, relation: str, soft: bool) ->
 
 
 Setting = tuple[bool, float]  # (balanced, l2)
+_P = ParamSpec("_P")
+_R = TypeVar("_R")
+
+
+def _one_blas_thread(function: Callable[_P, _R]) -> Callable[_P, _R]:
+    """`function` with BLAS held to one thread: the linear rows' fits are small (at most
+    2900 x 67), where OpenBLAS' threads only cost (5-20x slower on 2 busy cores)."""
+
+    @functools.wraps(function)
+    def wrapper(*args: _P.args, **kwargs: _P.kwargs) -> _R:
+        from threadpoolctl import threadpool_limits
+
+        with threadpool_limits(limits=1, user_api="blas"):
+            return function(*args, **kwargs)
+
+    return wrapper
 
 
 def _fit(
@@ -302,6 +319,7 @@ def _cv_scores(
     return {s: hits[s] / total for s in settings}, held_out_coverage(splits, len(pairs))
 
 
+@_one_blas_thread
 def linear_records(
     table: str,
     physical: PhysicalData,

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from inon._io import write_text
 from inon.records import Record, records_to_json
 from inon.report.errors import ReportError
@@ -83,6 +85,20 @@ def _chosen_on_dev(
     return None if best is None else _find(experiment, best[1], relation, reading)
 
 
+def _pooled_epoch(record: Record | None) -> tuple[int, float] | None:
+    """(epoch, mean test accuracy there) for one epoch chosen for all seeds at once, by their
+    mean dev accuracy (first on ties): dev pooled over the seeds, less noisy than each seed's
+    own dev choice. From the record's training curves; None without them."""
+    curves = None if record is None else record.details.get("curves")
+    if not isinstance(curves, dict) or not curves.get("dev") or not curves.get("test"):
+        return None
+    dev, test = np.asarray(curves["dev"], dtype=float), np.asarray(curves["test"], dtype=float)
+    if dev.ndim != 2 or dev.shape != test.shape:
+        return None
+    epoch = int(np.argmax(dev.mean(axis=0)))
+    return epoch + 1, float(test[:, epoch].mean())
+
+
 def _value(record: Record | None) -> float | None:
     """The honest mean of a record (test: the epoch chosen on dev)."""
     if record is None or record.honest is None:
@@ -148,6 +164,16 @@ def figures_markdown(results: Results) -> str:
             "—" if experiment is None else f"`{experiment.path.name}`, row {record and record.row}"
         )
         lines.append(f"| {name} | {_fmt(value)} | {_goal(value, goal)} | {source} |")
+    for name, record, goal, experiment in goals:
+        pooled = _pooled_epoch(record)
+        if pooled is None or experiment is None or record is None:
+            continue
+        epoch, value = pooled
+        lines.append(
+            f"| {name}, one epoch for all seeds (the best mean dev accuracy: epoch {epoch}) "
+            f"| {_fmt(value)} | {_goal(value, goal)} | `{experiment.path.name}`, row "
+            f"{record.row}, its curves |"
+        )
     for name, relation, reading, goal in (
         ("IN >= .92", "in", None, 0.92),
         ("ON >= .80, paper's reading", "on", "paper", 0.80),
