@@ -761,6 +761,7 @@ def ablation_command(
             "(default: the simulator's defaults); cached apart.",
         ),
     ] = None,
+    language: Language = "glove-6b-50d",
     select: Annotated[
         list[str] | None,
         typer.Option(
@@ -777,7 +778,8 @@ def ablation_command(
     corrected by G or by L+V+G (penalty and weighting chosen on dev, or by cross-validation
     with --select cv), Robot Pairs under both readings, All Pairs with labels and with vote
     shares. Writes OUT/ablation.json and .md (or OUT/ablation-CANDIDATE.json with
-    --candidate); not part of `inon reproduce`."""
+    --candidate, OUT/ablation-LANGUAGE.json with another --language for the L+V+G+P rows);
+    not part of `inon reproduce`."""
     from inon.experiments.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.ablation_table import ablation_markdown
     from inon.experiments.objectdata_jobs import ensure_prior
@@ -787,9 +789,11 @@ def ablation_command(
     from inon.sim.tuning import candidates_named
 
     selections = tuple(check_selection(v) for v in dict.fromkeys(select or ["dev"]))
-    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
+    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, language, None)
     settings = prior_settings()
     name = ABLATION_NAME
+    if language != "glove-6b-50d":  # the embeddings of the L+V+G+P rows
+        name += "-" + "".join(c if c.isalnum() else "_" for c in language)
     if candidate is not None:
         settings = candidates_named([candidate])[0].settings(settings)
         name += "-" + "".join(c if c.isalnum() else "_" for c in candidate).strip("_")
@@ -807,6 +811,8 @@ def ablation_command(
     command = "inon experiment ablation" + (
         "" if candidate is None else f' --candidate "{candidate}"'
     )
+    if language != "glove-6b-50d":
+        command += f" --language {language}"
     if selections != ("dev",):
         command += "".join(f" --select {v}" for v in selections)
     meta = ctx.metadata() | {
