@@ -22,6 +22,7 @@ from typing import Any
 from inon.choices import FOLDS, RELATIONS, Fold
 from inon.data.readings import read_on
 from inon.experiments.context import ExperimentContext
+from inon.experiments.errors import ExperimentError
 from inon.experiments.linear import (
     FEATURE_SETS,
     LinearRow,
@@ -52,7 +53,7 @@ def ablation_records(
     labels (and with vote shares for G, P, G+P chosen on dev); under each of `selections`
     (the context must hold geometry, the prior and the votes)."""
     if not selections:
-        raise ValueError("at least one selection (dev, cv)")
+        raise ExperimentError("at least one selection (dev, cv)")
     rows = ablation_rows(selections)
     records: list[dict[str, Any]] = []
     for relation, reading in robot_columns():

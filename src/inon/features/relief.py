@@ -43,7 +43,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from inon.features.rgbd import RgbdFeatureError, _pooled_scans, chromaticity
+from inon.features.rgbd import RgbdFeatureError, chromaticity, pooled_scans
 from inon.trials import Trial
 
 RELIEF_CHANNELS = 6
@@ -163,7 +163,7 @@ def relief_features(
 ) -> np.ndarray:
     """The target-relative input of one trial: scans as `inon.features.rgbd.rgbd_features`
     takes them (480x640 or 48x64) -> (6, 32, 32) float32."""
-    pooled = _pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    pooled = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
     return _relief_from_pooled(*(array[None] for array in pooled))[0]
 
 

@@ -47,7 +47,7 @@ def chromaticity(rgb: np.ndarray) -> np.ndarray:
         return np.where(total > 0, values / total, neutral).astype(np.float32)
 
 
-def _pooled_scans(
+def pooled_scans(
     pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Validate one trial's four frames and pool them to 64x48 when they are 640x480."""
@@ -103,7 +103,7 @@ def rgbd_features(
     invalid), with HxW either 480x640 (pooled here by 10x10) or the already pooled 48x64.
     Returns (color (4, 48, 64) float32, depth (1, 48, 64) float32); see the module docstring.
     """
-    pooled = _pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    pooled = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
     color, depth = _features_from_pooled(*(array[None] for array in pooled))
     return color[0], depth[0]
 
@@ -134,8 +134,7 @@ def rgbd_features_batch(
             np.zeros((0, DEPTH_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
         )
     pooled = [
-        _pooled_scans(*scans)
-        for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
+        pooled_scans(*scans) for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
     ]
     stacked = [np.stack([scans[part] for scans in pooled]) for part in range(4)]
     return _features_from_pooled(*stacked)
