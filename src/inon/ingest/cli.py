@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
@@ -60,39 +61,55 @@ def _fail(error: InonError) -> typer.Exit:
     f"Trials already in the dataset are skipped, so a rerun resumes. {_EXIT_NOTE}",
 )
 def bags(
-    paths: list[Path] = typer.Argument(
-        ..., help="Bag files, ROS 2 bag folders, or folders holding bags (searched recursively)."
-    ),
-    out: Path = typer.Option(..., "--out", help="Trial dataset directory (created if missing)."),
-    color_topic: str = typer.Option(
-        DEFAULT_COLOR_TOPIC, help="Colour image topic (sensor_msgs/Image or CompressedImage)."
-    ),
-    depth_topic: str = typer.Option(
-        DEFAULT_DEPTH_TOPIC, help="Depth image topic (16UC1 mm, 32FC1 m, or compressedDepth)."
-    ),
-    info_topic: str | None = typer.Option(
-        None,
-        help="camera_info topic for intrinsics (default: camera_info beside depth, else colour).",
-    ),
-    pre_time: float | None = typer.Option(
-        None,
-        help="Take the pre frames nearest this time "
-        "(seconds from the bag's start) instead of the first.",
-    ),
-    post_time: float | None = typer.Option(
-        None,
-        help="Take the post frames nearest this time "
-        "(seconds from the bag's start) instead of the last.",
-    ),
-    pairs: Path | None = typer.Option(
-        None,
-        "--pairs",
-        help="CSV file,grasped,target,trial[,label_in,label_on] naming each bag's trial.",
-    ),
-    pooled: bool = typer.Option(
-        False, "--pooled", help="Store 64x48 pooled trials instead of full resolution."
-    ),
-    workers: int = typer.Option(1, "--workers", min=1, help="Bags read in parallel processes."),
+    paths: Annotated[
+        list[Path],
+        typer.Argument(
+            help="Bag files, ROS 2 bag folders, or folders holding bags (searched recursively)."
+        ),
+    ],
+    out: Annotated[
+        Path, typer.Option("--out", help="Trial dataset directory (created if missing).")
+    ],
+    color_topic: Annotated[
+        str, typer.Option(help="Colour image topic (sensor_msgs/Image or CompressedImage).")
+    ] = DEFAULT_COLOR_TOPIC,
+    depth_topic: Annotated[
+        str, typer.Option(help="Depth image topic (16UC1 mm, 32FC1 m, or compressedDepth).")
+    ] = DEFAULT_DEPTH_TOPIC,
+    info_topic: Annotated[
+        str | None,
+        typer.Option(
+            help="camera_info topic for intrinsics (default: camera_info beside depth, else "
+            "colour)."
+        ),
+    ] = None,
+    pre_time: Annotated[
+        float | None,
+        typer.Option(
+            help="Take the pre frames nearest this time "
+            "(seconds from the bag's start) instead of the first."
+        ),
+    ] = None,
+    post_time: Annotated[
+        float | None,
+        typer.Option(
+            help="Take the post frames nearest this time "
+            "(seconds from the bag's start) instead of the last."
+        ),
+    ] = None,
+    pairs: Annotated[
+        Path | None,
+        typer.Option(
+            "--pairs",
+            help="CSV file,grasped,target,trial[,label_in,label_on] naming each bag's trial.",
+        ),
+    ] = None,
+    pooled: Annotated[
+        bool, typer.Option("--pooled", help="Store 64x48 pooled trials instead of full resolution.")
+    ] = False,
+    workers: Annotated[
+        int, typer.Option("--workers", min=1, help="Bags read in parallel processes.")
+    ] = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
     data_root: DataRoot = None,
@@ -138,13 +155,13 @@ def bags(
     f"reported. {_EXIT_NOTE}",
 )
 def legacy_json(
-    files: list[Path] = typer.Argument(..., help="Trial JSON files."),
-    out: Path = typer.Option(
-        ..., "--out", help="Pooled trial dataset directory (created if missing)."
-    ),
-    depth_scale: float = typer.Option(
-        DEFAULT_DEPTH_SCALE, help="Metres per depth map unit (0.001: millimetres)."
-    ),
+    files: Annotated[list[Path], typer.Argument(help="Trial JSON files.")],
+    out: Annotated[
+        Path, typer.Option("--out", help="Pooled trial dataset directory (created if missing).")
+    ],
+    depth_scale: Annotated[
+        float, typer.Option(help="Metres per depth map unit (0.001: millimetres).")
+    ] = DEFAULT_DEPTH_SCALE,
     data_root: DataRoot = None,
     registry: Registry = None,
 ) -> None:

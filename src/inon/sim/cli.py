@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Annotated
 
 import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
@@ -80,45 +81,58 @@ def _fail(error: InonError) -> typer.Exit:
 
 @app.command()
 def run(
-    out: Path = typer.Option(..., "--out", help="Trial dataset folder to create or resume."),
-    pairs: str = typer.Option(
-        "robot",
-        help="'robot' (the paper's Robot Pairs, every fold), "
-        "'all' (every pair within a fold) or a CSV of grasped,target.",
-    ),
-    trials: int = typer.Option(5, help="Trials per pair."),
-    seed: int = typer.Option(0, help="Run seed; each trial is seeded from it and its key."),
-    workers: int = typer.Option(
-        1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
-    ),
+    out: Annotated[Path, typer.Option("--out", help="Trial dataset folder to create or resume.")],
+    pairs: Annotated[
+        str,
+        typer.Option(
+            help="'robot' (the paper's Robot Pairs, every fold), "
+            "'all' (every pair within a fold) or a CSV of grasped,target."
+        ),
+    ] = "robot",
+    trials: Annotated[int, typer.Option(help="Trials per pair.")] = 5,
+    seed: Annotated[
+        int, typer.Option(help="Run seed; each trial is seeded from it and its key.")
+    ] = 0,
+    workers: Annotated[
+        int,
+        typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs)."),
+    ] = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
-    full_res: bool = typer.Option(
-        False,
-        "--full-res",
-        help="Keep the frames as rendered, 640x480 (default: pooled 64x48 as the paper's "
-        "downsampled trials).",
-    ),
-    render_size: str | None = typer.Option(
-        None,
-        "--render-size",
-        metavar="WxH",
-        help="Rendered frame size (default: 320x240 pooled 5x5 to 64x48, which gives the "
-        "robot's 64x48 cells in half the time; 640x480 with --full-res).",
-    ),
-    survey: list[str] = typer.Option(
-        [],
-        "--survey",
-        metavar="POSE",
-        help=_SURVEY_HELP + " Repeatable: each pose is a camera domain, crossed with each "
-        "--noise-scale.",
-    ),
-    noise_scale: list[float] = typer.Option(
-        [],
-        "--noise-scale",
-        help="A factor on every sensor-noise magnitude (repeatable; default 1).",
-    ),
-    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+    full_res: Annotated[
+        bool,
+        typer.Option(
+            "--full-res",
+            help="Keep the frames as rendered, 640x480 (default: pooled 64x48 as the paper's "
+            "downsampled trials).",
+        ),
+    ] = False,
+    render_size: Annotated[
+        str | None,
+        typer.Option(
+            "--render-size",
+            metavar="WxH",
+            help="Rendered frame size (default: 320x240 pooled 5x5 to 64x48, which gives the "
+            "robot's 64x48 cells in half the time; 640x480 with --full-res).",
+        ),
+    ] = None,
+    survey: Annotated[
+        list[str],
+        typer.Option(
+            "--survey",
+            metavar="POSE",
+            help=_SURVEY_HELP + " Repeatable: each pose is a camera domain, crossed with each "
+            "--noise-scale.",
+        ),
+    ] = [],  # noqa: B006
+    noise_scale: Annotated[
+        list[float],
+        typer.Option(
+            "--noise-scale",
+            help="A factor on every sensor-noise magnitude (repeatable; default 1).",
+        ),
+    ] = [],  # noqa: B006
+    catalog: Annotated[list[Path], typer.Option("--catalog", help=_CATALOG_HELP)] = [],  # noqa: B006
     data_root: DataRoot = None,
     registry: Registry = None,
 ) -> None:
@@ -178,20 +192,25 @@ def run(
 
 @app.command()
 def agreement(
-    dataset: Path | None = typer.Argument(
-        None,
-        help="A simulated trial dataset; without one, "
-        "the Robot Pairs are simulated now (physics only).",
-    ),
-    json_out: str | None = typer.Option(
-        None, "--json", help="Write the report as JSON to this file ('-' for standard output)."
-    ),
-    trials: int = typer.Option(5, help="Trials per pair (without DATASET)."),
-    seed: int = typer.Option(0, help="Run seed (without DATASET)."),
-    workers: int = typer.Option(1, help="Worker processes (without DATASET)."),
+    dataset: Annotated[
+        Path | None,
+        typer.Argument(
+            help="A simulated trial dataset; without one, "
+            "the Robot Pairs are simulated now (physics only)."
+        ),
+    ] = None,
+    json_out: Annotated[
+        str | None,
+        typer.Option(
+            "--json", help="Write the report as JSON to this file ('-' for standard output)."
+        ),
+    ] = None,
+    trials: Annotated[int, typer.Option(help="Trials per pair (without DATASET).")] = 5,
+    seed: Annotated[int, typer.Option(help="Run seed (without DATASET).")] = 0,
+    workers: Annotated[int, typer.Option(help="Worker processes (without DATASET).")] = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
-    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+    catalog: Annotated[list[Path], typer.Option("--catalog", help=_CATALOG_HELP)] = [],  # noqa: B006
     data_root: DataRoot = None,
 ) -> None:
     """Compare the simulator's 5-trial outcomes with the real robot's Robot Pair labels."""
@@ -236,19 +255,24 @@ def agreement(
 
 @app.command("tune")
 def tune_command(
-    out: Path = typer.Option(Path("results/sim_tuning.json"), "--out", help="JSON to write."),
-    trials: int = typer.Option(3, min=1, help="Physics-only drops per Robot Pair."),
-    workers: int = typer.Option(2, min=1, help="Worker processes."),
+    out: Annotated[Path, typer.Option("--out", help="JSON to write.")] = Path(
+        "results/sim_tuning.json"
+    ),
+    trials: Annotated[int, typer.Option(min=1, help="Physics-only drops per Robot Pair.")] = 3,
+    workers: Annotated[int, typer.Option(min=1, help="Worker processes.")] = 2,
     data_root: DataRoot = None,
-    candidate: list[str] = typer.Option(  # noqa: B008
-        [], "--candidate", help="Score only these candidates (repeat; default: all)."
-    ),
-    test: bool = typer.Option(
-        True,
-        "--test/--no-test",
-        help="Score the chosen one on test (--no-test: a look at "
-        "train+dev only, e.g. before the final run; the README table needs the test line).",
-    ),
+    candidate: Annotated[
+        list[str],
+        typer.Option("--candidate", help="Score only these candidates (repeat; default: all)."),
+    ] = [],  # noqa: B006
+    test: Annotated[
+        bool,
+        typer.Option(
+            "--test/--no-test",
+            help="Score the chosen one on test (--no-test: a look at "
+            "train+dev only, e.g. before the final run; the README table needs the test line).",
+        ),
+    ] = True,
 ) -> None:
     """Choose the drop settings on the train and dev Robot Pairs' agreement with the robot
     (ON read as the paper defines it); the test fold is scored for the chosen one only."""
@@ -285,7 +309,7 @@ def tune_command(
 
 @app.command("catalog")
 def show_catalog(
-    catalog: list[Path] = typer.Option([], "--catalog", help=_CATALOG_HELP),
+    catalog: Annotated[list[Path], typer.Option("--catalog", help=_CATALOG_HELP)] = [],  # noqa: B006
 ) -> None:
     """List the simulator's objects (checks a user catalog file too)."""
     from inon.sim.catalog import catalog_summary, load_catalog
@@ -305,26 +329,34 @@ def show_catalog(
 
 @app.command()
 def visibility(
-    out: Path = typer.Option(..., help="JSON file to write: one record per trial."),
-    pairs: str = typer.Option(
-        "robot", help="'robot' (the Robot Pairs), 'all' or a CSV of grasped,target."
-    ),
-    trials: int = typer.Option(5, help="Trials per pair."),
-    seed: int = typer.Option(0, help="Run seed (as `inon sim run`: the same trials)."),
-    workers: int = typer.Option(
-        1, help="Worker processes (with --executor ray: the private cluster's CPUs)."
-    ),
+    out: Annotated[Path, typer.Option(help="JSON file to write: one record per trial.")],
+    pairs: Annotated[
+        str, typer.Option(help="'robot' (the Robot Pairs), 'all' or a CSV of grasped,target.")
+    ] = "robot",
+    trials: Annotated[int, typer.Option(help="Trials per pair.")] = 5,
+    seed: Annotated[int, typer.Option(help="Run seed (as `inon sim run`: the same trials).")] = 0,
+    workers: Annotated[
+        int,
+        typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs)."),
+    ] = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
-    render_size: str | None = typer.Option(
-        None, "--render-size", metavar="WxH", help="Rendered size (default 320x240)."
-    ),
-    survey: list[str] = typer.Option(
-        [], "--survey", metavar="POSE", help=_SURVEY_HELP + " Repeatable, as for `sim run`."
-    ),
-    noise_scale: list[float] = typer.Option(
-        [], "--noise-scale", help="A factor on every sensor-noise magnitude (as `sim run`)."
-    ),
+    render_size: Annotated[
+        str | None,
+        typer.Option("--render-size", metavar="WxH", help="Rendered size (default 320x240)."),
+    ] = None,
+    survey: Annotated[
+        list[str],
+        typer.Option(
+            "--survey", metavar="POSE", help=_SURVEY_HELP + " Repeatable, as for `sim run`."
+        ),
+    ] = [],  # noqa: B006
+    noise_scale: Annotated[
+        list[float],
+        typer.Option(
+            "--noise-scale", help="A factor on every sensor-noise magnitude (as `sim run`)."
+        ),
+    ] = [],  # noqa: B006
     data_root: DataRoot = None,
 ) -> None:
     """How much of O_G each trial's post scan shows, inside and outside O_T's outline (from

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import json
 from pathlib import Path
+from typing import Annotated
 
 import typer
 
@@ -23,8 +24,8 @@ def _fail(error: InonError) -> typer.Exit:
 
 @app.command("info")
 def info(
-    dataset: Path = typer.Argument(..., help=_DATASET_HELP),
-    as_json: bool = typer.Option(False, "--json", help="Print the summary as JSON."),
+    dataset: Annotated[Path, typer.Argument(help=_DATASET_HELP)],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON.")] = False,
 ) -> None:
     """Summarise a trial dataset: pairs, trials per pair, label counts, resolution, sources,
     and whether every trial file is there."""
@@ -42,7 +43,7 @@ def info(
 
 
 @app.command("verify")
-def verify(dataset: Path = typer.Argument(..., help=_DATASET_HELP)) -> None:
+def verify(dataset: Annotated[Path, typer.Argument(help=_DATASET_HELP)]) -> None:
     """Read every trial file in full and list the bad ones (missing, truncated, unreadable, or
     disagreeing with the index), one line each; exit 1 if any. Changes nothing."""
     from inon.trials.dataset import TrialDataset
@@ -63,12 +64,14 @@ def verify(dataset: Path = typer.Argument(..., help=_DATASET_HELP)) -> None:
 
 @app.command("repair")
 def repair(
-    dataset: Path = typer.Argument(..., help="Trial dataset directory (its trials/ folder)."),
-    resolution: str | None = typer.Option(
-        None,
-        help="'full' or 'pooled' (default: the old index's, else pooled when every trial "
-        "is 64x48).",
-    ),
+    dataset: Annotated[Path, typer.Argument(help="Trial dataset directory (its trials/ folder).")],
+    resolution: Annotated[
+        str | None,
+        typer.Option(
+            help="'full' or 'pooled' (default: the old index's, else pooled when every trial "
+            "is 64x48)."
+        ),
+    ] = None,
 ) -> None:
     """Rebuild index.json from the trial files (after it or some files were deleted or
     damaged). Unreadable files are moved to broken/, never deleted."""
@@ -87,13 +90,15 @@ def repair(
 @app.command("label")
 @reports_errors
 def label(
-    dataset: Path = typer.Argument(..., help="Trial dataset directory."),
-    labels: Path = typer.Option(
-        ...,
-        "--labels",
-        help="CSV with header grasped,target,in,on (per pair) or grasped,target,trial,in,on "
-        "(per trial); labels 1/0/y/n, empty = unknown.",
-    ),
+    dataset: Annotated[Path, typer.Argument(help="Trial dataset directory.")],
+    labels: Annotated[
+        Path,
+        typer.Option(
+            "--labels",
+            help="CSV with header grasped,target,in,on (per pair) or grasped,target,trial,in,on "
+            "(per trial); labels 1/0/y/n, empty = unknown.",
+        ),
+    ],
 ) -> None:
     """Set the IN / ON labels of ingested trials from a CSV (a per-trial row wins over its
     pair's row)."""
@@ -107,13 +112,13 @@ def label(
 @app.command("split")
 @reports_errors
 def split(
-    dataset: Path = typer.Argument(..., help="Labelled trial dataset directory."),
-    out: Path = typer.Option(..., "--out", help="Folds file to write (JSON)."),
-    shares: str = typer.Option(
-        "0.6,0.2,0.2", "--shares", help="Shares of the objects in train,dev,test."
-    ),
-    seed: int = typer.Option(1, "--seed", help="Seed of the random partitions."),
-    tries: int = typer.Option(500, "--tries", min=1, help="Random partitions tried."),
+    dataset: Annotated[Path, typer.Argument(help="Labelled trial dataset directory.")],
+    out: Annotated[Path, typer.Option("--out", help="Folds file to write (JSON).")],
+    shares: Annotated[
+        str, typer.Option("--shares", help="Shares of the objects in train,dev,test.")
+    ] = "0.6,0.2,0.2",
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random partitions.")] = 1,
+    tries: Annotated[int, typer.Option("--tries", min=1, help="Random partitions tried.")] = 500,
 ) -> None:
     """Object-disjoint train/dev/test folds of a dataset's labelled pairs (no object in two
     folds, as the paper's), written as a file that experiments take with --folds."""
