@@ -13,6 +13,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from inon.errors import InonError
 
 if TYPE_CHECKING:
+    from inon.choices import ExecutorKind
     from inon.parallel import ExecutorConfig
 
 P = ParamSpec("P")
@@ -57,8 +58,8 @@ RAY_ADDRESS_HELP = (
 )
 
 
-def executor_config(kind: str, workers: int, ray_address: str | None) -> ExecutorConfig:
+def executor_config(kind: ExecutorKind, workers: int, ray_address: str | None) -> ExecutorConfig:
     """The validated executor settings of a command (an ExecutorError, one line, if bad)."""
     from inon.parallel import ExecutorConfig  # its process pools, when a command runs
 
-    return ExecutorConfig(kind, workers, ray_address)  # type: ignore[arg-type]
+    return ExecutorConfig(kind, workers, ray_address)

@@ -20,7 +20,7 @@ from pathlib import Path
 
 from inon import __version__
 from inon._io import write_json
-from inon.choices import LabelSource
+from inon.choices import ExecutorKind, LabelSource
 from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
 from inon.data.fetch import fetch, verify
@@ -61,7 +61,7 @@ class ReproduceConfig:
     trials: Path | None = None  # a user's own trial dataset instead of the simulated one
     mirror: Path | None = None
     workers: int = 2
-    executor: str = "local"  # or "ray": the parallel stages on a Ray cluster (inon.parallel)
+    executor: ExecutorKind = "local"  # or "ray": the parallel stages on Ray (inon.parallel)
     ray_address: str | None = None
     # --quick is a smoke run of every stage: 2 seeds, 5 epochs, 1 simulated trial per pair.
     seeds: int | None = None  # default: 10 (the paper's)
@@ -85,7 +85,7 @@ class ReproduceConfig:
     registry: Path | None = None  # the user's object registry (default: the per-user one)
 
     def executor_config(self) -> ExecutorConfig:
-        return ExecutorConfig(self.executor, self.workers, self.ray_address)  # type: ignore[arg-type]
+        return ExecutorConfig(self.executor, self.workers, self.ray_address)
 
     def sim_trials_per_pair(self) -> int:
         return self.sim_trials or (1 if self.quick else 5)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, cast
+from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
@@ -20,14 +20,25 @@ from inon._cli_util import (
     reports_errors,
 )
 from inon._io import write_json, write_text
-from inon.choices import CROPS, DEFAULT_CROP, RELATIONS, LabelSource, Relation, label_source
+from inon.choices import (
+    CROPS,
+    DEFAULT_CROP,
+    RELATIONS,
+    Crop,
+    LabelSource,
+    Relation,
+    label_source,
+    parser,
+    photo_crop,
+)
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry, ResultsOut, Workers
-from inon.data.readings import ON_READINGS
+from inon.data.readings import ON_READINGS, OnReading
 from inon.experiments.errors import ExperimentError
 
 if TYPE_CHECKING:
     from inon.experiments.config import TrainConfig
     from inon.experiments.context import ExperimentContext
+    from inon.experiments.spec import Row
     from inon.experiments.stages import Stage
     from inon.parallel import ExecutorConfig
 
@@ -50,7 +61,9 @@ Vision = Annotated[
 VisionWeights = Annotated[
     Path | None, typer.Option("--vision-weights", help="ResNet-152 torchvision weights file.")
 ]
-Crop = Annotated[str, typer.Option("--crop", help=f"Photo crop: {', '.join(CROPS)}.")]
+PhotoCrop = Annotated[
+    Crop, typer.Option("--crop", parser=photo_crop, help=f"Photo crop: {', '.join(CROPS)}.")
+]
 Language = Annotated[
     str, typer.Option("--language", help="Language encoder: glove-6b-50d, glove-file, minilm.")
 ]
@@ -74,26 +87,28 @@ PriorDrops = Annotated[
     ),
 ]
 OnReadingOne = Annotated[
-    str,
+    OnReading,
     typer.Option(
         "--on-reading",
+        parser=parser(ON_READINGS),
         help="How the robot's ON labels are read: 'labelled' (the files as they are, the "
         "paper's tables) or 'paper' (ON := ON or IN, the paper's definition of ON).",
     ),
 ]
 
 
-def _check_on_reading(value: str, allowed: tuple[str, ...]) -> None:
-    if value not in allowed:
-        err_console.print(f"error: --on-reading must be one of {', '.join(allowed)}, not {value!r}")
-        raise typer.Exit(code=2)
+# --table: the tables of `experiment robotpairs --trials`, by the paper's numbering.
+TableName = Literal["all", "II", "A2"]
+TABLE_NAMES: tuple[TableName, ...] = ("all", "II", "A2")
+# --on-reading of `experiment robotpairs`: one reading, or both side by side (with --no-ego).
+OnReadings = Literal["labelled", "paper", "both"]
 
 
 def _context(
     root: Path | None,
     vision: str,
     vision_weights: Path | None,
-    crop: str,
+    crop: Crop,
     language: str,
     glove_file: Path | None,
     prior_drops: int = 0,
@@ -200,7 +215,7 @@ def allpairs_command(
     root: DataRoot = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
-    crop: Crop = DEFAULT_CROP,
+    crop: PhotoCrop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
     prior_drops: PriorDrops = 1,
@@ -243,9 +258,10 @@ def robotpairs_command(
         ),
     ] = "robot",
     table: Annotated[
-        str,
+        TableName,
         typer.Option(
             "--table",
+            parser=parser(TABLE_NAMES),
             help="With --trials: 'all' (Table II and A2), 'II' or 'A2' (the paper's numbering).",
         ),
     ] = "all",
@@ -266,9 +282,10 @@ def robotpairs_command(
         ),
     ] = False,
     on_reading: Annotated[
-        str | None,
+        OnReadings | None,
         typer.Option(
             "--on-reading",
+            parser=parser(("labelled", "paper", "both")),
             help="How the robot's ON labels are read: 'labelled' (the files as they are), "
             "'paper' (ON := ON or IN) or 'both' side by side (default with --no-ego; with "
             "--trials one reading, default 'labelled').",
@@ -292,7 +309,7 @@ def robotpairs_command(
     root: DataRoot = None,
     vision: Vision = "efficientnet-lite0",
     vision_weights: VisionWeights = None,
-    crop: Crop = DEFAULT_CROP,
+    crop: PhotoCrop = DEFAULT_CROP,
     language: Language = "glove-6b-50d",
     glove_file: GloveFile = None,
     prior_drops: PriorDrops = 1,
@@ -319,14 +336,11 @@ def robotpairs_command(
     from inon.experiments.stages import Setting, robot_ego_stage, robot_no_ego_stage, run_stages
     from inon.train.augment import Augmentation
 
-    tables = {
+    tables: dict[TableName, tuple[Row, ...]] = {
         "all": EGO_TABLE_ROWS,
         "II": TABLE_II_ROWS,
         "A2": (*ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS),
     }
-    if table not in tables:
-        err_console.print(f"error: --table must be one of {', '.join(tables)}, not {table!r}")
-        raise typer.Exit(code=2)
     rows = tables[table]
     if row:
         known = {r.label: r for r in (*EGO_TABLE_ROWS, *EGO_GEOMETRY_ROWS)}
@@ -351,7 +365,9 @@ def robotpairs_command(
         err_console.print("error: --augment needs --trials (it changes the egocentric rows)")
         raise typer.Exit(code=2)
     reading = on_reading or ("both" if no_ego else "labelled")
-    _check_on_reading(reading, (*ON_READINGS, "both") if no_ego else ON_READINGS)
+    if reading == "both" and not no_ego:
+        err_console.print("error: --on-reading both needs --no-ego (with --trials: one reading)")
+        raise typer.Exit(code=2)
     readings = ON_READINGS if reading == "both" else (reading,)
     ctx = _context(
         root,
@@ -431,7 +447,6 @@ def train_model_command(
     from inon.experiments.egocentric import train_predictor
     from inon.experiments.pretraining import pretrained_ready
 
-    _check_on_reading(on_reading, ON_READINGS)
     ctx = _context(
         root,
         "efficientnet-lite0",
@@ -580,7 +595,6 @@ def learning_curve_command(
     except ValueError:
         err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
         raise typer.Exit(code=2) from None
-    _check_on_reading(on_reading, ON_READINGS)
     relations = _relations(relation)
     ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
     config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)

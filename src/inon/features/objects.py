@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from inon._io import write_bytes
+from inon.choices import one_of
 from inon.data.cache import cache_dir
 from inon.data.objects import ObjectInfo, ObjectTable
 from inon.features.errors import FeatureError
@@ -142,19 +143,20 @@ def encoders_from_names(
             "the model records no object encoders (it was trained without object data), so it "
             "cannot embed new objects"
         )
-    model, _, crop = vision_name.partition("/")
-    if crop not in CROPS:
+    model, _, crop_name = vision_name.partition("/")
+    crop = one_of(crop_name, CROPS)
+    if crop is None:
         raise FeatureError(f"the model's vision encoder {vision_name!r} is not one inon knows")
     vision: VisionEncoder
     if model == "efficientnet-lite0":
-        vision = EfficientNetLite0(crop=crop)  # type: ignore[arg-type]
+        vision = EfficientNetLite0(crop=crop)
     elif model.startswith("resnet152:"):
         if vision_weights is None:
             raise FeatureError(
                 f"the model's vision encoder is {vision_name!r}: give its ResNet-152 weights "
                 "file to embed new objects"
             )
-        vision = ResNet152File(vision_weights, crop=crop)  # type: ignore[arg-type]
+        vision = ResNet152File(vision_weights, crop=crop)
     else:
         raise FeatureError(f"the model's vision encoder {vision_name!r} is not one inon knows")
     language: LanguageEncoder

@@ -18,13 +18,12 @@ from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
-from typing import Any, Generic, Literal, TypeVar, get_args
+from typing import Any, Generic, TypeVar
 
 from inon._workers import quiet_worker, spawn_context
+from inon.choices import EXECUTOR_KINDS, ExecutorKind
 from inon.errors import InonError
 
-ExecutorKind = Literal["local", "ray"]
-EXECUTOR_KINDS: tuple[str, ...] = get_args(ExecutorKind)
 DEFAULT_MAX_RETRIES = 2
 
 T = TypeVar("T")
