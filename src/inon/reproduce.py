@@ -93,7 +93,7 @@ class ReproduceConfig:
     def train_config(self) -> TrainConfig:
         seeds = self.seeds or (2 if self.quick else 10)
         epochs = self.epochs or (5 if self.quick else 30)
-        return TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+        return TrainConfig.first_seeds(seeds, epochs)
 
 
 @dataclass(frozen=True)

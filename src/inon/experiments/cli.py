@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Literal, cast
+from typing import TYPE_CHECKING, Annotated, Any, Literal, cast
 
 import typer
 
@@ -41,6 +42,7 @@ if TYPE_CHECKING:
     from inon.experiments.spec import Row
     from inon.experiments.stages import Stage
     from inon.parallel import ExecutorConfig
+    from inon.sim.prior import PriorConfig
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 
@@ -104,13 +106,20 @@ TABLE_NAMES: tuple[TableName, ...] = ("all", "II", "A2")
 OnReadings = Literal["labelled", "paper", "both"]
 
 
+@dataclass(frozen=True)
+class Encoders:
+    """The object encoders a command embeds the objects with (default: the paper's)."""
+
+    vision: str = "efficientnet-lite0"
+    vision_weights: Path | None = None
+    crop: Crop = DEFAULT_CROP
+    language: str = "glove-6b-50d"
+    glove_file: Path | None = None
+
+
 def _context(
     root: Path | None,
-    vision: str,
-    vision_weights: Path | None,
-    crop: Crop,
-    language: str,
-    glove_file: Path | None,
+    encoders: Encoders = Encoders(),
     prior_drops: int = 0,
     workers: int | ExecutorConfig = 1,
     registry: Path | None = None,
@@ -121,7 +130,6 @@ def _context(
     in place of the paper's Robot Pairs; with `prior_drops`, the physics prior of the pairs in
     use (the folds' pairs, registered objects with geometry included)."""
     from inon.experiments.context import prepare, with_folds
-    from inon.experiments.objectdata_jobs import ensure_prior
     from inon.objects import ObjectRegistry
 
     objects = ObjectRegistry.open(registry)
@@ -131,11 +139,11 @@ def _context(
         task = progress.add_task("encoding objects", total=90 + len(objects))
         ctx = prepare(
             root,
-            vision=vision,
-            vision_weights=vision_weights,
-            crop=crop,
-            language=language,
-            glove_file=glove_file,
+            vision=encoders.vision,
+            vision_weights=encoders.vision_weights,
+            crop=encoders.crop,
+            language=encoders.language,
+            glove_file=encoders.glove_file,
             on_object=lambda _: progress.advance(task),
             registry=objects,
         )
@@ -145,16 +153,42 @@ def _context(
         return ctx
     from inon.sim.prior import PriorConfig
 
+    return _with_prior(ctx, PriorConfig(drops=prior_drops), workers)
+
+
+def _with_prior(
+    ctx: ExperimentContext, config: PriorConfig, workers: int | ExecutorConfig
+) -> ExperimentContext:
+    """The context with the physics prior of its pairs (simulated once, cached), counted on a
+    progress bar."""
+    from inon.experiments.objectdata_jobs import ensure_prior
+
     with progress_bar() as progress:
         task = progress.add_task("physics prior (cached)", total=None)
-        ctx = ensure_prior(
+        return ensure_prior(
             ctx,
-            PriorConfig(drops=prior_drops),
+            config,
             workers,
             progress=lambda n: progress.advance(task, n),
             on_total=lambda n: progress.update(task, total=n),
         )
-    return ctx
+
+
+def _sizes(text: str) -> list[int]:
+    """--sizes: comma-separated integers, or a usage error."""
+    try:
+        return [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        err_console.print(f"error: --sizes must be comma-separated integers, not {text!r}")
+        raise typer.Exit(code=2) from None
+
+
+def _write_table(out: Path, name: str, result: dict[str, Any], markdown: str) -> None:
+    """OUT/NAME.json and its markdown twin OUT/NAME.md; the markdown printed."""
+    write_json(out / f"{name}.json", result)
+    write_text(out / f"{name}.md", markdown)
+    print(markdown)
+    err_console.print(f"wrote {out / f'{name}.json'} and {out / f'{name}.md'}")
 
 
 Advance = Callable[[str], None]
@@ -228,8 +262,9 @@ def allpairs_command(
     from inon.experiments.stages import Setting, allpairs_stage
 
     where = executor_config(executor, workers, ray_address)
-    ctx = _context(root, vision, vision_weights, crop, language, glove_file, prior_drops, where)
-    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    encoders = Encoders(vision, vision_weights, crop, language, glove_file)
+    ctx = _context(root, encoders, prior_drops, where)
+    config = TrainConfig.first_seeds(seeds, epochs)
     stage = _run_stage(
         lambda advance: allpairs_stage(Setting(ctx, config, out, where), advance),
         "All Pairs",
@@ -371,18 +406,14 @@ def robotpairs_command(
     readings = ON_READINGS if reading == "both" else (reading,)
     ctx = _context(
         root,
-        vision,
-        vision_weights,
-        crop,
-        language,
-        glove_file,
+        Encoders(vision, vision_weights, crop, language, glove_file),
         prior_drops if no_ego else 0,
         where,
         registry,
         trials,
         folds,
     )
-    paper = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    paper = TrainConfig.first_seeds(seeds, epochs)
     config = replace(paper, augmentation=augmentation if augmentation.active else None)
     setting = Setting(ctx, config, out, where)
     # All Pairs pretraining only when a row starts from it (every no-ego table has some); it
@@ -447,17 +478,7 @@ def train_model_command(
     from inon.experiments.egocentric import train_predictor
     from inon.experiments.pretraining import pretrained_ready
 
-    ctx = _context(
-        root,
-        "efficientnet-lite0",
-        None,
-        DEFAULT_CROP,
-        "glove-6b-50d",
-        None,
-        registry=registry,
-        trials=trials,
-        folds=folds,
-    )
+    ctx = _context(root, registry=registry, trials=trials, folds=folds)
     config = TrainConfig(seeds=(seed,), epochs=epochs)
     if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
         _ensure_pretrained(ctx, config, out, 2)
@@ -590,14 +611,10 @@ def learning_curve_command(
     from inon.experiments.config import TrainConfig
     from inon.experiments.stages import CurveOptions, Setting, learning_curve_stage
 
-    try:
-        counts = [int(s) for s in sizes.split(",") if s.strip()]
-    except ValueError:
-        err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
-        raise typer.Exit(code=2) from None
+    counts = _sizes(sizes)
     relations = _relations(relation)
-    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
-    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    ctx = _context(root)
+    config = TrainConfig.first_seeds(seeds, epochs)
     stage = _run_stage(
         lambda advance: learning_curve_stage(
             Setting(ctx, config, out),
@@ -667,11 +684,7 @@ def visibility_command(
 
     robot = relabel_from_trials(TrialDataset.open(trials), load_robot_pairs(root))
     report = visibility_report(visibility, trials, robot, results, row)
-    write_json(out / "visibility.json", report)
-    text = render_markdown(report)
-    write_text(out / "visibility.md", text)
-    print(text)
-    err_console.print(f"wrote {out / 'visibility.json'} and {out / 'visibility.md'}")
+    _write_table(out, "visibility", report, render_markdown(report))
 
 
 @app.command("ego-diagnosis")
@@ -722,14 +735,10 @@ def ego_diagnosis_command(
         run_ego_diagnosis,
     )
 
-    try:
-        counts = [int(s) for s in sizes.split(",") if s.strip()]
-    except ValueError:
-        err_console.print(f"error: --sizes must be comma-separated integers, not {sizes!r}")
-        raise typer.Exit(code=2) from None
+    counts = _sizes(sizes)
     relations = _relations(relation)
-    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, "glove-6b-50d", None)
-    config = TrainConfig(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+    ctx = _context(root)
+    config = TrainConfig.first_seeds(seeds, epochs)
     with progress_bar() as progress:
         task = progress.add_task("settings", total=None)
         result = run_ego_diagnosis(
@@ -746,11 +755,7 @@ def ego_diagnosis_command(
             parts=out / "ego_diagnosis.parts",
             seeds_per_run=seeds_per_run,
         )
-    write_json(out / "ego_diagnosis.json", result)
-    text = render_markdown(result)
-    write_text(out / "ego_diagnosis.md", text)
-    print(text)
-    err_console.print(f"wrote {out / 'ego_diagnosis.json'} and {out / 'ego_diagnosis.md'}")
+    _write_table(out, "ego_diagnosis", result, render_markdown(result))
 
 
 @app.command("ablation")
@@ -796,14 +801,13 @@ def ablation_command(
     not part of `inon reproduce`."""
     from inon.experiments.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.ablation_table import ablation_markdown
-    from inon.experiments.objectdata_jobs import ensure_prior
     from inon.experiments.results import write_results
     from inon.experiments.selection import check_selection
     from inon.sim.prior import PriorConfig, prior_settings
     from inon.sim.tuning import candidates_named
 
     selections = tuple(check_selection(v) for v in dict.fromkeys(select or ["dev"]))
-    ctx = _context(root, "efficientnet-lite0", None, DEFAULT_CROP, language, None)
+    ctx = _context(root, Encoders(language=language))
     settings = prior_settings()
     name = ABLATION_NAME
     if language != "glove-6b-50d":  # the embeddings of the L+V+G+P rows
@@ -812,15 +816,7 @@ def ablation_command(
         settings = candidates_named([candidate])[0].settings(settings)
         name += "-" + "".join(c if c.isalnum() else "_" for c in candidate).strip("_")
     prior_config = PriorConfig(drops=prior_drops, settings=settings)
-    with progress_bar() as progress:
-        task = progress.add_task("physics prior (cached)", total=None)
-        ctx = ensure_prior(
-            ctx,
-            prior_config,
-            workers,
-            progress=lambda n: progress.advance(task, n),
-            on_total=lambda n: progress.update(task, total=n),
-        )
+    ctx = _with_prior(ctx, prior_config, workers)
     records = ablation_records(ctx, selections)
     command = "inon experiment ablation" + (
         "" if candidate is None else f' --candidate "{candidate}"'

@@ -24,6 +24,11 @@ class TrainConfig:
     # it changes no input of a row without egocentric input.
     augmentation: Augmentation | None = None
 
+    @classmethod
+    def first_seeds(cls, seeds: int, epochs: int) -> TrainConfig:
+        """Seeds 1..`seeds` (the paper: 10), `epochs` epochs, the paper's other settings."""
+        return cls(seeds=tuple(range(1, seeds + 1)), epochs=epochs)
+
     def run(
         self,
         build: Callable[[int], torch.nn.Module],
