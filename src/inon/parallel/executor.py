@@ -18,6 +18,7 @@ from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any, Generic, TypeVar
 
 from inon._workers import quiet_worker, spawn_context
@@ -114,11 +115,13 @@ class TaskRun(Generic[R]):
 @dataclass
 class TaskQueue:
     """The items of a run still to start (by index, first in line first) and how often each
-    was tried: the bookkeeping of retries, shared by both backends."""
+    was tried: the bookkeeping of retries, shared by both backends. `label(index)` names an
+    item in the run's `retried` and `lost` lists."""
 
     run: TaskRun[Any]
     size: int
     max_retries: int
+    label: Callable[[int], str]
     waiting: deque[int] = field(init=False)
     tries: list[int] = field(init=False)
 
@@ -129,14 +132,32 @@ class TaskQueue:
     def __bool__(self) -> bool:
         return bool(self.waiting)
 
-    def next(self) -> int:
-        return self.waiting.popleft()
+    def fill(self, running: dict[Any, int], window: int, submit: Callable[[int], Any]) -> None:
+        """Start tasks, first in line first, until `window` of them are `running` (each
+        handle `submit(index)` returns, mapped to its index)."""
+        while self.waiting and len(running) < window:
+            index = self.waiting.popleft()
+            running[submit(index)] = index
 
-    def worker_died(self, index: int, label: str, reason: str) -> TaskResult[Any] | None:
+    def settle(
+        self,
+        index: int,
+        result: Callable[[], Any],
+        lost: tuple[type[BaseException], ...],
+        reason: Callable[[BaseException], str],
+    ) -> TaskResult[Any] | None:
+        """A finished task's result; when `result()` raises one of `lost` (its worker died),
+        what `worker_died` makes of it, with `reason(error)`. Other errors propagate."""
+        try:
+            return TaskResult(index, result())
+        except lost as error:
+            return self.worker_died(index, reason(error))
+
+    def worker_died(self, index: int, reason: str) -> TaskResult[Any] | None:
         """A task whose worker died: queued again first in line and listed in `retried`
         while it has tries left; else listed in `lost` and returned as a lost result."""
         self.tries[index] += 1
-        lost = TaskLost(label, reason)
+        lost = TaskLost(self.label(index), reason)
         if self.tries[index] > self.max_retries:
             self.run.lost.append(lost)
             return TaskResult(index, None, reason)
@@ -205,6 +226,16 @@ def _call_local(fn: Callable[[Any, Any], Any], item: Any) -> Any:
     return fn(_LOCAL_STATE, item)
 
 
+def _submit_local(
+    pool: ProcessPoolExecutor, fn: Callable[[Any, T], R], items: Sequence[T], index: int
+) -> Future[R]:
+    return pool.submit(_call_local, fn, items[index])
+
+
+def _died(_: BaseException) -> str:
+    return "a worker process died while it ran"
+
+
 def _run_in_processes(
     fn: Callable[[Any, T], R],
     items: Sequence[T],
@@ -218,7 +249,7 @@ def _run_in_processes(
     # The quiet spawn context starts each worker with SIGINT ignored, so a Ctrl-C while it
     # is still starting (unpickling, importing) prints no traceback (inon._workers).
     context = spawn_context()
-    queue = TaskQueue(run, len(items), config.max_retries)
+    queue = TaskQueue(run, len(items), config.max_retries, lambda i: label(items[i]))
     window = 4 * config.workers  # tasks handed to the pool at once: bounded memory
     while queue:
         with ProcessPoolExecutor(
@@ -228,25 +259,18 @@ def _run_in_processes(
             initargs=(setup, setup_args),
         ) as pool:
             running: dict[Future[R], int] = {}
+            submit = partial(_submit_local, pool, fn, items)
             broken = False
             try:
                 while queue or running:
-                    while queue and len(running) < window and not broken:
-                        index = queue.next()
-                        running[pool.submit(_call_local, fn, items[index])] = index
+                    queue.fill(running, 0 if broken else window, submit)
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     for future in done:
                         index = running.pop(future)
-                        try:
-                            value = future.result()
-                        except BrokenProcessPool:
-                            broken = True
-                            reason = "a worker process died while it ran"
-                            given_up = queue.worker_died(index, label(items[index]), reason)
-                            if given_up is not None:
-                                yield given_up
-                            continue
-                        yield TaskResult(index, value)
+                        broken = broken or isinstance(future.exception(), BrokenProcessPool)
+                        result = queue.settle(index, future.result, (BrokenProcessPool,), _died)
+                        if result is not None:
+                            yield result
                     if broken and not running:
                         break  # a fresh pool for what is left
             except BaseException:

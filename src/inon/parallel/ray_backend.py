@@ -16,6 +16,7 @@ import logging
 import os
 import pickle
 from collections.abc import Callable, Generator, Sequence
+from functools import partial
 from typing import Any, TypeVar
 
 from inon.parallel.executor import (
@@ -91,6 +92,10 @@ def connect(config: ExecutorConfig) -> bool:
     return True
 
 
+def _lost(error: BaseException) -> str:
+    return f"its Ray worker was lost ({type(error).__name__})"
+
+
 def _system_errors(ray: Any) -> tuple[type[BaseException], ...]:
     """What Ray raises for a task whose worker (or node, or result) was lost."""
     exceptions = ray.exceptions
@@ -113,7 +118,7 @@ def run_on_ray(
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
     setup_key = hashlib.sha256(pickle.dumps((setup, setup_args))).hexdigest()
     args_ref = ray.put(setup_args)
-    queue = TaskQueue(run, len(items), config.max_retries)
+    queue = TaskQueue(run, len(items), config.max_retries, lambda i: label(items[i]))
     # Every CPU of the cluster works: twice as many tasks queued as there are CPUs (or
     # workers, if more), so a finished task's CPU never waits for the driver.
     cpus = int(ray.cluster_resources().get("CPU", 1))
@@ -121,22 +126,15 @@ def run_on_ray(
     running: dict[Any, int] = {}
     try:
         while queue or running:
-            while queue and len(running) < window:
-                index = queue.next()
-                ref = remote.remote(setup_key, setup, args_ref, fn, items[index])
-                running[ref] = index
+            queue.fill(
+                running, window, lambda i: remote.remote(setup_key, setup, args_ref, fn, items[i])
+            )
             done, _ = ray.wait(list(running), num_returns=1)
             for ref in done:
                 index = running.pop(ref)
-                try:
-                    value = ray.get(ref)
-                except lost_errors as error:
-                    reason = f"its Ray worker was lost ({type(error).__name__})"
-                    given_up = queue.worker_died(index, label(items[index]), reason)
-                    if given_up is not None:
-                        yield given_up
-                    continue
-                yield TaskResult(index, value)
+                result = queue.settle(index, partial(ray.get, ref), lost_errors, _lost)
+                if result is not None:
+                    yield result
     finally:
         for ref in running:
             ray.cancel(ref, force=True)
