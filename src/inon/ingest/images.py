@@ -60,18 +60,24 @@ def _raw_pixels(message: Any, channels: int, dtype: str) -> np.ndarray:
     return pixels.astype(item.newbyteorder("="), copy=False)
 
 
+def _encoded_pixels(
+    message: Any, encodings: dict[str, tuple[int, str]], what: str
+) -> tuple[str, str, np.ndarray]:
+    """A sensor_msgs/Image's encoding, the dtype of one channel and its HxWxC pixels; an
+    encoding not in `encodings` is an error naming those a `what` (colour, depth) image has."""
+    encoding = str(message.encoding)
+    if encoding not in encodings:
+        raise IngestError(f"unknown {what} encoding {encoding!r} (known: {', '.join(encodings)})")
+    channels, dtype = encodings[encoding]
+    return encoding, dtype, _raw_pixels(message, channels, dtype)
+
+
 def decode_color(message: Any, msgtype: str) -> np.ndarray:
     """An HxWx3 uint8 RGB image from a sensor_msgs/Image or sensor_msgs/CompressedImage."""
     if msgtype.endswith("CompressedImage"):
         return _decode_compressed_color(message)
-    encoding = str(message.encoding)
-    if encoding not in _COLOR_ENCODINGS:
-        raise IngestError(
-            f"unknown colour encoding {encoding!r} (known: {', '.join(_COLOR_ENCODINGS)})"
-        )
-    channels, dtype = _COLOR_ENCODINGS[encoding]
-    pixels = _raw_pixels(message, channels, dtype)
-    if channels == 1:
+    encoding, _, pixels = _encoded_pixels(message, _COLOR_ENCODINGS, "colour")
+    if pixels.shape[2] == 1:
         return np.repeat(pixels, 3, axis=2)
     if encoding.startswith("bgr"):
         pixels = pixels[:, :, 2::-1]
@@ -95,13 +101,8 @@ def decode_depth(message: Any, msgtype: str) -> np.ndarray:
     """HxW float32 metres (NaN invalid) from an Image (16UC1 mm, 32FC1 m) or compressedDepth."""
     if msgtype.endswith("CompressedImage"):
         return _decode_compressed_depth(message)
-    encoding = str(message.encoding)
-    if encoding not in _DEPTH_ENCODINGS:
-        raise IngestError(
-            f"unknown depth encoding {encoding!r} (known: {', '.join(_DEPTH_ENCODINGS)})"
-        )
-    channels, dtype = _DEPTH_ENCODINGS[encoding]
-    pixels = _raw_pixels(message, channels, dtype)[:, :, 0]
+    _, dtype, pixels = _encoded_pixels(message, _DEPTH_ENCODINGS, "depth")
+    pixels = pixels[:, :, 0]
     metres = (
         pixels.astype(np.float32) * np.float32(MILLIMETRE)
         if dtype == "u2"
