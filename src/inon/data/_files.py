@@ -11,13 +11,17 @@ from typing import Any
 from inon.data.errors import DataError
 
 
-def read_json(path: Path) -> Any:
+def _read_text(path: Path, encoding: str) -> str:
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding=encoding)
     except FileNotFoundError as exc:
         raise DataError("file not found (run `inon data fetch`)", path) from exc
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"cannot read: {exc}", path) from exc
+
+
+def read_json(path: Path) -> Any:
+    text = _read_text(path, "utf-8")
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
@@ -36,12 +40,7 @@ def read_csv_rows(
     A row with more fields than the header is malformed unless `extra_fields` (trailing free-text
     notes, kept under "_extra"); a row with fewer is malformed unless it is blank.
     """
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except FileNotFoundError as exc:
-        raise DataError("file not found (run `inon data fetch`)", path) from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"cannot read: {exc}", path) from exc
+    text = _read_text(path, "utf-8-sig")
     reader = csv.reader(text.splitlines())
     try:
         header = [h.strip() for h in next(reader)]
