@@ -32,7 +32,15 @@ from inon.choices import (
     parser,
     photo_crop,
 )
-from inon.cli_options import DataRoot, Executor, RayAddress, Registry, ResultsOut, Workers
+from inon.cli_options import (
+    DataRoot,
+    Executor,
+    RayAddress,
+    Registry,
+    ResultsOut,
+    Workers,
+    option_group,
+)
 from inon.data.readings import ON_READINGS, OnReading
 from inon.experiments.errors import ExperimentError
 
@@ -108,13 +116,37 @@ OnReadings = Literal["labelled", "paper", "both"]
 
 @dataclass(frozen=True)
 class Encoders:
-    """The object encoders a command embeds the objects with (default: the paper's)."""
+    """The object encoders a command embeds the objects with (default: the paper's); as an
+    option group (`option_group`), --vision, --vision-weights, --crop, --language and
+    --glove-file."""
 
-    vision: str = "efficientnet-lite0"
-    vision_weights: Path | None = None
-    crop: Crop = DEFAULT_CROP
-    language: str = "glove-6b-50d"
-    glove_file: Path | None = None
+    vision: Vision = "efficientnet-lite0"
+    vision_weights: VisionWeights = None
+    crop: PhotoCrop = DEFAULT_CROP
+    language: Language = "glove-6b-50d"
+    glove_file: GloveFile = None
+
+
+@dataclass(frozen=True)
+class Training:
+    """Where a table's results go and how its rows train, on which executor: as an option
+    group (`option_group`), --out, --seeds, --epochs, --workers, --executor, --ray-address."""
+
+    out: ResultsOut = Path("results")
+    seeds: Seeds = 10
+    epochs: Epochs = 30
+    workers: Workers = 2
+    executor: Executor = "local"
+    ray_address: RayAddress = None
+
+    def config(self) -> TrainConfig:
+        """Seeds 1..N, the epochs, the paper's other settings."""
+        from inon.experiments.config import TrainConfig
+
+        return TrainConfig.first_seeds(self.seeds, self.epochs)
+
+    def where(self) -> ExecutorConfig:
+        return executor_config(self.executor, self.workers, self.ray_address)
 
 
 def _context(
@@ -239,34 +271,25 @@ def _show(stage: Stage) -> None:
 
 @app.command("allpairs")
 @reports_errors
+@option_group("training", Training)
+@option_group("encoders", Encoders)
 def allpairs_command(
-    out: ResultsOut = Path("results"),
-    seeds: Seeds = 10,
-    epochs: Epochs = 30,
-    workers: Workers = 2,
-    executor: Executor = "local",
-    ray_address: RayAddress = None,
+    training: Training = Training(),
     root: DataRoot = None,
-    vision: Vision = "efficientnet-lite0",
-    vision_weights: VisionWeights = None,
-    crop: PhotoCrop = DEFAULT_CROP,
-    language: Language = "glove-6b-50d",
-    glove_file: GloveFile = None,
+    encoders: Encoders = Encoders(),
     prior_drops: PriorDrops = 1,
 ) -> None:
     """Table A1: object data alone (language, vision, both; MC and random) on All Pairs, dev
     and test, under the paper's protocol and the honest one. Saves the object layers as All
     Pairs pretraining for the "pre" models (OUT/pretrained/)."""
-    from inon.experiments.config import TrainConfig
     from inon.experiments.pretraining import allpairs_rows
     from inon.experiments.stages import Setting, allpairs_stage
 
-    where = executor_config(executor, workers, ray_address)
-    encoders = Encoders(vision, vision_weights, crop, language, glove_file)
+    where = training.where()
     ctx = _context(root, encoders, prior_drops, where)
-    config = TrainConfig.first_seeds(seeds, epochs)
+    setting = Setting(ctx, training.config(), training.out, where)
     stage = _run_stage(
-        lambda advance: allpairs_stage(Setting(ctx, config, out, where), advance),
+        lambda advance: allpairs_stage(setting, advance),
         "All Pairs",
         2 * len(allpairs_rows(ctx)),
     )
@@ -275,6 +298,8 @@ def allpairs_command(
 
 @app.command("robotpairs")
 @reports_errors
+@option_group("training", Training)
+@option_group("encoders", Encoders)
 def robotpairs_command(
     no_ego: Annotated[
         bool, typer.Option("--no-ego", help="Only the rows without egocentric input.")
@@ -335,18 +360,9 @@ def robotpairs_command(
             "(see `inon experiment ego-diagnosis`).",
         ),
     ] = "none",
-    out: ResultsOut = Path("results"),
-    seeds: Seeds = 10,
-    epochs: Epochs = 30,
-    workers: Workers = 2,
-    executor: Executor = "local",
-    ray_address: RayAddress = None,
+    training: Training = Training(),
     root: DataRoot = None,
-    vision: Vision = "efficientnet-lite0",
-    vision_weights: VisionWeights = None,
-    crop: PhotoCrop = DEFAULT_CROP,
-    language: Language = "glove-6b-50d",
-    glove_file: GloveFile = None,
+    encoders: Encoders = Encoders(),
     prior_drops: PriorDrops = 1,
     folds: Folds = None,
     registry: Registry = None,
@@ -359,7 +375,6 @@ def robotpairs_command(
     on the folds' pairs)."""
     from dataclasses import replace
 
-    from inon.experiments.config import TrainConfig
     from inon.experiments.egocentric import EGO_TABLE_ROWS
     from inon.experiments.objectdata_jobs import robot_rows
     from inon.experiments.spec import (
@@ -384,7 +399,7 @@ def robotpairs_command(
             err_console.print(f"error: unknown --row {unknown}; choose from {', '.join(known)}")
             raise typer.Exit(code=2)
         rows = tuple(known[label] for label in row)
-    where = executor_config(executor, workers, ray_address)
+    where = training.where()
     if no_ego == (trials is not None) and not (no_ego and folds is not None):
         err_console.print(
             "error: give exactly one of --no-ego or --trials DATASET (both only with --folds: "
@@ -404,17 +419,10 @@ def robotpairs_command(
         err_console.print("error: --on-reading both needs --no-ego (with --trials: one reading)")
         raise typer.Exit(code=2)
     readings = ON_READINGS if reading == "both" else (reading,)
-    ctx = _context(
-        root,
-        Encoders(vision, vision_weights, crop, language, glove_file),
-        prior_drops if no_ego else 0,
-        where,
-        registry,
-        trials,
-        folds,
-    )
-    paper = TrainConfig.first_seeds(seeds, epochs)
+    ctx = _context(root, encoders, prior_drops if no_ego else 0, where, registry, trials, folds)
+    paper = training.config()
     config = replace(paper, augmentation=augmentation if augmentation.active else None)
+    out = training.out
     setting = Setting(ctx, config, out, where)
     # All Pairs pretraining only when a row starts from it (every no-ego table has some); it
     # has no egocentric input, so it is trained (and found again) without augmentation.
