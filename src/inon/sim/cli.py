@@ -23,6 +23,12 @@ _CATALOG_HELP = (
 # --root as every other command names it; --data-root, its older name, still works.
 
 
+SimWorkers = Annotated[
+    int, typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs).")
+]
+TrialsPerPair = Annotated[int, typer.Option(help="Trials per pair.")]
+
+
 def _progress() -> Progress:
     return Progress(
         "[progress.description]{task.description}",
@@ -89,14 +95,11 @@ def run(
             "'all' (every pair within a fold) or a CSV of grasped,target."
         ),
     ] = "robot",
-    trials: Annotated[int, typer.Option(help="Trials per pair.")] = 5,
+    trials: TrialsPerPair = 5,
     seed: Annotated[
         int, typer.Option(help="Run seed; each trial is seeded from it and its key.")
     ] = 0,
-    workers: Annotated[
-        int,
-        typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs)."),
-    ] = 1,
+    workers: SimWorkers = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
     full_res: Annotated[
@@ -333,12 +336,9 @@ def visibility(
     pairs: Annotated[
         str, typer.Option(help="'robot' (the Robot Pairs), 'all' or a CSV of grasped,target.")
     ] = "robot",
-    trials: Annotated[int, typer.Option(help="Trials per pair.")] = 5,
+    trials: TrialsPerPair = 5,
     seed: Annotated[int, typer.Option(help="Run seed (as `inon sim run`: the same trials).")] = 0,
-    workers: Annotated[
-        int,
-        typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs)."),
-    ] = 1,
+    workers: SimWorkers = 1,
     executor: Executor = "local",
     ray_address: RayAddress = None,
     render_size: Annotated[
