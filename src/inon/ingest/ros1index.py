@@ -95,6 +95,15 @@ def _uint(fields: dict[str, bytes], name: str, size: int) -> int:
     return int.from_bytes(value, "little")
 
 
+def _uint32_rows(fields: dict[str, bytes], data: bytes, width: int, what: str) -> tuple[int, ...]:
+    """The `count` rows of `width` little-endian uint32 a record's data holds (the chunk-info
+    and index records), flat; data of another size is damage."""
+    count = _uint(fields, "count", 4)
+    if len(data) != 4 * width * count:
+        raise IngestError(f"{what} record has the wrong size")
+    return struct.unpack(f"<{width * count}I", data)
+
+
 def _time(fields: dict[str, bytes], name: str) -> int:
     value = fields.get(name)
     if value is None or len(value) != 8:
@@ -222,10 +231,7 @@ class Ros1Bag:
         for _ in range(chunk_count):
             fields, data = tail.record("a chunk info record")
             self._expect(fields, _OP_CHUNK_INFO, "chunk info")
-            count = _uint(fields, "count", 4)
-            if len(data) != 8 * count:
-                raise IngestError("chunk info record has the wrong size")
-            pairs = struct.unpack(f"<{2 * count}I", data)
+            pairs = _uint32_rows(fields, data, 2, "chunk info")
             self.chunks.append(
                 ChunkInfo(
                     _uint(fields, "chunk_pos", 8),
@@ -268,10 +274,7 @@ class Ros1Bag:
         for _ in range(len(chunk.counts)):
             fields, data = self._read_record("an index record")
             self._expect(fields, _OP_INDEX, "index data")
-            count = _uint(fields, "count", 4)
-            if len(data) != 12 * count:
-                raise IngestError("index record has the wrong size")
-            values = struct.unpack(f"<{3 * count}I", data)
+            values = _uint32_rows(fields, data, 3, "index")
             entries[_uint(fields, "conn", 4)] = [
                 IndexEntry(values[i] * 1_000_000_000 + values[i + 1], chunk.position, values[i + 2])
                 for i in range(0, len(values), 3)
