@@ -112,22 +112,35 @@ class TaskRun(Generic[R]):
         self.close()
 
 
+@dataclass(frozen=True)
+class Tasks(Generic[T, R]):
+    """What a run runs: `fn(state, item)` for every item, `state` being `setup(*setup_args)`
+    once per worker; `label(item)` names an item in the run's `retried` and `lost` lists."""
+
+    fn: Callable[[Any, T], R]
+    items: Sequence[T]
+    setup: Setup | None
+    setup_args: tuple[Any, ...]
+    label: Callable[[T], str]
+
+    def label_of(self, index: int) -> str:
+        return self.label(self.items[index])
+
+
 @dataclass
 class TaskQueue:
     """The items of a run still to start (by index, first in line first) and how often each
-    was tried: the bookkeeping of retries, shared by both backends. `label(index)` names an
-    item in the run's `retried` and `lost` lists."""
+    was tried: the bookkeeping of retries, shared by both backends."""
 
     run: TaskRun[Any]
-    size: int
+    tasks: Tasks[Any, Any]
     max_retries: int
-    label: Callable[[int], str]
     waiting: deque[int] = field(init=False)
     tries: list[int] = field(init=False)
 
     def __post_init__(self) -> None:
-        self.waiting = deque(range(self.size))
-        self.tries = [0] * self.size
+        self.waiting = deque(range(len(self.tasks.items)))
+        self.tries = [0] * len(self.tasks.items)
 
     def __bool__(self) -> bool:
         return bool(self.waiting)
@@ -157,7 +170,7 @@ class TaskQueue:
         """A task whose worker died: queued again first in line and listed in `retried`
         while it has tries left; else listed in `lost` and returned as a lost result."""
         self.tries[index] += 1
-        lost = TaskLost(self.label(index), reason)
+        lost = TaskLost(self.tasks.label_of(index), reason)
         if self.tries[index] > self.max_retries:
             self.run.lost.append(lost)
             return TaskResult(index, None, reason)
@@ -184,14 +197,15 @@ def run_tasks(
     Items are started in the order given (put the dearest first to avoid a long tail).
     """
     run: TaskRun[R] = TaskRun(_no_results())
+    tasks = Tasks(fn, items, setup, setup_args, label)
     if config.kind == "ray":
         from inon.parallel.ray_backend import run_on_ray  # Ray is imported only here
 
-        run._results = run_on_ray(fn, items, config, setup, setup_args, label, run)
+        run._results = run_on_ray(tasks, config, run)
     elif config.workers == 1 or len(items) <= 1:
-        run._results = _run_inline(fn, items, setup, setup_args)
+        run._results = _run_inline(tasks)
     else:
-        run._results = _run_in_processes(fn, items, config, setup, setup_args, label, run)
+        run._results = _run_in_processes(tasks, config, run)
     return run
 
 
@@ -201,13 +215,11 @@ def close_state(state: Any) -> None:
         close()
 
 
-def _run_inline(
-    fn: Callable[[Any, T], R], items: Sequence[T], setup: Setup | None, setup_args: tuple
-) -> Generator[TaskResult[R], None, None]:
-    state = setup(*setup_args) if setup is not None else None
+def _run_inline(tasks: Tasks[T, R]) -> Generator[TaskResult[R], None, None]:
+    state = tasks.setup(*tasks.setup_args) if tasks.setup is not None else None
     try:
-        for index, item in enumerate(items):
-            yield TaskResult(index, fn(state, item))
+        for index, item in enumerate(tasks.items):
+            yield TaskResult(index, tasks.fn(state, item))
     finally:
         close_state(state)
 
@@ -226,10 +238,8 @@ def _call_local(fn: Callable[[Any, Any], Any], item: Any) -> Any:
     return fn(_LOCAL_STATE, item)
 
 
-def _submit_local(
-    pool: ProcessPoolExecutor, fn: Callable[[Any, T], R], items: Sequence[T], index: int
-) -> Future[R]:
-    return pool.submit(_call_local, fn, items[index])
+def _submit_local(pool: ProcessPoolExecutor, tasks: Tasks[T, R], index: int) -> Future[R]:
+    return pool.submit(_call_local, tasks.fn, tasks.items[index])
 
 
 def _died(_: BaseException) -> str:
@@ -237,29 +247,23 @@ def _died(_: BaseException) -> str:
 
 
 def _run_in_processes(
-    fn: Callable[[Any, T], R],
-    items: Sequence[T],
-    config: ExecutorConfig,
-    setup: Setup | None,
-    setup_args: tuple,
-    label: Callable[[T], str],
-    run: TaskRun[R],
+    tasks: Tasks[T, R], config: ExecutorConfig, run: TaskRun[R]
 ) -> Generator[TaskResult[R], None, None]:
     # spawn, not fork: the parent may run a progress-bar thread, and fork copies its locks.
     # The quiet spawn context starts each worker with SIGINT ignored, so a Ctrl-C while it
     # is still starting (unpickling, importing) prints no traceback (inon._workers).
     context = spawn_context()
-    queue = TaskQueue(run, len(items), config.max_retries, lambda i: label(items[i]))
+    queue = TaskQueue(run, tasks, config.max_retries)
     window = 4 * config.workers  # tasks handed to the pool at once: bounded memory
     while queue:
         with ProcessPoolExecutor(
             max_workers=config.workers,
             mp_context=context,
             initializer=_init_local_worker,
-            initargs=(setup, setup_args),
+            initargs=(tasks.setup, tasks.setup_args),
         ) as pool:
             running: dict[Future[R], int] = {}
-            submit = partial(_submit_local, pool, fn, items)
+            submit = partial(_submit_local, pool, tasks)
             broken = False
             try:
                 while queue or running:

@@ -15,7 +15,7 @@ import hashlib
 import logging
 import os
 import pickle
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Generator
 from functools import partial
 from typing import Any, TypeVar
 
@@ -26,6 +26,7 @@ from inon.parallel.executor import (
     TaskQueue,
     TaskResult,
     TaskRun,
+    Tasks,
     close_state,
 )
 
@@ -104,21 +105,16 @@ def _system_errors(ray: Any) -> tuple[type[BaseException], ...]:
 
 
 def run_on_ray(
-    fn: Callable[[Any, T], R],
-    items: Sequence[T],
-    config: ExecutorConfig,
-    setup: Setup | None,
-    setup_args: tuple,
-    label: Callable[[T], str],
-    run: TaskRun[R],
+    tasks: Tasks[T, R], config: ExecutorConfig, run: TaskRun[R]
 ) -> Generator[TaskResult[R], None, None]:
     ray = _import_ray()
     started_here = connect(config)
     lost_errors = _system_errors(ray)
     remote = ray.remote(num_cpus=1, max_retries=0)(_ray_task)
-    setup_key = hashlib.sha256(pickle.dumps((setup, setup_args))).hexdigest()
-    args_ref = ray.put(setup_args)
-    queue = TaskQueue(run, len(items), config.max_retries, lambda i: label(items[i]))
+    setup, fn, items = tasks.setup, tasks.fn, tasks.items
+    setup_key = hashlib.sha256(pickle.dumps((setup, tasks.setup_args))).hexdigest()
+    args_ref = ray.put(tasks.setup_args)
+    queue = TaskQueue(run, tasks, config.max_retries)
     # Every CPU of the cluster works: twice as many tasks queued as there are CPUs (or
     # workers, if more), so a finished task's CPU never waits for the driver.
     cpus = int(ray.cluster_resources().get("CPU", 1))
