@@ -393,15 +393,21 @@ def parse_object(entry: object) -> ObjectModel:
 _IDENTITY: Quat = (0.0, 0.0, 0.0, 1.0)
 
 
+def _box_size(raw: Mapping[str, Any], what: str) -> tuple[float, ...]:
+    """A box's (x, y, z) size in metres, each one an object could have."""
+    size = _vector(raw.get("size"), "size")
+    for value in size:
+        if not _MIN_SIZE_M <= value <= _MAX_SIZE_M:
+            raise _EntryError(f"{what} size {value} m is impossible")
+    return size
+
+
 def build_shape(
     shape: Mapping[str, Any], n_colors: int
 ) -> tuple[tuple[Primitive, ...], Opening | None]:
     kind = shape.get("type")
     if kind == "box":
-        x, y, z = _vector(shape.get("size"), "size")
-        for value in (x, y, z):
-            if not _MIN_SIZE_M <= value <= _MAX_SIZE_M:
-                raise _EntryError(f"box size {value} m is impossible")
+        x, y, z = _box_size(shape, "box")
         return (Primitive("box", (x / 2, y / 2, z / 2), (0, 0, z / 2), _IDENTITY, 0),), None
     if kind == "sphere":
         r = _size(shape, "radius")
@@ -438,10 +444,7 @@ def _compound_part(raw: object, n_colors: int) -> Primitive:
     pos = (position[0], position[1], position[2])
     kind = raw.get("type")
     if kind == "box":
-        x, y, z = _vector(raw.get("size"), "size")
-        for value in (x, y, z):
-            if not _MIN_SIZE_M <= value <= _MAX_SIZE_M:
-                raise _EntryError(f"part box size {value} m is impossible")
+        x, y, z = _box_size(raw, "part box")
         return Primitive("box", (x / 2, y / 2, z / 2), pos, quat, color)
     if kind == "cylinder":
         r, h = _size(raw, "radius"), _size(raw, "height")

@@ -18,7 +18,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from inon.choices import FOLDS
-from inon.parallel import ExecutorConfig, run_tasks
+from inon.parallel import ExecutorConfig, TaskRun, run_tasks
 from inon.sim.camera import (
     DEFAULT_SURVEY,
     HEIGHT,
@@ -543,14 +543,7 @@ def run_simulation(
         counts["elsewhere"] += len(pending) - added
         pending.clear()
 
-    run = run_tasks(
-        _encoded_trial_task,
-        todo,
-        executor,
-        setup=make_simulator,
-        setup_args=(config,),
-        label=lambda job: make_key(*job),
-    )
+    run = _simulator_run(_encoded_trial_task, todo, config, executor)
     try:
         with run:
             for result in run:
@@ -604,6 +597,24 @@ def simulate_outcomes(
     return result
 
 
+def _simulator_run(
+    task: Callable[[TrialSimulator, tuple[str, str, int]], R],
+    jobs: Sequence[tuple[str, str, int]],
+    config: SimConfig,
+    executor: ExecutorConfig,
+) -> TaskRun[R]:
+    """`task` of every (grasped, target, trial) job on the executor, each worker with its own
+    simulator (`make_simulator(config)`), a job named by its trial key."""
+    return run_tasks(
+        task,
+        jobs,
+        executor,
+        setup=make_simulator,
+        setup_args=(config,),
+        label=lambda job: make_key(*job),
+    )
+
+
 def run_trial_jobs(
     task: Callable[[TrialSimulator, tuple[str, str, int]], R],
     jobs: Sequence[tuple[str, str, int]],
@@ -614,14 +625,7 @@ def run_trial_jobs(
     """`task` of every (grasped, target, trial) job on the executor, each worker with its own
     simulator; the results in the jobs' order. A trial lost past its retries is an error."""
     found: dict[int, R] = {}
-    run = run_tasks(
-        task,
-        jobs,
-        executor,
-        setup=make_simulator,
-        setup_args=(config,),
-        label=lambda job: make_key(*job),
-    )
+    run = _simulator_run(task, jobs, config, executor)
     with run:
         for done in run:
             if done.value is None:
