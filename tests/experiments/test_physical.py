@@ -17,8 +17,8 @@ from inon.experiments.physical import PhysicalData, PhysicalDataError, physics_r
 from inon.experiments.pretraining import pretrained_path
 from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, PHYSICS_ROW, ROBOT_PHYSICAL_ROWS
 from inon.features import ObjectEmbeddings
-from inon.features.geometry import GEOMETRY_DIM, geometry_features
-from inon.sim.prior import PriorConfig, physics_prior
+from inon.features.geometry import GEOMETRY_DIM
+from physicalcases import physical_data
 
 QUICK = TrainConfig(seeds=(1, 2), epochs=2)
 
@@ -45,14 +45,7 @@ def physical(
     robot_subset: RobotPairs,
     tmp_path_factory: pytest.TempPathFactory,
 ) -> PhysicalData:
-    folds = [[i.name for i in objects.in_fold(f)] for f in ("train", "dev", "test")]
-    names = [n for fold in folds for n in fold]
-    prior = physics_prior(
-        [(p.grasped, p.target) for p in robot_subset.pairs],
-        PriorConfig(drops=1),
-        cache_root=tmp_path_factory.mktemp("prior"),
-    )
-    return PhysicalData(geometry_features(names, groups=folds), prior, load_vote_shares(ycb_root))
+    return physical_data(ycb_root, objects, robot_subset, tmp_path_factory.mktemp("prior"))
 
 
 def test_vote_shares_round_to_the_three_way_labels(ycb_root: Path) -> None:

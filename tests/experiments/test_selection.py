@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 from inon.data import ObjectTable, RobotPairs, load_robot_pairs
-from inon.data.votes import load_vote_shares
 from inon.experiments.errors import ExperimentError
 from inon.experiments.linear import (
     CORRECTION_L2_GRID,
@@ -23,8 +22,8 @@ from inon.experiments.linear import (
 from inon.experiments.physical import PhysicalData
 from inon.experiments.selection import CVConfig, check_selection, object_splits
 from inon.features import ObjectEmbeddings
-from inon.features.geometry import GEOMETRY_DIM, geometry_features
-from inon.sim.prior import PriorConfig, physics_prior
+from inon.features.geometry import GEOMETRY_DIM
+from physicalcases import physical_data
 
 TARGETS = ("065-j_cups", "027-skillet")  # train targets: a cup and a flat one
 
@@ -51,14 +50,7 @@ def physical(
     subset: RobotPairs,
     tmp_path_factory: pytest.TempPathFactory,
 ) -> PhysicalData:
-    folds = [[i.name for i in objects.in_fold(f)] for f in ("train", "dev", "test")]
-    names = [n for fold in folds for n in fold]
-    prior = physics_prior(
-        [(p.grasped, p.target) for p in subset.pairs],
-        PriorConfig(drops=1),
-        cache_root=tmp_path_factory.mktemp("prior"),
-    )
-    return PhysicalData(geometry_features(names, groups=folds), prior, load_vote_shares(ycb_root))
+    return physical_data(ycb_root, objects, subset, tmp_path_factory.mktemp("prior"))
 
 
 def test_object_splits_share_no_object_and_depend_on_names_and_seed_only(
