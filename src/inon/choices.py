@@ -15,6 +15,7 @@ EvalFold = Literal["dev", "test"]
 LabelSource = Literal["robot", "trials"]  # the robot's pair labels, or each trial's own
 Crop = Literal["full", "turntable", "object"]  # how an object photo is cropped (features.vision)
 ExecutorKind = Literal["local", "ray"]  # where parallel work runs (inon.parallel)
+Resolution = Literal["full", "pooled"]  # a trial dataset's frames: as recorded, or 64x48
 
 RELATIONS: tuple[Relation, ...] = ("in", "on")
 FOLDS: tuple[Fold, ...] = ("train", "dev", "test")
@@ -23,6 +24,7 @@ LABEL_SOURCES: tuple[LabelSource, ...] = ("robot", "trials")
 CROPS: tuple[Crop, ...] = ("full", "turntable", "object")
 DEFAULT_CROP: Crop = "full"  # chosen on All Pairs dev, see inon.features.vision
 EXECUTOR_KINDS: tuple[ExecutorKind, ...] = ("local", "ray")
+RESOLUTIONS: tuple[Resolution, ...] = ("full", "pooled")
 
 C = TypeVar("C", bound=str)
 

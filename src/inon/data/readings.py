@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Literal, get_args
 
+from inon.choices import one_of
 from inon.data.errors import DataError
 from inon.data.pairs import RobotPair, RobotPairs
 
@@ -29,9 +30,10 @@ READING_TITLES: dict[str, str] = {
 
 def check_reading(reading: str) -> OnReading:
     """`reading` as an OnReading, or a DataError naming the choices."""
-    if reading not in ON_READINGS:
+    found = one_of(reading, ON_READINGS)
+    if found is None:
         raise DataError(f"ON reading must be one of {', '.join(ON_READINGS)}, not {reading!r}")
-    return reading  # type: ignore[return-value]
+    return found
 
 
 def read_pair(pair: RobotPair, reading: OnReading) -> RobotPair:

@@ -23,6 +23,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
+from inon.choices import one_of
 from inon.experiments.errors import ExperimentError
 
 Selection = Literal["dev", "cv"]
@@ -30,9 +31,10 @@ SELECTIONS: tuple[Selection, ...] = get_args(Selection)
 
 
 def check_selection(value: str) -> Selection:
-    if value not in SELECTIONS:
+    selection = one_of(value, SELECTIONS)
+    if selection is None:
         raise ExperimentError(f"selection must be one of {', '.join(SELECTIONS)}, not {value!r}")
-    return value  # type: ignore[return-value]
+    return selection
 
 
 @dataclass(frozen=True)

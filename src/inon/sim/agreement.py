@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from inon.choices import FOLDS, RELATIONS
+from inon.choices import FOLDS, RELATIONS, one_of
 from inon.data import RobotPair
 from inon.data.readings import ON_READINGS, READING_TITLES, check_reading, read_pair
 from inon.sim.scene import Outcome
@@ -175,7 +175,8 @@ def compare(
             readings = (BOTH,) if relation == "in" else ON_READINGS
             for reading in readings:
                 trials = _sim_trials(labels, relation, reading)
-                read = pair if reading == BOTH else read_pair(pair, reading)  # type: ignore[arg-type]
+                on_reading = one_of(reading, ON_READINGS)  # None for IN's "both"
+                read = pair if on_reading is None else read_pair(pair, on_reading)
                 robot = read.label(relation)
                 if robot is None or not trials:
                     continue

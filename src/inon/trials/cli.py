@@ -10,6 +10,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
+from inon.choices import RESOLUTIONS, Resolution, parser
 from inon.errors import InonError
 
 app = typer.Typer(help="Inspect, verify and repair trial datasets.", no_args_is_help=True)
@@ -66,10 +67,11 @@ def verify(dataset: Annotated[Path, typer.Argument(help=_DATASET_HELP)]) -> None
 def repair(
     dataset: Annotated[Path, typer.Argument(help="Trial dataset directory (its trials/ folder).")],
     resolution: Annotated[
-        str | None,
+        Resolution | None,
         typer.Option(
+            parser=parser(RESOLUTIONS),
             help="'full' or 'pooled' (default: the old index's, else pooled when every trial "
-            "is 64x48)."
+            "is 64x48).",
         ),
     ] = None,
 ) -> None:
@@ -78,7 +80,7 @@ def repair(
     from inon.trials.dataset import TrialDataset
 
     try:
-        _, report = TrialDataset.repair(dataset, resolution)  # type: ignore[arg-type]
+        _, report = TrialDataset.repair(dataset, resolution)
     except InonError as error:
         raise _fail(error) from None
     lines = report.lines()

@@ -30,18 +30,17 @@ import zipfile
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from inon._io import atomic_open, write_json
+from inon.choices import RESOLUTIONS, Resolution, one_of
 from inon.trials.errors import TrialsError
 from inon.trials.trial import POOLED_HEIGHT, POOLED_WIDTH, Trial, check_name, make_key, pool
 
 FORMAT_NAME = "inon-trials"
 FORMAT_VERSION = 1
-Resolution = Literal["full", "pooled"]
-RESOLUTIONS: tuple[str, ...] = ("full", "pooled")
 INDEX_NAME = "index.json"
 JOURNAL_NAME = "index.journal"  # rows added since index.json was last written, one a line
 JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the index
@@ -113,7 +112,7 @@ def _check_version(version: object, path: Path) -> None:
 
 def _read_index(
     index_path: Path,
-) -> tuple[str, list[dict[str, Any]], dict[str, Any] | None]:
+) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
     """The resolution, the rows of index.json and its journal (see the module doc), and the
     producer record (what made the trials, e.g. the simulator's settings; None: not said)."""
     # The journal first: a writer folds it into index.json before emptying it, so a reader
@@ -125,7 +124,7 @@ def _read_index(
 
 def _read_index_file(
     index_path: Path,
-) -> tuple[str, list[dict[str, Any]], dict[str, Any] | None]:
+) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
     try:
         document = json.loads(index_path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -145,11 +144,10 @@ def _read_index_file(
     producer = document.get("producer")
     if producer is not None and not isinstance(producer, dict):
         raise TrialsError('"producer" must be a JSON object (what made the trials)', index_path)
-    resolution = document.get("resolution")
-    if resolution not in RESOLUTIONS:
-        raise TrialsError(
-            f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", index_path
-        )
+    found = document.get("resolution")
+    resolution = one_of(found, RESOLUTIONS) if isinstance(found, str) else None
+    if resolution is None:
+        raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {found!r}", index_path)
     rows = document.get("trials")
     if not isinstance(rows, list):
         raise TrialsError('"trials" must be a list of rows', index_path)
@@ -353,7 +351,7 @@ class TrialDataset:
         if not folder.is_dir():
             raise TrialsError("not a trial dataset: no trials/ folder to rebuild from", path)
         report = RepairReport(path)
-        old_resolution: str | None = None
+        old_resolution: Resolution | None = None
         old_producer: dict[str, Any] | None = None
         with contextlib.suppress(TrialsError):
             old_resolution, old_rows, old_producer = _read_index(path / INDEX_NAME)
@@ -385,7 +383,7 @@ class TrialDataset:
                 size = (POOLED_HEIGHT, POOLED_WIDTH)
                 pooled = all((r["height"], r["width"]) == size for r in rows)
                 chosen = "pooled" if rows and pooled else "full"
-            dataset = cls(path, chosen, rows)  # type: ignore[arg-type]
+            dataset = cls(path, chosen, rows)
             dataset.producer = old_producer  # kept when the old index said it
             bad = [r["key"] for r in rows if dataset._size_problem(r["height"], r["width"])]
             if bad:
@@ -692,9 +690,7 @@ class TrialDataset:
             stamp: tuple[int, int, int] | None = self._index_file_stamp()
         except FileNotFoundError:
             stamp = None  # _read_index_file says so
-        self.resolution, rows, self.producer = _read_index_file(  # type: ignore[assignment]
-            self.path / INDEX_NAME
-        )
+        self.resolution, rows, self.producer = _read_index_file(self.path / INDEX_NAME)
         self._set_rows(rows + journal)
         # Read without the lock, the files may have changed between the reads: the next
         # writer under the lock reads them again in full.
