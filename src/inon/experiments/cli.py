@@ -10,7 +10,7 @@ import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated, Any, Literal, cast
+from typing import TYPE_CHECKING, Annotated, Literal, cast
 
 import typer
 
@@ -215,7 +215,7 @@ def _sizes(text: str) -> list[int]:
         raise typer.Exit(code=2) from None
 
 
-def _write_table(out: Path, name: str, result: dict[str, Any], markdown: str) -> None:
+def _write_table(out: Path, name: str, result: object, markdown: str) -> None:
     """OUT/NAME.json and its markdown twin OUT/NAME.md; the markdown printed."""
     write_json(out / f"{name}.json", result)
     write_text(out / f"{name}.md", markdown)
