@@ -76,4 +76,4 @@ def test_folds_naming_unknown_objects_are_refused(
     with pytest.raises(ExperimentError):
         from inon.experiments.cli import _context
 
-        _context(None, "efficientnet-lite0", None, "full", "glove-6b-50d", None, folds=tmp_path)
+        _context(None, folds=tmp_path)
