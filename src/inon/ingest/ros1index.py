@@ -8,6 +8,13 @@ together at the end of the file; each chunk-info gives its chunk's time range an
 count per connection. To find the first (last, nearest) message of a topic it reads the index
 records of the one or two chunks whose time range can hold it, then decompresses that chunk
 only. Layout: http://wiki.ros.org/Bags/Format/2.0
+
+Why it is kept, measured (`python benchmarks/bench_ros1_reader.py`, on f6d2a50, three runs on
+this 2-core machine at load average 2 to 5, the bags in the page cache): opening a bag and
+fetching the raw first and last colour and depth messages takes 1.1-2.5 / 2.1-3.3 / 11-22 ms
+on bags of 10 MB / 100 MB / 1 GB (7 / 65 / 651 chunks) here, against 4.1-13 / 45-57 / 66-98 ms
+with rosbags' rosbag1 Reader (its open reads every chunk's index records): 4-25x. Not measured:
+a cold disk, where each chunk's index costs rosbags' open a seek.
 """
 
 from __future__ import annotations
