@@ -22,6 +22,7 @@ ORDER = (
     "bench_sim",
     "bench_objectdata",
     "bench_ingest",
+    "bench_ros1_reader",
     "crop_effect",
 )
 

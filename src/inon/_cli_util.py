@@ -8,7 +8,14 @@ from typing import TYPE_CHECKING, ParamSpec, TypeVar
 
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 
 from inon.errors import InonError
 
@@ -45,6 +52,17 @@ def progress_bar(console: Console | None = None) -> Progress:
         TimeElapsedColumn(),
         console=console or err_console,
         transient=False,
+    )
+
+
+def transient_bar() -> Progress:
+    """The bar of `sim` and `ingest` commands (done count, time left), gone when they end."""
+    return Progress(
+        TextColumn("[progress.description]{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+        transient=True,
     )
 
 

@@ -6,9 +6,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
 
-from inon._cli_util import executor_config
+from inon._cli_util import executor_config, transient_bar
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.errors import InonError
 from inon.ingest.report import IngestReport
@@ -27,16 +26,6 @@ def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, .
     from inon.objects import ObjectRegistry, known_objects
 
     return known_objects(data_root, ObjectRegistry.open(registry)).names
-
-
-def _progress() -> Progress:
-    return Progress(
-        TextColumn("{task.description}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        transient=True,
-    )
 
 
 def _finish(report: IngestReport) -> None:
@@ -128,7 +117,7 @@ def bags(
     try:
         where = executor_config(executor, workers, ray_address)
         names = _object_names(data_root, registry)
-        with _progress() as progress:
+        with transient_bar() as progress:
             task = progress.add_task("bags", total=None)
             report = ingest_bags(
                 paths,
@@ -169,7 +158,7 @@ def legacy_json(
 
     try:
         names = _object_names(data_root, registry)
-        with _progress() as progress:
+        with transient_bar() as progress:
             task = progress.add_task("files", total=len(files))
             report = ingest_legacy_json(
                 files,

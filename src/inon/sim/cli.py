@@ -7,9 +7,8 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 
-from inon._cli_util import executor_config
+from inon._cli_util import executor_config, transient_bar
 from inon._io import write_json
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.errors import InonError
@@ -27,16 +26,6 @@ SimWorkers = Annotated[
     int, typer.Option(help="Worker processes (with --executor ray: the private cluster's CPUs).")
 ]
 TrialsPerPair = Annotated[int, typer.Option(help="Trials per pair.")]
-
-
-def _progress() -> Progress:
-    return Progress(
-        "[progress.description]{task.description}",
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeRemainingColumn(),
-        transient=True,
-    )
 
 
 def _parse_size(text: str | None) -> tuple[int | None, int | None]:
@@ -164,7 +153,7 @@ def run(
             domains=domains,
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
-        with _progress() as bar:
+        with transient_bar() as bar:
             task = bar.add_task("simulating", total=None)
             summary = run_simulation(
                 chosen,
@@ -233,7 +222,7 @@ def agreement(
             config = SimConfig(
                 trials=trials, seed=seed, catalog_files=tuple(str(p) for p in catalog)
             )
-            with _progress() as bar:
+            with transient_bar() as bar:
                 task = bar.add_task("simulating (physics only)", total=len(pairs) * trials)
                 outcomes = simulate_outcomes(
                     pairs,
@@ -285,7 +274,7 @@ def tune_command(
     try:
         candidates = candidates_named(candidate)
         robot = load_robot_pairs(data_root)
-        with _progress() as bar:
+        with transient_bar() as bar:
             task = bar.add_task("candidate settings (train+dev)", total=len(candidates))
             result = tune(
                 robot.pairs,
@@ -373,7 +362,7 @@ def visibility(
             trials=trials, seed=seed, width=width, height=height, survey=pose, domains=domains
         )
         check_pairs(chosen, config)
-        with _progress() as bar:
+        with transient_bar() as bar:
             task = bar.add_task("measuring", total=len(chosen) * config.trials_per_pair)
             records = measure_visibility(
                 chosen, config, progress=lambda n: bar.advance(task, n), executor=where
