@@ -83,3 +83,32 @@ def test_stacked_seeds_learn_where_the_change_is() -> None:
     )
     assert min(h.accuracy["train"][-1] for h in runs.histories) >= 0.95
     assert stack_models([TargetAttentionModel(), TargetAttentionModel()]).n_seeds == 2
+
+
+def test_change_summaries_read_where_the_grasped_object_changed_the_scan() -> None:
+    config = AttentionConfig(change_summaries=True)
+    model = build_attention_model(config, seed=0).eval()
+    width = config.channels[2]
+    relief = torch.zeros(2, 6, 32, 32)
+    relief[:, 4, 8:20, 8:20] = 1.0  # the footprint
+    relief[0, 2, 10:14, 10:14] = -0.5  # O_G resting on O_T's top (5 cm higher)
+    relief[1, 2, 26:30, 10:14] = -0.5  # O_G beside it on the table
+    summaries = model.summaries(relief)
+    assert summaries.shape == (2, 6 * width)
+    on, off = (slice(i * width, (i + 1) * width) for i in (4, 5))
+    assert torch.all(summaries[1, on] == 0) and torch.any(summaries[1, off] != 0)
+    assert torch.all(summaries[0, off] == 0) and torch.any(summaries[0, on] != 0)
+    small = relief.clone()
+    small[:, 2] *= 0.1  # a 5 mm change is no cell O_G changed: both summaries read 0
+    assert torch.all(model.summaries(small)[:, 4 * width :] == 0)
+    # the first four summaries are the default model's, and the seed-stacked form agrees
+    default = TargetAttentionModel()
+    default.load_state_dict(
+        {k: v for k, v in model.state_dict().items() if not k.startswith("hidden.")}
+        | {"hidden.weight": model.hidden.weight[:, : 4 * width], "hidden.bias": model.hidden.bias},
+    )
+    assert torch.allclose(default.summaries(relief), summaries[:, : 4 * width])
+    stacked = TargetAttentionModel.stack([model, build_attention_model(config, seed=1).eval()])
+    assert torch.allclose(
+        stacked.eval_logits({"relief": relief})[0], model(relief=relief), atol=1e-5
+    )

@@ -18,7 +18,9 @@ its mean over O_T's mouth (likewise; 0 for a target without one), its mean over 
 window, and its maximum anywhere; concatenated (4 c3), a hidden layer (ReLU, dropout) and the
 two logits. "Inside the mouth and below its rim", "on a closed top", "beside it on the table"
 are then each a direction of the first three summaries, wherever in the image the target
-stands.
+stands. With `AttentionConfig.change_summaries` two more summaries (6 c3) average the features
+over the cells whose depth O_G changed by 1 cm or more, inside O_T's footprint and outside it:
+where O_G itself lies, on O_T's top or beside it on the table.
 
 It takes the inputs by keyword like M_ego and ignores the ones it does not read, so one set of
 examples serves M_ego and M_att alike.
@@ -34,9 +36,12 @@ from torch.nn import functional
 
 from inon.features.relief import RELIEF_CHANNELS, WINDOW
 
-OUTLINE_CHANNEL = 4  # inon.features.relief.CHANNEL_NAMES: O_T's footprint
+CHANGE_CHANNEL = 2  # inon.features.relief.CHANNEL_NAMES: the depth change (metres x 10)
+OUTLINE_CHANNEL = 4  # O_T's footprint
 MOUTH_CHANNEL = 5  # and its mouth
 SUMMARIES = 4  # inside the footprint, inside the mouth, elsewhere, maximum
+CHANGE_SUMMARIES = 2  # with `change_summaries`: where O_G changed the scan, on and off O_T
+CHANGE_MIN = 0.1  # a cell O_G changed: its depth moved by 1 cm or more (relief x 10)
 GRID_POOL = 4  # 32x32 -> 8x8 after the two 2x2 pools
 
 
@@ -51,6 +56,14 @@ class AttentionConfig:
     channels: tuple[int, int, int] = (8, 16, 16)
     hidden: int = 32
     dropout: float = 0.2
+    # Two more summaries: the features' means over the cells whose depth O_G changed by 1 cm
+    # or more (where O_G came to rest, or left), inside O_T's footprint and outside it.
+    change_summaries: bool = False
+
+    @property
+    def summaries(self) -> int:
+        """How many c3-wide summaries the hidden layer reads."""
+        return SUMMARIES + (CHANGE_SUMMARIES if self.change_summaries else 0)
 
     def __post_init__(self) -> None:
         if len(self.channels) != 3 or min(self.channels) <= 0 or self.hidden <= 0:
@@ -72,13 +85,14 @@ class TargetAttentionModel(nn.Module):
         self.conv1 = nn.Conv2d(RELIEF_CHANNELS, c1, kernel_size=3, padding=1)
         self.conv2 = nn.Conv2d(c1, c2, kernel_size=3, padding=1)
         self.conv3 = nn.Conv2d(c2, c3, kernel_size=3, padding=1)
-        self.hidden = nn.Linear(SUMMARIES * c3, self.config.hidden)
+        self.hidden = nn.Linear(self.config.summaries * c3, self.config.hidden)
         self.dropout = nn.Dropout(self.config.dropout)
         self.head = nn.Linear(self.config.hidden, 2)
 
     def summaries(self, relief: Tensor) -> Tensor:
         """(N, 6, 32, 32) -> (N, 4 c3): means over O_T's footprint, its mouth and elsewhere,
-        and the maximum."""
+        and the maximum (and with `change_summaries` (N, 6 c3): the means over O_G's changed
+        cells on and off the footprint)."""
         if relief.dim() != 4 or relief.shape[1:] != (RELIEF_CHANNELS, WINDOW, WINDOW):
             raise AttentionError(
                 f"relief must be (N, {RELIEF_CHANNELS}, {WINDOW}, {WINDOW}), got "
@@ -87,7 +101,7 @@ class TargetAttentionModel(nn.Module):
         x = torch.relu(functional.max_pool2d(self.conv1(relief), 2))
         x = torch.relu(functional.max_pool2d(self.conv2(x), 2))
         x = torch.relu(self.conv3(x))
-        return _summaries(x[:, None], relief[:, None, [OUTLINE_CHANNEL, MOUTH_CHANNEL]])[:, 0]
+        return _summaries(x[:, None], _masks(relief[:, None], self.config.change_summaries))[:, 0]
 
     def forward(self, relief: Tensor, **_: Tensor) -> Tensor:
         hidden = self.dropout(torch.relu(self.hidden(self.summaries(relief))))
@@ -106,20 +120,36 @@ def build_attention_model(config: AttentionConfig, seed: int) -> TargetAttention
         return TargetAttentionModel(config)
 
 
+def _masks(relief: Tensor, change: bool) -> Tensor:
+    """Relief (B, S, 6, 32, 32) -> the masks the summaries average over, (B, S, k, 32, 32):
+    O_T's footprint and mouth, and with `change` the cells O_G changed (|depth change| >=
+    CHANGE_MIN) inside the footprint and outside it."""
+    masks = relief[:, :, [OUTLINE_CHANNEL, MOUTH_CHANNEL]]
+    if not change:
+        return masks
+    changed = (relief[:, :, CHANGE_CHANNEL].abs() >= CHANGE_MIN).to(relief.dtype)
+    footprint = masks[:, :, 0]
+    moved = torch.stack([changed * footprint, changed * (1.0 - footprint)], dim=2)
+    return torch.cat([masks, moved], dim=2)
+
+
 def _summaries(x: Tensor, masks: Tensor) -> Tensor:
-    """Features x (B, S, c3, 8, 8) and the footprint and mouth masks (B, S or 1, 2, 32, 32) ->
-    (B, S, 4 c3): the features' means over the footprint, the mouth and the rest of the window
-    (each mask pooled to the 8x8 grid: a cell holding any of it), and their maximum."""
-    batch, seeds = masks.shape[:2]
+    """Features x (B, S, c3, 8, 8) and the masks of `_masks` (B, S or 1, k, 32, 32) ->
+    (B, S, (k + 2) c3): the features' means over the footprint, the mouth and the rest of the
+    window (each mask pooled to the 8x8 grid: a cell holding any of it), their maximum, and
+    (k = 4) their means over O_G's changed cells on and off the footprint."""
+    batch, seeds, kinds = masks.shape[:3]
     pooled = functional.max_pool2d(masks.flatten(0, 1), GRID_POOL)
-    pooled = pooled.reshape(batch, seeds, 2, 1, *pooled.shape[2:])  # (B, S, 2, 1, 8, 8)
+    pooled = pooled.reshape(batch, seeds, kinds, 1, *pooled.shape[2:])  # (B, S, k, 1, 8, 8)
     region, mouth = pooled[:, :, 0], pooled[:, :, 1]
     rest = 1.0 - region
 
     def mean(mask: Tensor) -> Tensor:
         return (x * mask).sum((3, 4)) / mask.sum((3, 4)).clamp_min(1.0)
 
-    return torch.cat([mean(region), mean(mouth), mean(rest), x.amax((3, 4))], dim=2)
+    found = [mean(region), mean(mouth), mean(rest), x.amax((3, 4))]
+    found += [mean(pooled[:, :, kind]) for kind in range(2, kinds)]
+    return torch.cat(found, dim=2)
 
 
 class StackedAttentionModels:
@@ -170,11 +200,12 @@ class StackedAttentionModels:
 
     def _logits(self, relief: Tensor, shared: bool, train: bool) -> Tensor:
         seeds = self.n_seeds
+        change = self.config.change_summaries
         if shared:  # (N, 6, H, W)
-            x, masks = relief, relief[:, None, [OUTLINE_CHANNEL, MOUTH_CHANNEL]]
+            x, masks = relief, _masks(relief[:, None], change)
         else:  # (S, B, 6, H, W)
             x = relief.transpose(0, 1).reshape(relief.shape[1], -1, *relief.shape[3:])
-            masks = relief.transpose(0, 1)[:, :, [OUTLINE_CHANNEL, MOUTH_CHANNEL]]
+            masks = _masks(relief.transpose(0, 1), change)
         x = torch.relu(functional.max_pool2d(self._conv("conv1", x, shared), 2))
         x = torch.relu(functional.max_pool2d(self._conv("conv2", x, False), 2))
         x = torch.relu(self._conv("conv3", x, False))
