@@ -65,3 +65,23 @@ def test_ego_rows_take_geometry_beside_l_v_but_no_prior(embeddings: ObjectEmbedd
         )
     with pytest.raises(ExperimentError, match="beside L\\+V only"):
         row_model(Row("Ego+G", True, False, False, geometry=True), "in", embeddings, config)
+
+
+def test_m_att_trains_on_with_balanced_classes_and_in_without(
+    embeddings: ObjectEmbeddings,
+) -> None:
+    from inon.experiments.spec import ATTENTION_ROW
+
+    config = TrainConfig()
+    on = row_model(ATTENTION_ROW, "on", embeddings, config)
+    assert on.training == {"batch_size": 32, "lr": 0.003, "balance_classes": True}
+    assert row_model(ATTENTION_ROW, "in", embeddings, config).training == {
+        "batch_size": 32,
+        "lr": 0.003,
+    }
+    # the paper's rows keep the table's training
+    assert all(
+        row_model(row, "on", embeddings, config).training == {}
+        for row in TABLE_II_ROWS
+        if row.detector == "paper" and not row.pretrained
+    )

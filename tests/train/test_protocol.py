@@ -140,3 +140,62 @@ def test_constant_parameters_change_nothing() -> None:
         assert a.best_state is not None and b.best_state is not None
         for key in a.best_state:
             torch.testing.assert_close(a.best_state[key], b.best_state[key])
+
+
+def _imbalanced(n: int = 200, seed: int = 0) -> Examples:
+    """One feature, the classes overlapping: 'yes' (90%) around +0.5, 'no' around -0.5."""
+    g = torch.Generator().manual_seed(seed)
+    labels = (torch.rand(n, generator=g) < 0.9).long()
+    x = (labels.float() - 0.5 + torch.randn(n, generator=g)).unsqueeze(1)
+    return Examples({"x": x}, labels, torch.arange(n))
+
+
+class _Logistic(nn.Module):
+    def __init__(self) -> None:
+        super().__init__()
+        self.linear = nn.Linear(1, 2)
+
+    def forward(self, x: torch.Tensor, **_: torch.Tensor) -> torch.Tensor:
+        return self.linear(x)
+
+
+def test_balanced_classes_weigh_the_rare_class_up() -> None:
+    from inon.train.loop import balanced_class_weights, predict_proba
+
+    labels = torch.tensor([1] * 9 + [0])
+    assert balanced_class_weights(labels).tolist() == pytest.approx([5.0, 10 / 18])
+    with pytest.raises(ValueError, match=r"count \[0.0, 3.0\] per class"):
+        balanced_class_weights(torch.ones(3, dtype=torch.long))
+    train = _imbalanced()
+    said_no = {}
+    for balance in (False, True):
+        runs = run_seeds(
+            lambda s: _Logistic(),
+            train,
+            {"train": train},
+            seeds=[1],
+            epochs=30,
+            lr=0.05,
+            keep_state_for="train",
+            balance_classes=balance,
+        )
+        model = _Logistic()
+        model.load_state_dict(runs.histories[0].best_state or {})
+        said_no[balance] = int((predict_proba(model, train) < 0.5).sum())
+    # unweighted, the 90% class takes nearly everything; balanced, the boundary moves to the
+    # middle of the two classes, and about half the examples below it are called no
+    assert said_no[False] < 10 <= said_no[True]
+
+
+def test_balanced_classes_on_balanced_labels_change_nothing_and_refuse_soft_targets() -> None:
+    train = _toy(64, seed=3)
+    train = Examples(train.inputs, torch.arange(64) % 2, train.groups)
+    kwargs = {"seeds": [1, 2], "epochs": 3, "keep_state_for": None}
+    plain = run_seeds(lambda s: ObjectDataClassifier(12, 5), train, {"t": train}, **kwargs)
+    balanced = run_seeds(
+        lambda s: ObjectDataClassifier(12, 5), train, {"t": train}, balance_classes=True, **kwargs
+    )
+    assert [h.train_loss for h in plain.histories] == [h.train_loss for h in balanced.histories]
+    soft = Examples(train.inputs, train.labels, train.groups, torch.full((64,), 0.5))
+    with pytest.raises(ValueError, match="soft targets"):
+        run_seeds(lambda s: ObjectDataClassifier(12, 5), soft, {}, balance_classes=True, **kwargs)

@@ -23,6 +23,8 @@ class TrainConfig:
     # Training-time augmentation of the egocentric image inputs (none: the paper's training);
     # it changes no input of a row without egocentric input.
     augmentation: Augmentation | None = None
+    # Each class weighs alike in the loss (`run_seeds(balance_classes=True)`); M_att's ON.
+    balance_classes: bool = False
 
     @classmethod
     def first_seeds(cls, seeds: int, epochs: int) -> TrainConfig:
@@ -57,6 +59,7 @@ class TrainConfig:
             keep_state_for=keep_state_for,
             on_epoch=on_epoch,
             augment=augment if augment is not None else self._augment(),
+            balance_classes=self.balance_classes,
         )
 
     def _augment(self) -> Augmentation | None:
@@ -74,4 +77,6 @@ class TrainConfig:
         augmentation = self._augment()
         if augmentation is not None:  # named only when on: the paper's keys stay as they were
             found["augmentation"] = augmentation.describe()
+        if self.balance_classes:  # likewise
+            found["balance_classes"] = True
         return found

@@ -172,7 +172,7 @@ def run_learning_curve(
     row: str = EGO_ROW.label,
 ) -> dict[str, Any]:
     """row: the model pretrained and fine-tuned, 'Ego' (M_ego) or 'Ego att' (M_att, with its
-    own batch and rate, ATTENTION_TRAINING).
+    own batch and rate and, for ON, balanced classes: `spec.attention_training`).
 
     pretrain_pairs: "robot" (the pretraining set's trials of the Robot Pairs, labelled as
     `pretrain_labels` says) or "dataset" (every pair the set holds, e.g. simulated All Pairs,

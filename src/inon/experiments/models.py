@@ -24,7 +24,7 @@ from inon.choices import Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.errors import ExperimentError
 from inon.experiments.pretraining import load_pretrained, pretraining_source
-from inon.experiments.spec import ATTENTION_TRAINING, Row
+from inon.experiments.spec import Row, attention_training
 from inon.features.geometry import GEOMETRY_DIM
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
@@ -153,5 +153,5 @@ def row_model(
     if row.uses_object_data and not row.language:
         constant.append(f"{prefix}language.0.weight")
     overrides = {prefix: config.object_lr_on} if relation == "on" and row.uses_object_data else {}
-    training = dict(ATTENTION_TRAINING) if ego and row.detector == "attention" else {}
+    training = attention_training(relation) if ego and row.detector == "attention" else {}
     return RowModel(build, tuple(constant), overrides, training)

@@ -19,7 +19,7 @@ class Row:
     vision: bool
     pretrained: bool = False
     # The egocentric detector: "paper" (M_ego, `inon.models.ego`) or "attention" (M_att,
-    # `inon.models.ego_attention`, trained with ATTENTION_TRAINING).
+    # `inon.models.ego_attention`, trained with `attention_training(relation)`).
     detector: str = "paper"
     # Beyond the paper: geometry G (`inon.features.geometry`) and the physics prior P
     # (`inon.sim.prior`) as inputs of a third, physical branch of the object-data encoder; a
@@ -80,7 +80,17 @@ TABLE_II_ROWS = (
 )
 # M_att's training (chosen on train pairs held out by target; the paper's M_ego keeps the
 # paper's batch 8 and lr 0.01): fewer, larger steps at a lower rate.
-ATTENTION_TRAINING = {"batch_size": 32, "lr": 0.003}
+ATTENTION_TRAINING: dict[str, object] = {"batch_size": 32, "lr": 0.003}
+# And for ON, whose train trials are 88% yes and whose dev errors were 5 false yes to 1 false
+# no: each class weighs alike in the loss (adopted on dev by a rule fixed before the run).
+ATTENTION_RELATION_TRAINING: dict[str, dict[str, object]] = {"on": {"balance_classes": True}}
+
+
+def attention_training(relation: str) -> dict[str, object]:
+    """M_att's training settings for `relation` that differ from the table's."""
+    return dict(ATTENTION_TRAINING) | ATTENTION_RELATION_TRAINING.get(relation, {})
+
+
 BASELINES = ("MC", "Random")
 # The physics prior read as an answer, no training (`inon.experiments.physical`).
 PHYSICS_ROW = "physics, no training"

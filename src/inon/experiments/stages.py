@@ -35,7 +35,7 @@ from inon.experiments.learning_curve import DEFAULT_SIZES, run_learning_curve
 from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
-from inon.experiments.spec import Row
+from inon.experiments.spec import ATTENTION_ROW, Row, attention_training
 from inon.parallel import ExecutorConfig
 
 Say = Callable[[str], None]
@@ -98,6 +98,12 @@ def run_stages(
         log.seconds[stage.name] = time.perf_counter() - start
         log.done.append(stage.name)
     return log
+
+
+def attention_inputs() -> dict[str, Any]:
+    """What a stage that trains M_att depends on beyond the table's training: M_att's own
+    settings per relation (a change to them re-runs the stage)."""
+    return {"attention_training": {r: attention_training(r) for r in RELATIONS}}
 
 
 def base_inputs(ctx: ExperimentContext, config: TrainConfig) -> dict[str, Any]:
@@ -226,6 +232,8 @@ def robot_ego_stage(
     under `on_reading` when `labels` is "robot"; with `train_accuracy`, the egocentric rows
     evaluated on train too)."""
     inputs = setting.trials_inputs(trials, labels) | {"rows": [row.label for row in rows]}
+    if any(row.detector == ATTENTION_ROW.detector for row in rows):
+        inputs |= attention_inputs()
     if on_reading != DEFAULT_ON_READING or train_accuracy:
         inputs |= {"on_reading": on_reading, "train_accuracy": train_accuracy}
     experiment = partial(
@@ -273,10 +281,13 @@ def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_l
             "relations": summary["relations"],
         }
 
+    inputs = setting.trials_inputs(trials, labels)
+    if row_label == ATTENTION_ROW.label:
+        inputs |= attention_inputs()
     return _document_stage(
         "calibration",
         setting,
-        setting.trials_inputs(trials, labels),
+        inputs,
         calibrated,
         title=f"training the calibrated {row_label} model for `inon predict` (seed 1)",
         skipped="calibrated model: already done",

@@ -64,15 +64,38 @@ class Examples:
 
 
 def pair_loss(
-    logits: torch.Tensor, labels: torch.Tensor, targets: torch.Tensor | None
+    logits: torch.Tensor,
+    labels: torch.Tensor,
+    targets: torch.Tensor | None,
+    class_weights: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Per-example cross-entropy (no reduction) against the labels, or against the soft
-    targets P(yes) when given."""
+    targets P(yes) when given. With `class_weights` (one per class, labels only), each
+    example's loss is weighted by its class's weight, the weights scaled to mean 1."""
     flat = logits.reshape(-1, logits.shape[-1])
+    if class_weights is not None:
+        if targets is not None:
+            raise ValueError("class weights apply to labels, not to soft targets")
+        weighted = nn.functional.cross_entropy(
+            flat, labels.reshape(-1), weight=class_weights, reduction="none"
+        )
+        return weighted * (len(class_weights) / class_weights.sum())
     if targets is None:
         return nn.functional.cross_entropy(flat, labels.reshape(-1), reduction="none")
     t = targets.reshape(-1).to(flat.dtype)
     return nn.functional.cross_entropy(flat, torch.stack([1 - t, t], dim=1), reduction="none")
+
+
+def balanced_class_weights(labels: torch.Tensor, classes: int = 2) -> torch.Tensor:
+    """Per-class weights n / (classes * n_class) of the training labels: each class weighs as
+    much in the loss as the other, however rare it is."""
+    counts = torch.bincount(labels.reshape(-1), minlength=classes).float()
+    if len(counts) != classes or bool((counts == 0).any()):
+        raise ValueError(
+            f"cannot balance the classes: the training labels count {counts.tolist()} per "
+            f"class, and every one of the {classes} classes needs an example"
+        )
+    return counts.sum() / (classes * counts)
 
 
 def vote(predictions: torch.Tensor, groups: torch.Tensor) -> torch.Tensor:

@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from inon.train.loop import Examples, History, pair_loss, vote
+from inon.train.loop import Examples, History, balanced_class_weights, pair_loss, vote
 from inon.train.stacked import StackedModel, stack_models
 
 PAPER_SEEDS = tuple(range(1, 11))
@@ -83,6 +83,7 @@ def run_seeds(
     on_epoch: Callable[[int], None] | None = None,
     augment: Callable[[dict[str, torch.Tensor], torch.Generator], dict[str, torch.Tensor]]
     | None = None,
+    balance_classes: bool = False,
 ) -> SeedRuns:
     """Train one model per seed, all seeds at once.
 
@@ -99,12 +100,20 @@ def run_seeds(
     `constant` names parameters whose gradient is identically zero (the first-layer weight of
     an input zeroed by the ablation): they are left out of the optimiser, which changes no
     result (Adam moves a parameter with zero gradients by exactly zero) and saves the work.
+
+    `balance_classes`: each train example's loss is weighted by its class's
+    `balanced_class_weights` of the train labels (M_att's ON, whose train trials are 88% yes).
     """
     seeds = list(seeds)
     if not seeds:
         raise ValueError("no seeds")
     if epochs < 1 or batch_size < 1 or lr <= 0:
         raise ValueError("epochs, batch_size and lr must be positive")
+    class_weights = None
+    if balance_classes:
+        if train.targets is not None:
+            raise ValueError("balance_classes weighs labels; these examples train on soft targets")
+        class_weights = balanced_class_weights(train.labels)
     models = []
     for seed in seeds:
         seed_everything(seed)
@@ -141,7 +150,7 @@ def run_seeds(
             targets = None if train.targets is None else train.targets[index]
             optimizer.zero_grad()
             logits = stacked.train_logits(batch)  # (S, B, 2)
-            losses = pair_loss(logits, labels, targets).view(n_seeds, -1)
+            losses = pair_loss(logits, labels, targets, class_weights).view(n_seeds, -1)
             per_seed = losses.mean(dim=1)
             per_seed.sum().backward()
             optimizer.step()
