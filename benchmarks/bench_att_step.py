@@ -86,8 +86,8 @@ def main() -> None:
     print(f"M_att, {SEEDS} seeds x batch {BATCH}; evaluation of {EVAL_TRIALS} trials; 1 thread")
     print(f"{'':16}{'step ms':>10}{'eval ms':>10}   (median of {args.rounds} rounds)")
     for name in kinds:
-        step, evaluation = statistics.median(step_ms[name]), statistics.median(eval_ms[name])
-        print(f"{name:16}{step:10.1f}{evaluation:10.1f}")
+        per_step, evaluation = statistics.median(step_ms[name]), statistics.median(eval_ms[name])
+        print(f"{name:16}{per_step:10.1f}{evaluation:10.1f}")
     ratio = statistics.median(step_ms["default layout"]) / statistics.median(
         step_ms["channels-last"]
     )

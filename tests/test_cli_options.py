@@ -22,7 +22,7 @@ class Group:
 
 
 def _app() -> tuple[typer.Typer, list[object]]:
-    app, seen = typer.Typer(), []
+    app, seen = typer.Typer(), list[object]()
 
     @app.command()
     @option_group("group", Group)

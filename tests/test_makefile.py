@@ -31,7 +31,8 @@ def test_without_any_python_311_make_says_what_to_install(tmp_path: Path) -> Non
 
 
 def test_python3_is_used_when_it_is_311(tmp_path: Path) -> None:
-    real = Path(sys._base_executable).resolve()  # the 3.11 interpreter this venv was made from
+    # the 3.11 interpreter this venv was made from (a private name typeshed does not list)
+    real = Path(sys._base_executable).resolve()  # type: ignore[attr-defined]
     (tmp_path / "python3").symlink_to(real)
     result = _make(tmp_path, "-n", "venv", f"VENV={tmp_path / 'venv'}")
     assert result.returncode == 0, result.stderr

@@ -70,7 +70,7 @@ def test_robot_pairs_read_by_header_and_counted(ycb_root: Path, objects: ObjectT
         f: (len(robot.get(f, "in")), len(robot.get(f, "on"))) for f in ("train", "dev", "test")
     }
     assert sizes == {"train": (196, 196), "dev": (47, 58), "test": (61, 61)}
-    kinds = {}
+    kinds: dict[str, int] = {}
     for row in robot.skipped:
         kinds[row.kind] = kinds.get(row.kind, 0) + 1
     assert kinds == {"not-run": 143, "note": 15, "partial": 2, "excluded": 4}

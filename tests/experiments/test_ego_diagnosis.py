@@ -126,7 +126,7 @@ def test_robotpairs_refuses_a_bad_or_misplaced_augmentation(small_trials: Path) 
     assert misplaced.exit_code == 2 and "--augment needs --trials" in misplaced.output
 
 
-def _diagnose(small_trials: Path, ycb_root: Path, parts: Path, **options: object) -> dict:
+def _diagnose(small_trials: Path, ycb_root: Path, parts: Path | None, **options: object) -> dict:
     settings: dict = dict(
         ctx=prepare(ycb_root),
         config=TrainConfig(seeds=(1, 2), epochs=2),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -31,7 +32,7 @@ def test_train_model_prints_counts_and_writes_the_missing_pairs_to_a_file(
     full = json.loads((model / "training_summary.json").read_text())
     printed = json.loads(result.stdout)
 
-    def missing(value: object) -> list[object]:
+    def missing(value: object) -> list[Any]:
         if isinstance(value, dict):
             found = [value["missing"]] if "missing" in value else []
             return found + [m for v in value.values() for m in missing(v)]

@@ -164,7 +164,8 @@ def test_the_open_mouth_oracle_tells_a_closed_top_from_a_cup() -> None:
             "label_on": 1,
         }
 
-    records, truths = [], {}
+    records: list[dict[str, object]] = []
+    truths: dict[tuple[str, str], PairTruth] = {}
     for fold in ("train", "dev"):
         for k in range(6):
             cup, can = f"cup{fold}{k}", f"can{fold}{k}"

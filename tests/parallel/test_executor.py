@@ -9,11 +9,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from ctrlc import sigint_default
-from inon.parallel import ExecutorConfig, ExecutorError, run_tasks
+from inon.parallel import ExecutorConfig, ExecutorError, TaskRun, run_tasks
 from inon.sim.runner import SimConfig, run_simulation
 from inon.trials import TrialDataset
 
@@ -41,8 +42,8 @@ def _setup(value: int) -> int:
     return value
 
 
-def _results(run: object) -> dict[int, object]:
-    return {result.index: result.value for result in run}  # type: ignore[attr-defined]
+def _results(run: TaskRun[Any]) -> dict[int, Any]:
+    return {result.index: result.value for result in run}
 
 
 def test_inline_and_processes_give_the_same_results_and_setup_runs_per_worker() -> None:
