@@ -177,9 +177,10 @@ CAUSES: dict[str, str] = {
     "O_T tipped over": "the catalog's cups weigh 20-40 g and stand free; the robot's notes say "
     "its cups were fixed to the table (`DropSettings.fixed_targets`, scored by `inon sim tune`)",
     "O_G too wide for the rigid mouth": "O_G's narrowest cross-section does not pass 92% of the "
-    "mouth, so the simulated operator cannot turn it in and it stays across the rim; the robot's "
-    "paper cups give (a box or a mug wedged in): a compliant rim, or a fit margin above the "
-    "mouth for deformable cups",
+    "mouth, so the simulated operator cannot turn it in and the rigid body stays across the rim, "
+    "where the robot's (the notes: 'in/on') wedged corner-first partly into the plastic cup: an "
+    "outcome rule that counts O_G wedged in the mouth (supported by the rim only, its lowest "
+    "point below it) as IN, or a compliant rim (pybullet's contact stiffness on the cups)",
     "O_G rests across or in the mouth, not deep enough": "O_G fits but stops high in the mouth "
     "(less than `in_depth_fraction` of its height below the rim); whether the robot's was IN "
     "depends on how deep is inside",
@@ -287,26 +288,29 @@ def _evidence_section(
             theirs = _record_value(experiment, row, relation, reading)
             if theirs is None or abs(mine - theirs) > 1e-9:
                 checks.append(f"{title}: {row} recomputed {mine:.3f}, file {theirs}")
-        test_pairs = folds["test"]
-        table: Counter[str] = Counter()
-        unbacked = []
-        for p in test_pairs:
-            key = (p.grasped, p.target)
-            label = int(p.label(relation) or 0)
-            phys = sources["physics prior as an answer (3 drops)"]["test"][key]
-            sim = sources["simulator, five drops"]["test"][key]
-            person = sources["people's majority"]["test"].get(key)
-            backed = label in (phys, sim) or person == label
-            table["backed by physics or people" if backed else "backed by neither"] += 1
-            if not backed:
-                unbacked.append((p, label, phys, sim, person))
-        n = len(test_pairs)
-        ceiling = table["backed by physics or people"]
+        unbacked_by_fold: dict[str, list[tuple[RobotPair, int, int, int, int | None]]] = {}
+        for fold in ("dev", "test"):
+            unbacked_by_fold[fold] = []
+            for p in folds[fold]:
+                key = (p.grasped, p.target)
+                label = int(p.label(relation) or 0)
+                phys = sources["physics prior as an answer (3 drops)"][fold][key]
+                sim = sources["simulator, five drops"][fold][key]
+                person = sources["people's majority"][fold].get(key)
+                if not (label in (phys, sim) or person == label):
+                    unbacked_by_fold[fold].append((p, label, phys, sim, person))
+        unbacked = unbacked_by_fold["test"]
+        n = len(folds["test"])
+        no_pairs = sum(1 for p in folds["test"] if not p.label(relation))
+        unbacked_no = sum(1 for u in unbacked if u[1] == 0)
+        dev_n, dev_unbacked = len(folds["dev"]), len(unbacked_by_fold["dev"])
         lines += [
             "",
-            f"Test: on {ceiling} of {n} pairs ({ceiling / n:.2f}) the robot's answer is that of "
-            "the physics prior, the simulator or the people; on the other "
-            f"{table['backed by neither']} all three say the opposite:",
+            f"Test: on {n - len(unbacked)} of {n} pairs ({(n - len(unbacked)) / n:.2f}) the "
+            "robot's answer is that of the physics prior, the simulator or the people; on the "
+            f"other {len(unbacked)} all three say the opposite ({unbacked_no} of them among the "
+            f"{no_pairs} pairs the robot labelled no). On dev: {dev_unbacked} of {dev_n} "
+            f"({dev_unbacked / dev_n:.2f}). The test pairs:",
         ]
         if unbacked:
             lines += [
@@ -363,6 +367,14 @@ def _disagreement_section(
             fits = t.container and g.narrowest_radius <= t.opening_radius * FIT_MARGIN
             cause = _cause(relation, d["robot"], drops, fits)
             tilt = max(dr.target_tilt_deg for dr in drops)
+            depths = [dr.depth_below_rim_m for dr in drops if math.isfinite(dr.depth_below_rim_m)]
+            depth = (
+                f"; O_G's lowest point {round(float(np.median(depths)) * 100, 1) + 0.0:.1f} cm "
+                "below the rim "
+                "(median of the drops)"
+                if depths
+                else ""
+            )
             facts = (
                 f"O_G {g.extents[0] * 100:.0f} cm long, {g.mass * 1000:.0f} g; O_T "
                 f"{t.mass * 1000:.0f} g"
@@ -373,6 +385,7 @@ def _disagreement_section(
                     if t.container
                     else ""
                 )
+                + depth
                 + f"; O_T tilts up to {tilt:.0f} deg"
             )
             rows[cause].append(
