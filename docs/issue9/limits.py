@@ -37,8 +37,9 @@ import numpy as np
 from inon._io import write_text
 from inon.data.cache import default_data_root
 from inon.data.objects import load_objects
-from inon.data.pairs import RobotPair, load_human_judgements, load_robot_pairs
+from inon.data.pairs import RobotPair, load_all_pairs, load_human_judgements, load_robot_pairs
 from inon.data.readings import read_on
+from inon.data.votes import load_vote_shares
 from inon.experiments.people import people_answers
 from inon.experiments.physical import _rule_scores, physics_rule
 from inon.features.geometry import FIT_MARGIN, object_geometry
@@ -423,6 +424,36 @@ def _disagreement_section(
     return lines, cpu
 
 
+def _allpairs_section(prior_config: PriorConfig) -> list[str]:
+    """All Pairs: how many pairs the crowd split on (their label is no: yes needs every
+    vote), and how the physics prior and the voters' own majority fare on them."""
+    all_pairs = load_all_pairs()
+    votes = load_vote_shares()
+    lines = [
+        "| Relation | fold | pairs | labelled yes | split votes (labelled no) | of those, most "
+        "voters yes | physics prior: unanimous / split pairs | the voters' majority against "
+        "the label |",
+        "|---|---|---:|---:|---:|---:|---:|---:|",
+    ]
+    for relation in ("in", "on"):
+        keys = [(p.grasped, p.target) for f in FOLDS for p in all_pairs.get(f, relation)]
+        prior = physics_prior(keys, prior_config)
+        rule, threshold, _ = physics_rule(prior, all_pairs.get("train", relation), relation)
+        for fold in FOLDS:
+            pairs = all_pairs.get(fold, relation)
+            share = np.array([votes[(relation, p.grasped, p.target)] for p in pairs])
+            label = np.array([p.label for p in pairs])
+            right = (_rule_scores(prior, pairs, relation, rule) >= threshold - 1e-9) == label
+            split = (share > 0) & (share < 1)
+            lines.append(
+                f"| {relation.upper()} | {fold} | {len(pairs)} | {label.mean():.2f} | "
+                f"{split.mean():.2f} ({split.sum()}) | {(share[split] > 0.5).mean():.2f} | "
+                f"{right[~split].mean():.2f} / {right[split].mean():.2f} | "
+                f"{((share > 0.5) == label).mean():.2f} |"
+            )
+    return lines
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path)
@@ -450,6 +481,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "recomputed figures differ from the file: " + "; ".join(checks), experiment_path
         )
     causes, cpu = _disagreement_section(robot_all, agreement, notes, agreement_path)
+    all_pairs = _allpairs_section(config)
     text = "\n".join(
         [
             "# Issue 9: what limits the goals on the real robot's outcomes",
@@ -457,7 +489,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             f"Written by `python docs/issue9/limits.py {args.results}` from "
             f"`{agreement_path.name}` and `{experiment_path.name}` of that folder (see the "
             "README's figures block for the commands and the commit), the robot's and the "
-            "people's label files, and the cached physics prior of the default settings "
+            "people's label files, All Pairs' labels and crowd votes, and the cached physics "
+            "prior of the default settings "
             f"(`{cached.name}`). The drops of section 2 took {cpu:.0f} s of CPU.",
             "",
             "## 1. The evidence that needs no training, per fold",
@@ -474,6 +507,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             "## 2. The simulator's train+dev disagreements, by cause",
             "",
             *causes,
+            "",
+            "## 3. All Pairs: the crowd's split votes",
+            "",
+            "An All Pairs label is yes only when every voter (3 to 5 a pair) said yes; a split "
+            "vote is labelled no (the paper's rounding of maybe). Per fold: the pairs whose "
+            "votes were split, how many of those most voters called yes, the physics prior "
+            "as an answer (rule and threshold chosen on train) on the unanimous and on the "
+            "split pairs, and how often the voters' own majority (more than half yes) is the "
+            "label.",
+            "",
+            *all_pairs,
             "",
         ]
     )
