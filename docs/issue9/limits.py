@@ -185,8 +185,10 @@ CAUSES: dict[str, str] = {
     "O_G rests across or in the mouth, not deep enough": "O_G fits but stops high in the mouth "
     "(less than `in_depth_fraction` of its height below the rim); whether the robot's was IN "
     "depends on how deep is inside",
-    "O_G leans, one end on the table": "a long object in a container with its far end on the "
-    "table: `leaning_counts_in` needs its deepest point 40% of the depth below the rim",
+    "O_G touches O_T and the table": "a long object leaning in or against a container, one "
+    "end on the table: `leaning_counts_in` needs its deepest point inside the mouth 40% of the "
+    "depth below the rim, and a hammer that ends beside the cup has none; the robot's went "
+    "in (putting long objects in narrow end first: `end_first`, scored by `inon sim tune`)",
     "O_G falls off onto the table": "the simulator's drop ends beside the target where the "
     "robot's stayed: less bounce or more friction on small tops, or a lower release",
     "O_G stays on the target": "the simulator keeps O_G on a small or round target where the "
@@ -214,7 +216,7 @@ def _cause(relation: str, robot: int, drops: list[Drop], fits: bool) -> str:
             if d.target_tilt_deg > DropSettings().max_container_tilt_deg:
                 votes["O_T tipped over"] += 1
             elif d.touches_target and d.touches_table:
-                votes["O_G leans, one end on the table"] += 1
+                votes["O_G touches O_T and the table"] += 1
             elif d.touches_table:
                 votes["O_G falls off onto the table"] += 1
             elif relation == "in" and not fits:
