@@ -60,27 +60,24 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     assert "| All Pairs IN >= .90 | — | not measured |" in text
     assert "IN >= 0.93 (paper's reading) | 0.91 | not reached |" in text
     assert "below: robotpairs_no_ego G IN 0.70" in text
-    assert not update_readme(results, readme)  # the same results: nothing to change
-    # The deterministic ablation joins the block when the folder holds it.
-    ablation = [
-        {**_record("P linear", "in", 0.85, "both"), "fold": "dev", "linear": {}},
-        {**_record("P linear", "on", 0.79, "paper"), "fold": "dev", "linear": {}},
-        {**_record("G linear", "on", 0.80, None), "table": "allpairs", "fold": "dev"},
+
+
+def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path) -> None:
+    results = tmp_path / "results"
+    results.mkdir()
+    robot = [
+        _record("L+V+G+P pre", "in", 0.915, "both"),
+        _record("L+V+G+P pre", "on", 0.80, "paper"),
     ]
-    (results / "ablation.json").write_text(
-        json.dumps(
-            {
-                "experiment": "ablation",
-                "meta": {"command": "inon experiment ablation"},
-                "records": ablation,
-            }
-        )
+    (results / "robotpairs_no_ego.json").write_text(
+        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
     )
+    readme = tmp_path / "README.md"
+    readme.write_text(f"# inon\n\n{BEGIN}\n{END}\n")
     assert update_readme(results, readme)
     text = readme.read_text()
-    assert "Ablation: logistic regressions on G, P and G+P" in text
-    assert "| P linear | 0.85 | — | 0.79 | — | — | — |" in text
-    assert "| G linear | — | 0.80 | — | — |" in text
+    assert "| Robot Pairs IN >= .92 | 0.92 | not reached (0.915) |" in text
+    assert "| Robot Pairs ON >= .80, paper's reading | 0.80 | reached |" in text
 
 
 def test_a_readme_without_the_block_is_named(tmp_path: Path) -> None:

@@ -113,7 +113,10 @@ def _fmt(value: float | None) -> str:
 def _goal(value: float | None, goal: float) -> str:
     if value is None:
         return "not measured"
-    return "reached" if round(value, 2) >= goal else "not reached"
+    if value >= goal:
+        return "reached"
+    # Two decimals can round a miss up to the goal (.915 shows as 0.92): say the figure then.
+    return f"not reached ({value:.3f})" if round(value, 2) >= goal else "not reached"
 
 
 def _agreement(results: Results, relation: str, reading: str, fold: str = "all") -> float | None:
