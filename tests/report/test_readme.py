@@ -60,6 +60,27 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     assert "| All Pairs IN >= .90 | — | not measured |" in text
     assert "IN >= 0.93 (paper's reading) | 0.91 | not reached |" in text
     assert "below: robotpairs_no_ego G IN 0.70" in text
+    assert not update_readme(results, readme)  # the same results: nothing to change
+    # The deterministic ablation joins the block when the folder holds it.
+    ablation = [
+        {**_record("P linear", "in", 0.85, "both"), "fold": "dev", "linear": {}},
+        {**_record("P linear", "on", 0.79, "paper"), "fold": "dev", "linear": {}},
+        {**_record("G linear", "on", 0.80, None), "table": "allpairs", "fold": "dev"},
+    ]
+    (results / "ablation.json").write_text(
+        json.dumps(
+            {
+                "experiment": "ablation",
+                "meta": {"command": "inon experiment ablation"},
+                "records": ablation,
+            }
+        )
+    )
+    assert update_readme(results, readme)
+    text = readme.read_text()
+    assert "Ablation: logistic regressions on G, P and G+P" in text
+    assert "| P linear | 0.85 | — | 0.79 | — | — | — |" in text
+    assert "| G linear | — | 0.80 | — | — |" in text
 
 
 def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path) -> None:
