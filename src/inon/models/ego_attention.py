@@ -20,7 +20,11 @@ two logits. "Inside the mouth and below its rim", "on a closed top", "beside it 
 are then each a direction of the first three summaries, wherever in the image the target
 stands. With `AttentionConfig.change_summaries` two more summaries (6 c3) average the features
 over the cells whose depth O_G changed by 1 cm or more, inside O_T's footprint and outside it:
-where O_G itself lies, on O_T's top or beside it on the table.
+where O_G itself lies, on O_T's top or beside it on the table. With
+`AttentionConfig.inside_share` the hidden layer also reads two scalars beside the summaries,
+from the scans alone: the share of O_G's changed cells that lie in O_T's footprint (0 when no
+cell changed) and log(1 + changed cells / footprint cells), O_G's size per outline (the two
+statistics the mask oracle of `inon experiment visibility` reads from the true masks).
 
 It takes the inputs by keyword like M_ego and ignores the ones it does not read, so one set of
 examples serves M_ego and M_att alike.
@@ -43,6 +47,7 @@ SUMMARIES = 4  # inside the footprint, inside the mouth, elsewhere, maximum
 CHANGE_SUMMARIES = 2  # with `change_summaries`: where O_G changed the scan, on and off O_T
 CHANGE_MIN = 0.1  # a cell O_G changed: its depth moved by 1 cm or more (relief x 10)
 GRID_POOL = 4  # 32x32 -> 8x8 after the two 2x2 pools
+INSIDE_SCALARS = 2  # with `inside_share`: O_G's changed cells' share in the footprint, its size
 
 
 class AttentionError(ValueError):
@@ -59,6 +64,14 @@ class AttentionConfig:
     # Two more summaries: the features' means over the cells whose depth O_G changed by 1 cm
     # or more (where O_G came to rest, or left), inside O_T's footprint and outside it.
     change_summaries: bool = False
+    # Two scalars beside the summaries: the share of O_G's changed cells (as above) inside
+    # O_T's footprint, and log(1 + changed cells / footprint cells).
+    inside_share: bool = False
+
+    @property
+    def scalars(self) -> int:
+        """How many scalars the hidden layer reads beside the summaries."""
+        return INSIDE_SCALARS if self.inside_share else 0
 
     @property
     def summaries(self) -> int:
@@ -85,14 +98,17 @@ class TargetAttentionModel(nn.Module):
         self.conv1 = nn.Conv2d(RELIEF_CHANNELS, c1, kernel_size=3, padding=1)
         self.conv2 = nn.Conv2d(c1, c2, kernel_size=3, padding=1)
         self.conv3 = nn.Conv2d(c2, c3, kernel_size=3, padding=1)
-        self.hidden = nn.Linear(self.config.summaries * c3, self.config.hidden)
+        self.hidden = nn.Linear(
+            self.config.summaries * c3 + self.config.scalars, self.config.hidden
+        )
         self.dropout = nn.Dropout(self.config.dropout)
         self.head = nn.Linear(self.config.hidden, 2)
 
     def summaries(self, relief: Tensor) -> Tensor:
         """(N, 6, 32, 32) -> (N, 4 c3): means over O_T's footprint, its mouth and elsewhere,
         and the maximum (and with `change_summaries` (N, 6 c3): the means over O_G's changed
-        cells on and off the footprint)."""
+        cells on and off the footprint; with `inside_share` the two scalars of
+        `inside_scalars` after them)."""
         if relief.dim() != 4 or relief.shape[1:] != (RELIEF_CHANNELS, WINDOW, WINDOW):
             raise AttentionError(
                 f"relief must be (N, {RELIEF_CHANNELS}, {WINDOW}, {WINDOW}), got "
@@ -101,7 +117,10 @@ class TargetAttentionModel(nn.Module):
         x = torch.relu(functional.max_pool2d(self.conv1(relief), 2))
         x = torch.relu(functional.max_pool2d(self.conv2(x), 2))
         x = torch.relu(self.conv3(x))
-        return _summaries(x[:, None], _masks(relief[:, None], self.config.change_summaries))[:, 0]
+        found = _summaries(x[:, None], _masks(relief[:, None], self.config.change_summaries))
+        if self.config.inside_share:
+            found = torch.cat([found, inside_scalars(relief[:, None])], dim=2)
+        return found[:, 0]
 
     def forward(self, relief: Tensor, **_: Tensor) -> Tensor:
         hidden = self.dropout(torch.relu(self.hidden(self.summaries(relief))))
@@ -118,6 +137,19 @@ def build_attention_model(config: AttentionConfig, seed: int) -> TargetAttention
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         return TargetAttentionModel(config)
+
+
+def inside_scalars(relief: Tensor) -> Tensor:
+    """Relief (B, S, 6, 32, 32) -> (B, S, 2): the share of the cells O_G changed (|depth
+    change| >= CHANGE_MIN) that lie in O_T's footprint (0 when none changed), and log(1 +
+    changed cells / footprint cells) (the footprint counted as at least one cell). From the
+    scans alone: both masks are the relief input's own channels."""
+    changed = (relief[:, :, CHANGE_CHANNEL].abs() >= CHANGE_MIN).to(relief.dtype)
+    footprint = relief[:, :, OUTLINE_CHANNEL]
+    n_changed = changed.sum((2, 3))
+    share = (changed * footprint).sum((2, 3)) / n_changed.clamp_min(1.0)
+    size = torch.log1p(n_changed / footprint.sum((2, 3)).clamp_min(1.0))
+    return torch.stack([share, size], dim=2)
 
 
 def _masks(relief: Tensor, change: bool) -> Tensor:
@@ -211,7 +243,11 @@ class StackedAttentionModels:
         x = torch.relu(self._conv("conv3", x, False))
         batch = x.shape[0]
         x = x.reshape(batch, seeds, -1, *x.shape[2:])  # (B, S, c3, 8, 8)
-        summaries = _summaries(x, masks).transpose(0, 1)
+        summaries = _summaries(x, masks)
+        if self.config.inside_share:  # (B, S, 2): every seed reads the same scalars
+            scalars = inside_scalars(relief[:, None] if shared else relief.transpose(0, 1))
+            summaries = torch.cat([summaries, scalars.expand(-1, seeds, -1)], dim=2)
+        summaries = summaries.transpose(0, 1)
         hidden = torch.relu(self._linear("hidden", summaries))
         hidden = functional.dropout(hidden, self.config.dropout, training=train)
         return self._linear("head", hidden)
