@@ -11,7 +11,8 @@ the mean over the seeds of each seed's best dev accuracy (the honest protocol's 
 the epochs chosen and the wrong dev pairs per seed by target. Options:
 
     relation=in|on   balance=yes|no (class-balanced loss)   summ=default|change
-    share=no|yes (AttentionConfig.inside_share)   augment=none|flip   seeds=10   epochs=30
+    share=off|changed|raised (AttentionConfig.inside_share)   augment=none|flip
+    seeds=10   epochs=30
 
 With relation=in balance=no or relation=on balance=yes (and the rest left as they are) it gives
 the dev figures of `inon experiment robotpairs --trials TRIAL_SET --labels trials --row
@@ -60,7 +61,7 @@ def run(out: str, name: str, *options: str) -> None:
     opts = dict(option.split("=", 1) for option in options)
     relation: Relation = "on" if opts.get("relation", "on") == "on" else "in"
     change = opts.get("summ", "default") == "change"
-    share = opts.get("share", "no") == "yes"
+    share = opts.get("share", "off")
     folder = Path(out)
     loaded = {f: load_examples(examples_file(folder, relation, f)) for f in FOLDS}
     examples = {  # M_att reads the relief input only
@@ -69,7 +70,7 @@ def run(out: str, name: str, *options: str) -> None:
     pairs = json.loads((folder / "pairs.json").read_text())[relation]["dev"]
 
     def build(seed: int) -> nn.Module:
-        if change or share:
+        if change or share != "off":
             config = AttentionConfig(change_summaries=change, inside_share=share)
             return build_attention_model(config, seed)
         return build_ego_model(EgoConfig(detector="attention"), seed)

@@ -10,6 +10,7 @@ from inon.models.ego_attention import (
     AttentionError,
     TargetAttentionModel,
     build_attention_model,
+    inside_scalars,
 )
 from inon.train.stacked import stack_models
 
@@ -112,3 +113,43 @@ def test_change_summaries_read_where_the_grasped_object_changed_the_scan() -> No
     assert torch.allclose(
         stacked.eval_logits({"relief": relief})[0], model(relief=relief), atol=1e-5
     )
+
+
+def test_inside_share_reads_how_much_of_the_change_lies_in_the_footprint() -> None:
+    config = AttentionConfig(inside_share=True)
+    model = build_attention_model(config, seed=0).eval()
+    width = config.channels[2]
+    relief = torch.zeros(3, 6, 32, 32)
+    relief[:, 4, 8:20, 8:20] = 1.0  # the footprint: 144 cells
+    relief[0, 2, 10:14, 10:14] = -0.5  # O_G on O_T's top: 16 changed cells, all inside
+    relief[1, 2, 26:30, 10:14] = 0.5  # O_G slid off beside it: 16 cells, none inside
+    relief[2, 2, 18:22, 10:14] = -0.5  # half on its edge: 8 of 16 inside
+    relief[2, 2, 20:22, 10:14] = -0.05  # and 5 mm changes, which are no change
+    scalars = inside_scalars(relief[:, None])[:, 0]
+    size = torch.log1p(torch.tensor(16 / 144))
+    assert torch.allclose(scalars[:, 0], torch.tensor([1.0, 0.0, 0.5]))
+    assert torch.allclose(scalars[:2, 1], size.expand(2))
+    assert torch.allclose(scalars[2, 1], torch.log1p(torch.tensor(8 / 144)))
+    nothing = torch.zeros(1, 1, 6, 32, 32)  # no footprint and no change: both 0, no NaN
+    assert torch.equal(inside_scalars(nothing), torch.zeros(1, 1, 2))
+    # the summaries are the default model's, the two scalars follow them and reach the logits
+    summaries = model.summaries(relief)
+    assert summaries.shape == (3, 4 * width + 2)
+    assert torch.equal(summaries[:, 4 * width :], scalars)
+    assert model.hidden.in_features == 4 * width + 2
+    with torch.no_grad():
+        model.hidden.weight[:, : 4 * width] = 0.0  # only the scalars left to read
+    logits = model(relief=relief)
+    assert not torch.allclose(logits[0], logits[1])
+    # and the seed-stacked form, trained or evaluated, computes what each model computes alone
+    other = build_attention_model(config, seed=1).eval()
+    stacked = TargetAttentionModel.stack([model, other])
+    assert torch.allclose(stacked.eval_logits({"relief": relief})[0], logits, atol=1e-5)
+    assert torch.allclose(
+        stacked.eval_logits({"relief": relief})[1], other(relief=relief), atol=1e-5
+    )
+    per_seed = torch.stack([relief, relief.flip(0)])  # (S, B, ...): each seed its own batch
+    with torch.random.fork_rng(devices=[]):
+        trained = stacked.train_logits({"relief": per_seed})
+    assert trained.shape == (2, 3, 2)
+    assert not TargetAttentionModel(AttentionConfig()).config.inside_share

@@ -22,9 +22,11 @@ stands. With `AttentionConfig.change_summaries` two more summaries (6 c3) averag
 over the cells whose depth O_G changed by 1 cm or more, inside O_T's footprint and outside it:
 where O_G itself lies, on O_T's top or beside it on the table. With
 `AttentionConfig.inside_share` the hidden layer also reads two scalars beside the summaries,
-from the scans alone: the share of O_G's changed cells that lie in O_T's footprint (0 when no
-cell changed) and log(1 + changed cells / footprint cells), O_G's size per outline (the two
-statistics the mask oracle of `inon experiment visibility` reads from the true masks).
+from the scans alone: the share of the cells O_G changed that lie in O_T's footprint (0 when
+no cell changed) and log(1 + changed cells / footprint cells), O_G's size per outline (the two
+statistics the mask oracle of `inon experiment visibility` reads from the true masks). The
+cells are those whose depth moved by 1 cm or more ("changed") or only those that came 1 cm or
+more nearer the camera ("raised": where something now stands, not where O_T was knocked from).
 
 It takes the inputs by keyword like M_ego and ignores the ones it does not read, so one set of
 examples serves M_ego and M_att alike.
@@ -48,6 +50,7 @@ CHANGE_SUMMARIES = 2  # with `change_summaries`: where O_G changed the scan, on 
 CHANGE_MIN = 0.1  # a cell O_G changed: its depth moved by 1 cm or more (relief x 10)
 GRID_POOL = 4  # 32x32 -> 8x8 after the two 2x2 pools
 INSIDE_SCALARS = 2  # with `inside_share`: O_G's changed cells' share in the footprint, its size
+INSIDE_SHARES = ("off", "changed", "raised")  # `inside_share`: which cells count as O_G's
 
 
 class AttentionError(ValueError):
@@ -64,14 +67,15 @@ class AttentionConfig:
     # Two more summaries: the features' means over the cells whose depth O_G changed by 1 cm
     # or more (where O_G came to rest, or left), inside O_T's footprint and outside it.
     change_summaries: bool = False
-    # Two scalars beside the summaries: the share of O_G's changed cells (as above) inside
-    # O_T's footprint, and log(1 + changed cells / footprint cells).
-    inside_share: bool = False
+    # Two scalars beside the summaries: the share of O_G's cells inside O_T's footprint, and
+    # log(1 + O_G's cells / footprint cells); O_G's cells are those whose depth changed by 1 cm
+    # or more ("changed") or came 1 cm or more nearer ("raised"); "off": no scalars.
+    inside_share: str = "off"
 
     @property
     def scalars(self) -> int:
         """How many scalars the hidden layer reads beside the summaries."""
-        return INSIDE_SCALARS if self.inside_share else 0
+        return 0 if self.inside_share == "off" else INSIDE_SCALARS
 
     @property
     def summaries(self) -> int:
@@ -86,6 +90,10 @@ class AttentionConfig:
             )
         if not 0.0 <= self.dropout < 1.0:
             raise AttentionError(f"dropout must be in [0, 1), got {self.dropout}")
+        if self.inside_share not in INSIDE_SHARES:
+            raise AttentionError(
+                f"inside_share must be one of {INSIDE_SHARES}, got {self.inside_share!r}"
+            )
 
 
 class TargetAttentionModel(nn.Module):
@@ -118,8 +126,9 @@ class TargetAttentionModel(nn.Module):
         x = torch.relu(functional.max_pool2d(self.conv2(x), 2))
         x = torch.relu(self.conv3(x))
         found = _summaries(x[:, None], _masks(relief[:, None], self.config.change_summaries))
-        if self.config.inside_share:
-            found = torch.cat([found, inside_scalars(relief[:, None])], dim=2)
+        if self.config.scalars:
+            scalars = inside_scalars(relief[:, None], self.config.inside_share == "raised")
+            found = torch.cat([found, scalars], dim=2)
         return found[:, 0]
 
     def forward(self, relief: Tensor, **_: Tensor) -> Tensor:
@@ -139,12 +148,15 @@ def build_attention_model(config: AttentionConfig, seed: int) -> TargetAttention
         return TargetAttentionModel(config)
 
 
-def inside_scalars(relief: Tensor) -> Tensor:
+def inside_scalars(relief: Tensor, raised: bool = False) -> Tensor:
     """Relief (B, S, 6, 32, 32) -> (B, S, 2): the share of the cells O_G changed (|depth
-    change| >= CHANGE_MIN) that lie in O_T's footprint (0 when none changed), and log(1 +
-    changed cells / footprint cells) (the footprint counted as at least one cell). From the
-    scans alone: both masks are the relief input's own channels."""
-    changed = (relief[:, :, CHANGE_CHANNEL].abs() >= CHANGE_MIN).to(relief.dtype)
+    change| >= CHANGE_MIN; with `raised` only those that came CHANGE_MIN or more nearer the
+    camera) that lie in O_T's footprint (0 when none did), and log(1 + those cells / footprint
+    cells) (the footprint counted as at least one cell). From the scans alone: both masks are
+    the relief input's own channels."""
+    change = relief[:, :, CHANGE_CHANNEL]
+    changed = (-change if raised else change.abs()) >= CHANGE_MIN
+    changed = changed.to(relief.dtype)
     footprint = relief[:, :, OUTLINE_CHANNEL]
     n_changed = changed.sum((2, 3))
     share = (changed * footprint).sum((2, 3)) / n_changed.clamp_min(1.0)
@@ -244,8 +256,9 @@ class StackedAttentionModels:
         batch = x.shape[0]
         x = x.reshape(batch, seeds, -1, *x.shape[2:])  # (B, S, c3, 8, 8)
         summaries = _summaries(x, masks)
-        if self.config.inside_share:  # (B, S, 2): every seed reads the same scalars
-            scalars = inside_scalars(relief[:, None] if shared else relief.transpose(0, 1))
+        if self.config.scalars:  # (B, S, 2): every seed reads the same scalars
+            each = relief[:, None] if shared else relief.transpose(0, 1)
+            scalars = inside_scalars(each, self.config.inside_share == "raised")
             summaries = torch.cat([summaries, scalars.expand(-1, seeds, -1)], dim=2)
         summaries = summaries.transpose(0, 1)
         hidden = torch.relu(self._linear("hidden", summaries))
