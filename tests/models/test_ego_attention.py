@@ -116,20 +116,25 @@ def test_change_summaries_read_where_the_grasped_object_changed_the_scan() -> No
 
 
 def test_inside_share_reads_how_much_of_the_change_lies_in_the_footprint() -> None:
-    config = AttentionConfig(inside_share=True)
+    config = AttentionConfig(inside_share="changed")
     model = build_attention_model(config, seed=0).eval()
     width = config.channels[2]
     relief = torch.zeros(3, 6, 32, 32)
     relief[:, 4, 8:20, 8:20] = 1.0  # the footprint: 144 cells
     relief[0, 2, 10:14, 10:14] = -0.5  # O_G on O_T's top: 16 changed cells, all inside
-    relief[1, 2, 26:30, 10:14] = 0.5  # O_G slid off beside it: 16 cells, none inside
+    relief[1, 2, 26:30, 10:14] = -0.5  # O_G slid off beside it: 16 cells, none inside
     relief[2, 2, 18:22, 10:14] = -0.5  # half on its edge: 8 of 16 inside
-    relief[2, 2, 20:22, 10:14] = -0.05  # and 5 mm changes, which are no change
+    relief[2, 2, 22:26, 10:14] = -0.05  # and 5 mm changes beside it, which are no change
     scalars = inside_scalars(relief[:, None])[:, 0]
     size = torch.log1p(torch.tensor(16 / 144))
     assert torch.allclose(scalars[:, 0], torch.tensor([1.0, 0.0, 0.5]))
-    assert torch.allclose(scalars[:2, 1], size.expand(2))
-    assert torch.allclose(scalars[2, 1], torch.log1p(torch.tensor(8 / 144)))
+    assert torch.allclose(scalars[:, 1], size.expand(3))
+    raised = inside_scalars(relief[:, None], raised=True)[:, 0]  # here every change is nearer
+    assert torch.equal(raised, scalars)
+    knocked = relief[1:2].clone()  # O_G slid off beside O_T, and knocked O_T off 24 cells:
+    knocked[0, 2, 8:10, 8:20] = 0.5  # they changed (deeper now), but nothing stands there
+    assert torch.allclose(inside_scalars(knocked[:, None])[0, 0, 0], torch.tensor(24 / 40))
+    assert torch.allclose(inside_scalars(knocked[:, None], raised=True), raised[1:2, None])
     nothing = torch.zeros(1, 1, 6, 32, 32)  # no footprint and no change: both 0, no NaN
     assert torch.equal(inside_scalars(nothing), torch.zeros(1, 1, 2))
     # the summaries are the default model's, the two scalars follow them and reach the logits
@@ -152,4 +157,8 @@ def test_inside_share_reads_how_much_of_the_change_lies_in_the_footprint() -> No
     with torch.random.fork_rng(devices=[]):
         trained = stacked.train_logits({"relief": per_seed})
     assert trained.shape == (2, 3, 2)
-    assert not TargetAttentionModel(AttentionConfig()).config.inside_share
+    assert TargetAttentionModel().hidden.in_features == 4 * width  # "off" by default
+    with pytest.raises(AttentionError, match="inside_share must be one of"):
+        AttentionConfig(inside_share="yes")
+    raised_model = build_attention_model(AttentionConfig(inside_share="raised"), seed=0).eval()
+    assert torch.equal(raised_model.summaries(relief)[:, 4 * width :], raised)
