@@ -2,13 +2,17 @@
 
     .venv/bin/python docs/issue15/att_on_candidates.py prep TRIAL_SET FOLDER
     .venv/bin/python docs/issue15/att_on_candidates.py run FOLDER NAME [key=value ...]
+    .venv/bin/python docs/issue15/att_on_candidates.py stats FOLDER
 
 `prep` computes the examples of both relations once (as `inon experiment robotpairs --trials
 TRIAL_SET --labels trials` does) and keeps them in FOLDER. `run` trains M_att for one
 relation, 10 seeds x 30 epochs at M_att's batch 32 and rate .003, evaluates dev after every
 epoch and nothing else (the test fold is never computed), and writes FOLDER/cand-NAME.json:
 the mean over the seeds of each seed's best dev accuracy (the honest protocol's dev figure),
-the epochs chosen and the wrong dev pairs per seed by target. Options:
+the epochs chosen and the wrong dev pairs per seed by target. `stats` trains nothing: for ON's
+train and dev trials (never test) it prints how well each of `inside_share`'s two shares
+(changed, raised) tells ON from not ON (ROC AUC), how many trials of each label have a raised
+share under .12 (the mask oracle's ON threshold), and the train no-trials by target. Options:
 
     relation=in|on   balance=yes|no (class-balanced loss)   summ=default|change
     share=off|changed|raised (AttentionConfig.inside_share)   augment=none|flip
@@ -40,7 +44,7 @@ from inon.experiments.egocentric.examples import (
     save_examples,
 )
 from inon.models.ego import EgoConfig, build_ego_model
-from inon.models.ego_attention import AttentionConfig, build_attention_model
+from inon.models.ego_attention import AttentionConfig, build_attention_model, inside_scalars
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples
 from inon.train.protocol import run_seeds
@@ -109,10 +113,50 @@ def run(out: str, name: str, *options: str) -> None:
     print(json.dumps({k: v for k, v in result.items() if k != "dev_per_seed"}, indent=1))
 
 
+def _auc(score: np.ndarray, label: np.ndarray) -> float:
+    """ROC AUC: the chance a random yes-trial scores above a random no-trial (ties half)."""
+    yes, no = score[label == 1], score[label == 0]
+    return float((yes[:, None] > no).mean() + 0.5 * (yes[:, None] == no).mean())
+
+
+def stats(out: str) -> None:
+    folder = Path(out)
+    pairs = json.loads((folder / "pairs.json").read_text())["on"]
+    for fold in ("train", "dev"):
+        examples = load_examples(examples_file(folder, "on", fold))
+        relief, label = examples.inputs["relief"][:, None], examples.labels.numpy()
+        share = {
+            kind: inside_scalars(relief, raised=kind == "raised")[:, 0, 0].numpy()
+            for kind in ("changed", "raised")
+        }
+        low = share["raised"] < 0.12
+        found: dict[str, object] = {
+            f"auc_{kind}": round(_auc(value, label), 3) for kind, value in share.items()
+        }
+        found |= {
+            "raised_below_.12": {
+                "no": int((low & (label == 0)).sum()),
+                "yes": int((low & (label == 1)).sum()),
+            },
+            "trials": {"no": int((label == 0).sum()), "yes": int((label == 1).sum())},
+        }
+        if fold == "train":
+            by_target: dict[str, int] = defaultdict(int)
+            groups = examples.groups.numpy()
+            for group, (_, target, _) in zip(
+                sorted(set(groups.tolist())), pairs[fold], strict=True
+            ):
+                by_target[target] += int(((groups == group) & (label == 0)).sum())
+            found["no_trials_by_target"] = {t: n for t, n in by_target.items() if n}
+        print(fold, json.dumps(found))
+
+
 if __name__ == "__main__":
     torch.set_num_threads(1)
     command, *arguments = sys.argv[1:]
     if command == "prep":
         prep(*arguments)
+    elif command == "stats":
+        stats(*arguments)
     else:
         run(*arguments)
