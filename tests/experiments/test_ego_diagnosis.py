@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -194,3 +195,60 @@ def test_an_interrupted_diagnosis_resumes_and_runs_of_seeds_are_units(
     # Without a parts folder nothing is kept.
     assert _diagnose(small_trials, ycb_root, None)["relations"] == resumed["relations"]
     assert len(list(parts.glob("*.json"))) == 6
+
+
+def _robotpairs_ego(
+    small_trials: Path, ycb_root: Path, out: Path, *options: str
+) -> tuple[dict[str, Any], str]:
+    arguments = ["experiment", "robotpairs", "--trials", str(small_trials), "--row", "Ego"]
+    arguments += ["--seeds", "1", "--epochs", "2", "--workers", "1", "--root", str(ycb_root)]
+    result = CliRunner().invoke(app, [*arguments, "--out", str(out), *options])
+    assert result.exit_code == 0, result.output
+    return json.loads((out / "robotpairs_ego.json").read_text()), result.output
+
+
+def test_robotpairs_balances_the_classes_only_when_asked(
+    small_trials: Path,
+    ycb_root: Path,
+    embeddings_cache_root: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
+    paper, _ = _robotpairs_ego(small_trials, ycb_root, tmp_path / "paper")
+    balanced, _ = _robotpairs_ego(small_trials, ycb_root, tmp_path / "b", "--balance-classes")
+    # The paper's training keeps its keys (no balance_classes named); the option is recorded.
+    assert "balance_classes" not in paper["meta"]["train_config"]
+    assert balanced["meta"]["train_config"]["balance_classes"] is True
+    # small_trials' IN train trials are unbalanced, so the weighted loss trains another model.
+    in_train = [r for r in paper["records"] if r["relation"] == "in" and r["fold"] == "dev"]
+    in_balanced = [r for r in balanced["records"] if r["relation"] == "in" and r["fold"] == "dev"]
+    assert in_train and in_balanced
+    assert in_train[0]["curves"]["train_loss"] != in_balanced[0]["curves"]["train_loss"]
+    misplaced = CliRunner().invoke(
+        app, ["experiment", "robotpairs", "--no-ego", "--balance-classes"]
+    )
+    assert misplaced.exit_code == 2 and "--balance-classes needs --trials" in misplaced.output
+
+
+def test_ego_diagnosis_balances_the_classes_when_asked(
+    small_trials: Path,
+    ycb_root: Path,
+    embeddings_cache_root: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
+    arguments = ["experiment", "ego-diagnosis", "--trials", str(small_trials), "--labels"]
+    arguments += ["robot", "--sizes", "1", "--no-augment", "--seeds", "1", "--epochs", "1"]
+    arguments += ["--relation", "in", "--root", str(ycb_root)]
+    found = []
+    for name, options in (("paper", []), ("balanced", ["--balance-classes"])):
+        result = CliRunner().invoke(app, [*arguments, "--out", str(tmp_path / name), *options])
+        assert result.exit_code == 0, result.output
+        found.append(json.loads((tmp_path / name / "ego_diagnosis.json").read_text()))
+    paper, balanced = found
+    assert "balance_classes" not in paper["train_config"]
+    assert balanced["train_config"]["balance_classes"] is True
+    curves = [f["relations"]["in"]["settings"][0]["curves"] for f in found]
+    assert curves[0] != curves[1]

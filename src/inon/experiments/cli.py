@@ -360,6 +360,15 @@ def robotpairs_command(
             "(see `inon experiment ego-diagnosis`).",
         ),
     ] = "none",
+    balance_classes: Annotated[
+        bool,
+        typer.Option(
+            "--balance-classes",
+            help="With --trials: every row of the run trains with each class weighing alike "
+            "in the loss (each train trial weighted n / (2 n_class)); not the paper's training "
+            "(M_att's ON trains so by default).",
+        ),
+    ] = False,
     training: Training = Training(),
     root: DataRoot = None,
     encoders: Encoders = Encoders(),
@@ -414,6 +423,9 @@ def robotpairs_command(
     if augmentation.active and no_ego:
         err_console.print("error: --augment needs --trials (it changes the egocentric rows)")
         raise typer.Exit(code=2)
+    if balance_classes and no_ego:
+        err_console.print("error: --balance-classes needs --trials (it trains the trials' rows)")
+        raise typer.Exit(code=2)
     reading = on_reading or ("both" if no_ego else "labelled")
     if reading == "both" and not no_ego:
         err_console.print("error: --on-reading both needs --no-ego (with --trials: one reading)")
@@ -421,7 +433,11 @@ def robotpairs_command(
     readings = ON_READINGS if reading == "both" else (reading,)
     ctx = _context(root, encoders, prior_drops if no_ego else 0, where, registry, trials, folds)
     paper = training.config()
-    config = replace(paper, augmentation=augmentation if augmentation.active else None)
+    config = replace(
+        paper,
+        augmentation=augmentation if augmentation.active else None,
+        balance_classes=balance_classes,
+    )
     out = training.out
     setting = Setting(ctx, config, out, where)
     # All Pairs pretraining only when a row starts from it (every no-ego table has some); it
@@ -725,6 +741,14 @@ def ego_diagnosis_command(
         list[str] | None,
         typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
     ] = None,
+    balance_classes: Annotated[
+        bool,
+        typer.Option(
+            "--balance-classes",
+            help="Every setting trains with each class weighing alike in the loss (each "
+            "train trial weighted n / (2 n_class)); not the paper's training.",
+        ),
+    ] = False,
     out: ResultsOut = Path("results"),
     seeds: Seeds = 3,
     epochs: Epochs = 30,
@@ -747,6 +771,10 @@ def ego_diagnosis_command(
     relations = _relations(relation)
     ctx = _context(root)
     config = TrainConfig.first_seeds(seeds, epochs)
+    if balance_classes:
+        from dataclasses import replace
+
+        config = replace(config, balance_classes=True)
     with progress_bar() as progress:
         task = progress.add_task("settings", total=None)
         result = run_ego_diagnosis(
