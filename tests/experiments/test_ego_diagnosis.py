@@ -221,10 +221,10 @@ def test_robotpairs_balances_the_classes_only_when_asked(
     assert "balance_classes" not in paper["meta"]["train_config"]
     assert balanced["meta"]["train_config"]["balance_classes"] is True
     # small_trials' IN train trials are unbalanced, so the weighted loss trains another model.
-    in_train = [r for r in paper["records"] if r["relation"] == "in" and r["fold"] == "dev"]
+    in_paper = [r for r in paper["records"] if r["relation"] == "in" and r["fold"] == "dev"]
     in_balanced = [r for r in balanced["records"] if r["relation"] == "in" and r["fold"] == "dev"]
-    assert in_train and in_balanced
-    assert in_train[0]["curves"]["train_loss"] != in_balanced[0]["curves"]["train_loss"]
+    assert in_paper and in_balanced
+    assert in_paper[0]["curves"]["train_loss"] != in_balanced[0]["curves"]["train_loss"]
     misplaced = CliRunner().invoke(
         app, ["experiment", "robotpairs", "--no-ego", "--balance-classes"]
     )

@@ -29,6 +29,12 @@ def _record(row: str, relation: str, mean: float, reading: str | None = None) ->
     return record
 
 
+def _write_robot_pairs(results: Path, records: list[dict]) -> None:
+    """RESULTS/robotpairs_no_ego.json holding `records`, as the experiment writes it."""
+    document = {"experiment": "robotpairs_no_ego", "meta": {}, "records": records}
+    (results / "robotpairs_no_ego.json").write_text(json.dumps(document))
+
+
 def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     results = tmp_path / "results"
     results.mkdir()
@@ -38,9 +44,7 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
         _record("L+V+G+P pre", "on", 0.83, "paper"),
         _record("G", "in", 0.7, "both"),
     ]
-    (results / "robotpairs_no_ego.json").write_text(
-        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
-    )
+    _write_robot_pairs(results, robot)
     agreement = {
         "agreement": [
             {"fold": "all", "relation": "in", "on_reading": "both", "agreement": 0.911},
@@ -90,9 +94,7 @@ def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path) -> Non
         _record("L+V+G+P pre", "in", 0.915, "both"),
         _record("L+V+G+P pre", "on", 0.80, "paper"),
     ]
-    (results / "robotpairs_no_ego.json").write_text(
-        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
-    )
+    _write_robot_pairs(results, robot)
     readme = tmp_path / "README.md"
     readme.write_text(f"# inon\n\n{BEGIN}\n{END}\n")
     assert update_readme(results, readme)
@@ -129,9 +131,7 @@ def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
         cell("G+P correction cv", "dev", 0.93, cv),
         cell("G+P correction cv", "test", 0.97, cv),
     ]
-    (results / "robotpairs_no_ego.json").write_text(
-        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": robot})
-    )
+    _write_robot_pairs(results, robot)
     readme = tmp_path / "README.md"
     readme.write_text(f"{BEGIN}\n{END}\n")
     assert update_readme(results, readme)
@@ -158,9 +158,7 @@ def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(tmp_path: Pat
         "dev": [[0.5, 0.9, 0.6], [0.7, 0.6, 0.8]],
         "test": [[0.1, 0.2, 0.3], [0.4, 0.5, 0.6]],
     }
-    (results / "robotpairs_no_ego.json").write_text(
-        json.dumps({"experiment": "robotpairs_no_ego", "meta": {}, "records": [record]})
-    )
+    _write_robot_pairs(results, [record])
     readme = tmp_path / "README.md"
     readme.write_text(f"{BEGIN}\n{END}\n")
     assert update_readme(results, readme)
