@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -46,17 +47,25 @@ def inon_serve(*args: str) -> Iterator[str]:
             raise
 
 
-def each_worker(url: str, ask: Callable[[InonClient], Any], tries: int = 200) -> dict[int, Any]:
-    """`ask` on fresh connections until both workers have answered: {worker pid: answer}."""
+def each_worker(
+    url: str, ask: Callable[[InonClient], Any], deadline_s: float = 300.0
+) -> dict[int, Any]:
+    """`ask` on fresh connections until both workers have answered: {worker pid: answer}.
+
+    Which worker accepts a connection is the kernel's choice, and a worker still loading the
+    model accepts none: so this tries until a deadline, not a number of times (200 quick
+    connections once all went to the first worker while the second was still loading)."""
     answers: dict[int, Any] = {}
-    for _ in range(tries):
+    deadline = time.monotonic() + deadline_s
+    while time.monotonic() < deadline:
         with InonClient(url) as client:
             worker = client.health()["worker"]  # one kept connection: one worker
             if worker not in answers:
                 answers[worker] = ask(client)
         if len(answers) == 2:
             return answers
-    raise AssertionError(f"only workers {sorted(answers)} answered in {tries} connections")
+        time.sleep(0.02)  # lets the other worker's loop reach its accept
+    raise AssertionError(f"only workers {sorted(answers)} answered in {deadline_s:.0f} s")
 
 
 def test_two_workers_answer_count_and_follow_the_registry(
