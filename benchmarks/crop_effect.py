@@ -41,13 +41,13 @@ def main() -> None:
         cells = {}
         for relation in ("in", "on"):
             for record in allpairs_row(emb, all_pairs, relation, vision_row, config):
-                cells[(record["fold"], relation)] = record
+                cells[(record.fold, relation)] = record
 
         def paper(fold: str, rel: str, cells: dict = cells) -> str:
-            return f"{cells[(fold, rel)]['paper_protocol']['mean']:.3f}"
+            return f"{cells[(fold, rel)].paper_protocol.mean:.3f}"
 
         def both(fold: str, rel: str, cells: dict = cells) -> str:
-            return f"{paper(fold, rel)} / {cells[(fold, rel)]['honest']['mean']:.3f}"
+            return f"{paper(fold, rel)} / {cells[(fold, rel)].honest.mean:.3f}"
 
         print(
             f"| {crop} | {paper('dev', 'in')} | {paper('dev', 'on')} | {both('test', 'in')} "

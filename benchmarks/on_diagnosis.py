@@ -56,11 +56,11 @@ def main() -> None:
             records = robot_no_ego_row(
                 ctx.embeddings, robot, "on", rows[label], config, None, physical=ctx.physical
             )
-            dev = next(r for r in records if r["fold"] == "dev")
-            yes = float(np.mean(dev["predictions"]))
-            train = dev["train_accuracy"]["at_dev_epoch"]["mean"]
+            dev = next(r for r in records if r.fold == "dev")
+            yes = float(np.mean(dev.predictions))
+            train = dev.details["train_accuracy"]["at_dev_epoch"]["mean"]
             print(
-                f"{label:<8} object lr {lr:<5}: dev {dev['honest']['mean']:.3f}, train at the "
+                f"{label:<8} object lr {lr:<5}: dev {dev.honest.mean:.3f}, train at the "
                 f"dev epoch {train:.3f}, dev answered yes {yes:.2f} "
                 f"({time.perf_counter() - start:.0f} s)"
             )

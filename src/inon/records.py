@@ -4,8 +4,12 @@ A results file (`inon.experiments.results.write_results`) holds one `Record` per
 row, relation): the accuracy under the paper's protocol and the honest one (`Stats`), the
 paper's figure, and what only some rows carry (the pairs and each seed's predictions, the
 reading of the robot's ON labels, and row-specific details: train accuracy, curves, the
-physics rule, the people who answered). A calibrated model's summary is a `Calibration`
-(temperature, calibration error, `Abstention` per confidence threshold).
+physics rule, the people who answered). An experiment's whole output is a `ResultsDocument`
+(name, meta, records). A calibrated model's summary is a `Calibration` (temperature,
+calibration error, `Abstention` per confidence threshold).
+
+Records stay typed from where they are built to the writer, the one place they turn into
+JSON; a reader checks them back with `from_json`.
 
 Each class turns into the JSON the files hold (`to_json`, key for key what the writers wrote
 before these types, so older results files still read) and back (`from_json`, which checks
@@ -103,9 +107,12 @@ class Record:
             out["pairs"] = [list(p) for p in self.pairs]
         if self.predictions is not None:
             out["predictions"] = [list(p) for p in self.predictions]
+        out |= self.details
+        # Last, as in every file written so far (the reading used to be added to the written
+        # dict after its details): the files stay byte for byte the same.
         if self.on_reading is not None:
             out["on_reading"] = self.on_reading
-        return out | dict(self.details)
+        return out
 
     @classmethod
     def from_json(cls, value: Any, index: int) -> Record:
@@ -174,6 +181,24 @@ def records_to_json(records: Sequence[Record]) -> list[dict[str, Any]]:
 def records_from_json(values: Sequence[Any]) -> tuple[Record, ...]:
     """The records of a results file's "records" list, each checked (`Record.from_json`)."""
     return tuple(Record.from_json(value, index) for index, value in enumerate(values))
+
+
+@dataclass(frozen=True)
+class ResultsDocument:
+    """What a results file holds: the experiment's name, its meta (settings, provenance,
+    coverage: JSON as it is) and its records. An experiment returns one; only its writer
+    turns it into JSON (`to_json`)."""
+
+    experiment: str
+    meta: dict[str, Any]
+    records: tuple[Record, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "experiment": self.experiment,
+            "meta": self.meta,
+            "records": records_to_json(self.records),
+        }
 
 
 @dataclass(frozen=True)

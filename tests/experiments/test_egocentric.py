@@ -162,30 +162,30 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
         pretrained_dir=pretrained_dir,
         on_done=done.append,
     )
-    json.dumps(result)  # JSON-able
-    assert "the robot's label" in result["meta"]["scoring"]  # the protocol is named
-    records = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
+    json.dumps(result.to_json())  # JSON-able
+    assert "the robot's label" in result.meta["scoring"]  # the protocol is named
+    records = [r for r in result.records if r.row not in ("MC", "Random")]
     assert len(records) == 14 * 2 * 2  # rows x relations x folds
     assert len(done) == 14 * 2
     for record in records:
-        protocol = record["paper_protocol"]
-        assert 0.0 <= protocol["mean"] <= 1.0 and len(protocol["per_seed"]) == 2
-        assert len(record["curves"]["dev"][0]) == 2  # one accuracy per epoch
+        protocol = record.paper_protocol
+        assert 0.0 <= protocol.mean <= 1.0 and len(protocol.per_seed) == 2
+        assert len(record.details["curves"]["dev"][0]) == 2  # one accuracy per epoch
         # Every seed's voted prediction per pair, in the order of the listed pairs.
-        assert len(record["predictions"]) == 2
-        assert all(len(seed) == len(record["pairs"]) for seed in record["predictions"])
+        assert len(record.predictions) == 2
+        assert all(len(seed) == len(record.pairs) for seed in record.predictions)
         correct = [
-            np.mean([p == pair[2] for p, pair in zip(seed, record["pairs"], strict=True)])
-            for seed in record["predictions"]
+            np.mean([p == pair[2] for p, pair in zip(seed, record.pairs, strict=True)])
+            for seed in record.predictions
         ]
-        assert correct == pytest.approx(record["honest"]["per_seed"])
-        reported = paper_numbers()["robotpairs"][record["fold"]].get(record["row"])
+        assert correct == pytest.approx(record.honest.per_seed)
+        reported = paper_numbers()["robotpairs"][record.fold].get(record.row)
         if reported is None:  # M_att is not the paper's
-            assert record["row"] == "Ego att" and record["paper"] is None
+            assert record.row == "Ego att" and record.paper is None
         else:
-            assert record["paper"] == tuple(reported[record["relation"]])
+            assert record.paper == tuple(reported[record.relation])
         # The paper protocol's best-over-epochs is never below the honest pick.
-        assert protocol["mean"] >= record["honest"]["mean"] - 1e-9
+        assert protocol.mean >= record.honest.mean - 1e-9
 
     # Majority class by hand: the train pairs' majority label scored on the dev pairs.
     robot_pairs = load_robot_pairs(ycb_root)
@@ -194,17 +194,13 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     majority = int(2 * sum(train_labels) > len(train_labels))  # type: ignore[arg-type]
     dev_labels = [m.pair.label_in for m in matched["dev"]]
     expected = np.mean([label == majority for label in dev_labels])
-    mc = [
-        r
-        for r in result["records"]
-        if r["row"] == "MC" and r["relation"] == "in" and r["fold"] == "dev"
-    ]
-    assert mc[0]["paper_protocol"]["mean"] == pytest.approx(expected)
+    mc = [r for r in result.records if r.row == "MC" and r.relation == "in" and r.fold == "dev"]
+    assert mc[0].paper_protocol.mean == pytest.approx(expected)
 
-    coverage = {(c["relation"], c["fold"]): c for c in result["meta"]["coverage"]}
+    coverage = {(c["relation"], c["fold"]): c for c in result.meta["coverage"]}
     assert coverage[("in", "test")]["found"] == len(matched["test"])
     assert coverage[("in", "test")]["missing"]
-    assert result["meta"]["trials_used"] == result["meta"]["dataset_trials"] - 1  # the stray
+    assert result.meta["trials_used"] == result.meta["dataset_trials"] - 1  # the stray
 
     json_path, md_path = write_egocentric_results(tmp_path, result)
     environment = json.loads(json_path.read_text())["meta"]["environment"]
@@ -226,7 +222,7 @@ def test_same_seeds_give_the_same_results(
             pretrained_dir=pretrained_dir,
             rows=TABLE_II_ROWS,
             relations=["on"],
-        )["records"]
+        ).records
         for _ in range(2)
     ]
     assert runs[0] == runs[1]
@@ -245,7 +241,7 @@ def test_rows_without_ego_are_the_object_data_model_on_the_covered_pairs(
     dataset = TrialDataset.open(dataset_path)
     covered = prepare_examples(dataset, ctx.robot_pairs, ctx.embeddings).covered
     assert {(p.grasped, p.target) for p in covered.pairs} <= set(dataset.pairs())
-    trained = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
+    trained = [r for r in result.records if r.row not in ("MC", "Random")]
     expected = [
         record
         for relation in ("in", "on")
@@ -256,7 +252,7 @@ def test_rows_without_ego_are_the_object_data_model_on_the_covered_pairs(
     ]
     assert trained == expected
     train_pairs = {relation: len(covered.get("train", relation)) for relation in ("in", "on")}
-    assert all(len(r["curves"]["train_loss"][0]) == 2 for r in trained)
+    assert all(len(r.details["curves"]["train_loss"][0]) == 2 for r in trained)
     assert train_pairs["in"] == len(match_robot_pairs(dataset, ctx.robot_pairs, "in")[0]["train"])
 
 
@@ -433,10 +429,10 @@ def test_rows_with_geometry_train_on_the_trials_and_log_train_accuracy(
         relations=("in",),
         train_accuracy=True,
     )
-    trained = [r for r in result["records"] if r["row"] not in ("MC", "Random")]
-    assert sorted({r["row"] for r in trained}) == ["Ego+L+V+G", "Ego+L+V+G pre"]
+    trained = [r for r in result.records if r.row not in ("MC", "Random")]
+    assert sorted({r.row for r in trained}) == ["Ego+L+V+G", "Ego+L+V+G pre"]
     for record in trained:
-        train = record["train_accuracy"]["at_dev_epoch"]
+        train = record.details["train_accuracy"]["at_dev_epoch"]
         assert 0 <= train["mean"] <= 1 and len(train["per_seed"]) == 1
     plain = run_egocentric_experiment(
         dataset_path,
@@ -445,7 +441,7 @@ def test_rows_with_geometry_train_on_the_trials_and_log_train_accuracy(
         rows=[r for r in EGO_TABLE_ROWS if r.label == "Ego+L+V"],
         relations=("in",),
     )
-    assert all("train_accuracy" not in r for r in plain["records"])
+    assert all("train_accuracy" not in r.details for r in plain.records)
 
 
 def test_an_augmented_config_trains_the_ego_rows_on_augmented_scans(
@@ -472,14 +468,10 @@ def test_an_augmented_config_trains_the_ego_rows_on_augmented_scans(
             ("augmented", replace(plain, augmentation=Augmentation(flip=True, shift=2))),
         )
     }
-    assert "augmentation" not in runs["plain"]["meta"]["train_config"]
-    assert runs["augmented"]["meta"]["train_config"]["augmentation"] == "flip, shift 2"
+    assert "augmentation" not in runs["plain"].meta["train_config"]
+    assert runs["augmented"].meta["train_config"]["augmentation"] == "flip, shift 2"
     curves = {
-        name: [
-            r.get("curves", r.get("details", {}).get("curves"))
-            for r in run["records"]
-            if r["row"] == "Ego"
-        ]
+        name: [r.details.get("curves") for r in run.records if r.row == "Ego"]
         for name, run in runs.items()
     }
     assert curves["plain"][0] is not None and curves["plain"] != curves["augmented"]

@@ -67,8 +67,8 @@ def test_soft_and_geometry_all_pairs_rows_train_and_pretrain(
     hard = train.labels.float()
     assert torch.all((train.targets == 1) <= (hard == 1))  # unanimous yes is the label yes
     records = allpairs_row(embeddings, all_pairs, "in", soft, QUICK, tmp_path, {}, physical)
-    test = next(r for r in records if r["fold"] == "test")
-    assert 0.5 < test["honest"]["mean"] <= 1 and "train_accuracy" in test
+    test = next(r for r in records if r.fold == "test")
+    assert 0.5 < test.honest.mean <= 1 and "train_accuracy" in test.details
     lvg = _row(ALLPAIRS_PHYSICAL_ROWS, "L+V+G")
     examples = pair_examples(all_pairs.get("dev", "on"), embeddings, "on", lvg, physical)
     assert examples.inputs["geometry"].shape == (400, GEOMETRY_DIM)
@@ -88,8 +88,8 @@ def test_geometry_and_prior_robot_rows_under_both_readings(
         records = robot_no_ego_row(
             embeddings, read_on(robot_subset, reading), "on", row, QUICK, None, physical
         )
-        assert {r["on_reading"] for r in records} == {reading}
-        assert all(r["paper"] is None for r in records)  # the paper has no such row
+        assert {r.on_reading for r in records} == {reading}
+        assert all(r.paper is None for r in records)  # the paper has no such row
     with pytest.raises(PhysicalDataError, match="physics prior"):
         no_prior = PhysicalData(physical.geometry, None, physical.votes)
         robot_no_ego_row(embeddings, robot_subset, "in", row, QUICK, None, no_prior)
@@ -101,11 +101,11 @@ def test_physics_row_chooses_its_rule_on_train(
     assert physical.prior is not None
     folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
     records = physics_records("robotpairs", physical.prior, "in", folds)
-    assert [r["fold"] for r in records] == ["dev", "test"]
+    assert [r.fold for r in records] == ["dev", "test"]
     for record in records:
-        assert record["row"] == PHYSICS_ROW and record["physics_rule"]["chosen_on"] == "train"
-        assert record["honest"] == record["paper_protocol"]
-        assert 0 <= record["honest"]["mean"] <= 1
+        assert record.row == PHYSICS_ROW and record.details["physics_rule"]["chosen_on"] == "train"
+        assert record.honest == record.paper_protocol
+        assert 0 <= record.honest.mean <= 1
 
 
 def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: ObjectTable) -> None:
@@ -123,10 +123,11 @@ def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: Obj
         assert answers[("dev", "062_dice", "065-d_cups")] == int(2 * yes > len(votes))
     folds = {f: robot.get(f, "on") for f in ("dev", "test")}
     records = people_records("robotpairs", judgements, folds, "on")
-    assert [r["fold"] for r in records] == ["dev", "test"]
+    assert [r.fold for r in records] == ["dev", "test"]
     for record in records:
-        assert record["people"]["pairs_answered"] == record["people"]["pairs"]  # all answered
-        assert 0.5 < record["honest"]["mean"] < 1
+        answered = record.details["people"]
+        assert answered["pairs_answered"] == answered["pairs"]  # all answered
+        assert 0.5 < record.honest.mean < 1
 
 
 def test_linear_row_chooses_its_penalty_on_dev(
@@ -140,10 +141,10 @@ def test_linear_row_chooses_its_penalty_on_dev(
     assert features.shape == (len(folds["train"]), GEOMETRY_DIM + 2)
     assert features[:, -2:].min() >= -1 and features[:, -2:].max() <= 1  # 2 x share - 1
     records = linear_records("robotpairs", physical, "in", folds)
-    assert [r["fold"] for r in records] == ["dev", "test"]
+    assert [r.fold for r in records] == ["dev", "test"]
     dev = records[0]
-    chosen = dev["linear"]
-    assert dev["row"] == LINEAR_ROW and chosen["chosen_on"] == "dev"
+    chosen = dev.details["linear"]
+    assert dev.row == LINEAR_ROW and chosen["chosen_on"] == "dev"
     grid = {
         (balanced, float(k)): v
         for balanced, key in ((False, "dev_accuracy_by_l2"), (True, "dev_accuracy_by_l2_balanced"))
@@ -151,16 +152,16 @@ def test_linear_row_chooses_its_penalty_on_dev(
     }
     assert {l2 for _, l2 in grid} == set(L2_GRID) and len(grid) == 2 * len(L2_GRID)
     best = max(grid.values())
-    assert dev["honest"]["mean"] == best  # the chosen setting has the best dev accuracy
+    assert dev.honest.mean == best  # the chosen setting has the best dev accuracy
     # ties: the stronger penalty, then no weighting
     assert (chosen["l2"], not chosen["balanced"]) == max(
         (l2, not balanced) for (balanced, l2), v in grid.items() if v == best
     )
     for record in records:
-        assert record["honest"] == record["paper_protocol"]
-        labels = [p[2] for p in record["pairs"]]
-        hits = [int(a == b) for a, b in zip(record["predictions"][0], labels, strict=True)]
-        assert record["honest"]["mean"] == sum(hits) / len(hits)
+        assert record.honest == record.paper_protocol
+        labels = [p[2] for p in record.pairs]
+        hits = [int(a == b) for a, b in zip(record.predictions[0], labels, strict=True)]
+        assert record.honest.mean == sum(hits) / len(hits)
     with pytest.raises(PhysicalDataError, match="geometry features and the prior"):
         linear_records("robotpairs", PhysicalData(physical.geometry), "in", folds)
 
@@ -177,10 +178,10 @@ def test_linear_rows_of_each_feature_set_and_the_ablation_table(
     records = []
     for features in FEATURE_SETS:
         found = linear_records("robotpairs", physical, "in", folds, features=features)
-        assert {r["row"] for r in found} == {
+        assert {r.row for r in found} == {
             "G+P linear" if features == "G+P" else f"{features} linear"
         }
-        assert found[0]["linear"]["targets"] == "labels"
+        assert found[0].details["linear"]["targets"] == "labels"
         records += found
     with pytest.raises(PhysicalDataError, match="'P linear' needs"):
         linear_records("robotpairs", PhysicalData(physical.geometry), "in", folds, features="P")
@@ -189,8 +190,8 @@ def test_linear_rows_of_each_feature_set_and_the_ablation_table(
     all_pairs = load_all_pairs(ycb_root)
     small = {f: all_pairs.get(f, "in")[:40] for f in ("train", "dev", "test")}
     soft = linear_records("allpairs", physical, "in", small, features="G", soft=True)
-    assert soft[0]["row"] == "G linear soft"
-    assert soft[0]["linear"]["targets"] == "crowd vote shares"
+    assert soft[0].row == "G linear soft"
+    assert soft[0].details["linear"]["targets"] == "crowd vote shares"
     text = ablation_markdown(records + soft, "inon experiment ablation")
     assert "| G linear | " in text and "| P linear | " in text and "| G linear soft | " in text
     assert "`inon experiment ablation`" in text

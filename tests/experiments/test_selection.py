@@ -112,16 +112,16 @@ def test_cv_selection_chooses_on_train_dev_folds_and_never_on_test(
         "robotpairs", physical, "in", folds, correction=True, select="cv", cv=cv
     )
     dev, test = records
-    assert dev["row"] == test["row"] == "G+P correction cv"
-    chosen = dev["linear"]
+    assert dev.row == test.row == "G+P correction cv"
+    chosen = dev.details["linear"]
     assert chosen["chosen_on"] == "cv over train+dev" and chosen["fitted_on"] == ["train", "dev"]
     scores = chosen["cv_accuracy_by_l2"] | {
         f"b{k}": v for k, v in chosen["cv_accuracy_by_l2_balanced"].items()
     }
     assert len(scores) == 2 * len(CORRECTION_L2_GRID)
-    assert dev["honest"]["mean"] == max(scores.values())  # the dev cell: the CV figure
-    assert "pairs" not in dev and dev["linear"]["cv"]["k"] == 3
-    assert dev["linear"]["cv"]["held_out_evaluations"] > 0
+    assert dev.honest.mean == max(scores.values())  # the dev cell: the CV figure
+    assert dev.pairs is None and dev.details["linear"]["cv"]["k"] == 3
+    assert dev.details["linear"]["cv"]["held_out_evaluations"] > 0
     # Changing the test fold's labels changes no choice: only test's own figure.
     flipped = {**folds, "test": [p.__class__(**{**p.__dict__, "label_in": 1 - p.label_in})
                                  for p in folds["test"]]}  # fmt: skip
@@ -129,10 +129,12 @@ def test_cv_selection_chooses_on_train_dev_folds_and_never_on_test(
         "robotpairs", physical, "in", flipped, correction=True, select="cv", cv=cv
     )
     assert again[0] == dev
-    assert again[1]["linear"]["l2"] == chosen["l2"]
-    assert again[1]["honest"]["mean"] == pytest.approx(1 - test["honest"]["mean"])
+    assert again[1].details["linear"]["l2"] == chosen["l2"]
+    assert again[1].honest.mean == pytest.approx(1 - test.honest.mean)
     # The dev-chosen row of the same inputs fits train only.
     on_dev = linear_records("robotpairs", physical, "in", folds, correction=True)
-    assert on_dev[0]["row"] == "G+P correction" and on_dev[0]["linear"]["fitted_on"] == ["train"]
+    assert on_dev[0].row == "G+P correction" and on_dev[0].details["linear"]["fitted_on"] == [
+        "train"
+    ]
     rows = extra_linear_records("robotpairs", physical, "in", folds, embeddings)
-    assert [r["row"] for r in rows[::2]] == [r.name for r in EXTRA_LINEAR_ROWS]
+    assert [r.row for r in rows[::2]] == [r.name for r in EXTRA_LINEAR_ROWS]

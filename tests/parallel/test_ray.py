@@ -133,7 +133,7 @@ def test_experiment_rows_on_ray_equal_the_local_pool(
     runs = {
         name: run_egocentric_experiment(
             small_trials, ctx=ctx, config=config, rows=rows, relations=["in"], workers=executor
-        )["records"]
+        ).records
         for name, executor in (("local", 2), ("ray", _ray(ray_cluster)))
     }
     torch.set_num_threads(threads)

@@ -17,7 +17,6 @@ reproduce`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 from inon.choices import FOLDS, RELATIONS, Fold
 from inon.data.readings import read_on
@@ -33,6 +32,7 @@ from inon.experiments.linear import (
 from inon.experiments.objectdata import with_reading
 from inon.experiments.objectdata_jobs import robot_columns
 from inon.experiments.selection import Selection, check_selection
+from inon.records import Record
 
 ABLATION_NAME = "ablation"
 
@@ -48,14 +48,14 @@ def ablation_rows(selections: Sequence[Selection]) -> tuple[LinearRow, ...]:
 
 def ablation_records(
     ctx: ExperimentContext, selections: Sequence[Selection] = ("dev",)
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """The linear rows of every feature set: Robot Pairs under both readings, All Pairs with
     labels (and with vote shares for G, P, G+P chosen on dev); under each of `selections`
     (the context must hold geometry, the prior and the votes)."""
     if not selections:
         raise ExperimentError("at least one selection (dev, cv)")
     rows = ablation_rows(selections)
-    records: list[dict[str, Any]] = []
+    records: list[Record] = []
     for relation, reading in robot_columns():
         robot_pairs = read_on(ctx.robot_pairs, reading)
         folds: dict[Fold, Pairs] = {f: robot_pairs.get(f, relation) for f in FOLDS}

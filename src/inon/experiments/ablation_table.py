@@ -3,13 +3,14 @@ it in the README's figures block): light, no model or encoder is imported."""
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Sequence
 
 from inon.choices import EVAL_FOLDS
+from inon.records import Record
 
 
 def _value(
-    records: list[dict[str, Any]],
+    records: Sequence[Record],
     table: str,
     row: str,
     relation: str,
@@ -17,11 +18,11 @@ def _value(
     reading: str | None,
 ) -> str:
     for r in records:
-        if (r["table"], r["row"], r["relation"], r["fold"]) != (table, row, relation, fold):
+        if (r.table, r.row, r.relation, r.fold) != (table, row, relation, fold):
             continue
-        if reading is not None and r.get("on_reading") != reading:
+        if reading is not None and r.on_reading != reading:
             continue
-        return f"{r['honest']['mean']:.2f}"
+        return "—" if r.honest is None else f"{r.honest.mean:.2f}"
     return "—"
 
 
@@ -35,13 +36,13 @@ ALL_COLUMNS = (("in", None, "IN"), ("on", None, "ON"))
 
 
 def _table(
-    records: list[dict[str, Any]],
+    records: Sequence[Record],
     table: str,
     name: str,
     columns: tuple[tuple[str, str | None, str], ...],
 ) -> list[str]:
     """One table's lines: a row per row label of `table`, dev then test of each column."""
-    rows = dict.fromkeys(r["row"] for r in records if r["table"] == table)
+    rows = dict.fromkeys(r.row for r in records if r.table == table)
     headings = [f"{fold} {heading}" for fold in EVAL_FOLDS for _, _, heading in columns]
     lines = [
         f"| {name} row | " + " | ".join(headings) + " |",
@@ -57,7 +58,7 @@ def _table(
     return lines
 
 
-def ablation_markdown(records: list[dict[str, Any]], command: str) -> str:
+def ablation_markdown(records: Sequence[Record], command: str) -> str:
     """Two tables (Robot Pairs, All Pairs), dev and test of each row, and the command."""
     lines = [
         "### Ablation: logistic regressions on G, P and G+P (nothing seeded)",
@@ -75,7 +76,7 @@ def ablation_markdown(records: list[dict[str, Any]], command: str) -> str:
             "its dev cell is the cross-validated accuracy over train+dev's held-out pairs "
             "(as labelled, train's ON labels of pairs that landed IN mean no, dev's yes: "
             "those cells mix the two)."
-            if any(" correction" in r or r.endswith(" cv") for r in (rec["row"] for rec in records))
+            if any(" correction" in r or r.endswith(" cv") for r in (rec.row for rec in records))
             else ""
         ),
         "",

@@ -334,7 +334,7 @@ def linear_records(
     embeddings: ObjectEmbeddings | None = None,
     select: Selection = "dev",
     cv: CVConfig | None = None,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """The "G+P linear" row of `table` for `relation` (or the row of other `features`, or a
     correction row on the prior's logits, its penalties from `CORRECTION_L2_GRID` unless
     `l2_grid` is given). With `select="dev"`: fitted on `folds["train"]`,
@@ -412,7 +412,7 @@ def linear_records(
             predictions=None if cv_dev else (tuple(predicted.tolist()),),
             details={"train_accuracy": fit_accuracy, "linear": details},
         )
-        out.append(record.to_json())
+        out.append(record)
     return out
 
 
@@ -437,9 +437,9 @@ def extra_linear_records(
     folds: Mapping[Fold, Pairs],
     embeddings: ObjectEmbeddings,
     rows: Sequence[LinearRow] = EXTRA_LINEAR_ROWS,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """The records of `rows` (the tables' linear rows beyond "G+P linear")."""
-    out: list[dict[str, Any]] = []
+    out: list[Record] = []
     for row in rows:
         out += linear_records(
             table,

@@ -7,6 +7,8 @@ Pairs dev epoch. Those layers are saved as checkpoints.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -68,17 +70,15 @@ def train_accuracy(runs: SeedRuns, fold: str) -> dict[str, Any]:
     }
 
 
-def with_reading(
-    records: list[dict[str, Any]], robot_pairs: RobotPairs, relation: str
-) -> list[dict[str, Any]]:
-    """Name the reading of the robot's ON labels in each record ("both" for IN, whose labels
+def with_reading(records: Sequence[Record], robot_pairs: RobotPairs, relation: str) -> list[Record]:
+    """The records with the reading of the robot's ON labels named ("both" for IN, whose labels
     are the same under either); the paper's figure only beside the labels as they are."""
     reading = "both" if relation == "in" else robot_pairs.on_reading
-    for record in records:
-        record["on_reading"] = reading
-        if reading == "paper":
-            record["paper"] = None  # the paper reports ON as labelled only
-    return records
+    # the paper reports ON as labelled only
+    return [
+        replace(r, on_reading=reading, paper=None if reading == "paper" else r.paper)
+        for r in records
+    ]
 
 
 def summarise(
@@ -88,8 +88,8 @@ def summarise(
     runs: SeedRuns,
     pairs: dict[str, list[tuple[str, str, int]]] | None = None,
     curves: bool = True,
-) -> list[dict[str, Any]]:
-    """JSON-able records of one row and relation: per fold, both protocols and the paper.
+) -> list[Record]:
+    """The records of one row and relation: per fold, both protocols and the paper.
 
     With `pairs` (fold -> (grasped, target, label) in group order), each record also holds the
     pairs and every seed's predictions at its dev-chosen epoch (for confusion matrices and
@@ -122,7 +122,7 @@ def summarise(
             predictions=None if pairs is None else _tuples(runs.honest_predictions(fold, "dev")),
             details=details,
         )
-        out.append(record.to_json())
+        out.append(record)
     return out
 
 
@@ -136,7 +136,7 @@ def baseline_records(
     train_labels: np.ndarray,
     fold_labels: dict[EvalFold, np.ndarray],
     seeds: tuple[int, ...],
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     out = []
     for fold, labels in fold_labels.items():
         mc = majority_accuracy(train_labels, labels)
@@ -144,7 +144,7 @@ def baseline_records(
         for name, values in (("MC", [mc]), ("Random", rand)):
             stats = Stats(float(np.mean(values)), float(np.std(values)), tuple(values))
             paper = paper_value(table, fold, name, relation)
-            out.append(Record(table, fold, name, relation, stats, stats, paper).to_json())
+            out.append(Record(table, fold, name, relation, stats, stats, paper))
     return out
 
 
@@ -157,7 +157,7 @@ def allpairs_row(
     pretrained_dir: Path | None = None,
     metadata: dict[str, Any] | None = None,
     physical: PhysicalData | None = None,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers.
     A soft row trains on the share of crowd votes; accuracy is always on the rounded labels,
     and on train too (the paper's footnote)."""
@@ -180,8 +180,8 @@ def allpairs_row(
     return summarise("allpairs", row.label, relation, runs, listed)
 
 
-def allpairs_baselines(all_pairs: AllPairs, config: TrainConfig) -> list[dict[str, Any]]:
-    records = []
+def allpairs_baselines(all_pairs: AllPairs, config: TrainConfig) -> list[Record]:
+    records: list[Record] = []
     for relation in RELATIONS:
         records += baseline_records(
             "allpairs",
@@ -201,7 +201,7 @@ def robot_no_ego_row(
     config: TrainConfig,
     pretrained_dir: Path | None = None,
     physical: PhysicalData | None = None,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """One Table A2 row without egocentric input, on the robot's labels (their ON reading
     named in the records)."""
     train = pair_examples(robot_pairs.get("train", relation), emb, relation, row, physical)
@@ -224,8 +224,8 @@ def robot_no_ego_row(
 
 def robot_baselines(
     robot_pairs: RobotPairs, config: TrainConfig, relations: tuple[Relation, ...] = RELATIONS
-) -> list[dict[str, Any]]:
-    records = []
+) -> list[Record]:
+    records: list[Record] = []
     for relation in relations:
         records += with_reading(
             baseline_records(

@@ -5,7 +5,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any
 
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, Relation
 from inon.data.pairs import RobotPairs
@@ -28,6 +27,7 @@ from inon.experiments.runner import Job, run_jobs
 from inon.experiments.spec import ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS, Row
 from inon.features.objects import ObjectEmbeddings
 from inon.parallel import ExecutorConfig
+from inon.records import Record
 from inon.sim.errors import no_geometry
 from inon.sim.prior import PriorConfig
 
@@ -42,7 +42,7 @@ def run_allpairs_table(
     pretrained_dir: Path,
     workers: int | ExecutorConfig = 1,
     on_done: Callable[[str], None] | None = None,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """Table A1; saves every row's per-seed object layers under `pretrained_dir` as it goes.
     With a physics prior in the context, also the "physics, no training" and "G+P linear"
     rows, and with the learned physical rows the other linear rows (`EXTRA_LINEAR_ROWS`:
@@ -141,11 +141,12 @@ def run_robot_no_ego_table(
     workers: int | ExecutorConfig = 1,
     on_done: Callable[[str], None] | None = None,
     on_readings: Sequence[str] = ON_READINGS,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """Table A2's rows without egocentric input (pretraining must be ready), IN once and ON
     under each of `on_readings` (`inon.data.readings`), side by side; with the baselines,
     the "physics, no training" and "G+P linear" rows (with a prior) and the "people" row."""
-    jobs, baselines = [], []
+    jobs: list[Job] = []
+    baselines: list[Record] = []
     for relation, reading in robot_columns(on_readings):
         robot_pairs = read_on(ctx.robot_pairs, reading)
         jobs += robot_no_ego_jobs(

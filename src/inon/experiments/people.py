@@ -10,7 +10,6 @@ no, as the trial vote); pairs nobody answered are left out and counted.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any
 
 from inon.choices import EVAL_FOLDS, EvalFold, Relation
 from inon.data.pairs import HumanJudgement, RobotPair
@@ -39,7 +38,7 @@ def people_records(
     judgements: Sequence[HumanJudgement],
     folds: Mapping[EvalFold, Sequence[RobotPair]],
     relation: Relation,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """The people row for dev and test: agreement with the robot's labels (in use)."""
     answers = people_answers(judgements, relation)
     out = []
@@ -56,6 +55,5 @@ def people_records(
         stats = Stats.single(accuracy)
         paper = paper_value(table, fold, PEOPLE_ROW, relation)
         answered = {"people": {"pairs_answered": len(found), "pairs": len(pairs)}}
-        record = Record(table, fold, PEOPLE_ROW, relation, stats, stats, paper, details=answered)
-        out.append(record.to_json())
+        out.append(Record(table, fold, PEOPLE_ROW, relation, stats, stats, paper, details=answered))
     return out

@@ -114,7 +114,7 @@ def physics_records(
     prior: PhysicsPrior,
     relation: Relation,
     folds: Mapping[Fold, Sequence[LabelledPair] | Sequence[RobotPair]],
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """The "physics, no training" row: the rule and threshold chosen on `folds["train"]`,
     then read on dev and test (no epochs: both protocols give the same figure)."""
     rule, threshold, train_accuracy = physics_rule(prior, folds["train"], relation)
@@ -132,6 +132,5 @@ def physics_records(
         }
         paper = paper_value(table, fold, PHYSICS_ROW, relation)
         details = {"train_accuracy": train_accuracy, "physics_rule": rule_chosen}
-        record = Record(table, fold, PHYSICS_ROW, relation, stats, stats, paper, details=details)
-        out.append(record.to_json())
+        out.append(Record(table, fold, PHYSICS_ROW, relation, stats, stats, paper, details=details))
     return out

@@ -11,7 +11,7 @@ from typing import Any
 from inon import __version__
 from inon._io import write_json, write_text
 from inon.choices import EVAL_FOLDS
-from inon.records import Record, Stats, records_from_json
+from inon.records import Record, ResultsDocument, Stats
 
 # The heading each object-data results file's markdown table gets.
 TITLES = {
@@ -142,13 +142,12 @@ def markdown_table(records: Sequence[Record], title: str) -> str:
 
 
 def write_results(
-    out_dir: Path, name: str, records: list[dict[str, Any]], meta: dict[str, Any], title: str
+    out_dir: Path, name: str, records: Sequence[Record], meta: dict[str, Any], title: str
 ) -> tuple[Path, Path]:
-    """`<out>/<name>.json` (every number) and `<out>/<name>.md` (the table)."""
+    """`<out>/<name>.json` (every number) and `<out>/<name>.md` (the table): the records turn
+    into JSON here, and only here."""
     json_path, md_path = out_dir / f"{name}.json", out_dir / f"{name}.md"
-    write_json(
-        json_path,
-        {"experiment": name, "meta": meta | {"environment": environment()}, "records": records},
-    )
-    write_text(md_path, markdown_table(records_from_json(records), title))
+    document = ResultsDocument(name, meta | {"environment": environment()}, tuple(records))
+    write_json(json_path, document.to_json())
+    write_text(md_path, markdown_table(records, title))
     return json_path, md_path

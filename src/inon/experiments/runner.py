@@ -14,21 +14,21 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 
 from inon.parallel import ExecutorConfig, ExecutorError, run_tasks
+from inon.records import Record
 
 
 @dataclass(frozen=True)
 class Job:
     name: str  # shown in progress
-    run: Callable[[], list[dict[str, Any]]]  # picklable: a partial of a module-level function
+    run: Callable[[], list[Record]]  # picklable: a partial of a module-level function
     cost: float = 1.0  # relative run time: the dearest jobs start first (no long tail)
 
 
-def _run(_state: None, job: Job) -> tuple[str, list[dict[str, Any]]]:
+def _run(_state: None, job: Job) -> tuple[str, list[Record]]:
     torch.set_num_threads(1)
     return job.name, job.run()
 
@@ -37,12 +37,12 @@ def run_jobs(
     jobs: Sequence[Job],
     workers: int | ExecutorConfig = 1,
     on_done: Callable[[str], None] | None = None,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """Records of all jobs, in job order whatever order they finish in.
 
     workers: a number of local worker processes, or where to run (`ExecutorConfig`)."""
     executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
-    results: dict[str, list[dict[str, Any]]] = {}
+    results: dict[str, list[Record]] = {}
     dearest_first = sorted(jobs, key=lambda job: -job.cost)  # stable for equal costs
     if executor.kind == "local" and executor.workers == 1:
         dearest_first = list(jobs)  # in this process: the order given

@@ -37,6 +37,7 @@ from inon.experiments.pretraining import pretrained_ready
 from inon.experiments.results import TITLES, write_results
 from inon.experiments.spec import ATTENTION_ROW, Row, attention_training
 from inon.parallel import ExecutorConfig
+from inon.records import Record
 
 Say = Callable[[str], None]
 Progress = Callable[[str], None]
@@ -138,7 +139,7 @@ def _results_stage(
     name: str,
     setting: Setting,
     inputs: dict[str, Any],
-    records: Callable[[], list[dict[str, Any]]],
+    records: Callable[[], list[Record]],
     *,
     title: str,
     skipped: str,
@@ -161,19 +162,18 @@ def _document_stage(
     inputs: dict[str, Any],
     document: Callable[[], dict[str, Any]],
     *,
-    write: Callable[[dict[str, Any]], object] | None = None,
     title: str,
     skipped: str,
     needs: tuple[Stage, ...] = (),
 ) -> Stage:
     """A stage whose output is the results document `document` makes, its meta stamped with
-    the stage key, written as OUT/<name>.json (or by `write`)."""
+    the stage key, written as OUT/<name>.json."""
     path = setting.out / f"{name}.json"
 
     def run(key: str) -> None:
         made = document()
         made["meta"]["stage_key"] = key
-        (write or partial(write_json, path))(made)
+        write_json(path, made)
 
     return Stage(name, run, path, inputs, title=title, skipped=skipped, needs=needs)
 
@@ -250,12 +250,16 @@ def robot_ego_stage(
         on_done=on_row,
         train_accuracy=train_accuracy,
     )
-    return _document_stage(
+
+    def run(key: str) -> None:
+        made = experiment()
+        write_egocentric_results(setting.out, replace(made, meta=made.meta | {"stage_key": key}))
+
+    return Stage(
         "robotpairs_ego",
-        setting,
+        run,
+        setting.out / "robotpairs_ego.json",
         inputs,
-        experiment,
-        write=partial(write_egocentric_results, setting.out),
         title=f"Table II and Table A2 from the RGB-D trials of {trials} ({labels} labels)",
         skipped="Table II and Table A2 from the RGB-D trials: already done",
     )

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from inon._io import write_text
-from inon.records import Record, records_to_json
+from inon.records import Record
 from inon.report.errors import ReportError
 from inon.report.results import Experiment, Results, load_results
 
@@ -280,7 +280,7 @@ def _linear_ablation_lines(results: Results) -> list[str]:
     if found is None:
         return []
     command = str(found.meta.get("command", "inon experiment ablation"))
-    text = ablation_markdown(records_to_json(found.records), command)
+    text = ablation_markdown(found.records, command)
     return ["", *text.rstrip("\n").removeprefix("### ").splitlines()]
 
 

@@ -2,19 +2,19 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 from inon._io import write_json, write_text
 from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_II_LABELS
 from inon.experiments.results import environment, markdown_table
 from inon.experiments.spec import BASELINES
-from inon.records import records_from_json
+from inon.records import ResultsDocument
 
 
-def render_markdown(result: dict[str, Any]) -> str:
+def render_markdown(result: ResultsDocument) -> str:
     """Coverage of the Robot Pairs, then Table II and Table A2 beside the paper's numbers."""
-    meta = result["meta"]
+    meta = result.meta
     lines = [
         f"Trials: `{meta['dataset']}` ({meta['trials_used']} of {meta['dataset_trials']} "
         "trials belong to Robot Pairs).",
@@ -30,7 +30,7 @@ def render_markdown(result: dict[str, Any]) -> str:
         )
     if meta.get("scoring"):
         lines += ["", f"Labels: {meta['labels']}; scored {meta['scoring']}."]
-    records = records_from_json(result["records"])
+    records = result.records
     tables = (
         ("Table II — egocentric models on Robot Pairs (RGB-D trials)", TABLE_II_LABELS),
         ("Table A2 — ablations on Robot Pairs (RGB-D trials)", TABLE_A2_LABELS),
@@ -49,20 +49,21 @@ def render_markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def rows_not_run(result: dict[str, Any]) -> list[str]:
+def rows_not_run(result: ResultsDocument) -> list[str]:
     """The learned rows of Table II and A2 that this result does not have (a run of some rows:
     `inon reproduce` leaves out Table A2's egocentric rows that are not in Table II)."""
-    present = {record["row"] for record in result["records"]}
+    present = {record.row for record in result.records}
     learned = (label for label in (*TABLE_II_LABELS, *TABLE_A2_LABELS) if label not in BASELINES)
     return [label for label in dict.fromkeys(learned) if label not in present]
 
 
-def write_egocentric_results(out_dir: str | Path, result: dict[str, Any]) -> tuple[Path, Path]:
-    """`<out>/robotpairs_ego.json` (every number, with the environment) and `.md`."""
+def write_egocentric_results(out_dir: str | Path, result: ResultsDocument) -> tuple[Path, Path]:
+    """`<out>/robotpairs_ego.json` (every number, with the environment) and `.md`: the
+    records turn into JSON here."""
     out_dir = Path(out_dir)
     json_path = out_dir / f"{EXPERIMENT_NAME}.json"
     md_path = out_dir / f"{EXPERIMENT_NAME}.md"
-    document = dict(result) | {"meta": result["meta"] | {"environment": environment()}}
-    write_json(json_path, document)
+    document = replace(result, meta=result.meta | {"environment": environment()})
+    write_json(json_path, document.to_json())
     write_text(md_path, render_markdown(result))
     return json_path, md_path

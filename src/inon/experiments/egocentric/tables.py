@@ -8,7 +8,6 @@ import time
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any
 
 import torch
 
@@ -38,6 +37,7 @@ from inon.experiments.spec import (
 from inon.features.geometry import GeometryFeatures
 from inon.features.objects import ObjectEmbeddings
 from inon.parallel import ExecutorConfig
+from inon.records import Record, ResultsDocument
 from inon.train.loop import Examples
 
 # Every row of Table II and Table A2, once (Table II's Ego+L+V and Ego+L+V pre are A2 rows too).
@@ -86,7 +86,7 @@ def ego_row(
     pairs: dict[str, list[ListedPair]],
     geometry: GeometryFeatures | None = None,
     train_accuracy: bool = False,
-) -> list[dict[str, Any]]:
+) -> list[Record]:
     """One row and relation of Table II / A2 on the trials (a worker job): all seeds trained
     together; the records of both protocols on dev and test, with every seed's per-pair
     predictions at its dev-chosen epoch (`pairs`: fold -> pairs in group order, every fold
@@ -139,7 +139,7 @@ def run_egocentric_experiment(
     on_trial: Callable[[str], None] | None = None,
     on_done: Callable[[str], None] | None = None,
     train_accuracy: bool = False,
-) -> dict[str, Any]:
+) -> ResultsDocument:
     """Table II and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
     labels: "robot" (each pair's label is the real robot's, as in the paper) or "trials"
@@ -149,10 +149,10 @@ def run_egocentric_experiment(
     ctx: data and object embeddings (default: `prepare(root)`); config: seeds, epochs, batch
     size, learning rates (default: the paper's); pretrained_dir: the All Pairs object layers
     for the "pre" rows (`inon experiment allpairs` writes OUT/pretrained). Rows run as parallel
-    jobs (`workers` processes), all seeds of a row together. Returns {"experiment", "meta",
-    "records"}: per row, relation and fold the paper protocol (best epoch on that fold) and the
-    honest one (test at the best dev epoch), the paper's figure, and the MC / random baselines
-    over the covered pairs; meta holds the coverage of the Robot Pairs. `train_accuracy`:
+    jobs (`workers` processes), all seeds of a row together. Returns its `ResultsDocument`:
+    per row, relation and fold the paper protocol (best epoch on that fold) and the honest
+    one (test at the best dev epoch), the paper's figure, and the MC / random baselines over
+    the covered pairs; meta holds the coverage of the Robot Pairs. `train_accuracy`:
     the egocentric rows record their train accuracy too (`ego_row`).
     """
     start = time.perf_counter()
@@ -235,4 +235,4 @@ def run_egocentric_experiment(
         "rows": [row.label for row in rows],
         "seconds": time.perf_counter() - start,
     }
-    return {"experiment": EXPERIMENT_NAME, "meta": meta, "records": records}
+    return ResultsDocument(EXPERIMENT_NAME, meta, tuple(records))
