@@ -15,6 +15,7 @@ from inon.experiments.config import TrainConfig
 from inon.experiments.context import prepare
 from inon.experiments.ego_diagnosis import first_trials, render_markdown, run_ego_diagnosis
 from inon.experiments.errors import ExperimentError
+from inon.records import records_from_json
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples
 
@@ -221,10 +222,15 @@ def test_robotpairs_balances_the_classes_only_when_asked(
     assert "balance_classes" not in paper["meta"]["train_config"]
     assert balanced["meta"]["train_config"]["balance_classes"] is True
     # small_trials' IN train trials are unbalanced, so the weighted loss trains another model.
-    in_paper = [r for r in paper["records"] if r["relation"] == "in" and r["fold"] == "dev"]
-    in_balanced = [r for r in balanced["records"] if r["relation"] == "in" and r["fold"] == "dev"]
+    paper_records = records_from_json(paper["records"])
+    balanced_records = records_from_json(balanced["records"])
+    in_paper = [r for r in paper_records if r.relation == "in" and r.fold == "dev"]
+    in_balanced = [r for r in balanced_records if r.relation == "in" and r.fold == "dev"]
     assert in_paper and in_balanced
-    assert in_paper[0]["curves"]["train_loss"] != in_balanced[0]["curves"]["train_loss"]
+    assert (
+        in_paper[0].details["curves"]["train_loss"]
+        != in_balanced[0].details["curves"]["train_loss"]
+    )
     misplaced = CliRunner().invoke(
         app, ["experiment", "robotpairs", "--no-ego", "--balance-classes"]
     )

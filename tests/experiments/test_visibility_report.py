@@ -18,6 +18,7 @@ from inon.experiments.visibility import (
     label_ceiling,
     visibility_report,
 )
+from inon.records import Record, Stats
 from inon.sim.runner import SimConfig, run_simulation
 from inon.sim.visibility import measure_visibility
 from inon.trials import TrialDataset
@@ -130,13 +131,15 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
         ("a", "b"): PairTruth("test", 0, (1, 1, 0)),
         ("c", "d"): PairTruth("test", 1, (1, 1, 1)),
     }
-    record = {
-        "row": "Ego att",
-        "relation": "on",
-        "fold": "test",
-        "pairs": [["a", "b", 0], ["c", "d", 1]],
-        "predictions": [[1, 1], [0, 1]],  # two seeds
-    }
+    record = Record(
+        "robotpairs",
+        "test",
+        "Ego att",
+        "on",
+        Stats(0.75, 0.25, (1.0, 0.5)),
+        pairs=(("a", "b", 0), ("c", "d", 1)),
+        predictions=((1, 1), (0, 1)),  # two seeds
+    )
     rows = accuracy_by_agreement([record], truths, "Ego att", "on")
     assert rows == [
         {"pairs": "trials agree", "count": 1, "accuracy": 1.0},
@@ -144,6 +147,38 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
     ]
     with pytest.raises(VisibilityError, match="no per-pair predictions"):
         accuracy_by_agreement([record], truths, "Ego", "on")
+
+
+def test_a_results_file_is_read_as_checked_records(tmp_path: Path) -> None:
+    from inon.experiments.visibility import accuracy_by_visibility, read_result_records
+
+    record = Record(
+        "robotpairs",
+        "test",
+        "Ego",
+        "in",
+        Stats(0.75, 0.25, (1.0, 0.5)),
+        pairs=(("a", "b", 0), ("c", "d", 1)),
+        predictions=((1, 1), (0, 1)),  # two seeds: pair a right once, pair c twice
+    )
+    path = tmp_path / "robotpairs_ego.json"
+    path.write_text(json.dumps({"experiment": "robotpairs_ego", "records": [record.to_json()]}))
+    assert read_result_records(path) == (record,)
+    seen = [
+        {"grasped": "a", "target": "b", "visible_fraction": 0.1},
+        {"grasped": "c", "target": "d", "visible_fraction": 0.9},
+    ]
+    assert accuracy_by_visibility(read_result_records(path), seen, "Ego", "in") == [
+        {"visible_fraction": [0.0, 0.25], "pairs": 1, "accuracy": 0.5},
+        {"visible_fraction": [0.25, 0.75], "pairs": 0, "accuracy": None},
+        {"visible_fraction": [0.75, 1.0], "pairs": 1, "accuracy": 1.0},
+    ]
+    path.write_text(json.dumps({"records": [{"table": "robotpairs", "fold": "test"}]}))
+    with pytest.raises(VisibilityError, match="robotpairs_ego.json: record 0 has no 'row'"):
+        read_result_records(path)
+    path.write_text("{")
+    with pytest.raises(VisibilityError, match="not a results file"):
+        read_result_records(path)
 
 
 def test_the_open_mouth_oracle_tells_a_closed_top_from_a_cup() -> None:

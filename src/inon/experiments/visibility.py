@@ -33,6 +33,7 @@ import numpy as np
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS
 from inon.data import RobotPairs
 from inon.errors import InonError
+from inon.records import Record, RecordError, records_from_json
 from inon.trials import TrialDataset
 
 VISIBILITY_BINS = ((0.0, 0.25), (0.25, 0.75), (0.75, 1.01))  # share of O_G's silhouette seen
@@ -259,8 +260,33 @@ def visibility_summary(
     return out
 
 
+def _per_pair_correct(
+    result_records: Iterable[Record], row: str, relation: str, fold: str
+) -> tuple[tuple[tuple[str, str, int], ...], np.ndarray]:
+    """The pairs of the result's record of (row, relation, fold), and per pair the share of
+    seeds that predicted it right."""
+    found = [r for r in result_records if (r.row, r.relation, r.fold) == (row, relation, fold)]
+    record = found[0] if found else None
+    if record is None or record.predictions is None or record.pairs is None:
+        raise VisibilityError(f"no per-pair predictions of {row} {relation.upper()} on {fold}")
+    predictions = np.array(record.predictions)  # (seeds, pairs)
+    labels = np.array([int(p[2]) for p in record.pairs])
+    return record.pairs, (predictions == labels[None]).mean(axis=0)
+
+
+def read_result_records(path: str | Path) -> tuple[Record, ...]:
+    """The records of an experiment's results file (robotpairs_ego.json), checked."""
+    try:
+        document = json.loads(Path(path).read_text(encoding="utf-8"))
+        return records_from_json(document["records"])
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        if isinstance(error, RecordError):
+            raise VisibilityError(str(error), path) from None
+        raise VisibilityError(f"not a results file: {error}", path) from error
+
+
 def accuracy_by_visibility(
-    result_records: Iterable[Mapping[str, Any]],
+    result_records: Iterable[Record],
     records: Iterable[Mapping[str, Any]],
     row: str,
     relation: str,
@@ -268,23 +294,13 @@ def accuracy_by_visibility(
 ) -> list[dict[str, Any]]:
     """A result row's honest per-pair predictions (every seed), binned by how much of O_G the
     pair's measured trial shows: pairs and mean accuracy per bin."""
-    found = [
-        r
-        for r in result_records
-        if r.get("row") == row and r.get("relation") == relation and r.get("fold") == fold
-    ]
-    if not found or "predictions" not in found[0]:
-        raise VisibilityError(f"no per-pair predictions of {row} {relation.upper()} on {fold}")
-    record = found[0]
+    pairs, correct = _per_pair_correct(result_records, row, relation, fold)
     fraction = {(r["grasped"], r["target"]): float(r["visible_fraction"]) for r in records}
-    predictions = np.array(record["predictions"])  # (seeds, pairs)
-    labels = np.array([int(p[2]) for p in record["pairs"]])
-    correct = (predictions == labels[None]).mean(axis=0)
     out = []
     for low, high in VISIBILITY_BINS:
         chosen = [
             i
-            for i, p in enumerate(record["pairs"])
+            for i, p in enumerate(pairs)
             if (p[0], p[1]) in fraction and low <= fraction[(p[0], p[1])] < high
         ]
         out.append(
@@ -298,7 +314,7 @@ def accuracy_by_visibility(
 
 
 def accuracy_by_agreement(
-    result_records: Iterable[Mapping[str, Any]],
+    result_records: Iterable[Record],
     truths: Mapping[tuple[str, str], PairTruth],
     row: str,
     relation: str,
@@ -306,22 +322,12 @@ def accuracy_by_agreement(
 ) -> list[dict[str, Any]]:
     """A result row's honest per-pair accuracy (every seed) on the pairs whose trials all
     agree, and on those whose trials disagree (labelled by the majority of their trials)."""
-    found = [
-        r
-        for r in result_records
-        if r.get("row") == row and r.get("relation") == relation and r.get("fold") == fold
-    ]
-    if not found or "predictions" not in found[0]:
-        raise VisibilityError(f"no per-pair predictions of {row} {relation.upper()} on {fold}")
-    record = found[0]
-    predictions = np.array(record["predictions"])
-    labels = np.array([int(p[2]) for p in record["pairs"]])
-    correct = (predictions == labels[None]).mean(axis=0)
+    pairs, correct = _per_pair_correct(result_records, row, relation, fold)
     out = []
     for name, mixed in (("trials agree", False), ("trials disagree", True)):
         chosen = [
             i
-            for i, p in enumerate(record["pairs"])
+            for i, p in enumerate(pairs)
             if (p[0], p[1]) in truths and (len(set(truths[(p[0], p[1])].trial_labels)) > 1) == mixed
         ]
         out.append(
@@ -416,17 +422,15 @@ def visibility_report(
         "ceiling": {r: {f: label_ceiling(truths[r], f) for f in FOLDS} for r in RELATIONS},
     }
     if result_path is not None:
-        result = json.loads(Path(result_path).read_text(encoding="utf-8"))
+        result = read_result_records(result_path)
         report["accuracy_by_visibility"] = {
-            f"{row} {relation.upper()}": accuracy_by_visibility(
-                result["records"], records, row, relation
-            )
+            f"{row} {relation.upper()}": accuracy_by_visibility(result, records, row, relation)
             for row in rows
             for relation in RELATIONS
         }
         report["accuracy_by_agreement"] = {
             f"{row} {relation.upper()}": accuracy_by_agreement(
-                result["records"], truths[relation], row, relation
+                result, truths[relation], row, relation
             )
             for row in rows
             for relation in RELATIONS
