@@ -40,7 +40,7 @@ from inon.models.ego import (
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
 from inon.objects import ObjectRegistry, embed_registered
-from inon.records import Calibration
+from inon.records import Abstention, Calibration
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
 from inon.trials.trial import check_depth_scan
 
@@ -535,16 +535,20 @@ class Predictor:
         """P(in), P(on) for one pair from object data alone (no scan)."""
         return self.predict_prior_many([grasped], [target])[0]
 
-    def abstention_stats(self, min_confidence: float, *, prior: bool = False) -> dict[str, Any]:
+    def abstention_stats(
+        self, min_confidence: float, *, prior: bool = False
+    ) -> dict[str, Abstention | None]:
         """Per relation, the test-fold coverage and accuracy measured at training time at the
         highest threshold not above `min_confidence` (None when the folder has none)."""
         source = self.prior.metadata if prior and self.prior is not None else self.saved.metadata
         relations = source.get("relations") or {}
-        out: dict[str, Any] = {}
+        out: dict[str, Abstention | None] = {}
         for relation, info in relations.items():
             found = info.get("calibration")
-            at = None if not found else Calibration.from_json(found).abstention_at(min_confidence)
-            out[relation] = None if at is None else asdict(at)
+            calibration = Calibration.from_json(found) if found else None
+            out[relation] = (
+                None if calibration is None else calibration.abstention_at(min_confidence)
+            )
         return out
 
     def answer(self, prediction: Prediction, min_confidence: float | None = None) -> dict[str, Any]:
@@ -560,7 +564,10 @@ class Predictor:
             relations = self.prior.models if prior and self.prior else self.saved.models
             answer["min_confidence"] = min_confidence
             answer["decision"] = {r: prediction.decision(r, min_confidence) for r in relations}
-            answer["expected_at_this_setting"] = self.abstention_stats(min_confidence, prior=prior)
+            expected = self.abstention_stats(min_confidence, prior=prior)
+            answer["expected_at_this_setting"] = {
+                r: None if at is None else asdict(at) for r, at in expected.items()
+            }
         return answer
 
     def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:

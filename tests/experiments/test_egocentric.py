@@ -318,7 +318,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
         assert coverage[0] == 1.0 and coverage == sorted(coverage, reverse=True)
         assert predictions[0].calibrated
         stats = predictor.abstention_stats(0.72)[relation]
-        assert stats["threshold"] == 0.7
+        assert stats is not None and stats.threshold == 0.7
     certain = predictions[0]
     assert certain.decision("on", 0.5) in ("yes", "no")
     assert certain.decision("on", 1.0) == "abstain"
