@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
@@ -16,14 +15,18 @@ from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
+from inon.experiments.errors import ExperimentError
 from inon.experiments.learning_curve import (
     first_pairs,
     joined,
     pairs_of_dataset,
+    read_learning_curve,
     run_learning_curve,
 )
 from inon.features import ObjectEmbeddings
+from inon.records import LearningCurve
 from inon.report import build_report
+from inon.report.errors import ReportError
 from inon.train.loop import Examples
 from inon.trials import Trial, TrialDataset
 from trialcases import make_trial
@@ -36,7 +39,7 @@ def ctx(objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path) -> E
     )
 
 
-def dataset_curve(pretrain: Path, finetune: Path, ctx: ExperimentContext) -> dict[str, Any]:
+def dataset_curve(pretrain: Path, finetune: Path, ctx: ExperimentContext) -> LearningCurve:
     """A one-seed, one-epoch IN curve pretrained on every pair of `pretrain`, fine-tuned on
     3 pairs of `finetune` by their trials' labels."""
     return run_learning_curve(
@@ -52,7 +55,7 @@ def dataset_curve(pretrain: Path, finetune: Path, ctx: ExperimentContext) -> dic
 
 
 @pytest.fixture(scope="module")
-def every_pair_curve(small_trials: Path, ctx: ExperimentContext) -> dict[str, Any]:
+def every_pair_curve(small_trials: Path, ctx: ExperimentContext) -> LearningCurve:
     """The curve pretrained on every pair of the small set (two tests read it)."""
     return dataset_curve(small_trials, small_trials, ctx)
 
@@ -76,17 +79,26 @@ def test_learning_curve_points_and_report(
         sizes=(2, 4, 100),
         relations=("in",),
     )
-    points = result["points"]
-    assert [p["pairs"] for p in points] == [2, 4, 6]  # 100 is capped at the 6 train pairs
+    points = result.points
+    assert [p.pairs for p in points] == [2, 4, 6]  # 100 is capped at the 6 train pairs
     for point in points:
         for key in ("scratch", "pretrained"):
-            assert 0.0 <= point[key]["mean"] <= 1.0 and len(point[key]["per_seed"]) == 2
+            assert 0.0 <= point.of(key).mean <= 1.0 and len(point.of(key).per_seed) == 2
     out = tmp_path / "results"
     out.mkdir()
-    (out / "learning_curve.json").write_text(json.dumps(result))
+    (out / "learning_curve.json").write_text(json.dumps(result.to_json()))
+    assert read_learning_curve(out / "learning_curve.json") == result  # checked as it is read
     md_path, html_path = build_report(out)
     assert "Sim-to-real learning curve" in md_path.read_text()
     assert "learning-curve.png" in md_path.read_text()
+    # A point that does not check is an error naming the file, in the report and the reader.
+    broken = result.to_json()
+    del broken["points"][1]["pretrained"]
+    (out / "learning_curve.json").write_text(json.dumps(broken))
+    with pytest.raises(ReportError, match="learning_curve.json: point 1 has no 'pretrained'"):
+        build_report(out)
+    with pytest.raises(ExperimentError, match="learning_curve.json: point 1 has no"):
+        read_learning_curve(out / "learning_curve.json")
     with pytest.raises(Exception, match="sizes"):
         run_learning_curve(small_trials, small_trials, ctx=ctx, sizes=(0,))
 
@@ -151,18 +163,18 @@ def test_pairs_of_dataset_takes_every_pair_with_its_trials_labels_and_fold(
 
 
 def test_learning_curve_can_pretrain_on_every_pair_of_a_set(
-    small_trials: Path, ctx: ExperimentContext, every_pair_curve: dict[str, Any]
+    small_trials: Path, ctx: ExperimentContext, every_pair_curve: LearningCurve
 ) -> None:
-    pretrain = every_pair_curve["meta"]["pretrain"]
+    pretrain = every_pair_curve.meta["pretrain"]
     assert (pretrain["pairs"], pretrain["labels"]) == ("dataset", "trials")
     assert pretrain["train_pairs"] == {"in": 6}  # every train pair the set holds
-    assert [point["pairs"] for point in every_pair_curve["points"]] == [3]
+    assert [point.pairs for point in every_pair_curve.points] == [3]
     with pytest.raises(Exception, match="pretrain pairs must be one of"):
         run_learning_curve(small_trials, small_trials, ctx=ctx, pretrain_pairs="all")
 
 
 def test_a_pretraining_set_of_train_pairs_only_chooses_its_epoch_on_the_finetuning_dev_fold(
-    small_trials: Path, ctx: ExperimentContext, every_pair_curve: dict[str, Any], tmp_path: Path
+    small_trials: Path, ctx: ExperimentContext, every_pair_curve: LearningCurve, tmp_path: Path
 ) -> None:
     source = TrialDataset.open(small_trials)
     fold_of = {info.name: info.fold for info in ctx.objects}
@@ -171,12 +183,12 @@ def test_a_pretraining_set_of_train_pairs_only_chooses_its_epoch_on_the_finetuni
         source.get(row["key"]) for row in source.index if fold_of[row["grasped"]] == "train"
     )
     result = dataset_curve(train_only.path, small_trials, ctx)
-    pretrain = result["meta"]["pretrain"]
+    pretrain = result.meta["pretrain"]
     assert pretrain["train_pairs"] == {"in": 6} and pretrain["train_trials"] == {"in": 12}
     assert pretrain["epoch_chosen_on"] == {"in": "fine-tuning set's dev fold"}
     assert pretrain["train_pairs_sharing_an_object_with_finetune_dev_or_test"] == {"in": 0}
     # A set holding dev pairs chooses on its own dev fold.
-    assert every_pair_curve["meta"]["pretrain"]["epoch_chosen_on"] == {
+    assert every_pair_curve.meta["pretrain"]["epoch_chosen_on"] == {
         "in": "pretraining set's dev fold"
     }
     # A set without a train pair is refused, naming the set.
@@ -206,15 +218,15 @@ def test_learning_curve_keeps_each_run_of_seeds_and_reports_dev_and_majority(
     first = run_learning_curve(small_trials, small_trials, **settings)
     files = sorted(parts.glob("*.json"))
     assert [f.name.split("-")[:3] for f in files] == [["in", "seeds", "1"], ["in", "seeds", "2"]]
-    assert first["meta"]["seeds_per_run"] == [[1], [2]]
-    for point in first["points"]:
+    assert first.meta["seeds_per_run"] == [[1], [2]]
+    for point in first.points:
         for kind in ("scratch", "pretrained"):
-            figures = point[kind]
-            assert len(figures["per_seed"]) == len(figures["dev_per_seed"]) == 2
-            assert all(0 <= e < 2 for e in figures["epochs"])
-            assert figures["dev_mean"] == pytest.approx(float(np.mean(figures["dev_per_seed"])))
-    assert len(first["meta"]["pretrain"]["best_epochs_and_dev"]["in"]["dev"]) == 2
-    majority = first["majority_class"]["in"]
+            figures = point.of(kind)
+            assert len(figures.per_seed) == len(figures.dev_per_seed) == 2
+            assert all(0 <= e < 2 for e in figures.epochs)
+            assert figures.dev_mean == pytest.approx(float(np.mean(figures.dev_per_seed)))
+    assert len(first.meta["pretrain"]["best_epochs_and_dev"]["in"]["dev"]) == 2
+    majority = first.majority_class["in"]
     assert set(majority) == {"dev", "test"} and all(0 <= v <= 1 for v in majority.values())
     # A rerun reads the kept runs (a value written into one shows) and trains nothing new.
     assert run_learning_curve(small_trials, small_trials, **settings) == first
@@ -222,11 +234,11 @@ def test_learning_curve_keeps_each_run_of_seeds_and_reports_dev_and_majority(
     kept["record"]["points"][0]["scratch"]["test"] = [1.0]
     files[1].write_text(json.dumps(kept))
     again = run_learning_curve(small_trials, small_trials, **settings)
-    assert again["points"][0]["scratch"]["per_seed"][1] == 1.0
+    assert again.points[0].scratch.per_seed[1] == 1.0
     assert len(list(parts.glob("*.json"))) == 2
     # Without parts nothing is kept, and the same seeds give the same figures.
     alone = run_learning_curve(small_trials, small_trials, **(settings | {"parts": None}))
-    assert alone["points"] == first["points"]
+    assert alone.points == first.points
 
 
 def test_learning_curve_cli_refuses_an_unknown_relation(small_trials: Path, tmp_path: Path) -> None:
@@ -263,11 +275,11 @@ def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone
         finetune_labels="trials",
         joint=True,
     )
-    (point,) = result["points"]
-    assert set(point) == {"relation", "pairs", "scratch", "pretrained", "joint"}
-    assert len(point["joint"]["per_seed"]) == 2
-    assert all(0 <= e < 1 for e in point["joint"]["epochs"])
-    alone = result["meta"]["pretrain"]["best_epochs_and_dev"]["in"]
+    (point,) = result.points
+    assert set(point.to_json()) == {"relation", "pairs", "scratch", "pretrained", "joint"}
+    assert len(point.joint.per_seed) == 2
+    assert all(0 <= e < 1 for e in point.joint.epochs)
+    alone = result.meta["pretrain"]["best_epochs_and_dev"]["in"]
     assert len(alone["test"]) == 2 and all(0 <= v <= 1 for v in alone["test"])
 
 
@@ -282,14 +294,14 @@ def test_learning_curve_trains_m_att_with_its_own_training_and_refuses_other_row
     }
     parts = tmp_path / "parts"
     att = run_learning_curve(small_trials, small_trials, row="Ego att", parts=parts, **settings)
-    assert att["meta"]["model"] == "Ego att"
-    point = att["points"][0]
-    assert point["pairs"] == 3 and len(point["pretrained"]["per_seed"]) == 2
+    assert att.meta["model"] == "Ego att"
+    point = att.points[0]
+    assert point.pairs == 3 and len(point.pretrained.per_seed) == 2
     # M_att's runs are kept under their own key: an M_ego curve in the same folder trains
     # M_ego (its result is the one without the folder), it does not read M_att's runs
     ego = run_learning_curve(small_trials, small_trials, parts=parts, **settings)
-    assert ego["meta"]["model"] == "Ego"
-    assert ego["points"] == run_learning_curve(small_trials, small_trials, **settings)["points"]
+    assert ego.meta["model"] == "Ego"
+    assert ego.points == run_learning_curve(small_trials, small_trials, **settings).points
     assert len(list(parts.iterdir())) >= 2
     with pytest.raises(Exception, match="a learning curve trains one of"):
         run_learning_curve(small_trials, small_trials, row="Ego+L+V", **settings)

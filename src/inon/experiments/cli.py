@@ -633,6 +633,7 @@ def learning_curve_command(
     in OUT/learning_curve.parts, and a rerun with the same inputs trains only what is
     missing."""
     from inon.experiments.config import TrainConfig
+    from inon.experiments.learning_curve import read_learning_curve
     from inon.experiments.stages import CurveOptions, Setting, learning_curve_stage
 
     counts = _sizes(sizes)
@@ -662,20 +663,17 @@ def learning_curve_command(
     )
     assert stage.output is not None
     path = stage.output
-    result = json.loads(path.read_text())
-    majority = result.get("majority_class", {})
-    for point in result["points"]:
-        rel = point["relation"]
+    result = read_learning_curve(path)
+    majority = result.majority_class
+    for point in result.points:
+        rel = point.relation
         base = f", majority class {majority[rel]['test']:.3f}" if rel in majority else ""
+        scratch, pretrained, both = point.scratch, point.pretrained, point.joint
         print(
-            f"{rel.upper():<3} {point['pairs']:>4} pairs, test (honest): "
-            f"scratch {point['scratch']['mean']:.3f} ± {point['scratch']['std']:.3f}, "
-            f"pretrained {point['pretrained']['mean']:.3f} ± {point['pretrained']['std']:.3f}"
-            + (
-                f", joint {point['joint']['mean']:.3f} ± {point['joint']['std']:.3f}"
-                if "joint" in point
-                else ""
-            )
+            f"{rel.upper():<3} {point.pairs:>4} pairs, test (honest): "
+            f"scratch {scratch.mean:.3f} ± {scratch.std:.3f}, "
+            f"pretrained {pretrained.mean:.3f} ± {pretrained.std:.3f}"
+            + ("" if both is None else f", joint {both.mean:.3f} ± {both.std:.3f}")
             + base
         )
     err_console.print(f"wrote {path}")

@@ -12,6 +12,7 @@ weights. Reported: the honest test accuracy (epoch chosen on dev) of both, mean 
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -35,6 +36,7 @@ from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
 from inon.experiments.parts import Parts, seed_runs
 from inon.experiments.spec import ATTENTION_ROW, TABLE_II_ROWS, Row
+from inon.records import CurveFigures, CurvePoint, LearningCurve, RecordError
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 from inon.trials import TrialDataset
@@ -170,7 +172,7 @@ def run_learning_curve(
     parts: Path | None = None,
     joint: bool = False,
     row: str = EGO_ROW.label,
-) -> dict[str, Any]:
+) -> LearningCurve:
     """row: the model pretrained and fine-tuned, 'Ego' (M_ego) or 'Ego att' (M_att, with its
     own batch and rate and, for ON, balanced classes: `spec.attention_training`).
 
@@ -230,7 +232,7 @@ def run_learning_curve(
         | ({"row": row} if row != EGO_ROW.label else {}),
     )
     kinds = ("scratch", "pretrained", "joint") if joint else ("scratch", "pretrained")
-    points: list[dict[str, Any]] = []
+    points: list[CurvePoint] = []
     chosen_on: dict[str, str] = {}
     pretraining: dict[str, dict[str, list[Any]]] = {}
     for relation in relations:
@@ -275,7 +277,7 @@ def run_learning_curve(
             if all(key in r["pretrain"] for r in records)  # parts of older runs hold no test
         }
         for index, n in enumerate(counts):
-            point: dict[str, Any] = {"relation": relation, "pairs": int(n)}
+            figures: dict[str, CurveFigures] = {}
             for kind in kinds:
                 per_seed = {
                     key: [v for r in records for v in r["points"][index][kind][key]]
@@ -283,21 +285,28 @@ def run_learning_curve(
                 }
                 mean, std = _mean_std(per_seed["test"])
                 dev_mean, dev_std = _mean_std(per_seed["dev"])
-                point[kind] = {
-                    "mean": mean,
-                    "std": std,
-                    "per_seed": per_seed["test"],
-                    "dev_mean": dev_mean,
-                    "dev_std": dev_std,
-                    "dev_per_seed": per_seed["dev"],
-                    "epochs": per_seed["epochs"],
-                }
-            points.append(point)
+                figures[kind] = CurveFigures(
+                    mean,
+                    std,
+                    tuple(per_seed["test"]),
+                    dev_mean,
+                    dev_std,
+                    tuple(per_seed["dev"]),
+                    tuple(per_seed["epochs"]),
+                )
+            points.append(
+                CurvePoint(
+                    relation,
+                    int(n),
+                    figures["scratch"],
+                    figures["pretrained"],
+                    figures.get("joint"),
+                )
+            )
             if on_step is not None:
                 on_step(f"{relation.upper()} {n} pairs")
-    return {
-        "experiment": "learning_curve",
-        "meta": ctx.metadata()
+    return LearningCurve(
+        meta=ctx.metadata()
         | {
             "train_config": replace(config).as_dict(),
             "seeds_per_run": [list(run) for run in runs_of_seeds],
@@ -324,11 +333,21 @@ def run_learning_curve(
             "model": model_row.label,
             "protocol": "honest: test accuracy at the epoch with the best dev accuracy",
         },
-        "majority_class": {
+        majority_class={
             relation: majority_class(finetune.examples[relation]) for relation in relations
         },
-        "points": points,
-    }
+        points=tuple(points),
+    )
+
+
+def read_learning_curve(path: Path) -> LearningCurve:
+    """A learning curve's results file, checked (an error names the file)."""
+    try:
+        return LearningCurve.from_json(json.loads(path.read_text(encoding="utf-8")))
+    except RecordError as error:
+        raise ExperimentError(str(error), path) from None
+    except (OSError, ValueError) as error:
+        raise ExperimentError(f"cannot read a learning curve: {error}", path) from error
 
 
 def _curve_run(

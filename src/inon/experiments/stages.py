@@ -346,7 +346,7 @@ def learning_curve_stage(
         "learning_curve",
         setting,
         inputs,
-        curve,
+        lambda: curve().to_json(),  # written by the stage, which stamps its key
         title=f"learning curve: {options.row} pretrained on {simulated}, fine-tuned on {trials}",
         skipped="learning curve: already done",
         needs=needs,

@@ -16,7 +16,7 @@ from matplotlib.ticker import MaxNLocator
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
 from inon.experiments.spec import BASELINES
-from inon.records import Record
+from inon.records import CurvePoint, Record
 from inon.report.tables import by_cell, row_order
 
 DPI = 110
@@ -241,22 +241,22 @@ def rgbd_difference(
     return png_bytes(figure)
 
 
-def learning_curve(points: list[dict[str, Any]], title: str) -> bytes:
+def learning_curve(points: Sequence[CurvePoint], title: str) -> bytes:
     """Honest test accuracy against the number of fine-tuning pairs, one panel per relation:
     from scratch and from the pretrained model, with the std over seeds as a band."""
-    relations = [r for r in ("in", "on") if any(p["relation"] == r for p in points)]
+    relations = [r for r in ("in", "on") if any(p.relation == r for p in points)]
     figure = Figure(figsize=(4.6 * len(relations), 3.4))
     _margins(figure, 0.7, 0.2, 0.55, 0.55, wspace=0.25)
     for index, relation in enumerate(relations):
         axis = figure.add_subplot(1, len(relations), index + 1)
-        mine = sorted((p for p in points if p["relation"] == relation), key=lambda p: p["pairs"])
-        pairs = [p["pairs"] for p in mine]
-        for key, color, label in (
-            ("scratch", PAPER, "from scratch"),
-            ("pretrained", OURS_PAPER_PROTOCOL, "pretrained, fine-tuned"),
+        mine = sorted((p for p in points if p.relation == relation), key=lambda p: p.pairs)
+        pairs = [p.pairs for p in mine]
+        for figures, color, label in (
+            ([p.scratch for p in mine], PAPER, "from scratch"),
+            ([p.pretrained for p in mine], OURS_PAPER_PROTOCOL, "pretrained, fine-tuned"),
         ):
-            mean = np.array([p[key]["mean"] for p in mine])
-            std = np.array([p[key]["std"] for p in mine])
+            mean = np.array([f.mean for f in figures])
+            std = np.array([f.std for f in figures])
             axis.plot(pairs, mean, marker="o", color=color, label=label)
             axis.fill_between(pairs, mean - std, mean + std, color=color, alpha=0.2)
         axis.set_title(f"{relation.upper()} — test", fontsize=10)

@@ -14,7 +14,7 @@ from typing import Any
 from inon import __version__
 from inon.choices import RELATIONS
 from inon.features.rgbd import rgbd_features
-from inon.records import Calibration, Record, RecordError
+from inon.records import Calibration, LearningCurve, Record, RecordError
 from inon.report import figures
 from inon.report.context import FIGURES_DIR, ReportContext, safe_name
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
@@ -410,11 +410,14 @@ def learning_curve_section(ctx: ReportContext) -> Section:
             "`inon reproduce --trials YOUR_DATASET` runs it (pretraining on the simulated set), "
             "or `inon experiment learning-curve --pretrain SIM --finetune YOURS`",
         )
-    _, doc = found
-    points = doc.get("points") if isinstance(doc, dict) else None
-    if not points:
+    path, doc = found
+    if not (isinstance(doc, dict) and doc.get("points")):
         return Section.missing(anchor, title, "learning_curve.json holds no points")
-    meta = doc.get("meta", {})
+    try:
+        curve = LearningCurve.from_json(doc)
+    except RecordError as error:
+        raise ReportError(str(error), path) from None
+    meta = curve.meta
     pretrain, finetune = meta.get("pretrain", {}), meta.get("finetune", {})
     note = Paragraph(
         (
@@ -427,7 +430,7 @@ def learning_curve_section(ctx: ReportContext) -> Section:
             "pairs.",
         )
     )
-    asset = ctx.add_asset("learning-curve.png", figures.learning_curve(points, title))
+    asset = ctx.add_asset("learning-curve.png", figures.learning_curve(curve.points, title))
     return Section(anchor, title, (note, Figure(Image(asset, title))))
 
 
