@@ -74,7 +74,7 @@ def main() -> None:
                 {"on": build_ego_model(ego, seed)},
                 embeddings=embeddings,
                 prior=prior,
-                prior_metadata=meta,
+                prior_metadata=meta.to_json(),
             )
             predictor = Predictor.load(folder, registry=registry)
             line = [f"seed {seed}:"]
@@ -94,10 +94,10 @@ def main() -> None:
                     int(getattr(b, key) >= 0.5) == p.label(relation)
                     for b, p in zip(through, pairs, strict=True)
                 ]
-                epoch = meta["relations"][relation]["best_epoch"]
+                epoch = meta.relations[relation].kept.best_epoch
                 line.append(
                     f"{relation.upper()} test {np.mean(correct):.3f} ({len(pairs)} pairs, "
-                    f"epoch {epoch} by dev {meta['relations'][relation]['dev_accuracy']:.3f}), "
+                    f"epoch {epoch} by dev {meta.relations[relation].kept.dev_accuracy:.3f}), "
                     f"largest registry/built-in difference {diff:.1e};"
                 )
             print(" ".join(line))

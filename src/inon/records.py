@@ -22,7 +22,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, cast
 
-from inon.choices import EVAL_FOLDS, RELATIONS, EvalFold, Relation
+from inon.choices import EVAL_FOLDS, RELATIONS, EvalFold, Fold, Relation
 
 
 class RecordError(ValueError):
@@ -396,3 +396,117 @@ class LearningCurve:
             raise RecordError("'meta' and 'majority_class' must be objects")
         points = tuple(CurvePoint.from_json(p, i) for i, p in enumerate(value["points"]))
         return cls(meta, majority, points)
+
+
+@dataclass(frozen=True)
+class FoldCoverage:
+    """How much of one fold's Robot Pairs (for one relation) a trial dataset holds."""
+
+    relation: Relation
+    fold: Fold
+    expected: int  # Robot Pairs of this fold and relation
+    found: int  # of them, pairs with at least one trial in the dataset
+    trials: int  # trials of the found pairs
+    missing: tuple[str, ...]  # "grasped + target" of the pairs with no trial
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "relation": self.relation,
+            "fold": self.fold,
+            "expected": self.expected,
+            "found": self.found,
+            "trials": self.trials,
+            "missing": list(self.missing),
+        }
+
+
+@dataclass(frozen=True)
+class KeptEpoch:
+    """A trained seed kept at the epoch with the best dev accuracy: that epoch, and its dev
+    and test accuracy."""
+
+    best_epoch: int
+    dev_accuracy: float
+    test_accuracy: float
+
+
+@dataclass(frozen=True)
+class KeptModel:
+    """One relation's model as saved for `inon predict`: its kept epoch and calibration; for
+    an egocentric model the dataset's coverage of each fold, for the object-data prior the
+    number of train pairs."""
+
+    kept: KeptEpoch
+    calibration: Calibration
+    coverage: tuple[FoldCoverage, ...] | None = None
+    train_pairs: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = asdict(self.kept)
+        if self.coverage is not None:
+            out["coverage"] = [c.to_json() for c in self.coverage]
+        if self.train_pairs is not None:
+            out["train_pairs"] = self.train_pairs
+        out["calibration"] = self.calibration.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class PriorSummary:
+    """The object-data prior saved beside a predictor's models (`inon.experiments.prior`)."""
+
+    row: str
+    seed: int
+    trained_on: str
+    relations: Mapping[str, KeptModel]
+
+    @property
+    def temperature(self) -> dict[str, float]:
+        return {r: m.calibration.temperature for r, m in self.relations.items()}
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "row": self.row,
+            "seed": self.seed,
+            "trained_on": self.trained_on,
+            "temperature": self.temperature,
+            "relations": {r: m.to_json() for r, m in self.relations.items()},
+        }
+
+
+@dataclass(frozen=True)
+class PredictorSummary:
+    """What `inon experiment train-model` saved: the row, its labels and training, each
+    relation's kept model, and the object-data prior beside them. The model folder's
+    metadata is `to_json(prior=False)`; training_summary.json is `to_json()`."""
+
+    row: str
+    labels: str
+    on_reading: str | None
+    seed: int
+    train_config: dict[str, Any]
+    dataset: str
+    relations: Mapping[str, KeptModel]
+    prior: PriorSummary
+
+    @property
+    def temperature(self) -> dict[str, float]:
+        """The fitted temperatures: a relation left at T = 1 (`note`) is not calibrated."""
+        return {
+            r: m.calibration.temperature
+            for r, m in self.relations.items()
+            if m.calibration.fitted_on is not None
+        }
+
+    def to_json(self, prior: bool = True) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "temperature": self.temperature,
+            "row": self.row,
+            "labels": self.labels,
+            "on_reading": self.on_reading,
+            "seed": self.seed,
+            "train_config": self.train_config,
+            "dataset": self.dataset,
+            "relations": {r: m.to_json() for r, m in self.relations.items()},
+        }
+        return out | {"prior": self.prior.to_json()} if prior else out

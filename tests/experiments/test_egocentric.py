@@ -294,7 +294,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
         pretrained_dir=pretrained_dir,
         seed=1,
     )
-    assert summary["row"] == "Ego+L+V pre"
+    assert summary.row == "Ego+L+V pre"
     predictor = Predictor.load(tmp_path / "model", root=ycb_root)
     dataset = TrialDataset.open(dataset_path)
     for relation in ("in", "on"):
@@ -306,15 +306,15 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
             yes = [getattr(p, f"p_{relation}") > 0.5 for p in predictions]
             voted = int(2 * sum(yes) > len(yes))  # ties -> no
             correct.append(voted == found.label(relation))
-        recorded = summary["relations"][relation]
-        assert 0 <= recorded["best_epoch"] < 3
+        recorded = summary.relations[relation]
+        assert 0 <= recorded.kept.best_epoch < 3
         # temperature scaling never changes a prediction, only its confidence
-        assert np.mean(correct) == pytest.approx(recorded["dev_accuracy"])
-        calibration = recorded["calibration"]
-        assert calibration["temperature"] > 0
-        assert summary["temperature"][relation] == calibration["temperature"]
-        assert 0 <= calibration["ece_test_after"] <= 1 and 0 <= calibration["ece_test_before"] <= 1
-        coverage = [row["coverage"] for row in calibration["abstention_test"]]
+        assert np.mean(correct) == pytest.approx(recorded.kept.dev_accuracy)
+        calibration = recorded.calibration
+        assert calibration.temperature > 0
+        assert summary.temperature[relation] == calibration.temperature
+        assert 0 <= calibration.ece_test_after <= 1 and 0 <= calibration.ece_test_before <= 1
+        coverage = [row.coverage for row in calibration.abstention_test]
         assert coverage[0] == 1.0 and coverage == sorted(coverage, reverse=True)
         assert predictions[0].calibrated
         stats = predictor.abstention_stats(0.72)[relation]
@@ -323,8 +323,8 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
     assert certain.decision("on", 0.5) in ("yes", "no")
     assert certain.decision("on", 1.0) == "abstain"
     # the object-data prior saved beside: no scan, its own dev accuracy reproduced
-    prior = summary["prior"]
-    assert prior["row"] == "L+V pre"
+    prior = summary.prior
+    assert prior.row == "L+V pre"
     for relation in ("in", "on"):
         matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), relation)
         dev = [found.pair for found in matched["dev"]]
@@ -334,7 +334,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
             int(getattr(a, f"p_{relation}") > 0.5) == p.label(relation)
             for a, p in zip(answers, dev, strict=True)
         ]
-        assert np.mean(correct) == pytest.approx(prior["relations"][relation]["dev_accuracy"])
+        assert np.mean(correct) == pytest.approx(prior.relations[relation].kept.dev_accuracy)
 
 
 def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:
@@ -399,7 +399,7 @@ def test_attention_model_serves_predict_as_it_was_evaluated(
         config=TrainConfig(seeds=(1,), epochs=3),
         seed=1,
     )
-    assert summary["row"] == "Ego att"
+    assert summary.row == "Ego att"
     predictor = Predictor.load(tmp_path / "att", root=ycb_root)
     assert predictor.saved.config.detector == "attention"
     # M_att reads no object data; the embeddings are kept for the object-data prior beside it
@@ -410,7 +410,7 @@ def test_attention_model_serves_predict_as_it_was_evaluated(
     for found in matched["dev"]:
         yes = [predictor.predict_trial(dataset.get(key)).p_in > 0.5 for key in found.keys]
         correct.append(int(2 * sum(yes) > len(yes)) == found.label("in"))
-    assert np.mean(correct) == pytest.approx(summary["relations"]["in"]["dev_accuracy"])
+    assert np.mean(correct) == pytest.approx(summary.relations["in"].kept.dev_accuracy)
 
 
 def test_rows_with_geometry_train_on_the_trials_and_log_train_accuracy(

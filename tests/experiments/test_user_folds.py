@@ -53,13 +53,14 @@ def test_a_folds_file_replaces_the_papers_robot_pairs(
         labels="trials",
     )
     for relation in ("in", "on"):
-        a, b = ours["relations"][relation], paper["relations"][relation]
-        assert a["best_epoch"] == b["best_epoch"]
-        assert a["dev_accuracy"] == pytest.approx(b["dev_accuracy"])
-        assert a["test_accuracy"] == pytest.approx(b["test_accuracy"])
-        found = [c["found"] for c in a["coverage"]]
-        assert found == [c["found"] for c in b["coverage"]] and all(found)
-        assert all(c["found"] == c["expected"] for c in a["coverage"])  # nothing missing
+        a, b = ours.relations[relation], paper.relations[relation]
+        assert a.kept.best_epoch == b.kept.best_epoch
+        assert a.kept.dev_accuracy == pytest.approx(b.kept.dev_accuracy)
+        assert a.kept.test_accuracy == pytest.approx(b.kept.test_accuracy)
+        assert a.coverage is not None and b.coverage is not None
+        found = [c.found for c in a.coverage]
+        assert found == [c.found for c in b.coverage] and all(found)
+        assert all(c.found == c.expected for c in a.coverage)  # nothing missing
 
 
 def test_folds_naming_unknown_objects_are_refused(

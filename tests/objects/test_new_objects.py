@@ -50,7 +50,7 @@ def trained_dir(
         {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)},
         embeddings=embeddings,
         prior=prior,
-        prior_metadata=meta,
+        prior_metadata=meta.to_json(),
     )
     return folder
 
@@ -164,5 +164,5 @@ def test_a_prior_whose_dev_pairs_are_one_class_is_not_calibrated(
         pretrained_dir=None,
         relations=("on",),
     )
-    assert meta["temperature"] == {"on": 1.0}
-    assert "one class" in meta["relations"]["on"]["calibration"]["note"]
+    assert meta.temperature == {"on": 1.0}
+    assert "one class" in (meta.relations["on"].calibration.note or "")

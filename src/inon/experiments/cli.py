@@ -522,8 +522,9 @@ def train_model_command(
         )
     # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one) and
     # each calibration's abstention table: it goes to a file; the printed one is the gist.
-    write_json(model / "training_summary.json", summary)
-    print(_compact_json(_printed(summary)))
+    saved = summary.to_json()
+    write_json(model / "training_summary.json", saved)
+    print(_compact_json(_printed(saved)))
     err_console.print(
         f"full summary (every missing pair, abstention tables): {model / 'training_summary.json'}"
     )

@@ -29,6 +29,7 @@ from inon.features.geometry import GEOMETRY_DIM
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.models.object_data import ObjectDataClassifier
+from inon.records import KeptEpoch
 from inon.sim.prior import PRIOR_DIM
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
@@ -72,7 +73,7 @@ class RowModel:
         *,
         what: str,
         on_epoch: Callable[[int], None] | None = None,
-    ) -> tuple[M, dict[str, Any]]:
+    ) -> tuple[M, KeptEpoch]:
         """One `seed` trained, its weights kept from the epoch with the best dev accuracy, in
         eval mode; with that epoch and its dev and test accuracy (`evals` holds dev and test).
         `what` names the model in errors."""
@@ -87,11 +88,11 @@ class RowModel:
             raise ExperimentError(f"training {what} kept no state")
         model.load_state_dict(history.best_state)
         model.eval()
-        return model, {
-            "best_epoch": history.best_epoch,
-            "dev_accuracy": history.accuracy["dev"][history.best_epoch],
-            "test_accuracy": history.accuracy["test"][history.best_epoch],
-        }
+        return model, KeptEpoch(
+            history.best_epoch,
+            history.accuracy["dev"][history.best_epoch],
+            history.accuracy["test"][history.best_epoch],
+        )
 
 
 def row_model(

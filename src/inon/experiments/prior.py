@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 from inon.choices import FOLDS, Relation
 from inon.data.pairs import RobotPairs
@@ -18,7 +17,7 @@ from inon.experiments.objectdata import pair_examples
 from inon.experiments.spec import ROBOT_NO_EGO_ROWS
 from inon.features.objects import ObjectEmbeddings
 from inon.models.object_data import ObjectDataClassifier
-from inon.records import Calibration
+from inon.records import Calibration, KeptModel, PriorSummary
 from inon.train.calibration import calibrate
 from inon.train.loop import Examples
 
@@ -34,16 +33,16 @@ def train_prior(
     config: TrainConfig,
     pretrained_dir: Path | None,
     relations: Sequence[Relation],
-) -> tuple[dict[str, ObjectDataClassifier], dict[str, Any]]:
+) -> tuple[dict[str, ObjectDataClassifier], PriorSummary]:
     """One seed of a Table A2 object-data row per relation, trained on `pairs`' train fold
     (one example per pair), kept at its best dev epoch and calibrated on dev. Returns the
-    models and their metadata (row, seed, per relation the epoch, dev and test accuracy,
+    models and their summary (row, seed, per relation the epoch, dev and test accuracy,
     calibration; the temperatures)."""
     if row_label not in PRIOR_ROWS:
         raise ExperimentError(f"unknown prior row {row_label!r}; choose from {list(PRIOR_ROWS)}")
     row = PRIOR_ROWS[row_label]
     models: dict[str, ObjectDataClassifier] = {}
-    summary: dict[str, Any] = {}
+    summary: dict[str, KeptModel] = {}
     for relation in relations:
         folds = {
             fold: pair_examples(pairs.get(fold, relation), embeddings, relation, row)
@@ -59,18 +58,13 @@ def train_prior(
             what=f"the {relation.upper()} prior (row {row.label!r})",
         )
         models[relation] = model
-        summary[relation] = kept | {
-            "train_pairs": len(folds["train"].labels),
-            "calibration": _calibration(model, folds["dev"], folds["test"]).to_json(),
-        }
-    metadata = {
-        "row": row.label,
-        "seed": seed,
-        "trained_on": "the train pairs with trials, one example per pair, the labels in use",
-        "temperature": {r: summary[r]["calibration"]["temperature"] for r in summary},
-        "relations": summary,
-    }
-    return models, metadata
+        summary[relation] = KeptModel(
+            kept,
+            _calibration(model, folds["dev"], folds["test"]),
+            train_pairs=len(folds["train"].labels),
+        )
+    trained_on = "the train pairs with trials, one example per pair, the labels in use"
+    return models, PriorSummary(row.label, seed, trained_on, summary)
 
 
 def _calibration(model: ObjectDataClassifier, dev: Examples, test: Examples) -> Calibration:

@@ -282,7 +282,7 @@ def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_l
         return {
             "experiment": "calibration",
             "meta": setting.ctx.metadata() | {"model": str(model)},
-            "relations": summary["relations"],
+            "relations": summary.to_json()["relations"],
         }
 
     inputs = setting.trials_inputs(trials, labels)

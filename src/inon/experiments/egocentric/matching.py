@@ -10,6 +10,7 @@ from typing import Any
 from inon.choices import FOLDS, RELATIONS, Fold, Relation
 from inon.data import RobotPair, RobotPairs
 from inon.experiments.errors import ExperimentError
+from inon.records import FoldCoverage
 from inon.trials import TrialDataset
 
 
@@ -27,28 +28,6 @@ class MatchedPair:
                 f"{self.pair.grasped} + {self.pair.target} is not an {relation.upper()} pair"
             )
         return label
-
-
-@dataclass(frozen=True)
-class FoldCoverage:
-    """How much of one fold's Robot Pairs (for one relation) the dataset holds."""
-
-    relation: Relation
-    fold: Fold
-    expected: int  # Robot Pairs of this fold and relation
-    found: int  # of them, pairs with at least one trial in the dataset
-    trials: int  # trials of the found pairs
-    missing: tuple[str, ...]  # "grasped + target" of the pairs with no trial
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "relation": self.relation,
-            "fold": self.fold,
-            "expected": self.expected,
-            "found": self.found,
-            "trials": self.trials,
-            "missing": list(self.missing),
-        }
 
 
 def match_robot_pairs(

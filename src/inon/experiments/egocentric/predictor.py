@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
 from inon.experiments.config import TrainConfig
@@ -16,6 +15,7 @@ from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
 from inon.experiments.pretraining import check_pretrained
 from inon.models.ego import EgoModel
+from inon.records import KeptModel, PredictorSummary
 from inon.train.calibration import calibrate
 
 
@@ -34,12 +34,13 @@ def train_predictor(
     on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,
     on_epoch: Callable[[int], None] | None = None,
-) -> dict[str, Any]:
+) -> PredictorSummary:
     """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
     model folder for `inon predict` (`inon.predict.Predictor`).
 
     The weights kept are those of the epoch with the best dev accuracy (the honest choice);
-    returns what was saved: row, seed, per relation that epoch and its dev and test accuracy.
+    returns what was saved (a `PredictorSummary`): row, seed, per relation that epoch, its dev
+    and test accuracy and the calibration.
     Beside them it saves the object-data prior (`inon.experiments.prior`: "L+V pre" for a
     "pre" row, else "L+V", on the same pairs and labels), which answers with no scan.
     """
@@ -57,7 +58,7 @@ def train_predictor(
     _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial, on_reading)
     examples, coverage = prepared.examples, prepared.coverage
     models: dict[str, EgoModel] = {}
-    summary: dict[str, Any] = {}
+    summary: dict[str, KeptModel] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         spec = row_model(row, relation, ctx.embeddings, config, pretrained, egocentric=True)
@@ -71,12 +72,13 @@ def train_predictor(
             on_epoch=on_epoch,
         )
         models[relation] = model
-        summary[relation] = kept | {
-            "coverage": [coverage[relation][fold].to_json() for fold in FOLDS],
-            "calibration": calibrate(model, by_fold["dev"], by_fold["test"]).to_json(),
-        }
+        summary[relation] = KeptModel(
+            kept,
+            calibrate(model, by_fold["dev"], by_fold["test"]),
+            coverage=tuple(coverage[relation][fold] for fold in FOLDS),
+        )
     prior_row = "L+V pre" if row.pretrained else "L+V"
-    prior, prior_metadata = train_prior(
+    prior, prior_summary = train_prior(
         ctx.embeddings,
         prepared.covered,
         row_label=prior_row,
@@ -85,27 +87,23 @@ def train_predictor(
         pretrained_dir=pretrained,
         relations=relations,
     )
-    metadata = {
-        # Only the fitted ones: a relation left at T = 1 (`calibrate`'s note) is not calibrated.
-        "temperature": {
-            r: summary[r]["calibration"]["temperature"]
-            for r in summary
-            if summary[r]["calibration"]["fitted_on"] is not None
-        },
-        "row": row.label,
-        "labels": labels,
-        "on_reading": on_reading if labels == "robot" else None,
-        "seed": seed,
-        "train_config": config.as_dict(),
-        "dataset": str(Path(dataset_path)),
-        "relations": summary,
-    }
-    save_predictor(
+    trained = PredictorSummary(
+        row=row.label,
+        labels=labels,
+        on_reading=on_reading if labels == "robot" else None,
+        seed=seed,
+        train_config=config.as_dict(),
+        dataset=str(Path(dataset_path)),
+        relations=summary,
+        prior=prior_summary,
+    )
+    save_predictor(  # the summaries turn into the model folder's JSON here
         out_dir,
         models,
         embeddings=ctx.embeddings,
-        metadata=metadata,
+        metadata=trained.to_json(prior=False),
         prior=prior,
-        prior_metadata=prior_metadata | {"labels": labels, "dataset": str(Path(dataset_path))},
+        prior_metadata=prior_summary.to_json()
+        | {"labels": labels, "dataset": str(Path(dataset_path))},
     )
-    return metadata | {"prior": prior_metadata}
+    return trained
