@@ -13,7 +13,12 @@ from typer.testing import CliRunner
 from inon.cli import app
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import prepare
-from inon.experiments.ego_diagnosis import first_trials, render_markdown, run_ego_diagnosis
+from inon.experiments.ego_diagnosis import (
+    EgoDiagnosis,
+    first_trials,
+    render_markdown,
+    run_ego_diagnosis,
+)
 from inon.experiments.errors import ExperimentError
 from inon.records import records_from_json
 from inon.train.augment import Augmentation
@@ -44,19 +49,19 @@ def test_diagnosis_chooses_on_dev_and_reports_train_curves(
         sizes=(1, 2),
         augmentations=(Augmentation(flip=True, shift=1),),
     )
-    json.dumps(result)
-    found = result["relations"]["in"]
-    settings = found["settings"]
-    assert [(s["trials_per_pair"], s["augmentation"]) for s in settings] == [
+    json.dumps(result.to_json())
+    found = result.relations["in"]
+    settings = found.settings
+    assert [(s.trials_per_pair, s.augmentation) for s in settings] == [
         (1, "none"),
         (2, "none"),
         (2, "flip, shift 1"),
     ]
-    assert settings[0]["train_trials"] < settings[1]["train_trials"]
-    assert found["chosen"] == max(range(3), key=lambda i: settings[i]["dev"])
+    assert settings[0].train_trials < settings[1].train_trials
+    assert found.chosen == max(range(3), key=lambda i: settings[i].dev)
     for setting in settings:
-        assert len(setting["curves"]["train"]) == 2 and len(setting["curves"]["train"][0]) == 2
-        assert 0.0 <= setting["train_final"] <= 1.0
+        assert len(setting.curves["train"]) == 2 and len(setting.curves["train"][0]) == 2
+        assert 0.0 <= setting.train_final <= 1.0
     assert "majority class" in render_markdown(result)
 
 
@@ -81,14 +86,14 @@ def test_augmentations_at_a_chosen_size_and_train_scored_on_fixed_trials(
         augment_size=1,
         train_eval_trials=1,
     )
-    settings = result["relations"]["in"]["settings"]
-    assert [(s["trials_per_pair"], s["augmentation"]) for s in settings] == [
+    settings = result.relations["in"].settings
+    assert [(s.trials_per_pair, s.augmentation) for s in settings] == [
         (1, "none"),
         (2, "none"),
         (1, "shift 1"),
     ]
-    assert settings[2]["train_trials"] == settings[0]["train_trials"]
-    assert result["train_eval_trials"] == 1
+    assert settings[2].train_trials == settings[0].train_trials
+    assert result.train_eval_trials == 1
     with pytest.raises(ExperimentError, match="not one of the sizes"):
         run_ego_diagnosis(small_trials, ctx=prepare(ycb_root), sizes=(1, 2), augment_size=3)
 
@@ -128,7 +133,9 @@ def test_robotpairs_refuses_a_bad_or_misplaced_augmentation(small_trials: Path) 
     assert misplaced.exit_code == 2 and "--augment needs --trials" in misplaced.output
 
 
-def _diagnose(small_trials: Path, ycb_root: Path, parts: Path | None, **options: object) -> dict:
+def _diagnose(
+    small_trials: Path, ycb_root: Path, parts: Path | None, **options: object
+) -> EgoDiagnosis:
     settings: dict = dict(
         ctx=prepare(ycb_root),
         config=TrainConfig(seeds=(1, 2), epochs=2),
@@ -154,7 +161,7 @@ def test_each_finished_setting_is_kept_and_a_rerun_reads_it(
     for seed in kept["record"]:
         seed["accuracy"]["dev"] = [1.0, 1.0]
     files[1].write_text(json.dumps(kept))
-    assert _diagnose(small_trials, ycb_root, parts)["relations"]["in"]["settings"][1]["dev"] == 1.0
+    assert _diagnose(small_trials, ycb_root, parts).relations["in"].settings[1].dev == 1.0
     # Other training settings never reuse a part: they get their own.
     _diagnose(small_trials, ycb_root, parts, config=TrainConfig(seeds=(1, 2), epochs=1))
     assert len(list(parts.glob("*.json"))) == 4
@@ -179,7 +186,7 @@ def test_an_interrupted_diagnosis_resumes_and_runs_of_seeds_are_units(
     resumed = _diagnose(small_trials, ycb_root, parts, seeds_per_run=1)
     assert all(f.stat().st_mtime_ns == t for f, t in before.items())
     assert len(list(parts.glob("*.json"))) == 4
-    assert resumed["seeds_per_run"] == [[1], [2]]
+    assert resumed.seeds_per_run == ((1,), (2,))
     # A third seed adds one run per setting; the first two seeds' runs are read back.
     three = _diagnose(
         small_trials,
@@ -190,11 +197,11 @@ def test_an_interrupted_diagnosis_resumes_and_runs_of_seeds_are_units(
     )
     assert len(list(parts.glob("*.json"))) == 6
     for kept, more in zip(
-        resumed["relations"]["in"]["settings"], three["relations"]["in"]["settings"], strict=True
+        resumed.relations["in"].settings, three.relations["in"].settings, strict=True
     ):
-        assert more["curves"]["dev"][:2] == kept["curves"]["dev"]
+        assert more.curves["dev"][:2] == kept.curves["dev"]
     # Without a parts folder nothing is kept.
-    assert _diagnose(small_trials, ycb_root, None)["relations"] == resumed["relations"]
+    assert _diagnose(small_trials, ycb_root, None).relations == resumed.relations
     assert len(list(parts.glob("*.json"))) == 6
 
 

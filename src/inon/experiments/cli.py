@@ -790,7 +790,7 @@ def ego_diagnosis_command(
             parts=out / "ego_diagnosis.parts",
             seeds_per_run=seeds_per_run,
         )
-    _write_table(out, "ego_diagnosis", result, render_markdown(result))
+    _write_table(out, "ego_diagnosis", result.to_json(), render_markdown(result))
 
 
 @app.command("ablation")

@@ -15,7 +15,7 @@ seed's dev-chosen epoch the reported figure (the honest protocol). Test never ch
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +31,7 @@ from inon.experiments.errors import ExperimentError
 from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
 from inon.experiments.parts import Parts, seed_runs
+from inon.records import Stats
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples, History
 
@@ -42,6 +43,77 @@ DEFAULT_AUGMENTATIONS = (
     Augmentation(color_jitter=0.1),
     Augmentation(flip=True, shift=2, color_jitter=0.1),
 )
+
+
+@dataclass(frozen=True)
+class DiagnosisSetting:
+    """One setting (trials per pair, augmentation) of a relation: its train trials, the
+    mean / std over seeds of the best dev accuracy, the mean last-epoch train accuracy,
+    each seed's test at its dev-chosen epoch, and the curves (train loss; train, dev and
+    test accuracy; per seed and epoch)."""
+
+    trials_per_pair: int
+    train_trials: int
+    augmentation: str
+    dev: float
+    dev_std: float
+    train_final: float
+    test_honest_per_seed: tuple[float, ...]
+    curves: dict[str, Any]  # JSON as written: name -> per seed, per epoch
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "trials_per_pair": self.trials_per_pair,
+            "train_trials": self.train_trials,
+            "augmentation": self.augmentation,
+            "dev": self.dev,
+            "dev_std": self.dev_std,
+            "train_final": self.train_final,
+            "test_honest_per_seed": list(self.test_honest_per_seed),
+            "curves": self.curves,
+        }
+
+
+@dataclass(frozen=True)
+class DiagnosisRelation:
+    """One relation's settings, the one chosen on dev (its index), that one's honest test
+    (mean and std over seeds) and the majority class's test accuracy."""
+
+    settings: tuple[DiagnosisSetting, ...]
+    chosen: int
+    test_honest: Stats
+    majority_class_test: float
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "settings": [setting.to_json() for setting in self.settings],
+            "chosen": self.chosen,
+            "test_honest": self.test_honest.to_json(),
+            "majority_class_test": self.majority_class_test,
+        }
+
+
+@dataclass(frozen=True)
+class EgoDiagnosis:
+    """What `inon experiment ego-diagnosis` writes (ego_diagnosis.json, by `to_json`)."""
+
+    row: str
+    labels: str
+    train_config: dict[str, Any]  # JSON as it is (`TrainConfig.as_dict`)
+    train_eval_trials: int
+    seeds_per_run: tuple[tuple[int, ...], ...]
+    relations: dict[str, DiagnosisRelation]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "experiment": "ego_diagnosis",
+            "row": self.row,
+            "labels": self.labels,
+            "train_config": self.train_config,
+            "train_eval_trials": self.train_eval_trials,
+            "seeds_per_run": [list(run) for run in self.seeds_per_run],
+            "relations": {r: found.to_json() for r, found in self.relations.items()},
+        }
 
 
 def first_trials(examples: Examples, n: int) -> Examples:
@@ -69,24 +141,24 @@ def _setting_record(
     trials_per_pair: int,
     augmentation: Augmentation,
     train_trials: int,
-) -> dict[str, Any]:
+) -> DiagnosisSetting:
     dev_best = [max(h.accuracy["dev"]) for h in histories]
     epochs = [int(np.argmax(h.accuracy["dev"])) for h in histories]
-    return {
-        "trials_per_pair": trials_per_pair,
-        "train_trials": train_trials,
-        "augmentation": augmentation.describe(),
-        "dev": float(np.mean(dev_best)),
-        "dev_std": float(np.std(dev_best)),
-        "train_final": float(np.mean([h.accuracy["train"][-1] for h in histories])),
-        "test_honest_per_seed": [
+    return DiagnosisSetting(
+        trials_per_pair=trials_per_pair,
+        train_trials=train_trials,
+        augmentation=augmentation.describe(),
+        dev=float(np.mean(dev_best)),
+        dev_std=float(np.std(dev_best)),
+        train_final=float(np.mean([h.accuracy["train"][-1] for h in histories])),
+        test_honest_per_seed=tuple(
             h.accuracy["test"][e] for h, e in zip(histories, epochs, strict=True)
-        ],
-        "curves": {
+        ),
+        curves={
             "train_loss": [h.train_loss for h in histories],
             **{fold: [h.accuracy[fold] for h in histories] for fold in FOLDS},
         },
-    }
+    )
 
 
 def _curves(history: History) -> dict[str, Any]:
@@ -114,7 +186,7 @@ def run_ego_diagnosis(
     on_step: Callable[[str], None] | None = None,
     parts: Path | None = None,
     seeds_per_run: int | None = None,
-) -> dict[str, Any]:
+) -> EgoDiagnosis:
     """Every data size without augmentation, and every augmentation at `augment_size` trials
     per pair (default: the largest size); per relation the settings, the one chosen on dev
     and its honest test accuracy.
@@ -152,15 +224,7 @@ def run_ego_diagnosis(
     at = largest if augment_size is None else augment_size
     settings = [(n, Augmentation()) for n in sorted(set(sizes))]
     settings += [(at, a) for a in augmentations if a.active]
-    result: dict[str, Any] = {
-        "experiment": "ego_diagnosis",
-        "row": row.label,
-        "labels": labels,
-        "train_config": config.as_dict(),
-        "train_eval_trials": train_eval_trials,
-        "seeds_per_run": [list(run) for run in runs_of_seeds],
-        "relations": {},
-    }
+    by_relation: dict[str, DiagnosisRelation] = {}
     for relation in relations:
         examples = {f: e.zeroed(row.zeroed_inputs) for f, e in prepared.examples[relation].items()}
         have = trials_per_group(examples["train"])
@@ -173,7 +237,7 @@ def run_ego_diagnosis(
             )
         model = row_model(row, relation, ctx.embeddings, config)
         train_eval = first_trials(examples["train"], min(train_eval_trials, have))
-        records = []
+        records: list[DiagnosisSetting] = []
         evals = {"train": train_eval, "dev": examples["dev"], "test": examples["test"]}
         for n, augmentation in settings:
             train = first_trials(examples["train"], n)
@@ -201,43 +265,47 @@ def run_ego_diagnosis(
             records.append(_setting_record(histories, n, augmentation, len(train)))
             if on_step is not None:
                 on_step(f"{relation} {n} {augmentation.describe()}")
-        chosen = int(np.argmax([r["dev"] for r in records]))
-        test = records[chosen]["test_honest_per_seed"]
+        chosen = int(np.argmax([r.dev for r in records]))
+        test = records[chosen].test_honest_per_seed
         labels_test = examples["test"].group_labels().float()
         labels_train = examples["train"].group_labels().float()
         majority = float(labels_train.mean() >= 0.5)
-        result["relations"][relation] = {
-            "settings": records,
-            "chosen": chosen,
-            "test_honest": {"mean": float(np.mean(test)), "std": float(np.std(test))},
-            "majority_class_test": float((labels_test == majority).float().mean()),
-        }
-    return result
+        by_relation[relation] = DiagnosisRelation(
+            tuple(records),
+            chosen,
+            Stats(float(np.mean(test)), float(np.std(test))),
+            float((labels_test == majority).float().mean()),
+        )
+    return EgoDiagnosis(
+        row=row.label,
+        labels=labels,
+        train_config=config.as_dict(),
+        train_eval_trials=train_eval_trials,
+        seeds_per_run=tuple(tuple(run) for run in runs_of_seeds),
+        relations=by_relation,
+    )
 
 
-def render_markdown(result: dict[str, Any]) -> str:
+def render_markdown(result: EgoDiagnosis) -> str:
     lines = [
-        f"{result['row']} on the trials ({result['labels']} labels), "
-        f"{len(result['train_config']['seeds'])} seeds x {result['train_config']['epochs']} "
+        f"{result.row} on the trials ({result.labels} labels), "
+        f"{len(result.train_config['seeds'])} seeds x {result.train_config['epochs']} "
         "epochs; chosen on dev (*), its test at each seed's dev-chosen epoch:",
         "",
         "| relation | trials/pair | augmentation | train acc (last epoch) | dev (best epoch) "
         "| test, honest |",
         "|---|---:|---|---:|---:|---:|",
     ]
-    for relation, found in result["relations"].items():
-        for index, r in enumerate(found["settings"]):
-            star = " *" if index == found["chosen"] else ""
-            test = (
-                f"{found['test_honest']['mean']:.3f} ± {found['test_honest']['std']:.3f}"
-                if index == found["chosen"]
-                else ""
-            )
+    for relation, found in result.relations.items():
+        honest = found.test_honest
+        for index, r in enumerate(found.settings):
+            star = " *" if index == found.chosen else ""
+            test = f"{honest.mean:.3f} ± {honest.std:.3f}" if index == found.chosen else ""
             lines.append(
-                f"| {relation} | {r['trials_per_pair']} | {r['augmentation']}{star} | "
-                f"{r['train_final']:.3f} | {r['dev']:.3f} ± {r['dev_std']:.3f} | {test} |"
+                f"| {relation} | {r.trials_per_pair} | {r.augmentation}{star} | "
+                f"{r.train_final:.3f} | {r.dev:.3f} ± {r.dev_std:.3f} | {test} |"
             )
         lines.append(
-            f"| {relation} | | majority class (test) | | | {found['majority_class_test']:.3f} |"
+            f"| {relation} | | majority class (test) | | | {found.majority_class_test:.3f} |"
         )
     return "\n".join(lines) + "\n"
