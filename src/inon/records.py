@@ -183,11 +183,21 @@ def records_from_json(values: Sequence[Any]) -> tuple[Record, ...]:
     return tuple(Record.from_json(value, index) for index, value in enumerate(values))
 
 
+def _meta_json(value: Any) -> Any:
+    """A meta value as JSON: a typed value (with `to_json`, e.g. `FoldCoverage`) or a tuple
+    of them turned into JSON; any other value is JSON already."""
+    if isinstance(value, tuple):
+        return [_meta_json(item) for item in value]
+    to_json = getattr(value, "to_json", None)
+    return to_json() if callable(to_json) else value
+
+
 @dataclass(frozen=True)
 class ResultsDocument:
-    """What a results file holds: the experiment's name, its meta (settings, provenance,
-    coverage: JSON as it is) and its records. An experiment returns one; only its writer
-    turns it into JSON (`to_json`)."""
+    """What a results file holds: the experiment's name, its meta (settings, provenance: JSON
+    as it is, except typed values such as the egocentric experiment's coverage, a tuple of
+    `FoldCoverage`) and its records. An experiment returns one; only its writer turns it into
+    JSON (`to_json`)."""
 
     experiment: str
     meta: dict[str, Any]
@@ -196,7 +206,7 @@ class ResultsDocument:
     def to_json(self) -> dict[str, Any]:
         return {
             "experiment": self.experiment,
-            "meta": self.meta,
+            "meta": {key: _meta_json(value) for key, value in self.meta.items()},
             "records": records_to_json(self.records),
         }
 
@@ -418,6 +428,27 @@ class FoldCoverage:
             "trials": self.trials,
             "missing": list(self.missing),
         }
+
+    @classmethod
+    def from_json(cls, value: Any, where: str) -> FoldCoverage:
+        if not isinstance(value, dict):
+            raise RecordError(f"{where} is not an object")
+        if value.get("relation") not in RELATIONS or not isinstance(value.get("fold"), str):
+            raise RecordError(f"{where}: expected a relation and a fold")
+        for key in ("expected", "found", "trials"):
+            if not isinstance(value.get(key), int):
+                raise RecordError(f"{where}: {key} is not a count")
+        missing = value.get("missing", [])
+        if not isinstance(missing, list):
+            raise RecordError(f"{where}: missing is not a list of pairs")
+        return cls(
+            cast(Relation, value["relation"]),
+            cast(Fold, value["fold"]),
+            int(value["expected"]),
+            int(value["found"]),
+            int(value["trials"]),
+            tuple(str(m) for m in missing),
+        )
 
 
 @dataclass(frozen=True)

@@ -197,9 +197,9 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     mc = [r for r in result.records if r.row == "MC" and r.relation == "in" and r.fold == "dev"]
     assert mc[0].paper_protocol.mean == pytest.approx(expected)
 
-    coverage = {(c["relation"], c["fold"]): c for c in result.meta["coverage"]}
-    assert coverage[("in", "test")]["found"] == len(matched["test"])
-    assert coverage[("in", "test")]["missing"]
+    coverage = {(c.relation, c.fold): c for c in result.meta["coverage"]}
+    assert coverage[("in", "test")].found == len(matched["test"])
+    assert coverage[("in", "test")].missing
     assert result.meta["trials_used"] == result.meta["dataset_trials"] - 1  # the stray
 
     json_path, md_path = write_egocentric_results(tmp_path, result)

@@ -95,6 +95,8 @@ def test_markdown_holds_every_table_beside_the_papers_figures(built: tuple[Path,
     )
     assert re.search(r"\| dev \| L \| .* \| 0\.86 ± 0\.02 \|", markdown)
     assert "| test | L+V pre |" in markdown and "0.55 ± 0.04" in markdown
+    # The trials' coverage of the Robot Pairs, read from robotpairs_ego.json's meta.
+    assert re.search(r"Robot Pairs with trials: IN train \d+/\d+, IN dev \d+/\d+", markdown)
     # Every figure it references was written.
     figures = re.findall(r"\]\((figures/[^)]+)\)", markdown)
     assert len(figures) >= 8

@@ -14,7 +14,7 @@ from typing import Any
 from inon import __version__
 from inon.choices import RELATIONS
 from inon.features.rgbd import rgbd_features
-from inon.records import Calibration, LearningCurve, Record, RecordError
+from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
 from inon.report import figures
 from inon.report.context import FIGURES_DIR, ReportContext, safe_name
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
@@ -83,11 +83,10 @@ def _coverage_text(experiment: Experiment | None) -> str:
     if experiment is None or not isinstance(experiment.meta.get("coverage"), list):
         return ""
     parts = []
-    for row in experiment.meta["coverage"]:
-        with contextlib.suppress(KeyError, TypeError):
-            parts.append(
-                f"{row['relation'].upper()} {row['fold']} {row['found']}/{row['expected']}"
-            )
+    for index, value in enumerate(experiment.meta["coverage"]):
+        with contextlib.suppress(RecordError):  # a row that does not read is left out
+            row = FoldCoverage.from_json(value, f"coverage {index}")
+            parts.append(f"{row.relation.upper()} {row.fold} {row.found}/{row.expected}")
     return ", ".join(parts)
 
 

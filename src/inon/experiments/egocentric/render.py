@@ -9,7 +9,7 @@ from inon._io import write_json, write_text
 from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_II_LABELS
 from inon.experiments.results import environment, markdown_table
 from inon.experiments.spec import BASELINES
-from inon.records import ResultsDocument
+from inon.records import FoldCoverage, ResultsDocument
 
 
 def render_markdown(result: ResultsDocument) -> str:
@@ -22,11 +22,12 @@ def render_markdown(result: ResultsDocument) -> str:
         "| relation | fold | Robot Pairs found | trials | missing (first 5) |",
         "|---|---|---:|---:|---|",
     ]
-    for row in meta["coverage"]:
-        missing = ", ".join(row["missing"][:5]) + (" …" if len(row["missing"]) > 5 else "")
+    coverage: tuple[FoldCoverage, ...] = meta["coverage"]
+    for row in coverage:
+        missing = ", ".join(row.missing[:5]) + (" …" if len(row.missing) > 5 else "")
         lines.append(
-            f"| {row['relation']} | {row['fold']} | {row['found']}/{row['expected']} "
-            f"| {row['trials']} | {missing or '—'} |"
+            f"| {row.relation} | {row.fold} | {row.found}/{row.expected} "
+            f"| {row.trials} | {missing or '—'} |"
         )
     if meta.get("scoring"):
         lines += ["", f"Labels: {meta['labels']}; scored {meta['scoring']}."]

@@ -230,7 +230,7 @@ def run_egocentric_experiment(
         "dataset": str(Path(dataset_path)),
         "dataset_trials": len(dataset),
         "trials_used": len(prepared.trial_keys),
-        "coverage": [coverage[r][f].to_json() for r in relations for f in FOLDS],
+        "coverage": tuple(coverage[r][f] for r in relations for f in FOLDS),  # FoldCoverage
         "pretrained_dir": None if pretrained is None else str(pretrained),
         "rows": [row.label for row in rows],
         "seconds": time.perf_counter() - start,
