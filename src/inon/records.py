@@ -519,6 +519,8 @@ class PredictorSummary:
     dataset: str
     relations: Mapping[str, KeptModel]
     prior: PriorSummary
+    # The second set the models trained on beside the Robot Pairs (`--joint-with`), if any.
+    joint_with: Mapping[str, Any] | None = None
 
     @property
     def temperature(self) -> dict[str, float]:
@@ -540,4 +542,6 @@ class PredictorSummary:
             "dataset": self.dataset,
             "relations": {r: m.to_json() for r, m in self.relations.items()},
         }
+        if self.joint_with is not None:
+            out["joint_with"] = dict(self.joint_with)
         return out | {"prior": self.prior.to_json()} if prior else out

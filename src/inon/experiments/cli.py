@@ -296,6 +296,19 @@ def allpairs_command(
     _show(stage)
 
 
+JointWith = Annotated[
+    Path | None,
+    typer.Option(
+        "--joint-with",
+        help="A second trial set (e.g. simulated pairs of the train fold's objects, "
+        "docs/sim2sim/allpairs-train-no-robot-pairs.csv) whose train trials, labelled by "
+        "their own outcomes, the egocentric models train on beside the Robot Pairs' own; "
+        "refused if any of its train pairs names a dev or test object. Dev and test stay "
+        "the Robot Pairs'.",
+    ),
+]
+
+
 @app.command("robotpairs")
 @reports_errors
 @option_group("training", Training)
@@ -369,6 +382,7 @@ def robotpairs_command(
             "(M_att's ON trains so by default).",
         ),
     ] = False,
+    joint_with: JointWith = None,
     training: Training = Training(),
     root: DataRoot = None,
     encoders: Encoders = Encoders(),
@@ -426,6 +440,9 @@ def robotpairs_command(
     if balance_classes and no_ego:
         err_console.print("error: --balance-classes needs --trials (it trains the trials' rows)")
         raise typer.Exit(code=2)
+    if joint_with is not None and no_ego:
+        err_console.print("error: --joint-with needs --trials (it trains the egocentric rows)")
+        raise typer.Exit(code=2)
     reading = on_reading or ("both" if no_ego else "labelled")
     if reading == "both" and not no_ego:
         err_console.print("error: --on-reading both needs --no-ego (with --trials: one reading)")
@@ -466,6 +483,7 @@ def robotpairs_command(
             on_trial=lambda _: progress.advance(features),
             on_row=lambda _: progress.advance(task),
             train_accuracy=train_accuracy,
+            joint_with=joint_with,
         )
         run_stages([stage], err_console.print, resume=False)
     _show(stage)
@@ -494,6 +512,7 @@ def train_model_command(
     root: DataRoot = None,
     folds: Folds = None,
     registry: Registry = None,
+    joint_with: JointWith = None,
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
@@ -519,6 +538,7 @@ def train_model_command(
             labels=labels,
             on_reading=on_reading,
             on_epoch=lambda _: progress.advance(task),
+            joint_with=joint_with,
         )
     # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one) and
     # each calibration's abstention table: it goes to a file; the printed one is the gist.

@@ -22,15 +22,11 @@ import numpy as np
 import torch
 
 from inon.choices import RELATIONS, Fold, LabelSource, Relation
-from inon.data import ObjectTable, RobotPair, RobotPairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric.examples import (
-    PreparedTrials,
-    labelled_examples,
-    prepare_examples,
-)
-from inon.experiments.egocentric.matching import majority, trial_labels
+from inon.experiments.egocentric.examples import labelled_examples, prepare_examples
+from inon.experiments.egocentric.joint import joined, pairs_of_dataset, shared_objects
+from inon.experiments.egocentric.matching import trial_labels
 from inon.experiments.errors import ExperimentError
 from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
@@ -57,52 +53,6 @@ DEFAULT_SIZES = (10, 25, 50, 100)
 PRETRAIN_PAIRS = ("robot", "dataset")
 
 
-def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
-    """Every pair the dataset holds (e.g. a simulated All Pairs set), labelled by its own
-    trials (the majority of its trials' labels, a tie no: `relabel_from_trials`' rule), in the
-    fold its two objects share; IN only for a container target. Pairs across folds, or naming
-    an object the table lacks, are left out. Each trial trains on its own label."""
-    fold_of = {info.name: info.fold for info in objects}
-    container = {info.name: info.is_container for info in objects}
-    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
-    for row in dataset.index:
-        rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
-    pairs: list[RobotPair] = []
-    for (grasped, target), rows in rows_of_pair.items():
-        fold = fold_of.get(grasped)
-        if fold is None or fold_of.get(target) != fold:
-            continue
-        labels: dict[str, int | None] = {}
-        for relation in RELATIONS:
-            values = [row[f"label_{relation}"] for row in rows]
-            if any(value is None for value in values):
-                raise ExperimentError(
-                    f"a trial of {grasped} + {target} has no {relation.upper()} label",
-                    dataset.path,
-                )
-            labels[relation] = majority(values)
-        label_in = labels["in"] if container[target] else None
-        on = labels["on"]
-        assert on is not None
-        pairs.append(RobotPair(grasped, target, fold, label_in, on, "trials", "trials"))
-    return RobotPairs(pairs)
-
-
-def shared_objects(pretrain: PreparedTrials, finetune: PreparedTrials, relation: Relation) -> int:
-    """How many of the pretraining set's train pairs name an object of the fine-tuning set's
-    dev or test pairs (0 when the two sets' folds keep objects apart, as the paper's do)."""
-    held_out = {
-        name
-        for fold in ("dev", "test")
-        for grasped, target, _ in finetune.pairs[relation][fold]
-        for name in (grasped, target)
-    }
-    return sum(
-        grasped in held_out or target in held_out
-        for grasped, target, _ in pretrain.pairs[relation]["train"]
-    )
-
-
 def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
     """The examples of the first `n` groups (pairs) in `order`."""
     chosen = torch.from_numpy(order[:n])
@@ -111,24 +61,6 @@ def first_pairs(examples: Examples, n: int, order: np.ndarray) -> Examples:
         {k: v[mask] for k, v in examples.inputs.items()},
         examples.labels[mask],
         examples.groups[mask],
-    )
-
-
-def joined(first: Examples, second: Examples) -> Examples:
-    """The examples of both sets as one training set (the second's groups renumbered after
-    the first's), e.g. a large simulated set and the fine-tuning pairs trained on together."""
-    if set(first.inputs) != set(second.inputs):
-        raise ExperimentError(
-            f"the two sets have different inputs: {sorted(first.inputs)} and "
-            f"{sorted(second.inputs)}"
-        )
-    if first.targets is not None or second.targets is not None:
-        raise ExperimentError("sets with soft targets cannot be joined")
-    offset = int(first.groups.max()) + 1 if len(first) else 0
-    return Examples(
-        {k: torch.cat([first.inputs[k], second.inputs[k]]) for k in first.inputs},
-        torch.cat([first.labels, second.labels]),
-        torch.cat([first.groups, second.groups + offset]),
     )
 
 

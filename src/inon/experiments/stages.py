@@ -227,15 +227,18 @@ def robot_ego_stage(
     on_trial: Progress | None = None,
     on_row: Progress | None = None,
     train_accuracy: bool = False,
+    joint_with: Path | None = None,
 ) -> Stage:
     """Table II and Table A2 (`rows`) from the RGB-D trials of `trials` (the robot's ON labels
     under `on_reading` when `labels` is "robot"; with `train_accuracy`, the egocentric rows
-    evaluated on train too)."""
+    evaluated on train too; with `joint_with`, they train on that set's train trials too)."""
     inputs = setting.trials_inputs(trials, labels) | {"rows": [row.label for row in rows]}
     if any(row.detector == ATTENTION_ROW.detector for row in rows):
         inputs |= attention_inputs()
     if on_reading != DEFAULT_ON_READING or train_accuracy:
         inputs |= {"on_reading": on_reading, "train_accuracy": train_accuracy}
+    if joint_with is not None:
+        inputs |= {"joint_with": dataset_stamp(joint_with)}
     experiment = partial(
         run_egocentric_experiment,
         trials,
@@ -249,6 +252,7 @@ def robot_ego_stage(
         on_trial=on_trial,
         on_done=on_row,
         train_accuracy=train_accuracy,
+        joint_with=joint_with,
     )
 
     def run(key: str) -> None:
@@ -265,8 +269,15 @@ def robot_ego_stage(
     )
 
 
-def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_label: str) -> Stage:
-    """The calibrated model of row `row_label` (seed 1) for `inon predict` (OUT/model)."""
+def calibration_stage(
+    setting: Setting,
+    trials: Path,
+    labels: LabelSource,
+    row_label: str,
+    joint_with: Path | None = None,
+) -> Stage:
+    """The calibrated model of row `row_label` (seed 1) for `inon predict` (OUT/model); with
+    `joint_with`, trained on that set's train trials too."""
     model = setting.out / "model"
 
     def calibrated() -> dict[str, Any]:
@@ -278,6 +289,7 @@ def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_l
             config=TrainConfig(seeds=(1,), epochs=setting.config.epochs),
             pretrained_dir=setting.pretrained,
             labels=labels,
+            joint_with=joint_with,
         )
         return {
             "experiment": "calibration",
@@ -288,6 +300,8 @@ def calibration_stage(setting: Setting, trials: Path, labels: LabelSource, row_l
     inputs = setting.trials_inputs(trials, labels)
     if row_label == ATTENTION_ROW.label:
         inputs |= attention_inputs()
+    if joint_with is not None:
+        inputs |= {"joint_with": dataset_stamp(joint_with)}
     return _document_stage(
         "calibration",
         setting,

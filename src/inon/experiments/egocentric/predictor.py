@@ -10,6 +10,7 @@ from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric.examples import labelled_examples
+from inon.experiments.egocentric.joint import check_joint_rows, load_joint_set
 from inon.experiments.egocentric.tables import EGO_TABLE_ROWS
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
@@ -34,6 +35,7 @@ def train_predictor(
     on_reading: str = "labelled",
     on_trial: Callable[[str], None] | None = None,
     on_epoch: Callable[[int], None] | None = None,
+    joint_with: str | Path | None = None,
 ) -> PredictorSummary:
     """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
     model folder for `inon predict` (`inon.predict.Predictor`).
@@ -55,17 +57,23 @@ def train_predictor(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     check_pretrained([row], relations, pretrained)
+    if joint_with is not None:
+        check_joint_rows([row])
     _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial, on_reading)
     examples, coverage = prepared.examples, prepared.coverage
+    joint = None if joint_with is None else load_joint_set(joint_with, ctx, prepared, relations)
     models: dict[str, EgoModel] = {}
     summary: dict[str, KeptModel] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
+        train = by_fold["train"]
+        if joint is not None:
+            train = joint.joined_to(relation, examples[relation]["train"]).zeroed(row.zeroed_inputs)
         spec = row_model(row, relation, ctx.embeddings, config, pretrained, egocentric=True)
         model, kept = spec.kept(
             config,
             seed,
-            by_fold["train"],
+            train,
             {fold: by_fold[fold] for fold in EVAL_FOLDS},
             EgoModel,
             what=f"row {row.label!r} ({relation.upper()})",
@@ -96,6 +104,7 @@ def train_predictor(
         dataset=str(Path(dataset_path)),
         relations=summary,
         prior=prior_summary,
+        joint_with=None if joint is None else joint.metadata(),
     )
     save_predictor(  # the summaries turn into the model folder's JSON here
         out_dir,

@@ -21,6 +21,7 @@ from inon.experiments.egocentric.examples import (
     load_examples,
     save_examples,
 )
+from inon.experiments.egocentric.joint import check_joint_rows, load_joint_set
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
 from inon.experiments.objectdata import baseline_records, summarise
@@ -139,6 +140,7 @@ def run_egocentric_experiment(
     on_trial: Callable[[str], None] | None = None,
     on_done: Callable[[str], None] | None = None,
     train_accuracy: bool = False,
+    joint_with: str | Path | None = None,
 ) -> ResultsDocument:
     """Table II and all twelve rows of Table A2 on the RGB-D trials of a dataset.
 
@@ -153,7 +155,10 @@ def run_egocentric_experiment(
     per row, relation and fold the paper protocol (best epoch on that fold) and the honest
     one (test at the best dev epoch), the paper's figure, and the MC / random baselines over
     the covered pairs; meta holds the coverage of the Robot Pairs. `train_accuracy`:
-    the egocentric rows record their train accuracy too (`ego_row`).
+    the egocentric rows record their train accuracy too (`ego_row`). `joint_with`: a second
+    trial set whose train trials every egocentric row trains on beside the Robot Pairs' own
+    (`inon.experiments.egocentric.joint`; meta["joint_with"] names it); the rows without
+    egocentric input, the baselines and every dev and test figure keep to the Robot Pairs.
     """
     start = time.perf_counter()
     unknown = [relation for relation in relations if relation not in RELATIONS]
@@ -163,14 +168,19 @@ def run_egocentric_experiment(
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
     check_pretrained(rows, relations, pretrained)
+    if joint_with is not None:
+        check_joint_rows(rows)
     dataset, prepared = labelled_examples(
         dataset_path, ctx, labels, relations, on_trial, on_reading
     )
     examples, coverage = prepared.examples, prepared.coverage
+    joint = None if joint_with is None else load_joint_set(joint_with, ctx, prepared, relations)
     with tempfile.TemporaryDirectory(prefix="inon-ego-examples-") as folder:
         examples_dir = Path(folder)
         for relation, by_fold in examples.items():
             for fold, fold_examples in by_fold.items():
+                if fold == "train" and joint is not None:
+                    fold_examples = joint.joined_to(relation, fold_examples)
                 save_examples(examples_file(examples_dir, relation, fold), fold_examples)
         # A row without egocentric input reads the same object data in every trial of a
         # pair: it is the paper's object-data model, trained on the covered pairs (one
@@ -235,4 +245,6 @@ def run_egocentric_experiment(
         "rows": [row.label for row in rows],
         "seconds": time.perf_counter() - start,
     }
+    if joint is not None:
+        meta["joint_with"] = joint.metadata()
     return ResultsDocument(EXPERIMENT_NAME, meta, tuple(records))
