@@ -5,15 +5,20 @@ row, relation): the accuracy under the paper's protocol and the honest one (`Sta
 paper's figure, and what only some rows carry (the pairs and each seed's predictions, the
 reading of the robot's ON labels, and row-specific details: train accuracy, curves, the
 physics rule, the people who answered). An experiment's whole output is a `ResultsDocument`
-(name, meta, records). A calibrated model's summary is a `Calibration` (temperature,
-calibration error, `Abstention` per confidence threshold).
+(name, meta, records; the egocentric experiment's meta holds its `FoldCoverage`). A
+calibrated model's summary is a `Calibration` (temperature, calibration error, `Abstention`
+per confidence threshold); what `inon experiment train-model` saves is a `PredictorSummary`
+(per relation a `KeptModel`: its `KeptEpoch` and calibration; the `PriorSummary` beside).
+The sim-to-real learning curve is a `LearningCurve` of `CurvePoint`s (`CurveFigures` per
+model).
 
-Records stay typed from where they are built to the writer, the one place they turn into
+Results stay typed from where they are built to the writer, the one place they turn into
 JSON; a reader checks them back with `from_json`.
 
-Each class turns into the JSON the files hold (`to_json`, key for key what the writers wrote
-before these types, so older results files still read) and back (`from_json`, which checks
-the value and names what is wrong in a `RecordError`).
+Each class turns into the JSON the files hold (`to_json`, key for key and in the order the
+writers wrote before these types, so the files are the same and older ones still read) and
+back (`from_json`, where a reader needs it, which checks the value and names what is wrong
+in a `RecordError`).
 """
 
 from __future__ import annotations
