@@ -44,15 +44,15 @@ def test_report_on_simulated_trials(simulated: tuple[Path, Path], ycb_root: Path
     trials, visibility = simulated
     robot = relabel_from_trials(TrialDataset.open(trials), load_robot_pairs(ycb_root))
     report = visibility_report(visibility, trials, robot)
-    assert report["render"] == "64x48"
-    assert sum(row["trials"] for row in report["summary"]) == 12
+    assert report.render == "64x48"
+    assert sum(row.trials for row in report.summary) == 12
     for relation in ("in", "on"):
-        oracle = report["oracle"][relation]
-        assert oracle["rule"].startswith("if ")
-        assert oracle["train"]["trials"] == 4 and oracle["test"]["trials"] == 4
-        assert 0.0 <= oracle["test"]["pair_accuracy"] <= 1.0
+        oracle = report.oracle[relation]
+        assert oracle.rule.startswith("if ")
+        assert oracle.folds["train"].trials == 4 and oracle.folds["test"].trials == 4
+        assert 0.0 <= oracle.folds["test"].pair_accuracy <= 1.0
         # pairs take the majority of their trials' labels, as their predictions are voted
-        assert report["ceiling"][relation]["test"] == 1.0
+        assert report.ceiling[relation]["test"] == 1.0
 
 
 def test_ceiling_counts_pairs_whose_trials_disagree() -> None:
@@ -140,7 +140,7 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
         pairs=(("a", "b", 0), ("c", "d", 1)),
         predictions=((1, 1), (0, 1)),  # two seeds
     )
-    rows = accuracy_by_agreement([record], truths, "Ego att", "on")
+    rows = [split.to_json() for split in accuracy_by_agreement([record], truths, "Ego att", "on")]
     assert rows == [
         {"pairs": "trials agree", "count": 1, "accuracy": 1.0},
         {"pairs": "trials disagree", "count": 1, "accuracy": 0.5},
@@ -168,7 +168,8 @@ def test_a_results_file_is_read_as_checked_records(tmp_path: Path) -> None:
         {"grasped": "a", "target": "b", "visible_fraction": 0.1},
         {"grasped": "c", "target": "d", "visible_fraction": 0.9},
     ]
-    assert accuracy_by_visibility(read_result_records(path), seen, "Ego", "in") == [
+    bins = accuracy_by_visibility(read_result_records(path), seen, "Ego", "in")
+    assert [part.to_json() for part in bins] == [
         {"visible_fraction": [0.0, 0.25], "pairs": 1, "accuracy": 0.5},
         {"visible_fraction": [0.25, 0.75], "pairs": 0, "accuracy": None},
         {"visible_fraction": [0.75, 1.0], "pairs": 1, "accuracy": 1.0},
@@ -214,9 +215,9 @@ def test_the_open_mouth_oracle_tells_a_closed_top_from_a_cup() -> None:
     opened = {r["target"]: str(r["target"]).startswith("cup") for r in records}
     masks = mask_oracle(records, truths, "in")
     mouth = mask_oracle(records, truths, "in", opened)
-    assert masks["dev"]["trial_accuracy"] == pytest.approx(4 / 5)
-    assert mouth["dev"]["trial_accuracy"] == 1.0 and "target_open" in mouth["rule"]
-    assert mouth["reads"] == "masks + open mouth"
+    assert masks.folds["dev"].trial_accuracy == pytest.approx(4 / 5)
+    assert mouth.folds["dev"].trial_accuracy == 1.0 and "target_open" in mouth.rule
+    assert mouth.reads == "masks + open mouth"
     assert open_targets(["065-h_cups", "007_tuna_fish_can"]) == {
         "065-h_cups": True,
         "007_tuna_fish_can": False,

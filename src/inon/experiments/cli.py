@@ -727,7 +727,7 @@ def visibility_command(
 
     robot = relabel_from_trials(TrialDataset.open(trials), load_robot_pairs(root))
     report = visibility_report(visibility, trials, robot, results, row)
-    _write_table(out, "visibility", report, render_markdown(report))
+    _write_table(out, "visibility", report.to_json(), render_markdown(report))
 
 
 @app.command("ego-diagnosis")

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,117 @@ class PairTruth:
     fold: str
     label: int  # the pair's label (the majority of its trials', a tie no)
     trial_labels: tuple[int, ...]  # each trial's own outcome, trial order
+
+
+@dataclass(frozen=True)
+class VisibilityRow:
+    """How much of O_G the post scan shows, over the measured trials of one fold and IN
+    outcome: trials, how many show none of it, the mean visible share, O_G's mean pixels, the
+    mean share of them inside O_T's outline, O_G's mean 64x48 cells and their inside share."""
+
+    fold: str
+    label_in: int
+    trials: int
+    not_visible: int
+    visible_fraction: float
+    pixels: float
+    inside_pixel_share: float
+    cells: float
+    inside_cell_share: float
+
+
+@dataclass(frozen=True)
+class OracleFold:
+    """A mask oracle on one fold: its trials, its accuracy on the trials' own outcomes and on
+    their pairs' labels, and the majority class's (train's) accuracy on those labels."""
+
+    trials: int
+    trial_accuracy: float
+    pair_accuracy: float
+    majority_class: float
+
+
+@dataclass(frozen=True)
+class MaskOracle:
+    """The depth-2 tree on the masks (`rule`, fitted on train), what it reads, and its
+    figures on each fold that has measured trials."""
+
+    relation: str
+    rule: str
+    reads: str
+    folds: dict[str, OracleFold]
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"relation": self.relation, "rule": self.rule, "reads": self.reads}
+        return out | {fold: asdict(figures) for fold, figures in self.folds.items()}
+
+
+@dataclass(frozen=True)
+class VisibilityBin:
+    """A result row's honest accuracy on the pairs whose measured trial shows a share of O_G
+    in [low, high) (None when no pair is in the bin)."""
+
+    low: float
+    high: float
+    pairs: int
+    accuracy: float | None
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "visible_fraction": [self.low, self.high],
+            "pairs": self.pairs,
+            "accuracy": self.accuracy,
+        }
+
+
+@dataclass(frozen=True)
+class AgreementBin:
+    """A result row's honest accuracy on the pairs whose trials agree, or disagree (`pairs`
+    names which), and how many there are."""
+
+    pairs: str
+    count: int
+    accuracy: float | None
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class VisibilityReport:
+    """What `inon experiment visibility` writes (visibility.json, by `to_json`): the summary
+    by fold and outcome, both mask oracles and the label ceiling per relation, and with a
+    result file each named row's accuracy by agreement and by visibility."""
+
+    source: str
+    render: str
+    summary: tuple[VisibilityRow, ...]
+    oracle: dict[str, MaskOracle]
+    oracle_open: dict[str, MaskOracle]
+    ceiling: dict[str, dict[str, float]]
+    accuracy_by_visibility: dict[str, tuple[VisibilityBin, ...]] | None = None
+    accuracy_by_agreement: dict[str, tuple[AgreementBin, ...]] | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {
+            "source": self.source,
+            "render": self.render,
+            "summary": [asdict(row) for row in self.summary],
+            "oracle": {r: o.to_json() for r, o in self.oracle.items()},
+            "oracle_open": {r: o.to_json() for r, o in self.oracle_open.items()},
+            "ceiling": self.ceiling,
+        }
+        if self.accuracy_by_visibility is not None:
+            out["accuracy_by_visibility"] = {
+                title: [b.to_json() for b in bins]
+                for title, bins in self.accuracy_by_visibility.items()
+            }
+        if self.accuracy_by_agreement is not None:
+            out["accuracy_by_agreement"] = {
+                title: [b.to_json() for b in bins]
+                for title, bins in self.accuracy_by_agreement.items()
+            }
+        return out
 
 
 def read_visibility(path: str | Path) -> list[dict[str, Any]]:
@@ -188,7 +299,7 @@ def mask_oracle(
     truths: Mapping[tuple[str, str], PairTruth],
     relation: str,
     target_open: Mapping[str, bool] | None = None,
-) -> dict[str, Any]:
+) -> MaskOracle:
     """The oracle's tree (fitted on train trials' own outcomes) and its accuracy per fold;
     with `target_open` (target -> its top is an open mouth) the tree reads that too."""
     by_fold: dict[str, list[tuple[float, ...]]] = {fold: [] for fold in FOLDS}
@@ -205,28 +316,25 @@ def mask_oracle(
     tree = fit_mask_tree(train[:, :-2], train[:, -2].astype(int))
     train_labels = train[:, -1]
     majority = float(train_labels.mean() >= 0.5)
-    result: dict[str, Any] = {
-        "relation": relation,
-        "rule": tree.describe(),
-        "reads": "masks" if target_open is None else "masks + open mouth",
-    }
+    folds: dict[str, OracleFold] = {}
     for fold, rows in by_fold.items():
         if not rows:
             continue
         values = np.array(rows)
         predicted = tree(values[:, :-2])
-        result[fold] = {
-            "trials": len(rows),
-            "trial_accuracy": float(np.mean(predicted == values[:, -2])),
-            "pair_accuracy": float(np.mean(predicted == values[:, -1])),
-            "majority_class": float(np.mean(values[:, -1] == majority)),
-        }
-    return result
+        folds[fold] = OracleFold(
+            trials=len(rows),
+            trial_accuracy=float(np.mean(predicted == values[:, -2])),
+            pair_accuracy=float(np.mean(predicted == values[:, -1])),
+            majority_class=float(np.mean(values[:, -1] == majority)),
+        )
+    reads = "masks" if target_open is None else "masks + open mouth"
+    return MaskOracle(relation, tree.describe(), reads, folds)
 
 
 def visibility_summary(
     records: Iterable[Mapping[str, Any]], truths: Mapping[tuple[str, str], PairTruth]
-) -> list[dict[str, Any]]:
+) -> list[VisibilityRow]:
     """Per fold and IN outcome of the measured trial: how much of O_G the post scan shows."""
     groups: dict[tuple[str, int], list[Mapping[str, Any]]] = {}
     for record in records:
@@ -235,27 +343,21 @@ def visibility_summary(
             groups.setdefault((truth.fold, int(record["label_in"])), []).append(record)
     out = []
     for (fold, label), rows in sorted(groups.items()):
+        inside_pixels = [
+            r["inside_pixels"] / r["grasped_pixels"] for r in rows if r["grasped_pixels"]
+        ]
         out.append(
-            {
-                "fold": fold,
-                "label_in": label,
-                "trials": len(rows),
-                "not_visible": sum(1 for r in rows if int(r["grasped_pixels"]) == 0),
-                "visible_fraction": float(np.mean([r["visible_fraction"] for r in rows])),
-                "pixels": float(np.mean([r["grasped_pixels"] for r in rows])),
-                "inside_pixel_share": float(
-                    np.mean(
-                        [
-                            r["inside_pixels"] / r["grasped_pixels"]
-                            for r in rows
-                            if r["grasped_pixels"]
-                        ]
-                        or [float("nan")]
-                    )
-                ),
-                "cells": float(np.mean([r["grasped_cells"] for r in rows])),
-                "inside_cell_share": float(np.mean([inside_share(r) for r in rows])),
-            }
+            VisibilityRow(
+                fold=fold,
+                label_in=label,
+                trials=len(rows),
+                not_visible=sum(1 for r in rows if int(r["grasped_pixels"]) == 0),
+                visible_fraction=float(np.mean([r["visible_fraction"] for r in rows])),
+                pixels=float(np.mean([r["grasped_pixels"] for r in rows])),
+                inside_pixel_share=float(np.mean(inside_pixels or [float("nan")])),
+                cells=float(np.mean([r["grasped_cells"] for r in rows])),
+                inside_cell_share=float(np.mean([inside_share(r) for r in rows])),
+            )
         )
     return out
 
@@ -291,7 +393,7 @@ def accuracy_by_visibility(
     row: str,
     relation: str,
     fold: str = "test",
-) -> list[dict[str, Any]]:
+) -> list[VisibilityBin]:
     """A result row's honest per-pair predictions (every seed), binned by how much of O_G the
     pair's measured trial shows: pairs and mean accuracy per bin."""
     pairs, correct = _per_pair_correct(result_records, row, relation, fold)
@@ -303,13 +405,8 @@ def accuracy_by_visibility(
             for i, p in enumerate(pairs)
             if (p[0], p[1]) in fraction and low <= fraction[(p[0], p[1])] < high
         ]
-        out.append(
-            {
-                "visible_fraction": [low, min(high, 1.0)],
-                "pairs": len(chosen),
-                "accuracy": float(correct[chosen].mean()) if chosen else None,
-            }
-        )
+        accuracy = float(correct[chosen].mean()) if chosen else None
+        out.append(VisibilityBin(low, min(high, 1.0), len(chosen), accuracy))
     return out
 
 
@@ -319,7 +416,7 @@ def accuracy_by_agreement(
     row: str,
     relation: str,
     fold: str = "test",
-) -> list[dict[str, Any]]:
+) -> list[AgreementBin]:
     """A result row's honest per-pair accuracy (every seed) on the pairs whose trials all
     agree, and on those whose trials disagree (labelled by the majority of their trials)."""
     pairs, correct = _per_pair_correct(result_records, row, relation, fold)
@@ -330,32 +427,27 @@ def accuracy_by_agreement(
             for i, p in enumerate(pairs)
             if (p[0], p[1]) in truths and (len(set(truths[(p[0], p[1])].trial_labels)) > 1) == mixed
         ]
-        out.append(
-            {
-                "pairs": name,
-                "count": len(chosen),
-                "accuracy": float(correct[chosen].mean()) if chosen else None,
-            }
-        )
+        accuracy = float(correct[chosen].mean()) if chosen else None
+        out.append(AgreementBin(name, len(chosen), accuracy))
     return out
 
 
-def render_markdown(report: Mapping[str, Any]) -> str:
+def render_markdown(report: VisibilityReport) -> str:
     """The report of `visibility_report` as markdown tables."""
     lines = [
-        f"Visibility of O_G ({report['source']}; {report['render']}, the trial measured per "
+        f"Visibility of O_G ({report.source}; {report.render}, the trial measured per "
         "pair), by fold and IN outcome:",
         "",
         "| fold | IN | trials | O_G not visible | visible share of O_G | O_G pixels | inside "
         "share (pixels) | O_G cells (64x48) | inside share (cells) |",
         "|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for row in report["summary"]:
+    for row in report.summary:
         lines.append(
-            f"| {row['fold']} | {row['label_in']} | {row['trials']} | {row['not_visible']} | "
-            f"{row['visible_fraction']:.2f} | {row['pixels']:.0f} | "
-            f"{row['inside_pixel_share']:.2f} | {row['cells']:.1f} | "
-            f"{row['inside_cell_share']:.2f} |"
+            f"| {row.fold} | {row.label_in} | {row.trials} | {row.not_visible} | "
+            f"{row.visible_fraction:.2f} | {row.pixels:.0f} | "
+            f"{row.inside_pixel_share:.2f} | {row.cells:.1f} | "
+            f"{row.inside_cell_share:.2f} |"
         )
     lines += [
         "",
@@ -369,30 +461,28 @@ def render_markdown(report: Mapping[str, Any]) -> str:
         "| label ceiling | MC |",
         "|---|---|---|---|---:|---:|---:|---:|",
     ]
-    oracles = [*report["oracle"].values(), *report.get("oracle_open", {}).values()]
-    for oracle in oracles:
-        relation = oracle["relation"]
+    for oracle in (*report.oracle.values(), *report.oracle_open.values()):
+        relation = oracle.relation
         for fold in EVAL_FOLDS:
-            if fold in oracle:
-                row = oracle[fold]
+            if fold in oracle.folds:
+                found = oracle.folds[fold]
                 lines.append(
-                    f"| {relation} | {oracle.get('reads', 'masks')} | {oracle['rule']} | {fold} | "
-                    f"{row['trial_accuracy']:.3f} | {row['pair_accuracy']:.3f} | "
-                    f"{report['ceiling'][relation][fold]:.3f} | {row['majority_class']:.3f} |"
+                    f"| {relation} | {oracle.reads} | {oracle.rule} | {fold} | "
+                    f"{found.trial_accuracy:.3f} | {found.pair_accuracy:.3f} | "
+                    f"{report.ceiling[relation][fold]:.3f} | {found.majority_class:.3f} |"
                 )
-    for title, rows in report.get("accuracy_by_agreement", {}).items():
+    for title, agreement in (report.accuracy_by_agreement or {}).items():
         lines += ["", f"Accuracy by agreement of a pair's trials, {title} (test, honest):", ""]
         lines += ["| pairs | count | accuracy |", "|---|---:|---:|"]
-        for row in rows:
-            accuracy = "—" if row["accuracy"] is None else f"{row['accuracy']:.3f}"
-            lines.append(f"| {row['pairs']} | {row['count']} | {accuracy} |")
-    for title, rows in report.get("accuracy_by_visibility", {}).items():
+        for split in agreement:
+            accuracy = "—" if split.accuracy is None else f"{split.accuracy:.3f}"
+            lines.append(f"| {split.pairs} | {split.count} | {accuracy} |")
+    for title, bins in (report.accuracy_by_visibility or {}).items():
         lines += ["", f"Accuracy by visibility, {title} (test pairs, honest protocol):", ""]
         lines += ["| visible share of O_G | pairs | accuracy |", "|---|---:|---:|"]
-        for row in rows:
-            low, high = row["visible_fraction"]
-            accuracy = "—" if row["accuracy"] is None else f"{row['accuracy']:.3f}"
-            lines.append(f"| {low:.2f}–{high:.2f} | {row['pairs']} | {accuracy} |")
+        for part in bins:
+            accuracy = "—" if part.accuracy is None else f"{part.accuracy:.3f}"
+            lines.append(f"| {part.low:.2f}–{part.high:.2f} | {part.pairs} | {accuracy} |")
     return "\n".join(lines) + "\n"
 
 
@@ -403,7 +493,7 @@ def visibility_report(
     result_path: str | Path | None = None,
     rows: Sequence[str] = (),
     target_open: Mapping[str, bool] | None = None,
-) -> dict[str, Any]:
+) -> VisibilityReport:
     """Summary, the two mask oracles and label ceiling per relation, and (with a result file
     of the egocentric experiment) each named row's test accuracy by visibility.
     `target_open` (target -> open mouth) defaults to the simulator's built-in catalog."""
@@ -413,26 +503,27 @@ def visibility_report(
     dataset = TrialDataset.open(dataset_path)
     opened = open_targets(r["target"] for r in records) if target_open is None else target_open
     truths = {relation: pair_truths(dataset, robot_pairs, relation) for relation in RELATIONS}
-    report: dict[str, Any] = {
-        "source": str(visibility_path),
-        "render": f"{records[0]['width']}x{records[0]['height']}",
-        "summary": visibility_summary(records, truths["on"]),
-        "oracle": {r: mask_oracle(records, truths[r], r) for r in RELATIONS},
-        "oracle_open": {r: mask_oracle(records, truths[r], r, opened) for r in RELATIONS},
-        "ceiling": {r: {f: label_ceiling(truths[r], f) for f in FOLDS} for r in RELATIONS},
+    report = VisibilityReport(
+        source=str(visibility_path),
+        render=f"{records[0]['width']}x{records[0]['height']}",
+        summary=tuple(visibility_summary(records, truths["on"])),
+        oracle={r: mask_oracle(records, truths[r], r) for r in RELATIONS},
+        oracle_open={r: mask_oracle(records, truths[r], r, opened) for r in RELATIONS},
+        ceiling={r: {f: label_ceiling(truths[r], f) for f in FOLDS} for r in RELATIONS},
+    )
+    if result_path is None:
+        return report
+    result = read_result_records(result_path)
+    by_visibility = {
+        f"{row} {relation.upper()}": tuple(accuracy_by_visibility(result, records, row, relation))
+        for row in rows
+        for relation in RELATIONS
     }
-    if result_path is not None:
-        result = read_result_records(result_path)
-        report["accuracy_by_visibility"] = {
-            f"{row} {relation.upper()}": accuracy_by_visibility(result, records, row, relation)
-            for row in rows
-            for relation in RELATIONS
-        }
-        report["accuracy_by_agreement"] = {
-            f"{row} {relation.upper()}": accuracy_by_agreement(
-                result, truths[relation], row, relation
-            )
-            for row in rows
-            for relation in RELATIONS
-        }
-    return report
+    by_agreement = {
+        f"{row} {relation.upper()}": tuple(
+            accuracy_by_agreement(result, truths[relation], row, relation)
+        )
+        for row in rows
+        for relation in RELATIONS
+    }
+    return replace(report, accuracy_by_visibility=by_visibility, accuracy_by_agreement=by_agreement)
