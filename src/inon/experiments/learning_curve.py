@@ -24,9 +24,12 @@ import torch
 from inon.choices import RELATIONS, Fold, LabelSource, Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric.examples import labelled_examples, prepare_examples
-from inon.experiments.egocentric.joint import joined, pairs_of_dataset, shared_objects
-from inon.experiments.egocentric.matching import trial_labels
+from inon.experiments.egocentric.examples import labelled_examples
+from inon.experiments.egocentric.joint import (
+    dataset_pair_examples,
+    joined,
+    shared_objects,
+)
 from inon.experiments.errors import ExperimentError
 from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
@@ -131,15 +134,7 @@ def run_learning_curve(
     model_row = curve_row(row)
     runs_of_seeds = seed_runs(config.seeds, seeds_per_run)
     if pretrain_pairs == "dataset":
-        source_set = TrialDataset.open(pretrain_path)
-        pretrain = prepare_examples(
-            source_set,
-            pairs_of_dataset(source_set, ctx.objects),
-            ctx.embeddings,
-            relations,
-            own_labels=trial_labels(source_set),
-            required_folds=("train",),
-        )
+        pretrain = dataset_pair_examples(TrialDataset.open(pretrain_path), ctx, relations)
         pretrain_labels = "trials"
     else:
         _, pretrain = labelled_examples(

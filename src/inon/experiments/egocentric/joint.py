@@ -114,6 +114,21 @@ class JointSet:
         }
 
 
+def dataset_pair_examples(
+    dataset: TrialDataset, ctx: ExperimentContext, relations: Sequence[Relation]
+) -> PreparedTrials:
+    """Examples of every pair the dataset holds (`pairs_of_dataset`), each trial labelled by
+    its own outcome; only its train fold must hold pairs (a set of train pairs only)."""
+    return prepare_examples(
+        dataset,
+        pairs_of_dataset(dataset, ctx.objects),
+        ctx.embeddings,
+        relations,
+        own_labels=trial_labels(dataset),
+        required_folds=("train",),
+    )
+
+
 def check_joint_rows(rows: Sequence[Row]) -> None:
     """A row that reads its pair's geometry G looks it up by the Robot Pairs' own order, which
     a joined set does not keep: refused."""
@@ -135,14 +150,7 @@ def load_joint_set(
     names an object of `robot`'s dev or test pairs (training on it would leak into the
     figures)."""
     dataset = TrialDataset.open(path)
-    prepared = prepare_examples(
-        dataset,
-        pairs_of_dataset(dataset, ctx.objects),
-        ctx.embeddings,
-        relations,
-        own_labels=trial_labels(dataset),
-        required_folds=("train",),
-    )
+    prepared = dataset_pair_examples(dataset, ctx, relations)
     for relation in relations:
         shared = shared_objects(prepared, robot, relation)
         if shared:
