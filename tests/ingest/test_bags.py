@@ -1,21 +1,22 @@
 from __future__ import annotations
 
+from collections.abc import Collection, Iterator
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
-from bagcases import expected_depth, frames, make_bag
 
+from bagcases import expected_depth, frames, make_bag
 from inon.ingest.bags import find_bags, info_topic_candidates, read_scan_pair
-from inon.ingest.bagwriter import STORAGES, BagFrame, BagLayout
+from inon.ingest.bagwriter import STORAGES, BagFrame, BagLayout, Storage
 from inon.ingest.errors import IngestError
 
 
 @pytest.mark.parametrize("storage", STORAGES)
-def test_pre_and_post_are_the_first_and_last_frames(tmp_path: Path, storage: str) -> None:
+def test_pre_and_post_are_the_first_and_last_frames(tmp_path: Path, storage: Storage) -> None:
     frame_list = frames(5, seed=3)
-    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)  # type: ignore[arg-type]
+    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)
     pre_rgb, post_rgb, pre_depth, post_depth, intrinsics = read_scan_pair(bag)
     np.testing.assert_array_equal(pre_rgb, frame_list[0].rgb)
     np.testing.assert_array_equal(post_rgb, frame_list[-1].rgb)
@@ -26,9 +27,9 @@ def test_pre_and_post_are_the_first_and_last_frames(tmp_path: Path, storage: str
 
 
 @pytest.mark.parametrize("storage", STORAGES)
-def test_frames_nearest_given_times(tmp_path: Path, storage: str) -> None:
+def test_frames_nearest_given_times(tmp_path: Path, storage: Storage) -> None:
     frame_list = frames(6, seed=4)  # 0.1 s apart
-    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)  # type: ignore[arg-type]
+    bag = make_bag(tmp_path, storage=storage, frame_list=frame_list)
     pre_rgb, post_rgb, pre_depth, _, _ = read_scan_pair(bag, pre_time=0.12, post_time=0.38)
     np.testing.assert_array_equal(pre_rgb, frame_list[1].rgb)
     np.testing.assert_array_equal(post_rgb, frame_list[4].rgb)
@@ -75,17 +76,23 @@ def test_ros1_reads_only_the_chunks_holding_the_needed_messages(
 
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap"])
 def test_ros2_reads_only_messages_near_the_ends(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, storage: str
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, storage: Storage
 ) -> None:
+    from rosbags.interfaces import Connection
     from rosbags.rosbag2 import Reader
 
     bag = make_bag(tmp_path, storage=storage, frame_list=frames(200, seed=5, height=8, width=8))
     yielded = 0
     original = Reader.messages
 
-    def counting(self: Reader, *args: object, **kwargs: object):  # noqa: ANN202
+    def counting(
+        self: Reader,
+        connections: Collection[Connection],
+        start: int | None = None,
+        stop: int | None = None,
+    ) -> Iterator[tuple[Connection, int, bytes]]:
         nonlocal yielded
-        for message in original(self, *args, **kwargs):  # type: ignore[arg-type]
+        for message in original(self, connections, start, stop):
             yielded += 1
             yield message
 
@@ -194,8 +201,9 @@ def test_bad_bags_are_reported_with_the_file_and_reason(
 
 
 def test_damaged_ros2_storage_files_are_reported(tmp_path: Path) -> None:
-    for storage in ("sqlite3", "mcap"):
-        bag = make_bag(tmp_path, name=f"a#b#{storage}", storage=storage)  # type: ignore[arg-type]
+    ros2: tuple[Storage, ...] = ("sqlite3", "mcap")
+    for storage in ros2:
+        bag = make_bag(tmp_path, name=f"a#b#{storage}", storage=storage)
         storage_file = next(p for p in bag.iterdir() if p.suffix in (".db3", ".mcap"))
         storage_file.write_bytes(storage_file.read_bytes()[:3000])
         with pytest.raises(IngestError, match="unreadable bag") as error:

@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from bagcases import expected_depth, frames, make_bag
 from typer.testing import CliRunner
 
+from bagcases import expected_depth, frames, make_bag
 from inon.cli import app
 from inon.ingest.pipeline import BagOptions, ingest_bags, plan_bag_jobs, read_pairs_csv
 from inon.trials import TrialDataset
@@ -64,12 +64,12 @@ def test_two_worker_processes_and_pooled_output(
     tmp_path: Path, bag_folder: Path, object_names: tuple[str, ...]
 ) -> None:
     full_size = tmp_path / "full_size"
-    for trial in (1, 2):
+    for number in (1, 2):
         make_bag(
             full_size,
-            f"065-a_cups#024_bowl#{trial}",
+            f"065-a_cups#024_bowl#{number}",
             "mcap",
-            frames(2, seed=trial, height=480, width=640),
+            frames(2, seed=number, height=480, width=640),
         )
     small = make_bag(full_size, "065-b_cups#024_bowl#1", "ros1")  # 32x24: no 10x10 blocks
     report = ingest_bags(

@@ -13,6 +13,7 @@ from inon.models.ego import (
     EgoConfig,
     EgoModel,
     ModelError,
+    StackedEgoModels,
     build_ego_model,
     load_ego_models,
     load_pretrained_encoder,
@@ -250,6 +251,7 @@ def test_stacked_zero_ego_input_shortcut_is_exact(monkeypatch: pytest.MonkeyPatc
 
     monkeypatch.setattr(ego_module, "conv_pool", counting)
     stacked = EgoModel.stack(models)
+    assert isinstance(stacked, StackedEgoModels)  # not the attention detector's stack
     logits = stacked.eval_logits(inputs)  # dropout off, gradients on
     assert batches == [1] * 6  # 3 layers x 2 branches, each on one image
     monkeypatch.setattr(ego_module, "conv_pool", real_conv_pool)
@@ -260,7 +262,9 @@ def test_stacked_zero_ego_input_shortcut_is_exact(monkeypatch: pytest.MonkeyPatc
         torch.testing.assert_close(logits[index], single)
         single.sum().backward()
         for name, param in model.named_parameters():
-            grad = stacked.single_layout(name, params[name].grad[index])
+            stacked_grad = params[name].grad
+            assert stacked_grad is not None, name
+            grad = stacked.single_layout(name, stacked_grad[index])
             torch.testing.assert_close(grad, param.grad, msg=name)
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import pytest
 import torch
 
@@ -48,7 +50,8 @@ def test_inside_summaries_read_only_the_target_and_its_mouth() -> None:
 
 def test_bad_config_and_input_are_refused() -> None:
     with pytest.raises(AttentionError, match="3 positive widths"):
-        AttentionConfig(channels=(4, 4))
+        two_widths: Any = (4, 4)  # against the declared three, on purpose
+        AttentionConfig(channels=two_widths)
     with pytest.raises(AttentionError, match="dropout"):
         AttentionConfig(dropout=1.0)
     with pytest.raises(AttentionError, match=r"relief must be \(N, 6, 32, 32\)"):

@@ -9,7 +9,6 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from registrycases import simulable_registry
 
 from inon.data import ObjectTable
 from inon.data.pairs import AllPairs, RobotPair, RobotPairs
@@ -19,6 +18,7 @@ from inon.objects import Geometry, ObjectRegistry
 from inon.sim.errors import SimError
 from inon.sim.prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
 from inon.sim.runner import SimConfig, TrialSimulator
+from registrycases import simulable_registry
 
 MINE = ("widget", "lab_bin")  # both registered
 MIXED = ("061_foam_brick", "lab_bin")  # a paper object into a registered one

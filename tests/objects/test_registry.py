@@ -9,7 +9,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from registrycases import register_bin_block_and_shapeless
 from typer.testing import CliRunner
 
 from inon.cli import app
@@ -23,6 +22,7 @@ from inon.objects import (
     tokenize,
 )
 from inon.objects.registry import REGISTRY_FILE
+from registrycases import register_bin_block_and_shapeless
 
 
 def _photo(path: Path, seed: int = 0, size: tuple[int, int] = (64, 48)) -> Path:

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from registrycases import simulable_registry
 from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import ObjectTable
 from inon.trials import TrialDataset
+from registrycases import simulable_registry
 
 
 def test_sim_run_drops_a_registered_object_into_a_registered_bin(

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
-sys.path.insert(0, str(Path(__file__).parent))
-from raycluster import RayCluster, ray_head  # noqa: E402
+from raycluster import RayCluster, ray_head
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import os
 import signal
-import sys
 import threading
 import time
 from pathlib import Path
@@ -14,9 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from raycluster import RayCluster
 from typer.testing import CliRunner
 
+from bagcases import frames, make_bag
 from inon.cli import app
 from inon.experiments.context import prepare
 from inon.experiments.egocentric import run_egocentric_experiment
@@ -26,9 +25,7 @@ from inon.ingest.pipeline import ingest_bags
 from inon.parallel import ExecutorConfig
 from inon.sim.runner import SimConfig, SimDomain, run_simulation
 from inon.trials import TrialDataset
-
-sys.path.insert(0, str(Path(__file__).parents[1] / "ingest"))
-from bagcases import frames, make_bag  # noqa: E402
+from raycluster import RayCluster
 
 PAIRS = [
     ("063-d_marbles", "065-h_cups"),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import shutil
-import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -13,13 +12,8 @@ from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.data.manifest import load_manifest
 from inon.experiments.context import ExperimentContext
 from inon.features import ObjectEmbeddings
-
-# Lets the test modules import the shared helpers beside them (a name no other folder uses).
-sys.path.insert(0, str(Path(__file__).parent))
-
-from reportcases import make_results, make_trials  # noqa: E402
-
-from threads import one_thread  # noqa: E402
+from reportcases import make_results, make_trials
+from threads import one_thread
 
 
 @pytest.fixture(scope="session")

@@ -8,12 +8,12 @@ from pathlib import Path
 
 import numpy as np
 from PIL import Image
-from test_build import decode_image, parse
 
 import browser
 from browser import needs_chromium
 from inon.report import build_report
 from inon.report.figures import OURS_PAPER_PROTOCOL
+from reportcases import decode_image, parse
 
 pytestmark = needs_chromium
 

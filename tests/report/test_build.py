@@ -2,70 +2,15 @@
 
 from __future__ import annotations
 
-import base64
-import io
 import json
 import re
 import shutil
-from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
-from PIL import Image
 
 from inon.report import ReportError, build_report
-
-
-class PageParser(HTMLParser):
-    """Collects the attributes that can point outside the page, the ids, and table rows."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.images: list[str] = []
-        self.links: list[str] = []
-        self.external: list[tuple[str, str, str]] = []
-        self.ids: set[str] = set()
-        self.rows_per_table: list[int] = []
-        self._open_tables: list[int] = []
-
-    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
-        values = {name: value or "" for name, value in attrs}
-        if "id" in values:
-            self.ids.add(values["id"])
-        if tag == "img":
-            self.images.append(values.get("src", ""))
-        if tag == "table":
-            self._open_tables.append(0)
-        if tag == "tr" and self._open_tables:
-            self._open_tables[-1] += 1
-        for name in ("src", "href", "srcset", "action", "poster", "data"):
-            if name not in values:
-                continue
-            value = values[name]
-            if name == "href":
-                self.links.append(value)
-                if not value.startswith("#"):
-                    self.external.append((tag, name, value))
-            elif not value.startswith("data:"):
-                self.external.append((tag, name, value))
-
-    def handle_endtag(self, tag: str) -> None:
-        if tag == "table" and self._open_tables:
-            self.rows_per_table.append(self._open_tables.pop())
-
-
-def parse(page: str) -> PageParser:
-    parser = PageParser()
-    parser.feed(page)
-    return parser
-
-
-def decode_image(uri: str) -> Image.Image:
-    match = re.fullmatch(r"data:image/(png|jpeg);base64,([A-Za-z0-9+/=]+)", uri)
-    assert match, uri[:80]
-    image = Image.open(io.BytesIO(base64.b64decode(match.group(2), validate=True)))
-    image.load()
-    return image
+from reportcases import decode_image, parse
 
 
 @pytest.fixture(scope="module")

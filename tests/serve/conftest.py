@@ -7,7 +7,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from servecases import running
 
 from inon.client import InonClient
 from inon.experiments.config import TrainConfig
@@ -15,6 +14,7 @@ from inon.experiments.context import prepare
 from inon.experiments.egocentric import train_predictor
 from inon.predict import Predictor
 from inon.serve.app import create_app
+from servecases import running
 from threads import one_thread
 
 

@@ -13,7 +13,7 @@ import pytest
 
 from inon.data import ObjectTable
 from inon.models.ego import EgoConfig, build_ego_model
-from inon.predict import Predictor, Scan, save_predictor
+from inon.predict import Prediction, Predictor, Scan, save_predictor
 from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher, rowwise_twin
 from trialcases import random_scans
 
@@ -70,7 +70,7 @@ def test_concurrent_requests_are_one_batch(predictor: Predictor, objects: Object
     names = [o.name for o in objects]
     pre, post, grasped, target = _cases(12, (64, 48), names, seed=7)
 
-    async def ask_together() -> tuple[list[object], Batcher]:
+    async def ask_together() -> tuple[list[Prediction | BaseException], Batcher]:
         batcher = Batcher(predictor, max_batch=8)
         answers = await asyncio.gather(
             *(

@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from servecases import GRASPED, TARGET, cli_predict_files, running
 
 import browser
 from browser import needs_chromium
@@ -24,6 +23,7 @@ from inon.client import InonClient
 from inon.predict import Predictor
 from inon.serve.app import create_app
 from inon.serve.samples import SampleTrials
+from servecases import GRASPED, TARGET, cli_predict_files, running
 
 pytestmark = needs_chromium
 ABSTAIN_BORDER = (0x9A, 0x67, 0x00)

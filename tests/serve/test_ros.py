@@ -20,7 +20,6 @@ from typing import Any
 
 import numpy as np
 import pytest
-from servecases import GRASPED, TARGET, cli_predict, simulated
 
 from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.predict import Predictor, Scan
@@ -28,6 +27,7 @@ from inon.serve.errors import ServeError
 from inon.serve.ros import DropAnswerer, parse_trigger
 from inon.serve.samples import depth_millimetres
 from inon.trials import Trial
+from servecases import GRASPED, TARGET, cli_predict, simulated
 
 ROSMASTER = shutil.which("rosmaster")
 
@@ -106,7 +106,8 @@ def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predicto
         "error": "no colour frame at or before 0.500 s (the oldest kept is 1.000 s)",
         "id": 4,
     }
-    assert "without a pre scan" in answerer.on_trigger("post", 9.0)["error"]
+    failed = answerer.on_trigger("post", 9.0)
+    assert failed is not None and "without a pre scan" in failed["error"]
 
 
 def _free_port() -> int:

@@ -14,12 +14,12 @@ from typing import Any
 
 import pytest
 from prometheus_client.parser import text_string_to_metric_families
-from servecases import GRASPED, TARGET, random_scans
 
 from inon.client import InonClient, ServiceError
 from inon.data import ObjectTable
 from inon.objects import ObjectRegistry
 from inon.predict import Predictor
+from servecases import GRASPED, TARGET, random_scans
 
 NEW = "my-marbles"  # registered while the service runs
 

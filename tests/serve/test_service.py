@@ -13,6 +13,13 @@ import pytest
 import torch
 from PIL import Image
 from prometheus_client.parser import text_string_to_metric_families
+
+from inon.client import InonClient, ServiceError, basic_auth_header, encode_scan, multipart_body
+from inon.ingest.bagwriter import BagFrame, write_bag
+from inon.predict import Predictor, Scan
+from inon.serve.app import create_app
+from inon.serve.samples import depth_millimetres
+from inon.trials import Trial
 from servecases import (
     GRASPED,
     TARGET,
@@ -25,13 +32,6 @@ from servecases import (
     simulated,
     write_scan_files,
 )
-
-from inon.client import InonClient, ServiceError, basic_auth_header, encode_scan, multipart_body
-from inon.ingest.bagwriter import BagFrame, write_bag
-from inon.predict import Predictor, Scan
-from inon.serve.app import create_app
-from inon.serve.samples import depth_millimetres
-from inon.trials import Trial
 
 
 @pytest.fixture(scope="module")

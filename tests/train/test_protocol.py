@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TypedDict
+
 import pytest
 import torch
 from torch import nn
@@ -10,6 +12,14 @@ from inon.models.object_data import ObjectDataClassifier
 from inon.train.loop import Examples, fit, vote
 from inon.train.protocol import run_seeds, seed_everything
 from inon.train.stacked import VmapStack
+
+
+class _SeedOptions(TypedDict):
+    """The `run_seeds` options a test passes to several calls alike."""
+
+    seeds: list[int]
+    epochs: int
+    keep_state_for: str | None
 
 
 def _toy(n: int, seed: int, dims: tuple[int, int] = (12, 5)) -> Examples:
@@ -190,7 +200,7 @@ def test_balanced_classes_weigh_the_rare_class_up() -> None:
 def test_balanced_classes_on_balanced_labels_change_nothing_and_refuse_soft_targets() -> None:
     train = _toy(64, seed=3)
     train = Examples(train.inputs, torch.arange(64) % 2, train.groups)
-    kwargs = {"seeds": [1, 2], "epochs": 3, "keep_state_for": None}
+    kwargs: _SeedOptions = {"seeds": [1, 2], "epochs": 3, "keep_state_for": None}
     plain = run_seeds(lambda s: ObjectDataClassifier(12, 5), train, {"t": train}, **kwargs)
     balanced = run_seeds(
         lambda s: ObjectDataClassifier(12, 5), train, {"t": train}, balance_classes=True, **kwargs

@@ -55,6 +55,7 @@ def test_pool_averages_blocks_ignoring_nan_depth_and_scales_intrinsics() -> None
     assert not np.isnan(pooled.pre_depth[6:, :]).any()
     block = trial.post_depth[200:210, 300:310]
     assert pooled.post_depth[20, 30] == pytest.approx(float(np.nanmean(block)), rel=1e-6)
+    assert pooled.intrinsics is not None
     fx, fy, cx, cy = pooled.intrinsics
     assert (fx, fy) == pytest.approx((61.5, 61.55))
     # The centre of the full frame's pixel grid maps onto the pooled grid's centre.

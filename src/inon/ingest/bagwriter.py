@@ -20,7 +20,7 @@ from PIL import Image as PILImage
 from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 
 Storage = Literal["ros1", "sqlite3", "mcap"]
-STORAGES: tuple[str, ...] = ("ros1", "sqlite3", "mcap")
+STORAGES: tuple[Storage, ...] = ("ros1", "sqlite3", "mcap")
 
 
 @dataclass(frozen=True)
