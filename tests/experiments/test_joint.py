@@ -13,7 +13,12 @@ from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric import run_egocentric_experiment, train_predictor
+from inon.experiments.egocentric import (
+    render_markdown,
+    run_egocentric_experiment,
+    train_predictor,
+    write_egocentric_results,
+)
 from inon.experiments.egocentric.examples import labelled_examples
 from inon.experiments.egocentric.joint import load_joint_set, shared_objects
 from inon.experiments.errors import ExperimentError
@@ -21,6 +26,7 @@ from inon.experiments.learning_curve import run_learning_curve
 from inon.experiments.spec import EGO_GEOMETRY_ROWS, TABLE_II_ROWS
 from inon.features import ObjectEmbeddings
 from inon.models.ego import load_ego_models
+from inon.report import build_report
 
 EGO = TABLE_II_ROWS[0]
 CONFIG = TrainConfig(seeds=(1, 2), epochs=2)
@@ -34,7 +40,7 @@ def ctx(objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path) -> E
 
 
 def test_joint_rows_are_the_learning_curves_joint_model_with_the_robot_pairs_figures(
-    small_trials: Path, ctx: ExperimentContext
+    small_trials: Path, ctx: ExperimentContext, ycb_root: Path, tmp_path: Path
 ) -> None:
     plain = run_egocentric_experiment(
         small_trials, ctx=ctx, config=CONFIG, rows=[EGO], relations=["in"], labels="trials"
@@ -76,6 +82,12 @@ def test_joint_rows_are_the_learning_curves_joint_model_with_the_robot_pairs_fig
     # The baselines keep to the Robot Pairs: the same with or without the second set.
     baselines = [r for r in joint.records if r.row in ("MC", "Random")]
     assert baselines == [r for r in plain.records if r.row in ("MC", "Random")]
+    # The markdown and the report say what the rows trained on; a plain run's say nothing.
+    said = f"also trained on the train trials of `{small_trials}` (IN {robot_train};"
+    assert said in render_markdown(joint) and "also trained" not in render_markdown(plain)
+    write_egocentric_results(tmp_path, joint)
+    markdown, _ = build_report(tmp_path, trials=small_trials, data_root=ycb_root)
+    assert said in markdown.read_text()
 
 
 def test_rows_with_pair_geometry_and_leaking_sets_are_refused(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import platform
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -151,3 +151,13 @@ def write_results(
     write_json(json_path, document.to_json())
     write_text(md_path, markdown_table(records, title))
     return json_path, md_path
+
+
+def joint_text(joint: Mapping[str, Any]) -> str:
+    """What the egocentric rows trained on beside the Robot Pairs (`--joint-with`)."""
+    trials = ", ".join(f"{r.upper()} {n}" for r, n in dict(joint.get("train_trials", {})).items())
+    return (
+        f"The egocentric rows also trained on the train trials of `{joint.get('dataset')}` "
+        f"({trials}; each labelled by its own outcome); the epochs, dev, test and the "
+        "baselines are the Robot Pairs'."
+    )

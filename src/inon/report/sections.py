@@ -13,6 +13,7 @@ from typing import Any
 
 from inon import __version__
 from inon.choices import RELATIONS
+from inon.experiments.results import joint_text
 from inon.features.rgbd import rgbd_features
 from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
 from inon.report import figures
@@ -124,6 +125,10 @@ def run_section(ctx: ReportContext) -> Section:
     coverage = _coverage_text(ctx.results.get("robotpairs_ego"))
     if coverage:
         trials_text.append(f"; Robot Pairs with trials: {coverage}")
+    ego = ctx.results.get("robotpairs_ego")
+    joint = ego.meta.get("joint_with") if ego is not None else None
+    if isinstance(joint, dict):
+        trials_text.append(f"; {joint_text(joint)}")
     facts: list[Text] = [
         (Strong("Data manifest sha256"), ": ", *_joined([(Code(m),) for m in manifests])),
         (Strong("Trial dataset"), ": ", *trials_text),

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from inon._io import write_json, write_text
 from inon.experiments.egocentric.tables import EXPERIMENT_NAME, TABLE_A2_LABELS, TABLE_II_LABELS
-from inon.experiments.results import environment, markdown_table
+from inon.experiments.results import environment, joint_text, markdown_table
 from inon.experiments.spec import BASELINES
 from inon.records import FoldCoverage, ResultsDocument
 
@@ -31,6 +31,9 @@ def render_markdown(result: ResultsDocument) -> str:
         )
     if meta.get("scoring"):
         lines += ["", f"Labels: {meta['labels']}; scored {meta['scoring']}."]
+    joint = meta.get("joint_with")
+    if joint:
+        lines += ["", joint_text(joint)]
     records = result.records
     tables = (
         ("Table II — egocentric models on Robot Pairs (RGB-D trials)", TABLE_II_LABELS),
