@@ -57,6 +57,7 @@ def main() -> None:
                 ctx.embeddings, robot, "on", rows[label], config, None, physical=ctx.physical
             )
             dev = next(r for r in records if r.fold == "dev")
+            assert dev.predictions is not None and dev.honest is not None
             yes = float(np.mean(dev.predictions))
             train = dev.details["train_accuracy"]["at_dev_epoch"]["mean"]
             print(
@@ -67,9 +68,9 @@ def main() -> None:
     x = {f: linear_features(ctx.physical, pairs[f]) for f in FOLDS}
     for l2 in L2_GRID:
         model = fit_logistic(x["train"], labels["train"], l2)
-        dev = float(np.mean(model.predict(x["dev"]) == labels["dev"]))
+        dev_accuracy = float(np.mean(model.predict(x["dev"]) == labels["dev"]))
         train = float(np.mean(model.predict(x["train"]) == labels["train"]))
-        print(f"G+P linear, l2 {l2:<5}: train {train:.3f}, dev {dev:.3f}")
+        print(f"G+P linear, l2 {l2:<5}: train {train:.3f}, dev {dev_accuracy:.3f}")
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from inon.choices import FOLDS, RELATIONS
 from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
@@ -27,7 +28,7 @@ from inon.experiments.objectdata import robot_no_ego_row
 from inon.experiments.objectdata_jobs import run_allpairs_table
 from inon.experiments.spec import TABLE_II_ROWS, paper_numbers
 from inon.features.objects import ObjectEmbeddings
-from inon.predict import Predictor
+from inon.predict import Prediction, Predictor
 from inon.trials import Trial, TrialDataset
 from trialcases import Blob, Scene, outcome_trial
 
@@ -52,6 +53,12 @@ SCENE = Scene(
 def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
     """A pooled trial whose depth change shows the outcome (`SCENE`)."""
     return outcome_trial(pair, trial, seed, SCENE)
+
+
+def _p_in(prediction: Prediction) -> float:
+    """The IN probability of a model folder that has an IN model."""
+    assert prediction.p_in is not None
+    return prediction.p_in
 
 
 def _chosen_pairs(ycb_root: Path) -> list[RobotPair]:
@@ -98,7 +105,7 @@ def test_matching_counts_found_and_missing_pairs_and_ignores_strays(
     names = {(m.pair.grasped, m.pair.target) for fold in matched.values() for m in fold}
     assert ("065-a_cups", "065-b_cups") not in names
     on_matched, _ = match_robot_pairs(TrialDataset.open(dataset_path), robot_pairs, "on")
-    for fold in ("train", "dev", "test"):
+    for fold in FOLDS:
         on_only = sum(1 for p in chosen if p.fold == fold and p.label_in is None)
         assert len(on_matched[fold]) == len(matched[fold]) + on_only
     assert any(p.label_in is None for p in chosen)  # some ON-only pairs are in the dataset
@@ -169,6 +176,8 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     assert len(done) == 14 * 2
     for record in records:
         protocol = record.paper_protocol
+        assert protocol.per_seed is not None and record.honest is not None
+        assert record.pairs is not None and record.predictions is not None
         assert 0.0 <= protocol.mean <= 1.0 and len(protocol.per_seed) == 2
         assert len(record.details["curves"]["dev"][0]) == 2  # one accuracy per epoch
         # Every seed's voted prediction per pair, in the order of the listed pairs.
@@ -307,10 +316,13 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
             voted = int(2 * sum(yes) > len(yes))  # ties -> no
             correct.append(voted == found.label(relation))
         recorded = summary.relations[relation]
+        assert recorded.kept.best_epoch is not None
         assert 0 <= recorded.kept.best_epoch < 3
         # temperature scaling never changes a prediction, only its confidence
         assert np.mean(correct) == pytest.approx(recorded.kept.dev_accuracy)
         calibration = recorded.calibration
+        assert calibration.ece_test_after is not None and calibration.ece_test_before is not None
+        assert calibration.abstention_test is not None
         assert calibration.temperature > 0
         assert summary.temperature[relation] == calibration.temperature
         assert 0 <= calibration.ece_test_after <= 1 and 0 <= calibration.ece_test_before <= 1
@@ -325,7 +337,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
     # the object-data prior saved beside: no scan, its own dev accuracy reproduced
     prior = summary.prior
     assert prior.row == "L+V pre"
-    for relation in ("in", "on"):
+    for relation in RELATIONS:
         matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), relation)
         dev = [found.pair for found in matched["dev"]]
         answers = predictor.predict_prior_many([p.grasped for p in dev], [p.target for p in dev])
@@ -408,7 +420,7 @@ def test_attention_model_serves_predict_as_it_was_evaluated(
     matched, _ = match_robot_pairs(dataset, load_robot_pairs(ycb_root), "in")
     correct = []
     for found in matched["dev"]:
-        yes = [predictor.predict_trial(dataset.get(key)).p_in > 0.5 for key in found.keys]
+        yes = [_p_in(predictor.predict_trial(dataset.get(key))) > 0.5 for key in found.keys]
         correct.append(int(2 * sum(yes) > len(yes)) == found.label("in"))
     assert np.mean(correct) == pytest.approx(summary.relations["in"].kept.dev_accuracy)
 

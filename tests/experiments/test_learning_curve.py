@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TypedDict
 
 import numpy as np
 import pytest
 import torch
 from typer.testing import CliRunner
 
+from inon.choices import Relation
 from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.experiments.config import TrainConfig
@@ -25,6 +27,15 @@ from inon.report.errors import ReportError
 from inon.train.loop import Examples
 from inon.trials import Trial, TrialDataset
 from trialcases import make_trial
+
+
+class _CurveSettings(TypedDict):
+    """The `run_learning_curve` options a test passes to several curves alike."""
+
+    ctx: ExperimentContext
+    config: TrainConfig
+    sizes: tuple[int, ...]
+    relations: tuple[Relation, ...]
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +89,9 @@ def test_learning_curve_points_and_report(
     assert [p.pairs for p in points] == [2, 4, 6]  # 100 is capped at the 6 train pairs
     for point in points:
         for key in ("scratch", "pretrained"):
-            assert 0.0 <= point.of(key).mean <= 1.0 and len(point.of(key).per_seed) == 2
+            figures = point.of(key)
+            assert figures is not None, key
+            assert 0.0 <= figures.mean <= 1.0 and len(figures.per_seed) == 2
     out = tmp_path / "results"
     out.mkdir()
     (out / "learning_curve.json").write_text(json.dumps(result.to_json()))
@@ -217,6 +230,7 @@ def test_learning_curve_keeps_each_run_of_seeds_and_reports_dev_and_majority(
     for point in first.points:
         for kind in ("scratch", "pretrained"):
             figures = point.of(kind)
+            assert figures is not None, kind
             assert len(figures.per_seed) == len(figures.dev_per_seed) == 2
             assert all(0 <= e < 2 for e in figures.epochs)
             assert figures.dev_mean == pytest.approx(float(np.mean(figures.dev_per_seed)))
@@ -272,6 +286,7 @@ def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone
     )
     (point,) = result.points
     assert set(point.to_json()) == {"relation", "pairs", "scratch", "pretrained", "joint"}
+    assert point.joint is not None
     assert len(point.joint.per_seed) == 2
     assert all(0 <= e < 1 for e in point.joint.epochs)
     alone = result.meta["pretrain"]["best_epochs_and_dev"]["in"]
@@ -281,7 +296,7 @@ def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone
 def test_learning_curve_trains_m_att_with_its_own_training_and_refuses_other_rows(
     small_trials: Path, ctx: ExperimentContext, tmp_path: Path
 ) -> None:
-    settings = {
+    settings: _CurveSettings = {
         "ctx": ctx,
         "config": TrainConfig(seeds=(1, 2), epochs=2),
         "sizes": (3,),

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from inon.choices import Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.errors import ExperimentError
 from inon.experiments.models import row_model
@@ -20,7 +21,7 @@ ROWS = tuple(dict.fromkeys((*ALLPAIRS_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS,
 @pytest.mark.parametrize("egocentric", [None, True])
 @pytest.mark.parametrize("relation", ["in", "on"])
 def test_constant_weights_and_lr_prefixes_name_real_parameters(
-    embeddings: ObjectEmbeddings, relation: str, egocentric: bool | None
+    embeddings: ObjectEmbeddings, relation: Relation, egocentric: bool | None
 ) -> None:
     config = TrainConfig()
     for row in ROWS:

@@ -64,6 +64,7 @@ def test_allpairs_row_then_pretrained_robot_row(
     lv = ALLPAIRS_ROWS[2]
     records = allpairs_row(embeddings, all_pairs, "in", lv, QUICK, tmp_path, {"note": "t"})
     test = _by(records, "test", "L+V", "in")
+    assert test.paper_protocol.per_seed is not None and test.honest is not None
     assert len(test.paper_protocol.per_seed) == 2 and len(test.details["curves"]["dev"][0]) == 2
     assert test.paper == (0.87, 0.02)
     assert 0.5 < test.paper_protocol.mean <= 1.0

@@ -3,11 +3,13 @@ physics prior read without training, on the real data (few seeds, epochs and pai
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import pytest
 import torch
 
+from inon.choices import EVAL_FOLDS, FOLDS
 from inon.data import AllPairs, ObjectTable, RobotPairs, load_all_pairs, load_robot_pairs
 from inon.data.readings import read_on
 from inon.data.votes import load_vote_shares
@@ -15,7 +17,7 @@ from inon.experiments.config import TrainConfig
 from inon.experiments.objectdata import allpairs_row, pair_examples, robot_no_ego_row
 from inon.experiments.physical import PhysicalData, PhysicalDataError, physics_records
 from inon.experiments.pretraining import pretrained_path
-from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, PHYSICS_ROW, ROBOT_PHYSICAL_ROWS
+from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, PHYSICS_ROW, ROBOT_PHYSICAL_ROWS, Row
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
 from physicalcases import physical_data
@@ -23,7 +25,7 @@ from physicalcases import physical_data
 QUICK = TrainConfig(seeds=(1, 2), epochs=2)
 
 
-def _row(rows: tuple, label: str):  # type: ignore[no-untyped-def]
+def _row(rows: Sequence[Row], label: str) -> Row:
     return next(r for r in rows if r.label == label)
 
 
@@ -68,6 +70,7 @@ def test_soft_and_geometry_all_pairs_rows_train_and_pretrain(
     assert torch.all((train.targets == 1) <= (hard == 1))  # unanimous yes is the label yes
     records = allpairs_row(embeddings, all_pairs, "in", soft, QUICK, tmp_path, {}, physical)
     test = next(r for r in records if r.fold == "test")
+    assert test.honest is not None
     assert 0.5 < test.honest.mean <= 1 and "train_accuracy" in test.details
     lvg = _row(ALLPAIRS_PHYSICAL_ROWS, "L+V+G")
     examples = pair_examples(all_pairs.get("dev", "on"), embeddings, "on", lvg, physical)
@@ -99,12 +102,13 @@ def test_physics_row_chooses_its_rule_on_train(
     robot_subset: RobotPairs, physical: PhysicalData
 ) -> None:
     assert physical.prior is not None
-    folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
+    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
     records = physics_records("robotpairs", physical.prior, "in", folds)
     assert [r.fold for r in records] == ["dev", "test"]
     for record in records:
         assert record.row == PHYSICS_ROW and record.details["physics_rule"]["chosen_on"] == "train"
         assert record.honest == record.paper_protocol
+        assert record.honest is not None
         assert 0 <= record.honest.mean <= 1
 
 
@@ -121,12 +125,13 @@ def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: Obj
     if votes:
         yes = sum(j.answer == "in" for j in votes)
         assert answers[("dev", "062_dice", "065-d_cups")] == int(2 * yes > len(votes))
-    folds = {f: robot.get(f, "on") for f in ("dev", "test")}
+    folds = {f: robot.get(f, "on") for f in EVAL_FOLDS}
     records = people_records("robotpairs", judgements, folds, "on")
     assert [r.fold for r in records] == ["dev", "test"]
     for record in records:
         answered = record.details["people"]
         assert answered["pairs_answered"] == answered["pairs"]  # all answered
+        assert record.honest is not None
         assert 0.5 < record.honest.mean < 1
 
 
@@ -136,7 +141,7 @@ def test_linear_row_chooses_its_penalty_on_dev(
     from inon.experiments.linear import L2_GRID, linear_features, linear_records
     from inon.experiments.spec import LINEAR_ROW
 
-    folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
+    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
     features = linear_features(physical, folds["train"])
     assert features.shape == (len(folds["train"]), GEOMETRY_DIM + 2)
     assert features[:, -2:].min() >= -1 and features[:, -2:].max() <= 1  # 2 x share - 1
@@ -152,6 +157,7 @@ def test_linear_row_chooses_its_penalty_on_dev(
     }
     assert {l2 for _, l2 in grid} == set(L2_GRID) and len(grid) == 2 * len(L2_GRID)
     best = max(grid.values())
+    assert dev.honest is not None
     assert dev.honest.mean == best  # the chosen setting has the best dev accuracy
     # ties: the stronger penalty, then no weighting
     assert (chosen["l2"], not chosen["balanced"]) == max(
@@ -159,6 +165,8 @@ def test_linear_row_chooses_its_penalty_on_dev(
     )
     for record in records:
         assert record.honest == record.paper_protocol
+        assert record.honest is not None
+        assert record.pairs is not None and record.predictions is not None
         labels = [p[2] for p in record.pairs]
         hits = [int(a == b) for a, b in zip(record.predictions[0], labels, strict=True)]
         assert record.honest.mean == sum(hits) / len(hits)
@@ -172,7 +180,7 @@ def test_linear_rows_of_each_feature_set_and_the_ablation_table(
     from inon.experiments.ablation_table import ablation_markdown
     from inon.experiments.linear import FEATURE_SETS, linear_features, linear_records
 
-    folds = {f: robot_subset.get(f, "in") for f in ("train", "dev", "test")}
+    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
     widths = {f: linear_features(physical, folds["train"], f).shape[1] for f in FEATURE_SETS}
     assert widths == {"G": GEOMETRY_DIM, "P": 2, "G+P": GEOMETRY_DIM + 2}
     records = []
@@ -188,7 +196,7 @@ def test_linear_rows_of_each_feature_set_and_the_ablation_table(
     # Soft targets: the crowd's vote shares of All Pairs train pairs (a few of each fold;
     # G alone needs no prior).
     all_pairs = load_all_pairs(ycb_root)
-    small = {f: all_pairs.get(f, "in")[:40] for f in ("train", "dev", "test")}
+    small = {f: all_pairs.get(f, "in")[:40] for f in FOLDS}
     soft = linear_records("allpairs", physical, "in", small, features="G", soft=True)
     assert soft[0].row == "G linear soft"
     assert soft[0].details["linear"]["targets"] == "crowd vote shares"

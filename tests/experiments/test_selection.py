@@ -4,12 +4,14 @@ selections. Real Robot Pairs, real simulator drops (one per pair, a few targets)
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from inon.data import ObjectTable, RobotPairs, load_robot_pairs
+from inon.choices import FOLDS
+from inon.data import ObjectTable, RobotPair, RobotPairs, load_robot_pairs
 from inon.experiments.errors import ExperimentError
 from inon.experiments.linear import (
     CORRECTION_L2_GRID,
@@ -26,6 +28,12 @@ from inon.features.geometry import GEOMETRY_DIM
 from physicalcases import physical_data
 
 TARGETS = ("065-j_cups", "027-skillet")  # train targets: a cup and a flat one
+
+
+def _flip_in(pair: RobotPair) -> RobotPair:
+    """The pair with its IN label flipped (every IN pair has one)."""
+    assert pair.label_in is not None
+    return replace(pair, label_in=1 - pair.label_in)
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +114,7 @@ def test_correction_features_are_the_smoothed_logits_of_the_prior(
 def test_cv_selection_chooses_on_train_dev_folds_and_never_on_test(
     subset: RobotPairs, physical: PhysicalData, embeddings: ObjectEmbeddings
 ) -> None:
-    folds = {f: subset.get(f, "in") for f in ("train", "dev", "test")}
+    folds = {f: subset.get(f, "in") for f in FOLDS}
     cv = CVConfig(k=3, repeats=4)
     records = linear_records(
         "robotpairs", physical, "in", folds, correction=True, select="cv", cv=cv
@@ -119,17 +127,18 @@ def test_cv_selection_chooses_on_train_dev_folds_and_never_on_test(
         f"b{k}": v for k, v in chosen["cv_accuracy_by_l2_balanced"].items()
     }
     assert len(scores) == 2 * len(CORRECTION_L2_GRID)
+    assert dev.honest is not None and test.honest is not None
     assert dev.honest.mean == max(scores.values())  # the dev cell: the CV figure
     assert dev.pairs is None and dev.details["linear"]["cv"]["k"] == 3
     assert dev.details["linear"]["cv"]["held_out_evaluations"] > 0
     # Changing the test fold's labels changes no choice: only test's own figure.
-    flipped = {**folds, "test": [p.__class__(**{**p.__dict__, "label_in": 1 - p.label_in})
-                                 for p in folds["test"]]}  # fmt: skip
+    flipped = {**folds, "test": [_flip_in(p) for p in folds["test"]]}
     again = linear_records(
         "robotpairs", physical, "in", flipped, correction=True, select="cv", cv=cv
     )
     assert again[0] == dev
     assert again[1].details["linear"]["l2"] == chosen["l2"]
+    assert again[1].honest is not None
     assert again[1].honest.mean == pytest.approx(1 - test.honest.mean)
     # The dev-chosen row of the same inputs fits train only.
     on_dev = linear_records("robotpairs", physical, "in", folds, correction=True)

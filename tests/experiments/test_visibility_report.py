@@ -212,7 +212,7 @@ def test_the_open_mouth_oracle_tells_a_closed_top_from_a_cup() -> None:
                 ("g", can): PairTruth(fold, 0, (0,)),
                 ("h", cup): PairTruth(fold, 0, (0,)),
             }
-    opened = {r["target"]: str(r["target"]).startswith("cup") for r in records}
+    opened = {str(r["target"]): str(r["target"]).startswith("cup") for r in records}
     masks = mask_oracle(records, truths, "in")
     mouth = mask_oracle(records, truths, "in", opened)
     assert masks.folds["dev"].trial_accuracy == pytest.approx(4 / 5)

@@ -63,6 +63,7 @@ def test_full_size_frame_and_pooled_trial(catalog: Catalog, physics: TrialSimula
     assert 0 < np.isnan(trial.post_depth).mean() < 0.2  # some holes, mostly valid
     assert (trial.label_in, trial.label_on) == (outcome.label_in, outcome.label_on)
     pooled = pool(trial)
+    assert pooled.intrinsics is not None
     assert pooled.pre_rgb.shape == (48, 64, 3) and pooled.intrinsics[0] == 61.5
 
 

@@ -38,10 +38,9 @@ def test_the_dataset_vessels_are_hollow(catalog: Catalog) -> None:
         opening = catalog.resolve(name).opening
         assert opening is not None, name
         assert 0 < opening.floor_z < opening.rim_z
-    assert (
-        catalog.resolve("065-a_cups").opening.inner_radius
-        < catalog.resolve("065-j_cups").opening.inner_radius
-    )
+    small, large = catalog.resolve("065-a_cups").opening, catalog.resolve("065-j_cups").opening
+    assert small is not None and large is not None
+    assert small.inner_radius < large.inner_radius
     for solid in ("002_master_chef_can", "003_cracker_box", "055_baseball", "048_hammer"):
         assert catalog.resolve(solid).opening is None
 
