@@ -18,12 +18,12 @@ import time
 SEEDS, BATCH, EVAL_TRIALS = 10, 8, 540
 
 
-def _measure(steps: int) -> dict[str, float]:
+def _measure(steps: int) -> dict[str, float | str]:
     import torch
     from torch import nn
 
     from inon.models.convpool import conv_backend
-    from inon.models.ego import EgoConfig, EgoModel, build_ego_model
+    from inon.models.ego import EgoConfig, EgoModel, StackedEgoModels, build_ego_model
 
     torch.set_num_threads(1)
     # Random inputs drive the Ego model's gradients into denormal floats, which are ~100x
@@ -31,12 +31,13 @@ def _measure(steps: int) -> dict[str, float]:
     # either way), so flush them to keep this a measure of the kernels.
     torch.set_flush_denormal(True)
     generator = torch.Generator().manual_seed(0)
-    result: dict[str, float] = {"backend": conv_backend()}  # type: ignore[dict-item]
+    result: dict[str, float | str] = {"backend": conv_backend()}
     for name, config in (
         ("Ego", EgoConfig()),
         ("Ego+L+V", EgoConfig(object_data=True, vision_dim=1280, language_dim=50)),
     ):
         stacked = EgoModel.stack([build_ego_model(config, seed) for seed in range(SEEDS)])
+        assert isinstance(stacked, StackedEgoModels)  # not the attention detector's stack
         params = [param for _, param in stacked.named_parameters()]
         optimizer = torch.optim.Adam(params, lr=0.01, fused=True)
 
@@ -55,10 +56,10 @@ def _measure(steps: int) -> dict[str, float]:
             optimizer: torch.optim.Optimizer = optimizer,
             inputs: dict[str, torch.Tensor] = inputs,
             labels: torch.Tensor = labels,
-            stacked: object = stacked,
+            stacked: StackedEgoModels = stacked,
         ) -> None:
             optimizer.zero_grad()
-            logits = stacked.train_logits(inputs)  # type: ignore[attr-defined]
+            logits = stacked.train_logits(inputs)
             nn.functional.cross_entropy(logits.reshape(-1, 2), labels).backward()
             optimizer.step()
 

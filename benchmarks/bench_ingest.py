@@ -23,7 +23,7 @@ import time
 from pathlib import Path
 
 from inon.ingest.bags import read_scan_pair, readable_path
-from inon.ingest.bagwriter import STORAGES, synthetic_frames, write_bag
+from inon.ingest.bagwriter import STORAGES, Storage, synthetic_frames, write_bag
 from inon.ingest.pipeline import BagOptions, ingest_bags
 
 FRAME_BYTES = 640 * 480 * 3 + 640 * 480 * 2  # one colour + one depth message
@@ -37,11 +37,11 @@ def bag_size(path: Path) -> int:
     return path.stat().st_size
 
 
-def make_bag(folder: Path, name: str, storage: str, megabytes: int, seed: int) -> Path:
+def make_bag(folder: Path, name: str, storage: Storage, megabytes: int, seed: int) -> Path:
     count = max(2, round(megabytes * 1e6 / FRAME_BYTES))
     path = folder / (f"{name}.bag" if storage == "ros1" else name)
     if not path.exists():
-        write_bag(path, synthetic_frames(count, seed=seed), storage)  # type: ignore[arg-type]
+        write_bag(path, synthetic_frames(count, seed=seed), storage)
     return path
 
 

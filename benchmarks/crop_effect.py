@@ -37,7 +37,7 @@ def main() -> None:
     print("|---|---:|---:|---:|---:|")
     for crop in CROPS:
         start = time.perf_counter()
-        emb = encode_objects(objects, vision=EfficientNetLite0(crop=crop))  # type: ignore[arg-type]
+        emb = encode_objects(objects, vision=EfficientNetLite0(crop=crop))
         cells = {}
         for relation in ("in", "on"):
             for record in allpairs_row(emb, all_pairs, relation, vision_row, config):

@@ -145,7 +145,7 @@ def _diagnose(
         augmentations=(),
         parts=parts,
     )
-    return run_ego_diagnosis(small_trials, **(settings | options))  # type: ignore[arg-type]
+    return run_ego_diagnosis(small_trials, **(settings | options))
 
 
 def test_each_finished_setting_is_kept_and_a_rerun_reads_it(

@@ -200,7 +200,9 @@ def test_experiment_runs_both_tables_and_reports_coverage_baselines_and_paper(
     robot_pairs = load_robot_pairs(ycb_root)
     matched, _ = match_robot_pairs(TrialDataset.open(dataset_path), robot_pairs, "in")
     train_labels = [m.pair.label_in for m in matched["train"]]
-    majority = int(2 * sum(train_labels) > len(train_labels))  # type: ignore[arg-type]
+    known = [label for label in train_labels if label is not None]
+    assert len(known) == len(train_labels)  # every IN pair has an IN label
+    majority = int(2 * sum(known) > len(known))
     dev_labels = [m.pair.label_in for m in matched["dev"]]
     expected = np.mean([label == majority for label in dev_labels])
     mc = [r for r in result.records if r.row == "MC" and r.relation == "in" and r.fold == "dev"]

@@ -56,7 +56,8 @@ def test_ego_rows_take_geometry_beside_l_v_but_no_prior(embeddings: ObjectEmbedd
 
     config = TrainConfig(seeds=(1,), epochs=1)
     model = row_model(EGO_GEOMETRY_ROWS[0], "in", embeddings, config).build(1)
-    assert model.config.geometry_dim == GEOMETRY_DIM  # type: ignore[union-attr]
+    assert isinstance(model, EgoModel)
+    assert model.config.geometry_dim == GEOMETRY_DIM
     with pytest.raises(ExperimentError, match="no physics prior"):
         row_model(
             Row("Ego+L+V+G+P", True, True, True, geometry=True, prior=True),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -123,8 +125,8 @@ def test_batch_equals_one_at_a_time_and_mixes_resolutions() -> None:
         (lambda s: (s[0].astype(np.float32), *s[1:]), "uint8"),
     ],
 )
-def test_bad_scans_raise_a_clear_error(change: object, message: str) -> None:
-    scans = change(random_scans(48, 64, seed=9))  # type: ignore[operator]
+def test_bad_scans_raise_a_clear_error(change: Callable[[Scans], Scans], message: str) -> None:
+    scans = change(random_scans(48, 64, seed=9))
     with pytest.raises(RgbdFeatureError, match=message):
         rgbd_features(*scans)
 

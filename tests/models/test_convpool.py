@@ -87,7 +87,8 @@ def test_ties_pick_the_first_maximum_like_max_pool2d() -> None:
     grad = torch.arange(ours.numel(), dtype=torch.float32).reshape(ours.shape)
     ours.backward(grad)
     assert x_ours.grad is not None
-    weight_grad = weight.grad.clone()  # type: ignore[union-attr]
+    assert weight.grad is not None
+    weight_grad = weight.grad.clone()
     weight.grad = None
     reference.backward(grad)
     torch.testing.assert_close(x_ours.grad, x_torch.grad)

@@ -11,7 +11,7 @@ from typing import Any
 from inon.data import load_objects
 from inon.report import build_report
 from inon.report.disagreements import OBJECT_ROW, best_seed, find_disagreements
-from inon.report.results import load_experiment
+from inon.report.results import Experiment, load_experiment
 
 
 def _record(records: list[dict[str, Any]], row: str, fold: str) -> dict[str, Any]:
@@ -47,7 +47,8 @@ def test_best_seed_is_the_highest_dev_accuracy_first_on_ties() -> None:
 def test_disagreements_use_each_models_best_dev_seed(results_dir: Path) -> None:
     pairs = rig_disagreements(results_dir)
     experiment = load_experiment(results_dir / "robotpairs_ego.json")
-    groups = {group.relation: group for group in find_disagreements(experiment)}  # type: ignore[arg-type]
+    assert isinstance(experiment, Experiment)  # not some other result file
+    groups = {group.relation: group for group in find_disagreements(experiment)}
     inside = groups["in"]
     assert (inside.ego_seed, inside.object_seed) == (2, 1)  # the run's seed numbers
     assert (inside.ego_dev, inside.object_dev) == (0.9, 0.8)
