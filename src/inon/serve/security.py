@@ -93,13 +93,25 @@ class ServiceMiddleware:
             return
         started = time.perf_counter()
         status = 500
-        response_started = False
+        response_started = observed = False
+
+        def observe() -> None:
+            nonlocal observed
+            if not observed:
+                observed = True
+                self.metrics.observe(
+                    self.route_of(scope), scope["method"], status, time.perf_counter() - started
+                )
 
         async def send_counted(message: Message) -> None:
             nonlocal status, response_started
             if message["type"] == "http.response.start":
                 status = int(message["status"])
                 response_started = True
+            elif message["type"] == "http.response.body" and not message.get("more_body"):
+                # Counted before the last byte leaves: a client that has its answer and then
+                # asks /v1/metrics (of any worker) finds the request counted.
+                observe()
             await send(message)
 
         try:
@@ -116,9 +128,7 @@ class ServiceMiddleware:
             if not response_started:
                 await _send_error(send_counted, 500, "internal error; the service logged it")
         finally:
-            self.metrics.observe(
-                self.route_of(scope), scope["method"], status, time.perf_counter() - started
-            )
+            observe()  # a request that ended without a whole response
 
     def _refusal(self, scope: Scope) -> tuple[int, str, dict[str, str]] | None:
         headers = dict(scope["headers"])
