@@ -67,7 +67,9 @@ def main() -> None:
             params = [param for _, param in stacked.named_parameters()]
             optimizer = torch.optim.Adam(params, lr=0.003, fused=True)
 
-            def step(stacked: StackedAttentionModels = stacked, opt=optimizer) -> None:
+            def step(
+                stacked: StackedAttentionModels = stacked, opt: torch.optim.Optimizer = optimizer
+            ) -> None:
                 opt.zero_grad()
                 logits = stacked.train_logits({"relief": train_x})
                 functional.cross_entropy(logits.reshape(-1, 2), labels).backward()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 from typer.testing import CliRunner
 
@@ -16,7 +18,7 @@ def test_label_source_accepts_the_choices_and_names_them_otherwise() -> None:
 
 
 @pytest.mark.parametrize("command", ["train-model", "ego-diagnosis"])
-def test_a_bad_labels_value_is_a_usage_error(command: str, tmp_path) -> None:
+def test_a_bad_labels_value_is_a_usage_error(command: str, tmp_path: Path) -> None:
     args = ["experiment", command, "--trials", str(tmp_path), "--labels", "sim"]
     if command == "train-model":
         args += ["--model", str(tmp_path / "model")]

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 
@@ -19,17 +21,20 @@ from inon.features.relief import (
 )
 from inon.features.rgbd import RgbdFeatureError
 from inon.sim.camera import SEGMENT_GRASPED, SEGMENT_TARGET
-from inon.sim.runner import SimConfig, TrialSimulator
-from inon.trials import pool
+from inon.sim.runner import SimConfig, SimulatedFrames, TrialSimulator
+from inon.sim.scene import Outcome
+from inon.trials import Trial, pool
+
+Dropped = tuple[Trial, Outcome, SimulatedFrames]  # a cube dropped into a bowl, as rendered
 
 
 @pytest.fixture(scope="module")
-def cube_in_bowl():
+def cube_in_bowl() -> Iterator[Dropped]:
     with TrialSimulator(SimConfig(width=64, height=48)) as simulator:
         yield simulator.simulate_frames("077_rubiks_cube", "024_bowl", 0)
 
 
-def test_outline_is_the_target_in_the_pre_scan(cube_in_bowl) -> None:
+def test_outline_is_the_target_in_the_pre_scan(cube_in_bowl: Dropped) -> None:
     trial, _, frames = cube_in_bowl
     relief = trial_relief(trial)
     assert relief.shape == (RELIEF_CHANNELS, WINDOW, WINDOW) == (len(CHANNEL_NAMES), 32, 32)
@@ -47,7 +52,7 @@ def test_outline_is_the_target_in_the_pre_scan(cube_in_bowl) -> None:
     assert np.abs(relief[0][table]).mean() < 0.03  # the table: no relief (within 3 mm)
 
 
-def test_relief_is_read_against_the_targets_rim(cube_in_bowl) -> None:
+def test_relief_is_read_against_the_targets_rim(cube_in_bowl: Dropped) -> None:
     """Inside the outline the pre scan reads 0 at O_T's rim and below it in the bowl's mouth;
     the post scan is floored RIM_FLOOR_M below the rim, so the table gives no O_T height."""
     trial, _, _ = cube_in_bowl
@@ -97,7 +102,7 @@ def test_footprint_fills_a_ring_and_the_mouth_is_walled_in() -> None:
     assert not target_mouth(step.astype(np.float32), footprint).any()
 
 
-def test_change_is_where_the_object_landed(cube_in_bowl) -> None:
+def test_change_is_where_the_object_landed(cube_in_bowl: Dropped) -> None:
     trial, outcome, frames = cube_in_bowl
     relief = trial_relief(trial)
     change = np.abs(relief[CHANNEL_NAMES.index("depth_change")])

@@ -43,7 +43,7 @@ def test_frames_nearest_given_times(tmp_path: Path, storage: Storage) -> None:
 def test_ros1_reads_only_the_chunks_holding_the_needed_messages(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from inon.ingest.ros1index import Ros1Bag
+    from inon.ingest.ros1index import ChunkInfo, IndexEntry, Ros1Bag
 
     # A small chunk threshold: every message gets a chunk of its own (200 frames, 400 chunks).
     frame_list = frames(200, seed=5, height=8, width=8)
@@ -52,11 +52,11 @@ def test_ros1_reads_only_the_chunks_holding_the_needed_messages(
     decompressed: list[int] = []
     original_entries, original_read = Ros1Bag._entries, Ros1Bag.read
 
-    def counting_entries(self: Ros1Bag, chunk):  # noqa: ANN001, ANN202
+    def counting_entries(self: Ros1Bag, chunk: ChunkInfo) -> dict[int, list[IndexEntry]]:
         indexed.append(chunk.position)
         return original_entries(self, chunk)
 
-    def counting_read(self: Ros1Bag, entry):  # noqa: ANN001, ANN202
+    def counting_read(self: Ros1Bag, entry: IndexEntry) -> tuple[int, bytes]:
         decompressed.append(entry.chunk_position)
         return original_read(self, entry)
 

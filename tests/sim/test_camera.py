@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 
@@ -27,7 +29,7 @@ def _scene_with(catalog: Catalog, grasped: str, target: str, seed: int = 0) -> D
 
 
 @pytest.fixture(scope="module")
-def marble_scene(catalog: Catalog):
+def marble_scene(catalog: Catalog) -> Iterator[DropScene]:
     scene = _scene_with(catalog, "063-f_marbles", "029_plate")  # in view: a shallow dish
     yield scene
     scene.close()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from typer.testing import CliRunner
@@ -66,7 +68,7 @@ def test_a_named_pose_as_a_domain_is_that_pose(catalog: Catalog) -> None:
     assert as_domain.source.endswith("look=0,0,0.04;noise=1")
 
 
-def test_cli_refuses_a_bad_survey_in_one_line(tmp_path) -> None:
+def test_cli_refuses_a_bad_survey_in_one_line(tmp_path: Path) -> None:
     result = CliRunner().invoke(
         app, ["sim", "run", "--out", str(tmp_path / "ds"), "--survey", "0,0,0.5"]
     )
