@@ -52,7 +52,7 @@ class _QuietSpawnProcess(multiprocessing.context.SpawnProcess):
 
 
 class _QuietSpawnContext(multiprocessing.context.SpawnContext):
-    Process = _QuietSpawnProcess  # type: ignore[assignment]
+    Process = _QuietSpawnProcess
 
 
 def spawn_context() -> multiprocessing.context.SpawnContext:

@@ -234,7 +234,7 @@ def _pointer(tensor: Tensor | None) -> ctypes.c_void_p | None:
 
 class _ConvPoolC(torch.autograd.Function):
     @staticmethod
-    def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:  # type: ignore[override]
+    def forward(ctx: Any, x: Tensor, weight: Tensor, bias: Tensor) -> Tensor:
         x, weight, bias = x.contiguous(), weight.contiguous(), bias.contiguous()
         seeds_x, n, channels, height, width = x.shape
         seeds, out_channels = weight.shape[:2]
@@ -252,7 +252,7 @@ class _ConvPoolC(torch.autograd.Function):
         return out
 
     @staticmethod
-    def backward(ctx: Any, grad: Tensor) -> tuple[Tensor | None, ...]:  # type: ignore[override]
+    def backward(ctx: Any, grad: Tensor) -> tuple[Tensor | None, ...]:
         x, weight, argmax = ctx.saved_tensors
         need_x, need_w, need_b = ctx.needs_input_grad
         seeds_x, n, channels, height, width = x.shape

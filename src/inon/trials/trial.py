@@ -119,7 +119,7 @@ def _check_intrinsics(value: object) -> Intrinsics | None:
         raise TrialsError(f"intrinsics must be (fx, fy, cx, cy) or None, got {value!r}") from error
     if len(values) != 4 or not all(np.isfinite(values)) or values[0] <= 0 or values[1] <= 0:
         raise TrialsError(f"intrinsics must be finite (fx, fy, cx, cy), fx, fy > 0, got {value!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 @dataclass(frozen=True, eq=False)
