@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import io
+from pathlib import Path
 
 import numpy as np
 from PIL import Image, UnidentifiedImageError
@@ -20,12 +21,12 @@ def data_uri(data: bytes, mime: str) -> str:
     return f"data:{mime};base64,{base64.b64encode(data).decode('ascii')}"
 
 
-def photo_thumbnail(path: object, max_side: int = 220) -> bytes:
+def photo_thumbnail(path: Path, max_side: int = 220) -> bytes:
     """A JPEG of the middle of the turntable in the photo at `path` (the photos show the whole
     rig; the vision encoder's object crop misses thin or transparent objects), its longer
     side at most `max_side` pixels."""
     try:
-        with Image.open(path) as photo:  # type: ignore[arg-type]
+        with Image.open(path) as photo:
             # JPEG decodes at a reduced scale directly: the thumbnail needs a fraction of it.
             photo.draft("RGB", (2 * max_side, 2 * max_side))
             table = crop_image(photo.convert("RGB"), "turntable")
@@ -38,7 +39,7 @@ def photo_thumbnail(path: object, max_side: int = 220) -> bytes:
             buffer = io.BytesIO()
             image.save(buffer, format="JPEG", quality=82, optimize=True)
     except (OSError, UnidentifiedImageError) as error:
-        raise ReportError(f"cannot read the object photo: {error}", path) from error  # type: ignore[arg-type]
+        raise ReportError(f"cannot read the object photo: {error}", path) from error
     return buffer.getvalue()
 
 
