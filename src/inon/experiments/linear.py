@@ -128,9 +128,9 @@ def linear_features(
     grasped, target = [p.grasped for p in pairs], [p.target for p in pairs]
     parts = []
     if "G" in features:
-        parts.append(physical.geometry.pairs(grasped, target).astype(np.float64))  # type: ignore[union-attr]
+        parts.append(physical.needed_geometry().pairs(grasped, target).astype(np.float64))
     if "P" in features:
-        prior = physical.prior.features(grasped, target).astype(np.float64)  # type: ignore[union-attr]
+        prior = physical.needed_prior().features(grasped, target).astype(np.float64)
         parts.append(prior * 2.0 - 1.0)
     return np.concatenate(parts, axis=1)
 
@@ -191,11 +191,12 @@ class FeatureMaker:
             grasped, target = [g for g, _ in missing], [t for _, t in missing]
             parts = [np.zeros((len(missing), 0))]
             if "G" in self.features:
-                parts.append(self.physical.geometry.pairs(grasped, target).astype(np.float64))  # type: ignore[union-attr]
+                geometry = self.physical.needed_geometry()
+                parts.append(geometry.pairs(grasped, target).astype(np.float64))
             if self.correction:
                 parts.append(prior_logits(self.physical, missing))
             elif "P" in self.features:
-                prior = self.physical.prior.features(grasped, target).astype(np.float64)  # type: ignore[union-attr]
+                prior = self.physical.needed_prior().features(grasped, target).astype(np.float64)
                 parts.append(prior.reshape(len(missing), 2) * 2.0 - 1.0)
             for key, row in zip(missing, np.concatenate(parts, axis=1), strict=True):
                 self._static[key] = row

@@ -41,6 +41,18 @@ class PhysicalData:
             and (not row.soft or self.votes is not None)
         )
 
+    def needed_geometry(self) -> GeometryFeatures:
+        """The geometry features, for a caller that checked a row needs them."""
+        if self.geometry is None:
+            raise PhysicalDataError("geometry features were not prepared")
+        return self.geometry
+
+    def needed_prior(self) -> PhysicsPrior:
+        """The physics prior, for a caller that checked a row needs it."""
+        if self.prior is None:
+            raise PhysicalDataError("the physics prior was not prepared")
+        return self.prior
+
     def dims(self, row: Row) -> tuple[int, int]:
         """(geometry_dim, prior_dim) of the row's physical branch (0: not used)."""
         return (GEOMETRY_DIM if row.geometry else 0, PRIOR_DIM if row.prior else 0)
