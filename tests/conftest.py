@@ -67,6 +67,14 @@ def embeddings_cache_root() -> Path:
     return TEST_CACHE
 
 
+@pytest.fixture
+def cli_cache(monkeypatch: pytest.MonkeyPatch, embeddings_cache_root: Path) -> Path:
+    """INON_CACHE set to `embeddings_cache_root` for one test: a command it runs finds the
+    session's embeddings instead of encoding the objects again."""
+    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
+    return embeddings_cache_root
+
+
 @pytest.fixture(scope="session")
 def small_trials(
     tmp_path_factory: pytest.TempPathFactory, ycb_root: Path, objects: ObjectTable

@@ -218,11 +218,9 @@ def _robotpairs_ego(
 def test_robotpairs_balances_the_classes_only_when_asked(
     small_trials: Path,
     ycb_root: Path,
-    embeddings_cache_root: Path,
+    cli_cache: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
     paper, _ = _robotpairs_ego(small_trials, ycb_root, tmp_path / "paper")
     balanced, _ = _robotpairs_ego(small_trials, ycb_root, tmp_path / "b", "--balance-classes")
     # The paper's training keeps its keys (no balance_classes named); the option is recorded.
@@ -247,11 +245,9 @@ def test_robotpairs_balances_the_classes_only_when_asked(
 def test_ego_diagnosis_balances_the_classes_when_asked(
     small_trials: Path,
     ycb_root: Path,
-    embeddings_cache_root: Path,
+    cli_cache: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
     arguments = ["experiment", "ego-diagnosis", "--trials", str(small_trials), "--labels"]
     arguments += ["robot", "--sizes", "1", "--no-augment", "--seeds", "1", "--epochs", "1"]
     arguments += ["--relation", "in", "--root", str(ycb_root)]

@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 from typing import Any
 
-import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
@@ -15,11 +14,9 @@ from inon.cli import app
 def test_train_model_prints_counts_and_writes_the_missing_pairs_to_a_file(
     small_trials: Path,
     ycb_root: Path,
-    embeddings_cache_root: Path,
+    cli_cache: Path,
     tmp_path: Path,
-    monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.setenv("INON_CACHE", str(embeddings_cache_root))
     model = tmp_path / "model"
     arguments = ["experiment", "train-model", "--trials", str(small_trials), "--model"]
     arguments += [str(model), "--row", "Ego", "--epochs", "1", "--root", str(ycb_root)]
