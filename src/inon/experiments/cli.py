@@ -300,11 +300,11 @@ JointWith = Annotated[
     Path | None,
     typer.Option(
         "--joint-with",
-        help="A second trial set (e.g. simulated pairs of the train fold's objects, "
-        "docs/sim2sim/allpairs-train-no-robot-pairs.csv) whose train trials, labelled by "
-        "their own outcomes, the egocentric models train on beside the Robot Pairs' own; "
-        "refused if any of its train pairs names a dev or test object. Dev and test stay "
-        "the Robot Pairs'.",
+        help="A second trial set (e.g. simulated pairs of the train fold's objects, docs/"
+        "research/sim2sim-pretraining/allpairs-train-no-robot-pairs.csv) whose train trials, "
+        "labelled by their own outcomes, the egocentric models train on beside the Robot "
+        "Pairs' own; refused if any of its train pairs names a dev or test object. Dev and "
+        "test stay the Robot Pairs'.",
     ),
 ]
 

@@ -2,9 +2,10 @@
 
 The Robot Pairs' train fold holds few targets (six for IN), so an egocentric model can learn
 what those targets look like instead of where O_G came to rest. A large simulated set of
-other pairs of the train fold's objects (`docs/sim2sim/allpairs-train-no-robot-pairs.csv`)
-adds targets without touching dev or test: every one of its train pairs must keep clear of
-the dev and test pairs' objects, else the set is refused. Its trials are labelled by their
+other pairs of the train fold's objects
+(`docs/research/sim2sim-pretraining/allpairs-train-no-robot-pairs.csv`) adds targets without
+touching dev or test: every one of its train pairs must keep clear of the dev and test pairs'
+objects, else the set is refused. Its trials are labelled by their
 own physics; the dev and test folds, and so every figure, stay the Robot Pairs'.
 """
 
