@@ -191,6 +191,45 @@ def test_a_rerun_recreates_deleted_and_truncated_trial_files(
         np.testing.assert_array_equal(dataset[key].post_rgb, expected[key].post_rgb)
 
 
+def test_a_rerun_recreates_a_flipped_byte_and_a_file_copied_over_another(
+    tmp_path: Path, bag_folder: Path, ycb_root: Path
+) -> None:
+    out = tmp_path / "ds"
+    args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
+    assert run(*args)[0] == 0
+    dataset = TrialDataset.open(out)
+    flipped, copied_over, source = sorted(dataset.keys())
+    expected = {key: dataset[key] for key in dataset}
+    file = dataset.trial_path(flipped)
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0x01  # inside the compressed arrays: a bad CRC
+    file.write_bytes(bytes(data))
+    dataset.trial_path(copied_over).write_bytes(dataset.trial_path(source).read_bytes())
+    assert len(dataset.verify().bad) == 2
+    code, stdout, _ = run(*args)
+    assert code == 0, stdout
+    assert "2 trial(s) added (2 of them re-created: file missing or broken)" in stdout
+    dataset = TrialDataset.open(out)
+    assert dataset.verify().ok
+    for key in (flipped, copied_over):
+        np.testing.assert_array_equal(dataset[key].post_rgb, expected[key].post_rgb)
+    assert run(*args)[1].count("3 already present") == 1  # and now left alone
+
+
+def test_a_folder_without_a_bag_is_an_error(tmp_path: Path, ycb_root: Path) -> None:
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    folder_named_as_bag = tmp_path / "x#y#1.bag"
+    folder_named_as_bag.mkdir()
+    for path in (empty, folder_named_as_bag):
+        code, stdout, stderr = run(
+            "ingest", "bags", str(path), "--out", str(tmp_path / "ds"), "--data-root", str(ycb_root)
+        )
+        assert code == 1 and "trial(s) added" not in stdout
+        assert "no bag found" in stderr and stderr.count("\n") == 1
+    assert not (tmp_path / "ds").exists()
+
+
 def test_every_name_that_is_not_exact_is_printed_and_recorded(
     tmp_path: Path, ycb_root: Path
 ) -> None:

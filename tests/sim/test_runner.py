@@ -141,6 +141,26 @@ def test_a_rerun_recreates_a_deleted_trial_file_bit_for_bit(tmp_path: Path) -> N
     assert np.array_equal(before.post_rgb, after.post_rgb)
 
 
+def test_a_rerun_recreates_a_flipped_byte_and_a_file_copied_over_another(tmp_path: Path) -> None:
+    out = tmp_path / "ds"
+    run_simulation(PAIRS[:1], out, SimConfig(trials=3, seed=3))
+    dataset = TrialDataset.open(out)
+    flipped, copied_over, source = dataset.keys()
+    before = {key: dataset[key] for key in dataset}
+    file = dataset.trial_path(flipped)
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    file.write_bytes(bytes(data))
+    dataset.trial_path(copied_over).write_bytes(dataset.trial_path(source).read_bytes())
+    summary = run_simulation(PAIRS[:1], out, SimConfig(trials=3, seed=3))
+    assert (summary.added, summary.already_present, summary.rewritten) == (2, 1, 2)
+    after = TrialDataset.open(out)
+    assert after.verify().ok
+    for key in (flipped, copied_over):
+        assert _same(after, TrialDataset.open(out), key)
+        assert np.array_equal(before[key].post_rgb, after[key].post_rgb)
+
+
 def test_a_set_records_its_settings_and_a_resume_with_others_is_refused(tmp_path: Path) -> None:
     out = tmp_path / "ds"
     config = SimConfig(trials=1, seed=3)

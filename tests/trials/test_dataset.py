@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import hashlib
 import json
 import multiprocessing
 from pathlib import Path
@@ -50,6 +51,7 @@ def test_round_trip_full_dataset_with_lazy_reads(tmp_path: Path) -> None:
         "source": "sim:seed=0",
         "height": 480,
         "width": 640,
+        "sha256": hashlib.sha256(reopened.trial_path(trials[2].key).read_bytes()).hexdigest(),
     }
     index = json.loads((tmp_path / "ds" / "index.json").read_text())
     assert (index["format"], index["version"], index["resolution"]) == ("inon-trials", 1, "full")

@@ -121,6 +121,20 @@ def test_needs_write_sees_deleted_and_truncated_files(tmp_path: Path) -> None:
     assert not dataset.needs_write(third) and dataset.needs_write("x#y#0")
 
 
+def test_needs_write_sees_a_flipped_byte_and_another_trials_file(tmp_path: Path) -> None:
+    dataset = _dataset(tmp_path / "ds")
+    first, second, third = dataset.keys()
+    file = dataset.trial_path(first)
+    data = bytearray(file.read_bytes())
+    data[len(data) // 2] ^= 0x01
+    file.write_bytes(bytes(data))
+    dataset.trial_path(second).write_bytes(dataset.trial_path(third).read_bytes())
+    assert dataset.file_problem(first) is None  # the archive's directory is whole
+    assert dataset.needs_write(first) and dataset.needs_write(second)
+    assert not dataset.needs_write(third)
+    assert TrialDataset.open(tmp_path / "ds").needs_write(first)  # the checksum is indexed
+
+
 def _add_same_trials(path: str, barrier: multiprocessing.synchronize.Barrier) -> list[str]:
     dataset = TrialDataset.open(path)
     rows = [dataset.store(make_trial(trial=n, height=8, width=8, seed=n)) for n in range(4)]

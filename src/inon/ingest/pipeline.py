@@ -232,6 +232,23 @@ def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | 
         return None, error.reason
 
 
+def _no_bag_reason(paths: Sequence[Path], missing: Sequence[Path]) -> str:
+    """Why a run that found no bag to read is an error, naming the first path given."""
+    from inon.errors import short_reason
+
+    first = paths[0] if paths else Path(".")
+    shown = short_reason(first, 200) + (f" and {len(paths) - 1} more" if len(paths) > 1 else "")
+    if missing and len(missing) == len(paths):
+        return f"no bag found: no such file or folder {shown}"
+    hint = ""
+    if first.is_dir() and first.suffix == ".bag":
+        hint = " (a folder named .bag that is not a ROS 2 bag: it holds no metadata.yaml)"
+    return (
+        f"no bag found in {shown}{hint}; a bag is a ROS 1 .bag file, a ROS 2 .db3 or .mcap "
+        "file, or a ROS 2 bag folder holding metadata.yaml"
+    )
+
+
 def _options_state(options: BagOptions) -> BagOptions:
     return options
 
@@ -259,12 +276,14 @@ def ingest_bags(
         if workers < 1:
             raise IngestError(f"--workers must be at least 1, got {workers}")
         executor = ExecutorConfig("local", workers)
-    dataset = TrialDataset.create(out, resolution=options.resolution, exist_ok=True)
     pairs = read_pairs_csv(pairs_csv) if pairs_csv is not None else None
-    report = IngestReport(dataset=out)
     missing = [path for path in paths if not path.exists()]
-    report.skipped += [Skipped(str(path), "no such file or folder") for path in missing]
     bags = find_bags([path for path in paths if path.exists()])
+    if not bags:
+        raise IngestError(_no_bag_reason(paths, missing))
+    dataset = TrialDataset.create(out, resolution=options.resolution, exist_ok=True)
+    report = IngestReport(dataset=out)
+    report.skipped += [Skipped(str(path), "no such file or folder") for path in missing]
     jobs, skipped = plan_bag_jobs(bags, names, pairs)
     report.skipped += skipped
     todo: list[BagJob] = []

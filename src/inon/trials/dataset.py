@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import hashlib
 import io
 import json
 import os
@@ -61,6 +62,23 @@ _ROW_FIELDS = (
     "height",
     "width",
 )
+# The sha256 of the trial's file as written: a resuming writer compares it to tell a file
+# that was damaged or replaced (a flipped byte, another trial's file copied over it) without
+# decompressing it. Optional: rows written before it was recorded lack it.
+CHECKSUM_FIELD = "sha256"
+
+
+def _row_copy(row: dict[str, Any]) -> dict[str, Any]:
+    """A row's fields (the checksum too, when it has one)."""
+    copy = {name: row[name] for name in _ROW_FIELDS}
+    if isinstance(row.get(CHECKSUM_FIELD), str):
+        copy[CHECKSUM_FIELD] = row[CHECKSUM_FIELD]
+    return copy
+
+
+def file_checksum(data: bytes) -> str:
+    """The checksum an index row records for a trial file's bytes."""
+    return hashlib.sha256(data).hexdigest()
 
 
 def trial_row(trial: Trial) -> dict[str, Any]:
@@ -371,9 +389,12 @@ class TrialDataset:
                 if file.suffix != ".npz":
                     continue
                 try:
-                    rows.append(trial_row(probe._read_trial(check_key(file.stem))))
-                except TrialsError as error:
-                    report.moved.append((file.name, error.reason))
+                    row = trial_row(probe._read_trial(check_key(file.stem)))
+                    row[CHECKSUM_FIELD] = file_checksum(file.read_bytes())
+                    rows.append(row)
+                except (TrialsError, OSError) as error:
+                    why = error.reason if isinstance(error, TrialsError) else str(error)
+                    report.moved.append((file.name, why))
                     (path / BROKEN_DIR).mkdir(exist_ok=True)
                     os.replace(file, path / BROKEN_DIR / file.name)
                 if on_file is not None:
@@ -459,8 +480,33 @@ class TrialDataset:
 
     def needs_write(self, key: str) -> bool:
         """Whether a resuming writer must (re-)create this trial: it is not indexed, or its
-        file is missing or broken (`file_problem`)."""
-        return key not in self._rows or self.file_problem(key) is not None
+        file is missing, broken or not the file the index recorded (`checksum_problem`)."""
+        return key not in self._rows or self.checksum_problem(key) is not None
+
+    def checksum_problem(self, key: str) -> str | None:
+        """None when the trial's file is the one its index row recorded (by its sha256: a
+        read of the file, no decompression), else what is wrong. A row that records no
+        checksum (written before inon recorded them) is checked by reading the trial in
+        full."""
+        row = self._rows[key]
+        expected = row.get(CHECKSUM_FIELD)
+        if not isinstance(expected, str):
+            problem = self.file_problem(key)
+            if problem is None:
+                try:
+                    self._read_trial(key)
+                except TrialsError as error:
+                    problem = error.reason
+            return problem
+        try:
+            data = self.trial_path(key).read_bytes()
+        except FileNotFoundError:
+            return "trial file is missing"
+        except OSError as error:
+            return f"trial file is unreadable ({error.strerror})"
+        if file_checksum(data) != expected:
+            return "trial file is not the one the index recorded (sha256 differs)"
+        return None
 
     def verify(self, on_trial: Callable[[str], None] | None = None) -> VerifyReport:
         """Read every indexed trial in full (arrays, metadata, the index row) and list stray
@@ -470,6 +516,8 @@ class TrialDataset:
         for key, row in self._sorted_rows().items():
             report.checked += 1
             problem = self.file_problem(key)
+            if problem is None and isinstance(row.get(CHECKSUM_FIELD), str):
+                problem = self.checksum_problem(key)
             if problem is None:
                 try:
                     trial = self._read_trial(key)
@@ -598,7 +646,7 @@ class TrialDataset:
             )
         with atomic_open(self.trial_path(key)) as handle:
             handle.write(payload)
-        return {name: row[name] for name in _ROW_FIELDS}
+        return {**{name: row[name] for name in _ROW_FIELDS}, CHECKSUM_FIELD: file_checksum(payload)}
 
     def register(self, rows: Iterable[dict[str, Any]]) -> list[str]:
         """Add rows returned by `store` (in this or another process) to the index, in one write.
@@ -714,11 +762,11 @@ class TrialDataset:
         for row in rows:
             if row["key"] not in self._rows:
                 self._in_order = False
-            self._rows[row["key"]] = {name: row[name] for name in _ROW_FIELDS}
+            self._rows[row["key"]] = _row_copy(row)
 
     def _append_rows(self, rows: list[dict[str, Any]]) -> None:
         """Under the lock, caught up: add rows to the journal (index.json once it is as long)."""
-        rows = [{name: row[name] for name in _ROW_FIELDS} for row in rows]
+        rows = [_row_copy(row) for row in rows]
         self._merge_in_memory(rows)
         journal_rows = len(self._rows) - self._indexed_rows  # at least (keys may repeat)
         if journal_rows >= max(JOURNAL_MIN_ROWS, self._indexed_rows):
