@@ -41,6 +41,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "serve": ("inon.serve.cli:serve_command", "Serve the model over HTTP."),
     "ros": ("inon.serve.cli:ros_command", "A ROS 1 node answering inon predict on ~answer."),
+    "kept": (
+        "inon.serve.kept_cli:app",
+        "Check the answers inon serve and inon ros keep (for /review and fine-tuning).",
+    ),
     "report": ("inon.report.cli:app", "Build the results report (markdown and HTML)."),
 }
 

@@ -1,6 +1,7 @@
 """`inon serve --workers 2`, a real service of two processes on 127.0.0.1: both workers answer
-as the in-process predictor does, /v1/metrics counts the requests of both, and an object
-registered while the service runs is answered for by every worker without a restart."""
+as the in-process predictor does, both keep their answers in one store, /v1/metrics counts the
+requests of both, and an object registered while the service runs is answered for by every
+worker without a restart."""
 
 from __future__ import annotations
 
@@ -19,6 +20,7 @@ from inon.client import InonClient, ServiceError
 from inon.data import ObjectTable
 from inon.objects import ObjectRegistry
 from inon.predict import Predictor
+from inon.serve.kept import KeptStore
 from servecases import GRASPED, TARGET, random_scans
 
 NEW = "my-marbles"  # registered while the service runs
@@ -77,18 +79,31 @@ def test_two_workers_answer_count_and_follow_the_registry(
 ) -> None:
     registry = ObjectRegistry.open(tmp_path / "objects", create=True)
     common = ["--model", str(served_model), "--root", str(ycb_root), "--no-samples"]
+    common += ["--keep", str(tmp_path / "kept")]
+    kept: list[str] = []
+
+    def predict(client: InonClient) -> dict[str, Any]:
+        answer = client.predict(pre, post, grasped=GRASPED, target=TARGET)
+        kept.append(answer.pop("kept"))
+        return answer
+
     with inon_serve(*common, "--registry", str(registry.path), "--workers", "2") as url:
         pre, post = random_scans(4)
         expected = predictor.predict(pre, post, grasped=GRASPED, target=TARGET).to_json()
-        answers = each_worker(
-            url, lambda client: client.predict(pre, post, grasped=GRASPED, target=TARGET)
-        )
+        answers = each_worker(url, predict)
         assert list(answers.values()) == [expected, expected]
         predictions = 0
         for _ in range(10):  # on fresh connections: spread over the workers
             with InonClient(url) as client:
-                assert client.predict(pre, post, grasped=GRASPED, target=TARGET) == expected
+                assert predict(client) == expected
             predictions += 1
+        with KeptStore(tmp_path / "kept") as store:  # both workers wrote the one store
+            assert {a.id for a in store.newest(100)} == set(kept)
+            assert len(kept) == len(answers) + predictions
+            assert {a.scans.rsplit("-w", 1)[1] for a in store.newest(100)} == {
+                f"{pid}.scans" for pid in answers
+            }
+            assert store.verify().ok
         with InonClient(url) as client:
             families = {f.name: f for f in text_string_to_metric_families(client.metrics())}
         counts = {

@@ -41,6 +41,7 @@ from inon.serve.card import model_card
 from inon.serve.errors import ServeError
 from inon.serve.forms import parse_form
 from inon.serve.freshness import RegistryWatch
+from inon.serve.keeper import Keeper
 from inon.serve.metrics import CONTENT_TYPE, ServiceMetrics
 from inon.serve.samples import SampleTrials
 from inon.serve.security import ServiceMiddleware
@@ -148,6 +149,7 @@ def create_app(
     samples: SampleTrials | None = None,
     max_batch: int = DEFAULT_MAX_BATCH,
     metrics_dir: Path | None = None,
+    keeper: Keeper | None = None,
 ) -> FastAPI:
     """The service's ASGI application around a loaded predictor.
 
@@ -157,6 +159,8 @@ def create_app(
     max_batch: most scan predictions of concurrent requests answered in one model call
     (`inon.serve.batching`; 1: each alone). metrics_dir: count in prometheus_client's
     multiprocess mode into this folder (one service of several worker processes).
+    keeper: keep every scan answer (`inon.serve.keeper`) and offer the review page at /review
+    (None: nothing kept, no review page).
     """
     if max_upload_bytes <= 0:
         raise ServeError("the upload limit must be positive", status=500)
@@ -241,6 +245,11 @@ def create_app(
         )
         metrics.answers.labels(source).inc()
         answer = predictor.answer(prediction, fields.min_confidence)
+        if keeper is not None:
+            inline = len(body) <= INLINE_BODY_BYTES and BAG_FIELD not in uploads
+            answer["kept"] = await keeper.keep_async(
+                pre, post, answer, source=source, inline=inline
+            )
         if fields.images:
             from inon.serve.images import change_images
 
@@ -287,6 +296,11 @@ def create_app(
         if name not in PAGE_FILES:
             raise ServeError(f"no page file {name!r}", status=404)
         return _page_file(name)
+
+    if keeper is not None:
+        from inon.serve.review import add_review_routes
+
+        add_review_routes(app, keeper.store)
 
     def route_of(scope: MutableMapping[str, Any]) -> str:
         """The route template a request matched (bounded label values for the metrics): the

@@ -18,6 +18,35 @@ from inon.cli_options import DataRoot, Registry
 from inon.serve.errors import ServeError
 
 TOKEN_ENV = "INON_SERVE_TOKEN"
+DEFAULT_KEEP_MAX_MB = 2048.0
+
+KeepDir = Annotated[
+    Path | None,
+    typer.Option(
+        "--keep",
+        help="Folder to keep every answer in, with its scans, for /review and `inon trials "
+        "from-kept` (default: kept/ under inon's data folder, $INON_CACHE or ~/.cache/inon).",
+    ),
+]
+NoKeep = Annotated[bool, typer.Option("--no-keep", help="Keep no answers.")]
+KeepMaxMb = Annotated[
+    float,
+    typer.Option(
+        "--keep-max-mb",
+        min=1.0,
+        help="Size cap of the kept scans: over it the oldest unlabelled answers are dropped "
+        "(never a labelled one).",
+    ),
+]
+
+
+def keep_folder(keep: Path | None) -> Path:
+    """The kept answers' folder: --keep, else the default under inon's data folder."""
+    if keep is not None:
+        return keep
+    from inon.serve.kept import default_keep_dir
+
+    return default_keep_dir()
 
 
 def read_token(token_file: Path | None) -> str | None:
@@ -98,6 +127,9 @@ def serve_command(
             help="Most concurrent scan predictions answered in one model call (1: each alone).",
         ),
     ] = 16,
+    keep: KeepDir = None,
+    no_keep: NoKeep = False,
+    keep_max_mb: KeepMaxMb = DEFAULT_KEEP_MAX_MB,
 ) -> None:
     """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
     try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
@@ -116,6 +148,8 @@ def serve_command(
         max_upload_bytes=int(max_upload_mb * 1024 * 1024),
         samples=samples,
         max_batch=max_batch,
+        keep=None if no_keep else str(keep_folder(keep)),
+        keep_max_bytes=int(keep_max_mb * 1024 * 1024),
     )
     if workers == 1:
         from inon.serve.workers import build_app
@@ -129,7 +163,8 @@ def serve_command(
     print(f"inon serve: listening on http://{shown}:{bound_port}/", flush=True)
     print(
         f"inon serve: model {model}, {workers} worker process(es), "
-        f"token {'required' if token else 'not required (loopback only)'}",
+        f"token {'required' if token else 'not required (loopback only)'}, "
+        f"answers kept {'nowhere (--no-keep)' if no_keep else f'in {keep_folder(keep)}'}",
         file=sys.stderr,
         flush=True,
     )
@@ -177,6 +212,9 @@ def ros_command(
     ] = None,
     root: DataRoot = None,
     registry: Registry = None,
+    keep: KeepDir = None,
+    no_keep: NoKeep = False,
+    keep_max_mb: KeepMaxMb = DEFAULT_KEEP_MAX_MB,
 ) -> None:
     """A ROS 1 node: keeps the latest colour and depth frames, takes the pre and post scans on
     ~trigger ("pre" / "post" or JSON with the objects) and publishes the answer of `inon
@@ -191,6 +229,13 @@ def ros_command(
 
     torch.set_num_threads(1)
     predictor = Predictor.load(model, root=root, registry=ObjectRegistry.open(registry))
+    keeper = None
+    if not no_keep:
+        from inon.serve.keeper import Keeper
+        from inon.serve.kept import KeptStore, model_identity
+
+        store = KeptStore(keep_folder(keep), max_bytes=int(keep_max_mb * 1024 * 1024))
+        keeper = Keeper(store, model_identity(model))
     run_node(
         predictor,
         name=name,
@@ -199,4 +244,5 @@ def ros_command(
         grasped=grasped,
         target=target,
         min_confidence=min_confidence,
+        keeper=keeper,
     )

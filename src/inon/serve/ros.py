@@ -31,7 +31,7 @@ import math
 import threading
 from collections import deque
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from inon.errors import InonError
 from inon.ingest.images import decode_color, decode_depth
@@ -39,6 +39,9 @@ from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
 from inon.serve.freshness import RegistryWatch
+
+if TYPE_CHECKING:
+    from inon.serve.keeper import Keeper
 
 IMAGE_TYPE = "sensor_msgs/msg/Image"
 _WORDS = {"color": "colour", "depth": "depth"}  # the frames' names in messages
@@ -125,8 +128,10 @@ class DropAnswerer:
         min_confidence: float | None = None,
         history: int = 30,
         frame_wait_s: float = 1.0,
+        keeper: Keeper | None = None,
     ) -> None:
         self.predictor = predictor
+        self.keeper = keeper
         self.watch = RegistryWatch(predictor)  # objects registered while the node runs
         self.grasped = grasped
         self.target = target
@@ -229,6 +234,8 @@ class DropAnswerer:
         answer = self.predictor.answer(prediction, choose("min_confidence"))
         answer["frames"] = {"pre": pre[1], "post": post[1]}
         answer["id"] = trigger.id if trigger.id is not None else pre_trigger.id
+        if self.keeper is not None:
+            answer["kept"] = self.keeper.keep(pre[0], post[0], answer, source="ros")
         with self._arrived:
             self._pre, self._pre_trigger = None, None  # one answer per drop
         return answer
@@ -243,6 +250,7 @@ def run_node(
     grasped: str | None = None,
     target: str | None = None,
     min_confidence: float | None = None,
+    keeper: Keeper | None = None,
 ) -> None:
     """Start the node and serve until ROS shuts it down."""
     rospy = import_rospy()
@@ -251,7 +259,11 @@ def run_node(
 
     rospy.init_node(name)
     answerer = DropAnswerer(
-        predictor, grasped=grasped, target=target, min_confidence=min_confidence
+        predictor,
+        grasped=grasped,
+        target=target,
+        min_confidence=min_confidence,
+        keeper=keeper,
     )
     publisher = rospy.Publisher("~answer", String, queue_size=10, latch=True)
 

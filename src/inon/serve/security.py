@@ -2,7 +2,8 @@
 upload size limit. One pure ASGI middleware (cheaper per request than Starlette's
 BaseHTTPMiddleware; the service answers in milliseconds).
 
-The token is checked on every request except `GET /v1/health`. It is accepted as
+The token is checked on every request except `GET /v1/health` and the review page's static
+files (`PUBLIC_PATHS`). It is accepted as
 `Authorization: Bearer TOKEN` (programs) or as the password of HTTP Basic (`user:TOKEN`; a
 browser asks for it once and then sends it with the page's own requests).
 """
@@ -31,6 +32,9 @@ Send = Callable[[Message], Awaitable[None]]
 ASGIApp = Callable[[Scope, Receive, Send], Awaitable[None]]
 
 HEALTH_PATH = "/v1/health"
+# Paths answered without the token: liveness, and the review page's own static files (they
+# hold no data; the page then asks for the token and sends it with every /v1 request).
+PUBLIC_PATHS = frozenset({HEALTH_PATH, "/review", "/review/review.js", "/review/review.css"})
 LOG = logging.getLogger("inon.serve")
 
 
@@ -132,7 +136,7 @@ class ServiceMiddleware:
 
     def _refusal(self, scope: Scope) -> tuple[int, str, dict[str, str]] | None:
         headers = dict(scope["headers"])
-        checked = self.token is not None and scope["path"] != HEALTH_PATH
+        checked = self.token is not None and scope["path"] not in PUBLIC_PATHS
         if checked and not self._authorized(headers.get(b"authorization", b"")):
             api = scope["path"].startswith("/v1/")
             # Browsers answer a Basic challenge with a login box; programs use Bearer.

@@ -46,6 +46,8 @@ class ServeSettings:
     max_upload_bytes: int = 16 * 1024 * 1024
     samples: bool = True
     max_batch: int = 16
+    keep: str | None = None  # the kept answers' folder (None: keep nothing)
+    keep_max_bytes: int | None = None
 
     def to_json(self) -> str:
         return json.dumps(asdict(self))
@@ -67,6 +69,8 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     from inon.predict import Predictor
     from inon.serve.app import create_app
     from inon.serve.cli import read_token
+    from inon.serve.keeper import Keeper
+    from inon.serve.kept import KeptStore, model_identity
     from inon.serve.samples import SampleTrials
 
     # One request is two small nets: extra intra-op threads only contend.
@@ -74,6 +78,10 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     predictor = Predictor.load(
         settings.model, root=settings.root, registry=ObjectRegistry.open(settings.registry)
     )
+    keeper = None
+    if settings.keep is not None:
+        store = KeptStore(settings.keep, max_bytes=settings.keep_max_bytes)
+        keeper = Keeper(store, model_identity(settings.model))
     return create_app(
         predictor,
         model_dir=settings.model,
@@ -84,6 +92,7 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
         else None,
         max_batch=settings.max_batch,
         metrics_dir=metrics_dir,
+        keeper=keeper,
     )
 
 

@@ -1,0 +1,636 @@
+"""Kept answers: every answer the service (`inon serve`, `inon ros`) gives, kept with its scans
+so that an operator can mark the truth on `/review` and the lab can fine-tune on its own robot.
+
+A store is a folder:
+
+    kept.sqlite                 the records (SQLite, WAL mode), one row per answer
+    scans/<ab>/<id>-w<pid>.scans  the four scan arrays of each answer (pre_rgb, pre_depth,
+                                post_rgb, post_depth), as the model was given them
+
+Writing an answer (`KeptStore.keep`): the scan file is written to a temporary name and renamed
+(so a file under its final name is whole), then the record goes in in one transaction that also
+adds its size to the store's running total. A record therefore only ever points at a file that
+exists; a process killed between the two leaves a scan file without a record (an *orphan*:
+the answer in flight, which no client was told was kept). The writer's process id is in the
+file's name, so the next store opened on the folder removes the orphans of writers that are no
+longer running (and never those of a live writer, which may be about to commit).
+
+Durability: SQLite in WAL mode with synchronous=NORMAL. A committed record survives its process
+being killed (kill -9, the OOM killer) at any moment; a power cut may lose the last moments'
+records (never corrupt the store). `keep` returns only after the commit, so an answer the
+service reports as kept (its "kept" field) is in the store.
+
+Several processes may write one store (`inon serve --workers N`): SQLite's lock serialises the
+transactions, each connection waits up to `BUSY_TIMEOUT_MS` for the lock.
+
+The size cap (`max_bytes`) drops the oldest answers that carry no label, never a labelled one;
+the record goes first (one transaction), then its file.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import os
+import re
+import sqlite3
+import threading
+import time
+import uuid
+import zlib
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from inon._io import _UMASK
+from inon.errors import InonError
+
+STORE_VERSION = 1
+DB_NAME = "kept.sqlite"
+SCANS_DIR = "scans"
+KEEP_DIRNAME = "kept"  # the default store under inon's data folder
+BUSY_TIMEOUT_MS = 10_000
+ARRAYS = ("pre_rgb", "pre_depth", "post_rgb", "post_depth")
+SCAN_MAGIC = b"INONKEPT1\n"
+# Scan files above this many bytes of arrays are compressed (640x480: 4 MB raw); smaller ones
+# (64x48: 42 kB) are written raw, which costs a fraction of a millisecond.
+COMPRESS_ABOVE_BYTES = 512 * 1024
+PRUNE_TO = 0.9  # a store over its cap is pruned to this fraction of it
+_SCAN_NAME = re.compile(r"^(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans$")
+_TEMP_NAME = re.compile(r"^\.(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans\.tmp$")
+
+Relation = Literal["in", "on"]
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);
+CREATE TABLE IF NOT EXISTS answers (
+    id TEXT PRIMARY KEY,
+    created REAL NOT NULL,
+    source TEXT NOT NULL,
+    grasped TEXT NOT NULL,
+    target TEXT NOT NULL,
+    target_location TEXT,
+    answer TEXT NOT NULL,
+    model TEXT NOT NULL,
+    scans TEXT NOT NULL,
+    scans_bytes INTEGER NOT NULL,
+    scans_sha256 TEXT NOT NULL,
+    height INTEGER NOT NULL,
+    width INTEGER NOT NULL,
+    label_in INTEGER,
+    label_on INTEGER,
+    skipped INTEGER NOT NULL DEFAULT 0,
+    labelled REAL
+);
+CREATE INDEX IF NOT EXISTS answers_unlabelled ON answers (created)
+    WHERE label_in IS NULL AND label_on IS NULL;
+"""
+_COLUMNS = (
+    "rowid, id, created, source, grasped, target, target_location, answer, model, scans, "
+    "scans_bytes, scans_sha256, height, width, label_in, label_on, skipped, labelled"
+)
+
+
+class KeptError(InonError):
+    """A store that cannot be opened or written, or a request about an answer it lacks."""
+
+    def __init__(self, reason: str, path: str | Path | None = None, *, status: int = 422) -> None:
+        super().__init__(reason, path)
+        self.status = status
+
+
+def default_keep_dir() -> Path:
+    """Where `inon serve` and `inon ros` keep answers unless told: under inon's data folder
+    ($INON_CACHE, else ~/.cache/inon)."""
+    from inon.data.cache import cache_dir
+
+    return cache_dir() / KEEP_DIRNAME
+
+
+@dataclass(frozen=True)
+class KeptScans:
+    """The four arrays of an answer's scans, as the model was given them."""
+
+    pre_rgb: np.ndarray
+    pre_depth: np.ndarray
+    post_rgb: np.ndarray
+    post_depth: np.ndarray
+
+
+@dataclass(frozen=True)
+class KeptAnswer:
+    """One kept answer (a record of the store)."""
+
+    seq: int  # the order the store received them in (newest: largest)
+    id: str
+    created: float  # unix seconds
+    source: str  # scans, bag, ros
+    grasped: str
+    target: str
+    target_location: Any  # what the request said of where the target is (None: not given)
+    answer: dict[str, Any]
+    model: str
+    scans: str  # the scan file, relative to the store
+    scans_bytes: int
+    scans_sha256: str
+    height: int
+    width: int
+    label_in: int | None = None
+    label_on: int | None = None
+    skipped: bool = False
+    labelled: float | None = None  # when the operator last marked it
+
+    @property
+    def is_labelled(self) -> bool:
+        return self.label_in is not None or self.label_on is not None
+
+    def to_json(self) -> dict[str, Any]:
+        out = dataclasses.asdict(self)
+        out["skipped"] = bool(self.skipped)
+        return out
+
+
+@dataclass
+class VerifyReport:
+    """What `KeptStore.verify` found: damage (records without their file, files that differ
+    from their records, a database that fails its integrity check) and orphans (scan files
+    without a record: answers cut off before their record was written; harmless)."""
+
+    records: int = 0
+    labelled: int = 0
+    problems: list[str] = field(default_factory=list)
+    orphans: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def lines(self) -> list[str]:
+        out = [f"{self.records} kept answers ({self.labelled} labelled)"]
+        out += [f"problem: {line}" for line in self.problems]
+        out += [
+            f"orphan (no record; an answer cut off while being kept): {name}"
+            for name in self.orphans
+        ]
+        out.append("ok" if self.ok else f"{len(self.problems)} problem(s)")
+        return out
+
+
+def _scan_bytes(scans: KeptScans) -> bytes:
+    """A scan file: `SCAN_MAGIC`, the header's length (4 bytes, little-endian), the header
+    (JSON: each array's name, dtype and shape, and whether the data are zlib-compressed),
+    then the arrays' bytes one after another (C order). Cheaper to write than an  by
+    ten times (a 64x48 answer's file in ~50 us)."""
+    arrays = [np.ascontiguousarray(getattr(scans, name)) for name in ARRAYS]
+    payload = b"".join(a.tobytes() for a in arrays)
+    compressed = len(payload) > COMPRESS_ABOVE_BYTES
+    if compressed:
+        payload = zlib.compress(payload, 1)
+    header = json.dumps(
+        {
+            "arrays": [
+                [n, a.dtype.str, list(a.shape)] for n, a in zip(ARRAYS, arrays, strict=True)
+            ],
+            "zlib": compressed,
+        }
+    ).encode("utf-8")
+    return SCAN_MAGIC + len(header).to_bytes(4, "little") + header + payload
+
+
+def read_scan_file(path: Path) -> KeptScans:
+    """The arrays of one scan file (a KeptError naming it when it cannot be read)."""
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise KeptError(f"unreadable scan file: {error.strerror}", path) from error
+    try:
+        if not data.startswith(SCAN_MAGIC):
+            raise ValueError("not a kept scan file")
+        start = len(SCAN_MAGIC) + 4
+        length = int.from_bytes(data[len(SCAN_MAGIC) : start], "little")
+        header = json.loads(data[start : start + length])
+        payload = data[start + length :]
+        if header["zlib"]:
+            payload = zlib.decompress(payload)
+        arrays: dict[str, np.ndarray] = {}
+        offset = 0
+        for name, dtype, shape in header["arrays"]:
+            kind = np.dtype(dtype)
+            size = int(np.prod(shape)) * kind.itemsize
+            if offset + size > len(payload):
+                raise ValueError("truncated")
+            chunk = payload[offset : offset + size]
+            arrays[name] = np.frombuffer(chunk, dtype=kind).reshape(shape)
+            offset += size
+        if offset != len(payload) or set(arrays) != set(ARRAYS):
+            raise ValueError("its arrays do not fill it")
+        return KeptScans(**arrays)
+    except (ValueError, KeyError, TypeError, zlib.error) as error:
+        raise KeptError(f"unreadable scan file: {error}", path) from error
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's process
+    return True
+
+
+def _label_value(value: object, name: str) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return int(value)
+    raise KeptError(f"{name} must be true, false or null, got {value!r}")
+
+
+class KeptStore:
+    """The kept answers of one folder (created when absent). Thread-safe; several processes
+    may open one folder at once.
+
+    max_bytes: the cap on the scan files' total size (None: no cap); over it, the oldest
+    unlabelled answers are dropped.
+    """
+
+    def __init__(self, folder: str | Path, *, max_bytes: int | None = None) -> None:
+        if max_bytes is not None and max_bytes <= 0:
+            raise KeptError("the size cap must be positive")
+        self.folder = Path(folder)
+        self.max_bytes = max_bytes
+        self._lock = threading.Lock()
+        self._pid = os.getpid()
+        self._made_dirs: set[str] = set()
+        try:
+            (self.folder / SCANS_DIR).mkdir(parents=True, exist_ok=True)
+            self._db = sqlite3.connect(
+                self.folder / DB_NAME,
+                timeout=BUSY_TIMEOUT_MS / 1000,
+                isolation_level=None,  # transactions are begun explicitly
+                check_same_thread=False,
+            )
+            self._db.execute(f"PRAGMA busy_timeout = {BUSY_TIMEOUT_MS}")
+            mode = self._db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
+            if str(mode).lower() != "wal":
+                raise KeptError(f"SQLite refused WAL mode here (got {mode})", self.folder)
+            self._db.execute("PRAGMA synchronous = NORMAL")
+            with self._transaction():
+                for statement in _SCHEMA.split(";"):
+                    if statement.strip():
+                        self._db.execute(statement)
+                self._db.execute(
+                    "INSERT OR IGNORE INTO meta VALUES ('version', ?), ('bytes', 0)",
+                    (STORE_VERSION,),
+                )
+                version = self._db.execute("SELECT value FROM meta WHERE key='version'")
+                found = version.fetchone()[0]
+            if found > STORE_VERSION:
+                raise KeptError(
+                    f"kept by a newer inon (store version {found}, this reads {STORE_VERSION})",
+                    self.folder,
+                )
+        except sqlite3.Error as error:
+            raise KeptError(f"cannot open the kept answers: {error}", self.folder) from error
+        except OSError as error:
+            raise KeptError(
+                f"cannot create the kept answers folder: {error.strerror}", self.folder
+            ) from error
+        self.remove_dead_orphans()
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def __enter__(self) -> KeptStore:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    @contextlib.contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        """BEGIN IMMEDIATE ... COMMIT (the caller holds `_lock` or is in __init__)."""
+        self._db.execute("BEGIN IMMEDIATE")
+        try:
+            yield self._db
+        except BaseException:
+            self._db.execute("ROLLBACK")
+            raise
+        self._db.execute("COMMIT")
+
+    # -- writing --------------------------------------------------------------------------
+
+    def keep(
+        self,
+        scans: KeptScans,
+        *,
+        grasped: str,
+        target: str,
+        answer: Mapping[str, Any],
+        model: str,
+        source: str,
+        target_location: Any = None,
+        created: float | None = None,
+    ) -> str:
+        """Keep one answer; its id, once the record is committed."""
+        answer_id = uuid.uuid4().hex
+        relative = f"{SCANS_DIR}/{answer_id[:2]}/{answer_id}-w{self._pid}.scans"
+        data = _scan_bytes(scans)
+        digest = hashlib.sha256(data).hexdigest()
+        path = self.folder / relative
+        self._write_file(path, data)
+        height, width = scans.pre_rgb.shape[:2]
+        row = (
+            answer_id,
+            time.time() if created is None else created,
+            source,
+            grasped,
+            target,
+            None if target_location is None else json.dumps(target_location),
+            json.dumps(dict(answer)),
+            model,
+            relative,
+            len(data),
+            digest,
+            int(height),
+            int(width),
+        )
+        try:
+            with self._lock:
+                with self._transaction() as db:
+                    db.execute(
+                        "INSERT INTO answers (id, created, source, grasped, target, "
+                        "target_location, answer, model, scans, scans_bytes, scans_sha256, "
+                        "height, width) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                        row,
+                    )
+                    total = db.execute(
+                        "UPDATE meta SET value = value + ? WHERE key = 'bytes' RETURNING value",
+                        (len(data),),
+                    ).fetchone()[0]
+                if self.max_bytes is not None and total > self.max_bytes:
+                    self._prune_locked(spare=answer_id)
+        except sqlite3.Error as error:
+            with contextlib.suppress(OSError):
+                path.unlink()
+            raise KeptError(f"cannot keep the answer: {error}", self.folder) from error
+        return answer_id
+
+    def _write_file(self, path: Path, data: bytes) -> None:
+        folder = path.parent
+        if folder.name not in self._made_dirs:
+            folder.mkdir(parents=True, exist_ok=True)
+            self._made_dirs.add(folder.name)
+        temporary = folder / f".{path.name}.tmp"
+        try:
+            with open(temporary, "wb") as handle:
+                handle.write(data)
+            os.chmod(temporary, 0o666 & ~_UMASK)
+            os.replace(temporary, path)
+        except OSError as error:
+            with contextlib.suppress(OSError):
+                temporary.unlink()
+            raise KeptError(f"cannot write the scans: {error.strerror}", path) from error
+
+    def _prune_locked(self, spare: str = "") -> int:
+        """Drop the oldest unlabelled answers (never `spare`, the answer just kept) until the
+        store is under PRUNE_TO of its cap; how many were dropped."""
+        assert self.max_bytes is not None
+        goal = int(self.max_bytes * PRUNE_TO)
+        dropped = 0
+        while True:
+            with self._transaction() as db:
+                total = db.execute("SELECT value FROM meta WHERE key = 'bytes'").fetchone()[0]
+                if total <= goal:
+                    return dropped
+                oldest = db.execute(
+                    "SELECT id, scans, scans_bytes FROM answers WHERE label_in IS NULL AND "
+                    "label_on IS NULL AND id != ? ORDER BY created LIMIT 256",
+                    (spare,),
+                ).fetchall()
+                gone: list[tuple[str, int]] = []
+                freed = 0
+                for answer_id, relative, size in oldest:
+                    if total - freed <= goal:
+                        break
+                    gone.append((relative, size))
+                    freed += size
+                    db.execute("DELETE FROM answers WHERE id = ?", (answer_id,))
+                db.execute("UPDATE meta SET value = value - ? WHERE key = 'bytes'", (freed,))
+            for relative, _ in gone:
+                with contextlib.suppress(FileNotFoundError):
+                    (self.folder / relative).unlink()
+            dropped += len(gone)
+            if not gone:
+                return dropped  # only labelled answers are left: they stay, over the cap
+
+    def prune(self) -> int:
+        """Apply the size cap now; how many answers were dropped."""
+        if self.max_bytes is None:
+            return 0
+        with self._lock:
+            return self._prune_locked()
+
+    def label(
+        self,
+        answer_id: str,
+        *,
+        label_in: bool | None | object = ...,
+        label_on: bool | None | object = ...,
+        skipped: bool | None = None,
+    ) -> KeptAnswer:
+        """Mark the truth of a kept answer (True: yes, False: no, None: clear; `...`: leave
+        as it is), or mark it skipped; the record as it now is."""
+        sets: list[str] = []
+        values: list[Any] = []
+        for column, value in (("label_in", label_in), ("label_on", label_on)):
+            if value is not ...:
+                sets.append(f"{column} = ?")
+                values.append(_label_value(value, column))
+        if skipped is not None:
+            sets.append("skipped = ?")
+            values.append(int(bool(skipped)))
+        if not sets:
+            raise KeptError("nothing to mark: give in, on or skip")
+        sets.append("labelled = ?")
+        values.append(time.time())
+        with self._lock:
+            try:
+                with self._transaction() as db:
+                    changed = db.execute(
+                        f"UPDATE answers SET {', '.join(sets)} WHERE id = ?",
+                        (*values, answer_id),
+                    ).rowcount
+            except sqlite3.Error as error:
+                raise KeptError(f"cannot write the label: {error}", self.folder) from error
+        if not changed:
+            raise KeptError(f"no kept answer {answer_id!r}", status=404)
+        return self.get(answer_id)
+
+    # -- reading --------------------------------------------------------------------------
+
+    def _rows(self, sql: str, parameters: Sequence[Any] = ()) -> list[KeptAnswer]:
+        with self._lock:
+            try:
+                rows = self._db.execute(sql, parameters).fetchall()
+            except sqlite3.Error as error:
+                raise KeptError(f"cannot read the kept answers: {error}", self.folder) from error
+        return [_answer_of(row) for row in rows]
+
+    def get(self, answer_id: str) -> KeptAnswer:
+        found = self._rows(f"SELECT {_COLUMNS} FROM answers WHERE id = ?", (answer_id,))
+        if not found:
+            raise KeptError(f"no kept answer {answer_id!r}", status=404)
+        return found[0]
+
+    def newest(self, limit: int = 50, before: int | None = None) -> list[KeptAnswer]:
+        """Up to `limit` answers, newest first; `before`: only those older than this seq."""
+        if before is None:
+            return self._rows(
+                f"SELECT {_COLUMNS} FROM answers ORDER BY rowid DESC LIMIT ?", (limit,)
+            )
+        return self._rows(
+            f"SELECT {_COLUMNS} FROM answers WHERE rowid < ? ORDER BY rowid DESC LIMIT ?",
+            (before, limit),
+        )
+
+    def labelled(self) -> list[KeptAnswer]:
+        """Every answer with a label, oldest first."""
+        return self._rows(
+            f"SELECT {_COLUMNS} FROM answers WHERE label_in IS NOT NULL OR label_on IS NOT "
+            "NULL ORDER BY rowid"
+        )
+
+    def counts(self) -> dict[str, int]:
+        with self._lock:
+            total, labelled, size = self._db.execute(
+                "SELECT COUNT(*), COUNT(label_in) + COUNT(label_on) - COUNT(CASE WHEN "
+                "label_in IS NOT NULL AND label_on IS NOT NULL THEN 1 END), "
+                "(SELECT value FROM meta WHERE key = 'bytes') FROM answers"
+            ).fetchone()
+        return {"answers": int(total), "labelled": int(labelled), "bytes": int(size or 0)}
+
+    def scans(self, answer: KeptAnswer) -> KeptScans:
+        return read_scan_file(self.folder / answer.scans)
+
+    # -- checking -------------------------------------------------------------------------
+
+    def _scan_files(self) -> Iterator[Path]:
+        root = self.folder / SCANS_DIR
+        for sub in sorted(root.iterdir()) if root.is_dir() else ():
+            if sub.is_dir():
+                yield from sorted(sub.iterdir())
+
+    def remove_dead_orphans(self) -> int:
+        """Remove scan files (and temporary files) without a record whose writer process is
+        no longer running: answers cut off before they were kept. How many were removed."""
+        known = {a.scans for a in self._rows(f"SELECT {_COLUMNS} FROM answers")}
+        removed = 0
+        for path in self._scan_files():
+            match = _SCAN_NAME.match(path.name) or _TEMP_NAME.match(path.name)
+            relative = f"{SCANS_DIR}/{path.parent.name}/{path.name}"
+            if match is None or relative in known or _alive(int(match["pid"])):
+                continue
+            # Read the records again: the file may have been committed since the first look.
+            if _TEMP_NAME.match(path.name) or not self._rows(
+                f"SELECT {_COLUMNS} FROM answers WHERE scans = ?", (relative,)
+            ):
+                with contextlib.suppress(FileNotFoundError):
+                    path.unlink()
+                    removed += 1
+        return removed
+
+    def verify(self, *, check_files: bool = True) -> VerifyReport:
+        """Every record against its scan file (there, its size and checksum, readable), the
+        running size total, SQLite's integrity check, and the files no record names."""
+        report = VerifyReport()
+        with self._lock:
+            integrity = [r[0] for r in self._db.execute("PRAGMA integrity_check").fetchall()]
+            total = self._db.execute("SELECT value FROM meta WHERE key = 'bytes'").fetchone()[0]
+        if integrity != ["ok"]:
+            report.problems += [f"{DB_NAME}: {line}" for line in integrity[:10]]
+        answers = self._rows(f"SELECT {_COLUMNS} FROM answers ORDER BY rowid")
+        report.records = len(answers)
+        report.labelled = sum(a.is_labelled for a in answers)
+        named = set()
+        for answer in answers:
+            named.add(answer.scans)
+            path = self.folder / answer.scans
+            if not path.is_file():
+                report.problems.append(f"answer {answer.id}: its scan file {answer.scans} is gone")
+                continue
+            if not check_files:
+                continue
+            data = path.read_bytes()
+            if len(data) != answer.scans_bytes or hashlib.sha256(data).hexdigest() != (
+                answer.scans_sha256
+            ):
+                report.problems.append(
+                    f"answer {answer.id}: {answer.scans} differs from its record (size or checksum)"
+                )
+                continue
+            try:
+                scans = read_scan_file(path)
+            except KeptError as error:
+                report.problems.append(f"answer {answer.id}: {error.reason}")
+                continue
+            if scans.pre_rgb.shape[:2] != (answer.height, answer.width):
+                report.problems.append(
+                    f"answer {answer.id}: scans are not {answer.width}x{answer.height} as recorded"
+                )
+        size = sum(a.scans_bytes for a in answers)
+        if size != total:
+            report.problems.append(f"the store's size total says {total} bytes, its records {size}")
+        for path in self._scan_files():
+            relative = f"{SCANS_DIR}/{path.parent.name}/{path.name}"
+            if relative not in named:
+                report.orphans.append(relative)
+        return report
+
+
+def _answer_of(row: Sequence[Any]) -> KeptAnswer:
+    (seq, answer_id, created, source, grasped, target, location, answer, model, scans,
+     size, digest, height, width, label_in, label_on, skipped, labelled) = row  # fmt: skip
+    return KeptAnswer(
+        seq=int(seq),
+        id=answer_id,
+        created=float(created),
+        source=source,
+        grasped=grasped,
+        target=target,
+        target_location=None if location is None else json.loads(location),
+        answer=json.loads(answer),
+        model=model,
+        scans=scans,
+        scans_bytes=int(size),
+        scans_sha256=digest,
+        height=int(height),
+        width=int(width),
+        label_in=None if label_in is None else int(label_in),
+        label_on=None if label_on is None else int(label_on),
+        skipped=bool(skipped),
+        labelled=None if labelled is None else float(labelled),
+    )
+
+
+def model_identity(folder: str | Path) -> str:
+    """A model folder's identity: the SHA-256 of its files (names and contents), short; the
+    kept answers say which model gave them by it."""
+    root = Path(folder)
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        digest.update(str(path.relative_to(root)).encode("utf-8") + b"\0")
+        with path.open("rb") as handle:
+            while chunk := handle.read(1 << 20):
+                digest.update(chunk)
+        digest.update(b"\0")
+    return "sha256:" + digest.hexdigest()[:16]
