@@ -39,6 +39,7 @@ from inon.models.ego import (
 )
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
+from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectRegistry, embed_registered
 from inon.records import Abstention, Calibration
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
@@ -168,12 +169,13 @@ def _yes_probabilities(
     inputs: dict[str, torch.Tensor],
     temperature: Callable[[str], float],
 ) -> dict[str, list[float]]:
-    """Per relation, each example's calibrated P(yes) from its model (never a non-finite)."""
+    """Per relation, each example's calibrated P(yes) from its model (never a non-finite);
+    the softmax is taken row by row, so a batch's rows are their answers alone."""
     probabilities: dict[str, list[float]] = {}
     with torch.inference_mode():
         for relation, model in models.items():
             logits = model(**inputs) / temperature(relation)
-            yes = torch.softmax(logits, dim=1)[:, 1]
+            yes = rowwise_softmax(logits)[:, 1]
             _check_finite(yes, relation)
             probabilities[relation] = [float(p) for p in yes]
     return probabilities
@@ -334,6 +336,12 @@ class Predictor:
             raise PredictError("an object-data model needs object embeddings")
         self.saved = saved
         self.prior = prior
+        # What a batch of several trials runs: the row-wise twins of the models, so that each
+        # trial's answer is bit for bit its answer alone on any CPU (`inon.models.rowwise`).
+        self._twins = {r: rowwise_twin(m) for r, m in saved.models.items()}
+        self._prior_twins = (
+            {} if prior is None else {r: rowwise_twin(m) for r, m in prior.models.items()}
+        )
         # Temperature scaling fitted on dev by the trainer (absent: raw probabilities).
         self.temperature: dict[str, float] = {
             r: float(t) for r, t in (saved.metadata.get("temperature") or {}).items()
@@ -477,11 +485,9 @@ class Predictor:
         post: Sequence[Scan],
         grasped: Sequence[str],
         target: Sequence[str],
-        *,
-        models: Mapping[str, torch.nn.Module] | None = None,
     ) -> list[Prediction]:
-        """P(in), P(on) for N trials in one batch. models: per relation, a stand-in for the
-        saved model with its very weights (`inon.serve.batching.rowwise_twin`)."""
+        """P(in), P(on) for N trials in one batch, each bit for bit its answer alone (a batch
+        runs the models' row-wise twins, `inon.models.rowwise`)."""
         if not len(pre) == len(post) == len(grasped) == len(target):
             raise PredictError("pre, post, grasped and target must have one entry per trial")
         grasped_info = [self.objects.resolve(name) for name in grasped]
@@ -489,7 +495,7 @@ class Predictor:
         inputs = self._inputs(
             pre, post, [o.name for o in grasped_info], [o.name for o in target_info]
         )
-        chosen = self.saved.models if models is None else models
+        chosen = self._twins if len(pre) > 1 else self.saved.models
         in_order: dict[str, torch.nn.Module] = {
             r: chosen[r] for r in RELATIONS if r in self.saved.models
         }
@@ -522,7 +528,8 @@ class Predictor:
             "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
             "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
         }
-        probabilities = _yes_probabilities(self.prior.models, inputs, self.prior.temperature)
+        models = self._prior_twins if len(grasped) > 1 else self.prior.models
+        probabilities = _yes_probabilities(models, inputs, self.prior.temperature)
         return _predictions(
             grasped_info,
             target_info,

@@ -1,7 +1,8 @@
-"""Batched answers of `inon serve` are the one-at-a-time answers, bit for bit: for the
-trained M_ego+obj of the service tests and a fresh M_att (the row `inon predict` serves by
-default), at every batch size up to the service's largest, at 64x48 and 640x480; and
-concurrent requests of one turn of the event loop are answered in one model call."""
+"""Batched answers of `inon serve` (`Predictor.predict_many`) are the one-at-a-time answers,
+bit for bit: for the trained M_ego+obj of the service tests and a fresh M_att (the row
+`inon predict` serves by default), at every batch size up to the service's largest, at 64x48
+and 640x480, whatever CPU kernels torch picks; and concurrent requests of one turn of the event
+loop are answered in one model call."""
 
 from __future__ import annotations
 
@@ -13,8 +14,9 @@ import pytest
 
 from inon.data import ObjectTable
 from inon.models.ego import EgoConfig, build_ego_model
+from inon.models.rowwise import rowwise_twin
 from inon.predict import Prediction, Predictor, Scan, save_predictor
-from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher, rowwise_twin
+from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher
 from trialcases import random_scans
 
 
@@ -49,12 +51,11 @@ def test_batches_answer_as_one_at_a_time(
     objects: ObjectTable,
 ) -> None:
     chosen = predictor if detector == "paper" else attention_predictor
-    twins = {r: rowwise_twin(m) for r, m in chosen.saved.models.items()}
     names = [o.name for o in objects]
     for size, batches in (((64, 48), (2, 3, 8, DEFAULT_MAX_BATCH)), ((640, 480), (5, 16))):
         for count in batches:
             pre, post, grasped, target = _cases(count, size, names, seed=100 * count)
-            batched = chosen.predict_many(pre, post, grasped, target, models=twins)
+            batched = chosen.predict_many(pre, post, grasped, target)
             for i, answer in enumerate(batched):
                 alone = chosen.predict(pre[i], post[i], grasped=grasped[i], target=target[i])
                 assert (answer.p_in, answer.p_on) == (alone.p_in, alone.p_on), (size, count, i)

@@ -12,76 +12,20 @@ two trade Python's global lock: every hand-over waited up to the interpreter's s
 interval (5 ms), which was most of a 64x48 answer's latency under load. While the model runs,
 arriving requests wait in the socket's buffers and join the next batch.
 
-Batched answers are the very answers of one-at-a-time prediction, bit for bit: the models run
-as their row-wise twins (`rowwise_twin`), which share the weights and compute every linear
-layer and every `nn.Conv2d` one trial at a time inside a batch, since a BLAS matrix product of
-M rows (or a convolution of M images: M_att's batches of 16 differed here, those of 2 to 8
-did not) rounds differently from M products of one row (by ~1e-8 in a probability, which would break
-"the service answers what `inon predict` answers"). M_ego's conv layers (`conv_pool`'s C
-kernel) work image by image already; its PyTorch fallback is run image by image too.
+Batched answers are the very answers of one-at-a-time prediction, bit for bit, on any CPU:
+`Predictor.predict_many` runs a batch through the models' row-wise twins
+(`inon.models.rowwise`), so "the service answers what `inon predict` answers" holds.
 """
 
 from __future__ import annotations
 
 import asyncio
-import copy
-import itertools
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
-import torch
-from torch import Tensor, nn
-from torch.nn import functional
-
 from inon.errors import InonError
-from inon.models.convpool import conv_backend
-from inon.models.ego import EgoBranch
 from inon.predict import Prediction, Predictor, Scan
 
 DEFAULT_MAX_BATCH = 16
-
-
-class _RowwiseLinear(nn.Module):
-    """An `nn.Linear` (its very weights) that multiplies each row of a batch on its own."""
-
-    def __init__(self, linear: nn.Linear) -> None:
-        super().__init__()
-        self.weight, self.bias = linear.weight, linear.bias
-
-    def forward(self, x: Tensor) -> Tensor:
-        if x.dim() != 2 or x.shape[0] < 2:
-            return functional.linear(x, self.weight, self.bias)
-        return torch.cat(
-            [functional.linear(x[i : i + 1], self.weight, self.bias) for i in range(len(x))]
-        )
-
-
-class _OneByOne(nn.Module):
-    """A module applied to each item of a batch (dimension 0) on its own."""
-
-    def __init__(self, module: nn.Module) -> None:
-        super().__init__()
-        self.inner = module
-
-    def forward(self, x: Tensor) -> Tensor:
-        if x.shape[0] < 2:
-            return self.inner(x)
-        return torch.cat([self.inner(x[i : i + 1]) for i in range(len(x))])
-
-
-def rowwise_twin(model: nn.Module) -> nn.Module:
-    """A copy of `model`, sharing its parameters, whose answer for each trial of a batch is
-    bit for bit its answer for that trial alone (see the module doc)."""
-    shared = {id(t): t for t in itertools.chain(model.parameters(), model.buffers())}
-    twin = copy.deepcopy(model, shared)
-    per_image = conv_backend() != "c"  # the PyTorch fallback convolves a batch at once
-    for parent in list(twin.modules()):
-        for name, child in list(parent.named_children()):
-            if isinstance(child, nn.Linear):
-                setattr(parent, name, _RowwiseLinear(child))
-            elif isinstance(child, nn.Conv2d) or (per_image and isinstance(child, EgoBranch)):
-                setattr(parent, name, _OneByOne(child))
-    return twin.eval()
 
 
 @dataclass
@@ -102,9 +46,6 @@ class Batcher:
             raise ValueError("max_batch must be at least 1")
         self.predictor = predictor
         self.max_batch = max_batch
-        self._twins: Mapping[str, nn.Module] = {
-            relation: rowwise_twin(model) for relation, model in predictor.saved.models.items()
-        }
         self._pending: list[_Job] = []
         self._draining: asyncio.Task[None] | None = None
         self.batches = 0  # how many model calls were made, and for how many trials
@@ -154,8 +95,6 @@ class Batcher:
                     [job.post for job in batch],
                     [job.grasped for job in batch],
                     [job.target for job in batch],
-                    # A batch of one is a plain prediction already.
-                    models=self._twins if len(batch) > 1 else None,
                 )
             )
         except InonError:
