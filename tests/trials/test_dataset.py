@@ -207,3 +207,49 @@ def test_the_producer_record_survives_every_index_write_and_refuses_others(
     (path / "index.json").write_text(json.dumps(index))
     with pytest.raises(TrialsError, match='"producer" must be a JSON object'):
         TrialDataset.open(path)
+
+
+def test_a_target_location_and_domain_values_round_trip_and_old_trials_stay_version_1(
+    tmp_path: Path,
+) -> None:
+    from inon.trials import TargetLocation
+    from inon.trials.dataset import encode_trial
+
+    plain = make_trial(height=10, width=10)
+    location = TargetLocation(
+        pixel=(320.5, 240.0),
+        box=(300, 220, 341, 260),
+        point_m=(0.0, 0.01, 0.45),
+        image_size=(640, 480),
+    )
+    located = plain.replace(
+        trial=1, target_location=location, domains={"clutter": 2, "sensor": "d435"}
+    )
+    dataset = TrialDataset.create(tmp_path / "ds")
+    dataset.add_many([plain, located])
+    reopened = TrialDataset.open(tmp_path / "ds")
+    assert reopened[plain.key].target_location is None and reopened[plain.key].domains is None
+    found = reopened[located.key]
+    assert found.target_location == location and found.domains == {"clutter": 2, "sensor": "d435"}
+    assert_same_trial(found, located)
+    # A trial without the new fields is written as the first version, byte for byte as before.
+    with np.load(tmp_path / "ds" / "trials" / f"{plain.key}.npz") as archive:
+        assert json.loads(archive["meta"].tobytes())["version"] == 1
+    assert encode_trial(plain) == encode_trial(plain.replace())
+    with np.load(tmp_path / "ds" / "trials" / f"{located.key}.npz") as archive:
+        assert json.loads(archive["meta"].tobytes())["version"] == 2
+
+
+def test_a_target_location_is_validated() -> None:
+    from inon.trials import TargetLocation
+
+    with pytest.raises(TrialsError, match="needs a pixel, a box or a 3D point"):
+        TargetLocation()
+    with pytest.raises(TrialsError, match="needs the image size"):
+        TargetLocation(pixel=(1.0, 2.0))
+    with pytest.raises(TrialsError, match="in front of the camera"):
+        TargetLocation(point_m=(0.0, 0.0, -1.0))
+    with pytest.raises(TrialsError, match="u_min, v_min, u_max, v_max"):
+        TargetLocation(box=(5, 5, 1, 1), image_size=(640, 480))
+    with pytest.raises(TrialsError, match="domains must map"):
+        make_trial(height=10, width=10).replace(domains={"clutter": [1]})

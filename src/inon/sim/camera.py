@@ -10,7 +10,9 @@ jitter, light jitter, and a camera pose that differs a little between trials.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import pybullet
@@ -42,7 +44,13 @@ SEGMENT_BACKGROUND = 0
 SEGMENT_TABLE = 1
 SEGMENT_TARGET = 2
 SEGMENT_GRASPED = 3
-_ROLE_SEGMENT = {"table": SEGMENT_TABLE, "target": SEGMENT_TARGET, "grasped": SEGMENT_GRASPED}
+SEGMENT_CLUTTER = 4  # the first other object on the table; the next ones 5, 6, 7
+_ROLE_SEGMENT = {
+    "table": SEGMENT_TABLE,
+    "target": SEGMENT_TARGET,
+    "grasped": SEGMENT_GRASPED,
+    **{f"clutter{n}": SEGMENT_CLUTTER + n - 1 for n in range(1, 5)},
+}
 
 
 @dataclass(frozen=True)
@@ -97,6 +105,25 @@ class Frame:
     segmentation: np.ndarray  # HxW uint8: SEGMENT_* codes
 
 
+class DepthModel(Protocol):
+    """A depth camera's sensor model: ideal z-depth in, the sensor's depth (NaN holes) out."""
+
+    def depth(
+        self,
+        camera: Camera,
+        depth: np.ndarray,
+        rgb: np.ndarray,
+        segmentation: np.ndarray,
+        scene: DropScene,
+        pose: CameraPose,
+        rng: np.random.Generator,
+    ) -> np.ndarray: ...
+
+
+# Changes a rendered frame's ideal colour: (rgb, depth, segmentation, camera, pose) -> rgb.
+Paint = Callable[[np.ndarray, np.ndarray, np.ndarray, "Camera", CameraPose], np.ndarray]
+
+
 def _normalize(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
 
@@ -115,7 +142,9 @@ class Camera:
         height: int = HEIGHT,
         noise: SensorNoise | None = None,
         survey: CameraPose | None = None,
+        sensor: DepthModel | None = None,
     ) -> None:
+        """`sensor`: another depth camera's model (`inon.sim.sensors`); None: the D415's."""
         if width < 8 or height < 8 or width * HEIGHT != height * WIDTH:
             raise ValueError(f"camera size {width}x{height} must be 4:3 and at least 8x8")
         self.width = width
@@ -131,6 +160,7 @@ class Camera:
         )
         self.noise = noise if noise is not None else SensorNoise()
         self.survey = survey if survey is not None else SURVEY_POSES[DEFAULT_SURVEY]
+        self.sensor = sensor
         self._projection = self._projection_matrix()
 
     def _projection_matrix(self) -> list[float]:
@@ -238,10 +268,22 @@ class Camera:
         return rgb.astype(np.float32), depth, segmentation
 
     def capture(
-        self, scene: DropScene, pose: CameraPose, lighting: Lighting, rng: np.random.Generator
+        self,
+        scene: DropScene,
+        pose: CameraPose,
+        lighting: Lighting,
+        rng: np.random.Generator,
+        paint: Paint | None = None,
     ) -> Frame:
+        """Render and pass the frame through the sensor model; `paint` changes the ideal
+        colour first (a table's texture)."""
         rgb, depth, segmentation = self.render(scene, pose, lighting)
-        depth_out = self._depth_sensor(depth, rgb, segmentation, scene, pose, rng)
+        if paint is not None:
+            rgb = paint(rgb, depth, segmentation, self, pose)
+        if self.sensor is None:
+            depth_out = self._depth_sensor(depth, rgb, segmentation, scene, pose, rng)
+        else:
+            depth_out = self.sensor.depth(self, depth, rgb, segmentation, scene, pose, rng)
         rgb_out = self._color_sensor(rgb, segmentation, scene, lighting, rng)
         return Frame(rgb_out, depth_out, segmentation)
 
@@ -261,6 +303,38 @@ class Camera:
         fine = fine[: self.height, : self.width]
         fine = 0.6 * fine + 0.4 * rng.random((self.height, self.width), dtype=np.float32)
         return fine < probability
+
+    def material_depth(
+        self,
+        z: np.ndarray,
+        invalid: np.ndarray,
+        rgb: np.ndarray,
+        segmentation: np.ndarray,
+        scene: DropScene,
+        pose: CameraPose,
+        rng: np.random.Generator,
+    ) -> np.ndarray:
+        """What metal and clear surfaces do to depth: holes (dropouts, saturated highlights)
+        and wrong returns (the table seen through a clear object, or a specular bounce); `z`
+        is changed in place, the invalid mask returned."""
+        brightness = rgb.mean(axis=2)
+        behind = self.plane_depth(pose)
+        for code, material_name in self._materials(scene).items():
+            material = MATERIALS[material_name]
+            mask = segmentation == code
+            if not mask.any():
+                continue
+            if material.depth_dropout > 0:
+                invalid |= mask & self._blotches(rng, material.depth_dropout)
+            if material.specular >= 0.8:
+                invalid |= mask & (brightness > 235)  # saturated highlight: no pattern
+            if material.false_depth > 0:
+                wrong = mask & self._blotches(rng, material.false_depth) & ~invalid
+                if material.see_through:
+                    z[wrong] = behind[wrong]  # the table seen through the object
+                else:
+                    z[wrong] += rng.uniform(-0.05, 0.05, int(wrong.sum()))
+        return invalid
 
     def _depth_sensor(
         self,
@@ -314,23 +388,7 @@ class Camera:
             lost = noise.edge_hole_probability * min(1.0, self.pixel_scale)
             invalid |= band & (rng.random(z.shape, dtype=np.float32) < lost)
         if noise.material_artifacts:
-            brightness = rgb.mean(axis=2)
-            behind = self.plane_depth(pose)
-            for code, material_name in self._materials(scene).items():
-                material = MATERIALS[material_name]
-                mask = segmentation == code
-                if not mask.any():
-                    continue
-                if material.depth_dropout > 0:
-                    invalid |= mask & self._blotches(rng, material.depth_dropout)
-                if material.specular >= 0.8:
-                    invalid |= mask & (brightness > 235)  # saturated highlight: no pattern
-                if material.false_depth > 0:
-                    wrong = mask & self._blotches(rng, material.false_depth) & ~invalid
-                    if material.see_through:
-                        z[wrong] = behind[wrong]  # the table seen through the object
-                    else:
-                        z[wrong] += rng.uniform(-0.05, 0.05, int(wrong.sum()))
+            invalid = self.material_depth(z, invalid, rgb, segmentation, scene, pose, rng)
         invalid |= (z < D415_MIN_Z_M) | (z > D415_MAX_Z_M) | ~np.isfinite(z)
         z = np.round(z * 1000) / 1000  # 16UC1 millimetres
         z[invalid] = np.nan

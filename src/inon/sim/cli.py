@@ -69,6 +69,14 @@ _SURVEY_HELP = (
 )
 
 
+_DOMAIN_HELP = (
+    "The world's domains, repeatable, later ones changing earlier ones: a preset (default, "
+    "randomised: a training set's ranges, hard: randomised with hard outcomes) or AXIS=VALUES, "
+    "a level, a range or a list: clutter=0-4, camera=0-3, sensor=d415,d435,l515,azure_kinect, "
+    "appearance=0-3, material=0-3, outcome=0-1 ('all': every value). Default: today's world."
+)
+
+
 def _fail(error: InonError) -> typer.Exit:
     typer.echo(f"error: {error}", err=True)
     return typer.Exit(code=1)
@@ -124,6 +132,15 @@ def run(
             help="A factor on every sensor-noise magnitude (repeatable; default 1).",
         ),
     ] = [],  # noqa: B006
+    domain: Annotated[
+        list[str],
+        typer.Option(
+            "--domain",
+            "--domains",
+            metavar="PRESET|AXIS=VALUES",
+            help=_DOMAIN_HELP,
+        ),
+    ] = [],  # noqa: B006
     catalog: Annotated[list[Path], typer.Option("--catalog", help=_CATALOG_HELP)] = [],  # noqa: B006
     data_root: DataRoot = None,
     registry: Registry = None,
@@ -133,7 +150,11 @@ def run(
 
     With several --survey poses, an eye X,Y,Z, or --noise-scale, every pair gets --trials trials
     in each domain (each pose x each scale), numbered domain by domain; the trial's source
-    names its domain. One named pose alone is the default set's camera, bit for bit."""
+    names its domain. One named pose alone is the default set's camera, bit for bit.
+
+    With --domain, each trial draws its world's values (clutter, camera, sensor, appearance,
+    material, outcome) from the ranges given; the set records them, and each trial its own."""
+    from inon.sim.domains import parse_domains
     from inon.sim.runner import SimConfig, check_pairs, run_simulation, select_pairs
 
     try:
@@ -151,6 +172,7 @@ def run(
             survey=pose,
             catalog_files=tuple(files),
             domains=domains,
+            world=parse_domains(domain),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
         with transient_bar() as bar:

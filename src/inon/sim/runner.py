@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import math
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -30,12 +29,23 @@ from inon.sim.camera import (
     Lighting,
     SensorNoise,
 )
-from inon.sim.catalog import Catalog, Vec3, builtin_catalog_path, load_catalog
+from inon.sim.catalog import Catalog, ObjectModel, builtin_catalog_path, load_catalog
+from inon.sim.domains import Domains, TrialDomains, domain_seed, trial_domains
 from inon.sim.errors import SimError
+from inon.sim.locate import target_location
 from inon.sim.scene import DropScene, DropSettings, Outcome
+from inon.sim.sensors import DEFAULT_SENSOR, sensor_camera
+from inon.sim.survey import MIN_EYE_DISTANCE_M as MIN_EYE_DISTANCE_M
+from inon.sim.survey import MIN_EYE_OFFSET_M as MIN_EYE_OFFSET_M
+from inon.sim.survey import SimDomain as SimDomain
+from inon.sim.survey import check_eye as check_eye
+from inon.sim.survey import parse_survey as parse_survey
+from inon.sim.survey import scaled_noise as scaled_noise
+from inon.sim.survey import survey_domains as survey_domains
 from inon.trials import (
     POOLED_HEIGHT,
     POOLED_WIDTH,
+    TargetLocation,
     Trial,
     TrialDataset,
     TrialsError,
@@ -108,133 +118,6 @@ def select_pairs(spec: str, data_root: Path | None = None) -> list[Pair]:
 POOLED_RENDER_SIZE = (WIDTH // 2, HEIGHT // 2)
 
 
-# The magnitudes of SensorNoise that a domain's noise_scale multiplies (the switches and the
-# edge threshold, a geometric fact about where holes appear, stay as they are).
-_SCALED_NOISE = (
-    "depth_sigma_per_m2",
-    "depth_offset_sigma_per_m2",
-    "color_sigma",
-    "exposure_jitter",
-    "white_balance_sigma",
-    "pose_jitter_m",
-    "pose_jitter_deg",
-    "rescan_jitter_m",
-)
-
-
-def scaled_noise(noise: SensorNoise, factor: float) -> SensorNoise:
-    """The sensor with every noise magnitude times `factor` (hole probability capped at 1)."""
-    if not math.isfinite(factor) or factor < 0:
-        raise SimError(f"a noise scale must be a finite number >= 0, got {factor}")
-    if factor == 1.0:
-        return noise
-    changes = {name: getattr(noise, name) * factor for name in _SCALED_NOISE}
-    changes["edge_hole_probability"] = min(1.0, noise.edge_hole_probability * factor)
-    return replace(noise, **changes)
-
-
-MIN_EYE_DISTANCE_M = 0.1  # an eye closer to the point it looks at sees no scene
-MIN_EYE_OFFSET_M = 0.01  # straight above the point, the camera's up vector is undefined
-
-
-def check_eye(eye: Sequence[float], look_at: Vec3) -> Vec3:
-    """`eye` as a survey camera position looking at `look_at`, or SimError saying why not:
-    three finite numbers (m), above the point, 0.1 m from it at least, not straight above."""
-    values = tuple(float(v) for v in eye)
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise SimError(f"a camera eye is three finite numbers x,y,z (m), got {tuple(eye)}")
-    offset = np.array(values) - np.array(look_at)
-    if offset[2] <= 0:
-        raise SimError(
-            f"camera eye {values} is not above the point it looks at {look_at}: it must look down"
-        )
-    if float(np.linalg.norm(offset)) < MIN_EYE_DISTANCE_M:
-        raise SimError(
-            f"camera eye {values} is within {MIN_EYE_DISTANCE_M} m of the point it looks at"
-        )
-    if float(np.linalg.norm(offset[:2])) < MIN_EYE_OFFSET_M:
-        raise SimError(
-            f"camera eye {values} is straight above the point it looks at; move it "
-            f"{MIN_EYE_OFFSET_M} m or more sideways"
-        )
-    return values  # type: ignore[return-value]
-
-
-def parse_survey(text: str) -> str | Vec3:
-    """A survey pose as the CLI's --survey gives it: a name of SURVEY_POSES ('overhead',
-    'side') or an eye X,Y,Z in metres (looking at the overhead pose's point), checked."""
-    name = text.strip()
-    if name in SURVEY_POSES:
-        return name
-    parts = name.split(",")
-    try:
-        values = [float(part) for part in parts]
-    except ValueError:
-        values = []
-    if len(parts) != 3 or len(values) != 3:
-        raise SimError(
-            f"--survey must be one of {', '.join(SURVEY_POSES)} or an eye X,Y,Z in metres, "
-            f"got {text!r}"
-        )
-    return check_eye(values, SURVEY_POSES[DEFAULT_SURVEY].look_at)
-
-
-def survey_domains(
-    surveys: Sequence[str | Vec3], noise_scales: Sequence[float] = ()
-) -> tuple[str, tuple[SimDomain, ...]]:
-    """The `SimConfig.survey` and `SimConfig.domains` of the CLI's --survey (each a pose:
-    `parse_survey`) and --noise-scale options: one named pose and no scale is that pose, as
-    the default set is made; otherwise each pose crossed with each scale is a domain."""
-    if not noise_scales and len(surveys) <= 1 and all(isinstance(s, str) for s in surveys):
-        return (str(surveys[0]) if surveys else DEFAULT_SURVEY), ()
-    domains: list[SimDomain] = []
-    for survey in surveys or [DEFAULT_SURVEY]:
-        for scale in noise_scales or [1.0]:
-            if survey == DEFAULT_SURVEY:
-                domains.append(SimDomain(None, scale))
-            elif isinstance(survey, str):
-                pose = SURVEY_POSES[survey]
-                domains.append(SimDomain(pose.eye, scale, look_at=pose.look_at))
-            else:
-                domains.append(SimDomain(survey, scale))
-    return DEFAULT_SURVEY, tuple(domains)
-
-
-@dataclass(frozen=True)
-class SimDomain:
-    """One camera set-up: where the survey camera's eye is (None: the run's survey pose,
-    `SimConfig.survey`), the point it looks at (None: the run's survey pose's) and a factor
-    on every sensor-noise magnitude (1: the default sensor). Made from the CLI's --survey
-    and --noise-scale by `survey_domains`."""
-
-    eye: Vec3 | None = None
-    noise_scale: float = 1.0
-    look_at: Vec3 | None = None
-
-    def __post_init__(self) -> None:
-        if self.look_at is not None and (
-            len(self.look_at) != 3 or not all(math.isfinite(v) for v in self.look_at)
-        ):
-            raise SimError(f"a look-at point is three finite numbers (m), got {self.look_at}")
-        if self.look_at is not None and self.eye is None:
-            raise SimError("a camera domain with a look-at point needs an eye")
-        if self.eye is not None:
-            check_eye(self.eye, self.look_at or SURVEY_POSES[DEFAULT_SURVEY].look_at)
-        scaled_noise(SensorNoise(), self.noise_scale)  # refuses a bad scale
-
-    @property
-    def name(self) -> str:
-        eye = "survey" if self.eye is None else ",".join(f"{v:g}" for v in self.eye)
-        look = "" if self.look_at is None else ";look=" + ",".join(f"{v:g}" for v in self.look_at)
-        return f"eye={eye}{look};noise={self.noise_scale:g}"
-
-    def pose(self, survey: CameraPose) -> CameraPose:
-        """The survey pose of this domain in a run whose survey pose is `survey`."""
-        if self.eye is None:
-            return survey
-        return CameraPose(self.eye, self.look_at or survey.look_at)
-
-
 @dataclass(frozen=True)
 class SimConfig:
     """Everything that decides what a trial looks like: equal configs give equal trials.
@@ -257,6 +140,10 @@ class SimConfig:
     # Camera set-ups; each pair gets `trials` trials in each, numbered domain by domain
     # (domain d holds trials d*trials .. d*trials + trials - 1). Empty: the default one.
     domains: tuple[SimDomain, ...] = ()
+    # The world's domains (`inon.sim.domains`): each trial draws its values from them. The
+    # default is today's world; left out of the repr then (the default set's folder is named
+    # after the repr).
+    world: Domains = field(default_factory=Domains, repr=False)
 
     def __post_init__(self) -> None:
         self.pool_factor  # noqa: B018 (a size that cannot be pooled is refused here)
@@ -290,6 +177,7 @@ class SimConfig:
             # Trial numbers are domain by domain, so with domains the count per domain is part
             # of what a trial number means; without, more trials per pair extend a set.
             "domain_trials": self.trials if self.domains else None,
+            **({} if self.world.is_default else {"world": self.world.record()}),
             "catalog_sha256": _digest(builtin_catalog_path()),
             "extra_catalogs_sha256": [_digest(Path(path)) for path in self.catalog_files],
             "inon_version": __version__,
@@ -326,7 +214,15 @@ class SimConfig:
 
 SIM_RECORD_KIND = "inon.sim"
 # The fields of `SimConfig.record` a resumed simulation must match.
-SIM_RECORD_COMPARED = ("kind", "seed", "settings", "camera", "domain_trials", "catalog_sha256")
+SIM_RECORD_COMPARED = (
+    "kind",
+    "seed",
+    "settings",
+    "camera",
+    "domain_trials",
+    "catalog_sha256",
+    "world",
+)
 
 
 def _digest(path: Path) -> str:
@@ -365,14 +261,38 @@ class TrialSimulator:
             )
             for domain in config.domains
         }
+        self._sensor_cameras: dict[tuple[SimDomain | None, str], Camera] = {}
 
     def close(self) -> None:
         self.scene.close()
 
-    def camera_of(self, trial: int) -> Camera:
-        """The camera trial number `trial` is taken with (its domain's, or the run's)."""
+    def camera_of(self, trial: int, sensor: str = DEFAULT_SENSOR) -> Camera:
+        """The camera trial number `trial` is taken with (its domain's, or the run's), with the
+        depth sensor `sensor`."""
         domain = self.config.domain_of(trial)
-        return self.camera if domain is None else self._cameras[domain]
+        camera = self.camera if domain is None else self._cameras[domain]
+        if sensor == DEFAULT_SENSOR:
+            return camera
+        key = (domain, sensor)
+        if key not in self._sensor_cameras:
+            self._sensor_cameras[key] = sensor_camera(
+                sensor, camera.width, camera.height, camera.noise, camera.survey
+            )
+        return self._sensor_cameras[key]
+
+    def trial_domains(self, grasped: str, target: str, trial: int) -> TrialDomains | None:
+        """The trial's domain values and what they put into it (None: today's world)."""
+        if self.config.world.is_default:
+            return None
+        seed = domain_seed(self.config.seed, grasped, target, trial)
+        return trial_domains(self.config.world, seed, self.catalog, grasped, target)
+
+    def _models(
+        self, grasped: str, target: str, found: TrialDomains | None
+    ) -> tuple[ObjectModel, ObjectModel]:
+        if found is None:
+            return self.catalog.resolve(grasped), self.catalog.resolve(target)
+        return found.grasped, found.target
 
     def __enter__(self) -> TrialSimulator:
         return self
@@ -384,8 +304,11 @@ class TrialSimulator:
         """Physics only: the end state of the trial (the same physics as `simulate`)."""
         rng = np.random.default_rng(trial_seed(self.config.seed, grasped, target, trial))
         _ = rng.integers(0, 2**63)  # the camera's stream, drawn first in `simulate` too
+        found = self.trial_domains(grasped, target, trial)
         outcome, _, _ = self.scene.run(
-            self.catalog.resolve(grasped), self.catalog.resolve(target), rng
+            *self._models(grasped, target, found),
+            rng,
+            world=None if found is None else found.world,
         )
         return outcome
 
@@ -402,25 +325,35 @@ class TrialSimulator:
         rng = np.random.default_rng(trial_seed(config.seed, grasped, target, trial))
         # The camera draws from its own stream so that rendering never changes the physics.
         camera_rng = np.random.default_rng(rng.integers(0, 2**63))
-        camera = self.camera_of(trial)
+        found = self.trial_domains(grasped, target, trial)
+        camera = self.camera_of(trial, DEFAULT_SENSOR if found is None else found.sensor)
         domain = config.domain_of(trial)
-        survey = camera.survey_pose(camera_rng)
+        base = None if found is None else found.camera_pose(camera.survey)
+        survey = camera.survey_pose(camera_rng, base=base)
         lighting = camera.lighting(camera_rng)
+        if found is not None:
+            lighting = found.lighting(lighting)
+        paint = None if found is None else found.paint
         poses: list[CameraPose] = []
+        located: list[TargetLocation | None] = []
 
         def capture(scene: DropScene) -> object:
             pose = camera.survey_pose(
                 camera_rng, jitter_m=camera.noise.rescan_jitter_m, base=survey
             )
             poses.append(pose)
-            return camera.capture(scene, pose, lighting, camera_rng)
+            frame = camera.capture(scene, pose, lighting, camera_rng, paint=paint)
+            if not located:  # the pre scan: where O_T is before the drop
+                full = config.render_size if config.full_res else (WIDTH, HEIGHT)
+                located.append(target_location(scene, camera, pose, frame.segmentation, full))
+            return frame
 
         outcome, pre, post = self.scene.run(
-            self.catalog.resolve(grasped),
-            self.catalog.resolve(target),
+            *self._models(grasped, target, found),
             rng,
             capture_pre=capture,
             capture_post=capture,
+            world=None if found is None else found.world,
         )
         if not (isinstance(pre, Frame) and isinstance(post, Frame)):
             raise SimError(f"the scene of {grasped} + {target} returned no scans")
@@ -437,6 +370,8 @@ class TrialSimulator:
             label_on=outcome.label_on,
             source=f"sim:seed={config.seed}"
             + ("" if domain is None else f";domain={config.domains.index(domain)};{domain.name}"),
+            target_location=located[0],
+            domains=None if found is None else found.values,
         )
         if not config.full_res:
             result = pool(result, config.pool_factor)

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -24,124 +24,19 @@ from inon.sim.catalog import (
     quat_multiply,
 )
 from inon.sim.errors import SimError
+from inon.sim.holds import _com_height as _com_height
+from inon.sim.holds import choose_hold as choose_hold
+from inon.sim.holds import footprint_radius as footprint_radius
+from inon.sim.settings import FIXED_TARGETS as FIXED_TARGETS
+from inon.sim.settings import DropSettings as DropSettings
+from inon.sim.world import Release, World
 
-Role = Literal["table", "target", "grasped"]
+Role = Literal["table", "target", "grasped", "clutter1", "clutter2", "clutter3", "clutter4"]
 
 TABLE_SIZE_M = (1.2, 1.0, 0.04)
 TABLE_COLOR: Rgb = (0.62, 0.6, 0.56)
 FLOOR_DROP_M = 0.75
 FLOOR_COLOR: Rgb = (0.3, 0.3, 0.32)
-FIXED_TARGETS = ("none", "containers", "all")
-
-
-@dataclass(frozen=True)
-class DropSettings:
-    """How the robot performs the drop and when the physics counts as settled."""
-
-    # The paper: held within 3 cm of the target's top. 1 cm (with leaning_counts_in and
-    # heavy_end_first) was chosen by `inon sim tune` on the train and dev Robot Pairs only
-    # (third session; see leaning_counts_in); 3 cm was the default before.
-    drop_gap_m: float = 0.01
-    lateral_sigma_m: float = 0.004  # placement error of the arm, per axis
-    lateral_max_m: float = 0.015
-    target_jitter_m: float = 0.004  # the operator sets the target roughly at the origin
-    target_yaw_jitter_deg: float = 10.0
-    hold_tilt_sigma_deg: float = 2.0  # the grasp is never perfectly level
-    hold_yaw_range_deg: float = 30.0
-    time_step_s: float = 1 / 960  # small: a 2 mm key must not tunnel through a 3 mm cup floor
-    max_time_s: float = 4.0
-    rest_linear_mps: float = 0.008
-    rest_angular_rps: float = 0.08
-    rest_time_s: float = 0.15
-    contact_tolerance_m: float = 0.002
-    # Opening the gripper never lets go perfectly: a small push and spin at release.
-    release_speed_sigma_mps: float = 0.015
-    release_spin_sigma_rps: float = 0.3
-    # The operator turns O_G to fit a container's mouth when some orientation does: the
-    # footprint must fit within this fraction of the opening's radius.
-    fit_margin: float = 0.92
-    # A body this tilted no longer holds anything: its opening is no longer up.
-    max_container_tilt_deg: float = 35.0
-    # Scales every object's catalog friction. 0.6 was chosen by `inon sim tune` on the train
-    # and dev Robot Pairs' agreement with the robot only (results/sim_tuning.json; the
-    # catalog's values, 1.0, came second): objects slide off small targets a little more.
-    friction_scale: float = 0.6
-    # The operator puts O_G in the gripper by eye, so the arm misses the target's middle by
-    # more for a larger object: extra placement error (per axis, sigma) per metre of O_G's
-    # longest horizontal extent as held; the cap grows in proportion (0: as built). Left out
-    # of the repr when 0, so the caches keyed by the repr of earlier settings stay valid.
-    placement_error_per_m: float = field(default=0.0, repr=False)
-    # Scales the mass of a target with an opening (the catalog estimates a stacking cup's
-    # mass from its wall area; a light cup tips when a long object leans in it). 1: as built;
-    # left out of the repr then.
-    container_mass_scale: float = field(default=1.0, repr=False)
-    # A long object the robot left leaning in a container, its lower end inside the mouth
-    # and its upper end on the table, counts as IN when this is on: its deepest point inside
-    # the mouth is at least 40% of the container's depth below the rim (the paper's robot
-    # labels a spoon or a hammer leaning in a cup IN). Off: IN needs O_G clear of the table.
-    # On (with the 1 cm release and heavy_end_first) by `inon sim tune`, train+dev Robot
-    # Pairs only, 3 drops a pair: .918 against the earlier default's .888 (IN 220/243, ON
-    # 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225, 225). Left
-    # out of the repr.
-    leaning_counts_in: bool = field(default=True, repr=False)
-    # The operator turning O_G end-on to fit a mouth puts its heavy end first (a spoon
-    # bowl-down, the way its centre of mass is lower); off: the one turn of the catalog's
-    # axes, whichever end that puts down. On by `inon sim tune` (train+dev Robot Pairs only,
-    # third session): with leaning_counts_in and the 1 cm release, score .918 (IN 228/243, ON
-    # paper's reading 228/254) against .906 without it. Left out of the repr.
-    heavy_end_first: bool = field(default=True, repr=False)
-    # Which targets are fixed to the table (static, as the robot's cups were: "puts some
-    # strain on the cup fixed to table", the robot's notes on 048_hammer + 065-h_cups):
-    # "none" (every target free, as built), "containers" (targets with an opening) or "all".
-    # Left out of the repr when "none".
-    fixed_targets: str = field(default="none", repr=False)
-    # Scales every object's catalog restitution (how much a drop bounces). 1: as built; left
-    # out of the repr then.
-    restitution_scale: float = field(default=1.0, repr=False)
-    # When no turn of O_G fits a container's mouth whole, the operator puts in the end that
-    # fits (a hammer handle-down, its head left out): an end-on turn whose lowest part, as
-    # deep as the container, fits the mouth. Off: the catalog's hold then. Left out of the
-    # repr when off.
-    end_first: bool = field(default=False, repr=False)
-    # How far O_G must have sunk below the rim to be inside: this fraction of the smaller of
-    # its own height and the container's depth (a cube wedged in a cup's mouth counts; a can
-    # perched on the rim does not). Left out of the repr at 0.4, the value since the first
-    # session.
-    in_depth_fraction: float = field(default=0.4, repr=False)
-
-    def __post_init__(self) -> None:
-        if self.fixed_targets not in FIXED_TARGETS:
-            raise SimError(
-                f"fixed_targets must be one of {', '.join(FIXED_TARGETS)}, "
-                f"got {self.fixed_targets!r}"
-            )
-
-    def key_text(self) -> str:
-        """The repr, with the settings that are left out of it when at their no-op value."""
-        text = repr(self)
-        if self.placement_error_per_m:
-            text += f"+placement_error_per_m={self.placement_error_per_m!r}"
-        if self.container_mass_scale != 1.0:
-            text += f"+container_mass_scale={self.container_mass_scale!r}"
-        if self.leaning_counts_in:
-            text += "+leaning_counts_in=True"
-        if self.heavy_end_first:
-            text += "+heavy_end_first=True"
-        if self.end_first:
-            text += "+end_first=True"
-        if self.in_depth_fraction != 0.4:
-            text += f"+in_depth_fraction={self.in_depth_fraction!r}"
-        if self.restitution_scale != 1.0:
-            text += f"+restitution_scale={self.restitution_scale!r}"
-        if self.fixed_targets != "none":
-            text += f"+fixed_targets={self.fixed_targets!r}"
-        return text
-
-    def target_is_fixed(self, model: ObjectModel) -> bool:
-        """Whether this target is fixed to the table (a static body)."""
-        if self.fixed_targets == "all":
-            return True
-        return self.fixed_targets == "containers" and model.opening is not None
 
 
 # The size-proportional placement error is capped as the arm's own is (15 mm at 4 mm sigma).
@@ -237,7 +132,7 @@ class DropScene:
         self.close()
 
     # --- building
-    def _reset(self) -> None:
+    def _reset(self, table_color: Rgb = TABLE_COLOR) -> None:
         c = self.client
         pybullet.resetSimulation(physicsClientId=c)
         pybullet.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -257,7 +152,7 @@ class DropScene:
         visual = -1
         if self.render:
             visual = pybullet.createVisualShape(
-                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[*TABLE_COLOR, 1], physicsClientId=c
+                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=[*table_color, 1], physicsClientId=c
             )
         self.table_id = pybullet.createMultiBody(
             0, collision, visual, [0, 0, -half[2]], physicsClientId=c
@@ -301,6 +196,10 @@ class DropScene:
             mass *= self.settings.container_mass_scale
         if role == "target" and self.settings.target_is_fixed(model):
             mass = 0.0  # fixed to the table: a static body
+        if role.startswith("clutter"):
+            # Other objects stand still where they are put (static bodies: a dynamic one
+            # costs every step of the drop its contacts with the table, 4x slower with four).
+            mass = 0.0
         body = pybullet.createMultiBody(
             mass, collision, own_visual, list(com_world), list(orientation), physicsClientId=c
         )
@@ -372,6 +271,25 @@ class DropScene:
         origin = _sub(tuple(com), _rotate(tuple(orientation), handle.com_offset))
         return origin, tuple(orientation)  # type: ignore[return-value]
 
+    def set_object_pose(self, role: Role, origin: Vec3, orientation: Quat) -> None:
+        """Put the object frame (base centre) of the body with `role` at `origin`, at rest."""
+        handle = self.bodies[role]
+        com = _add(origin, _rotate(orientation, handle.com_offset))
+        c = self.client
+        pybullet.resetBasePositionAndOrientation(
+            handle.body_id, com, orientation, physicsClientId=c
+        )
+        pybullet.resetBaseVelocity(handle.body_id, [0, 0, 0], [0, 0, 0], physicsClientId=c)
+
+    def remove(self, role: Role) -> None:
+        """Take the body with `role` (and its visual bodies) out of the scene."""
+        handle = self.bodies.pop(role)
+        ghosts = [ghost for ghost, owner, _ in self._visuals if owner is handle]
+        self._visuals = [v for v in self._visuals if v[1] is not handle]
+        for body in (handle.body_id, *ghosts):
+            self.segment_roles.pop(body, None)
+            pybullet.removeBody(body, physicsClientId=self.client)
+
     # --- the trial
     def run(
         self,
@@ -380,10 +298,15 @@ class DropScene:
         rng: np.random.Generator,
         capture_pre: Capture | None = None,
         capture_post: Capture | None = None,
+        world: World | None = None,
     ) -> tuple[Outcome, object, object]:
-        """Perform one drop; returns the outcome and what the two captures returned."""
+        """Perform one drop; returns the outcome and what the two captures returned. `world`
+        adds what a trial's domains put in the scene (other objects, the table's colour, where
+        the arm lets go); None: as today."""
         s = self.settings
-        self._reset()
+        self._reset(
+            TABLE_COLOR if world is None or world.table_color is None else world.table_color
+        )
         jitter = rng.normal(0.0, s.target_jitter_m, size=2)
         target_yaw = rng.uniform(-s.target_yaw_jitter_deg, s.target_yaw_jitter_deg)
         # A hair above the table: no initial interpenetration.
@@ -393,6 +316,10 @@ class DropScene:
             (float(jitter[0]), float(jitter[1]), 0.0005),
             euler_quat(0, 0, target_yaw),
         )
+        if world is not None and world.clutter:
+            from inon.sim.clutter import place_clutter
+
+            place_clutter(self, world.clutter)
         self._settle(max_time_s=0.5)  # let it sit (a tall bottle may rock)
         self.sync_visuals()
         pre = capture_pre(self) if capture_pre is not None else None
@@ -424,6 +351,10 @@ class DropScene:
             aim[1] + float(offset[1]) - middle[1],
             target_high[2] + s.drop_gap_m - low[2],
         )
+        if world is not None and world.release is not None:
+            shift = _released(
+                shift, world.release, (low, high), self._aabb(self.bodies["target"].body_id)
+            )
         pybullet.resetBasePositionAndOrientation(
             handle.body_id, _add(tuple(com), shift), quat, physicsClientId=self.client
         )
@@ -566,73 +497,20 @@ class DropScene:
         )
 
 
-_AXIS_HOLDS: tuple[Vec3, ...] = ((0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
+def _released(
+    shift: Vec3, release: Release, grasped: tuple[Vec3, Vec3], target: tuple[Vec3, Vec3]
+) -> Vec3:
+    """`shift` moved out by the release's fractions of the two half sizes, and raised."""
 
+    def half(box: tuple[Vec3, Vec3]) -> float:
+        return max(box[1][0] - box[0][0], box[1][1] - box[0][1]) / 2
 
-def footprint_radius(model: ObjectModel, orientation: Quat, lowest_m: float | None = None) -> float:
-    """Radius of the smallest centred circle around O_G's horizontal footprint when held so
-    (`lowest_m`: of its lowest part that high only, centred on the whole's middle)."""
-    points = model.surface_points() @ np.array(quat_matrix(orientation)).T
-    centre = (points.min(axis=0) + points.max(axis=0)) / 2
-    if lowest_m is not None:
-        points = points[points[:, 2] <= points[:, 2].min() + lowest_m]
-    return float(np.hypot(points[:, 0] - centre[0], points[:, 1] - centre[1]).max())
-
-
-def choose_hold(
-    grasped: ObjectModel,
-    target: ObjectModel,
-    fit_margin: float,
-    heavy_end_first: bool = False,
-    end_first: bool = False,
-) -> Quat:
-    """The operator's grasp: the catalog's hold, unless the target has an opening that O_G
-    fits through only when turned (a spoon end-on, a box on end); then that turn, with
-    `heavy_end_first` the way round that puts its heavy end down. With `end_first`, when no
-    turn fits whole, the end-on turn whose lowest part (as deep as the container) fits
-    the mouth best, if one does (a hammer handle-down)."""
-    default = euler_quat(*grasped.hold_euler_deg)
-    opening = target.opening
-    if opening is None:
-        return default
-    room = opening.inner_radius * fit_margin
-    if footprint_radius(grasped, default) <= room:
-        return default
-    candidates = sorted(
-        (footprint_radius(grasped, q), index, q)
-        for index, q in enumerate(euler_quat(*e) for e in _AXIS_HOLDS)
+    out = release.target_fraction * half(target) + release.grasped_fraction * half(grasped)
+    return (
+        shift[0] + out * math.cos(release.angle_rad),
+        shift[1] + out * math.sin(release.angle_rad),
+        shift[2] + release.extra_height_m,
     )
-    radius, index, best = candidates[0]
-    if radius > room:
-        return _end_first(grasped, opening.depth, room) if end_first else default
-    if heavy_end_first and index in _END_ON_FLIPS:
-        # The same end-on turn the other way round has the same footprint: the operator puts
-        # the heavy end first (a spoon bowl-down), the lower centre of mass.
-        flipped = euler_quat(*_END_ON_FLIPS[index])
-        if _com_height(grasped, flipped) < _com_height(grasped, best) - 1e-6:
-            return flipped
-    return best
-
-
-def _end_first(grasped: ObjectModel, depth: float, room: float) -> Quat:
-    """The end-on turn (either way round) whose lowest `depth` fits within `room` best; the
-    catalog's hold when none does."""
-    turns = [*(_AXIS_HOLDS[i] for i in _END_ON_FLIPS), *_END_ON_FLIPS.values()]
-    radius, index = min(
-        (footprint_radius(grasped, euler_quat(*e), depth), index) for index, e in enumerate(turns)
-    )
-    return euler_quat(*turns[index]) if radius <= room else euler_quat(*grasped.hold_euler_deg)
-
-
-# The end-on turns of _AXIS_HOLDS (by index) the other way round.
-_END_ON_FLIPS: dict[int, Vec3] = {1: (-90.0, 0.0, 0.0), 2: (0.0, -90.0, 0.0)}
-
-
-def _com_height(model: ObjectModel, orientation: Quat) -> float:
-    """How high O_G's centre of mass is above its lowest point when held so."""
-    rotation = np.array(quat_matrix(orientation))
-    points = model.surface_points() @ rotation.T
-    return float((rotation @ np.array(model.center_of_mass()))[2] - points[:, 2].min())
 
 
 def _add(a: tuple[float, ...], b: tuple[float, ...]) -> Vec3:

@@ -38,10 +38,21 @@ import numpy as np
 from inon._io import atomic_open, write_json
 from inon.choices import RESOLUTIONS, Resolution, one_of
 from inon.trials.errors import TrialsError
-from inon.trials.trial import POOLED_HEIGHT, POOLED_WIDTH, Trial, check_name, make_key, pool
+from inon.trials.trial import (
+    POOLED_HEIGHT,
+    POOLED_WIDTH,
+    TargetLocation,
+    Trial,
+    check_name,
+    make_key,
+    pool,
+)
 
 FORMAT_NAME = "inon-trials"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 1  # of the index
+# Of a trial's file: 2 adds the optional target location and domain values to its meta; a
+# trial without them is written as version 1, as before.
+TRIAL_FORMAT_VERSION = 2
 INDEX_NAME = "index.json"
 JOURNAL_NAME = "index.journal"  # rows added since index.json was last written, one a line
 JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the index
@@ -98,7 +109,7 @@ def trial_row(trial: Trial) -> dict[str, Any]:
 
 def encode_trial(trial: Trial) -> bytes:
     """A trial's file as bytes (compressed .npz: the four arrays and a JSON `meta`)."""
-    meta = {
+    meta: dict[str, Any] = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "grasped": trial.grasped,
@@ -109,19 +120,25 @@ def encode_trial(trial: Trial) -> bytes:
         "label_on": trial.label_on,
         "source": trial.source,
     }
+    if trial.target_location is not None or trial.domains is not None:
+        meta["version"] = TRIAL_FORMAT_VERSION
+    if trial.target_location is not None:
+        meta["target_location"] = trial.target_location.to_json()
+    if trial.domains is not None:
+        meta["domains"] = trial.domains
     meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     buffer = io.BytesIO()
     np.savez_compressed(buffer, meta=meta_bytes, **{name: getattr(trial, name) for name in _ARRAYS})
     return buffer.getvalue()
 
 
-def _check_version(version: object, path: Path) -> None:
+def _check_version(version: object, path: Path, newest: int = FORMAT_VERSION) -> None:
     if isinstance(version, bool) or not isinstance(version, int):
         raise TrialsError(f"format version must be an integer, got {version!r}", path)
-    if version > FORMAT_VERSION:
+    if version > newest:
         raise TrialsError(
             f"written in trial format version {version}, newer than this inon reads "
-            f"(up to {FORMAT_VERSION}); upgrade inon to read it",
+            f"(up to {newest}); upgrade inon to read it",
             path,
         )
     if version < 1:
@@ -572,8 +589,9 @@ class TrialDataset:
             raise TrialsError(f"unreadable trial file: {error}", file) from error
         if not isinstance(meta, dict):
             raise TrialsError("trial metadata is not a JSON object", file)
-        _check_version(meta.get("version"), file)
+        _check_version(meta.get("version"), file, TRIAL_FORMAT_VERSION)
         try:
+            location = meta.get("target_location")
             trial = Trial(
                 grasped=meta["grasped"],
                 target=meta["target"],
@@ -582,6 +600,8 @@ class TrialDataset:
                 label_in=meta["label_in"],
                 label_on=meta["label_on"],
                 source=meta["source"],
+                target_location=None if location is None else TargetLocation.from_json(location),
+                domains=meta.get("domains"),
                 **arrays,
             )
         except KeyError as error:

@@ -122,6 +122,87 @@ def _check_intrinsics(value: object) -> Intrinsics | None:
     return values
 
 
+def _finite(field: str, values: object, length: int) -> tuple[float, ...]:
+    try:
+        if not isinstance(values, Iterable) or isinstance(values, str):
+            raise TypeError(values)
+        found = tuple(float(v) for v in values)
+    except (TypeError, ValueError) as error:
+        raise TrialsError(f"{field} must be {length} numbers, got {values!r}") from error
+    if len(found) != length or not all(np.isfinite(found)):
+        raise TrialsError(f"{field} must be {length} finite numbers, got {values!r}")
+    return found
+
+
+@dataclass(frozen=True)
+class TargetLocation:
+    """Where O_T is in a trial's pre scan, in any of three forms (each optional, one at least):
+    `pixel` (u, v) and `box` (u_min, v_min, u_max, v_max) in the pixel coordinates of the
+    full-size colour image of `image_size` (width, height; pixel centres at whole numbers, a
+    box's edges the outer pixels' edges), and `point_m` (x, y, z) in metres in the camera frame
+    (OpenCV axes: x right, y down, z forward)."""
+
+    pixel: tuple[float, float] | None = None
+    box: tuple[float, float, float, float] | None = None
+    point_m: tuple[float, float, float] | None = None
+    image_size: tuple[int, int] | None = None
+
+    def __post_init__(self) -> None:
+        set_field = object.__setattr__
+        if self.pixel is None and self.box is None and self.point_m is None:
+            raise TrialsError("a target location needs a pixel, a box or a 3D point")
+        if self.pixel is not None:
+            set_field(self, "pixel", _finite("target pixel", self.pixel, 2))
+        if self.box is not None:
+            box = _finite("target box", self.box, 4)
+            if box[2] < box[0] or box[3] < box[1]:
+                raise TrialsError(f"target box must be (u_min, v_min, u_max, v_max), got {box}")
+            set_field(self, "box", box)
+        if self.point_m is not None:
+            point = _finite("target point", self.point_m, 3)
+            if point[2] <= 0:
+                raise TrialsError(f"target point must lie in front of the camera, got {point}")
+            set_field(self, "point_m", point)
+        if (self.pixel is not None or self.box is not None) and self.image_size is None:
+            raise TrialsError("a target pixel or box needs the image size it refers to")
+        if self.image_size is not None:
+            size = _finite("image size", self.image_size, 2)
+            if size[0] < 1 or size[1] < 1 or size != tuple(round(v) for v in size):
+                raise TrialsError(f"image size must be two whole numbers >= 1, got {size}")
+            set_field(self, "image_size", (int(size[0]), int(size[1])))
+
+    def to_json(self) -> dict[str, list[float] | list[int]]:
+        out: dict[str, list[float] | list[int]] = {}
+        for name in ("pixel", "box", "point_m", "image_size"):
+            value = getattr(self, name)
+            if value is not None:
+                out[name] = list(value)
+        return out
+
+    @classmethod
+    def from_json(cls, document: object) -> TargetLocation:
+        if not isinstance(document, dict):
+            raise TrialsError(f"a target location is a JSON object, got {document!r}")
+        unknown = set(document) - {"pixel", "box", "point_m", "image_size"}
+        if unknown:
+            raise TrialsError(f"a target location has unknown fields {sorted(unknown)}")
+        return cls(**document)
+
+
+DomainValues = dict[str, int | str]  # the domain values a simulated trial was drawn with
+
+
+def _check_domains(value: object) -> DomainValues | None:
+    if value is None:
+        return None
+    if not isinstance(value, dict) or not all(
+        isinstance(k, str) and isinstance(v, int | str) and not isinstance(v, bool)
+        for k, v in value.items()
+    ):
+        raise TrialsError(f"domains must map names to whole numbers or names, got {value!r}")
+    return dict(value)
+
+
 @dataclass(frozen=True, eq=False)
 class Trial:
     """A drop trial. Arrays are read-only; depth is float32 metres with NaN for invalid pixels.
@@ -142,6 +223,10 @@ class Trial:
     label_in: int | None
     label_on: int | None
     source: str
+    # Optional (trial format version 2): where O_T is (the simulator records the truth), and
+    # the simulator's domain values this trial was drawn with.
+    target_location: TargetLocation | None = None
+    domains: DomainValues | None = None
 
     def __post_init__(self) -> None:
         check_name("grasped", self.grasped)
@@ -176,6 +261,13 @@ class Trial:
         set_field(self, "pre_depth", pre_depth)
         set_field(self, "post_depth", post_depth)
         set_field(self, "intrinsics", _check_intrinsics(self.intrinsics))
+        if self.target_location is not None and not isinstance(
+            self.target_location, TargetLocation
+        ):
+            raise TrialsError(
+                f"target_location must be a TargetLocation, got {self.target_location!r}"
+            )
+        set_field(self, "domains", _check_domains(self.domains))
         for label in ("label_in", "label_on"):
             value = getattr(self, label)
             set_field(self, label, None if value is None else int(value))

@@ -1,0 +1,56 @@
+"""The outcome domain: where and how high the arm lets go, so that the hard answers are common.
+
+At level 1 each trial draws one of four releases: over the middle (as today), over the rim or
+edge (O_G's centre near O_T's outline: perched on the rim, or tipped off), beside O_T (on the
+table), or from higher up (a bounce off O_T). The weights differ for a target with an opening
+(which must keep enough IN answers) and one without, and were set on the train-fold Robot
+Pairs alone (`benchmarks/bench_hard_balance.py --fold train`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from inon.sim.catalog import ObjectModel
+from inon.sim.world import Release
+
+
+@dataclass(frozen=True)
+class ReleaseKind:
+    name: str
+    target_fraction: tuple[float, float]  # of O_T's half size out from the aim point
+    grasped_fraction: tuple[float, float]  # plus this much of O_G's
+    extra_height_m: tuple[float, float]
+
+
+KINDS = (
+    ReleaseKind("middle", (0.0, 0.0), (0.0, 0.0), (0.0, 0.02)),
+    ReleaseKind("rim", (0.7, 1.05), (0.0, 0.3), (0.0, 0.02)),
+    ReleaseKind("beside", (1.0, 1.0), (1.05, 1.6), (0.0, 0.02)),
+    ReleaseKind("high", (0.0, 0.4), (0.0, 0.0), (0.08, 0.2)),
+)
+# The chance of each kind (in KINDS' order) for a target with an opening, and one without.
+CONTAINER_WEIGHTS = (0.55, 0.2, 0.15, 0.1)
+FLAT_WEIGHTS = (0.25, 0.3, 0.3, 0.15)
+
+
+def draw_release(rng: np.random.Generator, level: int, target: ObjectModel) -> Release | None:
+    """The trial's release at `level` (None at 0: today's). Every draw is made at any level."""
+    unit = rng.random(5)
+    if level == 0:
+        return None
+    weights = CONTAINER_WEIGHTS if target.opening is not None else FLAT_WEIGHTS
+    kind = KINDS[min(int(np.searchsorted(np.cumsum(weights), unit[0] * sum(weights))), 3)]
+
+    def pick(span: tuple[float, float], u: float) -> float:
+        return span[0] + (span[1] - span[0]) * float(u)
+
+    return Release(
+        target_fraction=pick(kind.target_fraction, unit[1]),
+        grasped_fraction=pick(kind.grasped_fraction, unit[2]),
+        angle_rad=2 * math.pi * float(unit[3]),
+        extra_height_m=pick(kind.extra_height_m, unit[4]),
+    )
