@@ -43,6 +43,7 @@ from inon.cli_options import (
 )
 from inon.data.readings import ON_READINGS, OnReading
 from inon.experiments.errors import ExperimentError
+from inon.experiments.robustness_cli import robustness_command
 
 if TYPE_CHECKING:
     from inon.experiments.config import TrainConfig
@@ -53,6 +54,7 @@ if TYPE_CHECKING:
     from inon.sim.prior import PriorConfig
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
+app.command("robustness")(robustness_command)
 
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
 Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]

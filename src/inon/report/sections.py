@@ -44,6 +44,7 @@ from inon.report.document import (
 from inon.report.errors import ReportError
 from inon.report.media import photo_thumbnail, scan_png
 from inon.report.results import Experiment
+from inon.report.robustness import robustness_section
 from inon.report.tables import TABLES, TableSpec, beat_count, results_blocks, table_records
 from inon.trials import TrialDataset
 
@@ -52,6 +53,7 @@ OWN_SECTIONS = (
     "learning_curve",
     "sim_agreement",
     "calibration",
+    "robustness",
     # reproduce's own log, written after the report: a rerun's report listed it under "Other
     # results" where the first run's had none (the fault-injection benchmark found it)
     "reproduce",
@@ -547,5 +549,6 @@ SECTIONS: tuple[SectionFunction, ...] = (
     sim_agreement_section,
     calibration_section,
     learning_curve_section,
+    robustness_section,
     other_results_section,
 )

@@ -1,0 +1,238 @@
+"""`inon experiment robustness` on small synthetic trial sets: a detector trained here and one
+loaded from a model folder, tested on their in-domain set and on shifted sets (2 seeds, a few
+epochs)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from inon.cli import app
+from inon.data import RobotPair, load_robot_pairs
+from inon.experiments.config import TrainConfig
+from inon.experiments.context import ExperimentContext, prepare
+from inon.experiments.errors import ExperimentError
+from inon.experiments.robustness import (
+    DetectorSpec,
+    attention_box,
+    majority_of,
+    render_markdown,
+    run_robustness,
+)
+from inon.experiments.robustness_records import RobustnessResults
+from inon.records import RecordError
+from inon.report.build import build_report
+from inon.train.loop import Examples
+from inon.trials import TrialDataset
+from trialcases import Blob, Scene, outcome_trial
+
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
+TRIALS_PER_PAIR = 2
+TARGET = Blob((slice(14, 34), slice(20, 44)), -0.05, (150, 150, 150))
+SCENE = Scene(
+    background=(90, 110),
+    depth=0.60,
+    inside=Blob((slice(20, 28), slice(28, 36)), -0.02, (200, 40, 40)),
+    on_top=Blob((slice(16, 30), slice(24, 40)), -0.09, (40, 40, 200)),
+    beside=Blob((slice(5, 12), slice(50, 60)), -0.04, (40, 200, 40)),
+    target=TARGET,
+)
+# The same outcomes seen from elsewhere: everything 6 cells to the left, a darker table.
+SHIFTED = Scene(
+    background=(40, 60),
+    depth=0.70,
+    inside=Blob((slice(20, 28), slice(22, 30)), -0.02, (200, 40, 40)),
+    on_top=Blob((slice(16, 30), slice(18, 34)), -0.09, (40, 40, 200)),
+    beside=Blob((slice(5, 12), slice(44, 54)), -0.04, (40, 200, 40)),
+    target=Blob((slice(14, 34), slice(14, 38)), -0.05, (150, 150, 150)),
+)
+
+
+def _pairs(ycb_root: Path) -> list[RobotPair]:
+    robot = load_robot_pairs(ycb_root)
+    chosen: list[RobotPair] = []
+    for fold, count in PAIRS_PER_FOLD.items():
+        inside = robot.get(fold, "in")
+        chosen += [p for p in inside if p.label_in == 1][: count // 2]
+        chosen += [p for p in inside if p.label_in == 0][: count // 2]
+        chosen += [p for p in robot.get(fold, "on") if p.label_in is None][:2]
+    return chosen
+
+
+def _make_set(path: Path, pairs: list[RobotPair], scene: Scene, seed: int) -> Path:
+    dataset = TrialDataset.create(path, resolution="pooled")
+    dataset.add_many(
+        outcome_trial(pair, trial, seed + 100 * index + trial, scene)
+        for index, pair in enumerate(pairs)
+        for trial in range(TRIALS_PER_PAIR)
+    )
+    return path
+
+
+@pytest.fixture(scope="module")
+def sets(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> dict[str, Path]:
+    folder = tmp_path_factory.mktemp("robustness")
+    pairs = _pairs(ycb_root)
+    test_pairs = [p for p in pairs if p.fold == "test"]
+    return {
+        "train": _make_set(folder / "train", pairs, SCENE, 0),
+        # The in-domain test trials again, in another folder: a shift that changes nothing.
+        "copy": _make_set(folder / "copy", test_pairs, SCENE, 0),
+        "moved": _make_set(folder / "moved", test_pairs, SHIFTED, 5000),
+    }
+
+
+@pytest.fixture(scope="module")
+def ctx(ycb_root: Path) -> ExperimentContext:
+    return prepare(ycb_root)
+
+
+CONFIG = TrainConfig(seeds=(1, 2), epochs=3)
+
+
+@pytest.fixture(scope="module")
+def results(sets: dict[str, Path], ctx: ExperimentContext) -> RobustnessResults:
+    return run_robustness(
+        [DetectorSpec("sim", trials=sets["train"])],
+        [("copy", sets["copy"]), ("moved", sets["moved"])],
+        ctx=ctx,
+        config=CONFIG,
+    )
+
+
+def test_every_detector_is_scored_on_its_own_test_fold_and_every_shift(
+    results: RobustnessResults, sets: dict[str, Path]
+) -> None:
+    assert [(s.name, s.kind) for s in results.sets] == [
+        ("sim", "in-domain"),
+        ("copy", "shift"),
+        ("moved", "shift"),
+    ]
+    (detector,) = results.detectors
+    assert detector.in_domain == "sim" and detector.seeds == (1, 2)
+    assert all(len(e) == 2 and all(0 <= v < 3 for v in e) for e in detector.epochs.values())
+    for relation in ("in", "on"):
+        own = results.cell("sim", "sim", relation)
+        copy = results.cell("sim", "copy", relation)
+        assert own is not None and copy is not None and len(own.per_seed) == 2
+        # The same trials in another folder score the same, seed for seed.
+        assert copy.per_seed == own.per_seed and copy.trial_accuracy == own.trial_accuracy
+        majority = results.sets[0].majority_of(relation)
+        assert majority is not None and majority.trials == TRIALS_PER_PAIR * majority.pairs
+
+
+def test_majority_class_is_the_sets_own_more_common_answer() -> None:
+    # Five pairs of two trials: yes, yes, no (a tie votes no), no, no.
+    labels = torch.tensor([1, 1, 1, 1, 0, 1, 0, 0, 0, 0])
+    examples = Examples({}, labels, torch.arange(5).repeat_interleave(2))
+    majority = majority_of("on", examples)
+    assert (majority.pairs, majority.trials) == (5, 10)
+    assert majority.answer == "no" and majority.accuracy == pytest.approx(0.6)
+    assert majority.yes_share == pytest.approx(0.4)
+
+
+def test_hardest_trials_are_the_least_right_and_carry_the_window(
+    results: RobustnessResults, sets: dict[str, Path]
+) -> None:
+    hardest = [h for h in results.hardest if h.test_set == "moved"]
+    assert len(hardest) == 3 and all(h.test_set != "sim" for h in results.hardest)
+    right = [h.p_yes if h.label else 1 - h.p_yes for h in hardest]
+    assert right == sorted(right)
+    moved = TrialDataset.open(sets["moved"])
+    for hard in hardest:
+        assert hard.box == attention_box(moved.get(hard.key, pooled=True))
+
+
+def test_attention_box_is_centred_on_the_target_in_full_size_pixels() -> None:
+    pair = RobotPair("065-a_cups", "065-b_cups", "train", 1, 1, "y", "y")
+    trial = outcome_trial(pair, 0, 1, SCENE)
+    x0, y0, x1, y1 = attention_box(trial)
+    assert (x1 - x0, y1 - y0) == (320, 320)  # 32 cells of 10 pixels
+    # The target covers cells rows 14-33, columns 20-43: centre (23.5, 31.5) cells.
+    assert abs((x0 + x1) / 2 - 320) <= 10 and abs((y0 + y1) / 2 - 240) <= 10
+    left = replace(trial, pre_depth=np.roll(trial.pre_depth, -12, axis=1))
+    assert attention_box(left)[0] == x0 - 120
+
+
+def test_results_read_back_and_a_damaged_file_is_named(results: RobustnessResults) -> None:
+    document = json.loads(json.dumps(results.to_json()))
+    assert RobustnessResults.from_json(document) == results
+    document["cells"][0]["mean"] = "high"
+    with pytest.raises(RecordError, match=r"cells\[0\]: mean"):
+        RobustnessResults.from_json(document)
+
+
+def test_markdown_puts_the_majority_class_beside_every_accuracy(
+    results: RobustnessResults,
+) -> None:
+    markdown = render_markdown(results)
+    rows = [
+        line for line in markdown.splitlines() if line.startswith("| sim") or "| shift |" in line
+    ]
+    assert len(rows) == 6  # three sets, two relations
+    for row in rows:
+        cells = [c.strip() for c in row.strip("|").split("|")]
+        assert cells[5].endswith(("(yes)", "(no)")) and "±" in cells[6]
+    assert "| copy | shift | IN |" in markdown and "+0.000" in markdown
+
+
+def test_names_must_be_distinct(sets: dict[str, Path], ctx: ExperimentContext) -> None:
+    with pytest.raises(ExperimentError, match="detector's name"):
+        run_robustness([DetectorSpec("a", trials=sets["train"])], [("a", sets["moved"])], ctx=ctx)
+    with pytest.raises(ExperimentError, match="not both"):
+        DetectorSpec("a", trials=sets["train"], model=sets["train"])
+
+
+def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
+    sets: dict[str, Path], ycb_root: Path, cli_cache: Path, tmp_path: Path
+) -> None:
+    model, out = tmp_path / "model", tmp_path / "results"
+    runner = CliRunner()
+    trained = runner.invoke(
+        app,
+        ["experiment", "train-model", "--trials", str(sets["train"]), "--model", str(model)]
+        + ["--labels", "trials", "--epochs", "3", "--root", str(ycb_root)],
+    )
+    assert trained.exit_code == 0, trained.output
+    result = runner.invoke(
+        app,
+        ["experiment", "robustness", "--model", f"folder={model}", "--train"]
+        + [f"here={sets['train']}", "--shift", f"moved={sets['moved']}", "--seeds", "1"]
+        + ["--epochs", "3", "--out", str(out), "--root", str(ycb_root)],
+    )
+    assert result.exit_code == 0, result.output
+    found = RobustnessResults.from_json(json.loads((out / "robustness.json").read_text()))
+    assert [d.source for d in found.detectors] == ["trained", "model folder"]
+    # The folder names the set it trained on, the one "here" trained on: they share it.
+    assert [(s.name, s.kind) for s in found.sets] == [("here", "in-domain"), ("moved", "shift")]
+    assert found.detectors[1].in_domain == "here"
+    assert found.detectors[1].epochs.keys() == {"in", "on"}
+    summary = json.loads((model / "training_summary.json").read_text())
+    for relation in ("in", "on"):
+        cell = found.cell("folder", "here", relation)
+        # Served answers score as the trainer scored the kept epoch on the test pairs.
+        assert cell is not None
+        assert cell.mean == pytest.approx(summary["relations"][relation]["test_accuracy"])
+    assert (out / "robustness.png").read_bytes()[:4] == b"\x89PNG"
+    assert "majority class" in (out / "robustness.md").read_text()
+    md_path, _ = build_report(out, data_root=ycb_root)
+    report = md_path.read_text()
+    assert "Robustness to held-out shifts" in report
+    assert "figures/robustness.png" in report
+    assert (
+        sum(1 for name in (out / "figures").iterdir() if name.stem.startswith("robustness-")) == 6
+    )
+
+
+def test_cli_refuses_a_value_without_a_name(sets: dict[str, Path]) -> None:
+    result = CliRunner().invoke(app, ["experiment", "robustness", "--train", str(sets["train"])])
+    assert result.exit_code == 2
+    assert "NAME=PATH" in result.output and result.output.count("\n") <= 3
