@@ -15,6 +15,7 @@ nav:
   - Simulator: simulator.md
   - Formats: formats.md
   - Reliability: reliability.md
+  - How inon differs from the paper: paper-differences.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
   - Research notes:

@@ -1,5 +1,5 @@
-"""CPU per physics-only drop under the simulator's default drop settings and under the second
-session's (3 cm release, leaning objects never IN, the catalog's end-on turn), in one process,
+"""CPU per physics-only drop under the simulator's default drop settings and under a 3 cm
+release with leaning objects never IN and the catalog's end-on turn, in one process,
 alternating, so the two are measured at the same load.
 
     .venv/bin/python benchmarks/bench_drop_settings.py [--every 5] [--repeats 1]
@@ -32,7 +32,7 @@ def main() -> None:
     now = DropSettings()
     before = replace(now, drop_gap_m=0.03, leaning_counts_in=False, heavy_end_first=False)
     for _ in range(args.repeats):
-        for name, settings in (("second session", before), ("default now", now)):
+        for name, settings in (("3 cm, leaning never IN", before), ("default now", now)):
             seconds = _cpu_seconds(settings, pairs)
             print(
                 f"{name}: {len(pairs)} drops, {seconds:.1f} s CPU "

@@ -113,7 +113,7 @@ def test_leaning_in_counts_a_hammer_left_leaning_in_a_skillet_in(catalog: Catalo
     from inon.sim.prior import PriorConfig, prior_settings
     from inon.sim.runner import SimConfig, TrialSimulator
 
-    assert prior_settings().leaning_counts_in  # the default since the third session's tune
+    assert prior_settings().leaning_counts_in  # the default `inon sim tune` chose
     # The hammer as the catalog's turn holds it (heavy end first would put its head down).
     leaning = replace(prior_settings(), heavy_end_first=False)
     base = replace(leaning, leaning_counts_in=False)

@@ -1,8 +1,8 @@
-"""The candidate changes tried for M_att's ON (issue 15, fifth session), evaluated on dev only.
+"""The candidate changes tried for M_att's ON evaluated on dev only.
 
-    .venv/bin/python docs/issue15/att_on_candidates.py prep TRIAL_SET FOLDER
-    .venv/bin/python docs/issue15/att_on_candidates.py run FOLDER NAME [key=value ...]
-    .venv/bin/python docs/issue15/att_on_candidates.py stats FOLDER
+    .venv/bin/python docs/research/egocentric-attention/att_on_candidates.py prep TRIAL_SET FOLDER
+    .venv/bin/python docs/research/egocentric-attention/att_on_candidates.py run FOLDER NAME [key=value ...]
+    .venv/bin/python docs/research/egocentric-attention/att_on_candidates.py stats FOLDER
 
 `prep` computes the examples of both relations once (as `inon experiment robotpairs --trials
 TRIAL_SET --labels trials` does) and keeps them in FOLDER. `run` trains M_att for one

@@ -1,7 +1,7 @@
 """How many cells of M_att's mouth channel (`inon.features.relief`) each target of each fold
 has, on the first trial of every Robot Pair of a trial set: min / mean / max over its pairs.
 
-    .venv/bin/python docs/issue15/mouth_cells.py TRIAL_SET
+    .venv/bin/python docs/research/egocentric-attention/mouth_cells.py TRIAL_SET
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Apply issue 15's sixth-session rule to `inon experiment learning-curve --joint` results.
+"""Apply the model-choice rule to `inon experiment learning-curve --joint` results.
 
 The rule, written before the runs: per row and relation, the models are scratch,
 pretrained (fine-tuned), pretrained alone and joint. A model other than scratch qualifies
@@ -6,7 +6,7 @@ iff its dev mean (10 seeds, each seed's best dev epoch) is at least scratch's de
 one dev pair; of those that qualify the highest dev is chosen; if none does, scratch is.
 Only then is the chosen model's test set against the majority class.
 
-usage: python docs/issue15/pretrain_choose.py RESULTS/learning_curve.json [...]
+usage: python docs/research/egocentric-attention/pretrain_choose.py RESULTS/learning_curve.json [...]
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
-"""What limits the goals on the real robot's outcomes (issue 9), from one results folder.
+"""What limits the goals on the real robot's outcomes, from one results folder.
 
-    .venv/bin/python docs/issue9/limits.py RESULTS [--out docs/issue9/README.md]
+    .venv/bin/python docs/research/robot-pairs-labels/limits.py RESULTS [--out docs/research/robot-pairs-labels.md]
 
 Reads RESULTS/sim_agreement.json (`inon sim agreement --json ...`) and
 RESULTS/robotpairs_no_ego.json (`inon experiment robotpairs --no-ego --out RESULTS`), the
@@ -173,7 +173,7 @@ def _drops(sim: TrialSimulator, grasped: str, target: str, trials: int) -> list[
     return out
 
 
-# Causes, and what would fix the physics (no simulator change this session: see the README).
+# Causes, and what would fix the physics (see docs/simulator.md).
 CAUSES: dict[str, str] = {
     "O_T tipped over": "the catalog's cups weigh 20-40 g and stand free; the robot's notes say "
     "its cups were fixed to the table (`DropSettings.fixed_targets`, scored by `inon sim tune`)",
@@ -459,7 +459,7 @@ def _allpairs_section(prior_config: PriorConfig) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("results", type=Path)
-    parser.add_argument("--out", type=Path, default=Path("docs/issue9/README.md"))
+    parser.add_argument("--out", type=Path, default=Path("docs/research/robot-pairs-labels.md"))
     args = parser.parse_args(argv)
     root = default_data_root()
     agreement_path = args.results / "sim_agreement.json"
@@ -486,11 +486,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     all_pairs = _allpairs_section(config)
     text = "\n".join(
         [
-            "# Issue 9: what limits the goals on the real robot's outcomes",
+            "# Label limits of Robot Pairs: what limits the goals on the real robot's outcomes",
             "",
-            f"Written by `python docs/issue9/limits.py {args.results}` from "
+            f"Written by `python docs/research/robot-pairs-labels/limits.py {args.results}` from "
             f"`{agreement_path.name}` and `{experiment_path.name}` of that folder (see the "
-            "README's figures block for the commands and the commit), the robot's and the "
+            "figures block of docs/reproducing.md for the commands), the robot's and the "
             "people's label files, All Pairs' labels and crowd votes, and the cached physics "
             "prior of the default settings "
             f"(`{cached.name}`). The drops of section 2 took {cpu:.0f} s of CPU.",

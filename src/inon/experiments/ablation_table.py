@@ -1,4 +1,4 @@
-"""The ablation's markdown (`inon experiment ablation` writes it; `inon report readme` puts
+"""The ablation's markdown (`inon experiment ablation` writes it; `inon report figures-block` puts
 it in the README's figures block): light, no model or encoder is imported."""
 
 from __future__ import annotations

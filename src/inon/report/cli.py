@@ -50,17 +50,23 @@ def build_command(
     err_console.print(f"report built in {time.perf_counter() - start:.1f} s")
 
 
-@app.command("readme")
+@app.command("figures-block")
 @reports_errors
-def readme_command(
+def figures_block_command(
     results_dir: Annotated[Path, typer.Argument(help="Results folder of one run.")],
-    readme: Annotated[Path, typer.Option("--readme", help="The README to update.")] = Path(
-        "README.md"
-    ),
+    page: Annotated[
+        Path, typer.Option("--page", help="The markdown page whose figures block to rewrite.")
+    ] = Path("docs/reproducing.md"),
+    goals: Annotated[
+        Path,
+        typer.Option(
+            "--goals", help="The target lines (JSON) the headline figures are set against."
+        ),
+    ] = Path("benchmarks/goals.json"),
 ) -> None:
-    """Rewrite the README's measured-figures block from RESULTS_DIR's JSON files, so the
-    README's figures are one run's and cannot drift."""
-    from inon.report.readme import update_readme
+    """Rewrite a page's measured-figures block from RESULTS_DIR's JSON files, so the page's
+    figures are one run's and cannot drift."""
+    from inon.report.block import Goals, update_block
 
-    changed = update_readme(results_dir, readme)
-    err_console.print(f"{readme}: {'updated' if changed else 'already up to date'}")
+    changed = update_block(results_dir, page, Goals.load(goals))
+    err_console.print(f"{page}: {'updated' if changed else 'already up to date'}")

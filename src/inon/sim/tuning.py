@@ -26,9 +26,7 @@ from inon.sim.scene import DropSettings
 CHOICE_FOLDS = ("train", "dev")
 CHOICE_READING = "paper"
 # One pair of ~500 pair-relations is within the noise of 3 drops a pair (a 3/3 turning 2/3):
-# the incumbent (the first candidate) stays unless another agrees on at least 2 more. The
-# third session kept its default against a one-pair gain (the lower release, .890 / .888);
-# the fourth made that the rule (its "inside from 50% deep": one dev pair, 3/3 -> 2/3 IN).
+# the incumbent (the first candidate) stays unless another agrees on at least 2 more.
 MIN_GAIN = 2
 
 
@@ -41,10 +39,9 @@ class Candidate:
         return replace(base, **self.changes)  # type: ignore[arg-type]
 
 
-# The candidates of the first two sessions were scored against the defaults of their time (a
-# 3 cm release, leaning objects never IN); they keep that physics here, whatever the defaults.
-# (The catalog is today's: since the fourth session the mustard bottle has round ends.)
-_BEFORE = {
+# The first group of candidates changes a base of a 3 cm release, leaning objects never IN,
+# the catalog's turn and "inside" from 40% deep; they keep that base whatever the defaults.
+_BASE_3CM = {
     "drop_gap_m": 0.03,
     "leaning_counts_in": False,
     "heavy_end_first": False,
@@ -52,17 +49,16 @@ _BEFORE = {
 }
 
 
-def _before(name: str, changes: dict[str, float | bool | str]) -> Candidate:
-    return Candidate(name, {**_BEFORE, **changes})
+def _on_3cm_base(name: str, changes: dict[str, float | bool | str]) -> Candidate:
+    return Candidate(name, {**_BASE_3CM, **changes})
 
 
-# The fourth session's candidates keep the physics of its base (the third session's choice,
-# "inside" from 40% deep), whatever the defaults become.
-_FOURTH: dict[str, float | bool | str] = {"in_depth_fraction": 0.4}
+# The second group changes one thing each on the defaults with "inside" from 40% deep.
+_BASE_DEFAULTS: dict[str, float | bool | str] = {"in_depth_fraction": 0.4}
 
 
-def _fourth(name: str, changes: dict[str, float | bool | str]) -> Candidate:
-    return Candidate(name, {**_FOURTH, **changes})
+def _on_defaults(name: str, changes: dict[str, float | bool | str]) -> Candidate:
+    return Candidate(name, {**_BASE_DEFAULTS, **changes})
 
 
 # What the train and dev disagreements point at: the simulator keeps large objects balanced on
@@ -70,20 +66,22 @@ def _fourth(name: str, changes: dict[str, float | bool | str]) -> Candidate:
 # tuna can), so the candidates are more placement error, a harder, less even or more tilted
 # release, and slipperier contacts.
 CANDIDATES = (
-    _before("as built", {"friction_scale": 1.0}),
-    _before(
+    _on_3cm_base("as built", {"friction_scale": 1.0}),
+    _on_3cm_base(
         "placement error x2",
         {"lateral_sigma_m": 0.008, "lateral_max_m": 0.03, "friction_scale": 1.0},
     ),
-    _before(
+    _on_3cm_base(
         "release push x3",
         {"release_speed_sigma_mps": 0.045, "release_spin_sigma_rps": 0.9, "friction_scale": 1.0},
     ),
-    _before("released 6 cm above", {"drop_gap_m": 0.06, "friction_scale": 1.0}),
-    _before("friction x0.6", {"friction_scale": 0.6}),
-    _before("grasp tilt 6 degrees", {"hold_tilt_sigma_deg": 6.0, "friction_scale": 1.0}),
-    _before("friction x0.6 + tilt 6 degrees", {"friction_scale": 0.6, "hold_tilt_sigma_deg": 6.0}),
-    _before(
+    _on_3cm_base("released 6 cm above", {"drop_gap_m": 0.06, "friction_scale": 1.0}),
+    _on_3cm_base("friction x0.6", {"friction_scale": 0.6}),
+    _on_3cm_base("grasp tilt 6 degrees", {"hold_tilt_sigma_deg": 6.0, "friction_scale": 1.0}),
+    _on_3cm_base(
+        "friction x0.6 + tilt 6 degrees", {"friction_scale": 0.6, "hold_tilt_sigma_deg": 6.0}
+    ),
+    _on_3cm_base(
         "placement x2 + push x3",
         {
             "lateral_sigma_m": 0.008,
@@ -95,46 +93,45 @@ CANDIDATES = (
     ),
     # The operator places O_G by eye: the miss grows with O_G's size (a toy airplane, a
     # screwdriver or a chips can overhangs a small cup, pushing it off or tipping it).
-    _before(
+    _on_3cm_base(
         "friction x0.6 + placement 5% of size",
         {"friction_scale": 0.6, "placement_error_per_m": 0.05},
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + placement 10% of size",
         {"friction_scale": 0.6, "placement_error_per_m": 0.1},
     ),
     # Long objects (a spoon, a hammer, a mustard bottle) that the robot left leaning in a cup
-    # tip the simulator's cups over: a heavier cup, or a lower release (less impact). The
-    # lower release alone scored .890 on train+dev against friction x0.6's .888 (one pair of
-    # 497 more) and was not made the default on one pair.
-    _before(
+    # tip the simulator's cups over: a heavier cup, or a lower release (less impact).
+    _on_3cm_base(
         "friction x0.6 + cups twice as heavy",
         {"friction_scale": 0.6, "container_mass_scale": 2.0},
     ),
-    _before("friction x0.6 + released 1 cm above", {"friction_scale": 0.6, "drop_gap_m": 0.01}),
-    # Third session, from the train+dev disagreements: a spoon dropped handle-down into a cup
-    # leans on the rim and tips the cup over (the catalog's cups weigh 20-40 g), where the
-    # robot's stayed; and a long object left leaning in a container, its upper end on the
-    # table, which the robot labels IN; and a spoon turned end-on goes bowl-down (heavy end
-    # first). "leaning in + 1 cm + heavy end first" is the default since then (`DropSettings`:
-    # .918 against .888 on train+dev).
-    _before(
+    _on_3cm_base(
+        "friction x0.6 + released 1 cm above", {"friction_scale": 0.6, "drop_gap_m": 0.01}
+    ),
+    # From the train+dev disagreements: a spoon dropped handle-down into a cup leans on the
+    # rim and tips the cup over (the catalog's cups weigh 20-40 g), where the robot's stayed;
+    # a long object left leaning in a container, its upper end on the table, which the robot
+    # labels IN; and a spoon turned end-on goes bowl-down (heavy end first). "leaning in +
+    # 1 cm + heavy end first" is the default (`DropSettings`: .918 against .888 on train+dev).
+    _on_3cm_base(
         "friction x0.6 + cups x4 as heavy",
         {"friction_scale": 0.6, "container_mass_scale": 4.0},
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + leaning in counts IN",
         {"friction_scale": 0.6, "leaning_counts_in": True},
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + cups x4 + leaning in",
         {"friction_scale": 0.6, "container_mass_scale": 4.0, "leaning_counts_in": True},
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + leaning in + released 1 cm above",
         {"friction_scale": 0.6, "leaning_counts_in": True, "drop_gap_m": 0.01},
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + leaning in + 1 cm + heavy end first",
         {
             "friction_scale": 0.6,
@@ -143,34 +140,34 @@ CANDIDATES = (
             "heavy_end_first": True,
         },
     ),
-    _before(
+    _on_3cm_base(
         "friction x0.6 + leaning in + cups x2",
         {"friction_scale": 0.6, "leaning_counts_in": True, "container_mass_scale": 2.0},
     ),
-    # Fourth session, on the physics of its time (the mustard bottle's body with round ends,
-    # which fits the 100 mm cup as the robot's did), from the train+dev disagreements and the
-    # robot's notes, each change alone on the third session's choice: "puts some strain on
+    # On the defaults (the catalog's mustard bottle has a body with round ends, which fits the
+    # 100 mm cup as the robot's did), from the train+dev disagreements and the robot's notes,
+    # each change alone: "puts some strain on
     # the cup fixed to table" (048_hammer + 065-h_cups): the robot's cups were fixed to the
     # table, where the simulator's light cups tip or slide (and a hammer put in handle-down);
     # objects balanced on small targets where the robot's fell, and the reverse (placement
     # error, release height, bounce, friction); the operator turning an object to fit a
     # mouth; how deep "inside" is (a softball sitting in a cup's mouth is ON, not IN, for the
     # robot; a mug wedged two fifths deep is IN).
-    _fourth("as the third session chose", {}),
-    _fourth("cups fixed to the table", {"fixed_targets": "containers"}),
-    _fourth("every target fixed to the table", {"fixed_targets": "all"}),
-    _fourth("cups fixed + end first", {"fixed_targets": "containers", "end_first": True}),
-    _fourth("placement x1.5", {"lateral_sigma_m": 0.006, "lateral_max_m": 0.0225}),
-    _fourth("placement x0.5", {"lateral_sigma_m": 0.002, "lateral_max_m": 0.0075}),
-    _fourth("released 2 cm above", {"drop_gap_m": 0.02}),
-    _fourth("released 0.5 cm above", {"drop_gap_m": 0.005}),
-    _fourth("bounce x0.5", {"restitution_scale": 0.5}),
-    _fourth("bounce x1.5", {"restitution_scale": 1.5}),
-    _fourth("friction x0.8", {"friction_scale": 0.8}),
-    _fourth("friction x0.5", {"friction_scale": 0.5}),
-    _fourth("turned to fit at 97%", {"fit_margin": 0.97}),
-    _fourth("inside from 30% deep", {"in_depth_fraction": 0.3}),
-    _fourth("inside from 50% deep", {"in_depth_fraction": 0.5}),
+    _on_defaults("the defaults, inside from 40% deep", {}),
+    _on_defaults("cups fixed to the table", {"fixed_targets": "containers"}),
+    _on_defaults("every target fixed to the table", {"fixed_targets": "all"}),
+    _on_defaults("cups fixed + end first", {"fixed_targets": "containers", "end_first": True}),
+    _on_defaults("placement x1.5", {"lateral_sigma_m": 0.006, "lateral_max_m": 0.0225}),
+    _on_defaults("placement x0.5", {"lateral_sigma_m": 0.002, "lateral_max_m": 0.0075}),
+    _on_defaults("released 2 cm above", {"drop_gap_m": 0.02}),
+    _on_defaults("released 0.5 cm above", {"drop_gap_m": 0.005}),
+    _on_defaults("bounce x0.5", {"restitution_scale": 0.5}),
+    _on_defaults("bounce x1.5", {"restitution_scale": 1.5}),
+    _on_defaults("friction x0.8", {"friction_scale": 0.8}),
+    _on_defaults("friction x0.5", {"friction_scale": 0.5}),
+    _on_defaults("turned to fit at 97%", {"fit_margin": 0.97}),
+    _on_defaults("inside from 30% deep", {"in_depth_fraction": 0.3}),
+    _on_defaults("inside from 50% deep", {"in_depth_fraction": 0.5}),
 )
 
 

@@ -1,11 +1,15 @@
-"""The README's measured figures, written from one results folder so that they cannot drift.
+"""A page's measured figures, written from one results folder so that they cannot drift.
 
-`inon report readme RESULTS --readme README.md` replaces the block between the markers below
-with tables computed from RESULTS' JSON files (each figure names the file it comes from).
+`inon report figures-block RESULTS --page PAGE --goals GOALS` replaces the block between the
+markers below with tables computed from RESULTS' JSON files (each figure names the file it
+comes from), each headline figure set against a target line read from GOALS (a JSON file:
+the targets are the project's, not the package's).
 """
 
 from __future__ import annotations
 
+import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +19,54 @@ from inon.records import Record
 from inon.report.errors import ReportError
 from inon.report.results import Experiment, Results, load_results
 
-BEGIN = "<!-- inon:figures:begin (written by `inon report readme`; do not edit by hand) -->"
+BEGIN = "<!-- inon:figures:begin (written by `inon report figures-block`; do not edit by hand) -->"
 END = "<!-- inon:figures:end -->"
 
-# The goals of the work on the real robot's outcomes (test fold, honest protocol).
+
+@dataclass(frozen=True)
+class Goals:
+    """Target lines for the headline figures (test fold, honest protocol; agreement over all
+    folds), read from a JSON file: {"robot_pairs": {"in", "on_paper", "on_labelled"},
+    "all_pairs": {"in", "on"}, "sim_agreement": {"in", "on"}}."""
+
+    robot_in: float
+    robot_on_paper: float
+    robot_on_labelled: float
+    allpairs_in: float
+    allpairs_on: float
+    agreement_in: float
+    agreement_on: float
+
+    @classmethod
+    def load(cls, path: str | Path) -> Goals:
+        path = Path(path)
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            robot, allpairs, agreement = doc["robot_pairs"], doc["all_pairs"], doc["sim_agreement"]
+            values = (
+                robot["in"],
+                robot["on_paper"],
+                robot["on_labelled"],
+                allpairs["in"],
+                allpairs["on"],
+                agreement["in"],
+                agreement["on"],
+            )
+        except OSError as error:
+            raise ReportError(f"cannot read: {error.strerror or error}", path) from error
+        except (ValueError, KeyError, TypeError) as error:
+            raise ReportError(f"not a goals file ({error})", path) from error
+        if not all(isinstance(v, int | float) and 0.0 <= v <= 1.0 for v in values):
+            raise ReportError("every goal must be an accuracy between 0 and 1", path)
+        return cls(*(float(v) for v in values))
+
+
+def _bar(goal: float) -> str:
+    """A goal as the tables write it: .92."""
+    return f"{goal:.2f}".removeprefix("0")
+
+
+# The rows the headline figures are read from (test fold, honest protocol).
 HEADLINE_ROBOT_ROW = "L+V+G+P pre"  # the complete object-data model, named before any run
 HEADLINE_ALLPAIRS_ROW = "L+V+G+P soft"
 # The linear rows: G+P; P's logit corrected by G, by L+V+G; chosen on dev or by CV.
@@ -130,44 +178,53 @@ def _agreement(results: Results, relation: str, reading: str, fold: str = "all")
     return None
 
 
-def figures_markdown(results: Results) -> str:
-    """The README block: goals against what this results folder measured, and the ablation."""
+def figures_markdown(results: Results, goals: Goals) -> str:
+    """The block: goals against what this results folder measured, and the ablation."""
     robot = results.get("robotpairs_no_ego")
     allpairs = results.get("allpairs")
     lines = [
         BEGIN,
         "",
-        f"From `{results.folder.name}/` of one run (`inon report readme {results.folder.name}`"
-        " rewrites this block). Test fold, honest protocol (epoch chosen on dev), mean of the "
-        "seeds; the robot's ON read as labelled and as the paper defines ON (ON or IN).",
+        f"From `{results.folder.name}/` of one run (`inon report figures-block "
+        f"{results.folder.name}` rewrites this block). Test fold, honest protocol (epoch "
+        "chosen on dev), mean of the seeds; the robot's ON read as labelled and as the paper "
+        "defines ON (ON or IN).",
         "",
         "| Goal | Measured | | Source |",
         "|---|---:|---|---|",
     ]
-    goals = [
-        ("Robot Pairs IN >= .92", _find(robot, HEADLINE_ROBOT_ROW, "in", None), 0.92, robot),
-        (
-            "Robot Pairs ON >= .80, paper's reading",
-            _find(robot, HEADLINE_ROBOT_ROW, "on", "paper"),
-            0.80,
-            robot,
+    g = goals
+    robot_on = (
+        (g.robot_on_paper, "paper", "paper's reading"),
+        (g.robot_on_labelled, "labelled", "as labelled"),
+    )
+    headline = [
+        (f"Robot Pairs IN >= {_bar(g.robot_in)}", "in", None, g.robot_in),
+        *(
+            (f"Robot Pairs ON >= {_bar(v)}, {says}", "on", reading, v)
+            for v, reading, says in robot_on
         ),
-        (
-            "Robot Pairs ON >= .62, as labelled",
-            _find(robot, HEADLINE_ROBOT_ROW, "on", "labelled"),
-            0.62,
-            robot,
-        ),
-        ("All Pairs IN >= .90", _find(allpairs, HEADLINE_ALLPAIRS_ROW, "in", None), 0.90, allpairs),
-        ("All Pairs ON >= .86", _find(allpairs, HEADLINE_ALLPAIRS_ROW, "on", None), 0.86, allpairs),
     ]
-    for name, record, goal, experiment in goals:
+    goal_rows = [
+        (name, _find(robot, HEADLINE_ROBOT_ROW, relation, reading), value, robot)
+        for name, relation, reading, value in headline
+    ]
+    goal_rows += [
+        (
+            f"All Pairs {relation.upper()} >= {_bar(value)}",
+            _find(allpairs, HEADLINE_ALLPAIRS_ROW, relation, None),
+            value,
+            allpairs,
+        )
+        for relation, value in (("in", g.allpairs_in), ("on", g.allpairs_on))
+    ]
+    for name, record, goal, experiment in goal_rows:
         value = _value(record)
         source = (
             "—" if experiment is None else f"`{experiment.path.name}`, row {record and record.row}"
         )
         lines.append(f"| {name} | {_fmt(value)} | {_goal(value, goal)} | {source} |")
-    for name, record, goal, experiment in goals:
+    for name, record, goal, experiment in goal_rows:
         pooled = _pooled_epoch(record)
         if pooled is None or experiment is None or record is None:
             continue
@@ -177,48 +234,37 @@ def figures_markdown(results: Results) -> str:
             f"| {_fmt(value)} | {_goal(value, goal)} | `{experiment.path.name}`, row "
             f"{record.row}, its curves |"
         )
-    for name, relation, reading, goal in (
-        ("IN >= .92", "in", None, 0.92),
-        ("ON >= .80, paper's reading", "on", "paper", 0.80),
-        ("ON >= .62, as labelled", "on", "labelled", 0.62),
-    ):
+    for name, relation, reading, goal in headline:
         record = _chosen_on_dev(robot, relation, reading)
         value = _value(record)
         row = record.row if record else "—"
         lines.append(
-            f"| Robot Pairs {name}, the learned row with the best dev accuracy | {_fmt(value)} "
+            f"| {name}, the learned row with the best dev accuracy | {_fmt(value)} "
             f"| {_goal(value, goal)} | `robotpairs_no_ego.json`, row {row} (chosen on dev) |"
         )
-    for relation, goal in (("in", 0.90), ("on", 0.86)):
+    for relation, goal in (("in", g.allpairs_in), ("on", g.allpairs_on)):
         record = _chosen_on_dev(allpairs, relation, None)
         value = _value(record)
         row = record.row if record else "—"
         lines.append(
-            f"| All Pairs {relation.upper()} >= {goal:.2f}, the learned row with the best dev "
+            f"| All Pairs {relation.upper()} >= {_bar(goal)}, the learned row with the best dev "
             f"accuracy | {_fmt(value)} | {_goal(value, goal)} | `allpairs.json`, row {row} "
             "(chosen on dev) |"
         )
-    cv_goals = (
-        (robot, "robotpairs_no_ego.json", "Robot Pairs IN >= .92", "in", None, 0.92),
+    cv_goals = [
+        (robot, "robotpairs_no_ego.json", name, relation, reading, goal)
+        for name, relation, reading, goal in headline
+    ] + [
         (
-            robot,
-            "robotpairs_no_ego.json",
-            "Robot Pairs ON >= .80, paper's reading",
-            "on",
-            "paper",
-            0.80,
-        ),
-        (
-            robot,
-            "robotpairs_no_ego.json",
-            "Robot Pairs ON >= .62, as labelled",
-            "on",
-            "labelled",
-            0.62,
-        ),
-        (allpairs, "allpairs.json", "All Pairs IN >= 0.90", "in", None, 0.90),
-        (allpairs, "allpairs.json", "All Pairs ON >= 0.86", "on", None, 0.86),
-    )
+            allpairs,
+            "allpairs.json",
+            f"All Pairs {relation.upper()} >= {_bar(goal)}",
+            relation,
+            None,
+            goal,
+        )
+        for relation, goal in (("in", g.allpairs_in), ("on", g.allpairs_on))
+    ]
     for experiment, file, name, relation, reading, goal in cv_goals:
         record = _chosen_on_dev(experiment, relation, reading, by=CV_CHOSEN)
         if record is None:
@@ -229,10 +275,13 @@ def figures_markdown(results: Results) -> str:
             f"| {_goal(value, goal)} | `{file}`, row {record.row} (chosen by CV over "
             "train+dev) |"
         )
-    for relation, reading, goal in (("in", "paper", 0.93), ("on", "paper", 0.85)):
+    for relation, reading, goal in (
+        ("in", "paper", g.agreement_in),
+        ("on", "paper", g.agreement_on),
+    ):
         value = _agreement(results, relation, reading)
         lines.append(
-            f"| Simulator agreement, all folds, {relation.upper()} >= {goal:.2f} (paper's "
+            f"| Simulator agreement, all folds, {relation.upper()} >= {_bar(goal)} (paper's "
             f"reading) | {_fmt(value)} | {_goal(value, goal)} | `sim_agreement.json` |"
         )
     lines += [
@@ -367,9 +416,9 @@ def _train_footnote(*experiments: Experiment | None) -> str:
     )
 
 
-def update_readme(results_dir: str | Path, readme: str | Path) -> bool:
-    """Rewrite the figures block of `readme` from `results_dir`; True when it changed."""
-    readme = Path(readme)
+def update_block(results_dir: str | Path, page: str | Path, goals: Goals) -> bool:
+    """Rewrite the figures block of `page` from `results_dir`; True when it changed."""
+    readme = Path(page)
     try:
         text = readme.read_text(encoding="utf-8")
     except OSError as error:
@@ -378,7 +427,7 @@ def update_readme(results_dir: str | Path, readme: str | Path) -> bool:
         raise ReportError(f"no figures block (a line {BEGIN!r} ... {END!r})", readme)
     head, rest = text.split(BEGIN, 1)
     _, tail = rest.split(END, 1)
-    new = head + figures_markdown(load_results(results_dir)) + tail
+    new = head + figures_markdown(load_results(results_dir), goals) + tail
     if new == text:
         return False
     write_text(readme, new)

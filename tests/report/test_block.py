@@ -1,4 +1,4 @@
-"""The README's figures block is written from one results folder."""
+"""A page's figures block is written from one results folder, against goals read from a file."""
 
 from __future__ import annotations
 
@@ -7,8 +7,10 @@ from pathlib import Path
 
 import pytest
 
+from inon.report.block import BEGIN, END, Goals, update_block
 from inon.report.errors import ReportError
-from inon.report.readme import BEGIN, END, update_readme
+
+GOALS = Goals(0.92, 0.80, 0.62, 0.90, 0.86, 0.93, 0.85)
 
 
 def _record(row: str, relation: str, mean: float, reading: str | None = None) -> dict:
@@ -54,7 +56,7 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     (results / "sim_agreement.json").write_text(json.dumps(agreement))
     readme = tmp_path / "README.md"
     readme.write_text(f"# inon\n\nbefore\n\n{BEGIN}\nold figures\n{END}\n\nafter\n")
-    assert update_readme(results, readme)
+    assert update_block(results, readme, GOALS)
     text = readme.read_text()
     assert "old figures" not in text and text.startswith("# inon\n\nbefore")
     assert text.rstrip().endswith("after")
@@ -62,9 +64,9 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     assert "| Robot Pairs ON >= .80, paper's reading | 0.83 | reached |" in text
     assert "| Robot Pairs ON >= .62, as labelled | 0.61 | not reached |" in text
     assert "| All Pairs IN >= .90 | — | not measured |" in text
-    assert "IN >= 0.93 (paper's reading) | 0.91 | not reached |" in text
+    assert "IN >= .93 (paper's reading) | 0.91 | not reached |" in text
     assert "below: robotpairs_no_ego G IN 0.70" in text
-    assert not update_readme(results, readme)  # the same results: nothing to change
+    assert not update_block(results, readme, GOALS)  # the same results: nothing to change
     # The deterministic ablation joins the block when the folder holds it.
     ablation = [
         {**_record("P linear", "in", 0.85, "both"), "fold": "dev", "linear": {}},
@@ -80,7 +82,7 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
             }
         )
     )
-    assert update_readme(results, readme)
+    assert update_block(results, readme, GOALS)
     text = readme.read_text()
     assert "Ablation: logistic regressions on G, P and G+P" in text
     assert "| P linear | 0.85 | — | 0.79 | — | — | — |" in text
@@ -97,7 +99,7 @@ def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path) -> Non
     _write_robot_pairs(results, robot)
     readme = tmp_path / "README.md"
     readme.write_text(f"# inon\n\n{BEGIN}\n{END}\n")
-    assert update_readme(results, readme)
+    assert update_block(results, readme, GOALS)
     text = readme.read_text()
     assert "| Robot Pairs IN >= .92 | 0.92 | not reached (0.915) |" in text
     assert "| Robot Pairs ON >= .80, paper's reading | 0.80 | reached |" in text
@@ -108,7 +110,7 @@ def test_a_readme_without_the_block_is_named(tmp_path: Path) -> None:
     readme.write_text("# no block\n")
     (tmp_path / "r").mkdir()
     with pytest.raises(ReportError, match="no figures block"):
-        update_readme(tmp_path / "r", readme)
+        update_block(tmp_path / "r", readme, GOALS)
 
 
 def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
@@ -134,7 +136,7 @@ def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
     _write_robot_pairs(results, robot)
     readme = tmp_path / "README.md"
     readme.write_text(f"{BEGIN}\n{END}\n")
-    assert update_readme(results, readme)
+    assert update_block(results, readme, GOALS)
     text = readme.read_text()
     assert (
         "| Robot Pairs IN >= .92, the linear row with the best cross-validated accuracy | 0.85 "
@@ -161,8 +163,38 @@ def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(tmp_path: Pat
     _write_robot_pairs(results, [record])
     readme = tmp_path / "README.md"
     readme.write_text(f"{BEGIN}\n{END}\n")
-    assert update_readme(results, readme)
+    assert update_block(results, readme, GOALS)
     assert (
         "| Robot Pairs IN >= .92, one epoch for all seeds (the best mean dev accuracy: epoch 2) "
         "| 0.35 | not reached | `robotpairs_no_ego.json`, row L+V+G+P pre, its curves |"
     ) in readme.read_text()
+
+
+def test_goals_are_read_from_a_file_and_checked(tmp_path: Path) -> None:
+    path = tmp_path / "goals.json"
+    doc = {
+        "robot_pairs": {"in": 0.5, "on_paper": 0.6, "on_labelled": 0.7},
+        "all_pairs": {"in": 0.8, "on": 0.9},
+        "sim_agreement": {"in": 0.95, "on": 0.99},
+    }
+    path.write_text(json.dumps(doc))
+    assert Goals.load(path) == Goals(0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
+    results = tmp_path / "results"
+    results.mkdir()
+    _write_robot_pairs(results, [_record("L+V+G+P pre", "in", 0.55, "both")])
+    page = tmp_path / "page.md"
+    page.write_text(f"{BEGIN}\n{END}\n")
+    assert update_block(results, page, Goals.load(path))
+    assert "| Robot Pairs IN >= .50 | 0.55 | reached |" in page.read_text()
+    doc["all_pairs"] = {"in": 1.5, "on": 0.9}
+    path.write_text(json.dumps(doc))
+    with pytest.raises(ReportError, match="between 0 and 1"):
+        Goals.load(path)
+    path.write_text("{}")
+    with pytest.raises(ReportError, match="not a goals file"):
+        Goals.load(path)
+
+
+def test_the_projects_goals_file_loads() -> None:
+    goals = Goals.load(Path(__file__).parents[2] / "benchmarks" / "goals.json")
+    assert goals.robot_in == 0.92 and goals.agreement_on == 0.85
