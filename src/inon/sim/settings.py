@@ -16,7 +16,7 @@ class DropSettings:
 
     # The paper: held within 3 cm of the target's top. 1 cm (with leaning_counts_in and
     # heavy_end_first) was chosen by `inon sim tune` on the train and dev Robot Pairs only
-    # (third session; see leaning_counts_in); 3 cm was the default before.
+    # (see leaning_counts_in), against 3 cm.
     drop_gap_m: float = 0.01
     lateral_sigma_m: float = 0.004  # placement error of the arm, per axis
     lateral_max_m: float = 0.015
@@ -56,14 +56,14 @@ class DropSettings:
     # the mouth is at least 40% of the container's depth below the rim (the paper's robot
     # labels a spoon or a hammer leaning in a cup IN). Off: IN needs O_G clear of the table.
     # On (with the 1 cm release and heavy_end_first) by `inon sim tune`, train+dev Robot
-    # Pairs only, 3 drops a pair: .918 against the earlier default's .888 (IN 220/243, ON
-    # 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225, 225). Left
+    # Pairs only, 3 drops a pair: .918 against .888 with it off and a 3 cm release (IN
+    # 220/243, ON 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225, 225). Left
     # out of the repr.
     leaning_counts_in: bool = field(default=True, repr=False)
     # The operator turning O_G end-on to fit a mouth puts its heavy end first (a spoon
     # bowl-down, the way its centre of mass is lower); off: the one turn of the catalog's
-    # axes, whichever end that puts down. On by `inon sim tune` (train+dev Robot Pairs only,
-    # third session): with leaning_counts_in and the 1 cm release, score .918 (IN 228/243, ON
+    # axes, whichever end that puts down. On by `inon sim tune` (train+dev Robot Pairs only):
+    # with leaning_counts_in and the 1 cm release, score .918 (IN 228/243, ON
     # paper's reading 228/254) against .906 without it. Left out of the repr.
     heavy_end_first: bool = field(default=True, repr=False)
     # Which targets are fixed to the table (static, as the robot's cups were: "puts some
@@ -81,8 +81,7 @@ class DropSettings:
     end_first: bool = field(default=False, repr=False)
     # How far O_G must have sunk below the rim to be inside: this fraction of the smaller of
     # its own height and the container's depth (a cube wedged in a cup's mouth counts; a can
-    # perched on the rim does not). Left out of the repr at 0.4, the value since the first
-    # session.
+    # perched on the rim does not). Left out of the repr at 0.4, its default.
     in_depth_fraction: float = field(default=0.4, repr=False)
 
     def __post_init__(self) -> None:
