@@ -57,8 +57,8 @@ class DropSettings:
     # labels a spoon or a hammer leaning in a cup IN). Off: IN needs O_G clear of the table.
     # On (with the 1 cm release and heavy_end_first) by `inon sim tune`, train+dev Robot
     # Pairs only, 3 drops a pair: .918 against .888 with it off and a 3 cm release (IN
-    # 220/243, ON 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225, 225). Left
-    # out of the repr.
+    # 220/243, ON 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225,
+    # 225). Left out of the repr.
     leaning_counts_in: bool = field(default=True, repr=False)
     # The operator turning O_G end-on to fit a mouth puts its heavy end first (a spoon
     # bowl-down, the way its centre of mass is lower); off: the one turn of the catalog's
