@@ -30,6 +30,14 @@ DataRoot = Annotated[
         help="The paper's data: a folder holding its data/ and src/ (default: the installed copy).",
     ),
 ]
+ModelOption = Annotated[
+    Path | None,
+    typer.Option(
+        "--model",
+        help="Saved model folder (inon experiment train-model; default: the detector shipped "
+        "with inon).",
+    ),
+]
 Registry = Annotated[
     Path | None,
     typer.Option(

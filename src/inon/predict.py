@@ -30,22 +30,15 @@ from inon.features.objects import ObjectEmbeddings, encoders_from_names
 from inon.features.relief import relief_features_batch
 from inon.features.rgbd import FULL_HEIGHT, FULL_WIDTH, rgbd_features_batch
 from inon.features.vision import VisionEncoder
-from inon.models.ego import (
-    EgoModel,
-    SavedEgoModels,
-    load_ego_models,
-    load_tensors,
-    save_ego_models,
-)
+from inon.modelfolder import ModelFolder, Provenance, load_model_folder, save_model_folder
+from inon.models.ego import EgoModel
 from inon.models.object_data import ObjectDataClassifier
-from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectRegistry, embed_registered
-from inon.records import Abstention, Calibration
+from inon.records import Abstention
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
 from inon.trials.trial import check_depth_scan
 
-OBJECT_EMBEDDINGS = "object_embeddings"
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 _NPY_MAGIC = b"\x93NUMPY"
 
@@ -71,6 +64,7 @@ class Prediction:
     target_is_container: bool  # IN models were trained on container targets only
     calibrated: bool = False  # probabilities temperature-scaled on dev at training time
     scan_used: bool = True  # False: answered from object data alone (the prior, no scan)
+    model: str | None = None  # which model answered (`inon.modelfolder.ModelFolder.name`)
 
     def decision(self, relation: str, min_confidence: float) -> str | None:
         """yes / no when the model is at least this confident either way, else abstain."""
@@ -90,6 +84,7 @@ class Prediction:
             "calibrated": self.calibrated,
             "target_is_container": self.target_is_container,
             "scan_used": self.scan_used,
+            "model": self.model,
         }
 
 
@@ -188,6 +183,7 @@ def _predictions(
     *,
     calibrated: bool,
     scan_used: bool = True,
+    model: str | None = None,
 ) -> list[Prediction]:
     """One `Prediction` per (grasped, target) pair, from `_yes_probabilities`."""
     return [
@@ -199,6 +195,7 @@ def _predictions(
             target_is_container=t.is_container,
             calibrated=calibrated,
             scan_used=scan_used,
+            model=model,
         )
         for i, (g, t) in enumerate(zip(grasped, target, strict=True))
     ]
@@ -323,17 +320,19 @@ class Predictor:
 
     def __init__(
         self,
-        saved: SavedEgoModels,
+        folder: ModelFolder,
         objects: ObjectTable,
         embeddings: ObjectEmbeddings | None = None,
-        prior: SavedPrior | None = None,
         *,
         registry: ObjectRegistry | None = None,
         vision_weights: Path | None = None,
         glove_file: Path | None = None,
     ) -> None:
+        saved, prior = folder.ego, folder.prior
+        embeddings = embeddings if embeddings is not None else folder.embeddings
         if (saved.config.object_data or prior is not None) and embeddings is None:
             raise PredictError("an object-data model needs object embeddings")
+        self.folder = folder
         self.saved = saved
         self.prior = prior
         # What a batch of several trials runs: the row-wise twins of the models, so that each
@@ -343,9 +342,7 @@ class Predictor:
             {} if prior is None else {r: rowwise_twin(m) for r, m in prior.models.items()}
         )
         # Temperature scaling fitted on dev by the trainer (absent: raw probabilities).
-        self.temperature: dict[str, float] = {
-            r: float(t) for r, t in (saved.metadata.get("temperature") or {}).items()
-        }
+        self.temperature: dict[str, float] = dict(folder.training.temperature)
         self.objects = objects if registry is None else registry.object_table(objects)
         self._paper_objects = objects
         self.embeddings = embeddings if saved.config.object_data or prior is not None else None
@@ -367,7 +364,7 @@ class Predictor:
     @classmethod
     def load(
         cls,
-        directory: str | Path,
+        directory: str | Path | None = None,
         *,
         root: str | Path | None = None,
         embeddings: ObjectEmbeddings | None = None,
@@ -375,7 +372,7 @@ class Predictor:
         vision_weights: Path | None = None,
         glove_file: Path | None = None,
     ) -> Predictor:
-        """Load a model folder.
+        """Load a model folder (`inon.modelfolder`; None: the detector shipped with inon).
 
         root: the paper's data (default: the installed copy), for the object table.
         embeddings: object embeddings to use instead of those saved with the model; they must
@@ -384,29 +381,28 @@ class Predictor:
         vision_weights, glove_file: the files of a model's ResNet-152 / GloVe-file encoder,
         needed only to embed registered objects for such a model.
         """
-        directory = Path(directory)
         try:
             manifest_sha256: str | None = load_manifest().digest
         except InonError:
             manifest_sha256 = None  # no installed manifest to compare against
-        saved = load_ego_models(
+        folder = load_model_folder(
             directory,
             expect_encoders=None if embeddings is None else embeddings.encoders,
             expect_manifest_sha256=manifest_sha256,
         )
-        objects = load_objects(root)
-        prior = load_prior(directory)
-        if (saved.config.object_data or prior is not None) and embeddings is None:
-            embeddings = _load_saved_embeddings(directory, saved, prior)
         return cls(
-            saved,
-            objects,
+            folder,
+            load_objects(root),
             embeddings,
-            prior,
             registry=registry,
             vision_weights=vision_weights,
             glove_file=glove_file,
         )
+
+    @property
+    def model_name(self) -> str:
+        """How answers name this model (its folder's id; `shipped-` for the shipped one)."""
+        return self.folder.name
 
     def refresh_objects(self) -> None:
         """Re-read the registry: objects registered (or removed, or given new photos) since
@@ -507,6 +503,7 @@ class Predictor:
             target_info,
             probabilities,
             calibrated=all(r in self.temperature for r in in_order),
+            model=self.model_name,
         )
 
     def predict_prior_many(self, grasped: Sequence[str], target: Sequence[str]) -> list[Prediction]:
@@ -536,6 +533,7 @@ class Predictor:
             probabilities,
             calibrated=self.prior.calibrated,
             scan_used=False,
+            model=self.model_name,
         )
 
     def predict_prior(self, *, grasped: str, target: str) -> Prediction:
@@ -547,12 +545,10 @@ class Predictor:
     ) -> dict[str, Abstention | None]:
         """Per relation, the test-fold coverage and accuracy measured at training time at the
         highest threshold not above `min_confidence` (None when the folder has none)."""
-        source = self.prior.metadata if prior and self.prior is not None else self.saved.metadata
-        relations = source.get("relations") or {}
+        record = self.folder.prior_training if prior else self.folder.training
         out: dict[str, Abstention | None] = {}
-        for relation, info in relations.items():
-            found = info.get("calibration")
-            calibration = Calibration.from_json(found) if found else None
+        for relation, figures in (record.relations if record is not None else {}).items():
+            calibration = figures.calibration
             out[relation] = (
                 None if calibration is None else calibration.abstention_at(min_confidence)
             )
@@ -598,75 +594,30 @@ def save_predictor(
     metadata: Mapping[str, Any] | None = None,
     prior: Mapping[str, ObjectDataClassifier] | None = None,
     prior_metadata: Mapping[str, Any] | None = None,
+    summary: Mapping[str, Any] | None = None,
+    provenance: Provenance | None = None,
 ) -> Path:
-    """Save trained models ({"in": ..., "on": ...}) as a folder `Predictor.load` reads.
+    """Save trained models ({"in": ..., "on": ...}) as a model folder `Predictor.load` reads
+    (`inon.modelfolder.save_model_folder`: replaced whole, never half).
 
     Object-data models keep the object embeddings they were trained with beside the weights,
     so prediction needs neither the encoders nor their weights on the machine it runs on.
     `prior`: object-data models ({"in": ..., "on": ...}, `ObjectDataClassifier`) that answer
-    with no scan (`Predictor.predict_prior`), saved with their embeddings too.
+    with no scan (`Predictor.predict_prior`), saved with their embeddings too. `summary`: the
+    training summary; `provenance`: how the models were trained (for the model card).
     """
-    object_data = any(model.config.object_data for model in models.values()) or bool(prior)
-    if object_data and embeddings is None:
-        raise PredictError("saving an object-data model needs the embeddings it was trained on")
     try:
         manifest_sha256: str | None = load_manifest().digest
     except InonError:
         manifest_sha256 = None
-    extra: dict[str, dict[str, torch.Tensor]] = {}
-    info = dict(metadata or {})
-    if object_data and embeddings is not None:
-        extra[OBJECT_EMBEDDINGS] = {
-            "vision": torch.from_numpy(np.ascontiguousarray(embeddings.vision, np.float32)),
-            "language": torch.from_numpy(np.ascontiguousarray(embeddings.language, np.float32)),
-        }
-        info["object_names"] = list(embeddings.names)
-    encoders = embeddings.encoders if object_data and embeddings is not None else None
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    if prior and encoders is not None:
-        save_prior(directory, prior, encoders=encoders, metadata=prior_metadata)
-    else:  # a prior an earlier save left would not match these models
-        for relation in RELATIONS:
-            prior_path(directory, relation).unlink(missing_ok=True)
-    return save_ego_models(
+    return save_model_folder(
         directory,
         models,
-        encoders=encoders,
+        embeddings=embeddings,
+        metadata=metadata,
+        prior=prior,
+        prior_metadata=prior_metadata,
+        summary=summary,
+        provenance=provenance,
         manifest_sha256=manifest_sha256,
-        metadata=info,
-        extra_tensors=extra,
-    )
-
-
-def _load_saved_embeddings(
-    directory: Path, saved: SavedEgoModels, prior: SavedPrior | None = None
-) -> ObjectEmbeddings:
-    path = directory / f"{OBJECT_EMBEDDINGS}.safetensors"
-    tensors = load_tensors(directory, OBJECT_EMBEDDINGS)
-    names = tuple(str(n) for n in saved.metadata.get("object_names", ()))
-    vision, language = tensors.get("vision"), tensors.get("language")
-    if vision is None or language is None or not (len(names) == len(vision) == len(language)):
-        raise PredictError(
-            "saved object embeddings are incomplete: need vision and language tensors with one "
-            "row per name in the model's metadata.object_names",
-            path,
-        )
-    wanted = [(saved.config.vision_dim, saved.config.language_dim)] * saved.config.object_data
-    if prior is not None:
-        wanted.append((prior.vision_dim, prior.language_dim))
-    for dims in wanted:
-        if (vision.shape[1], language.shape[1]) != dims:
-            raise PredictError(
-                f"saved object embeddings are {vision.shape[1]}/{language.shape[1]}-d but the "
-                f"model takes {dims[0]}/{dims[1]}-d",
-                path,
-            )
-    encoders = saved.encoders or (prior.encoders if prior is not None else {})
-    return ObjectEmbeddings(
-        names=names,
-        vision=vision.numpy(),
-        language=language.numpy(),
-        vision_encoder=encoders.get("vision", ""),
-        language_encoder=encoders.get("language", ""),
     )

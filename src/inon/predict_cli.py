@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
-from inon.cli_options import DataRoot, Registry
+from inon.cli_options import DataRoot, ModelOption, Registry
 
 
 def _resolve_name(typed: str, names: Sequence[str]) -> str:
@@ -31,7 +31,6 @@ def _resolve_name(typed: str, names: Sequence[str]) -> str:
 
 @reports_errors
 def predict_command(
-    model: Annotated[Path, typer.Option("--model", help="Saved model folder.")],
     grasped: Annotated[str, typer.Option("--grasped", help="Grasped object (O_G), by name.")],
     target: Annotated[str, typer.Option("--target", help="Target object (O_T), by name.")],
     pre: Annotated[
@@ -50,6 +49,7 @@ def predict_command(
         Path | None,
         typer.Option("--bag", help="One bag holding both scans (first frame pre, last post)."),
     ] = None,
+    model: ModelOption = None,
     root: DataRoot = None,
     registry: Registry = None,
     min_confidence: Annotated[

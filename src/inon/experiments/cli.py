@@ -7,6 +7,7 @@ The stages (and with them torch and numpy) are imported inside the commands, so 
 from __future__ import annotations
 
 import json
+import shlex
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -541,15 +542,61 @@ def train_model_command(
             on_reading=on_reading,
             on_epoch=lambda _: progress.advance(task),
             joint_with=joint_with,
+            command=_train_model_command_line(
+                trials,
+                model,
+                row,
+                seed,
+                labels,
+                on_reading,
+                out,
+                epochs,
+                root,
+                folds,
+                registry,
+                joint_with,
+            ),
         )
     # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one) and
-    # each calibration's abstention table: it goes to a file; the printed one is the gist.
+    # each calibration's abstention table: it goes to a file in the model folder (written
+    # with it, `inon.modelfolder`); the printed one is the gist.
     saved = summary.to_json()
-    write_json(model / "training_summary.json", saved)
     print(_compact_json(_printed(saved)))
     err_console.print(
         f"full summary (every missing pair, abstention tables): {model / 'training_summary.json'}"
     )
+
+
+def _train_model_command_line(
+    trials: Path,
+    model: Path,
+    row: str,
+    seed: int,
+    labels: str,
+    on_reading: str,
+    out: Path,
+    epochs: int,
+    root: Path | None,
+    folds: Path | None,
+    registry: Path | None,
+    joint_with: Path | None,
+) -> str:
+    """The `inon experiment train-model` command that trains this model again (for its
+    card), every setting spelled out."""
+    words = ["inon", "experiment", "train-model", "--trials", str(trials), "--model", str(model)]
+    words += ["--row", row, "--seed", str(seed), "--labels", labels, "--epochs", str(epochs)]
+    words += ["--on-reading", on_reading]
+    if "pre" in row.split():
+        words += ["--out", str(out)]
+    for option, value in (
+        ("--root", root),
+        ("--folds", folds),
+        ("--registry", registry),
+        ("--joint-with", joint_with),
+    ):
+        if value is not None:
+            words += [option, str(value)]
+    return shlex.join(words)
 
 
 # Left out of the printed summary (they stay in training_summary.json).

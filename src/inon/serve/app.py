@@ -166,7 +166,7 @@ def create_app(
         raise ServeError("the upload limit must be positive", status=500)
     metrics = ServiceMetrics(multiprocess_dir=metrics_dir)
     metrics.model.labels(
-        str(predictor.saved.metadata.get("row", "")),
+        predictor.folder.training.row or "",
         ",".join(sorted(predictor.saved.models)),
         str(predictor.saved.config.object_data).lower(),
     ).set(1)

@@ -1,5 +1,6 @@
 """The model card (`GET /v1/model`): what the served model is, from what it was trained, how
-it was calibrated and how well it did on the test fold, read from the model folder."""
+it was calibrated and how well it did on the test fold, read from the model folder's typed
+records (`inon.modelfolder`)."""
 
 from __future__ import annotations
 
@@ -14,33 +15,43 @@ _CALIBRATION_KEYS = ("temperature", "fitted_on", "ece_test_before", "ece_test_af
 
 
 def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dict[str, Any]:
-    saved = predictor.saved
-    meta = saved.metadata
+    folder = predictor.folder
+    training = folder.training
     relations: dict[str, Any] = {}
-    for relation in saved.models:
-        info = (meta.get("relations") or {}).get(relation) or {}
-        calibration = info.get("calibration") or {}
+    for relation in predictor.saved.models:
+        figures = training.relations.get(relation)
+        calibration = (
+            {}
+            if figures is None or figures.calibration is None
+            else (figures.calibration.to_json())
+        )
         relations[relation] = {
-            "best_epoch": info.get("best_epoch"),
-            "dev_accuracy": info.get("dev_accuracy"),
-            "test_accuracy": info.get("test_accuracy"),
+            "best_epoch": None if figures is None else figures.best_epoch,
+            "dev_accuracy": None if figures is None else figures.dev_accuracy,
+            "test_accuracy": None if figures is None else figures.test_accuracy,
             "calibration": {k: calibration[k] for k in _CALIBRATION_KEYS if k in calibration}
             or None,
         }
+    manifest = folder.manifest
     return {
         "model_dir": None if model_dir is None else str(model_dir),
+        "model": folder.name,
+        "shipped": folder.shipped,
+        "id": manifest.id,
         "inon_version": __version__,
-        "row": meta.get("row"),
+        "row": training.row,
         "relations": relations,
-        "architecture": asdict(saved.config),
-        "encoders": dict(saved.encoders),
+        "architecture": asdict(predictor.saved.config),
+        "encoders": dict(predictor.saved.encoders),
         "calibrated": bool(predictor.temperature),
         "training": {
-            "dataset": meta.get("dataset"),
-            "labels": meta.get("labels"),
-            "seed": meta.get("seed"),
-            "train_config": meta.get("train_config"),
-            "data_manifest_sha256": saved.manifest_sha256,
+            "dataset": training.dataset,
+            "labels": training.labels,
+            "seed": training.seed,
+            "train_config": training.train_config,
+            "data_manifest_sha256": predictor.saved.manifest_sha256,
         },
+        "trained_by": asdict(manifest.provenance),
+        "parts": {part.name: part.sha256 for part in manifest.parts},
         "objects": len(predictor.objects.names),
     }

@@ -14,7 +14,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import reports_errors
-from inon.cli_options import DataRoot, Registry
+from inon.cli_options import DataRoot, ModelOption, Registry
 from inon.serve.errors import ServeError
 
 TOKEN_ENV = "INON_SERVE_TOKEN"
@@ -81,7 +81,7 @@ def bind_socket(host: str, port: int) -> socket.socket:
 
 @reports_errors
 def serve_command(
-    model: Annotated[Path, typer.Option("--model", help="Saved model folder (train-model).")],
+    model: ModelOption = None,
     host: Annotated[
         str,
         typer.Option(
@@ -138,10 +138,10 @@ def serve_command(
 
     token = read_token(token_file)
     check_binding(host, token)
-    if not model.is_dir():
+    if model is not None and not model.is_dir():
         raise ServeError("no model folder here (train one with inon experiment train-model)", model)
     settings = ServeSettings(
-        model=str(model),
+        model=None if model is None else str(model),
         root=None if root is None else str(root),
         registry=None if registry is None else str(registry),
         token_file=None if token_file is None else str(token_file),
@@ -161,8 +161,9 @@ def serve_command(
     # The first line on stdout says where it listens (scripts and tests read it). With several
     # workers, requests wait in the socket's queue until the first worker has loaded the model.
     print(f"inon serve: listening on http://{shown}:{bound_port}/", flush=True)
+    shown_model = "the shipped detector" if model is None else model
     print(
-        f"inon serve: model {model}, {workers} worker process(es), "
+        f"inon serve: model {shown_model}, {workers} worker process(es), "
         f"token {'required' if token else 'not required (loopback only)'}, "
         f"answers kept {'nowhere (--no-keep)' if no_keep else f'in {keep_folder(keep)}'}",
         file=sys.stderr,
@@ -189,7 +190,7 @@ def serve_command(
 
 @reports_errors
 def ros_command(
-    model: Annotated[Path, typer.Option("--model", help="Saved model folder (train-model).")],
+    model: ModelOption = None,
     color_topic: Annotated[
         str, typer.Option("--color-topic", help="sensor_msgs/Image colour topic.")
     ] = "/camera/color/image_raw",
@@ -235,7 +236,7 @@ def ros_command(
         from inon.serve.kept import KeptStore, model_identity
 
         store = KeptStore(keep_folder(keep), max_bytes=int(keep_max_mb * 1024 * 1024))
-        keeper = Keeper(store, model_identity(model))
+        keeper = Keeper(store, model_identity(predictor.folder.path))
     run_node(
         predictor,
         name=name,

@@ -39,7 +39,7 @@ class ServeSettings:
     """What a worker serves: `inon serve`'s options (the token itself travels as the file it
     is read from, or as $INON_SERVE_TOKEN, never in these settings)."""
 
-    model: str
+    model: str | None  # None: the detector shipped with inon
     root: str | None = None
     registry: str | None = None
     token_file: str | None = None
@@ -81,7 +81,7 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     keeper = None
     if settings.keep is not None:
         store = KeptStore(settings.keep, max_bytes=settings.keep_max_bytes)
-        keeper = Keeper(store, model_identity(settings.model))
+        keeper = Keeper(store, model_identity(predictor.folder.path))
     return create_app(
         predictor,
         model_dir=settings.model,

@@ -36,6 +36,7 @@ def train_predictor(
     on_trial: Callable[[str], None] | None = None,
     on_epoch: Callable[[int], None] | None = None,
     joint_with: str | Path | None = None,
+    command: str | None = None,
 ) -> PredictorSummary:
     """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
     model folder for `inon predict` (`inon.predict.Predictor`).
@@ -44,15 +45,21 @@ def train_predictor(
     returns what was saved (a `PredictorSummary`): row, seed, per relation that epoch, its dev
     and test accuracy and the calibration.
     Beside them it saves the object-data prior (`inon.experiments.prior`: "L+V pre" for a
-    "pre" row, else "L+V", on the same pairs and labels), which answers with no scan.
+    "pre" row, else "L+V", on the same pairs and labels), which answers with no scan, and the
+    training summary; `command` (the command line that trained it) goes in the model card
+    with the source commit and the training data's digest. The folder is replaced whole
+    (`inon.modelfolder`): `out_dir` is checked before training starts.
     """
+    from inon.experiments.keys import dataset_stamp
     from inon.experiments.prior import train_prior
+    from inon.modelfolder import Provenance, check_replaceable, source_commit
     from inon.predict import save_predictor  # predict imports the models, not experiments
 
     rows = {row.label: row for row in EGO_TABLE_ROWS}
     if row_label not in rows:
         raise ExperimentError(f"unknown row {row_label!r}; choose from {', '.join(rows)}")
     row = rows[row_label]
+    check_replaceable(out_dir)
     ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
     config = config if config is not None else TrainConfig()
     pretrained = None if pretrained_dir is None else Path(pretrained_dir)
@@ -114,5 +121,12 @@ def train_predictor(
         prior=prior,
         prior_metadata=prior_summary.to_json()
         | {"labels": labels, "dataset": str(Path(dataset_path))},
+        summary=trained.to_json(),
+        provenance=Provenance(
+            command=command,
+            git_commit=source_commit(),
+            trials=str(Path(dataset_path)),
+            trials_sha256=str(dataset_stamp(Path(dataset_path))["index_sha256"]),
+        ),
     )
     return trained
