@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-import pybullet
 
+from inon.sim._pybullet import pybullet
 from inon.sim.catalog import MATERIALS, Vec3
 from inon.sim.scene import TABLE_COLOR, DropScene
 

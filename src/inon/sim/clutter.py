@@ -7,8 +7,7 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-import pybullet
-
+from inon.sim._pybullet import pybullet
 from inon.sim.catalog import euler_quat
 from inon.sim.world import ClutterPlacement
 

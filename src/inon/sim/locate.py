@@ -5,8 +5,8 @@ full-size colour image (the 640x480 stream a pooled set is rendered at half of).
 from __future__ import annotations
 
 import numpy as np
-import pybullet
 
+from inon.sim._pybullet import pybullet
 from inon.sim.camera import SEGMENT_TARGET, Camera, CameraPose
 from inon.sim.scene import DropScene
 from inon.trials.trial import TargetLocation

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import pybullet
 
+from inon.sim._pybullet import pybullet
 from inon.sim.catalog import (
     ObjectModel,
     Opening,

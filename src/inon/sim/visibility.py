@@ -18,9 +18,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import pybullet
 
 from inon.parallel import ExecutorConfig
+from inon.sim._pybullet import pybullet
 from inon.sim.camera import SEGMENT_GRASPED, SEGMENT_TARGET
 from inon.sim.errors import SimError
 from inon.sim.runner import Pair, SimConfig, TrialSimulator, run_trial_jobs
