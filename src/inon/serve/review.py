@@ -119,8 +119,9 @@ def add_review_routes(app: FastAPI, store: KeptStore) -> None:
 
         return await run_in_threadpool(listing)
 
+    # On the event loop itself: an UPDATE of one row is ~0.1 ms, less than a thread hand-over.
     @app.post("/v1/kept/{answer_id}/label")
-    def label(answer_id: str, request: LabelRequest) -> dict[str, Any]:
+    async def label(answer_id: str, request: LabelRequest) -> dict[str, Any]:
         given = request.model_fields_set
         changes: dict[str, Any] = {}
         if "label_in" in given:
