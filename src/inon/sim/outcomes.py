@@ -33,8 +33,8 @@ KINDS = (
     ReleaseKind("high", (0.0, 0.4), (0.0, 0.0), (0.08, 0.2)),
 )
 # The chance of each kind (in KINDS' order) for a target with an opening, and one without.
-CONTAINER_WEIGHTS = (0.55, 0.2, 0.15, 0.1)
-FLAT_WEIGHTS = (0.25, 0.3, 0.3, 0.15)
+CONTAINER_WEIGHTS: tuple[float, ...] = (0.55, 0.2, 0.15, 0.1)
+FLAT_WEIGHTS: tuple[float, ...] = (0.25, 0.3, 0.3, 0.15)
 
 
 def draw_release(rng: np.random.Generator, level: int, target: ObjectModel) -> Release | None:
