@@ -10,7 +10,7 @@ INON := $(VENV)/bin/inon
 MIRROR := $(wildcard ../shared/ycblanguage)
 MIRROR_FLAG := $(if $(MIRROR),--mirror $(MIRROR),)
 
-.PHONY: venv demo test lint docs data bench clean ros
+.PHONY: venv demo test lint docs data bench clean ros model
 
 $(VENV)/.installed: pyproject.toml
 	@if [ -n "$(PYTHON)" ]; then echo "$(PYTHON) -m venv $(VENV)"; $(PYTHON) -m venv $(VENV); \
@@ -61,6 +61,19 @@ $(VENV)/.docs-installed: $(VENV)/.installed pyproject.toml
 
 docs: $(VENV)/.docs-installed
 	$(VENV)/bin/mkdocs build --strict --quiet
+
+# The detector shipped inside the package (src/inon/detector, docs/detector.md): simulate its
+# training set, then train it (the folder is replaced whole). Another set or training:
+#   make model MODEL_SIM_ARGS="--pairs robot --trials 10 --seed 0 --domain randomised"
+MODEL_DIR := src/inon/detector
+MODEL_TRIALS ?= build/model-trials
+MODEL_SIM_ARGS ?= --pairs robot --trials 5 --seed 0
+MODEL_TRAIN_ARGS ?= --row "Ego att" --labels trials --seed 1 --epochs 30
+MODEL_WORKERS ?= 2
+
+model: data
+	$(INON) sim run --out $(MODEL_TRIALS) $(MODEL_SIM_ARGS) --workers $(MODEL_WORKERS)
+	$(INON) experiment train-model --trials $(MODEL_TRIALS) --model $(MODEL_DIR) $(MODEL_TRAIN_ARGS)
 
 bench: data
 	$(PY) benchmarks/run_all.py

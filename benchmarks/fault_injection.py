@@ -1,5 +1,5 @@
-"""Fault injection: kill -9 `inon ingest bags`, `inon sim run` and `inon reproduce` at random
-moments, rerun, and check that nothing was lost or corrupted.
+"""Fault injection: kill -9 `inon ingest bags`, `inon sim run`, `inon reproduce` and `inon
+experiment train-model` at random moments, rerun, and check that nothing was lost or corrupted.
 
 Each command is first run once uninterrupted (the reference). Then, into a fresh folder, it is
 started again and again and killed with SIGKILL (its whole process group, workers included)
@@ -12,6 +12,14 @@ the rest byte for byte). Prints "N kills, L lost, C corrupt" per command.
     python benchmarks/fault_injection.py                 # 20 kills each
     python benchmarks/fault_injection.py --skip ingest --skip sim --fresh-cache
     python benchmarks/fault_injection.py --kills 5 --skip reproduce
+    python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce  # train-model
+
+train-model (`inject_train_model`) retrains a model folder in place, each run with the other
+of two seeds, and kills it: half the kills at a moment drawn from the whole run, half while
+it writes the folder (once the folder written beside it holds a drawn number of parts). After
+each kill `inon predict` must answer exactly as the old model or the new one ("mixed" counts
+any other answer, "lost" a folder that no longer answers); after the last, a rerun must leave
+the new model and nothing beside it ("litter").
 
 Temporary files a kill leaves beside the trial files (never under a trial's name) are
 counted and reported; `inon trials repair` removes them.
@@ -45,15 +53,21 @@ class Outcome:
     lost: list[str] = field(default_factory=list)
     corrupt: list[str] = field(default_factory=list)
     duplicated: list[str] = field(default_factory=list)
+    mixed: list[str] = field(default_factory=list)
     temporary_files: int = 0
     seconds: float = 0.0
 
     def line(self) -> str:
         extra = f", {len(self.duplicated)} duplicated" if self.duplicated else ""
+        extra += f", {len(self.mixed)} mixed" if self.command == "train-model" else ""
         litter = f" ({self.temporary_files} temporary files left)" if self.temporary_files else ""
         named = "".join(
             f"; {what}: {', '.join(names[:5])}"
-            for what, names in (("lost", self.lost), ("corrupt", self.corrupt))
+            for what, names in (
+                ("lost", self.lost),
+                ("corrupt", self.corrupt),
+                ("mixed", self.mixed),
+            )
             if names
         )
         return (
@@ -199,7 +213,7 @@ def inject_sim(work: Path, kills: int, trials: int, rng: random.Random) -> Outco
 
 # What may differ between two runs of reproduce that did the same work: wall times, when
 # and where it ran, and the hashes of files that hold wall times (the report's sources).
-_RUN_KEYS = ("seconds", "environment", "generated", "duration_s", "started", "sha256")
+_RUN_KEYS = ("seconds", "environment", "generated", "duration_s", "started", "created", "sha256")
 # Result files that print wall times and dates in their text; report.json holds their content.
 _TIMED_FILES = ("reproduce.json", "report.md", "report.html")
 
@@ -305,6 +319,120 @@ def inject_reproduce(
     return outcome
 
 
+def _predict_answer(model: Path, scans: dict[str, str], mirror: Path) -> dict[str, object]:
+    """`inon predict`'s answer for one trial's scans, or {"refused": its error line}."""
+    command = [str(INON), "predict", "--model", str(model), "--root", str(mirror)]
+    command += ["--grasped", scans["grasped"], "--target", scans["target"]]
+    for which in ("pre", "post"):
+        command += [
+            f"--{which}",
+            scans[f"{which}_color"],
+            f"--{which}",
+            scans[f"{which}_depth"],
+        ]
+    done = subprocess.run(command, capture_output=True, text=True)
+    if done.returncode != 0:
+        return {"refused": done.stderr.strip()[-300:]}
+    answer: dict[str, object] = json.loads(done.stdout)
+    return answer
+
+
+def _scan_files(trials: Path, work: Path) -> dict[str, str]:
+    """One trial of `trials` as the files `inon predict` reads (PNG colour, .npy depth)."""
+    from PIL import Image
+
+    from inon.trials import TrialDataset
+
+    dataset = TrialDataset.open(trials)
+    trial = dataset[dataset.keys()[0]]
+    files = {"grasped": trial.grasped, "target": trial.target}
+    for which in ("pre", "post"):
+        color, depth = work / f"{which}.png", work / f"{which}.npy"
+        Image.fromarray(getattr(trial, f"{which}_rgb")).save(color)
+        np.save(depth, getattr(trial, f"{which}_depth"))
+        files |= {f"{which}_color": str(color), f"{which}_depth": str(depth)}
+    return files
+
+
+def killed_while_writing(args: Sequence[str], folder: Path, parts: int) -> bool:
+    """Start `inon ARGS`, SIGKILL it once the folder it writes beside `folder` holds `parts`
+    entries; False when it finished first."""
+    process = subprocess.Popen(
+        [str(INON), *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    while process.poll() is None:
+        for staging in folder.parent.glob(f".{folder.name}.new-*"):
+            try:
+                entries = sum(1 for _ in staging.iterdir())
+            except FileNotFoundError:
+                continue
+            if entries >= parts:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+                return True
+        time.sleep(0.0005)
+    return False
+
+
+def inject_train_model(work: Path, kills: int, mirror: Path, rng: random.Random) -> Outcome:
+    """Kill -9 `inon experiment train-model` retraining one folder (M_ego, 2 epochs, on
+    `tiny_trials`), each run with the other of two seeds; after each kill compare `inon
+    predict`'s answer with the two models' (exactly, the model's id included); after the last
+    kill, rerun and count what is left beside the folder."""
+    from inon.modelfolder import leftovers
+
+    outcome = Outcome("train-model")
+    started = time.perf_counter()
+    trials = (
+        tiny_trials(work) if not (work / "reproduce-trials").is_dir() else work / "reproduce-trials"
+    )
+    scans = _scan_files(trials, work)
+    common = ["experiment", "train-model", "--trials", str(trials), "--row", "Ego"]
+    common += ["--epochs", "2", "--root", str(mirror)]
+    folder = work / "train-model" / "model"
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    references = {}
+    window = 0.0
+    for seed in (1, 2):
+        reference = work / "train-model" / f"reference-{seed}"
+        window = max(window, run_inon([*common, "--seed", str(seed), "--model", str(reference)]))
+        references[seed] = _predict_answer(reference, scans, mirror)
+    assert references[1] != references[2], "the two seeds' models answer alike"
+    run_inon([*common, "--seed", "1", "--model", str(folder)])
+    current = 1
+    attempts = 0
+    while outcome.kills < kills and attempts < 4 * kills:
+        attempts += 1
+        other = 3 - current
+        args = [*common, "--seed", str(other), "--model", str(folder)]
+        if outcome.kills % 2 == 0:
+            killed = killed_at_random(args, None, rng.uniform(0.0, window))
+        else:  # while it writes: after a drawn number of parts (8 at most), or its manifest
+            killed = killed_while_writing(args, folder, rng.randint(0, 8))
+        outcome.runs += 1
+        if not killed:
+            current = other  # it finished: the folder holds the other model now
+        else:
+            outcome.kills += 1
+        answer = _predict_answer(folder, scans, mirror)
+        if "refused" in answer:
+            outcome.lost.append(f"kill {outcome.kills}: {answer['refused']}")
+        elif answer not in (references[1], references[2]):
+            outcome.mixed.append(f"kill {outcome.kills}: p_in {answer.get('p_in')}")
+    other = 3 - current
+    run_inon([*common, "--seed", str(other), "--model", str(folder)])
+    if _predict_answer(folder, scans, mirror) != references[other]:
+        outcome.corrupt.append("the rerun's model")
+    outcome.temporary_files = len(leftovers(folder)) + sum(
+        1 for p in folder.parent.rglob("*") if p.name.endswith(".tmp")
+    )
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--kills", type=int, default=20, help="kills per command")
@@ -322,7 +450,10 @@ def main() -> None:
         "fetch and the encoding too; slower)",
     )
     parser.add_argument(
-        "--skip", action="append", default=[], choices=["ingest", "sim", "reproduce"]
+        "--skip",
+        action="append",
+        default=[],
+        choices=["ingest", "sim", "reproduce", "train-model"],
     )
     options = parser.parse_args()
     import tempfile
@@ -342,11 +473,15 @@ def main() -> None:
             cache = None if options.fresh_cache else work / "reproduce-cache"
             outcomes.append(inject_reproduce(work, options.kills, options.mirror, rng, cache=cache))
             print(outcomes[-1].line(), flush=True)
+        if "train-model" not in options.skip:
+            outcomes.append(inject_train_model(work, options.kills, options.mirror, rng))
+            print(outcomes[-1].line(), flush=True)
     total = sum(o.kills for o in outcomes)
     lost = sum(len(o.lost) for o in outcomes)
-    corrupt = sum(len(o.corrupt) + len(o.duplicated) for o in outcomes)
+    corrupt = sum(len(o.corrupt) + len(o.duplicated) + len(o.mixed) for o in outcomes)
+    litter = sum(o.temporary_files for o in outcomes if o.command == "train-model")
     print(f"total: {total} kills, {lost} lost, {corrupt} corrupt")
-    sys.exit(1 if lost or corrupt else 0)
+    sys.exit(1 if lost or corrupt or litter else 0)
 
 
 if __name__ == "__main__":
