@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, ParamSpec, TypeVar
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -17,7 +18,7 @@ from rich.progress import (
     TimeRemainingColumn,
 )
 
-from inon.errors import InonError
+from inon.errors import InonError, bounded_message
 
 if TYPE_CHECKING:
     from inon.choices import ExecutorKind
@@ -30,14 +31,17 @@ err_console = Console(stderr=True, soft_wrap=True)  # an error stays one line
 
 
 def reports_errors(command: Callable[P, R]) -> Callable[P, R]:
-    """Turn an InonError into one `error: ...` line on stderr and exit code 1."""
+    """Turn an InonError into one `error: ...` line on stderr and exit code 1 (at most
+    `MAX_MESSAGE_LINES` lines and `MAX_MESSAGE_CHARS` characters, printed as text: brackets
+    in it are not markup)."""
 
     @functools.wraps(command)
     def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
         try:
             return command(*args, **kwargs)
         except InonError as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, markup=True)
+            text = escape(bounded_message(f"error: {exc}"))
+            err_console.print(f"[bold red]error:[/]{text[len('error:') :]}", highlight=False)
             raise typer.Exit(code=1) from None
 
     return wrapper

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -230,3 +232,70 @@ def test_tokenize_keeps_the_papers_expressions(objects: ObjectTable) -> None:
     for info in objects:
         for expression in info.expressions:
             assert tokenize(" ".join(expression)) == expression
+
+
+def test_names_that_read_as_a_papers_object_are_refused(
+    tmp_path: Path, objects: ObjectTable
+) -> None:
+    registry = ObjectRegistry.open(tmp_path / "r", create=True)
+    photo = _photo(tmp_path / "p.png")
+    for clash in ("062.dice", "062_dice.", "62-Dice", "062..dice"):
+        with pytest.raises(RegistryError, match="clashes with the paper's object '062_dice'"):
+            registry.add(clash, photos=[photo], descriptions=["dice"], paper=objects)
+    registry.add("my.cup", photos=[photo], descriptions=["cup"], paper=objects)
+    with pytest.raises(RegistryError, match="already registered"):
+        registry.add("my_cup", photos=[photo], descriptions=["cup"], paper=objects)
+
+
+def _add_at_once(registry: str, name: str, photo: str, root: str, barrier: Any) -> str:
+    from inon.data import load_objects
+
+    paper = load_objects(root)
+    barrier.wait()
+    try:
+        ObjectRegistry.open(registry).add(
+            name, photos=[photo], descriptions=["a cased thing"], paper=paper
+        )
+    except RegistryError as error:
+        return error.reason
+    return "added"
+
+
+def test_two_names_that_differ_in_case_added_at_once_one_gets_in(
+    tmp_path: Path, ycb_root: Path
+) -> None:
+    photo = str(_photo(tmp_path / "p.png"))
+    registry = tmp_path / "r"
+    ObjectRegistry.open(registry, create=True)
+    context = multiprocessing.get_context("spawn")
+    for round_ in range(3):
+        with context.Manager() as manager:
+            barrier = manager.Barrier(2)
+            names = [f"Cased{round_}", f"cased{round_}"]
+            with context.Pool(2) as pool:
+                outcomes = pool.starmap(
+                    _add_at_once, [(str(registry), n, photo, str(ycb_root), barrier) for n in names]
+                )
+        assert sorted(o == "added" for o in outcomes) == [False, True], outcomes
+        assert any("already registered" in o for o in outcomes)
+    assert len(ObjectRegistry.open(registry)) == 3
+
+
+def test_a_killed_writers_staging_folder_is_removed_by_the_next_one(
+    tmp_path: Path, objects: ObjectTable
+) -> None:
+    registry = ObjectRegistry.open(tmp_path / "r", create=True)
+    photo = _photo(tmp_path / "p.png")
+    left = [registry.objects_dir / ".new-mug-x1y2", registry.objects_dir / ".old-cup-1-2"]
+    for folder in left:
+        (folder / "photos").mkdir(parents=True)
+        (folder / "photos" / "0.png").write_bytes(photo.read_bytes())
+    registry.add("mug", photos=[photo], descriptions=["mug"], paper=objects)
+    assert sorted(p.name for p in registry.objects_dir.iterdir()) == ["mug"]
+    assert registry.names == ("mug",)
+
+
+def test_a_photo_is_read_up_to_a_bound(tmp_path: Path, objects: ObjectTable) -> None:
+    registry = ObjectRegistry.open(tmp_path / "r", create=True)
+    with pytest.raises(RegistryError, match="photo is larger than 64 MB"):
+        registry.add("zeros", photos=["/dev/zero"], descriptions=["nothing"], paper=objects)

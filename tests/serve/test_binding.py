@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app as inon_cli
-from inon.serve.cli import TOKEN_ENV
+from inon.serve.cli import TOKEN_ENV, read_token
 from inon.serve.security import is_loopback
 
 
@@ -46,3 +46,30 @@ def test_binding_beyond_loopback_needs_a_long_enough_token(
     monkeypatch.setenv(TOKEN_ENV, "a-token-of-at-least-16-characters")
     stopped = CliRunner().invoke(inon_cli, [*serve, "--host", "0.0.0.0"])
     assert stopped.exit_code == 1 and "no model folder" in stopped.output
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("a-token-of-at-least-16-characters\nsecond-line\n", "more than one line"),
+        ("a-token-of-at-least-16-characters-\u00e9\n", "U+00E9"),
+        ("a token of at least 16 characters\n", "a space"),
+    ],
+)
+def test_a_token_no_client_could_send_is_refused_at_start(
+    tmp_path: Path, content: str, message: str
+) -> None:
+    token = tmp_path / "token"
+    token.write_text(content, encoding="utf-8")
+    serve = ["serve", "--model", str(tmp_path / "no-model"), "--port", "0"]
+    refused = CliRunner().invoke(
+        inon_cli, [*serve, "--host", "0.0.0.0", "--token-file", str(token)]
+    )
+    assert refused.exit_code == 1 and message in refused.output
+    assert len(refused.output.strip().splitlines()) == 1 and "no model folder" not in refused.output
+
+
+def test_one_trailing_newline_is_not_part_of_the_token(tmp_path: Path) -> None:
+    token = tmp_path / "token"
+    token.write_text("a-token-of-at-least-16-characters\r\n", encoding="ascii")
+    assert read_token(token) == "a-token-of-at-least-16-characters"

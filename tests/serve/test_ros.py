@@ -69,6 +69,27 @@ def test_triggers_parse_or_fail_in_one_line() -> None:
             parse_trigger(bad)
 
 
+def test_an_answer_to_a_huge_trigger_stays_small(predictor: Predictor) -> None:
+    answerer = DropAnswerer(predictor, grasped=GRASPED, target=TARGET, frame_wait_s=0.0)
+    rng = np.random.default_rng(1)
+    rgb = rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
+    mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
+    answerer.on_color(_message(rgb, 1.0, "rgb8"))
+    answerer.on_depth(_message(mm, 1.0, "16UC1"))
+    assert answerer.on_trigger("pre", arrived=1.0) is None
+    huge = "z" * 200_000
+    for trigger in (
+        {"scan": "post", "grasped": huge},
+        {"scan": "post", "id": huge},
+        {"scan": "post", "min_confidence": [huge]},
+        {"scan": "post", "grasped": [huge]},
+    ):
+        answer = answerer.on_trigger(json.dumps(trigger), arrived=1.0)
+        assert answer is not None and "error" in answer
+        assert len(json.dumps(answer)) <= 2048, json.dumps(answer)[:300]
+    assert len(json.dumps(answerer.on_trigger(huge, arrived=1.0))) <= 2048
+
+
 def _message(array: np.ndarray, stamp: float, encoding: str) -> SimpleNamespace:
     """A sensor_msgs/Image's fields (what the node reads), without ROS."""
     return SimpleNamespace(

@@ -330,3 +330,64 @@ def test_object_data_alone_answers_as_inon_predict_without_scans(
     assert answer["scan_used"] is False and answer["answered_by"].startswith("object-data prior")
     with pytest.raises(ServiceError, match="422.*unknown object name 'no-such'"):
         client.predict_objects(grasped="no-such", target=TARGET)
+
+
+def test_a_huge_name_is_refused_as_it_is_parsed_and_never_echoed_whole(
+    client: InonClient,
+) -> None:
+    huge = "x" * (7 * 1024 * 1024)  # under the fixture's 8 MiB upload limit
+    body, content_type = multipart_body({"grasped": huge, "target": TARGET}, _files())
+    status, data = client.predict_multipart(body, content_type)
+    assert status == 400 and len(data) < 1024, data[:200]
+    assert "'grasped': a text field longer than 1024 bytes" in json.loads(data)["error"]
+    # A JSON body of object data is small: refused by its size, before it is parsed.
+    status, data = client.request(
+        "POST",
+        "/v1/predict/objects",
+        json.dumps({"grasped": huge[:100_000], "target": TARGET}).encode(),
+        {"Content-Type": "application/json"},
+    )
+    assert status == 413 and len(data) < 1024
+    status, data = client.request(
+        "POST",
+        "/v1/predict/objects",
+        json.dumps({"grasped": huge[:5000], "target": TARGET}).encode(),
+        {"Content-Type": "application/json"},
+    )
+    assert status == 422 and len(data) < 1024 and "at most 256 characters" in data.decode()
+    # A long name that is not an object: named by a short prefix.
+    with pytest.raises(ServiceError) as refused:
+        client.predict_objects(grasped="y" * 250, target=TARGET)
+    assert refused.value.status == 422 and len(refused.value.message) < 400
+    assert "more characters" in refused.value.message
+    assert client.health()["status"] == "ok"
+
+
+def test_a_client_that_leaves_mid_body_is_one_log_line_and_no_500(
+    predictor: Predictor, served_model: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    import socket
+    import time
+
+    with running(create_app(predictor, model_dir=served_model)) as url, InonClient(url) as fresh:
+        host, port = url.split("//")[1].split(":")
+        with caplog.at_level("INFO", logger="inon.serve"):
+            with socket.create_connection((host, int(port))) as raw:
+                raw.sendall(
+                    b"POST /v1/predict HTTP/1.1\r\nHost: x\r\nContent-Length: 100000\r\n"
+                    b"Content-Type: multipart/form-data; boundary=b\r\n\r\n--b\r\n"
+                )
+                time.sleep(0.2)  # the service is reading the body now
+            deadline = time.monotonic() + 10
+            while not caplog.records and time.monotonic() < deadline:
+                time.sleep(0.05)
+        families = {f.name: f for f in text_string_to_metric_families(fresh.metrics())}
+    statuses = {
+        s.labels["status"]
+        for s in families["inon_requests"].samples
+        if s.name == "inon_requests_total" and s.labels["route"] == "/v1/predict"
+    }
+    assert statuses == {"499"}
+    records = [r for r in caplog.records if r.name == "inon.serve"]
+    assert len(records) == 1 and records[0].exc_info is None
+    assert "client closed the connection" in records[0].getMessage()

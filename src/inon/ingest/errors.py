@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-from inon.errors import InonError
+from inon.errors import InonError, echo
 
 
 class IngestError(InonError):
@@ -25,4 +25,4 @@ class NameResolutionError(IngestError):
         self.typed = typed
         self.candidates = tuple(candidates)
         listed = f"; candidates: {', '.join(self.candidates)}" if self.candidates else ""
-        super().__init__(f"object name {typed!r} {reason}{listed}", path)
+        super().__init__(f"object name {echo(typed)} {reason}{listed}", path)

@@ -23,6 +23,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
+from inon.errors import MAX_NAME_CHARS
 from inon.ingest.errors import NameResolutionError
 
 # Typed (canonical form, see `canonical`) -> catalog name. Misspellings found in the operators'
@@ -155,6 +156,8 @@ def resolve_typed_name(typed: str, names: Sequence[str]) -> str:
     names = tuple(names)
     if typed in names:
         return typed
+    if len(typed) > MAX_NAME_CHARS:  # before any matching: its cost grows with the length
+        raise NameResolutionError(typed, f"is longer than any object name ({MAX_NAME_CHARS})")
     by_canonical, parsed = _catalog(names)
     key = canonical(typed)
     if not key:

@@ -17,7 +17,10 @@ over the paper's photo and these.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
+import io
 import json
 import math
 import os
@@ -33,8 +36,7 @@ from typing import Any, Literal
 
 from inon._io import write_json
 from inon.data.objects import ObjectInfo, ObjectTable
-from inon.errors import InonError
-from inon.ingest.names import canonical
+from inon.errors import InonError, echo
 
 ENV_VAR = "INON_OBJECTS"
 REGISTRY_FILE = "registry.json"
@@ -48,8 +50,14 @@ SHAPES: tuple[str, ...] = ("box", "cylinder", "sphere", "container")
 MATERIALS: tuple[str, ...] = ("matte", "plastic", "glossy", "metal", "transparent")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
 _MIN_PHOTO_SIDE = 16
+MAX_PHOTO_BYTES = 64 * 1024 * 1024  # read no further: a photo is a few MB
 _MIN_SIZE_M, _MAX_SIZE_M = 0.002, 1.5  # a tabletop object; beyond is a unit mistake
 _MIN_MASS_KG, _MAX_MASS_KG = 0.001, 25.0
+_KEY_SEPARATORS = re.compile(r"[\s\-_.]+")
+_LEADING_ZEROS = re.compile(r"^0+(?=\d)")
+LOCK_FILE = ".lock"
+# The hidden folders of a writer at work: an entry being built, replaced or removed.
+_LEFTOVER = re.compile(r"^\.(new|old|removed)-")
 REGISTERED_ID_BASE = 10_000  # object ids of registered objects start here (the paper's: 0..89)
 
 
@@ -65,6 +73,14 @@ def default_registry_dir() -> Path:
     data_home = os.environ.get("XDG_DATA_HOME")
     base = Path(data_home).expanduser() if data_home else Path.home() / ".local" / "share"
     return base / "inon" / "objects"
+
+
+def name_key(name: str) -> str:
+    """What two names must not share to be told apart: lower case, every run of spaces, '-',
+    '_' and '.' one '_', none at the ends, no leading zeros ('062.dice', '62_Dice.' and
+    '062_dice' are one name)."""
+    key = _KEY_SEPARATORS.sub("_", name.strip().lower()).strip("_")
+    return _LEADING_ZEROS.sub("", key)
 
 
 def tokenize(description: str) -> tuple[str, ...]:
@@ -235,13 +251,20 @@ def read_photo(path: Path) -> tuple[bytes, str]:
     from PIL import Image, UnidentifiedImageError  # here: the CLI's --help imports this module
 
     try:
-        data = path.read_bytes()
+        with path.open("rb") as handle:  # a size read from the file, never trusted
+            data = handle.read(MAX_PHOTO_BYTES + 1)
     except FileNotFoundError as error:
         raise RegistryError("photo not found", path) from error
     except OSError as error:
         raise RegistryError(f"cannot read photo: {error.strerror}", path) from error
+    if len(data) > MAX_PHOTO_BYTES:
+        raise RegistryError(
+            f"photo is larger than {MAX_PHOTO_BYTES // (1024 * 1024)} MB; a photo of an "
+            "object needs far less (resize it)",
+            path,
+        )
     try:
-        with Image.open(path) as image:
+        with Image.open(io.BytesIO(data)) as image:
             image.load()  # decode every pixel: a truncated file fails here, not later
             kind, size = (image.format or "").lower(), image.size
             image.convert("RGB")
@@ -283,7 +306,7 @@ class ObjectRegistry:
             if int(meta.get("format_version", 0)) > REGISTRY_VERSION:
                 raise RegistryError("made by a newer inon; upgrade inon", marker)
             return cls(folder)
-        if folder.is_dir() and any(folder.iterdir()):
+        if folder.is_dir() and any(p.name != LOCK_FILE for p in folder.iterdir()):
             raise RegistryError(
                 f"not an object registry (no {REGISTRY_FILE}, and the folder is not empty)",
                 folder,
@@ -329,7 +352,7 @@ class ObjectRegistry:
 
             close = closest_names(name, self.names)
             hint = f"; registered: {', '.join(close)}" if close else ""
-            raise RegistryError(f"no registered object {name!r}{hint}", self.path)
+            raise RegistryError(f"no registered object {echo(name)}{hint}", self.path)
         return self._read(folder)
 
     def _read(self, folder: Path) -> RegisteredObject:
@@ -355,20 +378,44 @@ class ObjectRegistry:
         except (KeyError, TypeError, AttributeError) as error:
             raise RegistryError(f"malformed registry entry: {error!r}", path) from error
 
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        """Hold the registry's lock (a file beside registry.json) while one writer checks a
+        name and writes or removes an entry, so two writers never both take one name. Under
+        it, the hidden folders a killed writer left (`_remove_leftovers`) are removed."""
+        self.path.mkdir(parents=True, exist_ok=True)
+        with open(self.path / LOCK_FILE, "a+b") as lock:
+            fcntl.flock(lock.fileno(), fcntl.LOCK_EX)
+            try:
+                self._remove_leftovers()
+                yield
+            finally:
+                fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
+
+    def _remove_leftovers(self) -> None:
+        """Under the lock: the staging and trash folders of writers that died (every writer
+        makes and removes them under the lock, so any found now is a dead one's)."""
+        if not self.objects_dir.is_dir():
+            return
+        for folder in self.objects_dir.iterdir():
+            if folder.is_dir() and _LEFTOVER.match(folder.name):
+                shutil.rmtree(folder, ignore_errors=True)
+
     def _check_new_name(self, name: str, paper: ObjectTable) -> None:
         if not _NAME.match(name):
             raise RegistryError(
-                f"object name {name!r} must be 1-64 letters, digits, '-', '_' or '.', starting "
+                f"object name {echo(name)} must be 1-64 letters, digits, '-', '_' or '.', starting "
                 "with a letter or digit (no spaces, '#' or '/')"
             )
-        key = canonical(name)
+        key = name_key(name)
         for known in paper.names:
-            if canonical(known) == key:
+            if name_key(known) == key:
                 raise RegistryError(
-                    f"name {name!r} clashes with the paper's object {known!r}; choose another"
+                    f"name {name!r} clashes with the paper's object {known!r} (it reads as "
+                    "that name); choose another"
                 )
         for known in self.names:
-            if canonical(known) == key:
+            if name_key(known) == key:
                 raise RegistryError(
                     f"name {name!r} is already registered (as {known!r}); remove it first",
                     self.path,
@@ -407,7 +454,9 @@ class ObjectRegistry:
         if check is not None:
             expressions = tuple(tokenize(d) for d in cleaned)
             check(ObjectInfo(-1, name, tuple(Path(p) for p in photos), expressions, container, ""))
-        return self._write(name, read, tuple(cleaned), container, geometry, extends=False)
+        with self._locked():
+            self._check_new_name(name, paper)  # again: another writer may have taken it
+            return self._write(name, read, tuple(cleaned), container, geometry, extends=False)
 
     def add_photos(
         self, name: str, photos: Sequence[str | Path], *, paper: ObjectTable
@@ -417,6 +466,12 @@ class ObjectRegistry:
         if not photos:
             raise RegistryError(f"object {name!r}: give at least one --photo")
         read = [read_photo(Path(p)) for p in photos]
+        with self._locked():
+            return self._add_photos(name, read, paper)
+
+    def _add_photos(
+        self, name: str, read: list[tuple[bytes, str]], paper: ObjectTable
+    ) -> RegisteredObject:
         if name in paper:
             existing = self._maybe(name)
             old = [] if existing is None else _photo_bytes(existing)
@@ -495,12 +550,13 @@ class ObjectRegistry:
     def remove(self, name: str) -> RegisteredObject:
         """Remove an entry (renamed away first, then deleted)."""
         entry = self.get(name)
-        trash = self.objects_dir / f".removed-{name}-{os.getpid()}-{time.monotonic_ns()}"
-        try:
-            os.rename(self.objects_dir / name, trash)
-        except OSError as error:
-            raise RegistryError(f"cannot remove {name!r}: {error}", self.path) from error
-        shutil.rmtree(trash, ignore_errors=True)
+        with self._locked():
+            trash = self.objects_dir / f".removed-{name}-{os.getpid()}-{time.monotonic_ns()}"
+            try:
+                os.rename(self.objects_dir / name, trash)
+            except OSError as error:
+                raise RegistryError(f"cannot remove {name!r}: {error}", self.path) from error
+            shutil.rmtree(trash, ignore_errors=True)
         return entry
 
     def object_table(self, paper: ObjectTable) -> ObjectTable:

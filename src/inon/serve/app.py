@@ -34,7 +34,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match
 
 from inon import __version__
-from inon.errors import InonError
+from inon.errors import MAX_NAME_CHARS, InonError
 from inon.predict import Prediction, Predictor
 from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher
 from inon.serve.card import model_card
@@ -60,8 +60,8 @@ MinConfidence = Annotated[float | None, Field(ge=0.5, le=1.0)]
 class PredictFields(BaseModel):
     """The text fields of a /v1/predict form (beside the scan files or the bag)."""
 
-    grasped: str = Field(description="Grasped object (O_G), by name.")
-    target: str = Field(description="Target object (O_T), by name.")
+    grasped: str = Field(description="Grasped object (O_G), by name.", max_length=MAX_NAME_CHARS)
+    target: str = Field(description="Target object (O_T), by name.", max_length=MAX_NAME_CHARS)
     min_confidence: MinConfidence = Field(
         None, description="Decide yes / no / abstain at this confidence."
     )
@@ -107,8 +107,8 @@ PREDICT_REQUEST_BODY: dict[str, Any] = {
 
 
 class ObjectsRequest(BaseModel):
-    grasped: str = Field(description="Grasped object (O_G), by name.")
-    target: str = Field(description="Target object (O_T), by name.")
+    grasped: str = Field(description="Grasped object (O_G), by name.", max_length=MAX_NAME_CHARS)
+    target: str = Field(description="Target object (O_T), by name.", max_length=MAX_NAME_CHARS)
     min_confidence: MinConfidence = None
 
 
@@ -273,8 +273,8 @@ def create_app(
 
     @app.get("/v1/samples/trial")
     def sample_trial(
-        grasped: Annotated[str, Query()],
-        target: Annotated[str, Query()],
+        grasped: Annotated[str, Query(max_length=MAX_NAME_CHARS)],
+        target: Annotated[str, Query(max_length=MAX_NAME_CHARS)],
         trial: Annotated[int, Query(ge=0, le=99)] = 0,
     ) -> dict[str, Any]:
         if samples is None:

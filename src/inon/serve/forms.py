@@ -15,10 +15,13 @@ from dataclasses import dataclass, field
 from python_multipart.exceptions import FormParserError
 from python_multipart.multipart import MultipartParser, parse_options_header
 
+from inon.errors import echo
 from inon.serve.errors import ServeError
 from inon.serve.uploads import Upload
 
 MAX_PARTS = 16  # a prediction has at most 4 fields and 5 files
+MAX_FIELD_BYTES = 1024  # a text field (an object name, a number): refused as soon as longer
+MAX_HEADER_BYTES = 1024  # a part's header (its name and file name)
 
 
 @dataclass
@@ -35,6 +38,8 @@ class _Part:
     chunks: list[bytes] = field(default_factory=list)
     header_name: bytes = b""
     header_value: bytes = b""
+    is_text: bool = False  # a field, not a file: its size is bounded while it is parsed
+    size: int = 0
 
 
 def multipart_boundary(content_type: str) -> bytes:
@@ -65,15 +70,32 @@ def parse_form(body: bytes, content_type: str) -> Form:
 
     def on_header_field(data: bytes, start: int, end: int) -> None:
         current.header_name += data[start:end]
+        if len(current.header_name) > MAX_HEADER_BYTES:
+            raise ServeError(f"a part's header is longer than {MAX_HEADER_BYTES} bytes", status=400)
 
     def on_header_value(data: bytes, start: int, end: int) -> None:
         current.header_value += data[start:end]
+        if len(current.header_value) > MAX_HEADER_BYTES:
+            raise ServeError(f"a part's header is longer than {MAX_HEADER_BYTES} bytes", status=400)
+
+    def on_headers_finished() -> None:
+        _, options = parse_options_header(current.headers.get(b"content-disposition", b""))
+        current.is_text = b"filename" not in options
 
     def on_header_end() -> None:
         current.headers[current.header_name.lower()] = current.header_value
         current.header_name, current.header_value = b"", b""
 
     def on_part_data(data: bytes, start: int, end: int) -> None:
+        current.size += end - start
+        if current.is_text and current.size > MAX_FIELD_BYTES:
+            _, options = parse_options_header(current.headers.get(b"content-disposition", b""))
+            name = options.get(b"name", b"").decode("utf-8", "replace")
+            raise ServeError(
+                f"{echo(name)}: a text field longer than {MAX_FIELD_BYTES} bytes "
+                "(object names and numbers are short; scans are sent as files)",
+                status=400,
+            )
         current.chunks.append(data[start:end])
 
     def on_part_end() -> None:
@@ -86,6 +108,7 @@ def parse_form(body: bytes, content_type: str) -> Form:
             "on_header_field": on_header_field,
             "on_header_value": on_header_value,
             "on_header_end": on_header_end,
+            "on_headers_finished": on_headers_finished,
             "on_part_data": on_part_data,
             "on_part_end": on_part_end,
         },
@@ -104,7 +127,7 @@ def parse_form(body: bytes, content_type: str) -> Form:
         if not name:
             raise ServeError("a part of the form has no name (Content-Disposition)", status=400)
         if name in form.fields or name in form.files:
-            raise ServeError(f"{name}: given more than once", status=400)
+            raise ServeError(f"{echo(name)}: given more than once", status=400)
         data = part.chunks[0] if len(part.chunks) == 1 else b"".join(part.chunks)
         filename = options.get(b"filename")
         if filename is None:

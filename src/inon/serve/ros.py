@@ -33,7 +33,7 @@ from collections import deque
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from inon.errors import InonError
+from inon.errors import InonError, echo
 from inon.ingest.images import decode_color, decode_depth
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.predict import Predictor, Scan
@@ -69,6 +69,9 @@ class Trigger:
     id: Any = None
 
 
+MAX_ID_CHARS = 256  # a trigger's id, echoed in its answer
+
+
 def parse_trigger(text: str) -> Trigger:
     """A trigger message: "pre", "post", or a JSON object (see the module docstring)."""
     text = text.strip()
@@ -86,13 +89,15 @@ def parse_trigger(text: str) -> Trigger:
     if confidence is not None and (
         not isinstance(confidence, int | float) or not 0.5 <= float(confidence) <= 1.0
     ):
-        raise ServeError(f"min_confidence must be a number from 0.5 to 1, got {confidence!r}")
+        raise ServeError(f"min_confidence must be a number from 0.5 to 1, got {echo(confidence)}")
     stamp = data.get("stamp")
     if stamp is not None and (not isinstance(stamp, int | float) or not math.isfinite(stamp)):
-        raise ServeError(f"stamp must be a time in seconds, got {stamp!r}")
+        raise ServeError(f"stamp must be a time in seconds, got {echo(stamp)}")
     for key in ("grasped", "target"):
         if data.get(key) is not None and not isinstance(data[key], str):
-            raise ServeError(f"{key} must be an object name, got {data[key]!r}")
+            raise ServeError(f"{key} must be an object name, got {echo(data[key])}")
+    if len(json.dumps(data.get("id"))) > MAX_ID_CHARS:  # sent back with every answer
+        raise ServeError(f"id must be at most {MAX_ID_CHARS} characters of JSON")
     return Trigger(
         scan=data["scan"],
         grasped=data.get("grasped"),

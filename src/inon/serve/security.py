@@ -21,6 +21,7 @@ from collections.abc import Awaitable, Callable, MutableMapping
 from typing import Any
 
 from fastapi import HTTPException
+from starlette.requests import ClientDisconnect
 
 from inon.serve.errors import ServeError
 from inon.serve.metrics import ServiceMetrics
@@ -36,6 +37,12 @@ HEALTH_PATH = "/v1/health"
 # hold no data; the page then asks for the token and sends it with every /v1 request).
 PUBLIC_PATHS = frozenset({HEALTH_PATH, "/review", "/review/review.js", "/review/review.css"})
 LOG = logging.getLogger("inon.serve")
+# Routes whose body is a small JSON document: refused past this size before it is parsed.
+SMALL_BODY_PATHS = ("/v1/predict/objects",)
+SMALL_BODY_BYTES = 16 * 1024
+# The status counted (never sent) for a request whose client closed the connection before
+# its answer: apart from the 5xx, as nginx counts it.
+CLIENT_CLOSED = 499
 
 
 def is_loopback(host: str) -> bool:
@@ -118,15 +125,24 @@ class ServiceMiddleware:
                 observe()
             await send(message)
 
+        limit = self._body_limit(scope)
         try:
-            refusal = self._refusal(scope)
+            refusal = self._refusal(scope, limit)
             if refusal is not None:
                 await _send_error(send_counted, *refusal)
                 return
-            await self.app(scope, self._limited(receive), send_counted)
+            await self.app(scope, self._limited(receive, limit), send_counted)
         except PayloadTooLarge:
             if not response_started:
-                await _send_error(send_counted, 413, too_large_message(self.max_body_bytes))
+                await _send_error(send_counted, 413, too_large_message(limit))
+        except ClientDisconnect:
+            if not response_started:
+                status = CLIENT_CLOSED
+            LOG.warning(
+                "client closed the connection before its request was answered: %s %s",
+                scope["method"],
+                scope["path"],
+            )
         except Exception:  # noqa: BLE001 - the service keeps serving whatever a request does
             LOG.exception("unexpected error answering %s %s", scope["method"], scope["path"])
             if not response_started:
@@ -134,7 +150,12 @@ class ServiceMiddleware:
         finally:
             observe()  # a request that ended without a whole response
 
-    def _refusal(self, scope: Scope) -> tuple[int, str, dict[str, str]] | None:
+    def _body_limit(self, scope: Scope) -> int:
+        if scope["path"] in SMALL_BODY_PATHS:
+            return min(SMALL_BODY_BYTES, self.max_body_bytes)
+        return self.max_body_bytes
+
+    def _refusal(self, scope: Scope, limit: int) -> tuple[int, str, dict[str, str]] | None:
         headers = dict(scope["headers"])
         checked = self.token is not None and scope["path"] not in PUBLIC_PATHS
         if checked and not self._authorized(headers.get(b"authorization", b"")):
@@ -152,8 +173,8 @@ class ServiceMiddleware:
                 size = int(length)
             except ValueError:
                 return 400, "Content-Length is not a number", {}
-            if size > self.max_body_bytes:
-                return 413, too_large_message(self.max_body_bytes), {}
+            if size > limit:
+                return 413, too_large_message(limit), {}
         return None
 
     def _authorized(self, header: bytes) -> bool:
@@ -169,7 +190,7 @@ class ServiceMiddleware:
             return False
         return hmac.compare_digest(value.encode("utf-8"), self.token.encode("utf-8"))
 
-    def _limited(self, receive: Receive) -> Receive:
+    def _limited(self, receive: Receive, limit: int) -> Receive:
         received = 0
 
         async def limited_receive() -> Message:
@@ -177,8 +198,8 @@ class ServiceMiddleware:
             message = await receive()
             if message["type"] == "http.request":
                 received += len(message.get("body", b""))
-                if received > self.max_body_bytes:
-                    raise PayloadTooLarge(self.max_body_bytes)
+                if received > limit:
+                    raise PayloadTooLarge(limit)
             return message
 
         return limited_receive

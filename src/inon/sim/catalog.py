@@ -28,6 +28,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from inon.errors import MAX_NAME_CHARS, echo
 from inon.sim.errors import SimError
 
 CATALOG_FORMAT = "inon-sim-catalog"
@@ -258,9 +259,13 @@ class Catalog:
     def resolve(self, name: str) -> ObjectModel:
         model = self._models.get(name)
         if model is None:
-            close = difflib.get_close_matches(name, self._models, n=3, cutoff=0.5)
+            close = (
+                difflib.get_close_matches(name, self._models, n=3, cutoff=0.5)
+                if len(name) <= MAX_NAME_CHARS
+                else []
+            )
             hint = f"; closest: {', '.join(close)}" if close else ""
-            raise SimError(f"unknown object {name!r} (not in the simulator catalog){hint}")
+            raise SimError(f"unknown object {echo(name)} (not in the simulator catalog){hint}")
         return model
 
     def merged(self, other: Catalog) -> Catalog:

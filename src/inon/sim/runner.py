@@ -72,7 +72,7 @@ def read_pairs_csv(path: Path) -> list[Pair]:
     try:
         with path.open(newline="", encoding="utf-8") as handle:
             rows = list(csv.reader(handle))
-    except OSError as error:
+    except (OSError, UnicodeDecodeError, csv.Error) as error:
         raise SimError(f"cannot read pair list: {error}", path) from error
     pairs: list[Pair] = []
     for line, row in enumerate(rows, start=1):
