@@ -1,15 +1,20 @@
 """Atomic file writes: write to a temporary name in the same folder, then rename.
 
-A crash or a bad input never leaves a half-written file under the final name.
+A crash or a bad input never leaves a half-written file under the final name. The temporary
+file (`.NAME.XXXXXXXX.tmp`) is locked (flock) while it is written, so the next run can tell
+one a killed process left (`remove_stale_temporaries`) from one being written now.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import io
 import json
 import os
+import re
 import tempfile
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -22,6 +27,7 @@ def atomic_open(path: str | Path) -> Iterator[BinaryIO]:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        fcntl.flock(fd, fcntl.LOCK_EX)  # released when it is closed, or its process dies
         with os.fdopen(fd, "wb") as handle:
             yield handle
             handle.flush()
@@ -33,6 +39,44 @@ def atomic_open(path: str | Path) -> Iterator[BinaryIO]:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+# The temporary names atomic_open makes (mkstemp's 8 random characters).
+TEMPORARY_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
+# A temporary file is left alone this long after its last write: between closing it (its
+# lock released) and renaming it into place, its writer holds no lock.
+STALE_AFTER_S = 5.0
+
+
+def remove_stale_temporaries(folder: str | Path, older_than_s: float = STALE_AFTER_S) -> int:
+    """Remove the temporary files of `atomic_open` in `folder` that no live process writes
+    (their lock is free) and that were last written `older_than_s` ago or more: what a
+    killed writer left. Other files are never touched. Returns how many were removed."""
+    removed = 0
+    now = time.time()
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return 0
+    for entry in entries:
+        if not TEMPORARY_NAME.match(entry.name) or not entry.is_file(follow_symlinks=False):
+            continue
+        try:
+            fd = os.open(entry.path, os.O_RDONLY | os.O_NOFOLLOW)
+        except OSError:
+            continue  # gone meanwhile (renamed into place), or not ours to open
+        try:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                continue  # a live writer holds it
+            if now - os.fstat(fd).st_mtime >= older_than_s:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(entry.path)
+                    removed += 1
+        finally:
+            os.close(fd)
+    return removed
 
 
 def _read_umask() -> int:

@@ -201,3 +201,32 @@ def test_cli_refuses_to_resume_a_set_with_another_seed(tmp_path: Path) -> None:
     lines = result.output.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {out}: simulated trial set")
     assert "seed: recorded 0, now 1" in lines[0]
+
+
+def test_a_kill_keeps_the_finished_trials_indexed(tmp_path: Path) -> None:
+    """kill -9 of `inon sim run` after some trials were written: a rerun finds them."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    pairs = tmp_path / "pairs.csv"
+    pairs.write_text("063-d_marbles,065-h_cups\n")
+    out = tmp_path / "ds"
+    inon = Path(sys.executable).with_name("inon")
+    process = subprocess.Popen(
+        [str(inon), "sim", "run", "--pairs", str(pairs), "--trials", "40", "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 120
+    while len(list((out / "trials").glob("*.npz"))) < 3 and time.monotonic() < deadline:
+        assert process.poll() is None, "finished before it could be killed"
+        time.sleep(0.05)
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait()
+    written = len(list((out / "trials").glob("*.npz")))
+    assert written >= 3
+    assert len(TrialDataset.open(out)) >= written - 1  # at most the trial in flight

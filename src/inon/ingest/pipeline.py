@@ -2,8 +2,8 @@
 
 Each bag becomes one trial. Bags whose trial is already in the dataset are not opened, so a
 rerun resumes. Workers (local processes or Ray tasks, `inon.parallel`) read the bag and encode
-the trial's file; the parent process alone writes the files and the index, every couple of
-seconds and at the end (also when interrupted), so the dataset on disk is always valid and
+the trial's file; the parent process alone writes the files and the index, each trial as it
+comes in and at the end (also when interrupted), so the dataset on disk is always valid and
 holds every trial finished so far.
 """
 
@@ -35,7 +35,9 @@ from inon.trials import (
 
 # OBJA#OBJB#TRIAL, optionally followed by a ROS 2 storage file's split number ("_0").
 _BAG_NAME = re.compile(r"^(?P<grasped>[^#]+)#(?P<target>[^#]+)#(?P<trial>\d+)(?:_\d+)?$")
-_INDEX_WRITE_INTERVAL_S = 2.0
+# Finished trials are indexed at once (a line appended to the index's journal, see
+# `TrialDataset.register`): a kill loses at most the bags in flight.
+_INDEX_WRITE_INTERVAL_S = 0.0
 _LABEL_WORDS = {"1": 1, "0": 0, "y": 1, "n": 0, "yes": 1, "no": 0, "true": 1, "false": 0}
 
 
@@ -319,7 +321,7 @@ def ingest_bags(
             report.skipped.append(Skipped(str(job.path), reason or "failed"))
             if job.key in rewrite:
                 report.rewritten.remove(job.key)
-        if pending_rows and time.monotonic() - last_index_write > _INDEX_WRITE_INTERVAL_S:
+        if pending_rows and time.monotonic() - last_index_write >= _INDEX_WRITE_INTERVAL_S:
             flush()
             last_index_write = time.monotonic()
         if on_done is not None:

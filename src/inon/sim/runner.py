@@ -437,11 +437,13 @@ def run_simulation(
     workers: int = 1,
     progress: Progress | None = None,
     on_total: Callable[[int], None] | None = None,
-    flush_every: int = 50,
+    flush_every: int = 1,
     executor: ExecutorConfig | None = None,
 ) -> RunSummary:
     """Simulate `config.trials` trials of each pair into the dataset at `out`, resumably:
-    trials already in the dataset are skipped; finished trials are indexed in batches.
+    trials already in the dataset are skipped; each finished trial is indexed as it comes
+    in (`flush_every` 1: one line appended to the index's journal), so a kill loses at most
+    the trials in flight.
 
     The trials run where `executor` says (default: `workers` local processes). Workers
     return each trial's encoded file and this process alone writes the dataset, so a

@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from inon._io import atomic_open, write_json
+from inon._io import atomic_open, remove_stale_temporaries, write_json
 from inon.choices import RESOLUTIONS, Resolution, one_of
 from inon.trials.errors import TrialsError
 from inon.trials.trial import (
@@ -688,11 +688,15 @@ class TrialDataset:
         return new
 
     def compact(self) -> None:
-        """Fold the journal into index.json (the end of a run does it; reading needs none)."""
+        """Fold the journal into index.json (the end of a run does it; reading needs none),
+        and remove the temporary files that killed writers left (`remove_stale_temporaries`:
+        never one a live writer holds)."""
         with self._locked():
             self._catch_up()
             if self._journal_offset:
                 self._write_index()
+            remove_stale_temporaries(self.path / TRIALS_DIR)
+            remove_stale_temporaries(self.path)
 
     def claim_producer(self, producer: dict[str, Any], compare: Iterable[str]) -> None:
         """Record `producer` (what is about to write trials) in index.json, or refuse with
