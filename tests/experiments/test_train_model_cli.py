@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from PIL import Image
 from typer.testing import CliRunner
 
 from inon.cli import app
@@ -42,3 +43,34 @@ def test_train_model_prints_counts_and_writes_the_missing_pairs_to_a_file(
     assert counts == [len(m) for m in lists] and sum(counts) > 100
     assert "training_summary.json" in result.stderr
     assert "abstention_test" in (model / "training_summary.json").read_text()  # in the file
+
+
+def test_a_registered_object_without_a_word_vector_is_left_out_by_name(
+    ycb_root: Path, embeddings_cache_root: Path, tmp_path: Path
+) -> None:
+    """Registered with --no-embed, its descriptions holding no GloVe word: training for the
+    others goes on, and one line names it."""
+    from inon.experiments.context import prepare
+    from inon.objects import ObjectRegistry
+
+    registry = tmp_path / "registry"
+    photo = tmp_path / "p.png"
+    Image.new("RGB", (32, 32), (200, 30, 30)).save(photo)
+    words = " ".join(f"zqxv{n}" for n in range(3000))  # a long text of no known word
+    result = CliRunner().invoke(
+        app,
+        ["objects", "add", "gibberish", "--photo", str(photo), "--describe", words]
+        + ["--no-embed", "--registry", str(registry), "--root", str(ycb_root)],
+    )
+    assert result.exit_code == 0, result.output
+    notes: list[str] = []
+    ctx = prepare(
+        ycb_root,
+        cache_root=embeddings_cache_root,
+        registry=ObjectRegistry.open(registry),
+        on_left_out=notes.append,
+    )
+    assert len(ctx.embeddings.names) == 90 and "gibberish" not in ctx.embeddings.names
+    assert "gibberish" not in ctx.objects.names
+    assert len(notes) == 1 and "'gibberish'" in notes[0] and len(notes[0]) < 600
+    assert "\n" not in notes[0]

@@ -181,6 +181,9 @@ def _context(
             glove_file=encoders.glove_file,
             on_object=lambda _: progress.advance(task),
             registry=objects,
+            on_left_out=lambda line: progress.console.print(
+                f"note: {line}", highlight=False, markup=False
+            ),
         )
     if folds is not None and trials is not None:
         ctx = with_folds(ctx, trials, folds)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -10,7 +11,7 @@ from typing import Any
 
 from inon.choices import FOLDS
 from inon.data.manifest import load_manifest
-from inon.data.objects import ObjectTable, load_objects
+from inon.data.objects import ObjectInfo, ObjectTable, load_objects
 from inon.data.pairs import (
     AllPairs,
     HumanJudgement,
@@ -123,18 +124,41 @@ def prepare(
     cache_root: Path | None = None,
     on_object: Callable[[str], None] | None = None,
     registry: ObjectRegistry | None = None,
+    on_left_out: Callable[[str], None] | None = None,
 ) -> ExperimentContext:
     """The paper's data and the embeddings of every object (with a registry: the registered
-    objects too, so the user's folds and trials may name them)."""
+    objects too, so the user's folds and trials may name them). A registered object the
+    language encoder cannot encode (no word of its descriptions has a vector) is left out,
+    told to `on_left_out` in one line naming it (default: a warning); a paper object that
+    cannot be encoded is an error."""
     paper = load_objects(root)
     objects = paper if registry is None else registry.object_table(paper)
+    left_out: list[str] = []
+
+    def leave_out(obj: ObjectInfo, reason: str) -> bool:
+        if obj.name in paper:
+            return False
+        left_out.append(obj.name)
+        line = (
+            f"{reason}; it is left out (`inon objects remove {obj.name}` and add it again "
+            "described in common English words)"
+        )
+        if on_left_out is not None:
+            on_left_out(line)
+        else:
+            warnings.warn(line, stacklevel=3)
+        return True
+
     embeddings = encode_objects(
         objects,
         vision_encoder(vision, vision_weights, crop),
         language_encoder(language, glove_file),
         cache=EmbeddingCache(cache_root),
         on_object=on_object,
+        on_unencodable=leave_out,
     )
+    if left_out:
+        objects = ObjectTable([o for o in objects if o.name not in left_out], objects.root)
     # Geometry of the paper's objects and of the registered ones with geometry (their catalog
     # entries), standardised over the paper's alone, so the paper's features stay as they are.
     folds = [[info.name for info in paper.in_fold(fold)] for fold in FOLDS]

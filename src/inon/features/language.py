@@ -50,7 +50,9 @@ class _WordVectors:
         rows = [self.index[t] for expr in expressions for t in expr if t in self.index]
         if not rows:
             tokens = [t for expr in expressions for t in expr]
-            raise FeatureError(f"no token of {tokens!r} has a word vector")
+            shown = ", ".join(repr(t[:40]) for t in tokens[:5])
+            more = f" and {len(tokens) - 5} more" if len(tokens) > 5 else ""
+            raise FeatureError(f"no token of [{shown}{more}] has a word vector")
         return self.vectors[rows].mean(axis=0).astype(np.float32)
 
     def out_of_vocabulary(self, expressions: Expressions) -> list[str]:

@@ -254,14 +254,34 @@ def encode_objects(
     cache: EmbeddingCache | None = None,
     use_cache: bool = True,
     on_object: Callable[[str], None] | None = None,
+    on_unencodable: Callable[[ObjectInfo, str], bool] | None = None,
 ) -> ObjectEmbeddings:
-    """Embed every object (its photos averaged, its expressions' words averaged)."""
+    """Embed every object (its photos averaged, its expressions' words averaged).
+
+    An object whose descriptions the language encoder cannot encode (no word has a vector)
+    is a FeatureError naming it; with `on_unencodable`, it is left out instead when
+    `on_unencodable(object, reason)` says True."""
     vision = vision or EfficientNetLite0()
     language = language or Glove6B50d()
     cache = cache or EmbeddingCache()
     items = list(objects)
     vision_rows, language_rows, oov = [], [], {}
+    kept = []
     for obj in items:
+        digest = _language_digest(obj)
+        language_vector = cache.get(language.name, digest) if use_cache else None
+        if language_vector is None:
+            try:
+                language_vector = language.encode(obj.expressions)
+            except FeatureError as error:
+                reason = (
+                    f"object {obj.name!r}: none of the words of its descriptions has a "
+                    f"{language.name} vector ({error.reason})"
+                )
+                if on_unencodable is not None and on_unencodable(obj, reason):
+                    continue
+                raise FeatureError(reason) from None
+            cache.put(language.name, digest, language_vector)
         digest = _vision_digest(obj)
         vector = cache.get(vision.name, digest) if use_cache else None
         if vector is None:
@@ -269,19 +289,15 @@ def encode_objects(
             vector = vision.encode(images).mean(axis=0)
             cache.put(vision.name, digest, vector)
         vision_rows.append(vector)
-        digest = _language_digest(obj)
-        vector = cache.get(language.name, digest) if use_cache else None
-        if vector is None:
-            vector = language.encode(obj.expressions)
-            cache.put(language.name, digest, vector)
-        language_rows.append(vector)
+        language_rows.append(language_vector)
+        kept.append(obj)
         missing = language.out_of_vocabulary(obj.expressions)
         if missing:
             oov[obj.name] = missing
         if on_object is not None:
             on_object(obj.name)
     return ObjectEmbeddings(
-        tuple(o.name for o in items),
+        tuple(o.name for o in kept),
         np.stack(vision_rows).astype(np.float32),
         np.stack(language_rows).astype(np.float32),
         vision.name,
