@@ -14,7 +14,11 @@ processes) and of the clients: on a machine shared with other work the latencies
 bounds, while these two say what a request costs, whatever else ran.
 
     .venv/bin/python benchmarks/bench_serve.py [--model DIR] [--root DIR] [--levels 1 8 32]
-        [--workers N] [--max-batch N]
+        [--workers N] [--max-batch N] [--keep off|on|compare] [--rounds N]
+
+--keep: the service keeps nothing (off, the default here), keeps every answer in a fresh
+folder (on), or both, alternately, --rounds times each (compare: the cost of keeping, each
+round on a fresh service; the summary gives the median over rounds of each level's p50).
 """
 
 from __future__ import annotations
@@ -237,6 +241,8 @@ def main() -> None:
     parser.add_argument("--seconds", type=float, default=15.0, help="per level, at most")
     parser.add_argument("--workers", type=int, default=1, help="inon serve --workers N")
     parser.add_argument("--max-batch", type=int, default=16, help="inon serve --max-batch N")
+    parser.add_argument("--keep", choices=["off", "on", "compare"], default="off")
+    parser.add_argument("--rounds", type=int, default=3, help="with --keep compare")
     args = parser.parse_args()
 
     from inon.predict import Predictor
@@ -246,43 +252,70 @@ def main() -> None:
         predictor = Predictor.load(model, root=args.root)
         print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at start")
         extra = ["--workers", str(args.workers), "--max-batch", str(args.max_batch)]
-        with serving(model, args.root, *extra) as (url, pid):
-            print(
-                f"inon serve {url} (pid {pid}, {args.workers} worker(s), max batch "
-                f"{args.max_batch}), RSS {rss_mib(pid):.0f} MiB after start"
-            )
-            header = f"{'scans':>8s} {'clients':>7s} {'requests':>8s} {'errors':>6s} "
-            header += f"{'p50 ms':>7s} {'p99 ms':>7s} {'req/s':>7s} {'server CPU':>10s} "
-            print(header + f"{'CPU ms/request: server':>22s} {'clients':>7s}  workers' CPU %")
+        modes = {"off": ["off"], "on": ["on"], "compare": ["off", "on"] * args.rounds}
+        p50s: dict[tuple[str, str, int], list[float]] = {}
+        cpus: dict[tuple[str, str, int], list[float]] = {}
+        for number, mode in enumerate(modes[args.keep]):
+            keep = ["--no-keep"] if mode == "off" else ["--keep", f"{folder}/kept-{number}"]
+            rows = measure(model, args, predictor, [*extra, *keep], f"keep {mode}")
+            for (size, clients), row in rows.items():
+                p50s.setdefault((mode, size, clients), []).append(row["p50_ms"])
+                cpus.setdefault((mode, size, clients), []).append(row["server_cpu_ms"])
+        if args.keep == "compare":
+            print("keeping's cost: medians over rounds of each level's p50 and server CPU (ms)")
             for size in args.sizes:
-                pre, post = scans(size)
-                expected = predictor.predict(pre, post, grasped=GRASPED, target=TARGET).p_on
-                assert expected is not None
-                body, content_type = request_body(pre, post)
-                # Warm-up: first requests pay for lazy imports and allocator growth.
-                with InonClient(url) as client:
-                    for _ in range(20):
-                        client.predict_multipart(body, content_type)
                 for clients in args.levels:
-                    row = run_level(
-                        url,
-                        pid,
-                        body,
-                        content_type,
-                        expected,
-                        clients,
-                        args.requests,
-                        args.seconds,
+                    key_off, key_on = ("off", size, clients), ("on", size, clients)
+                    off, on = statistics.median(p50s[key_off]), statistics.median(p50s[key_on])
+                    cpu_off, cpu_on = (
+                        statistics.median(cpus[key_off]),
+                        statistics.median(cpus[key_on]),
                     )
                     print(
-                        f"{size:>8s} {clients:7d} {row['requests']:8d} {row['errors']:6d} "
-                        f"{row['p50_ms']:7.2f} {row['p99_ms']:7.2f} {row['throughput_rps']:7.0f} "
-                        f"{row['server_cpu_percent']:9.0f}% {row['server_cpu_ms']:22.2f} "
-                        f"{row['client_cpu_ms']:7.2f}  {row['worker_split']}",
+                        f"{size:>8s} {clients:3d} clients: p50 off {off:6.2f} on {on:6.2f} "
+                        f"added {on - off:+6.2f}; server CPU/request off {cpu_off:5.2f} on "
+                        f"{cpu_on:5.2f} added {cpu_on - cpu_off:+5.2f}",
                         flush=True,
                     )
-            print(f"server RSS {rss_mib(pid):.0f} MiB at the end")
         print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+def measure(
+    model: Path, args: argparse.Namespace, predictor: Any, extra: list[str], label: str
+) -> dict[tuple[str, int], dict[str, Any]]:
+    """One service (`extra`: its options), every size and level; the rows by (size, clients)."""
+    rows: dict[tuple[str, int], dict[str, Any]] = {}
+    with serving(model, args.root, *extra) as (url, pid):
+        print(
+            f"inon serve {url} (pid {pid}, {args.workers} worker(s), max batch "
+            f"{args.max_batch}, {label}), RSS {rss_mib(pid):.0f} MiB after start"
+        )
+        header = f"{'scans':>8s} {'clients':>7s} {'requests':>8s} {'errors':>6s} "
+        header += f"{'p50 ms':>7s} {'p99 ms':>7s} {'req/s':>7s} {'server CPU':>10s} "
+        print(header + f"{'CPU ms/request: server':>22s} {'clients':>7s}  workers' CPU %")
+        for size in args.sizes:
+            pre, post = scans(size)
+            expected = predictor.predict(pre, post, grasped=GRASPED, target=TARGET).p_on
+            assert expected is not None
+            body, content_type = request_body(pre, post)
+            # Warm-up: first requests pay for lazy imports and allocator growth.
+            with InonClient(url) as client:
+                for _ in range(20):
+                    client.predict_multipart(body, content_type)
+            for clients in args.levels:
+                row = run_level(
+                    url, pid, body, content_type, expected, clients, args.requests, args.seconds
+                )
+                rows[(size, clients)] = row
+                print(
+                    f"{size:>8s} {clients:7d} {row['requests']:8d} {row['errors']:6d} "
+                    f"{row['p50_ms']:7.2f} {row['p99_ms']:7.2f} {row['throughput_rps']:7.0f} "
+                    f"{row['server_cpu_percent']:9.0f}% {row['server_cpu_ms']:22.2f} "
+                    f"{row['client_cpu_ms']:7.2f}  {row['worker_split']}",
+                    flush=True,
+                )
+        print(f"server RSS {rss_mib(pid):.0f} MiB at the end")
+    return rows
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
-"""Fault injection: kill -9 `inon ingest bags`, `inon sim run`, `inon reproduce` and `inon
-experiment train-model` at random moments, rerun, and check that nothing was lost or corrupted.
+"""Fault injection: kill -9 `inon ingest bags`, `inon sim run`, `inon reproduce`, `inon
+experiment train-model` and a loaded `inon serve` keeping its answers at random moments, rerun,
+and check that nothing was lost or corrupted.
 
 Each command is first run once uninterrupted (the reference). Then, into a fresh folder, it is
 started again and again and killed with SIGKILL (its whole process group, workers included)
@@ -12,7 +13,9 @@ the rest byte for byte). Prints "N kills, L lost, C corrupt" per command.
     python benchmarks/fault_injection.py                 # 20 kills each
     python benchmarks/fault_injection.py --skip ingest --skip sim --fresh-cache
     python benchmarks/fault_injection.py --kills 5 --skip reproduce
-    python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce  # train-model
+    python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce --skip kept
+    python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce \
+        --skip train-model  # the kept answers of inon serve
 
 train-model (`inject_train_model`) retrains a model folder in place, each run with the other
 of two seeds, and kills it: half the kills at a moment drawn from the whole run, half while
@@ -20,6 +23,12 @@ it writes the folder (once the folder written beside it holds a drawn number of 
 each kill `inon predict` must answer exactly as the old model or the new one ("mixed" counts
 any other answer, "lost" a folder that no longer answers); after the last, a rerun must leave
 the new model and nothing beside it ("litter").
+
+For `inon serve` (kind "kept"): the service is started on one kept answers' folder, loaded by
+8 clients posting 64x48 scans, and killed with SIGKILL at a random moment of its load, then
+started again, `--kills` times; every answer a client was given as kept ("kept": its id) must
+be in the store, and `inon kept verify` must find nothing wrong (the answers in flight at a
+kill may leave a scan file without a record: counted, harmless).
 
 Temporary files a kill leaves beside the trial files (never under a trial's name) are
 counted and reported; `inon trials repair` removes them.
@@ -430,6 +439,116 @@ def inject_train_model(work: Path, kills: int, mirror: Path, rng: random.Random)
         1 for p in folder.parent.rglob("*") if p.name.endswith(".tmp")
     )
     outcome.seconds = time.perf_counter() - started
+
+
+class _Load:
+    """Clients posting one body to a service until stopped or cut off: the ids they were
+    given as kept, the answers given without being kept, the requests cut off."""
+
+    def __init__(self, url: str, body: bytes, content_type: str) -> None:
+        import threading
+
+        self.url, self.body, self.content_type = url, body, content_type
+        self.stop = threading.Event()
+        self.lock = threading.Lock()
+        self.kept: list[str] = []
+        self.unkept: list[str] = []
+        self.failures = 0
+
+    def client(self) -> None:
+        from inon.client import InonClient
+
+        with InonClient(self.url, timeout=30) as client:
+            while not self.stop.is_set():
+                try:
+                    status, data = client.predict_multipart(self.body, self.content_type)
+                except OSError:  # the service was killed with this request in flight
+                    with self.lock:
+                        self.failures += 1
+                    return
+                if status == 200:
+                    kept = json.loads(data).get("kept")
+                    with self.lock:
+                        if kept:
+                            self.kept.append(kept)
+                        else:
+                            self.unkept.append("an answer given without being kept")
+
+
+def inject_kept(
+    work: Path,
+    kills: int,
+    rng: random.Random,
+    *,
+    model: Path | None = None,
+    root: Path | None = None,
+    clients: int = 8,
+    window_s: float = 2.0,
+    workers: int = 1,
+) -> Outcome:
+    """Kill -9 a loaded `inon serve --keep` `kills` times (see the module doc). `model`: the
+    folder served (default: a fresh M_ego+obj, as bench_serve.py makes)."""
+    import threading
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_serve import fresh_model, request_body, scans
+    from inon.client import InonClient
+
+    outcome = Outcome("serve (kept answers)")
+    started = time.perf_counter()
+    model = model or fresh_model(work, root)
+    keep = work / "kept-store"
+    body, content_type = request_body(*scans("64x48"))
+    answered: list[str] = []  # ids the clients were told were kept
+    in_flight = 0
+    command = [str(INON), "serve", "--model", str(model), "--port", "0", "--no-samples"]
+    command += ["--keep", str(keep), "--workers", str(workers)]
+    command += ["--root", str(root)] if root else []
+    while outcome.runs < kills:
+        process = subprocess.Popen(
+            command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+            start_new_session=True,
+        )  # fmt: skip
+        assert process.stdout is not None
+        line = process.stdout.readline()
+        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        with InonClient(url, timeout=600) as client:
+            client.health()  # the model is loaded
+        load = _Load(url, body, content_type)
+        threads = [threading.Thread(target=load.client) for _ in range(clients)]
+        for thread in threads:
+            thread.start()
+        time.sleep(rng.uniform(0.2, window_s))
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+        load.stop.set()
+        for thread in threads:
+            thread.join()
+        answered += load.kept
+        outcome.lost += load.unkept
+        in_flight += load.failures
+        outcome.runs += 1
+        outcome.kills += 1
+    verify = subprocess.run(
+        [str(INON), "kept", "verify", str(keep)], capture_output=True, text=True
+    )
+    lines = verify.stdout.splitlines()
+    outcome.corrupt += [line for line in lines if line.startswith("problem:")]
+    if verify.returncode != 0 and not outcome.corrupt:
+        outcome.corrupt.append(f"inon kept verify failed: {verify.stderr.strip()[:200]}")
+    outcome.temporary_files = sum(line.startswith("orphan") for line in lines)
+    from inon.serve.kept import KeptStore
+
+    with KeptStore(keep, recover=False) as store:
+        there = {a.id for a in store.newest(1_000_000)}
+    outcome.lost += sorted(set(answered) - there)
+    outcome.seconds = time.perf_counter() - started
+    print(
+        f"serve (kept answers): {len(answered)} answers kept and reported, {in_flight} "
+        f"requests in flight at the kills, {outcome.temporary_files} orphan scan file(s); "
+        f"inon kept verify: {lines[0] if lines else ''}; {lines[-1] if lines else ''}",
+        flush=True,
+    )
     return outcome
 
 
@@ -453,7 +572,7 @@ def main() -> None:
         "--skip",
         action="append",
         default=[],
-        choices=["ingest", "sim", "reproduce", "train-model"],
+        choices=["ingest", "sim", "reproduce", "train-model", "kept"],
     )
     options = parser.parse_args()
     import tempfile
@@ -475,6 +594,9 @@ def main() -> None:
             print(outcomes[-1].line(), flush=True)
         if "train-model" not in options.skip:
             outcomes.append(inject_train_model(work, options.kills, options.mirror, rng))
+            print(outcomes[-1].line(), flush=True)
+        if "kept" not in options.skip:
+            outcomes.append(inject_kept(work, options.kills, rng, root=options.mirror))
             print(outcomes[-1].line(), flush=True)
     total = sum(o.kills for o in outcomes)
     lost = sum(len(o.lost) for o in outcomes)

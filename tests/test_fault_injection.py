@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
-from fault_injection import inject_ingest, inject_reproduce, inject_sim  # noqa: E402
+from fault_injection import inject_ingest, inject_kept, inject_reproduce, inject_sim  # noqa: E402
 from inon.features import ObjectEmbeddings  # noqa: E402
 
 
@@ -45,4 +45,14 @@ def test_reproduce_killed_at_random_moments_gives_the_uninterrupted_results(
         warm=False,
     )
     assert outcome.kills >= 1, outcome.line()
+    assert (outcome.lost, outcome.corrupt) == ([], []), outcome.line()
+
+
+def test_a_loaded_service_killed_at_random_moments_keeps_every_answer_it_gave(
+    tmp_path: Path, ycb_root: Path
+) -> None:
+    """`inon serve --keep` under 8 clients, SIGKILLed twice at random moments: every answer
+    a client was told was kept is in the store, and `inon kept verify` finds nothing wrong."""
+    outcome = inject_kept(tmp_path, kills=2, rng=random.Random(4), root=ycb_root, window_s=1.0)
+    assert outcome.kills == 2, outcome.line()
     assert (outcome.lost, outcome.corrupt) == ([], []), outcome.line()

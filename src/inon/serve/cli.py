@@ -264,10 +264,10 @@ def ros_command(
     keeper = None
     if not no_keep:
         from inon.serve.keeper import Keeper
-        from inon.serve.kept import KeptStore, model_identity
+        from inon.serve.kept import KeptStore
 
         store = KeptStore(keep_folder(keep), max_bytes=int(keep_max_mb * 1024 * 1024))
-        keeper = Keeper(store, model_identity(predictor.folder.path))
+        keeper = Keeper(store, predictor.model_name)
     run_node(
         predictor,
         name=name,

@@ -259,10 +259,13 @@ class KeptStore:
     may open one folder at once.
 
     max_bytes: the cap on the scan files' total size (None: no cap); over it, the oldest
-    unlabelled answers are dropped.
+    unlabelled answers are dropped. recover: remove the orphans of writers no longer running
+    (`remove_dead_orphans`) on opening (False: change nothing, as `inon kept verify`).
     """
 
-    def __init__(self, folder: str | Path, *, max_bytes: int | None = None) -> None:
+    def __init__(
+        self, folder: str | Path, *, max_bytes: int | None = None, recover: bool = True
+    ) -> None:
         if max_bytes is not None and max_bytes <= 0:
             raise KeptError("the size cap must be positive")
         self.folder = Path(folder)
@@ -304,7 +307,8 @@ class KeptStore:
             raise KeptError(
                 f"cannot create the kept answers folder: {error.strerror}", self.folder
             ) from error
-        self.remove_dead_orphans()
+        if recover:
+            self.remove_dead_orphans()
 
     def close(self) -> None:
         with self._lock:
@@ -620,17 +624,3 @@ def _answer_of(row: Sequence[Any]) -> KeptAnswer:
         skipped=bool(skipped),
         labelled=None if labelled is None else float(labelled),
     )
-
-
-def model_identity(folder: str | Path) -> str:
-    """A model folder's identity: the SHA-256 of its files (names and contents), short; the
-    kept answers say which model gave them by it."""
-    root = Path(folder)
-    digest = hashlib.sha256()
-    for path in sorted(p for p in root.rglob("*") if p.is_file()):
-        digest.update(str(path.relative_to(root)).encode("utf-8") + b"\0")
-        with path.open("rb") as handle:
-            while chunk := handle.read(1 << 20):
-                digest.update(chunk)
-        digest.update(b"\0")
-    return "sha256:" + digest.hexdigest()[:16]

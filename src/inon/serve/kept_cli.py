@@ -20,13 +20,13 @@ KeptFolder = Annotated[
 ]
 
 
-def _open(folder: Path | None) -> tuple[Path, KeptStore]:
+def _open(folder: Path | None, *, recover: bool = False) -> tuple[Path, KeptStore]:
     from inon.serve.kept import KeptError, KeptStore, default_keep_dir
 
     chosen = folder if folder is not None else default_keep_dir()
     if not (chosen / "kept.sqlite").is_file():
         raise KeptError("no kept answers here (kept.sqlite is missing)", chosen)
-    return chosen, KeptStore(chosen)
+    return chosen, KeptStore(chosen, recover=recover)
 
 
 @app.command("verify")

@@ -70,7 +70,7 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     from inon.serve.app import create_app
     from inon.serve.cli import read_token
     from inon.serve.keeper import Keeper
-    from inon.serve.kept import KeptStore, model_identity
+    from inon.serve.kept import KeptStore
     from inon.serve.samples import SampleTrials
 
     # One request is two small nets: extra intra-op threads only contend.
@@ -81,7 +81,7 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     keeper = None
     if settings.keep is not None:
         store = KeptStore(settings.keep, max_bytes=settings.keep_max_bytes)
-        keeper = Keeper(store, model_identity(predictor.folder.path))
+        keeper = Keeper(store, predictor.model_name)
     return create_app(
         predictor,
         model_dir=settings.model,
