@@ -439,6 +439,7 @@ def inject_train_model(work: Path, kills: int, mirror: Path, rng: random.Random)
         1 for p in folder.parent.rglob("*") if p.name.endswith(".tmp")
     )
     outcome.seconds = time.perf_counter() - started
+    return outcome
 
 
 class _Load:
