@@ -206,13 +206,18 @@ def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
         app,
         ["experiment", "robustness", "--model", f"folder={model}", "--train"]
         + [f"here={sets['train']}", "--shift", f"moved={sets['moved']}", "--seeds", "1"]
+        + ["--eval", f"again={sets['copy']}"]
         + ["--epochs", "3", "--out", str(out), "--root", str(ycb_root)],
     )
     assert result.exit_code == 0, result.output
     found = RobustnessResults.from_json(json.loads((out / "robustness.json").read_text()))
     assert [d.source for d in found.detectors] == ["trained", "model folder"]
     # The folder names the set it trained on, the one "here" trained on: they share it.
-    assert [(s.name, s.kind) for s in found.sets] == [("here", "in-domain"), ("moved", "shift")]
+    assert [(s.name, s.kind) for s in found.sets] == [
+        ("here", "in-domain"),
+        ("again", "evaluation"),
+        ("moved", "shift"),
+    ]
     assert found.detectors[1].in_domain == "here"
     assert found.detectors[1].epochs.keys() == {"in", "on"}
     summary = json.loads((model / "training_summary.json").read_text())
@@ -228,7 +233,7 @@ def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
     assert "Robustness to held-out shifts" in report
     assert "figures/robustness.png" in report
     assert (
-        sum(1 for name in (out / "figures").iterdir() if name.stem.startswith("robustness-")) == 6
+        sum(1 for name in (out / "figures").iterdir() if name.stem.startswith("robustness-")) == 8
     )
 
 

@@ -368,15 +368,17 @@ def run_robustness(
     hardest: int = HARDEST,
     on_step: Callable[[str], None] | None = None,
     data_root: Path | None = None,
+    evaluations: Sequence[tuple[str, Path]] = (),
 ) -> RobustnessResults:
     """Every detector on every test set: the in-domain sets (each detector's training set's
-    test fold) and the held-out `shifts` (name, trial dataset). `data_root`: the paper's data
+    test fold), the `evaluations` (name, trial dataset: other sets of the training domains)
+    and the held-out `shifts` (name, trial dataset). `data_root`: the paper's data
     a model folder's object names are read from (default: the installed copy)."""
     config = config or TrainConfig()
     if not detectors:
         raise ExperimentError("name at least one detector (a training set or a model folder)")
     names = [d.name for d in detectors]
-    shift_names = [name for name, _ in shifts]
+    shift_names = [name for name, _ in (*evaluations, *shifts)]
     if len(set(names)) != len(names) or len(set(shift_names)) != len(shift_names):
         raise ExperimentError("each detector and each shifted set needs a name of its own")
     if set(names) & set(shift_names):
@@ -404,9 +406,14 @@ def run_robustness(
             continue
         seen[resolved] = name
         sets.append(test_fold_examples(name, Path(path), "in-domain", ctx, labels, relations))
-    for name, path in shifts:
-        sets.append(test_fold_examples(name, Path(path), "shift", ctx, labels, relations))
-        step(f"test set {name}")
+    kinds: tuple[tuple[SetKind, Sequence[tuple[str, Path]]], ...] = (
+        ("evaluation", evaluations),
+        ("shift", shifts),
+    )
+    for kind, named in kinds:
+        for name, path in named:
+            sets.append(test_fold_examples(name, Path(path), kind, ctx, labels, relations))
+            step(f"test set {name}")
     scorers = [_pointed_at(s, seen, in_domain) for s in scorers]
     cells: list[Cell] = []
     hard: list[HardTrial] = []
@@ -415,7 +422,7 @@ def run_robustness(
         for found in sets:
             p = {r: scorer.probabilities(r, found) for r in relations}
             cells += [score_cell(name, found, r, p[r]) for r in relations]
-            if found.spec.kind == "shift" and hardest > 0:
+            if found.spec.kind != "in-domain" and hardest > 0:
                 hard += hardest_trials(name, found, p, hardest)
         step(f"scored {name}")
     meta = ctx.metadata() | {

@@ -58,6 +58,14 @@ def robustness_command(
             "Robot Pairs are tested.",
         ),
     ] = [],  # noqa: B006
+    evaluation: Annotated[
+        list[str],
+        typer.Option(
+            "--eval",
+            help="NAME=DATASET (repeatable): another set of the training domains (e.g. a hard "
+            "set, `inon sim run --domain hard`), its test fold scored beside the rest.",
+        ),
+    ] = [],  # noqa: B006
     row: Annotated[
         str, typer.Option("--row", help="The model --train trains (e.g. 'Ego att', 'Ego').")
     ] = "Ego att",
@@ -94,9 +102,12 @@ def robustness_command(
         err_console.print("error: name a detector: --train NAME=DATASET or --model NAME=DIR")
         raise typer.Exit(code=2)
     shifts = _named(shift, "--shift")
+    _named(evaluation, "--eval")  # a usage error before any work
     ctx = _context(root)
     with progress_bar() as progress:
-        task = progress.add_task("robustness", total=2 * len(detectors) + len(shifts))
+        task = progress.add_task(
+            "robustness", total=2 * len(detectors) + len(shifts) + len(evaluation)
+        )
         results = run_robustness(
             detectors,
             shifts,
@@ -107,10 +118,12 @@ def robustness_command(
             hardest=hardest,
             on_step=lambda _: progress.advance(task),
             data_root=root,
+            evaluations=_named(evaluation, "--eval"),
         )
     command = "inon experiment robustness" + "".join(
         [f" --train {v}" for v in train]
         + [f" --model {v}" for v in model]
+        + [f" --eval {v}" for v in evaluation]
         + [f" --shift {v}" for v in shift]
         + [f" --row '{row}' --labels {labels} --seeds {seeds} --epochs {epochs}"]
     )

@@ -11,8 +11,10 @@ from typing import Any, Literal
 from inon.choices import RELATIONS, Relation
 from inon.records import RecordError
 
-SetKind = Literal["in-domain", "shift"]
-SET_KINDS: tuple[SetKind, ...] = ("in-domain", "shift")
+# in-domain: a detector's own training set's test fold; evaluation: another set of the
+# training domains (e.g. a hard set whose answers are balanced); shift: a held-out domain.
+SetKind = Literal["in-domain", "evaluation", "shift"]
+SET_KINDS: tuple[SetKind, ...] = ("in-domain", "evaluation", "shift")
 EXPERIMENT = "robustness"
 
 
@@ -86,7 +88,8 @@ class Majority:
 @dataclass(frozen=True)
 class TestSet:
     """A trial set the detectors are tested on (its test fold): in-domain (the test fold of
-    a detector's own training set) or a held-out shift; with what its producer recorded
+    a detector's own training set), an evaluation set of the training domains, or a held-out
+    shift; with what its producer recorded
     (the simulator's camera, sensor and domain settings) and its majority class."""
 
     name: str
@@ -124,7 +127,7 @@ class TestSet:
         return cls(
             value["name"],
             value["path"],
-            "in-domain" if kind == "in-domain" else "shift",
+            next(k for k in SET_KINDS if k == kind),
             producer,
             tuple(Majority.from_json(m, f"{where}.majority[{i}]") for i, m in enumerate(found)),
         )

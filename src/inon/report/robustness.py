@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure as PlotFigure
-from matplotlib.patches import Rectangle
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch, Rectangle
 
 from inon.experiments.robustness_records import HardTrial, RobustnessResults
 from inon.features.rgbd import FULL_WIDTH
@@ -29,8 +30,8 @@ def accuracy_chart(results: RobustnessResults, title: str) -> bytes:
     names = [s.name for s in results.sets]
     detectors = [d.name for d in results.detectors]
     width = 0.8 / max(1, len(detectors))
-    figure = PlotFigure(figsize=(max(4.8, 1.1 * len(names) + 1.6), 3.0 * len(relations) + 0.4))
-    _margins(figure, 0.7, 0.2, 0.5, 0.9, hspace=0.55)
+    figure = PlotFigure(figsize=(max(4.8, 1.1 * len(names) + 1.6), 2.5 * len(relations) + 0.9))
+    _margins(figure, 0.7, 0.2, 0.75, 0.75, hspace=0.6)
     for index, relation in enumerate(relations):
         axis = figure.add_subplot(len(relations), 1, index + 1)
         x = np.arange(len(names))
@@ -56,10 +57,19 @@ def accuracy_chart(results: RobustnessResults, title: str) -> bytes:
         axis.set_ylim(0, 1.05)
         axis.set_ylabel(f"{relation.upper()} accuracy")
         if index == 0:
-            axis.plot([], [], color=MAJORITY, label="majority class")
-            axis.legend(frameon=False, fontsize=7, ncol=len(detectors) + 1, loc="lower left")
+            handles = [
+                Patch(color=COLORS[j % len(COLORS)], label=name) for j, name in enumerate(detectors)
+            ] + [Line2D([], [], color=MAJORITY, label="majority class")]
+            axis.legend(
+                handles=handles,
+                frameon=False,
+                fontsize=7,
+                ncol=len(handles),
+                loc="lower left",
+                bbox_to_anchor=(0.0, 1.02),
+            )
         _style(axis)
-    figure.suptitle(title, x=0.01, ha="left", fontsize=11)
+    figure.suptitle(title, x=0.01, y=0.995, ha="left", fontsize=11)
     return png_bytes(figure)
 
 
@@ -130,7 +140,8 @@ def _hard_blocks(ctx: ReportContext, results: RobustnessResults) -> list[Block]:
             blocks.append(Paragraph(f"{hard.key} of {path}: not readable here", "note"))
             continue
         png = hard_trial_png(dataset.get(hard.key, pooled=True), hard)
-        name = f"robustness-{safe_name(hard.detector)}-{safe_name(hard.key)}-{hard.relation}.png"
+        parts = (hard.detector, hard.test_set, hard.key, hard.relation)
+        name = "robustness-" + "-".join(safe_name(part) for part in parts) + ".png"
         caption = f"{hard.detector} on {hard.test_set}"
         blocks.append(Figure(Image(ctx.add_asset(name, png), caption)))
     return blocks
