@@ -6,6 +6,7 @@ import json
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -222,3 +223,14 @@ def test_agreement_and_calibration_sections(tmp_path: Path) -> None:
     assert "on_top" not in md.split("## Simulator against the real robot")[1].split("##")[0]
     assert "temperature 1.80" in md and "0.200 before, 0.050 after" in md
     assert "| 0.90 | 0.0% | — |" in md
+
+
+def test_a_training_curves_band_stays_within_what_it_can_be() -> None:
+    from inon.report.figures import curve_band
+
+    losses = np.array([[0.02, 0.01], [0.9, 0.01], [0.03, 0.5]])  # one seed far above the rest
+    low, high = curve_band(losses, "train_loss")
+    assert (low >= 0).all() and low[0] == 0.0 and high[0] > 0.5
+    accuracy = np.array([[0.99, 1.0], [0.5, 1.0]])
+    low, high = curve_band(accuracy, "dev")
+    assert (high <= 1.0).all() and (low >= 0).all()

@@ -91,3 +91,18 @@ def test_a_dev_fold_the_model_gets_all_right_is_not_calibrated() -> None:
     wrong[0] = wrong[0, ::-1]
     fitted = calibrate(_Logits(), _examples(wrong, labels), _examples(test_logits, test_labels))
     assert fitted.fitted_on == "dev trials" and 1e-3 < fitted.temperature < 1e3
+
+
+def test_a_temperature_at_its_clamp_is_not_applied() -> None:
+    """Dev answers no better than chance: the NLL falls as T grows, T reached 1000 and every
+    answer read .50003 while the model said it was calibrated."""
+    labels = np.array([0, 1] * 20)
+    chance = np.tile(np.array([[3.0, -3.0], [3.0, -3.0]]), (20, 1))  # always "no", half wrong
+    chance[::4] = chance[::4, ::-1]  # and some "yes", as wrong as right
+    test_logits, test_labels = _overconfident(200, 3)
+    calibration = calibrate(
+        _Logits(), _examples(chance, labels), _examples(test_logits, test_labels)
+    )
+    assert calibration.temperature == 1.0 and calibration.fitted_on is None
+    assert calibration.note is not None and "reached its bound" in calibration.note
+    assert calibration.ece_test_before == calibration.ece_test_after

@@ -171,6 +171,14 @@ def confusion_grid(records: Sequence[Record], fold: str, title: str) -> bytes | 
     return png_bytes(figure)
 
 
+def curve_band(values: np.ndarray, key: str) -> tuple[np.ndarray, np.ndarray]:
+    """The band of a training curve over seeds (rows): mean ± std, kept within what the
+    quantity can be (a loss is >= 0, an accuracy in [0, 1])."""
+    mean, std = values.mean(axis=0), values.std(axis=0)
+    high = None if key == "train_loss" else 1.0
+    return np.clip(mean - std, 0.0, high), np.clip(mean + std, 0.0, high)
+
+
 def training_curves(records: Sequence[Record], relation: str, title: str) -> bytes | None:
     """Mean over seeds per epoch (band: ± std) of the training loss and of the dev and test
     accuracy, one line per model; None when no record carries curves."""
@@ -196,9 +204,10 @@ def training_curves(records: Sequence[Record], relation: str, title: str) -> byt
                 continue
             array = np.asarray(values, dtype=float)
             epochs = np.arange(1, array.shape[1] + 1)
-            mean, std = array.mean(axis=0), array.std(axis=0)
+            mean = array.mean(axis=0)
+            low, high = curve_band(array, key)
             axis.plot(epochs, mean, color=color, label=record.row, linewidth=1.4, marker=".")
-            axis.fill_between(epochs, mean - std, mean + std, color=color, alpha=0.15, linewidth=0)
+            axis.fill_between(epochs, low, high, color=color, alpha=0.15, linewidth=0)
         axis.set_title(label, fontsize=10)
         axis.set_xlabel("epoch")
         axis.xaxis.set_major_locator(MaxNLocator(integer=True))

@@ -32,7 +32,16 @@ def fit_temperature(logits: np.ndarray | torch.Tensor, labels: np.ndarray | torc
         return loss
 
     optimizer.step(closure)
-    return float(log_t.detach().exp().clamp(1e-3, 1e3))
+    return float(log_t.detach().exp().clamp(MIN_TEMPERATURE, MAX_TEMPERATURE))
+
+
+MIN_TEMPERATURE, MAX_TEMPERATURE = 1e-3, 1e3  # the bounds a fitted T is clamped to
+
+
+def at_clamp(temperature: float) -> bool:
+    """Whether a fitted temperature reached a bound: no T fits (the NLL still falls at the
+    bound), and applying it would flatten every answer to .5 (T = 1000) or push it to 0 or 1."""
+    return not MIN_TEMPERATURE * 1.001 < temperature < MAX_TEMPERATURE / 1.001
 
 
 def softmax(logits: np.ndarray, temperature: float = 1.0) -> np.ndarray:
@@ -84,7 +93,9 @@ def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibrat
     When the model gets every dev example right, no temperature fits: the NLL keeps falling
     as T goes to 0, and the fitted T (the clamp's 0.001) would read every answer as 0 or 1,
     wrong ones included (a 4-pair dev fold of a user's own folds did this: p_in 1.0 on test
-    pairs it got wrong). Then T stays 1 and the note says why."""
+    pairs it got wrong). Then T stays 1 and the note says why; so too when the fitted T
+    reaches a bound of its clamp (a dev fold on which the model's answers are no better than
+    chance: T = 1000 read every answer as .5)."""
     with torch.inference_mode():
         dev_logits = model(**dev.inputs).numpy()
         test_logits = model(**test.inputs).numpy()
@@ -101,6 +112,18 @@ def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibrat
             "fits (it would read every answer as 0 or 1)",
         )
     temperature = fit_temperature(dev_logits, dev.labels.numpy())
+    if at_clamp(temperature):
+        raw = softmax(test_logits)
+        return Calibration(
+            temperature=1.0,
+            fitted_on=None,
+            ece_test_before=expected_calibration_error(raw, labels),
+            ece_test_after=expected_calibration_error(raw, labels),
+            abstention_test=tuple(abstain(raw, labels, t) for t in ABSTENTION_THRESHOLDS),
+            note=f"not calibrated: the temperature fitted on dev reached its bound "
+            f"(T = {temperature:g}), so no temperature fits; applying it would read every "
+            "answer as " + ("0.5" if temperature > 1 else "0 or 1"),
+        )
     before, after = softmax(test_logits), softmax(test_logits, temperature)
     return Calibration(
         temperature=temperature,
