@@ -11,6 +11,7 @@ import typer
 
 from inon._cli_util import reports_errors
 from inon.choices import RESOLUTIONS, Resolution, parser
+from inon.cli_options import DataRoot, Registry
 from inon.errors import InonError
 
 app = typer.Typer(help="Inspect, verify and repair trial datasets.", no_args_is_help=True)
@@ -139,3 +140,32 @@ def split(
         f"{fold} {c['objects']} objects / {c['pairs']} pairs" for fold, c in counts.items()
     )
     typer.echo(f"{out}: {summary}; {len(folds.dropped)} pairs span two folds and are dropped")
+
+
+@app.command("from-kept")
+@reports_errors
+def from_kept(
+    kept: Annotated[
+        Path,
+        typer.Argument(
+            help="The kept answers' folder (inon serve --keep; default kept/ under "
+            "inon's data folder)."
+        ),
+    ],
+    out: Annotated[Path, typer.Option("--out", help="The trial dataset to write (new).")],
+    root: DataRoot = None,
+    registry: Registry = None,
+) -> None:
+    """The kept answers marked on /review as a trial dataset (source "kept"; names resolved
+    through the object registry; where each came from, its target location included, in
+    kept.json beside the index): `inon trials split` it, then train on it."""
+    from inon.data import load_objects
+    from inon.objects import ObjectRegistry
+    from inon.serve.kept_trials import trials_from_kept
+
+    objects = ObjectRegistry.open(registry).object_table(load_objects(root))
+    done = trials_from_kept(kept, out, objects)
+    typer.echo(
+        f"{done.dataset}: {done.trials} trials of {done.pairs} pairs ({done.resolution}), "
+        f"{done.label_in} with an IN label, {done.label_on} with an ON label"
+    )
