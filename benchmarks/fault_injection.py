@@ -506,12 +506,17 @@ def inject_kept(
     command += ["--keep", str(keep), "--workers", str(workers)]
     command += ["--root", str(root)] if root else []
     while outcome.runs < kills:
-        process = subprocess.Popen(
-            command, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-            start_new_session=True,
-        )  # fmt: skip
+        log = work / f"serve-{outcome.runs}.log"
+        with log.open("w") as errors:
+            process = subprocess.Popen(
+                command, stdout=subprocess.PIPE, stderr=errors, text=True,
+                start_new_session=True,
+            )  # fmt: skip
         assert process.stdout is not None
         line = process.stdout.readline()
+        if "listening on " not in line:
+            process.wait()
+            raise RuntimeError(f"inon serve did not start: {log.read_text()[-800:]}")
         url = line.split("listening on ", 1)[1].strip().rstrip("/")
         with InonClient(url, timeout=600) as client:
             client.health()  # the model is loaded
