@@ -28,6 +28,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--fold", choices=("train", "dev", "test"), default="train")
     parser.add_argument("--trials", type=int, default=1)
+    parser.add_argument(
+        "--container-trials", type=int, default=2, help="trials of a pair whose O_T has an opening"
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--domains", action="append", default=[])
     parser.add_argument("--weights", default=None)
@@ -45,14 +48,15 @@ def main() -> None:
     started = time.perf_counter()
     with TrialSimulator(config) as simulator:
         for grasped, target in pairs:
-            for trial in range(args.trials):
+            container = simulator.catalog.resolve(target).opening is not None
+            for trial in range(args.container_trials if container else args.trials):
                 outcome = simulator.outcome(grasped, target, trial)
-                container = simulator.catalog.resolve(target).opening is not None
                 labels.append((outcome.label_in, outcome.label_on, trial == 0, container))
     seconds = time.perf_counter() - started
     first = [label for label in labels if label[2]]
     print(
-        f"{args.fold}: {len(pairs)} pairs x {args.trials} trials, domains {config.world.text()}, "
+        f"{args.fold}: {len(pairs)} pairs x {args.trials} trials ({args.container_trials} where "
+        f"O_T has an opening), domains {config.world.text()}, "
         f"weights {outcomes.CONTAINER_WEIGHTS} / {outcomes.FLAT_WEIGHTS}"
     )
     groups = (
