@@ -8,11 +8,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-import pybullet
 import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
+from inon.sim._pybullet import pybullet
 from inon.sim.camera import SEGMENT_CLUTTER
 from inon.sim.domains import PRESETS, Domains, domain_seed, parse_domains
 from inon.sim.errors import SimError

@@ -10,7 +10,7 @@ import pytest
 from inon.sim.camera import SEGMENT_TABLE, SEGMENT_TARGET, CameraPose, SensorNoise
 from inon.sim.catalog import Catalog
 from inon.sim.domains import parse_domains
-from inon.sim.outcomes import KINDS, draw_release
+from inon.sim.outcomes import CONTAINER_WEIGHTS, FLAT_WEIGHTS, KINDS, draw_release
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.scene import DropScene
 from inon.sim.sensors import PROFILES, sensor_camera, sensor_profile, stereo_shadow
@@ -156,11 +156,17 @@ def test_hard_outcomes_release_beside_over_the_rim_and_higher(catalog: Catalog) 
     box, cup = catalog.resolve("003_cracker_box"), catalog.resolve("065-h_cups")
     rng = np.random.default_rng(0)
     assert draw_release(rng, 0, box) is None
-    releases = [draw_release(rng, 1, box) for _ in range(400)]
-    out = np.array([r.target_fraction for r in releases if r is not None])
-    high = np.array([r.extra_height_m for r in releases if r is not None])
-    assert (out == 0).mean() > 0.1 and (out >= 1).mean() > 0.15 and (high > 0.05).mean() > 0.05
-    assert len(KINDS) == 4 and draw_release(rng, 1, cup) is not None
+    for target, weights in ((box, FLAT_WEIGHTS), (cup, CONTAINER_WEIGHTS)):
+        drawn = [draw_release(rng, 1, target) for _ in range(1000)]
+        releases = [r for r in drawn if r is not None]
+        kinds = {
+            "middle": [r.target_fraction == 0 and r.extra_height_m <= 0.02 for r in releases],
+            "beside": [r.target_fraction == 1 and r.grasped_fraction >= 1.05 for r in releases],
+            "high": [r.extra_height_m >= 0.08 for r in releases],
+        }
+        for name, found in kinds.items():
+            expected = weights[[k.name for k in KINDS].index(name)] / sum(weights)
+            assert abs(np.mean(found) - expected) < 0.04, (target.name, name)
     labels = {}
     for level in ("outcome=0", "outcome=1"):
         config = SimConfig(trials=1, seed=3, render=False, world=parse_domains([level]))
