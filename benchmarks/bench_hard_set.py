@@ -56,10 +56,10 @@ def main() -> None:
     rows = TrialDataset.open(args.out).index
     first = [row for row in rows if row["trial"] == 0]
     print(f"{args.fold}: {len(pairs)} pairs ({len(groups[2])} with a container target), hard set")
-    for name, chosen in (("trials", rows), ("pairs (first trial)", first)):
-        n = len(chosen)
-        yes_in = sum(row["label_in"] for row in chosen) / n
-        yes_on = sum(row["label_on"] for row in chosen) / n
+    for name, part in (("trials", rows), ("pairs (first trial)", first)):
+        n = len(part)
+        yes_in = sum(row["label_in"] for row in part) / n
+        yes_on = sum(row["label_on"] for row in part) / n
         print(f"  {name}: IN yes {yes_in:.3f}, ON yes {yes_on:.3f} (n={n})")
     print(f"  {len(rows)} trials in {seconds:.0f} s wall ({len(rows) / seconds:.2f} trials/s)")
 
