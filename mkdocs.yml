@@ -15,6 +15,7 @@ nav:
   - Simulator: simulator.md
   - Formats: formats.md
   - Reliability: reliability.md
+  - Robustness: robustness.md
   - How inon differs from the paper: paper-differences.md
   - Benchmarks: benchmarks.md
   - Architecture: architecture.md
@@ -38,7 +39,8 @@ nav:
       - inon.serve: api/serve.md
       - inon.report: api/report.md
 validation:
-  omitted_files: warn
+  # a page not in the nav is still built (and says so); a broken link or reference fails
+  omitted_files: info
   absolute_links: warn
   unrecognized_links: warn
   anchors: warn

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from inon.reproduce import ReproduceConfig, reproduce
+from inon.reproduce import ReproduceConfig, reproduce, summary_lines
 
 
 @pytest.fixture()
@@ -33,7 +33,17 @@ def test_reproduce_runs_every_stage_then_resumes(
         prior_drops=0,  # tests/sim/test_prior.py, tests/experiments/test_physical.py
     )
     said: list[str] = []
-    log = reproduce(config, say=said.append)
+    rows: list[str] = []
+    totals: list[int] = []
+    log = reproduce(config, say=said.append, on_row=rows.append, on_row_total=totals.append)
+    # one line per stage run, with its time
+    assert any(
+        line.startswith("Table A1 (All Pairs) and the All Pairs pretraining: ")
+        and line.endswith(" s")
+        for line in said
+    )
+    # every experiment stage said how many rows it runs before running them
+    assert len(totals) == 3 and sum(totals) == len(rows) > 0
     assert log.done == [
         "data",
         "encode",
@@ -66,6 +76,12 @@ def test_reproduce_runs_every_stage_then_resumes(
     html = (out / "report.html").read_text()
     assert "Table II" in html and "data:image/png;base64," in html
     sections = json.loads((out / "report.json").read_text())["sections"]
+    summary = summary_lines(out, 754.4)
+    assert summary[0] == f"report: {out / 'report.html'} (and {out / 'report.md'})"
+    assert summary[1] == "Table II, test, IN / ON: ours (honest protocol) vs the paper's"
+    ego_line = next(line for line in summary if line.startswith("  Ego "))
+    assert ego_line.endswith("paper .77 / .53")  # the paper's Table II, test
+    assert summary[-1] == "wall time: 12 min 34 s"
     again = reproduce(config, say=said.append)
     # the rerun's report is the first run's (before, it listed reproduce.json, written after
     # the first report, under "Other results")

@@ -30,6 +30,7 @@ from inon.experiments.context import ExperimentContext, prepare, with_folds
 from inon.experiments.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE_ROWS
 from inon.experiments.keys import stage_key
 from inon.experiments.objectdata_jobs import ensure_prior
+from inon.experiments.runner import RowProgress
 from inon.experiments.stages import (
     Say,
     Setting,
@@ -127,6 +128,7 @@ def reproduce(
     on_row: Callable[[str], None] | None = None,
     on_simulated: Callable[[int], None] | None = None,
     on_simulation_total: Callable[[int], None] | None = None,
+    on_row_total: Callable[[int], None] | None = None,
 ) -> StageLog:
     """Run every stage (see the module doc). The callbacks report progress (see `Progress`)."""
     config.executor_config()  # a bad --executor is a clear error now
@@ -137,6 +139,8 @@ def reproduce(
             raise DataError("--folds needs --trials: the folds' pairs take their trials' labels")
         read_folds(config.folds)
     config.out.mkdir(parents=True, exist_ok=True)
+    if on_row is not None and on_row_total is not None:
+        on_row = RowProgress(on_row, on_row_total)  # each stage says how many rows it runs
     progress = Progress(on_object, on_row, on_simulated, on_simulation_total)
     log = run_stages(_stages(config, progress, say), say)
     settings = {k: str(v) if isinstance(v, Path) else v for k, v in asdict(config).items()}
@@ -259,3 +263,46 @@ def _simulation(
         )
 
     return path, (Stage("simulate", simulate), Stage("sim_agreement", agreement))
+
+
+# The rows of Table II the closing summary names, in order.
+SUMMARY_ROWS = ("Ego", "Ego att", "Ego+L+V pre")
+
+
+def summary_lines(out: Path, seconds: float) -> list[str]:
+    """The closing lines of a run: where the report is, Table II's headline (test fold,
+    honest protocol, IN / ON) beside the paper's figures, and the wall time."""
+    lines = [f"report: {out / 'report.html'} (and {out / 'report.md'})"]
+    path = out / "robotpairs_ego.json"
+    cells: dict[tuple[str, str], tuple[float | None, float | None]] = {}
+    if path.exists():
+        import json
+
+        for record in json.loads(path.read_text(encoding="utf-8")).get("records", []):
+            if record.get("fold") != "test" or record.get("row") not in SUMMARY_ROWS:
+                continue
+            if record.get("relation") == "on" and record.get("on_reading") == "paper":
+                continue  # the headline reads ON as the trials label it
+            honest = (record.get("honest") or {}).get("mean")
+            paper = record.get("paper")
+            cells[(record["row"], record["relation"])] = (
+                honest,
+                paper[0] if isinstance(paper, list | tuple) and paper else None,
+            )
+
+    def fmt(value: float | None) -> str:
+        return "—" if value is None else f"{value:.2f}".removeprefix("0")
+
+    rows = [row for row in SUMMARY_ROWS if (row, "in") in cells or (row, "on") in cells]
+    if rows:
+        lines.append("Table II, test, IN / ON: ours (honest protocol) vs the paper's")
+        for row in rows:
+            ours_in, paper_in = cells.get((row, "in"), (None, None))
+            ours_on, paper_on = cells.get((row, "on"), (None, None))
+            lines.append(
+                f"  {row:<12} {fmt(ours_in)} / {fmt(ours_on)}   paper {fmt(paper_in)} / "
+                f"{fmt(paper_on)}"
+            )
+    minutes, rest = divmod(round(seconds), 60)
+    lines.append(f"wall time: {minutes} min {rest} s")
+    return lines

@@ -78,7 +78,11 @@ def reproduce_command(
 ) -> None:
     """Verify or fetch the data, encode the objects, run every experiment of the paper and
     write results/ (JSON, markdown, report). An interrupted run picks up where it stopped."""
-    from inon.reproduce import ReproduceConfig, reproduce  # torch and the rest, when run
+    import time
+
+    from inon.reproduce import ReproduceConfig, reproduce, summary_lines  # torch, when run
+
+    start = time.perf_counter()
 
     config = ReproduceConfig(
         out=out,
@@ -99,18 +103,22 @@ def reproduce_command(
     )
     with progress_bar() as progress:
         objects = progress.add_task("encoding objects", total=90)
-        rows = progress.add_task("experiment rows", total=None)
+        rows = progress.add_task("experiment rows", total=0, visible=False)
+        row_total = [0]
+
+        def expect_rows(count: int) -> None:  # each stage adds its rows as it starts
+            row_total[0] += count
+            progress.update(rows, total=row_total[0], visible=True)
+
         simulated = progress.add_task("simulated trials", total=None, visible=False)
-        log = reproduce(
+        reproduce(
             config,
             say=lambda text: progress.console.print(text, highlight=False),
             on_object=lambda _: progress.advance(objects),
             on_row=lambda _: progress.advance(rows),
             on_simulated=lambda n: progress.advance(simulated, n),
             on_simulation_total=lambda n: progress.reset(simulated, total=n, visible=True),
+            on_row_total=expect_rows,
         )
-    err_console.print(
-        "done: "
-        + ", ".join(f"{k} {v:.0f}s" for k, v in log.seconds.items())
-        + (f"; already done: {', '.join(log.skipped)}" if log.skipped else "")
-    )
+    for line in summary_lines(out, time.perf_counter() - start):
+        err_console.print(line, highlight=False)

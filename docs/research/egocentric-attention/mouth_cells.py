@@ -29,10 +29,10 @@ def main(path: str) -> None:
                     relief = trial_relief(dataset.get(key, pooled=True))
                     cells[(fold, pair.pair.target)][key] = int(relief[mouth].sum())
     print(f"{'fold':6}{'target':26}{'pairs':>6}{'min':>6}{'mean':>7}{'max':>6}")
-    for (fold, target), counts in sorted(cells.items()):
+    for (fold_name, target), counts in sorted(cells.items()):
         values = list(counts.values())
         mean = sum(values) / len(values)
-        print(f"{fold:6}{target:26}{len(values):6}{min(values):6}{mean:7.1f}{max(values):6}")
+        print(f"{fold_name:6}{target:26}{len(values):6}{min(values):6}{mean:7.1f}{max(values):6}")
 
 
 if __name__ == "__main__":

@@ -25,7 +25,7 @@ MODELS = ("scratch", "pretrained", "pretrained alone", "joint")
 def models_of(result: dict[str, Any], point: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """{model: {dev, dev_std, test, test_std}} of one learning-curve point."""
     relation = point["relation"]
-    out = {
+    out: dict[str, dict[str, Any]] = {
         name: {
             "dev": point[name]["dev_mean"],
             "dev_std": point[name]["dev_std"],

@@ -34,6 +34,7 @@ from inon.experiments.errors import ExperimentError
 from inon.experiments.keys import dataset_stamp
 from inon.experiments.models import row_model
 from inon.experiments.parts import Parts, seed_runs
+from inon.experiments.runner import expect_rows
 from inon.experiments.spec import ATTENTION_ROW, TABLE_II_ROWS, Row
 from inon.records import CurveFigures, CurvePoint, LearningCurve, RecordError
 from inon.train.loop import Examples
@@ -177,6 +178,7 @@ def run_learning_curve(
         order = np.random.default_rng(0).permutation(torch.unique(target["train"].groups).numpy())
         evals = {"dev": target["dev"], "test": target["test"]}
         counts = sorted({min(s, available) for s in sizes})
+        expect_rows(on_step, 1 + len(counts))  # the pretraining, then each size
         records = []
         for seeds in runs_of_seeds:
             name = f"{relation}-seeds-{'_'.join(map(str, seeds))}"

@@ -22,6 +22,24 @@ from inon.records import Record
 
 
 @dataclass(frozen=True)
+class RowProgress:
+    """A progress callback for finished rows that is also told, as each stage starts, how many
+    rows it will run (so that a progress bar has a total)."""
+
+    done: Callable[[str], None]
+    expect: Callable[[int], None]
+
+    def __call__(self, name: str) -> None:
+        self.done(name)
+
+
+def expect_rows(on_done: Callable[[str], None] | None, count: int) -> None:
+    """Tell `on_done` that `count` more rows are coming, when it is a `RowProgress`."""
+    if isinstance(on_done, RowProgress):
+        on_done.expect(count)
+
+
+@dataclass(frozen=True)
 class Job:
     name: str  # shown in progress
     run: Callable[[], list[Record]]  # picklable: a partial of a module-level function
@@ -42,6 +60,7 @@ def run_jobs(
 
     workers: a number of local worker processes, or where to run (`ExecutorConfig`)."""
     executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
+    expect_rows(on_done, len(jobs))
     results: dict[str, list[Record]] = {}
     dearest_first = sorted(jobs, key=lambda job: -job.cost)  # stable for equal costs
     if executor.kind == "local" and executor.workers == 1:

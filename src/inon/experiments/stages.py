@@ -84,7 +84,8 @@ class StageLog:
 def run_stages(
     stages: Iterable[Stage], say: Say, log: StageLog | None = None, *, resume: bool = True
 ) -> StageLog:
-    """Run each stage in order, skipping (with `resume`) those already done."""
+    """Run each stage in order, skipping (with `resume`) those already done; one line per
+    stage run, when it is done, with its time."""
     log = log if log is not None else StageLog()
     for stage in stages:
         if resume and stage.done():
@@ -92,12 +93,11 @@ def run_stages(
             say(stage.skipped or f"{stage.name}: already done")
             continue
         run_stages(stage.needs, say, log, resume=resume)
-        if stage.title:
-            say(stage.title)
         start = time.perf_counter()
         stage.run(stage.key)
-        log.seconds[stage.name] = time.perf_counter() - start
+        seconds = log.seconds[stage.name] = time.perf_counter() - start
         log.done.append(stage.name)
+        say(f"{stage.title or stage.name}: {seconds:.1f} s")
     return log
 
 
