@@ -10,9 +10,17 @@ index, every file readable (`TrialDataset.verify`), every array equal to the ref
 reproduce (a tiny config: `inject_reproduce`), every result file equal (JSON by its numbers,
 the rest byte for byte). Prints "N kills, L lost, C corrupt" per command.
 
+objects add (`inject_objects`) registers a new object (three noise photos) per kill into one
+registry, kills the add, then runs the same add again: the object must then be registered
+whole ("mixed": an entry whose photos or descriptions are not the ones given), and no
+staging folder or temporary file may stay in the registry ("left behind"). For sim run and
+ingest bags, a temporary file still beside the trials after the last run is left behind.
+
     python benchmarks/fault_injection.py                 # 20 kills each
     python benchmarks/fault_injection.py --skip ingest --skip sim --fresh-cache
     python benchmarks/fault_injection.py --kills 5 --skip reproduce
+    python benchmarks/fault_injection.py --skip ingest --skip reproduce --skip train-model \
+        --skip kept  # sim run and objects add
     python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce --skip kept
     python benchmarks/fault_injection.py --skip ingest --skip sim --skip reproduce \
         --skip train-model  # the kept answers of inon serve
@@ -54,6 +62,12 @@ INON = Path(sys.executable).with_name("inon")
 ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
 
 
+# Commands whose result is checked whole or not at all ("mixed": an answer or an entry made
+# of two writes); and those whose leftovers after the rerun count as a failure ("litter").
+_WHOLE_OR_NOTHING = ("train-model", "objects add")
+_NO_LITTER = ("train-model", "objects add", "sim run", "ingest bags")
+
+
 @dataclass
 class Outcome:
     command: str
@@ -68,8 +82,8 @@ class Outcome:
 
     def line(self) -> str:
         extra = f", {len(self.duplicated)} duplicated" if self.duplicated else ""
-        extra += f", {len(self.mixed)} mixed" if self.command == "train-model" else ""
-        litter = f" ({self.temporary_files} temporary files left)" if self.temporary_files else ""
+        extra += f", {len(self.mixed)} mixed" if self.command in _WHOLE_OR_NOTHING else ""
+        litter = f", {self.temporary_files} left behind"
         named = "".join(
             f"; {what}: {', '.join(names[:5])}"
             for what, names in (
@@ -216,6 +230,85 @@ def inject_sim(work: Path, kills: int, trials: int, rng: random.Random) -> Outco
     common = ["sim", "run", "--pairs", str(pairs), "--trials", str(trials), "--workers", "2"]
     window = run_inon([*common, "--out", str(work / "sim-reference")])
     _kill_and_compare(common, work / "sim", work / "sim-reference", kills, window, rng, outcome)
+    outcome.seconds = time.perf_counter() - started
+    return outcome
+
+
+def make_photos(folder: Path, count: int, side: int, seed: int = 0) -> list[Path]:
+    """`count` noise photos of `side` x 3/4 `side` pixels (PNG: about 2.3 bytes a pixel)."""
+    from PIL import Image
+
+    folder.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(seed)
+    photos = []
+    for number in range(count):
+        pixels = rng.integers(0, 256, (side * 3 // 4, side, 3), dtype=np.uint8)
+        photos.append(folder / f"photo{number}.png")
+        Image.fromarray(pixels).save(photos[-1])
+    return photos
+
+
+def registry_litter(registry: Path) -> list[str]:
+    """What a writer of the registry leaves only when killed: its staging and trash folders
+    (`.new-*`, `.old-*`, `.removed-*`) and temporary files (`.*.tmp`)."""
+    found = [p for p in registry.rglob(".*") if p.name != ".lock"]
+    return sorted(str(p.relative_to(registry)) for p in found if not p.parent.name.startswith("."))
+
+
+def check_entry(registry: Path, name: str, photos: Sequence[Path], outcome: Outcome) -> None:
+    """Add `name` to `outcome.lost` when the registry lacks it, to `outcome.mixed` when its
+    entry is not whole (unreadable, or its photos not the given ones byte for byte)."""
+    from inon.objects import ObjectRegistry, RegistryError
+
+    try:
+        entry = ObjectRegistry.open(registry).get(name)
+    except RegistryError as error:
+        (outcome.lost if "no registered object" in error.reason else outcome.mixed).append(name)
+        return
+    try:
+        same = [p.read_bytes() for p in entry.photos] == [p.read_bytes() for p in photos]
+    except OSError:
+        same = False
+    if not same or entry.descriptions != ("small red block",):
+        outcome.mixed.append(name)
+
+
+def inject_objects(
+    work: Path, kills: int, mirror: Path, rng: random.Random, *, photo_side: int = 1200
+) -> Outcome:
+    """Kill -9 `inon objects add` (3 noise photos of `photo_side` pixels, --no-embed) at a
+    moment drawn from an uninterrupted add's time, then run the same add again: the object
+    must be registered whole once (the rerun adds it, or says it is already registered),
+    never half (an entry without its photos), and no staging folder or temporary file may
+    stay behind. Each kill registers a new name into one registry."""
+    outcome = Outcome("objects add")
+    started = time.perf_counter()
+    photos = make_photos(work / "photos", 3, photo_side)
+    registry = work / "registry"
+
+    def add(name: str) -> list[str]:
+        return ["objects", "add", name, *[a for p in photos for a in ("--photo", str(p))]] + [
+            "--describe",
+            "small red block",
+            "--no-embed",
+            "--registry",
+            str(registry),
+            "--root",
+            str(mirror),
+        ]
+
+    window = run_inon(add("reference"))
+    for number in range(kills):
+        name = f"object{number}"
+        if killed_at_random(add(name), None, rng.uniform(0.0, window)):
+            outcome.kills += 1
+        done = subprocess.run([str(INON), *add(name)], capture_output=True, text=True)
+        if done.returncode != 0 and "already registered" not in done.stderr:
+            raise RuntimeError(f"the rerun of objects add {name} failed: {done.stderr[-800:]}")
+        check_entry(registry, name, photos, outcome)
+        outcome.runs += 1
+    litter = registry_litter(registry)
+    outcome.temporary_files = len(litter)
     outcome.seconds = time.perf_counter() - started
     return outcome
 
@@ -564,6 +657,9 @@ def main() -> None:
     parser.add_argument("--bags", type=int, default=60, help="bags for ingest bags")
     parser.add_argument("--sim-trials", type=int, default=15, help="trials per pair (2 pairs)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--photo-side", type=int, default=1200, help="objects add: photo width (pixels)"
+    )
     parser.add_argument("--work", type=Path, default=None, help="folder (default: a temp one)")
     parser.add_argument(
         "--mirror", type=Path, default=Path(__file__).parents[2] / "shared" / "ycblanguage"
@@ -578,7 +674,7 @@ def main() -> None:
         "--skip",
         action="append",
         default=[],
-        choices=["ingest", "sim", "reproduce", "train-model", "kept"],
+        choices=["ingest", "sim", "objects", "reproduce", "train-model", "kept"],
     )
     options = parser.parse_args()
     import tempfile
@@ -594,6 +690,13 @@ def main() -> None:
         if "sim" not in options.skip:
             outcomes.append(inject_sim(work, options.kills, options.sim_trials, rng))
             print(outcomes[-1].line(), flush=True)
+        if "objects" not in options.skip:
+            outcomes.append(
+                inject_objects(
+                    work, options.kills, options.mirror, rng, photo_side=options.photo_side
+                )
+            )
+            print(outcomes[-1].line(), flush=True)
         if "reproduce" not in options.skip:
             cache = None if options.fresh_cache else work / "reproduce-cache"
             outcomes.append(inject_reproduce(work, options.kills, options.mirror, rng, cache=cache))
@@ -607,8 +710,8 @@ def main() -> None:
     total = sum(o.kills for o in outcomes)
     lost = sum(len(o.lost) for o in outcomes)
     corrupt = sum(len(o.corrupt) + len(o.duplicated) + len(o.mixed) for o in outcomes)
-    litter = sum(o.temporary_files for o in outcomes if o.command == "train-model")
-    print(f"total: {total} kills, {lost} lost, {corrupt} corrupt")
+    litter = sum(o.temporary_files for o in outcomes if o.command in _NO_LITTER)
+    print(f"total: {total} kills, {lost} lost, {corrupt} corrupt, {litter} left behind")
     sys.exit(1 if lost or corrupt or litter else 0)
 
 

@@ -9,7 +9,13 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
-from fault_injection import inject_ingest, inject_kept, inject_reproduce, inject_sim  # noqa: E402
+from fault_injection import (  # noqa: E402
+    inject_ingest,
+    inject_kept,
+    inject_objects,
+    inject_reproduce,
+    inject_sim,
+)
 from inon.features import ObjectEmbeddings  # noqa: E402
 
 
@@ -56,3 +62,13 @@ def test_a_loaded_service_killed_at_random_moments_keeps_every_answer_it_gave(
     outcome = inject_kept(tmp_path, kills=2, rng=random.Random(4), root=ycb_root, window_s=1.0)
     assert outcome.kills == 2, outcome.line()
     assert (outcome.lost, outcome.corrupt) == ([], []), outcome.line()
+
+
+def test_objects_add_killed_at_random_moments_registers_each_object_whole(
+    tmp_path: Path, ycb_root: Path
+) -> None:
+    outcome = inject_objects(
+        tmp_path, kills=2, mirror=ycb_root, rng=random.Random(4), photo_side=200
+    )
+    assert outcome.runs == 2, outcome.line()
+    assert (outcome.lost, outcome.mixed, outcome.temporary_files) == ([], [], 0), outcome.line()

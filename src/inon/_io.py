@@ -45,7 +45,7 @@ def atomic_open(path: str | Path) -> Iterator[BinaryIO]:
 TEMPORARY_NAME = re.compile(r"^\..+\.[A-Za-z0-9_]{8}\.tmp$")
 # A temporary file is left alone this long after its last write: between closing it (its
 # lock released) and renaming it into place, its writer holds no lock.
-STALE_AFTER_S = 5.0
+STALE_AFTER_S = 2.0
 
 
 def remove_stale_temporaries(folder: str | Path, older_than_s: float = STALE_AFTER_S) -> int:

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from inon._io import write_json
+from inon._io import remove_stale_temporaries, write_json
 from inon.data.objects import ObjectInfo, ObjectTable
 from inon.errors import InonError, echo
 
@@ -312,8 +312,13 @@ class ObjectRegistry:
                 folder,
             )
         if create:
-            write_json(marker, {"format": REGISTRY_FORMAT, "format_version": REGISTRY_VERSION})
-            return cls(folder)
+            registry = cls(folder)
+            with registry._locked():  # every write to a registry is made under its lock
+                if not marker.is_file():
+                    write_json(
+                        marker, {"format": REGISTRY_FORMAT, "format_version": REGISTRY_VERSION}
+                    )
+            return registry
         if named and not folder.exists():
             raise RegistryError("no object registry here (add an object to create it)", folder)
         return cls(folder)  # empty: nothing registered yet
@@ -393,8 +398,11 @@ class ObjectRegistry:
                 fcntl.flock(lock.fileno(), fcntl.LOCK_UN)
 
     def _remove_leftovers(self) -> None:
-        """Under the lock: the staging and trash folders of writers that died (every writer
-        makes and removes them under the lock, so any found now is a dead one's)."""
+        """Under the lock: the staging and trash folders and the temporary files of writers
+        that died (every writer makes and removes them under the lock, so any found now is a
+        dead one's)."""
+        for folder in (self.path, self.path / "sim"):  # no other writer is at work now
+            remove_stale_temporaries(folder, older_than_s=0.0)
         if not self.objects_dir.is_dir():
             return
         for folder in self.objects_dir.iterdir():
@@ -603,7 +611,8 @@ class ObjectRegistry:
         if not entries:
             return None
         path = self.path / "sim" / "catalog.json"
-        write_json(path, {"format": "inon-sim-catalog", "version": 1, "objects": entries})
+        with self._locked():
+            write_json(path, {"format": "inon-sim-catalog", "version": 1, "objects": entries})
         return path
 
 
