@@ -29,6 +29,7 @@ import numpy as np
 
 from inon.errors import InonError
 from inon.predict import Scan
+from inon.trials.location import TargetLocation, location_fields
 
 ScanInput = Scan | Sequence[str | Path]  # a Scan, or (colour file, depth file)
 Encoding = Literal["npy", "png"]
@@ -154,11 +155,14 @@ class InonClient:
         min_confidence: float | None = None,
         images: bool = False,
         encoding: Encoding = "npy",
+        target_location: TargetLocation | None = None,
     ) -> dict[str, Any]:
         """The answer of `inon predict` for a pre and a post scan (Scans, or each a pair of
-        files: colour PNG/JPEG and depth 16-bit PNG / .npy)."""
+        files: colour PNG/JPEG and depth 16-bit PNG / .npy). target_location: where the
+        target is in the scans (`inon.trials.TargetLocation`, in the pixels of the scans
+        sent)."""
         files = _scan_files("pre", pre, encoding) + _scan_files("post", post, encoding)
-        return self._predict(files, grasped, target, min_confidence, images)
+        return self._predict(files, grasped, target, min_confidence, images, target_location)
 
     def predict_bag(
         self,
@@ -167,12 +171,12 @@ class InonClient:
         grasped: str,
         target: str,
         min_confidence: float | None = None,
+        target_location: TargetLocation | None = None,
     ) -> dict[str, Any]:
         """The answer for one bag file (first frame pre, last post)."""
         path = Path(bag)
-        return self._predict(
-            [("bag", path.name, path.read_bytes())], grasped, target, min_confidence, False
-        )
+        files = [("bag", path.name, path.read_bytes())]
+        return self._predict(files, grasped, target, min_confidence, False, target_location)
 
     def predict_objects(
         self, *, grasped: str, target: str, min_confidence: float | None = None
@@ -198,8 +202,11 @@ class InonClient:
         target: str,
         min_confidence: float | None,
         images: bool,
+        target_location: TargetLocation | None = None,
     ) -> dict[str, Any]:
         fields = {"grasped": grasped, "target": target}
+        if target_location is not None:
+            fields.update(location_fields(target_location))
         if min_confidence is not None:
             fields["min_confidence"] = repr(float(min_confidence))
         if images:

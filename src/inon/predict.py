@@ -27,7 +27,7 @@ from inon.errors import InonError
 from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
 from inon.features.objects import ObjectEmbeddings, encoders_from_names
-from inon.features.relief import relief_features_batch
+from inon.features.relief import SEVERAL_CANDIDATES, LookedAt, located_relief_batch, whole_image
 from inon.features.rgbd import FULL_HEIGHT, FULL_WIDTH, rgbd_features_batch
 from inon.features.vision import VisionEncoder
 from inon.modelfolder import ModelFolder, Provenance, load_model_folder, save_model_folder
@@ -37,6 +37,7 @@ from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectRegistry, embed_registered
 from inon.records import Abstention
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
+from inon.trials.location import TargetLocation, in_image
 from inon.trials.trial import check_depth_scan
 
 _IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
@@ -65,10 +66,17 @@ class Prediction:
     calibrated: bool = False  # probabilities temperature-scaled on dev at training time
     scan_used: bool = True  # False: answered from object data alone (the prior, no scan)
     model: str | None = None  # which model answered (`inon.modelfolder.ModelFolder.name`)
+    # Where the detector looked, in the colour image's pixels (None: no scan).
+    looked_at: LookedAt | None = None
+    target_location: TargetLocation | None = None  # the location it was given, if any
+    # Why it answers no P(in) / P(on) for these scans (None: it answers).
+    abstained: str | None = None
 
     def decision(self, relation: str, min_confidence: float) -> str | None:
         """yes / no when the model is at least this confident either way, else abstain."""
         p = self.p_in if relation == "in" else self.p_on
+        if self.abstained is not None:
+            return "abstain"
         if p is None:
             return None
         if max(p, 1 - p) < min_confidence:
@@ -85,6 +93,11 @@ class Prediction:
             "target_is_container": self.target_is_container,
             "scan_used": self.scan_used,
             "model": self.model,
+            "looked_at": None if self.looked_at is None else self.looked_at.to_json(),
+            "target_location": None
+            if self.target_location is None
+            else self.target_location.to_json(),
+            "abstained": self.abstained,
         }
 
 
@@ -184,21 +197,31 @@ def _predictions(
     calibrated: bool,
     scan_used: bool = True,
     model: str | None = None,
+    looked_at: Sequence[LookedAt] | None = None,
+    locations: Sequence[TargetLocation | None] | None = None,
 ) -> list[Prediction]:
-    """One `Prediction` per (grasped, target) pair, from `_yes_probabilities`."""
-    return [
-        Prediction(
-            grasped=g.name,
-            target=t.name,
-            p_in=probabilities["in"][i] if "in" in probabilities else None,
-            p_on=probabilities["on"][i] if "on" in probabilities else None,
-            target_is_container=t.is_container,
-            calibrated=calibrated,
-            scan_used=scan_used,
-            model=model,
+    """One `Prediction` per (grasped, target) pair, from `_yes_probabilities`; a scan whose
+    detector found several candidate targets and was given no location abstains."""
+    out = []
+    for i, (g, t) in enumerate(zip(grasped, target, strict=True)):
+        looked = None if looked_at is None else looked_at[i]
+        abstained = SEVERAL_CANDIDATES if looked is not None and looked.several else None
+        out.append(
+            Prediction(
+                grasped=g.name,
+                target=t.name,
+                p_in=probabilities["in"][i] if "in" in probabilities and not abstained else None,
+                p_on=probabilities["on"][i] if "on" in probabilities and not abstained else None,
+                target_is_container=t.is_container,
+                calibrated=calibrated,
+                scan_used=scan_used,
+                looked_at=looked,
+                target_location=None if locations is None else locations[i],
+                abstained=abstained,
+                model=model,
+            )
         )
-        for i, (g, t) in enumerate(zip(grasped, target, strict=True))
-    ]
+    return out
 
 
 def _check_pixels(image: Image.Image, max_pixels: int | None, label: str | Path | None) -> None:
@@ -451,7 +474,10 @@ class Predictor:
         post: Sequence[Scan],
         grasped: Sequence[str],
         target: Sequence[str],
-    ) -> dict[str, torch.Tensor]:
+        locations: Sequence[TargetLocation | None],
+    ) -> tuple[dict[str, torch.Tensor], list[LookedAt]]:
+        """The models' inputs and where each trial's detector looks (M_att: the window at
+        the target; the paper's M_ego: the whole image)."""
         color, depth = rgbd_features_batch(
             [s.rgb for s in pre],
             [s.rgb for s in post],
@@ -460,20 +486,33 @@ class Predictor:
         )
         inputs = {"color": torch.from_numpy(color), "depth": torch.from_numpy(depth)}
         if self.saved.config.detector == "attention":
-            inputs["relief"] = torch.from_numpy(
-                relief_features_batch(
+            try:
+                relief, looked = located_relief_batch(
                     [s.rgb for s in pre],
                     [s.rgb for s in post],
                     [s.depth for s in pre],
                     [s.depth for s in post],
+                    locations,
                 )
-            )
+            except TrialsError as error:  # a target location outside the image
+                raise PredictError(error.reason) from None
+            inputs["relief"] = torch.from_numpy(relief)
+        else:
+            looked = []
+            for scan, location in zip(pre, locations, strict=True):
+                height, width = scan.rgb.shape[:2]
+                if location is not None:  # checked as M_att checks it, though not used
+                    try:
+                        in_image(location, width, height)
+                    except TrialsError as error:
+                        raise PredictError(error.reason) from None
+                looked.append(whole_image(width, height))
         if self.saved.config.object_data and self.embeddings is not None:
             embeddings = self.object_embeddings([*grasped, *target])
             vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
             inputs["vision_delta"] = torch.from_numpy(vision_delta)
             inputs["language_delta"] = torch.from_numpy(language_delta)
-        return inputs
+        return inputs, looked
 
     def predict_many(
         self,
@@ -481,15 +520,22 @@ class Predictor:
         post: Sequence[Scan],
         grasped: Sequence[str],
         target: Sequence[str],
+        *,
+        target_locations: Sequence[TargetLocation | None] | None = None,
     ) -> list[Prediction]:
         """P(in), P(on) for N trials in one batch, each bit for bit its answer alone (a batch
-        runs the models' row-wise twins, `inon.models.rowwise`)."""
-        if not len(pre) == len(post) == len(grasped) == len(target):
-            raise PredictError("pre, post, grasped and target must have one entry per trial")
+        runs the models' row-wise twins, `inon.models.rowwise`). target_locations: per trial,
+        where O_T is in its scans (`TargetLocation`, None: found in the pre scan; see
+        `predict`)."""
+        locations = [None] * len(pre) if target_locations is None else list(target_locations)
+        if not len(pre) == len(post) == len(grasped) == len(target) == len(locations):
+            raise PredictError(
+                "pre, post, grasped, target and target_locations must have one entry per trial"
+            )
         grasped_info = [self.objects.resolve(name) for name in grasped]
         target_info = [self.objects.resolve(name) for name in target]
-        inputs = self._inputs(
-            pre, post, [o.name for o in grasped_info], [o.name for o in target_info]
+        inputs, looked = self._inputs(
+            pre, post, [o.name for o in grasped_info], [o.name for o in target_info], locations
         )
         chosen = self._twins if len(pre) > 1 else self.saved.models
         in_order: dict[str, torch.nn.Module] = {
@@ -504,6 +550,8 @@ class Predictor:
             probabilities,
             calibrated=all(r in self.temperature for r in in_order),
             model=self.model_name,
+            looked_at=looked,
+            locations=locations,
         )
 
     def predict_prior_many(self, grasped: Sequence[str], target: Sequence[str]) -> list[Prediction]:
@@ -573,16 +621,38 @@ class Predictor:
             }
         return answer
 
-    def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:
-        """P(in), P(on) for one trial."""
-        return self.predict_many([pre], [post], [grasped], [target])[0]
+    def predict(
+        self,
+        pre: Scan,
+        post: Scan,
+        *,
+        grasped: str,
+        target: str,
+        target_location: TargetLocation | None = None,
+    ) -> Prediction:
+        """P(in), P(on) for one trial.
 
-    def predict_trial(self, trial: Trial) -> Prediction:
+        target_location: where O_T is in the scans (`inon.trials.TargetLocation`: a pixel, a
+        box or a 3D point with the intrinsics; see `inon.trials.location`), the place the
+        robot aimed at.
+        M_att then attends to the target there; without it, it finds O_T in the pre scan,
+        and when it finds several candidates the prediction abstains (`abstained` says why;
+        `looked_at.candidates` lists them). The answer's `looked_at` is the box it read, in
+        the colour image's pixels (the whole image for the paper's M_ego, which reads all
+        of it and takes no location)."""
+        return self.predict_many(
+            [pre], [post], [grasped], [target], target_locations=[target_location]
+        )[0]
+
+    def predict_trial(
+        self, trial: Trial, target_location: TargetLocation | None = None
+    ) -> Prediction:
         return self.predict(
             Scan(trial.pre_rgb, trial.pre_depth),
             Scan(trial.post_rgb, trial.post_depth),
             grasped=trial.grasped,
             target=trial.target,
+            target_location=target_location,
         )
 
 

@@ -39,12 +39,14 @@ network memorises a training object by.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from inon.features.rgbd import RgbdFeatureError, chromaticity, pooled_scans
-from inon.trials import Trial
+from inon.trials import POOLED_WIDTH, Trial
+from inon.trials.location import ImageLocation, TargetLocation, in_image
 
 RELIEF_CHANNELS = 6
 RELIEF_SCALE = 10.0  # metres -> decimetres: values of order 1 for the convolutions
@@ -60,6 +62,18 @@ CHANNEL_NAMES = (
     "target_mouth",
 )
 WINDOW = 32  # cells of the window around O_T
+# A candidate target: a connected part of the footprint of at least this many cells (a 64x48
+# cell is ~7 mm square from the survey pose: 6 cells, ~3 cm^2, is smaller than any catalog
+# object seen from above and larger than the specks that depth noise raises).
+MIN_CANDIDATE_CELLS = 6
+# A target location picks the candidate it lies in, else the nearest one up to this many cells
+# away (~4 cm: a 3D point from a hand-eye calibration a few centimetres off still finds it).
+SNAP_CELLS = 6.0
+SOURCES = ("given", "found", "several candidates", "not found", "whole image")
+SEVERAL_CANDIDATES = "several candidate targets: give the target location"
+
+Centre = tuple[float, float]  # (row, column) in cells
+Box = tuple[int, int, int, int]  # (u0, v0, u1, v1) in pixels, the end excluded
 
 
 def table_depth(depth: np.ndarray) -> np.ndarray:
@@ -71,9 +85,15 @@ def table_depth(depth: np.ndarray) -> np.ndarray:
 
 
 def _relief_from_pooled(
-    pre_rgb: np.ndarray, post_rgb: np.ndarray, pre_depth: np.ndarray, post_depth: np.ndarray
+    pre_rgb: np.ndarray,
+    post_rgb: np.ndarray,
+    pre_depth: np.ndarray,
+    post_depth: np.ndarray,
+    footprints: Callable[[np.ndarray], tuple[np.ndarray, list[Centre | None]]] | None = None,
 ) -> np.ndarray:
-    """Pooled (N, 48, 64, 3) colours and (N, 48, 64) depths -> (N, 6, 32, 32)."""
+    """Pooled (N, 48, 64, 3) colours and (N, 48, 64) depths -> (N, 6, 32, 32). footprints:
+    the pre scans' relief (N, 48, 64) -> O_T's footprints (N, 48, 64) bool and the windows'
+    centres; default: every raised cell of a scan, holes filled (`target_footprint`)."""
     pre_depth = np.asarray(pre_depth, np.float32)
     post_depth = np.asarray(post_depth, np.float32)
     # Each scan against its own table: the arm's re-scan wobble tilts the whole post scan by a
@@ -82,7 +102,11 @@ def _relief_from_pooled(
     post_relief = table_depth(post_depth) - post_depth
     change = pre_relief - post_relief  # post minus pre depth, with the wobble taken out
     color = np.sqrt(np.square(chromaticity(post_rgb) - chromaticity(pre_rgb)).sum(axis=-1))
-    footprint = target_footprint(pre_relief > OUTLINE_MIN_HEIGHT_M)
+    if footprints is None:
+        footprint = target_footprint(pre_relief > OUTLINE_MIN_HEIGHT_M)
+        centres: list[Centre | None] = [None] * len(footprint)
+    else:
+        footprint, centres = footprints(pre_relief)
     outline = footprint.astype(np.float32)
     mouth = target_mouth(pre_relief, footprint).astype(np.float32)
     rim = rim_height(pre_relief, footprint)
@@ -93,9 +117,8 @@ def _relief_from_pooled(
         [pre_below * scale, post_above * scale, change * scale, color, outline, mouth], axis=1
     )
     stacked = np.nan_to_num(stacked, nan=0.0)
-    windows = [
-        stacked[i, :, rows, cols] for i, (rows, cols) in enumerate(map(target_window, outline))
-    ]
+    placed = [target_window(cells, centre=c) for cells, c in zip(outline, centres, strict=True)]
+    windows = [stacked[i, :, rows, cols] for i, (rows, cols) in enumerate(placed)]
     return np.ascontiguousarray(np.stack(windows), dtype=np.float32)
 
 
@@ -144,15 +167,21 @@ def rim_height(relief: np.ndarray, outline: np.ndarray) -> np.ndarray:
     return np.where(np.isfinite(rim), rim, 0.0).astype(np.float32)[:, None, None]
 
 
-def target_window(outline: np.ndarray, size: int = WINDOW) -> tuple[slice, slice]:
+def target_window(
+    outline: np.ndarray, size: int = WINDOW, *, centre: tuple[float, float] | None = None
+) -> tuple[slice, slice]:
     """Rows and columns of the size x size window centred on the outline's centre (the scan's
-    middle without one), moved inside the (H, W) scan."""
+    middle without one; `centre` (row, column) instead when given), moved inside the (H, W)
+    scan."""
     height, width = outline.shape
     if size > min(height, width):
         raise ValueError(f"a {size}-cell window does not fit a {width}x{height} scan")
-    ys, xs = np.nonzero(outline)
-    centre_y = float(ys.mean()) if len(ys) else (height - 1) / 2
-    centre_x = float(xs.mean()) if len(xs) else (width - 1) / 2
+    if centre is not None:
+        centre_y, centre_x = centre
+    else:
+        ys, xs = np.nonzero(outline)
+        centre_y = float(ys.mean()) if len(ys) else (height - 1) / 2
+        centre_x = float(xs.mean()) if len(xs) else (width - 1) / 2
     top = int(np.clip(round(centre_y - (size - 1) / 2), 0, height - size))
     left = int(np.clip(round(centre_x - (size - 1) / 2), 0, width - size))
     return slice(top, top + size), slice(left, left + size)
@@ -163,8 +192,8 @@ def relief_features(
 ) -> np.ndarray:
     """The target-relative input of one trial: scans as `inon.features.rgbd.rgbd_features`
     takes them (480x640 or 48x64) -> (6, 32, 32) float32."""
-    pooled = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
-    return _relief_from_pooled(*(array[None] for array in pooled))[0]
+    rgb_0, rgb_1, depth_0, depth_1 = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    return _relief_from_pooled(rgb_0[None], rgb_1[None], depth_0[None], depth_1[None])[0]
 
 
 def trial_relief(trial: Trial) -> np.ndarray:
@@ -199,3 +228,222 @@ def trials_relief(trials: Sequence[Trial]) -> np.ndarray:
         [t.pre_depth for t in trials],
         [t.post_depth for t in trials],
     )
+
+
+@dataclass(frozen=True)
+class LookedAt:
+    """Where the attention looked, in the pixels of the colour image it was given (640x480, or
+    64x48 for pooled scans): boxes (u0, v0, u1, v1), the end excluded.
+
+    box: the window the model read (32x32 cells of the pooled scan). source: "given" (a target
+    location chose it), "found" (one candidate target in the pre scan), "several candidates"
+    (more than one, and no location: the answer abstains), "not found" (nothing stands out of
+    the table: the window as without a target), "whole image" (a model that reads the whole
+    scan, the paper's M_ego). footprint: the bounding box of the target it attended to (None
+    when it found none). candidates: each candidate target's bounding box.
+    """
+
+    box: Box
+    source: str
+    footprint: Box | None
+    candidates: tuple[Box, ...]
+    image_size: tuple[int, int]  # (width, height) of the image the boxes are in
+
+    @property
+    def several(self) -> bool:
+        return self.source == "several candidates"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "box": list(self.box),
+            "source": self.source,
+            "footprint": None if self.footprint is None else list(self.footprint),
+            "candidates": [list(box) for box in self.candidates],
+            "image_size": list(self.image_size),
+        }
+
+
+def whole_image(width: int, height: int) -> LookedAt:
+    """What a model that reads the whole scan looked at."""
+    return LookedAt((0, 0, width, height), "whole image", None, (), (width, height))
+
+
+@dataclass(frozen=True)
+class _Choice:
+    footprint: np.ndarray  # (H, W) bool: the footprint the input carries
+    centre: Centre | None  # the window's centre; None: the footprint's centre
+    source: str
+    target: int  # the chosen component's label (0: none)
+    labels: np.ndarray  # (H, W) int: 0 off the footprint, 1..K its connected parts
+    candidates: tuple[int, ...]  # labels of the parts of at least MIN_CANDIDATE_CELLS
+
+
+def footprint_components(footprint: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) bool -> (labels (H, W) int32: 0 outside, 1..K the 8-connected parts numbered
+    in the reading order of their first cell; sizes (K + 1,): cells per label, [0] unused).
+    Runs of cells along each row are joined with the touching runs of the next row."""
+    mask = np.asarray(footprint, bool)
+    height, width = mask.shape
+    edges = np.diff(np.pad(mask, ((0, 0), (1, 1))).view(np.int8), axis=1)
+    rows, starts = np.nonzero(edges == 1)
+    ends = np.nonzero(edges == -1)[1]  # paired with the starts: both in reading order
+    parent = list(range(len(rows)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    first = np.searchsorted(rows, np.arange(height + 1)).tolist()
+    starts_list, ends_list = starts.tolist(), ends.tolist()
+    for row in range(height - 1):
+        for i in range(first[row], first[row + 1]):
+            for j in range(first[row + 1], first[row + 2]):
+                # 8-connected: runs of next rows touch when they overlap or meet at a corner
+                if starts_list[j] <= ends_list[i] and starts_list[i] <= ends_list[j]:
+                    a, b = root(i), root(j)
+                    if a != b:
+                        parent[max(a, b)] = min(a, b)
+    labels = np.zeros((height, width), np.int32)
+    numbers: dict[int, int] = {}
+    for i, row in enumerate(rows.tolist()):
+        number = numbers.setdefault(root(i), len(numbers) + 1)
+        labels[row, starts_list[i] : ends_list[i]] = number
+    sizes = np.bincount(labels.ravel(), minlength=len(numbers) + 1)
+    return labels, sizes
+
+
+def _choose(relief: np.ndarray, location: ImageLocation | None, factor: int) -> _Choice:
+    """O_T's footprint in one pooled pre scan's relief (H, W), at `location` (in the pixels of
+    the image given, `factor` pixels a cell) or found without one."""
+    footprint = target_footprint((relief > OUTLINE_MIN_HEIGHT_M)[None])[0]
+    labels, sizes = footprint_components(footprint)
+    candidates = tuple(int(k) for k in np.nonzero(sizes >= MIN_CANDIDATE_CELLS)[0] if k)
+    if location is None:
+        source = {0: "not found", 1: "found"}.get(len(candidates), "several candidates")
+        target = candidates[0] if len(candidates) == 1 else 0
+        return _Choice(footprint, None, source, target, labels, candidates)
+    # pixel centres at whole numbers in both grids: a cell's centre is pixel (k + 0.5) f - 0.5
+    row, col = (location.v + 0.5) / factor - 0.5, (location.u + 0.5) / factor - 0.5
+    target = _nearest(labels, candidates, row, col, location.box, factor)
+    if not target:  # nothing stands out there: look at the location itself, no outline
+        return _Choice(np.zeros_like(footprint), (row, col), "given", 0, labels, candidates)
+    others = np.isin(labels, [k for k in candidates if k != target])
+    return _Choice(footprint & ~others, None, "given", target, labels, candidates)
+
+
+def _nearest(
+    labels: np.ndarray,
+    candidates: Sequence[int],
+    row: float,
+    col: float,
+    box: tuple[float, float, float, float] | None,
+    factor: int,
+) -> int:
+    """The candidate a location names (0: none): with a box, the one with the most cells
+    (their centres) inside it; else, or when none is inside, the one that holds the location's
+    cell, else the smallest whose bounding box holds it, else the nearest within SNAP_CELLS."""
+    if not candidates:
+        return 0
+    height, width = labels.shape
+    ys, xs = np.nonzero(labels)
+    owner = labels[ys, xs]
+    if box is not None:
+        u0, v0, u1, v1 = (edge / factor for edge in box)
+        inside = (xs + 0.5 >= u0) & (xs + 0.5 < u1) & (ys + 0.5 >= v0) & (ys + 0.5 < v1)
+        counts = {k: int((inside & (owner == k)).sum()) for k in candidates}
+        best = max(counts.values())
+        if best:
+            return min(k for k in candidates if counts[k] == best)
+    y, x = int(np.clip(round(row), 0, height - 1)), int(np.clip(round(col), 0, width - 1))
+    if labels[y, x] in candidates:
+        return int(labels[y, x])
+    around = []  # candidates whose bounding box holds the cell (a plate's ring open at a side)
+    for k in candidates:
+        ky, kx = ys[owner == k], xs[owner == k]
+        if ky.min() <= y <= ky.max() and kx.min() <= x <= kx.max():
+            around.append(((ky.max() - ky.min() + 1) * (kx.max() - kx.min() + 1), k))
+    if around:
+        return int(min(around)[1])
+    distance = np.hypot(ys - row, xs - col)
+    nearest = {k: float(distance[owner == k].min()) for k in candidates}
+    chosen = min(candidates, key=lambda k: (nearest[k], k))
+    return chosen if nearest[chosen] <= SNAP_CELLS else 0
+
+
+def _cell_box(labels: np.ndarray, label: int, factor: int) -> Box:
+    ys, xs = np.nonzero(labels == label)
+    return (
+        int(xs.min()) * factor,
+        int(ys.min()) * factor,
+        (int(xs.max()) + 1) * factor,
+        (int(ys.max()) + 1) * factor,
+    )
+
+
+def window_box(window: tuple[slice, slice], factor: int) -> Box:
+    """A window's (rows, columns) of cells -> its (u0, v0, u1, v1) in the pixels of an image
+    `factor` times the pooled scan's size."""
+    rows, cols = window
+    return (cols.start * factor, rows.start * factor, cols.stop * factor, rows.stop * factor)
+
+
+def located_relief(
+    pre_rgb: np.ndarray,
+    post_rgb: np.ndarray,
+    pre_depth: np.ndarray,
+    post_depth: np.ndarray,
+    location: TargetLocation | None = None,
+) -> tuple[np.ndarray, LookedAt]:
+    """`relief_features` of one trial with the window at a target location (None: O_T found
+    in the pre scan, which gives `relief_features`' very numbers), and where it looked.
+
+    With a location the footprint is the candidate target (connected part of the footprint)
+    at it or nearest it, the other candidates taken out; the window centres on it as training
+    centred it on the target alone. A TrialsError when the location lies outside the image."""
+    height, width = np.shape(pre_rgb)[:2]
+    image = None if location is None else in_image(location, width, height)
+    rgb_0, rgb_1, depth_0, depth_1 = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    factor = width // POOLED_WIDTH
+    choices: list[_Choice] = []
+
+    def footprints(relief: np.ndarray) -> tuple[np.ndarray, list[Centre | None]]:
+        choices.append(_choose(relief[0], image, factor))
+        return choices[0].footprint[None], [choices[0].centre]
+
+    features = _relief_from_pooled(
+        rgb_0[None], rgb_1[None], depth_0[None], depth_1[None], footprints=footprints
+    )[0]
+    choice = choices[0]
+    window = target_window(choice.footprint, centre=choice.centre)
+    return features, LookedAt(
+        box=window_box(window, factor),
+        source=choice.source,
+        footprint=_cell_box(choice.labels, choice.target, factor) if choice.target else None,
+        candidates=tuple(_cell_box(choice.labels, k, factor) for k in choice.candidates),
+        image_size=(int(width), int(height)),
+    )
+
+
+def located_relief_batch(
+    pre_rgb: Sequence[np.ndarray],
+    post_rgb: Sequence[np.ndarray],
+    pre_depth: Sequence[np.ndarray],
+    post_depth: Sequence[np.ndarray],
+    locations: Sequence[TargetLocation | None] | None = None,
+) -> tuple[np.ndarray, list[LookedAt]]:
+    """`located_relief` of N trials -> ((N, 6, 32, 32), where each looked)."""
+    count = len(pre_rgb)
+    wanted = [None] * count if locations is None else list(locations)
+    if not count == len(post_rgb) == len(pre_depth) == len(post_depth) == len(wanted):
+        raise RgbdFeatureError("batch inputs differ in length")
+    if not count:
+        return np.zeros((0, RELIEF_CHANNELS, WINDOW, WINDOW), np.float32), []
+    found = [
+        located_relief(rgb_0, rgb_1, depth_0, depth_1, location)
+        for rgb_0, rgb_1, depth_0, depth_1, location in zip(
+            pre_rgb, post_rgb, pre_depth, post_depth, wanted, strict=True
+        )
+    ]
+    return np.stack([features for features, _ in found]), [looked for _, looked in found]

@@ -3,7 +3,8 @@
     GET  /v1/health            liveness (no token needed)
     GET  /v1/model             the model card
     GET  /v1/objects           the objects the service can name (for the page's lists)
-    POST /v1/predict           multipart: grasped, target, [min_confidence], [images] and
+    POST /v1/predict           multipart: grasped, target, [min_confidence], [images],
+                               [target_pixel | target_box | target_point + intrinsics] and
                                pre_color + pre_depth + post_color + post_depth, or a bag
     POST /v1/predict/objects   JSON {grasped, target, [min_confidence]}: object data alone
     GET  /v1/samples           the pairs the page offers as simulated sample trials
@@ -46,6 +47,8 @@ from inon.serve.metrics import CONTENT_TYPE, ServiceMetrics
 from inon.serve.samples import SampleTrials
 from inon.serve.security import ServiceMiddleware
 from inon.serve.uploads import BAG_FIELD, scans_from_uploads
+from inon.trials.errors import TrialsError
+from inon.trials.location import LocationRequest, parse_location
 
 DEFAULT_MAX_UPLOAD_BYTES = 16 * 1024 * 1024  # a two-frame 640x480 bag is ~3 MB
 # Bodies up to this size (64x48 scans: ~45 kB) are decoded on the event loop itself; larger
@@ -66,6 +69,41 @@ class PredictFields(BaseModel):
         None, description="Decide yes / no / abstain at this confidence."
     )
     images: bool = Field(False, description="Add the change images the page shows.")
+    target_pixel: str | None = Field(
+        None,
+        description="Where the target is: a pixel 'U,V' of the colour image (column, row; "
+        "pixel centres at whole numbers).",
+        examples=["352,221"],
+    )
+    target_box: str | None = Field(
+        None,
+        description="Where the target is: a box 'U0,V0,U1,V1' of the colour image (pixels "
+        "U0 <= u < U1, V0 <= v < V1).",
+        examples=["280,150,440,310"],
+    )
+    target_point: str | None = Field(
+        None,
+        description="Where the target is: a 3D point 'X,Y,Z' in metres in the colour "
+        "camera's optical frame (x right, y down, z forward); needs `intrinsics`.",
+        examples=["0.021,-0.013,0.55"],
+    )
+    intrinsics: str | None = Field(
+        None,
+        description="'FX,FY,CX,CY' of the colour image, to project `target_point`.",
+        examples=["615.0,615.5,320.5,240.5"],
+    )
+
+    def target_location(self) -> LocationRequest | None:
+        """The one target location the form gives (None: none); a ServeError otherwise."""
+        try:
+            return parse_location(
+                pixel=self.target_pixel,
+                box=self.target_box,
+                point=self.target_point,
+                intrinsics=self.intrinsics,
+            )
+        except TrialsError as error:
+            raise ServeError(error.reason) from None
 
 
 def predict_fields(fields: dict[str, str]) -> PredictFields:
@@ -234,21 +272,39 @@ def create_app(
         body = await request.body()  # bounded by the middleware's upload limit
         form = parse_form(body, request.headers.get("content-type", ""))
         fields = predict_fields(form.fields)
+        request_location = fields.target_location()
         watch.check()
         uploads = form.files
         if len(body) <= INLINE_BODY_BYTES and BAG_FIELD not in uploads:
             pre, post, source = scans_from_uploads(uploads)  # ~0.1 ms: not worth a thread
         else:
             pre, post, source = await run_in_threadpool(scans_from_uploads, uploads)
+        location = None
+        if request_location is not None:
+            try:
+                location = request_location.located(pre.rgb.shape[1], pre.rgb.shape[0])
+            except TrialsError as error:
+                raise ServeError(error.reason) from None
         prediction = _checked(
-            await batcher.predict(pre, post, grasped=fields.grasped, target=fields.target)
+            await batcher.predict(
+                pre,
+                post,
+                grasped=fields.grasped,
+                target=fields.target,
+                target_location=location,
+            )
         )
         metrics.answers.labels(source).inc()
         answer = predictor.answer(prediction, fields.min_confidence)
         if keeper is not None:
             inline = len(body) <= INLINE_BODY_BYTES and BAG_FIELD not in uploads
             answer["kept"] = await keeper.keep_async(
-                pre, post, answer, source=source, inline=inline
+                pre,
+                post,
+                answer,
+                source=source,
+                inline=inline,
+                target_location=None if location is None else location.to_json(),
             )
         if fields.images:
             from inon.serve.images import change_images

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 
 from inon.errors import InonError
 from inon.predict import Prediction, Predictor, Scan
+from inon.trials.location import TargetLocation
 
 DEFAULT_MAX_BATCH = 16
 
@@ -34,6 +35,7 @@ class _Job:
     post: Scan
     grasped: str
     target: str
+    target_location: TargetLocation | None
     future: asyncio.Future[Prediction] = field(repr=False)
 
 
@@ -51,13 +53,21 @@ class Batcher:
         self.batches = 0  # how many model calls were made, and for how many trials
         self.trials = 0
 
-    async def predict(self, pre: Scan, post: Scan, *, grasped: str, target: str) -> Prediction:
+    async def predict(
+        self,
+        pre: Scan,
+        post: Scan,
+        *,
+        grasped: str,
+        target: str,
+        target_location: TargetLocation | None = None,
+    ) -> Prediction:
         """P(in), P(on) for one trial, as `Predictor.predict` gives it."""
         # Unknown names fail this request alone, before it joins a batch.
         grasped = self.predictor.objects.resolve(grasped).name
         target = self.predictor.objects.resolve(target).name
         loop = asyncio.get_running_loop()
-        job = _Job(pre, post, grasped, target, loop.create_future())
+        job = _Job(pre, post, grasped, target, target_location, loop.create_future())
         self._pending.append(job)
         if self._draining is None:
             # Runs in the loop's next turn: the requests read in this one join the batch.
@@ -95,6 +105,7 @@ class Batcher:
                     [job.post for job in batch],
                     [job.grasped for job in batch],
                     [job.target for job in batch],
+                    target_locations=[job.target_location for job in batch],
                 )
             )
         except InonError:
@@ -105,7 +116,15 @@ class Batcher:
         for job in batch:
             try:
                 alone = self.predictor.predict
-                out.append(alone(job.pre, job.post, grasped=job.grasped, target=job.target))
+                out.append(
+                    alone(
+                        job.pre,
+                        job.post,
+                        grasped=job.grasped,
+                        target=job.target,
+                        target_location=job.target_location,
+                    )
+                )
             except InonError as error:
                 out.append(error)
         return out

@@ -19,7 +19,7 @@ from inon.errors import echo
 from inon.serve.errors import ServeError
 from inon.serve.uploads import Upload
 
-MAX_PARTS = 16  # a prediction has at most 4 fields and 5 files
+MAX_PARTS = 16  # a prediction has at most 6 fields and 5 files
 MAX_FIELD_BYTES = 1024  # a text field (an object name, a number): refused as soon as longer
 MAX_HEADER_BYTES = 1024  # a part's header (its name and file name)
 

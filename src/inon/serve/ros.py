@@ -15,10 +15,15 @@ generation).
 
 A trigger is either a bare "pre" / "post" (the objects then come from --grasped / --target)
 or JSON: {"scan": "pre"|"post", "grasped": A, "target": B, "min_confidence": 0.8,
-"stamp": ROS time in s (the moment of the scan; default: when the trigger arrives), "id": any}.
-The answer repeats the "id", so a robot can match answers to its drops. A trigger that cannot
-be answered (no frame yet, unknown object, bad frame) publishes {"error": one line, "id": ...}
-on `~answer` and logs it; the node goes on.
+"stamp": ROS time in s (the moment of the scan; default: when the trigger arrives), "id": any,
+and where the target is, one of "target_pixel": [u, v], "target_box": [u0, v0, u1, v1] (the
+colour image's pixels) or "target_point": [x, y, z] (metres, the colour camera's optical frame)
+with "intrinsics": [fx, fy, cx, cy] (K[0], K[4], K[2], K[5] of its CameraInfo)}. The location
+rides on the trigger, like the object names, so one recorded message says what the robot aimed
+at for that drop; on "pre" or "post" (post wins). The answer repeats the "id", so a robot can
+match answers to its drops, and says which box of the image the detector looked at. A trigger
+that cannot be answered (no frame yet, unknown object, bad frame, a location outside the image)
+publishes {"error": one line, "id": ...} on `~answer` and logs it; the node goes on.
 
 rospy and the message packages come from Debian (python3-rospy, python3-sensor-msgs); `make
 ros` makes this venv see them (see the Makefile).
@@ -39,6 +44,8 @@ from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
 from inon.serve.freshness import RegistryWatch
+from inon.trials.errors import TrialsError
+from inon.trials.location import LocationRequest, parse_location
 
 if TYPE_CHECKING:
     from inon.serve.keeper import Keeper
@@ -67,6 +74,7 @@ class Trigger:
     min_confidence: float | None = None
     stamp: float | None = None  # ROS time (s) the scan is of; None: when the trigger arrived
     id: Any = None
+    target_location: LocationRequest | None = None  # where O_T is in the scans
 
 
 MAX_ID_CHARS = 256  # a trigger's id, echoed in its answer
@@ -98,6 +106,15 @@ def parse_trigger(text: str) -> Trigger:
             raise ServeError(f"{key} must be an object name, got {echo(data[key])}")
     if len(json.dumps(data.get("id"))) > MAX_ID_CHARS:  # sent back with every answer
         raise ServeError(f"id must be at most {MAX_ID_CHARS} characters of JSON")
+    try:
+        location = parse_location(
+            pixel=data.get("target_pixel"),
+            box=data.get("target_box"),
+            point=data.get("target_point"),
+            intrinsics=data.get("intrinsics"),
+        )
+    except TrialsError as error:
+        raise ServeError(error.reason) from None
     return Trigger(
         scan=data["scan"],
         grasped=data.get("grasped"),
@@ -105,6 +122,7 @@ def parse_trigger(text: str) -> Trigger:
         min_confidence=None if confidence is None else float(confidence),
         stamp=None if stamp is None else float(stamp),
         id=data.get("id"),
+        target_location=location,
     )
 
 
@@ -231,8 +249,18 @@ class DropAnswerer:
             raise ServeError(
                 "no objects named: give grasped and target in the trigger or --grasped/--target"
             )
+        request = trigger.target_location or pre_trigger.target_location
+        location = None
+        if request is not None:
+            height, width = pre[0].rgb.shape[:2]
+            try:
+                location = request.located(width, height)
+            except TrialsError as error:
+                raise ServeError(error.reason) from None
         self.watch.check()
-        prediction = self.predictor.predict(pre[0], post[0], grasped=grasped, target=target)
+        prediction = self.predictor.predict(
+            pre[0], post[0], grasped=grasped, target=target, target_location=location
+        )
         for relation, p in (("in", prediction.p_in), ("on", prediction.p_on)):
             if p is not None and not math.isfinite(p):
                 raise ServeError(f"the model gave a non-finite P({relation}) for these scans")
@@ -240,7 +268,13 @@ class DropAnswerer:
         answer["frames"] = {"pre": pre[1], "post": post[1]}
         answer["id"] = trigger.id if trigger.id is not None else pre_trigger.id
         if self.keeper is not None:
-            answer["kept"] = self.keeper.keep(pre[0], post[0], answer, source="ros")
+            answer["kept"] = self.keeper.keep(
+                pre[0],
+                post[0],
+                answer,
+                source="ros",
+                target_location=None if location is None else location.to_json(),
+            )
         with self._arrived:
             self._pre, self._pre_trigger = None, None  # one answer per drop
         return answer

@@ -140,12 +140,15 @@ class TargetLocation:
     `pixel` (u, v) and `box` (u_min, v_min, u_max, v_max) in the pixel coordinates of the
     full-size colour image of `image_size` (width, height; pixel centres at whole numbers, a
     box's edges the outer pixels' edges), and `point_m` (x, y, z) in metres in the camera frame
-    (OpenCV axes: x right, y down, z forward)."""
+    (OpenCV axes: x right, y down, z forward), with `intrinsics` (fx, fy, cx, cy) of that image
+    to project it when no trial gives them. `inon.trials.location` reads one from a robot's
+    request and places it in the scans a detector reads."""
 
     pixel: tuple[float, float] | None = None
     box: tuple[float, float, float, float] | None = None
     point_m: tuple[float, float, float] | None = None
     image_size: tuple[int, int] | None = None
+    intrinsics: Intrinsics | None = None
 
     def __post_init__(self) -> None:
         set_field = object.__setattr__
@@ -170,10 +173,11 @@ class TargetLocation:
             if size[0] < 1 or size[1] < 1 or size != tuple(round(v) for v in size):
                 raise TrialsError(f"image size must be two whole numbers >= 1, got {size}")
             set_field(self, "image_size", (int(size[0]), int(size[1])))
+        set_field(self, "intrinsics", _check_intrinsics(self.intrinsics))
 
     def to_json(self) -> dict[str, list[float] | list[int]]:
         out: dict[str, list[float] | list[int]] = {}
-        for name in ("pixel", "box", "point_m", "image_size"):
+        for name in ("pixel", "box", "point_m", "image_size", "intrinsics"):
             value = getattr(self, name)
             if value is not None:
                 out[name] = list(value)
@@ -183,7 +187,7 @@ class TargetLocation:
     def from_json(cls, document: object) -> TargetLocation:
         if not isinstance(document, dict):
             raise TrialsError(f"a target location is a JSON object, got {document!r}")
-        unknown = set(document) - {"pixel", "box", "point_m", "image_size"}
+        unknown = set(document) - {"pixel", "box", "point_m", "image_size", "intrinsics"}
         if unknown:
             raise TrialsError(f"a target location has unknown fields {sorted(unknown)}")
         return cls(**document)
