@@ -9,6 +9,8 @@ times, as the median of many repeats after a warm-up:
   3. `Predictor.predict` end to end, from 640x480 and from 64x48 scans;
   4. reading the scans from a two-frame ROS 1 bag plus predicting (what `inon predict --bag`
      does after loading);
+  5. M_att (fresh weights) from 640x480 scans: finding the target in the pre scan, and with
+     the target location given as a pixel, a box and a 3D point with intrinsics;
 with 1 and 2 torch threads: the median wall time, and (1 thread) the median CPU time of this
 process, which other work on a shared machine inflates far less. Also the one-off
 `Predictor.load` time.
@@ -35,7 +37,7 @@ from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import synthetic_frames, write_bag
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.predict import Predictor, Scan, read_bag_scans, save_predictor
-from inon.trials import Trial, pool
+from inon.trials import TargetLocation, Trial, pool
 
 GRASPED, TARGET = "063-f_marbles", "065-a_cups"
 
@@ -101,6 +103,32 @@ def main() -> None:
         predictor = Predictor.load(model_dir, root=args.root)
         load_seconds = time.perf_counter() - start
         bag = write_bag(Path(folder) / "trial.bag", frames)
+        attention_dir = Path(folder) / "attention"
+        attention_config = EgoConfig(detector="attention")
+        save_predictor(
+            attention_dir,
+            {
+                "in": build_ego_model(attention_config, 1),
+                "on": build_ego_model(attention_config, 2),
+            },
+        )
+        attention = Predictor.load(attention_dir, root=args.root)
+        # the synthetic scene's box, where the robot aimed: its pixels stand 15 cm out
+        rows, cols = np.nonzero(
+            np.nan_to_num(pre.depth) < np.nanmedian(pre.depth, axis=1)[:, None] - 0.1
+        )
+        u, v = float(cols.mean()), float(rows.mean())
+        fx = fy = 615.0
+        cx, cy, z = 319.5, 239.5, 0.6
+        located = {
+            "pixel": TargetLocation(pixel=(u, v), image_size=(640, 480)),
+            "box": TargetLocation(
+                box=(cols.min(), rows.min(), cols.max() + 1, rows.max() + 1), image_size=(640, 480)
+            ),
+            "3D point": TargetLocation(
+                point_m=((u - cx) * z / fx, (v - cy) * z / fy, z), intrinsics=(fx, fy, cx, cy)
+            ),
+        }
 
         print(f"Predictor.load (M_ego+obj, IN + ON, 90 object embeddings): {load_seconds:.2f} s")
         load = os.getloadavg()[0]
@@ -145,7 +173,25 @@ def main() -> None:
                 "read 2-frame bag + predict",
                 lambda: predictor.predict(*read_bag_scans(bag), grasped=GRASPED, target=TARGET),
             ),
+            (
+                "M_att predict, 640x480, found",
+                lambda: attention.predict(pre, post, grasped=GRASPED, target=TARGET),
+            ),
         ]
+        for name, location in located.items():
+            cases.append(
+                (
+                    f"M_att predict, 640x480, {name}",
+                    lambda at=location: attention.predict(
+                        pre, post, grasped=GRASPED, target=TARGET, target_location=at
+                    ),
+                )
+            )
+        for _, location in located.items():
+            answer = attention.predict(
+                pre, post, grasped=GRASPED, target=TARGET, target_location=location
+            )
+            assert answer.looked_at is not None and answer.looked_at.source == "given"
         print(f"{'':34s} {'1 thread':>10s} {'2 threads':>10s} {'CPU, 1 thread':>14s}")
         for name, function in cases:
             figures = []

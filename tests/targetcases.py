@@ -7,10 +7,12 @@ along their rows, where the table lies at the same depth, so it stands on the ta
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from inon.predict import Scan
+from inon.models.ego import EgoConfig, build_ego_model
+from inon.predict import Scan, save_predictor
 from inon.sim.camera import SEGMENT_TARGET
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.trials import Trial
@@ -32,6 +34,14 @@ class TwoObjects:
     def scans(self) -> tuple[Scan, Scan]:
         t = self.cluttered
         return Scan(t.pre_rgb, t.pre_depth), Scan(t.post_rgb, t.post_depth)
+
+
+def fresh_attention_model(folder: Path) -> Path:
+    """A freshly initialised M_att model folder (IN and ON): where it looks does not depend on
+    its weights."""
+    config = EgoConfig(detector="attention")
+    models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
+    return save_predictor(folder, models)
 
 
 def two_objects(*, full_res: bool) -> TwoObjects:

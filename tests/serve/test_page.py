@@ -24,11 +24,13 @@ from inon.predict import Predictor
 from inon.serve.app import create_app
 from inon.serve.samples import SampleTrials
 from servecases import GRASPED, TARGET, cli_predict_files, running
+from targetcases import fresh_attention_model
 
 pytestmark = needs_chromium
 ABSTAIN_BORDER = (0x9A, 0x67, 0x00)
 YES_BORDER = (0x1A, 0x7F, 0x37)
 NO_BORDER = (0xB4, 0x23, 0x18)
+LOOKED_BORDER = (0x00, 0xD0, 0xFF)  # style.css .looked
 
 
 def chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
@@ -127,3 +129,61 @@ def test_the_page_reports_a_bad_request_in_one_line(page_service: str, tmp_path:
     page.feed(chromium(tmp_path, "--dump-dom", url).stdout)
     assert "unknown object name 'no-such-object'" in page.text["error"]
     assert "hidden" not in page.attrs["error"] and "hidden" in page.attrs["answer"]
+
+
+@pytest.fixture(scope="module")
+def attention_page(
+    tmp_path_factory: pytest.TempPathFactory, ycb_root: Path
+) -> Iterator[tuple[str, Predictor]]:
+    """The page of a fresh M_att (where it looks does not depend on its weights)."""
+    folder = fresh_attention_model(tmp_path_factory.mktemp("page-attention") / "model")
+    attention = Predictor.load(folder, root=ycb_root)
+    samples = SampleTrials(root=ycb_root)
+    with running(create_app(attention, model_dir=folder, samples=samples)) as url:
+        yield url, attention
+    samples.close()
+
+
+def test_the_page_draws_the_box_the_detector_looked_at(
+    attention_page: tuple[str, Predictor], tmp_path: Path
+) -> None:
+    service, _ = attention_page
+    found_url = f"{service}/?sample={GRASPED},{TARGET}&trial=1&predict=1"
+    page = Elements()
+    page.feed(chromium(tmp_path, "--dump-dom", found_url).stdout)
+    assert page.attrs["status"].get("data-state") == "done", page.text.get("error")
+    looked = json.loads(page.text["answer-json"])["looked_at"]
+    assert looked["source"] == "found"
+    width, height = looked["image_size"]
+    u0, v0, u1, v1 = looked["box"]
+    for which in ("pre", "post"):
+        style = page.attrs[f"box-{which}"]["style"]
+        for name, value in (
+            ("left", 100 * u0 / width),
+            ("top", 100 * v0 / height),
+            ("width", 100 * (u1 - u0) / width),
+            ("height", 100 * (v1 - v0) / height),
+        ):
+            shown = re.search(rf"(?<![-\w]){name}: ([\d.]+)%", style)
+            assert shown and float(shown.group(1)) == pytest.approx(value, abs=0.01), style
+    assert f"looked at {u0},{v0} to {u1},{v1}" in page.text["looked-note"]
+
+    # A target pixel in the link is sent as the target location: the box is then "given".
+    u, v = (u0 + u1) // 2, (v0 + v1) // 2
+    given_url = f"{found_url}&target_pixel={u},{v}"
+    page = Elements()
+    page.feed(chromium(tmp_path, "--dump-dom", given_url).stdout)
+    answer = json.loads(page.text["answer-json"])
+    assert answer["looked_at"]["source"] == "given"
+    assert answer["target_location"]["pixel"] == [u, v]
+    assert "at the target location given" in page.text["looked-note"]
+
+    screenshot = tmp_path / "box.png"
+    chromium(tmp_path, f"--screenshot={screenshot}", "--window-size=1200,1600", found_url)
+    pixels = np.asarray(Image.open(screenshot).convert("RGB")).astype(int)
+    cyan = np.abs(pixels - np.array(LOOKED_BORDER)).sum(axis=-1) < 40
+    rows, cols = np.nonzero(cyan)
+    assert len(rows) > 400  # the box's border, drawn on both images
+    # each image shows the box's outline: as wide as the box's share of the 240-pixel image
+    drawn = cols.max() - cols.min()
+    assert drawn > 240 + 240 * (u1 - u0) / width  # over the pre and the post picture

@@ -19,14 +19,13 @@ from typer.testing import CliRunner
 from inon.cli import app as inon_cli
 from inon.client import InonClient, encode_scan, multipart_body
 from inon.features.relief import SEVERAL_CANDIDATES, located_relief
-from inon.models.ego import EgoConfig, build_ego_model
-from inon.predict import Predictor, Scan, read_scan, save_predictor
+from inon.predict import Predictor, Scan, read_scan
 from inon.serve.app import create_app
 from inon.serve.batching import Batcher
 from inon.serve.ros import DropAnswerer, parse_trigger
 from inon.trials.location import TargetLocation, location_fields
 from servecases import cli_predict, running, write_scan_files
-from targetcases import GRASPED, TARGET, TwoObjects, two_objects
+from targetcases import GRASPED, TARGET, TwoObjects, fresh_attention_model, two_objects
 
 INTRINSICS = (61.5, 61.5, 31.5, 23.5)  # a 64x48 image's, to project a point into it
 DEPTH_M = 0.6
@@ -39,10 +38,7 @@ def scene() -> TwoObjects:
 
 @pytest.fixture(scope="module")
 def attention_model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A fresh M_att model folder (the weights do not matter here: where it looks does)."""
-    config = EgoConfig(detector="attention")
-    models = {"in": build_ego_model(config, 1), "on": build_ego_model(config, 2)}
-    return save_predictor(tmp_path_factory.mktemp("attention") / "model", models)
+    return fresh_attention_model(tmp_path_factory.mktemp("attention") / "model")
 
 
 @pytest.fixture(scope="module")

@@ -81,6 +81,7 @@ async function loadSample(grasped, target, trial) {
   for (const [field, uri] of Object.entries(sample.files)) {
     setFile(field, dataUriBlob(uri), `${field}.png (simulated)`);
   }
+  state.imageSize = [sample.width, sample.height];
   $("grasped").value = sample.grasped;
   $("target").value = sample.target;
   const outcome = (v) => (v === null ? "n/a" : v ? "yes" : "no");
@@ -117,10 +118,55 @@ function showAnswer(answer) {
     img.closest("figure").hidden = !images;
     if (images) img.src = images[key];
   }
+  drawLooked(answer.looked_at, Boolean(images));
   if (images) $("depth-caption").textContent = `depth change, ±${(images.depth_range_m * 100).toFixed(1)} cm (blue: nearer after)`;
   const shown = { ...answer };
   delete shown.images;
   $("answer-json").textContent = JSON.stringify(shown, null, 2);
+}
+
+// The box the detector read (solid) and, when it found several, each candidate (dashed), over
+// the pre and post images; the boxes are in the colour image's pixels (looked_at.image_size).
+function drawLooked(looked, shown) {
+  for (const old of document.querySelectorAll(".looked")) old.remove();
+  const note = $("looked-note");
+  note.textContent = "";
+  if (!looked || !shown) return;
+  const [width, height] = looked.image_size;
+  const boxes = [[looked.box, "looked", "box"]];
+  if (looked.source === "several candidates") {
+    looked.candidates.forEach((box, i) => boxes.push([box, "looked candidate", `candidate-${i}`]));
+  }
+  for (const which of ["pre", "post"]) {
+    for (const [box, classes, name] of boxes) {
+      const div = document.createElement("div");
+      div.className = classes;
+      div.id = `${name}-${which}`;
+      div.style.left = `${(100 * box[0]) / width}%`;
+      div.style.top = `${(100 * box[1]) / height}%`;
+      div.style.width = `${(100 * (box[2] - box[0])) / width}%`;
+      div.style.height = `${(100 * (box[3] - box[1])) / height}%`;
+      $(`frame-${which}`).appendChild(div);
+    }
+  }
+  const [u0, v0, u1, v1] = looked.box;
+  const words = {
+    given: "at the target location given",
+    found: "at the target it found in the pre scan",
+    "several candidates": "nowhere: it found several candidate targets (dashed); click the one on the pre image and ask again",
+    "not found": "at the middle: nothing stands out of the table in the pre scan",
+    "whole image": "at the whole image (this model reads all of it)",
+  };
+  note.textContent = `looked at ${u0},${v0} to ${u1},${v1} (${width}x${height} pixels), ` +
+    (words[looked.source] || looked.source);
+}
+
+function pickTarget(event) {
+  const img = event.currentTarget;
+  const [width, height] = state.imageSize || [img.naturalWidth, img.naturalHeight];
+  const u = Math.round((event.offsetX / img.clientWidth) * width - 0.5);
+  const v = Math.round((event.offsetY / img.clientHeight) * height - 0.5);
+  $("target-pixel").value = `${Math.max(0, u)},${Math.max(0, v)}`;
 }
 
 function objectsChosen() {
@@ -138,12 +184,15 @@ async function predict() {
   form.append("target", target);
   form.append("min_confidence", $("min-confidence").value);
   form.append("images", "true");
+  const pixel = $("target-pixel").value.trim();
+  if (pixel) form.append("target_pixel", pixel);
   const fields = Object.keys(state.files);
   if (!fields.length) throw new Error("drop two scans or a bag first, or simulate a sample");
   for (const field of fields) form.append(field, state.files[field].blob, state.files[field].name);
   setStatus("asking…", "busy");
   const started = performance.now();
   const answer = await getJSON("/v1/predict", { method: "POST", body: form });
+  if (answer.looked_at) state.imageSize = answer.looked_at.image_size;
   showAnswer(answer);
   setStatus(`answered in ${Math.round(performance.now() - started)} ms`, "done");
 }
@@ -180,6 +229,7 @@ async function start() {
     $("confidence-value").textContent = Number($("min-confidence").value).toFixed(2);
   });
   $("predict-button").addEventListener("click", guarded(predict));
+  $("img-pre").addEventListener("click", pickTarget);
   $("objects-button").addEventListener("click", guarded(predictObjects));
   $("sample-button").addEventListener("click", guarded(async () => {
     const [grasped, target] = $("sample-pair").value.split("|");
@@ -213,6 +263,7 @@ async function start() {
     if (option) $("sample-pair").value = option.value;
     $("sample-trial").value = params.get("trial") || "0";
     if (params.get("min_confidence")) $("min-confidence").value = params.get("min_confidence");
+    if (params.get("target_pixel")) $("target-pixel").value = params.get("target_pixel");
     $("confidence-value").textContent = Number($("min-confidence").value).toFixed(2);
     await guarded(async () => {
       await loadSample(grasped, target, Number(params.get("trial") || 0));
