@@ -178,15 +178,14 @@ def main() -> None:
                 lambda: attention.predict(pre, post, grasped=GRASPED, target=TARGET),
             ),
         ]
-        for name, location in located.items():
-            cases.append(
-                (
-                    f"M_att predict, 640x480, {name}",
-                    lambda at=location: attention.predict(
-                        pre, post, grasped=GRASPED, target=TARGET, target_location=at
-                    ),
-                )
+
+        def given(at: TargetLocation) -> Callable[[], object]:
+            return lambda: attention.predict(
+                pre, post, grasped=GRASPED, target=TARGET, target_location=at
             )
+
+        for name, location in located.items():
+            cases.append((f"M_att predict, 640x480, {name}", given(location)))
         for _, location in located.items():
             answer = attention.predict(
                 pre, post, grasped=GRASPED, target=TARGET, target_location=location
