@@ -197,6 +197,10 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
     ros_env: dict[str, str], served_model: Path, ycb_root: Path, tmp_path: Path
 ) -> None:
     trial: Trial = simulated(GRASPED, TARGET, full_res=True, trial=3)
+    # the target's 3D point the simulator records, as a robot's grasp planner would give it
+    assert trial.target_location is not None and trial.target_location.point_m is not None
+    assert trial.intrinsics is not None
+    aimed, camera = trial.target_location.point_m, trial.intrinsics
     frames = [
         (trial.pre_rgb, depth_millimetres(trial.pre_depth), 1),
         (trial.post_rgb, depth_millimetres(trial.post_depth), 2),
@@ -205,11 +209,13 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
     expected = cli_predict(
         ["--model", str(served_model), "--root", str(ycb_root), "--bag", str(bag)]
         + ["--grasped", GRASPED, "--target", TARGET, "--min-confidence", "0.8"]
+        + ["--target-point", ",".join(map(repr, aimed))]
+        + ["--intrinsics", ",".join(map(repr, camera))]
     )
 
     node = subprocess.Popen(
         [str(Path(sys.executable).parent / "inon"), "ros", "--model", str(served_model)]
-        + ["--root", str(ycb_root), "--name", "inon", "--min-confidence", "0.8"],
+        + ["--root", str(ycb_root), "--name", "inon", "--min-confidence", "0.8", "--no-keep"],
         env=ros_env,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -251,7 +257,10 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
         pre = {"scan": "pre", "grasped": GRASPED, "id": 1, "stamp": 1.5}
         trigger.publish(String(data=json.dumps(pre)))
         stream(*frames[1])
-        trigger.publish(String(data=json.dumps({"scan": "post", "target": TARGET, "stamp": 2.5})))
+        # where the robot aimed: a 3D point in the camera frame, with the colour intrinsics
+        post = {"scan": "post", "target": TARGET, "stamp": 2.5}
+        post |= {"target_point": list(aimed), "intrinsics": list(camera)}
+        trigger.publish(String(data=json.dumps(post)))
         answer = answers.get(timeout=120)
     finally:
         rospy.signal_shutdown("test done")
@@ -264,3 +273,4 @@ def test_the_node_answers_as_inon_predict_on_the_same_frames(
     }
     assert answer.pop("id") == 1
     assert answer == expected
+    assert answer["target_location"] == {"point_m": list(aimed), "intrinsics": list(camera)}
