@@ -11,6 +11,7 @@ nav:
   - Reproducing the paper: reproducing.md
   - Your data: your-data.md
   - Serving: serving.md
+  - The shipped detector: detector.md
   - Parallel runs: parallel.md
   - Simulator: simulator.md
   - Formats: formats.md
