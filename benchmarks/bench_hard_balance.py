@@ -13,9 +13,11 @@ from __future__ import annotations
 import argparse
 import time
 
-from inon.data import load_robot_pairs
+from inon.data import load_objects, load_robot_pairs
 from inon.sim import outcomes
+from inon.sim.catalog import load_catalog
 from inon.sim.domains import parse_domains
+from inon.sim.outcomes import fitting_pairs
 from inon.sim.runner import SimConfig, TrialSimulator
 
 
@@ -26,6 +28,11 @@ def _weights(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "--with-fitting",
+        action="store_true",
+        help="add the fold's other pairs whose O_G fits O_T's mouth (outcomes.fitting_pairs)",
+    )
     parser.add_argument("--fold", choices=("train", "dev", "test"), default="train")
     parser.add_argument("--trials", type=int, default=1)
     parser.add_argument(
@@ -43,6 +50,9 @@ def main() -> None:
             (p.grasped, p.target) for p in load_robot_pairs().pairs if p.fold == args.fold
         )
     )[:: args.every]
+    if args.with_fitting:
+        names = [info.name for info in load_objects().in_fold(args.fold)]
+        pairs = list(dict.fromkeys(pairs + fitting_pairs(names, load_catalog())[:: args.every]))
     config = SimConfig(seed=args.seed, render=False, world=parse_domains(args.domains or ["hard"]))
     labels: list[tuple[int, int, bool, bool]] = []  # (in, on, first trial, O_T has an opening)
     started = time.perf_counter()

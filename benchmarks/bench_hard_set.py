@@ -17,13 +17,19 @@ import tempfile
 import time
 from pathlib import Path
 
-from inon.data import load_robot_pairs
+from inon.data import load_objects, load_robot_pairs
 from inon.sim.catalog import load_catalog
+from inon.sim.outcomes import fitting_pairs
 from inon.trials import TrialDataset
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument(
+        "--with-fitting",
+        action="store_true",
+        help="add the fold's other pairs whose O_G fits O_T's mouth (outcomes.fitting_pairs)",
+    )
     parser.add_argument("--fold", choices=("train", "dev", "test"), default="test")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--workers", type=int, default=1)
@@ -36,6 +42,9 @@ def main() -> None:
             (p.grasped, p.target) for p in load_robot_pairs().pairs if p.fold == args.fold
         )
     )
+    if args.with_fitting:
+        names = [info.name for info in load_objects().in_fold(args.fold)]
+        pairs = list(dict.fromkeys(pairs + fitting_pairs(names, catalog)))
     groups = {
         2: [p for p in pairs if catalog.resolve(p[1]).opening is not None],
         1: [p for p in pairs if catalog.resolve(p[1]).opening is None],

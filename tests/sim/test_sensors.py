@@ -174,3 +174,14 @@ def test_hard_outcomes_release_beside_over_the_rim_and_higher(catalog: Catalog) 
             labels[level] = [simulator.outcome(*BOX, trial).label_on for trial in range(8)]
     assert sum(labels["outcome=0"]) == 8  # the dice stays on the box when dropped over it
     assert 0 < sum(labels["outcome=1"]) < 8  # beside it or bounced off, some of the time
+
+
+def test_fitting_pairs_are_containers_their_o_g_fits(catalog: Catalog) -> None:
+    from inon.sim.outcomes import fitting_pairs
+
+    names = ["062_dice", "065-h_cups", "003_cracker_box", "065-a_cups"]
+    found = fitting_pairs(names, catalog)
+    assert ("062_dice", "065-h_cups") in found and ("062_dice", "065-a_cups") in found
+    assert ("003_cracker_box", "065-h_cups") not in found  # too large for the cup
+    assert ("065-h_cups", "065-a_cups") not in found  # a cup in a smaller cup
+    assert all(target != "003_cracker_box" and grasped != target for grasped, target in found)

@@ -10,12 +10,16 @@ Pairs alone (`benchmarks/bench_hard_balance.py --fold train`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from inon.sim.catalog import ObjectModel
+from inon.sim.catalog import Catalog, ObjectModel
+from inon.sim.holds import choose_hold, footprint_radius
 from inon.sim.world import Release
+
+Pair = tuple[str, str]
 
 
 @dataclass(frozen=True)
@@ -63,3 +67,24 @@ def draw_release(rng: np.random.Generator, level: int, target: ObjectModel) -> R
         angle_rad=2 * math.pi * float(unit[3]),
         extra_height_m=pick(kind.extra_height_m, unit[4]),
     )
+
+
+def fitting_pairs(names: Sequence[str], catalog: Catalog, fit_margin: float = 0.92) -> list[Pair]:
+    """Every ordered pair of `names` whose O_T has an opening that O_G fits through as the
+    operator holds it (`choose_hold`: its footprint within `fit_margin` of the mouth's radius);
+    from the catalog's geometry alone. A hard set adds them to a fold's Robot Pairs, whose
+    containers mostly cannot hold their O_G."""
+    pairs: list[Pair] = []
+    for target in names:
+        model = catalog.resolve(target)
+        if model.opening is None:
+            continue
+        room = model.opening.inner_radius * fit_margin
+        for grasped in names:
+            if grasped == target:
+                continue
+            held = catalog.resolve(grasped)
+            hold = choose_hold(held, model, fit_margin, heavy_end_first=True)
+            if footprint_radius(held, hold) <= room:
+                pairs.append((grasped, target))
+    return pairs
