@@ -74,3 +74,23 @@ def test_a_registered_object_without_a_word_vector_is_left_out_by_name(
     assert "gibberish" not in ctx.objects.names
     assert len(notes) == 1 and "'gibberish'" in notes[0] and len(notes[0]) < 600
     assert "\n" not in notes[0]
+
+
+def test_train_pairs_of_one_class_are_refused_before_training(
+    small_trials: Path, ycb_root: Path, cli_cache: Path, tmp_path: Path
+) -> None:
+    from inon.data import load_robot_pairs
+    from inon.trials import TrialDataset
+
+    robot = load_robot_pairs(ycb_root)
+    yes = {(p.grasped, p.target) for p in robot.get("train", "in") if p.label_in == 1}
+    source = TrialDataset.open(small_trials)
+    one_class = TrialDataset.create(tmp_path / "trials", resolution="pooled")
+    one_class.add_many(source[k] for k in source if tuple(k.split("#")[:2]) not in yes)
+    arguments = ["experiment", "train-model", "--trials", str(tmp_path / "trials"), "--model"]
+    arguments += [str(tmp_path / "model"), "--row", "Ego", "--epochs", "1", "--root", str(ycb_root)]
+    result = CliRunner().invoke(app, arguments)
+    assert result.exit_code == 1, result.output
+    error = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(error) == 1 and "IN: the dataset has" in error[0] and "all no" in error[0]
+    assert "Traceback" not in result.output and not (tmp_path / "model").exists()

@@ -20,6 +20,24 @@ from inon.records import KeptModel, PredictorSummary
 from inon.train.calibration import calibrate
 
 
+def check_two_classes(train_labels: dict[str, list[int]]) -> None:
+    """Refuse, before any training, a relation whose train examples are all of one class: no
+    model learns to tell yes from no from one of them (before, training ran for minutes and
+    then failed in a traceback)."""
+    for relation, labels in train_labels.items():
+        classes = sorted(set(labels))
+        if len(classes) < 2:
+            found = (
+                "has no train trial"
+                if not classes
+                else f"has {len(labels)} train trial(s), all {'yes' if classes[0] else 'no'}"
+            )
+            raise ExperimentError(
+                f"{relation.upper()}: the dataset {found}; a model needs both yes and no to learn "
+                f"{relation.upper()}: add trials of train pairs with the other outcome"
+            )
+
+
 def train_predictor(
     dataset_path: str | Path,
     out_dir: str | Path,
@@ -68,6 +86,8 @@ def train_predictor(
         check_joint_rows([row])
     _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial, on_reading)
     examples, coverage = prepared.examples, prepared.coverage
+    if joint_with is None:
+        check_two_classes({r: examples[r]["train"].labels.tolist() for r in relations})
     joint = None if joint_with is None else load_joint_set(joint_with, ctx, prepared, relations)
     models: dict[str, EgoModel] = {}
     summary: dict[str, KeptModel] = {}
