@@ -146,3 +146,40 @@ def _refusal(name: str) -> Callable[[InonClient], int]:
         return error.value.status
 
     return ask
+
+
+def test_two_workers_log_each_request_and_a_ctrl_c_ends_with_one_line_and_130(
+    served_model: Path, ycb_root: Path
+) -> None:
+    import os
+    import signal
+
+    from ctrlc import sigint_default
+
+    command = [str(Path(sys.executable).parent / "inon"), "serve", "--port", "0"]
+    command += ["--model", str(served_model), "--root", str(ycb_root), "--no-keep", "--no-samples"]
+    process = subprocess.Popen(
+        [*command, "--workers", "2", "--access-log"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=sigint_default,
+    )
+    try:
+        line = process.stdout.readline() if process.stdout else ""
+        assert "listening on" in line, line
+        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        with InonClient(url, timeout=600) as client:
+            client.health()
+            client.health()
+        time.sleep(0.5)
+        os.killpg(process.pid, signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 130, stderr[-2000:]
+    assert "Traceback" not in stderr and stderr.rstrip().endswith("inon: interrupted")
+    assert stdout.count('"GET /v1/health HTTP/1.1" 200') == 2, stdout[-2000:]

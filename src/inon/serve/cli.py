@@ -207,13 +207,12 @@ def serve_command(
         return
     import uvicorn
 
-    from inon.serve.workers import UVICORN_SPEED
+    from inon.serve.workers import UVICORN_SPEED, uvicorn_logging
 
     config = uvicorn.Config(
         app,
-        log_level="warning",
         **UVICORN_SPEED,
-        access_log=access_log,
+        **uvicorn_logging(access_log),
         timeout_graceful_shutdown=5,
     )
     uvicorn.Server(config).run(sockets=[sock])

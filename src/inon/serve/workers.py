@@ -34,6 +34,23 @@ SETTINGS_ENV = "INON_SERVE_WORKER"
 UVICORN_SPEED: dict[str, Any] = {"loop": "uvloop", "http": "httptools"}
 
 
+def uvicorn_logging(access_log: bool) -> dict[str, Any]:
+    """uvicorn's logging options: its own messages from warnings up, and with `access_log`
+    one line per request on stdout (uvicorn logs them at INFO, under a warning level they
+    were never printed)."""
+    if not access_log:
+        return {"log_level": "warning", "access_log": False}
+    import copy
+
+    from uvicorn.config import LOGGING_CONFIG
+
+    config = copy.deepcopy(LOGGING_CONFIG)
+    config["loggers"]["uvicorn"]["level"] = "WARNING"
+    config["loggers"]["uvicorn.error"]["level"] = "WARNING"
+    config["loggers"]["uvicorn.access"]["level"] = "INFO"
+    return {"log_level": None, "log_config": config, "access_log": True}
+
+
 @dataclass(frozen=True)
 class ServeSettings:
     """What a worker serves: `inon serve`'s options (the token itself travels as the file it
@@ -132,17 +149,29 @@ def serve_workers(
         "inon.serve.workers:worker_app",
         factory=True,
         workers=workers,
-        log_level="warning",
         **UVICORN_SPEED,
-        access_log=access_log,
+        **uvicorn_logging(access_log),
         timeout_graceful_shutdown=5,
     )
-    supervisor = Multiprocess(config, sockets=[sock])
+
+    class Supervisor(Multiprocess):
+        """uvicorn's supervisor, remembering a Ctrl-C: the service then ends as every
+        command does after one (one line, exit 130), not with status 0."""
+
+        interrupted = False
+
+        def handle_int(self) -> None:
+            self.interrupted = True
+            super().handle_int()
+
+    supervisor = Supervisor(config, sockets=[sock])
     try:
         supervisor.run()
     finally:
         shutil.rmtree(metrics_dir, ignore_errors=True)
         os.environ.pop(MULTIPROCESS_ENV, None)
         os.environ.pop(SETTINGS_ENV, None)
+    if supervisor.interrupted:
+        raise KeyboardInterrupt
     if any(process.exitcode == STARTUP_FAILURE for process in supervisor.processes):
         raise ServeError("a worker could not start (its reason is above); the service stopped")
