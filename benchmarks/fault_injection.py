@@ -45,6 +45,7 @@ counted and reported; `inon trials repair` removes them.
 from __future__ import annotations
 
 import argparse
+import http.client
 import json
 import os
 import random
@@ -556,7 +557,7 @@ class _Load:
             while not self.stop.is_set():
                 try:
                     status, data = client.predict_multipart(self.body, self.content_type)
-                except OSError:  # the service was killed with this request in flight
+                except (OSError, http.client.HTTPException):  # killed with it in flight
                     with self.lock:
                         self.failures += 1
                     return

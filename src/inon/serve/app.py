@@ -44,6 +44,7 @@ from inon.serve.forms import parse_form
 from inon.serve.freshness import RegistryWatch
 from inon.serve.keeper import Keeper
 from inon.serve.metrics import CONTENT_TYPE, ServiceMetrics
+from inon.serve.reload import ModelReload
 from inon.serve.samples import SampleTrials
 from inon.serve.security import ServiceMiddleware
 from inon.serve.uploads import BAG_FIELD, scans_from_uploads
@@ -188,6 +189,7 @@ def create_app(
     max_batch: int = DEFAULT_MAX_BATCH,
     metrics_dir: Path | None = None,
     keeper: Keeper | None = None,
+    reload: ModelReload | None = None,
 ) -> FastAPI:
     """The service's ASGI application around a loaded predictor.
 
@@ -198,7 +200,8 @@ def create_app(
     (`inon.serve.batching`; 1: each alone). metrics_dir: count in prometheus_client's
     multiprocess mode into this folder (one service of several worker processes).
     keeper: keep every scan answer (`inon.serve.keeper`) and offer the review page at /review
-    (None: nothing kept, no review page).
+    (None: nothing kept, no review page). reload: follow the model folder, answering with
+    the new model once it was replaced (`inon.serve.reload`).
     """
     if max_upload_bytes <= 0:
         raise ServeError("the upload limit must be positive", status=500)
@@ -232,6 +235,17 @@ def create_app(
     app.state.metrics = metrics
     app.state.batcher = batcher
 
+    def follow_model() -> None:
+        """Answer with the replaced model folder's model from now on, once it is loaded."""
+        fresh = None if reload is None else reload.check()
+        if fresh is None:
+            return
+        vars(predictor).update(vars(fresh))  # every part of the service holds `predictor`
+        card.clear()
+        card.update(model_card(predictor, model_dir))
+        if keeper is not None:
+            keeper.model = predictor.model_name
+
     @app.exception_handler(InonError)
     async def inon_error(_: Request, error: InonError) -> JSONResponse:
         return _error(getattr(error, "status", 422), str(error))
@@ -255,6 +269,7 @@ def create_app(
 
     @app.get("/v1/model")
     def model() -> dict[str, Any]:
+        follow_model()
         return card
 
     @app.get("/v1/objects")
@@ -273,6 +288,7 @@ def create_app(
         form = parse_form(body, request.headers.get("content-type", ""))
         fields = predict_fields(form.fields)
         request_location = fields.target_location()
+        follow_model()
         watch.check()
         uploads = form.files
         if len(body) <= INLINE_BODY_BYTES and BAG_FIELD not in uploads:
@@ -314,6 +330,7 @@ def create_app(
 
     @app.post("/v1/predict/objects")
     def predict_objects(request: ObjectsRequest) -> dict[str, Any]:
+        follow_model()
         watch.check()
         prediction = _checked(
             predictor.predict_prior(grasped=request.grasped, target=request.target)

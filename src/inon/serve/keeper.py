@@ -44,7 +44,7 @@ class Keeper:
                 grasped=str(answer.get("grasped")),
                 target=str(answer.get("target")),
                 answer=answer,
-                model=self.model,
+                model=str(answer.get("model") or self.model),
                 source=source,
                 target_location=target_location,
             )

@@ -88,13 +88,18 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
     from inon.serve.cli import read_token
     from inon.serve.keeper import Keeper
     from inon.serve.kept import KeptStore
+    from inon.serve.reload import ModelReload
     from inon.serve.samples import SampleTrials
 
     # One request is two small nets: extra intra-op threads only contend.
     torch.set_num_threads(1)
-    predictor = Predictor.load(
-        settings.model, root=settings.root, registry=ObjectRegistry.open(settings.registry)
-    )
+
+    def load() -> Predictor:
+        return Predictor.load(
+            settings.model, root=settings.root, registry=ObjectRegistry.open(settings.registry)
+        )
+
+    predictor = load()
     keeper = None
     if settings.keep is not None:
         store = KeptStore(settings.keep, max_bytes=settings.keep_max_bytes)
@@ -110,6 +115,7 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
         max_batch=settings.max_batch,
         metrics_dir=metrics_dir,
         keeper=keeper,
+        reload=ModelReload(predictor.folder.path, load),
     )
 
 
