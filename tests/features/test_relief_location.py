@@ -11,12 +11,16 @@ from hypothesis import strategies as st
 from inon.features.relief import (
     CHANNEL_NAMES,
     MIN_CANDIDATE_CELLS,
+    OUTLINE_MIN_HEIGHT_M,
     WINDOW,
     LookedAt,
     footprint_components,
     located_relief,
     relief_features,
+    table_depth,
+    target_footprint,
 )
+from inon.sim.runner import SimConfig, TrialSimulator
 from inon.trials import POOL_FACTOR, Trial, TrialsError
 from inon.trials.location import (
     TargetLocation,
@@ -256,3 +260,15 @@ def test_the_box_maps_the_window_back_to_full_size_pixels(
         )
         fu0, fv0, fu1, fv1 = looked.footprint
         assert u0 <= fu0 and fu1 <= u1 and v0 <= fv0 and fv1 <= v1  # the window holds it
+
+
+def test_one_object_standing_out_in_parts_is_one_candidate() -> None:
+    """Scissors' blades and handles stand out of the table a cell apart (what lies between is
+    under 1 cm high): one candidate target, not two to abstain over."""
+    with TrialSimulator(SimConfig(width=64, height=48)) as simulator:
+        trial, _ = simulator.simulate("076_timer", "037_scissors", 5)
+    relief = table_depth(trial.pre_depth[None])[0] - trial.pre_depth
+    _, sizes = footprint_components(target_footprint((relief > OUTLINE_MIN_HEIGHT_M)[None])[0])
+    assert (sizes[1:] >= MIN_CANDIDATE_CELLS).sum() >= 2  # apart, cell by cell
+    _, looked = _relief(trial)
+    assert looked.source == "found" and len(looked.candidates) == 1

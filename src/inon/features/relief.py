@@ -66,6 +66,11 @@ WINDOW = 32  # cells of the window around O_T
 # cell is ~7 mm square from the survey pose: 6 cells, ~3 cm^2, is smaller than any catalog
 # object seen from above and larger than the specks that depth noise raises).
 MIN_CANDIDATE_CELLS = 6
+# Parts of the footprint at most this many cells apart are one candidate: a single object's
+# parts often stand out apart, split by a lower part under 1 cm above the table (scissors'
+# blades and handles, a hammer's head and handle, a spray bottle's trigger): 5 of 60 drawn
+# simulated single-object pre scans split so, with gaps of 1-2 cells (~1.5 cm).
+JOIN_GAP_CELLS = 2
 # A target location picks the candidate it lies in, else the nearest one up to this many cells
 # away (~4 cm: a 3D point from a hand-eye calibration a few centimetres off still finds it).
 SNAP_CELLS = 6.0
@@ -314,11 +319,26 @@ def footprint_components(footprint: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return labels, sizes
 
 
+def _dilated(mask: np.ndarray, cells: int) -> np.ndarray:
+    """(H, W) bool grown by `cells` in each direction (a (2 cells + 1) square)."""
+    grown = mask.copy()
+    for _ in range(cells):
+        step = grown.copy()
+        step[1:] |= grown[:-1]
+        step[:-1] |= grown[1:]
+        step[:, 1:] |= step[:, :-1].copy()
+        step[:, :-1] |= step[:, 1:].copy()
+        grown = step
+    return grown
+
+
 def _choose(relief: np.ndarray, location: ImageLocation | None, factor: int) -> _Choice:
     """O_T's footprint in one pooled pre scan's relief (H, W), at `location` (in the pixels of
     the image given, `factor` pixels a cell) or found without one."""
     footprint = target_footprint((relief > OUTLINE_MIN_HEIGHT_M)[None])[0]
-    labels, sizes = footprint_components(footprint)
+    labels, _ = footprint_components(_dilated(footprint, JOIN_GAP_CELLS // 2))
+    labels = np.where(footprint, labels, 0)  # parts a gap of JOIN_GAP_CELLS apart are one
+    sizes = np.bincount(labels.ravel(), minlength=int(labels.max()) + 1)
     candidates = tuple(int(k) for k in np.nonzero(sizes >= MIN_CANDIDATE_CELLS)[0] if k)
     if location is None:
         source = {0: "not found", 1: "found"}.get(len(candidates), "several candidates")
