@@ -104,3 +104,31 @@ def test_ctrl_c_at_any_moment_is_one_line_and_exit_130(tmp_path: Path, after_s: 
     assert lines == ["inon: interrupted"], result.stderr[-2000:]
     if (out / "index.json").exists():  # whatever was finished is indexed and readable
         assert TrialDataset.open(out).verify().ok
+
+
+def test_a_python_warning_is_one_line_and_an_expected_pillow_one_is_silenced(
+    tmp_path: Path, ycb_root: Path
+) -> None:
+    code = (
+        "import warnings\nfrom inon.cli import InonApp\napp = InonApp()\n"
+        "@app.command()\ndef go() -> None:\n"
+        "    warnings.warn('something\\n  odd', UserWarning)\n"
+        "app([])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.stderr == "warning: something odd\n", done.stderr
+
+    from PIL import Image
+
+    photo = tmp_path / "palette.png"
+    image = Image.new("P", (32, 32))
+    image.putpalette([i % 256 for i in range(768)])
+    image.save(photo, transparency=bytes(range(256)))  # Pillow warns converting it to RGB
+    done = subprocess.run(
+        [str(INON), "objects", "add", "palette_thing", "--photo", str(photo), "--describe"]
+        + ["red block", "--no-embed", "--registry", str(tmp_path / "r"), "--root", str(ycb_root)],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "arn" not in done.stderr, done.stderr  # neither "warning:" nor "UserWarning"

@@ -6,9 +6,11 @@ stage (no torch, numpy or rosbags), and `inon trials info` imports only inon.tri
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import sys
-from typing import Any
+import warnings
+from typing import Any, TextIO
 
 import typer
 from typer.core import TyperCommand, TyperGroup
@@ -85,11 +87,29 @@ class LazyGroup(TyperGroup):
         return super().resolve_command(ctx, args)
 
 
+def one_line_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: TextIO | None = None,
+    line: str | None = None,
+) -> None:
+    """A Python warning as the CLI prints it: `warning: MESSAGE` on one line of stderr (not
+    the library's file, line and source line)."""
+    from inon.errors import bounded_message
+
+    text = " ".join(str(message).split())
+    with contextlib.suppress(OSError, ValueError):  # stderr is gone
+        (file or sys.stderr).write(f"warning: {bounded_message(text, 400)}\n")
+
+
 class InonApp(typer.Typer):
     """The top-level app: Ctrl-C ends with one line and exit 130; an unforeseen OSError (a
     read-only folder, a full disk) with one line naming the file, not a traceback."""
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        warnings.showwarning = one_line_warning
         try:
             return super().__call__(*args, **kwargs)
         except KeyboardInterrupt:

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 
+from inon._pil import to_rgb
 from inon.choices import CROPS, DEFAULT_CROP, Crop
 from inon.features.errors import FeatureError
 
@@ -50,7 +51,7 @@ class VisionEncoder(Protocol):
 def load_image(path: Path) -> Image.Image:
     try:
         with Image.open(path) as image:
-            return image.convert("RGB")
+            return to_rgb(image)
     except FileNotFoundError as exc:
         raise FeatureError("image file not found", path) from exc
     except (UnidentifiedImageError, OSError, SyntaxError) as exc:

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from inon._io import remove_stale_temporaries, write_json
+from inon._pil import to_rgb
 from inon.data.objects import ObjectInfo, ObjectTable
 from inon.errors import InonError, echo
 
@@ -267,7 +268,7 @@ def read_photo(path: Path) -> tuple[bytes, str]:
         with Image.open(io.BytesIO(data)) as image:
             image.load()  # decode every pixel: a truncated file fails here, not later
             kind, size = (image.format or "").lower(), image.size
-            image.convert("RGB")
+            to_rgb(image)
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
         raise RegistryError(f"not an image that decodes: {error}", path) from error
     if min(size) < _MIN_PHOTO_SIDE:
