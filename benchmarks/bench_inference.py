@@ -35,8 +35,9 @@ from inon.data import load_objects
 from inon.features.objects import encode_objects
 from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import synthetic_frames, write_bag
+from inon.ingest.scans import read_bag_scans
 from inon.models.ego import EgoConfig, build_ego_model
-from inon.predict import Predictor, Scan, read_bag_scans, save_predictor
+from inon.predict import Predictor, Scan, save_predictor
 from inon.trials import TargetLocation, Trial, pool
 
 GRASPED, TARGET = "063-f_marbles", "065-a_cups"

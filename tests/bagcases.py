@@ -41,6 +41,6 @@ def make_bag(
 
 
 def expected_depth(frame: BagFrame) -> np.ndarray:
-    metres = frame.depth_mm.astype(np.float32) * np.float32(0.001)
+    metres = frame.depth_mm.astype(np.float32) / np.float32(1000.0)
     metres[frame.depth_mm == 0] = np.nan
     return metres

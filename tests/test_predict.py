@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -17,18 +18,13 @@ from inon.data import load_objects
 from inon.features.objects import ObjectEmbeddings
 from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import BagFrame, write_bag
+from inon.ingest.scans import ScanError, read_bag_scans, read_scan
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.prior import load_prior
-from inon.predict import (
-    PredictError,
-    Predictor,
-    Scan,
-    read_bag_scans,
-    read_scan,
-    save_predictor,
-)
+from inon.predict import PredictError, Predictor, Scan, save_predictor
 from inon.predict_cli import predict_command
+from scancases import npy_header, png_header
 
 GRASPED, TARGET = "063-f_marbles", "065-a_cups"
 
@@ -153,25 +149,25 @@ def test_files_and_bags_give_the_same_scans(tmp_path: Path) -> None:
 def test_bad_scan_files_are_clear_errors(tmp_path: Path, files: list[str], message: str) -> None:
     Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "a.png")
     Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "b.png")
-    with pytest.raises(PredictError, match=message):
+    with pytest.raises(ScanError, match=message):
         read_scan([tmp_path / f for f in files], which="pre")
 
 
 def test_mismatched_sizes_and_unreadable_depth_are_refused(tmp_path: Path) -> None:
     Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(tmp_path / "rgb.png")
     np.save(tmp_path / "small.npy", np.ones((40, 64), np.float32))
-    with pytest.raises(PredictError, match="colour is 64x48 but depth is 64x40"):
+    with pytest.raises(ScanError, match="colour is 64x48 but depth is 64x40"):
         read_scan([tmp_path / "rgb.png", tmp_path / "small.npy"], which="post")
     np.save(tmp_path / "millimetres.npy", np.full((48, 64), 450.0, np.float32))
-    with pytest.raises(PredictError, match="450 m.*millimetres read as metres") as error:
+    with pytest.raises(ScanError, match="450 m.*millimetres read as metres") as error:
         read_scan([tmp_path / "rgb.png", tmp_path / "millimetres.npy"], which="post")
     assert error.value.path == tmp_path / "millimetres.npy"
     # integer depth is millimetres: metres saved as integers (1 m -> 1) are refused, not 1 mm
     np.save(tmp_path / "metres_as_int.npy", np.full((48, 64), 1, np.int32))
-    with pytest.raises(PredictError, match="1.0 mm.*metres stored as integer millimetres"):
+    with pytest.raises(ScanError, match="1.0 mm.*metres stored as integer millimetres"):
         read_scan([tmp_path / "rgb.png", tmp_path / "metres_as_int.npy"], which="post")
     (tmp_path / "broken.npy").write_bytes(b"not numpy")
-    with pytest.raises(PredictError, match="not a readable depth map"):
+    with pytest.raises(ScanError, match="not a PNG, JPEG or .npy file"):
         read_scan([tmp_path / "rgb.png", tmp_path / "broken.npy"], which="post")
 
 
@@ -278,6 +274,34 @@ def test_cli_errors_are_one_line_and_exit_non_zero(
         result = CliRunner().invoke(cli, arguments)
         assert result.exit_code == 1
         assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+
+
+def test_cli_refuses_wrong_and_oversized_scan_files_in_one_line(
+    cli: typer.Typer, model_dir: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    colour, depth, grey = tmp_path / "colour.png", tmp_path / "depth.png", tmp_path / "grey.png"
+    Image.fromarray(np.zeros((48, 64, 3), np.uint8)).save(colour)
+    Image.fromarray(np.full((48, 64), 700, np.uint16)).save(depth)
+    Image.fromarray(np.full((48, 64), 120, np.uint8)).save(grey)
+    (tmp_path / "huge.npy").write_bytes(npy_header((100_000, 100_000)))
+    (tmp_path / "huge.png").write_bytes(png_header(20_000, 20_000))
+    (tmp_path / "large.png").write_bytes(png_header(10_000, 10_000))  # Pillow warns at this size
+    cases = [
+        ([colour, grey], "one 8-bit colour image and one depth map"),
+        ([colour, tmp_path / "huge.npy"], "array is 100000x100000, larger than any scan"),
+        ([tmp_path / "huge.png", depth], "image is 20000x20000, larger than any scan"),
+        ([tmp_path / "large.png", depth], "image is 10000x10000, larger than any scan"),
+    ]
+    common = ["--model", str(model_dir), "--grasped", GRASPED, "--target", TARGET]
+    post = ["--post", str(colour), "--post", str(depth)]
+    for files, message in cases:
+        pre = [argument for path in files for argument in ("--pre", str(path))]
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            result = CliRunner().invoke(cli, [*common, "--root", str(ycb_root), *pre, *post])
+        assert result.exit_code == 1, result.output
+        assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
+        assert not [w for w in caught if issubclass(w.category, Image.DecompressionBombWarning)]
 
 
 def _prior_models(embeddings: ObjectEmbeddings) -> dict[str, ObjectDataClassifier]:

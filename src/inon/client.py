@@ -1,7 +1,7 @@
 """A Python client of `inon serve`: the answers of `inon predict` over HTTP, in milliseconds.
 
     from inon.client import InonClient
-    from inon.predict import read_scan
+    from inon.ingest.scans import read_scan
 
     with InonClient("http://127.0.0.1:8000") as client:
         pre = read_scan(["pre.png", "pre_depth.png"], which="pre")
@@ -28,7 +28,7 @@ from typing import Any, Literal
 import numpy as np
 
 from inon.errors import InonError
-from inon.predict import Scan
+from inon.ingest.scans import Scan
 from inon.trials.location import TargetLocation, location_fields
 
 ScanInput = Scan | Sequence[str | Path]  # a Scan, or (colour file, depth file)

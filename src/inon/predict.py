@@ -3,9 +3,7 @@
 The scans go through the same RGB-D transformation as training (`inon.features.rgbd`), and the
 object data through the embeddings that were saved with the model, so a model folder works on
 any machine with the same inon version and the paper's data fetched (the object table names the
-objects). Scans come from ROS bags (first frame of a bag = pre scan, last = post scan) or from
-files: an RGB image (PNG/JPEG) plus a depth map (16-bit PNG or integer .npy in millimetres, or a
-float .npy in metres).
+objects). Scans (`Scan`) are read by `inon.ingest.scans`, the one decoder of every path.
 """
 
 from __future__ import annotations
@@ -14,11 +12,10 @@ import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import torch
-from PIL import Image, UnidentifiedImageError
 
 from inon.choices import RELATIONS
 from inon.data import ObjectTable, load_manifest, load_objects
@@ -28,32 +25,21 @@ from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
 from inon.features.objects import ObjectEmbeddings, encoders_from_names
 from inon.features.relief import SEVERAL_CANDIDATES, LookedAt, located_relief_batch, whole_image
-from inon.features.rgbd import FULL_HEIGHT, FULL_WIDTH, rgbd_features_batch
+from inon.features.rgbd import rgbd_features_batch
 from inon.features.vision import VisionEncoder
+from inon.ingest.scans import Scan
 from inon.modelfolder import ModelFolder, Provenance, load_model_folder, save_model_folder
 from inon.models.ego import EgoModel
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectRegistry, embed_registered
 from inon.records import Abstention
-from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialsError, normalize_depth
+from inon.trials import Trial, TrialsError
 from inon.trials.location import TargetLocation, in_image
-from inon.trials.trial import check_depth_scan
-
-_IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
-_NPY_MAGIC = b"\x93NUMPY"
 
 
 class PredictError(InonError):
     """Inputs that cannot be predicted on (unreadable scans, unknown objects, a bad model)."""
-
-
-@dataclass(frozen=True)
-class Scan:
-    """One RGB-D frame: HxWx3 uint8 colour and HxW float32 depth in metres (NaN = invalid)."""
-
-    rgb: np.ndarray
-    depth: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -99,67 +85,6 @@ class Prediction:
             else self.target_location.to_json(),
             "abstained": self.abstained,
         }
-
-
-def _read_rgb(
-    source: Path | IO[bytes], label: str | Path | None = None, max_pixels: int | None = None
-) -> np.ndarray:
-    """HxWx3 uint8 RGB from a PNG/JPEG file, or from an open binary stream (`label` names it)
-    holding a PNG/JPEG or an HxWx3 uint8 .npy."""
-    label = source if label is None and isinstance(source, Path) else label
-    if not isinstance(source, Path) and _is_npy(source):
-        return _read_rgb_npy(source, label)
-    try:
-        with Image.open(source) as image:
-            _check_pixels(image, max_pixels, label)
-            return np.asarray(image.convert("RGB"), dtype=np.uint8)
-    except (OSError, UnidentifiedImageError, Image.DecompressionBombError) as error:
-        raise PredictError(f"not a readable colour image: {error}", label) from error
-
-
-def _read_rgb_npy(source: IO[bytes], label: str | Path | None) -> np.ndarray:
-    """An HxWx3 uint8 .npy colour array (what a program holding camera frames sends)."""
-    try:
-        raw = np.load(source, allow_pickle=False)
-    except (OSError, ValueError) as error:
-        raise PredictError(f"not a readable colour array: {error}", label) from error
-    if raw.dtype != np.uint8 or raw.ndim != 3 or raw.shape[2] != 3:
-        raise PredictError(
-            f"a colour .npy must be HxWx3 uint8, got shape {raw.shape} dtype {raw.dtype}", label
-        )
-    return raw
-
-
-def _read_depth(
-    source: Path | IO[bytes], label: str | Path | None = None, max_pixels: int | None = None
-) -> np.ndarray:
-    """Depth in metres from a 16-bit PNG / integer .npy (millimetres) or a float .npy (metres),
-    from a file or an open binary stream (`label` names it); .npy is told by its magic bytes."""
-    label = source if label is None and isinstance(source, Path) else label
-    try:
-        if _is_npy(source):
-            raw = np.load(source, allow_pickle=False)
-        else:
-            with Image.open(source) as image:
-                _check_pixels(image, max_pixels, label)
-                raw = np.asarray(image)
-    except (OSError, ValueError, UnidentifiedImageError, Image.DecompressionBombError) as error:
-        raise PredictError(f"not a readable depth map: {error}", label) from error
-    if raw.ndim != 2:
-        raise PredictError(f"a depth map must be HxW, got shape {raw.shape}", label)
-    if raw.dtype.kind in "iu":
-        metres = normalize_depth(raw.astype(np.float32) / 1000.0)  # sensor millimetres
-    elif raw.dtype.kind == "f":
-        metres = normalize_depth(raw)
-    else:
-        raise PredictError(
-            f"depth must be integer millimetres or float metres, got {raw.dtype}", label
-        )
-    try:
-        check_depth_scan("depth map", metres)
-    except TrialsError as error:
-        raise PredictError(error.reason, label) from None
-    return metres
 
 
 def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
@@ -222,114 +147,6 @@ def _predictions(
             )
         )
     return out
-
-
-def _check_pixels(image: Image.Image, max_pixels: int | None, label: str | Path | None) -> None:
-    """Refuse an image larger than `max_pixels` before decoding it (a small compressed file
-    can hold a huge image)."""
-    if max_pixels is not None and image.width * image.height > max_pixels:
-        raise PredictError(
-            f"image is {image.width}x{image.height}, larger than any scan inon reads "
-            f"({FULL_WIDTH}x{FULL_HEIGHT} or {POOLED_WIDTH}x{POOLED_HEIGHT})",
-            label,
-        )
-
-
-def _is_npy(source: Path | IO[bytes]) -> bool:
-    if isinstance(source, Path):
-        if source.suffix.lower() == ".npy":
-            return True
-        with source.open("rb") as handle:
-            return handle.read(len(_NPY_MAGIC)) == _NPY_MAGIC
-    start = source.tell()
-    magic = source.read(len(_NPY_MAGIC))
-    source.seek(start)
-    return magic == _NPY_MAGIC
-
-
-def read_scan_streams(
-    color: IO[bytes],
-    depth: IO[bytes],
-    *,
-    which: str,
-    color_label: str | None = None,
-    depth_label: str | None = None,
-) -> Scan:
-    """A scan from two open binary streams (an uploaded colour image and depth map): the
-    same decoding and checks as `read_scan` gives files; images larger than a full-size scan
-    are refused before they are decoded. The labels name the streams in errors."""
-    color_label = color_label or f"{which} colour"
-    depth_label = depth_label or f"{which} depth"
-    limit = FULL_WIDTH * FULL_HEIGHT
-    rgb = _read_rgb(color, color_label, max_pixels=limit)
-    metres = _read_depth(depth, depth_label, max_pixels=limit)
-    if metres.size > limit:
-        raise PredictError(
-            f"depth map is {metres.shape[1]}x{metres.shape[0]}, larger than any scan inon reads",
-            depth_label,
-        )
-    return _checked_scan(rgb, metres, which, depth_label)
-
-
-def _checked_scan(rgb: np.ndarray, depth: np.ndarray, which: str, label: str | Path) -> Scan:
-    if rgb.shape[:2] != depth.shape:
-        raise PredictError(
-            f"{which} scan: colour is {rgb.shape[1]}x{rgb.shape[0]} but depth is "
-            f"{depth.shape[1]}x{depth.shape[0]} (WxH)",
-            label,
-        )
-    return Scan(rgb, depth)
-
-
-def read_bag_scans(path: str | Path) -> tuple[Scan, Scan]:
-    """The first and last RGB-D frames of a ROS bag (the pre and post scans of a trial)."""
-    from inon.ingest.bags import read_scan_pair  # rosbags is slow to import; only when needed
-
-    pre_rgb, post_rgb, pre_depth, post_depth, _ = read_scan_pair(Path(path))
-    return Scan(pre_rgb, pre_depth), Scan(post_rgb, post_depth)
-
-
-def _is_bag(path: Path) -> bool:
-    from inon.ingest.bags import is_bag_path
-
-    return is_bag_path(path)
-
-
-def read_scan(paths: Sequence[str | Path], *, which: str) -> Scan:
-    """A scan from one bag (its first frame for which="pre", its last for "post") or from an
-    RGB image and a depth map, given in either order."""
-    files = [Path(p) for p in paths]
-    for path in files:
-        if not path.exists():
-            raise PredictError(f"{which} scan: no such file", path)
-    if len(files) == 1 and _is_bag(files[0]):
-        pre, post = read_bag_scans(files[0])
-        return pre if which == "pre" else post
-    if len(files) != 2:
-        raise PredictError(
-            f"{which} scan: give one bag, or an RGB image and a depth map (got {len(files)} files)"
-        )
-    images = [p for p in files if p.suffix.lower() in _IMAGE_SUFFIXES]
-    # A 16-bit PNG is a depth map even though it is an image file.
-    depth_files = [p for p in files if p.suffix.lower() == ".npy" or _is_16_bit_png(p)]
-    color_files = [p for p in images if p not in depth_files]
-    if len(color_files) != 1 or len(depth_files) != 1:
-        raise PredictError(
-            f"{which} scan: expected one 8-bit colour image and one depth map (16-bit PNG or "
-            f".npy), got {', '.join(str(p) for p in files)}"
-        )
-    rgb, depth = _read_rgb(color_files[0]), _read_depth(depth_files[0])
-    return _checked_scan(rgb, depth, which, depth_files[0])
-
-
-def _is_16_bit_png(path: Path) -> bool:
-    if path.suffix.lower() != ".png":
-        return False
-    try:
-        with Image.open(path) as image:
-            return image.mode in ("I;16", "I;16B", "I;16L", "I")
-    except (OSError, UnidentifiedImageError) as error:
-        raise PredictError(f"not a readable image: {error}", path) from error
 
 
 class Predictor:

@@ -54,7 +54,8 @@ def predict_command(
         typer.Option(
             "--pre",
             help="Pre scan: a bag (its first frame), or an RGB image and a depth map "
-            "(give --pre twice). Depth: 16-bit PNG or .npy in mm, or float .npy in metres.",
+            "(give --pre twice, in either order). Colour: 8-bit PNG/JPEG or HxWx3 uint8 .npy; "
+            "depth: 16-bit PNG or integer .npy in mm, or float .npy in metres.",
         ),
     ] = None,
     post: Annotated[
@@ -131,8 +132,9 @@ def predict_command(
     the box it read, in the colour image's pixels."""
     import torch
 
+    from inon.ingest.scans import read_bag_scans, read_scan
     from inon.objects import ObjectRegistry
-    from inon.predict import PredictError, Predictor, read_bag_scans, read_scan
+    from inon.predict import PredictError, Predictor
 
     if bag is not None and (pre or post):
         raise PredictError("give either --bag or --pre and --post, not both")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import multiprocessing
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -25,6 +26,7 @@ from inon.objects import (
 )
 from inon.objects.registry import REGISTRY_FILE
 from registrycases import register_bin_block_and_shapeless
+from scancases import png_header
 
 
 def _photo(path: Path, seed: int = 0, size: tuple[int, int] = (64, 48)) -> Path:
@@ -72,6 +74,9 @@ def test_add_list_show_remove_through_the_cli(tmp_path: Path, ycb_root: Path) ->
         (["--photo", "{text}", "--describe", "a mug"], "not an image that decodes"),
         (["--photo", "{missing}", "--describe", "a mug"], "photo not found"),
         (["--photo", "{tiny}", "--describe", "a mug"], "at least 16 a side"),
+        (["--photo", "{huge}", "--describe", "a mug"], "photo is 400,000,000 pixels, more than"),
+        (["--photo", "{large}", "--describe", "a mug"], "photo is 100,000,000 pixels, more than"),
+        (["--photo", "{over}", "--describe", "a mug"], "photo is 9000x9000, more than inon"),
         (["--photo", "{photo}"], "at least one non-empty --describe"),
         (["--photo", "{photo}", "--describe", "  "], "at least one non-empty --describe"),
         (["--photo", "{photo}", "--describe", "!!"], "has no words"),
@@ -102,15 +107,23 @@ def test_bad_input_is_one_line_and_writes_nothing(
         "tiny": str(_photo(tmp_path / "tiny.png", size=(8, 8))),
         "missing": str(tmp_path / "nope.png"),
         "text": str(tmp_path / "notes.png"),
+        "huge": str(tmp_path / "huge.png"),  # Pillow refuses this size
+        "large": str(tmp_path / "large.png"),  # and warns at this one
+        "over": str(tmp_path / "over.png"),  # beyond inon's limit only
     }
     (tmp_path / "notes.png").write_text("not a picture")
+    for name, side in (("huge", 20_000), ("large", 10_000), ("over", 9_000)):
+        (tmp_path / f"{name}.png").write_bytes(png_header(side, side))
     registry = tmp_path / "registry"
     filled = [a.format(**files) for a in arguments]
-    result = CliRunner().invoke(
-        app,
-        ["objects", "add", "mug", *filled, "--registry", str(registry), "--root", str(ycb_root)]
-        + ["--no-embed"],
-    )
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = CliRunner().invoke(
+            app,
+            ["objects", "add", "mug", *filled, "--registry", str(registry), "--root", str(ycb_root)]
+            + ["--no-embed"],
+        )
+    assert not [w for w in caught if issubclass(w.category, Image.DecompressionBombWarning)]
     assert result.exit_code == 1, result.output
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1
     assert not (registry / "objects").exists() or not any((registry / "objects").iterdir())

@@ -112,7 +112,7 @@ def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predicto
         mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
         answerer.on_color(_message(rgb, stamp, "rgb8"))
         answerer.on_depth(_message(mm, stamp, "16UC1"))
-        scans.append(Scan(rgb, mm.astype(np.float32) * np.float32(0.001)))
+        scans.append(Scan(rgb, mm.astype(np.float32) / np.float32(1000.0)))
     # Both triggers are handled after every frame arrived: the stamps decide.
     assert answerer.on_trigger(json.dumps({"scan": "pre", "stamp": 1.2}), arrived=9.0) is None
     answer = answerer.on_trigger("post", arrived=2.5)  # no stamp: when it arrived

@@ -20,6 +20,7 @@ from inon.predict import Predictor, Scan
 from inon.serve.app import create_app
 from inon.serve.samples import depth_millimetres
 from inon.trials import Trial
+from scancases import npy_header, png_header
 from servecases import (
     GRASPED,
     TARGET,
@@ -128,6 +129,12 @@ def _png(array: np.ndarray) -> bytes:
     return buffer.getvalue()
 
 
+def _jpeg(array: np.ndarray) -> bytes:
+    buffer = io.BytesIO()
+    Image.fromarray(array).save(buffer, format="JPEG")
+    return buffer.getvalue()
+
+
 def _npy(array: np.ndarray) -> bytes:
     buffer = io.BytesIO()
     np.save(buffer, array)
@@ -145,7 +152,7 @@ def _files(**replace: bytes) -> list[tuple[str, str, bytes]]:
 
 
 BAD_UPLOADS = [
-    ("not an image", {}, {"pre_color": b"hello, not a picture"}, "not a readable colour"),
+    ("not an image", {}, {"pre_color": b"hello, not a picture"}, "not a PNG, JPEG or .npy"),
     (
         "depth of another size",
         {},
@@ -170,6 +177,36 @@ BAD_UPLOADS = [
             )
         },
         "640x480 or 64x48",
+    ),
+    (
+        "an 8-bit grey PNG as depth",
+        {},
+        {"pre_depth": _png(np.full((48, 64), 120, np.uint8))},
+        "pre_depth (pre_depth.bin): an 8-bit grey image cannot hold depth in millimetres",
+    ),
+    (
+        "a 16-bit depth PNG as colour",
+        {},
+        {"post_color": _png(np.full((48, 64), 700, np.uint16))},
+        "post_color (post_color.bin): a 16-bit single-channel PNG is a depth map",
+    ),
+    (
+        "a JPEG as depth",
+        {},
+        {"post_depth": _jpeg(np.zeros((48, 64, 3), np.uint8))},
+        "post_depth (post_depth.bin): a JPEG is a colour image, not a depth map",
+    ),
+    (
+        "a .npy declaring 100000x100000",
+        {},
+        {"post_depth": npy_header((100_000, 100_000))},
+        "post_depth (post_depth.bin): array is 100000x100000, larger than any scan",
+    ),
+    (
+        "a PNG declaring 20000x20000",
+        {},
+        {"pre_color": png_header(20_000, 20_000)},
+        "pre_color (pre_color.bin): image is 20000x20000, larger than any scan",
     ),
     ("unknown object", {"target": "065-a_cup"}, {}, "unknown object name '065-a_cup'"),
     ("missing object", {"grasped": None}, {}, "grasped: missing"),

@@ -19,7 +19,8 @@ from typer.testing import CliRunner
 from inon.cli import app as inon_cli
 from inon.client import InonClient, encode_scan, multipart_body
 from inon.features.relief import SEVERAL_CANDIDATES, located_relief
-from inon.predict import Predictor, Scan, read_scan
+from inon.ingest.scans import read_scan
+from inon.predict import Predictor, Scan
 from inon.serve.app import create_app
 from inon.serve.batching import Batcher
 from inon.serve.ros import DropAnswerer, parse_trigger

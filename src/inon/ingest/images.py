@@ -2,7 +2,8 @@
 
 Messages are the objects rosbags deserialises; only their fields are read, so ROS 1 and ROS 2
 messages decode alike. Colour comes out as HxWx3 uint8 RGB; depth as HxW float32 metres with
-NaN where the sensor had no return (0 in 16UC1, 0 or NaN in 32FC1).
+NaN where the sensor had no return (0 in 16UC1, 0 or NaN in 32FC1), millimetres turned into
+metres by `inon.ingest.scans.metres_from_millimetres`, as every other path does.
 """
 
 from __future__ import annotations
@@ -15,8 +16,7 @@ import numpy as np
 from PIL import Image as PILImage
 
 from inon.ingest.errors import IngestError
-
-MILLIMETRE = 0.001
+from inon.ingest.scans import metres_from_millimetres
 
 # encoding -> (channels, numpy dtype of one channel)
 _COLOR_ENCODINGS: dict[str, tuple[int, str]] = {
@@ -103,12 +103,9 @@ def decode_depth(message: Any, msgtype: str) -> np.ndarray:
         return _decode_compressed_depth(message)
     _, dtype, pixels = _encoded_pixels(message, _DEPTH_ENCODINGS, "depth")
     pixels = pixels[:, :, 0]
-    metres = (
-        pixels.astype(np.float32) * np.float32(MILLIMETRE)
-        if dtype == "u2"
-        else pixels.astype(np.float32)
-    )
-    return _invalid_to_nan(metres)
+    if dtype == "u2":
+        return metres_from_millimetres(pixels)
+    return _invalid_to_nan(pixels.astype(np.float32))
 
 
 def _invalid_to_nan(metres: np.ndarray) -> np.ndarray:
@@ -139,7 +136,7 @@ def _decode_compressed_depth(message: Any) -> np.ndarray:
         raise IngestError(f"compressedDepth PNG has shape {values.shape}, expected one channel")
     source_encoding = fmt.split(";")[0].strip()
     if source_encoding in ("16UC1", "mono16"):
-        return _invalid_to_nan(values.astype(np.float32) * np.float32(MILLIMETRE))
+        return metres_from_millimetres(values)
     if source_encoding == "32FC1":
         quantised = values.astype(np.float32)
         with np.errstate(divide="ignore", invalid="ignore"):

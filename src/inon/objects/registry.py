@@ -29,6 +29,7 @@ import shutil
 import string
 import tempfile
 import time
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +53,8 @@ MATERIALS: tuple[str, ...] = ("matte", "plastic", "glossy", "metal", "transparen
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
 _MIN_PHOTO_SIDE = 16
 MAX_PHOTO_BYTES = 64 * 1024 * 1024  # read no further: a photo is a few MB
+# 8000 x 8000: above any phone camera's photo, far below what fills memory when decoded.
+MAX_PHOTO_PIXELS = 64_000_000
 _MIN_SIZE_M, _MAX_SIZE_M = 0.002, 1.5  # a tabletop object; beyond is a unit mistake
 _MIN_MASS_KG, _MAX_MASS_KG = 0.001, 25.0
 _KEY_SEPARATORS = re.compile(r"[\s\-_.]+")
@@ -247,6 +250,13 @@ class RegisteredObject:
         }
 
 
+def _too_many_pixels(declared: str) -> str:
+    return (
+        f"photo is {declared}, more than inon reads (at most {MAX_PHOTO_PIXELS:,} pixels, "
+        "8000x8000): scale it down"
+    )
+
+
 def read_photo(path: Path) -> tuple[bytes, str]:
     """The photo's bytes and its file suffix; a file that is not a decodable image is an error."""
     from PIL import Image, UnidentifiedImageError  # here: the CLI's --help imports this module
@@ -265,10 +275,19 @@ def read_photo(path: Path) -> tuple[bytes, str]:
             path,
         )
     try:
-        with Image.open(io.BytesIO(data)) as image:
-            image.load()  # decode every pixel: a truncated file fails here, not later
-            kind, size = (image.format or "").lower(), image.size
-            to_rgb(image)
+        with warnings.catch_warnings():
+            # Pillow's own check of the declared size warns, then fails, far above ours.
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            with Image.open(io.BytesIO(data)) as image:
+                kind, size = (image.format or "").lower(), image.size
+                if size[0] * size[1] > MAX_PHOTO_PIXELS:
+                    raise RegistryError(_too_many_pixels(f"{size[0]}x{size[1]}"), path)
+                image.load()  # decode every pixel: a truncated file fails here, not later
+                to_rgb(image)
+    except (Image.DecompressionBombWarning, Image.DecompressionBombError) as error:
+        declared = re.search(r"\((\d+) pixels\)", str(error))
+        count = f"{int(declared.group(1)):,} pixels" if declared else "too many pixels"
+        raise RegistryError(_too_many_pixels(count), path) from None
     except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
         raise RegistryError(f"not an image that decodes: {error}", path) from error
     if min(size) < _MIN_PHOTO_SIDE:

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 
 from inon.errors import InonError, echo
 from inon.ingest.images import decode_color, decode_depth
+from inon.ingest.scans import checked_depth, checked_scan
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC
 from inon.predict import Predictor, Scan
 from inon.serve.errors import ServeError
@@ -205,7 +206,7 @@ class DropAnswerer:
         (color_stamp, color), (depth_stamp, depth) = chosen["color"], chosen["depth"]
         try:
             rgb = decode_color(color, IMAGE_TYPE)
-            metres = decode_depth(depth, IMAGE_TYPE)
+            metres = checked_depth(decode_depth(depth, IMAGE_TYPE), None)
         except InonError as error:
             raise ServeError(f"{which} frame: {error.reason}") from error
         if rgb.shape[:2] != metres.shape:
@@ -213,7 +214,8 @@ class DropAnswerer:
                 f"{which} frames differ in size: colour {rgb.shape[1]}x{rgb.shape[0]}, depth "
                 f"{metres.shape[1]}x{metres.shape[0]} (use the aligned depth topic)"
             )
-        return Scan(rgb, metres), {"color_stamp": color_stamp, "depth_stamp": depth_stamp}
+        scan = checked_scan(rgb, metres, which)
+        return scan, {"color_stamp": color_stamp, "depth_stamp": depth_stamp}
 
     def on_trigger(self, text: str, arrived: float) -> dict[str, Any] | None:
         """The answer to publish (None after a "pre" trigger, which only takes the scan).

@@ -1,9 +1,10 @@
 """Uploaded scans -> `inon.predict.Scan`s, decoded and checked as `inon predict` does files.
 
-A request carries either four files (pre_color, pre_depth, post_color, post_depth: colour
-PNG/JPEG; depth a 16-bit PNG or integer .npy in millimetres, or a float .npy in metres) or one
-bag (its first frame is the pre scan, its last the post scan). Anything else is a
-`ServeError` naming the field, which the service answers with a 4xx.
+A request carries either four files (pre_color, pre_depth, post_color, post_depth) or one bag
+(its first frame is the pre scan, its last the post scan), decoded by `inon.ingest.scans` as
+every other path decodes scans (colour: 8-bit PNG/JPEG or HxWx3 uint8 .npy; depth: 16-bit PNG
+or integer .npy in millimetres, or a float .npy in metres). Anything else is a `ServeError`
+naming the field, which the service answers with a 4xx.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 from typing import IO
 
 from inon.errors import InonError
-from inon.predict import Scan, read_bag_scans, read_scan_streams
+from inon.ingest.scans import Scan, read_bag_scans, read_scan_streams
 from inon.serve.errors import ServeError
 
 SCAN_FIELDS = ("pre_color", "pre_depth", "post_color", "post_depth")
