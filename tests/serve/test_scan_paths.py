@@ -32,14 +32,14 @@ from servecases import GRASPED, TARGET, cli_predict, running
 
 def _scan_mm(seed: int) -> tuple[np.ndarray, np.ndarray]:
     """64x48 colour and depth in millimetres (0: no return), as a camera driver gives them:
-    seed 1 a pre scan, seed 2 its post scan, where a block came exactly 10 mm nearer and
-    a strip by 5 to 14 mm."""
+    seed 1 a pre scan of one target standing 4 to 10 cm out of the table, seed 2 its post
+    scan, where most of the target's top came exactly 10 mm nearer."""
     rng = np.random.default_rng(0)
-    depth_mm = rng.integers(600, 700, size=(48, 64)).astype(np.uint16)
-    depth_mm[rng.random(depth_mm.shape) < 0.05] = 0
+    depth_mm = (800 + rng.integers(0, 3, size=(48, 64))).astype(np.uint16)
+    depth_mm[15:35, 20:44] = rng.integers(700, 760, size=(20, 24))
     if seed == 2:
-        depth_mm[10:30, 20:40] -= 10
-        depth_mm[5:8, 5:60] -= rng.integers(5, 15, size=(3, 55)).astype(np.uint16)
+        depth_mm[18:32, 23:41] -= 10
+    depth_mm[rng.random(depth_mm.shape) < 0.03] = 0
     rgb = np.random.default_rng(seed).integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
     return rgb, depth_mm
 
