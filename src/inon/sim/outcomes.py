@@ -37,16 +37,14 @@ KINDS = (
     ReleaseKind("high", (0.0, 0.4), (0.0, 0.0), (0.08, 0.2)),
 )
 # The chance of each kind (in KINDS' order) for a target with an opening, and one without.
-# Set on the train-fold Robot Pairs alone (every 2nd pair, hard domains, two trials of a pair
-# whose O_T has an opening: `bench_hard_balance.py --fold train --every 2`): O_T with an
-# opening IN yes .591, ON yes .780 (132 trials); without, ON yes .156 (32). Only a container
-# holds anything, and about 30% of the Robot Pairs' containers cannot hold their O_G (a cup in
-# a smaller cup, a hammer): the middle release stays most of a container's. A fold's balance
-# follows from its share of container pairs: IN yes = share x .59, ON yes = share x .78 +
-# (1 - share) x .16, for the trials' share of container targets (.80 on train: IN .476, ON
-# .659; a fold with half its pairs' targets containers: .67, IN .39, ON .57). First tried:
-# (.55, .2, .15, .1) / (.25, .3, .3, .15) with one trial a pair: train IN .265, ON .418.
-CONTAINER_WEIGHTS: tuple[float, ...] = (0.85, 0.05, 0.1, 0.0)
+# First set on the train-fold Robot Pairs alone (every 2nd pair, hard domains, two trials of a
+# pair whose O_T has an opening: `bench_hard_balance.py --fold train --every 2`): containers
+# (.85, .05, .1, 0) gave IN yes .591, ON yes .780 (132 trials), flat targets ON yes .156 (32).
+# Only a container holds anything, and many of a fold's container pairs cannot hold their O_G
+# (a cup in a smaller cup, a hammer), so a hard set adds the fold's pairs whose O_G fits
+# (`fitting_pairs`); on the dev fold so (`--fold dev --with-fitting`) containers at .85 gave
+# IN .541, ON .729 (133 trials), and at (.7, .05, .25, 0) IN .459, ON .602: chosen on dev.
+CONTAINER_WEIGHTS: tuple[float, ...] = (0.7, 0.05, 0.25, 0.0)
 FLAT_WEIGHTS: tuple[float, ...] = (0.05, 0.25, 0.5, 0.2)
 
 
