@@ -250,9 +250,16 @@ class Calibration:
     ece_test_after: float | None = None
     abstention_test: tuple[Abstention, ...] | None = None
     note: str | None = None
+    # The dev examples' ECE without and with the fitted T: what decides whether T is applied.
+    ece_dev_before: float | None = None
+    ece_dev_after: float | None = None
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"temperature": self.temperature, "fitted_on": self.fitted_on}
+        if self.ece_dev_before is not None:
+            out["ece_dev_before"] = self.ece_dev_before
+        if self.ece_dev_after is not None:
+            out["ece_dev_after"] = self.ece_dev_after
         if self.ece_test_before is not None:
             out["ece_test_before"] = self.ece_test_before
         if self.ece_test_after is not None:
@@ -271,6 +278,7 @@ class Calibration:
         if table is not None and not isinstance(table, list):
             raise RecordError(f"{where}: abstention_test is not a list")
         before, after = value.get("ece_test_before"), value.get("ece_test_after")
+        dev_before, dev_after = value.get("ece_dev_before"), value.get("ece_dev_after")
         return cls(
             temperature=float(value["temperature"]),
             fitted_on=value.get("fitted_on"),
@@ -280,6 +288,8 @@ class Calibration:
             if table is None
             else tuple(Abstention.from_json(a, f"{where} abstention_test") for a in table),
             note=value.get("note"),
+            ece_dev_before=None if dev_before is None else float(dev_before),
+            ece_dev_after=None if dev_after is None else float(dev_after),
         )
 
     def abstention_at(self, min_confidence: float) -> Abstention | None:

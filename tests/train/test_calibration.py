@@ -106,3 +106,26 @@ def test_a_temperature_at_its_clamp_is_not_applied() -> None:
     assert calibration.temperature == 1.0 and calibration.fitted_on is None
     assert calibration.note is not None and "reached its bound" in calibration.note
     assert calibration.ece_test_before == calibration.ece_test_after
+
+
+def test_the_dev_ece_before_and_after_is_recorded_and_the_report_says_when_it_rose() -> None:
+    from inon.records import Calibration
+    from inon.report.sections import _ece_remark
+
+    labels = np.array([0, 1, 1, 0, 1, 0])
+    logits = np.array([[2.0, -2.0], [-1.0, 1.0], [1.5, -1.5], [0.5, -0.5], [-3, 3], [1, -1]])
+    test_logits, test_labels = _overconfident(100, 6)
+    calibration = calibrate(
+        _Logits(), _examples(logits, labels), _examples(test_logits, test_labels)
+    )
+    assert calibration.fitted_on == "dev trials"
+    assert calibration.ece_dev_before is not None and calibration.ece_dev_after is not None
+    again = Calibration.from_json(calibration.to_json())
+    assert (again.ece_dev_before, again.ece_dev_after) == (
+        calibration.ece_dev_before,
+        calibration.ece_dev_after,
+    )
+    rose = Calibration(1.5, "dev trials", 0.01, 0.02, None, None, 0.03, 0.04)
+    assert "raised the dev ECE" in _ece_remark(rose) and "raised the test ECE" in _ece_remark(rose)
+    fell = Calibration(1.5, "dev trials", 0.02, 0.01, None, None, 0.04, 0.03)
+    assert _ece_remark(fell) == ""

@@ -479,6 +479,21 @@ def _or_nan(value: float | None) -> float:
     return float("nan") if value is None else value
 
 
+def _ece_remark(cal: Calibration) -> str:
+    """What the report says when temperature scaling raised an ECE: on dev (where T was
+    fitted), or on test (stated only: test chooses nothing)."""
+    if cal.fitted_on is None:
+        return ""
+    said = ""
+    dev = (cal.ece_dev_before, cal.ece_dev_after)
+    if dev[0] is not None and dev[1] is not None and dev[1] > dev[0]:
+        said += " Temperature scaling raised the dev ECE (T minimises the dev NLL, not the ECE)."
+    test = (cal.ece_test_before, cal.ece_test_after)
+    if test[0] is not None and test[1] is not None and test[1] > test[0]:
+        said += " It raised the test ECE; T was fitted on dev alone, and test chose nothing."
+    return said
+
+
 def calibration_section(ctx: ReportContext) -> Section:
     """Temperature scaling of the saved model: ECE before and after, and abstention."""
     anchor, title = "calibration", "Calibrated answers"
@@ -501,6 +516,11 @@ def calibration_section(ctx: ReportContext) -> Section:
             f"(fitted on {cal.fitted_on}); test ECE "
             f"{_or_nan(cal.ece_test_before):.3f} before, {_or_nan(cal.ece_test_after):.3f} after."
         )
+        if cal.ece_dev_before is not None and cal.ece_dev_after is not None:
+            head += f" Dev ECE {cal.ece_dev_before:.3f} before, {cal.ece_dev_after:.3f} after."
+        if cal.note:
+            head += f" {cal.note[0].upper()}{cal.note[1:]}."
+        head += _ece_remark(cal)
         rows = [
             [f"{a.threshold:.2f}", _percent(a.coverage), _percent(a.accuracy)]
             for a in cal.abstention_test or ()

@@ -124,10 +124,15 @@ def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibrat
             f"(T = {temperature:g}), so no temperature fits; applying it would read every "
             "answer as " + ("0.5" if temperature > 1 else "0 or 1"),
         )
+    dev_labels = dev.labels.numpy()
+    dev_before = expected_calibration_error(softmax(dev_logits), dev_labels)
+    dev_after = expected_calibration_error(softmax(dev_logits, temperature), dev_labels)
     before, after = softmax(test_logits), softmax(test_logits, temperature)
     return Calibration(
         temperature=temperature,
         fitted_on="dev trials",
+        ece_dev_before=dev_before,
+        ece_dev_after=dev_after,
         ece_test_before=expected_calibration_error(before, labels),
         ece_test_after=expected_calibration_error(after, labels),
         abstention_test=tuple(abstain(after, labels, t) for t in ABSTENTION_THRESHOLDS),
