@@ -262,6 +262,7 @@ def main() -> None:
                 p50s.setdefault((mode, size, clients), []).append(row["p50_ms"])
                 cpus.setdefault((mode, size, clients), []).append(row["server_cpu_ms"])
         if args.keep == "compare":
+            keep_cost(Path(folder) / "kept-alone", args.sizes)
             print("keeping's cost: medians over rounds of each level's p50 and server CPU (ms)")
             for size in args.sizes:
                 for clients in args.levels:
@@ -278,6 +279,28 @@ def main() -> None:
                         flush=True,
                     )
         print(f"load average {os.getloadavg()[0]:.1f} at the end")
+
+
+def keep_cost(folder: Path, sizes: list[str], answers: int = 500) -> None:
+    """What keeping one answer costs by itself, in this process: `KeptStore.keep` of the
+    bench's scans (file written and renamed, record committed), p50 and p99."""
+    from inon.serve.kept import KeptScans, KeptStore
+
+    with KeptStore(folder) as store:
+        for size in sizes:
+            pre, post = scans(size)
+            kept = KeptScans(pre.rgb, pre.depth, post.rgb, post.depth)
+            times = []
+            for _ in range(answers):
+                started = time.perf_counter()
+                store.keep(kept, grasped=GRASPED, target=TARGET, answer={}, model="m", source="s")
+                times.append(1000 * (time.perf_counter() - started))
+            times.sort()
+            print(
+                f"KeptStore.keep alone, {size}: p50 {times[len(times) // 2]:.2f} ms, p99 "
+                f"{times[int(0.99 * len(times))]:.2f} ms ({answers} answers)",
+                flush=True,
+            )
 
 
 def measure(

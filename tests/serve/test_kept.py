@@ -67,14 +67,13 @@ def test_an_answer_is_kept_with_its_scans_in_a_wal_store(tmp_path: Path) -> None
         assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
 
 
-def test_large_scans_are_compressed_and_read_back(tmp_path: Path) -> None:
+def test_full_size_scans_are_kept_and_read_back(tmp_path: Path) -> None:
     with KeptStore(tmp_path / "kept") as store:
         big = scans(3, 480, 640)
         answer_id = store.keep(
             big, grasped=GRASPED, target=TARGET, answer={}, model="m", source="bag"
         )
         kept = store.get(answer_id)
-        assert kept.scans_bytes < sum(getattr(big, n).nbytes for n in ("pre_rgb", "pre_depth")) * 2
         np.testing.assert_array_equal(store.scans(kept).post_depth, big.post_depth)
         assert (kept.width, kept.height) == (640, 480)
 

@@ -57,9 +57,6 @@ KEEP_DIRNAME = "kept"  # the default store under inon's data folder
 BUSY_TIMEOUT_MS = 10_000
 ARRAYS = ("pre_rgb", "pre_depth", "post_rgb", "post_depth")
 SCAN_MAGIC = b"INONKEPT1\n"
-# Scan files above this many bytes of arrays are compressed (640x480: 4 MB raw); smaller ones
-# (64x48: 42 kB) are written raw, which costs a fraction of a millisecond.
-COMPRESS_ABOVE_BYTES = 512 * 1024
 PRUNE_TO = 0.9  # a store over its cap is pruned to this fraction of it
 _SCAN_NAME = re.compile(r"^(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans$")
 _TEMP_NAME = re.compile(r"^\.(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans\.tmp$")
@@ -183,14 +180,15 @@ class VerifyReport:
 
 def _scan_bytes(scans: KeptScans) -> bytes:
     """A scan file: `SCAN_MAGIC`, the header's length (4 bytes, little-endian), the header
-    (JSON: each array's name, dtype and shape, and whether the data are zlib-compressed),
+    (JSON: each array's name, dtype and shape, and whether the data are zlib-compressed: a
+    reader takes both; the service writes them raw),
     then the arrays' bytes one after another (C order). Cheaper to write than an  by
     ten times (a 64x48 answer's file in ~50 us)."""
     arrays = [np.ascontiguousarray(getattr(scans, name)) for name in ARRAYS]
+    # Raw: compressing a 640x480 answer's 4 MB cost hundreds of milliseconds of CPU (zlib,
+    # level 1) against a few to write it; the size cap bounds the disk.
     payload = b"".join(a.tobytes() for a in arrays)
-    compressed = len(payload) > COMPRESS_ABOVE_BYTES
-    if compressed:
-        payload = zlib.compress(payload, 1)
+    compressed = False
     header = json.dumps(
         {
             "arrays": [
