@@ -37,7 +37,13 @@ def keep(store: KeptStore, seed: int, grasped: str, target: str, **extra: object
 def test_labelled_kept_answers_become_a_trial_dataset(tmp_path: Path, ycb_root: Path) -> None:
     folder = tmp_path / "kept"
     with KeptStore(folder) as store:
-        first = keep(store, 1, "063-f_marbles", "065-a_cups", target_location={"box": [1, 2, 9, 9]})
+        first = keep(
+            store,
+            1,
+            "063-f_marbles",
+            "065-a_cups",
+            target_location={"box": [10, 20, 90, 90], "image_size": [640, 480]},
+        )
         keep(store, 2, "063-f_marbles", "065-a_cups")  # never marked: left out
         second = keep(store, 3, "063-f_marbles", "065-a_cups")
         third = keep(store, 4, "055_baseball", "029_plate")
@@ -67,7 +73,9 @@ def test_labelled_kept_answers_become_a_trial_dataset(tmp_path: Path, ycb_root: 
             dataset["063-f_marbles#065-a_cups#1"].label_on) == (None, 1)  # fmt: skip
     where = kept_provenance(out)
     assert where["063-f_marbles#065-a_cups#0"]["kept_id"] == first
-    assert where["063-f_marbles#065-a_cups#0"]["target_location"] == {"box": [1, 2, 9, 9]}
+    assert where["063-f_marbles#065-a_cups#0"]["target_location"]["box"] == [10, 20, 90, 90]
+    assert trial.target_location is not None and trial.target_location.box == (10, 20, 90, 90)
+    assert dataset["055_baseball#029_plate#0"].target_location is None
     assert where["055_baseball#029_plate#0"]["target_location"] is None
     assert where["055_baseball#029_plate#0"]["model"] == "shipped-abc"
     assert dataset.verify().ok

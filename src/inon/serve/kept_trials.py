@@ -4,10 +4,11 @@ robot's trials, in the one format every source writes, for `inon trials split` a
 
 Each labelled answer becomes one trial: its four scans as the model was given them, its IN and
 ON labels as the operator marked them (an unmarked relation stays unknown), its objects'
-names resolved again through the object table (the paper's objects and the registry's), and
-source "kept". Trials are numbered per pair in the order they were kept. Beside the index,
-`kept.json` says where each trial came from: the kept answer's id, the model that answered,
-its answer and the target location the request gave (null: none).
+names resolved again through the object table (the paper's objects and the registry's),
+source "kept", and the target location the request gave (if any) as the trial's. Trials are
+numbered per pair in the order they were kept. Beside the index, `kept.json` says where each
+trial came from: the kept answer's id, the model that answered, its answer and the target
+location (null: none).
 
 A set of 64x48 answers is a "pooled" dataset, one of 640x480 answers "full"; answers of both
 sizes give a pooled dataset (the full-size scans pooled as `inon sim run` pools them).
@@ -24,6 +25,8 @@ from inon.choices import Resolution
 from inon.data.objects import ObjectTable
 from inon.serve.kept import KeptAnswer, KeptError, KeptStore
 from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset, pool
+from inon.trials.errors import TrialsError
+from inon.trials.trial import TargetLocation
 
 PROVENANCE_NAME = "kept.json"
 SOURCE = "kept"
@@ -69,6 +72,16 @@ def trials_from_kept(store_dir: str | Path, out: str | Path, objects: ObjectTabl
             number = numbers.get((grasped, target), 0)
             numbers[(grasped, target)] = number + 1
             scans = store.scans(answer)
+            try:
+                location = (
+                    None
+                    if answer.target_location is None
+                    else TargetLocation.from_json(answer.target_location)
+                )
+            except (TrialsError, TypeError) as error:
+                raise KeptError(
+                    f"kept answer {answer.id}: its target location is not one: {error}", store_dir
+                ) from error
             trial = Trial(
                 grasped=grasped,
                 target=target,
@@ -81,6 +94,7 @@ def trials_from_kept(store_dir: str | Path, out: str | Path, objects: ObjectTabl
                 label_in=answer.label_in,
                 label_on=answer.label_on,
                 source=SOURCE,
+                target_location=location,
             )
             if resolution == "pooled" and trial.height != POOLED_HEIGHT:
                 trial = pool(trial)

@@ -55,7 +55,9 @@
     const own = item.answer.looked_at;
     if (own && own.box) return { box: own.box, size: own.image_size || [item.width, item.height] };
     const given = item.looked_at && item.looked_at.target_location;
-    if (given && given.box) return { box: given.box, size: [item.width, item.height] };
+    if (given && given.box) {
+      return { box: given.box, size: given.image_size || [item.width, item.height] };
+    }
     return null;
   }
 
