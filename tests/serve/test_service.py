@@ -7,6 +7,7 @@ import io
 import json
 import threading
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -68,7 +69,8 @@ def test_answers_equal_inon_predict_on_the_same_files(
             min_confidence=min_confidence,
         )
         assert answer == expected
-    assert set(answer["decision"]) == {"in", "on"} and answer["calibrated"] is True
+    assert set(answer["decision"]) == {"in", "on"}
+    assert answer["calibrated"] is saved_calibrated(served_model)
     assert answer["expected_at_this_setting"]["on"]["threshold"] <= 0.8
 
 
@@ -315,15 +317,34 @@ def test_the_token_is_checked_on_every_request_but_health(
         assert status == 200 and b"<html" in page
 
 
+def saved_relations(model: Path) -> dict[str, dict[str, Any]]:
+    """The per-relation records of the model folder's training summary, read from disk."""
+    summary = json.loads((model / "training_summary.json").read_text())
+    relations: dict[str, dict[str, Any]] = summary["relations"]
+    return relations
+
+
+def saved_calibrated(model: Path) -> bool:
+    """Whether training fitted a temperature on dev for every relation."""
+    return all(
+        r["calibration"]["fitted_on"] == "dev trials" for r in saved_relations(model).values()
+    )
+
+
 def test_model_card_says_what_is_served(client: InonClient, served_model: Path) -> None:
     card = client.model_card()
-    assert card["row"] == "Ego+L+V" and card["calibrated"] is True
+    assert card["row"] == "Ego+L+V"
+    assert card["calibrated"] is saved_calibrated(served_model)
     assert card["encoders"] == {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}
     for relation in ("in", "on"):
         info = card["relations"][relation]
         assert 0.0 <= info["test_accuracy"] <= 1.0 and info["best_epoch"] in (0, 1)
         assert info["calibration"]["temperature"] > 0
-        assert info["calibration"]["fitted_on"] == "dev trials"
+        calibration = saved_relations(served_model)[relation]["calibration"]
+        assert info["calibration"]["fitted_on"] == calibration["fitted_on"]
+        # A temperature that did not fit on dev (at its clamp, or a one-class dev) is not
+        # applied, and the card says why.
+        assert info["calibration"]["fitted_on"] == "dev trials" or info["calibration"]["note"]
     assert card["training"]["labels"] == "robot" and card["objects"] == 90
     names = {o["name"] for o in client.objects()}
     assert {GRASPED, TARGET} <= names and len(names) == 90

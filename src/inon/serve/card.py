@@ -11,7 +11,15 @@ from typing import Any
 from inon import __version__
 from inon.predict import Predictor
 
-_CALIBRATION_KEYS = ("temperature", "fitted_on", "ece_test_before", "ece_test_after")
+_CALIBRATION_KEYS = (
+    "temperature",
+    "fitted_on",
+    "note",
+    "ece_dev_before",
+    "ece_dev_after",
+    "ece_test_before",
+    "ece_test_after",
+)
 
 
 def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dict[str, Any]:
@@ -43,7 +51,8 @@ def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dic
         "relations": relations,
         "architecture": asdict(predictor.saved.config),
         "encoders": dict(predictor.saved.encoders),
-        "calibrated": bool(predictor.temperature),
+        # As each answer says it: every relation temperature-scaled on dev.
+        "calibrated": all(r in predictor.temperature for r in relations),
         "training": {
             "dataset": training.dataset,
             "labels": training.labels,
