@@ -154,12 +154,20 @@ def run_with_kills(
 
     folders = [out.with_name(f"{out.name}-0")]
     killed = attempts = 0
-    while killed < kills and attempts < 4 * kills:
+    fresh = True  # the next run starts on an empty folder
+    while killed < kills and attempts < 8 * kills:
         attempts += 1
+        started = time.perf_counter()
         if killed_at_random(*command(folders[-1]), rng.uniform(0.0, window_s)):
             killed += 1
+            fresh = False
         else:  # finished before its moment: this folder is complete; go on in a fresh one
+            if fresh:
+                # A whole run took this long now: a window measured on a busier machine
+                # would draw most moments after the run has ended (no kill at all).
+                window_s = min(window_s, time.perf_counter() - started)
             folders.append(out.with_name(f"{out.name}-{len(folders)}"))
+            fresh = True
     run_inon(*command(folders[-1]))
     return killed, folders
 
