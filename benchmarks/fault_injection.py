@@ -286,10 +286,10 @@ def inject_objects(
     work: Path, kills: int, mirror: Path, rng: random.Random, *, photo_side: int = 1200
 ) -> Outcome:
     """Kill -9 `inon objects add` (3 noise photos of `photo_side` pixels, --no-embed) at a
-    moment drawn from an uninterrupted add's time, then run the same add again: the object
-    must be registered whole once (the rerun adds it, or says it is already registered),
-    never half (an entry without its photos), and no staging folder or temporary file may
-    stay behind. Each kill registers a new name into one registry."""
+    moment drawn from an uninterrupted add's time (until `kills` kills), then run the same
+    add again: the object must be registered whole once (the rerun adds it, or says it is
+    already registered), never half (an entry without its photos), and no staging folder or
+    temporary file may stay behind. Each kill registers a new name into one registry."""
     outcome = Outcome("objects add")
     started = time.perf_counter()
     photos = make_photos(work / "photos", 3, photo_side)
@@ -307,10 +307,15 @@ def inject_objects(
         ]
 
     window = run_inon(add("reference"))
-    for number in range(kills):
+    number = 0
+    while outcome.kills < kills and number < 8 * kills:
         name = f"object{number}"
+        number += 1
+        began = time.perf_counter()
         if killed_at_random(add(name), None, rng.uniform(0.0, window)):
             outcome.kills += 1
+        else:  # the add finished first: as in run_with_kills, the window is a whole add now
+            window = min(window, time.perf_counter() - began)
         done = subprocess.run([str(INON), *add(name)], capture_output=True, text=True)
         if done.returncode != 0 and "already registered" not in done.stderr:
             raise RuntimeError(f"the rerun of objects add {name} failed: {done.stderr[-800:]}")
