@@ -326,11 +326,17 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
         assert calibration.ece_test_after is not None and calibration.ece_test_before is not None
         assert calibration.abstention_test is not None
         assert calibration.temperature > 0
-        assert summary.temperature[relation] == calibration.temperature
+        if calibration.fitted_on is None:  # not scaled: no temperature is applied
+            assert relation not in summary.temperature and calibration.temperature == 1.0
+        else:
+            assert summary.temperature[relation] == calibration.temperature
         assert 0 <= calibration.ece_test_after <= 1 and 0 <= calibration.ece_test_before <= 1
         coverage = [row.coverage for row in calibration.abstention_test]
         assert coverage[0] == 1.0 and coverage == sorted(coverage, reverse=True)
-        assert predictions[0].calibrated
+        # Scaled only where a temperature fitted on dev (not at its clamp); the note says why not.
+        assert calibration.fitted_on == "dev trials" or calibration.note
+        fitted = all(summary.relations[r].calibration.fitted_on is not None for r in RELATIONS)
+        assert predictions[0].calibrated is fitted
         stats = predictor.abstention_stats(0.72)[relation]
         assert stats is not None and stats.threshold == 0.7
     certain = predictions[0]

@@ -268,8 +268,9 @@ def encode_objects(
     vision_rows, language_rows, oov = [], [], {}
     kept = []
     for obj in items:
-        digest = _language_digest(obj)
-        language_vector = cache.get(language.name, digest) if use_cache else None
+        language_digest = _language_digest(obj)
+        language_vector = cache.get(language.name, language_digest) if use_cache else None
+        language_is_new = language_vector is None
         if language_vector is None:
             try:
                 language_vector = language.encode(obj.expressions)
@@ -281,13 +282,14 @@ def encode_objects(
                 if on_unencodable is not None and on_unencodable(obj, reason):
                     continue
                 raise FeatureError(reason) from None
-            cache.put(language.name, digest, language_vector)
         digest = _vision_digest(obj)
         vector = cache.get(vision.name, digest) if use_cache else None
         if vector is None:
             images = [load_image(p) for p in obj.image_paths]
             vector = vision.encode(images).mean(axis=0)
             cache.put(vision.name, digest, vector)
+        if language_is_new:  # cached only once the whole object encodes (its photos too)
+            cache.put(language.name, language_digest, language_vector)
         vision_rows.append(vector)
         language_rows.append(language_vector)
         kept.append(obj)
