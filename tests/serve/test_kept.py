@@ -183,7 +183,9 @@ WRITER = textwrap.dedent(
                                answer={"p_on": 0.5}, model="m", source="scans")
         print("kept", answer_id, flush=True)
         number += 1
-        if number % 3 == 0:
+        # Labelled answers are never dropped: a few per writer, so that they alone stay
+        # under the cap and the cap keeps dropping the oldest unlabelled ones.
+        if number % 3 == 0 and number <= 24:
             store.label(answer_id, label_on=True)
             print("labelled", answer_id, flush=True)
     """
