@@ -16,6 +16,8 @@ LabelSource = Literal["robot", "trials"]  # the robot's pair labels, or each tri
 Crop = Literal["full", "turntable", "object"]  # how an object photo is cropped (features.vision)
 ExecutorKind = Literal["local", "ray"]  # where parallel work runs (inon.parallel)
 Resolution = Literal["full", "pooled"]  # a trial dataset's frames: as recorded, or 64x48
+# Where M_att's window goes in a trial: found in its pre scan, or at its recorded target location
+Locations = Literal["found", "given"]
 
 RELATIONS: tuple[Relation, ...] = ("in", "on")
 FOLDS: tuple[Fold, ...] = ("train", "dev", "test")
@@ -25,6 +27,7 @@ CROPS: tuple[Crop, ...] = ("full", "turntable", "object")
 DEFAULT_CROP: Crop = "full"  # chosen on All Pairs dev, see inon.features.vision
 EXECUTOR_KINDS: tuple[ExecutorKind, ...] = ("local", "ray")
 RESOLUTIONS: tuple[Resolution, ...] = ("full", "pooled")
+LOCATIONS: tuple[Locations, ...] = ("found", "given")
 
 C = TypeVar("C", bound=str)
 
@@ -53,3 +56,4 @@ def parser(choices: Sequence[C]) -> Callable[[str], C]:
 label_source = parser(LABEL_SOURCES)  # --labels
 executor_kind = parser(EXECUTOR_KINDS)  # --executor
 photo_crop = parser(CROPS)  # --crop
+locations_source = parser(LOCATIONS)  # --locations

@@ -536,6 +536,9 @@ class PredictorSummary:
     prior: PriorSummary
     # The second set the models trained on beside the Robot Pairs (`--joint-with`), if any.
     joint_with: Mapping[str, Any] | None = None
+    # Where M_att's window went on the trials it trained on: "found" in the pre scan, or
+    # "given" at each trial's recorded target location (recorded only then).
+    locations: str = "found"
 
     @property
     def temperature(self) -> dict[str, float]:
@@ -559,4 +562,6 @@ class PredictorSummary:
         }
         if self.joint_with is not None:
             out["joint_with"] = dict(self.joint_with)
+        if self.locations != "found":
+            out["locations"] = self.locations
         return out | {"prior": self.prior.to_json()} if prior else out

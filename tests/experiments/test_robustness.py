@@ -24,12 +24,15 @@ from inon.experiments.robustness import (
     majority_of,
     render_markdown,
     run_robustness,
+    score_cell,
 )
+from inon.experiments.robustness import test_fold_examples as fold_examples
 from inon.experiments.robustness_records import RobustnessResults
 from inon.records import RecordError
 from inon.report.build import build_report
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
+from inon.trials.location import TargetLocation
 from trialcases import Blob, Scene, outcome_trial
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -68,9 +71,16 @@ def _pairs(ycb_root: Path) -> list[RobotPair]:
 
 
 def _make_set(path: Path, pairs: list[RobotPair], scene: Scene, seed: int) -> Path:
+    assert scene.target is not None
+    rows, cols = scene.target.patch
+    # where the target is, as the simulator records it: its centre in the full-size image
+    centre = ((cols.start + cols.stop) * 5 - 0.5, (rows.start + rows.stop) * 5 - 0.5)
+    location = TargetLocation(pixel=centre, image_size=(640, 480))
     dataset = TrialDataset.create(path, resolution="pooled")
     dataset.add_many(
-        outcome_trial(pair, trial, seed + 100 * index + trial, scene)
+        outcome_trial(pair, trial, seed + 100 * index + trial, scene).replace(
+            target_location=location
+        )
         for index, pair in enumerate(pairs)
         for trial in range(TRIALS_PER_PAIR)
     )
@@ -137,6 +147,19 @@ def test_majority_class_is_the_sets_own_more_common_answer() -> None:
     assert (majority.pairs, majority.trials) == (5, 10)
     assert majority.answer == "no" and majority.accuracy == pytest.approx(0.6)
     assert majority.yes_share == pytest.approx(0.4)
+
+
+def test_an_abstention_is_scored_as_the_wrong_answer(
+    results: RobustnessResults, sets: dict[str, Path], ctx: ExperimentContext
+) -> None:
+    found = fold_examples("copy", sets["copy"], "shift", ctx, "trials", ("in",))
+    labels = found.examples["in"].labels.numpy()
+    right = np.where(labels == 1, 0.9, 0.1)[None]
+    assert score_cell("x", found, "in", right).trial_accuracy == 1.0
+    abstained = right.copy()
+    abstained[0, ::2] = np.nan  # half the trials abstain: each is wrong, neither yes nor no
+    cell = score_cell("x", found, "in", abstained)
+    assert cell.trial_accuracy == pytest.approx(1 - len(labels[::2]) / len(labels))
 
 
 def test_hardest_trials_are_the_least_right_and_carry_the_window(
@@ -206,7 +229,7 @@ def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
         app,
         ["experiment", "robustness", "--model", f"folder={model}", "--train"]
         + [f"here={sets['train']}", "--shift", f"moved={sets['moved']}", "--seeds", "1"]
-        + ["--eval", f"again={sets['copy']}"]
+        + ["--eval", f"again={sets['copy']}", "--locations", "given"]
         + ["--epochs", "3", "--out", str(out), "--root", str(ycb_root)],
     )
     assert result.exit_code == 0, result.output
@@ -219,6 +242,7 @@ def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
         ("moved", "shift"),
     ]
     assert found.detectors[1].in_domain == "here"
+    assert found.meta["locations"] == "given" and "--locations given" in found.meta["command"]
     assert found.detectors[1].epochs.keys() == {"in", "on"}
     summary = json.loads((model / "training_summary.json").read_text())
     for relation in ("in", "on"):
@@ -241,3 +265,12 @@ def test_cli_refuses_a_value_without_a_name(sets: dict[str, Path]) -> None:
     result = CliRunner().invoke(app, ["experiment", "robustness", "--train", str(sets["train"])])
     assert result.exit_code == 2
     assert "NAME=PATH" in result.output and result.output.count("\n") <= 3
+
+
+def test_cli_refuses_an_unknown_locations_value(sets: dict[str, Path]) -> None:
+    result = CliRunner().invoke(
+        app,
+        ["experiment", "robustness", "--train", f"a={sets['train']}", "--locations", "guessed"],
+    )
+    assert result.exit_code == 2
+    assert "found, given" in result.output

@@ -21,7 +21,7 @@ def test_train_model_prints_counts_and_writes_the_missing_pairs_to_a_file(
     model = tmp_path / "model"
     arguments = ["experiment", "train-model", "--trials", str(small_trials), "--model"]
     arguments += [str(model), "--row", "Ego", "--epochs", "1", "--root", str(ycb_root)]
-    result = CliRunner().invoke(app, arguments)
+    result = CliRunner().invoke(app, arguments + ["--locations", "given"])
     assert result.exit_code == 0, result.output
     assert " + " not in result.stdout  # no "grasped + target" list of missing pairs
     assert len(result.stdout) < 10_000
@@ -29,6 +29,10 @@ def test_train_model_prints_counts_and_writes_the_missing_pairs_to_a_file(
     assert result.stdout.count("\n") < 80  # the gist, not the tables
     full = json.loads((model / "training_summary.json").read_text())
     printed = json.loads(result.stdout)
+    # where M_att looked in the trials is in the summary and in the card's command
+    assert full["locations"] == "given"
+    card = json.loads((model / "model.json").read_text())
+    assert " --locations given " in card["provenance"]["command"]
 
     def missing(value: object) -> list[Any]:
         if isinstance(value, dict):

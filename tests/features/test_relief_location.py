@@ -14,11 +14,14 @@ from inon.features.relief import (
     OUTLINE_MIN_HEIGHT_M,
     WINDOW,
     LookedAt,
+    aimed_location,
     footprint_components,
+    given_relief,
     located_relief,
     relief_features,
     table_depth,
     target_footprint,
+    trial_relief,
 )
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.trials import POOL_FACTOR, Trial, TrialsError
@@ -272,3 +275,28 @@ def test_one_object_standing_out_in_parts_is_one_candidate() -> None:
     assert (sizes[1:] >= MIN_CANDIDATE_CELLS).sum() >= 2  # apart, cell by cell
     _, looked = _relief(trial)
     assert looked.source == "found" and len(looked.candidates) == 1
+
+
+def test_a_trials_recorded_location_puts_the_window_on_its_target(scene: TwoObjects) -> None:
+    recorded = scene.cluttered.target_location
+    assert recorded is not None and recorded.box is not None
+    aimed = aimed_location(recorded)
+    # what a robot aiming at O_T knows: its centre, not the box of its visible pixels
+    assert aimed == TargetLocation(pixel=recorded.pixel, image_size=(640, 480))
+    given = given_relief(scene.cluttered)
+    at_aim, _ = _relief(scene.cluttered, aimed)
+    assert given.tobytes() == at_aim.tobytes()
+    alone = trial_relief(scene.alone)
+    assert np.array_equal(given[OUTLINE], alone[OUTLINE])  # the bowl, as without the box
+    # found in the pre scan, the footprint is both objects' and the window lies between them
+    assert not np.array_equal(trial_relief(scene.cluttered)[OUTLINE], alone[OUTLINE])
+    # a trial that records no location: found
+    bare = scene.alone.replace(target_location=None)
+    assert given_relief(bare).tobytes() == trial_relief(scene.alone).tobytes()
+
+
+def test_an_aim_outside_the_image_falls_back_to_the_visible_box() -> None:
+    size = (640, 480)
+    outside = TargetLocation(pixel=(-20.0, 100.0), box=(0.0, 80.0, 40.0, 120.0), image_size=size)
+    assert aimed_location(outside) == TargetLocation(box=(0.0, 80.0, 40.0, 120.0), image_size=size)
+    assert aimed_location(TargetLocation(pixel=(700.0, 10.0), image_size=size)) is None

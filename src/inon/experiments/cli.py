@@ -28,8 +28,10 @@ from inon.choices import (
     RELATIONS,
     Crop,
     LabelSource,
+    Locations,
     Relation,
     label_source,
+    locations_source,
     parser,
     photo_crop,
 )
@@ -519,6 +521,16 @@ def train_model_command(
     folds: Folds = None,
     registry: Registry = None,
     joint_with: JointWith = None,
+    locations: Annotated[
+        Locations,
+        typer.Option(
+            "--locations",
+            parser=locations_source,
+            help="Where M_att looks in the trials it trains on: 'found' (O_T found in the pre "
+            "scan) or 'given' (at each trial's recorded target location, its centre as a "
+            "pixel: as `inon predict` reads a scan given the place the robot aimed at).",
+        ),
+    ] = "found",
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
@@ -545,6 +557,7 @@ def train_model_command(
             on_reading=on_reading,
             on_epoch=lambda _: progress.advance(task),
             joint_with=joint_with,
+            locations=locations,
             command=_train_model_command_line(
                 trials,
                 model,
@@ -558,6 +571,7 @@ def train_model_command(
                 folds,
                 registry,
                 joint_with,
+                locations,
             ),
         )
     # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one) and
@@ -583,6 +597,7 @@ def _train_model_command_line(
     folds: Path | None,
     registry: Path | None,
     joint_with: Path | None,
+    locations: str = "found",
 ) -> str:
     """The `inon experiment train-model` command that trains this model again (for its
     card), every setting spelled out."""
@@ -591,6 +606,8 @@ def _train_model_command_line(
     words += ["--on-reading", on_reading]
     if "pre" in row.split():
         words += ["--out", str(out)]
+    if locations != "found":
+        words += ["--locations", locations]
     for option, value in (
         ("--root", root),
         ("--folds", folds),

@@ -19,14 +19,14 @@ the trials each detector got most wrong, with the window it looked at (`attentio
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 import torch
 
-from inon.choices import RELATIONS, LabelSource, Relation
+from inon.choices import RELATIONS, LabelSource, Locations, Relation
 from inon.data.readings import read_on
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext
@@ -56,6 +56,8 @@ from inon.experiments.robustness_records import (
 from inon.features.relief import (
     OUTLINE_MIN_HEIGHT_M,
     WINDOW,
+    aimed_location,
+    located_relief,
     table_depth,
     target_footprint,
     target_window,
@@ -129,9 +131,11 @@ def test_fold_examples(
     labels: LabelSource,
     relations: Sequence[Relation],
     on_trial: Callable[[str], None] | None = None,
+    locations: Locations = "found",
 ) -> SetExamples:
     """The test-fold Robot Pairs' trials of a dataset, as examples (features as training
-    computes them), labelled as `labels` says; an error names a set without any."""
+    computes them, M_att's window as `locations` says), labelled as `labels` says; an error
+    names a set without any."""
     dataset = TrialDataset.open(path)
     robot, own = _pair_labels(dataset, ctx, labels)
     matched = {r: match_robot_pairs(dataset, robot, r)[0]["test"] for r in relations}
@@ -143,7 +147,9 @@ def test_fold_examples(
                 path,
             )
     keys = {r: [key for m in found for key in m.keys] for r, found in matched.items()}
-    features = load_trial_features(dataset, [k for ks in keys.values() for k in ks], on_trial)
+    features = load_trial_features(
+        dataset, [k for ks in keys.values() for k in ks], on_trial, locations
+    )
     examples = {
         r: Examples(*example_arrays(found, features, ctx.embeddings, r, own))
         for r, found in matched.items()
@@ -170,11 +176,15 @@ class Scorer:
 
 @dataclass
 class TrainedScorer(Scorer):
-    """Each seed's model at the epoch its training set's dev pairs chose."""
+    """Each seed's model at the epoch its training set's dev pairs chose; `dev`: each seed's
+    dev pair accuracy at that epoch, `dev_majority`: the dev pairs' majority class (what a
+    setting is chosen by; no test set is needed for them)."""
 
     detector: Detector
     models: dict[Relation, list[torch.nn.Module]]
     zeroed: tuple[str, ...]
+    dev: dict[Relation, tuple[float, ...]] = field(default_factory=dict)
+    dev_majority: dict[Relation, Majority] = field(default_factory=dict)
 
     def probabilities(self, relation: Relation, found: SetExamples) -> np.ndarray:
         examples = found.examples[relation].zeroed(self.zeroed)
@@ -189,9 +199,11 @@ def train_detector(
     labels: LabelSource,
     relations: Sequence[Relation],
     on_epoch: Callable[[int], None] | None = None,
+    locations: Locations = "found",
 ) -> TrainedScorer:
     """`row_label`'s model trained on the training set's train pairs for every seed of
-    `config`, each kept at the epoch with the best accuracy on its dev pairs."""
+    `config`, each kept at the epoch with the best accuracy on its dev pairs (M_att's window
+    on its train and dev trials as `locations` says)."""
     assert spec.trials is not None
     rows = {row.label: row for row in EGO_TABLE_ROWS}
     if row_label not in rows:
@@ -199,9 +211,10 @@ def train_detector(
     row = rows[row_label]
     if row.pretrained:
         raise ExperimentError(f"row {row_label!r} needs All Pairs pretraining; not run here")
-    _, prepared = labelled_examples(spec.trials, ctx, labels, relations)
+    _, prepared = labelled_examples(spec.trials, ctx, labels, relations, locations=locations)
     models: dict[Relation, list[torch.nn.Module]] = {}
     epochs: dict[str, tuple[int, ...]] = {}
+    dev: dict[Relation, tuple[float, ...]] = {}
     for relation in relations:
         by_fold = {f: e.zeroed(row.zeroed_inputs) for f, e in prepared.examples[relation].items()}
         model = row_model(row, relation, ctx.embeddings, config, egocentric=True)
@@ -217,19 +230,24 @@ def train_detector(
             kept.append(built)
         models[relation] = kept
         epochs[relation] = tuple(runs.honest_epochs("dev"))
+        dev[relation] = tuple(runs.per_seed_honest("dev", "dev"))
     detector = Detector(
         spec.name, "trained", str(spec.trials), row_label, config.seeds, epochs, spec.name
     )
-    return TrainedScorer(detector, models, row.zeroed_inputs)
+    majority = {r: majority_of(r, prepared.examples[r]["dev"]) for r in relations}
+    return TrainedScorer(detector, models, row.zeroed_inputs, dev, majority)
 
 
 @dataclass
 class FolderScorer(Scorer):
-    """A saved model folder, answering as `inon predict` does (one 'seed')."""
+    """A saved model folder, answering as `inon predict` does (one 'seed'): given each
+    trial's target location (`aimed_location`) when `locations` is "given"; an answer that
+    abstains (several candidate targets and no location) is NaN, scored as wrong."""
 
     detector: Detector
     predictor: Any  # inon.predict.Predictor
     batch: int = 64
+    locations: Locations = "found"
 
     def probabilities(self, relation: Relation, found: SetExamples) -> np.ndarray:
         from inon.predict import Scan
@@ -240,18 +258,26 @@ class FolderScorer(Scorer):
         out: list[float] = []
         for start in range(0, len(keys), self.batch):
             trials = [found.dataset.get(k, pooled=True) for k in keys[start : start + self.batch]]
+            aimed = [
+                None
+                if self.locations == "found" or t.target_location is None
+                else aimed_location(t.target_location)
+                for t in trials
+            ]
             answers = self.predictor.predict_many(
                 [Scan(t.pre_rgb, t.pre_depth) for t in trials],
                 [Scan(t.post_rgb, t.post_depth) for t in trials],
                 [t.grasped for t in trials],
                 [t.target for t in trials],
+                target_locations=aimed,
             )
-            out += [float(a.p_in if relation == "in" else a.p_on) for a in answers]
+            said = [a.p_in if relation == "in" else a.p_on for a in answers]
+            out += [float("nan") if p is None else float(p) for p in said]
         return np.asarray(out, np.float64)[None]
 
 
 def load_detector(
-    spec: DetectorSpec, data_root: Path | None = None
+    spec: DetectorSpec, data_root: Path | None = None, locations: Locations = "found"
 ) -> tuple[FolderScorer, Path | None]:
     """A model folder as a scorer (object names read from `data_root`, default: the installed
     data), and the training set its summary names (None when it names none that is there)."""
@@ -279,13 +305,20 @@ def load_detector(
         epochs,
         spec.name if dataset is not None else None,
     )
-    return FolderScorer(detector, predictor), dataset
+    return FolderScorer(detector, predictor, locations=locations), dataset
 
 
-def attention_box(trial: Trial) -> tuple[int, int, int, int]:
+def attention_box(trial: Trial, locations: Locations = "found") -> tuple[int, int, int, int]:
     """The window M_att looks at (`inon.features.relief`): WINDOW x WINDOW cells of the
-    64x48 grid centred on the target's footprint in the pre scan, as x0, y0, x1, y1 in the
-    full-size (640x480) image's pixels."""
+    64x48 grid centred on the target's footprint in the pre scan (with "given" `locations`:
+    on the candidate at the trial's target location), as x0, y0, x1, y1 in the full-size
+    (640x480) image's pixels."""
+    if locations == "given" and trial.target_location is not None:
+        scans = (trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth)
+        _, looked = located_relief(*scans, location=aimed_location(trial.target_location))
+        sx, sy = FULL_WIDTH // POOLED_WIDTH, FULL_HEIGHT // POOLED_HEIGHT
+        u0, v0, u1, v1 = looked.box
+        return (u0 * sx, v0 * sy, u1 * sx, v1 * sy)
     _, _, pre_depth, _ = pooled_scans(
         trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth
     )
@@ -306,7 +339,9 @@ def score_cell(
     per_seed = []
     trial_acc = []
     for p in probabilities:
-        said = torch.from_numpy((p > 0.5).astype(np.int64))
+        # an abstention (NaN) is scored as the wrong answer
+        yes = np.where(np.isnan(p), 1 - examples.labels.numpy(), p > 0.5)
+        said = torch.from_numpy(yes.astype(np.int64))
         per_seed.append(float((vote(said, examples.groups) == truth).float().mean()))
         trial_acc.append(float((said == examples.labels).float().mean()))
     return Cell(
@@ -325,6 +360,7 @@ def hardest_trials(
     found: SetExamples,
     probabilities: dict[Relation, np.ndarray],
     count: int = HARDEST,
+    locations: Locations = "found",
 ) -> list[HardTrial]:
     """The `count` trials (over the relations) whose label got the lowest P averaged over
     seeds; ties by key, so the choice is repeatable."""
@@ -332,7 +368,9 @@ def hardest_trials(
     for relation, p in probabilities.items():
         mean = p.mean(axis=0)
         labels = found.examples[relation].labels.numpy()
-        right = np.where(labels == 1, mean, 1.0 - mean)
+        # an abstention (NaN) is as wrong as an answer gets, and shows P(yes) 0.5
+        right = np.nan_to_num(np.where(labels == 1, mean, 1.0 - mean), nan=0.0)
+        mean = np.nan_to_num(mean, nan=0.5)
         for key, label, yes, sure in zip(found.keys[relation], labels, mean, right, strict=True):
             scored.append((float(sure), key, relation, int(label), float(yes)))
     scored.sort(key=lambda item: (item[0], item[1], item[2]))
@@ -349,7 +387,7 @@ def hardest_trials(
                 trial.target,
                 label,
                 yes,
-                attention_box(trial),
+                attention_box(trial, locations),
                 BOX_SOURCE,
             )
         )
@@ -369,11 +407,14 @@ def run_robustness(
     on_step: Callable[[str], None] | None = None,
     data_root: Path | None = None,
     evaluations: Sequence[tuple[str, Path]] = (),
+    locations: Locations = "found",
 ) -> RobustnessResults:
     """Every detector on every test set: the in-domain sets (each detector's training set's
     test fold), the `evaluations` (name, trial dataset: other sets of the training domains)
     and the held-out `shifts` (name, trial dataset). `data_root`: the paper's data
-    a model folder's object names are read from (default: the installed copy)."""
+    a model folder's object names are read from (default: the installed copy). `locations`:
+    where M_att's window goes on every trial, trained and tested alike: "found" in the pre
+    scan, or "given" at each trial's recorded target location (`aimed_location`)."""
     config = config or TrainConfig()
     if not detectors:
         raise ExperimentError("name at least one detector (a training set or a model folder)")
@@ -390,10 +431,12 @@ def run_robustness(
     in_domain: list[tuple[str, Path]] = []
     for spec in detectors:
         if spec.trials is not None:
-            scorers.append(train_detector(spec, ctx, config, row_label, labels, relations))
+            scorers.append(
+                train_detector(spec, ctx, config, row_label, labels, relations, locations=locations)
+            )
             in_domain.append((spec.name, spec.trials))
         else:
-            folder, trained_on = load_detector(spec, data_root)
+            folder, trained_on = load_detector(spec, data_root, locations)
             scorers.append(folder)
             if trained_on is not None:
                 in_domain.append((spec.name, trained_on))
@@ -405,14 +448,22 @@ def run_robustness(
         if resolved in seen:  # two detectors trained on one set share its in-domain figures
             continue
         seen[resolved] = name
-        sets.append(test_fold_examples(name, Path(path), "in-domain", ctx, labels, relations))
+        sets.append(
+            test_fold_examples(
+                name, Path(path), "in-domain", ctx, labels, relations, locations=locations
+            )
+        )
     kinds: tuple[tuple[SetKind, Sequence[tuple[str, Path]]], ...] = (
         ("evaluation", evaluations),
         ("shift", shifts),
     )
     for kind, named in kinds:
         for name, path in named:
-            sets.append(test_fold_examples(name, Path(path), kind, ctx, labels, relations))
+            sets.append(
+                test_fold_examples(
+                    name, Path(path), kind, ctx, labels, relations, locations=locations
+                )
+            )
             step(f"test set {name}")
     scorers = [_pointed_at(s, seen, in_domain) for s in scorers]
     cells: list[Cell] = []
@@ -423,12 +474,13 @@ def run_robustness(
             p = {r: scorer.probabilities(r, found) for r in relations}
             cells += [score_cell(name, found, r, p[r]) for r in relations]
             if found.spec.kind != "in-domain" and hardest > 0:
-                hard += hardest_trials(name, found, p, hardest)
+                hard += hardest_trials(name, found, p, hardest, locations)
         step(f"scored {name}")
     meta = ctx.metadata() | {
         "train_config": replace(config).as_dict(),
         "row": row_label,
         "labels": labels,
+        "locations": locations,
         "folds_tested": "test",
         "protocol": "honest: each seed's weights from the epoch with the best dev accuracy of "
         "its own training set; only test-fold Robot Pairs are tested",

@@ -12,7 +12,7 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon.choices import LabelSource, label_source
+from inon.choices import LabelSource, Locations, label_source, locations_source
 from inon.cli_options import DataRoot, ResultsOut
 
 RESULTS_NAME = "robustness"
@@ -78,6 +78,16 @@ def robustness_command(
             "its trials' majority) or 'robot'.",
         ),
     ] = "trials",
+    locations: Annotated[
+        Locations,
+        typer.Option(
+            "--locations",
+            parser=locations_source,
+            help="Where M_att looks in every trial, trained and tested alike: 'found' (O_T "
+            "found in the pre scan) or 'given' (at each trial's recorded target location, its "
+            "centre as a pixel, as a robot gives `inon predict` the place it aimed at).",
+        ),
+    ] = "found",
     hardest: Annotated[
         int,
         typer.Option("--hardest", min=0, help="Hardest trials kept per detector and shift."),
@@ -119,6 +129,7 @@ def robustness_command(
             on_step=lambda _: progress.advance(task),
             data_root=root,
             evaluations=_named(evaluation, "--eval"),
+            locations=locations,
         )
     command = "inon experiment robustness" + "".join(
         [f" --train {v}" for v in train]
@@ -126,6 +137,7 @@ def robustness_command(
         + [f" --eval {v}" for v in evaluation]
         + [f" --shift {v}" for v in shift]
         + [f" --row '{row}' --labels {labels} --seeds {seeds} --epochs {epochs}"]
+        + ([f" --locations {locations}"] if locations != "found" else [])
     )
     results = type(results)(
         results.meta | {"command": command},

@@ -206,6 +206,31 @@ def trial_relief(trial: Trial) -> np.ndarray:
     return relief_features(trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth)
 
 
+def aimed_location(location: TargetLocation) -> TargetLocation | None:
+    """A trial's recorded target location as a robot aiming at O_T gives it: O_T's centre as
+    a pixel (not the box of its visible pixels, which no robot knows); the box when that
+    centre lies outside the image (O_T partly out of view), None when neither is there."""
+    size = location.image_size
+    if location.pixel is not None and size is not None:
+        u, v = location.pixel
+        if -0.5 <= u < size[0] - 0.5 and -0.5 <= v < size[1] - 0.5:
+            return TargetLocation(pixel=location.pixel, image_size=size)
+    if location.box is not None and size is not None:
+        return TargetLocation(box=location.box, image_size=size)
+    return None
+
+
+def given_relief(trial: Trial) -> np.ndarray:
+    """`relief_features` of a Trial with the window at its recorded target location
+    (`aimed_location`: where O_T's centre is, the other candidate targets taken out), as
+    `inon predict` reads a scan given a location; found in the pre scan when the trial records
+    none it can use."""
+    aimed = None if trial.target_location is None else aimed_location(trial.target_location)
+    scans = (trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth)
+    features, _ = located_relief(*scans, location=aimed)
+    return features
+
+
 def relief_features_batch(
     pre_rgb: Sequence[np.ndarray],
     post_rgb: Sequence[np.ndarray],

@@ -13,7 +13,16 @@ import torch
 from safetensors.torch import load_file, save
 
 from inon._io import write_bytes
-from inon.choices import FOLDS, LABEL_SOURCES, RELATIONS, Fold, LabelSource, Relation
+from inon.choices import (
+    FOLDS,
+    LABEL_SOURCES,
+    LOCATIONS,
+    RELATIONS,
+    Fold,
+    LabelSource,
+    Locations,
+    Relation,
+)
 from inon.data import RobotPairs
 from inon.data.readings import read_on
 from inon.experiments.context import ExperimentContext
@@ -26,7 +35,7 @@ from inon.experiments.egocentric.matching import (
 )
 from inon.experiments.errors import ExperimentError
 from inon.features.objects import ObjectEmbeddings
-from inon.features.relief import RELIEF_CHANNELS, WINDOW, trial_relief
+from inon.features.relief import RELIEF_CHANNELS, WINDOW, given_relief, trial_relief
 from inon.features.rgbd import trial_features
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
@@ -49,9 +58,17 @@ class TrialFeatures:
 
 
 def load_trial_features(
-    dataset: TrialDataset, keys: Iterable[str], on_trial: Callable[[str], None] | None = None
+    dataset: TrialDataset,
+    keys: Iterable[str],
+    on_trial: Callable[[str], None] | None = None,
+    locations: Locations = "found",
 ) -> TrialFeatures:
-    """Read each trial (pooled to 64x48 as it is read) and compute its RGB-D features."""
+    """Read each trial (pooled to 64x48 as it is read) and compute its RGB-D features; M_att's
+    window on O_T found in the pre scan ("found") or at the trial's recorded target location
+    ("given": `inon.features.relief.given_relief`, as `inon predict` reads a located scan)."""
+    if locations not in LOCATIONS:
+        raise ExperimentError(f"locations must be one of {LOCATIONS}, got {locations!r}")
+    relief_of = trial_relief if locations == "found" else given_relief
     unique = list(dict.fromkeys(keys))
     color = np.empty((len(unique), 4, 48, 64), np.float32)
     depth = np.empty((len(unique), 1, 48, 64), np.float32)
@@ -59,7 +76,7 @@ def load_trial_features(
     for row, key in enumerate(unique):
         trial = dataset.get(key, pooled=True)
         color[row], depth[row] = trial_features(trial)
-        relief[row] = trial_relief(trial)
+        relief[row] = relief_of(trial)
         if on_trial is not None:
             on_trial(key)
     return TrialFeatures({key: row for row, key in enumerate(unique)}, color, depth, relief)
@@ -124,6 +141,7 @@ def prepare_examples(
     on_trial: Callable[[str], None] | None = None,
     own_labels: Mapping[str, Mapping[Relation, int | None]] | None = None,
     required_folds: Sequence[Fold] = FOLDS,
+    locations: Locations = "found",
 ) -> PreparedTrials:
     """Examples per relation and fold (features of each trial computed once for all), the
     coverage of the Robot Pairs, and the pairs in group order. With `own_labels` (key ->
@@ -131,7 +149,7 @@ def prepare_examples(
 
     Each of `required_folds` must hold a pair (else an error naming the dataset); a fold
     outside them that holds none has no examples (e.g. a pretraining set of train pairs
-    only)."""
+    only). `locations`: where M_att's window goes (`load_trial_features`)."""
     matched = {
         relation: match_robot_pairs(dataset, robot_pairs, relation) for relation in relations
     }
@@ -142,7 +160,7 @@ def prepare_examples(
         for found in pairs[fold]
         for key in found.keys
     ]
-    features = load_trial_features(dataset, keys, on_trial)
+    features = load_trial_features(dataset, keys, on_trial, locations)
     examples: dict[Relation, dict[Fold, Examples]] = {}
     for relation, (pairs, coverage) in matched.items():
         for fold in required_folds:
@@ -190,6 +208,7 @@ def labelled_examples(
     relations: Sequence[Relation],
     on_trial: Callable[[str], None] | None = None,
     on_reading: str = "labelled",
+    locations: Locations = "found",
 ) -> tuple[TrialDataset, PreparedTrials]:
     """The dataset and its examples, each pair labelled by the robot (its ON labels read as
     `on_reading`, `inon.data.readings`; every trial of a pair takes its label) or by its own
@@ -205,7 +224,9 @@ def labelled_examples(
         else read_on(ctx.robot_pairs, on_reading)
     )
     own = trial_labels(dataset) if labels == "trials" else None
-    return dataset, prepare_examples(dataset, robot_pairs, ctx.embeddings, relations, on_trial, own)
+    return dataset, prepare_examples(
+        dataset, robot_pairs, ctx.embeddings, relations, on_trial, own, locations=locations
+    )
 
 
 def examples_file(folder: Path, relation: Relation, fold: Fold) -> Path:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Relation
+from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Locations, Relation
 from inon.experiments.config import TrainConfig
 from inon.experiments.context import ExperimentContext, prepare
 from inon.experiments.egocentric.examples import labelled_examples
@@ -55,6 +55,7 @@ def train_predictor(
     on_epoch: Callable[[int], None] | None = None,
     joint_with: str | Path | None = None,
     command: str | None = None,
+    locations: Locations = "found",
 ) -> PredictorSummary:
     """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
     model folder for `inon predict` (`inon.predict.Predictor`).
@@ -66,7 +67,10 @@ def train_predictor(
     "pre" row, else "L+V", on the same pairs and labels), which answers with no scan, and the
     training summary; `command` (the command line that trained it) goes in the model card
     with the source commit and the training data's digest. The folder is replaced whole
-    (`inon.modelfolder`): `out_dir` is checked before training starts.
+    (`inon.modelfolder`): `out_dir` is checked before training starts. `locations`: where
+    M_att's window goes on the trials (`inon.experiments.egocentric.examples`): "found" in
+    the pre scan, or "given" at each trial's recorded target location, as `inon predict`
+    reads a scan it is given a location with.
     """
     from inon.experiments.keys import dataset_stamp
     from inon.experiments.prior import train_prior
@@ -84,7 +88,9 @@ def train_predictor(
     check_pretrained([row], relations, pretrained)
     if joint_with is not None:
         check_joint_rows([row])
-    _, prepared = labelled_examples(dataset_path, ctx, labels, relations, on_trial, on_reading)
+    _, prepared = labelled_examples(
+        dataset_path, ctx, labels, relations, on_trial, on_reading, locations=locations
+    )
     examples, coverage = prepared.examples, prepared.coverage
     if joint_with is None:
         check_two_classes({r: examples[r]["train"].labels.tolist() for r in relations})
@@ -132,6 +138,7 @@ def train_predictor(
         relations=summary,
         prior=prior_summary,
         joint_with=None if joint is None else joint.metadata(),
+        locations=locations,
     )
     save_predictor(  # the summaries turn into the model folder's JSON here
         out_dir,
