@@ -539,6 +539,8 @@ class PredictorSummary:
     # Where M_att's window went on the trials it trained on: "found" in the pre scan, or
     # "given" at each trial's recorded target location (recorded only then).
     locations: str = "found"
+    # The model it was fine-tuned from, with the before and after figures, if any.
+    finetune: Mapping[str, Any] | None = None
 
     @property
     def temperature(self) -> dict[str, float]:
@@ -564,4 +566,6 @@ class PredictorSummary:
             out["joint_with"] = dict(self.joint_with)
         if self.locations != "found":
             out["locations"] = self.locations
+        if self.finetune is not None:
+            out["finetune"] = dict(self.finetune)
         return out | {"prior": self.prior.to_json()} if prior else out

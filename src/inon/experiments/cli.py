@@ -45,6 +45,7 @@ from inon.cli_options import (
     option_group,
 )
 from inon.data.readings import ON_READINGS, OnReading
+from inon.experiments.adaptation_cli import adaptation_command
 from inon.experiments.errors import ExperimentError
 from inon.experiments.robustness_cli import robustness_command
 
@@ -58,6 +59,7 @@ if TYPE_CHECKING:
 
 app = typer.Typer(help="Run the paper's experiments (Tables I, A1, A2).", no_args_is_help=True)
 app.command("robustness")(robustness_command)
+app.command("adaptation")(adaptation_command)
 
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
 Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]
@@ -531,17 +533,31 @@ def train_model_command(
             "pixel: as `inon predict` reads a scan given the place the robot aimed at).",
         ),
     ] = "found",
+    finetune_from: Annotated[
+        str | None,
+        typer.Option(
+            "--finetune-from",
+            metavar="MODEL",
+            help="Start the egocentric models from MODEL's weights (a model folder, or "
+            "'shipped': the detector shipped with inon) and print MODEL's figures on "
+            "the dataset's dev and test folds before and the fine-tuned ones after.",
+        ),
+    ] = None,
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
     the object-data prior that answers with no scan. --folds: your folds' train pairs."""
     from inon.experiments.config import TrainConfig
     from inon.experiments.egocentric import train_predictor
+    from inon.experiments.finetune import figure_lines, start_from
     from inon.experiments.pretraining import pretrained_ready
 
+    start = None if finetune_from is None else start_from(finetune_from)
     ctx = _context(root, registry=registry, trials=trials, folds=folds)
     config = TrainConfig(seeds=(seed,), epochs=epochs)
-    if "pre" in row.split() and not pretrained_ready(ctx, config, out / "pretrained"):
+    # A fine-tune starts a "pre" row's object layers from MODEL, not from All Pairs.
+    pre = start is None and "pre" in row.split()
+    if pre and not pretrained_ready(ctx, config, out / "pretrained"):
         _ensure_pretrained(ctx, config, out, 2)
     with progress_bar() as progress:
         task = progress.add_task(f"training {row}", total=None)
@@ -572,7 +588,9 @@ def train_model_command(
                 registry,
                 joint_with,
                 locations,
-            ),
+            )
+            + ("" if start is None else f" --finetune-from {shlex.quote(start.source)}"),
+            finetune_from=start,
         )
     # The full summary lists every Robot Pair the dataset lacks (hundreds for a small one) and
     # each calibration's abstention table: it goes to a file in the model folder (written
@@ -582,6 +600,9 @@ def train_model_command(
     err_console.print(
         f"full summary (every missing pair, abstention tables): {model / 'training_summary.json'}"
     )
+    if summary.finetune is not None:
+        for line in figure_lines(summary.finetune):
+            err_console.print(line, highlight=False, markup=False)
 
 
 def _train_model_command_line(

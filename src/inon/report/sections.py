@@ -17,6 +17,7 @@ from inon.experiments.results import joint_text
 from inon.features.rgbd import rgbd_features
 from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
 from inon.report import figures
+from inon.report.adaptation import adaptation_section
 from inon.report.context import FIGURES_DIR, ReportContext, safe_name
 from inon.report.disagreements import OBJECT_ROW, find_disagreements
 from inon.report.document import (
@@ -54,6 +55,7 @@ OWN_SECTIONS = (
     "sim_agreement",
     "calibration",
     "robustness",
+    "adaptation",
     # reproduce's own log, written after the report: a rerun's report listed it under "Other
     # results" where the first run's had none (the fault-injection benchmark found it)
     "reproduce",
@@ -570,5 +572,6 @@ SECTIONS: tuple[SectionFunction, ...] = (
     calibration_section,
     learning_curve_section,
     robustness_section,
+    adaptation_section,
     other_results_section,
 )

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Locations, Relation
 from inon.experiments.config import TrainConfig
@@ -13,6 +14,7 @@ from inon.experiments.egocentric.examples import labelled_examples
 from inon.experiments.egocentric.joint import check_joint_rows, load_joint_set
 from inon.experiments.egocentric.tables import EGO_TABLE_ROWS
 from inon.experiments.errors import ExperimentError
+from inon.experiments.finetune import Start, fold_majority, start_row
 from inon.experiments.models import row_model
 from inon.experiments.pretraining import check_pretrained
 from inon.models.ego import EgoModel
@@ -56,6 +58,7 @@ def train_predictor(
     joint_with: str | Path | None = None,
     command: str | None = None,
     locations: Locations = "found",
+    finetune_from: Start | None = None,
 ) -> PredictorSummary:
     """Train one row's IN and ON models on the dataset's train Robot Pairs and save them as a
     model folder for `inon predict` (`inon.predict.Predictor`).
@@ -71,6 +74,10 @@ def train_predictor(
     M_att's window goes on the trials (`inon.experiments.egocentric.examples`): "found" in
     the pre scan, or "given" at each trial's recorded target location, as `inon predict`
     reads a scan it is given a location with.
+
+    `finetune_from` (`inon.experiments.finetune`): the egocentric models start from that
+    model's weights; the summary records its figures on the dev and test folds as loaded
+    ("before") and the fine-tuned ones' ("after"), beside each fold's majority class.
     """
     from inon.experiments.keys import dataset_stamp
     from inon.experiments.prior import train_prior
@@ -80,7 +87,7 @@ def train_predictor(
     rows = {row.label: row for row in EGO_TABLE_ROWS}
     if row_label not in rows:
         raise ExperimentError(f"unknown row {row_label!r}; choose from {', '.join(rows)}")
-    row = rows[row_label]
+    row = rows[row_label] if finetune_from is None else start_row(rows[row_label])
     check_replaceable(out_dir)
     ctx = ctx if ctx is not None else prepare(None if root is None else Path(root))
     config = config if config is not None else TrainConfig()
@@ -88,6 +95,9 @@ def train_predictor(
     check_pretrained([row], relations, pretrained)
     if joint_with is not None:
         check_joint_rows([row])
+    if finetune_from is not None:  # refused before the trials' features are computed
+        first = row_model(row, relations[0], ctx.embeddings, config, pretrained, egocentric=True)
+        finetune_from.check(rows[row_label], first, ctx.embeddings)
     _, prepared = labelled_examples(
         dataset_path, ctx, labels, relations, on_trial, on_reading, locations=locations
     )
@@ -97,12 +107,18 @@ def train_predictor(
     joint = None if joint_with is None else load_joint_set(joint_with, ctx, prepared, relations)
     models: dict[str, EgoModel] = {}
     summary: dict[str, KeptModel] = {}
+    before: dict[str, dict[str, float]] = {}
+    majority: dict[str, dict[str, Any]] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         train = by_fold["train"]
         if joint is not None:
             train = joint.joined_to(relation, examples[relation]["train"]).zeroed(row.zeroed_inputs)
         spec = row_model(row, relation, ctx.embeddings, config, pretrained, egocentric=True)
+        if finetune_from is not None:
+            spec = finetune_from.spec_for(spec, relation)
+            before[relation] = finetune_from.before(relation, by_fold)
+            majority[relation] = {f: fold_majority(by_fold[f]) for f in EVAL_FOLDS}
         model, kept = spec.kept(
             config,
             seed,
@@ -119,6 +135,17 @@ def train_predictor(
             coverage=tuple(coverage[relation][fold] for fold in FOLDS),
         )
     prior_row = "L+V pre" if row.pretrained else "L+V"
+    finetuned = None
+    if finetune_from is not None:
+        after = {
+            r: {
+                "dev": m.kept.dev_accuracy,
+                "test": m.kept.test_accuracy,
+                "epoch": m.kept.best_epoch,
+            }
+            for r, m in summary.items()
+        }
+        finetuned = finetune_from.record(before, after, majority, ctx.folds)
     prior, prior_summary = train_prior(
         ctx.embeddings,
         prepared.covered,
@@ -139,6 +166,7 @@ def train_predictor(
         prior=prior_summary,
         joint_with=None if joint is None else joint.metadata(),
         locations=locations,
+        finetune=finetuned,
     )
     save_predictor(  # the summaries turn into the model folder's JSON here
         out_dir,
