@@ -16,9 +16,9 @@ from pathlib import Path
 import torch
 
 from inon.data import load_all_pairs, load_objects, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext
-from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext
+from inon.experiments.tables.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.features import EmbeddingCache, encode_objects
 
 
@@ -55,7 +55,7 @@ def main() -> None:
             robot = time.perf_counter() - start
         print(
             f"{args.seeds} seeds x {args.epochs} epochs, {workers} worker(s): "
-            f"experiment allpairs {allpairs:.0f} s, robotpairs --no-ego {robot:.0f} s"
+            f"experiment allpairs {allpairs:.0f} s, robotpairs-no-ego {robot:.0f} s"
         )
 
 

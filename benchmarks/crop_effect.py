@@ -14,9 +14,9 @@ import time
 import torch
 
 from inon.data import load_all_pairs, load_objects
-from inon.experiments.config import TrainConfig
-from inon.experiments.objectdata import allpairs_row
-from inon.experiments.spec import ALLPAIRS_ROWS
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.spec import ALLPAIRS_ROWS
+from inon.experiments.tables.objectdata import allpairs_row
 from inon.features import encode_objects
 from inon.features.vision import CROPS, EfficientNetLite0
 

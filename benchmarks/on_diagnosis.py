@@ -18,12 +18,11 @@ import time
 import numpy as np
 
 from inon.data.readings import read_on
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import prepare
-from inon.experiments.linear import L2_GRID, linear_features
-from inon.experiments.objectdata import robot_no_ego_row
-from inon.experiments.objectdata_jobs import ensure_prior
-from inon.experiments.spec import ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ensure_prior, prepare
+from inon.experiments.engine.spec import ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
+from inon.experiments.tables.linear import L2_GRID, linear_features
+from inon.experiments.tables.objectdata import robot_no_ego_row
 from inon.models.linear import fit_logistic
 
 FOLDS = ("train", "dev")

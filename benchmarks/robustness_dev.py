@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from inon.choices import LOCATIONS
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import prepare
-from inon.experiments.robustness import DetectorSpec, train_detector
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import prepare
+from inon.experiments.studies.robustness import DetectorSpec, train_detector
 
 
 def main() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from inon.data import ObjectTable, RobotPairs
 from inon.data.votes import load_vote_shares
-from inon.experiments.physical import PhysicalData
+from inon.experiments.engine.physical import PhysicalData
 from inon.features.geometry import geometry_features
 from inon.sim.prior import PriorConfig, physics_prior
 

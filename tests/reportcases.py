@@ -13,12 +13,12 @@ from pathlib import Path
 from PIL import Image
 
 from inon.data import RobotPair, RobotPairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric import run_egocentric_experiment, write_egocentric_results
-from inon.experiments.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
-from inon.experiments.results import write_results
-from inon.experiments.spec import TABLE_II_ROWS
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext
+from inon.experiments.engine.results import write_results
+from inon.experiments.engine.spec import TABLE_II_ROWS
+from inon.experiments.tables.egocentric import run_egocentric_experiment, write_egocentric_results
+from inon.experiments.tables.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.trials import Trial, TrialDataset
 from trialcases import Blob, Scene, outcome_trial
 

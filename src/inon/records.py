@@ -1,7 +1,7 @@
 """Typed results: the records the experiments write and the report and `inon predict` read.
 
-A results file (`inon.experiments.results.write_results`) holds one `Record` per (table, fold,
-row, relation): the accuracy under the paper's protocol and the honest one (`Stats`), the
+A results file (`inon.experiments.engine.results.write_results`) holds one `Record` per (table,
+fold, row, relation): the accuracy under the paper's protocol and the honest one (`Stats`), the
 paper's figure, and what only some rows carry (the pairs and each seed's predictions, the
 reading of the robot's ON labels, and row-specific details: train accuracy, curves, the
 physics rule, the people who answered). An experiment's whole output is a `ResultsDocument`
@@ -499,7 +499,8 @@ class KeptModel:
 
 @dataclass(frozen=True)
 class PriorSummary:
-    """The object-data prior saved beside a predictor's models (`inon.experiments.prior`)."""
+    """The object-data prior saved beside a predictor's models
+    (`inon.experiments.training.prior`)."""
 
     row: str
     seed: int

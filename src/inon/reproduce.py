@@ -8,7 +8,7 @@ once into the cache and resumed if interrupted) with the simulator's agreement w
 robot, Table II and Table A2 from the RGB-D trials (Table A2's egocentric rows that are not
 in Table II only with --full), a calibrated model for `inon predict`, with --trials the
 sim-to-real learning curve (pretrained on the simulated set, fine-tuned on yours), and the
-report. One loop runs them (`inon.experiments.stages.run_stages`).
+report. One loop runs them (`inon.experiments.engine.stages.run_stages`).
 """
 
 from __future__ import annotations
@@ -25,24 +25,15 @@ from inon.data.cache import cache_dir, default_data_root
 from inon.data.errors import DataError
 from inon.data.fetch import fetch, verify
 from inon.data.pairs import load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare, with_folds
-from inon.experiments.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE_ROWS
-from inon.experiments.keys import stage_key
-from inon.experiments.objectdata_jobs import ensure_prior
-from inon.experiments.runner import RowProgress
-from inon.experiments.stages import (
-    Say,
-    Setting,
-    Stage,
-    StageLog,
-    allpairs_stage,
-    calibration_stage,
-    learning_curve_stage,
-    robot_ego_stage,
-    robot_no_ego_stage,
-    run_stages,
-)
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext, ensure_prior, prepare, with_folds
+from inon.experiments.engine.keys import stage_key
+from inon.experiments.engine.runner import RowProgress
+from inon.experiments.engine.stages import Say, Setting, Stage, StageLog, run_stages
+from inon.experiments.studies.stages import learning_curve_stage
+from inon.experiments.tables.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EGO_TABLE_ROWS
+from inon.experiments.tables.stages import allpairs_stage, robot_ego_stage, robot_no_ego_stage
+from inon.experiments.training.stages import calibration_stage
 from inon.objects import ObjectRegistry
 from inon.parallel import ExecutorConfig
 from inon.report import build_report

@@ -12,17 +12,17 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import RobotPair, load_robot_pairs
-from inon.experiments.adaptation import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.studies.adaptation import (
     AdaptationResults,
     read_adaptation,
     render_markdown,
     run_adaptation,
     train_keys,
 )
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare
-from inon.experiments.errors import ExperimentError
-from inon.experiments.finetune import start_from
+from inon.experiments.training.finetune import start_from
 from inon.report.build import build_report
 from inon.trials import TrialDataset
 from trialcases import Blob, Scene, outcome_trial

@@ -11,15 +11,15 @@ import torch
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import prepare
-from inon.experiments.ego_diagnosis import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import prepare
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.studies.ego_diagnosis import (
     EgoDiagnosis,
     first_trials,
     render_markdown,
     run_ego_diagnosis,
 )
-from inon.experiments.errors import ExperimentError
 from inon.records import records_from_json
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples

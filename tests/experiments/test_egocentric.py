@@ -10,23 +10,23 @@ import pytest
 
 from inon.choices import FOLDS, RELATIONS
 from inon.data import RobotPair, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare
-from inon.experiments.egocentric import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.spec import TABLE_II_ROWS, paper_numbers
+from inon.experiments.tables.egocentric import (
     EGO_TABLE_ROWS,
     TABLE_A2_LABELS,
     TABLE_II_LABELS,
-    ExperimentError,
     labelled_examples,
     match_robot_pairs,
     prepare_examples,
     run_egocentric_experiment,
-    train_predictor,
     write_egocentric_results,
 )
-from inon.experiments.objectdata import robot_no_ego_row
-from inon.experiments.objectdata_jobs import run_allpairs_table
-from inon.experiments.spec import TABLE_II_ROWS, paper_numbers
+from inon.experiments.tables.objectdata import robot_no_ego_row
+from inon.experiments.tables.objectdata_jobs import run_allpairs_table
+from inon.experiments.training.predictor import train_predictor
 from inon.features.objects import ObjectEmbeddings
 from inon.predict import Prediction, Predictor
 from inon.trials import Trial, TrialDataset
@@ -359,7 +359,7 @@ def test_trained_predictor_reloads_with_its_recorded_dev_accuracy(
 
 def test_labels_from_trials_replace_the_robots(tmp_path: Path, ycb_root: Path) -> None:
     """--labels trials: a pair is yes when most of its trials say yes; a tie is no."""
-    from inon.experiments.egocentric import relabel_from_trials
+    from inon.experiments.tables.egocentric import relabel_from_trials
 
     robot_pairs = load_robot_pairs(ycb_root)
     inside = next(p for p in robot_pairs.get("dev", "in") if p.label_in == 0)
@@ -438,7 +438,7 @@ def test_rows_with_geometry_train_on_the_trials_and_log_train_accuracy(
 ) -> None:
     """M_ego+obj with G (not in the default tables), from scratch and from the All Pairs
     L+V+G layers; with train_accuracy the egocentric rows record the paper's footnote."""
-    from inon.experiments.spec import EGO_GEOMETRY_ROWS
+    from inon.experiments.engine.spec import EGO_GEOMETRY_ROWS
 
     result = run_egocentric_experiment(
         dataset_path,

@@ -13,12 +13,12 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import prepare
-from inon.experiments.egocentric import labelled_examples
-from inon.experiments.finetune import start_from
-from inon.experiments.models import row_model
-from inon.experiments.spec import ATTENTION_ROW
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import prepare
+from inon.experiments.engine.models import row_model
+from inon.experiments.engine.spec import ATTENTION_ROW
+from inon.experiments.tables.egocentric import labelled_examples
+from inon.experiments.training.finetune import start_from
 from inon.modelfolder import shipped_model_dir
 from inon.predict import Predictor
 from inon.train.loop import group_accuracy

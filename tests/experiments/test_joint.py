@@ -11,19 +11,19 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.spec import EGO_GEOMETRY_ROWS, TABLE_II_ROWS
+from inon.experiments.studies.learning_curve import run_learning_curve
+from inon.experiments.tables.egocentric import (
     render_markdown,
     run_egocentric_experiment,
-    train_predictor,
     write_egocentric_results,
 )
-from inon.experiments.egocentric.examples import labelled_examples
-from inon.experiments.egocentric.joint import load_joint_set, shared_objects
-from inon.experiments.errors import ExperimentError
-from inon.experiments.learning_curve import run_learning_curve
-from inon.experiments.spec import EGO_GEOMETRY_ROWS, TABLE_II_ROWS
+from inon.experiments.tables.egocentric.examples import labelled_examples
+from inon.experiments.tables.egocentric.joint import load_joint_set, shared_objects
+from inon.experiments.training.predictor import train_predictor
 from inon.features import ObjectEmbeddings
 from inon.models.ego import load_ego_models
 from inon.report import build_report

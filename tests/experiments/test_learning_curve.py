@@ -15,11 +15,15 @@ from typer.testing import CliRunner
 from inon.choices import Relation
 from inon.cli import app
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext
-from inon.experiments.egocentric.joint import joined, pairs_of_dataset
-from inon.experiments.errors import ExperimentError
-from inon.experiments.learning_curve import first_pairs, read_learning_curve, run_learning_curve
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.studies.learning_curve import (
+    first_pairs,
+    read_learning_curve,
+    run_learning_curve,
+)
+from inon.experiments.tables.egocentric.joint import joined, pairs_of_dataset
 from inon.features import ObjectEmbeddings
 from inon.records import LearningCurve
 from inon.report import build_report

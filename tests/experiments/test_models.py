@@ -7,10 +7,15 @@ from pathlib import Path
 import pytest
 
 from inon.choices import Relation
-from inon.experiments.config import TrainConfig
-from inon.experiments.errors import ExperimentError
-from inon.experiments.models import row_model
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_EGO_ROWS, ROBOT_NO_EGO_ROWS, TABLE_II_ROWS
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.models import row_model
+from inon.experiments.engine.spec import (
+    ALLPAIRS_ROWS,
+    ROBOT_EGO_ROWS,
+    ROBOT_NO_EGO_ROWS,
+    TABLE_II_ROWS,
+)
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoModel
 from inon.models.object_data import ObjectDataClassifier
@@ -50,8 +55,8 @@ def test_a_pre_row_needs_the_pretraining_folder(embeddings: ObjectEmbeddings) ->
 
 
 def test_ego_rows_take_geometry_beside_l_v_but_no_prior(embeddings: ObjectEmbeddings) -> None:
-    from inon.experiments.errors import ExperimentError
-    from inon.experiments.spec import EGO_GEOMETRY_ROWS, Row
+    from inon.experiments.engine.errors import ExperimentError
+    from inon.experiments.engine.spec import EGO_GEOMETRY_ROWS, Row
     from inon.features.geometry import GEOMETRY_DIM
 
     config = TrainConfig(seeds=(1,), epochs=1)
@@ -72,7 +77,7 @@ def test_ego_rows_take_geometry_beside_l_v_but_no_prior(embeddings: ObjectEmbedd
 def test_m_att_trains_on_with_balanced_classes_and_in_without(
     embeddings: ObjectEmbeddings,
 ) -> None:
-    from inon.experiments.spec import ATTENTION_ROW
+    from inon.experiments.engine.spec import ATTENTION_ROW
 
     config = TrainConfig()
     on = row_model(ATTENTION_ROW, "on", embeddings, config)

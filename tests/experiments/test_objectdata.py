@@ -11,15 +11,15 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import AllPairs, ObjectTable, load_all_pairs, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.objectdata import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.pretraining import pretrained_path
+from inon.experiments.engine.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
+from inon.experiments.tables.objectdata import (
     allpairs_baselines,
     allpairs_row,
     robot_baselines,
     robot_no_ego_row,
 )
-from inon.experiments.pretraining import pretrained_path
-from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
 from inon.features import ObjectEmbeddings
 from inon.models.checkpoint import CheckpointError, load_checkpoint
 from inon.records import Record, records_from_json

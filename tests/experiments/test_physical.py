@@ -13,11 +13,17 @@ from inon.choices import EVAL_FOLDS, FOLDS
 from inon.data import AllPairs, ObjectTable, RobotPairs, load_all_pairs, load_robot_pairs
 from inon.data.readings import read_on
 from inon.data.votes import load_vote_shares
-from inon.experiments.config import TrainConfig
-from inon.experiments.objectdata import allpairs_row, pair_examples, robot_no_ego_row
-from inon.experiments.physical import PhysicalData, PhysicalDataError, physics_records
-from inon.experiments.pretraining import pretrained_path
-from inon.experiments.spec import ALLPAIRS_PHYSICAL_ROWS, PHYSICS_ROW, ROBOT_PHYSICAL_ROWS, Row
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.physical import PhysicalData, PhysicalDataError
+from inon.experiments.engine.pretraining import pretrained_path
+from inon.experiments.engine.spec import (
+    ALLPAIRS_PHYSICAL_ROWS,
+    PHYSICS_ROW,
+    ROBOT_PHYSICAL_ROWS,
+    Row,
+)
+from inon.experiments.tables.objectdata import allpairs_row, pair_examples, robot_no_ego_row
+from inon.experiments.tables.physics_row import physics_records
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
 from physicalcases import physical_data
@@ -114,7 +120,7 @@ def test_physics_row_chooses_its_rule_on_train(
 
 def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: ObjectTable) -> None:
     from inon.data import load_human_judgements
-    from inon.experiments.people import people_answers, people_records
+    from inon.experiments.tables.people import people_answers, people_records
 
     judgements = load_human_judgements(ycb_root, objects=objects)
     robot = load_robot_pairs(ycb_root, objects=objects)
@@ -138,8 +144,8 @@ def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: Obj
 def test_linear_row_chooses_its_penalty_on_dev(
     robot_subset: RobotPairs, physical: PhysicalData
 ) -> None:
-    from inon.experiments.linear import L2_GRID, linear_features, linear_records
-    from inon.experiments.spec import LINEAR_ROW
+    from inon.experiments.engine.spec import LINEAR_ROW
+    from inon.experiments.tables.linear import L2_GRID, linear_features, linear_records
 
     folds = {f: robot_subset.get(f, "in") for f in FOLDS}
     features = linear_features(physical, folds["train"])
@@ -177,8 +183,8 @@ def test_linear_row_chooses_its_penalty_on_dev(
 def test_linear_rows_of_each_feature_set_and_the_ablation_table(
     ycb_root: Path, robot_subset: RobotPairs, physical: PhysicalData
 ) -> None:
-    from inon.experiments.ablation_table import ablation_markdown
-    from inon.experiments.linear import FEATURE_SETS, linear_features, linear_records
+    from inon.experiments.tables.ablation_table import ablation_markdown
+    from inon.experiments.tables.linear import FEATURE_SETS, linear_features, linear_records
 
     folds = {f: robot_subset.get(f, "in") for f in FOLDS}
     widths = {f: linear_features(physical, folds["train"], f).shape[1] for f in FEATURE_SETS}
@@ -214,10 +220,10 @@ def test_a_context_can_leave_the_learned_physical_rows_out(
 ) -> None:
     from dataclasses import replace
 
-    from inon.experiments.context import ExperimentContext
-    from inon.experiments.objectdata_jobs import robot_rows
-    from inon.experiments.pretraining import allpairs_rows
-    from inon.experiments.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+    from inon.experiments.engine.context import ExperimentContext
+    from inon.experiments.engine.pretraining import allpairs_rows
+    from inon.experiments.engine.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS
+    from inon.experiments.tables.objectdata_jobs import robot_rows
 
     all_pairs = load_all_pairs(ycb_root)
     ctx = ExperimentContext(objects, all_pairs, robot_subset, embeddings, "digest", physical)

@@ -15,10 +15,10 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import RobotPair, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare
-from inon.experiments.errors import ExperimentError
-from inon.experiments.robustness import (
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.studies.robustness import (
     DetectorSpec,
     attention_box,
     majority_of,
@@ -26,8 +26,8 @@ from inon.experiments.robustness import (
     run_robustness,
     score_cell,
 )
-from inon.experiments.robustness import test_fold_examples as fold_examples
-from inon.experiments.robustness_records import RobustnessResults
+from inon.experiments.studies.robustness import test_fold_examples as fold_examples
+from inon.experiments.studies.robustness_records import RobustnessResults
 from inon.records import RecordError
 from inon.report.build import build_report
 from inon.train.loop import Examples

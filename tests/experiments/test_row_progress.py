@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from functools import partial
 
-from inon.experiments.runner import Job, RowProgress, expect_rows, run_jobs
+from inon.experiments.engine.runner import Job, RowProgress, expect_rows, run_jobs
 from inon.records import Record
 
 

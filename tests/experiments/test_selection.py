@@ -12,8 +12,10 @@ import pytest
 
 from inon.choices import FOLDS
 from inon.data import ObjectTable, RobotPair, RobotPairs, load_robot_pairs
-from inon.experiments.errors import ExperimentError
-from inon.experiments.linear import (
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.physical import PhysicalData
+from inon.experiments.engine.selection import CVConfig, check_selection, object_splits
+from inon.experiments.tables.linear import (
     CORRECTION_L2_GRID,
     EXTRA_LINEAR_ROWS,
     FeatureMaker,
@@ -21,8 +23,6 @@ from inon.experiments.linear import (
     linear_records,
     prior_logits,
 )
-from inon.experiments.physical import PhysicalData
-from inon.experiments.selection import CVConfig, check_selection, object_splits
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
 from physicalcases import physical_data

@@ -54,7 +54,7 @@ def test_a_registered_object_without_a_word_vector_is_left_out_by_name(
 ) -> None:
     """Registered with --no-embed, its descriptions holding no GloVe word: training for the
     others goes on, and one line names it."""
-    from inon.experiments.context import prepare
+    from inon.experiments.engine.context import prepare
     from inon.objects import ObjectRegistry
 
     registry = tmp_path / "registry"

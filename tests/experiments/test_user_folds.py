@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 
 from inon.data import load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import ExperimentContext, prepare, with_folds
-from inon.experiments.egocentric import ExperimentError, train_predictor
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import ExperimentContext, prepare, with_folds
+from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.training.predictor import train_predictor
 from inon.trials import TrialDataset
 from inon.trials.folds import Folds, write_folds
 
@@ -75,6 +76,6 @@ def test_folds_naming_unknown_objects_are_refused(
     with pytest.raises(UnknownObjectError, match="nobody"):
         with_folds(ctx, small_trials, tmp_path / "folds.json")
     with pytest.raises(ExperimentError):
-        from inon.experiments.cli import _context
+        from inon.experiments.engine.options import experiment_context as _context
 
         _context(None, folds=tmp_path)

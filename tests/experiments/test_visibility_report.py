@@ -10,14 +10,14 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.data import load_robot_pairs
-from inon.experiments.egocentric import relabel_from_trials
-from inon.experiments.visibility import (
+from inon.experiments.studies.visibility import (
     PairTruth,
     VisibilityError,
     inside_share,
     label_ceiling,
     visibility_report,
 )
+from inon.experiments.tables.egocentric import relabel_from_trials
 from inon.records import Record, Stats
 from inon.sim.runner import SimConfig, run_simulation
 from inon.sim.visibility import measure_visibility
@@ -114,7 +114,7 @@ def test_cli_writes_json_and_markdown(tmp_path: Path, simulated: tuple[Path, Pat
 def test_mask_tree_finds_a_two_feature_rule() -> None:
     import numpy as np
 
-    from inon.experiments.visibility import fit_mask_tree
+    from inon.experiments.studies.visibility import fit_mask_tree
 
     rng = np.random.default_rng(0)
     x = rng.random((200, 3))
@@ -125,7 +125,7 @@ def test_mask_tree_finds_a_two_feature_rule() -> None:
 
 
 def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
-    from inon.experiments.visibility import accuracy_by_agreement
+    from inon.experiments.studies.visibility import accuracy_by_agreement
 
     truths = {
         ("a", "b"): PairTruth("test", 0, (1, 1, 0)),
@@ -150,7 +150,7 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
 
 
 def test_a_results_file_is_read_as_checked_records(tmp_path: Path) -> None:
-    from inon.experiments.visibility import accuracy_by_visibility, read_result_records
+    from inon.experiments.studies.visibility import accuracy_by_visibility, read_result_records
 
     record = Record(
         "robotpairs",
@@ -185,7 +185,7 @@ def test_a_results_file_is_read_as_checked_records(tmp_path: Path) -> None:
 def test_the_open_mouth_oracle_tells_a_closed_top_from_a_cup() -> None:
     """An O_G on a can's closed top lies inside its outline as one in a cup does: the masks
     alone cannot tell them apart, the oracle that knows O_T's mouth can."""
-    from inon.experiments.visibility import mask_oracle, open_targets
+    from inon.experiments.studies.visibility import mask_oracle, open_targets
 
     def record(grasped: str, target: str, inside: int, label: int) -> dict[str, object]:
         return {

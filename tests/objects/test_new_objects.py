@@ -12,8 +12,8 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.data import ObjectTable, load_robot_pairs
-from inon.experiments.config import TrainConfig
-from inon.experiments.prior import train_prior
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.training.prior import train_prior
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.objects import ObjectRegistry

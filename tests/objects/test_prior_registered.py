@@ -12,8 +12,7 @@ import pytest
 
 from inon.data import ObjectTable
 from inon.data.pairs import AllPairs, RobotPair, RobotPairs
-from inon.experiments.context import prepare
-from inon.experiments.objectdata_jobs import ensure_prior
+from inon.experiments.engine.context import ensure_prior, prepare
 from inon.objects import Geometry, ObjectRegistry
 from inon.sim.errors import SimError
 from inon.sim.prior import PhysicsPrior, PriorConfig, physics_prior, prior_path

@@ -17,10 +17,10 @@ from typer.testing import CliRunner
 
 from bagcases import frames, make_bag
 from inon.cli import app
-from inon.experiments.context import prepare
-from inon.experiments.egocentric import run_egocentric_experiment
-from inon.experiments.objectdata import TrainConfig
-from inon.experiments.spec import TABLE_II_ROWS
+from inon.experiments.engine.context import prepare
+from inon.experiments.engine.spec import TABLE_II_ROWS
+from inon.experiments.tables.egocentric import run_egocentric_experiment
+from inon.experiments.tables.objectdata import TrainConfig
 from inon.ingest.pipeline import ingest_bags
 from inon.parallel import ExecutorConfig
 from inon.sim.runner import SimConfig, SimDomain, run_simulation

@@ -10,7 +10,7 @@ import pytest
 
 from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
 from inon.data.manifest import load_manifest
-from inon.experiments.context import ExperimentContext
+from inon.experiments.engine.context import ExperimentContext
 from inon.features import ObjectEmbeddings
 from reportcases import make_results, make_trials
 from threads import one_thread

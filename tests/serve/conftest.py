@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from inon.client import InonClient
-from inon.experiments.config import TrainConfig
-from inon.experiments.context import prepare
-from inon.experiments.egocentric import train_predictor
+from inon.experiments.engine.config import TrainConfig
+from inon.experiments.engine.context import prepare
+from inon.experiments.training.predictor import train_predictor
 from inon.predict import Predictor
 from inon.serve.app import create_app
 from servecases import running

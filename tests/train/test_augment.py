@@ -107,7 +107,7 @@ def test_parse_reads_the_cli_form_and_refuses_anything_else() -> None:
 
 
 def test_a_train_config_names_its_augmentation_only_when_on() -> None:
-    from inon.experiments.config import TrainConfig
+    from inon.experiments.engine.config import TrainConfig
 
     assert "augmentation" not in TrainConfig().as_dict()
     assert "augmentation" not in TrainConfig(augmentation=Augmentation()).as_dict()

@@ -36,8 +36,8 @@ import torch
 from torch import nn
 
 from inon.choices import FOLDS, Relation
-from inon.experiments.context import prepare
-from inon.experiments.egocentric.examples import (
+from inon.experiments.engine.context import prepare
+from inon.experiments.tables.egocentric.examples import (
     examples_file,
     labelled_examples,
     load_examples,

@@ -10,7 +10,7 @@ import sys
 from collections import defaultdict
 
 from inon.data.pairs import load_robot_pairs
-from inon.experiments.egocentric.matching import match_robot_pairs
+from inon.experiments.tables.egocentric.matching import match_robot_pairs
 from inon.features.relief import CHANNEL_NAMES, trial_relief
 from inon.trials import TrialDataset
 

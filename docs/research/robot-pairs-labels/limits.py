@@ -3,7 +3,7 @@
     .venv/bin/python docs/research/robot-pairs-labels/limits.py RESULTS [--out docs/research/robot-pairs-labels.md]
 
 Reads RESULTS/sim_agreement.json (`inon sim agreement --json ...`) and
-RESULTS/robotpairs_no_ego.json (`inon experiment robotpairs --no-ego --out RESULTS`), the
+RESULTS/robotpairs_no_ego.json (`inon experiment robotpairs-no-ego --out RESULTS`), the
 robot's and the people's labels, and the physics prior of the default settings from the inon
 cache (made by those runs; this script never simulates it). It writes a markdown report:
 
@@ -40,8 +40,8 @@ from inon.data.objects import load_objects
 from inon.data.pairs import RobotPair, load_all_pairs, load_human_judgements, load_robot_pairs
 from inon.data.readings import read_on
 from inon.data.votes import load_vote_shares
-from inon.experiments.people import people_answers
-from inon.experiments.physical import _rule_scores, physics_rule
+from inon.experiments.tables.people import people_answers
+from inon.experiments.tables.physics_row import _rule_scores, physics_rule
 from inon.features.geometry import FIT_MARGIN, object_geometry
 from inon.report.results import Experiment, load_experiment
 from inon.sim.catalog import quat_matrix

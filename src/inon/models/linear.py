@@ -1,5 +1,5 @@
 """A logistic regression with explicit parameters: the small model on geometry G and the physics
-prior P (`inon.experiments.linear`).
+prior P (`inon.experiments.tables.linear`).
 
 Fitted by Newton's method in float64 on the (weighted) mean log loss plus `l2` times the
 squared weights (the bias is not penalised, nor the columns named `unpenalised`: a learned

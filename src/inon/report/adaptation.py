@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure as PlotFigure
 
-from inon.experiments.adaptation import AdaptationResults, Curve, goal_lines
+from inon.experiments.studies.adaptation import AdaptationResults, Curve, goal_lines
 from inon.report.context import ReportContext
 from inon.report.document import Block, Bullets, Code, Figure, Image, Paragraph, Section, Table
 from inon.report.errors import ReportError

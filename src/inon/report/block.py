@@ -323,7 +323,7 @@ def figures_markdown(results: Results, goals: Goals) -> str:
 def _linear_ablation_lines(results: Results) -> list[str]:
     """The deterministic ablation (`inon experiment ablation`: G, P, G+P; both readings; vote
     shares), dev and test, when the folder holds it."""
-    from inon.experiments.ablation_table import ablation_markdown
+    from inon.experiments.tables.ablation_table import ablation_markdown
 
     found = results.get("ablation")
     if found is None:

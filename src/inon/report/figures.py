@@ -15,7 +15,7 @@ from matplotlib.ticker import MaxNLocator
 
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
-from inon.experiments.spec import BASELINES
+from inon.experiments.engine.spec import BASELINES
 from inon.records import CurvePoint, Record
 from inon.report.tables import by_cell, row_order
 

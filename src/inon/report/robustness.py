@@ -9,7 +9,7 @@ from matplotlib.figure import Figure as PlotFigure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from inon.experiments.robustness_records import HardTrial, RobustnessResults
+from inon.experiments.studies.robustness_records import HardTrial, RobustnessResults
 from inon.features.rgbd import FULL_WIDTH
 from inon.records import RecordError
 from inon.report.context import ReportContext, safe_name

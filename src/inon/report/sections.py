@@ -13,7 +13,7 @@ from typing import Any
 
 from inon import __version__
 from inon.choices import RELATIONS
-from inon.experiments.results import joint_text
+from inon.experiments.engine.results import joint_text
 from inon.features.rgbd import rgbd_features
 from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
 from inon.report import figures

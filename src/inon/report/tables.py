@@ -8,14 +8,14 @@ from dataclasses import dataclass
 
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
-from inon.experiments.results import (
+from inon.experiments.engine.results import (
     ON_READINGS_NOTE,
     PROTOCOL_NOTE,
     ROW_ORDER,
     column,
     column_titles,
 )
-from inon.experiments.spec import (
+from inon.experiments.engine.spec import (
     ATTENTION_ROW,
     BASELINES,
     ROBOT_EGO_ROWS,
@@ -71,7 +71,7 @@ TABLES = (
         "Table A2 without egocentric input — every Robot Pair",
         "robotpairs_no_ego",
         None,
-        "inon experiment robotpairs --no-ego",
+        "inon experiment robotpairs-no-ego",
     ),
 )
 
@@ -89,7 +89,7 @@ def row_order(records: Sequence[Record]) -> list[str]:
 
 def by_cell(records: Sequence[Record]) -> dict[tuple[str, str, str], Record]:
     """(fold, row, column) -> record; the column is the relation, or "on:paper" for ON read
-    the paper's way (`inon.experiments.results.column`)."""
+    the paper's way (`inon.experiments.engine.results.column`)."""
     return {(r.fold, r.row, column(r)): r for r in records}
 
 

@@ -1,0 +1,2 @@
+"""The table engine: rows as data (`spec`), the row models, the job runner, stages, resumable
+parts, cache keys, results writing, the training settings and the experiment context."""
