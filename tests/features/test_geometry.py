@@ -15,8 +15,9 @@ from inon.features.geometry import (
     object_geometry,
     pair_vector,
 )
-from inon.sim.catalog import euler_quat, load_catalog
+from inon.sim.catalog import load_catalog
 from inon.sim.scene import footprint_radius
+from inon.sim.shapes import euler_quat
 
 
 def _folds(objects: ObjectTable) -> list[list[str]]:

@@ -17,8 +17,8 @@ from typing import Protocol
 import numpy as np
 
 from inon.sim._pybullet import pybullet
-from inon.sim.catalog import MATERIALS, Vec3
 from inon.sim.scene import TABLE_COLOR, DropScene
+from inon.sim.shapes import MATERIALS, Vec3
 
 WIDTH = 640
 HEIGHT = 480

@@ -8,7 +8,7 @@ import math
 from typing import TYPE_CHECKING
 
 from inon.sim._pybullet import pybullet
-from inon.sim.catalog import euler_quat
+from inon.sim.shapes import euler_quat
 from inon.sim.world import ClutterPlacement
 
 if TYPE_CHECKING:

@@ -29,12 +29,13 @@ from inon.sim.camera import (
     Lighting,
     SensorNoise,
 )
-from inon.sim.catalog import Catalog, ObjectModel, builtin_catalog_path, load_catalog
+from inon.sim.catalog import Catalog, builtin_catalog_path, load_catalog
 from inon.sim.domains import Domains, TrialDomains, domain_seed, trial_domains
 from inon.sim.errors import SimError
 from inon.sim.locate import target_location
 from inon.sim.scene import DropScene, DropSettings, Outcome
 from inon.sim.sensors import DEFAULT_SENSOR, sensor_camera
+from inon.sim.shapes import ObjectModel
 from inon.sim.survey import MIN_EYE_DISTANCE_M as MIN_EYE_DISTANCE_M
 from inon.sim.survey import MIN_EYE_OFFSET_M as MIN_EYE_OFFSET_M
 from inon.sim.survey import SimDomain as SimDomain
