@@ -284,7 +284,8 @@ def main() -> None:
 def keep_cost(folder: Path, sizes: list[str], answers: int = 500) -> None:
     """What keeping one answer costs by itself, in this process: `KeptStore.keep` of the
     bench's scans (file written and renamed, record committed), p50 and p99."""
-    from inon.serve.kept import KeptScans, KeptStore
+    from inon.serve.kept import KeptStore
+    from inon.serve.kept_scans import KeptScans
 
     with KeptStore(folder) as store:
         for size in sizes:

@@ -24,8 +24,10 @@ from inon.cli import app as inon_cli
 from inon.client import InonClient, ServiceError
 from inon.predict import Predictor
 from inon.serve.app import create_app
+from inon.serve.errors import KeptError
 from inon.serve.keeper import Keeper
-from inon.serve.kept import DB_NAME, KeptError, KeptScans, KeptStore
+from inon.serve.kept import DB_NAME, KeptStore
+from inon.serve.kept_scans import KeptScans
 from servecases import GRASPED, TARGET, TOKEN, random_scans, running
 
 

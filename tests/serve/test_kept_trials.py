@@ -11,7 +11,8 @@ import numpy as np
 from typer.testing import CliRunner
 
 from inon.cli import app as inon_cli
-from inon.serve.kept import KeptScans, KeptStore
+from inon.serve.kept import KeptStore
+from inon.serve.kept_scans import KeptScans
 from inon.serve.kept_trials import kept_provenance
 from inon.trials import TrialDataset
 from servecases import random_scans

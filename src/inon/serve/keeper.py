@@ -15,7 +15,9 @@ from typing import Any
 from starlette.concurrency import run_in_threadpool
 
 from inon.predict import Scan
-from inon.serve.kept import KeptError, KeptScans, KeptStore
+from inon.serve.errors import KeptError
+from inon.serve.kept import KeptStore
+from inon.serve.kept_scans import KeptScans
 
 LOG = logging.getLogger("inon.serve")
 

@@ -39,24 +39,20 @@ import sqlite3
 import threading
 import time
 import uuid
-import zlib
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-import numpy as np
-
 from inon._io import _UMASK
-from inon.errors import InonError
+from inon.serve.errors import KeptError
+from inon.serve.kept_scans import KeptScans, read_scan_file, scan_file_bytes
 
 STORE_VERSION = 1
 DB_NAME = "kept.sqlite"
 SCANS_DIR = "scans"
 KEEP_DIRNAME = "kept"  # the default store under inon's data folder
 BUSY_TIMEOUT_MS = 10_000
-ARRAYS = ("pre_rgb", "pre_depth", "post_rgb", "post_depth")
-SCAN_MAGIC = b"INONKEPT1\n"
 PRUNE_TO = 0.9  # a store over its cap is pruned to this fraction of it
 _SCAN_NAME = re.compile(r"^(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans$")
 _TEMP_NAME = re.compile(r"^\.(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans\.tmp$")
@@ -93,30 +89,12 @@ _COLUMNS = (
 )
 
 
-class KeptError(InonError):
-    """A store that cannot be opened or written, or a request about an answer it lacks."""
-
-    def __init__(self, reason: str, path: str | Path | None = None, *, status: int = 422) -> None:
-        super().__init__(reason, path)
-        self.status = status
-
-
 def default_keep_dir() -> Path:
     """Where `inon serve` and `inon ros` keep answers unless told: under inon's data folder
     ($INON_CACHE, else ~/.cache/inon)."""
     from inon.data.cache import cache_dir
 
     return cache_dir() / KEEP_DIRNAME
-
-
-@dataclass(frozen=True)
-class KeptScans:
-    """The four arrays of an answer's scans, as the model was given them."""
-
-    pre_rgb: np.ndarray
-    pre_depth: np.ndarray
-    post_rgb: np.ndarray
-    post_depth: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -176,60 +154,6 @@ class VerifyReport:
         ]
         out.append("ok" if self.ok else f"{len(self.problems)} problem(s)")
         return out
-
-
-def _scan_bytes(scans: KeptScans) -> bytes:
-    """A scan file: `SCAN_MAGIC`, the header's length (4 bytes, little-endian), the header
-    (JSON: each array's name, dtype and shape, and whether the data are zlib-compressed: a
-    reader takes both; the service writes them raw),
-    then the arrays' bytes one after another (C order). Cheaper to write than an  by
-    ten times (a 64x48 answer's file in ~50 us)."""
-    arrays = [np.ascontiguousarray(getattr(scans, name)) for name in ARRAYS]
-    # Raw: compressing a 640x480 answer's 4 MB cost hundreds of milliseconds of CPU (zlib,
-    # level 1) against a few to write it; the size cap bounds the disk.
-    payload = b"".join(a.tobytes() for a in arrays)
-    compressed = False
-    header = json.dumps(
-        {
-            "arrays": [
-                [n, a.dtype.str, list(a.shape)] for n, a in zip(ARRAYS, arrays, strict=True)
-            ],
-            "zlib": compressed,
-        }
-    ).encode("utf-8")
-    return SCAN_MAGIC + len(header).to_bytes(4, "little") + header + payload
-
-
-def read_scan_file(path: Path) -> KeptScans:
-    """The arrays of one scan file (a KeptError naming it when it cannot be read)."""
-    try:
-        data = path.read_bytes()
-    except OSError as error:
-        raise KeptError(f"unreadable scan file: {error.strerror}", path) from error
-    try:
-        if not data.startswith(SCAN_MAGIC):
-            raise ValueError("not a kept scan file")
-        start = len(SCAN_MAGIC) + 4
-        length = int.from_bytes(data[len(SCAN_MAGIC) : start], "little")
-        header = json.loads(data[start : start + length])
-        payload = data[start + length :]
-        if header["zlib"]:
-            payload = zlib.decompress(payload)
-        arrays: dict[str, np.ndarray] = {}
-        offset = 0
-        for name, dtype, shape in header["arrays"]:
-            kind = np.dtype(dtype)
-            size = int(np.prod(shape)) * kind.itemsize
-            if offset + size > len(payload):
-                raise ValueError("truncated")
-            chunk = payload[offset : offset + size]
-            arrays[name] = np.frombuffer(chunk, dtype=kind).reshape(shape)
-            offset += size
-        if offset != len(payload) or set(arrays) != set(ARRAYS):
-            raise ValueError("its arrays do not fill it")
-        return KeptScans(**arrays)
-    except (ValueError, KeyError, TypeError, zlib.error) as error:
-        raise KeptError(f"unreadable scan file: {error}", path) from error
 
 
 def _alive(pid: int) -> bool:
@@ -346,7 +270,7 @@ class KeptStore:
         """Keep one answer; its id, once the record is committed."""
         answer_id = uuid.uuid4().hex
         relative = f"{SCANS_DIR}/{answer_id[:2]}/{answer_id}-w{self._pid}.scans"
-        data = _scan_bytes(scans)
+        data = scan_file_bytes(scans)
         digest = hashlib.sha256(data).hexdigest()
         path = self.folder / relative
         self._write_file(path, data)

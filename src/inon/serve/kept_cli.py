@@ -21,7 +21,8 @@ KeptFolder = Annotated[
 
 
 def _open(folder: Path | None, *, recover: bool = False) -> tuple[Path, KeptStore]:
-    from inon.serve.kept import KeptError, KeptStore, default_keep_dir
+    from inon.serve.errors import KeptError
+    from inon.serve.kept import KeptStore, default_keep_dir
 
     chosen = folder if folder is not None else default_keep_dir()
     if not (chosen / "kept.sqlite").is_file():

@@ -29,7 +29,8 @@ from PIL import Image
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
-from inon.serve.kept import KeptAnswer, KeptError, KeptStore
+from inon.serve.errors import KeptError
+from inon.serve.kept import KeptAnswer, KeptStore
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH
 
 REVIEW_PATH = "/review"
