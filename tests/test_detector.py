@@ -17,7 +17,8 @@ from typer.testing import CliRunner
 
 from inon.client import InonClient
 from inon.ingest.bagwriter import BagFrame, write_bag
-from inon.modelfolder import MANIFEST_NAME, load_model_folder, shipped_model_dir
+from inon.modelfolder import load_model_folder, shipped_model_dir
+from inon.modelmanifest import MANIFEST_NAME
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.predict import Predictor, Scan, save_predictor
 from inon.predict_cli import predict_command

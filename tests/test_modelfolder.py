@@ -18,13 +18,8 @@ import pytest
 import torch
 
 from inon.features.objects import ObjectEmbeddings
-from inon.modelfolder import (
-    MANIFEST_NAME,
-    ModelFolderError,
-    Provenance,
-    leftovers,
-    load_model_folder,
-)
+from inon.modelfolder import leftovers, load_model_folder
+from inon.modelmanifest import MANIFEST_NAME, ModelFolderError, Provenance
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
 from inon.models.object_data import ObjectDataClassifier
 from inon.predict import Prediction, Predictor, Scan, save_predictor

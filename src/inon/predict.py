@@ -28,7 +28,8 @@ from inon.features.relief import SEVERAL_CANDIDATES, LookedAt, located_relief_ba
 from inon.features.rgbd import rgbd_features_batch
 from inon.features.vision import VisionEncoder
 from inon.ingest.scans import Scan
-from inon.modelfolder import ModelFolder, Provenance, load_model_folder, save_model_folder
+from inon.modelfolder import ModelFolder, load_model_folder, save_model_folder
+from inon.modelmanifest import Provenance
 from inon.models.ego import EgoModel
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.rowwise import rowwise_softmax, rowwise_twin

@@ -81,7 +81,8 @@ def train_predictor(
     """
     from inon.experiments.engine.keys import dataset_stamp
     from inon.experiments.training.prior import train_prior
-    from inon.modelfolder import Provenance, check_replaceable, source_commit
+    from inon.modelfolder import check_replaceable, source_commit
+    from inon.modelmanifest import Provenance
     from inon.predict import save_predictor  # predict imports the models, not experiments
 
     rows = {row.label: row for row in EGO_TABLE_ROWS}
