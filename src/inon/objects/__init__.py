@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from inon.objects.errors import RegistryError
+from inon.objects.geometry import Geometry
 from inon.objects.registry import (
     ENV_VAR,
-    Geometry,
     ObjectRegistry,
     RegisteredObject,
-    RegistryError,
     default_registry_dir,
     tokenize,
 )

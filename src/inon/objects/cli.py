@@ -12,14 +12,9 @@ import typer
 from inon._cli_util import err_console, reports_errors
 from inon.cli_options import DataRoot, Registry
 from inon.data.objects import ObjectInfo, ObjectTable
-from inon.objects.registry import (
-    MATERIALS,
-    SHAPES,
-    Geometry,
-    ObjectRegistry,
-    RegistryError,
-    Shape,
-)
+from inon.objects.errors import RegistryError
+from inon.objects.geometry import MATERIALS, SHAPES, Geometry, Shape
+from inon.objects.registry import ObjectRegistry
 
 # The encoders `inon objects add` embeds with (those `inon experiment` uses by default).
 DEFAULT_ENCODERS = {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}

@@ -20,25 +20,24 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import hashlib
-import io
 import json
-import math
 import os
 import re
 import shutil
 import string
 import tempfile
 import time
-import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from inon._io import remove_stale_temporaries, write_json
-from inon._pil import to_rgb
 from inon.data.objects import ObjectInfo, ObjectTable
-from inon.errors import InonError, echo
+from inon.errors import echo
+from inon.objects.errors import RegistryError
+from inon.objects.geometry import Geometry
+from inon.objects.photos import read_photo
 
 ENV_VAR = "INON_OBJECTS"
 REGISTRY_FILE = "registry.json"
@@ -47,26 +46,13 @@ REGISTRY_VERSION = 1
 ENTRY_FILE = "object.json"
 ENTRY_FORMAT = "inon-object"
 
-Shape = Literal["box", "cylinder", "sphere", "container"]
-SHAPES: tuple[str, ...] = ("box", "cylinder", "sphere", "container")
-MATERIALS: tuple[str, ...] = ("matte", "plastic", "glossy", "metal", "transparent")
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.\-]{0,63}$")
-_MIN_PHOTO_SIDE = 16
-MAX_PHOTO_BYTES = 64 * 1024 * 1024  # read no further: a photo is a few MB
-# 8000 x 8000: above any phone camera's photo, far below what fills memory when decoded.
-MAX_PHOTO_PIXELS = 64_000_000
-_MIN_SIZE_M, _MAX_SIZE_M = 0.002, 1.5  # a tabletop object; beyond is a unit mistake
-_MIN_MASS_KG, _MAX_MASS_KG = 0.001, 25.0
 _KEY_SEPARATORS = re.compile(r"[\s\-_.]+")
 _LEADING_ZEROS = re.compile(r"^0+(?=\d)")
 LOCK_FILE = ".lock"
 # The hidden folders of a writer at work: an entry being built, replaced or removed.
 _LEFTOVER = re.compile(r"^\.(new|old|removed)-")
 REGISTERED_ID_BASE = 10_000  # object ids of registered objects start here (the paper's: 0..89)
-
-
-class RegistryError(InonError):
-    """A registry folder, entry or input (photo, description, name, geometry) that is not valid."""
 
 
 def default_registry_dir() -> Path:
@@ -92,116 +78,6 @@ def tokenize(description: str) -> tuple[str, ...]:
     punctuation around words dropped (the paper's expressions are such token lists)."""
     words = (word.strip(string.punctuation) for word in description.lower().split())
     return tuple(word for word in words if word)
-
-
-@dataclass(frozen=True)
-class Geometry:
-    """What the simulator needs to build the object (sizes in metres, mass in kg).
-
-    size: box: x, y, z; cylinder and sphere: diameter, diameter, height; container (a hollow
-    vessel): outer diameter at the rim, at the bottom, and height. opening: a container's
-    inner diameter at the rim (the walls are half the difference to the rim's)."""
-
-    shape: Shape
-    size: tuple[float, float, float]
-    mass: float
-    opening: float | None = None
-    material: str = "plastic"
-    color: tuple[float, float, float] = (0.6, 0.6, 0.6)
-
-    def __post_init__(self) -> None:
-        if self.shape not in SHAPES:
-            raise RegistryError(f"shape {self.shape!r} is not one of {', '.join(SHAPES)}")
-        if len(self.size) != 3:
-            raise RegistryError(f"size needs three numbers (metres), got {list(self.size)}")
-        for value in self.size:
-            if not (math.isfinite(value) and _MIN_SIZE_M <= value <= _MAX_SIZE_M):
-                raise RegistryError(
-                    f"size {value} m is implausible for a tabletop object (must be in "
-                    f"[{_MIN_SIZE_M}, {_MAX_SIZE_M}] m; sizes are in metres)"
-                )
-        if not (math.isfinite(self.mass) and _MIN_MASS_KG <= self.mass <= _MAX_MASS_KG):
-            raise RegistryError(
-                f"mass {self.mass} kg is implausible (must be in [{_MIN_MASS_KG}, "
-                f"{_MAX_MASS_KG}] kg)"
-            )
-        if self.material not in MATERIALS:
-            raise RegistryError(f"material {self.material!r} is not one of {', '.join(MATERIALS)}")
-        if len(self.color) != 3 or not all(0 <= c <= 1 for c in self.color):
-            raise RegistryError(f"colour must be three numbers in [0, 1], got {list(self.color)}")
-        if self.shape == "container":
-            if self.opening is None:
-                raise RegistryError("a container needs --opening (inner diameter at the rim, m)")
-            top, bottom, height = self.size
-            if not _MIN_SIZE_M <= self.opening < top:
-                raise RegistryError(
-                    f"opening {self.opening} m must be smaller than the rim's outer diameter "
-                    f"{top} m"
-                )
-            wall = (top - self.opening) / 2
-            if 2 * wall >= min(top, bottom) / 2 or height <= 0.004:
-                raise RegistryError(
-                    f"a container of rim {top} m, bottom {bottom} m and opening "
-                    f"{self.opening} m has walls too thick to hold anything"
-                )
-        elif self.opening is not None:
-            raise RegistryError(f"only a container has an opening (shape is {self.shape})")
-
-    def catalog_entry(self, name: str) -> dict[str, Any]:
-        """This object as an `inon.sim.catalog` entry."""
-        x, y, z = self.size
-        shape: dict[str, Any]
-        if self.shape == "box":
-            shape = {"type": "box", "size": [x, y, z]}
-        elif self.shape == "cylinder":
-            shape = {"type": "cylinder", "radius": max(x, y) / 2, "height": z}
-        elif self.shape == "sphere":
-            shape = {"type": "sphere", "radius": max(x, y, z) / 2}
-        else:
-            assert self.opening is not None
-            wall = (x - self.opening) / 2
-            shape = {
-                "type": "container",
-                "top_radius": x / 2,
-                "bottom_radius": y / 2,
-                "height": z,
-                "wall": wall,
-                "bottom": min(max(wall, 0.003), z / 4),
-            }
-        return {
-            "name": name,
-            "shape": shape,
-            "mass": self.mass,
-            "colors": [list(self.color)],
-            "material": self.material,
-            "source": "registered with `inon objects add` (the user's measurements)",
-        }
-
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "shape": self.shape,
-            "size": list(self.size),
-            "mass": self.mass,
-            "opening": self.opening,
-            "material": self.material,
-            "color": list(self.color),
-        }
-
-    @classmethod
-    def from_json(cls, raw: Any) -> Geometry:
-        if not isinstance(raw, dict):
-            raise RegistryError(f"geometry must be an object, got {raw!r}")
-        try:
-            return cls(
-                shape=raw["shape"],
-                size=tuple(float(v) for v in raw["size"]),  # type: ignore[arg-type]
-                mass=float(raw["mass"]),
-                opening=None if raw.get("opening") is None else float(raw["opening"]),
-                material=str(raw.get("material", "plastic")),
-                color=tuple(float(v) for v in raw.get("color", (0.6, 0.6, 0.6))),  # type: ignore[arg-type]
-            )
-        except (KeyError, TypeError, ValueError) as error:
-            raise RegistryError(f"malformed geometry: {error!r}") from error
 
 
 @dataclass(frozen=True)
@@ -248,54 +124,6 @@ class RegisteredObject:
             "geometry": None if self.geometry is None else self.geometry.to_json(),
             "added": self.added,
         }
-
-
-def _too_many_pixels(declared: str) -> str:
-    return (
-        f"photo is {declared}, more than inon reads (at most {MAX_PHOTO_PIXELS:,} pixels, "
-        "8000x8000): scale it down"
-    )
-
-
-def read_photo(path: Path) -> tuple[bytes, str]:
-    """The photo's bytes and its file suffix; a file that is not a decodable image is an error."""
-    from PIL import Image, UnidentifiedImageError  # here: the CLI's --help imports this module
-
-    try:
-        with path.open("rb") as handle:  # a size read from the file, never trusted
-            data = handle.read(MAX_PHOTO_BYTES + 1)
-    except FileNotFoundError as error:
-        raise RegistryError("photo not found", path) from error
-    except OSError as error:
-        raise RegistryError(f"cannot read photo: {error.strerror}", path) from error
-    if len(data) > MAX_PHOTO_BYTES:
-        raise RegistryError(
-            f"photo is larger than {MAX_PHOTO_BYTES // (1024 * 1024)} MB; a photo of an "
-            "object needs far less (resize it)",
-            path,
-        )
-    try:
-        with warnings.catch_warnings():
-            # Pillow's own check of the declared size warns, then fails, far above ours.
-            warnings.simplefilter("error", Image.DecompressionBombWarning)
-            with Image.open(io.BytesIO(data)) as image:
-                kind, size = (image.format or "").lower(), image.size
-                if size[0] * size[1] > MAX_PHOTO_PIXELS:
-                    raise RegistryError(_too_many_pixels(f"{size[0]}x{size[1]}"), path)
-                image.load()  # decode every pixel: a truncated file fails here, not later
-                to_rgb(image)
-    except (Image.DecompressionBombWarning, Image.DecompressionBombError) as error:
-        declared = re.search(r"\((\d+) pixels\)", str(error))
-        count = f"{int(declared.group(1)):,} pixels" if declared else "too many pixels"
-        raise RegistryError(_too_many_pixels(count), path) from None
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
-        raise RegistryError(f"not an image that decodes: {error}", path) from error
-    if min(size) < _MIN_PHOTO_SIDE:
-        raise RegistryError(
-            f"photo is {size[0]}x{size[1]} pixels; at least {_MIN_PHOTO_SIDE} a side is needed",
-            path,
-        )
-    return data, {"jpeg": ".jpg", "mpo": ".jpg"}.get(kind, f".{kind or 'img'}")
 
 
 class ObjectRegistry:
