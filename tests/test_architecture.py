@@ -1,6 +1,6 @@
-"""The package's shape: no import circle between its modules.
+"""The package's shape: no module too long to read, no import circle between its modules.
 
-The check reads src/inon with `ast` alone (nothing of inon is imported). The import graph
+Both checks read src/inon with `ast` alone (nothing of inon is imported). The import graph
 holds the imports that run when a module is imported: those at module level, in its `if`,
 `try` and `with` blocks and in its class bodies; imports inside functions and under
 `if TYPE_CHECKING:` run later or never, so they are left out.
@@ -17,6 +17,7 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 PACKAGE = "inon"
+MAX_LINES = 600
 
 
 def module_files() -> dict[str, Path]:
@@ -191,6 +192,17 @@ def test_circles_are_found_and_named() -> None:
     circles = [c for c in strongly_connected(graph) if len(c) > 1]
     assert circles == [["a", "b", "c"]]
     assert shortest_circle(graph, circles[0]) == ["a", "b", "c", "a"]
+
+
+def test_no_module_over_600_lines() -> None:
+    long = {
+        name: n
+        for name, path in module_files().items()
+        if (n := len(path.read_text(encoding="utf-8").splitlines())) > MAX_LINES
+    }
+    assert not long, f"modules over {MAX_LINES} lines: " + ", ".join(
+        f"{name} ({n})" for name, n in sorted(long.items())
+    )
 
 
 def test_no_import_circle() -> None:

@@ -213,7 +213,7 @@ def test_a_target_location_and_domain_values_round_trip_and_old_trials_stay_vers
     tmp_path: Path,
 ) -> None:
     from inon.trials import TargetLocation
-    from inon.trials.dataset import encode_trial
+    from inon.trials.trialfile import encode_trial
 
     plain = make_trial(height=10, width=10)
     location = TargetLocation(

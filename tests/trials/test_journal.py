@@ -7,7 +7,8 @@ import multiprocessing
 from pathlib import Path
 
 from inon.trials import TrialDataset
-from inon.trials.dataset import INDEX_NAME, JOURNAL_MIN_ROWS, JOURNAL_NAME
+from inon.trials.dataset import JOURNAL_MIN_ROWS
+from inon.trials.index import INDEX_NAME, JOURNAL_NAME
 from trialcases import make_trial
 
 

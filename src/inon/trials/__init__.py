@@ -16,14 +16,9 @@ from typing import TYPE_CHECKING, Any
 from inon.trials.errors import TrialsError
 
 if TYPE_CHECKING:
-    from inon.trials.dataset import (
-        FORMAT_VERSION,
-        RESOLUTIONS,
-        Resolution,
-        TrialDataset,
-        encode_trial,
-        trial_row,
-    )
+    from inon.choices import RESOLUTIONS, Resolution
+    from inon.trials.dataset import TrialDataset
+    from inon.trials.index import trial_row
     from inon.trials.trial import (
         POOL_FACTOR,
         POOLED_HEIGHT,
@@ -35,14 +30,15 @@ if TYPE_CHECKING:
         normalize_depth,
         pool,
     )
+    from inon.trials.trialfile import FORMAT_VERSION, encode_trial
 
 _LAZY = {
-    "FORMAT_VERSION": "inon.trials.dataset",
-    "RESOLUTIONS": "inon.trials.dataset",
-    "Resolution": "inon.trials.dataset",
+    "FORMAT_VERSION": "inon.trials.trialfile",
+    "RESOLUTIONS": "inon.choices",
+    "Resolution": "inon.choices",
     "TrialDataset": "inon.trials.dataset",
-    "encode_trial": "inon.trials.dataset",
-    "trial_row": "inon.trials.dataset",
+    "encode_trial": "inon.trials.trialfile",
+    "trial_row": "inon.trials.index",
     "POOL_FACTOR": "inon.trials.trial",
     "POOLED_HEIGHT": "inon.trials.trial",
     "POOLED_WIDTH": "inon.trials.trial",

@@ -23,293 +23,48 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import hashlib
-import io
 import json
 import os
-import zipfile
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from inon._io import atomic_open, remove_stale_temporaries, write_json
-from inon.choices import RESOLUTIONS, Resolution, one_of
+from inon.choices import RESOLUTIONS, Resolution
 from inon.trials.errors import TrialsError
+from inon.trials.index import (
+    BROKEN_DIR,
+    CHECKSUM_FIELD,
+    INDEX_NAME,
+    JOURNAL_NAME,
+    PRODUCER_NAME,
+    ROW_FIELDS,
+    TRIALS_DIR,
+    check_key,
+    read_index,
+    read_index_file,
+    read_journal,
+    read_producer_copy,
+    row_copy,
+    trial_row,
+)
+from inon.trials.reports import RepairReport, VerifyReport
 from inon.trials.trial import (
     POOLED_HEIGHT,
     POOLED_WIDTH,
-    TargetLocation,
     Trial,
-    check_name,
-    make_key,
     pool,
 )
-
-FORMAT_NAME = "inon-trials"
-FORMAT_VERSION = 1  # of the index
-# Of a trial's file: 2 adds the optional target location and domain values to its meta; a
-# trial without them is written as version 1, as before.
-TRIAL_FORMAT_VERSION = 2
-INDEX_NAME = "index.json"
-JOURNAL_NAME = "index.journal"  # rows added since index.json was last written, one a line
-JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the index
-TRIALS_DIR = "trials"
-BROKEN_DIR = "broken"  # where `repair` moves trial files it cannot read
-# A copy of the index's producer record, so that `repair` keeps it when index.json is lost
-# (without it a repaired simulated set could not be resumed: its settings would be unknown).
-PRODUCER_NAME = "producer.json"
-_ARRAYS = ("pre_rgb", "post_rgb", "pre_depth", "post_depth")
-_ROW_FIELDS = (
-    "key",
-    "grasped",
-    "target",
-    "trial",
-    "label_in",
-    "label_on",
-    "source",
-    "height",
-    "width",
+from inon.trials.trialfile import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    archive_problem,
+    encode_trial,
+    file_checksum,
+    read_trial_file,
 )
-# The sha256 of the trial's file as written: a resuming writer compares it to tell a file
-# that was damaged or replaced (a flipped byte, another trial's file copied over it) without
-# decompressing it. Optional: rows written before it was recorded lack it.
-CHECKSUM_FIELD = "sha256"
 
-
-def _row_copy(row: dict[str, Any]) -> dict[str, Any]:
-    """A row's fields (the checksum too, when it has one)."""
-    copy = {name: row[name] for name in _ROW_FIELDS}
-    if isinstance(row.get(CHECKSUM_FIELD), str):
-        copy[CHECKSUM_FIELD] = row[CHECKSUM_FIELD]
-    return copy
-
-
-def file_checksum(data: bytes) -> str:
-    """The checksum an index row records for a trial file's bytes."""
-    return hashlib.sha256(data).hexdigest()
-
-
-def trial_row(trial: Trial) -> dict[str, Any]:
-    """The index row describing a trial."""
-    return {
-        "key": trial.key,
-        "grasped": trial.grasped,
-        "target": trial.target,
-        "trial": trial.trial,
-        "label_in": trial.label_in,
-        "label_on": trial.label_on,
-        "source": trial.source,
-        "height": trial.height,
-        "width": trial.width,
-    }
-
-
-def encode_trial(trial: Trial) -> bytes:
-    """A trial's file as bytes (compressed .npz: the four arrays and a JSON `meta`)."""
-    meta: dict[str, Any] = {
-        "format": FORMAT_NAME,
-        "version": FORMAT_VERSION,
-        "grasped": trial.grasped,
-        "target": trial.target,
-        "trial": trial.trial,
-        "intrinsics": None if trial.intrinsics is None else list(trial.intrinsics),
-        "label_in": trial.label_in,
-        "label_on": trial.label_on,
-        "source": trial.source,
-    }
-    if trial.target_location is not None or trial.domains is not None:
-        meta["version"] = TRIAL_FORMAT_VERSION
-    if trial.target_location is not None:
-        meta["target_location"] = trial.target_location.to_json()
-    if trial.domains is not None:
-        meta["domains"] = trial.domains
-    meta_bytes = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
-    buffer = io.BytesIO()
-    np.savez_compressed(buffer, meta=meta_bytes, **{name: getattr(trial, name) for name in _ARRAYS})
-    return buffer.getvalue()
-
-
-def _check_version(version: object, path: Path, newest: int = FORMAT_VERSION) -> None:
-    if isinstance(version, bool) or not isinstance(version, int):
-        raise TrialsError(f"format version must be an integer, got {version!r}", path)
-    if version > newest:
-        raise TrialsError(
-            f"written in trial format version {version}, newer than this inon reads "
-            f"(up to {newest}); upgrade inon to read it",
-            path,
-        )
-    if version < 1:
-        raise TrialsError(f"unknown trial format version {version}", path)
-
-
-def _read_index(
-    index_path: Path,
-) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
-    """The resolution, the rows of index.json and its journal (see the module doc), and the
-    producer record (what made the trials, e.g. the simulator's settings; None: not said)."""
-    # The journal first: a writer folds it into index.json before emptying it, so a reader
-    # that races with that sees each row at least once (a key seen twice is one row).
-    journal, _ = _read_journal(index_path.parent / JOURNAL_NAME, 0)
-    resolution, rows, producer = _read_index_file(index_path)
-    return resolution, rows + journal, producer
-
-
-def _read_index_file(
-    index_path: Path,
-) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
-    try:
-        document = json.loads(index_path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        folder = index_path.parent
-        if any((folder / TRIALS_DIR).glob("*.npz")):
-            raise TrialsError(
-                "index.json is missing but trials/ holds trial files; rebuild the index with "
-                f"`inon trials repair {folder}`",
-                folder,
-            ) from None
-        raise TrialsError("not a trial dataset: index.json is missing", folder) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
-        raise TrialsError(f"unreadable index: {error}", index_path) from error
-    if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
-        raise TrialsError(f'not a trial dataset index (no "format": "{FORMAT_NAME}")', index_path)
-    _check_version(document.get("version"), index_path)
-    producer = document.get("producer")
-    if producer is not None and not isinstance(producer, dict):
-        raise TrialsError('"producer" must be a JSON object (what made the trials)', index_path)
-    found = document.get("resolution")
-    resolution = one_of(found, RESOLUTIONS) if isinstance(found, str) else None
-    if resolution is None:
-        raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {found!r}", index_path)
-    rows = document.get("trials")
-    if not isinstance(rows, list):
-        raise TrialsError('"trials" must be a list of rows', index_path)
-    for number, row in enumerate(rows):
-        _check_row(row, f"trial row {number}", index_path)
-    return resolution, rows, producer
-
-
-def _read_producer_copy(folder: Path) -> dict[str, Any] | None:
-    """The producer record kept beside the index (`PRODUCER_NAME`); None when there is none
-    or it is not a JSON object."""
-    try:
-        record = json.loads((folder / PRODUCER_NAME).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None
-    return record if isinstance(record, dict) else None
-
-
-def _check_row(row: object, where: str, path: Path) -> None:
-    if not isinstance(row, dict) or any(name not in row for name in _ROW_FIELDS):
-        raise TrialsError(f"{where} lacks one of the fields {_ROW_FIELDS}", path)
-    problem = _row_key_problem(row)
-    if problem is not None:
-        raise TrialsError(f"{where}: {problem}", path)
-
-
-def _read_journal(path: Path, offset: int) -> tuple[list[dict[str, Any]], int]:
-    """The rows of the journal's whole lines from byte `offset` on, and the offset after the
-    last whole line (a line without its newline is a crashed writer's and is left out)."""
-    try:
-        with path.open("rb") as handle:
-            handle.seek(offset)
-            data = handle.read()
-    except FileNotFoundError:
-        return [], 0
-    except OSError as error:
-        raise TrialsError(f"unreadable index journal: {error}", path) from error
-    whole = data[: data.rfind(b"\n") + 1]
-    rows: list[dict[str, Any]] = []
-    for number, line in enumerate(whole.splitlines()):
-        try:
-            row = json.loads(line)
-        except (UnicodeDecodeError, json.JSONDecodeError) as error:
-            raise TrialsError(f"unreadable index journal line: {error}", path) from error
-        _check_row(row, f"journal row {number}", path)
-        rows.append(row)
-    return rows, offset + len(whole)
-
-
-def _row_key_problem(row: dict[str, Any]) -> str | None:
-    """Why a row's key cannot name a trial file (None when it can), as a key written would."""
-    try:
-        check_name("grasped", row["grasped"])
-        check_name("target", row["target"])
-    except TrialsError as error:
-        return error.reason
-    number = row["trial"]
-    if isinstance(number, bool) or not isinstance(number, int) or number < 0:
-        return f"trial must be an integer >= 0, got {number!r}"
-    expected = make_key(row["grasped"], row["target"], number)
-    if row["key"] != expected:
-        return f"key {row['key']!r} is not grasped#target#trial ({expected!r})"
-    return None
-
-
-def check_key(key: object) -> str:
-    """`key` when it is a well-formed trial key (GRASPED#TARGET#N), else TrialsError."""
-    parts = key.split("#") if isinstance(key, str) else []
-    if len(parts) != 3 or not parts[2].isdigit():
-        raise TrialsError(f"not a trial key (GRASPED#TARGET#N): {key!r}")
-    row = {"grasped": parts[0], "target": parts[1], "trial": int(parts[2]), "key": key}
-    problem = _row_key_problem(row)
-    if problem is not None:
-        raise TrialsError(f"not a trial key: {problem}")
-    return str(key)
-
-
-@dataclass
-class VerifyReport:
-    """What `TrialDataset.verify` found: (key, problem) per bad trial, and stray files."""
-
-    dataset: Path
-    checked: int = 0
-    bad: list[tuple[str, str]] = field(default_factory=list)
-    unindexed: list[str] = field(default_factory=list)  # trial files the index does not name
-    temporary: list[str] = field(default_factory=list)  # leftovers of interrupted writes
-
-    @property
-    def ok(self) -> bool:
-        return not self.bad
-
-    def summary(self) -> str:
-        return (
-            f"{self.dataset}: {self.checked} trial(s) checked, {len(self.bad)} bad, "
-            f"{len(self.unindexed)} file(s) not in the index, "
-            f"{len(self.temporary)} temporary file(s)"
-        )
-
-    def advice(self) -> str | None:
-        if self.bad:
-            return (
-                "rerun the command that wrote them (it re-creates missing and broken trials), "
-                "or `inon trials repair` to rebuild the index from the readable files"
-            )
-        if self.unindexed:
-            return "`inon trials repair` adds the files the index does not name"
-        return None
-
-
-@dataclass
-class RepairReport:
-    dataset: Path
-    indexed: int = 0
-    was_indexed: int = 0
-    moved: list[tuple[str, str]] = field(default_factory=list)  # (file, why) moved to broken/
-    removed_temporary: int = 0
-
-    def lines(self) -> list[str]:
-        lines = [
-            f"{self.dataset}: {file}: {why} (moved to {BROKEN_DIR}/)" for file, why in self.moved
-        ]
-        lines.append(
-            f"{self.dataset}: index rebuilt from the files: {self.indexed} trial(s) "
-            f"(the index named {self.was_indexed}), {len(self.moved)} unreadable file(s) moved "
-            f"to {BROKEN_DIR}/, {self.removed_temporary} temporary file(s) removed"
-        )
-        return lines
+JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the index
 
 
 class TrialDataset:
@@ -389,10 +144,10 @@ class TrialDataset:
         old_resolution: Resolution | None = None
         old_producer: dict[str, Any] | None = None
         with contextlib.suppress(TrialsError):
-            old_resolution, old_rows, old_producer = _read_index(path / INDEX_NAME)
+            old_resolution, old_rows, old_producer = read_index(path / INDEX_NAME)
             report.was_indexed = len(old_rows)
         if old_producer is None:  # index.json lost: its copy says what made the trials
-            old_producer = _read_producer_copy(path)
+            old_producer = read_producer_copy(path)
         if resolution is not None and resolution not in RESOLUTIONS:
             raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", path)
         probe = cls(path, "full", [])
@@ -484,16 +239,7 @@ class TrialDataset:
     def file_problem(self, key: str) -> str | None:
         """A quick look at a trial's file (no decompression): None when it is in place and its
         archive is whole, else what is wrong. Catches deleted and truncated files."""
-        file = self.trial_path(key)
-        try:
-            with zipfile.ZipFile(file) as archive:
-                names = set(archive.namelist())
-        except FileNotFoundError:
-            return "trial file is missing"
-        except (OSError, zipfile.BadZipFile, ValueError) as error:
-            return f"trial file is unreadable ({error})"
-        missing = [name for name in (*_ARRAYS, "meta") if f"{name}.npy" not in names]
-        return f"trial file lacks arrays {missing}" if missing else None
+        return archive_problem(self.trial_path(key))
 
     def needs_write(self, key: str) -> bool:
         """Whether a resuming writer must (re-)create this trial: it is not indexed, or its
@@ -576,38 +322,7 @@ class TrialDataset:
 
     def _read_trial(self, key: str) -> Trial:
         file = self.trial_path(key)
-        try:
-            with np.load(file, allow_pickle=False) as archive:
-                missing = [name for name in (*_ARRAYS, "meta") if name not in archive.files]
-                if missing:
-                    raise TrialsError(f"trial file lacks arrays {missing}", file)
-                arrays = {name: archive[name] for name in _ARRAYS}
-                meta = json.loads(archive["meta"].tobytes().decode("utf-8"))
-        except FileNotFoundError:
-            raise TrialsError("trial file named by the index is missing", file) from None
-        except (OSError, ValueError, zipfile.BadZipFile, UnicodeDecodeError, EOFError) as error:
-            raise TrialsError(f"unreadable trial file: {error}", file) from error
-        if not isinstance(meta, dict):
-            raise TrialsError("trial metadata is not a JSON object", file)
-        _check_version(meta.get("version"), file, TRIAL_FORMAT_VERSION)
-        try:
-            location = meta.get("target_location")
-            trial = Trial(
-                grasped=meta["grasped"],
-                target=meta["target"],
-                trial=meta["trial"],
-                intrinsics=None if meta["intrinsics"] is None else tuple(meta["intrinsics"]),
-                label_in=meta["label_in"],
-                label_on=meta["label_on"],
-                source=meta["source"],
-                target_location=None if location is None else TargetLocation.from_json(location),
-                domains=meta.get("domains"),
-                **arrays,
-            )
-        except KeyError as error:
-            raise TrialsError(f"trial metadata lacks {error}", file) from error
-        except TrialsError as error:
-            raise TrialsError(error.reason, file) from error
+        trial = read_trial_file(file)
         if trial.key != key:
             raise TrialsError(f"file holds trial {trial.key!r}, the index says {key!r}", file)
         return trial
@@ -655,8 +370,8 @@ class TrialDataset:
     def store_encoded(self, row: dict[str, Any], payload: bytes) -> dict[str, Any]:
         """Write a trial file encoded elsewhere (`encode_trial`, e.g. in a worker on another
         machine) under its row's key; returns the row, for `register`."""
-        if any(name not in row for name in _ROW_FIELDS):
-            raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
+        if any(name not in row for name in ROW_FIELDS):
+            raise TrialsError(f"index row lacks one of the fields {ROW_FIELDS}: {row}")
         key = check_key(row["key"])  # never a path outside the dataset
         if self._size_problem(row["height"], row["width"]):
             raise TrialsError(
@@ -666,7 +381,7 @@ class TrialDataset:
             )
         with atomic_open(self.trial_path(key)) as handle:
             handle.write(payload)
-        return {**{name: row[name] for name in _ROW_FIELDS}, CHECKSUM_FIELD: file_checksum(payload)}
+        return {**{name: row[name] for name in ROW_FIELDS}, CHECKSUM_FIELD: file_checksum(payload)}
 
     def register(self, rows: Iterable[dict[str, Any]]) -> list[str]:
         """Add rows returned by `store` (in this or another process) to the index, in one write.
@@ -675,8 +390,8 @@ class TrialDataset:
         process writing the same dataset may have indexed some of them first)."""
         rows = list(rows)
         for row in rows:
-            if any(name not in row for name in _ROW_FIELDS):
-                raise TrialsError(f"index row lacks one of the fields {_ROW_FIELDS}: {row}")
+            if any(name not in row for name in ROW_FIELDS):
+                raise TrialsError(f"index row lacks one of the fields {ROW_FIELDS}: {row}")
             if not self.trial_path(row["key"]).is_file():
                 raise TrialsError(
                     "no trial file for this row: store() it first", self.trial_path(row["key"])
@@ -757,12 +472,12 @@ class TrialDataset:
     def _reload_rows(self) -> None:
         """Read index.json and the journal in full (under the lock: the state to catch up
         from; without it, as `open` does: a snapshot)."""
-        journal, offset = _read_journal(self.path / JOURNAL_NAME, 0)
+        journal, offset = read_journal(self.path / JOURNAL_NAME, 0)
         try:
             stamp: tuple[int, int, int] | None = self._index_file_stamp()
         except FileNotFoundError:
-            stamp = None  # _read_index_file says so
-        self.resolution, rows, self.producer = _read_index_file(self.path / INDEX_NAME)
+            stamp = None  # read_index_file says so
+        self.resolution, rows, self.producer = read_index_file(self.path / INDEX_NAME)
         self._set_rows(rows + journal)
         # Read without the lock, the files may have changed between the reads: the next
         # writer under the lock reads them again in full.
@@ -779,18 +494,18 @@ class TrialDataset:
         if stamp is None or stamp != self._index_stamp:
             self._reload_rows()
             return
-        rows, self._journal_offset = _read_journal(self.path / JOURNAL_NAME, self._journal_offset)
+        rows, self._journal_offset = read_journal(self.path / JOURNAL_NAME, self._journal_offset)
         self._merge_in_memory(rows)
 
     def _merge_in_memory(self, rows: Iterable[dict[str, Any]]) -> None:
         for row in rows:
             if row["key"] not in self._rows:
                 self._in_order = False
-            self._rows[row["key"]] = _row_copy(row)
+            self._rows[row["key"]] = row_copy(row)
 
     def _append_rows(self, rows: list[dict[str, Any]]) -> None:
         """Under the lock, caught up: add rows to the journal (index.json once it is as long)."""
-        rows = [_row_copy(row) for row in rows]
+        rows = [row_copy(row) for row in rows]
         self._merge_in_memory(rows)
         journal_rows = len(self._rows) - self._indexed_rows  # at least (keys may repeat)
         if journal_rows >= max(JOURNAL_MIN_ROWS, self._indexed_rows):
@@ -859,18 +574,3 @@ def _differences(found: dict[str, Any], wanted: dict[str, Any], keys: list[str])
     shown = parts[:3]
     more = f" and {len(parts) - 3} more" if len(parts) > 3 else ""
     return "; ".join(shown) + more
-
-
-__all__ = [
-    "FORMAT_NAME",
-    "RepairReport",
-    "VerifyReport",
-    "check_key",
-    "FORMAT_VERSION",
-    "RESOLUTIONS",
-    "Resolution",
-    "TrialDataset",
-    "encode_trial",
-    "make_key",
-    "trial_row",
-]

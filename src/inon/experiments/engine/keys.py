@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from inon.trials import TrialDataset
-from inon.trials.dataset import INDEX_NAME, JOURNAL_NAME
+from inon.trials.index import INDEX_NAME, JOURNAL_NAME
 
 
 def stage_key(*parts: Any) -> str:
