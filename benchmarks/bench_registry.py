@@ -26,7 +26,7 @@ import torch
 
 from inon.data import ObjectInfo, load_objects, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.training.prior import train_prior
+from inon.experiments.training.object_prior import train_prior
 from inon.features import EmbeddingCache, encode_objects
 from inon.features.objects import encoders_from_names
 from inon.models.ego import EgoConfig, build_ego_model

@@ -10,7 +10,7 @@ from inon.data import ObjectTable, RobotPairs
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.physical import PhysicalData
 from inon.features.geometry import geometry_features
-from inon.sim.prior import PriorConfig, physics_prior
+from inon.sim.physics_prior import PriorConfig, physics_prior
 
 
 def physical_data(

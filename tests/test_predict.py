@@ -21,7 +21,7 @@ from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.ingest.scans import ScanError, read_bag_scans, read_scan
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
 from inon.models.object_data import ObjectDataClassifier
-from inon.models.prior import load_prior
+from inon.models.object_prior import load_prior
 from inon.predict import PredictError, Predictor, Scan, save_predictor
 from inon.predict_cli import predict_command
 from scancases import npy_header, png_header

@@ -30,7 +30,7 @@ def test_reproduce_runs_every_stage_then_resumes(
         seeds=1,
         epochs=1,
         learning_curve=False,  # tested in tests/experiments (it would simulate every pair)
-        prior_drops=0,  # tests/sim/test_prior.py, tests/experiments/test_physical.py
+        prior_drops=0,  # tests/sim/test_physics_prior.py, tests/experiments/test_physical.py
     )
     said: list[str] = []
     rows: list[str] = []

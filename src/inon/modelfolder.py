@@ -58,7 +58,7 @@ from inon.models.ego import (
     save_ego_models,
 )
 from inon.models.object_data import ObjectDataClassifier
-from inon.models.prior import SavedPrior, load_prior, prior_path, save_prior
+from inon.models.object_prior import SavedPrior, load_prior, prior_path, save_prior
 
 SUMMARY_NAME = "training_summary.json"
 EMBEDDINGS = "object_embeddings"  # <EMBEDDINGS>.safetensors

@@ -500,7 +500,7 @@ class KeptModel:
 @dataclass(frozen=True)
 class PriorSummary:
     """The object-data prior saved beside a predictor's models
-    (`inon.experiments.training.prior`)."""
+    (`inon.experiments.training.object_prior`)."""
 
     row: str
     seed: int

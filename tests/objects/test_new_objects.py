@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from inon.data import ObjectTable, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.training.prior import train_prior
+from inon.experiments.training.object_prior import train_prior
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.objects import ObjectRegistry

@@ -51,7 +51,7 @@ def test_size_proportional_placement_error_moves_a_large_object_off_centre(
     screwdriver further off a tuna can's middle than the arm's own error does."""
     from dataclasses import replace
 
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.runner import SimConfig, TrialSimulator
 
     base = prior_settings()
@@ -85,7 +85,7 @@ def test_container_mass_scale_makes_a_cup_heavier_and_leaves_other_targets(
     import numpy as np
     import pybullet
 
-    from inon.sim.prior import prior_settings
+    from inon.sim.physics_prior import prior_settings
     from inon.sim.scene import DropScene
 
     base = prior_settings()
@@ -110,7 +110,7 @@ def test_leaning_in_counts_a_hammer_left_leaning_in_a_skillet_in(catalog: Catalo
     the physics is the same either way, and the cache keys differ."""
     from dataclasses import replace
 
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.runner import SimConfig, TrialSimulator
 
     assert prior_settings().leaning_counts_in  # the default `inon sim tune` chose
@@ -138,7 +138,7 @@ def test_heavy_end_first_turns_a_spoon_bowl_down_and_it_stays_in_the_cup(
     centre of mass lower), where the other way round it leans out and tips the light cup."""
     from dataclasses import replace
 
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.runner import SimConfig, TrialSimulator
     from inon.sim.scene import _com_height, choose_hold
 
@@ -171,7 +171,7 @@ def test_fixed_targets_are_static_bodies_and_keyed(catalog: Catalog) -> None:
     import pytest
 
     from inon.sim.errors import SimError
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.scene import DropScene
 
     base = prior_settings()
@@ -214,7 +214,7 @@ def test_new_settings_key_only_when_set_and_scale_bounce(catalog: Catalog) -> No
     import numpy as np
     import pybullet
 
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.scene import DropScene
 
     base = prior_settings()

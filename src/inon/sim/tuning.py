@@ -19,7 +19,7 @@ from typing import Any
 from inon.data import RobotPair
 from inon.sim.agreement import compare, outcome_labels
 from inon.sim.errors import SimError
-from inon.sim.prior import prior_settings
+from inon.sim.physics_prior import prior_settings
 from inon.sim.runner import SimConfig, simulate_outcomes
 from inon.sim.scene import DropSettings
 

@@ -35,7 +35,7 @@ from inon.objects import ObjectRegistry
 from inon.parallel import ExecutorConfig
 from inon.sim.catalog import load_catalog
 from inon.sim.errors import no_geometry
-from inon.sim.prior import PhysicsPrior, PriorConfig
+from inon.sim.physics_prior import PhysicsPrior, PriorConfig
 
 
 @dataclass
@@ -46,7 +46,7 @@ class ExperimentContext:
     embeddings: ObjectEmbeddings
     manifest_digest: str
     # Geometry and vote shares (cheap, from prepare); the physics prior once computed
-    # (`with_prior`, `inon.sim.prior.physics_prior`).
+    # (`with_prior`, `inon.sim.physics_prior.physics_prior`).
     physical: PhysicalData = field(default_factory=PhysicalData)
     # Three people's answers per dev/test pair (`inon.experiments.tables.people`).
     judgements: list[HumanJudgement] = field(default_factory=list)
@@ -205,7 +205,7 @@ def ensure_prior(
     pairs it lacks. Registered objects are dropped as their catalog entries; the pairs of a
     user's folds are cached apart from the paper's; a registered object without geometry is
     an error that names it."""
-    from inon.sim.prior import physics_prior
+    from inon.sim.physics_prior import physics_prior
 
     executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
     pairs = ctx.table_pairs()

@@ -30,7 +30,7 @@ from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.models.object_data import ObjectDataClassifier
 from inon.records import KeptEpoch
-from inon.sim.prior import PRIOR_DIM
+from inon.sim.physics_prior import PRIOR_DIM
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 

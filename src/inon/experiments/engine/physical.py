@@ -15,7 +15,7 @@ from inon.data.pairs import LabelledPair
 from inon.data.votes import VoteShares
 from inon.experiments.engine.spec import Row
 from inon.features.geometry import GEOMETRY_DIM, GeometryFeatures
-from inon.sim.prior import PRIOR_DIM, PhysicsPrior
+from inon.sim.physics_prior import PRIOR_DIM, PhysicsPrior
 
 
 class PhysicalDataError(ValueError):

@@ -22,7 +22,7 @@ class Row:
     # `inon.models.ego_attention`, trained with `attention_training(relation)`).
     detector: str = "paper"
     # Beyond the paper: geometry G (`inon.features.geometry`) and the physics prior P
-    # (`inon.sim.prior`) as inputs of a third, physical branch of the object-data encoder; a
+    # (`inon.sim.physics_prior`) as inputs of a third, physical branch of the object-data encoder; a
     # row without them has the paper's encoder exactly.
     geometry: bool = False
     prior: bool = False

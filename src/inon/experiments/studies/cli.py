@@ -314,7 +314,7 @@ def ablation_command(
     from inon.experiments.engine.selection import check_selection
     from inon.experiments.studies.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.tables.ablation_table import ablation_markdown
-    from inon.sim.prior import PriorConfig, prior_settings
+    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.tuning import candidates_named
 
     selections = tuple(check_selection(v) for v in dict.fromkeys(select or ["dev"]))

@@ -66,10 +66,10 @@ def train_predictor(
     The weights kept are those of the epoch with the best dev accuracy (the honest choice);
     returns what was saved (a `PredictorSummary`): row, seed, per relation that epoch, its dev
     and test accuracy and the calibration.
-    Beside them it saves the object-data prior (`inon.experiments.training.prior`: "L+V pre" for a
-    "pre" row, else "L+V", on the same pairs and labels), which answers with no scan, and the
-    training summary; `command` (the command line that trained it) goes in the model card
-    with the source commit and the training data's digest. The folder is replaced whole
+    Beside them it saves the object-data prior (`inon.experiments.training.object_prior`:
+    "L+V pre" for a "pre" row, else "L+V", on the same pairs and labels), which answers with no
+    scan, and the training summary; `command` (the command line that trained it) goes in the
+    model card with the source commit and the training data's digest. The folder is replaced whole
     (`inon.modelfolder`): `out_dir` is checked before training starts. `locations`: where
     M_att's window goes on the trials (`inon.experiments.tables.egocentric.examples`): "found" in
     the pre scan, or "given" at each trial's recorded target location, as `inon predict`
@@ -80,7 +80,7 @@ def train_predictor(
     ("before") and the fine-tuned ones' ("after"), beside each fold's majority class.
     """
     from inon.experiments.engine.keys import dataset_stamp
-    from inon.experiments.training.prior import train_prior
+    from inon.experiments.training.object_prior import train_prior
     from inon.modelfolder import check_replaceable, source_commit
     from inon.modelmanifest import Provenance
     from inon.predict import save_predictor  # predict imports the models, not experiments
