@@ -159,7 +159,7 @@ def shortest_circle(graph: dict[str, set[str]], component: list[str]) -> list[st
 def test_graph_sees_the_package() -> None:
     graph = import_graph()
     assert len(graph) > 50
-    assert "inon.parallel.executor" in graph["inon.parallel.ray_backend"]
+    assert "inon.parallel.tasks" in graph["inon.parallel.ray_backend"]
     # inon._entry imports inon.cli only inside its function, so that Ctrl-C is caught early.
     assert "inon.cli" not in graph["inon._entry"]
 

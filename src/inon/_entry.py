@@ -9,15 +9,8 @@ from __future__ import annotations
 
 import sys
 
-from inon._workers import INTERRUPTED_EXIT  # 128 + SIGINT, what shells report for a Ctrl-C
-
-
-def say_interrupted() -> None:
-    try:
-        sys.stderr.write("\ninon: interrupted\n")
-        sys.stderr.flush()
-    except (OSError, ValueError):
-        pass  # stderr is gone (a closed pipe): the exit status still says it
+# INTERRUPTED_EXIT: 128 + SIGINT, what shells report for a Ctrl-C
+from inon._workers import INTERRUPTED_EXIT, say_interrupted
 
 
 def main() -> None:

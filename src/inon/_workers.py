@@ -17,11 +17,21 @@ import contextlib
 import multiprocessing.context
 import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from types import FrameType
 
 INTERRUPTED_EXIT = 130
+
+
+def say_interrupted() -> None:
+    """The parent's one line for a Ctrl-C."""
+    try:
+        sys.stderr.write("\ninon: interrupted\n")
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        pass  # stderr is gone (a closed pipe): the exit status still says it
 
 
 def _exit_quietly(signum: int, frame: FrameType | None) -> None:

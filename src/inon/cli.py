@@ -15,7 +15,7 @@ from typing import Any, TextIO
 import typer
 from typer.core import TyperCommand, TyperGroup
 
-from inon._entry import INTERRUPTED_EXIT, say_interrupted
+from inon._workers import INTERRUPTED_EXIT, say_interrupted
 
 # name -> (module:attribute, one-line help). The attribute is a Typer sub-app or a command
 # function; the help is shown by `inon --help` without importing the module.

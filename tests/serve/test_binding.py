@@ -9,7 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app as inon_cli
-from inon.serve.cli import TOKEN_ENV, read_token
+from inon.serve.access_token import TOKEN_ENV, read_token
 from inon.serve.security import is_loopback
 
 

@@ -3,7 +3,7 @@
 Messages are the objects rosbags deserialises; only their fields are read, so ROS 1 and ROS 2
 messages decode alike. Colour comes out as HxWx3 uint8 RGB; depth as HxW float32 metres with
 NaN where the sensor had no return (0 in 16UC1, 0 or NaN in 32FC1), millimetres turned into
-metres by `inon.ingest.scans.metres_from_millimetres`, as every other path does.
+metres by `inon.ingest.units.metres_from_millimetres`, as every other path does.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from PIL import Image as PILImage
 
 from inon.ingest.errors import IngestError
-from inon.ingest.scans import metres_from_millimetres
+from inon.ingest.units import metres_from_millimetres
 
 # encoding -> (channels, numpy dtype of one channel)
 _COLOR_ENCODINGS: dict[str, tuple[int, str]] = {

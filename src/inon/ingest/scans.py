@@ -9,9 +9,10 @@ Accepted files (told apart by their content, never by their names):
 - depth: a 16-bit single-channel PNG or an integer .npy of 16 bits or more, in millimetres;
   or a float .npy in metres.
 
-Millimetres become metres as float32(mm) / float32(1000), one correctly rounded IEEE division:
-the float32 nearest mm / 1000, which is also what the simulator stores (it rounds to whole
-millimetres) and what the paper's JSON depth maps give. 0 (no return), negative and
+Millimetres become metres as float32(mm) / float32(1000) (`inon.ingest.units`, the one unit
+conversion of every path), one correctly rounded IEEE division: the float32 nearest mm / 1000,
+which is also what the simulator stores (it rounds to whole millimetres) and what the paper's
+JSON depth maps give. 0 (no return), negative and
 non-finite depth become NaN; depth that cannot be a tabletop scan in metres is refused
 (`inon.trials.check_depth_scan`).
 
@@ -35,6 +36,7 @@ import numpy as np
 from PIL import Image, JpegImagePlugin, PngImagePlugin
 
 from inon.ingest.errors import IngestError
+from inon.ingest.units import metres_from_millimetres
 from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, TrialsError, normalize_depth
 from inon.trials.trial import check_depth_scan
 
@@ -42,7 +44,6 @@ FULL_HEIGHT = POOLED_HEIGHT * POOL_FACTOR
 FULL_WIDTH = POOLED_WIDTH * POOL_FACTOR
 MAX_SCAN_PIXELS = FULL_WIDTH * FULL_HEIGHT
 SIZES = f"{FULL_WIDTH}x{FULL_HEIGHT} or {POOLED_WIDTH}x{POOLED_HEIGHT}"
-MILLIMETRES_PER_METRE = np.float32(1000.0)
 
 _NPY_MAGIC = b"\x93NUMPY"
 _PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -67,12 +68,6 @@ class Scan:
 
     rgb: np.ndarray
     depth: np.ndarray
-
-
-def metres_from_millimetres(millimetres: np.ndarray) -> np.ndarray:
-    """HxW float32 metres (NaN where 0: no return) from integer millimetres: the one unit
-    conversion of every path (see the module doc)."""
-    return normalize_depth(np.asarray(millimetres).astype(np.float32) / MILLIMETRES_PER_METRE)
 
 
 def checked_depth(metres: np.ndarray, label: Label) -> np.ndarray:

@@ -7,16 +7,9 @@ back to the calling process, which alone writes anything shared (the dataset's f
 index), so a task that is retried after its worker died cannot have written anything twice.
 """
 
-from inon.parallel.executor import (
-    EXECUTOR_KINDS,
-    ExecutorConfig,
-    ExecutorError,
-    ExecutorKind,
-    TaskLost,
-    TaskResult,
-    TaskRun,
-    run_tasks,
-)
+from inon.choices import EXECUTOR_KINDS, ExecutorKind
+from inon.parallel.executor import run_tasks
+from inon.parallel.tasks import ExecutorConfig, ExecutorError, TaskLost, TaskResult, TaskRun
 
 __all__ = [
     "EXECUTOR_KINDS",

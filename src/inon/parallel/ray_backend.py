@@ -19,7 +19,7 @@ from collections.abc import Generator
 from functools import partial
 from typing import Any, TypeVar
 
-from inon.parallel.executor import (
+from inon.parallel.tasks import (
     ExecutorConfig,
     ExecutorError,
     Setup,

@@ -84,8 +84,8 @@ def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> Fa
 
     from inon.objects import ObjectRegistry
     from inon.predict import Predictor
+    from inon.serve.access_token import read_token
     from inon.serve.app import create_app
-    from inon.serve.cli import read_token
     from inon.serve.keeper import Keeper
     from inon.serve.kept import KeptStore
     from inon.serve.reload import ModelReload
