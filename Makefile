@@ -44,9 +44,14 @@ data: venv
 demo: data
 	$(INON) reproduce --out results
 
+# The suite runs in TEST_WORKERS processes (pytest-xdist), a test file per process at a time:
+# most of its time is spent waiting on subprocesses, servers and the browser, not computing.
+# TEST_WORKERS=0 runs it in this process alone.
+TEST_WORKERS ?= 2
+
 test: data ros
 	$(VENV)/bin/ruff check src tests benchmarks
-	$(PY) -m pytest
+	$(PY) -m pytest $(if $(filter 0,$(TEST_WORKERS)),,-n $(TEST_WORKERS) --dist loadfile)
 
 lint: venv
 	$(VENV)/bin/ruff check src tests benchmarks
