@@ -15,7 +15,7 @@ from PIL import Image
 from inon.data import RobotPair, RobotPairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
-from inon.experiments.engine.results import write_results
+from inon.experiments.engine.results_writer import write_results
 from inon.experiments.engine.spec import TABLE_II_ROWS
 from inon.experiments.tables.egocentric import run_egocentric_experiment, write_egocentric_results
 from inon.experiments.tables.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table

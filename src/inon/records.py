@@ -1,16 +1,16 @@
 """Typed results: the records the experiments write and the report and `inon predict` read.
 
-A results file (`inon.experiments.engine.results.write_results`) holds one `Record` per (table,
-fold, row, relation): the accuracy under the paper's protocol and the honest one (`Stats`), the
-paper's figure, and what only some rows carry (the pairs and each seed's predictions, the
-reading of the robot's ON labels, and row-specific details: train accuracy, curves, the
-physics rule, the people who answered). An experiment's whole output is a `ResultsDocument`
-(name, meta, records; the egocentric experiment's meta holds its `FoldCoverage`). A
-calibrated model's summary is a `Calibration` (temperature, calibration error, `Abstention`
-per confidence threshold); what `inon experiment train-model` saves is a `PredictorSummary`
-(per relation a `KeptModel`: its `KeptEpoch` and calibration; the `PriorSummary` beside).
-The sim-to-real learning curve is a `LearningCurve` of `CurvePoint`s (`CurveFigures` per
-model).
+A results file (`inon.experiments.engine.results_writer.write_results`, read back by
+`inon.report.results_reader`) holds one `Record` per (table, fold, row, relation): the accuracy
+under the paper's protocol and the honest one (`Stats`), the paper's figure, and what only some
+rows carry (the pairs and each seed's predictions, the reading of the robot's ON labels, and
+row-specific details: train accuracy, curves, the physics rule, the people who answered). An
+experiment's whole output is a `ResultsDocument` (name, meta, records; the egocentric
+experiment's meta holds its `FoldCoverage`). A calibrated model's summary is a `Calibration`
+(temperature, calibration error, `Abstention` per confidence threshold); what `inon experiment
+train-model` saves is a `PredictorSummary` (per relation a `KeptModel`: its `KeptEpoch` and
+calibration; the `PriorSummary` beside). The sim-to-real learning curve is a `LearningCurve` of
+`CurvePoint`s (`CurveFigures` per model).
 
 Results stay typed from where they are built to the writer, the one place they turn into
 JSON; a reader checks them back with `from_json`.

@@ -11,7 +11,7 @@ from typing import Any
 from inon.data import load_objects
 from inon.report import build_report
 from inon.report.disagreements import OBJECT_ROW, best_seed, find_disagreements
-from inon.report.results import Experiment, load_experiment
+from inon.report.results_reader import Experiment, load_experiment
 
 
 def _record(records: list[dict[str, Any]], row: str, fold: str) -> dict[str, Any]:

@@ -17,7 +17,7 @@ import numpy as np
 from inon._io import write_text
 from inon.records import Record
 from inon.report.errors import ReportError
-from inon.report.results import Experiment, Results, load_results
+from inon.report.results_reader import Experiment, Results, load_results
 
 BEGIN = "<!-- inon:figures:begin (written by `inon report figures-block`; do not edit by hand) -->"
 END = "<!-- inon:figures:end -->"

@@ -11,7 +11,7 @@ from inon._io import write_bytes, write_json, write_text
 from inon.report.context import ReportContext
 from inon.report.document import Section
 from inon.report.page import render_html, render_markdown
-from inon.report.results import Results, load_results
+from inon.report.results_reader import Results, load_results
 from inon.report.sections import SECTIONS, SectionFunction
 
 REPORT_FORMAT = "inon-report"

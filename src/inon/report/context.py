@@ -11,7 +11,7 @@ from inon.data import DataError, ObjectTable
 from inon.objects import ObjectRegistry, RegistryError, known_objects
 from inon.report.document import Asset
 from inon.report.errors import ReportError
-from inon.report.results import Results
+from inon.report.results_reader import Results
 from inon.trials import TrialDataset, TrialsError
 
 FIGURES_DIR = "figures"

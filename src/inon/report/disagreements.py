@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from inon.choices import RELATIONS
 from inon.report.errors import ReportError
-from inon.report.results import Experiment
+from inon.report.results_reader import Experiment
 
 EGO_ROW = "Ego"
 OBJECT_ROW = "Ego+L+V pre"

@@ -13,7 +13,7 @@ from typing import Any
 
 from inon import __version__
 from inon.choices import RELATIONS
-from inon.experiments.engine.results import joint_text
+from inon.experiments.engine.results_writer import joint_text
 from inon.features.rgbd import rgbd_features
 from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
 from inon.report import figures
@@ -44,7 +44,7 @@ from inon.report.document import (
 )
 from inon.report.errors import ReportError
 from inon.report.media import photo_thumbnail, scan_png
-from inon.report.results import Experiment
+from inon.report.results_reader import Experiment
 from inon.report.robustness import robustness_section
 from inon.report.tables import TABLES, TableSpec, beat_count, results_blocks, table_records
 from inon.trials import TrialDataset

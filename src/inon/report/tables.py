@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
-from inon.experiments.engine.results import (
+from inon.experiments.engine.results_writer import (
     ON_READINGS_NOTE,
     PROTOCOL_NOTE,
     ROW_ORDER,
@@ -24,7 +24,7 @@ from inon.experiments.engine.spec import (
 )
 from inon.records import Record, Stats
 from inon.report.document import Block, Cell, Column, Inline, Marginal, Paragraph, Row, Span, Table
-from inon.report.results import Results
+from inon.report.results_reader import Results
 
 TABLE_II_LABELS = (*(row.label for row in TABLE_II_ROWS), *BASELINES)
 TABLE_A2_LABELS = (
@@ -89,7 +89,7 @@ def row_order(records: Sequence[Record]) -> list[str]:
 
 def by_cell(records: Sequence[Record]) -> dict[tuple[str, str, str], Record]:
     """(fold, row, column) -> record; the column is the relation, or "on:paper" for ON read
-    the paper's way (`inon.experiments.engine.results.column`)."""
+    the paper's way (`inon.experiments.engine.results_writer.column`)."""
     return {(r.fold, r.row, column(r)): r for r in records}
 
 

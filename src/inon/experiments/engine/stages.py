@@ -23,7 +23,7 @@ from inon.choices import RELATIONS, LabelSource
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.keys import dataset_stamp, stage_key
-from inon.experiments.engine.results import TITLES, write_results
+from inon.experiments.engine.results_writer import TITLES, write_results
 from inon.experiments.engine.spec import attention_training
 from inon.parallel import ExecutorConfig
 from inon.records import Record

@@ -310,7 +310,7 @@ def ablation_command(
     shares. Writes OUT/ablation.json and .md (or OUT/ablation-CANDIDATE.json with
     --candidate, OUT/ablation-LANGUAGE.json with another --language for the L+V+G+P rows);
     not part of `inon reproduce`."""
-    from inon.experiments.engine.results import write_results
+    from inon.experiments.engine.results_writer import write_results
     from inon.experiments.engine.selection import check_selection
     from inon.experiments.studies.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.tables.ablation_table import ablation_markdown

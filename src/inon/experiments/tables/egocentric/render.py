@@ -6,7 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from inon._io import write_json, write_text
-from inon.experiments.engine.results import environment, joint_text, markdown_table
+from inon.experiments.engine.results_writer import environment, joint_text, markdown_table
 from inon.experiments.engine.spec import BASELINES
 from inon.experiments.tables.egocentric.tables import (
     EXPERIMENT_NAME,
