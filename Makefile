@@ -68,11 +68,12 @@ docs: $(VENV)/.docs-installed
 	$(VENV)/bin/mkdocs build --strict --quiet
 
 # The detector shipped inside the package (src/inon/detector, docs/detector.md): simulate its
-# training set, then train it (the folder is replaced whole). Another set or training:
-#   make model MODEL_SIM_ARGS="--pairs robot --trials 10 --seed 0 --domain randomised"
+# training set in the simulator's randomised domains, then train it (the folder is replaced
+# whole). Another set or training, e.g. today's default domain alone:
+#   make model MODEL_TRIALS=build/model-trials MODEL_SIM_ARGS="--pairs robot --trials 5 --seed 0"
 MODEL_DIR := src/inon/detector
-MODEL_TRIALS ?= build/model-trials
-MODEL_SIM_ARGS ?= --pairs robot --trials 5 --seed 0
+MODEL_TRIALS ?= build/model-trials-randomised
+MODEL_SIM_ARGS ?= --pairs robot --trials 5 --seed 0 --domain randomised
 MODEL_TRAIN_ARGS ?= --row "Ego att" --labels trials --seed 1 --epochs 30
 MODEL_WORKERS ?= 2
 
