@@ -1,7 +1,7 @@
 """Dev figures of M_att candidates for a training set: train and dev only, no test set read.
 
     .venv/bin/python benchmarks/robustness_dev.py --trials SET [--trials SET2 ...]
-        [--locations found|given ...] [--seeds 5] [--epochs 30]
+        [--locations found|given ...] [--seeds 5] [--epochs 30] [--model DIR ...]
 
 For each training set and each `--locations` (where M_att's window goes on the train and dev
 trials, `inon experiment robustness --locations`), trains M_att ("Ego att") as the robustness
@@ -10,6 +10,11 @@ each seed's dev pair accuracy at the epoch its dev pairs chose (mean ± std), th
 the dev pairs' majority class. A setting is chosen on these figures; the test fold is not
 read (its trials' features are computed, as training computes every fold's, but no model is
 scored on them).
+
+With `--model DIR` (repeatable: saved model folders, `inon experiment train-model`) nothing is
+trained: each folder's IN and ON models are scored on each set's dev pairs (pair accuracy, the
+window found in the pre scan), beside the dev majority class, so that detectors trained on
+different sets are compared on the same dev pairs and trials.
 """
 
 from __future__ import annotations
@@ -22,8 +27,30 @@ import numpy as np
 
 from inon.choices import LOCATIONS
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.engine.context import prepare
-from inon.experiments.studies.robustness import DetectorSpec, train_detector
+from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.studies.robustness import DetectorSpec, majority_of, train_detector
+from inon.experiments.tables.egocentric import labelled_examples
+from inon.predict import Predictor
+from inon.train.loop import group_accuracy
+
+
+def score_folders(trials: Path, folders: list[Path], ctx: ExperimentContext) -> None:
+    """Each folder's models on `trials`' dev pairs, beside their majority class."""
+    models = {folder: Predictor.load(folder).saved.models for folder in folders}
+    _, prepared = labelled_examples(trials, ctx, "trials", ("in", "on"))
+    for relation in ("in", "on"):
+        dev = prepared.examples[relation]["dev"]
+        majority = majority_of(relation, dev)
+        scored = ", ".join(
+            f"{folder}: {group_accuracy(models[folder][relation], dev):.3f}"
+            for folder in folders
+            if relation in models[folder]
+        )
+        print(
+            f"{trials.name} {relation.upper()}: dev {scored}; dev majority "
+            f"{majority.accuracy:.3f} ({majority.answer}, {majority.pairs} pairs, "
+            f"{majority.trials} trials)"
+        )
 
 
 def main() -> None:
@@ -32,8 +59,13 @@ def main() -> None:
     parser.add_argument("--locations", choices=LOCATIONS, action="append")
     parser.add_argument("--seeds", type=int, default=5)
     parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--model", type=Path, action="append")
     args = parser.parse_args()
     ctx = prepare()
+    if args.model:
+        for trials in args.trials:
+            score_folders(trials, args.model, ctx)
+        return
     config = TrainConfig.first_seeds(args.seeds, args.epochs)
     for trials in args.trials:
         for locations in args.locations or ["found"]:
