@@ -13,7 +13,7 @@ scored on them).
 
 With `--model DIR` (repeatable: saved model folders, `inon experiment train-model`) nothing is
 trained: each folder's IN and ON models are scored on each set's dev pairs (pair accuracy, the
-window found in the pre scan), beside the dev majority class, so that detectors trained on
+window as each `--locations` says), beside the dev majority class, so that detectors trained on
 different sets are compared on the same dev pairs and trials.
 """
 
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from inon.choices import LOCATIONS
+from inon.choices import LOCATIONS, Locations
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext, prepare
 from inon.experiments.studies.robustness import DetectorSpec, majority_of, train_detector
@@ -34,10 +34,13 @@ from inon.predict import Predictor
 from inon.train.loop import group_accuracy
 
 
-def score_folders(trials: Path, folders: list[Path], ctx: ExperimentContext) -> None:
-    """Each folder's models on `trials`' dev pairs, beside their majority class."""
+def score_folders(
+    trials: Path, folders: list[Path], ctx: ExperimentContext, locations: Locations
+) -> None:
+    """Each folder's models on `trials`' dev pairs (M_att's window as `locations` says),
+    beside their majority class."""
     models = {folder: Predictor.load(folder).saved.models for folder in folders}
-    _, prepared = labelled_examples(trials, ctx, "trials", ("in", "on"))
+    _, prepared = labelled_examples(trials, ctx, "trials", ("in", "on"), locations=locations)
     for relation in ("in", "on"):
         dev = prepared.examples[relation]["dev"]
         majority = majority_of(relation, dev)
@@ -47,7 +50,7 @@ def score_folders(trials: Path, folders: list[Path], ctx: ExperimentContext) -> 
             if relation in models[folder]
         )
         print(
-            f"{trials.name} {relation.upper()}: dev {scored}; dev majority "
+            f"{trials.name} locations={locations} {relation.upper()}: dev {scored}; dev majority "
             f"{majority.accuracy:.3f} ({majority.answer}, {majority.pairs} pairs, "
             f"{majority.trials} trials)"
         )
@@ -64,7 +67,8 @@ def main() -> None:
     ctx = prepare()
     if args.model:
         for trials in args.trials:
-            score_folders(trials, args.model, ctx)
+            for locations in args.locations or ["found"]:
+                score_folders(trials, args.model, ctx, locations)
         return
     config = TrainConfig.first_seeds(args.seeds, args.epochs)
     for trials in args.trials:
