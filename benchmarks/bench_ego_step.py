@@ -24,6 +24,7 @@ def _measure(steps: int) -> dict[str, float | str]:
 
     from inon.models.convpool import conv_backend
     from inon.models.ego import EgoConfig, EgoModel, StackedEgoModels, build_ego_model
+    from inon.models.inputs import ModelInputs, model_inputs
 
     torch.set_num_threads(1)
     # Random inputs drive the Ego model's gradients into denormal floats, which are ~100x
@@ -41,13 +42,13 @@ def _measure(steps: int) -> dict[str, float | str]:
         params = [param for _, param in stacked.named_parameters()]
         optimizer = torch.optim.Adam(params, lr=0.01, fused=True)
 
-        def batch(shape: tuple[int, ...]) -> dict[str, torch.Tensor]:
-            return {
-                "color": torch.randn(*shape, 4, 48, 64, generator=generator),
-                "depth": torch.randn(*shape, 1, 48, 64, generator=generator),
-                "vision_delta": torch.randn(*shape, 1280, generator=generator),
-                "language_delta": torch.randn(*shape, 50, generator=generator),
-            }
+        def batch(shape: tuple[int, ...]) -> ModelInputs:
+            return model_inputs(
+                color=torch.randn(*shape, 4, 48, 64, generator=generator),
+                depth=torch.randn(*shape, 1, 48, 64, generator=generator),
+                vision_delta=torch.randn(*shape, 1280, generator=generator),
+                language_delta=torch.randn(*shape, 50, generator=generator),
+            )
 
         inputs = batch((SEEDS, BATCH))
         labels = torch.randint(0, 2, (SEEDS * BATCH,), generator=generator)

@@ -37,6 +37,7 @@ from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import synthetic_frames, write_bag
 from inon.ingest.scans import read_bag_scans
 from inon.models.ego import EgoConfig, build_ego_model
+from inon.models.inputs import model_inputs
 from inon.predict import Predictor, Scan, save_predictor
 from inon.trials import TargetLocation, Trial, pool
 
@@ -136,12 +137,9 @@ def main() -> None:
         print(f"median of {args.repeats} repeats, milliseconds per trial (load average {load:.1f})")
         color, depth = rgbd_features(pre.rgb, post.rgb, pre.depth, post.depth)
         vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
-        inputs = {
-            "color": torch.from_numpy(color[None]),
-            "depth": torch.from_numpy(depth[None]),
-            "vision_delta": torch.from_numpy(vision),
-            "language_delta": torch.from_numpy(language),
-        }
+        inputs = model_inputs(
+            color=color[None], depth=depth[None], vision_delta=vision, language_delta=language
+        )
 
         def models_only() -> None:
             with torch.inference_mode():

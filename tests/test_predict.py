@@ -20,6 +20,7 @@ from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.ingest.scans import ScanError, read_bag_scans, read_scan
 from inon.models.ego import EgoConfig, ModelError, build_ego_model
+from inon.models.inputs import model_inputs
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.object_prior import load_prior
 from inon.predict import PredictError, Predictor, Scan, save_predictor
@@ -67,12 +68,9 @@ def _expected(model_dir: Path, pre: Scan, post: Scan, embeddings: ObjectEmbeddin
         pre.rgb, post.rgb, pre.depth.astype(np.float32), post.depth.astype(np.float32)
     )
     vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
-    inputs = {
-        "color": torch.from_numpy(color[None]),
-        "depth": torch.from_numpy(depth[None]),
-        "vision_delta": torch.from_numpy(vision),
-        "language_delta": torch.from_numpy(language),
-    }
+    inputs = model_inputs(
+        color=color[None], depth=depth[None], vision_delta=vision, language_delta=language
+    )
     with torch.no_grad():
         return {
             relation: float(torch.softmax(model(**inputs), 1)[0, 1])
@@ -334,10 +332,7 @@ def test_the_prior_answers_from_object_data_alone(
     prediction = predictor.predict_prior(grasped=GRASPED, target=TARGET)
     assert not prediction.scan_used and prediction.to_json()["scan_used"] is False
     vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
-    inputs = {
-        "vision_delta": torch.from_numpy(vision),
-        "language_delta": torch.from_numpy(language),
-    }
+    inputs = model_inputs(vision_delta=vision, language_delta=language)
     saved = load_prior(prior_dir)
     assert saved is not None and saved.encoders == embeddings.encoders
     for relation, temperature in (("in", 2.0), ("on", 0.5)):

@@ -31,6 +31,7 @@ from inon.ingest.scans import Scan
 from inon.modelfolder import ModelFolder, load_model_folder, save_model_folder
 from inon.modelmanifest import Provenance
 from inon.models.ego import EgoModel
+from inon.models.inputs import ModelInputs, model_inputs
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectRegistry, embed_registered
@@ -100,7 +101,7 @@ def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
 
 def _yes_probabilities(
     models: Mapping[str, torch.nn.Module],
-    inputs: dict[str, torch.Tensor],
+    inputs: ModelInputs,
     temperature: Callable[[str], float],
 ) -> dict[str, list[float]]:
     """Per relation, each example's calibrated P(yes) from its model (never a non-finite);
@@ -293,7 +294,7 @@ class Predictor:
         grasped: Sequence[str],
         target: Sequence[str],
         locations: Sequence[TargetLocation | None],
-    ) -> tuple[dict[str, torch.Tensor], list[LookedAt]]:
+    ) -> tuple[ModelInputs, list[LookedAt]]:
         """The models' inputs and where each trial's detector looks (M_att: the window at
         the target; the paper's M_ego: the whole image)."""
         color, depth = rgbd_features_batch(
@@ -302,7 +303,9 @@ class Predictor:
             [s.depth for s in pre],
             [s.depth for s in post],
         )
-        inputs = {"color": torch.from_numpy(color), "depth": torch.from_numpy(depth)}
+        relief: np.ndarray | None = None
+        vision_delta: np.ndarray | None = None
+        language_delta: np.ndarray | None = None
         if self.saved.config.detector == "attention":
             try:
                 relief, looked = located_relief_batch(
@@ -314,7 +317,6 @@ class Predictor:
                 )
             except TrialsError as error:  # a target location outside the image
                 raise PredictError(error.reason) from None
-            inputs["relief"] = torch.from_numpy(relief)
         else:
             looked = []
             for scan, location in zip(pre, locations, strict=True):
@@ -328,8 +330,13 @@ class Predictor:
         if self.saved.config.object_data and self.embeddings is not None:
             embeddings = self.object_embeddings([*grasped, *target])
             vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
-            inputs["vision_delta"] = torch.from_numpy(vision_delta)
-            inputs["language_delta"] = torch.from_numpy(language_delta)
+        inputs = model_inputs(
+            color=color,
+            depth=depth,
+            relief=relief,
+            vision_delta=vision_delta,
+            language_delta=language_delta,
+        )
         return inputs, looked
 
     def predict_many(
@@ -387,10 +394,7 @@ class Predictor:
         names_g, names_t = [o.name for o in grasped_info], [o.name for o in target_info]
         embeddings = self.object_embeddings([*names_g, *names_t])
         vision_delta, language_delta = embeddings.pair_deltas(names_g, names_t)
-        inputs = {
-            "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
-            "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
-        }
+        inputs = model_inputs(vision_delta=vision_delta, language_delta=language_delta)
         models = self._prior_twins if len(grasped) > 1 else self.prior.models
         probabilities = _yes_probabilities(models, inputs, self.prior.temperature)
         return _predictions(

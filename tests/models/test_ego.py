@@ -19,6 +19,7 @@ from inon.models.ego import (
     load_pretrained_encoder,
     save_ego_models,
 )
+from inon.models.inputs import ModelInputs, model_inputs
 from inon.train.loop import Examples
 
 OBJECT_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7)
@@ -27,14 +28,14 @@ OBJECT_CONFIG = EgoConfig(object_data=True, vision_dim=12, language_dim=7)
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
-def _inputs(count: int, seed: int = 0) -> dict[str, torch.Tensor]:
+def _inputs(count: int, seed: int = 0) -> ModelInputs:
     generator = torch.Generator().manual_seed(seed)
-    return {
-        "color": torch.rand(count, 4, 48, 64, generator=generator),
-        "depth": torch.randn(count, 1, 48, 64, generator=generator) * 0.05,
-        "vision_delta": torch.randn(count, 12, generator=generator),
-        "language_delta": torch.randn(count, 7, generator=generator),
-    }
+    return model_inputs(
+        color=torch.rand(count, 4, 48, 64, generator=generator),
+        depth=torch.randn(count, 1, 48, 64, generator=generator) * 0.05,
+        vision_delta=torch.randn(count, 12, generator=generator),
+        language_delta=torch.randn(count, 7, generator=generator),
+    )
 
 
 def test_branch_shapes_are_the_documented_ones() -> None:

@@ -10,6 +10,7 @@ import torch
 
 from inon.models.baselines import majority_accuracy, majority_class, random_accuracies
 from inon.models.checkpoint import CheckpointError, load_checkpoint, save_checkpoint
+from inon.models.inputs import model_inputs
 from inon.models.object_data import ObjectDataClassifier, ObjectPairEncoder
 
 
@@ -32,7 +33,7 @@ def test_native_stack_matches_the_single_models() -> None:
         torch.manual_seed(seed)
         models.append(ObjectDataClassifier(16, 6).eval())
     stacked = ObjectDataClassifier.stack(models)
-    inputs = {"vision_delta": torch.randn(5, 16), "language_delta": torch.randn(5, 6)}
+    inputs = model_inputs(vision_delta=torch.randn(5, 16), language_delta=torch.randn(5, 6))
     logits = stacked.eval_logits(inputs)
     for s, model in enumerate(models):
         torch.testing.assert_close(logits[s], model(**inputs))

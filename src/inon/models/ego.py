@@ -45,6 +45,7 @@ from inon.models.ego_attention import (
     StackedAttentionModels,
     TargetAttentionModel,
 )
+from inon.models.inputs import SCAN_INPUTS
 from inon.models.object_data import ObjectPairEncoder, physical_input
 
 EGO_VECTOR_DIM = 64
@@ -52,7 +53,6 @@ INPUT_HEIGHT = 48
 INPUT_WIDTH = 64
 COLOR_CHANNELS = 4
 DEPTH_CHANNELS = 1
-IMAGE_INPUTS = ("color", "depth", "relief")
 DETECTORS = ("paper", "attention")
 
 MODEL_KIND = "inon-ego-model"  # `kind` in the checkpoint metadata of each relation's weights
@@ -354,7 +354,7 @@ class StackedEgoModels:
         # The images stay one copy that every seed's conv reads; the object-data vectors are
         # broadcast for the batched matrix products.
         shared = {
-            k: v[None] if k in IMAGE_INPUTS else v[None].expand(self.n_seeds, *v.shape)
+            k: v[None] if k in SCAN_INPUTS else v[None].expand(self.n_seeds, *v.shape)
             for k, v in inputs.items()
         }
         return self._logits(shared, train=False)

@@ -13,6 +13,8 @@ from typing import TypedDict, Unpack
 import torch
 from torch import nn
 
+from inon.models.inputs import ModelInputs
+
 
 class EncoderOptions(TypedDict, total=False):
     """`ObjectPairEncoder`'s settings beyond its input widths (their defaults are its own)."""
@@ -156,7 +158,7 @@ class _StackedObjectData:
         h = nn.functional.dropout(h, self.dropout, training=train)
         return torch.baddbmm(p[f"{prefix}.3.bias"], h, p[f"{prefix}.3.weight"])
 
-    def _logits(self, inputs: dict[str, torch.Tensor], train: bool) -> torch.Tensor:
+    def _logits(self, inputs: ModelInputs, train: bool) -> torch.Tensor:
         joint = self._projection("encoder.vision", inputs["vision_delta"], train) * (
             self._projection("encoder.language", inputs["language_delta"], train)
         )
@@ -167,10 +169,10 @@ class _StackedObjectData:
             joint = joint + self._projection("encoder.physical", physical, train)
         return torch.baddbmm(self._params["head.bias"], joint, self._params["head.weight"])
 
-    def train_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def train_logits(self, inputs: ModelInputs) -> torch.Tensor:
         return self._logits(inputs, True)
 
-    def eval_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def eval_logits(self, inputs: ModelInputs) -> torch.Tensor:
         expand = {k: v.unsqueeze(0).expand(self.n_seeds, *v.shape) for k, v in inputs.items()}
         return self._logits(expand, False)
 

@@ -14,11 +14,12 @@ import torch
 from torch import nn
 
 from inon._tensor import take_rows
+from inon.models.inputs import ModelInputs
 
 
 @dataclass
 class Examples:
-    inputs: dict[str, torch.Tensor]  # each (N, ...) float32, passed to the model as keywords
+    inputs: ModelInputs  # each (N, ...) float32 (`inon.models.inputs.model_inputs`)
     labels: torch.Tensor  # (N,) int64
     groups: torch.Tensor  # (N,) int64
     # (N,) float32 P(yes) to train on instead of the labels (soft targets, e.g. the share of
@@ -51,7 +52,7 @@ class Examples:
         }
         return Examples(inputs, self.labels, self.groups, self.targets)
 
-    def take(self, index: torch.Tensor) -> dict[str, torch.Tensor]:
+    def take(self, index: torch.Tensor) -> ModelInputs:
         """The inputs of the examples `index` (any shape), each (*index.shape, ...). A broadcast
         input (every row the same) stays a broadcast view instead of being copied."""
         return {k: take_rows(v, index) for k, v in self.inputs.items()}

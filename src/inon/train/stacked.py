@@ -15,6 +15,8 @@ import torch
 from torch import nn
 from torch.func import functional_call, stack_module_state, vmap
 
+from inon.models.inputs import ModelInputs
+
 
 class StackedModel(Protocol):
     n_seeds: int
@@ -22,10 +24,10 @@ class StackedModel(Protocol):
     def named_parameters(self) -> list[tuple[str, torch.Tensor]]:
         """Leaf tensors with a leading seed axis, named as in the single model."""
 
-    def train_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def train_logits(self, inputs: ModelInputs) -> torch.Tensor:
         """Training mode (dropout on): inputs (S, B, ...) -> logits (S, B, 2)."""
 
-    def eval_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def eval_logits(self, inputs: ModelInputs) -> torch.Tensor:
         """Eval mode: inputs (N, ...) shared by all seeds -> logits (S, N, 2)."""
 
     def state_dict_of(self, seed_index: int) -> dict[str, torch.Tensor]:
@@ -50,11 +52,11 @@ class VmapStack:
     def named_parameters(self) -> list[tuple[str, torch.Tensor]]:
         return list(self._params.items())
 
-    def train_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def train_logits(self, inputs: ModelInputs) -> torch.Tensor:
         self._base.train()
         return self._train(self._params, self._buffers, inputs)
 
-    def eval_logits(self, inputs: dict[str, torch.Tensor]) -> torch.Tensor:
+    def eval_logits(self, inputs: ModelInputs) -> torch.Tensor:
         self._base.eval()
         return self._eval(self._params, self._buffers, inputs)
 

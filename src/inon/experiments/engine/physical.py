@@ -15,6 +15,7 @@ from inon.data.pairs import LabelledPair
 from inon.data.votes import VoteShares
 from inon.experiments.engine.spec import Row
 from inon.features.geometry import GEOMETRY_DIM, GeometryFeatures
+from inon.models.inputs import ModelInputs, model_inputs
 from inon.sim.physics_prior import PRIOR_DIM, PhysicsPrior
 
 
@@ -52,20 +53,18 @@ class PhysicalData:
         """(geometry_dim, prior_dim) of the row's physical branch (0: not used)."""
         return (GEOMETRY_DIM if row.geometry else 0, PRIOR_DIM if row.prior else 0)
 
-    def inputs(
-        self, row: Row, grasped: Sequence[str], target: Sequence[str]
-    ) -> dict[str, torch.Tensor]:
+    def inputs(self, row: Row, grasped: Sequence[str], target: Sequence[str]) -> ModelInputs:
         """The row's physical inputs for these pairs: `geometry` and/or `prior`."""
-        out: dict[str, torch.Tensor] = {}
+        geometry = prior = None
         if row.geometry:
             if self.geometry is None:
                 raise PhysicalDataError(f"row {row.label!r} needs geometry features")
-            out["geometry"] = torch.from_numpy(self.geometry.pairs(grasped, target))
+            geometry = self.geometry.pairs(grasped, target)
         if row.prior:
             if self.prior is None:
                 raise PhysicalDataError(f"row {row.label!r} needs the physics prior")
-            out["prior"] = torch.from_numpy(self.prior.features(grasped, target))
-        return out
+            prior = self.prior.features(grasped, target)
+        return model_inputs(geometry=geometry, prior=prior)
 
     def soft_targets(self, pairs: Sequence[LabelledPair], relation: str) -> torch.Tensor:
         """The share of crowd votes saying yes, per All Pairs pair."""

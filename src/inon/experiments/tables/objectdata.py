@@ -24,6 +24,7 @@ from inon.experiments.engine.pretraining import pretrained_path, save_pretrained
 from inon.experiments.engine.spec import Row, paper_value
 from inon.features.objects import ObjectEmbeddings
 from inon.models.baselines import majority_accuracy, random_accuracies
+from inon.models.inputs import model_inputs
 from inon.records import Record, Stats
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
@@ -43,10 +44,7 @@ def pair_examples(
     labels = [p.label if isinstance(p, LabelledPair) else p.label(relation) for p in pairs]
     grasped, target = [p.grasped for p in pairs], [p.target for p in pairs]
     vision, language = emb.pair_deltas(grasped, target)
-    inputs = {
-        "vision_delta": torch.from_numpy(vision),
-        "language_delta": torch.from_numpy(language),
-    }
+    inputs = model_inputs(vision_delta=vision, language_delta=language)
     targets = None
     if row.physical or soft:
         physical = physical or PhysicalData()

@@ -37,6 +37,7 @@ from inon.experiments.tables.egocentric.matching import (
 from inon.features.objects import ObjectEmbeddings
 from inon.features.relief import RELIEF_CHANNELS, WINDOW, given_relief, trial_relief
 from inon.features.rgbd import trial_features
+from inon.models.inputs import ModelInputs, model_inputs
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
 
@@ -88,7 +89,7 @@ def example_arrays(
     embeddings: ObjectEmbeddings,
     relation: Relation,
     own_labels: Mapping[str, Mapping[Relation, int | None]] | None = None,
-) -> tuple[dict[str, torch.Tensor], torch.Tensor, torch.Tensor]:
+) -> tuple[ModelInputs, torch.Tensor, torch.Tensor]:
     """One example per trial: inputs (color, depth, relief, vision_delta, language_delta), its
     label (the pair's, or with `own_labels` (key -> relation -> label) the trial's own), and
     the index of its pair (for the majority vote)."""
@@ -103,13 +104,13 @@ def example_arrays(
         for key in m.keys
     ]
     groups = [index for index, m in enumerate(matched) for _ in m.keys]
-    inputs = {
-        "color": torch.from_numpy(color),
-        "depth": torch.from_numpy(depth),
-        "relief": torch.from_numpy(relief),
-        "vision_delta": torch.from_numpy(np.ascontiguousarray(vision_delta, np.float32)),
-        "language_delta": torch.from_numpy(np.ascontiguousarray(language_delta, np.float32)),
-    }
+    inputs = model_inputs(
+        color=color,
+        depth=depth,
+        relief=relief,
+        vision_delta=vision_delta,
+        language_delta=language_delta,
+    )
     return inputs, torch.tensor(labels, dtype=torch.int64), torch.tensor(groups, dtype=torch.int64)
 
 
