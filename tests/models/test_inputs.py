@@ -44,4 +44,4 @@ def test_unequal_rows_and_scalars_are_refused_naming_the_inputs() -> None:
     ):
         model_inputs(color=np.zeros((2, 4, 48, 64), np.float32), prior=np.zeros((3, 2), np.float32))
     with pytest.raises(ModelInputError, match="'prior' has no rows"):
-        model_inputs(prior=np.float32(1.0))
+        model_inputs(prior=np.array(1.0, np.float32))
