@@ -10,6 +10,7 @@ nav:
   - Install: install.md
   - Reproducing the paper: reproducing.md
   - Your data: your-data.md
+  - Learning on your robot: adaptation.md
   - Serving: serving.md
   - The shipped detector: detector.md
   - Parallel runs: parallel.md

@@ -5,7 +5,9 @@ seeds, 2 epochs), and the report's section."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 from typer.testing import CliRunner
@@ -15,6 +17,7 @@ from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext, prepare
 from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.spec import attention_training
 from inon.experiments.studies.adaptation import (
     AdaptationResults,
     read_adaptation,
@@ -102,6 +105,15 @@ def test_each_size_trains_both_models_per_seed_and_n0_is_the_detector_as_loaded(
             assert share * gap == pytest.approx(
                 curve.points[1].finetuned.mean - curve.before["test"]
             )
+    # The settings recorded are those the models trained with: M_att's batch and rate over
+    # the shared ones, its ON's class balancing.
+    for relation in ("in", "on"):
+        settings: dict[str, Any] = dict(attention_training(relation))
+        expected = replace(TrainConfig(seeds=(1, 2), epochs=2), **settings)
+        assert results.meta["training"][relation] == expected.as_dict()
+    assert results.meta["training"]["in"]["batch_size"] != TrainConfig().batch_size
+    assert results.meta["training"]["on"]["balance_classes"] is True
+    assert "ON models trained with: batch 32" in render_markdown(results)
     keys = train_keys(TrialDataset.open(domain), ctx, "trials", "in")
     assert len(keys) == len(set(keys)) == 2 * (PAIRS_PER_FOLD["train"] + 2) - 4  # IN pairs only
 

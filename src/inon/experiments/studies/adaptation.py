@@ -340,6 +340,9 @@ def run_adaptation(
         "train_trials": len(pool),
         "folds": stats,
         "train_config": config.as_dict(),
+        # What each relation's models trained with: the row's own settings over the shared
+        # ones (M_att's batch and rate, its ON's class balancing).
+        "training": {r: replace(config, **specs[r].training).as_dict() for r in relations},
         "protocol": "honest: each model's weights from the epoch with the best dev-fold "
         "accuracy; test-fold pairs scored (pair accuracy, majority vote of trials); n = 0: "
         "the detector as loaded",
@@ -348,6 +351,17 @@ def run_adaptation(
         "rules": [ONE_CLASS_RULE],
     }
     return AdaptationResults(meta, tuple(curves))
+
+
+def _settings(settings: Mapping[str, Any]) -> str:
+    shown = [
+        f"batch {settings.get('batch_size')}",
+        f"rate {settings.get('lr')}",
+        f"{settings.get('epochs')} epochs",
+    ]
+    if settings.get("balance_classes"):
+        shown.append("classes balanced")
+    return ", ".join(shown)
 
 
 def _fmt(arm: Arm | None) -> str:
@@ -390,6 +404,8 @@ def render_markdown(results: AdaptationResults) -> str:
         f"{seeds} seeds, each model's epoch chosen on the dev fold.",
         "",
     ]
+    for relation, settings in (meta.get("training") or {}).items():
+        out += [f"{relation.upper()} models trained with: {_settings(settings)}.", ""]
     for curve in results.curves:
         majority = curve.majority_class["test"]
         out += [
