@@ -542,6 +542,9 @@ class PredictorSummary:
     locations: str = "found"
     # The model it was fine-tuned from, with the before and after figures, if any.
     finetune: Mapping[str, Any] | None = None
+    # Per relation, the settings its model trained with: the row's own (M_att's batch and
+    # rate, its ON's class balancing) over `train_config`, the shared ones.
+    training: Mapping[str, Mapping[str, Any]] | None = None
 
     @property
     def temperature(self) -> dict[str, float]:
@@ -563,6 +566,8 @@ class PredictorSummary:
             "dataset": self.dataset,
             "relations": {r: m.to_json() for r, m in self.relations.items()},
         }
+        if self.training is not None:
+            out["training"] = {r: dict(v) for r, v in self.training.items()}
         if self.joint_with is not None:
             out["joint_with"] = dict(self.joint_with)
         if self.locations != "found":

@@ -5,7 +5,9 @@ printed and kept in the summary; a detector of another row is refused before any
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -16,7 +18,7 @@ from inon.data import load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import prepare
 from inon.experiments.engine.models import row_model
-from inon.experiments.engine.spec import ATTENTION_ROW
+from inon.experiments.engine.spec import ATTENTION_ROW, attention_training
 from inon.experiments.tables.egocentric import labelled_examples
 from inon.experiments.training.finetune import start_from
 from inon.modelfolder import shipped_model_dir
@@ -25,6 +27,10 @@ from inon.train.loop import group_accuracy
 from inon.trials import TrialDataset
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
+
+
+def _m_att_training(relation: str) -> dict[str, Any]:
+    return dict(attention_training(relation))
 
 
 def test_every_seed_starts_from_the_saved_weights(ycb_root: Path) -> None:
@@ -51,6 +57,13 @@ def test_finetune_records_before_and_after_on_the_datasets_folds(
     result = CliRunner().invoke(app, [*arguments, "--finetune-from", "shipped"])
     assert result.exit_code == 0, result.output
     summary = json.loads((model / "training_summary.json").read_text())
+    # The settings recorded per relation are those its model trained with (M_att's own batch
+    # and rate over the shared train_config, its ON's balanced classes).
+    for name in ("in", "on"):
+        shared = TrainConfig(seeds=(1,), epochs=2)
+        assert summary["training"][name] == replace(shared, **_m_att_training(name)).as_dict()
+    assert summary["training"]["in"]["batch_size"] != summary["train_config"]["batch_size"]
+    assert summary["training"]["on"]["balance_classes"] is True
     record = summary["finetune"]
     assert record["from"] == "shipped" and record["model"].startswith("shipped-")
     manifest = json.loads((shipped_model_dir() / "model.json").read_text())

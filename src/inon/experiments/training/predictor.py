@@ -4,6 +4,7 @@ their weights from the epoch with the best dev accuracy, calibrated on the dev t
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -110,12 +111,14 @@ def train_predictor(
     summary: dict[str, KeptModel] = {}
     before: dict[str, dict[str, float]] = {}
     majority: dict[str, dict[str, Any]] = {}
+    training: dict[str, dict[str, Any]] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         train = by_fold["train"]
         if joint is not None:
             train = joint.joined_to(relation, examples[relation]["train"]).zeroed(row.zeroed_inputs)
         spec = row_model(row, relation, ctx.embeddings, config, pretrained, egocentric=True)
+        training[relation] = replace(config, seeds=(seed,), **spec.training).as_dict()
         if finetune_from is not None:
             spec = finetune_from.spec_for(spec, relation)
             before[relation] = finetune_from.before(relation, by_fold)
@@ -168,6 +171,7 @@ def train_predictor(
         joint_with=None if joint is None else joint.metadata(),
         locations=locations,
         finetune=finetuned,
+        training=training,
     )
     save_predictor(  # the summaries turn into the model folder's JSON here
         out_dir,
