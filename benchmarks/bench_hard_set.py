@@ -67,8 +67,8 @@ def main() -> None:
     print(f"{args.fold}: {len(pairs)} pairs ({len(groups[2])} with a container target), hard set")
     for name, part in (("trials", rows), ("pairs (first trial)", first)):
         n = len(part)
-        yes_in = sum(row["label_in"] for row in part) / n
-        yes_on = sum(row["label_on"] for row in part) / n
+        yes_in = sum(row["label_in"] == 1 for row in part) / n
+        yes_on = sum(row["label_on"] == 1 for row in part) / n
         print(f"  {name}: IN yes {yes_in:.3f}, ON yes {yes_on:.3f} (n={n})")
     print(f"  {len(rows)} trials in {seconds:.0f} s wall ({len(rows) / seconds:.2f} trials/s)")
 

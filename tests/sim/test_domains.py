@@ -176,7 +176,8 @@ def test_randomised_trials_are_reproducible_and_each_records_its_values(tmp_path
         }
         values.append(json.dumps(x.domains, sort_keys=True))
     assert len(set(values)) > 1  # the trials drew different worlds
-    assert a.producer is not None and a.producer["world"]["sensor"] == ["d415", "d435", "l515"]
+    world = None if a.producer is None else a.producer["world"]
+    assert isinstance(world, dict) and world["sensor"] == ["d415", "d435", "l515"]
     assert domain_seed(5, *CUP, 0) != domain_seed(5, *CUP, 1)
 
 

@@ -8,11 +8,11 @@ from pathlib import Path
 
 from inon.trials import TrialDataset
 from inon.trials.dataset import JOURNAL_MIN_ROWS
-from inon.trials.index import INDEX_NAME, JOURNAL_NAME
+from inon.trials.index import INDEX_NAME, JOURNAL_NAME, IndexRow
 from trialcases import make_trial
 
 
-def _store(dataset: TrialDataset, numbers: range, grasped: str = "065-a_cups") -> list[dict]:
+def _store(dataset: TrialDataset, numbers: range, grasped: str = "065-a_cups") -> list[IndexRow]:
     return [
         dataset.store(make_trial(grasped=grasped, trial=n, height=4, width=4, seed=n))
         for n in numbers

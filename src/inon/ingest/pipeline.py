@@ -15,7 +15,6 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC, find_bags, read_scan_pair
 from inon.ingest.errors import IngestError
@@ -32,6 +31,7 @@ from inon.trials import (
     pool,
     trial_row,
 )
+from inon.trials.index import IndexRow
 
 # OBJA#OBJB#TRIAL, optionally followed by a ROS 2 storage file's split number ("_0").
 _BAG_NAME = re.compile(r"^(?P<grasped>[^#]+)#(?P<target>[^#]+)#(?P<trial>\d+)(?:_\d+)?$")
@@ -219,7 +219,7 @@ def read_bag_trial(job: BagJob, options: BagOptions) -> Trial:
     return trial
 
 
-EncodedTrial = tuple[dict[str, Any], bytes]
+EncodedTrial = tuple[IndexRow, bytes]
 
 
 def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | None, str | None]:
@@ -302,7 +302,7 @@ def ingest_bags(
             todo.append(job)
     if on_planned is not None:
         on_planned(len(todo))
-    pending_rows: list[dict[str, Any]] = []
+    pending_rows: list[IndexRow] = []
     last_index_write = time.monotonic()
     rewrite = set(report.rewritten)
 
@@ -313,7 +313,7 @@ def ingest_bags(
             (report.added if row["key"] in new else report.added_elsewhere).append(row["key"])
         pending_rows.clear()
 
-    def finish(job: BagJob, row: dict[str, Any] | None, reason: str | None) -> None:
+    def finish(job: BagJob, row: IndexRow | None, reason: str | None) -> None:
         nonlocal last_index_write
         if row is not None:
             pending_rows.append(row)

@@ -48,6 +48,7 @@ from inon.report.results_reader import Experiment
 from inon.report.robustness import robustness_section
 from inon.report.tables import TABLES, TableSpec, beat_count, results_blocks, table_records
 from inon.trials import TrialDataset
+from inon.trials.index import IndexRow
 
 SectionFunction = Callable[[ReportContext], Section]
 OWN_SECTIONS = (
@@ -244,7 +245,7 @@ def curves_section(ctx: ReportContext) -> Section:
     return Section(anchor, title, tuple(blocks))
 
 
-def _category(row: dict[str, Any]) -> str:
+def _category(row: IndexRow) -> str:
     if row.get("label_in") == 1:
         return "IN"
     if row.get("label_on") == 1:

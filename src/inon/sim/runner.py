@@ -55,6 +55,7 @@ from inon.trials import (
     pool,
     trial_row,
 )
+from inon.trials.index import IndexRow
 
 R = TypeVar("R")  # what a trial job returns
 
@@ -385,7 +386,9 @@ def make_simulator(config: SimConfig) -> TrialSimulator:
     return TrialSimulator(config)
 
 
-def _encoded_trial_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> tuple[dict, bytes]:
+def _encoded_trial_task(
+    simulator: TrialSimulator, job: tuple[str, str, int]
+) -> tuple[IndexRow, bytes]:
     """Simulate one trial and encode its file; the driver writes it (workers write nothing)."""
     trial, _ = simulator.simulate(*job)
     return trial_row(trial), encode_trial(trial)
@@ -471,7 +474,7 @@ def run_simulation(
     rewrite = {make_key(*job) for job in todo if make_key(*job) in dataset}
     if on_total is not None:
         on_total(len(todo))
-    pending: list[dict] = []
+    pending: list[IndexRow] = []
     counts = {"added": 0, "elsewhere": 0}
 
     def flush() -> None:

@@ -25,9 +25,8 @@ import contextlib
 import fcntl
 import json
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from pathlib import Path
-from typing import Any
 
 from inon._io import atomic_open, remove_stale_temporaries, write_json
 from inon.choices import RESOLUTIONS, Resolution
@@ -40,6 +39,8 @@ from inon.trials.index import (
     PRODUCER_NAME,
     ROW_FIELDS,
     TRIALS_DIR,
+    IndexRow,
+    Producer,
     check_key,
     read_index,
     read_index_file,
@@ -70,13 +71,13 @@ JOURNAL_MIN_ROWS = 256  # a journal shorter than this is never folded into the i
 class TrialDataset:
     """A directory of trials. Open one with `TrialDataset.create` or `TrialDataset.open`."""
 
-    def __init__(self, path: Path, resolution: Resolution, rows: list[dict[str, Any]]) -> None:
+    def __init__(self, path: Path, resolution: Resolution, rows: list[IndexRow]) -> None:
         self.path = path
         self.resolution: Resolution = resolution
         # What made the trials (e.g. {"kind": "inon.sim", "settings": {...}}), recorded in
         # index.json so a resumed writer can refuse to mix; None: not recorded.
-        self.producer: dict[str, Any] | None = None
-        self._rows: dict[str, dict[str, Any]] = {}
+        self.producer: Producer | None = None
+        self._rows: dict[str, IndexRow] = {}
         self._set_rows(rows)
         # What this object has read of the files, so a writer catches up with what others
         # added by reading the journal's new lines only: index.json's identity when read,
@@ -142,7 +143,7 @@ class TrialDataset:
             raise TrialsError("not a trial dataset: no trials/ folder to rebuild from", path)
         report = RepairReport(path)
         old_resolution: Resolution | None = None
-        old_producer: dict[str, Any] | None = None
+        old_producer: Producer | None = None
         with contextlib.suppress(TrialsError):
             old_resolution, old_rows, old_producer = read_index(path / INDEX_NAME)
             report.was_indexed = len(old_rows)
@@ -151,7 +152,7 @@ class TrialDataset:
         if resolution is not None and resolution not in RESOLUTIONS:
             raise TrialsError(f"resolution must be one of {RESOLUTIONS}, got {resolution!r}", path)
         probe = cls(path, "full", [])
-        rows: list[dict[str, Any]] = []
+        rows: list[IndexRow] = []
         with probe._locked():
             for file in sorted(folder.iterdir()):
                 if file.name.startswith(".") and file.name.endswith(".tmp"):
@@ -162,7 +163,7 @@ class TrialDataset:
                     continue
                 try:
                     row = trial_row(probe._read_trial(check_key(file.stem)))
-                    row[CHECKSUM_FIELD] = file_checksum(file.read_bytes())
+                    row["sha256"] = file_checksum(file.read_bytes())
                     rows.append(row)
                 except (TrialsError, OSError) as error:
                     why = error.reason if isinstance(error, TrialsError) else str(error)
@@ -214,10 +215,10 @@ class TrialDataset:
         return list(self._sorted_rows())
 
     @property
-    def index(self) -> list[dict[str, Any]]:
-        return [dict(row) for row in self._sorted_rows().values()]
+    def index(self) -> list[IndexRow]:
+        return [row.copy() for row in self._sorted_rows().values()]
 
-    def _sorted_rows(self) -> dict[str, dict[str, Any]]:
+    def _sorted_rows(self) -> dict[str, IndexRow]:
         """The rows in (grasped, target, trial) order, as index.json holds them."""
         if not self._in_order:
             self._set_rows(list(self._rows.values()))
@@ -225,7 +226,7 @@ class TrialDataset:
 
     def pairs(self) -> dict[tuple[str, str], list[str]]:
         """The keys of each (grasped, target) pair, in trial-number order."""
-        grouped: dict[tuple[str, str], list[dict[str, Any]]] = {}
+        grouped: dict[tuple[str, str], list[IndexRow]] = {}
         for row in self._sorted_rows().values():
             grouped.setdefault((row["grasped"], row["target"]), []).append(row)
         return {
@@ -359,7 +360,7 @@ class TrialDataset:
             self._merge_rows(rows)
         return [row["key"] for row in rows]
 
-    def store(self, trial: Trial) -> dict[str, Any]:
+    def store(self, trial: Trial) -> IndexRow:
         """Write one trial's file only and return its index row, for `register`.
 
         Lets worker processes do the compression in parallel while one process owns the index.
@@ -367,7 +368,7 @@ class TrialDataset:
         self._check_addable(trial)
         return self.store_encoded(trial_row(trial), encode_trial(trial))
 
-    def store_encoded(self, row: dict[str, Any], payload: bytes) -> dict[str, Any]:
+    def store_encoded(self, row: IndexRow, payload: bytes) -> IndexRow:
         """Write a trial file encoded elsewhere (`encode_trial`, e.g. in a worker on another
         machine) under its row's key; returns the row, for `register`."""
         if any(name not in row for name in ROW_FIELDS):
@@ -381,9 +382,11 @@ class TrialDataset:
             )
         with atomic_open(self.trial_path(key)) as handle:
             handle.write(payload)
-        return {**{name: row[name] for name in ROW_FIELDS}, CHECKSUM_FIELD: file_checksum(payload)}
+        stored = row_copy(row)
+        stored["sha256"] = file_checksum(payload)
+        return stored
 
-    def register(self, rows: Iterable[dict[str, Any]]) -> list[str]:
+    def register(self, rows: Iterable[IndexRow]) -> list[str]:
         """Add rows returned by `store` (in this or another process) to the index, in one write.
 
         Returns the keys this call added: those not in the index when it took the lock (another
@@ -413,7 +416,7 @@ class TrialDataset:
             remove_stale_temporaries(self.path / TRIALS_DIR)
             remove_stale_temporaries(self.path)
 
-    def claim_producer(self, producer: dict[str, Any], compare: Iterable[str]) -> None:
+    def claim_producer(self, producer: Mapping[str, object], compare: Iterable[str]) -> None:
         """Record `producer` (what is about to write trials) in index.json, or refuse with
         TrialsError when the dataset already says it was made otherwise: the values under the
         `compare` keys must be equal (other keys, such as a version, are kept as first said).
@@ -459,7 +462,7 @@ class TrialDataset:
                 self.path,
             )
 
-    def _set_rows(self, rows: Iterable[dict[str, Any]]) -> None:
+    def _set_rows(self, rows: Iterable[IndexRow]) -> None:
         merged = {row["key"]: row for row in rows}  # a key given twice: the last row wins
         ordered = sorted(merged.values(), key=lambda r: (r["grasped"], r["target"], r["trial"]))
         self._rows = {row["key"]: row for row in ordered}
@@ -497,13 +500,13 @@ class TrialDataset:
         rows, self._journal_offset = read_journal(self.path / JOURNAL_NAME, self._journal_offset)
         self._merge_in_memory(rows)
 
-    def _merge_in_memory(self, rows: Iterable[dict[str, Any]]) -> None:
+    def _merge_in_memory(self, rows: Iterable[IndexRow]) -> None:
         for row in rows:
             if row["key"] not in self._rows:
                 self._in_order = False
             self._rows[row["key"]] = row_copy(row)
 
-    def _append_rows(self, rows: list[dict[str, Any]]) -> None:
+    def _append_rows(self, rows: list[IndexRow]) -> None:
         """Under the lock, caught up: add rows to the journal (index.json once it is as long)."""
         rows = [row_copy(row) for row in rows]
         self._merge_in_memory(rows)
@@ -520,7 +523,7 @@ class TrialDataset:
             os.fsync(handle.fileno())
         self._journal_offset += len(text)
 
-    def _merge_rows(self, rows: list[dict[str, Any]]) -> None:
+    def _merge_rows(self, rows: list[IndexRow]) -> None:
         self._merge_in_memory(rows)
         self._write_index()
 
@@ -557,7 +560,7 @@ class TrialDataset:
                 fcntl.flock(lock_file.fileno(), fcntl.LOCK_UN)
 
 
-def _differences(found: dict[str, Any], wanted: dict[str, Any], keys: list[str]) -> str:
+def _differences(found: Mapping[str, object], wanted: Mapping[str, object], keys: list[str]) -> str:
     """`key: recorded -> wanted` for the first differing fields (nested dicts field by field)."""
     parts: list[str] = []
     for key in keys:

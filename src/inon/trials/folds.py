@@ -31,6 +31,7 @@ from inon.choices import FOLDS, RELATIONS
 from inon.data.pairs import RobotPair, RobotPairs
 from inon.trials.dataset import TrialDataset
 from inon.trials.errors import TrialsError
+from inon.trials.index import IndexRow, row_label
 
 FOLDS_FORMAT = "inon-folds"
 FOLDS_VERSION = 1
@@ -209,7 +210,7 @@ def _pair_relations(dataset: TrialDataset) -> dict[tuple[str, str], set[str]]:
     for row in dataset.index:
         relations = out.setdefault((row["grasped"], row["target"]), set())
         for relation in RELATIONS:
-            if row[f"label_{relation}"] is not None:
+            if row_label(row, relation) is not None:
                 relations.add(relation)
     return out
 
@@ -281,7 +282,7 @@ def robot_pairs_from_folds(
     """The folds' pairs, each labelled from its trials in the dataset (yes when every trial
     says yes). A pair counts for IN when its trials carry IN labels (and, given `containers`,
     its target is a container); every pair needs ON labels."""
-    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    rows: dict[tuple[str, str], list[IndexRow]] = {}
     for row in dataset.index:
         rows.setdefault((row["grasped"], row["target"]), []).append(row)
     out = []
@@ -293,7 +294,7 @@ def robot_pairs_from_folds(
             )
         labels: dict[str, int | None] = {}
         for relation in RELATIONS:
-            values = [row[f"label_{relation}"] for row in trials]
+            values = [row_label(row, relation) for row in trials]
             if all(v is None for v in values):
                 labels[relation] = None
             elif any(v is None for v in values):

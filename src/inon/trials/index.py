@@ -5,10 +5,11 @@ index.json, its journal and the producer record kept beside it."""
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import NotRequired, TypedDict
 
-from inon.choices import RESOLUTIONS, Resolution, one_of
+from inon.choices import RESOLUTIONS, Relation, Resolution, one_of
 from inon.trials.errors import TrialsError
 from inon.trials.trial import Trial, check_name, make_key
 from inon.trials.trialfile import FORMAT_NAME, check_version
@@ -37,32 +38,68 @@ ROW_FIELDS = (
 CHECKSUM_FIELD = "sha256"
 
 
-def row_copy(row: dict[str, Any]) -> dict[str, Any]:
+class IndexRow(TypedDict):
+    """One trial's row in index.json (and in its journal)."""
+
+    key: str
+    grasped: str
+    target: str
+    trial: int
+    label_in: int | None
+    label_on: int | None
+    source: str
+    height: int
+    width: int
+    sha256: NotRequired[str]  # `CHECKSUM_FIELD`
+
+
+# What made a dataset's trials, as index.json records it (a JSON object, e.g.
+# {"kind": "inon.sim", "settings": {...}}); its readers look its fields up and check them.
+Producer = dict[str, object]
+
+
+def row_copy(row: IndexRow) -> IndexRow:
     """A row's fields (the checksum too, when it has one)."""
-    copy = {name: row[name] for name in ROW_FIELDS}
-    if isinstance(row.get(CHECKSUM_FIELD), str):
-        copy[CHECKSUM_FIELD] = row[CHECKSUM_FIELD]
+    copy = IndexRow(
+        key=row["key"],
+        grasped=row["grasped"],
+        target=row["target"],
+        trial=row["trial"],
+        label_in=row["label_in"],
+        label_on=row["label_on"],
+        source=row["source"],
+        height=row["height"],
+        width=row["width"],
+    )
+    checksum = row.get(CHECKSUM_FIELD)
+    if isinstance(checksum, str):
+        copy["sha256"] = checksum
     return copy
 
 
-def trial_row(trial: Trial) -> dict[str, Any]:
+def row_label(row: IndexRow, relation: Relation) -> int | None:
+    """A row's label for `relation` (1 yes, 0 no, None not labelled)."""
+    return row["label_in"] if relation == "in" else row["label_on"]
+
+
+def trial_row(trial: Trial) -> IndexRow:
     """The index row describing a trial."""
-    return {
-        "key": trial.key,
-        "grasped": trial.grasped,
-        "target": trial.target,
-        "trial": trial.trial,
-        "label_in": trial.label_in,
-        "label_on": trial.label_on,
-        "source": trial.source,
-        "height": trial.height,
-        "width": trial.width,
-    }
+    return IndexRow(
+        key=trial.key,
+        grasped=trial.grasped,
+        target=trial.target,
+        trial=trial.trial,
+        label_in=trial.label_in,
+        label_on=trial.label_on,
+        source=trial.source,
+        height=trial.height,
+        width=trial.width,
+    )
 
 
 def read_index(
     index_path: Path,
-) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
+) -> tuple[Resolution, list[IndexRow], Producer | None]:
     """The resolution, the rows of index.json and its journal (see the module doc), and the
     producer record (what made the trials, e.g. the simulator's settings; None: not said)."""
     # The journal first: a writer folds it into index.json before emptying it, so a reader
@@ -74,7 +111,7 @@ def read_index(
 
 def read_index_file(
     index_path: Path,
-) -> tuple[Resolution, list[dict[str, Any]], dict[str, Any] | None]:
+) -> tuple[Resolution, list[IndexRow], Producer | None]:
     try:
         document = json.loads(index_path.read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -106,7 +143,7 @@ def read_index_file(
     return resolution, rows, producer
 
 
-def read_producer_copy(folder: Path) -> dict[str, Any] | None:
+def read_producer_copy(folder: Path) -> Producer | None:
     """The producer record kept beside the index (`PRODUCER_NAME`); None when there is none
     or it is not a JSON object."""
     try:
@@ -124,7 +161,7 @@ def check_row(row: object, where: str, path: Path) -> None:
         raise TrialsError(f"{where}: {problem}", path)
 
 
-def read_journal(path: Path, offset: int) -> tuple[list[dict[str, Any]], int]:
+def read_journal(path: Path, offset: int) -> tuple[list[IndexRow], int]:
     """The rows of the journal's whole lines from byte `offset` on, and the offset after the
     last whole line (a line without its newline is a crashed writer's and is left out)."""
     try:
@@ -136,7 +173,7 @@ def read_journal(path: Path, offset: int) -> tuple[list[dict[str, Any]], int]:
     except OSError as error:
         raise TrialsError(f"unreadable index journal: {error}", path) from error
     whole = data[: data.rfind(b"\n") + 1]
-    rows: list[dict[str, Any]] = []
+    rows: list[IndexRow] = []
     for number, line in enumerate(whole.splitlines()):
         try:
             row = json.loads(line)
@@ -147,17 +184,17 @@ def read_journal(path: Path, offset: int) -> tuple[list[dict[str, Any]], int]:
     return rows, offset + len(whole)
 
 
-def row_key_problem(row: dict[str, Any]) -> str | None:
+def row_key_problem(row: Mapping[str, object]) -> str | None:
     """Why a row's key cannot name a trial file (None when it can), as a key written would."""
+    grasped, target, number = row["grasped"], row["target"], row["trial"]
     try:
-        check_name("grasped", row["grasped"])
-        check_name("target", row["target"])
+        check_name("grasped", grasped)
+        check_name("target", target)
     except TrialsError as error:
         return error.reason
-    number = row["trial"]
     if isinstance(number, bool) or not isinstance(number, int) or number < 0:
         return f"trial must be an integer >= 0, got {number!r}"
-    expected = make_key(row["grasped"], row["target"], number)
+    expected = make_key(str(grasped), str(target), number)
     if row["key"] != expected:
         return f"key {row['key']!r} is not grasped#target#trial ({expected!r})"
     return None

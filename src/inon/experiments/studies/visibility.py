@@ -35,6 +35,7 @@ from inon.data import RobotPairs
 from inon.errors import InonError
 from inon.records import Record, RecordError, records_from_json
 from inon.trials import TrialDataset
+from inon.trials.index import IndexRow
 
 VISIBILITY_BINS = ((0.0, 0.25), (0.25, 0.75), (0.75, 1.01))  # share of O_G's silhouette seen
 
@@ -172,11 +173,18 @@ def read_visibility(path: str | Path) -> list[dict[str, Any]]:
     return records
 
 
+def _own_label(row: IndexRow, relation: str) -> int:
+    label = row["label_in"] if relation == "in" else row["label_on"]
+    if label is None:
+        raise VisibilityError(f"trial {row['key']} has no {relation.upper()} label")
+    return label
+
+
 def pair_truths(
     dataset: TrialDataset, robot_pairs: RobotPairs, relation: str
 ) -> dict[tuple[str, str], PairTruth]:
     """Per Robot Pair of `relation` in the dataset: its fold, label and trials' outcomes."""
-    rows: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    rows: dict[tuple[str, str], list[IndexRow]] = {}
     for row in dataset.index:
         rows.setdefault((row["grasped"], row["target"]), []).append(row)
     out = {}
@@ -184,7 +192,7 @@ def pair_truths(
         if pair.label(relation) is None or (pair.grasped, pair.target) not in rows:
             continue
         found = sorted(rows[(pair.grasped, pair.target)], key=lambda r: r["trial"])
-        labels = tuple(int(r[f"label_{relation}"]) for r in found)
+        labels = tuple(_own_label(r, relation) for r in found)
         out[(pair.grasped, pair.target)] = PairTruth(pair.fold, _vote(labels), labels)
     return out
 

@@ -27,6 +27,7 @@ from inon.experiments.tables.egocentric.examples import PreparedTrials, prepare_
 from inon.experiments.tables.egocentric.matching import majority, trial_labels
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
+from inon.trials.index import IndexRow, row_label
 
 
 def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
@@ -36,7 +37,7 @@ def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
     an object the table lacks, are left out. Each trial trains on its own label."""
     fold_of = {info.name: info.fold for info in objects}
     container = {info.name: info.is_container for info in objects}
-    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    rows_of_pair: dict[tuple[str, str], list[IndexRow]] = {}
     for row in dataset.index:
         rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
     pairs: list[RobotPair] = []
@@ -46,13 +47,13 @@ def pairs_of_dataset(dataset: TrialDataset, objects: ObjectTable) -> RobotPairs:
             continue
         labels: dict[str, int | None] = {}
         for relation in RELATIONS:
-            values = [row[f"label_{relation}"] for row in rows]
-            if any(value is None for value in values):
+            values = [row_label(row, relation) for row in rows]
+            if len(known := [v for v in values if v is not None]) < len(values):
                 raise ExperimentError(
                     f"a trial of {grasped} + {target} has no {relation.upper()} label",
                     dataset.path,
                 )
-            labels[relation] = majority(values)
+            labels[relation] = majority(known)
         label_in = labels["in"] if container[target] else None
         on = labels["on"]
         assert on is not None

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Any
 
 from inon.choices import FOLDS, RELATIONS, Fold, Relation
 from inon.data import RobotPair, RobotPairs
 from inon.experiments.engine.errors import ExperimentError
 from inon.records import FoldCoverage
 from inon.trials import TrialDataset
+from inon.trials.index import IndexRow, row_label
 
 
 @dataclass(frozen=True)
@@ -68,7 +68,7 @@ def majority(values: Sequence[int]) -> int:
 def trial_labels(dataset: TrialDataset) -> dict[str, dict[Relation, int | None]]:
     """Each trial's own labels (the simulator's physics, or a user's annotation), by key."""
     return {
-        row["key"]: {relation: row[f"label_{relation}"] for relation in RELATIONS}
+        row["key"]: {relation: row_label(row, relation) for relation in RELATIONS}
         for row in dataset.index
     }
 
@@ -82,7 +82,7 @@ def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> Robot
     (The paper's robot labels round mixed outcomes to no, `inon.data.pairs`; with trials that
     disagree, that rule caps a voting detector below 1.0.) Pairs the dataset lacks keep the
     robot's label (they are reported missing and not used anyway)."""
-    rows_of_pair: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    rows_of_pair: dict[tuple[str, str], list[IndexRow]] = {}
     for row in dataset.index:
         rows_of_pair.setdefault((row["grasped"], row["target"]), []).append(row)
     relabelled = []
@@ -95,14 +95,14 @@ def relabel_from_trials(dataset: TrialDataset, robot_pairs: RobotPairs) -> Robot
         for relation in RELATIONS:
             if pair.label(relation) is None:
                 continue  # not an IN pair (the target is no container)
-            values = [row[f"label_{relation}"] for row in rows]
-            if any(v is None for v in values):
+            values = [row_label(row, relation) for row in rows]
+            if len(known := [v for v in values if v is not None]) < len(values):
                 raise ExperimentError(
                     f"--labels trials: a trial of {pair.grasped} + {pair.target} has no "
                     f"{relation.upper()} label",
                     dataset.path,
                 )
-            labels[relation] = majority(values)
+            labels[relation] = majority(known)
         relabelled.append(
             replace(
                 pair,
