@@ -25,9 +25,107 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, cast
+from typing import Any, NotRequired, TypedDict, cast
 
 from inon.choices import EVAL_FOLDS, RELATIONS, EvalFold, Fold, Relation
+
+
+class StatsJSON(TypedDict):
+    mean: float
+    std: float
+    per_seed: NotRequired[list[float]]
+    epochs: NotRequired[list[int]]
+
+
+class AbstentionJSON(TypedDict):
+    threshold: float
+    coverage: float
+    accuracy: float | None
+
+
+class CalibrationJSON(TypedDict):
+    temperature: float
+    fitted_on: str | None
+    ece_dev_before: NotRequired[float]
+    ece_dev_after: NotRequired[float]
+    ece_test_before: NotRequired[float]
+    ece_test_after: NotRequired[float]
+    abstention_test: NotRequired[list[AbstentionJSON]]
+    note: NotRequired[str]
+
+
+class CurveFiguresJSON(TypedDict):
+    mean: float
+    std: float
+    per_seed: list[float]
+    dev_mean: float
+    dev_std: float
+    dev_per_seed: list[float]
+    epochs: list[int]
+
+
+class CurvePointJSON(TypedDict):
+    relation: Relation
+    pairs: int
+    scratch: CurveFiguresJSON
+    pretrained: CurveFiguresJSON
+    joint: NotRequired[CurveFiguresJSON]
+
+
+class LearningCurveJSON(TypedDict):
+    experiment: str
+    meta: dict[str, object]
+    majority_class: dict[str, Any]
+    points: list[CurvePointJSON]
+
+
+class FoldCoverageJSON(TypedDict):
+    relation: Relation
+    fold: Fold
+    expected: int
+    found: int
+    trials: int
+    missing: list[str]
+
+
+class KeptModelJSON(TypedDict):
+    best_epoch: int
+    dev_accuracy: float
+    test_accuracy: float
+    coverage: NotRequired[list[FoldCoverageJSON]]
+    train_pairs: NotRequired[int]
+    calibration: CalibrationJSON
+
+
+class PriorSummaryJSON(TypedDict):
+    row: str
+    seed: int
+    trained_on: str
+    temperature: dict[str, float]
+    relations: dict[str, KeptModelJSON]
+
+
+class PredictorSummaryJSON(TypedDict):
+    temperature: dict[str, float]
+    row: str
+    labels: str
+    on_reading: str | None
+    seed: int
+    train_config: dict[str, Any]
+    dataset: str
+    relations: dict[str, KeptModelJSON]
+    training: NotRequired[dict[str, dict[str, Any]]]
+    joint_with: NotRequired[dict[str, Any]]
+    locations: NotRequired[str]
+    finetune: NotRequired[dict[str, Any]]
+    prior: NotRequired[PriorSummaryJSON]
+
+
+class ResultsDocumentJSON(TypedDict):
+    experiment: str
+    meta: dict[str, object]
+    # A record's fixed fields, then what only its row carries (`Record.details`).
+    records: list[dict[str, object]]
 
 
 class RecordError(ValueError):
@@ -53,8 +151,8 @@ class Stats:
         """One figure with no seeds to vary (a rule, people's answers)."""
         return cls(accuracy, 0.0, (accuracy,))
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"mean": self.mean, "std": self.std}
+    def to_json(self) -> StatsJSON:
+        out = StatsJSON(mean=self.mean, std=self.std)
         if self.per_seed is not None:
             out["per_seed"] = list(self.per_seed)
         if self.epochs is not None:
@@ -97,8 +195,9 @@ class Record:
     on_reading: str | None = None  # how the robot's ON labels were read ("both" for IN)
     details: Mapping[str, Any] = field(default_factory=dict)  # what only this row carries
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
+    def to_json(self) -> dict[str, object]:
+        """The record's fixed fields, then its details (any JSON: a row's own)."""
+        out: dict[str, object] = {
             "table": self.table,
             "fold": self.fold,
             "row": self.row,
@@ -179,7 +278,7 @@ def _pairs_and_predictions(
     )
 
 
-def records_to_json(records: Sequence[Record]) -> list[dict[str, Any]]:
+def records_to_json(records: Sequence[Record]) -> list[dict[str, object]]:
     return [record.to_json() for record in records]
 
 
@@ -208,12 +307,12 @@ class ResultsDocument:
     meta: dict[str, Any]
     records: tuple[Record, ...]
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "experiment": self.experiment,
-            "meta": {key: _meta_json(value) for key, value in self.meta.items()},
-            "records": records_to_json(self.records),
-        }
+    def to_json(self) -> ResultsDocumentJSON:
+        return ResultsDocumentJSON(
+            experiment=self.experiment,
+            meta={key: _meta_json(value) for key, value in self.meta.items()},
+            records=records_to_json(self.records),
+        )
 
 
 @dataclass(frozen=True)
@@ -254,8 +353,8 @@ class Calibration:
     ece_dev_before: float | None = None
     ece_dev_after: float | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"temperature": self.temperature, "fitted_on": self.fitted_on}
+    def to_json(self) -> CalibrationJSON:
+        out = CalibrationJSON(temperature=self.temperature, fitted_on=self.fitted_on)
         if self.ece_dev_before is not None:
             out["ece_dev_before"] = self.ece_dev_before
         if self.ece_dev_after is not None:
@@ -265,7 +364,10 @@ class Calibration:
         if self.ece_test_after is not None:
             out["ece_test_after"] = self.ece_test_after
         if self.abstention_test is not None:
-            out["abstention_test"] = [asdict(a) for a in self.abstention_test]
+            out["abstention_test"] = [
+                AbstentionJSON(threshold=a.threshold, coverage=a.coverage, accuracy=a.accuracy)
+                for a in self.abstention_test
+            ]
         if self.note is not None:
             out["note"] = self.note
         return out
@@ -318,16 +420,16 @@ class CurveFigures:
     dev_per_seed: tuple[float, ...]
     epochs: tuple[int, ...]
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "mean": self.mean,
-            "std": self.std,
-            "per_seed": list(self.per_seed),
-            "dev_mean": self.dev_mean,
-            "dev_std": self.dev_std,
-            "dev_per_seed": list(self.dev_per_seed),
-            "epochs": list(self.epochs),
-        }
+    def to_json(self) -> CurveFiguresJSON:
+        return CurveFiguresJSON(
+            mean=self.mean,
+            std=self.std,
+            per_seed=list(self.per_seed),
+            dev_mean=self.dev_mean,
+            dev_std=self.dev_std,
+            dev_per_seed=list(self.dev_per_seed),
+            epochs=list(self.epochs),
+        )
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> CurveFigures:
@@ -365,9 +467,13 @@ class CurvePoint:
         """The figures of one of `CURVE_KINDS`."""
         return {"scratch": self.scratch, "pretrained": self.pretrained, "joint": self.joint}[kind]
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"relation": self.relation, "pairs": self.pairs}
-        out |= {"scratch": self.scratch.to_json(), "pretrained": self.pretrained.to_json()}
+    def to_json(self) -> CurvePointJSON:
+        out = CurvePointJSON(
+            relation=self.relation,
+            pairs=self.pairs,
+            scratch=self.scratch.to_json(),
+            pretrained=self.pretrained.to_json(),
+        )
         if self.joint is not None:
             out["joint"] = self.joint.to_json()
         return out
@@ -404,13 +510,13 @@ class LearningCurve:
     majority_class: dict[str, Any]
     points: tuple[CurvePoint, ...]
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "experiment": "learning_curve",
-            "meta": self.meta,
-            "majority_class": self.majority_class,
-            "points": [point.to_json() for point in self.points],
-        }
+    def to_json(self) -> LearningCurveJSON:
+        return LearningCurveJSON(
+            experiment="learning_curve",
+            meta=self.meta,
+            majority_class=self.majority_class,
+            points=[point.to_json() for point in self.points],
+        )
 
     @classmethod
     def from_json(cls, value: Any) -> LearningCurve:
@@ -434,15 +540,15 @@ class FoldCoverage:
     trials: int  # trials of the found pairs
     missing: tuple[str, ...]  # "grasped + target" of the pairs with no trial
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "relation": self.relation,
-            "fold": self.fold,
-            "expected": self.expected,
-            "found": self.found,
-            "trials": self.trials,
-            "missing": list(self.missing),
-        }
+    def to_json(self) -> FoldCoverageJSON:
+        return FoldCoverageJSON(
+            relation=self.relation,
+            fold=self.fold,
+            expected=self.expected,
+            found=self.found,
+            trials=self.trials,
+            missing=list(self.missing),
+        )
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> FoldCoverage:
@@ -487,14 +593,15 @@ class KeptModel:
     coverage: tuple[FoldCoverage, ...] | None = None
     train_pairs: int | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = asdict(self.kept)
+    def to_json(self) -> KeptModelJSON:
+        # In the order every file written holds them: the calibration last.
+        out: dict[str, object] = asdict(self.kept)
         if self.coverage is not None:
             out["coverage"] = [c.to_json() for c in self.coverage]
         if self.train_pairs is not None:
             out["train_pairs"] = self.train_pairs
         out["calibration"] = self.calibration.to_json()
-        return out
+        return cast(KeptModelJSON, out)
 
 
 @dataclass(frozen=True)
@@ -511,14 +618,14 @@ class PriorSummary:
     def temperature(self) -> dict[str, float]:
         return {r: m.calibration.temperature for r, m in self.relations.items()}
 
-    def to_json(self) -> dict[str, Any]:
-        return {
-            "row": self.row,
-            "seed": self.seed,
-            "trained_on": self.trained_on,
-            "temperature": self.temperature,
-            "relations": {r: m.to_json() for r, m in self.relations.items()},
-        }
+    def to_json(self) -> PriorSummaryJSON:
+        return PriorSummaryJSON(
+            row=self.row,
+            seed=self.seed,
+            trained_on=self.trained_on,
+            temperature=self.temperature,
+            relations={r: m.to_json() for r, m in self.relations.items()},
+        )
 
 
 @dataclass(frozen=True)
@@ -555,17 +662,17 @@ class PredictorSummary:
             if m.calibration.fitted_on is not None
         }
 
-    def to_json(self, prior: bool = True) -> dict[str, Any]:
-        out: dict[str, Any] = {
-            "temperature": self.temperature,
-            "row": self.row,
-            "labels": self.labels,
-            "on_reading": self.on_reading,
-            "seed": self.seed,
-            "train_config": self.train_config,
-            "dataset": self.dataset,
-            "relations": {r: m.to_json() for r, m in self.relations.items()},
-        }
+    def to_json(self, prior: bool = True) -> PredictorSummaryJSON:
+        out = PredictorSummaryJSON(
+            temperature=self.temperature,
+            row=self.row,
+            labels=self.labels,
+            on_reading=self.on_reading,
+            seed=self.seed,
+            train_config=self.train_config,
+            dataset=self.dataset,
+            relations={r: m.to_json() for r, m in self.relations.items()},
+        )
         if self.training is not None:
             out["training"] = {r: dict(v) for r, v in self.training.items()}
         if self.joint_with is not None:
@@ -574,4 +681,6 @@ class PredictorSummary:
             out["locations"] = self.locations
         if self.finetune is not None:
             out["finetune"] = dict(self.finetune)
-        return out | {"prior": self.prior.to_json()} if prior else out
+        if prior:
+            out["prior"] = self.prior.to_json()
+        return out

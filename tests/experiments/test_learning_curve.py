@@ -104,7 +104,7 @@ def test_learning_curve_points_and_report(
     assert "Sim-to-real learning curve" in md_path.read_text()
     assert "learning-curve.png" in md_path.read_text()
     # A point that does not check is an error naming the file, in the report and the reader.
-    broken = result.to_json()
+    broken = json.loads(json.dumps(result.to_json()))
     del broken["points"][1]["pretrained"]
     (out / "learning_curve.json").write_text(json.dumps(broken))
     with pytest.raises(ReportError, match="learning_curve.json: point 1 has no 'pretrained'"):

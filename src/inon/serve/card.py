@@ -4,6 +4,7 @@ records (`inon.modelfolder`)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dic
     relations: dict[str, Any] = {}
     for relation in predictor.saved.models:
         figures = training.relations.get(relation)
-        calibration = (
+        calibration: Mapping[str, object] = (
             {}
             if figures is None or figures.calibration is None
             else (figures.calibration.to_json())

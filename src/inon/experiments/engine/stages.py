@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 from inon._io import write_json
 from inon.choices import RELATIONS, LabelSource
@@ -145,11 +145,18 @@ def results_stage(
     return Stage(name, run, path, inputs, title=title, skipped=skipped)
 
 
+class StageDocument(TypedDict):
+    """What a document stage writes: a results document with its meta (the stage stamps its
+    key there) and what the experiment holds beside it."""
+
+    meta: dict[str, object]
+
+
 def document_stage(
     name: str,
     setting: Setting,
     inputs: dict[str, Any],
-    document: Callable[[], dict[str, Any]],
+    document: Callable[[], StageDocument],
     *,
     title: str,
     skipped: str,

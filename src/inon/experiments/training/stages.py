@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TypedDict
 
 from inon.choices import LabelSource
 from inon.experiments.engine.config import TrainConfig
@@ -11,6 +11,15 @@ from inon.experiments.engine.keys import dataset_stamp
 from inon.experiments.engine.spec import ATTENTION_ROW
 from inon.experiments.engine.stages import Setting, Stage, attention_inputs, document_stage
 from inon.experiments.training.predictor import train_predictor
+from inon.records import KeptModelJSON
+
+
+class CalibrationDocument(TypedDict):
+    """calibration.json: the run's meta and each relation's kept, calibrated model."""
+
+    experiment: str
+    meta: dict[str, object]
+    relations: dict[str, KeptModelJSON]
 
 
 def calibration_stage(
@@ -24,7 +33,7 @@ def calibration_stage(
     `joint_with`, trained on that set's train trials too."""
     model = setting.out / "model"
 
-    def calibrated() -> dict[str, Any]:
+    def calibrated() -> CalibrationDocument:
         summary = train_predictor(
             trials,
             model,
@@ -35,11 +44,11 @@ def calibration_stage(
             labels=labels,
             joint_with=joint_with,
         )
-        return {
-            "experiment": "calibration",
-            "meta": setting.ctx.metadata() | {"model": str(model)},
-            "relations": summary.to_json()["relations"],
-        }
+        return CalibrationDocument(
+            experiment="calibration",
+            meta=setting.ctx.metadata() | {"model": str(model)},
+            relations=summary.to_json()["relations"],
+        )
 
     inputs = setting.trials_inputs(trials, labels)
     if row_label == ATTENTION_ROW.label:
