@@ -7,7 +7,7 @@ and the hardest trials with where the detector looked. Built typed, turned into 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypedDict
 
 from inon.choices import RELATIONS, Relation
 from inon.records import RecordError
@@ -17,6 +17,65 @@ from inon.records import RecordError
 SetKind = Literal["in-domain", "evaluation", "shift"]
 SET_KINDS: tuple[SetKind, ...] = ("in-domain", "evaluation", "shift")
 EXPERIMENT = "robustness"
+
+
+class MajorityJSON(TypedDict):
+    relation: Relation
+    pairs: int
+    trials: int
+    yes_share: float
+    answer: Literal["yes", "no"]
+    accuracy: float
+
+
+class TestSetJSON(TypedDict):
+    name: str
+    path: str
+    kind: SetKind
+    producer: dict[str, object] | None
+    majority: list[MajorityJSON]
+
+
+class DetectorJSON(TypedDict):
+    name: str
+    source: Literal["trained", "model folder"]
+    path: str
+    row: str
+    seeds: list[int]
+    epochs: dict[str, list[int]]
+    in_domain: str | None
+
+
+class CellJSON(TypedDict):
+    detector: str
+    test_set: str
+    relation: Relation
+    mean: float
+    std: float
+    per_seed: list[float]
+    trial_accuracy: float
+
+
+class HardTrialJSON(TypedDict):
+    detector: str
+    test_set: str
+    relation: Relation
+    key: str
+    grasped: str
+    target: str
+    label: int
+    p_yes: float
+    box: list[int]
+    box_source: str
+
+
+class RobustnessJSON(TypedDict):
+    experiment: str
+    meta: dict[str, object]
+    sets: list[TestSetJSON]
+    detectors: list[DetectorJSON]
+    cells: list[CellJSON]
+    hardest: list[HardTrialJSON]
 
 
 def _number(value: Any) -> bool:
@@ -55,7 +114,7 @@ class Majority:
     answer: Literal["yes", "no"]
     accuracy: float
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> MajorityJSON:
         return {
             "relation": self.relation,
             "pairs": self.pairs,
@@ -96,13 +155,13 @@ class TestSet:
     name: str
     path: str
     kind: SetKind
-    producer: dict[str, Any] | None
+    producer: dict[str, object] | None  # the set's producer record (JSON as it is)
     majority: tuple[Majority, ...]
 
     def majority_of(self, relation: str) -> Majority | None:
         return next((m for m in self.majority if m.relation == relation), None)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> TestSetJSON:
         return {
             "name": self.name,
             "path": self.path,
@@ -148,7 +207,7 @@ class Detector:
     epochs: dict[str, tuple[int, ...]]  # relation -> the epoch dev chose, per seed
     in_domain: str | None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> DetectorJSON:
         return {
             "name": self.name,
             "source": self.source,
@@ -200,7 +259,7 @@ class Cell:
     per_seed: tuple[float, ...]
     trial_accuracy: float
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> CellJSON:
         return {
             "detector": self.detector,
             "test_set": self.test_set,
@@ -247,7 +306,7 @@ class HardTrial:
     box: tuple[int, int, int, int]
     box_source: str
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> HardTrialJSON:
         return {
             "detector": self.detector,
             "test_set": self.test_set,
@@ -314,7 +373,7 @@ class RobustnessResults:
         found = {c.relation for c in self.cells}
         return tuple(r for r in RELATIONS if r in found)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> RobustnessJSON:
         return {
             "experiment": EXPERIMENT,
             "meta": self.meta,

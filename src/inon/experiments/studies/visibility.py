@@ -26,7 +26,7 @@ import json
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NotRequired, TypedDict
 
 import numpy as np
 
@@ -49,6 +49,29 @@ class PairTruth:
     fold: str
     label: int  # the pair's label (the majority of its trials', a tie no)
     trial_labels: tuple[int, ...]  # each trial's own outcome, trial order
+
+
+class VisibilityBinJSON(TypedDict):
+    visible_fraction: list[float]
+    pairs: int
+    accuracy: float | None
+
+
+class AgreementBinJSON(TypedDict):
+    pairs: str
+    count: int
+    accuracy: float | None
+
+
+class VisibilityReportJSON(TypedDict):
+    source: str
+    render: str
+    summary: list[dict[str, str | int | float]]  # `VisibilityRow`s, field for field
+    oracle: dict[str, dict[str, object]]
+    oracle_open: dict[str, dict[str, object]]
+    ceiling: dict[str, dict[str, float]]
+    accuracy_by_visibility: NotRequired[dict[str, list[VisibilityBinJSON]]]
+    accuracy_by_agreement: NotRequired[dict[str, list[AgreementBinJSON]]]
 
 
 @dataclass(frozen=True)
@@ -89,8 +112,13 @@ class MaskOracle:
     reads: str
     folds: dict[str, OracleFold]
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {"relation": self.relation, "rule": self.rule, "reads": self.reads}
+    def to_json(self) -> dict[str, object]:
+        """The relation, rule and reads, then each fold's figures under the fold's name."""
+        out: dict[str, object] = {
+            "relation": self.relation,
+            "rule": self.rule,
+            "reads": self.reads,
+        }
         return out | {fold: asdict(figures) for fold, figures in self.folds.items()}
 
 
@@ -104,7 +132,7 @@ class VisibilityBin:
     pairs: int
     accuracy: float | None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> VisibilityBinJSON:
         return {
             "visible_fraction": [self.low, self.high],
             "pairs": self.pairs,
@@ -121,8 +149,8 @@ class AgreementBin:
     count: int
     accuracy: float | None
 
-    def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+    def to_json(self) -> AgreementBinJSON:
+        return {"pairs": self.pairs, "count": self.count, "accuracy": self.accuracy}
 
 
 @dataclass(frozen=True)
@@ -140,8 +168,8 @@ class VisibilityReport:
     accuracy_by_visibility: dict[str, tuple[VisibilityBin, ...]] | None = None
     accuracy_by_agreement: dict[str, tuple[AgreementBin, ...]] | None = None
 
-    def to_json(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
+    def to_json(self) -> VisibilityReportJSON:
+        out: VisibilityReportJSON = {
             "source": self.source,
             "render": self.render,
             "summary": [asdict(row) for row in self.summary],
