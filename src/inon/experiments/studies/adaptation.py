@@ -23,7 +23,7 @@ import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import torch
@@ -52,6 +52,38 @@ ONE_CLASS_RULE = (
 )
 
 
+class ArmJSON(TypedDict):
+    mean: float
+    std: float
+    test: list[float]
+    dev: list[float]
+    epochs: list[int | None]
+
+
+class InDomainJSON(ArmJSON):
+    trials: int
+
+
+class PointJSON(TypedDict):
+    n: int
+    finetuned: ArmJSON
+    scratch: ArmJSON | None
+
+
+class CurveJSON(TypedDict):
+    relation: Relation
+    majority_class: dict[str, dict[str, Any]]
+    before: dict[str, float]
+    in_domain: InDomainJSON
+    points: list[PointJSON]
+    recovered: dict[str, float | None]
+
+
+class AdaptationJSON(TypedDict):
+    meta: dict[str, Any]
+    curves: list[CurveJSON]
+
+
 @dataclass(frozen=True)
 class Arm:
     """One model's figures per seed: test accuracy at the epoch chosen on dev, that dev
@@ -69,7 +101,7 @@ class Arm:
     def std(self) -> float:
         return float(np.std(self.test))
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> ArmJSON:
         return {
             "mean": self.mean,
             "std": self.std,
@@ -95,7 +127,7 @@ class Point:
     finetuned: Arm
     scratch: Arm | None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> PointJSON:
         return {
             "n": self.n,
             "finetuned": self.finetuned.to_json(),
@@ -135,12 +167,12 @@ class Curve:
     def point(self, n: int) -> Point | None:
         return next((p for p in self.points if p.n == n), None)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> CurveJSON:
         return {
             "relation": self.relation,
             "majority_class": self.majority_class,
             "before": self.before,
-            "in_domain": self.in_domain.to_json() | {"trials": self.in_domain_trials},
+            "in_domain": {**self.in_domain.to_json(), "trials": self.in_domain_trials},
             "points": [p.to_json() for p in self.points],
             "recovered": {str(p.n): self.recovered(p) for p in self.points},
         }
@@ -165,7 +197,7 @@ class AdaptationResults:
     meta: dict[str, Any]
     curves: tuple[Curve, ...]
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> AdaptationJSON:
         return {"meta": self.meta, "curves": [c.to_json() for c in self.curves]}
 
     @classmethod

@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import torch
@@ -31,7 +31,7 @@ from inon.experiments.engine.models import row_model
 from inon.experiments.engine.parts import Parts, seed_runs
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
-from inon.records import Stats
+from inon.records import Stats, StatsJSON
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples, History
 
@@ -43,6 +43,41 @@ DEFAULT_AUGMENTATIONS = (
     Augmentation(color_jitter=0.1),
     Augmentation(flip=True, shift=2, color_jitter=0.1),
 )
+
+
+class DiagnosisSettingJSON(TypedDict):
+    trials_per_pair: int
+    train_trials: int
+    augmentation: str
+    dev: float
+    dev_std: float
+    train_final: float
+    test_honest_per_seed: list[float]
+    curves: dict[str, list[list[float]]]
+
+
+class DiagnosisRelationJSON(TypedDict):
+    settings: list[DiagnosisSettingJSON]
+    chosen: int
+    test_honest: StatsJSON
+    majority_class_test: float
+
+
+class EgoDiagnosisJSON(TypedDict):
+    experiment: str
+    row: str
+    labels: str
+    train_config: dict[str, Any]
+    train_eval_trials: int
+    seeds_per_run: list[list[int]]
+    relations: dict[str, DiagnosisRelationJSON]
+
+
+class SeedCurves(TypedDict):
+    """What a part keeps of one seed's run: its training loss and accuracy per epoch."""
+
+    train_loss: list[float]
+    accuracy: dict[str, list[float]]
 
 
 @dataclass(frozen=True)
@@ -59,9 +94,9 @@ class DiagnosisSetting:
     dev_std: float
     train_final: float
     test_honest_per_seed: tuple[float, ...]
-    curves: dict[str, Any]  # JSON as written: name -> per seed, per epoch
+    curves: dict[str, list[list[float]]]  # JSON as written: name -> per seed, per epoch
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> DiagnosisSettingJSON:
         return {
             "trials_per_pair": self.trials_per_pair,
             "train_trials": self.train_trials,
@@ -84,7 +119,7 @@ class DiagnosisRelation:
     test_honest: Stats
     majority_class_test: float
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> DiagnosisRelationJSON:
         return {
             "settings": [setting.to_json() for setting in self.settings],
             "chosen": self.chosen,
@@ -104,7 +139,7 @@ class EgoDiagnosis:
     seeds_per_run: tuple[tuple[int, ...], ...]
     relations: dict[str, DiagnosisRelation]
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> EgoDiagnosisJSON:
         return {
             "experiment": "ego_diagnosis",
             "row": self.row,
@@ -161,12 +196,12 @@ def _setting_record(
     )
 
 
-def _curves(history: History) -> dict[str, Any]:
+def _curves(history: History) -> SeedCurves:
     """What a part keeps of one seed's run: its training loss and accuracy per epoch."""
     return {"train_loss": history.train_loss, "accuracy": history.accuracy}
 
 
-def _history(curves: dict[str, Any]) -> History:
+def _history(curves: SeedCurves) -> History:
     return History(accuracy=curves["accuracy"], train_loss=curves["train_loss"])
 
 
