@@ -20,7 +20,7 @@ for the same run of seeds.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +44,7 @@ def seed_runs(seeds: Sequence[int], per_run: int | None = None) -> list[tuple[in
 class Parts:
     """The finished units of one experiment in `folder` (None: keep nothing, resume nothing)."""
 
-    def __init__(self, folder: Path | None, common: dict[str, Any]) -> None:
+    def __init__(self, folder: Path | None, common: Mapping[str, object]) -> None:
         self.folder = folder
         self.common = common  # what every unit depends on (dataset, row, settings)
         self.reused = 0
@@ -55,10 +55,10 @@ class Parts:
         safe = "".join(c if c.isalnum() or c in "-_." else "_" for c in name)
         return self.folder / f"{safe}-{key}.json"
 
-    def key(self, name: str, unit: dict[str, Any]) -> str:
+    def key(self, name: str, unit: Mapping[str, object]) -> str:
         return stage_key(self.common, name, unit)
 
-    def get(self, name: str, unit: dict[str, Any]) -> Any | None:
+    def get(self, name: str, unit: Mapping[str, object]) -> Any | None:
         """The record a run with these inputs wrote for unit `name`, else None."""
         if self.folder is None:
             return None
@@ -79,7 +79,7 @@ class Parts:
         self.reused += 1
         return found["record"]
 
-    def put(self, name: str, unit: dict[str, Any], record: Any) -> None:
+    def put(self, name: str, unit: Mapping[str, object], record: Any) -> None:
         """Keep unit `name`'s record (atomically)."""
         if self.folder is None:
             return

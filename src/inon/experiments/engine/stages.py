@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypedDict
@@ -90,13 +90,13 @@ def run_stages(
     return log
 
 
-def attention_inputs() -> dict[str, Any]:
+def attention_inputs() -> dict[str, object]:
     """What a stage that trains M_att depends on beyond the table's training: M_att's own
     settings per relation (a change to them re-runs the stage)."""
     return {"attention_training": {r: attention_training(r) for r in RELATIONS}}
 
 
-def base_inputs(ctx: ExperimentContext, config: TrainConfig) -> dict[str, Any]:
+def base_inputs(ctx: ExperimentContext, config: TrainConfig) -> dict[str, object]:
     """What every experiment's output depends on: the data, the encoders, the training."""
     return ctx.metadata() | {"train_config": config.as_dict()}
 
@@ -116,10 +116,10 @@ class Setting:
     def pretrained(self) -> Path:
         return self.out / "pretrained"
 
-    def inputs(self) -> dict[str, Any]:
+    def inputs(self) -> dict[str, object]:
         return base_inputs(self.ctx, self.config)
 
-    def trials_inputs(self, trials: Path, labels: LabelSource) -> dict[str, Any]:
+    def trials_inputs(self, trials: Path, labels: LabelSource) -> dict[str, object]:
         """What the trial experiments depend on: `inputs`, the dataset's content, the labels."""
         return self.inputs() | {"trials": dataset_stamp(trials), "labels": labels}
 
@@ -127,7 +127,7 @@ class Setting:
 def results_stage(
     name: str,
     setting: Setting,
-    inputs: dict[str, Any],
+    inputs: Mapping[str, object],
     records: Callable[[], list[Record]],
     *,
     title: str,
@@ -138,7 +138,7 @@ def results_stage(
     def run(key: str) -> None:
         start = time.perf_counter()
         made = records()
-        meta = inputs | {"stage_key": key, "seconds": time.perf_counter() - start}
+        meta = {**inputs, "stage_key": key, "seconds": time.perf_counter() - start}
         write_results(setting.out, name, made, meta, TITLES[name])
 
     path = setting.out / f"{name}.json"
@@ -155,7 +155,7 @@ class StageDocument(TypedDict):
 def document_stage(
     name: str,
     setting: Setting,
-    inputs: dict[str, Any],
+    inputs: Mapping[str, object],
     document: Callable[[], StageDocument],
     *,
     title: str,
