@@ -24,14 +24,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from inon.data import ObjectInfo, load_objects, load_robot_pairs
+from inon.data import load_objects, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.training.object_prior import train_prior
 from inon.features import EmbeddingCache, encode_objects
-from inon.features.objects import encoders_from_names
+from inon.features.objects import embed_registered, encoders_from_names
 from inon.models.ego import EgoConfig, build_ego_model
-from inon.objects import ObjectRegistry, embed_registered
-from inon.objects.cli import DEFAULT_ENCODERS
+from inon.objects import ObjectInfo, ObjectRegistry
+from inon.objects_cli import DEFAULT_ENCODERS
 from inon.predict import Predictor, save_predictor
 
 

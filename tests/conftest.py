@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from inon.data import ObjectTable, load_objects, load_robot_pairs
+from inon.data import load_objects, load_robot_pairs
 from inon.features import EmbeddingCache, ObjectEmbeddings, encode_objects
+from inon.objects import ObjectTable
 from inon.trials import Trial, TrialDataset
 from threads import one_thread
 from trialcases import pair_trial
@@ -53,6 +54,12 @@ def ycb_root() -> Path:
 @pytest.fixture(scope="session")
 def objects(ycb_root: Path) -> ObjectTable:
     return load_objects(ycb_root)
+
+
+@pytest.fixture(scope="session")
+def object_names(objects: ObjectTable) -> tuple[str, ...]:
+    """The paper's object names: what typed names resolve against."""
+    return objects.names
 
 
 @pytest.fixture(scope="session")

@@ -6,10 +6,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from inon.data import ObjectTable, RobotPairs
+from inon.data import RobotPairs
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.physical import PhysicalData
 from inon.features.geometry import geometry_features
+from inon.objects import ObjectTable
 from inon.sim.physics_prior import PriorConfig, physics_prior
 
 

@@ -8,8 +8,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from inon.data import ObjectTable
-from inon.objects import Geometry, ObjectRegistry
+from inon.objects import Geometry, ObjectRegistry, ObjectTable
 
 BIN = Geometry("container", (0.2, 0.16, 0.15), 0.4, opening=0.19)
 BLOCK = Geometry("box", (0.04, 0.03, 0.02), 0.05, material="matte")

@@ -100,7 +100,7 @@ def test_names_resolve_through_the_object_table(model_dir: Path, ycb_root: Path)
     bowl = load_objects(ycb_root).resolve("024_bowl")
     assert prediction.target == bowl.name
     assert prediction.target_is_container == bowl.is_container
-    from inon.data import UnknownObjectError
+    from inon.objects import UnknownObjectError
 
     with pytest.raises(UnknownObjectError, match="065-a_cups"):
         predictor.predict(pre, post, grasped=GRASPED, target="065-a_cup")

@@ -29,7 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ingest": ("inon.ingest.cli:app", "Ingest ROS bags or the paper's trial JSON files."),
     "sim": ("inon.sim.cli:app", "Simulate drop trials in PyBullet."),
     "objects": (
-        "inon.objects.cli:app",
+        "inon.objects_cli:app",
         "Register your own objects (photos, descriptions, geometry).",
     ),
     "reproduce": (

@@ -18,12 +18,11 @@ import numpy as np
 import torch
 
 from inon.choices import RELATIONS
-from inon.data import ObjectTable, load_manifest, load_objects
-from inon.data.objects import ObjectInfo
+from inon.data import load_manifest, load_objects
 from inon.errors import InonError
 from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
-from inon.features.objects import ObjectEmbeddings, encoders_from_names
+from inon.features.objects import ObjectEmbeddings, embed_registered, encoders_from_names
 from inon.features.relief import SEVERAL_CANDIDATES, LookedAt, located_relief_batch, whole_image
 from inon.features.rgbd import rgbd_features_batch
 from inon.features.vision import VisionEncoder
@@ -34,7 +33,7 @@ from inon.models.ego import EgoModel
 from inon.models.inputs import ModelInputs, model_inputs
 from inon.models.object_data import ObjectDataClassifier
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
-from inon.objects import ObjectRegistry, embed_registered
+from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.records import Abstention
 from inon.trials import Trial, TrialsError
 from inon.trials.location import TargetLocation, in_image

@@ -21,8 +21,8 @@ if TYPE_CHECKING:
 
 
 def _resolve_name(typed: str, names: Sequence[str]) -> str:
-    from inon.ingest.errors import NameResolutionError
-    from inon.ingest.names import resolve_typed_name
+    from inon.objects.errors import NameResolutionError
+    from inon.objects.names import resolve_typed_name
 
     try:
         return resolve_typed_name(typed, names)

@@ -10,14 +10,13 @@ import pytest
 
 from inon.data import (
     DataError,
-    UnknownObjectError,
     load_all_pairs,
     load_human_judgements,
     load_objects,
     load_robot_pairs,
 )
-from inon.data.objects import ObjectTable
 from inon.data.stats import PAPER_TABLE_I, table_i
+from inon.objects import ObjectTable, UnknownObjectError
 
 
 def _copy_data(ycb_root: Path, dest: Path) -> Path:

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from inon.data import DataError, ObjectTable, RobotPair, load_robot_pairs
+from inon.data import DataError, RobotPair, load_robot_pairs
 from inon.data.readings import ON_READINGS, changed_pairs, read_on, read_pair
+from inon.objects import ObjectTable
 
 
 def test_paper_reading_makes_in_pairs_on_and_changes_train_only(

@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
+from inon.data import load_all_pairs, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
@@ -26,6 +26,7 @@ from inon.experiments.tables.egocentric.joint import load_joint_set, shared_obje
 from inon.experiments.training.predictor import train_predictor
 from inon.features import ObjectEmbeddings
 from inon.models.ego import load_ego_models
+from inon.objects import ObjectTable
 from inon.report import build_report
 
 EGO = TABLE_II_ROWS[0]

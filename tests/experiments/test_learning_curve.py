@@ -14,7 +14,7 @@ from typer.testing import CliRunner
 
 from inon.choices import Relation
 from inon.cli import app
-from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
+from inon.data import load_all_pairs, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
@@ -25,6 +25,7 @@ from inon.experiments.studies.learning_curve import (
 )
 from inon.experiments.tables.egocentric.joint import joined, pairs_of_dataset
 from inon.features import ObjectEmbeddings
+from inon.objects import ObjectTable
 from inon.records import LearningCurve
 from inon.report import build_report
 from inon.report.errors import ReportError

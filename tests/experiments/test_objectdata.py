@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import AllPairs, ObjectTable, load_all_pairs, load_robot_pairs
+from inon.data import AllPairs, load_all_pairs, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.pretraining import pretrained_path
 from inon.experiments.engine.spec import ALLPAIRS_ROWS, ROBOT_NO_EGO_ROWS, ROBOT_PHYSICAL_ROWS
@@ -22,6 +22,7 @@ from inon.experiments.tables.objectdata import (
 )
 from inon.features import ObjectEmbeddings
 from inon.models.checkpoint import CheckpointError, load_checkpoint
+from inon.objects import ObjectTable
 from inon.records import Record, records_from_json
 
 QUICK = TrainConfig(seeds=(1, 2), epochs=2)

@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from inon.choices import EVAL_FOLDS, FOLDS
-from inon.data import AllPairs, ObjectTable, RobotPairs, load_all_pairs, load_robot_pairs
+from inon.data import AllPairs, RobotPairs, load_all_pairs, load_robot_pairs
 from inon.data.readings import read_on
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.config import TrainConfig
@@ -26,6 +26,7 @@ from inon.experiments.tables.objectdata import allpairs_row, pair_examples, robo
 from inon.experiments.tables.physics_row import physics_records
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
+from inon.objects import ObjectTable
 from physicalcases import physical_data
 
 QUICK = TrainConfig(seeds=(1, 2), epochs=2)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from inon.choices import FOLDS
-from inon.data import ObjectTable, RobotPair, RobotPairs, load_robot_pairs
+from inon.data import RobotPair, RobotPairs, load_robot_pairs
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.physical import PhysicalData
 from inon.experiments.engine.selection import CVConfig, check_selection, object_splits
@@ -25,6 +25,7 @@ from inon.experiments.tables.linear import (
 )
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
+from inon.objects import ObjectTable
 from physicalcases import physical_data
 
 TARGETS = ("065-j_cups", "027-skillet")  # train targets: a cup and a flat one

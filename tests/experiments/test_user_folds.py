@@ -71,7 +71,7 @@ def test_folds_naming_unknown_objects_are_refused(
         tmp_path / "folds.json",
         Folds({"nobody": "train"}, (), ()),
     )
-    from inon.data import UnknownObjectError
+    from inon.objects import UnknownObjectError
 
     with pytest.raises(UnknownObjectError, match="nobody"):
         with_folds(ctx, small_trials, tmp_path / "folds.json")

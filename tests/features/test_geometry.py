@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from inon.data import ObjectTable
 from inon.features.errors import FeatureError
 from inon.features.geometry import (
     GEOMETRY_DIM,
@@ -15,6 +14,7 @@ from inon.features.geometry import (
     object_geometry,
     pair_vector,
 )
+from inon.objects import ObjectTable
 from inon.sim.catalog import load_catalog
 from inon.sim.scene import footprint_radius
 from inon.sim.shapes import euler_quat

@@ -9,7 +9,6 @@ import pytest
 import torch
 from PIL import Image
 
-from inon.data.objects import ObjectInfo, ObjectTable
 from inon.features import EmbeddingCache, FeatureError, ObjectEmbeddings, encode_objects
 from inon.features.language import Glove6B50d, GloveTextFile
 from inon.features.resnet import resnet152
@@ -20,6 +19,7 @@ from inon.features.vision import (
     load_image,
     object_box,
 )
+from inon.objects import ObjectInfo, ObjectTable
 
 
 def test_default_embeddings_shapes_and_oov(embeddings: ObjectEmbeddings) -> None:

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from inon.data import ObjectTable
 from inon.features import EmbeddingCache, encode_objects
+from inon.objects import ObjectTable
 
 sys.path.insert(0, str(Path(__file__).parents[1]))
 from readonly import read_only  # noqa: E402

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from inon.data import ObjectTable, load_robot_pairs
+from inon.data import load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.training.object_prior import train_prior
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, build_ego_model
-from inon.objects import ObjectRegistry
+from inon.objects import ObjectRegistry, ObjectTable
 from inon.predict import PredictError, Predictor, Scan, save_predictor
 from inon.predict_cli import predict_command
 

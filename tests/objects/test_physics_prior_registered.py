@@ -10,10 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from inon.data import ObjectTable
 from inon.data.pairs import AllPairs, RobotPair, RobotPairs
 from inon.experiments.engine.context import ensure_prior, prepare
-from inon.objects import Geometry, ObjectRegistry
+from inon.objects import Geometry, ObjectRegistry, ObjectTable
 from inon.sim.errors import SimError
 from inon.sim.physics_prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
 from inon.sim.runner import SimConfig, TrialSimulator

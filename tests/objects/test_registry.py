@@ -15,15 +15,9 @@ from PIL import Image
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import ObjectTable
-from inon.ingest.names import resolve_typed_name
-from inon.objects import (
-    ObjectRegistry,
-    RegistryError,
-    default_registry_dir,
-    known_objects,
-    tokenize,
-)
+from inon.data import known_objects
+from inon.objects import ObjectRegistry, ObjectTable, RegistryError, default_registry_dir, tokenize
+from inon.objects.names import resolve_typed_name
 from inon.objects.registry import REGISTRY_FILE
 from registrycases import register_bin_block_and_shapeless
 from scancases import png_header

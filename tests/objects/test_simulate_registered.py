@@ -8,7 +8,7 @@ from pathlib import Path
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import ObjectTable
+from inon.objects import ObjectTable
 from inon.trials import TrialDataset
 from registrycases import simulable_registry
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 
@@ -18,10 +17,3 @@ def ray_cluster() -> Iterator[RayCluster]:
         patch.setenv("RAY_worker_niceness", "0")
         with ray_head() as cluster:
             yield cluster
-
-
-@pytest.fixture(scope="session")
-def object_names(ycb_root: Path) -> tuple[str, ...]:
-    from inon.data import load_objects
-
-    return load_objects(ycb_root).names

@@ -8,10 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from inon.data import ObjectTable, load_all_pairs, load_robot_pairs
+from inon.data import load_all_pairs, load_robot_pairs
 from inon.data.manifest import load_manifest
 from inon.experiments.engine.context import ExperimentContext
 from inon.features import ObjectEmbeddings
+from inon.objects import ObjectTable
 from reportcases import make_results, make_trials
 from threads import one_thread
 

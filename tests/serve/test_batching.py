@@ -12,9 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from inon.data import ObjectTable
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.models.rowwise import rowwise_twin
+from inon.objects import ObjectTable
 from inon.predict import Prediction, Predictor, Scan, save_predictor
 from inon.serve.batching import DEFAULT_MAX_BATCH, Batcher
 from trialcases import random_scans

@@ -17,8 +17,7 @@ import pytest
 from prometheus_client.parser import text_string_to_metric_families
 
 from inon.client import InonClient, ServiceError
-from inon.data import ObjectTable
-from inon.objects import ObjectRegistry
+from inon.objects import ObjectRegistry, ObjectTable
 from inon.predict import Predictor
 from inon.serve.kept import KeptStore
 from servecases import GRASPED, TARGET, random_scans

@@ -7,7 +7,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import ObjectTable
+from inon.objects import ObjectTable
 from inon.sim.catalog import Catalog, load_catalog, read_catalog_file
 from inon.sim.errors import SimError
 

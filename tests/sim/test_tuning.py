@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from inon.data import ObjectTable, load_robot_pairs
+from inon.data import load_robot_pairs
+from inon.objects import ObjectTable
 from inon.sim.catalog import Catalog
 from inon.sim.tuning import Candidate, tune
 

@@ -1,10 +1,14 @@
-"""The paper's public data: manifest, fetch and verify, objects, folds and labelled pairs."""
+"""The paper's public data: manifest, fetch and verify, objects, folds and labelled pairs.
+
+The object table's types (`ObjectInfo`, `ObjectTable`, `UnknownObjectError`) live in
+`inon.objects`; this package names them too, as `load_objects` returns that table.
+"""
 
 from inon.data.cache import cache_dir, default_data_root
-from inon.data.errors import DataError, UnknownObjectError
+from inon.data.errors import DataError
 from inon.data.fetch import FetchReport, fetch, verify
 from inon.data.manifest import Manifest, load_manifest
-from inon.data.objects import ObjectInfo, ObjectTable, load_objects
+from inon.data.objects import known_objects, load_objects
 from inon.data.pairs import (
     AllPairs,
     HumanJudgement,
@@ -15,6 +19,8 @@ from inon.data.pairs import (
     load_human_judgements,
     load_robot_pairs,
 )
+from inon.objects.errors import UnknownObjectError
+from inon.objects.table import ObjectInfo, ObjectTable
 
 __all__ = [
     "AllPairs",
@@ -36,5 +42,6 @@ __all__ = [
     "load_manifest",
     "load_objects",
     "load_robot_pairs",
+    "known_objects",
     "verify",
 ]

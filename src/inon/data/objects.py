@@ -1,68 +1,19 @@
-"""The object table: each object's id, name, photos, expressions, container flag and fold.
-
-Everything that names an object goes through `ObjectTable.resolve`, so a misspelled name fails
-in one place with one clear message.
-"""
+"""The paper's object table, read from its data files (`inon.objects.ObjectTable`), and the
+table every name resolves against: the paper's objects joined with a registry."""
 
 from __future__ import annotations
 
-from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 from inon.choices import FOLDS, RELATIONS
 from inon.data._files import read_json
 from inon.data.cache import default_data_root
-from inon.data.errors import DataError, UnknownObjectError
+from inon.data.errors import DataError
+from inon.objects.registry import ObjectRegistry
+from inon.objects.table import ObjectInfo, ObjectTable
 
 SPLIT_FILE = "data/3class_object_split.json"
 LANG_VIS_FILE = "data/all_data.json"
-
-
-@dataclass(frozen=True)
-class ObjectInfo:
-    id: int
-    name: str
-    image_paths: tuple[Path, ...]
-    expressions: tuple[tuple[str, ...], ...]
-    is_container: bool
-    fold: str
-
-
-class ObjectTable:
-    """The objects of the dataset, indexed by name and by id."""
-
-    def __init__(self, objects: list[ObjectInfo], root: Path) -> None:
-        self.root = root
-        self._objects = sorted(objects, key=lambda o: o.id)
-        self._by_name = {o.name: o for o in self._objects}
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        return tuple(o.name for o in self._objects)
-
-    def __len__(self) -> int:
-        return len(self._objects)
-
-    def __iter__(self) -> Iterator[ObjectInfo]:
-        return iter(self._objects)
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._by_name
-
-    def resolve(self, name: str) -> ObjectInfo:
-        """The object called `name` (surrounding spaces ignored); unknown names list the closest."""
-        found = self._by_name.get(name.strip())
-        if found is None:
-            raise UnknownObjectError(name, self.names)
-        return found
-
-    __getitem__ = resolve
-
-    def in_fold(self, fold: str) -> list[ObjectInfo]:
-        if fold not in FOLDS:
-            raise DataError(f"unknown fold {fold!r}; folds are {', '.join(FOLDS)}")
-        return [o for o in self._objects if o.fold == fold]
 
 
 def load_objects(root: str | Path | None = None) -> ObjectTable:
@@ -117,3 +68,12 @@ def load_objects(root: str | Path | None = None) -> ObjectTable:
             ObjectInfo(object_id, name, image_paths, exprs, name in containers, fold_of[name])
         )
     return ObjectTable(objects, root)
+
+
+def known_objects(
+    root: str | Path | None = None, registry: ObjectRegistry | None = None
+) -> ObjectTable:
+    """The paper's objects (from `root`, default: the installed data) and, with a registry,
+    the registered ones (and extra photos registered for the paper's)."""
+    paper = load_objects(root)
+    return paper if registry is None else registry.object_table(paper)

@@ -14,8 +14,9 @@ from pathlib import Path
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS
 from inon.data._files import read_csv_rows, read_json
 from inon.data.cache import default_data_root
-from inon.data.errors import DataError, UnknownObjectError
-from inon.data.objects import SPLIT_FILE, ObjectTable, load_objects
+from inon.data.errors import DataError
+from inon.data.objects import SPLIT_FILE, load_objects
+from inon.objects import ObjectTable, UnknownObjectError
 
 # 065-f_cups is nearly identical to 065-e_cups of the test fold: the paper trains without it.
 PAPER_TRAIN_EXCLUDED = ("065-f_cups",)

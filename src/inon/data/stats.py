@@ -5,8 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from inon.choices import FOLDS
-from inon.data.objects import ObjectTable
 from inon.data.pairs import AllPairs, RobotPairs
+from inon.objects import ObjectTable
 
 # Table I of the paper, as printed.
 PAPER_TABLE_I = {

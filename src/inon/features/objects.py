@@ -20,7 +20,6 @@ import numpy as np
 from inon._io import write_bytes
 from inon.choices import one_of
 from inon.data.cache import cache_dir
-from inon.data.objects import ObjectInfo, ObjectTable
 from inon.features.errors import FeatureError
 from inon.features.language import Glove6B50d, GloveTextFile, LanguageEncoder, MiniLM
 from inon.features.vision import (
@@ -32,6 +31,9 @@ from inon.features.vision import (
     check_crop,
     load_image,
 )
+from inon.objects.errors import UnknownObjectError
+from inon.objects.registry import ObjectRegistry
+from inon.objects.table import ObjectInfo, ObjectTable
 
 
 @dataclass
@@ -58,8 +60,6 @@ class ObjectEmbeddings:
         try:
             return self._row[name]
         except KeyError:
-            from inon.data.errors import UnknownObjectError
-
             raise UnknownObjectError(name, self.names) from None
 
     def pair_deltas(
@@ -305,4 +305,17 @@ def encode_objects(
         vision.name,
         language.name,
         oov,
+    )
+
+
+def embed_registered(
+    objects: Sequence[ObjectInfo],
+    registry: ObjectRegistry,
+    vision: VisionEncoder,
+    language: LanguageEncoder,
+) -> ObjectEmbeddings:
+    """Embeddings of these objects (their photos averaged) with these encoders, cached in the
+    registry folder by encoder name and input hash."""
+    return encode_objects(
+        objects, vision, language, cache=EmbeddingCache(registry.embedding_cache_root)
     )

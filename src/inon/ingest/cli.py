@@ -23,7 +23,8 @@ _EXIT_NOTE = (
 
 def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, ...]:
     """The paper's objects and the registered ones: what typed names resolve against."""
-    from inon.objects import ObjectRegistry, known_objects
+    from inon.data import known_objects
+    from inon.objects import ObjectRegistry
 
     return known_objects(data_root, ObjectRegistry.open(registry)).names
 

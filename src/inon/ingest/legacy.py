@@ -25,9 +25,10 @@ from typing import Any
 import numpy as np
 
 from inon.ingest.errors import IngestError
-from inon.ingest.names import resolve_typed_name
 from inon.ingest.report import IngestReport, Skipped
 from inon.ingest.topics import DEFAULT_DEPTH_SCALE
+from inon.objects.errors import NameResolutionError
+from inon.objects.names import resolve_typed_name
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset, TrialsError, make_key
 
 PLAUSIBLE_DEPTH_M = (0.05, 20.0)
@@ -184,7 +185,7 @@ def _file_trials(
                     report.renamed[typed] = name
             if not isinstance(entries, dict):
                 raise IngestError(f"maps to a {type(entries).__name__}, expected trials")
-        except IngestError as error:
+        except (IngestError, NameResolutionError) as error:
             report.skipped.append(Skipped(where, error.reason))
             continue
         for trial_text, entry in entries.items():

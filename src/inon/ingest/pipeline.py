@@ -18,8 +18,9 @@ from pathlib import Path
 
 from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC, find_bags, read_scan_pair
 from inon.ingest.errors import IngestError
-from inon.ingest.names import resolve_typed_name
 from inon.ingest.report import IngestReport, Skipped
+from inon.objects.errors import NameResolutionError
+from inon.objects.names import resolve_typed_name
 from inon.parallel import ExecutorConfig, run_tasks
 from inon.trials import (
     Resolution,
@@ -175,7 +176,7 @@ def plan_bag_jobs(
                 entry.label_on,
                 None if exact else (entry.grasped, entry.target),
             )
-        except IngestError as error:
+        except (IngestError, NameResolutionError) as error:
             skipped.append(Skipped(str(bag), error.reason))
             continue
         if job.key in claimed:

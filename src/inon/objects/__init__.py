@@ -1,16 +1,17 @@
-"""The user's own objects: a registry of photos, descriptions, container flag and geometry, so
-that names beyond the paper's 90 resolve everywhere (ingest, predict, sim, experiments).
-
-`embed_registered` and `known_objects` (which need the encoders, hence torch) are imported on
-first use (PEP 562), so that a command's `--help` does not load torch through this package.
-"""
+"""Objects: the paper's object table, the user's registry of objects beyond the paper's 90
+(photos, descriptions, container flag and geometry), and the resolution of typed names, so
+that a name means one object everywhere (ingest, predict, sim, experiments)."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
-from inon.objects.errors import RegistryError
+from inon.objects.errors import (
+    NameResolutionError,
+    ObjectError,
+    RegistryError,
+    UnknownObjectError,
+)
 from inon.objects.geometry import Geometry
+from inon.objects.names import resolve_typed_name
 from inon.objects.registry import (
     ENV_VAR,
     ObjectRegistry,
@@ -18,26 +19,20 @@ from inon.objects.registry import (
     default_registry_dir,
     tokenize,
 )
-
-if TYPE_CHECKING:
-    from inon.objects.table import embed_registered, known_objects
+from inon.objects.table import ObjectInfo, ObjectTable
 
 __all__ = [
     "ENV_VAR",
     "Geometry",
+    "NameResolutionError",
+    "ObjectError",
+    "ObjectInfo",
     "ObjectRegistry",
+    "ObjectTable",
     "RegisteredObject",
     "RegistryError",
+    "UnknownObjectError",
     "default_registry_dir",
-    "embed_registered",
-    "known_objects",
+    "resolve_typed_name",
     "tokenize",
 ]
-
-
-def __getattr__(name: str) -> Any:
-    if name in ("embed_registered", "known_objects"):
-        from inon.objects import table
-
-        return getattr(table, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

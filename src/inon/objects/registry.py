@@ -33,11 +33,11 @@ from pathlib import Path
 from typing import Any
 
 from inon._io import remove_stale_temporaries, write_json
-from inon.data.objects import ObjectInfo, ObjectTable
 from inon.errors import echo
-from inon.objects.errors import RegistryError
+from inon.objects.errors import RegistryError, closest_names
 from inon.objects.geometry import Geometry
 from inon.objects.photos import read_photo
+from inon.objects.table import ObjectInfo, ObjectTable
 
 ENV_VAR = "INON_OBJECTS"
 REGISTRY_FILE = "registry.json"
@@ -201,8 +201,6 @@ class ObjectRegistry:
     def get(self, name: str) -> RegisteredObject:
         folder = self.objects_dir / name
         if not _NAME.match(name) or not (folder / ENTRY_FILE).is_file():
-            from inon.data.errors import closest_names
-
             close = closest_names(name, self.names)
             hint = f"; registered: {', '.join(close)}" if close else ""
             raise RegistryError(f"no registered object {echo(name)}{hint}", self.path)

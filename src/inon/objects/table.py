@@ -1,35 +1,60 @@
-"""Every object a name can mean: the paper's table joined with a registry, and the embeddings
-of the registry's objects computed with given encoders (cached in the registry)."""
+"""The object table: each object's id, name, photos, expressions, container flag and fold.
+
+Everything that names an object goes through `ObjectTable.resolve`, so a misspelled name fails
+in one place with one clear message.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
-from inon.data.objects import ObjectInfo, ObjectTable, load_objects
-from inon.features.language import LanguageEncoder
-from inon.features.objects import EmbeddingCache, ObjectEmbeddings, encode_objects
-from inon.features.vision import VisionEncoder
-from inon.objects.registry import ObjectRegistry
+from inon.choices import FOLDS
+from inon.objects.errors import ObjectError, UnknownObjectError
 
 
-def known_objects(
-    root: str | Path | None = None, registry: ObjectRegistry | None = None
-) -> ObjectTable:
-    """The paper's objects (from `root`, default: the installed data) and, with a registry,
-    the registered ones (and extra photos registered for the paper's)."""
-    paper = load_objects(root)
-    return paper if registry is None else registry.object_table(paper)
+@dataclass(frozen=True)
+class ObjectInfo:
+    id: int
+    name: str
+    image_paths: tuple[Path, ...]
+    expressions: tuple[tuple[str, ...], ...]
+    is_container: bool
+    fold: str
 
 
-def embed_registered(
-    objects: Sequence[ObjectInfo],
-    registry: ObjectRegistry,
-    vision: VisionEncoder,
-    language: LanguageEncoder,
-) -> ObjectEmbeddings:
-    """Embeddings of these objects (their photos averaged) with these encoders, cached in the
-    registry folder by encoder name and input hash."""
-    return encode_objects(
-        objects, vision, language, cache=EmbeddingCache(registry.embedding_cache_root)
-    )
+class ObjectTable:
+    """The objects of the dataset, indexed by name and by id."""
+
+    def __init__(self, objects: list[ObjectInfo], root: Path) -> None:
+        self.root = root
+        self._objects = sorted(objects, key=lambda o: o.id)
+        self._by_name = {o.name: o for o in self._objects}
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(o.name for o in self._objects)
+
+    def __len__(self) -> int:
+        return len(self._objects)
+
+    def __iter__(self) -> Iterator[ObjectInfo]:
+        return iter(self._objects)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._by_name
+
+    def resolve(self, name: str) -> ObjectInfo:
+        """The object called `name` (surrounding spaces ignored); unknown names list the closest."""
+        found = self._by_name.get(name.strip())
+        if found is None:
+            raise UnknownObjectError(name, self.names)
+        return found
+
+    __getitem__ = resolve
+
+    def in_fold(self, fold: str) -> list[ObjectInfo]:
+        if fold not in FOLDS:
+            raise ObjectError(f"unknown fold {fold!r}; folds are {', '.join(FOLDS)}")
+        return [o for o in self._objects if o.fold == fold]

@@ -7,8 +7,8 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from inon.data import DataError, ObjectTable
-from inon.objects import ObjectRegistry, RegistryError, known_objects
+from inon.data import DataError, known_objects
+from inon.objects import ObjectRegistry, ObjectTable, RegistryError
 from inon.report.document import Asset
 from inon.report.errors import ReportError
 from inon.report.results_reader import Results

@@ -22,7 +22,7 @@ from typing import Any
 
 from inon._io import write_json
 from inon.choices import Resolution
-from inon.data.objects import ObjectTable
+from inon.objects import ObjectTable
 from inon.serve.errors import KeptError
 from inon.serve.kept import KeptAnswer, KeptStore
 from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset, pool

@@ -11,7 +11,7 @@ from typing import Any
 
 from inon.choices import FOLDS
 from inon.data.manifest import load_manifest
-from inon.data.objects import ObjectInfo, ObjectTable, load_objects
+from inon.data.objects import load_objects
 from inon.data.pairs import (
     AllPairs,
     HumanJudgement,
@@ -31,7 +31,7 @@ from inon.features.objects import (
     vision_encoder,
 )
 from inon.features.vision import DEFAULT_CROP
-from inon.objects import ObjectRegistry
+from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.parallel import ExecutorConfig
 from inon.sim.catalog import load_catalog
 from inon.sim.errors import no_geometry

@@ -19,12 +19,13 @@ from typing import Any
 import torch
 
 from inon.choices import RELATIONS, Relation
-from inon.data import ObjectTable, RobotPair, RobotPairs
+from inon.data import RobotPair, RobotPairs
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.spec import Row
 from inon.experiments.tables.egocentric.examples import PreparedTrials, prepare_examples
 from inon.experiments.tables.egocentric.matching import majority, trial_labels
+from inon.objects import ObjectTable
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
 from inon.trials.index import IndexRow, row_label

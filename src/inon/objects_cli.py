@@ -11,10 +11,10 @@ import typer
 
 from inon._cli_util import err_console, reports_errors
 from inon.cli_options import DataRoot, Registry
-from inon.data.objects import ObjectInfo, ObjectTable
 from inon.objects.errors import RegistryError
 from inon.objects.geometry import MATERIALS, SHAPES, Geometry, Shape
 from inon.objects.registry import ObjectRegistry
+from inon.objects.table import ObjectInfo, ObjectTable
 
 # The encoders `inon objects add` embeds with (those `inon experiment` uses by default).
 DEFAULT_ENCODERS = {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}
@@ -74,8 +74,7 @@ def _paper(root: Path | None) -> ObjectTable:
 def _embedder(registry: ObjectRegistry, missing: list[str]) -> Callable[[ObjectInfo], None]:
     """Embeds a would-be entry with the default encoders (cached in the registry), noting in
     `missing` the description words the language encoder has no vector for."""
-    from inon.features.objects import encoders_from_names
-    from inon.objects.table import embed_registered
+    from inon.features.objects import embed_registered, encoders_from_names
 
     def check(info: ObjectInfo) -> None:
         vision, language = encoders_from_names(DEFAULT_ENCODERS)

@@ -4,8 +4,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from inon.ingest.errors import NameResolutionError
-from inon.ingest.names import NAME_ALIASES, canonical, edit_distance, resolve_typed_name
+from inon.objects.errors import NameResolutionError
+from inon.objects.names import NAME_ALIASES, canonical, edit_distance, resolve_typed_name
 
 
 @pytest.mark.parametrize(

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from inon.errors import MAX_NAME_CHARS
-from inon.ingest.errors import NameResolutionError
+from inon.objects.errors import NameResolutionError
 
 # Typed (canonical form, see `canonical`) -> catalog name. Misspellings found in the operators'
 # trial files that the fuzzy matcher cannot or should not decide alone.
