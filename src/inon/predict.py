@@ -23,8 +23,13 @@ from inon.errors import InonError
 from inon.features.errors import FeatureError
 from inon.features.language import LanguageEncoder
 from inon.features.objects import ObjectEmbeddings, embed_registered, encoders_from_names
-from inon.features.relief import SEVERAL_CANDIDATES, LookedAt, located_relief_batch, whole_image
-from inon.features.rgbd import rgbd_features_batch
+from inon.features.relief import (
+    SEVERAL_CANDIDATES,
+    LookedAt,
+    located_relief_of_pooled,
+    whole_image,
+)
+from inon.features.rgbd import pooled_scans, rgbd_features_of_pooled
 from inon.features.vision import VisionEncoder
 from inon.ingest.scans import Scan
 from inon.modelfolder import ModelFolder, load_model_folder, save_model_folder
@@ -148,6 +153,12 @@ def _predictions(
             )
         )
     return out
+
+
+def _image_size(scan: Scan) -> tuple[int, int]:
+    """A scan's (width, height) in pixels."""
+    height, width = np.shape(scan.rgb)[:2]
+    return int(width), int(height)
 
 
 class Predictor:
@@ -296,27 +307,28 @@ class Predictor:
     ) -> tuple[ModelInputs, list[LookedAt]]:
         """The models' inputs and where each trial's detector looks (M_att: the window at
         the target; the paper's M_ego: the whole image)."""
-        color, depth = rgbd_features_batch(
-            [s.rgb for s in pre],
-            [s.rgb for s in post],
-            [s.depth for s in pre],
-            [s.depth for s in post],
-        )
+        # Each trial is pooled once; M_att reads only its relief, M_ego the paper's input.
+        pooled = [
+            pooled_scans(before.rgb, after.rgb, before.depth, after.depth)
+            for before, after in zip(pre, post, strict=True)
+        ]
+        color: np.ndarray | None = None
+        depth: np.ndarray | None = None
         relief: np.ndarray | None = None
         vision_delta: np.ndarray | None = None
         language_delta: np.ndarray | None = None
         if self.saved.config.detector == "attention":
             try:
-                relief, looked = located_relief_batch(
-                    [s.rgb for s in pre],
-                    [s.rgb for s in post],
-                    [s.depth for s in pre],
-                    [s.depth for s in post],
-                    locations,
-                )
+                found = [
+                    located_relief_of_pooled(scans, _image_size(scan), location)
+                    for scans, scan, location in zip(pooled, pre, locations, strict=True)
+                ]
             except TrialsError as error:  # a target location outside the image
                 raise PredictError(error.reason) from None
+            relief = np.stack([features for features, _ in found])
+            looked = [where for _, where in found]
         else:
+            color, depth = rgbd_features_of_pooled(pooled)
             looked = []
             for scan, location in zip(pre, locations, strict=True):
                 height, width = scan.rgb.shape[:2]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterator
 
 import numpy as np
@@ -14,6 +15,7 @@ from inon.features.relief import (
     RIM_FLOOR_M,
     WINDOW,
     relief_features,
+    table_depth,
     target_footprint,
     target_mouth,
     target_window,
@@ -132,3 +134,50 @@ def test_bad_scans_are_refused() -> None:
     depth = np.ones((10, 10), np.float32)
     with pytest.raises(RgbdFeatureError, match="640x480 or 64x48"):
         relief_features(rgb, rgb, depth, depth)
+
+
+def test_the_table_depth_is_each_rows_nanmedian_to_the_bit() -> None:
+    """Rows with ties, missing cells and none valid, in float32 and float64."""
+    rng = np.random.default_rng(3)
+    for dtype in (np.float32, np.float64):
+        depth = np.round(rng.uniform(0.4, 1.1, (3, 48, 64)), 3).astype(dtype)
+        depth[rng.uniform(size=depth.shape) < 0.3] = np.nan
+        depth[1, 5] = np.nan
+        depth[2, :, 1:] = np.nan  # one valid cell a row
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the row with none valid
+            expected = np.nanmedian(depth, axis=2, keepdims=True)
+        found = table_depth(depth)
+        assert found.dtype == expected.dtype and found.shape == (3, 48, 1)
+        assert found.tobytes() == expected.tobytes()
+
+
+def _filled_one_step_at_a_time(outline: np.ndarray) -> np.ndarray:
+    free = ~outline
+    reached = np.zeros_like(free)
+    reached[:, [0, -1], :] = free[:, [0, -1], :]
+    reached[:, :, [0, -1]] |= free[:, :, [0, -1]]
+    while True:
+        grown = reached.copy()
+        grown[:, 1:] |= reached[:, :-1]
+        grown[:, :-1] |= reached[:, 1:]
+        grown[:, :, 1:] |= reached[:, :, :-1]
+        grown[:, :, :-1] |= reached[:, :, 1:]
+        grown &= free
+        if np.array_equal(grown, reached):
+            return ~reached
+        reached = grown
+
+
+def test_the_footprint_fills_what_a_cell_by_cell_flood_from_the_border_leaves() -> None:
+    """Random outlines and spirals (long winding paths to the border), several scans a batch."""
+    rng = np.random.default_rng(4)
+    outlines = [rng.uniform(size=(2, 48, 64)) < share for share in (0.1, 0.4, 0.6, 0.8)]
+    spiral = np.zeros((1, 48, 64), bool)
+    for ring in range(0, 24, 4):  # nested squares, each open at one side, alternating
+        spiral[0, ring, ring : 64 - ring] = spiral[0, 47 - ring, ring : 64 - ring] = True
+        spiral[0, ring : 48 - ring, ring] = spiral[0, ring : 48 - ring, 63 - ring] = True
+        spiral[0, ring + 1, ring + 2 if ring % 8 else 61 - ring] = False
+        spiral[0, ring, ring + 2 if ring % 8 else 61 - ring] = False
+    for outline in [*outlines, spiral]:
+        assert np.array_equal(target_footprint(outline), _filled_one_step_at_a_time(outline))

@@ -58,6 +58,8 @@ def test_ego_model_ignores_object_inputs_and_obj_model_concatenates() -> None:
     assert with_objects(**inputs).shape == (5, 2)
     with pytest.raises(ModelError, match="needs vision_delta"):
         with_objects(inputs["color"], inputs["depth"])
+    with pytest.raises(ModelError, match="needs the color and depth"):
+        ego(depth=inputs["depth"])  # M_att reads the relief alone; M_ego needs both scans
 
 
 def test_initial_weights_depend_only_on_the_seed_and_leave_global_rng_alone() -> None:

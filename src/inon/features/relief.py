@@ -38,13 +38,12 @@ network memorises a training object by.
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from inon.features.rgbd import RgbdFeatureError, chromaticity, pooled_scans
+from inon.features.rgbd import PooledScans, RgbdFeatureError, chromaticity, pooled_scans
 from inon.trials import POOLED_WIDTH, Trial
 from inon.trials.location import ImageLocation, TargetLocation, in_image
 
@@ -83,10 +82,20 @@ Box = tuple[int, int, int, int]  # (u0, v0, u1, v1) in pixels, the end excluded
 
 def table_depth(depth: np.ndarray) -> np.ndarray:
     """(N, H, W) depths (NaN invalid) -> (N, H, 1): each row's median valid depth (NaN when
-    a row has none)."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN row is NaN, silently
-        return np.nanmedian(depth, axis=2, keepdims=True)
+    a row has none).
+
+    The very value `np.nanmedian(depth, axis=2, keepdims=True)` gives (the mean of the two
+    middle values, in the depths' dtype) from one sort, which puts NaN last: nanmedian's masked
+    arrays took a tenth of a 640x480 prediction."""
+    depth = np.asarray(depth)
+    ordered = np.sort(depth, axis=2)
+    counts = (~np.isnan(depth)).sum(axis=2, keepdims=True)
+    high = np.maximum(counts // 2, 0)
+    low = np.maximum((counts - 1) // 2, 0)
+    middle = np.take_along_axis(ordered, low, axis=2) + np.take_along_axis(ordered, high, axis=2)
+    median = middle / middle.dtype.type(2)
+    median[counts == 0] = np.nan
+    return median
 
 
 def _relief_from_pooled(
@@ -136,16 +145,33 @@ def target_footprint(outline: np.ndarray) -> np.ndarray:
     reached = np.zeros_like(free)
     reached[:, [0, -1], :] = free[:, [0, -1], :]
     reached[:, :, [0, -1]] |= free[:, :, [0, -1]]
-    while True:  # grow the border's reach one cell a step, through free cells only
-        grown = reached.copy()
-        grown[:, 1:] |= reached[:, :-1]
-        grown[:, :-1] |= reached[:, 1:]
-        grown[:, :, 1:] |= reached[:, :, :-1]
-        grown[:, :, :-1] |= reached[:, :, 1:]
-        grown &= free
+    # The border's reach spreads through whole runs of free cells at a time, along the rows
+    # and then along the columns, until it stops: the very cells a one-cell-a-step flood
+    # reaches, in a few steps instead of one a cell of the longest path.
+    along_rows, along_columns = _free_runs(free), _free_runs(free.transpose(0, 2, 1))
+    while True:
+        grown = _spread(reached, *along_rows)
+        grown = _spread(grown.transpose(0, 2, 1), *along_columns).transpose(0, 2, 1)
         if np.array_equal(grown, reached):
             return ~reached
         reached = grown
+
+
+def _free_runs(free: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(N, H, W) free cells -> (each cell's run number along its row (0: not free), the free
+    mask, the number of runs)."""
+    starts = free.copy()
+    starts[:, :, 1:] &= ~free[:, :, :-1]
+    runs = np.cumsum(starts.ravel()).reshape(free.shape)
+    return np.where(free, runs, 0), free, int(runs.flat[-1]) if runs.size else 0
+
+
+def _spread(reached: np.ndarray, runs: np.ndarray, free: np.ndarray, count: int) -> np.ndarray:
+    """Every free cell of a run (along the rows) that holds a reached cell, reached."""
+    hit = np.zeros(count + 1, bool)
+    hit[runs[reached & free]] = True
+    hit[0] = False
+    return hit[runs]
 
 
 def target_mouth(
@@ -449,7 +475,25 @@ def located_relief(
     centred it on the target alone. A TrialsError when the location lies outside the image."""
     height, width = np.shape(pre_rgb)[:2]
     image = None if location is None else in_image(location, width, height)
-    rgb_0, rgb_1, depth_0, depth_1 = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    pooled = pooled_scans(pre_rgb, post_rgb, pre_depth, post_depth)
+    return _located_relief_of_pooled(pooled, (int(width), int(height)), image)
+
+
+def located_relief_of_pooled(
+    pooled: PooledScans, image_size: tuple[int, int], location: TargetLocation | None = None
+) -> tuple[np.ndarray, LookedAt]:
+    """`located_relief` of a trial already through `pooled_scans`, whose scans were
+    image_size (width, height) pixels: the same numbers, without pooling it again."""
+    width, height = image_size
+    image = None if location is None else in_image(location, width, height)
+    return _located_relief_of_pooled(pooled, image_size, image)
+
+
+def _located_relief_of_pooled(
+    pooled: PooledScans, image_size: tuple[int, int], image: ImageLocation | None
+) -> tuple[np.ndarray, LookedAt]:
+    rgb_0, rgb_1, depth_0, depth_1 = pooled
+    width, height = image_size
     factor = width // POOLED_WIDTH
     choices: list[_Choice] = []
 
@@ -467,7 +511,7 @@ def located_relief(
         source=choice.source,
         footprint=_cell_box(choice.labels, choice.target, factor) if choice.target else None,
         candidates=tuple(_cell_box(choice.labels, k, factor) for k in choice.candidates),
-        image_size=(int(width), int(height)),
+        image_size=(width, height),
     )
 
 

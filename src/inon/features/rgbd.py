@@ -136,6 +136,20 @@ def rgbd_features_batch(
     pooled = [
         pooled_scans(*scans) for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
     ]
+    return rgbd_features_of_pooled(pooled)
+
+
+PooledScans = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # as `pooled_scans` gives
+
+
+def rgbd_features_of_pooled(pooled: Sequence[PooledScans]) -> tuple[np.ndarray, np.ndarray]:
+    """`rgbd_features_batch` of N trials already through `pooled_scans` (a predictor pools a
+    trial once for both of M_att's inputs) -> (N, 4, 48, 64), (N, 1, 48, 64)."""
+    if not pooled:
+        return (
+            np.zeros((0, COLOR_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
+            np.zeros((0, DEPTH_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
+        )
     stacked = [np.stack([scans[part] for scans in pooled]) for part in range(4)]
     return _features_from_pooled(*stacked)
 

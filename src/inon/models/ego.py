@@ -174,8 +174,8 @@ class EgoModel(nn.Module):
 
     def forward(
         self,
-        color: Tensor,
-        depth: Tensor,
+        color: Tensor | None = None,
+        depth: Tensor | None = None,
         vision_delta: Tensor | None = None,
         language_delta: Tensor | None = None,
         relief: Tensor | None = None,
@@ -186,6 +186,8 @@ class EgoModel(nn.Module):
             if relief is None:
                 raise ModelError("the attention detector needs the relief input")
             return self.attention(relief=relief)
+        if color is None or depth is None:
+            raise ModelError("M_ego needs the color and depth inputs")
         features = self.ego_vector(color, depth)
         if self.object_encoder is not None:
             if vision_delta is None or language_delta is None:
