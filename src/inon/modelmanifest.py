@@ -70,10 +70,10 @@ class TrainingRecord:
     labels: str | None = None
     seed: int | None = None
     dataset: str | None = None
-    train_config: dict[str, Any] | None = None
+    train_config: dict[str, object] | None = None
     temperature: dict[str, float] = field(default_factory=dict)
     relations: dict[str, RelationFigures] = field(default_factory=dict)
-    raw: dict[str, Any] = field(default_factory=dict)
+    raw: dict[str, object] = field(default_factory=dict)
 
     @classmethod
     def from_json(cls, value: Mapping[str, Any], where: Path) -> TrainingRecord:
@@ -123,7 +123,7 @@ class Manifest:
     created: str = ""
     format_version: int = FORMAT_VERSION
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return {
             "format": FORMAT,
             "format_version": self.format_version,

@@ -75,7 +75,7 @@ class Prediction:
             return "abstain"
         return "yes" if p >= 0.5 else "no"
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return {
             "grasped": self.grasped,
             "target": self.target,
@@ -435,7 +435,9 @@ class Predictor:
             )
         return out
 
-    def answer(self, prediction: Prediction, min_confidence: float | None = None) -> dict[str, Any]:
+    def answer(
+        self, prediction: Prediction, min_confidence: float | None = None
+    ) -> dict[str, object]:
         """The JSON answer of `inon predict` (and of `inon serve`): the prediction (saying so
         when it came from object data alone), and with `min_confidence` the decision per
         relation (yes / no / abstain) and the test-fold coverage and accuracy measured at that

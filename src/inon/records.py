@@ -75,7 +75,7 @@ class CurvePointJSON(TypedDict):
 class LearningCurveJSON(TypedDict):
     experiment: str
     meta: dict[str, object]
-    majority_class: dict[str, Any]
+    majority_class: dict[str, object]
     points: list[CurvePointJSON]
 
 
@@ -105,19 +105,31 @@ class PriorSummaryJSON(TypedDict):
     relations: dict[str, KeptModelJSON]
 
 
+class TrainConfigJSON(TypedDict):
+    """The training settings as results files and training summaries record them."""
+
+    seeds: list[int]
+    epochs: int
+    batch_size: int
+    lr: float
+    object_lr_on: float
+    augmentation: NotRequired[str]  # only when on
+    balance_classes: NotRequired[bool]  # only when on
+
+
 class PredictorSummaryJSON(TypedDict):
     temperature: dict[str, float]
     row: str
     labels: str
     on_reading: str | None
     seed: int
-    train_config: dict[str, Any]
+    train_config: TrainConfigJSON
     dataset: str
     relations: dict[str, KeptModelJSON]
-    training: NotRequired[dict[str, dict[str, Any]]]
-    joint_with: NotRequired[dict[str, Any]]
+    training: NotRequired[dict[str, TrainConfigJSON]]
+    joint_with: NotRequired[dict[str, object]]
     locations: NotRequired[str]
-    finetune: NotRequired[dict[str, Any]]
+    finetune: NotRequired[dict[str, object]]
     prior: NotRequired[PriorSummaryJSON]
 
 
@@ -638,7 +650,7 @@ class PredictorSummary:
     labels: str
     on_reading: str | None
     seed: int
-    train_config: dict[str, Any]
+    train_config: TrainConfigJSON
     dataset: str
     relations: Mapping[str, KeptModel]
     prior: PriorSummary
@@ -651,7 +663,7 @@ class PredictorSummary:
     finetune: Mapping[str, Any] | None = None
     # Per relation, the settings its model trained with: the row's own (M_att's batch and
     # rate, its ON's class balancing) over `train_config`, the shared ones.
-    training: Mapping[str, Mapping[str, Any]] | None = None
+    training: Mapping[str, TrainConfigJSON] | None = None
 
     @property
     def temperature(self) -> dict[str, float]:
@@ -674,7 +686,7 @@ class PredictorSummary:
             relations={r: m.to_json() for r, m in self.relations.items()},
         )
         if self.training is not None:
-            out["training"] = {r: dict(v) for r, v in self.training.items()}
+            out["training"] = dict(self.training)
         if self.joint_with is not None:
             out["joint_with"] = dict(self.joint_with)
         if self.locations != "found":

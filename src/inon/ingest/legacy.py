@@ -20,7 +20,6 @@ import json
 import re
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -43,7 +42,7 @@ def parse_pair_key(key: str) -> tuple[str, str]:
     return match["grasped"].strip("'\" "), match["target"].strip("'\" ")
 
 
-def _array(entry: dict[str, Any], name: str, shape: tuple[int, ...]) -> np.ndarray:
+def _array(entry: dict[str, object], name: str, shape: tuple[int, ...]) -> np.ndarray:
     if name not in entry:
         raise IngestError(f"lacks {name!r} (has {', '.join(sorted(entry)) or 'nothing'})")
     try:
@@ -55,7 +54,7 @@ def _array(entry: dict[str, Any], name: str, shape: tuple[int, ...]) -> np.ndarr
     return array
 
 
-def _rgb(entry: dict[str, Any], name: str) -> np.ndarray:
+def _rgb(entry: dict[str, object], name: str) -> np.ndarray:
     channels_first = _array(entry, name, (3, POOLED_HEIGHT, POOLED_WIDTH))
     if not np.isfinite(channels_first).all():
         raise IngestError(f"{name} holds NaN or infinite values")
@@ -69,7 +68,7 @@ def _rgb(entry: dict[str, Any], name: str) -> np.ndarray:
     return np.rint(channels_first.transpose(1, 2, 0)).astype(np.uint8)
 
 
-def _depth(entry: dict[str, Any], name: str, depth_scale: float) -> np.ndarray:
+def _depth(entry: dict[str, object], name: str, depth_scale: float) -> np.ndarray:
     raw = _array(entry, name, (POOLED_HEIGHT, POOLED_WIDTH))
     metres = raw * depth_scale
     valid = np.isfinite(metres) & (metres > 0)
@@ -114,7 +113,7 @@ def legacy_trial(
         raise IngestError(error.reason) from error
 
 
-def _load_json(path: Path) -> dict[str, Any]:
+def _load_json(path: Path) -> dict[str, object]:
     try:
         with path.open("rb") as handle:
             document = json.load(handle)
@@ -165,7 +164,7 @@ def ingest_legacy_json(
 
 
 def _file_trials(
-    document: dict[str, Any],
+    document: dict[str, object],
     path: Path,
     names: Sequence[str],
     depth_scale: float,

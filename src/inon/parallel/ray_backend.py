@@ -66,7 +66,7 @@ def connect(config: ExecutorConfig) -> bool:
     ray = _import_ray()
     if ray.is_initialized():
         return False
-    common: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
+    common: dict[str, object] = {"log_to_driver": False, "logging_level": logging.WARNING}
     try:
         if config.address is not None:
             ray.init(address=config.address, **common)

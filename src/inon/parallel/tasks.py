@@ -57,7 +57,7 @@ class ExecutorConfig:
             return f"local, {self.workers} worker process{'es' if self.workers > 1 else ''}"
         return f"ray at {self.address}" if self.address else f"ray, private ({self.workers} CPUs)"
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, object]:
         return {"kind": self.kind, "workers": self.workers, "address": self.address}
 
 

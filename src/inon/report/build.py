@@ -5,7 +5,6 @@ from __future__ import annotations
 import contextlib
 import json
 from pathlib import Path
-from typing import Any
 
 from inon._io import write_bytes, write_json, write_text
 from inon.report.context import ReportContext
@@ -93,7 +92,7 @@ def build_report(
     chips = _chips(ctx)
     markdown = render_markdown(sections, chips)
     page = render_html(sections, chips)
-    summary: dict[str, Any] = {
+    summary: dict[str, object] = {
         "format": REPORT_FORMAT,
         "version": REPORT_VERSION,
         "sources": [

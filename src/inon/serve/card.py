@@ -7,7 +7,6 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
 
 from inon import __version__
 from inon.predict import Predictor
@@ -23,10 +22,10 @@ _CALIBRATION_KEYS = (
 )
 
 
-def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dict[str, Any]:
+def model_card(predictor: Predictor, model_dir: str | Path | None = None) -> dict[str, object]:
     folder = predictor.folder
     training = folder.training
-    relations: dict[str, Any] = {}
+    relations: dict[str, object] = {}
     for relation in predictor.saved.models:
         figures = training.relations.get(relation)
         calibration: Mapping[str, object] = (

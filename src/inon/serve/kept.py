@@ -108,7 +108,7 @@ class KeptAnswer:
     grasped: str
     target: str
     target_location: Any  # what the request said of where the target is (None: not given)
-    answer: dict[str, Any]
+    answer: dict[str, object]
     model: str
     scans: str  # the scan file, relative to the store
     scans_bytes: int
@@ -124,7 +124,7 @@ class KeptAnswer:
     def is_labelled(self) -> bool:
         return self.label_in is not None or self.label_on is not None
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         out = dataclasses.asdict(self)
         out["skipped"] = bool(self.skipped)
         return out

@@ -65,7 +65,7 @@ def trials_from_kept(store_dir: str | Path, out: str | Path, objects: ObjectTabl
             )
         resolution = _resolution(answers)
         trials: list[Trial] = []
-        provenance: dict[str, Any] = {}
+        provenance: dict[str, object] = {}
         numbers: dict[tuple[str, str], int] = {}
         for answer in answers:
             grasped = objects.resolve(answer.grasped).name

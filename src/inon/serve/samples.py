@@ -51,9 +51,9 @@ class SampleTrials:
     def __post_init__(self) -> None:
         self._lock = threading.Lock()
         self._simulator: Any = None
-        self._pairs: list[dict[str, Any]] | None = None
+        self._pairs: list[dict[str, object]] | None = None
 
-    def pairs(self) -> list[dict[str, Any]]:
+    def pairs(self) -> list[dict[str, object]]:
         """The paper's Robot Pairs (the pairs the real robot dropped), with its labels."""
         if self._pairs is None:
             from inon.data import load_robot_pairs
@@ -86,7 +86,7 @@ class SampleTrials:
                 raise ServeError(f"cannot simulate {grasped} -> {target}: {error}") from error
         return result
 
-    def sample(self, grasped: str, target: str, trial: int = 0) -> dict[str, Any]:
+    def sample(self, grasped: str, target: str, trial: int = 0) -> dict[str, object]:
         """A simulated trial as the page uploads it: PNG files as base64 data URIs."""
         result = self.simulate(grasped, target, trial)
 

@@ -18,7 +18,7 @@ import sys
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, NotRequired, TypedDict
 
 from inon.errors import InonError
 from inon.serve.errors import ServeError
@@ -28,13 +28,30 @@ if TYPE_CHECKING:
     from fastapi import FastAPI
 
 SETTINGS_ENV = "INON_SERVE_WORKER"
+
+
+class UvicornSpeed(TypedDict):
+    """uvicorn's event loop and HTTP parser (keyword arguments of `uvicorn.Config`)."""
+
+    loop: str
+    http: str
+
+
+class UvicornLogging(TypedDict):
+    """uvicorn's logging options (keyword arguments of `uvicorn.Config`)."""
+
+    log_level: str | None
+    access_log: bool
+    log_config: NotRequired[dict[str, object]]  # a `logging.config.dictConfig` document
+
+
 # uvicorn's C HTTP parser and event loop (both pinned in pyproject.toml), named rather than
 # left to "auto", which would fall back to the pure-Python ones (several times slower per
 # request) without a word if they were missing.
-UVICORN_SPEED: dict[str, Any] = {"loop": "uvloop", "http": "httptools"}
+UVICORN_SPEED: UvicornSpeed = {"loop": "uvloop", "http": "httptools"}
 
 
-def uvicorn_logging(access_log: bool) -> dict[str, Any]:
+def uvicorn_logging(access_log: bool) -> UvicornLogging:
     """uvicorn's logging options: its own messages from warnings up, and with `access_log`
     one line per request on stdout (uvicorn logs them at INFO, under a warning level they
     were never printed)."""
@@ -72,8 +89,7 @@ class ServeSettings:
     @classmethod
     def from_json(cls, text: str) -> ServeSettings:
         try:
-            raw: dict[str, Any] = json.loads(text)
-            return cls(**raw)
+            return cls(**json.loads(text))
         except (ValueError, TypeError) as error:
             raise ServeError(f"${SETTINGS_ENV} is not valid: {error}", status=500) from error
 

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TypeVar
 
 import numpy as np
 
@@ -156,7 +156,7 @@ class SimConfig:
         if len(set(self.domains)) != len(self.domains):
             raise SimError("the same camera domain is given twice")
 
-    def record(self) -> dict[str, Any]:
+    def record(self) -> dict[str, object]:
         """What a simulated dataset records in its index (`TrialDataset.producer`): every
         setting that changes a trial's outcome or pixels (the drop settings, the seed, the
         camera and sensor, the built-in catalog's digest) under SIM_RECORD_COMPARED, which a

@@ -149,7 +149,7 @@ class Folds:
                         f"{self.objects.get(name)}: folds must not share objects"
                     )
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> dict[str, object]:
         return {
             "format": FOLDS_FORMAT,
             "version": FOLDS_VERSION,

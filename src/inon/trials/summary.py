@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections import Counter
 from dataclasses import dataclass, field
-from typing import Any
 
 from inon.trials.dataset import TrialDataset
 
@@ -27,7 +26,7 @@ class DatasetSummary:
     frame_sizes: dict[str, int]  # "WxH" -> count of trials
     sources: dict[str, int]  # source kind -> count of trials
     missing_files: list[str]  # keys the index names whose file is not there
-    producer: dict[str, Any] | None = field(default=None)  # what made it (index.json says)
+    producer: dict[str, object] | None = field(default=None)  # what made it (index.json says)
 
     def lines(self) -> list[str]:
         def counts(mapping: dict[str, int] | dict[int, int]) -> str:

@@ -9,7 +9,6 @@ import io
 import json
 import zipfile
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -31,7 +30,7 @@ def file_checksum(data: bytes) -> str:
 
 def encode_trial(trial: Trial) -> bytes:
     """A trial's file as bytes (compressed .npz: the four arrays and a JSON `meta`)."""
-    meta: dict[str, Any] = {
+    meta: dict[str, object] = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
         "grasped": trial.grasped,

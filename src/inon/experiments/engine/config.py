@@ -4,10 +4,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 
+from inon.records import TrainConfigJSON
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples
 from inon.train.protocol import PAPER_SEEDS, SeedRuns, run_seeds
@@ -66,8 +66,8 @@ class TrainConfig:
         active = self.augmentation is not None and self.augmentation.active
         return self.augmentation if active else None
 
-    def as_dict(self) -> dict[str, Any]:
-        found: dict[str, Any] = {
+    def as_dict(self) -> TrainConfigJSON:
+        found: TrainConfigJSON = {
             "seeds": list(self.seeds),
             "epochs": self.epochs,
             "batch_size": self.batch_size,

@@ -60,7 +60,7 @@ class ExperimentContext:
     physical_rows: bool = True
     # The registered objects with geometry as simulator catalog entries, by name (from the
     # registry when prepared): the physics prior drops them (`ensure_prior`).
-    catalog_entries: dict[str, dict[str, Any]] = field(default_factory=dict)
+    catalog_entries: dict[str, dict[str, object]] = field(default_factory=dict)
 
     def metadata(self) -> dict[str, Any]:
         out: dict[str, Any] = {
@@ -187,7 +187,7 @@ def prepare(
     )
 
 
-def _catalog_entries(registry: ObjectRegistry) -> dict[str, dict[str, Any]]:
+def _catalog_entries(registry: ObjectRegistry) -> dict[str, dict[str, object]]:
     return {str(entry["name"]): entry for entry in registry.catalog_entries()}
 
 

@@ -16,7 +16,7 @@ def stage_key(*parts: Any) -> str:
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
-def dataset_stamp(path: Path) -> dict[str, Any]:
+def dataset_stamp(path: Path) -> dict[str, object]:
     """What identifies a trial dataset's content for resuming: its path and index hash."""
     index = TrialDataset.open(path).path / INDEX_NAME  # a clear error if it is no dataset
     digest = hashlib.sha256(index.read_bytes())

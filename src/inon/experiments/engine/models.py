@@ -24,7 +24,7 @@ from inon.choices import Relation
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.pretraining import load_pretrained, pretraining_source
-from inon.experiments.engine.spec import Row, attention_training
+from inon.experiments.engine.spec import Row, TrainOverrides, attention_training
 from inon.features.geometry import GEOMETRY_DIM
 from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
@@ -48,7 +48,7 @@ class RowModel:
     constant: tuple[str, ...] = ()
     lr_overrides: dict[str, float] = field(default_factory=dict)
     # Training settings of this model that differ from the table's (M_att's batch and rate).
-    training: dict[str, Any] = field(default_factory=dict)
+    training: TrainOverrides = field(default_factory=lambda: TrainOverrides())
 
     def run(
         self, config: TrainConfig, train: Examples, evals: dict[str, Examples], **options: Any
@@ -154,5 +154,7 @@ def row_model(
     if row.uses_object_data and not row.language:
         constant.append(f"{prefix}language.0.weight")
     overrides = {prefix: config.object_lr_on} if relation == "on" and row.uses_object_data else {}
-    training = attention_training(relation) if ego and row.detector == "attention" else {}
+    training = (
+        attention_training(relation) if ego and row.detector == "attention" else TrainOverrides()
+    )
     return RowModel(build, tuple(constant), overrides, training)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import torch
 
@@ -50,7 +49,7 @@ def save_pretrained(
     row: Row,
     relation: Relation,
     emb: ObjectEmbeddings,
-    metadata: dict[str, Any],
+    metadata: dict[str, object],
 ) -> None:
     """The object layers (`encoder.*`) of every seed at its best All Pairs dev epoch."""
     state = {}

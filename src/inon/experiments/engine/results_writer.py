@@ -142,7 +142,7 @@ def markdown_table(records: Sequence[Record], title: str) -> str:
 
 
 def write_results(
-    out_dir: Path, name: str, records: Sequence[Record], meta: dict[str, Any], title: str
+    out_dir: Path, name: str, records: Sequence[Record], meta: dict[str, object], title: str
 ) -> tuple[Path, Path]:
     """`<out>/<name>.json` (every number) and `<out>/<name>.md` (the table): the records turn
     into JSON here, and only here."""

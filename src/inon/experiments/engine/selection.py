@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal, get_args
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -51,7 +51,7 @@ class CVConfig:
         if self.repeats < 1:
             raise ExperimentError(f"cross-validation needs repeats >= 1, got {self.repeats}")
 
-    def as_dict(self) -> dict[str, Any]:
+    def as_dict(self) -> dict[str, object]:
         return {"k": self.k, "repeats": self.repeats, "seed": self.seed, "grouped_by": "object"}
 
 
@@ -91,7 +91,7 @@ def object_splits(pairs: Sequence[tuple[str, str]], config: CVConfig = CVConfig(
     return splits
 
 
-def held_out_coverage(splits: Sequence[Split], n_pairs: int) -> dict[str, Any]:
+def held_out_coverage(splits: Sequence[Split], n_pairs: int) -> dict[str, object]:
     """How many held-out evaluations the folds make, and how many pairs are never held out."""
     counts = np.zeros(n_pairs, dtype=np.int64)
     for split in splits:

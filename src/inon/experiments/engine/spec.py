@@ -9,6 +9,7 @@ import json
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
+from typing import TypedDict
 
 
 @dataclass(frozen=True)
@@ -78,17 +79,27 @@ TABLE_II_ROWS = (
     Row("Ego+L+V pre", True, True, True, True),
     ATTENTION_ROW,  # not the paper's: beside its M_ego
 )
+
+
+class TrainOverrides(TypedDict, total=False):
+    """Training settings of one model that differ from the table's (`TrainConfig` fields)."""
+
+    batch_size: int
+    lr: float
+    balance_classes: bool
+
+
 # M_att's training (chosen on train pairs held out by target; the paper's M_ego keeps the
 # paper's batch 8 and lr 0.01): fewer, larger steps at a lower rate.
-ATTENTION_TRAINING: dict[str, object] = {"batch_size": 32, "lr": 0.003}
+ATTENTION_TRAINING: TrainOverrides = {"batch_size": 32, "lr": 0.003}
 # And for ON, whose train trials are 88% yes and whose dev errors were 5 false yes to 1 false
 # no: each class weighs alike in the loss (adopted on dev by a rule fixed before the run).
-ATTENTION_RELATION_TRAINING: dict[str, dict[str, object]] = {"on": {"balance_classes": True}}
+ATTENTION_RELATION_TRAINING: dict[str, TrainOverrides] = {"on": {"balance_classes": True}}
 
 
-def attention_training(relation: str) -> dict[str, object]:
+def attention_training(relation: str) -> TrainOverrides:
     """M_att's training settings for `relation` that differ from the table's."""
-    return dict(ATTENTION_TRAINING) | ATTENTION_RELATION_TRAINING.get(relation, {})
+    return ATTENTION_TRAINING | ATTENTION_RELATION_TRAINING.get(relation, {})
 
 
 BASELINES = ("MC", "Random")

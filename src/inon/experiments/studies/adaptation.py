@@ -80,7 +80,7 @@ class CurveJSON(TypedDict):
 
 
 class AdaptationJSON(TypedDict):
-    meta: dict[str, Any]
+    meta: dict[str, object]
     curves: list[CurveJSON]
 
 

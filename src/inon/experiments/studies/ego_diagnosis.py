@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import TypedDict
 
 import numpy as np
 import torch
@@ -31,7 +31,7 @@ from inon.experiments.engine.models import row_model
 from inon.experiments.engine.parts import Parts, seed_runs
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
-from inon.records import Stats, StatsJSON
+from inon.records import Stats, StatsJSON, TrainConfigJSON
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples, History
 
@@ -67,7 +67,7 @@ class EgoDiagnosisJSON(TypedDict):
     experiment: str
     row: str
     labels: str
-    train_config: dict[str, Any]
+    train_config: TrainConfigJSON
     train_eval_trials: int
     seeds_per_run: list[list[int]]
     relations: dict[str, DiagnosisRelationJSON]
@@ -134,7 +134,7 @@ class EgoDiagnosis:
 
     row: str
     labels: str
-    train_config: dict[str, Any]  # JSON as it is (`TrainConfig.as_dict`)
+    train_config: TrainConfigJSON
     train_eval_trials: int
     seeds_per_run: tuple[tuple[int, ...], ...]
     relations: dict[str, DiagnosisRelation]

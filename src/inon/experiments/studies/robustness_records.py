@@ -88,7 +88,7 @@ def _numbers(value: Any, where: str) -> tuple[float, ...]:
     return tuple(float(v) for v in value)
 
 
-def _object(value: Any, where: str) -> dict[str, Any]:
+def _object(value: Any, where: str) -> dict[str, object]:
     if not isinstance(value, dict):
         raise RecordError(f"{where} is not an object")
     return value

@@ -30,7 +30,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, ParamSpec, TypeVar
+from typing import Literal, ParamSpec, TypeVar
 
 import numpy as np
 
@@ -298,7 +298,7 @@ def _cv_scores(
     targets: np.ndarray,
     settings: Sequence[Setting],
     cv: CVConfig,
-) -> tuple[dict[Setting, float], dict[str, Any]]:
+) -> tuple[dict[Setting, float], dict[str, object]]:
     """Each setting's accuracy pooled over the held-out parts of grouped cross-validation."""
     splits = object_splits([(p.grasped, p.target) for p in pairs], cv)
     labels = _labels(pairs, relation)
@@ -354,7 +354,7 @@ def linear_records(
     settings = [(balanced, float(l2)) for balanced in weightings for l2 in l2_grid]
     row = linear_row_name(features, soft, correction=correction, select=select)
     train, dev = list(folds["train"]), list(folds["dev"])
-    coverage: dict[str, Any] | None = None
+    coverage: dict[str, object] | None = None
     if select == "dev":
         fit_pairs = train
         targets = _targets(physical, train, relation, soft)
@@ -384,7 +384,7 @@ def linear_records(
         if select == "cv" and fold == "dev":
             accuracy = scores[chosen]  # held out by cross-validation, never a fitted pair
         stats = Stats.single(accuracy)
-        details: dict[str, Any] = {
+        details: dict[str, object] = {
             "features": _feature_names(maker),
             "targets": "crowd vote shares" if soft else "labels",
             "l2": chosen[1],

@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import torch
@@ -57,7 +56,7 @@ def pair_examples(
     return examples.zeroed(row.zeroed_inputs)
 
 
-def train_accuracy(runs: SeedRuns, fold: str) -> dict[str, Any]:
+def train_accuracy(runs: SeedRuns, fold: str) -> dict[str, object]:
     """Train accuracy at the epoch each protocol picks for `fold` (the paper's footnote: every
     model >= .85 on train at the epoch of its best test / dev accuracy)."""
     honest = runs.per_seed_honest("train", "dev")
@@ -101,7 +100,7 @@ def summarise(
             h_mean, h_std = runs.honest("test", "dev")
             per_seed = tuple(runs.per_seed_honest("test", "dev"))
             honest = Stats(h_mean, h_std, per_seed, tuple(runs.honest_epochs("dev")))
-        details: dict[str, Any] = {}
+        details: dict[str, object] = {}
         if "train" in runs.histories[0].accuracy:
             details["train_accuracy"] = train_accuracy(runs, fold)
         if curves:
@@ -153,7 +152,7 @@ def allpairs_row(
     row: Row,
     config: TrainConfig,
     pretrained_dir: Path | None = None,
-    metadata: dict[str, Any] | None = None,
+    metadata: dict[str, object] | None = None,
     physical: PhysicalData | None = None,
 ) -> list[Record]:
     """One row of Table A1 for one relation; with `pretrained_dir`, saves its object layers.

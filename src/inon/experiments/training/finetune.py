@@ -46,7 +46,7 @@ def start_row(row: Row) -> Row:
     return replace(row, pretrained=False) if row.pretrained else row
 
 
-def fold_majority(examples: Examples) -> dict[str, Any]:
+def fold_majority(examples: Examples) -> dict[str, object]:
     """A fold's own majority class: its more common pair label (a tie is yes) and the
     accuracy of always giving it."""
     truth = examples.group_labels().float()
@@ -122,7 +122,7 @@ class Start:
         after: Mapping[str, Mapping[str, Any]],
         majority: Mapping[str, Mapping[str, Any]],
         folds: Mapping[str, Any] | None,
-    ) -> dict[str, Any]:
+    ) -> dict[str, object]:
         """What the training summary keeps of a fine-tune."""
         return {
             "from": self.source,

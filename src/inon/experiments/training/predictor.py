@@ -6,7 +6,6 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
 
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Locations, Relation
 from inon.experiments.engine.config import TrainConfig
@@ -19,7 +18,7 @@ from inon.experiments.tables.egocentric.joint import check_joint_rows, load_join
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
 from inon.experiments.training.finetune import Start, fold_majority, start_row
 from inon.models.ego import EgoModel
-from inon.records import KeptModel, PredictorSummary
+from inon.records import KeptModel, PredictorSummary, TrainConfigJSON
 from inon.train.calibration import calibrate
 
 
@@ -110,8 +109,8 @@ def train_predictor(
     models: dict[str, EgoModel] = {}
     summary: dict[str, KeptModel] = {}
     before: dict[str, dict[str, float]] = {}
-    majority: dict[str, dict[str, Any]] = {}
-    training: dict[str, dict[str, Any]] = {}
+    majority: dict[str, dict[str, object]] = {}
+    training: dict[str, TrainConfigJSON] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
         train = by_fold["train"]

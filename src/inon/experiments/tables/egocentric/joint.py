@@ -14,7 +14,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import torch
 
@@ -107,7 +106,7 @@ class JointSet:
         """This set's train trials, then the Robot Pairs' (their groups renumbered after)."""
         return joined(self.train[relation], robot_train)
 
-    def metadata(self) -> dict[str, Any]:
+    def metadata(self) -> dict[str, object]:
         return {
             "dataset": str(self.path),
             "labels": "trials",
