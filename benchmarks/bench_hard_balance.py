@@ -14,8 +14,8 @@ import argparse
 import time
 
 from inon.data import load_objects, load_robot_pairs
+from inon.objects.catalog import load_catalog
 from inon.sim import outcomes
-from inon.sim.catalog import load_catalog
 from inon.sim.domains import parse_domains
 from inon.sim.outcomes import fitting_pairs
 from inon.sim.runner import SimConfig, TrialSimulator

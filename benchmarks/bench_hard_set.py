@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from inon.data import load_objects, load_robot_pairs
-from inon.sim.catalog import load_catalog
+from inon.objects.catalog import load_catalog
 from inon.sim.outcomes import fitting_pairs
 from inon.trials import TrialDataset
 

@@ -13,6 +13,7 @@ import pytest
 from inon.data import load_objects, load_robot_pairs
 from inon.features import EmbeddingCache, ObjectEmbeddings, encode_objects
 from inon.objects import ObjectTable
+from inon.objects.catalog import Catalog, load_catalog
 from inon.trials import Trial, TrialDataset
 from threads import one_thread
 from trialcases import pair_trial
@@ -54,6 +55,12 @@ def ycb_root() -> Path:
 @pytest.fixture(scope="session")
 def objects(ycb_root: Path) -> ObjectTable:
     return load_objects(ycb_root)
+
+
+@pytest.fixture(scope="session")
+def catalog() -> Catalog:
+    """The built-in simulator catalog."""
+    return load_catalog()
 
 
 @pytest.fixture(scope="session")

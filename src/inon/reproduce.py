@@ -215,7 +215,7 @@ def _simulation(
     (the simulator resumes a set that is not complete yet) and its agreement with the robot's
     labels."""
     # The simulator (and pybullet) load only when the simulated set is needed.
-    from inon.sim.catalog import builtin_catalog_path
+    from inon.objects.catalog import builtin_catalog_path
     from inon.sim.runner import SimConfig
 
     sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)

@@ -15,9 +15,9 @@ from inon.features.geometry import (
     pair_vector,
 )
 from inon.objects import ObjectTable
-from inon.sim.catalog import load_catalog
+from inon.objects.catalog import load_catalog
+from inon.objects.shapes import euler_quat
 from inon.sim.scene import footprint_radius
-from inon.sim.shapes import euler_quat
 
 
 def _folds(objects: ObjectTable) -> list[list[str]]:

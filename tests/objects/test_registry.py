@@ -219,7 +219,7 @@ def test_registered_names_resolve_with_the_papers(
 
 
 def test_geometry_becomes_a_simulator_catalog_entry(tmp_path: Path, objects: ObjectTable) -> None:
-    from inon.sim.catalog import read_catalog_file
+    from inon.objects.catalog import read_catalog_file
 
     registry = ObjectRegistry.open(tmp_path / "r", create=True)
     photo = _photo(tmp_path / "p.png")

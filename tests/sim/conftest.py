@@ -1,4 +1,4 @@
-"""Fixtures for the simulator tests: the built-in catalog and a physics-only simulator."""
+"""Fixtures for the simulator tests: a physics-only simulator (on the built-in catalog)."""
 
 from __future__ import annotations
 
@@ -6,13 +6,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from inon.sim.catalog import Catalog, load_catalog
+from inon.objects.catalog import Catalog
 from inon.sim.runner import SimConfig, TrialSimulator
-
-
-@pytest.fixture(scope="session")
-def catalog() -> Catalog:
-    return load_catalog()
 
 
 @pytest.fixture(scope="session")

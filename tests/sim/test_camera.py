@@ -7,6 +7,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from inon.objects.catalog import Catalog
 from inon.sim.camera import (
     SEGMENT_GRASPED,
     SEGMENT_TABLE,
@@ -15,7 +16,6 @@ from inon.sim.camera import (
     CameraPose,
     SensorNoise,
 )
-from inon.sim.catalog import Catalog
 from inon.sim.errors import SimError
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.scene import DropScene

@@ -7,8 +7,8 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from inon.objects.catalog import Catalog
 from inon.sim.camera import SEGMENT_TABLE, SEGMENT_TARGET, CameraPose, SensorNoise
-from inon.sim.catalog import Catalog
 from inon.sim.domains import parse_domains
 from inon.sim.outcomes import CONTAINER_WEIGHTS, FLAT_WEIGHTS, KINDS, draw_release
 from inon.sim.runner import SimConfig, TrialSimulator

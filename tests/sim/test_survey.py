@@ -9,8 +9,8 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
+from inon.objects.catalog import Catalog
 from inon.sim.camera import SURVEY_POSES
-from inon.sim.catalog import Catalog
 from inon.sim.errors import SimError
 from inon.sim.runner import SimConfig, SimDomain, TrialSimulator, parse_survey, survey_domains
 

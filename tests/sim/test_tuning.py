@@ -6,7 +6,7 @@ from pathlib import Path
 
 from inon.data import load_robot_pairs
 from inon.objects import ObjectTable
-from inon.sim.catalog import Catalog
+from inon.objects.catalog import Catalog
 from inon.sim.tuning import Candidate, tune
 
 
@@ -242,8 +242,8 @@ def test_end_first_puts_a_hammer_handle_down_into_a_cup(catalog: Catalog) -> Non
     the handle (which fits) down, the head up; without, the catalog's hold (lying flat)."""
     import numpy as np
 
+    from inon.objects.shapes import quat_matrix
     from inon.sim.scene import choose_hold
-    from inon.sim.shapes import quat_matrix
 
     hammer, cup = catalog.resolve("048_hammer"), catalog.resolve("065-h_cups")
     flat = choose_hold(hammer, cup, 0.92, True)

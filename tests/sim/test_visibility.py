@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.sim.catalog import Catalog
+from inon.objects.catalog import Catalog
 from inon.sim.errors import SimError
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.visibility import cell_shares, measure_trial, measure_visibility

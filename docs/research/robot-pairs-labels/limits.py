@@ -47,7 +47,7 @@ from inon.report.results_reader import Experiment, load_experiment
 from inon.sim.physics_prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.scene import DropSettings
-from inon.sim.shapes import quat_matrix
+from inon.objects.shapes import quat_matrix
 
 FOLDS = ("train", "dev", "test")
 HEADLINE = "L+V+G+P pre"

@@ -22,8 +22,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from inon.features.errors import FeatureError
-from inon.sim.catalog import Catalog, load_catalog
-from inon.sim.shapes import ObjectModel, euler_quat, quat_matrix
+from inon.objects.catalog import Catalog, load_catalog
+from inon.objects.shapes import ObjectModel, euler_quat, quat_matrix
 
 OBJECT_FEATURES = (
     "log_extent_large",

@@ -1,5 +1,5 @@
-"""The errors of inon.objects: an object name that is unknown or unclear, a catalog entry, a
-registry folder, entry or input that is not valid."""
+"""The errors of inon.objects: an object name that is unknown or unclear, a catalog file or
+entry, a registry folder, entry or input that is not valid."""
 
 from __future__ import annotations
 
@@ -38,6 +38,10 @@ class NameResolutionError(ObjectError):
         self.candidates = tuple(candidates)
         listed = f"; candidates: {', '.join(self.candidates)}" if self.candidates else ""
         super().__init__(f"object name {echo(typed)} {reason}{listed}", path)
+
+
+class CatalogError(ObjectError):
+    """A catalog file or entry that is not valid, or a name the catalog lacks."""
 
 
 class RegistryError(InonError):

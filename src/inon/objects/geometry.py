@@ -70,7 +70,7 @@ class Geometry:
             raise RegistryError(f"only a container has an opening (shape is {self.shape})")
 
     def catalog_entry(self, name: str) -> dict[str, Any]:
-        """This object as an `inon.sim.catalog` entry."""
+        """This object as an `inon.objects.catalog` entry."""
         x, y, z = self.size
         shape: dict[str, Any]
         if self.shape == "box":

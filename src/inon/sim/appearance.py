@@ -13,9 +13,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from inon.objects.shapes import ObjectModel, Rgb
 from inon.sim.camera import SEGMENT_TABLE, Camera, CameraPose, Lighting
 from inon.sim.scene import TABLE_COLOR
-from inon.sim.shapes import ObjectModel, Rgb
 
 TEXTURES = ("plain", "wood", "tiles", "speckle")
 # Tables as labs have them: grey laminate (today's), white, black, wood, blue-grey, green.

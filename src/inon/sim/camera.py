@@ -16,9 +16,9 @@ from typing import Protocol
 
 import numpy as np
 
+from inon.objects.shapes import MATERIALS, Vec3
 from inon.sim._pybullet import pybullet
 from inon.sim.scene import TABLE_COLOR, DropScene
-from inon.sim.shapes import MATERIALS, Vec3
 
 WIDTH = 640
 HEIGHT = 480

@@ -326,7 +326,7 @@ def show_catalog(
     catalog: Annotated[list[Path], typer.Option("--catalog", help=_CATALOG_HELP)] = [],  # noqa: B006
 ) -> None:
     """List the simulator's objects (checks a user catalog file too)."""
-    from inon.sim.catalog import catalog_summary, load_catalog
+    from inon.objects.catalog import catalog_summary, load_catalog
 
     try:
         rows = catalog_summary(load_catalog(catalog))

@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+from inon.objects.shapes import euler_quat
 from inon.sim._pybullet import pybullet
-from inon.sim.shapes import euler_quat
 from inon.sim.world import ClutterPlacement
 
 if TYPE_CHECKING:

@@ -34,13 +34,13 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from inon.objects.catalog import Catalog
+from inon.objects.shapes import ObjectModel
 from inon.sim.appearance import Appearance, draw_appearance
 from inon.sim.camera import CameraPose, Lighting, Paint
-from inon.sim.catalog import Catalog
 from inon.sim.errors import SimError
 from inon.sim.outcomes import draw_release
 from inon.sim.sensors import DEFAULT_SENSOR, SENSORS
-from inon.sim.shapes import ObjectModel
 from inon.sim.world import MAX_CLUTTER, ClutterPlacement, World
 from inon.trials.trial import DomainValues
 

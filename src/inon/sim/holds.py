@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from inon.sim.shapes import ObjectModel, Quat, Vec3, euler_quat, quat_matrix
+from inon.objects.shapes import ObjectModel, Quat, Vec3, euler_quat, quat_matrix
 
 _AXIS_HOLDS: tuple[Vec3, ...] = ((0.0, 0.0, 0.0), (90.0, 0.0, 0.0), (0.0, 90.0, 0.0))
 

@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inon.sim.catalog import Catalog
+from inon.objects.catalog import Catalog
+from inon.objects.shapes import ObjectModel
 from inon.sim.holds import choose_hold, footprint_radius
-from inon.sim.shapes import ObjectModel
 from inon.sim.world import Release
 
 Pair = tuple[str, str]

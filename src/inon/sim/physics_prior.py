@@ -27,7 +27,7 @@ import numpy as np
 
 from inon._io import write_json
 from inon.data.cache import cache_dir
-from inon.sim.catalog import builtin_catalog_path
+from inon.objects.catalog import builtin_catalog_path
 from inon.sim.errors import SimError
 
 if TYPE_CHECKING:  # pybullet loads only when drops are simulated

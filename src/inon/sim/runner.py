@@ -17,6 +17,9 @@ from typing import TypeVar
 import numpy as np
 
 from inon.choices import FOLDS
+from inon.objects.catalog import Catalog, builtin_catalog_path, load_catalog
+from inon.objects.errors import CatalogError
+from inon.objects.shapes import ObjectModel
 from inon.parallel import ExecutorConfig, TaskRun, run_tasks
 from inon.sim.camera import (
     DEFAULT_SURVEY,
@@ -29,13 +32,11 @@ from inon.sim.camera import (
     Lighting,
     SensorNoise,
 )
-from inon.sim.catalog import Catalog, builtin_catalog_path, load_catalog
 from inon.sim.domains import Domains, TrialDomains, domain_seed, trial_domains
 from inon.sim.errors import SimError
 from inon.sim.locate import target_location
 from inon.sim.scene import DropScene, DropSettings, Outcome
 from inon.sim.sensors import DEFAULT_SENSOR, sensor_camera
-from inon.sim.shapes import ObjectModel
 from inon.sim.survey import MIN_EYE_DISTANCE_M as MIN_EYE_DISTANCE_M
 from inon.sim.survey import MIN_EYE_OFFSET_M as MIN_EYE_OFFSET_M
 from inon.sim.survey import SimDomain as SimDomain
@@ -399,9 +400,12 @@ def _outcome_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> Outco
 
 
 def _check_names(catalog: Catalog, pairs: Iterable[Pair]) -> None:
-    for grasped, target in pairs:
-        catalog.resolve(grasped)
-        catalog.resolve(target)
+    try:
+        for grasped, target in pairs:
+            catalog.resolve(grasped)
+            catalog.resolve(target)
+    except CatalogError as error:  # the simulator's input check, as its other ones
+        raise SimError(error.reason, error.path) from None
 
 
 def check_pairs(pairs: Iterable[Pair], config: SimConfig) -> None:

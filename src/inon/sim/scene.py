@@ -11,14 +11,7 @@ from typing import Literal
 
 import numpy as np
 
-from inon.sim._pybullet import pybullet
-from inon.sim.errors import SimError
-from inon.sim.holds import _com_height as _com_height
-from inon.sim.holds import choose_hold as choose_hold
-from inon.sim.holds import footprint_radius as footprint_radius
-from inon.sim.settings import FIXED_TARGETS as FIXED_TARGETS
-from inon.sim.settings import DropSettings as DropSettings
-from inon.sim.shapes import (
+from inon.objects.shapes import (
     ObjectModel,
     Opening,
     Primitive,
@@ -29,6 +22,13 @@ from inon.sim.shapes import (
     quat_matrix,
     quat_multiply,
 )
+from inon.sim._pybullet import pybullet
+from inon.sim.errors import SimError
+from inon.sim.holds import _com_height as _com_height
+from inon.sim.holds import choose_hold as choose_hold
+from inon.sim.holds import footprint_radius as footprint_radius
+from inon.sim.settings import FIXED_TARGETS as FIXED_TARGETS
+from inon.sim.settings import DropSettings as DropSettings
 from inon.sim.world import Release, World
 
 Role = Literal["table", "target", "grasped", "clutter1", "clutter2", "clutter3", "clutter4"]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from inon.objects.shapes import ObjectModel
 from inon.sim.errors import SimError
-from inon.sim.shapes import ObjectModel
 
 FIXED_TARGETS = ("none", "containers", "all")
 

@@ -9,9 +9,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from inon.objects.shapes import Vec3
 from inon.sim.camera import DEFAULT_SURVEY, SURVEY_POSES, CameraPose, SensorNoise
 from inon.sim.errors import SimError
-from inon.sim.shapes import Vec3
 
 # The magnitudes of SensorNoise that a domain's noise_scale multiplies (the switches and the
 # edge threshold, a geometric fact about where holes appear, stay as they are).

@@ -7,8 +7,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from inon.objects.shapes import ObjectModel, Rgb
 from inon.sim.errors import SimError
-from inon.sim.shapes import ObjectModel, Rgb
 
 MAX_CLUTTER = 4
 

@@ -32,8 +32,8 @@ from inon.features.objects import (
 )
 from inon.features.vision import DEFAULT_CROP
 from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
+from inon.objects.catalog import load_catalog
 from inon.parallel import ExecutorConfig
-from inon.sim.catalog import load_catalog
 from inon.sim.errors import no_geometry
 from inon.sim.physics_prior import PhysicsPrior, PriorConfig
 

@@ -262,7 +262,7 @@ def mask_features(record: Mapping[str, Any], target_open: bool | None = None) ->
 
 def open_targets(targets: Iterable[str]) -> dict[str, bool]:
     """Whether each target's top is an open mouth, from the simulator's built-in catalog."""
-    from inon.sim.catalog import load_catalog
+    from inon.objects.catalog import load_catalog
 
     catalog = load_catalog()
     return {name: catalog.resolve(name).opening is not None for name in dict.fromkeys(targets)}

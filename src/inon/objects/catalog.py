@@ -26,8 +26,8 @@ from pathlib import Path
 from typing import Any
 
 from inon.errors import MAX_NAME_CHARS, echo
-from inon.sim.errors import SimError
-from inon.sim.shapes import (
+from inon.objects.errors import CatalogError
+from inon.objects.shapes import (
     MATERIALS,
     ObjectModel,
     Opening,
@@ -73,7 +73,7 @@ class Catalog:
                 else []
             )
             hint = f"; closest: {', '.join(close)}" if close else ""
-            raise SimError(f"unknown object {echo(name)} (not in the simulator catalog){hint}")
+            raise CatalogError(f"unknown object {echo(name)} (not in the simulator catalog){hint}")
         return model
 
     def merged(self, other: Catalog) -> Catalog:
@@ -82,7 +82,7 @@ class Catalog:
 
 
 def builtin_catalog_path() -> Path:
-    return Path(str(resources.files("inon.sim") / "catalog" / "ycb.json"))
+    return Path(str(resources.files("inon.objects") / "catalog" / "ycb.json"))
 
 
 def load_catalog(extra: Iterable[str | Path] = ()) -> Catalog:
@@ -97,23 +97,23 @@ def read_catalog_file(path: Path) -> Catalog:
     try:
         document = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError as error:
-        raise SimError("catalog file not found", path) from error
+        raise CatalogError("catalog file not found", path) from error
     except (OSError, UnicodeDecodeError) as error:
-        raise SimError(f"cannot read catalog: {error}", path) from error
+        raise CatalogError(f"cannot read catalog: {error}", path) from error
     except json.JSONDecodeError as error:
-        raise SimError(f"not valid JSON: {error}", path) from error
+        raise CatalogError(f"not valid JSON: {error}", path) from error
     if not isinstance(document, dict) or document.get("format") != CATALOG_FORMAT:
-        raise SimError(f'not an {CATALOG_FORMAT} file (missing "format")', path)
+        raise CatalogError(f'not an {CATALOG_FORMAT} file (missing "format")', path)
     version = document.get("version")
     if not isinstance(version, int) or version > CATALOG_VERSION:
-        raise SimError(
+        raise CatalogError(
             f"catalog version {version!r} is not supported (this inon reads up to "
             f"{CATALOG_VERSION}; upgrade inon)",
             path,
         )
     entries = document.get("objects")
     if not isinstance(entries, list) or not entries:
-        raise SimError('"objects" must be a non-empty list', path)
+        raise CatalogError('"objects" must be a non-empty list', path)
     models = []
     seen: set[str] = set()
     for index, entry in enumerate(entries):
@@ -121,16 +121,16 @@ def read_catalog_file(path: Path) -> Catalog:
         try:
             model = parse_object(entry)
         except _EntryError as error:
-            raise SimError(f"object {label}: {error}", path) from None
+            raise CatalogError(f"object {label}: {error}", path) from None
         if model.name in seen:
-            raise SimError(f"object {model.name} is listed twice", path)
+            raise CatalogError(f"object {model.name} is listed twice", path)
         seen.add(model.name)
         models.append(model)
     return Catalog(models)
 
 
 class _EntryError(Exception):
-    """A problem inside one catalog entry; re-raised as SimError naming file and object."""
+    """A problem inside one catalog entry; re-raised as CatalogError naming file and object."""
 
 
 def _number(

@@ -8,8 +8,8 @@ from typer.testing import CliRunner
 
 from inon.cli import app
 from inon.objects import ObjectTable
-from inon.sim.catalog import Catalog, load_catalog, read_catalog_file
-from inon.sim.errors import SimError
+from inon.objects.catalog import Catalog, load_catalog, read_catalog_file
+from inon.objects.errors import CatalogError
 
 
 def test_every_dataset_object_is_in_the_catalog(catalog: Catalog, objects: ObjectTable) -> None:
@@ -46,7 +46,7 @@ def test_the_dataset_vessels_are_hollow(catalog: Catalog) -> None:
 
 
 def test_unknown_object_names_the_closest(catalog: Catalog) -> None:
-    with pytest.raises(SimError, match="unknown object '065-a_cup'.*065-a_cups"):
+    with pytest.raises(CatalogError, match="unknown object '065-a_cup'.*065-a_cups"):
         catalog.resolve("065-a_cup")
 
 
@@ -85,7 +85,7 @@ def _cup(name: str = "my_cup", **shape: float) -> dict:
 )
 def test_impossible_dimensions_are_refused(tmp_path: Path, shape: dict, reason: str) -> None:
     path = _write_catalog(tmp_path / "mine.json", [_cup(**shape)])
-    with pytest.raises(SimError, match=reason) as caught:
+    with pytest.raises(CatalogError, match=reason) as caught:
         read_catalog_file(path)
     assert caught.value.path == path
     assert "my_cup" in str(caught.value)
