@@ -182,7 +182,7 @@ class InonClient:
         self, *, grasped: str, target: str, min_confidence: float | None = None
     ) -> dict[str, Any]:
         """P(in), P(on) from object data alone (no scans)."""
-        payload: dict[str, Any] = {"grasped": grasped, "target": target}
+        payload: dict[str, str | float] = {"grasped": grasped, "target": target}
         if min_confidence is not None:
             payload["min_confidence"] = min_confidence
         body = json.dumps(payload).encode("utf-8")

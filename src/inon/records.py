@@ -75,7 +75,7 @@ class CurvePointJSON(TypedDict):
 class LearningCurveJSON(TypedDict):
     experiment: str
     meta: dict[str, object]
-    majority_class: dict[str, object]
+    majority_class: dict[str, dict[str, float]]
     points: list[CurvePointJSON]
 
 
@@ -519,7 +519,8 @@ class LearningCurve:
     each relation's majority class, and the points."""
 
     meta: dict[str, Any]
-    majority_class: dict[str, Any]
+    # Per relation, per fold (dev, test): the accuracy of always giving the train majority.
+    majority_class: dict[str, dict[str, float]]
     points: tuple[CurvePoint, ...]
 
     def to_json(self) -> LearningCurveJSON:

@@ -29,7 +29,8 @@ def test_the_choice_reads_train_and_dev_only(ycb_root: Path, objects: ObjectTabl
     assert result["chosen"] == (other["name"] if agree[1] - agree[0] >= 2 else "as built")
     again = tune(pairs, candidates, trials=1, test=False, min_gain=0)
     assert again["chosen"] == max(again["candidates"], key=lambda c: c["score"])["name"]
-    assert result["test_of_chosen"]["in"]["pairs"] == 2
+    found_test = result["test_of_chosen"]
+    assert found_test is not None and found_test["in"]["pairs"] == 2
 
 
 def test_candidates_are_chosen_by_name_and_unknown_names_refused() -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -32,10 +33,14 @@ class CheckpointError(InonError):
 
 
 def save_checkpoint(
-    path: str | Path, state: dict[str, torch.Tensor], metadata: dict[str, Any]
+    path: str | Path, state: dict[str, torch.Tensor], metadata: Mapping[str, object]
 ) -> None:
     """Write weights and metadata atomically (metadata must be JSON-able)."""
-    meta = {"format": FORMAT, "format_version": FORMAT_VERSION, "inon_version": __version__}
+    meta: dict[str, object] = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "inon_version": __version__,
+    }
     meta |= metadata
     meta.pop(DIGEST_KEY, None)
     tensors = {k: v.detach().contiguous().cpu() for k, v in state.items()}
@@ -51,7 +56,7 @@ def _data_section(raw: bytes) -> bytes:
     return raw[8 + int.from_bytes(raw[:8], "little") :]
 
 
-def _digest(data: bytes, meta: dict[str, Any]) -> str:
+def _digest(data: bytes, meta: Mapping[str, object]) -> str:
     """sha256 of the tensor bytes and of the metadata without its own digest."""
     rest = {k: v for k, v in meta.items() if k != DIGEST_KEY}
     digest = hashlib.sha256(data)
@@ -60,7 +65,7 @@ def _digest(data: bytes, meta: dict[str, Any]) -> str:
 
 
 def load_checkpoint(
-    path: str | Path, *, expect: dict[str, Any] | None = None
+    path: str | Path, *, expect: Mapping[str, object] | None = None
 ) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     """Weights and metadata; `expect` lists metadata keys that must match (e.g. encoders)."""
     path = Path(path)

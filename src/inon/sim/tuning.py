@@ -14,7 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
-from typing import Any
+from typing import TypedDict
 
 from inon.data import RobotPair
 from inon.sim.agreement import compare, outcome_labels
@@ -180,14 +180,47 @@ def candidates_named(names: Sequence[str]) -> tuple[Candidate, ...]:
     return tuple(c for c in CANDIDATES if not names or c.name in names)
 
 
+class AgreementJSON(TypedDict):
+    """How many pairs the simulator agrees with the robot on, of how many."""
+
+    agree: int
+    pairs: int
+    agreement: float
+
+
+class ScoredCandidateJSON(TypedDict):
+    name: str
+    changes: dict[str, float | bool | str]
+    train_dev: dict[str, AgreementJSON]  # per relation (and ON reading)
+    score: float
+    seconds: float
+
+
+class TuningJSON(TypedDict):
+    """What `tune` found (`inon sim tune` writes it)."""
+
+    experiment: str
+    chosen_on: list[str]
+    on_reading: str
+    score: str
+    rule: str
+    trials_per_pair: int
+    seed: int
+    base_settings: dict[str, object]
+    candidates: list[ScoredCandidateJSON]
+    chosen: str
+    chosen_changes: dict[str, float | bool | str]
+    test_of_chosen: dict[str, AgreementJSON] | None
+
+
 def _agreement(
     robot: Sequence[RobotPair], settings: DropSettings, trials: int, seed: int, workers: int
-) -> dict[str, dict[str, float | int]]:
+) -> dict[str, AgreementJSON]:
     pairs = list(dict.fromkeys((p.grasped, p.target) for p in robot))
     config = SimConfig(trials=trials, seed=seed, render=False, settings=settings)
     outcomes = simulate_outcomes(pairs, config, workers=workers)
     report = compare(robot, {pair: outcome_labels(found) for pair, found in outcomes.items()})
-    out: dict[str, dict[str, float | int]] = {}
+    out: dict[str, AgreementJSON] = {}
     for relation, reading in (("in", None), ("on", CHOICE_READING), ("on", "labelled")):
         key = relation if reading is None else f"{relation}:{reading}"
         agree, total = report.rate(None, relation, reading)
@@ -206,14 +239,14 @@ def tune(
     on_candidate: Callable[[str], None] | None = None,
     test: bool = True,
     min_gain: int = MIN_GAIN,
-) -> dict[str, Any]:
+) -> TuningJSON:
     """Score every candidate on train+dev, choose, then report the chosen one on test
     (`test` False: not even that, for a look at candidates before the final run). The first
     candidate is the incumbent: another replaces it only with at least `min_gain` more
     agreeing pair-relations (IN + ON) on train+dev; the best score wins among those."""
     base = base or prior_settings()
     choice_pairs = [p for p in robot_pairs if p.fold in CHOICE_FOLDS]
-    scored: list[dict[str, Any]] = []
+    scored: list[ScoredCandidateJSON] = []
     for candidate in candidates:
         start = time.perf_counter()
         found = _agreement(choice_pairs, candidate.settings(base), trials, seed, workers)
@@ -230,7 +263,7 @@ def tune(
         if on_candidate is not None:
             on_candidate(candidate.name)
 
-    def agreeing(entry: dict[str, Any]) -> int:
+    def agreeing(entry: ScoredCandidateJSON) -> int:
         found = entry["train_dev"]
         return int(found["in"]["agree"] + found[f"on:{CHOICE_READING}"]["agree"])
 

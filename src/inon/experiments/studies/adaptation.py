@@ -23,7 +23,7 @@ import json
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import Any, TypedDict, cast
 
 import numpy as np
 import torch
@@ -37,7 +37,12 @@ from inon.experiments.engine.models import RowModel, row_model
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.matching import match_robot_pairs, relabel_from_trials
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
-from inon.experiments.training.finetune import Start, fold_majority, start_row
+from inon.experiments.training.finetune import (
+    FoldMajorityJSON,
+    Start,
+    fold_majority,
+    start_row,
+)
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 from inon.trials import TrialDataset
@@ -72,7 +77,7 @@ class PointJSON(TypedDict):
 
 class CurveJSON(TypedDict):
     relation: Relation
-    majority_class: dict[str, dict[str, Any]]
+    majority_class: dict[str, FoldMajorityJSON]
     before: dict[str, float]
     in_domain: InDomainJSON
     points: list[PointJSON]
@@ -150,7 +155,7 @@ class Curve:
     detector and each size's point."""
 
     relation: Relation
-    majority_class: dict[str, dict[str, Any]]
+    majority_class: dict[str, FoldMajorityJSON]
     before: dict[str, float]
     in_domain: Arm
     in_domain_trials: int
@@ -184,7 +189,7 @@ class Curve:
             raise ValueError(f"unknown relation {relation!r}")
         return cls(
             relation,
-            {str(k): dict(v) for k, v in value["majority_class"].items()},
+            {str(k): cast(FoldMajorityJSON, dict(v)) for k, v in value["majority_class"].items()},
             {str(k): float(v) for k, v in value["before"].items()},
             Arm.from_json(value["in_domain"]),
             int(value["in_domain"]["trials"]),

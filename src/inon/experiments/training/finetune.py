@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import torch
 
@@ -46,7 +46,14 @@ def start_row(row: Row) -> Row:
     return replace(row, pretrained=False) if row.pretrained else row
 
 
-def fold_majority(examples: Examples) -> dict[str, object]:
+class FoldMajorityJSON(TypedDict):
+    """A fold's majority class: its more common pair label and the accuracy of giving it."""
+
+    answer: str
+    accuracy: float
+
+
+def fold_majority(examples: Examples) -> FoldMajorityJSON:
     """A fold's own majority class: its more common pair label (a tie is yes) and the
     accuracy of always giving it."""
     truth = examples.group_labels().float()
@@ -120,7 +127,7 @@ class Start:
         self,
         before: Mapping[str, Mapping[str, float]],
         after: Mapping[str, Mapping[str, Any]],
-        majority: Mapping[str, Mapping[str, Any]],
+        majority: Mapping[str, Mapping[str, FoldMajorityJSON]],
         folds: Mapping[str, Any] | None,
     ) -> dict[str, object]:
         """What the training summary keeps of a fine-tune."""

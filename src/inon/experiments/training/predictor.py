@@ -16,7 +16,12 @@ from inon.experiments.engine.pretraining import check_pretrained
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.joint import check_joint_rows, load_joint_set
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
-from inon.experiments.training.finetune import Start, fold_majority, start_row
+from inon.experiments.training.finetune import (
+    FoldMajorityJSON,
+    Start,
+    fold_majority,
+    start_row,
+)
 from inon.models.ego import EgoModel
 from inon.records import KeptModel, PredictorSummary, TrainConfigJSON
 from inon.train.calibration import calibrate
@@ -109,7 +114,7 @@ def train_predictor(
     models: dict[str, EgoModel] = {}
     summary: dict[str, KeptModel] = {}
     before: dict[str, dict[str, float]] = {}
-    majority: dict[str, dict[str, object]] = {}
+    majority: dict[str, dict[str, FoldMajorityJSON]] = {}
     training: dict[str, TrainConfigJSON] = {}
     for relation in relations:
         by_fold = {fold: e.zeroed(row.zeroed_inputs) for fold, e in examples[relation].items()}
