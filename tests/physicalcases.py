@@ -9,9 +9,9 @@ from pathlib import Path
 from inon.data import RobotPairs
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.physical import PhysicalData
+from inon.experiments.engine.physics_prior import PriorConfig, physics_prior
 from inon.features.geometry import geometry_features
 from inon.objects import ObjectTable
-from inon.sim.physics_prior import PriorConfig, physics_prior
 
 
 def physical_data(

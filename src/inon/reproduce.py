@@ -197,7 +197,7 @@ def _physics_prior(
     ctx: ExperimentContext, drops: int, where: ExecutorConfig, progress: Progress
 ) -> ExperimentContext:
     """The context with the physics prior P of every pair (simulated once, cached)."""
-    from inon.sim.physics_prior import PriorConfig
+    from inon.experiments.engine.physics_prior import PriorConfig
 
     return ensure_prior(
         ctx,

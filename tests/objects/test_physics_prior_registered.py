@@ -12,9 +12,14 @@ import pytest
 
 from inon.data.pairs import AllPairs, RobotPair, RobotPairs
 from inon.experiments.engine.context import ensure_prior, prepare
+from inon.experiments.engine.physics_prior import (
+    PhysicsPrior,
+    PriorConfig,
+    physics_prior,
+    prior_path,
+)
 from inon.objects import Geometry, ObjectRegistry, ObjectTable
 from inon.sim.errors import SimError
-from inon.sim.physics_prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
 from inon.sim.runner import SimConfig, TrialSimulator
 from registrycases import simulable_registry
 

@@ -220,7 +220,7 @@ def test_an_interrupted_ray_run_resumes_locally_and_the_reverse(
 def test_physics_prior_and_visibility_on_ray_equal_the_local_run(
     ray_cluster: RayCluster, tmp_path: Path
 ) -> None:
-    from inon.sim.physics_prior import PriorConfig, physics_prior
+    from inon.experiments.engine.physics_prior import PriorConfig, physics_prior
     from inon.sim.visibility import measure_visibility
 
     config = PriorConfig(drops=2)

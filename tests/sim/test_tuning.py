@@ -53,8 +53,9 @@ def test_size_proportional_placement_error_moves_a_large_object_off_centre(
     screwdriver further off a tuna can's middle than the arm's own error does."""
     from dataclasses import replace
 
-    from inon.sim.physics_prior import PriorConfig, prior_settings
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.sim.runner import SimConfig, TrialSimulator
+    from inon.sim.settings import prior_settings
 
     base = prior_settings()
     assert replace(base, placement_error_per_m=0.0).key_text() == base.key_text()
@@ -87,8 +88,8 @@ def test_container_mass_scale_makes_a_cup_heavier_and_leaves_other_targets(
     import numpy as np
     import pybullet
 
-    from inon.sim.physics_prior import prior_settings
     from inon.sim.scene import DropScene
+    from inon.sim.settings import prior_settings
 
     base = prior_settings()
     assert replace(base, container_mass_scale=1.0).key_text() == base.key_text()
@@ -112,8 +113,9 @@ def test_leaning_in_counts_a_hammer_left_leaning_in_a_skillet_in(catalog: Catalo
     the physics is the same either way, and the cache keys differ."""
     from dataclasses import replace
 
-    from inon.sim.physics_prior import PriorConfig, prior_settings
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.sim.runner import SimConfig, TrialSimulator
+    from inon.sim.settings import prior_settings
 
     assert prior_settings().leaning_counts_in  # the default `inon sim tune` chose
     # The hammer as the catalog's turn holds it (heavy end first would put its head down).
@@ -140,9 +142,10 @@ def test_heavy_end_first_turns_a_spoon_bowl_down_and_it_stays_in_the_cup(
     centre of mass lower), where the other way round it leans out and tips the light cup."""
     from dataclasses import replace
 
-    from inon.sim.physics_prior import PriorConfig, prior_settings
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.sim.runner import SimConfig, TrialSimulator
     from inon.sim.scene import _com_height, choose_hold
+    from inon.sim.settings import prior_settings
 
     spoon, cup = catalog.resolve("031_spoon"), catalog.resolve("065-h_cups")
     plain = choose_hold(spoon, cup, 0.92)  # heavy_end_first is off unless asked
@@ -172,9 +175,10 @@ def test_fixed_targets_are_static_bodies_and_keyed(catalog: Catalog) -> None:
     import pybullet
     import pytest
 
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.sim.errors import SimError
-    from inon.sim.physics_prior import PriorConfig, prior_settings
     from inon.sim.scene import DropScene
+    from inon.sim.settings import prior_settings
 
     base = prior_settings()
     assert replace(base, fixed_targets="none").key_text() == base.key_text()
@@ -216,8 +220,9 @@ def test_new_settings_key_only_when_set_and_scale_bounce(catalog: Catalog) -> No
     import numpy as np
     import pybullet
 
-    from inon.sim.physics_prior import PriorConfig, prior_settings
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.sim.scene import DropScene
+    from inon.sim.settings import prior_settings
 
     base = prior_settings()
     same = replace(base, end_first=False, in_depth_fraction=0.4, restitution_scale=1.0)

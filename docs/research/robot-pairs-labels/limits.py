@@ -44,7 +44,7 @@ from inon.experiments.tables.people import people_answers
 from inon.experiments.tables.physics_row import _rule_scores, physics_rule
 from inon.features.geometry import FIT_MARGIN, object_geometry
 from inon.report.results_reader import Experiment, load_experiment
-from inon.sim.physics_prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
+from inon.experiments.engine.physics_prior import PhysicsPrior, PriorConfig, physics_prior, prior_path
 from inon.sim.runner import SimConfig, TrialSimulator
 from inon.sim.scene import DropSettings
 from inon.objects.shapes import quat_matrix

@@ -43,8 +43,9 @@ class ObjectPairEncoder(nn.Module):
 
     The paper's encoder is the product of the vision and language projections. With physical
     inputs (geometry G of the pair, `inon.features.geometry`, and the physics prior P,
-    `inon.sim.physics_prior`; `geometry_dim` / `prior_dim` > 0), a third projection of their
-    concatenation is added to that product: an encoder without them is the paper's exactly.
+    `inon.experiments.engine.physics_prior`; `geometry_dim` / `prior_dim` > 0), a third
+    projection of their concatenation is added to that product: an encoder without them is the
+    paper's exactly.
     """
 
     def __init__(

@@ -117,3 +117,14 @@ class DropSettings:
         if self.fixed_targets == "all":
             return True
         return self.fixed_targets == "containers" and model.opening is not None
+
+
+# Physics-only drops at half the simulated set's time step: about half the cost per drop; the
+# outcome agreed with the 1/960 s step on 59 of 60 sampled Robot Pair drops.
+PRIOR_TIME_STEP_S = 1 / 480
+
+
+def prior_settings(**changes: object) -> DropSettings:
+    """The drop settings of physics-only runs (the physics prior, `inon sim tune`): the
+    simulator's at the prior's time step (and any `changes`)."""
+    return DropSettings(**{"time_step_s": PRIOR_TIME_STEP_S, **changes})  # type: ignore[arg-type]

@@ -19,9 +19,9 @@ from typing import TypedDict
 from inon.data import RobotPair
 from inon.sim.agreement import compare, outcome_labels
 from inon.sim.errors import SimError
-from inon.sim.physics_prior import prior_settings
 from inon.sim.runner import SimConfig, simulate_outcomes
 from inon.sim.scene import DropSettings
+from inon.sim.settings import prior_settings
 
 CHOICE_FOLDS = ("train", "dev")
 CHOICE_READING = "paper"

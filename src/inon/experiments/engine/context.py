@@ -22,6 +22,7 @@ from inon.data.pairs import (
 )
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.physical import PhysicalData
+from inon.experiments.engine.physics_prior import PhysicsPrior, PriorConfig
 from inon.features.geometry import geometry_features
 from inon.features.objects import (
     EmbeddingCache,
@@ -35,7 +36,6 @@ from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.objects.catalog import load_catalog
 from inon.parallel import ExecutorConfig
 from inon.sim.errors import no_geometry
-from inon.sim.physics_prior import PhysicsPrior, PriorConfig
 
 
 @dataclass
@@ -46,7 +46,7 @@ class ExperimentContext:
     embeddings: ObjectEmbeddings
     manifest_digest: str
     # Geometry and vote shares (cheap, from prepare); the physics prior once computed
-    # (`with_prior`, `inon.sim.physics_prior.physics_prior`).
+    # (`with_prior`, `inon.experiments.engine.physics_prior.physics_prior`).
     physical: PhysicalData = field(default_factory=PhysicalData)
     # Three people's answers per dev/test pair (`inon.experiments.tables.people`).
     judgements: list[HumanJudgement] = field(default_factory=list)
@@ -205,7 +205,7 @@ def ensure_prior(
     pairs it lacks. Registered objects are dropped as their catalog entries; the pairs of a
     user's folds are cached apart from the paper's; a registered object without geometry is
     an error that names it."""
-    from inon.sim.physics_prior import physics_prior
+    from inon.experiments.engine.physics_prior import physics_prior
 
     executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
     pairs = ctx.table_pairs()

@@ -23,6 +23,7 @@ from torch import nn
 from inon.choices import Relation
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.physics_prior import PRIOR_DIM
 from inon.experiments.engine.pretraining import load_pretrained, pretraining_source
 from inon.experiments.engine.spec import Row, TrainOverrides, attention_training
 from inon.features.geometry import GEOMETRY_DIM
@@ -30,7 +31,6 @@ from inon.features.objects import ObjectEmbeddings
 from inon.models.ego import EgoConfig, EgoModel, build_ego_model, load_pretrained_encoder
 from inon.models.object_data import ObjectDataClassifier
 from inon.records import KeptEpoch
-from inon.sim.physics_prior import PRIOR_DIM
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 

@@ -41,9 +41,9 @@ from inon.experiments.engine.errors import ExperimentError
 if TYPE_CHECKING:
     from inon.experiments.engine.config import TrainConfig
     from inon.experiments.engine.context import ExperimentContext
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.experiments.engine.stages import Stage
     from inon.parallel import ExecutorConfig
-    from inon.sim.physics_prior import PriorConfig
 
 
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
@@ -171,7 +171,7 @@ def experiment_context(
         ctx = with_folds(ctx, trials, folds)
     if prior_drops == 0:
         return ctx
-    from inon.sim.physics_prior import PriorConfig
+    from inon.experiments.engine.physics_prior import PriorConfig
 
     return with_prior(ctx, PriorConfig(drops=prior_drops), workers)
 

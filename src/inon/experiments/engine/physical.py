@@ -13,10 +13,10 @@ import torch
 
 from inon.data.pairs import LabelledPair
 from inon.data.votes import VoteShares
+from inon.experiments.engine.physics_prior import PRIOR_DIM, PhysicsPrior
 from inon.experiments.engine.spec import Row
 from inon.features.geometry import GEOMETRY_DIM, GeometryFeatures
 from inon.models.inputs import ModelInputs, model_inputs
-from inon.sim.physics_prior import PRIOR_DIM, PhysicsPrior
 
 
 class PhysicalDataError(ValueError):

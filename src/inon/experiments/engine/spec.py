@@ -23,8 +23,8 @@ class Row:
     # `inon.models.ego_attention`, trained with `attention_training(relation)`).
     detector: str = "paper"
     # Beyond the paper: geometry G (`inon.features.geometry`) and the physics prior P
-    # (`inon.sim.physics_prior`) as inputs of a third, physical branch of the object-data encoder; a
-    # row without them has the paper's encoder exactly.
+    # (`inon.experiments.engine.physics_prior`) as inputs of a third, physical branch of the
+    # object-data encoder; a row without them has the paper's encoder exactly.
     geometry: bool = False
     prior: bool = False
     # All Pairs trained on the share of crowd votes (soft targets) instead of the rounded

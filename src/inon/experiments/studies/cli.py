@@ -310,11 +310,12 @@ def ablation_command(
     shares. Writes OUT/ablation.json and .md (or OUT/ablation-CANDIDATE.json with
     --candidate, OUT/ablation-LANGUAGE.json with another --language for the L+V+G+P rows);
     not part of `inon reproduce`."""
+    from inon.experiments.engine.physics_prior import PriorConfig
     from inon.experiments.engine.results_writer import write_results
     from inon.experiments.engine.selection import check_selection
     from inon.experiments.studies.ablation import ABLATION_NAME, ablation_records
     from inon.experiments.tables.ablation_table import ablation_markdown
-    from inon.sim.physics_prior import PriorConfig, prior_settings
+    from inon.sim.settings import prior_settings
     from inon.sim.tuning import candidates_named
 
     selections = tuple(check_selection(v) for v in dict.fromkeys(select or ["dev"]))

@@ -10,9 +10,9 @@ import numpy as np
 
 from inon.choices import EVAL_FOLDS, Fold, Relation
 from inon.data.pairs import LabelledPair, RobotPair
+from inon.experiments.engine.physics_prior import PhysicsPrior
 from inon.experiments.engine.spec import PHYSICS_ROW, paper_value
 from inon.records import Record, Stats
-from inon.sim.physics_prior import PhysicsPrior
 
 # The physics prior as an answer: yes when the share of drops is at least a threshold. For ON
 # the rule may read ON as the simulator does (supported by O_T) or as "supported, not inside"

@@ -7,8 +7,13 @@ from pathlib import Path
 
 import pytest
 
+from inon.experiments.engine.physics_prior import (
+    PriorConfig,
+    physics_prior,
+    prior_path,
+    with_settings,
+)
 from inon.sim.errors import SimError
-from inon.sim.physics_prior import PriorConfig, physics_prior, prior_path, with_settings
 from inon.sim.runner import SimConfig, TrialSimulator
 
 PAIRS = [("063-b_marbles", "065-j_cups"), ("003_cracker_box", "065-a_cups")]

@@ -1,11 +1,12 @@
 """The physics prior (P): per pair, the share of simulated drops that end IN and ON.
 
-Physics only (no rendering): each drop is the simulator's drop trial (`inon.sim.scene`), seeded
-from the run seed and the trial's identity, so a pair's prior does not depend on the other
-pairs, on the number of workers or on how often a run was resumed. Priors are cached under
-the inon cache, in a file named after everything that shapes a drop (settings, catalog,
-seed) and the drops per pair (All Pairs and Robot Pairs: a 3-drop run caches apart from the
-default 1-drop run); a run computes only the pairs the cache lacks, and saves as it goes.
+Physics only (no rendering): each drop is the simulator's drop trial (`inon.sim.scene`, loaded
+only when drops are simulated), seeded from the run seed and the trial's identity, so a pair's
+prior does not depend on the other pairs, on the number of workers or on how often a run was
+resumed. Priors are cached under the inon cache, in a file named after everything that shapes
+a drop (settings, catalog, seed) and the drops per pair (All Pairs and Robot Pairs: a 3-drop
+run caches apart from the default 1-drop run); a run computes only the pairs the cache lacks,
+and saves as it goes.
 
 Pairs naming registered objects (`inon objects add ... --shape`) are dropped with the same
 settings, their objects' catalog entries written as a catalog file named by its content
@@ -29,24 +30,14 @@ from inon._io import write_json
 from inon.data.cache import cache_dir
 from inon.objects.catalog import builtin_catalog_path
 from inon.sim.errors import SimError
+from inon.sim.settings import DropSettings, prior_settings
 
-if TYPE_CHECKING:  # pybullet loads only when drops are simulated
+if TYPE_CHECKING:
     from inon.parallel import ExecutorConfig
-    from inon.sim.scene import DropSettings
 
 Pair = tuple[str, str]
 PRIOR_FORMAT = "inon-physics-prior"
 PRIOR_DIM = 2  # share IN, share ON
-# Physics-only drops at half the simulated set's time step: about half the cost per drop; the
-# outcome agreed with the 1/960 s step on 59 of 60 sampled Robot Pair drops.
-PRIOR_TIME_STEP_S = 1 / 480
-
-
-def prior_settings(**changes: object) -> DropSettings:
-    """The simulator's drop settings at the prior's time step (and any `changes`)."""
-    from inon.sim.scene import DropSettings
-
-    return DropSettings(**{"time_step_s": PRIOR_TIME_STEP_S, **changes})  # type: ignore[arg-type]
 
 
 @dataclass(frozen=True)
