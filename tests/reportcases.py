@@ -20,7 +20,7 @@ from inon.experiments.engine.spec import TABLE_II_ROWS
 from inon.experiments.tables.egocentric import run_egocentric_experiment, write_egocentric_results
 from inon.experiments.tables.objectdata_jobs import run_allpairs_table, run_robot_no_ego_table
 from inon.trials import Trial, TrialDataset
-from trialcases import Blob, Scene, outcome_trial
+from trialcases import Blob, Scene, outcome_pairs, outcome_trial
 
 CONFIG = TrainConfig(seeds=(1, 2), epochs=1)
 PAIRS_PER_FOLD = {"train": 4, "dev": 2, "test": 3}  # per outcome (IN yes, IN no, ON only)
@@ -45,13 +45,7 @@ def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
 
 
 def chosen_pairs(robot_pairs: RobotPairs) -> list[RobotPair]:
-    chosen: list[RobotPair] = []
-    for fold, count in PAIRS_PER_FOLD.items():
-        inside = robot_pairs.get(fold, "in")
-        chosen += [p for p in inside if p.label_in == 1][:count]
-        chosen += [p for p in inside if p.label_in == 0][:count]
-        chosen += [p for p in robot_pairs.get(fold, "on") if p.label_in is None][:count]
-    return chosen
+    return outcome_pairs(robot_pairs, PAIRS_PER_FOLD, on_only=PAIRS_PER_FOLD)
 
 
 def make_trials(path: Path, robot_pairs: RobotPairs) -> Path:

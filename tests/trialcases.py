@@ -5,11 +5,12 @@ show the outcome (a blob where the grasped object landed), in the scene a test m
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
-from inon.data import RobotPair
+from inon.data import RobotPair, RobotPairs
 from inon.trials import Trial
 
 Scans = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # pre/post RGB, pre/post depth
@@ -89,6 +90,46 @@ class Scene:
     on_top: Blob
     beside: Blob
     target: Blob | None = None
+
+
+def table_scene(
+    background: tuple[int, int],
+    depth: float,
+    *,
+    left: int = 0,
+    on_top_change: float = -0.09,
+    target: bool = True,
+) -> Scene:
+    """The experiments' tests' scene: a target in the middle of the table (drawn in the pre
+    scan unless `target` is False), the grasped object lower inside it for IN, raising its
+    top for ON, beside it otherwise; everything `left` cells to the left."""
+
+    def cols(start: int, stop: int) -> slice:
+        return slice(start - left, stop - left)
+
+    return Scene(
+        background=background,
+        depth=depth,
+        inside=Blob((slice(20, 28), cols(28, 36)), -0.02, (200, 40, 40)),
+        on_top=Blob((slice(16, 30), cols(24, 40)), on_top_change, (40, 40, 200)),
+        beside=Blob((slice(5, 12), cols(50, 60)), -0.04, (40, 200, 40)),
+        target=Blob((slice(14, 34), cols(20, 44)), -0.05, (150, 150, 150)) if target else None,
+    )
+
+
+def outcome_pairs(
+    robot: RobotPairs, in_each: Mapping[str, int], on_only: Mapping[str, int] | int
+) -> list[RobotPair]:
+    """Per fold (in `in_each`'s order): the first `in_each[fold]` IN pairs labelled yes, as
+    many labelled no, then the first `on_only` pairs with an ON label alone."""
+    chosen: list[RobotPair] = []
+    for fold, count in in_each.items():
+        inside = robot.get(fold, "in")
+        chosen += [p for p in inside if p.label_in == 1][:count]
+        chosen += [p for p in inside if p.label_in == 0][:count]
+        on_count = on_only if isinstance(on_only, int) else on_only[fold]
+        chosen += [p for p in robot.get(fold, "on") if p.label_in is None][:on_count]
+    return chosen
 
 
 def outcome_trial(pair: RobotPair, trial: int, seed: int, scene: Scene) -> Trial:

@@ -30,7 +30,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 import torch
@@ -226,6 +226,17 @@ def check_replaceable(directory: str | Path) -> None:
                 "save replaces the folder whole: move them or choose another folder",
                 folder,
             )
+
+
+class FolderContents(TypedDict, total=False):
+    """What a model folder keeps beside its models (keywords of `save_model_folder`)."""
+
+    embeddings: ObjectEmbeddings | None
+    metadata: Mapping[str, Any] | None
+    prior: Mapping[str, ObjectDataClassifier] | None
+    prior_metadata: Mapping[str, Any] | None
+    summary: Mapping[str, Any] | None
+    provenance: Provenance | None
 
 
 def save_model_folder(

@@ -12,7 +12,7 @@ import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Unpack
 
 import numpy as np
 import torch
@@ -32,11 +32,9 @@ from inon.features.relief import (
 from inon.features.rgbd import pooled_scans, rgbd_features_of_pooled
 from inon.features.vision import VisionEncoder
 from inon.ingest.scans import Scan
-from inon.modelfolder import ModelFolder, load_model_folder, save_model_folder
-from inon.modelmanifest import Provenance
+from inon.modelfolder import FolderContents, ModelFolder, load_model_folder, save_model_folder
 from inon.models.ego import EgoModel
 from inon.models.inputs import ModelInputs, model_inputs
-from inon.models.object_data import ObjectDataClassifier
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.records import Abstention
@@ -492,15 +490,7 @@ class Predictor:
 
 
 def save_predictor(
-    directory: str | Path,
-    models: Mapping[str, EgoModel],
-    *,
-    embeddings: ObjectEmbeddings | None = None,
-    metadata: Mapping[str, Any] | None = None,
-    prior: Mapping[str, ObjectDataClassifier] | None = None,
-    prior_metadata: Mapping[str, Any] | None = None,
-    summary: Mapping[str, Any] | None = None,
-    provenance: Provenance | None = None,
+    directory: str | Path, models: Mapping[str, EgoModel], **contents: Unpack[FolderContents]
 ) -> Path:
     """Save trained models ({"in": ..., "on": ...}) as a model folder `Predictor.load` reads
     (`inon.modelfolder.save_model_folder`: replaced whole, never half).
@@ -515,14 +505,4 @@ def save_predictor(
         manifest_sha256: str | None = load_manifest().digest
     except InonError:
         manifest_sha256 = None
-    return save_model_folder(
-        directory,
-        models,
-        embeddings=embeddings,
-        metadata=metadata,
-        prior=prior,
-        prior_metadata=prior_metadata,
-        summary=summary,
-        provenance=provenance,
-        manifest_sha256=manifest_sha256,
-    )
+    return save_model_folder(directory, models, manifest_sha256=manifest_sha256, **contents)

@@ -144,8 +144,16 @@ class RecordError(ValueError):
     """A results value that is not what its type says (the message names where)."""
 
 
-def _number(value: Any) -> bool:
+def is_number(value: Any) -> bool:
+    """A JSON number (not a boolean)."""
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def checked_object(value: Any, where: str) -> dict[str, Any]:
+    """`value` when it is a JSON object; a RecordError naming `where` otherwise."""
+    if not isinstance(value, dict):
+        raise RecordError(f"{where} is not an object")
+    return value
 
 
 @dataclass(frozen=True)
@@ -173,9 +181,9 @@ class Stats:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Stats:
-        if not isinstance(value, dict) or not _number(value.get("mean")):
+        if not isinstance(value, dict) or not is_number(value.get("mean")):
             raise RecordError(f"{where}: expected {{'mean': number, 'std': number, ...}}")
-        if not _number(value.get("std")):
+        if not is_number(value.get("std")):
             raise RecordError(f"{where}: expected {{'mean': number, 'std': number, ...}}")
         per_seed, epochs = value.get("per_seed"), value.get("epochs")
         return cls(
@@ -234,8 +242,7 @@ class Record:
     def from_json(cls, value: Any, index: int) -> Record:
         """Record `index` of a results file, checked."""
         where = f"record {index}"
-        if not isinstance(value, dict):
-            raise RecordError(f"{where} is not an object")
+        value = checked_object(value, where)
         for key in ("table", "fold", "row", "relation", "paper_protocol"):
             if key not in value:
                 raise RecordError(f"{where} has no {key!r}")
@@ -250,7 +257,7 @@ class Record:
             honest = Stats.from_json(value["honest"], f"{where} honest")
         paper = value.get("paper")
         if paper is not None and not (
-            isinstance(paper, list | tuple) and len(paper) == 2 and all(map(_number, paper))
+            isinstance(paper, list | tuple) and len(paper) == 2 and all(map(is_number, paper))
         ):
             raise RecordError(f"{where}: paper must be [mean, std] or null, got {paper!r}")
         pairs, predictions = _pairs_and_predictions(value, where)
@@ -338,7 +345,7 @@ class Abstention:
     @classmethod
     def from_json(cls, value: Any, where: str) -> Abstention:
         if not isinstance(value, dict) or not all(
-            _number(value.get(k)) for k in ("threshold", "coverage")
+            is_number(value.get(k)) for k in ("threshold", "coverage")
         ):
             raise RecordError(f"{where}: expected {{'threshold', 'coverage', 'accuracy'}}")
         accuracy = value.get("accuracy")
@@ -386,7 +393,7 @@ class Calibration:
 
     @classmethod
     def from_json(cls, value: Any, where: str = "calibration") -> Calibration:
-        if not isinstance(value, dict) or not _number(value.get("temperature")):
+        if not isinstance(value, dict) or not is_number(value.get("temperature")):
             raise RecordError(f"{where}: expected {{'temperature': number, ...}}")
         table = value.get("abstention_test")
         if table is not None and not isinstance(table, list):
@@ -413,7 +420,7 @@ class Calibration:
 
 
 def _numbers(value: Any, where: str, key: str) -> tuple[Any, ...]:
-    if not isinstance(value, list) or not all(map(_number, value)):
+    if not isinstance(value, list) or not all(map(is_number, value)):
         raise RecordError(f"{where}: {key} is not a list of numbers")
     return tuple(value)
 
@@ -445,10 +452,9 @@ class CurveFigures:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> CurveFigures:
-        if not isinstance(value, dict):
-            raise RecordError(f"{where} is not an object")
+        value = checked_object(value, where)
         for key in ("mean", "std", "dev_mean", "dev_std"):
-            if not _number(value.get(key)):
+            if not is_number(value.get(key)):
                 raise RecordError(f"{where}: {key} is not a number")
         return cls(
             float(value["mean"]),
@@ -494,8 +500,7 @@ class CurvePoint:
     def from_json(cls, value: Any, index: int) -> CurvePoint:
         """Point `index` of a learning curve's "points", checked."""
         where = f"point {index}"
-        if not isinstance(value, dict):
-            raise RecordError(f"{where} is not an object")
+        value = checked_object(value, where)
         if value.get("relation") not in RELATIONS:
             raise RecordError(f"{where}: relation {value.get('relation')!r} not in {RELATIONS}")
         if not isinstance(value.get("pairs"), int):
@@ -565,8 +570,7 @@ class FoldCoverage:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> FoldCoverage:
-        if not isinstance(value, dict):
-            raise RecordError(f"{where} is not an object")
+        value = checked_object(value, where)
         if value.get("relation") not in RELATIONS or not isinstance(value.get("fold"), str):
             raise RecordError(f"{where}: expected a relation and a fold")
         for key in ("expected", "found", "trials"):

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 from inon.cli import app
 from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.spec import attention_training
 from inon.experiments.studies.adaptation import (
@@ -28,31 +28,18 @@ from inon.experiments.studies.adaptation import (
 from inon.experiments.training.finetune import start_from
 from inon.report.build import build_report
 from inon.trials import TrialDataset
-from trialcases import Blob, Scene, outcome_trial
+from trialcases import outcome_pairs, outcome_trial, table_scene
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
 # A domain the shipped detector never saw: a dark, far table, the target off-centre.
-DOMAIN = Scene(
-    background=(30, 50),
-    depth=0.75,
-    inside=Blob((slice(20, 28), slice(22, 30)), -0.02, (200, 40, 40)),
-    on_top=Blob((slice(16, 30), slice(18, 34)), -0.09, (40, 40, 200)),
-    beside=Blob((slice(5, 12), slice(44, 54)), -0.04, (40, 200, 40)),
-    target=Blob((slice(14, 34), slice(14, 38)), -0.05, (150, 150, 150)),
-)
+DOMAIN = table_scene((30, 50), 0.75, left=6)
 
 
 def _pairs(ycb_root: Path) -> list[RobotPair]:
-    robot = load_robot_pairs(ycb_root)
-    chosen: list[RobotPair] = []
-    for fold, count in PAIRS_PER_FOLD.items():
-        inside = robot.get(fold, "in")
-        chosen += [p for p in inside if p.label_in == 1][: count // 2]
-        chosen += [p for p in inside if p.label_in == 0][: count // 2]
-        chosen += [p for p in robot.get(fold, "on") if p.label_in is None][:2]
-    return chosen
+    in_each = {fold: count // 2 for fold, count in PAIRS_PER_FOLD.items()}
+    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 @pytest.fixture(scope="module")
@@ -65,11 +52,6 @@ def domain(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> Path:
         for trial in range(2)
     )
     return path
-
-
-@pytest.fixture(scope="module")
-def ctx(ycb_root: Path) -> ExperimentContext:
-    return prepare(ycb_root)
 
 
 @pytest.fixture(scope="module")

@@ -11,7 +11,7 @@ import pytest
 from inon.choices import FOLDS, RELATIONS
 from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.spec import TABLE_II_ROWS, paper_numbers
 from inon.experiments.tables.egocentric import (
@@ -30,7 +30,7 @@ from inon.experiments.training.predictor import train_predictor
 from inon.features.objects import ObjectEmbeddings
 from inon.predict import Prediction, Predictor
 from inon.trials import Trial, TrialDataset
-from trialcases import Blob, Scene, outcome_trial
+from trialcases import outcome_pairs, outcome_trial, table_scene
 
 PAIRS_PER_FOLD = {"train": 6, "dev": 3, "test": 3}
 TRIALS_PER_PAIR = 2
@@ -41,13 +41,7 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 # The grasped object raises the target's top when ON, lands lower inside it when IN, and
 # beside it otherwise.
-SCENE = Scene(
-    background=(90, 110),
-    depth=0.60,
-    inside=Blob((slice(20, 28), slice(28, 36)), -0.02, (200, 40, 40)),
-    on_top=Blob((slice(16, 30), slice(24, 40)), -0.06, (40, 40, 200)),
-    beside=Blob((slice(5, 12), slice(50, 60)), -0.04, (40, 200, 40)),
-)
+SCENE = table_scene((90, 110), 0.60, on_top_change=-0.06, target=False)
 
 
 def synthetic_trial(pair: RobotPair, trial: int, seed: int) -> Trial:
@@ -62,16 +56,9 @@ def _p_in(prediction: Prediction) -> float:
 
 
 def _chosen_pairs(ycb_root: Path) -> list[RobotPair]:
-    robot_pairs = load_robot_pairs(ycb_root)
-    chosen: list[RobotPair] = []
-    for fold, count in PAIRS_PER_FOLD.items():
-        # Both yes and no outcomes for IN (container targets) and a few ON-only pairs.
-        inside = robot_pairs.get(fold, "in")
-        yes = [p for p in inside if p.label_in == 1][: count // 2 + 1]
-        no = [p for p in inside if p.label_in == 0][: count // 2 + 1]
-        on_only = [p for p in robot_pairs.get(fold, "on") if p.label_in is None][:2]
-        chosen += yes + no + on_only
-    return chosen
+    # Both yes and no outcomes for IN (container targets) and a few ON-only pairs.
+    in_each = {fold: count // 2 + 1 for fold, count in PAIRS_PER_FOLD.items()}
+    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 @pytest.fixture(scope="module")
@@ -140,11 +127,6 @@ def test_rows_cover_table_i_and_all_of_table_a2_once() -> None:
     assert len(labels) == len(set(labels)) == 14  # Ego, Ego att + the twelve A2 rows
     assert set(TABLE_II_LABELS) - {"MC", "Random"} <= set(labels)
     assert len(TABLE_A2_LABELS) == 12 + 1 + 2  # the paper's twelve, Ego att, MC, random
-
-
-@pytest.fixture(scope="module")
-def ctx(ycb_root: Path) -> ExperimentContext:
-    return prepare(ycb_root)
 
 
 @pytest.fixture(scope="module")

@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 from inon.cli import app
 from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.engine.context import ExperimentContext, prepare
+from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.studies.robustness import (
     DetectorSpec,
@@ -33,41 +33,20 @@ from inon.report.build import build_report
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
 from inon.trials.location import TargetLocation
-from trialcases import Blob, Scene, outcome_trial
+from trialcases import Scene, outcome_pairs, outcome_trial, table_scene
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
 TRIALS_PER_PAIR = 2
-TARGET = Blob((slice(14, 34), slice(20, 44)), -0.05, (150, 150, 150))
-SCENE = Scene(
-    background=(90, 110),
-    depth=0.60,
-    inside=Blob((slice(20, 28), slice(28, 36)), -0.02, (200, 40, 40)),
-    on_top=Blob((slice(16, 30), slice(24, 40)), -0.09, (40, 40, 200)),
-    beside=Blob((slice(5, 12), slice(50, 60)), -0.04, (40, 200, 40)),
-    target=TARGET,
-)
+SCENE = table_scene((90, 110), 0.60)
 # The same outcomes seen from elsewhere: everything 6 cells to the left, a darker table.
-SHIFTED = Scene(
-    background=(40, 60),
-    depth=0.70,
-    inside=Blob((slice(20, 28), slice(22, 30)), -0.02, (200, 40, 40)),
-    on_top=Blob((slice(16, 30), slice(18, 34)), -0.09, (40, 40, 200)),
-    beside=Blob((slice(5, 12), slice(44, 54)), -0.04, (40, 200, 40)),
-    target=Blob((slice(14, 34), slice(14, 38)), -0.05, (150, 150, 150)),
-)
+SHIFTED = table_scene((40, 60), 0.70, left=6)
 
 
 def _pairs(ycb_root: Path) -> list[RobotPair]:
-    robot = load_robot_pairs(ycb_root)
-    chosen: list[RobotPair] = []
-    for fold, count in PAIRS_PER_FOLD.items():
-        inside = robot.get(fold, "in")
-        chosen += [p for p in inside if p.label_in == 1][: count // 2]
-        chosen += [p for p in inside if p.label_in == 0][: count // 2]
-        chosen += [p for p in robot.get(fold, "on") if p.label_in is None][:2]
-    return chosen
+    in_each = {fold: count // 2 for fold, count in PAIRS_PER_FOLD.items()}
+    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 def _make_set(path: Path, pairs: list[RobotPair], scene: Scene, seed: int) -> Path:
@@ -98,11 +77,6 @@ def sets(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> dict[str, 
         "copy": _make_set(folder / "copy", test_pairs, SCENE, 0),
         "moved": _make_set(folder / "moved", test_pairs, SHIFTED, 5000),
     }
-
-
-@pytest.fixture(scope="module")
-def ctx(ycb_root: Path) -> ExperimentContext:
-    return prepare(ycb_root)
 
 
 CONFIG = TrainConfig(seeds=(1, 2), epochs=3)

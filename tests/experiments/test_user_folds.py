@@ -9,18 +9,13 @@ import pytest
 
 from inon.data import load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
-from inon.experiments.engine.context import ExperimentContext, prepare, with_folds
+from inon.experiments.engine.context import ExperimentContext, with_folds
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.training.predictor import train_predictor
 from inon.trials import TrialDataset
 from inon.trials.folds import Folds, write_folds
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
-
-
-@pytest.fixture(scope="module")
-def ctx(ycb_root: Path) -> ExperimentContext:
-    return prepare(ycb_root)
 
 
 def _paper_folds_file(small_trials: Path, ycb_root: Path, path: Path) -> Path:

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, TypedDict
 
 from inon.choices import RELATIONS, Relation
-from inon.records import RecordError
+from inon.records import RecordError, checked_object, is_number
 
 # in-domain: a detector's own training set's test fold; evaluation: another set of the
 # training domains (e.g. a hard set whose answers are balanced); shift: a held-out domain.
@@ -78,20 +78,10 @@ class RobustnessJSON(TypedDict):
     hardest: list[HardTrialJSON]
 
 
-def _number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
 def _numbers(value: Any, where: str) -> tuple[float, ...]:
-    if not isinstance(value, list) or not all(_number(v) for v in value):
+    if not isinstance(value, list) or not all(is_number(v) for v in value):
         raise RecordError(f"{where} is not a list of numbers")
     return tuple(float(v) for v in value)
-
-
-def _object(value: Any, where: str) -> dict[str, object]:
-    if not isinstance(value, dict):
-        raise RecordError(f"{where} is not an object")
-    return value
 
 
 def _relation(value: Any, where: str) -> Relation:
@@ -126,11 +116,11 @@ class Majority:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Majority:
-        value = _object(value, where)
+        value = checked_object(value, where)
         for key in ("pairs", "trials"):
             if not isinstance(value.get(key), int):
                 raise RecordError(f"{where}: {key} is not a count")
-        if not (_number(value.get("yes_share")) and _number(value.get("accuracy"))):
+        if not (is_number(value.get("yes_share")) and is_number(value.get("accuracy"))):
             raise RecordError(f"{where}: yes_share and accuracy must be numbers")
         answer = value.get("answer")
         if answer not in ("yes", "no"):
@@ -172,7 +162,7 @@ class TestSet:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> TestSet:
-        value = _object(value, where)
+        value = checked_object(value, where)
         if not isinstance(value.get("name"), str) or not isinstance(value.get("path"), str):
             raise RecordError(f"{where}: name and path must be text")
         kind = value.get("kind")
@@ -220,7 +210,7 @@ class Detector:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Detector:
-        value = _object(value, where)
+        value = checked_object(value, where)
         for key in ("name", "path", "row"):
             if not isinstance(value.get(key), str):
                 raise RecordError(f"{where}: {key} must be text")
@@ -230,7 +220,7 @@ class Detector:
         in_domain = value.get("in_domain")
         if in_domain is not None and not isinstance(in_domain, str):
             raise RecordError(f"{where}: in_domain must be a set's name or null")
-        epochs = _object(value.get("epochs", {}), f"{where}.epochs")
+        epochs = checked_object(value.get("epochs", {}), f"{where}.epochs")
         return cls(
             value["name"],
             "trained" if source == "trained" else "model folder",
@@ -272,11 +262,11 @@ class Cell:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Cell:
-        value = _object(value, where)
+        value = checked_object(value, where)
         if not isinstance(value.get("detector"), str) or not isinstance(value.get("test_set"), str):
             raise RecordError(f"{where}: detector and test_set must be text")
         for key in ("mean", "std", "trial_accuracy"):
-            if not _number(value.get(key)):
+            if not is_number(value.get(key)):
                 raise RecordError(f"{where}: {key} is not a number")
         return cls(
             value["detector"],
@@ -322,11 +312,11 @@ class HardTrial:
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> HardTrial:
-        value = _object(value, where)
+        value = checked_object(value, where)
         for key in ("detector", "test_set", "key", "grasped", "target", "box_source"):
             if not isinstance(value.get(key), str):
                 raise RecordError(f"{where}: {key} must be text")
-        if value.get("label") not in (0, 1) or not _number(value.get("p_yes")):
+        if value.get("label") not in (0, 1) or not is_number(value.get("p_yes")):
             raise RecordError(f"{where}: label must be 0 or 1 and p_yes a number")
         box = _numbers(value.get("box"), f"{where}.box")
         if len(box) != 4:
@@ -385,7 +375,7 @@ class RobustnessResults:
 
     @classmethod
     def from_json(cls, value: Any) -> RobustnessResults:
-        value = _object(value, "robustness results")
+        value = checked_object(value, "robustness results")
         if value.get("experiment") != EXPERIMENT:
             raise RecordError("not robustness results: 'experiment' is not 'robustness'")
         lists = {}
@@ -395,7 +385,7 @@ class RobustnessResults:
                 raise RecordError(f"robustness results: {key} is not a list")
             lists[key] = found
         return cls(
-            _object(value.get("meta") or {}, "meta"),
+            checked_object(value.get("meta") or {}, "meta"),
             tuple(TestSet.from_json(v, f"sets[{i}]") for i, v in enumerate(lists["sets"])),
             tuple(
                 Detector.from_json(v, f"detectors[{i}]") for i, v in enumerate(lists["detectors"])
