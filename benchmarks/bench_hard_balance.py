@@ -13,11 +13,9 @@ from __future__ import annotations
 import argparse
 import time
 
-from inon.data import load_objects, load_robot_pairs
-from inon.objects.catalog import load_catalog
+from bench_hard_set import add_pair_options, fold_pairs
 from inon.sim import outcomes
 from inon.sim.domains import parse_domains
-from inon.sim.outcomes import fitting_pairs
 from inon.sim.runner import SimConfig, TrialSimulator
 
 
@@ -28,12 +26,7 @@ def _weights(text: str) -> tuple[tuple[float, ...], tuple[float, ...]]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument(
-        "--with-fitting",
-        action="store_true",
-        help="add the fold's other pairs whose O_G fits O_T's mouth (outcomes.fitting_pairs)",
-    )
-    parser.add_argument("--fold", choices=("train", "dev", "test"), default="train")
+    add_pair_options(parser, "train")
     parser.add_argument("--trials", type=int, default=1)
     parser.add_argument(
         "--container-trials", type=int, default=2, help="trials of a pair whose O_T has an opening"
@@ -45,14 +38,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.weights:
         outcomes.CONTAINER_WEIGHTS, outcomes.FLAT_WEIGHTS = _weights(args.weights)
-    pairs = list(
-        dict.fromkeys(
-            (p.grasped, p.target) for p in load_robot_pairs().pairs if p.fold == args.fold
-        )
-    )[:: args.every]
-    if args.with_fitting:
-        names = [info.name for info in load_objects().in_fold(args.fold)]
-        pairs = list(dict.fromkeys(pairs + fitting_pairs(names, load_catalog())[:: args.every]))
+    pairs = fold_pairs(args.fold, args.with_fitting, args.every)
     config = SimConfig(seed=args.seed, render=False, world=parse_domains(args.domains or ["hard"]))
     labels: list[tuple[int, int, bool, bool]] = []  # (in, on, first trial, O_T has an opening)
     started = time.perf_counter()

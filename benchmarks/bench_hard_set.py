@@ -23,28 +23,38 @@ from inon.sim.outcomes import fitting_pairs
 from inon.trials import TrialDataset
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__)
+def add_pair_options(parser: argparse.ArgumentParser, fold: str) -> None:
+    """--fold (default `fold`) and --with-fitting: which pairs `fold_pairs` gives."""
     parser.add_argument(
         "--with-fitting",
         action="store_true",
         help="add the fold's other pairs whose O_G fits O_T's mouth (outcomes.fitting_pairs)",
     )
-    parser.add_argument("--fold", choices=("train", "dev", "test"), default="test")
+    parser.add_argument("--fold", choices=("train", "dev", "test"), default=fold)
+
+
+def fold_pairs(fold: str, with_fitting: bool, every: int = 1) -> list[tuple[str, str]]:
+    """Every `every`th (grasped, target) of the fold's Robot Pairs, with `with_fitting` every
+    `every`th of the fold's other pairs whose O_G fits O_T's mouth after them."""
+    pairs = list(
+        dict.fromkeys((p.grasped, p.target) for p in load_robot_pairs().pairs if p.fold == fold)
+    )[::every]
+    if with_fitting:
+        names = [info.name for info in load_objects().in_fold(fold)]
+        pairs = list(dict.fromkeys(pairs + fitting_pairs(names, load_catalog())[::every]))
+    return pairs
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    add_pair_options(parser, "test")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--render-size", default=None)
     args = parser.parse_args()
     catalog = load_catalog()
-    pairs = list(
-        dict.fromkeys(
-            (p.grasped, p.target) for p in load_robot_pairs().pairs if p.fold == args.fold
-        )
-    )
-    if args.with_fitting:
-        names = [info.name for info in load_objects().in_fold(args.fold)]
-        pairs = list(dict.fromkeys(pairs + fitting_pairs(names, catalog)))
+    pairs = fold_pairs(args.fold, args.with_fitting)
     groups = {
         2: [p for p in pairs if catalog.resolve(p[1]).opening is not None],
         1: [p for p in pairs if catalog.resolve(p[1]).opening is None],

@@ -9,6 +9,7 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -115,3 +116,16 @@ def random_scans(seed: int, height: int = 48, width: int = 64) -> tuple[Scan, Sc
         depth[rng.random((height, width)) < 0.05] = np.nan
         scans.append(Scan(rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8), depth))
     return scans[0], scans[1]
+
+
+def image_message(array: np.ndarray, stamp: float, encoding: str) -> SimpleNamespace:
+    """A sensor_msgs/Image's fields (what the node reads), without ROS."""
+    return SimpleNamespace(
+        header=SimpleNamespace(stamp=SimpleNamespace(secs=int(stamp), nsecs=int(stamp % 1 * 1e9))),
+        height=array.shape[0],
+        width=array.shape[1],
+        encoding=encoding,
+        is_bigendian=0,
+        step=array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1),
+        data=np.ascontiguousarray(array).tobytes(),
+    )

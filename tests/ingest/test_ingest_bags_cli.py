@@ -10,7 +10,7 @@ from typer.testing import CliRunner
 from bagcases import expected_depth, frames, make_bag
 from inon.cli import app
 from inon.ingest.pipeline import BagOptions, ingest_bags, plan_bag_jobs, read_pairs_csv
-from inon.trials import TrialDataset
+from inon.trials import Trial, TrialDataset
 
 
 def run(*args: str) -> tuple[int, str, str]:
@@ -169,15 +169,23 @@ def test_an_interrupted_run_keeps_the_finished_trials_indexed(
     assert (len(report.added), len(report.already_present)) == (1, 2)
 
 
+def _ingested(
+    out: Path, bag_folder: Path, ycb_root: Path
+) -> tuple[tuple[str, ...], TrialDataset, dict[str, Trial]]:
+    """The bags ingested into `out` by the command: its arguments (to run it again), the
+    dataset and its trials as first written."""
+    args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
+    assert run(*args)[0] == 0
+    dataset = TrialDataset.open(out)
+    return args, dataset, {key: dataset[key] for key in dataset}
+
+
 def test_a_rerun_recreates_deleted_and_truncated_trial_files(
     tmp_path: Path, bag_folder: Path, ycb_root: Path
 ) -> None:
     out = tmp_path / "ds"
-    args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
-    assert run(*args)[0] == 0
-    dataset = TrialDataset.open(out)
+    args, dataset, expected = _ingested(out, bag_folder, ycb_root)
     deleted, truncated, _ = sorted(dataset.keys())
-    expected = {key: dataset[key] for key in dataset}
     dataset.trial_path(deleted).unlink()
     file = dataset.trial_path(truncated)
     file.write_bytes(file.read_bytes()[:300])
@@ -195,11 +203,8 @@ def test_a_rerun_recreates_a_flipped_byte_and_a_file_copied_over_another(
     tmp_path: Path, bag_folder: Path, ycb_root: Path
 ) -> None:
     out = tmp_path / "ds"
-    args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
-    assert run(*args)[0] == 0
-    dataset = TrialDataset.open(out)
+    args, dataset, expected = _ingested(out, bag_folder, ycb_root)
     flipped, copied_over, source = sorted(dataset.keys())
-    expected = {key: dataset[key] for key in dataset}
     file = dataset.trial_path(flipped)
     data = bytearray(file.read_bytes())
     data[len(data) // 2] ^= 0x01  # inside the compressed arrays: a bad CRC

@@ -15,7 +15,6 @@ import time
 import xmlrpc.client
 from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -27,7 +26,7 @@ from inon.serve.errors import ServeError
 from inon.serve.ros import DropAnswerer, parse_trigger
 from inon.serve.samples import depth_millimetres
 from inon.trials import Trial
-from servecases import GRASPED, TARGET, cli_predict, simulated
+from servecases import GRASPED, TARGET, cli_predict, image_message, simulated
 
 ROSMASTER = shutil.which("rosmaster")
 
@@ -74,8 +73,8 @@ def test_an_answer_to_a_huge_trigger_stays_small(predictor: Predictor) -> None:
     rng = np.random.default_rng(1)
     rgb = rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
     mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
-    answerer.on_color(_message(rgb, 1.0, "rgb8"))
-    answerer.on_depth(_message(mm, 1.0, "16UC1"))
+    answerer.on_color(image_message(rgb, 1.0, "rgb8"))
+    answerer.on_depth(image_message(mm, 1.0, "16UC1"))
     assert answerer.on_trigger("pre", arrived=1.0) is None
     huge = "z" * 200_000
     for trigger in (
@@ -90,19 +89,6 @@ def test_an_answer_to_a_huge_trigger_stays_small(predictor: Predictor) -> None:
     assert len(json.dumps(answerer.on_trigger(huge, arrived=1.0))) <= 2048
 
 
-def _message(array: np.ndarray, stamp: float, encoding: str) -> SimpleNamespace:
-    """A sensor_msgs/Image's fields (what the node reads), without ROS."""
-    return SimpleNamespace(
-        header=SimpleNamespace(stamp=SimpleNamespace(secs=int(stamp), nsecs=int(stamp % 1 * 1e9))),
-        height=array.shape[0],
-        width=array.shape[1],
-        encoding=encoding,
-        is_bigendian=0,
-        step=array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1),
-        data=np.ascontiguousarray(array).tobytes(),
-    )
-
-
 def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predictor) -> None:
     answerer = DropAnswerer(predictor, grasped=GRASPED, target=TARGET, frame_wait_s=0.2)
     rng = np.random.default_rng(0)
@@ -110,8 +96,8 @@ def test_a_late_trigger_still_takes_the_frames_of_its_moment(predictor: Predicto
     for stamp in (1.0, 1.5, 2.0, 3.0):
         rgb = rng.integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
         mm = rng.integers(400, 900, size=(48, 64)).astype(np.uint16)
-        answerer.on_color(_message(rgb, stamp, "rgb8"))
-        answerer.on_depth(_message(mm, stamp, "16UC1"))
+        answerer.on_color(image_message(rgb, stamp, "rgb8"))
+        answerer.on_depth(image_message(mm, stamp, "16UC1"))
         scans.append(Scan(rgb, mm.astype(np.float32) / np.float32(1000.0)))
     # Both triggers are handled after every frame arrived: the stamps decide.
     assert answerer.on_trigger(json.dumps({"scan": "pre", "stamp": 1.2}), arrived=9.0) is None

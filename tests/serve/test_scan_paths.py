@@ -10,7 +10,6 @@ differently from another."""
 from __future__ import annotations
 
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -27,7 +26,7 @@ from inon.serve.app import create_app
 from inon.serve.ros import DropAnswerer
 from inon.serve.samples import png_bytes
 from inon.trials import TrialDataset
-from servecases import GRASPED, TARGET, cli_predict, running
+from servecases import GRASPED, TARGET, cli_predict, image_message, running
 
 
 def _scan_mm(seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -42,19 +41,6 @@ def _scan_mm(seed: int) -> tuple[np.ndarray, np.ndarray]:
     depth_mm[rng.random(depth_mm.shape) < 0.03] = 0
     rgb = np.random.default_rng(seed).integers(0, 256, size=(48, 64, 3), dtype=np.uint8)
     return rgb, depth_mm
-
-
-def _message(array: np.ndarray, stamp: int, encoding: str) -> SimpleNamespace:
-    """A sensor_msgs/Image's fields, the very ones the node reads."""
-    return SimpleNamespace(
-        header=SimpleNamespace(stamp=SimpleNamespace(secs=stamp, nsecs=0)),
-        height=array.shape[0],
-        width=array.shape[1],
-        encoding=encoding,
-        is_bigendian=0,
-        step=array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1),
-        data=np.ascontiguousarray(array).tobytes(),
-    )
 
 
 def _answer(source: str, values: dict[str, Any]) -> tuple[str, float, float]:
@@ -121,8 +107,8 @@ def test_every_path_gives_the_same_answer_for_one_scan(
     ros = None
     for stamp, seed, which in ((1, 1, "pre"), (2, 2, "post")):
         rgb, depth_mm = _scan_mm(seed)
-        node.on_color(_message(rgb, stamp, "rgb8"))
-        node.on_depth(_message(depth_mm, stamp, "16UC1"))
+        node.on_color(image_message(rgb, stamp, "rgb8"))
+        node.on_depth(image_message(depth_mm, stamp, "16UC1"))
         ros = node.on_trigger(which, arrived=stamp + 0.5)
     assert ros is not None and "error" not in ros, ros
     answers.append(_answer("ros", ros))

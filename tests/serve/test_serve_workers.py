@@ -25,15 +25,20 @@ from servecases import GRASPED, TARGET, random_scans
 NEW = "my-marbles"  # registered while the service runs
 
 
+def _listening_url(process: subprocess.Popen[str]) -> str:
+    """The URL `inon serve` says it listens on (its first line of output)."""
+    line = process.stdout.readline() if process.stdout else ""
+    assert "listening on" in line, line
+    return line.split("listening on ", 1)[1].strip().rstrip("/")
+
+
 @contextmanager
 def inon_serve(*args: str) -> Iterator[str]:
     """`inon serve ARGS --port 0` as its own process; yields its URL, stops it on exit."""
     command = [str(Path(sys.executable).parent / "inon"), "serve", "--port", "0", *args]
     process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
     try:
-        line = process.stdout.readline() if process.stdout else ""
-        assert "listening on" in line, line
-        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        url = _listening_url(process)
         # The socket listens at once; the first answer waits until a worker loaded the model.
         with InonClient(url, timeout=600) as client:
             client.health()
@@ -166,9 +171,7 @@ def test_two_workers_log_each_request_and_a_ctrl_c_ends_with_one_line_and_130(
         preexec_fn=sigint_default,
     )
     try:
-        line = process.stdout.readline() if process.stdout else ""
-        assert "listening on" in line, line
-        url = line.split("listening on ", 1)[1].strip().rstrip("/")
+        url = _listening_url(process)
         with InonClient(url, timeout=600) as client:
             client.health()
             client.health()

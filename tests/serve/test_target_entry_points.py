@@ -9,7 +9,6 @@ import asyncio
 import json
 from collections.abc import Iterator
 from pathlib import Path
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -25,7 +24,7 @@ from inon.serve.app import create_app
 from inon.serve.batching import Batcher
 from inon.serve.ros import DropAnswerer, parse_trigger
 from inon.trials.location import TargetLocation, location_fields
-from servecases import cli_predict, running, write_scan_files
+from servecases import cli_predict, image_message, running, write_scan_files
 from targetcases import GRASPED, TARGET, TwoObjects, fresh_attention_model, two_objects
 
 INTRINSICS = (61.5, 61.5, 31.5, 23.5)  # a 64x48 image's, to project a point into it
@@ -209,19 +208,6 @@ def _files(pre: Scan, post: Scan) -> list[tuple[str, str, bytes]]:
     return files
 
 
-def _message(array: np.ndarray, stamp: float, encoding: str) -> SimpleNamespace:
-    """A sensor_msgs/Image's fields (what the node reads), without ROS."""
-    return SimpleNamespace(
-        header=SimpleNamespace(stamp=SimpleNamespace(secs=int(stamp), nsecs=int(stamp % 1 * 1e9))),
-        height=array.shape[0],
-        width=array.shape[1],
-        encoding=encoding,
-        is_bigendian=0,
-        step=array.shape[1] * array.itemsize * (array.shape[2] if array.ndim == 3 else 1),
-        data=np.ascontiguousarray(array).tobytes(),
-    )
-
-
 def test_batched_answers_with_locations_are_those_one_at_a_time(
     attention: Predictor, scene: TwoObjects
 ) -> None:
@@ -271,8 +257,8 @@ def test_ros_triggers_carry_the_location(attention: Predictor, scene: TwoObjects
     t = scene.cluttered
     for stamp, rgb, depth in ((1.0, t.pre_rgb, t.pre_depth), (2.0, t.post_rgb, t.post_depth)):
         millimetres = np.nan_to_num(np.asarray(depth) * 1000.0).round().astype(np.uint16)
-        answerer.on_color(_message(np.asarray(rgb), stamp, "rgb8"))
-        answerer.on_depth(_message(millimetres, stamp, "16UC1"))
+        answerer.on_color(image_message(np.asarray(rgb), stamp, "rgb8"))
+        answerer.on_depth(image_message(millimetres, stamp, "16UC1"))
     u, v = scene.target_pixel
     answers: list[dict[str, Any]] = []
     for location in ({}, {"target_pixel": [u, v]}):

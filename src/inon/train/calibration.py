@@ -85,6 +85,19 @@ def abstain(probabilities: np.ndarray, labels: np.ndarray, threshold: float) -> 
 ABSTENTION_THRESHOLDS = tuple(round(0.5 + 0.05 * i, 2) for i in range(10))  # 0.50 .. 0.95
 
 
+def _not_calibrated(test_logits: np.ndarray, labels: np.ndarray, note: str) -> Calibration:
+    """T = 1, the test figures of the raw probabilities, and `note` saying why."""
+    raw = softmax(test_logits)
+    return Calibration(
+        temperature=1.0,
+        fitted_on=None,
+        ece_test_before=expected_calibration_error(raw, labels),
+        ece_test_after=expected_calibration_error(raw, labels),
+        abstention_test=tuple(abstain(raw, labels, t) for t in ABSTENTION_THRESHOLDS),
+        note=note,
+    )
+
+
 def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibration:
     """Temperature scaling fitted on the dev examples; expected calibration error of the test
     examples before and after; per confidence threshold, the share of test examples answered
@@ -101,26 +114,18 @@ def calibrate(model: torch.nn.Module, dev: Examples, test: Examples) -> Calibrat
         test_logits = model(**test.inputs).numpy()
     labels = test.labels.numpy()
     if bool((dev_logits.argmax(axis=1) == dev.labels.numpy()).all()):
-        raw = softmax(test_logits)
-        return Calibration(
-            temperature=1.0,
-            fitted_on=None,
-            ece_test_before=expected_calibration_error(raw, labels),
-            ece_test_after=expected_calibration_error(raw, labels),
-            abstention_test=tuple(abstain(raw, labels, t) for t in ABSTENTION_THRESHOLDS),
-            note="not calibrated: the model gets every dev example right, so no temperature "
+        return _not_calibrated(
+            test_logits,
+            labels,
+            "not calibrated: the model gets every dev example right, so no temperature "
             "fits (it would read every answer as 0 or 1)",
         )
     temperature = fit_temperature(dev_logits, dev.labels.numpy())
     if at_clamp(temperature):
-        raw = softmax(test_logits)
-        return Calibration(
-            temperature=1.0,
-            fitted_on=None,
-            ece_test_before=expected_calibration_error(raw, labels),
-            ece_test_after=expected_calibration_error(raw, labels),
-            abstention_test=tuple(abstain(raw, labels, t) for t in ABSTENTION_THRESHOLDS),
-            note=f"not calibrated: the temperature fitted on dev reached its bound "
+        return _not_calibrated(
+            test_logits,
+            labels,
+            f"not calibrated: the temperature fitted on dev reached its bound "
             f"(T = {temperature:g}), so no temperature fits; applying it would read every "
             "answer as " + ("0.5" if temperature > 1 else "0 or 1"),
         )

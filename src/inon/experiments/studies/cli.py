@@ -12,21 +12,10 @@ from typing import TYPE_CHECKING, Annotated
 
 import typer
 
-from inon._cli_util import (
-    err_console,
-    progress_bar,
-    reports_errors,
-)
+from inon._cli_util import err_console, progress_bar, reports_errors
 from inon._io import write_text
-from inon.choices import (
-    LabelSource,
-    label_source,
-)
-from inon.cli_options import (
-    DataRoot,
-    ResultsOut,
-    Workers,
-)
+from inon.choices import LabelSource, label_source
+from inon.cli_options import DataRoot, ResultsOut, Workers
 from inon.experiments.engine.options import (
     Encoders,
     Epochs,

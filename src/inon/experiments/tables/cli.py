@@ -11,21 +11,9 @@ from typing import TYPE_CHECKING, Annotated, Literal
 
 import typer
 
-from inon._cli_util import (
-    err_console,
-    progress_bar,
-    reports_errors,
-)
-from inon.choices import (
-    LabelSource,
-    label_source,
-    parser,
-)
-from inon.cli_options import (
-    DataRoot,
-    Registry,
-    option_group,
-)
+from inon._cli_util import err_console, progress_bar, reports_errors
+from inon.choices import LabelSource, label_source, parser
+from inon.cli_options import DataRoot, Registry, option_group
 from inon.data.readings import ON_READINGS
 from inon.experiments.engine.options import (
     Encoders,
