@@ -7,11 +7,9 @@ import json
 
 import pytest
 
+from inon.experiments.studies.learning_curve_records import CurveFigures, CurvePoint, LearningCurve
 from inon.records import (
-    CurveFigures,
-    CurvePoint,
     FoldCoverage,
-    LearningCurve,
     Record,
     RecordError,
     ResultsDocument,

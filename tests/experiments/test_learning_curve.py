@@ -23,10 +23,10 @@ from inon.experiments.studies.learning_curve import (
     read_learning_curve,
     run_learning_curve,
 )
+from inon.experiments.studies.learning_curve_records import LearningCurve
 from inon.experiments.tables.egocentric.joint import joined, pairs_of_dataset
 from inon.features import ObjectEmbeddings
 from inon.objects import ObjectTable
-from inon.records import LearningCurve
 from inon.report import build_report
 from inon.report.errors import ReportError
 from inon.train.loop import Examples

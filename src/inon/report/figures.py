@@ -16,7 +16,8 @@ from matplotlib.ticker import MaxNLocator
 from inon.choices import EVAL_FOLDS as FOLDS
 from inon.choices import RELATIONS
 from inon.experiments.engine.spec import BASELINES
-from inon.records import CurvePoint, Record
+from inon.experiments.studies.learning_curve_records import CurvePoint
+from inon.records import Record
 from inon.report.tables import by_cell, row_order
 
 DPI = 110

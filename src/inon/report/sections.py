@@ -14,8 +14,9 @@ from typing import Any
 from inon import __version__
 from inon.choices import RELATIONS
 from inon.experiments.engine.results_writer import joint_text
+from inon.experiments.studies.learning_curve_records import LearningCurve
 from inon.features.rgbd import rgbd_features
-from inon.records import Calibration, FoldCoverage, LearningCurve, Record, RecordError
+from inon.records import Calibration, FoldCoverage, Record, RecordError
 from inon.report import figures
 from inon.report.adaptation import adaptation_section
 from inon.report.context import FIGURES_DIR, ReportContext, safe_name

@@ -30,9 +30,10 @@ from inon.experiments.engine.models import row_model
 from inon.experiments.engine.parts import Parts, seed_runs
 from inon.experiments.engine.runner import expect_rows
 from inon.experiments.engine.spec import ATTENTION_ROW, TABLE_II_ROWS, Row
+from inon.experiments.studies.learning_curve_records import CurveFigures, CurvePoint, LearningCurve
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.joint import dataset_pair_examples, joined, shared_objects
-from inon.records import CurveFigures, CurvePoint, LearningCurve, RecordError
+from inon.records import RecordError
 from inon.train.loop import Examples
 from inon.train.protocol import SeedRuns
 from inon.trials import TrialDataset
