@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from inon.choices import Relation
 from inon.cli import app
 from inon.data import load_robot_pairs
 from inon.experiments.studies.visibility import (
@@ -124,6 +125,20 @@ def test_mask_tree_finds_a_two_feature_rule() -> None:
     assert "inside_share" in tree.describe() and "size_ratio" in tree.describe()
 
 
+def _two_seed_record(row: str, relation: Relation) -> Record:
+    """A test-fold record of `row` with two seeds' predictions of pairs a-b (label 0) and c-d
+    (label 1)."""
+    return Record(
+        "robotpairs",
+        "test",
+        row,
+        relation,
+        Stats(0.75, 0.25, (1.0, 0.5)),
+        pairs=(("a", "b", 0), ("c", "d", 1)),
+        predictions=((1, 1), (0, 1)),
+    )
+
+
 def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
     from inon.experiments.studies.visibility import accuracy_by_agreement
 
@@ -131,15 +146,7 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
         ("a", "b"): PairTruth("test", 0, (1, 1, 0)),
         ("c", "d"): PairTruth("test", 1, (1, 1, 1)),
     }
-    record = Record(
-        "robotpairs",
-        "test",
-        "Ego att",
-        "on",
-        Stats(0.75, 0.25, (1.0, 0.5)),
-        pairs=(("a", "b", 0), ("c", "d", 1)),
-        predictions=((1, 1), (0, 1)),  # two seeds
-    )
+    record = _two_seed_record("Ego att", "on")
     rows = [split.to_json() for split in accuracy_by_agreement([record], truths, "Ego att", "on")]
     assert rows == [
         {"pairs": "trials agree", "count": 1, "accuracy": 1.0},
@@ -152,15 +159,7 @@ def test_accuracy_by_agreement_splits_unanimous_and_mixed_pairs() -> None:
 def test_a_results_file_is_read_as_checked_records(tmp_path: Path) -> None:
     from inon.experiments.studies.visibility import accuracy_by_visibility, read_result_records
 
-    record = Record(
-        "robotpairs",
-        "test",
-        "Ego",
-        "in",
-        Stats(0.75, 0.25, (1.0, 0.5)),
-        pairs=(("a", "b", 0), ("c", "d", 1)),
-        predictions=((1, 1), (0, 1)),  # two seeds: pair a right once, pair c twice
-    )
+    record = _two_seed_record("Ego", "in")  # pair a right once, pair c twice
     path = tmp_path / "robotpairs_ego.json"
     path.write_text(json.dumps({"experiment": "robotpairs_ego", "records": [record.to_json()]}))
     assert read_result_records(path) == (record,)

@@ -180,6 +180,15 @@ def _ingested(
     return args, dataset, {key: dataset[key] for key in dataset}
 
 
+def _rerun_recreating_two(args: tuple[str, ...], out: Path) -> tuple[str, TrialDataset]:
+    """The same ingest again, which re-creates two broken trial files: its stdout and the
+    dataset after it."""
+    code, stdout, _ = run(*args)
+    assert code == 0, stdout
+    assert "2 trial(s) added (2 of them re-created: file missing or broken)" in stdout
+    return stdout, TrialDataset.open(out)
+
+
 def test_a_rerun_recreates_deleted_and_truncated_trial_files(
     tmp_path: Path, bag_folder: Path, ycb_root: Path
 ) -> None:
@@ -189,11 +198,8 @@ def test_a_rerun_recreates_deleted_and_truncated_trial_files(
     dataset.trial_path(deleted).unlink()
     file = dataset.trial_path(truncated)
     file.write_bytes(file.read_bytes()[:300])
-    code, stdout, _ = run(*args)
-    assert code == 0, stdout
-    assert "2 trial(s) added (2 of them re-created: file missing or broken)" in stdout
+    stdout, dataset = _rerun_recreating_two(args, out)
     assert "1 already present" in stdout
-    dataset = TrialDataset.open(out)
     assert len(dataset) == 3 and dataset.verify().ok
     for key in (deleted, truncated):
         np.testing.assert_array_equal(dataset[key].post_rgb, expected[key].post_rgb)
@@ -211,10 +217,7 @@ def test_a_rerun_recreates_a_flipped_byte_and_a_file_copied_over_another(
     file.write_bytes(bytes(data))
     dataset.trial_path(copied_over).write_bytes(dataset.trial_path(source).read_bytes())
     assert len(dataset.verify().bad) == 2
-    code, stdout, _ = run(*args)
-    assert code == 0, stdout
-    assert "2 trial(s) added (2 of them re-created: file missing or broken)" in stdout
-    dataset = TrialDataset.open(out)
+    _, dataset = _rerun_recreating_two(args, out)
     assert dataset.verify().ok
     for key in (flipped, copied_over):
         np.testing.assert_array_equal(dataset[key].post_rgb, expected[key].post_rgb)
