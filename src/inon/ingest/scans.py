@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import ast
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, Any, Literal
@@ -267,26 +267,27 @@ def _read_depth(stream: IO[bytes], label: Label) -> np.ndarray:
     return checked_depth(metres_from_millimetres(_pixels(image, label)), label)
 
 
-def decode_color_file(source: Source, label: Label = None) -> np.ndarray:
-    """HxWx3 uint8 RGB from a colour file or open binary stream (`label` names it)."""
+def _decoded(
+    source: Source, label: Label, read: Callable[[IO[bytes], Label], np.ndarray]
+) -> np.ndarray:
+    """`read` of a file (opened and closed here) or of an open binary stream (left open)."""
     label = source if label is None and isinstance(source, Path) else label
     stream = _opened(source)
     try:
-        return _read_color(stream, label)
+        return read(stream, label)
     finally:
         if stream is not source:
             stream.close()
+
+
+def decode_color_file(source: Source, label: Label = None) -> np.ndarray:
+    """HxWx3 uint8 RGB from a colour file or open binary stream (`label` names it)."""
+    return _decoded(source, label, _read_color)
 
 
 def decode_depth_file(source: Source, label: Label = None) -> np.ndarray:
     """HxW float32 metres (NaN invalid) from a depth file or open binary stream."""
-    label = source if label is None and isinstance(source, Path) else label
-    stream = _opened(source)
-    try:
-        return _read_depth(stream, label)
-    finally:
-        if stream is not source:
-            stream.close()
+    return _decoded(source, label, _read_depth)
 
 
 def file_role(path: Path) -> Literal["colour", "depth"]:
