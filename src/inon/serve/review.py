@@ -20,7 +20,7 @@ import base64
 import io
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, TypedDict
 
 import numpy as np
 from fastapi import FastAPI, Query
@@ -66,7 +66,7 @@ def _thumbnail(rgb: np.ndarray) -> str:
     return "data:image/png;base64," + base64.b64encode(buffer.getvalue()).decode("ascii")
 
 
-def review_item(store: KeptStore, answer: KeptAnswer) -> dict[str, Any]:
+def review_item(store: KeptStore, answer: KeptAnswer) -> dict[str, object]:
     """One kept answer as the page shows it."""
     item = answer.to_json()
     try:
@@ -92,6 +92,14 @@ def _page_file(name: str) -> Response:
     )
 
 
+class LabelChanges(TypedDict, total=False):
+    """What a label request changes (keywords of `KeptStore.label`)."""
+
+    label_in: bool | None
+    label_on: bool | None
+    skipped: bool
+
+
 def add_review_routes(app: FastAPI, store: KeptStore) -> None:
     """The review page and its endpoints, on `app`, over `store`."""
 
@@ -110,7 +118,7 @@ def add_review_routes(app: FastAPI, store: KeptStore) -> None:
         limit: Annotated[int, Query(ge=1, le=MAX_LIMIT)] = 50,
         before: Annotated[int | None, Query(ge=1)] = None,
     ) -> dict[str, Any]:
-        def listing() -> dict[str, Any]:
+        def listing() -> dict[str, object]:
             answers = store.newest(limit, before)
             return {
                 "answers": [review_item(store, a) for a in answers],
@@ -124,7 +132,7 @@ def add_review_routes(app: FastAPI, store: KeptStore) -> None:
     @app.post("/v1/kept/{answer_id}/label")
     async def label(answer_id: str, request: LabelRequest) -> dict[str, Any]:
         given = request.model_fields_set
-        changes: dict[str, Any] = {}
+        changes: LabelChanges = {}
         if "label_in" in given:
             changes["label_in"] = request.label_in
         if "label_on" in given:
