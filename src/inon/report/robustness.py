@@ -9,7 +9,11 @@ from matplotlib.figure import Figure as PlotFigure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Rectangle
 
-from inon.experiments.studies.robustness_records import HardTrial, RobustnessResults
+from inon.experiments.studies.robustness_records import (
+    HardTrial,
+    RobustnessResults,
+    majority_text,
+)
 from inon.features.rgbd import FULL_WIDTH
 from inon.records import RecordError
 from inon.report.context import ReportContext, safe_name
@@ -106,19 +110,12 @@ def _table(results: RobustnessResults) -> Table:
         d.name for d in results.detectors
     ]
     rows = []
-    for test_set in results.sets:
-        for relation in results.relations():
-            majority = test_set.majority_of(relation)
-            row = [
-                test_set.name,
-                test_set.kind,
-                relation.upper(),
-                "—" if majority is None else f"{majority.accuracy:.3f} ({majority.answer})",
-            ]
-            for d in results.detectors:
-                cell = results.cell(d.name, test_set.name, relation)
-                row.append("—" if cell is None else f"{cell.mean:.3f} ± {cell.std:.3f}")
-            rows.append(row)
+    for test_set, relation, majority in results.table_rows():
+        row = [test_set.name, test_set.kind, relation.upper(), majority_text(majority)]
+        for d in results.detectors:
+            cell = results.cell(d.name, test_set.name, relation)
+            row.append("—" if cell is None else f"{cell.mean:.3f} ± {cell.std:.3f}")
+        rows.append(row)
     return Table.simple(header, rows, "results")
 
 

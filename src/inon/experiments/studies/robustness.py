@@ -40,6 +40,7 @@ from inon.experiments.studies.robustness_records import (
     RobustnessResults,
     SetKind,
     TestSet,
+    majority_text,
 )
 from inon.experiments.tables.egocentric.examples import (
     example_arrays,
@@ -529,25 +530,23 @@ def render_markdown(results: RobustnessResults) -> str:
         "| " + " | ".join(header) + " |",
         "|" + "|".join("---" for _ in header) + "|",
     ]
-    for test_set in results.sets:
-        for relation in results.relations():
-            majority = test_set.majority_of(relation)
-            row = [
-                test_set.name,
-                test_set.kind,
-                relation.upper(),
-                "—" if majority is None else str(majority.pairs),
-                "—" if majority is None else str(majority.trials),
-                "—" if majority is None else f"{majority.accuracy:.3f} ({majority.answer})",
+    for test_set, relation, majority in results.table_rows():
+        row = [
+            test_set.name,
+            test_set.kind,
+            relation.upper(),
+            "—" if majority is None else str(majority.pairs),
+            "—" if majority is None else str(majority.trials),
+            majority_text(majority),
+        ]
+        for d in results.detectors:
+            cell = results.cell(d.name, test_set.name, relation)
+            delta = None if cell is None else gap(results, d, cell)
+            row += [
+                _fmt(cell),
+                "—" if delta is None or test_set.name == d.in_domain else f"{delta:+.3f}",
             ]
-            for d in results.detectors:
-                cell = results.cell(d.name, test_set.name, relation)
-                delta = None if cell is None else gap(results, d, cell)
-                row += [
-                    _fmt(cell),
-                    "—" if delta is None or test_set.name == d.in_domain else f"{delta:+.3f}",
-                ]
-            lines.append("| " + " | ".join(row) + " |")
+        lines.append("| " + " | ".join(row) + " |")
     seeds = {d.name: len(d.seeds) for d in results.detectors}
     notes = [
         "",

@@ -6,6 +6,7 @@ and the hardest trials with where the detector looked. Built typed, turned into 
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Literal, TypedDict
 
@@ -133,6 +134,11 @@ class Majority:
             "yes" if answer == "yes" else "no",
             float(value["accuracy"]),
         )
+
+
+def majority_text(majority: Majority | None) -> str:
+    """A set's majority class as the tables show it: its accuracy and answer (— without)."""
+    return "—" if majority is None else f"{majority.accuracy:.3f} ({majority.answer})"
 
 
 @dataclass(frozen=True)
@@ -362,6 +368,12 @@ class RobustnessResults:
     def relations(self) -> tuple[Relation, ...]:
         found = {c.relation for c in self.cells}
         return tuple(r for r in RELATIONS if r in found)
+
+    def table_rows(self) -> Iterator[tuple[TestSet, Relation, Majority | None]]:
+        """A results table's rows: each test set and relation, with the set's majority class."""
+        for test_set in self.sets:
+            for relation in self.relations():
+                yield test_set, relation, test_set.majority_of(relation)
 
     def to_json(self) -> RobustnessJSON:
         return {
