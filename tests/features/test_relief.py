@@ -139,8 +139,9 @@ def test_bad_scans_are_refused() -> None:
 def test_the_table_depth_is_each_rows_nanmedian_to_the_bit() -> None:
     """Rows with ties, missing cells and none valid, in float32 and float64."""
     rng = np.random.default_rng(3)
-    for dtype in (np.float32, np.float64):
-        depth = np.round(rng.uniform(0.4, 1.1, (3, 48, 64)), 3).astype(dtype)
+    dtypes: tuple[type[np.floating], ...] = (np.float32, np.float64)
+    for dtype in dtypes:
+        depth: np.ndarray = np.round(rng.uniform(0.4, 1.1, (3, 48, 64)), 3).astype(dtype)
         depth[rng.uniform(size=depth.shape) < 0.3] = np.nan
         depth[1, 5] = np.nan
         depth[2, :, 1:] = np.nan  # one valid cell a row
