@@ -16,6 +16,7 @@ import typer
 from typer.core import TyperCommand, TyperGroup
 
 from inon._workers import INTERRUPTED_EXIT, say_interrupted
+from inon.errors import bounded_message
 
 # name -> (module:attribute, one-line help). The attribute is a Typer sub-app or a command
 # function; the help is shown by `inon --help` without importing the module.
@@ -97,7 +98,6 @@ def one_line_warning(
 ) -> None:
     """A Python warning as the CLI prints it: `warning: MESSAGE` on one line of stderr (not
     the library's file, line and source line)."""
-    from inon.errors import bounded_message
 
     text = " ".join(str(message).split())
     with contextlib.suppress(OSError, ValueError):  # stderr is gone

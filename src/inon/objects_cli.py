@@ -11,12 +11,14 @@ import typer
 
 from inon._cli_util import err_console, reports_errors
 from inon.cli_options import DataRoot, Registry
+from inon.data import load_objects
 from inon.objects.errors import RegistryError
 from inon.objects.geometry import MATERIALS, SHAPES, Geometry, Shape
 from inon.objects.registry import ObjectRegistry
 from inon.objects.table import ObjectInfo, ObjectTable
 
 # The encoders `inon objects add` embeds with (those `inon experiment` uses by default).
+# The encoders are imported inside, so `--help` loads no torch (tests/test_cli.py).
 DEFAULT_ENCODERS = {"vision": "efficientnet-lite0/full", "language": "glove-6b-50d"}
 
 app = typer.Typer(
@@ -66,7 +68,6 @@ def geometry_from_options(
 
 
 def _paper(root: Path | None) -> ObjectTable:
-    from inon.data import load_objects
 
     return load_objects(root)
 

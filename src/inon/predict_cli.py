@@ -15,14 +15,16 @@ import typer
 
 from inon._cli_util import reports_errors
 from inon.cli_options import DataRoot, ModelOption, Registry
+from inon.objects import ObjectRegistry
+from inon.objects.errors import NameResolutionError
+from inon.objects.names import resolve_typed_name
+from inon.trials.errors import TrialsError
 
 if TYPE_CHECKING:
     from inon.trials.location import LocationRequest
 
 
 def _resolve_name(typed: str, names: Sequence[str]) -> str:
-    from inon.objects.errors import NameResolutionError
-    from inon.objects.names import resolve_typed_name
 
     try:
         return resolve_typed_name(typed, names)
@@ -36,7 +38,6 @@ def _target_location(
     pixel: str | None, box: str | None, point: str | None, intrinsics: str | None
 ) -> LocationRequest | None:
     from inon.predict import PredictError
-    from inon.trials.errors import TrialsError
     from inon.trials.location import parse_location
 
     try:
@@ -133,7 +134,6 @@ def predict_command(
     import torch
 
     from inon.ingest.scans import read_bag_scans, read_scan
-    from inon.objects import ObjectRegistry
     from inon.predict import PredictError, Predictor
 
     if bag is not None and (pre or post):
@@ -162,8 +162,6 @@ def predict_command(
             post_scan = read_scan(post or [], which="post")
         location = None
         if request is not None:
-            from inon.trials.errors import TrialsError
-
             height, width = pre_scan.rgb.shape[:2]
             try:
                 location = request.located(width, height)

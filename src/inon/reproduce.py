@@ -28,6 +28,7 @@ from inon.data.pairs import load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext, ensure_prior, prepare, with_folds
 from inon.experiments.engine.keys import stage_key
+from inon.experiments.engine.physics_prior import PriorConfig
 from inon.experiments.engine.runner import RowProgress
 from inon.experiments.engine.stages import Say, Setting, Stage, StageLog, run_stages
 from inon.experiments.studies.stages import learning_curve_stage
@@ -35,6 +36,7 @@ from inon.experiments.tables.egocentric.tables import DEFAULT_EGO_TABLE_ROWS, EG
 from inon.experiments.tables.stages import allpairs_stage, robot_ego_stage, robot_no_ego_stage
 from inon.experiments.training.stages import calibration_stage
 from inon.objects import ObjectRegistry
+from inon.objects.catalog import builtin_catalog_path
 from inon.parallel import ExecutorConfig
 from inon.report import build_report
 from inon.trials import TrialDataset
@@ -197,7 +199,6 @@ def _physics_prior(
     ctx: ExperimentContext, drops: int, where: ExecutorConfig, progress: Progress
 ) -> ExperimentContext:
     """The context with the physics prior P of every pair (simulated once, cached)."""
-    from inon.experiments.engine.physics_prior import PriorConfig
 
     return ensure_prior(
         ctx,
@@ -215,7 +216,6 @@ def _simulation(
     (the simulator resumes a set that is not complete yet) and its agreement with the robot's
     labels."""
     # The simulator (and pybullet) load only when the simulated set is needed.
-    from inon.objects.catalog import builtin_catalog_path
     from inon.sim.runner import SimConfig
 
     sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)

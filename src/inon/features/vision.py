@@ -20,7 +20,7 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Protocol, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 import torch
@@ -29,9 +29,7 @@ from PIL import Image, UnidentifiedImageError
 from inon._pil import to_rgb
 from inon.choices import CROPS, DEFAULT_CROP, Crop
 from inon.features.errors import FeatureError
-
-if TYPE_CHECKING:
-    from inon.features.resnet import ResNet
+from inon.features.resnet import ResNet, resnet152
 
 INPUT_SIZE = 224
 
@@ -260,8 +258,6 @@ class ResNet152File:
 
     def _load(self) -> ResNet:
         if self._model is None:
-            from inon.features.resnet import resnet152
-
             try:
                 state = torch.load(self.weights, weights_only=True, map_location="cpu")
             except (OSError, RuntimeError, ValueError) as exc:

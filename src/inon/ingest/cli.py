@@ -9,10 +9,14 @@ import typer
 
 from inon._cli_util import executor_config, transient_bar
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
+from inon.data import known_objects
 from inon.errors import InonError
 from inon.ingest.report import IngestReport
 from inon.ingest.topics import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_SCALE, DEFAULT_DEPTH_TOPIC
+from inon.objects import ObjectRegistry
 
+# Commands import the readers inside, so `--help` loads no numpy, PIL or rosbags
+# (tests/test_cli.py).
 app = typer.Typer(help="Ingest ROS bags or the paper's trial JSON files.", no_args_is_help=True)
 
 _EXIT_NOTE = (
@@ -23,8 +27,6 @@ _EXIT_NOTE = (
 
 def _object_names(data_root: Path | None, registry: Path | None) -> tuple[str, ...]:
     """The paper's objects and the registered ones: what typed names resolve against."""
-    from inon.data import known_objects
-    from inon.objects import ObjectRegistry
 
     return known_objects(data_root, ObjectRegistry.open(registry)).names
 

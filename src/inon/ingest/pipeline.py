@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from inon.errors import short_reason
 from inon.ingest.bags import DEFAULT_COLOR_TOPIC, DEFAULT_DEPTH_TOPIC, find_bags, read_scan_pair
 from inon.ingest.errors import IngestError
 from inon.ingest.report import IngestReport, Skipped
@@ -237,7 +238,6 @@ def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | 
 
 def _no_bag_reason(paths: Sequence[Path], missing: Sequence[Path]) -> str:
     """Why a run that found no bag to read is an error, naming the first path given."""
-    from inon.errors import short_reason
 
     first = paths[0] if paths else Path(".")
     shown = short_reason(first, 200) + (f" and {len(paths) - 1} more" if len(paths) > 1 else "")

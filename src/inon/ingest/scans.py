@@ -35,6 +35,7 @@ from typing import IO, Any, Literal
 import numpy as np
 from PIL import Image, JpegImagePlugin, PngImagePlugin
 
+from inon.ingest.bags import is_bag_path, read_scan_pair
 from inon.ingest.errors import IngestError
 from inon.ingest.units import metres_from_millimetres
 from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, TrialsError, normalize_depth
@@ -322,7 +323,6 @@ def read_scan_streams(
 
 def read_bag_scans(path: str | Path) -> tuple[Scan, Scan]:
     """The first and last RGB-D frames of a ROS bag (the pre and post scans of a trial)."""
-    from inon.ingest.bags import read_scan_pair  # rosbags is slow to import; only when needed
 
     pre_rgb, post_rgb, pre_depth, post_depth, _ = read_scan_pair(Path(path))
     return Scan(pre_rgb, pre_depth), Scan(post_rgb, post_depth)
@@ -331,7 +331,6 @@ def read_bag_scans(path: str | Path) -> tuple[Scan, Scan]:
 def read_scan(paths: Sequence[str | Path], *, which: str) -> Scan:
     """A scan from one bag (its first frame for which="pre", its last for "post") or from a
     colour image and a depth map, given in either order."""
-    from inon.ingest.bags import is_bag_path
 
     files = [Path(p) for p in paths]
     for path in files:

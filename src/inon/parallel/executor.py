@@ -20,6 +20,7 @@ from functools import partial
 from typing import Any, TypeVar
 
 from inon._workers import quiet_worker, spawn_context
+from inon.parallel.ray_backend import run_on_ray
 from inon.parallel.tasks import (
     ExecutorConfig,
     Setup,
@@ -54,8 +55,6 @@ def run_tasks(
     run: TaskRun[R] = TaskRun(_no_results())
     tasks = Tasks(fn, items, setup, setup_args, label)
     if config.kind == "ray":
-        from inon.parallel.ray_backend import run_on_ray  # Ray is imported only here
-
         run._results = run_on_ray(tasks, config, run)
     elif config.workers == 1 or len(items) <= 1:
         run._results = _run_inline(tasks)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from inon._io import write_text
+from inon.experiments.tables.ablation_table import ablation_markdown
 from inon.records import Record
 from inon.report.errors import ReportError
 from inon.report.results_reader import Experiment, Results, load_results
@@ -323,7 +324,6 @@ def figures_markdown(results: Results, goals: Goals) -> str:
 def _linear_ablation_lines(results: Results) -> list[str]:
     """The deterministic ablation (`inon experiment ablation`: G, P, G+P; both readings; vote
     shares), dev and test, when the folder holds it."""
-    from inon.experiments.tables.ablation_table import ablation_markdown
 
     found = results.get("ablation")
     if found is None:

@@ -42,9 +42,11 @@ from inon.serve.card import model_card
 from inon.serve.errors import ServeError
 from inon.serve.forms import parse_form
 from inon.serve.freshness import RegistryWatch
+from inon.serve.images import change_images
 from inon.serve.keeper import Keeper
 from inon.serve.metrics import CONTENT_TYPE, ServiceMetrics
 from inon.serve.reload import ModelReload
+from inon.serve.review import add_review_routes
 from inon.serve.samples import SampleTrials
 from inon.serve.security import ServiceMiddleware
 from inon.serve.uploads import BAG_FIELD, scans_from_uploads
@@ -323,8 +325,6 @@ def create_app(
                 target_location=None if location is None else location.to_json(),
             )
         if fields.images:
-            from inon.serve.images import change_images
-
             answer["images"] = await run_in_threadpool(change_images, pre, post)
         return JSONResponse(answer)
 
@@ -371,8 +371,6 @@ def create_app(
         return _page_file(name)
 
     if keeper is not None:
-        from inon.serve.review import add_review_routes
-
         add_review_routes(app, keeper.store)
 
     def route_of(scope: MutableMapping[str, Any]) -> str:

@@ -14,8 +14,16 @@ import typer
 
 from inon._cli_util import reports_errors
 from inon.cli_options import DataRoot, ModelOption, Registry
+from inon.objects import ObjectRegistry
 from inon.serve.access_token import TOKEN_ENV, read_token
 from inon.serve.errors import ServeError
+from inon.serve.workers import (
+    UVICORN_SPEED,
+    ServeSettings,
+    build_app,
+    serve_workers,
+    uvicorn_logging,
+)
 
 DEFAULT_KEEP_MAX_MB = 2048.0
 
@@ -118,7 +126,6 @@ def serve_command(
     """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
     try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
     from inon.serve.security import check_binding
-    from inon.serve.workers import ServeSettings
 
     token = read_token(token_file)
     check_binding(host, token)
@@ -136,8 +143,6 @@ def serve_command(
         keep_max_bytes=int(keep_max_mb * 1024 * 1024),
     )
     if workers == 1:
-        from inon.serve.workers import build_app
-
         app = build_app(settings)  # the model loads before the port is announced
     sock = bind_socket(host, port)
     bound_host, bound_port = sock.getsockname()[:2]
@@ -154,13 +159,9 @@ def serve_command(
         flush=True,
     )
     if workers > 1:
-        from inon.serve.workers import serve_workers
-
         serve_workers(settings, sock, workers=workers, access_log=access_log)
         return
     import uvicorn
-
-    from inon.serve.workers import UVICORN_SPEED, uvicorn_logging
 
     config = uvicorn.Config(
         app,
@@ -208,7 +209,6 @@ def ros_command(
     import_rospy()  # a clear error before the model loads
     import torch
 
-    from inon.objects import ObjectRegistry
     from inon.predict import Predictor
 
     torch.set_num_threads(1)

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from inon._io import _UMASK
+from inon.data.cache import cache_dir
 from inon.serve.errors import KeptError
 from inon.serve.kept_scans import KeptScans, read_scan_file, scan_file_bytes
 
@@ -92,7 +93,6 @@ _COLUMNS = (
 def default_keep_dir() -> Path:
     """Where `inon serve` and `inon ros` keep answers unless told: under inon's data folder
     ($INON_CACHE, else ~/.cache/inon)."""
-    from inon.data.cache import cache_dir
 
     return cache_dir() / KEEP_DIRNAME
 

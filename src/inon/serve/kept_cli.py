@@ -8,10 +8,12 @@ from typing import TYPE_CHECKING, Annotated
 import typer
 
 from inon._cli_util import reports_errors
+from inon.serve.errors import KeptError
 
 if TYPE_CHECKING:
     from inon.serve.kept import KeptStore
 
+# Commands import the store inside, so `--help` loads no numpy (tests/test_cli.py).
 app = typer.Typer(no_args_is_help=True, pretty_exceptions_enable=False)
 
 KeptFolder = Annotated[
@@ -21,7 +23,6 @@ KeptFolder = Annotated[
 
 
 def _open(folder: Path | None, *, recover: bool = False) -> tuple[Path, KeptStore]:
-    from inon.serve.errors import KeptError
     from inon.serve.kept import KeptStore, default_keep_dir
 
     chosen = folder if folder is not None else default_keep_dir()

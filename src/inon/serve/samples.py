@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 from PIL import Image
 
+from inon.data import load_robot_pairs
 from inon.errors import InonError
 from inon.serve.errors import ServeError
 from inon.trials import Trial
@@ -56,8 +57,6 @@ class SampleTrials:
     def pairs(self) -> list[dict[str, object]]:
         """The paper's Robot Pairs (the pairs the real robot dropped), with its labels."""
         if self._pairs is None:
-            from inon.data import load_robot_pairs
-
             robot = load_robot_pairs(self.root)
             self._pairs = [
                 {
@@ -77,6 +76,7 @@ class SampleTrials:
         with self._lock:
             try:
                 if self._simulator is None:
+                    # pybullet loads with the first sample, not with the service.
                     from inon.sim.runner import SimConfig, TrialSimulator
 
                     config = SimConfig(trials=1, seed=self.seed, full_res=self.full_res)

@@ -21,6 +21,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NotRequired, TypedDict
 
 from inon.errors import InonError
+from inon.objects import ObjectRegistry
+from inon.serve.access_token import read_token
 from inon.serve.errors import ServeError
 from inon.serve.metrics import MULTIPROCESS_ENV
 
@@ -96,11 +98,10 @@ class ServeSettings:
 
 def build_app(settings: ServeSettings, *, metrics_dir: Path | None = None) -> FastAPI:
     """Load the model and build the service's application (in this process)."""
+    # Imported here, so that `inon serve --help` loads no torch or fastapi (tests/test_cli.py).
     import torch
 
-    from inon.objects import ObjectRegistry
     from inon.predict import Predictor
-    from inon.serve.access_token import read_token
     from inon.serve.app import create_app
     from inon.serve.keeper import Keeper
     from inon.serve.kept import KeptStore

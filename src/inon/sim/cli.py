@@ -11,9 +11,13 @@ import typer
 from inon._cli_util import executor_config, transient_bar
 from inon._io import write_json
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
+from inon.data import load_robot_pairs
 from inon.errors import InonError
+from inon.objects import ObjectRegistry
 from inon.sim.errors import no_geometry
 
+# Commands import the simulator inside, so `--help` loads no pybullet or numpy
+# (tests/test_cli.py).
 app = typer.Typer(help="Simulate drop trials in PyBullet.", no_args_is_help=True)
 
 _CATALOG_HELP = (
@@ -40,7 +44,6 @@ def _parse_size(text: str | None) -> tuple[int | None, int | None]:
 def _registry_catalog(registry: Path | None, pairs: list[tuple[str, str]]) -> list[str]:
     """The registry's objects with geometry as a catalog file (first, so --catalog files
     win); a pair naming a registered object without geometry is an error that says so."""
-    from inon.objects import ObjectRegistry
 
     objects = ObjectRegistry.open(registry)
     if not len(objects):
@@ -228,7 +231,6 @@ def agreement(
     data_root: DataRoot = None,
 ) -> None:
     """Compare the simulator's 5-trial outcomes with the real robot's Robot Pair labels."""
-    from inon.data import load_robot_pairs
     from inon.sim.agreement import compare, labels_from_index, outcome_labels
     from inon.sim.runner import SimConfig, simulate_outcomes
     from inon.trials import TrialDataset
@@ -290,7 +292,6 @@ def tune_command(
 ) -> None:
     """Choose the drop settings on the train and dev Robot Pairs' agreement with the robot
     (ON read as the paper defines it); the test fold is scored for the chosen one only."""
-    from inon.data import load_robot_pairs
     from inon.sim.tuning import candidates_named, tune
 
     try:

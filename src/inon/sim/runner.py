@@ -16,7 +16,9 @@ from typing import TypeVar
 
 import numpy as np
 
+from inon import __version__
 from inon.choices import FOLDS
+from inon.data import load_objects, load_robot_pairs
 from inon.objects.catalog import Catalog, builtin_catalog_path, load_catalog
 from inon.objects.errors import CatalogError
 from inon.objects.shapes import ObjectModel
@@ -96,13 +98,9 @@ def select_pairs(spec: str, data_root: Path | None = None) -> list[Pair]:
     """`robot`: the paper's Robot Pairs of every fold; `all`: every ordered pair of objects
     within a fold (All Pairs, ON); otherwise a CSV file of pairs."""
     if spec == "robot":
-        from inon.data import load_robot_pairs
-
         robot = load_robot_pairs(data_root)
         return list(dict.fromkeys((p.grasped, p.target) for p in robot.pairs))
     if spec == "all":
-        from inon.data import load_objects
-
         table = load_objects(data_root)
         pairs: list[Pair] = []
         for fold in FOLDS:
@@ -164,7 +162,6 @@ class SimConfig:
         resumed run must match (`run_simulation` refuses otherwise); the inon version and the
         extra catalog files' digests are recorded for reference only (a registry's catalog
         grows as objects are registered, which changes no earlier object's physics)."""
-        from inon import __version__
 
         return {
             "kind": SIM_RECORD_KIND,

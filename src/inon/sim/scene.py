@@ -23,6 +23,7 @@ from inon.objects.shapes import (
     quat_multiply,
 )
 from inon.sim._pybullet import pybullet
+from inon.sim.clutter import place_clutter
 from inon.sim.errors import SimError
 from inon.sim.holds import _com_height as _com_height
 from inon.sim.holds import choose_hold as choose_hold
@@ -317,8 +318,6 @@ class DropScene:
             euler_quat(0, 0, target_yaw),
         )
         if world is not None and world.clutter:
-            from inon.sim.clutter import place_clutter
-
             place_clutter(self, world.clutter)
         self._settle(max_time_s=0.5)  # let it sit (a tall bottle may rock)
         self.sync_visuals()

@@ -12,8 +12,12 @@ import typer
 from inon._cli_util import reports_errors
 from inon.choices import RESOLUTIONS, Resolution, parser
 from inon.cli_options import DataRoot, Registry
+from inon.data import load_objects
 from inon.errors import InonError
+from inon.objects import ObjectRegistry
+from inon.trials.errors import TrialsError
 
+# Commands import the dataset inside, so `--help` loads no numpy (tests/test_cli.py).
 app = typer.Typer(help="Inspect, verify and repair trial datasets.", no_args_is_help=True)
 
 _DATASET_HELP = "Trial dataset directory (holding index.json)."
@@ -126,7 +130,6 @@ def split(
     """Object-disjoint train/dev/test folds of a dataset's labelled pairs (no object in two
     folds, as the paper's), written as a file that experiments take with --folds."""
     from inon.trials.dataset import TrialDataset
-    from inon.trials.errors import TrialsError
     from inon.trials.folds import split_objects, write_folds
 
     try:
@@ -159,8 +162,6 @@ def from_kept(
     """The kept answers marked on /review as a trial dataset (source "kept"; names resolved
     through the object registry; where each came from, its target location included, in
     kept.json beside the index): `inon trials split` it, then train on it."""
-    from inon.data import load_objects
-    from inon.objects import ObjectRegistry
     from inon.serve.kept_trials import trials_from_kept
 
     objects = ObjectRegistry.open(registry).object_table(load_objects(root))

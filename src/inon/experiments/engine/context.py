@@ -22,7 +22,7 @@ from inon.data.pairs import (
 )
 from inon.data.votes import load_vote_shares
 from inon.experiments.engine.physical import PhysicalData
-from inon.experiments.engine.physics_prior import PhysicsPrior, PriorConfig
+from inon.experiments.engine.physics_prior import PhysicsPrior, PriorConfig, physics_prior
 from inon.features.geometry import geometry_features
 from inon.features.objects import (
     EmbeddingCache,
@@ -36,6 +36,8 @@ from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.objects.catalog import load_catalog
 from inon.parallel import ExecutorConfig
 from inon.sim.errors import no_geometry
+from inon.trials import TrialDataset
+from inon.trials.folds import read_folds, robot_pairs_from_folds
 
 
 @dataclass
@@ -103,8 +105,6 @@ def with_folds(ctx: ExperimentContext, trials: Path, folds_file: Path) -> Experi
     """The context with the user's folds (`inon trials split`) in place of the paper's Robot
     Pairs: each pair of the folds file labelled from its trials in `trials`. Experiments then
     read `robot_pairs` as before (with labels "robot": these pairs already hold the trials')."""
-    from inon.trials import TrialDataset
-    from inon.trials.folds import read_folds, robot_pairs_from_folds
 
     folds = read_folds(folds_file)
     for name in folds.objects:
@@ -205,7 +205,6 @@ def ensure_prior(
     pairs it lacks. Registered objects are dropped as their catalog entries; the pairs of a
     user's folds are cached apart from the paper's; a registered object without geometry is
     an error that names it."""
-    from inon.experiments.engine.physics_prior import physics_prior
 
     executor = workers if isinstance(workers, ExecutorConfig) else ExecutorConfig("local", workers)
     pairs = ctx.table_pairs()

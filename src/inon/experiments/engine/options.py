@@ -37,6 +37,7 @@ from inon.cli_options import (
 )
 from inon.data.readings import ON_READINGS, OnReading
 from inon.experiments.engine.errors import ExperimentError
+from inon.objects import ObjectRegistry
 
 if TYPE_CHECKING:
     from inon.experiments.engine.config import TrainConfig
@@ -147,7 +148,6 @@ def experiment_context(
     in place of the paper's Robot Pairs; with `prior_drops`, the physics prior of the pairs in
     use (the folds' pairs, registered objects with geometry included)."""
     from inon.experiments.engine.context import prepare, with_folds
-    from inon.objects import ObjectRegistry
 
     objects = ObjectRegistry.open(registry)
     if folds is not None and trials is None:

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from inon import __version__
 from inon._io import write_json
 from inon.data.cache import cache_dir
 from inon.objects.catalog import builtin_catalog_path
@@ -65,7 +66,6 @@ class PriorConfig:
         """A digest of everything that shapes a drop (a changed simulator gets a new cache)
         and of the drops per pair: a run with more drops (`--prior-drops 3`) caches apart, so
         a default run never reads its counts (a pair's share depends on its drops)."""
-        from inon import __version__
 
         catalogs = [builtin_catalog_path().read_text(encoding="utf-8")]
         catalogs += [Path(p).read_text(encoding="utf-8") for p in self.catalog_files]
@@ -245,6 +245,7 @@ def _simulate(
     progress: Callable[[int], None] | None,
 ) -> None:
     """Simulate the plan's missing pairs into its counts, saving after each chunk."""
+    # pybullet loads only when drops are simulated (a cached prior needs none).
     from inon.sim.runner import SimConfig, simulate_outcomes
 
     todo = plan.todo

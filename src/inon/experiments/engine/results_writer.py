@@ -50,6 +50,7 @@ ROW_ORDER = [
 
 
 def environment() -> dict[str, str]:
+    # Here, so that `inon experiment --help`, which imports this module, loads neither.
     import numpy
     import torch
 

@@ -12,8 +12,10 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
+from inon._io import write_bytes, write_json, write_text
 from inon.choices import LabelSource, label_source
 from inon.cli_options import DataRoot, ResultsOut
+from inon.experiments.engine.options import experiment_context
 
 DEFAULT_SIZES = "0,5,10,20,50,100"
 
@@ -78,9 +80,7 @@ def adaptation_command(
     """A detector fine-tuned on n labelled trials of a held-out domain, against training
     from scratch on the same n and a detector trained in that domain (honest protocol,
     test-fold pairs, mean over seeds): OUT/adaptation.json, .md and .png."""
-    from inon._io import write_bytes, write_json, write_text
     from inon.experiments.engine.config import TrainConfig
-    from inon.experiments.engine.options import experiment_context
     from inon.experiments.studies.adaptation import (
         RESULTS_NAME,
         goal_lines,

@@ -16,6 +16,7 @@ from inon._cli_util import err_console, progress_bar, reports_errors
 from inon._io import write_text
 from inon.choices import LabelSource, label_source
 from inon.cli_options import DataRoot, ResultsOut, Workers
+from inon.data import load_robot_pairs
 from inon.experiments.engine.options import (
     Encoders,
     Epochs,
@@ -30,8 +31,10 @@ from inon.experiments.engine.options import (
     with_prior,
     write_table,
 )
+from inon.experiments.engine.results_writer import write_results
 from inon.experiments.studies.adaptation_cli import adaptation_command
 from inon.experiments.studies.robustness_cli import robustness_command
+from inon.experiments.tables.ablation_table import ablation_markdown
 
 if TYPE_CHECKING:
     pass
@@ -167,7 +170,6 @@ def visibility_command(
     """What the camera can see: O_G's visibility by fold and outcome, the mask oracle, the
     ceiling the pair labels set, and (with --results) accuracy by visibility
     (OUT/visibility.json and .md)."""
-    from inon.data import load_robot_pairs
     from inon.experiments.studies.visibility import render_markdown, visibility_report
     from inon.experiments.tables.egocentric import relabel_from_trials
     from inon.trials import TrialDataset
@@ -300,10 +302,8 @@ def ablation_command(
     --candidate, OUT/ablation-LANGUAGE.json with another --language for the L+V+G+P rows);
     not part of `inon reproduce`."""
     from inon.experiments.engine.physics_prior import PriorConfig
-    from inon.experiments.engine.results_writer import write_results
     from inon.experiments.engine.selection import check_selection
     from inon.experiments.studies.ablation import ABLATION_NAME, ablation_records
-    from inon.experiments.tables.ablation_table import ablation_markdown
     from inon.sim.settings import prior_settings
     from inon.sim.tuning import candidates_named
 

@@ -64,6 +64,7 @@ from inon.features.relief import (
     target_window,
 )
 from inon.features.rgbd import FULL_HEIGHT, FULL_WIDTH, pooled_scans
+from inon.predict import Predictor, Scan
 from inon.train.loop import Examples, predict_proba, vote
 from inon.trials import POOLED_HEIGHT, POOLED_WIDTH, Trial, TrialDataset
 
@@ -251,7 +252,6 @@ class FolderScorer(Scorer):
     locations: Locations = "found"
 
     def probabilities(self, relation: Relation, found: SetExamples) -> np.ndarray:
-        from inon.predict import Scan
 
         if relation not in self.predictor.saved.models:
             raise ExperimentError(f"model folder {self.detector.path} has no {relation} model")
@@ -282,7 +282,6 @@ def load_detector(
 ) -> tuple[FolderScorer, Path | None]:
     """A model folder as a scorer (object names read from `data_root`, default: the installed
     data), and the training set its summary names (None when it names none that is there)."""
-    from inon.predict import Predictor
 
     assert spec.model is not None
     predictor = Predictor.load(spec.model, root=data_root)

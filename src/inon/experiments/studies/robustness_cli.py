@@ -12,8 +12,10 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
+from inon._io import write_bytes, write_json, write_text
 from inon.choices import LabelSource, Locations, label_source, locations_source
 from inon.cli_options import DataRoot, ResultsOut
+from inon.experiments.engine.options import experiment_context
 
 RESULTS_NAME = "robustness"
 
@@ -100,9 +102,7 @@ def robustness_command(
     """Accuracy of each detector per held-out shift beside its in-domain figure and each
     set's majority class (test-fold Robot Pairs only, honest protocol), with the hardest
     shifted trials and where the detector looked: OUT/robustness.json, .md and .png."""
-    from inon._io import write_bytes, write_json, write_text
     from inon.experiments.engine.config import TrainConfig
-    from inon.experiments.engine.options import experiment_context
     from inon.experiments.studies.robustness import DetectorSpec, render_markdown, run_robustness
     from inon.report.robustness import accuracy_chart
 

@@ -33,6 +33,7 @@ import numpy as np
 from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS
 from inon.data import RobotPairs
 from inon.errors import InonError
+from inon.objects.catalog import load_catalog
 from inon.records import Record, RecordError, records_from_json
 from inon.trials import TrialDataset
 from inon.trials.index import IndexRow
@@ -262,7 +263,6 @@ def mask_features(record: Mapping[str, Any], target_open: bool | None = None) ->
 
 def open_targets(targets: Iterable[str]) -> dict[str, bool]:
     """Whether each target's top is an open mouth, from the simulator's built-in catalog."""
-    from inon.objects.catalog import load_catalog
 
     catalog = load_catalog()
     return {name: catalog.resolve(name).opening is not None for name in dict.fromkeys(targets)}

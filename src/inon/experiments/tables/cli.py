@@ -25,6 +25,12 @@ from inon.experiments.engine.options import (
     run_stage,
     show_table,
 )
+from inon.experiments.engine.spec import (
+    EGO_GEOMETRY_ROWS,
+    ROBOT_EGO_ROWS,
+    ROBOT_NO_EGO_ROWS,
+    TABLE_II_ROWS,
+)
 
 if TYPE_CHECKING:
     from inon.experiments.engine.config import TrainConfig
@@ -180,12 +186,6 @@ def robotpairs_command(
     input alone are `inon experiment robotpairs-no-ego` (here also as --no-ego)."""
     from dataclasses import replace
 
-    from inon.experiments.engine.spec import (
-        EGO_GEOMETRY_ROWS,
-        ROBOT_EGO_ROWS,
-        ROBOT_NO_EGO_ROWS,
-        TABLE_II_ROWS,
-    )
     from inon.experiments.engine.stages import Setting, run_stages
     from inon.experiments.tables.egocentric import EGO_TABLE_ROWS
     from inon.experiments.tables.stages import robot_ego_stage

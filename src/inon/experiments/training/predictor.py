@@ -11,6 +11,7 @@ from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, LabelSource, Locations, R
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext, prepare
 from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.keys import dataset_stamp
 from inon.experiments.engine.models import row_model
 from inon.experiments.engine.pretraining import check_pretrained
 from inon.experiments.tables.egocentric.examples import labelled_examples
@@ -22,7 +23,11 @@ from inon.experiments.training.finetune import (
     fold_majority,
     start_row,
 )
+from inon.experiments.training.object_prior import train_prior
+from inon.modelfolder import check_replaceable, source_commit
+from inon.modelmanifest import Provenance
 from inon.models.ego import EgoModel
+from inon.predict import save_predictor
 from inon.records import KeptModel, PredictorSummary, TrainConfigJSON
 from inon.train.calibration import calibrate
 
@@ -84,11 +89,6 @@ def train_predictor(
     model's weights; the summary records its figures on the dev and test folds as loaded
     ("before") and the fine-tuned ones' ("after"), beside each fold's majority class.
     """
-    from inon.experiments.engine.keys import dataset_stamp
-    from inon.experiments.training.object_prior import train_prior
-    from inon.modelfolder import check_replaceable, source_commit
-    from inon.modelmanifest import Provenance
-    from inon.predict import save_predictor  # predict imports the models, not experiments
 
     rows = {row.label: row for row in EGO_TABLE_ROWS}
     if row_label not in rows:
