@@ -7,7 +7,7 @@ Nothing heavy is imported at module level, so that `inon experiment ... --help` 
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, cast
@@ -19,7 +19,7 @@ from inon._cli_util import (
     executor_config,
     progress_bar,
 )
-from inon._io import write_json, write_text
+from inon._io import write_bytes, write_json, write_text
 from inon.choices import (
     CROPS,
     DEFAULT_CROP,
@@ -209,6 +209,27 @@ def write_table(out: Path, name: str, result: object, markdown: str) -> None:
     write_text(out / f"{name}.md", markdown)
     print(markdown)
     err_console.print(f"wrote {out / f'{name}.json'} and {out / f'{name}.md'}")
+
+
+def write_study(
+    out: Path,
+    name: str,
+    document: object,
+    command: str,
+    markdown: str,
+    chart: bytes,
+    notes: Iterable[str] = (),
+) -> None:
+    """OUT/NAME.json, OUT/NAME.md (the command above the markdown) and the chart OUT/NAME.png;
+    the markdown printed, then each note and where the files went."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_json(out / f"{name}.json", document)
+    write_text(out / f"{name}.md", f"`{command}`\n\n{markdown}")
+    write_bytes(out / f"{name}.png", chart)
+    print(markdown)
+    for line in notes:
+        err_console.print(line, highlight=False, markup=False)
+    err_console.print(f"wrote {out / name}.json, .md and .png")
 
 
 Advance = Callable[[str], None]

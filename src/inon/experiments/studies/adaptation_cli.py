@@ -12,10 +12,9 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon._io import write_bytes, write_json, write_text
 from inon.choices import LabelSource, label_source
 from inon.cli_options import DataRoot, ResultsOut
-from inon.experiments.engine.options import experiment_context
+from inon.experiments.engine.options import experiment_context, write_study
 
 DEFAULT_SIZES = "0,5,10,20,50,100"
 
@@ -112,11 +111,5 @@ def adaptation_command(
     )
     results = type(results)(results.meta | {"command": command}, results.curves)
     markdown = render_markdown(results)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / f"{RESULTS_NAME}.json", results.to_json())
-    write_text(out / f"{RESULTS_NAME}.md", f"`{command}`\n\n{markdown}")
-    write_bytes(out / f"{RESULTS_NAME}.png", adaptation_chart(results, "Adaptation"))
-    print(markdown)
-    for line in goal_lines(results):
-        err_console.print(line, highlight=False, markup=False)
-    err_console.print(f"wrote {out / RESULTS_NAME}.json, .md and .png")
+    chart = adaptation_chart(results, "Adaptation")
+    write_study(out, RESULTS_NAME, results.to_json(), command, markdown, chart, goal_lines(results))

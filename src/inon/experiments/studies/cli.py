@@ -8,7 +8,7 @@ The studies (and with them torch and numpy) are imported inside the commands, so
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING, Annotated
+from typing import Annotated
 
 import typer
 
@@ -35,9 +35,6 @@ from inon.experiments.engine.results_writer import write_results
 from inon.experiments.studies.adaptation_cli import adaptation_command
 from inon.experiments.studies.robustness_cli import robustness_command
 from inon.experiments.tables.ablation_table import ablation_markdown
-
-if TYPE_CHECKING:
-    pass
 
 
 @reports_errors

@@ -12,10 +12,9 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon._io import write_bytes, write_json, write_text
 from inon.choices import LabelSource, Locations, label_source, locations_source
 from inon.cli_options import DataRoot, ResultsOut
-from inon.experiments.engine.options import experiment_context
+from inon.experiments.engine.options import experiment_context, write_study
 
 RESULTS_NAME = "robustness"
 
@@ -146,10 +145,5 @@ def robustness_command(
         results.cells,
         results.hardest,
     )
-    markdown = render_markdown(results)
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(out / f"{RESULTS_NAME}.json", results.to_json())
-    write_text(out / f"{RESULTS_NAME}.md", f"`{command}`\n\n{markdown}")
-    write_bytes(out / f"{RESULTS_NAME}.png", accuracy_chart(results, "Robustness"))
-    print(markdown)
-    err_console.print(f"wrote {out / RESULTS_NAME}.json, .md and .png")
+    chart = accuracy_chart(results, "Robustness")
+    write_study(out, RESULTS_NAME, results.to_json(), command, render_markdown(results), chart)

@@ -30,12 +30,12 @@ from inon.experiments.engine.spec import (
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
     TABLE_II_ROWS,
+    Row,
 )
 
 if TYPE_CHECKING:
     from inon.experiments.engine.config import TrainConfig
     from inon.experiments.engine.context import ExperimentContext
-    from inon.experiments.engine.spec import Row
     from inon.parallel import ExecutorConfig
 
 
