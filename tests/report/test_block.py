@@ -13,6 +13,14 @@ from inon.report.errors import ReportError
 GOALS = Goals(0.92, 0.80, 0.62, 0.90, 0.86, 0.93, 0.85)
 
 
+@pytest.fixture
+def results(tmp_path: Path) -> Path:
+    """An empty results folder."""
+    folder = tmp_path / "results"
+    folder.mkdir()
+    return folder
+
+
 def _record(row: str, relation: str, mean: float, reading: str | None = None) -> dict:
     stats = {"mean": mean, "std": 0.01, "per_seed": [mean]}
     record = {
@@ -37,9 +45,7 @@ def _write_robot_pairs(results: Path, records: list[dict]) -> None:
     (results / "robotpairs_no_ego.json").write_text(json.dumps(document))
 
 
-def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
-    results = tmp_path / "results"
-    results.mkdir()
+def test_readme_block_comes_from_the_results(tmp_path: Path, results: Path) -> None:
     robot = [
         _record("L+V+G+P pre", "in", 0.931, "both"),
         _record("L+V+G+P pre", "on", 0.61, "labelled"),
@@ -89,9 +95,7 @@ def test_readme_block_comes_from_the_results(tmp_path: Path) -> None:
     assert "| G linear | — | 0.80 | — | — |" in text
 
 
-def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path) -> None:
-    results = tmp_path / "results"
-    results.mkdir()
+def test_a_miss_that_rounds_up_to_the_goal_is_not_reached(tmp_path: Path, results: Path) -> None:
     robot = [
         _record("L+V+G+P pre", "in", 0.915, "both"),
         _record("L+V+G+P pre", "on", 0.80, "paper"),
@@ -113,11 +117,9 @@ def test_a_readme_without_the_block_is_named(tmp_path: Path) -> None:
         update_block(tmp_path / "r", readme, GOALS)
 
 
-def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
+def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path, results: Path) -> None:
     # Of the rows chosen by cross-validation, the best CV figure (their dev cell) picks the
     # row whose test figure is reported; their CV figures never enter the dev-chosen line.
-    results = tmp_path / "results"
-    results.mkdir()
     cv = {"chosen_on": "cv over train+dev"}
 
     def cell(row: str, fold: str, mean: float, linear: dict) -> dict:
@@ -150,9 +152,9 @@ def test_the_cross_validated_rows_get_their_own_choice(tmp_path: Path) -> None:
     assert "| L+V+G+P correction |" not in text  # rows the folder lacks are left out
 
 
-def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(tmp_path: Path) -> None:
-    results = tmp_path / "results"
-    results.mkdir()
+def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(
+    tmp_path: Path, results: Path
+) -> None:
     record = _record("L+V+G+P pre", "in", 0.9, "both")
     # Seeds' dev curves: mean .6, .75, .7 -> epoch 2 for both seeds (each seed's own dev
     # choice would be epochs 2 and 3); test there: (.2 + .5) / 2.
@@ -170,7 +172,7 @@ def test_one_epoch_for_all_seeds_is_chosen_on_their_mean_dev_curve(tmp_path: Pat
     ) in readme.read_text()
 
 
-def test_goals_are_read_from_a_file_and_checked(tmp_path: Path) -> None:
+def test_goals_are_read_from_a_file_and_checked(tmp_path: Path, results: Path) -> None:
     path = tmp_path / "goals.json"
     doc = {
         "robot_pairs": {"in": 0.5, "on_paper": 0.6, "on_labelled": 0.7},
@@ -179,8 +181,6 @@ def test_goals_are_read_from_a_file_and_checked(tmp_path: Path) -> None:
     }
     path.write_text(json.dumps(doc))
     assert Goals.load(path) == Goals(0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
-    results = tmp_path / "results"
-    results.mkdir()
     _write_robot_pairs(results, [_record("L+V+G+P pre", "in", 0.55, "both")])
     page = tmp_path / "page.md"
     page.write_text(f"{BEGIN}\n{END}\n")
