@@ -47,6 +47,13 @@ def reports_errors(command: Callable[P, R]) -> Callable[P, R]:
     return wrapper
 
 
+def failed(error: InonError) -> typer.Exit:
+    """`error: MESSAGE` on stderr and the exit (code 1) to raise, for a command that catches
+    its own errors."""
+    typer.echo(f"error: {error}", err=True)
+    return typer.Exit(code=1)
+
+
 def progress_bar(console: Console | None = None) -> Progress:
     """The progress display used by every long command (on stderr, so stdout stays data)."""
     return Progress(

@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from inon._cli_util import executor_config, transient_bar
+from inon._cli_util import executor_config, failed, transient_bar
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.data import known_objects
 from inon.errors import InonError
@@ -38,11 +38,6 @@ def _finish(report: IngestReport) -> None:
         typer.echo(line, err=True)
     if not report.ok:
         raise typer.Exit(code=1)
-
-
-def _fail(error: InonError) -> typer.Exit:
-    typer.echo(f"error: {error}", err=True)
-    return typer.Exit(code=1)
 
 
 @app.command(
@@ -133,7 +128,7 @@ def bags(
                 on_done=lambda _bag: progress.advance(task),
             )
     except InonError as error:
-        raise _fail(error) from error
+        raise failed(error) from error
     _finish(report)
 
 
@@ -171,5 +166,5 @@ def legacy_json(
                 on_file=lambda _path, _count: progress.advance(task),
             )
     except InonError as error:
-        raise _fail(error) from error
+        raise failed(error) from error
     _finish(report)

@@ -8,7 +8,7 @@ from typing import Annotated
 
 import typer
 
-from inon._cli_util import executor_config, transient_bar
+from inon._cli_util import executor_config, failed, transient_bar
 from inon._io import write_json
 from inon.cli_options import DataRoot, Executor, RayAddress, Registry
 from inon.data import load_robot_pairs
@@ -78,11 +78,6 @@ _DOMAIN_HELP = (
     "a level, a range or a list: clutter=0-4, camera=0-3, sensor=d415,d435,l515,azure_kinect, "
     "appearance=0-3, material=0-3, outcome=0-1 ('all': every value). Default: today's world."
 )
-
-
-def _fail(error: InonError) -> typer.Exit:
-    typer.echo(f"error: {error}", err=True)
-    return typer.Exit(code=1)
 
 
 @app.command()
@@ -189,7 +184,7 @@ def run(
                 executor=where,
             )
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     simulated = summary.added + summary.added_elsewhere
     rate = simulated / summary.seconds if summary.seconds else 0.0
     extra = ""
@@ -264,7 +259,7 @@ def agreement(
         if json_out is not None:
             write_json(json_out, document)
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     for line in report.lines():
         typer.echo(line)
 
@@ -309,7 +304,7 @@ def tune_command(
             )
         write_json(out, result)
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     for scored in result["candidates"]:
         rates = ", ".join(f"{k} {v['agreement']:.3f}" for k, v in scored["train_dev"].items())
         typer.echo(f"{scored['name']:<38} train+dev: {rates}; score {scored['score']:.3f}")
@@ -332,7 +327,7 @@ def show_catalog(
     try:
         rows = catalog_summary(load_catalog(catalog))
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     for row in rows:
         size = " x ".join(f"{v * 1000:.0f}" for v in row["size_m"])
         kind = "container" if row["container"] else ""
@@ -399,6 +394,6 @@ def visibility(
             },
         )
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     seen = sum(1 for r in records if r.grasped_pixels > 0)
     typer.echo(f"{out}: {len(records)} trials, O_G visible in {seen}")

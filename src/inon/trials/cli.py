@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from inon._cli_util import reports_errors
+from inon._cli_util import failed, reports_errors
 from inon.choices import RESOLUTIONS, Resolution, parser
 from inon.cli_options import DataRoot, Registry
 from inon.data import load_objects
@@ -21,11 +21,6 @@ from inon.trials.errors import TrialsError
 app = typer.Typer(help="Inspect, verify and repair trial datasets.", no_args_is_help=True)
 
 _DATASET_HELP = "Trial dataset directory (holding index.json)."
-
-
-def _fail(error: InonError) -> typer.Exit:
-    typer.echo(f"error: {error}", err=True)
-    return typer.Exit(code=1)
 
 
 @app.command("info")
@@ -41,7 +36,7 @@ def info(
     try:
         summary = summarize(TrialDataset.open(dataset))
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     if as_json:
         typer.echo(json.dumps(dataclasses.asdict(summary), indent=2))
     else:
@@ -57,7 +52,7 @@ def verify(dataset: Annotated[Path, typer.Argument(help=_DATASET_HELP)]) -> None
     try:
         report = TrialDataset.open(dataset).verify()
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     for _, problem in report.bad:
         typer.echo(f"{report.dataset}: {problem}", err=True)
     typer.echo(report.summary())
@@ -87,7 +82,7 @@ def repair(
     try:
         _, report = TrialDataset.repair(dataset, resolution)
     except InonError as error:
-        raise _fail(error) from None
+        raise failed(error) from None
     lines = report.lines()
     for line in lines[:-1]:
         typer.echo(line, err=True)
