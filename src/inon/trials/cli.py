@@ -12,9 +12,7 @@ import typer
 from inon._cli_util import failed, reports_errors
 from inon.choices import RESOLUTIONS, Resolution, parser
 from inon.cli_options import DataRoot, Registry
-from inon.data import load_objects
 from inon.errors import InonError
-from inon.objects import ObjectRegistry
 from inon.trials.errors import TrialsError
 
 # Commands import the dataset inside, so `--help` loads no numpy (tests/test_cli.py).
@@ -157,6 +155,9 @@ def from_kept(
     """The kept answers marked on /review as a trial dataset (source "kept"; names resolved
     through the object registry; where each came from, its target location included, in
     kept.json beside the index): `inon trials split` it, then train on it."""
+    # The objects' stages load here only, so that `inon trials info` imports no other stage.
+    from inon.data import load_objects
+    from inon.objects import ObjectRegistry
     from inon.serve.kept_trials import trials_from_kept
 
     objects = ObjectRegistry.open(registry).object_table(load_objects(root))
