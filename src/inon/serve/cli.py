@@ -17,13 +17,6 @@ from inon.cli_options import DataRoot, ModelOption, Registry
 from inon.objects import ObjectRegistry
 from inon.serve.access_token import TOKEN_ENV, read_token
 from inon.serve.errors import ServeError
-from inon.serve.workers import (
-    UVICORN_SPEED,
-    ServeSettings,
-    build_app,
-    serve_workers,
-    uvicorn_logging,
-)
 
 DEFAULT_KEEP_MAX_MB = 2048.0
 
@@ -126,6 +119,13 @@ def serve_command(
     """Serve the model over HTTP: answers in milliseconds, the model loaded once; the page to
     try it at http://HOST:PORT/, the API under /v1 (its docs at /v1/docs)."""
     from inon.serve.security import check_binding
+    from inon.serve.workers import (  # prometheus_client: 40 ms, not for `--help`
+        UVICORN_SPEED,
+        ServeSettings,
+        build_app,
+        serve_workers,
+        uvicorn_logging,
+    )
 
     token = read_token(token_file)
     check_binding(host, token)
