@@ -513,26 +513,3 @@ def _located_relief_of_pooled(
         candidates=tuple(_cell_box(choice.labels, k, factor) for k in choice.candidates),
         image_size=(width, height),
     )
-
-
-def located_relief_batch(
-    pre_rgb: Sequence[np.ndarray],
-    post_rgb: Sequence[np.ndarray],
-    pre_depth: Sequence[np.ndarray],
-    post_depth: Sequence[np.ndarray],
-    locations: Sequence[TargetLocation | None] | None = None,
-) -> tuple[np.ndarray, list[LookedAt]]:
-    """`located_relief` of N trials -> ((N, 6, 32, 32), where each looked)."""
-    count = len(pre_rgb)
-    wanted = [None] * count if locations is None else list(locations)
-    if not count == len(post_rgb) == len(pre_depth) == len(post_depth) == len(wanted):
-        raise RgbdFeatureError("batch inputs differ in length")
-    if not count:
-        return np.zeros((0, RELIEF_CHANNELS, WINDOW, WINDOW), np.float32), []
-    found = [
-        located_relief(rgb_0, rgb_1, depth_0, depth_1, location)
-        for rgb_0, rgb_1, depth_0, depth_1, location in zip(
-            pre_rgb, post_rgb, pre_depth, post_depth, wanted, strict=True
-        )
-    ]
-    return np.stack([features for features, _ in found]), [looked for _, looked in found]

@@ -127,12 +127,6 @@ def rgbd_features_batch(
             f"batch inputs differ in length: pre_rgb {len(pre_rgb)}, post_rgb {len(post_rgb)}, "
             f"pre_depth {len(pre_depth)}, post_depth {len(post_depth)}"
         )
-    count = counts.pop()
-    if count == 0:
-        return (
-            np.zeros((0, COLOR_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
-            np.zeros((0, DEPTH_CHANNELS, POOLED_HEIGHT, POOLED_WIDTH), np.float32),
-        )
     pooled = [
         pooled_scans(*scans) for scans in zip(pre_rgb, post_rgb, pre_depth, post_depth, strict=True)
     ]
