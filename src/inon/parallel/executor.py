@@ -128,7 +128,13 @@ def _run_in_processes(
             except BaseException:
                 # Interrupted (or closed early): stop now; what finished was yielded already.
                 processes = list((getattr(pool, "_processes", None) or {}).values())
+                manager = getattr(pool, "_executor_manager_thread", None)
                 pool.shutdown(wait=False, cancel_futures=True)
                 for process in processes:
                     process.terminate()
+                # Wait for the pool's manager thread to see its workers gone and close its
+                # wake-up pipe: otherwise the interpreter's exit hook may write to that pipe
+                # while the thread closes it, and Python prints an OSError traceback.
+                if manager is not None:
+                    manager.join(timeout=10)
                 raise
