@@ -36,6 +36,7 @@ from inon.features.objects import encode_objects
 from inon.features.rgbd import rgbd_features
 from inon.ingest.bagwriter import synthetic_frames, write_bag
 from inon.ingest.scans import read_bag_scans
+from inon.ingest.units import metres_from_millimetres
 from inon.models.ego import EgoConfig, build_ego_model
 from inon.models.inputs import model_inputs
 from inon.predict import Predictor, Scan, save_predictor
@@ -59,7 +60,8 @@ def median_ms(function: Callable[[], object], repeats: int) -> tuple[float, floa
 
 def scans_from_frames() -> tuple[Trial, Scan, Scan, Scan, Scan, list]:
     frames = list(synthetic_frames(2, seed=7))
-    full = [Scan(f.rgb, np.where(f.depth_mm > 0, f.depth_mm / 1000, np.nan)) for f in frames]
+    # float32 metres, NaN invalid: what every reader (files, uploads, bags, ROS) gives
+    full = [Scan(f.rgb, metres_from_millimetres(f.depth_mm)) for f in frames]
     trial = Trial(
         grasped=GRASPED,
         target=TARGET,

@@ -8,6 +8,7 @@ objects). Scans (`Scan`) are read by `inon.ingest.scans`, the one decoder of eve
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
@@ -91,10 +92,10 @@ class Prediction:
         }
 
 
-def _check_finite(probabilities: torch.Tensor, relation: str) -> None:
+def _check_finite(probabilities: list[float], relation: str) -> None:
     """Never a NaN as an answer: a non-finite probability means damaged weights or inputs."""
-    if not bool(torch.isfinite(probabilities).all()):
-        bad = float(probabilities[~torch.isfinite(probabilities)][0])
+    if not all(math.isfinite(p) for p in probabilities):
+        bad = next(p for p in probabilities if not math.isfinite(p))
         raise PredictError(
             f"the model gave a non-finite P({relation}) ({bad}), not a probability: its "
             "weights or inputs are damaged"
@@ -112,9 +113,9 @@ def _yes_probabilities(
     with torch.inference_mode():
         for relation, model in models.items():
             logits = model(**inputs) / temperature(relation)
-            yes = rowwise_softmax(logits)[:, 1]
+            yes = rowwise_softmax(logits)[:, 1].tolist()  # Python floats, exactly the values
             _check_finite(yes, relation)
-            probabilities[relation] = [float(p) for p in yes]
+            probabilities[relation] = yes
     return probabilities
 
 

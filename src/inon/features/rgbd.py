@@ -21,7 +21,7 @@ import numpy as np
 
 from inon.errors import InonError
 from inon.features.errors import FeatureError
-from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, Trial, pool
+from inon.trials import POOL_FACTOR, POOLED_HEIGHT, POOLED_WIDTH, Trial, pool_frame
 
 COLOR_CHANNELS = 4
 DEPTH_CHANNELS = 1
@@ -75,7 +75,9 @@ def pooled_scans(
     except InonError as error:
         raise RgbdFeatureError(f"bad scans for the RGB-D features: {error.reason}") from error
     if size == (FULL_HEIGHT, FULL_WIDTH):
-        trial = pool(trial, POOL_FACTOR)
+        pre_rgb, pre_depth = pool_frame(trial.pre_rgb, trial.pre_depth, POOL_FACTOR)
+        post_rgb, post_depth = pool_frame(trial.post_rgb, trial.post_depth, POOL_FACTOR)
+        return pre_rgb, post_rgb, pre_depth, post_depth
     return trial.pre_rgb, trial.post_rgb, trial.pre_depth, trial.post_depth
 
 

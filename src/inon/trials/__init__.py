@@ -29,6 +29,7 @@ if TYPE_CHECKING:
         make_key,
         normalize_depth,
         pool,
+        pool_frame,
     )
     from inon.trials.trialfile import FORMAT_VERSION, encode_trial
 
@@ -48,6 +49,7 @@ _LAZY = {
     "make_key": "inon.trials.trial",
     "normalize_depth": "inon.trials.trial",
     "pool": "inon.trials.trial",
+    "pool_frame": "inon.trials.trial",
 }
 
 __all__ = [
@@ -66,6 +68,7 @@ __all__ = [
     "make_key",
     "normalize_depth",
     "pool",
+    "pool_frame",
     "trial_row",
 ]
 

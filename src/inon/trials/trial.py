@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -297,23 +298,45 @@ def make_key(grasped: str, target: str, trial: int) -> str:
     return f"{grasped}#{target}#{trial}"
 
 
+# Integers below 2**24 are exact in float32, and so is every partial sum of them: a float32
+# matrix product adds such integers exactly, in whatever order it adds them.
+_FLOAT32_EXACT = 2**24
+
+
+@functools.lru_cache(maxsize=8)
+def _column_summer(factor: int, channels: int) -> np.ndarray:
+    """(factor * channels, channels) float32 0/1 matrix: a block row's interleaved
+    (column, channel) values -> its per-channel sums."""
+    summer = np.zeros((factor * channels, channels), np.float32)
+    for column in range(factor):
+        summer[column * channels + np.arange(channels), np.arange(channels)] = 1.0
+    summer.flags.writeable = False
+    return summer
+
+
 def _sum_blocks(array: np.ndarray, factor: int, dtype: type[np.generic]) -> np.ndarray:
     """Sums of factor x factor blocks of an (H, W, ...) array, in `dtype`.
 
-    Rows are added first (whole contiguous rows at a time), then the columns of each block,
-    as `factor` strided additions: about 30x faster than one reduction over axes (1, 3) of a
-    reshaped view (pooling was most of a 640x480 prediction), and exact for integers.
+    Rows are added first (whole contiguous rows at a time, in order). The columns of each block are
+    then added by one float32 matrix product where the sums are integers below 2**24 (exact),
+    else as `factor` strided additions. Both are many times faster than one reduction over
+    axes (1, 3) of a reshaped view (pooling was most of a 640x480 prediction); integer sums
+    are exact either way.
     """
     height, width = array.shape[0] // factor, array.shape[1] // factor
-    rows = array.reshape(height, factor, -1)
-    row_sums = rows[:, 0].astype(dtype)
-    for k in range(1, factor):
-        row_sums += rows[:, k]
+    row_sums = array.reshape(height, factor, -1).sum(axis=1, dtype=dtype)
+    channels = int(np.prod(array.shape[2:], dtype=np.int64))
+    if np.issubdtype(array.dtype, np.integer) and np.issubdtype(dtype, np.integer):
+        largest = factor * factor * int(np.iinfo(array.dtype).max)
+        if largest < _FLOAT32_EXACT:
+            blocks = row_sums.reshape(height * width, factor * channels).astype(np.float32)
+            sums = (blocks @ _column_summer(factor, channels)).astype(dtype)
+            return sums.reshape((height, width, *array.shape[2:]))
     blocks = row_sums.reshape(height, width, factor, -1)
-    sums = blocks[:, :, 0].copy()
+    summed = blocks[:, :, 0].copy()
     for k in range(1, factor):
-        sums += blocks[:, :, k]
-    return sums.reshape((height, width, *array.shape[2:]))
+        summed += blocks[:, :, k]
+    return summed.reshape((height, width, *array.shape[2:]))
 
 
 def _pool_rgb(image: np.ndarray, factor: int) -> np.ndarray:
@@ -324,20 +347,39 @@ def _pool_rgb(image: np.ndarray, factor: int) -> np.ndarray:
     return np.rint(sums.astype(np.float32) / np.float32(factor * factor)).astype(np.uint8)
 
 
+def _zero_invalid(depth: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """float32 depth with its invalid (NaN) pixels 0.0: an AND of the bits with a mask of
+    all ones or all zeros, several times faster than np.where and faster than np.fmax."""
+    mask = valid.astype(np.int32)
+    np.negative(mask, out=mask)  # 1 -> -1: all 32 bits set
+    np.bitwise_and(depth.view(np.int32), mask, out=mask)
+    return mask.view(np.float32)
+
+
 def _pool_depth(depth: np.ndarray, factor: int) -> np.ndarray:
     valid = np.isfinite(depth)
     exact = np.uint8 if factor * factor <= np.iinfo(np.uint8).max else np.uint32
     counts = _sum_blocks(valid.view(np.uint8), factor, exact)
     # float64 sums of float32 depths are exact at tabletop ranges, so the order of the
     # additions does not change them.
-    # A Trial's depth is NaN or > 0, so fmax (which skips NaN) zeroes just the invalid pixels,
-    # several times faster than np.where.
-    known = depth if valid.all() else np.fmax(depth, np.float32(0.0))
+    known = depth if valid.all() else _zero_invalid(depth, valid)
     sums = _sum_blocks(known, factor, np.float64)
     with np.errstate(invalid="ignore", divide="ignore"):
         pooled = (sums / counts).astype(np.float32)
     pooled[counts == 0] = np.nan  # a block with no valid pixel stays invalid
     return pooled
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
+
+
+def pool_frame(rgb: np.ndarray, depth: np.ndarray, factor: int) -> tuple[np.ndarray, np.ndarray]:
+    """One frame of a Trial (its validated colour and depth, H and W multiples of `factor`)
+    average-pooled by factor x factor blocks, as `pool` pools it; read-only arrays that are
+    again a valid Trial's (the mean of depths > 0 is > 0), so they are not checked again."""
+    return _read_only(_pool_rgb(rgb, factor)), _read_only(_pool_depth(depth, factor))
 
 
 def pool(trial: Trial, factor: int = POOL_FACTOR) -> Trial:
@@ -365,11 +407,13 @@ def pool(trial: Trial, factor: int = POOL_FACTOR) -> Trial:
             (cx + 0.5) / factor - 0.5,
             (cy + 0.5) / factor - 0.5,
         )
+    pre_rgb, pre_depth = pool_frame(trial.pre_rgb, trial.pre_depth, factor)
+    post_rgb, post_depth = pool_frame(trial.post_rgb, trial.post_depth, factor)
     return dataclasses.replace(
         trial,
-        pre_rgb=_pool_rgb(trial.pre_rgb, factor),
-        post_rgb=_pool_rgb(trial.post_rgb, factor),
-        pre_depth=_pool_depth(trial.pre_depth, factor),
-        post_depth=_pool_depth(trial.post_depth, factor),
+        pre_rgb=pre_rgb,
+        post_rgb=post_rgb,
+        pre_depth=pre_depth,
+        post_depth=post_depth,
         intrinsics=intrinsics,
     )
