@@ -2,7 +2,8 @@
 
 Saves an M_ego+obj model folder (IN and ON, with the real object embeddings; the weights are
 freshly initialised, which does not change the work done), loads it with `Predictor.load`, then
-times, as the median of many repeats after a warm-up:
+times, as the median of many repeats (spread over `--rounds` rounds of all cases) after a
+warm-up:
   1. the RGB-D features alone, from 640x480 scans (pooled here: `inon.trials.pool`, timed
      alone too) and from 64x48 scans;
   2. the two models alone on one trial's features;
@@ -15,7 +16,7 @@ with 1 and 2 torch threads: the median wall time, and (1 thread) the median CPU 
 process, which other work on a shared machine inflates far less. Also the one-off
 `Predictor.load` time.
 
-    .venv/bin/python benchmarks/bench_inference.py [--repeats 200] [--root DIR]
+    .venv/bin/python benchmarks/bench_inference.py [--repeats 200] [--rounds 5] [--root DIR]
 """
 
 from __future__ import annotations
@@ -45,17 +46,17 @@ from inon.trials import TargetLocation, Trial, pool
 GRASPED, TARGET = "063-f_marbles", "065-a_cups"
 
 
-def median_ms(function: Callable[[], object], repeats: int) -> tuple[float, float]:
-    """(median wall ms, median CPU ms of this process) per call."""
+def timed_ms(function: Callable[[], object], repeats: int) -> tuple[list[float], list[float]]:
+    """Wall and CPU (this process) milliseconds of `repeats` calls, after a warm-up."""
     for _ in range(max(3, repeats // 20)):
         function()
     times, cpu = [], []
     for _ in range(repeats):
         start, start_cpu = time.perf_counter(), time.process_time()
         function()
-        times.append(time.perf_counter() - start)
-        cpu.append(time.process_time() - start_cpu)
-    return 1000 * statistics.median(times), 1000 * statistics.median(cpu)
+        times.append(1000 * (time.perf_counter() - start))
+        cpu.append(1000 * (time.process_time() - start_cpu))
+    return times, cpu
 
 
 def scans_from_frames() -> tuple[Trial, Scan, Scan, Scan, Scan, list]:
@@ -88,7 +89,8 @@ def scans_from_frames() -> tuple[Trial, Scan, Scan, Scan, Scan, list]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=200)
+    parser.add_argument("--repeats", type=int, default=200, help="calls timed per case")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds the repeats are spread over")
     parser.add_argument("--root", type=Path, default=None, help="the paper's data directory")
     args = parser.parse_args()
 
@@ -136,7 +138,10 @@ def main() -> None:
 
         print(f"Predictor.load (M_ego+obj, IN + ON, 90 object embeddings): {load_seconds:.2f} s")
         load = os.getloadavg()[0]
-        print(f"median of {args.repeats} repeats, milliseconds per trial (load average {load:.1f})")
+        print(
+            f"median of {args.repeats} repeats in {args.rounds} rounds, milliseconds per trial "
+            f"(load average {load:.1f})"
+        )
         color, depth = rgbd_features(pre.rgb, post.rgb, pre.depth, post.depth)
         vision, language = embeddings.pair_deltas([GRASPED], [TARGET])
         inputs = model_inputs(
@@ -193,13 +198,22 @@ def main() -> None:
             )
             assert answer.looked_at is not None and answer.looked_at.source == "given"
         print(f"{'':34s} {'1 thread':>10s} {'2 threads':>10s} {'CPU, 1 thread':>14s}")
-        for name, function in cases:
-            figures = []
-            for count in (1, 2):
-                torch.set_num_threads(count)
-                figures.append(median_ms(function, args.repeats))
-            (one, one_cpu), (two, _) = figures
-            print(f"{name:34s} {one:10.2f} {two:10.2f} {one_cpu:14.2f}")
+        # Every case is timed in each of several rounds, so that a burst of other work on the
+        # machine falls on all cases alike rather than on whichever ran at that moment.
+        wall: dict[tuple[str, int], list[float]] = {}
+        cpu: dict[str, list[float]] = {}
+        per_round = max(1, args.repeats // args.rounds)
+        for _ in range(args.rounds):
+            for name, function in cases:
+                for count in (1, 2):
+                    torch.set_num_threads(count)
+                    times, cpu_times = timed_ms(function, per_round)
+                    wall.setdefault((name, count), []).extend(times)
+                    if count == 1:
+                        cpu.setdefault(name, []).extend(cpu_times)
+        for name, _ in cases:
+            one, two = (statistics.median(wall[name, count]) for count in (1, 2))
+            print(f"{name:34s} {one:10.2f} {two:10.2f} {statistics.median(cpu[name]):14.2f}")
         print(f"load average {os.getloadavg()[0]:.1f} at the end")
         torch.set_num_threads(threads)
 
