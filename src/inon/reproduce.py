@@ -221,10 +221,7 @@ def _simulation(
     sim = SimConfig(trials=config.sim_trials_per_pair(), seed=0)
     # The folder is named after everything that shapes a trial (settings, catalog, simulator
     # version), so a changed simulator never resumes into trials made by an older one.
-    # repr(sim) leaves out the drop settings that are at their no-op value (key_text adds
-    # them when set), so the default set's folder keeps its name.
-    extra = sim.settings.key_text().removeprefix(repr(sim.settings))
-    shape = stage_key(repr(sim) + extra, builtin_catalog_path().read_text(), __version__)
+    shape = stage_key(sim.key_text(), builtin_catalog_path().read_text(), __version__)
     path = cache_dir() / "sim" / f"robot-pairs-seed{sim.seed}-{sim.trials}-trials-{shape[:10]}"
 
     def simulate(_: str) -> None:

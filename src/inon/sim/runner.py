@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TypeVar
+from typing import ClassVar, TypeVar
 
 import numpy as np
 
@@ -36,6 +36,7 @@ from inon.sim.camera import (
 )
 from inon.sim.domains import Domains, TrialDomains, domain_seed, trial_domains
 from inon.sim.errors import SimError
+from inon.sim.keys import check_key_fields, key_text, later_field
 from inon.sim.locate import target_location
 from inon.sim.scene import DropScene, DropSettings, Outcome
 from inon.sim.sensors import DEFAULT_SENSOR, sensor_camera
@@ -142,9 +143,10 @@ class SimConfig:
     # (domain d holds trials d*trials .. d*trials + trials - 1). Empty: the default one.
     domains: tuple[SimDomain, ...] = ()
     # The world's domains (`inon.sim.domains`): each trial draws its values from them. The
-    # default is today's world; left out of the repr then (the default set's folder is named
-    # after the repr).
-    world: Domains = field(default_factory=Domains, repr=False)
+    # default is today's world. Joined after the first key layout: keys when not the default.
+    world: Domains = later_field(default_factory=Domains)
+
+    LATER_KEYS: ClassVar[tuple[str, ...]] = ("world",)
 
     def __post_init__(self) -> None:
         self.pool_factor  # noqa: B018 (a size that cannot be pooled is refused here)
@@ -154,6 +156,11 @@ class SimConfig:
             )
         if len(set(self.domains)) != len(self.domains):
             raise SimError("the same camera domain is given twice")
+
+    def key_text(self) -> str:
+        """What names a cache after this config (`inon.sim.keys.key_text`): every setting
+        that shapes a trial, the drop settings' included."""
+        return key_text(self)
 
     def record(self) -> dict[str, object]:
         """What a simulated dataset records in its index (`TrialDataset.producer`): every
@@ -211,6 +218,8 @@ class SimConfig:
             )
         return factor
 
+
+check_key_fields(SimConfig)
 
 SIM_RECORD_KIND = "inon.sim"
 # The fields of `SimConfig.record` a resumed simulation must match.

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import ClassVar
 
 from inon.objects.shapes import ObjectModel
 from inon.sim.errors import SimError
+from inon.sim.keys import check_key_fields, key_text, later_field
 
 FIXED_TARGETS = ("none", "containers", "all")
 
@@ -44,13 +46,13 @@ class DropSettings:
     friction_scale: float = 0.6
     # The operator puts O_G in the gripper by eye, so the arm misses the target's middle by
     # more for a larger object: extra placement error (per axis, sigma) per metre of O_G's
-    # longest horizontal extent as held; the cap grows in proportion (0: as built). Left out
-    # of the repr when 0, so the caches keyed by the repr of earlier settings stay valid.
-    placement_error_per_m: float = field(default=0.0, repr=False)
+    # longest horizontal extent as held; the cap grows in proportion (0: as built).
+    # The fields from here on joined the settings after their first key layout: each keys
+    # only when not at its no-op value (`later_field`, `LATER_KEYS`).
+    placement_error_per_m: float = later_field(0.0)
     # Scales the mass of a target with an opening (the catalog estimates a stacking cup's
-    # mass from its wall area; a light cup tips when a long object leans in it). 1: as built;
-    # left out of the repr then.
-    container_mass_scale: float = field(default=1.0, repr=False)
+    # mass from its wall area; a light cup tips when a long object leans in it). 1: as built.
+    container_mass_scale: float = later_field(1.0)
     # A long object the robot left leaning in a container, its lower end inside the mouth
     # and its upper end on the table, counts as IN when this is on: its deepest point inside
     # the mouth is at least 40% of the container's depth below the rim (the paper's robot
@@ -58,31 +60,41 @@ class DropSettings:
     # On (with the 1 cm release and heavy_end_first) by `inon sim tune`, train+dev Robot
     # Pairs only, 3 drops a pair: .918 against .888 with it off and a 3 cm release (IN
     # 220/243, ON 221/254); leaning alone .900 (224, 223), with the 1 cm release .906 (225,
-    # 225). Left out of the repr.
-    leaning_counts_in: bool = field(default=True, repr=False)
+    # 225). Keys when on.
+    leaning_counts_in: bool = later_field(True, no_op=False)
     # The operator turning O_G end-on to fit a mouth puts its heavy end first (a spoon
     # bowl-down, the way its centre of mass is lower); off: the one turn of the catalog's
     # axes, whichever end that puts down. On by `inon sim tune` (train+dev Robot Pairs only):
     # with leaning_counts_in and the 1 cm release, score .918 (IN 228/243, ON
-    # paper's reading 228/254) against .906 without it. Left out of the repr.
-    heavy_end_first: bool = field(default=True, repr=False)
+    # paper's reading 228/254) against .906 without it. Keys when on.
+    heavy_end_first: bool = later_field(True, no_op=False)
     # Which targets are fixed to the table (static, as the robot's cups were: "puts some
     # strain on the cup fixed to table", the robot's notes on 048_hammer + 065-h_cups):
     # "none" (every target free, as built), "containers" (targets with an opening) or "all".
-    # Left out of the repr when "none".
-    fixed_targets: str = field(default="none", repr=False)
-    # Scales every object's catalog restitution (how much a drop bounces). 1: as built; left
-    # out of the repr then.
-    restitution_scale: float = field(default=1.0, repr=False)
+    fixed_targets: str = later_field("none")
+    # Scales every object's catalog restitution (how much a drop bounces). 1: as built.
+    restitution_scale: float = later_field(1.0)
     # When no turn of O_G fits a container's mouth whole, the operator puts in the end that
     # fits (a hammer handle-down, its head left out): an end-on turn whose lowest part, as
-    # deep as the container, fits the mouth. Off: the catalog's hold then. Left out of the
-    # repr when off.
-    end_first: bool = field(default=False, repr=False)
+    # deep as the container, fits the mouth. Off: the catalog's hold then.
+    end_first: bool = later_field(False)
     # How far O_G must have sunk below the rim to be inside: this fraction of the smaller of
     # its own height and the container's depth (a cube wedged in a cup's mouth counts; a can
-    # perched on the rim does not). Left out of the repr at 0.4, its default.
-    in_depth_fraction: float = field(default=0.4, repr=False)
+    # perched on the rim does not).
+    in_depth_fraction: float = later_field(0.4)
+
+    # The settings added since the first key layout, in the order they joined the key: each
+    # is in a key only when set (`inon.sim.keys`), so the keys written before it stay valid.
+    LATER_KEYS: ClassVar[tuple[str, ...]] = (
+        "placement_error_per_m",
+        "container_mass_scale",
+        "leaning_counts_in",
+        "heavy_end_first",
+        "end_first",
+        "in_depth_fraction",
+        "restitution_scale",
+        "fixed_targets",
+    )
 
     def __post_init__(self) -> None:
         if self.fixed_targets not in FIXED_TARGETS:
@@ -92,25 +104,8 @@ class DropSettings:
             )
 
     def key_text(self) -> str:
-        """The repr, with the settings that are left out of it when at their no-op value."""
-        text = repr(self)
-        if self.placement_error_per_m:
-            text += f"+placement_error_per_m={self.placement_error_per_m!r}"
-        if self.container_mass_scale != 1.0:
-            text += f"+container_mass_scale={self.container_mass_scale!r}"
-        if self.leaning_counts_in:
-            text += "+leaning_counts_in=True"
-        if self.heavy_end_first:
-            text += "+heavy_end_first=True"
-        if self.end_first:
-            text += "+end_first=True"
-        if self.in_depth_fraction != 0.4:
-            text += f"+in_depth_fraction={self.in_depth_fraction!r}"
-        if self.restitution_scale != 1.0:
-            text += f"+restitution_scale={self.restitution_scale!r}"
-        if self.fixed_targets != "none":
-            text += f"+fixed_targets={self.fixed_targets!r}"
-        return text
+        """What names a cache after these settings (`inon.sim.keys.key_text`)."""
+        return key_text(self)
 
     def target_is_fixed(self, model: ObjectModel) -> bool:
         """Whether this target is fixed to the table (a static body)."""
@@ -122,6 +117,9 @@ class DropSettings:
 # Physics-only drops at half the simulated set's time step: about half the cost per drop; the
 # outcome agreed with the 1/960 s step on 59 of 60 sampled Robot Pair drops.
 PRIOR_TIME_STEP_S = 1 / 480
+
+
+check_key_fields(DropSettings)
 
 
 def prior_settings(**changes: object) -> DropSettings:
