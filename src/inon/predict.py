@@ -35,7 +35,7 @@ from inon.features.vision import VisionEncoder
 from inon.ingest.scans import Scan
 from inon.modelfolder import FolderContents, ModelFolder, load_model_folder, save_model_folder
 from inon.models.ego import EgoModel
-from inon.models.inputs import ModelInputs, model_inputs
+from inon.models.inputs import ModelInputs, model_inputs, scan_inputs
 from inon.models.rowwise import rowwise_softmax, rowwise_twin
 from inon.objects import ObjectInfo, ObjectRegistry, ObjectTable
 from inon.records import Abstention
@@ -314,8 +314,7 @@ class Predictor:
         color: np.ndarray | None = None
         depth: np.ndarray | None = None
         relief: np.ndarray | None = None
-        vision_delta: np.ndarray | None = None
-        language_delta: np.ndarray | None = None
+        object_deltas: tuple[np.ndarray, np.ndarray] | None = None
         if self.saved.config.detector == "attention":
             try:
                 found = [
@@ -339,14 +338,8 @@ class Predictor:
                 looked.append(whole_image(width, height))
         if self.saved.config.object_data and self.embeddings is not None:
             embeddings = self.object_embeddings([*grasped, *target])
-            vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
-        inputs = model_inputs(
-            color=color,
-            depth=depth,
-            relief=relief,
-            vision_delta=vision_delta,
-            language_delta=language_delta,
-        )
+            object_deltas = embeddings.pair_deltas(grasped, target)
+        inputs = scan_inputs(color, depth, relief, object_deltas)
         return inputs, looked
 
     def predict_many(

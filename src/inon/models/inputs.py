@@ -75,3 +75,18 @@ def model_inputs(
     if len(set(rows.values())) > 1:
         raise ModelInputError(f"model inputs have unequal numbers of rows: {rows}")
     return batch
+
+
+def scan_inputs(
+    color: Array | None,
+    depth: Array | None,
+    relief: Array | None,
+    object_deltas: tuple[Array, Array] | None = None,
+) -> ModelInputs:
+    """A detector's batch: the scan inputs it reads (None: not read) and, for a model with
+    object data, the pairs' (vision, language) deltas as `ObjectEmbeddings.pair_deltas`
+    gives them."""
+    vision, language = (None, None) if object_deltas is None else object_deltas
+    return model_inputs(
+        color=color, depth=depth, relief=relief, vision_delta=vision, language_delta=language
+    )

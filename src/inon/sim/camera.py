@@ -105,19 +105,21 @@ class Frame:
     segmentation: np.ndarray  # HxW uint8: SEGMENT_* codes
 
 
+@dataclass(frozen=True)
+class Shot:
+    """A rendered frame before the sensor models, and the scene and camera pose it shows."""
+
+    rgb: np.ndarray  # HxWx3 float32: the ideal colour
+    depth: np.ndarray  # HxW metres: the ideal z-depth
+    segmentation: np.ndarray  # HxW uint8: SEGMENT_* codes
+    scene: DropScene
+    pose: CameraPose
+
+
 class DepthModel(Protocol):
     """A depth camera's sensor model: ideal z-depth in, the sensor's depth (NaN holes) out."""
 
-    def depth(
-        self,
-        camera: Camera,
-        depth: np.ndarray,
-        rgb: np.ndarray,
-        segmentation: np.ndarray,
-        scene: DropScene,
-        pose: CameraPose,
-        rng: np.random.Generator,
-    ) -> np.ndarray: ...
+    def depth(self, camera: Camera, shot: Shot, rng: np.random.Generator) -> np.ndarray: ...
 
 
 # Changes a rendered frame's ideal colour: (rgb, depth, segmentation, camera, pose) -> rgb.
@@ -126,6 +128,24 @@ Paint = Callable[[np.ndarray, np.ndarray, np.ndarray, "Camera", CameraPose], np.
 
 def _normalize(v: np.ndarray) -> np.ndarray:
     return v / np.linalg.norm(v)
+
+
+def smooth_field(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
+    """A slowly varying field of unit size: a 4x5 grid of normal draws, bilinearly upsampled."""
+    coarse = rng.normal(0.0, 1.0, (4, 5))
+    rows = np.linspace(0, 3, height)
+    cols = np.linspace(0, 4, width)
+    r0 = np.minimum(rows.astype(int), 2)
+    c0 = np.minimum(cols.astype(int), 3)
+    fr = (rows - r0)[:, None]
+    fc = (cols - c0)[None, :]
+    top, bottom = coarse[r0], coarse[r0 + 1]
+    return (
+        (1 - fr) * (1 - fc) * top[:, c0]
+        + fr * (1 - fc) * bottom[:, c0]
+        + (1 - fr) * fc * top[:, c0 + 1]
+        + fr * fc * bottom[:, c0 + 1]
+    )
 
 
 class Camera:
@@ -280,10 +300,11 @@ class Camera:
         rgb, depth, segmentation = self.render(scene, pose, lighting)
         if paint is not None:
             rgb = paint(rgb, depth, segmentation, self, pose)
+        shot = Shot(rgb, depth, segmentation, scene, pose)
         if self.sensor is None:
-            depth_out = self._depth_sensor(depth, rgb, segmentation, scene, pose, rng)
+            depth_out = self._depth_sensor(shot, rng)
         else:
-            depth_out = self.sensor.depth(self, depth, rgb, segmentation, scene, pose, rng)
+            depth_out = self.sensor.depth(self, shot, rng)
         rgb_out = self._color_sensor(rgb, segmentation, scene, lighting, rng)
         return Frame(rgb_out, depth_out, segmentation)
 
@@ -305,23 +326,16 @@ class Camera:
         return fine < probability
 
     def material_depth(
-        self,
-        z: np.ndarray,
-        invalid: np.ndarray,
-        rgb: np.ndarray,
-        segmentation: np.ndarray,
-        scene: DropScene,
-        pose: CameraPose,
-        rng: np.random.Generator,
+        self, z: np.ndarray, invalid: np.ndarray, shot: Shot, rng: np.random.Generator
     ) -> np.ndarray:
         """What metal and clear surfaces do to depth: holes (dropouts, saturated highlights)
         and wrong returns (the table seen through a clear object, or a specular bounce); `z`
         is changed in place, the invalid mask returned."""
-        brightness = rgb.mean(axis=2)
-        behind = self.plane_depth(pose)
-        for code, material_name in self._materials(scene).items():
+        brightness = shot.rgb.mean(axis=2)
+        behind = self.plane_depth(shot.pose)
+        for code, material_name in self._materials(shot.scene).items():
             material = MATERIALS[material_name]
-            mask = segmentation == code
+            mask = shot.segmentation == code
             if not mask.any():
                 continue
             if material.depth_dropout > 0:
@@ -336,17 +350,10 @@ class Camera:
                     z[wrong] += rng.uniform(-0.05, 0.05, int(wrong.sum()))
         return invalid
 
-    def _depth_sensor(
-        self,
-        depth: np.ndarray,
-        rgb: np.ndarray,
-        segmentation: np.ndarray,
-        scene: DropScene,
-        pose: CameraPose,
-        rng: np.random.Generator,
-    ) -> np.ndarray:
+    def _depth_sensor(self, shot: Shot, rng: np.random.Generator) -> np.ndarray:
         noise = self.noise
-        depth = depth.astype(np.float32)  # float32 throughout: this runs on every frame
+        # float32 throughout: this runs on every frame
+        depth: np.ndarray = shot.depth.astype(np.float32)
         z = depth.copy()
         if noise.depth_sigma_per_m2 > 0:
             z += (
@@ -356,21 +363,8 @@ class Camera:
                 * depth
             )
         if noise.depth_offset_sigma_per_m2 > 0:
-            coarse = rng.normal(0.0, 1.0, (4, 5))
-            rows = np.linspace(0, 3, self.height)
-            cols = np.linspace(0, 4, self.width)
-            # Bilinear upsampling of a coarse grid: the slowly varying calibration error.
-            r0 = np.minimum(rows.astype(int), 2)
-            c0 = np.minimum(cols.astype(int), 3)
-            fr = (rows - r0)[:, None]
-            fc = (cols - c0)[None, :]
-            top, bottom = coarse[r0], coarse[r0 + 1]
-            smooth = (
-                (1 - fr) * (1 - fc) * top[:, c0]
-                + fr * (1 - fc) * bottom[:, c0]
-                + (1 - fr) * fc * top[:, c0 + 1]
-                + fr * fc * bottom[:, c0 + 1]
-            )
+            # the slowly varying calibration error
+            smooth = smooth_field(rng, self.height, self.width)
             z += smooth * noise.depth_offset_sigma_per_m2 * depth * depth
         invalid = np.zeros(z.shape, dtype=bool)
         if noise.edge_hole_probability > 0:
@@ -388,7 +382,7 @@ class Camera:
             lost = noise.edge_hole_probability * min(1.0, self.pixel_scale)
             invalid |= band & (rng.random(z.shape, dtype=np.float32) < lost)
         if noise.material_artifacts:
-            invalid = self.material_depth(z, invalid, rgb, segmentation, scene, pose, rng)
+            invalid = self.material_depth(z, invalid, shot, rng)
         invalid |= (z < D415_MIN_Z_M) | (z > D415_MAX_Z_M) | ~np.isfinite(z)
         z = np.round(z * 1000) / 1000  # 16UC1 millimetres
         z[invalid] = np.nan

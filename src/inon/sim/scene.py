@@ -69,7 +69,11 @@ class BodyHandle:
 Capture = Callable[["DropScene"], object]
 
 
-def _shape_arrays(parts: tuple[Primitive, ...], offset: Vec3) -> dict[str, list]:
+def _shape_arrays(
+    parts: tuple[Primitive, ...], offset: Vec3, frame: Literal["collision", "visual"]
+) -> dict[str, list]:
+    """The keyword arguments of pybullet's create{Collision,Visual}ShapeArray for `parts`,
+    their frames relative to `offset` (`frame` names which call's frame arguments)."""
     types, radii, halves, lengths, positions, orientations = [], [], [], [], [], []
     for part in parts:
         types.append(
@@ -89,8 +93,8 @@ def _shape_arrays(parts: tuple[Primitive, ...], offset: Vec3) -> dict[str, list]
         "radii": radii,
         "halfExtents": halves,
         "lengths": lengths,
-        "frame_positions": positions,
-        "frame_orientations": orientations,
+        f"{frame}FramePositions": positions,
+        f"{frame}FrameOrientations": orientations,
     }
 
 
@@ -177,15 +181,8 @@ class DropScene:
         """Create the body with its object-frame origin at `position` (orientation applied)."""
         c = self.client
         com = model.center_of_mass()
-        arrays = _shape_arrays(model.parts, com)
         collision = pybullet.createCollisionShapeArray(
-            shapeTypes=arrays["shapeTypes"],
-            radii=arrays["radii"],
-            halfExtents=arrays["halfExtents"],
-            lengths=arrays["lengths"],
-            collisionFramePositions=arrays["frame_positions"],
-            collisionFrameOrientations=arrays["frame_orientations"],
-            physicsClientId=c,
+            **_shape_arrays(model.parts, com, "collision"), physicsClientId=c
         )
         com_world = _add(position, _rotate(orientation, com))
         # The first colour's parts are the body's own visual (a body without one would be drawn
@@ -240,15 +237,8 @@ class DropScene:
             parts = tuple(p for p in model.parts if p.color == color_index)
             if not parts:
                 continue
-            arrays = _shape_arrays(parts, com)
             visual = pybullet.createVisualShapeArray(
-                shapeTypes=arrays["shapeTypes"],
-                radii=arrays["radii"],
-                halfExtents=arrays["halfExtents"],
-                lengths=arrays["lengths"],
-                visualFramePositions=arrays["frame_positions"],
-                visualFrameOrientations=arrays["frame_orientations"],
-                physicsClientId=self.client,
+                **_shape_arrays(parts, com, "visual"), physicsClientId=self.client
             )
             shapes.append((color_index, visual))
         return shapes

@@ -39,9 +39,8 @@ from typing import Literal
 
 import numpy as np
 
-from inon.sim.camera import Camera, CameraPose, SensorNoise
+from inon.sim.camera import Camera, CameraPose, SensorNoise, Shot, smooth_field
 from inon.sim.errors import SimError
-from inon.sim.scene import DropScene
 
 SensorKind = Literal["stereo", "tof"]
 DEFAULT_SENSOR = "d415"
@@ -83,17 +82,8 @@ class DepthProfile:
             white_balance_sigma=self.white_balance_sigma,
         )
 
-    def depth(
-        self,
-        camera: Camera,
-        depth: np.ndarray,
-        rgb: np.ndarray,
-        segmentation: np.ndarray,
-        scene: DropScene,
-        pose: CameraPose,
-        rng: np.random.Generator,
-    ) -> np.ndarray:
-        ideal = depth.astype(np.float32)
+    def depth(self, camera: Camera, shot: Shot, rng: np.random.Generator) -> np.ndarray:
+        ideal = shot.depth.astype(np.float32)
         z = ideal + rng.standard_normal(ideal.shape, dtype=np.float32) * self.sigma(ideal)
         bias = smooth_field(rng, *ideal.shape) * self.bias_sigma_m
         cap = self.bias_max_m + self.bias_max_per_m * ideal
@@ -114,29 +104,11 @@ class DepthProfile:
             mix = rng.random(z.shape, dtype=np.float32)
             z[flying] = (low + mix * (high - low))[flying]
         if camera.noise.material_artifacts:
-            invalid = camera.material_depth(z, invalid, rgb, segmentation, scene, pose, rng)
+            invalid = camera.material_depth(z, invalid, shot, rng)
         invalid |= (z < self.min_z_m) | (z > self.max_z_m) | ~np.isfinite(z)
         z = np.round(z / self.depth_unit_m) * self.depth_unit_m
         z[invalid] = np.nan
         return z.astype(np.float32)
-
-
-def smooth_field(rng: np.random.Generator, height: int, width: int) -> np.ndarray:
-    """A slowly varying field of unit size: a 4x5 grid of normal draws, bilinearly upsampled."""
-    coarse = rng.normal(0.0, 1.0, (4, 5))
-    rows = np.linspace(0, 3, height)
-    cols = np.linspace(0, 4, width)
-    r0 = np.minimum(rows.astype(int), 2)
-    c0 = np.minimum(cols.astype(int), 3)
-    fr = (rows - r0)[:, None]
-    fc = (cols - c0)[None, :]
-    top, bottom = coarse[r0], coarse[r0 + 1]
-    return (
-        (1 - fr) * (1 - fc) * top[:, c0]
-        + fr * (1 - fc) * bottom[:, c0]
-        + (1 - fr) * fc * top[:, c0 + 1]
-        + fr * fc * bottom[:, c0 + 1]
-    )
 
 
 def depth_edges(depth: np.ndarray, threshold_m: float) -> np.ndarray:

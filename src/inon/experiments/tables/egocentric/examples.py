@@ -37,7 +37,7 @@ from inon.experiments.tables.egocentric.matching import (
 from inon.features.objects import ObjectEmbeddings
 from inon.features.relief import RELIEF_CHANNELS, WINDOW, given_relief, trial_relief
 from inon.features.rgbd import trial_features
-from inon.models.inputs import ModelInputs, model_inputs
+from inon.models.inputs import ModelInputs, scan_inputs
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
 
@@ -97,20 +97,14 @@ def example_arrays(
     color, depth, relief = features.take(keys)
     grasped = [m.pair.grasped for m in matched for _ in m.keys]
     target = [m.pair.target for m in matched for _ in m.keys]
-    vision_delta, language_delta = embeddings.pair_deltas(grasped, target)
+    object_deltas = embeddings.pair_deltas(grasped, target)
     labels = [
         m.label(relation) if own_labels is None else _own_label(own_labels, key, relation)
         for m in matched
         for key in m.keys
     ]
     groups = [index for index, m in enumerate(matched) for _ in m.keys]
-    inputs = model_inputs(
-        color=color,
-        depth=depth,
-        relief=relief,
-        vision_delta=vision_delta,
-        language_delta=language_delta,
-    )
+    inputs = scan_inputs(color, depth, relief, object_deltas)
     return inputs, torch.tensor(labels, dtype=torch.int64), torch.tensor(groups, dtype=torch.int64)
 
 
