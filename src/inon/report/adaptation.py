@@ -11,7 +11,6 @@ from matplotlib.figure import Figure as PlotFigure
 from inon.experiments.studies.adaptation import AdaptationResults, Curve, goal_lines
 from inon.report.context import ReportContext
 from inon.report.document import Block, Bullets, Code, Figure, Image, Paragraph, Section, Table
-from inon.report.errors import ReportError
 from inon.report.figures import _margins, _style, png_bytes
 
 FINETUNED, SCRATCH, IN_DOMAIN, MAJORITY = "#4C72B0", "#C44E52", "#55A868", "#333333"
@@ -100,14 +99,12 @@ def _table(results: AdaptationResults) -> Table:
 
 def read_results(ctx: ReportContext) -> AdaptationResults | None:
     """The adaptation results of the report's folder (checked), or None without them."""
-    found = ctx.results.other.get("adaptation")
-    if found is None:
-        return None
-    path, doc = found
-    try:
-        return AdaptationResults.from_json(doc)
-    except (ValueError, KeyError, TypeError, AttributeError) as error:
-        raise ReportError(f"not adaptation results: {error!r}", path) from None
+    return ctx.read_other(
+        "adaptation",
+        AdaptationResults.from_json,
+        (ValueError, KeyError, TypeError, AttributeError),
+        lambda error: f"not adaptation results: {error!r}",
+    )
 
 
 def adaptation_section(ctx: ReportContext) -> Section:

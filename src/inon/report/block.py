@@ -235,24 +235,7 @@ def figures_markdown(results: Results, goals: Goals) -> str:
             f"| {_fmt(value)} | {_goal(value, goal)} | `{experiment.path.name}`, row "
             f"{record.row}, its curves |"
         )
-    for name, relation, reading, goal in headline:
-        record = _chosen_on_dev(robot, relation, reading)
-        value = _value(record)
-        row = record.row if record else "—"
-        lines.append(
-            f"| {name}, the learned row with the best dev accuracy | {_fmt(value)} "
-            f"| {_goal(value, goal)} | `robotpairs_no_ego.json`, row {row} (chosen on dev) |"
-        )
-    for relation, goal in (("in", g.allpairs_in), ("on", g.allpairs_on)):
-        record = _chosen_on_dev(allpairs, relation, None)
-        value = _value(record)
-        row = record.row if record else "—"
-        lines.append(
-            f"| All Pairs {relation.upper()} >= {_bar(goal)}, the learned row with the best dev "
-            f"accuracy | {_fmt(value)} | {_goal(value, goal)} | `allpairs.json`, row {row} "
-            "(chosen on dev) |"
-        )
-    cv_goals = [
+    chosen_goals = [
         (robot, "robotpairs_no_ego.json", name, relation, reading, goal)
         for name, relation, reading, goal in headline
     ] + [
@@ -266,7 +249,15 @@ def figures_markdown(results: Results, goals: Goals) -> str:
         )
         for relation, goal in (("in", g.allpairs_in), ("on", g.allpairs_on))
     ]
-    for experiment, file, name, relation, reading, goal in cv_goals:
+    for experiment, file, name, relation, reading, goal in chosen_goals:
+        record = _chosen_on_dev(experiment, relation, reading)
+        value = _value(record)
+        row = record.row if record else "—"
+        lines.append(
+            f"| {name}, the learned row with the best dev accuracy | {_fmt(value)} "
+            f"| {_goal(value, goal)} | `{file}`, row {row} (chosen on dev) |"
+        )
+    for experiment, file, name, relation, reading, goal in chosen_goals:
         record = _chosen_on_dev(experiment, relation, reading, by=CV_CHOSEN)
         if record is None:
             continue  # a folder made without the cross-validated rows

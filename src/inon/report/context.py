@@ -4,17 +4,21 @@ table (opened once, on first use), and the images the sections add."""
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, TypeVar
 
 from inon.data import DataError, known_objects
 from inon.objects import ObjectRegistry, ObjectTable, RegistryError
+from inon.records import RecordError
 from inon.report.document import Asset
 from inon.report.errors import ReportError
 from inon.report.results_reader import Results
 from inon.trials import TrialDataset, TrialsError
 
 FIGURES_DIR = "figures"
+T = TypeVar("T")
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 
 
@@ -69,3 +73,21 @@ class ReportContext:
                     raise ReportError(f"cannot load the object table: {error}") from error
                 self._objects = f"the object data is not installed ({error}); pass --root DATA"
         return self._objects
+
+    def read_other(
+        self,
+        name: str,
+        parse: Callable[[Any], T],
+        errors: tuple[type[Exception], ...] = (RecordError,),
+        describe: Callable[[Exception], str] = str,
+    ) -> T | None:
+        """The results folder's `name` file parsed (checked), or None without it; a parse
+        error among `errors` is a ReportError naming the file (its text `describe`d)."""
+        found = self.results.other.get(name)
+        if found is None:
+            return None
+        path, doc = found
+        try:
+            return parse(doc)
+        except errors as error:
+            raise ReportError(describe(error), path) from None

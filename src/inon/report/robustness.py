@@ -15,10 +15,8 @@ from inon.experiments.studies.robustness_records import (
     majority_text,
 )
 from inon.features.rgbd import FULL_WIDTH
-from inon.records import RecordError
 from inon.report.context import ReportContext, safe_name
 from inon.report.document import Block, Code, Figure, Image, Paragraph, Section, Table
-from inon.report.errors import ReportError
 from inon.report.figures import _margins, _style, png_bytes
 from inon.trials import Trial, TrialDataset, TrialsError
 
@@ -146,14 +144,7 @@ def _hard_blocks(ctx: ReportContext, results: RobustnessResults) -> list[Block]:
 
 def read_results(ctx: ReportContext) -> RobustnessResults | None:
     """The robustness results of the report's folder (checked), or None without them."""
-    found = ctx.results.other.get("robustness")
-    if found is None:
-        return None
-    path, doc = found
-    try:
-        return RobustnessResults.from_json(doc)
-    except RecordError as error:
-        raise ReportError(str(error), path) from None
+    return ctx.read_other("robustness", RobustnessResults.from_json)
 
 
 def robustness_section(ctx: ReportContext) -> Section:
