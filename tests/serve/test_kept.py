@@ -118,6 +118,34 @@ def test_the_size_cap_drops_the_oldest_unlabelled_never_a_labelled_one(tmp_path:
         assert more not in left
 
 
+def test_a_store_kept_by_writers_that_counted_the_total_themselves_is_upgraded(
+    tmp_path: Path,
+) -> None:
+    """A version 1 store (no triggers: each writer added to the total) opens as version 2,
+    its total still right and kept right from then on; a newer store is refused."""
+    with KeptStore(tmp_path / "kept") as store:
+        first = store.get(keep_one(store, 1)).scans_bytes
+    db = sqlite3.connect(tmp_path / "kept" / DB_NAME)
+    with db:
+        db.execute("DROP TRIGGER answers_bytes_added")
+        db.execute("DROP TRIGGER answers_bytes_dropped")
+        db.execute("UPDATE meta SET value = 1 WHERE key = 'version'")
+    db.close()
+    with KeptStore(tmp_path / "kept", max_bytes=int(2.5 * first)) as store:
+        assert store.counts()["bytes"] == first
+        ids = [keep_one(store, seed) for seed in range(2, 5)]  # the cap drops the oldest
+        kept = store.newest(100)
+        assert store.counts()["bytes"] == sum(a.scans_bytes for a in kept)
+        assert ids[-1] in {a.id for a in kept} and store.verify().ok
+    db = sqlite3.connect(tmp_path / "kept" / DB_NAME)
+    assert db.execute("SELECT value FROM meta WHERE key = 'version'").fetchone()[0] == 2
+    with db:
+        db.execute("UPDATE meta SET value = 3 WHERE key = 'version'")
+    db.close()
+    with pytest.raises(KeptError, match="newer inon"):
+        KeptStore(tmp_path / "kept")
+
+
 def test_verify_reports_missing_and_damaged_files_and_orphans(tmp_path: Path) -> None:
     folder = tmp_path / "kept"
     with KeptStore(folder) as store:

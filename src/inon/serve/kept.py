@@ -8,12 +8,13 @@ A store is a folder:
                                 post_rgb, post_depth), as the model was given them
 
 Writing an answer (`KeptStore.keep`): the scan file is written to a temporary name and renamed
-(so a file under its final name is whole), then the record goes in in one transaction that also
-adds its size to the store's running total. A record therefore only ever points at a file that
-exists; a process killed between the two leaves a scan file without a record (an *orphan*:
-the answer in flight, which no client was told was kept). The writer's process id is in the
-file's name, so the next store opened on the folder removes the orphans of writers that are no
-longer running (and never those of a live writer, which may be about to commit).
+(so a file under its final name is whole), then the record goes in in one statement, whose
+transaction also adds its size to the store's running total (a trigger). A record therefore
+only ever points at a file that exists; a process killed between the two leaves a scan file
+without a record (an *orphan*: the answer in flight, which no client was told was kept). The
+writer's process id is in the file's name, so the next store opened on the folder removes the
+orphans of writers that are no longer running (and never those of a live writer, which may be
+about to commit).
 
 Durability: SQLite in WAL mode with synchronous=NORMAL. A committed record survives its process
 being killed (kill -9, the OOM killer) at any moment; a power cut may lose the last moments'
@@ -44,12 +45,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
-from inon._io import _UMASK
 from inon.data.cache import cache_dir
 from inon.serve.errors import KeptError
 from inon.serve.kept_scans import KeptScans, read_scan_file, scan_file_bytes
 
-STORE_VERSION = 1
+# 2: the running size total is kept by triggers on the answers table (1: by each writer).
+STORE_VERSION = 2
 DB_NAME = "kept.sqlite"
 SCANS_DIR = "scans"
 KEEP_DIRNAME = "kept"  # the default store under inon's data folder
@@ -61,7 +62,6 @@ _TEMP_NAME = re.compile(r"^\.(?P<id>[0-9a-f]{32})-w(?P<pid>\d+)\.scans\.tmp$")
 Relation = Literal["in", "on"]
 
 _SCHEMA = """
-CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);
 CREATE TABLE IF NOT EXISTS answers (
     id TEXT PRIMARY KEY,
     created REAL NOT NULL,
@@ -83,7 +83,26 @@ CREATE TABLE IF NOT EXISTS answers (
 );
 CREATE INDEX IF NOT EXISTS answers_unlabelled ON answers (created)
     WHERE label_in IS NULL AND label_on IS NULL;
+CREATE TRIGGER IF NOT EXISTS answers_bytes_added AFTER INSERT ON answers BEGIN
+    UPDATE meta SET value = value + NEW.scans_bytes WHERE key = 'bytes';
+END;
+CREATE TRIGGER IF NOT EXISTS answers_bytes_dropped AFTER DELETE ON answers BEGIN
+    UPDATE meta SET value = value - OLD.scans_bytes WHERE key = 'bytes';
+END;
 """
+
+
+def _statements(script: str) -> list[str]:
+    """A script's SQL statements, each whole (a trigger's body holds semicolons of its own)."""
+    statements, pending = [], ""
+    for line in script.splitlines(keepends=True):
+        pending += line
+        if sqlite3.complete_statement(pending):
+            statements.append(pending.strip())
+            pending = ""
+    return statements
+
+
 _COLUMNS = (
     "rowid, id, created, source, grasped, target, target_location, answer, model, scans, "
     "scans_bytes, scans_sha256, height, width, label_in, label_on, skipped, labelled"
@@ -209,15 +228,23 @@ class KeptStore:
                 raise KeptError(f"SQLite refused WAL mode here (got {mode})", self.folder)
             self._db.execute("PRAGMA synchronous = NORMAL")
             with self._transaction():
-                for statement in _SCHEMA.split(";"):
-                    if statement.strip():
-                        self._db.execute(statement)
+                self._db.execute(
+                    "CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL)"
+                )
                 self._db.execute(
                     "INSERT OR IGNORE INTO meta VALUES ('version', ?), ('bytes', 0)",
                     (STORE_VERSION,),
                 )
                 version = self._db.execute("SELECT value FROM meta WHERE key='version'")
                 found = version.fetchone()[0]
+                if found <= STORE_VERSION:
+                    for statement in _statements(_SCHEMA):
+                        self._db.execute(statement)
+                    # A store of version 1 gains the triggers; an inon that keeps the total
+                    # itself (version 1) then refuses the store rather than count twice.
+                    self._db.execute(
+                        "UPDATE meta SET value = ? WHERE key = 'version'", (STORE_VERSION,)
+                    )
             if found > STORE_VERSION:
                 raise KeptError(
                     f"kept by a newer inon (store version {found}, this reads {STORE_VERSION})",
@@ -292,19 +319,20 @@ class KeptStore:
         )
         try:
             with self._lock:
-                with self._transaction() as db:
-                    db.execute(
-                        "INSERT INTO answers (id, created, source, grasped, target, "
-                        "target_location, answer, model, scans, scans_bytes, scans_sha256, "
-                        "height, width) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                        row,
-                    )
-                    total = db.execute(
-                        "UPDATE meta SET value = value + ? WHERE key = 'bytes' RETURNING value",
-                        (len(data),),
+                # One statement, so one transaction of its own; a trigger adds the size to
+                # the running total in it.
+                self._db.execute(
+                    "INSERT INTO answers (id, created, source, grasped, target, "
+                    "target_location, answer, model, scans, scans_bytes, scans_sha256, "
+                    "height, width) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    row,
+                )
+                if self.max_bytes is not None:
+                    total = self._db.execute(
+                        "SELECT value FROM meta WHERE key = 'bytes'"
                     ).fetchone()[0]
-                if self.max_bytes is not None and total > self.max_bytes:
-                    self._prune_locked(spare=answer_id)
+                    if total > self.max_bytes:
+                        self._prune_locked(spare=answer_id)
         except sqlite3.Error as error:
             with contextlib.suppress(OSError):
                 path.unlink()
@@ -318,9 +346,15 @@ class KeptStore:
             self._made_dirs.add(folder.name)
         temporary = folder / f".{path.name}.tmp"
         try:
-            with open(temporary, "wb") as handle:
-                handle.write(data)
-            os.chmod(temporary, 0o666 & ~_UMASK)
+            # os-level calls: a buffered file object costs more than the 40 kB write itself.
+            # The mode is a plain open()'s (0o666 less the umask).
+            descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
+            try:
+                view = memoryview(data)
+                while view:
+                    view = view[os.write(descriptor, view) :]
+            finally:
+                os.close(descriptor)
             os.replace(temporary, path)
         except OSError as error:
             with contextlib.suppress(OSError):
@@ -350,8 +384,8 @@ class KeptStore:
                         break
                     gone.append((relative, size))
                     freed += size
+                    # a trigger takes its size off the running total
                     db.execute("DELETE FROM answers WHERE id = ?", (answer_id,))
-                db.execute("UPDATE meta SET value = value - ? WHERE key = 'bytes'", (freed,))
             for relative, _ in gone:
                 with contextlib.suppress(FileNotFoundError):
                     (self.folder / relative).unlink()
