@@ -37,18 +37,23 @@ def test_first_trials_keeps_the_first_n_of_every_pair() -> None:
         first_trials(examples, 0)
 
 
-def test_diagnosis_chooses_on_dev_and_reports_train_curves(
-    small_trials: Path, ycb_root: Path, tmp_path: Path
-) -> None:
-    result = run_ego_diagnosis(
-        small_trials,
+def _diagnosis(small_trials: Path, ycb_root: Path, **options: object) -> EgoDiagnosis:
+    """IN on the robot's labels, seeds 1 and 2 of 2 epochs, at 1 and 2 trials per pair (unless
+    `options` say otherwise)."""
+    settings: dict = dict(
         ctx=prepare(ycb_root),
         config=TrainConfig(seeds=(1, 2), epochs=2),
         labels="robot",
         relations=("in",),
         sizes=(1, 2),
-        augmentations=(Augmentation(flip=True, shift=1),),
     )
+    return run_ego_diagnosis(small_trials, **(settings | options))
+
+
+def test_diagnosis_chooses_on_dev_and_reports_train_curves(
+    small_trials: Path, ycb_root: Path, tmp_path: Path
+) -> None:
+    result = _diagnosis(small_trials, ycb_root, augmentations=(Augmentation(flip=True, shift=1),))
     json.dumps(result.to_json())
     found = result.relations["in"]
     settings = found.settings
@@ -75,13 +80,10 @@ def test_cli_refuses_bad_sizes(small_trials: Path, tmp_path: Path) -> None:
 def test_augmentations_at_a_chosen_size_and_train_scored_on_fixed_trials(
     small_trials: Path, ycb_root: Path
 ) -> None:
-    result = run_ego_diagnosis(
+    result = _diagnosis(
         small_trials,
-        ctx=prepare(ycb_root),
+        ycb_root,
         config=TrainConfig(seeds=(1,), epochs=1),
-        labels="robot",
-        relations=("in",),
-        sizes=(1, 2),
         augmentations=(Augmentation(shift=1),),
         augment_size=1,
         train_eval_trials=1,
@@ -103,14 +105,7 @@ def test_a_size_beyond_the_trials_of_a_train_pair_is_an_error(
 ) -> None:
     # small_trials holds two trials of every pair: three per pair cannot be trained on.
     with pytest.raises(ExperimentError, match="3 trials per train pair asked.*only 2"):
-        run_ego_diagnosis(
-            small_trials,
-            ctx=prepare(ycb_root),
-            config=TrainConfig(seeds=(1,), epochs=1),
-            labels="robot",
-            relations=("in",),
-            sizes=(1, 3),
-        )
+        _diagnosis(small_trials, ycb_root, config=TrainConfig(seeds=(1,), epochs=1), sizes=(1, 3))
 
 
 def test_cli_refuses_an_unknown_relation(small_trials: Path) -> None:
@@ -136,16 +131,8 @@ def test_robotpairs_refuses_a_bad_or_misplaced_augmentation(small_trials: Path) 
 def _diagnose(
     small_trials: Path, ycb_root: Path, parts: Path | None, **options: object
 ) -> EgoDiagnosis:
-    settings: dict = dict(
-        ctx=prepare(ycb_root),
-        config=TrainConfig(seeds=(1, 2), epochs=2),
-        labels="robot",
-        relations=("in",),
-        sizes=(1, 2),
-        augmentations=(),
-        parts=parts,
-    )
-    return run_ego_diagnosis(small_trials, **(settings | options))
+    """A diagnosis without augmentation, its finished settings kept in `parts`."""
+    return _diagnosis(small_trials, ycb_root, augmentations=(), parts=parts, **options)
 
 
 def test_each_finished_setting_is_kept_and_a_rerun_reads_it(

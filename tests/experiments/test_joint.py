@@ -9,13 +9,13 @@ from pathlib import Path
 import pytest
 from typer.testing import CliRunner
 
+from curvecases import dataset_curve
 from inon.cli import app
 from inon.data import load_all_pairs, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.spec import EGO_GEOMETRY_ROWS, TABLE_II_ROWS
-from inon.experiments.studies.learning_curve import run_learning_curve
 from inon.experiments.tables.egocentric import (
     render_markdown,
     run_egocentric_experiment,
@@ -63,17 +63,7 @@ def test_joint_rows_are_the_learning_curves_joint_model_with_the_robot_pairs_fig
     assert "joint_with" not in plain.meta
     # The learning curve's joint model on the same trials (every train pair, 2 seeds) gives
     # the same dev and test accuracy per seed, bit for bit.
-    curve = run_learning_curve(
-        small_trials,
-        small_trials,
-        ctx=ctx,
-        config=CONFIG,
-        sizes=(1000,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
-        joint=True,
-    )
+    curve = dataset_curve(small_trials, small_trials, ctx, config=CONFIG, sizes=(1000,), joint=True)
     (point,) = curve.points
     assert point.joint is not None
     by_fold = {r.fold: r for r in joint.records if r.row == EGO.label}

@@ -12,6 +12,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from curvecases import dataset_curve
 from inon.choices import Relation
 from inon.cli import app
 from inon.data import load_all_pairs, load_robot_pairs
@@ -47,21 +48,6 @@ class _CurveSettings(TypedDict):
 def ctx(objects: ObjectTable, embeddings: ObjectEmbeddings, ycb_root: Path) -> ExperimentContext:
     return ExperimentContext(
         objects, load_all_pairs(ycb_root), load_robot_pairs(ycb_root), embeddings, "digest"
-    )
-
-
-def dataset_curve(pretrain: Path, finetune: Path, ctx: ExperimentContext) -> LearningCurve:
-    """A one-seed, one-epoch IN curve pretrained on every pair of `pretrain`, fine-tuned on
-    3 pairs of `finetune` by their trials' labels."""
-    return run_learning_curve(
-        pretrain,
-        finetune,
-        ctx=ctx,
-        config=TrainConfig(seeds=(1,), epochs=1),
-        sizes=(3,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
     )
 
 
@@ -278,16 +264,8 @@ def test_joined_renumbers_the_second_sets_groups_and_refuses_other_inputs() -> N
 def test_a_joint_curve_trains_on_both_sets_and_scores_the_pretrained_model_alone(
     small_trials: Path, ctx: ExperimentContext
 ) -> None:
-    result = run_learning_curve(
-        small_trials,
-        small_trials,
-        ctx=ctx,
-        config=TrainConfig(seeds=(1, 2), epochs=1),
-        sizes=(3,),
-        relations=("in",),
-        pretrain_pairs="dataset",
-        finetune_labels="trials",
-        joint=True,
+    result = dataset_curve(
+        small_trials, small_trials, ctx, config=TrainConfig(seeds=(1, 2), epochs=1), joint=True
     )
     (point,) = result.points
     assert set(point.to_json()) == {"relation", "pairs", "scratch", "pretrained", "joint"}

@@ -27,7 +27,6 @@ from inon.experiments.tables.physics_row import physics_records
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
 from inon.objects import ObjectTable
-from physicalcases import physical_data
 
 QUICK = TrainConfig(seeds=(1, 2), epochs=2)
 
@@ -37,7 +36,7 @@ def _row(rows: Sequence[Row], label: str) -> Row:
 
 
 @pytest.fixture(scope="module")
-def robot_subset(ycb_root: Path, objects: ObjectTable) -> RobotPairs:
+def prior_pairs(ycb_root: Path, objects: ObjectTable) -> RobotPairs:
     """Four container-target Robot Pairs of every fold (a prior of every Robot Pair would be
     a minute of physics)."""
     robot = load_robot_pairs(ycb_root, objects=objects)
@@ -45,16 +44,6 @@ def robot_subset(ycb_root: Path, objects: ObjectTable) -> RobotPairs:
     for fold in ("train", "dev", "test"):
         kept += [p for p in robot.pairs if p.fold == fold and p.label_in is not None][:4]
     return RobotPairs(kept, [], robot.keep_maybe)
-
-
-@pytest.fixture(scope="module")
-def physical(
-    ycb_root: Path,
-    objects: ObjectTable,
-    robot_subset: RobotPairs,
-    tmp_path_factory: pytest.TempPathFactory,
-) -> PhysicalData:
-    return physical_data(ycb_root, objects, robot_subset, tmp_path_factory.mktemp("prior"))
 
 
 def test_vote_shares_round_to_the_three_way_labels(ycb_root: Path) -> None:
@@ -88,7 +77,7 @@ def test_soft_and_geometry_all_pairs_rows_train_and_pretrain(
 
 def test_geometry_and_prior_robot_rows_under_both_readings(
     embeddings: ObjectEmbeddings,
-    robot_subset: RobotPairs,
+    prior_pairs: RobotPairs,
     physical: PhysicalData,
     ycb_root: Path,
     tmp_path: Path,
@@ -96,20 +85,20 @@ def test_geometry_and_prior_robot_rows_under_both_readings(
     row = _row(ROBOT_PHYSICAL_ROWS, "L+V+G+P")
     for reading in ("labelled", "paper"):
         records = robot_no_ego_row(
-            embeddings, read_on(robot_subset, reading), "on", row, QUICK, None, physical
+            embeddings, read_on(prior_pairs, reading), "on", row, QUICK, None, physical
         )
         assert {r.on_reading for r in records} == {reading}
         assert all(r.paper is None for r in records)  # the paper has no such row
     with pytest.raises(PhysicalDataError, match="physics prior"):
         no_prior = PhysicalData(physical.geometry, None, physical.votes)
-        robot_no_ego_row(embeddings, robot_subset, "in", row, QUICK, None, no_prior)
+        robot_no_ego_row(embeddings, prior_pairs, "in", row, QUICK, None, no_prior)
 
 
 def test_physics_row_chooses_its_rule_on_train(
-    robot_subset: RobotPairs, physical: PhysicalData
+    prior_pairs: RobotPairs, physical: PhysicalData
 ) -> None:
     assert physical.prior is not None
-    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
+    folds = {f: prior_pairs.get(f, "in") for f in FOLDS}
     records = physics_records("robotpairs", physical.prior, "in", folds)
     assert [r.fold for r in records] == ["dev", "test"]
     for record in records:
@@ -143,12 +132,12 @@ def test_people_row_is_the_majority_of_three_people(ycb_root: Path, objects: Obj
 
 
 def test_linear_row_chooses_its_penalty_on_dev(
-    robot_subset: RobotPairs, physical: PhysicalData
+    prior_pairs: RobotPairs, physical: PhysicalData
 ) -> None:
     from inon.experiments.engine.spec import LINEAR_ROW
     from inon.experiments.tables.linear import L2_GRID, linear_features, linear_records
 
-    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
+    folds = {f: prior_pairs.get(f, "in") for f in FOLDS}
     features = linear_features(physical, folds["train"])
     assert features.shape == (len(folds["train"]), GEOMETRY_DIM + 2)
     assert features[:, -2:].min() >= -1 and features[:, -2:].max() <= 1  # 2 x share - 1
@@ -182,12 +171,12 @@ def test_linear_row_chooses_its_penalty_on_dev(
 
 
 def test_linear_rows_of_each_feature_set_and_the_ablation_table(
-    ycb_root: Path, robot_subset: RobotPairs, physical: PhysicalData
+    ycb_root: Path, prior_pairs: RobotPairs, physical: PhysicalData
 ) -> None:
     from inon.experiments.tables.ablation_table import ablation_markdown
     from inon.experiments.tables.linear import FEATURE_SETS, linear_features, linear_records
 
-    folds = {f: robot_subset.get(f, "in") for f in FOLDS}
+    folds = {f: prior_pairs.get(f, "in") for f in FOLDS}
     widths = {f: linear_features(physical, folds["train"], f).shape[1] for f in FEATURE_SETS}
     assert widths == {"G": GEOMETRY_DIM, "P": 2, "G+P": GEOMETRY_DIM + 2}
     records = []
@@ -216,7 +205,7 @@ def test_a_context_can_leave_the_learned_physical_rows_out(
     ycb_root: Path,
     objects: ObjectTable,
     embeddings: ObjectEmbeddings,
-    robot_subset: RobotPairs,
+    prior_pairs: RobotPairs,
     physical: PhysicalData,
 ) -> None:
     from dataclasses import replace
@@ -227,7 +216,7 @@ def test_a_context_can_leave_the_learned_physical_rows_out(
     from inon.experiments.tables.objectdata_jobs import robot_rows
 
     all_pairs = load_all_pairs(ycb_root)
-    ctx = ExperimentContext(objects, all_pairs, robot_subset, embeddings, "digest", physical)
+    ctx = ExperimentContext(objects, all_pairs, prior_pairs, embeddings, "digest", physical)
     assert set(ALLPAIRS_PHYSICAL_ROWS) <= set(allpairs_rows(ctx))  # the data is there
     assert set(ROBOT_PHYSICAL_ROWS) <= set(robot_rows(ctx))
     assert "physical_rows" not in ctx.metadata()  # earlier results keep their stage keys

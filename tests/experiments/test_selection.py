@@ -26,7 +26,6 @@ from inon.experiments.tables.linear import (
 from inon.features import ObjectEmbeddings
 from inon.features.geometry import GEOMETRY_DIM
 from inon.objects import ObjectTable
-from physicalcases import physical_data
 
 TARGETS = ("065-j_cups", "027-skillet")  # train targets: a cup and a flat one
 
@@ -43,23 +42,13 @@ def robot(ycb_root: Path, objects: ObjectTable) -> RobotPairs:
 
 
 @pytest.fixture(scope="module")
-def subset(robot: RobotPairs) -> RobotPairs:
+def prior_pairs(robot: RobotPairs) -> RobotPairs:
     """The Robot Pairs onto a few targets of every fold (a prior of every pair is a minute)."""
     targets = set(TARGETS)
     for fold in ("dev", "test"):  # and the first two targets of dev and test
         targets |= set(list(dict.fromkeys(p.target for p in robot.pairs if p.fold == fold))[:2])
     kept = [p for p in robot.pairs if p.target in targets and p.label_in is not None]
     return RobotPairs(kept, [], robot.keep_maybe)
-
-
-@pytest.fixture(scope="module")
-def physical(
-    ycb_root: Path,
-    objects: ObjectTable,
-    subset: RobotPairs,
-    tmp_path_factory: pytest.TempPathFactory,
-) -> PhysicalData:
-    return physical_data(ycb_root, objects, subset, tmp_path_factory.mktemp("prior"))
 
 
 def test_object_splits_share_no_object_and_depend_on_names_and_seed_only(
@@ -90,9 +79,9 @@ def test_object_splits_share_no_object_and_depend_on_names_and_seed_only(
 
 
 def test_correction_features_are_the_smoothed_logits_of_the_prior(
-    subset: RobotPairs, physical: PhysicalData, embeddings: ObjectEmbeddings
+    prior_pairs: RobotPairs, physical: PhysicalData, embeddings: ObjectEmbeddings
 ) -> None:
-    pairs = subset.get("train", "in")
+    pairs = prior_pairs.get("train", "in")
     logits = prior_logits(physical, [(p.grasped, p.target) for p in pairs])
     assert physical.prior is not None
     for pair, row in zip(pairs, logits, strict=True):
@@ -113,9 +102,9 @@ def test_correction_features_are_the_smoothed_logits_of_the_prior(
 
 
 def test_cv_selection_chooses_on_train_dev_folds_and_never_on_test(
-    subset: RobotPairs, physical: PhysicalData, embeddings: ObjectEmbeddings
+    prior_pairs: RobotPairs, physical: PhysicalData, embeddings: ObjectEmbeddings
 ) -> None:
-    folds = {f: subset.get(f, "in") for f in FOLDS}
+    folds = {f: prior_pairs.get(f, "in") for f in FOLDS}
     cv = CVConfig(k=3, repeats=4)
     records = linear_records(
         "robotpairs", physical, "in", folds, correction=True, select="cv", cv=cv

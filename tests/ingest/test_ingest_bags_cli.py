@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -169,15 +170,21 @@ def test_an_interrupted_run_keeps_the_finished_trials_indexed(
     assert (len(report.added), len(report.already_present)) == (1, 2)
 
 
-def _ingested(
-    out: Path, bag_folder: Path, ycb_root: Path
-) -> tuple[tuple[str, ...], TrialDataset, dict[str, Trial]]:
-    """The bags ingested into `out` by the command: its arguments (to run it again), the
-    dataset and its trials as first written."""
+class Ingested(NamedTuple):
+    out: Path
+    args: tuple[str, ...]  # the command's arguments, to run it again
+    dataset: TrialDataset
+    expected: dict[str, Trial]  # its trials as first written
+
+
+@pytest.fixture()
+def ingested(tmp_path: Path, bag_folder: Path, ycb_root: Path) -> Ingested:
+    """The bags ingested into tmp_path/ds by the command."""
+    out = tmp_path / "ds"
     args = ("ingest", "bags", str(bag_folder), "--out", str(out), "--data-root", str(ycb_root))
     assert run(*args)[0] == 0
     dataset = TrialDataset.open(out)
-    return args, dataset, {key: dataset[key] for key in dataset}
+    return Ingested(out, args, dataset, {key: dataset[key] for key in dataset})
 
 
 def _rerun_recreating_two(args: tuple[str, ...], out: Path) -> tuple[str, TrialDataset]:
@@ -189,11 +196,8 @@ def _rerun_recreating_two(args: tuple[str, ...], out: Path) -> tuple[str, TrialD
     return stdout, TrialDataset.open(out)
 
 
-def test_a_rerun_recreates_deleted_and_truncated_trial_files(
-    tmp_path: Path, bag_folder: Path, ycb_root: Path
-) -> None:
-    out = tmp_path / "ds"
-    args, dataset, expected = _ingested(out, bag_folder, ycb_root)
+def test_a_rerun_recreates_deleted_and_truncated_trial_files(ingested: Ingested) -> None:
+    out, args, dataset, expected = ingested
     deleted, truncated, _ = sorted(dataset.keys())
     dataset.trial_path(deleted).unlink()
     file = dataset.trial_path(truncated)
@@ -206,10 +210,9 @@ def test_a_rerun_recreates_deleted_and_truncated_trial_files(
 
 
 def test_a_rerun_recreates_a_flipped_byte_and_a_file_copied_over_another(
-    tmp_path: Path, bag_folder: Path, ycb_root: Path
+    ingested: Ingested,
 ) -> None:
-    out = tmp_path / "ds"
-    args, dataset, expected = _ingested(out, bag_folder, ycb_root)
+    out, args, dataset, expected = ingested
     flipped, copied_over, source = sorted(dataset.keys())
     file = dataset.trial_path(flipped)
     data = bytearray(file.read_bytes())
