@@ -3,6 +3,7 @@
 A crash or a bad input never leaves a half-written file under the final name. The temporary
 file (`.NAME.XXXXXXXX.tmp`) is locked (flock) while it is written, so the next run can tell
 one a killed process left (`remove_stale_temporaries`) from one being written now.
+`read_bytes` reads a whole file, its error naming the file and the OS's reason.
 """
 
 from __future__ import annotations
@@ -18,6 +19,16 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
+
+from inon.errors import InonError
+
+
+def read_bytes(path: Path, error: type[InonError], what: str) -> bytes:
+    """The file's bytes; an unreadable file is `error` "cannot read WHAT: REASON" naming it."""
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise error(f"cannot read {what}: {exc.strerror}", path) from exc
 
 
 @contextlib.contextmanager

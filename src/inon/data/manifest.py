@@ -11,6 +11,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from inon._io import read_bytes
 from inon.data.errors import DataError
 
 
@@ -46,10 +47,7 @@ def load_manifest(path: str | Path | None = None) -> Manifest:
         source: str | Path = "inon/data/MANIFEST.json"
     else:
         source = Path(path)
-        try:
-            raw = source.read_bytes()
-        except OSError as exc:
-            raise DataError(f"cannot read manifest: {exc.strerror}", source) from exc
+        raw = read_bytes(source, DataError, "manifest")
     try:
         doc = json.loads(raw)
         files = tuple(

@@ -26,6 +26,7 @@ import numpy as np
 import torch
 from PIL import Image, UnidentifiedImageError
 
+from inon._io import read_bytes
 from inon._pil import to_rgb
 from inon.choices import CROPS, DEFAULT_CROP, Crop
 from inon.features.errors import FeatureError
@@ -57,10 +58,7 @@ def load_image(path: Path) -> Image.Image:
 
 
 def image_digest(path: Path) -> str:
-    try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()
-    except OSError as exc:
-        raise FeatureError(f"cannot read image: {exc.strerror}", path) from exc
+    return hashlib.sha256(read_bytes(path, FeatureError, "image")).hexdigest()
 
 
 # The turntable occupies the same part of every YCB photo (a fixed rig), as fractions of

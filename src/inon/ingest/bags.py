@@ -196,30 +196,14 @@ class _Bag:
             raise IngestError("no such bag", path)
         self.path = path
         self._own_types: dict[int, Any] = {}  # connection id -> typestore of its own types
+        self.reader: Any = None  # the storage's open reader, from `__enter__` on
 
+    # Provided by each storage: opening its reader (`__enter__`), the connections' digests,
+    # and the first / last / nearest message of a set of connections.
     def __enter__(self) -> _Bag:
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        raise NotImplementedError
-
-    # Provided by each storage: the connections, their digests and definitions, and the
-    # first / last / nearest message of a set of connections.
-    def all_connections(self) -> list[Any]:
         raise NotImplementedError
 
     def digest(self, connection: Any) -> str:
-        raise NotImplementedError
-
-    def definition(self, connection: Any) -> Any:
-        raise NotImplementedError
-
-    @property
-    def start_time(self) -> int:
-        raise NotImplementedError
-
-    @property
-    def end_time(self) -> int:
         raise NotImplementedError
 
     def first(self, connections: list[Any]) -> Frame:
@@ -231,7 +215,24 @@ class _Bag:
     def nearest_to(self, connections: list[Any], timestamp: int) -> Frame:
         raise NotImplementedError
 
-    # Shared.
+    # Shared: both storages' readers (`Ros1Bag`, rosbag2's `Reader`) have these.
+    def __exit__(self, *_: object) -> None:
+        self.reader.close()
+
+    def all_connections(self) -> list[Any]:
+        return list(self.reader.connections)
+
+    def definition(self, connection: Any) -> Any:
+        return connection.msgdef
+
+    @property
+    def start_time(self) -> int:
+        return self.reader.start_time
+
+    @property
+    def end_time(self) -> int:
+        return self.reader.end_time
+
     def nearest(self, connections: list[Any], seconds_from_start: float) -> Frame:
         """The message nearest `seconds_from_start` after the bag's first message."""
         start_time, end_time = self.start_time, self.end_time
@@ -285,46 +286,31 @@ class _Ros1Bag(_Bag):
     ros1 = True
 
     def __enter__(self) -> _Ros1Bag:
-        self.bag = Ros1Bag.open(self.path)
+        self.reader = Ros1Bag.open(self.path)
         return self
-
-    def __exit__(self, *_: object) -> None:
-        self.bag.close()
-
-    def all_connections(self) -> list[Any]:
-        return list(self.bag.connections)
 
     def digest(self, connection: Any) -> str:
         return connection.md5sum
 
-    def definition(self, connection: Any) -> Any:
-        return connection.msgdef
-
-    @property
-    def start_time(self) -> int:
-        return self.bag.start_time
-
-    @property
-    def end_time(self) -> int:
-        return self.bag.end_time
-
     def _frame_at(self, connections: list[Any], entry: IndexEntry | None) -> Frame:
         if entry is None:
             raise IngestError(f"topic {connections[0].topic!r} yields no messages")
-        connection_id, raw = self.bag.read(entry)
+        connection_id, raw = self.reader.read(entry)
         by_id = {c.id: c for c in connections}
         if connection_id not in by_id:
             raise IngestError("bag index points at a message of another topic: damaged")
         return self.frame(by_id[connection_id], entry.timestamp, raw)
 
     def first(self, connections: list[Any]) -> Frame:
-        return self._frame_at(connections, self.bag.first(c.id for c in connections))
+        return self._frame_at(connections, self.reader.first(c.id for c in connections))
 
     def last(self, connections: list[Any]) -> Frame:
-        return self._frame_at(connections, self.bag.last(c.id for c in connections))
+        return self._frame_at(connections, self.reader.last(c.id for c in connections))
 
     def nearest_to(self, connections: list[Any], timestamp: int) -> Frame:
-        return self._frame_at(connections, self.bag.nearest((c.id for c in connections), timestamp))
+        return self._frame_at(
+            connections, self.reader.nearest((c.id for c in connections), timestamp)
+        )
 
 
 class _Ros2Bag(_Bag):
@@ -339,25 +325,8 @@ class _Ros2Bag(_Bag):
         self.reader.open()
         return self
 
-    def __exit__(self, *_: object) -> None:
-        self.reader.close()
-
-    def all_connections(self) -> list[Any]:
-        return list(self.reader.connections)
-
     def digest(self, connection: Any) -> str:
         return connection.digest
-
-    def definition(self, connection: Any) -> Any:
-        return connection.msgdef
-
-    @property
-    def start_time(self) -> int:
-        return self.reader.start_time
-
-    @property
-    def end_time(self) -> int:
-        return self.reader.end_time
 
     def first(self, connections: list[Any]) -> Frame:
         for connection, timestamp, raw in self.reader.messages(connections):

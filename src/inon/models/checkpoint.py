@@ -20,7 +20,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load, save
 
 from inon import __version__
-from inon._io import write_bytes
+from inon._io import read_bytes, write_bytes
 from inon.errors import InonError, short_reason
 
 FORMAT = "inon-checkpoint"
@@ -69,10 +69,7 @@ def load_checkpoint(
 ) -> tuple[dict[str, torch.Tensor], dict[str, Any]]:
     """Weights and metadata; `expect` lists metadata keys that must match (e.g. encoders)."""
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except OSError as exc:
-        raise CheckpointError(f"cannot read checkpoint: {exc.strerror}", path) from exc
+    raw = read_bytes(path, CheckpointError, "checkpoint")
     try:
         tensors = load(raw)
         # safetensors keeps string metadata in its JSON header, after an 8-byte length.
