@@ -7,10 +7,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from inon.data import RobotPair, RobotPairs
+from inon.data import RobotPair, RobotPairs, load_robot_pairs
 from inon.trials import Trial
 
 Scans = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # pre/post RGB, pre/post depth
@@ -130,6 +131,18 @@ def outcome_pairs(
         on_count = on_only if isinstance(on_only, int) else on_only[fold]
         chosen += [p for p in robot.get(fold, "on") if p.label_in is None][:on_count]
     return chosen
+
+
+# The studies' tests' Robot Pairs per fold (adaptation, robustness): half labelled IN yes,
+# half no (`study_pairs`).
+STUDY_PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
+
+
+def study_pairs(ycb_root: Path) -> list[RobotPair]:
+    """`outcome_pairs` of the paper's Robot Pairs: `STUDY_PAIRS_PER_FOLD` IN pairs per fold
+    and two ON-only ones."""
+    in_each = {fold: count // 2 for fold, count in STUDY_PAIRS_PER_FOLD.items()}
+    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 def outcome_trial(pair: RobotPair, trial: int, seed: int, scene: Scene) -> Trial:

@@ -13,7 +13,6 @@ import pytest
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import RobotPair, load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
@@ -28,18 +27,12 @@ from inon.experiments.studies.adaptation import (
 from inon.experiments.training.finetune import start_from
 from inon.report.build import build_report
 from inon.trials import TrialDataset
-from trialcases import outcome_pairs, outcome_trial, table_scene
+from trialcases import STUDY_PAIRS_PER_FOLD, outcome_trial, study_pairs, table_scene
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
 # A domain the shipped detector never saw: a dark, far table, the target off-centre.
 DOMAIN = table_scene((30, 50), 0.75, left=6)
-
-
-def _pairs(ycb_root: Path) -> list[RobotPair]:
-    in_each = {fold: count // 2 for fold, count in PAIRS_PER_FOLD.items()}
-    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +41,7 @@ def domain(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> Path:
     dataset = TrialDataset.create(path, resolution="pooled")
     dataset.add_many(
         outcome_trial(pair, trial, 100 * index + trial, DOMAIN)
-        for index, pair in enumerate(_pairs(ycb_root))
+        for index, pair in enumerate(study_pairs(ycb_root))
         for trial in range(2)
     )
     return path
@@ -97,7 +90,8 @@ def test_each_size_trains_both_models_per_seed_and_n0_is_the_detector_as_loaded(
     assert results.meta["training"]["on"]["balance_classes"] is True
     assert "ON models trained with: batch 32" in render_markdown(results)
     keys = train_keys(TrialDataset.open(domain), ctx, "trials", "in")
-    assert len(keys) == len(set(keys)) == 2 * (PAIRS_PER_FOLD["train"] + 2) - 4  # IN pairs only
+    # IN pairs only
+    assert len(keys) == len(set(keys)) == 2 * (STUDY_PAIRS_PER_FOLD["train"] + 2) - 4
 
 
 def test_results_read_back_and_the_markdown_has_a_row_per_size(

@@ -14,7 +14,7 @@ import torch
 from typer.testing import CliRunner
 
 from inon.cli import app
-from inon.data import RobotPair, load_robot_pairs
+from inon.data import RobotPair
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
@@ -33,20 +33,14 @@ from inon.report.build import build_report
 from inon.train.loop import Examples
 from inon.trials import TrialDataset
 from inon.trials.location import TargetLocation
-from trialcases import Scene, outcome_pairs, outcome_trial, table_scene
+from trialcases import Scene, outcome_trial, study_pairs, table_scene
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
-PAIRS_PER_FOLD = {"train": 8, "dev": 4, "test": 4}
 TRIALS_PER_PAIR = 2
 SCENE = table_scene((90, 110), 0.60)
 # The same outcomes seen from elsewhere: everything 6 cells to the left, a darker table.
 SHIFTED = table_scene((40, 60), 0.70, left=6)
-
-
-def _pairs(ycb_root: Path) -> list[RobotPair]:
-    in_each = {fold: count // 2 for fold, count in PAIRS_PER_FOLD.items()}
-    return outcome_pairs(load_robot_pairs(ycb_root), in_each, on_only=2)
 
 
 def _make_set(path: Path, pairs: list[RobotPair], scene: Scene, seed: int) -> Path:
@@ -69,7 +63,7 @@ def _make_set(path: Path, pairs: list[RobotPair], scene: Scene, seed: int) -> Pa
 @pytest.fixture(scope="module")
 def sets(tmp_path_factory: pytest.TempPathFactory, ycb_root: Path) -> dict[str, Path]:
     folder = tmp_path_factory.mktemp("robustness")
-    pairs = _pairs(ycb_root)
+    pairs = study_pairs(ycb_root)
     test_pairs = [p for p in pairs if p.fold == "test"]
     return {
         "train": _make_set(folder / "train", pairs, SCENE, 0),

@@ -3,6 +3,7 @@ from __future__ import annotations
 from collections.abc import Collection, Iterator
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -225,6 +226,23 @@ def test_camera_info_is_looked_for_beside_depth_then_color() -> None:
     ) == ["/camera/depth/camera_info", "/camera/color/camera_info"]
 
 
+def _image(
+    store: Any, time: Any, frame_id: str, encoding: str, step: int, data: np.ndarray, **more: int
+) -> Any:
+    """A 32x24 ROS 1 Image message of `store`'s own Header and Image types."""
+    header = store.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id=frame_id)
+    return store.types["sensor_msgs/msg/Image"](
+        header=header,
+        height=24,
+        width=32,
+        encoding=encoding,
+        is_bigendian=0,
+        step=step,
+        data=data,
+        **more,
+    )
+
+
 def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
     tmp_path: Path,
 ) -> None:
@@ -257,28 +275,11 @@ def test_a_bag_that_redefines_a_message_type_is_read_with_its_own_definition(
             time = custom.types["builtin_interfaces/msg/Time"](
                 sec=1, nanosec=frame.timestamp_ns % 10**9
             )
-            header = custom.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="c")
-            image = custom.types["sensor_msgs/msg/Image"](
-                header=header,
-                height=24,
-                width=32,
-                encoding="rgb8",
-                is_bigendian=0,
-                step=96,
-                data=frame.rgb.reshape(-1),
-                exposure=7,
-            )
+            data = frame.rgb.reshape(-1)
+            image = _image(custom, time, "c", "rgb8", 96, data, exposure=7)
             writer.write(color, frame.timestamp_ns, custom.serialize_ros1(image, image.__msgtype__))
-            stock_header = stock.types["std_msgs/msg/Header"](seq=0, stamp=time, frame_id="d")
-            depth_image = stock.types["sensor_msgs/msg/Image"](
-                header=stock_header,
-                height=24,
-                width=32,
-                encoding="16UC1",
-                is_bigendian=0,
-                step=64,
-                data=frame.depth_mm.reshape(-1).view(np.uint8),
-            )
+            data = frame.depth_mm.reshape(-1).view(np.uint8)
+            depth_image = _image(stock, time, "d", "16UC1", 64, data)
             writer.write(
                 depth,
                 frame.timestamp_ns,

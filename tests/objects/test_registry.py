@@ -29,6 +29,20 @@ def _photo(path: Path, seed: int = 0, size: tuple[int, int] = (64, 48)) -> Path:
     return path
 
 
+def _refused(
+    registry: ObjectRegistry,
+    names: tuple[str, ...],
+    match: str,
+    photo: Path,
+    paper: ObjectTable,
+    description: str = "cup",
+) -> None:
+    """Each of `names` is refused (a RegistryError matching `match`)."""
+    for name in names:
+        with pytest.raises(RegistryError, match=match):
+            registry.add(name, photos=[photo], descriptions=[description], paper=paper)
+
+
 def test_add_list_show_remove_through_the_cli(tmp_path: Path, ycb_root: Path) -> None:
     registry = tmp_path / "registry"
     photos = [_photo(tmp_path / "a.png", 1), _photo(tmp_path / "b.jpg", 2)]
@@ -128,15 +142,11 @@ def test_names_must_be_new_and_not_the_papers(
 ) -> None:
     registry = ObjectRegistry.open(tmp_path / "r", create=True)
     photo = _photo(tmp_path / "p.png")
-    for clash in ("065-a_cups", "065_A_CUPS"):
-        with pytest.raises(RegistryError, match="clashes with the paper's object '065-a_cups'"):
-            registry.add(clash, photos=[photo], descriptions=["cup"], paper=objects)
-    for bad in ("has space", "a#b", "../up", ""):
-        with pytest.raises(RegistryError, match="must be 1-64 letters"):
-            registry.add(bad, photos=[photo], descriptions=["cup"], paper=objects)
+    clash = "clashes with the paper's object '065-a_cups'"
+    _refused(registry, ("065-a_cups", "065_A_CUPS"), clash, photo, objects)
+    _refused(registry, ("has space", "a#b", "../up", ""), "must be 1-64 letters", photo, objects)
     registry.add("my-cup", photos=[photo], descriptions=["cup"], paper=objects)
-    with pytest.raises(RegistryError, match="already registered"):
-        registry.add("My_Cup", photos=[photo], descriptions=["cup"], paper=objects)
+    _refused(registry, ("My_Cup",), "already registered", photo, objects)
     result = CliRunner().invoke(
         app,
         ["objects", "add", "065-a_cups", "--photo", str(photo), "--describe", "cup"]
@@ -246,12 +256,11 @@ def test_names_that_read_as_a_papers_object_are_refused(
 ) -> None:
     registry = ObjectRegistry.open(tmp_path / "r", create=True)
     photo = _photo(tmp_path / "p.png")
-    for clash in ("062.dice", "062_dice.", "62-Dice", "062..dice"):
-        with pytest.raises(RegistryError, match="clashes with the paper's object '062_dice'"):
-            registry.add(clash, photos=[photo], descriptions=["dice"], paper=objects)
+    clash = "clashes with the paper's object '062_dice'"
+    clashing = ("062.dice", "062_dice.", "62-Dice", "062..dice")
+    _refused(registry, clashing, clash, photo, objects, "dice")
     registry.add("my.cup", photos=[photo], descriptions=["cup"], paper=objects)
-    with pytest.raises(RegistryError, match="already registered"):
-        registry.add("my_cup", photos=[photo], descriptions=["cup"], paper=objects)
+    _refused(registry, ("my_cup",), "already registered", photo, objects)
 
 
 def _add_at_once(registry: str, name: str, photo: str, root: str, barrier: Any) -> str:
