@@ -49,6 +49,10 @@ if TYPE_CHECKING:
 
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
 Epochs = Annotated[int, typer.Option("--epochs", min=1, help="Epochs per run (the paper: 30).")]
+Relations = Annotated[
+    list[str] | None,
+    typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
+]
 SeedsPerRun = Annotated[
     int | None,
     typer.Option(

@@ -22,6 +22,7 @@ from inon.experiments.engine.options import (
     Epochs,
     Language,
     OnReadingOne,
+    Relations,
     Seeds,
     SeedsPerRun,
     experiment_context,
@@ -73,10 +74,7 @@ def learning_curve_command(
             "PRETRAIN holds, e.g. a simulated All Pairs set, labelled by its trials).",
         ),
     ] = "robot",
-    relation: Annotated[
-        list[str] | None,
-        typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
-    ] = None,
+    relation: Relations = None,
     out: ResultsOut = Path("results"),
     seeds: Seeds = 10,
     epochs: Epochs = 30,
@@ -201,10 +199,7 @@ def ego_diagnosis_command(
             help="Trials per pair the augmentations train on (default: the largest size).",
         ),
     ] = None,
-    relation: Annotated[
-        list[str] | None,
-        typer.Option("--relation", help="'in' and/or 'on' (repeatable; default both)."),
-    ] = None,
+    relation: Relations = None,
     balance_classes: Annotated[
         bool,
         typer.Option(
