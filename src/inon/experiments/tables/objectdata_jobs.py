@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 
-from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, Relation
-from inon.data.pairs import RobotPairs
+from inon.choices import EVAL_FOLDS, FOLDS, RELATIONS, Fold, Relation
+from inon.data.pairs import LabelledPair, RobotPair, RobotPairs
 from inon.data.readings import ON_READINGS, check_reading, read_on
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
@@ -67,17 +67,30 @@ def run_allpairs_table(
         for row in allpairs_rows(ctx)
     ]
     records = run_jobs(jobs, workers, on_done) + allpairs_baselines(ctx.all_pairs, config)
-    prior = ctx.physical.prior
-    if prior is not None:
+    if ctx.physical.prior is not None:
         for relation in RELATIONS:
             folds = {f: ctx.all_pairs.get(f, relation) for f in FOLDS}
-            records += physics_records("allpairs", prior, relation, folds)
-            if ctx.physical.geometry is not None:
-                records += linear_records("allpairs", ctx.physical, relation, folds)
-                if ctx.physical_rows:
-                    records += extra_linear_records(
-                        "allpairs", ctx.physical, relation, folds, ctx.embeddings
-                    )
+            records += untrained_physical_records("allpairs", ctx, relation, folds)
+    return records
+
+
+def untrained_physical_records(
+    table: str,
+    ctx: ExperimentContext,
+    relation: Relation,
+    folds: Mapping[Fold, Sequence[LabelledPair]] | Mapping[Fold, Sequence[RobotPair]],
+) -> list[Record]:
+    """The rows on the context's physical data that need no training: "physics, no training"
+    (with a physics prior), then "G+P linear" (with the geometry too) and, with the learned
+    physical rows, the other linear rows (`EXTRA_LINEAR_ROWS`)."""
+    prior = ctx.physical.prior
+    if prior is None:
+        return []
+    records = physics_records(table, prior, relation, folds)
+    if ctx.physical.geometry is not None:
+        records += linear_records(table, ctx.physical, relation, folds)
+        if ctx.physical_rows:
+            records += extra_linear_records(table, ctx.physical, relation, folds, ctx.embeddings)
     return records
 
 
@@ -159,19 +172,10 @@ def run_robot_no_ego_table(
             physical=ctx.physical,
         )
         baselines += robot_baselines(robot_pairs, config, (relation,))
-        prior = ctx.physical.prior
-        if prior is not None:
+        if ctx.physical.prior is not None:
             folds = {f: robot_pairs.get(f, relation) for f in FOLDS}
-            baselines += with_reading(
-                physics_records("robotpairs", prior, relation, folds), robot_pairs, relation
-            )
-            if ctx.physical.geometry is not None:
-                found = linear_records("robotpairs", ctx.physical, relation, folds)
-                if ctx.physical_rows:
-                    found += extra_linear_records(
-                        "robotpairs", ctx.physical, relation, folds, ctx.embeddings
-                    )
-                baselines += with_reading(found, robot_pairs, relation)
+            found = untrained_physical_records("robotpairs", ctx, relation, folds)
+            baselines += with_reading(found, robot_pairs, relation)
         if ctx.judgements:
             by_fold = {f: robot_pairs.get(f, relation) for f in EVAL_FOLDS}
             baselines += with_reading(
