@@ -47,7 +47,7 @@ from typing import Any, Literal
 
 from inon.data.cache import cache_dir
 from inon.serve.errors import KeptError
-from inon.serve.kept_scans import KeptScans, read_scan_file, scan_file_bytes
+from inon.serve.kept_scans import KeptScans, read_scan_file, scan_file_parts
 
 # 2: the running size total is kept by triggers on the answers table (1: by each writer).
 STORE_VERSION = 2
@@ -297,10 +297,14 @@ class KeptStore:
         """Keep one answer; its id, once the record is committed."""
         answer_id = uuid.uuid4().hex
         relative = f"{SCANS_DIR}/{answer_id[:2]}/{answer_id}-w{self._pid}.scans"
-        data = scan_file_bytes(scans)
-        digest = hashlib.sha256(data).hexdigest()
+        parts = scan_file_parts(scans)
+        checksum = hashlib.sha256()
+        for part in parts:
+            checksum.update(part)
+        digest = checksum.hexdigest()
+        size = sum(len(part) for part in parts)
         path = self.folder / relative
-        self._write_file(path, data)
+        self._write_file(path, parts, size)
         height, width = scans.pre_rgb.shape[:2]
         row = (
             answer_id,
@@ -312,7 +316,7 @@ class KeptStore:
             json.dumps(dict(answer)),
             model,
             relative,
-            len(data),
+            size,
             digest,
             int(height),
             int(width),
@@ -339,7 +343,7 @@ class KeptStore:
             raise KeptError(f"cannot keep the answer: {error}", self.folder) from error
         return answer_id
 
-    def _write_file(self, path: Path, data: bytes) -> None:
+    def _write_file(self, path: Path, parts: list[bytes | memoryview], size: int) -> None:
         folder = path.parent
         if folder.name not in self._made_dirs:
             folder.mkdir(parents=True, exist_ok=True)
@@ -350,9 +354,11 @@ class KeptStore:
             # The mode is a plain open()'s (0o666 less the umask).
             descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
             try:
-                view = memoryview(data)
-                while view:
-                    view = view[os.write(descriptor, view) :]
+                written = os.writev(descriptor, parts)
+                if written < size:  # a short write (rare: a signal, a full disk): the rest
+                    rest = memoryview(b"".join(parts))[written:]
+                    while rest:
+                        rest = rest[os.write(descriptor, rest) :]
             finally:
                 os.close(descriptor)
             os.replace(temporary, path)

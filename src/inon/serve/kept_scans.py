@@ -1,5 +1,5 @@
 """The scan file of a kept answer: the four arrays the model was given, in one file that is
-cheap to write (`scan_file_bytes`) and checked when read back (`read_scan_file`)."""
+cheap to write (`scan_file_parts`) and checked when read back (`read_scan_file`)."""
 
 from __future__ import annotations
 
@@ -26,16 +26,15 @@ class KeptScans:
     post_depth: np.ndarray
 
 
-def scan_file_bytes(scans: KeptScans) -> bytes:
-    """A scan file: `SCAN_MAGIC`, the header's length (4 bytes, little-endian), the header
-    (JSON: each array's name, dtype and shape, and whether the data are zlib-compressed: a
-    reader takes both; the service writes them raw),
-    then the arrays' bytes one after another (C order). Cheaper to write than an  by
-    ten times (a 64x48 answer's file in ~50 us)."""
+def scan_file_parts(scans: KeptScans) -> list[bytes | memoryview]:
+    """A scan file in pieces, whose concatenation is the file: `SCAN_MAGIC`, the header's
+    length (4 bytes, little-endian), the header (JSON: each array's name, dtype and shape, and
+    whether the data are zlib-compressed: a reader takes both; the service writes them raw),
+    then each array's bytes (C order), a view of the array itself. Written with one
+    os.writev and hashed piece by piece, a 640x480 answer's 4 MB are never copied in memory."""
     arrays = [np.ascontiguousarray(getattr(scans, name)) for name in ARRAYS]
     # Raw: compressing a 640x480 answer's 4 MB cost hundreds of milliseconds of CPU (zlib,
     # level 1) against a few to write it; the size cap bounds the disk.
-    payload = b"".join(a.tobytes() for a in arrays)
     compressed = False
     header = json.dumps(
         {
@@ -45,7 +44,13 @@ def scan_file_bytes(scans: KeptScans) -> bytes:
             "zlib": compressed,
         }
     ).encode("utf-8")
-    return SCAN_MAGIC + len(header).to_bytes(4, "little") + header + payload
+    views: list[bytes | memoryview] = [a.data.cast("B") for a in arrays]
+    return [SCAN_MAGIC + len(header).to_bytes(4, "little") + header, *views]
+
+
+def scan_file_bytes(scans: KeptScans) -> bytes:
+    """A scan file as one bytes object (`scan_file_parts` joined)."""
+    return b"".join(scan_file_parts(scans))
 
 
 def read_scan_file(path: Path) -> KeptScans:
