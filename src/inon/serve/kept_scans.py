@@ -48,11 +48,6 @@ def scan_file_parts(scans: KeptScans) -> list[bytes | memoryview]:
     return [SCAN_MAGIC + len(header).to_bytes(4, "little") + header, *views]
 
 
-def scan_file_bytes(scans: KeptScans) -> bytes:
-    """A scan file as one bytes object (`scan_file_parts` joined)."""
-    return b"".join(scan_file_parts(scans))
-
-
 def read_scan_file(path: Path) -> KeptScans:
     """The arrays of one scan file (a KeptError naming it when it cannot be read)."""
     try:

@@ -62,9 +62,10 @@ def check_key_fields(cls: type) -> None:
 
 def _parts(settings: object) -> tuple[str, str]:
     later = getattr(type(settings), "LATER_KEYS", ())
+    fields = {item.name: item for item in dataclasses.fields(settings)}  # type: ignore[arg-type]
     shown: list[str] = []
     tail = ""
-    for item in dataclasses.fields(settings):  # type: ignore[arg-type]
+    for item in fields.values():
         if item.name in later:
             continue
         value = getattr(settings, item.name)
@@ -74,7 +75,6 @@ def _parts(settings: object) -> tuple[str, str]:
             tail += nested_tail
         else:
             shown.append(f"{item.name}={value!r}")
-    fields = {item.name: item for item in dataclasses.fields(settings)}  # type: ignore[arg-type]
     for name in later:
         value = getattr(settings, name)
         if value != fields[name].metadata[NO_OP]:
