@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from collections.abc import Mapping
 from pathlib import Path
-from typing import NotRequired, TypedDict
+from typing import NotRequired, TypedDict, cast
 
 from inon.choices import RESOLUTIONS, Relation, Resolution, one_of
 from inon.trials.errors import TrialsError
@@ -60,17 +60,8 @@ Producer = dict[str, object]
 
 def row_copy(row: IndexRow) -> IndexRow:
     """A row's fields (the checksum too, when it has one)."""
-    copy = IndexRow(
-        key=row["key"],
-        grasped=row["grasped"],
-        target=row["target"],
-        trial=row["trial"],
-        label_in=row["label_in"],
-        label_on=row["label_on"],
-        source=row["source"],
-        height=row["height"],
-        width=row["width"],
-    )
+    fields: Mapping[str, object] = row  # read by name, in `ROW_FIELDS` order
+    copy = cast(IndexRow, {name: fields[name] for name in ROW_FIELDS})
     checksum = row.get(CHECKSUM_FIELD)
     if isinstance(checksum, str):
         copy["sha256"] = checksum
@@ -83,18 +74,8 @@ def row_label(row: IndexRow, relation: Relation) -> int | None:
 
 
 def trial_row(trial: Trial) -> IndexRow:
-    """The index row describing a trial."""
-    return IndexRow(
-        key=trial.key,
-        grasped=trial.grasped,
-        target=trial.target,
-        trial=trial.trial,
-        label_in=trial.label_in,
-        label_on=trial.label_on,
-        source=trial.source,
-        height=trial.height,
-        width=trial.width,
-    )
+    """The index row describing a trial (its attributes of the row's names)."""
+    return cast(IndexRow, {name: getattr(trial, name) for name in ROW_FIELDS})
 
 
 def read_index(
