@@ -17,7 +17,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TypedDict
+from typing import Any, TypedDict
 
 import numpy as np
 import torch
@@ -29,9 +29,10 @@ from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.keys import dataset_stamp
 from inon.experiments.engine.models import row_model
 from inon.experiments.engine.parts import Parts, seed_runs
+from inon.experiments.engine.record_json import record_json
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
-from inon.records import Stats, StatsJSON, TrainConfigJSON
+from inon.records import Stats, TrainConfigJSON
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples, History
 
@@ -43,34 +44,6 @@ DEFAULT_AUGMENTATIONS = (
     Augmentation(color_jitter=0.1),
     Augmentation(flip=True, shift=2, color_jitter=0.1),
 )
-
-
-class DiagnosisSettingJSON(TypedDict):
-    trials_per_pair: int
-    train_trials: int
-    augmentation: str
-    dev: float
-    dev_std: float
-    train_final: float
-    test_honest_per_seed: list[float]
-    curves: dict[str, list[list[float]]]
-
-
-class DiagnosisRelationJSON(TypedDict):
-    settings: list[DiagnosisSettingJSON]
-    chosen: int
-    test_honest: StatsJSON
-    majority_class_test: float
-
-
-class EgoDiagnosisJSON(TypedDict):
-    experiment: str
-    row: str
-    labels: str
-    train_config: TrainConfigJSON
-    train_eval_trials: int
-    seeds_per_run: list[list[int]]
-    relations: dict[str, DiagnosisRelationJSON]
 
 
 class SeedCurves(TypedDict):
@@ -96,18 +69,6 @@ class DiagnosisSetting:
     test_honest_per_seed: tuple[float, ...]
     curves: dict[str, list[list[float]]]  # JSON as written: name -> per seed, per epoch
 
-    def to_json(self) -> DiagnosisSettingJSON:
-        return {
-            "trials_per_pair": self.trials_per_pair,
-            "train_trials": self.train_trials,
-            "augmentation": self.augmentation,
-            "dev": self.dev,
-            "dev_std": self.dev_std,
-            "train_final": self.train_final,
-            "test_honest_per_seed": list(self.test_honest_per_seed),
-            "curves": self.curves,
-        }
-
 
 @dataclass(frozen=True)
 class DiagnosisRelation:
@@ -118,14 +79,6 @@ class DiagnosisRelation:
     chosen: int
     test_honest: Stats
     majority_class_test: float
-
-    def to_json(self) -> DiagnosisRelationJSON:
-        return {
-            "settings": [setting.to_json() for setting in self.settings],
-            "chosen": self.chosen,
-            "test_honest": self.test_honest.to_json(),
-            "majority_class_test": self.majority_class_test,
-        }
 
 
 @dataclass(frozen=True)
@@ -139,16 +92,10 @@ class EgoDiagnosis:
     seeds_per_run: tuple[tuple[int, ...], ...]
     relations: dict[str, DiagnosisRelation]
 
-    def to_json(self) -> EgoDiagnosisJSON:
-        return {
-            "experiment": "ego_diagnosis",
-            "row": self.row,
-            "labels": self.labels,
-            "train_config": self.train_config,
-            "train_eval_trials": self.train_eval_trials,
-            "seeds_per_run": [list(run) for run in self.seeds_per_run],
-            "relations": {r: found.to_json() for r, found in self.relations.items()},
-        }
+    def to_json(self) -> dict[str, Any]:
+        """The experiment's name, then every field, each record key for key in its fields'
+        order (`record_json`)."""
+        return {"experiment": "ego_diagnosis", **record_json(self)}
 
 
 def first_trials(examples: Examples, n: int) -> Examples:

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any, Literal, TypedDict
+from typing import Any, Literal
 
 from inon.choices import RELATIONS, Relation
+from inon.experiments.engine.record_json import record_json
 from inon.records import RecordError, checked_object, is_number
 
 # in-domain: a detector's own training set's test fold; evaluation: another set of the
@@ -18,65 +19,6 @@ from inon.records import RecordError, checked_object, is_number
 SetKind = Literal["in-domain", "evaluation", "shift"]
 SET_KINDS: tuple[SetKind, ...] = ("in-domain", "evaluation", "shift")
 EXPERIMENT = "robustness"
-
-
-class MajorityJSON(TypedDict):
-    relation: Relation
-    pairs: int
-    trials: int
-    yes_share: float
-    answer: Literal["yes", "no"]
-    accuracy: float
-
-
-class TestSetJSON(TypedDict):
-    name: str
-    path: str
-    kind: SetKind
-    producer: dict[str, object] | None
-    majority: list[MajorityJSON]
-
-
-class DetectorJSON(TypedDict):
-    name: str
-    source: Literal["trained", "model folder"]
-    path: str
-    row: str
-    seeds: list[int]
-    epochs: dict[str, list[int]]
-    in_domain: str | None
-
-
-class CellJSON(TypedDict):
-    detector: str
-    test_set: str
-    relation: Relation
-    mean: float
-    std: float
-    per_seed: list[float]
-    trial_accuracy: float
-
-
-class HardTrialJSON(TypedDict):
-    detector: str
-    test_set: str
-    relation: Relation
-    key: str
-    grasped: str
-    target: str
-    label: int
-    p_yes: float
-    box: list[int]
-    box_source: str
-
-
-class RobustnessJSON(TypedDict):
-    experiment: str
-    meta: dict[str, object]
-    sets: list[TestSetJSON]
-    detectors: list[DetectorJSON]
-    cells: list[CellJSON]
-    hardest: list[HardTrialJSON]
 
 
 def _numbers(value: Any, where: str) -> tuple[float, ...]:
@@ -104,16 +46,6 @@ class Majority:
     yes_share: float
     answer: Literal["yes", "no"]
     accuracy: float
-
-    def to_json(self) -> MajorityJSON:
-        return {
-            "relation": self.relation,
-            "pairs": self.pairs,
-            "trials": self.trials,
-            "yes_share": self.yes_share,
-            "answer": self.answer,
-            "accuracy": self.accuracy,
-        }
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Majority:
@@ -157,15 +89,6 @@ class TestSet:
     def majority_of(self, relation: str) -> Majority | None:
         return next((m for m in self.majority if m.relation == relation), None)
 
-    def to_json(self) -> TestSetJSON:
-        return {
-            "name": self.name,
-            "path": self.path,
-            "kind": self.kind,
-            "producer": self.producer,
-            "majority": [m.to_json() for m in self.majority],
-        }
-
     @classmethod
     def from_json(cls, value: Any, where: str) -> TestSet:
         value = checked_object(value, where)
@@ -202,17 +125,6 @@ class Detector:
     seeds: tuple[int, ...]
     epochs: dict[str, tuple[int, ...]]  # relation -> the epoch dev chose, per seed
     in_domain: str | None
-
-    def to_json(self) -> DetectorJSON:
-        return {
-            "name": self.name,
-            "source": self.source,
-            "path": self.path,
-            "row": self.row,
-            "seeds": list(self.seeds),
-            "epochs": {r: list(e) for r, e in self.epochs.items()},
-            "in_domain": self.in_domain,
-        }
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> Detector:
@@ -255,17 +167,6 @@ class Cell:
     per_seed: tuple[float, ...]
     trial_accuracy: float
 
-    def to_json(self) -> CellJSON:
-        return {
-            "detector": self.detector,
-            "test_set": self.test_set,
-            "relation": self.relation,
-            "mean": self.mean,
-            "std": self.std,
-            "per_seed": list(self.per_seed),
-            "trial_accuracy": self.trial_accuracy,
-        }
-
     @classmethod
     def from_json(cls, value: Any, where: str) -> Cell:
         value = checked_object(value, where)
@@ -301,20 +202,6 @@ class HardTrial:
     p_yes: float
     box: tuple[int, int, int, int]
     box_source: str
-
-    def to_json(self) -> HardTrialJSON:
-        return {
-            "detector": self.detector,
-            "test_set": self.test_set,
-            "relation": self.relation,
-            "key": self.key,
-            "grasped": self.grasped,
-            "target": self.target,
-            "label": self.label,
-            "p_yes": self.p_yes,
-            "box": list(self.box),
-            "box_source": self.box_source,
-        }
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> HardTrial:
@@ -375,15 +262,10 @@ class RobustnessResults:
             for relation in self.relations():
                 yield test_set, relation, test_set.majority_of(relation)
 
-    def to_json(self) -> RobustnessJSON:
-        return {
-            "experiment": EXPERIMENT,
-            "meta": self.meta,
-            "sets": [s.to_json() for s in self.sets],
-            "detectors": [d.to_json() for d in self.detectors],
-            "cells": [c.to_json() for c in self.cells],
-            "hardest": [h.to_json() for h in self.hardest],
-        }
+    def to_json(self) -> dict[str, Any]:
+        """The results file's JSON: the experiment's name, then every field as it is, each
+        record key for key in its fields' order (`record_json`)."""
+        return {"experiment": EXPERIMENT, **record_json(self)}
 
     @classmethod
     def from_json(cls, value: Any) -> RobustnessResults:
