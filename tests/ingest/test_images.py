@@ -9,6 +9,7 @@ import pytest
 from PIL import Image as PILImage
 from rosbags.typesys import Stores, get_typestore
 
+from inon.ingest.bagwriter import raw_image_message
 from inon.ingest.errors import IngestError
 from inon.ingest.images import decode_color, decode_depth, decode_intrinsics
 
@@ -24,20 +25,8 @@ def header() -> Any:
 
 
 def raw_image(pixels: np.ndarray, encoding: str, padding: int = 0, bigendian: bool = False) -> Any:
-    height, width = pixels.shape[:2]
-    if pixels.dtype.itemsize > 1:
-        pixels = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<"))
-    rows = np.ascontiguousarray(pixels).reshape(height, -1).view(np.uint8).reshape(height, -1)
-    rows = np.concatenate([rows, np.full((height, padding), 77, dtype=np.uint8)], axis=1)
-    return TYPES[IMAGE](
-        header=header(),
-        height=height,
-        width=width,
-        encoding=encoding,
-        is_bigendian=int(bigendian),
-        step=rows.shape[1],
-        data=rows.reshape(-1),
-    )
+    # Padding bytes that are not zero: a decoder that read them as pixels would show it.
+    return raw_image_message(TYPES, header(), pixels, encoding, padding, bigendian, fill=77)
 
 
 RGB = np.random.default_rng(1).integers(0, 256, size=(5, 7, 3), dtype=np.uint8)

@@ -61,20 +61,23 @@ def _stamp(types: dict[str, Any], timestamp_ns: int, ros1: bool, frame_id: str) 
     return header_type(stamp=stamp, frame_id=frame_id)
 
 
-def _raw_image(
+def raw_image_message(
     types: dict[str, Any],
     header: Any,
     pixels: np.ndarray,
     encoding: str,
-    padding: int,
-    bigendian: bool,
+    padding: int = 0,
+    bigendian: bool = False,
+    fill: int = 0,
 ) -> Any:
+    """A sensor_msgs/Image of `pixels` (HxWxC) under `encoding`, each row followed by `padding`
+    bytes of value `fill` (a reader must skip them: step is the padded row's length)."""
     height, width = pixels.shape[:2]
     if pixels.dtype.itemsize > 1:
         pixels = pixels.astype(pixels.dtype.newbyteorder(">" if bigendian else "<"))
-    rows = pixels.reshape(height, -1).view(np.uint8).reshape(height, -1)
+    rows = np.ascontiguousarray(pixels).reshape(height, -1).view(np.uint8).reshape(height, -1)
     if padding:
-        rows = np.concatenate([rows, np.zeros((height, padding), dtype=np.uint8)], axis=1)
+        rows = np.concatenate([rows, np.full((height, padding), fill, dtype=np.uint8)], axis=1)
     return types["sensor_msgs/msg/Image"](
         header=header,
         height=height,
@@ -105,9 +108,7 @@ def _color_message(types: dict[str, Any], header: Any, rgb: np.ndarray, layout: 
     if encoding in ("rgba8", "bgra8"):
         alpha = np.full(rgb.shape[:2] + (1,), 255, dtype=np.uint8)
         pixels = np.concatenate([pixels, alpha], axis=2)
-    return _raw_image(
-        types, header, np.ascontiguousarray(pixels), encoding, layout.row_padding, False
-    )
+    return raw_image_message(types, header, pixels, encoding, layout.row_padding)
 
 
 def _depth_message(
@@ -127,7 +128,7 @@ def _depth_message(
         pixels = (depth_mm.astype(np.float32) / 1000.0)[:, :, None]
     else:
         pixels = depth_mm.astype(np.uint16)[:, :, None]
-    return _raw_image(
+    return raw_image_message(
         types, header, pixels, layout.depth_encoding, layout.row_padding, layout.bigendian
     )
 
