@@ -28,12 +28,10 @@ from inon.trials import (
     Trial,
     TrialDataset,
     TrialsError,
-    encode_trial,
     make_key,
     pool,
-    trial_row,
 )
-from inon.trials.index import IndexRow
+from inon.trials.index import EncodedTrial, IndexRow, encoded_trial
 
 # OBJA#OBJB#TRIAL, optionally followed by a ROS 2 storage file's split number ("_0").
 _BAG_NAME = re.compile(r"^(?P<grasped>[^#]+)#(?P<target>[^#]+)#(?P<trial>\d+)(?:_\d+)?$")
@@ -221,9 +219,6 @@ def read_bag_trial(job: BagJob, options: BagOptions) -> Trial:
     return trial
 
 
-EncodedTrial = tuple[IndexRow, bytes]
-
-
 def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | None, str | None]:
     """Executor task: (row and encoded trial file, None), or (None, reason) for a bad bag.
 
@@ -231,7 +226,7 @@ def _encoded_bag_task(options: BagOptions, job: BagJob) -> tuple[EncodedTrial | 
     encodes the trial; the driver writes it, so a retried task cannot write twice."""
     try:
         trial = read_bag_trial(job, options)
-        return (trial_row(trial), encode_trial(trial)), None
+        return encoded_trial(trial), None
     except (IngestError, TrialsError) as error:
         return None, error.reason
 

@@ -54,12 +54,10 @@ from inon.trials import (
     Trial,
     TrialDataset,
     TrialsError,
-    encode_trial,
     make_key,
     pool,
-    trial_row,
 )
-from inon.trials.index import IndexRow
+from inon.trials.index import EncodedTrial, IndexRow, encoded_trial
 
 R = TypeVar("R")  # what a trial job returns
 
@@ -393,12 +391,10 @@ def make_simulator(config: SimConfig) -> TrialSimulator:
     return TrialSimulator(config)
 
 
-def _encoded_trial_task(
-    simulator: TrialSimulator, job: tuple[str, str, int]
-) -> tuple[IndexRow, bytes]:
+def _encoded_trial_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> EncodedTrial:
     """Simulate one trial and encode its file; the driver writes it (workers write nothing)."""
     trial, _ = simulator.simulate(*job)
-    return trial_row(trial), encode_trial(trial)
+    return encoded_trial(trial)
 
 
 def _outcome_task(simulator: TrialSimulator, job: tuple[str, str, int]) -> Outcome:

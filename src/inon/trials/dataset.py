@@ -42,6 +42,7 @@ from inon.trials.index import (
     IndexRow,
     Producer,
     check_key,
+    encoded_trial,
     read_index,
     read_index_file,
     read_journal,
@@ -60,7 +61,6 @@ from inon.trials.trialfile import (
     FORMAT_NAME,
     FORMAT_VERSION,
     archive_problem,
-    encode_trial,
     file_checksum,
     read_trial_file,
 )
@@ -366,7 +366,7 @@ class TrialDataset:
         Lets worker processes do the compression in parallel while one process owns the index.
         """
         self._check_addable(trial)
-        return self.store_encoded(trial_row(trial), encode_trial(trial))
+        return self.store_encoded(*encoded_trial(trial))
 
     def store_encoded(self, row: IndexRow, payload: bytes) -> IndexRow:
         """Write a trial file encoded elsewhere (`encode_trial`, e.g. in a worker on another

@@ -12,7 +12,7 @@ from typing import NotRequired, TypedDict, cast
 from inon.choices import RESOLUTIONS, Relation, Resolution, one_of
 from inon.trials.errors import TrialsError
 from inon.trials.trial import Trial, check_name, make_key
-from inon.trials.trialfile import FORMAT_NAME, check_version
+from inon.trials.trialfile import FORMAT_NAME, check_version, encode_trial
 
 INDEX_NAME = "index.json"
 JOURNAL_NAME = "index.journal"  # rows added since index.json was last written, one a line
@@ -76,6 +76,16 @@ def row_label(row: IndexRow, relation: Relation) -> int | None:
 def trial_row(trial: Trial) -> IndexRow:
     """The index row describing a trial (its attributes of the row's names)."""
     return cast(IndexRow, {name: getattr(trial, name) for name in ROW_FIELDS})
+
+
+# A trial's index row and its file's bytes: what a worker hands the process that writes the
+# dataset (`TrialDataset.store_encoded`), so that only that process touches the folder.
+EncodedTrial = tuple[IndexRow, bytes]
+
+
+def encoded_trial(trial: Trial) -> EncodedTrial:
+    """The trial's index row and its file's bytes (`encode_trial`)."""
+    return trial_row(trial), encode_trial(trial)
 
 
 def read_index(
