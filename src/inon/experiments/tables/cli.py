@@ -6,6 +6,7 @@ The stages (and with them torch and numpy) are imported inside the commands, so 
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Literal
 
@@ -44,6 +45,17 @@ TableName = Literal["all", "II", "A2"]
 TABLE_NAMES: tuple[TableName, ...] = ("all", "II", "A2")
 # --on-reading of `experiment robotpairs`: one reading, or both side by side (with --no-ego).
 OnReadings = Literal["labelled", "paper", "both"]
+
+
+@dataclass(frozen=True)
+class PairOptions:
+    """What the Robot Pairs tables' experiment context takes beyond the data and encoders: the
+    physics prior's drops, your own folds and object registry; as an option group
+    (`option_group`), --prior-drops, --folds, --registry."""
+
+    prior_drops: PriorDrops = 1
+    folds: Folds = None
+    registry: Registry = None
 
 
 def ensure_pretrained(
@@ -98,6 +110,7 @@ def allpairs_command(
 @reports_errors
 @option_group("training", Training)
 @option_group("encoders", Encoders)
+@option_group("pairs", PairOptions)
 def robotpairs_command(
     no_ego: Annotated[
         bool,
@@ -176,9 +189,7 @@ def robotpairs_command(
     training: Training = Training(),
     root: DataRoot = None,
     encoders: Encoders = Encoders(),
-    prior_drops: PriorDrops = 1,
-    folds: Folds = None,
-    registry: Registry = None,
+    pairs: PairOptions = PairOptions(),
 ) -> None:
     """Table II and all twelve rows of Table A2 from the RGB-D trials of --trials DATASET, on
     the robot's labels (or the trials' own, --labels trials). --folds FILE: the same tables
@@ -204,7 +215,7 @@ def robotpairs_command(
             err_console.print(f"error: unknown --row {unknown}; choose from {', '.join(known)}")
             raise typer.Exit(code=2)
         rows = tuple(known[label] for label in row)
-    if no_ego == (trials is not None) and not (no_ego and folds is not None):
+    if no_ego == (trials is not None) and not (no_ego and pairs.folds is not None):
         err_console.print(
             "error: give exactly one of --no-ego or --trials DATASET (the rows without "
             "egocentric input: `inon experiment robotpairs-no-ego`)"
@@ -227,7 +238,7 @@ def robotpairs_command(
                     "robotpairs-no-ego` has none)"
                 )
                 raise typer.Exit(code=2)
-        no_ego_table(training, root, encoders, prior_drops, registry, trials, folds, on_reading)
+        no_ego_table(training, root, encoders, pairs, trials, on_reading)
         return
     assert trials is not None  # not --no-ego: checked above
     reading = on_reading or "labelled"
@@ -238,7 +249,7 @@ def robotpairs_command(
         )
         raise typer.Exit(code=2)
     where = training.where()
-    ctx = experiment_context(root, encoders, 0, where, registry, trials, folds)
+    ctx = experiment_context(root, encoders, 0, where, pairs.registry, trials, pairs.folds)
     paper = training.config()
     config = replace(
         paper,
@@ -272,10 +283,8 @@ def no_ego_table(
     training: Training,
     root: Path | None,
     encoders: Encoders,
-    prior_drops: int,
-    registry: Path | None,
+    pairs: PairOptions,
     trials: Path | None,
-    folds: Path | None,
     on_reading: OnReadings | None,
 ) -> None:
     """Table A2's rows without egocentric input (ON under `on_reading`, default both
@@ -287,7 +296,9 @@ def no_ego_table(
     reading = on_reading or "both"
     readings = ON_READINGS if reading == "both" else (reading,)
     where = training.where()
-    ctx = experiment_context(root, encoders, prior_drops, where, registry, trials, folds)
+    ctx = experiment_context(
+        root, encoders, pairs.prior_drops, where, pairs.registry, trials, pairs.folds
+    )
     config = training.config()
     setting = Setting(ctx, config, training.out, where)
     ensure_pretrained(ctx, config, training.out, where)
@@ -302,6 +313,7 @@ def no_ego_table(
 @reports_errors
 @option_group("training", Training)
 @option_group("encoders", Encoders)
+@option_group("pairs", PairOptions)
 def robotpairs_no_ego_command(
     on_reading: Annotated[
         OnReadings,
@@ -321,22 +333,20 @@ def robotpairs_no_ego_command(
     training: Training = Training(),
     root: DataRoot = None,
     encoders: Encoders = Encoders(),
-    prior_drops: PriorDrops = 1,
-    folds: Folds = None,
-    registry: Registry = None,
+    pairs: PairOptions = PairOptions(),
 ) -> None:
     """Robot Pairs on the robot's labels, the rows without egocentric input: Table A2's six
     (L, L pre, V, V pre, L+V, L+V pre), the geometry, physics-prior and soft-vote rows, the
     rows that need no training, plus MC and random. --folds FILE --trials DATASET: on your
     own object-disjoint folds' pairs and your trials' labels, the physics prior P's among
     them."""
-    if trials is not None and folds is None:
+    if trials is not None and pairs.folds is None:
         err_console.print(
             "error: --trials needs --folds here (the egocentric tables: `inon experiment "
             "robotpairs --trials DATASET`)"
         )
         raise typer.Exit(code=2)
-    no_ego_table(training, root, encoders, prior_drops, registry, trials, folds, on_reading)
+    no_ego_table(training, root, encoders, pairs, trials, on_reading)
 
 
 def register(app: typer.Typer) -> None:
