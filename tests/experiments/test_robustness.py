@@ -21,12 +21,12 @@ from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.studies.robustness import (
     DetectorSpec,
     attention_box,
+    fold_examples,
     majority_of,
     render_markdown,
     run_robustness,
     score_cell,
 )
-from inon.experiments.studies.robustness import test_fold_examples as fold_examples
 from inon.experiments.studies.robustness_records import RobustnessResults
 from inon.records import RecordError
 from inon.report.build import build_report
@@ -242,3 +242,58 @@ def test_cli_refuses_an_unknown_locations_value(sets: dict[str, Path]) -> None:
     )
     assert result.exit_code == 2
     assert "found, given" in result.output
+
+
+def test_the_dev_fold_is_scored_to_choose_settings_on(
+    sets: dict[str, Path], ctx: ExperimentContext, ycb_root: Path
+) -> None:
+    found = run_robustness(
+        [DetectorSpec("sim", trials=sets["train"])],
+        [("again", sets["train"])],
+        ctx=ctx,
+        config=TrainConfig(seeds=(1,), epochs=2),
+        fold="dev",
+    )
+    assert found.meta["folds_tested"] == "dev"
+    dev_pairs = [p for p in study_pairs(ycb_root) if p.fold == "dev"]
+    for relation in ("in", "on"):
+        majority = found.sets[0].majority_of(relation)
+        assert majority is not None and 0 < majority.pairs <= len(dev_pairs)
+        own, again = found.cell("sim", "sim", relation), found.cell("sim", "again", relation)
+        assert own is not None and again is not None and own.per_seed == again.per_seed
+    assert "Dev-fold Robot Pairs only" in render_markdown(found)
+    with pytest.raises(ExperimentError, match="dev-fold Robot Pair"):
+        fold_examples("copy", sets["copy"], "shift", ctx, "trials", ("in",), fold="dev")
+
+
+def test_cli_trains_with_augmentation_and_names_it(
+    sets: dict[str, Path], ycb_root: Path, cli_cache: Path, tmp_path: Path
+) -> None:
+    model, out = tmp_path / "model", tmp_path / "results"
+    runner = CliRunner()
+    trained = runner.invoke(
+        app,
+        ["experiment", "train-model", "--trials", str(sets["train"]), "--model", str(model)]
+        + ["--labels", "trials", "--epochs", "2", "--root", str(ycb_root)]
+        + ["--augment", "flip,scale=0.2,holes=0.1"],
+    )
+    assert trained.exit_code == 0, trained.output
+    summary = json.loads((model / "training_summary.json").read_text())
+    for relation in ("in", "on"):
+        assert summary["training"][relation]["augmentation"] == "flip, scale 0.2, holes 0.1"
+    card = json.loads((model / "model.json").read_text())
+    assert "--augment flip,scale=0.2,holes=0.1" in card["provenance"]["command"]
+    result = runner.invoke(
+        app,
+        ["experiment", "robustness", "--train", f"here={sets['train']}", "--shift"]
+        + [f"moved={sets['moved']}", "--seeds", "1", "--epochs", "2", "--augment", "holes=0.2"]
+        + ["--out", str(out), "--root", str(ycb_root)],
+    )
+    assert result.exit_code == 0, result.output
+    meta = json.loads((out / "robustness.json").read_text())["meta"]
+    assert meta["train_config"]["augmentation"] == "holes 0.2"
+    assert "--augment holes=0.2" in meta["command"]
+    refused = runner.invoke(
+        app, ["experiment", "robustness", "--train", f"a={sets['train']}", "--augment", "blur"]
+    )
+    assert refused.exit_code == 2 and "cannot read 'blur'" in refused.output

@@ -62,7 +62,7 @@ def test_color_jitter_keeps_chromaticity_summing_to_one() -> None:
 
 
 def test_negative_settings_are_refused() -> None:
-    with pytest.raises(ValueError, match="shift and color_jitter"):
+    with pytest.raises(ValueError, match="shift, color_jitter and scale"):
         Augmentation(shift=-1)
 
 
@@ -113,3 +113,52 @@ def test_a_train_config_names_its_augmentation_only_when_on() -> None:
     assert "augmentation" not in TrainConfig(augmentation=Augmentation()).as_dict()
     on = TrainConfig(augmentation=Augmentation(flip=True, shift=2))
     assert on.as_dict()["augmentation"] == "flip, shift 2"
+
+
+def test_scale_zooms_about_the_centre_and_keeps_values() -> None:
+    x = torch.arange(32 * 32, dtype=torch.float32).reshape(1, 1, 1, 32, 32)
+    batch = {"relief": x.expand(1, 40, 6, 32, 32).clone()}
+    out = Augmentation(scale=0.5)(batch, torch.Generator().manual_seed(0))["relief"][0]
+    values = set(x.flatten().tolist())
+    assert set(out.flatten().tolist()) <= values  # nearest cell: no value made up
+    zoomed = [not torch.equal(image[0], x[0, 0, 0]) for image in out]
+    assert sum(zoomed) > 30
+    # a zoom in repeats cells (fewer distinct values), a zoom out repeats the border
+    distinct = [len(set(image[0].flatten().tolist())) for image in out]
+    assert min(distinct) < 32 * 32
+    assert all(torch.equal(image[0], image[5]) for image in out)  # every channel alike
+
+
+def test_holes_empty_only_the_depth_channels_in_patches() -> None:
+    batch = {"relief": torch.ones(2, 30, 6, 32, 32), "depth": torch.ones(2, 30, 1, 48, 64)}
+    out = Augmentation(holes=0.5)(batch, torch.Generator().manual_seed(0))
+    relief = out["relief"]
+    emptied = relief[:, :, 0] == 0
+    assert emptied.any() and not emptied.all()
+    assert torch.equal(emptied, relief[:, :, 1] == 0) and torch.equal(emptied, relief[:, :, 2] == 0)
+    assert (relief[:, :, 3:] == 1).all()  # colour change, outline and mouth keep theirs
+    patches = emptied.reshape(2, 30, 16, 2, 16, 2)
+    assert torch.equal(patches.all(5).all(3), patches.any(5).any(3))  # whole 2x2 patches
+    shares = emptied.float().mean((2, 3))
+    assert shares.max() <= 0.75 and shares.std() > 0.01  # each example its own share
+    assert (out["depth"] == 0).any()
+
+
+def test_scale_and_holes_are_parsed_and_named() -> None:
+    parsed = Augmentation.parse("flip,shift=2,scale=0.3,holes=0.2")
+    assert parsed == Augmentation(flip=True, shift=2, scale=0.3, holes=0.2)
+    assert parsed.describe() == "flip, shift 2, scale 0.3, holes 0.2"
+    with pytest.raises(ValueError, match="holes must be in"):
+        Augmentation(holes=1.0)
+    with pytest.raises(ValueError, match="scale"):
+        Augmentation(scale=-0.1)
+
+
+def test_holes_are_drawn_after_the_flips_and_shifts() -> None:
+    gen = torch.Generator().manual_seed(0)
+    batch = {"relief": torch.rand(2, 6, 6, 32, 32, generator=gen)}
+    plain = Augmentation(flip=True, shift=2)(batch, torch.Generator().manual_seed(3))
+    holed = Augmentation(flip=True, shift=2, holes=0.3)(batch, torch.Generator().manual_seed(3))
+    # the channels holes leave alone moved exactly as without holes
+    assert torch.equal(plain["relief"][:, :, 3:], holed["relief"][:, :, 3:])
+    assert not torch.equal(plain["relief"][:, :, :3], holed["relief"][:, :, :3])

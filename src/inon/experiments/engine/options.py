@@ -45,6 +45,7 @@ if TYPE_CHECKING:
     from inon.experiments.engine.physics_prior import PriorConfig
     from inon.experiments.engine.stages import Stage
     from inon.parallel import ExecutorConfig
+    from inon.train.augment import Augmentation
 
 
 Seeds = Annotated[int, typer.Option("--seeds", min=1, help="Seeds 1..N (the paper: 10).")]
@@ -91,6 +92,15 @@ PriorDrops = Annotated[
         help="Physics prior P: simulated drops per All Pairs pair (3 per Robot Pair; physics "
         "only, cached); 0 leaves the "
         "prior rows out.",
+    ),
+]
+Augment = Annotated[
+    str,
+    typer.Option(
+        "--augment",
+        help="Train the egocentric models on augmented scans: 'none' or comma-separated "
+        "'flip', 'shift=N' (cells), 'jitter=SIGMA' (colour gain), 'scale=F' (zoom in "
+        "[1/(1+F), 1+F]), 'holes=P' (up to P of the depth lost) (`inon.train.augment`).",
     ),
 ]
 OnReadingOne = Annotated[
@@ -281,3 +291,16 @@ def parse_relations(given: list[str] | None) -> tuple[Relation, ...]:
         err_console.print(f"error: --relation must be 'in' or 'on', not {given!r}")
         raise typer.Exit(code=2)
     return cast("tuple[Relation, ...]", relations)
+
+
+def augmentation_option(text: str) -> Augmentation | None:
+    """--augment's value as an augmentation (None when it changes nothing), or a usage
+    error."""
+    from inon.train.augment import Augmentation
+
+    try:
+        augmentation = Augmentation.parse(text)
+    except ValueError as error:
+        err_console.print(f"error: --augment: {error}")
+        raise typer.Exit(code=2) from None
+    return augmentation if augmentation.active else None

@@ -26,7 +26,7 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from inon.choices import RELATIONS, LabelSource, Locations, Relation
+from inon.choices import RELATIONS, EvalFold, LabelSource, Locations, Relation
 from inon.data.readings import read_on
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
@@ -125,7 +125,7 @@ def majority_of(relation: Relation, examples: Examples) -> Majority:
     )
 
 
-def test_fold_examples(
+def fold_examples(
     name: str,
     path: Path,
     kind: SetKind,
@@ -134,17 +134,19 @@ def test_fold_examples(
     relations: Sequence[Relation],
     on_trial: Callable[[str], None] | None = None,
     locations: Locations = "found",
+    fold: EvalFold = "test",
 ) -> SetExamples:
-    """The test-fold Robot Pairs' trials of a dataset, as examples (features as training
-    computes them, M_att's window as `locations` says), labelled as `labels` says; an error
-    names a set without any."""
+    """The `fold` Robot Pairs' trials of a dataset (the test fold: the figures to report; the
+    dev fold: what settings are chosen on), as examples (features as training computes them,
+    M_att's window as `locations` says), labelled as `labels` says; an error names a set
+    without any."""
     dataset = TrialDataset.open(path)
     robot, own = _pair_labels(dataset, ctx, labels)
-    matched = {r: match_robot_pairs(dataset, robot, r)[0]["test"] for r in relations}
+    matched = {r: match_robot_pairs(dataset, robot, r)[0][fold] for r in relations}
     for relation, found in matched.items():
         if not found:
             raise ExperimentError(
-                f"test set {name!r} holds no trial of a test-fold Robot Pair for "
+                f"test set {name!r} holds no trial of a {fold}-fold Robot Pair for "
                 f"{relation.upper()}",
                 path,
             )
@@ -408,13 +410,17 @@ def run_robustness(
     data_root: Path | None = None,
     evaluations: Sequence[tuple[str, Path]] = (),
     locations: Locations = "found",
+    fold: EvalFold = "test",
 ) -> RobustnessResults:
     """Every detector on every test set: the in-domain sets (each detector's training set's
     test fold), the `evaluations` (name, trial dataset: other sets of the training domains)
     and the held-out `shifts` (name, trial dataset). `data_root`: the paper's data
     a model folder's object names are read from (default: the installed copy). `locations`:
     where M_att's window goes on every trial, trained and tested alike: "found" in the pre
-    scan, or "given" at each trial's recorded target location (`aimed_location`)."""
+    scan, or "given" at each trial's recorded target location (`aimed_location`). `fold`: the
+    Robot Pairs scored in every set: "test" (the figures to report) or "dev" (to choose a
+    setting on, with shifted sets made for the dev pairs; the in-domain figure is then the dev
+    fold each seed's epoch was chosen on)."""
     config = config or TrainConfig()
     if not detectors:
         raise ExperimentError("name at least one detector (a training set or a model folder)")
@@ -449,8 +455,15 @@ def run_robustness(
             continue
         seen[resolved] = name
         sets.append(
-            test_fold_examples(
-                name, Path(path), "in-domain", ctx, labels, relations, locations=locations
+            fold_examples(
+                name,
+                Path(path),
+                "in-domain",
+                ctx,
+                labels,
+                relations,
+                locations=locations,
+                fold=fold,
             )
         )
     kinds: tuple[tuple[SetKind, Sequence[tuple[str, Path]]], ...] = (
@@ -460,8 +473,8 @@ def run_robustness(
     for kind, named in kinds:
         for name, path in named:
             sets.append(
-                test_fold_examples(
-                    name, Path(path), kind, ctx, labels, relations, locations=locations
+                fold_examples(
+                    name, Path(path), kind, ctx, labels, relations, locations=locations, fold=fold
                 )
             )
             step(f"test set {name}")
@@ -481,9 +494,9 @@ def run_robustness(
         "row": row_label,
         "labels": labels,
         "locations": locations,
-        "folds_tested": "test",
+        "folds_tested": fold,
         "protocol": "honest: each seed's weights from the epoch with the best dev accuracy of "
-        "its own training set; only test-fold Robot Pairs are tested",
+        f"its own training set; only {fold}-fold Robot Pairs are tested",
         "accuracy": "pairs: each pair's answer the majority vote of its trials' answers",
     }
     return RobustnessResults(
@@ -547,10 +560,11 @@ def render_markdown(results: RobustnessResults) -> str:
             ]
         lines.append("| " + " | ".join(row) + " |")
     seeds = {d.name: len(d.seeds) for d in results.detectors}
+    fold = str(results.meta.get("folds_tested", "test"))
     notes = [
         "",
-        "Test-fold Robot Pairs only; pair accuracy (each pair's answer the majority vote of "
-        "its trials'), mean ± std over seeds "
+        f"{fold.capitalize()}-fold Robot Pairs only; pair accuracy (each pair's answer the "
+        "majority vote of its trials'), mean ± std over seeds "
         + ", ".join(f"{name}: {n}" for name, n in seeds.items())
         + "; each seed's epoch chosen on its own training set's dev pairs. Majority class: "
         "always giving the test set's own more common answer.",

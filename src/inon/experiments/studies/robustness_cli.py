@@ -6,15 +6,29 @@ stays quick.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon.choices import LabelSource, Locations, label_source, locations_source
+from inon.choices import (
+    EVAL_FOLDS,
+    EvalFold,
+    LabelSource,
+    Locations,
+    label_source,
+    locations_source,
+    parser,
+)
 from inon.cli_options import DataRoot, ResultsOut
-from inon.experiments.engine.options import experiment_context, write_study
+from inon.experiments.engine.options import (
+    Augment,
+    augmentation_option,
+    experiment_context,
+    write_study,
+)
 
 RESULTS_NAME = "robustness"
 
@@ -89,6 +103,17 @@ def robustness_command(
             "centre as a pixel, as a robot gives `inon predict` the place it aimed at).",
         ),
     ] = "found",
+    fold: Annotated[
+        EvalFold,
+        typer.Option(
+            "--fold",
+            parser=parser(EVAL_FOLDS),
+            help="Which Robot Pairs of every set are scored: 'test' (the figures to report) or "
+            "'dev' (to choose settings on: the shifted sets made for the dev-fold pairs; the "
+            "in-domain figure is then the dev fold that chose each seed's epoch).",
+        ),
+    ] = "test",
+    augment: Augment = "none",
     hardest: Annotated[
         int,
         typer.Option("--hardest", min=0, help="Hardest trials kept per detector and shift."),
@@ -105,6 +130,7 @@ def robustness_command(
     from inon.experiments.studies.robustness import DetectorSpec, render_markdown, run_robustness
     from inon.report.robustness import accuracy_chart
 
+    augmentation = augmentation_option(augment)
     detectors = [DetectorSpec(name, trials=path) for name, path in _named(train, "--train")]
     detectors += [DetectorSpec(name, model=path) for name, path in _named(model, "--model")]
     if not detectors:
@@ -121,7 +147,7 @@ def robustness_command(
             detectors,
             shifts,
             ctx=ctx,
-            config=TrainConfig.first_seeds(seeds, epochs),
+            config=replace(TrainConfig.first_seeds(seeds, epochs), augmentation=augmentation),
             row_label=row,
             labels=labels,
             hardest=hardest,
@@ -129,6 +155,7 @@ def robustness_command(
             data_root=root,
             evaluations=_named(evaluation, "--eval"),
             locations=locations,
+            fold=fold,
         )
     command = "inon experiment robustness" + "".join(
         [f" --train {v}" for v in train]
@@ -137,6 +164,8 @@ def robustness_command(
         + [f" --shift {v}" for v in shift]
         + [f" --row '{row}' --labels {labels} --seeds {seeds} --epochs {epochs}"]
         + ([f" --locations {locations}"] if locations != "found" else [])
+        + ([f" --fold {fold}"] if fold != "test" else [])
+        + ([f" --augment {augment}"] if augmentation is not None else [])
     )
     results = type(results)(
         results.meta | {"command": command},

@@ -24,10 +24,12 @@ from inon.cli_options import (
     Registry,
 )
 from inon.experiments.engine.options import (
+    Augment,
     Epochs,
     Folds,
     JointWith,
     OnReadingOne,
+    augmentation_option,
     experiment_context,
 )
 from inon.experiments.tables.cli import ensure_pretrained
@@ -79,6 +81,7 @@ def train_model_command(
             "the dataset's dev and test folds before and the fine-tuned ones after.",
         ),
     ] = None,
+    augment: Augment = "none",
 ) -> None:
     """Train the IN and ON models of one row on the train Robot Pairs of a trial dataset and
     save them (weights from the epoch with the best dev accuracy) for `inon predict`, with
@@ -88,9 +91,10 @@ def train_model_command(
     from inon.experiments.training.finetune import figure_lines, start_from
     from inon.experiments.training.predictor import train_predictor
 
+    augmentation = augmentation_option(augment)
     start = None if finetune_from is None else start_from(finetune_from)
     ctx = experiment_context(root, registry=registry, trials=trials, folds=folds)
-    config = TrainConfig(seeds=(seed,), epochs=epochs)
+    config = TrainConfig(seeds=(seed,), epochs=epochs, augmentation=augmentation)
     # A fine-tune starts a "pre" row's object layers from MODEL, not from All Pairs.
     pre = start is None and "pre" in row.split()
     if pre and not pretrained_ready(ctx, config, out / "pretrained"):
@@ -124,6 +128,7 @@ def train_model_command(
                 registry,
                 joint_with,
                 locations,
+                "none" if augmentation is None else augment,
             )
             + ("" if start is None else f" --finetune-from {shlex.quote(start.source)}"),
             finetune_from=start,
@@ -155,6 +160,7 @@ def _train_model_command_line(
     registry: Path | None,
     joint_with: Path | None,
     locations: str = "found",
+    augment: str = "none",
 ) -> str:
     """The `inon experiment train-model` command that trains this model again (for its
     card), every setting spelled out."""
@@ -165,6 +171,8 @@ def _train_model_command_line(
         words += ["--out", str(out)]
     if locations != "found":
         words += ["--locations", locations]
+    if augment != "none":
+        words += ["--augment", augment]
     for option, value in (
         ("--root", root),
         ("--folds", folds),
