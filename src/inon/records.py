@@ -72,12 +72,18 @@ class KeptModelJSON(TypedDict):
     calibration: CalibrationJSON
 
 
-class PriorSummaryJSON(TypedDict):
+class KeptModelsJSON(TypedDict):
+    """What every saved set of per-relation models records: the row and seed that trained
+    them, each relation's model and the fitted temperatures."""
+
     row: str
     seed: int
-    trained_on: str
     temperature: dict[str, float]
     relations: dict[str, KeptModelJSON]
+
+
+class PriorSummaryJSON(KeptModelsJSON):
+    trained_on: str
 
 
 class TrainConfigJSON(TypedDict):
@@ -92,15 +98,11 @@ class TrainConfigJSON(TypedDict):
     balance_classes: NotRequired[bool]  # only when on
 
 
-class PredictorSummaryJSON(TypedDict):
-    temperature: dict[str, float]
-    row: str
+class PredictorSummaryJSON(KeptModelsJSON):
     labels: str
     on_reading: str | None
-    seed: int
     train_config: TrainConfigJSON
     dataset: str
-    relations: dict[str, KeptModelJSON]
     training: NotRequired[dict[str, TrainConfigJSON]]
     joint_with: NotRequired[dict[str, object]]
     locations: NotRequired[str]
@@ -406,14 +408,7 @@ class FoldCoverage:
     missing: tuple[str, ...]  # "grasped + target" of the pairs with no trial
 
     def to_json(self) -> FoldCoverageJSON:
-        return FoldCoverageJSON(
-            relation=self.relation,
-            fold=self.fold,
-            expected=self.expected,
-            found=self.found,
-            trials=self.trials,
-            missing=list(self.missing),
-        )
+        return cast(FoldCoverageJSON, asdict(self) | {"missing": list(self.missing)})
 
     @classmethod
     def from_json(cls, value: Any, where: str) -> FoldCoverage:
