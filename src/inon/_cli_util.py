@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING, ParamSpec, TypeVar
 
 import typer
@@ -13,6 +14,7 @@ from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
     Progress,
+    TaskID,
     TextColumn,
     TimeElapsedColumn,
     TimeRemainingColumn,
@@ -66,15 +68,32 @@ def progress_bar(console: Console | None = None) -> Progress:
     )
 
 
-def transient_bar() -> Progress:
-    """The bar of `sim` and `ingest` commands (done count, time left), gone when they end."""
-    return Progress(
+class BarTask:
+    """The one task a transient bar shows: what a long run's callbacks report to."""
+
+    def __init__(self, progress: Progress, task: TaskID) -> None:
+        self._progress = progress
+        self._task = task
+
+    def advance(self, count: int = 1) -> None:
+        self._progress.advance(self._task, count)
+
+    def set_total(self, total: int) -> None:
+        self._progress.update(self._task, total=total)
+
+
+@contextlib.contextmanager
+def transient_bar(description: str, total: int | None = None) -> Iterator[BarTask]:
+    """The bar of `sim` and `ingest` commands (done count, time left), gone when they end;
+    `total` None: not known yet (`BarTask.set_total`)."""
+    with Progress(
         TextColumn("[progress.description]{task.description}"),
         BarColumn(),
         MofNCompleteColumn(),
         TimeRemainingColumn(),
         transient=True,
-    )
+    ) as progress:
+        yield BarTask(progress, progress.add_task(description, total=total))
 
 
 EXECUTOR_HELP = (

@@ -115,8 +115,7 @@ def bags(
     try:
         where = executor_config(executor, workers, ray_address)
         names = _object_names(data_root, registry)
-        with transient_bar() as progress:
-            task = progress.add_task("bags", total=None)
+        with transient_bar("bags") as bar:
             report = ingest_bags(
                 paths,
                 out,
@@ -124,8 +123,8 @@ def bags(
                 options,
                 pairs_csv=pairs,
                 executor=where,
-                on_planned=lambda count: progress.update(task, total=count),
-                on_done=lambda _bag: progress.advance(task),
+                on_planned=bar.set_total,
+                on_done=lambda _bag: bar.advance(),
             )
     except InonError as error:
         raise failed(error) from error
@@ -156,14 +155,13 @@ def legacy_json(
 
     try:
         names = _object_names(data_root, registry)
-        with transient_bar() as progress:
-            task = progress.add_task("files", total=len(files))
+        with transient_bar("files", total=len(files)) as bar:
             report = ingest_legacy_json(
                 files,
                 out,
                 names,
                 depth_scale=depth_scale,
-                on_file=lambda _path, _count: progress.advance(task),
+                on_file=lambda _path, _count: bar.advance(),
             )
     except InonError as error:
         raise failed(error) from error

@@ -173,14 +173,13 @@ def run(
             world=parse_domains(domain),
         )
         check_pairs(chosen, config)  # before the progress bar: a bad name is one clean line
-        with transient_bar() as bar:
-            task = bar.add_task("simulating", total=None)
+        with transient_bar("simulating") as bar:
             summary = run_simulation(
                 chosen,
                 out,
                 config,
-                progress=lambda n: bar.advance(task, n),
-                on_total=lambda total: bar.update(task, total=total),
+                progress=bar.advance,
+                on_total=bar.set_total,
                 executor=where,
             )
     except InonError as error:
@@ -241,12 +240,11 @@ def agreement(
             config = SimConfig(
                 trials=trials, seed=seed, catalog_files=tuple(str(p) for p in catalog)
             )
-            with transient_bar() as bar:
-                task = bar.add_task("simulating (physics only)", total=len(pairs) * trials)
+            with transient_bar("simulating (physics only)", total=len(pairs) * trials) as bar:
                 outcomes = simulate_outcomes(
                     pairs,
                     config,
-                    progress=lambda n: bar.advance(task, n),
+                    progress=bar.advance,
                     executor=executor_config(executor, workers, ray_address),
                 )
             labels = {pair: outcome_labels(found) for pair, found in outcomes.items()}
@@ -292,14 +290,13 @@ def tune_command(
     try:
         candidates = candidates_named(candidate)
         robot = load_robot_pairs(data_root)
-        with transient_bar() as bar:
-            task = bar.add_task("candidate settings (train+dev)", total=len(candidates))
+        with transient_bar("candidate settings (train+dev)", total=len(candidates)) as bar:
             result = tune(
                 robot.pairs,
                 candidates,
                 trials=trials,
                 workers=workers,
-                on_candidate=lambda _: bar.advance(task),
+                on_candidate=lambda _: bar.advance(),
                 test=test,
             )
         write_json(out, result)
@@ -380,11 +377,8 @@ def visibility(
             trials=trials, seed=seed, width=width, height=height, survey=pose, domains=domains
         )
         check_pairs(chosen, config)
-        with transient_bar() as bar:
-            task = bar.add_task("measuring", total=len(chosen) * config.trials_per_pair)
-            records = measure_visibility(
-                chosen, config, progress=lambda n: bar.advance(task, n), executor=where
-            )
+        with transient_bar("measuring", total=len(chosen) * config.trials_per_pair) as bar:
+            records = measure_visibility(chosen, config, progress=bar.advance, executor=where)
         write_json(
             out,
             {
