@@ -182,17 +182,22 @@ def test_names_must_be_distinct(sets: dict[str, Path], ctx: ExperimentContext) -
         DetectorSpec("a", trials=sets["train"], model=sets["train"])
 
 
+def _train_model(runner: CliRunner, trials: Path, model: Path, root: Path, *options: str) -> None:
+    """`inon experiment train-model` on `trials` (the trials' own labels) into `model`."""
+    trained = runner.invoke(
+        app,
+        ["experiment", "train-model", "--trials", str(trials), "--model", str(model)]
+        + ["--labels", "trials", "--root", str(root), *options],
+    )
+    assert trained.exit_code == 0, trained.output
+
+
 def test_cli_model_folder_matches_its_training_summary_and_the_report_shows_it(
     sets: dict[str, Path], ycb_root: Path, cli_cache: Path, tmp_path: Path
 ) -> None:
     model, out = tmp_path / "model", tmp_path / "results"
     runner = CliRunner()
-    trained = runner.invoke(
-        app,
-        ["experiment", "train-model", "--trials", str(sets["train"]), "--model", str(model)]
-        + ["--labels", "trials", "--epochs", "3", "--root", str(ycb_root)],
-    )
-    assert trained.exit_code == 0, trained.output
+    _train_model(runner, sets["train"], model, ycb_root, "--epochs", "3")
     result = runner.invoke(
         app,
         ["experiment", "robustness", "--model", f"folder={model}", "--train"]
@@ -271,13 +276,8 @@ def test_cli_trains_with_augmentation_and_names_it(
 ) -> None:
     model, out = tmp_path / "model", tmp_path / "results"
     runner = CliRunner()
-    trained = runner.invoke(
-        app,
-        ["experiment", "train-model", "--trials", str(sets["train"]), "--model", str(model)]
-        + ["--labels", "trials", "--epochs", "2", "--root", str(ycb_root)]
-        + ["--augment", "flip,scale=0.2,holes=0.1"],
-    )
-    assert trained.exit_code == 0, trained.output
+    augment = ["--augment", "flip,scale=0.2,holes=0.1"]
+    _train_model(runner, sets["train"], model, ycb_root, "--epochs", "2", *augment)
     summary = json.loads((model / "training_summary.json").read_text())
     for relation in ("in", "on"):
         assert summary["training"][relation]["augmentation"] == "flip, scale 0.2, holes 0.1"
