@@ -42,7 +42,7 @@ class Keeper:
         """The id the answer was kept under (None: it could not be, and the log says why)."""
         try:
             return self.store.keep(
-                KeptScans(pre.rgb, pre.depth, post.rgb, post.depth),
+                KeptScans.of_scans(pre, post),
                 grasped=str(answer.get("grasped")),
                 target=str(answer.get("target")),
                 answer=answer,

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from inon.ingest.scans import Scan
 from inon.serve.errors import KeptError
 
 ARRAYS = ("pre_rgb", "pre_depth", "post_rgb", "post_depth")
@@ -24,6 +25,18 @@ class KeptScans:
     pre_depth: np.ndarray
     post_rgb: np.ndarray
     post_depth: np.ndarray
+
+    @classmethod
+    def of_scans(cls, pre: Scan, post: Scan) -> KeptScans:
+        return cls(pre.rgb, pre.depth, post.rgb, post.depth)
+
+    @property
+    def pre(self) -> Scan:
+        return Scan(self.pre_rgb, self.pre_depth)
+
+    @property
+    def post(self) -> Scan:
+        return Scan(self.post_rgb, self.post_depth)
 
 
 def scan_file_parts(scans: KeptScans) -> list[bytes | memoryview]:

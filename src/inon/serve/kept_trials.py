@@ -83,14 +83,12 @@ def trials_from_kept(store_dir: str | Path, out: str | Path, objects: ObjectTabl
                 raise KeptError(
                     f"kept answer {answer.id}: its target location is not one: {error}", store_dir
                 ) from error
-            trial = Trial(
+            trial = Trial.of_scans(
                 grasped=grasped,
                 target=target,
                 trial=number,
-                pre_rgb=scans.pre_rgb,
-                post_rgb=scans.post_rgb,
-                pre_depth=scans.pre_depth,
-                post_depth=scans.post_depth,
+                pre=scans.pre,
+                post=scans.post,
                 intrinsics=None,
                 label_in=answer.label_in,
                 label_on=answer.label_on,

@@ -364,14 +364,12 @@ class TrialSimulator:
         )
         if not (isinstance(pre, Frame) and isinstance(post, Frame)):
             raise SimError(f"the scene of {grasped} + {target} returned no scans")
-        result = Trial(
+        result = Trial.of_scans(
             grasped=grasped,
             target=target,
             trial=trial,
-            pre_rgb=pre.rgb,
-            post_rgb=post.rgb,
-            pre_depth=pre.depth,
-            post_depth=post.depth,
+            pre=pre,
+            post=post,
             intrinsics=camera.intrinsics,
             label_in=outcome.label_in,
             label_on=outcome.label_on,

@@ -6,6 +6,7 @@ import dataclasses
 import functools
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -197,6 +198,16 @@ class TargetLocation:
 DomainValues = dict[str, int | str]  # the domain values a simulated trial was drawn with
 
 
+class RGBDScan(Protocol):
+    """One RGB-D frame: a colour image and its depth map (a simulated frame, a robot's scan)."""
+
+    @property
+    def rgb(self) -> np.ndarray: ...
+
+    @property
+    def depth(self) -> np.ndarray: ...
+
+
 def _check_domains(value: object) -> DomainValues | None:
     if value is None:
         return None
@@ -276,6 +287,40 @@ class Trial:
         for label in ("label_in", "label_on"):
             value = getattr(self, label)
             set_field(self, label, None if value is None else int(value))
+
+    @classmethod
+    def of_scans(
+        cls,
+        *,
+        grasped: str,
+        target: str,
+        trial: int,
+        pre: RGBDScan,
+        post: RGBDScan,
+        intrinsics: Intrinsics | None,
+        label_in: int | None,
+        label_on: int | None,
+        source: str,
+        target_location: TargetLocation | None = None,
+        domains: DomainValues | None = None,
+    ) -> Trial:
+        """The trial whose pre and post scans are `pre` and `post` (each a colour image and
+        its depth map)."""
+        return cls(
+            grasped,
+            target,
+            trial,
+            pre.rgb,
+            post.rgb,
+            pre.depth,
+            post.depth,
+            intrinsics,
+            label_in,
+            label_on,
+            source,
+            target_location,
+            domains,
+        )
 
     @property
     def key(self) -> str:
