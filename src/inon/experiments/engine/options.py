@@ -25,7 +25,9 @@ from inon.choices import (
     DEFAULT_CROP,
     RELATIONS,
     Crop,
+    LabelSource,
     Relation,
+    label_source,
     parser,
     photo_crop,
 )
@@ -101,6 +103,15 @@ Augment = Annotated[
         help="Train the egocentric models on augmented scans: 'none' or comma-separated "
         "'flip', 'shift=N' (cells), 'jitter=SIGMA' (colour gain), 'scale=F' (zoom in "
         "[1/(1+F), 1+F]), 'holes=P' (up to P of the depth lost) (`inon.train.augment`).",
+    ),
+]
+Labels = Annotated[
+    LabelSource,
+    typer.Option(
+        "--labels",
+        parser=label_source,
+        help="'robot' (the robot's pair labels) or 'trials' (each trial its own label, e.g. the "
+        "simulator's physics; a pair its trials' majority).",
     ),
 ]
 OnReadingOne = Annotated[

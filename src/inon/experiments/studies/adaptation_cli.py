@@ -12,9 +12,8 @@ from typing import Annotated
 import typer
 
 from inon._cli_util import err_console, progress_bar, reports_errors
-from inon.choices import LabelSource, label_source
 from inon.cli_options import DataRoot, ResultsOut
-from inon.experiments.engine.options import experiment_context, write_study
+from inon.experiments.engine.options import Labels, experiment_context, write_study
 
 DEFAULT_SIZES = "0,5,10,20,50,100"
 
@@ -59,14 +58,7 @@ def adaptation_command(
             "train fold holds when fewer).",
         ),
     ] = 1000,
-    labels: Annotated[
-        LabelSource,
-        typer.Option(
-            "--labels",
-            parser=label_source,
-            help="'trials' (each trial its own label, e.g. the simulator's physics) or 'robot'.",
-        ),
-    ] = "trials",
+    labels: Labels = "trials",
     folds: Annotated[
         Path | None,
         typer.Option("--folds", help="Your folds file (`inon trials split`) for the dataset."),

@@ -20,6 +20,7 @@ from inon.data import load_robot_pairs
 from inon.experiments.engine.options import (
     Encoders,
     Epochs,
+    Labels,
     Language,
     OnReadingOne,
     Relations,
@@ -177,14 +178,7 @@ def visibility_command(
 @reports_errors
 def ego_diagnosis_command(
     trials: Annotated[Path, typer.Option("--trials", help="Trial dataset (e.g. simulated).")],
-    labels: Annotated[
-        LabelSource,
-        typer.Option(
-            "--labels",
-            parser=label_source,
-            help="'trials' (each pair's from its trials) or 'robot'.",
-        ),
-    ] = "trials",
+    labels: Labels = "trials",
     row: Annotated[str, typer.Option("--row", help="The egocentric row to diagnose.")] = "Ego",
     sizes: Annotated[
         str, typer.Option("--sizes", help="Trials per train pair, comma-separated.")

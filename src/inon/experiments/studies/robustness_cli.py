@@ -16,15 +16,14 @@ from inon._cli_util import err_console, progress_bar, reports_errors
 from inon.choices import (
     EVAL_FOLDS,
     EvalFold,
-    LabelSource,
     Locations,
-    label_source,
     locations_source,
     parser,
 )
 from inon.cli_options import DataRoot, ResultsOut
 from inon.experiments.engine.options import (
     Augment,
+    Labels,
     augmentation_option,
     experiment_context,
     write_study,
@@ -84,15 +83,7 @@ def robustness_command(
     row: Annotated[
         str, typer.Option("--row", help="The model --train trains (e.g. 'Ego att', 'Ego').")
     ] = "Ego att",
-    labels: Annotated[
-        LabelSource,
-        typer.Option(
-            "--labels",
-            parser=label_source,
-            help="'trials' (each trial its own label, e.g. the simulator's physics; a pair "
-            "its trials' majority) or 'robot'.",
-        ),
-    ] = "trials",
+    labels: Labels = "trials",
     locations: Annotated[
         Locations,
         typer.Option(

@@ -18,7 +18,7 @@ from inon._cli_util import (
     progress_bar,
     reports_errors,
 )
-from inon.choices import LabelSource, Locations, label_source, locations_source
+from inon.choices import Locations, locations_source
 from inon.cli_options import (
     DataRoot,
     Registry,
@@ -28,6 +28,7 @@ from inon.experiments.engine.options import (
     Epochs,
     Folds,
     JointWith,
+    Labels,
     OnReadingOne,
     augmentation_option,
     experiment_context,
@@ -46,12 +47,7 @@ def train_model_command(
         str, typer.Option("--row", help="Which model: Ego att, Ego, Ego+L+V, Ego+L+V pre, ...")
     ] = "Ego att",
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
-    labels: Annotated[
-        LabelSource,
-        typer.Option(
-            "--labels", parser=label_source, help="'robot' (the robot's pair labels) or 'trials'."
-        ),
-    ] = "robot",
+    labels: Labels = "robot",
     on_reading: OnReadingOne = "labelled",
     out: Annotated[
         Path, typer.Option("--out", help="Results folder holding pretrained/ (for pre rows).")
