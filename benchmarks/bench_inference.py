@@ -87,12 +87,27 @@ def scans_from_frames() -> tuple[Trial, Scan, Scan, Scan, Scan, list]:
     )
 
 
+def _attention_widths(text: str | None) -> tuple[int, int, int, int] | None:
+    """--attention-widths 'c1,c2,c3,hidden' as four widths (None: M_att's own)."""
+    if text is None:
+        return None
+    c1, c2, c3, hidden = (int(w) for w in text.split(","))
+    return c1, c2, c3, hidden
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=200, help="calls timed per case")
     parser.add_argument("--rounds", type=int, default=5, help="rounds the repeats are spread over")
     parser.add_argument("--root", type=Path, default=None, help="the paper's data directory")
+    parser.add_argument(
+        "--attention-widths",
+        default=None,
+        help="M_att's widths c1,c2,c3,hidden (e.g. 16,32,32,64: the 'Ego att wide' row); "
+        "default: M_att's own",
+    )
     args = parser.parse_args()
+    widths = _attention_widths(args.attention_widths)
 
     embeddings = encode_objects(load_objects(args.root))
     config = EgoConfig(
@@ -110,7 +125,7 @@ def main() -> None:
         load_seconds = time.perf_counter() - start
         bag = write_bag(Path(folder) / "trial.bag", frames)
         attention_dir = Path(folder) / "attention"
-        attention_config = EgoConfig(detector="attention")
+        attention_config = EgoConfig(detector="attention", attention_widths=widths)
         save_predictor(
             attention_dir,
             {

@@ -18,6 +18,7 @@ from inon.data import RobotPair
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import ExperimentContext
 from inon.experiments.engine.errors import ExperimentError
+from inon.experiments.engine.spec import WIDE_ATTENTION_ROW
 from inon.experiments.studies.robustness import (
     DetectorSpec,
     attention_box,
@@ -28,6 +29,7 @@ from inon.experiments.studies.robustness import (
     score_cell,
 )
 from inon.experiments.studies.robustness_records import RobustnessResults
+from inon.predict import Predictor
 from inon.records import RecordError
 from inon.report.build import build_report
 from inon.train.loop import Examples
@@ -276,13 +278,16 @@ def test_cli_trains_with_augmentation_and_names_it(
 ) -> None:
     model, out = tmp_path / "model", tmp_path / "results"
     runner = CliRunner()
-    augment = ["--augment", "flip,scale=0.2,holes=0.1"]
+    augment = ["--augment", "flip,scale=0.2,holes=0.1", "--row", "Ego att wide"]
     _train_model(runner, sets["train"], model, ycb_root, "--epochs", "2", *augment)
+    served = Predictor.load(model, root=ycb_root)
+    assert served.saved.config.attention_widths == WIDE_ATTENTION_ROW.attention_widths
     summary = json.loads((model / "training_summary.json").read_text())
     for relation in ("in", "on"):
         assert summary["training"][relation]["augmentation"] == "flip, scale 0.2, holes 0.1"
     card = json.loads((model / "model.json").read_text())
     assert "--augment flip,scale=0.2,holes=0.1" in card["provenance"]["command"]
+    assert card["row"] == "Ego att wide" and "--row 'Ego att wide'" in card["provenance"]["command"]
     result = runner.invoke(
         app,
         ["experiment", "robustness", "--train", f"here={sets['train']}", "--shift"]

@@ -295,3 +295,35 @@ def test_geometry_feeds_the_object_encoder_and_stacks_exactly(tmp_path: Path) ->
     save_ego_models(tmp_path, {"in": models[0]}, encoders={"vision": "v", "language": "l"})
     loaded = load_ego_models(tmp_path)
     assert loaded.models["in"].config.geometry_dim == 5
+
+
+def test_a_wide_attention_model_saves_its_widths_and_loads_back(tmp_path: Path) -> None:
+    wide = EgoConfig(detector="attention", attention_widths=(4, 6, 6, 10))
+    models = {"in": build_ego_model(wide, 1), "on": build_ego_model(wide, 2)}
+    attention = models["in"].attention
+    assert attention is not None and attention.config.channels == (4, 6, 6)
+    assert attention.config.hidden == 10
+    save_ego_models(tmp_path / "m", models)
+    loaded = load_ego_models(tmp_path / "m")
+    assert loaded.config == wide
+    relief = torch.rand(3, 6, 32, 32, generator=torch.Generator().manual_seed(0))
+    for relation, model in models.items():
+        model.eval()
+        assert torch.equal(loaded.models[relation](relief=relief), model(relief=relief))
+    _, meta = load_checkpoint(tmp_path / "m" / "in.safetensors")
+    assert meta["architecture"]["attention_widths"] == [4, 6, 6, 10]
+
+
+def test_an_attention_model_of_its_own_widths_saves_no_widths(tmp_path: Path) -> None:
+    plain = EgoConfig(detector="attention")
+    save_ego_models(tmp_path / "m", {"in": build_ego_model(plain, 1)})
+    _, meta = load_checkpoint(tmp_path / "m" / "in.safetensors")
+    assert "attention_widths" not in meta["architecture"]  # read as before the setting was
+    assert load_ego_models(tmp_path / "m").config == plain
+
+
+def test_attention_widths_are_refused_for_m_ego_and_when_not_four_positive() -> None:
+    with pytest.raises(ModelError, match="attention_widths are M_att's"):
+        EgoConfig(attention_widths=(4, 6, 6, 10))
+    with pytest.raises(ModelError, match="four positive widths"):
+        EgoConfig(detector="attention", attention_widths=(4, 0, 6, 10))

@@ -119,8 +119,46 @@ class EgoConfig:
     # Beyond the paper: the width of the pair's geometry G (`inon.features.geometry`), fed to
     # the object-data encoder's physical branch (0: the paper's M_ego+obj exactly).
     geometry_dim: int = 0
+    # M_att's widths: its three conv layers' channels and its hidden layer's units; None: M_att's
+    # own (`inon.models.ego_attention.AttentionConfig`). Saved only when set, so a folder of
+    # M_att's own widths reads as it always has.
+    attention_widths: tuple[int, int, int, int] | None = None
+
+    @property
+    def attention_config(self) -> AttentionConfig:
+        """The M_att layers this configuration builds (the attention detector only)."""
+        if self.attention_widths is None:
+            return AttentionConfig()
+        *channels, hidden = self.attention_widths
+        return AttentionConfig(channels=(channels[0], channels[1], channels[2]), hidden=hidden)
+
+    def architecture(self) -> dict[str, object]:
+        """The configuration as saved with the weights (`EgoConfig(**architecture)` reads it
+        back)."""
+        found: dict[str, object] = asdict(self)
+        if self.attention_widths is None:
+            del found["attention_widths"]
+        return found
+
+    @classmethod
+    def from_architecture(cls, architecture: dict[str, Any]) -> EgoConfig:
+        """The configuration `architecture()` saved (JSON gives the widths as a list)."""
+        found = dict(architecture)
+        if found.get("attention_widths") is not None:
+            found["attention_widths"] = tuple(int(w) for w in found["attention_widths"])
+        return cls(**found)
 
     def __post_init__(self) -> None:
+        if self.attention_widths is not None and (
+            self.detector != "attention"
+            or len(self.attention_widths) != 4
+            or min(self.attention_widths) <= 0
+        ):
+            raise ModelError(
+                "attention_widths are M_att's: four positive widths (three conv layers' "
+                f"channels, the hidden layer's units), got {self.attention_widths} for "
+                f"detector {self.detector!r}"
+            )
         if self.detector not in DETECTORS:
             raise ModelError(f"unknown detector {self.detector!r}; expected one of {DETECTORS}")
         if self.detector == "attention" and self.object_data:
@@ -151,7 +189,7 @@ class EgoModel(nn.Module):
         self.config = config
         self.attention: TargetAttentionModel | None = None
         if config.detector == "attention":
-            self.attention = TargetAttentionModel(AttentionConfig())
+            self.attention = TargetAttentionModel(config.attention_config)
             return
         self.color_net = EgoBranch(COLOR_CHANNELS, config.channels, config.hidden)
         self.depth_net = EgoBranch(DEPTH_CHANNELS, config.channels, config.hidden)
@@ -426,7 +464,7 @@ def save_ego_models(
     meta = {
         "kind": MODEL_KIND,
         "relations": sorted(models),
-        "architecture": asdict(config),
+        "architecture": config.architecture(),
         "encoders": dict(encoders or {}),
         "data_manifest_sha256": manifest_sha256,
         "extra_tensors": sorted(extra_tensors or {}),
@@ -491,7 +529,7 @@ def load_ego_models(
             if meta.get(key) != first_meta.get(key):
                 raise ModelError(f"the relations' files disagree on {key}", present[relation])
     try:
-        config = EgoConfig(**first_meta["architecture"])
+        config = EgoConfig.from_architecture(first_meta["architecture"])
         encoders = {str(k): str(v) for k, v in dict(first_meta.get("encoders") or {}).items()}
     except (KeyError, TypeError, ValueError) as error:
         raise ModelError(f"malformed model metadata: {error!r}", directory) from error

@@ -122,6 +122,7 @@ def row_model(
             language_dim=language_dim if row.uses_object_data else 0,
             detector=row.detector,
             geometry_dim=GEOMETRY_DIM if row.geometry else 0,
+            attention_widths=row.attention_widths,
         )
 
         def build_ego(seed: int) -> EgoModel:

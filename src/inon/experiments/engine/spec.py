@@ -30,6 +30,9 @@ class Row:
     # All Pairs trained on the share of crowd votes (soft targets) instead of the rounded
     # labels; for a "pre" row: pretrained on such an All Pairs row.
     soft: bool = False
+    # M_att's widths (conv channels c1, c2, c3, hidden units; `inon.models.ego.EgoConfig`);
+    # None: M_att's own.
+    attention_widths: tuple[int, int, int, int] | None = None
 
     @property
     def physical(self) -> bool:
@@ -73,6 +76,12 @@ ROBOT_EGO_ROWS = tuple(_object_rows(ego=True))
 # Table II (the paper's results table): egocentric alone, with object data, with pretrained
 # object data.
 ATTENTION_ROW = Row("Ego att", True, False, False, detector="attention")
+# M_att twice as wide (conv channels 16, 32, 32 and 64 hidden units, against 8, 16, 16 and 32),
+# chosen on the dev-fold shifted sets for the shipped detector (docs/robustness.md); not in the
+# paper's tables: `inon experiment train-model` and `robustness` train it by --row.
+WIDE_ATTENTION_ROW = Row(
+    "Ego att wide", True, False, False, detector="attention", attention_widths=(16, 32, 32, 64)
+)
 TABLE_II_ROWS = (
     Row("Ego", True, False, False),
     Row("Ego+L+V", True, True, True),

@@ -36,7 +36,7 @@ from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.models import RowModel, row_model
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.matching import match_robot_pairs, relabel_from_trials
-from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
+from inon.experiments.tables.egocentric.tables import MODEL_ROWS
 from inon.experiments.training.finetune import (
     FoldMajorityJSON,
     Start,
@@ -287,7 +287,7 @@ def run_adaptation(
     if in_domain_trials < 1:
         raise ExperimentError("the in-domain detector needs at least one trial")
     label = start.folder.manifest.row
-    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    rows = {row.label: row for row in MODEL_ROWS}
     if label not in rows:
         raise ExperimentError(
             f"its row {label!r} is not an egocentric row ({', '.join(rows)})", start.folder.path

@@ -31,7 +31,7 @@ from inon.experiments.engine.models import row_model
 from inon.experiments.engine.parts import Parts, seed_runs
 from inon.experiments.engine.record_json import record_json
 from inon.experiments.tables.egocentric.examples import labelled_examples
-from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
+from inon.experiments.tables.egocentric.tables import MODEL_ROWS
 from inon.records import Stats, TrainConfigJSON
 from inon.train.augment import Augmentation
 from inon.train.loop import Examples, History
@@ -176,7 +176,7 @@ def run_ego_diagnosis(
     With `parts` (a folder), each finished (relation, setting, run of seeds) is written there
     at once (`inon.experiments.engine.parts`) and a rerun with the same inputs reads it back instead
     of training it again; `seeds_per_run` splits the seeds into runs (None: all at once)."""
-    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    rows = {row.label: row for row in MODEL_ROWS}
     if row_label not in rows or not rows[row_label].ego:
         raise ExperimentError(f"unknown egocentric row {row_label!r}")
     if not sizes or min(sizes) < 1:

@@ -53,7 +53,7 @@ from inon.experiments.tables.egocentric.matching import (
     relabel_from_trials,
     trial_labels,
 )
-from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
+from inon.experiments.tables.egocentric.tables import MODEL_ROWS
 from inon.features.relief import (
     OUTLINE_MIN_HEIGHT_M,
     WINDOW,
@@ -209,7 +209,7 @@ def train_detector(
     `config`, each kept at the epoch with the best accuracy on its dev pairs (M_att's window
     on its train and dev trials as `locations` says)."""
     assert spec.trials is not None
-    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    rows = {row.label: row for row in MODEL_ROWS}
     if row_label not in rows:
         raise ExperimentError(f"unknown row {row_label!r}; choose from {', '.join(rows)}")
     row = rows[row_label]

@@ -81,7 +81,10 @@ def robustness_command(
         ),
     ] = [],  # noqa: B006
     row: Annotated[
-        str, typer.Option("--row", help="The model --train trains (e.g. 'Ego att', 'Ego').")
+        str,
+        typer.Option(
+            "--row", help="The model --train trains (e.g. 'Ego att', 'Ego att wide', 'Ego')."
+        ),
     ] = "Ego att",
     labels: Labels = "trials",
     locations: Annotated[

@@ -44,7 +44,10 @@ def train_model_command(
     trials: Annotated[Path, typer.Option("--trials", help="Trial dataset to train on.")],
     model: Annotated[Path, typer.Option("--model", help="Folder to save the model in.")],
     row: Annotated[
-        str, typer.Option("--row", help="Which model: Ego att, Ego, Ego+L+V, Ego+L+V pre, ...")
+        str,
+        typer.Option(
+            "--row", help="Which model: Ego att, Ego att wide, Ego, Ego+L+V, Ego+L+V pre, ..."
+        ),
     ] = "Ego att",
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
     labels: Labels = "robot",

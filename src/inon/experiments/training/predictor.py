@@ -16,7 +16,7 @@ from inon.experiments.engine.models import row_model
 from inon.experiments.engine.pretraining import check_pretrained
 from inon.experiments.tables.egocentric.examples import labelled_examples
 from inon.experiments.tables.egocentric.joint import check_joint_rows, load_joint_set
-from inon.experiments.tables.egocentric.tables import EGO_TABLE_ROWS
+from inon.experiments.tables.egocentric.tables import MODEL_ROWS
 from inon.experiments.training.finetune import (
     FoldMajorityJSON,
     Start,
@@ -90,7 +90,7 @@ def train_predictor(
     ("before") and the fine-tuned ones' ("after"), beside each fold's majority class.
     """
 
-    rows = {row.label: row for row in EGO_TABLE_ROWS}
+    rows = {row.label: row for row in MODEL_ROWS}
     if row_label not in rows:
         raise ExperimentError(f"unknown row {row_label!r}; choose from {', '.join(rows)}")
     row = rows[row_label] if finetune_from is None else start_row(rows[row_label])

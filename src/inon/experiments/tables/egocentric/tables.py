@@ -23,6 +23,7 @@ from inon.experiments.engine.spec import (
     ROBOT_EGO_ROWS,
     ROBOT_NO_EGO_ROWS,
     TABLE_II_ROWS,
+    WIDE_ATTENTION_ROW,
     Row,
 )
 from inon.experiments.tables.egocentric.examples import (
@@ -45,6 +46,9 @@ from inon.train.loop import Examples
 EGO_TABLE_ROWS: tuple[Row, ...] = tuple(
     dict.fromkeys((*TABLE_II_ROWS, *ROBOT_NO_EGO_ROWS, *ROBOT_EGO_ROWS))
 )
+# The rows a model folder can be trained with (`inon experiment train-model`, `robustness`,
+# `adaptation`, `ego-diagnosis` by --row): the tables' rows and the wide M_att.
+MODEL_ROWS: tuple[Row, ...] = (*EGO_TABLE_ROWS, WIDE_ATTENTION_ROW)
 # What `inon reproduce` runs by default: Table II's rows and Table A2's rows without
 # egocentric input (cheap: one example per pair). Table A2's four egocentric rows that are not
 # in Table II (Ego+L, Ego+V and their "pre") cost about as much as Table II again; they run with
