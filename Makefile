@@ -73,8 +73,8 @@ docs: $(VENV)/.docs-installed
 #   make model MODEL_TRIALS=build/model-trials MODEL_SIM_ARGS="--pairs robot --trials 5 --seed 0"
 MODEL_DIR := src/inon/detector
 MODEL_TRIALS ?= build/model-trials-randomised
-MODEL_SIM_ARGS ?= --pairs robot --trials 5 --seed 0 --domain randomised
-MODEL_TRAIN_ARGS ?= --row "Ego att" --labels trials --seed 1 --epochs 30
+MODEL_SIM_ARGS ?= --pairs robot --trials 15 --seed 0 --domain randomised
+MODEL_TRAIN_ARGS ?= --row "Ego att wide" --labels trials --seed 1 --epochs 30
 MODEL_WORKERS ?= 2
 
 model: data
