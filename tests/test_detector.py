@@ -16,6 +16,7 @@ import typer
 from typer.testing import CliRunner
 
 from inon.client import InonClient
+from inon.experiments.engine.spec import WIDE_ATTENTION_ROW
 from inon.ingest.bagwriter import BagFrame, write_bag
 from inon.modelfolder import load_model_folder, shipped_model_dir
 from inon.modelmanifest import MANIFEST_NAME
@@ -65,9 +66,10 @@ def test_the_shipped_card_matches_its_weights_and_says_how_it_was_trained() -> N
     provenance = manifest["provenance"]
     assert provenance["command"].startswith("inon experiment train-model --trials ")
     assert len(provenance["trials_sha256"]) == 64 and provenance["git_commit"]
-    assert manifest["row"] == "Ego att" and manifest["detector"] == "attention"
+    assert manifest["row"] == WIDE_ATTENTION_ROW.label and manifest["detector"] == "attention"
     loaded = load_model_folder()  # verifies every part against the manifest
     assert loaded.shipped and loaded.prior is not None and loaded.embeddings is not None
+    assert loaded.ego.config.attention_widths == WIDE_ATTENTION_ROW.attention_widths
     for relation in ("in", "on"):
         figures = loaded.training.relations[relation]
         assert figures.test_accuracy is not None and 0.5 < figures.test_accuracy <= 1.0
@@ -110,7 +112,7 @@ def test_inon_serve_answers_with_the_shipped_detector(trial: Trial, ycb_root: Pa
     predictor = Predictor.load(root=ycb_root)
     with running(create_app(predictor)) as url, InonClient(url) as client:
         card = client.model_card()
-        assert card["shipped"] is True and card["row"] == "Ego att"
+        assert card["shipped"] is True and card["row"] == WIDE_ATTENTION_ROW.label
         assert card["parts"] == {p.name: p.sha256 for p in load_model_folder().manifest.parts}
         assert card["trained_by"]["command"].startswith("inon experiment train-model")
         pre = Scan(trial.pre_rgb, trial.pre_depth)

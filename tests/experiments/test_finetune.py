@@ -18,7 +18,7 @@ from inon.data import load_robot_pairs
 from inon.experiments.engine.config import TrainConfig
 from inon.experiments.engine.context import prepare
 from inon.experiments.engine.models import row_model
-from inon.experiments.engine.spec import ATTENTION_ROW, attention_training
+from inon.experiments.engine.spec import WIDE_ATTENTION_ROW, attention_training
 from inon.experiments.tables.egocentric import labelled_examples
 from inon.experiments.training.finetune import start_from
 from inon.modelfolder import shipped_model_dir
@@ -37,8 +37,8 @@ def test_every_seed_starts_from_the_saved_weights(ycb_root: Path) -> None:
     start = start_from("shipped")
     assert start.source == "shipped" and start.folder.name.startswith("shipped-")
     ctx = prepare(ycb_root)
-    spec = row_model(ATTENTION_ROW, "in", ctx.embeddings, TrainConfig(), egocentric=True)
-    start.check(ATTENTION_ROW, spec, ctx.embeddings)
+    spec = row_model(WIDE_ATTENTION_ROW, "in", ctx.embeddings, TrainConfig(), egocentric=True)
+    start.check(WIDE_ATTENTION_ROW, spec, ctx.embeddings)
     saved = start.models["in"].state_dict()
     fresh = spec.build(3).state_dict()
     for seed in (1, 2):
@@ -53,9 +53,11 @@ def test_finetune_records_before_and_after_on_the_datasets_folds(
 ) -> None:
     model = tmp_path / "tuned"
     arguments = ["experiment", "train-model", "--trials", str(small_trials), "--model"]
-    arguments += [str(model), "--row", "Ego att", "--epochs", "2", "--root", str(ycb_root)]
+    arguments += [str(model), "--epochs", "2", "--root", str(ycb_root)]
     result = CliRunner().invoke(app, [*arguments, "--finetune-from", "shipped"])
     assert result.exit_code == 0, result.output
+    # No --row: a fine-tune trains the row of the model it starts from.
+    assert json.loads((model / "model.json").read_text())["row"] == WIDE_ATTENTION_ROW.label
     summary = json.loads((model / "training_summary.json").read_text())
     # The settings recorded per relation are those its model trained with (M_att's own batch
     # and rate over the shared train_config, its ON's balanced classes).
@@ -112,7 +114,7 @@ def test_a_model_of_another_row_is_refused_in_one_line_naming_it(
     )
     assert result.exit_code == 1
     assert result.output.count("\n") <= 3
-    assert str(shipped_model_dir()) in result.output and "'Ego att'" in result.output
+    assert str(shipped_model_dir()) in result.output and "'Ego att wide'" in result.output
     assert not (tmp_path / "m").exists()
     missing = CliRunner().invoke(
         app,

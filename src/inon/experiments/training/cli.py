@@ -39,16 +39,21 @@ if TYPE_CHECKING:
     pass
 
 
+DEFAULT_ROW = "Ego att"
+
+
 @reports_errors
 def train_model_command(
     trials: Annotated[Path, typer.Option("--trials", help="Trial dataset to train on.")],
     model: Annotated[Path, typer.Option("--model", help="Folder to save the model in.")],
     row: Annotated[
-        str,
+        str | None,
         typer.Option(
-            "--row", help="Which model: Ego att, Ego att wide, Ego, Ego+L+V, Ego+L+V pre, ..."
+            "--row",
+            help="Which model: Ego att, Ego att wide, Ego, Ego+L+V, Ego+L+V pre, ... (default: "
+            "Ego att; with --finetune-from, MODEL's own row).",
         ),
-    ] = "Ego att",
+    ] = None,
     seed: Annotated[int, typer.Option("--seed", help="Training seed.")] = 1,
     labels: Labels = "robot",
     on_reading: OnReadingOne = "labelled",
@@ -92,6 +97,9 @@ def train_model_command(
 
     augmentation = augmentation_option(augment)
     start = None if finetune_from is None else start_from(finetune_from)
+    if row is None:  # a fine-tune trains the row of the model it starts from
+        saved_row = None if start is None else start.folder.manifest.row
+        row = saved_row or DEFAULT_ROW
     ctx = experiment_context(root, registry=registry, trials=trials, folds=folds)
     config = TrainConfig(seeds=(seed,), epochs=epochs, augmentation=augmentation)
     # A fine-tune starts a "pre" row's object layers from MODEL, not from All Pairs.
