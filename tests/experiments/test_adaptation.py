@@ -19,6 +19,9 @@ from inon.experiments.engine.errors import ExperimentError
 from inon.experiments.engine.spec import attention_training
 from inon.experiments.studies.adaptation import (
     AdaptationResults,
+    Arm,
+    Curve,
+    Point,
     read_adaptation,
     render_markdown,
     run_adaptation,
@@ -138,3 +141,23 @@ def test_cli_writes_json_md_png_and_the_report_shows_it(
     report = md_path.read_text()
     assert "Adapting to a held-out domain" in report and "figures/adaptation.png" in report
     assert "Other results" not in report or "adaptation.json" not in report
+
+
+def test_a_detector_already_above_the_in_domain_one_has_no_gap_to_recover() -> None:
+    def arm(*test: float) -> Arm:
+        return Arm(test, test, (1,) * len(test))
+
+    def curve(in_domain: float) -> Curve:
+        return Curve(
+            "on",
+            {},
+            {"dev": 0.8, "test": 0.8},
+            arm(in_domain),
+            100,
+            (Point(0, arm(0.8), None), Point(20, arm(0.82, 0.82), arm(0.7, 0.7))),
+        )
+
+    below, above = curve(0.76), curve(0.9)
+    assert below.recovered(below.points[1]) is None
+    assert above.recovered(above.points[1]) == pytest.approx(0.2)
+    assert below.to_json()["recovered"] == {"0": None, "20": None}

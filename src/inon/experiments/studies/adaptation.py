@@ -14,7 +14,8 @@ scored: pair accuracy, each pair's answer the majority vote of its trials'. n = 
 detector as loaded.
 
 The share of the gap recovered at n: (fine-tuned - detector) / (in-domain - detector), on the
-test fold, means over seeds.
+test fold, means over seeds; there is none to recover where the in-domain detector is not
+above the detector as loaded.
 """
 
 from __future__ import annotations
@@ -163,9 +164,10 @@ class Curve:
 
     def recovered(self, point: Point) -> float | None:
         """The share of the detector's gap to the in-domain detector that fine-tuning on
-        `point.n` trials recovers (None when there is no gap to recover)."""
+        `point.n` trials recovers (None when there is no gap to recover: the in-domain
+        detector is not above the detector as loaded)."""
         gap = self.in_domain.mean - self.before["test"]
-        if abs(gap) < 1e-9:
+        if gap < 1e-9:
             return None
         return (point.finetuned.mean - self.before["test"]) / gap
 
@@ -416,7 +418,9 @@ def goal_lines(results: AdaptationResults) -> list[str]:
         share = curve.recovered(point)
         gap = curve.in_domain.mean - curve.before["test"]
         if share is None:
-            verdict = "no gap to recover"
+            verdict = "no gap to recover" + (
+                " (the detector as loaded is above the in-domain detector)" if gap < 0 else ""
+            )
         else:
             met = "met" if share >= GOAL_SHARE else "not met"
             verdict = f"recovers {share:.0%} of the gap ({gap:+.3f}): goal {met}"
