@@ -14,6 +14,10 @@
 #   SHIFTS         which shifted sets to make and test           (default: all clutter camera
 #                                                         sensor material appearance)
 #   INON           the inon command                                          (default inon)
+#   FOLD           test, or dev: the hard and shifted sets made for the dev-fold Robot Pairs
+#                  (dev_pairs.csv, under OUT/dev) and scored with --fold dev, to choose a
+#                  setting on without reading a test result                  (default test)
+#   ROW, AUGMENT   the row the detectors train and its --augment     (default Ego att, none)
 #
 # Sets are resumable: a rerun simulates only what is missing.
 set -euo pipefail
@@ -26,8 +30,15 @@ EXECUTOR=${EXECUTOR:-local}
 OUT=${OUT:-robustness}
 SHIFTS=${SHIFTS:-all clutter camera sensor material appearance}
 INON=${INON:-inon}
-TEST_PAIRS=${TEST_PAIRS:-$(dirname "$0")/test_pairs.csv}  # the 61 test-fold Robot Pairs
-mkdir -p "$OUT"
+FOLD=${FOLD:-test}
+ROW=${ROW:-Ego att}
+AUGMENT=${AUGMENT:-none}
+case "$FOLD" in
+  test) PAIRS=${TEST_PAIRS:-$(dirname "$0")/test_pairs.csv}; SETS="$OUT" ;;  # 61 test-fold pairs
+  dev) PAIRS=$(dirname "$0")/dev_pairs.csv; SETS="$OUT/dev" ;;  # the 99 dev-fold pairs
+  *) echo "FOLD must be test or dev, not $FOLD" >&2; exit 2 ;;
+esac
+mkdir -p "$OUT" "$SETS"
 sim() { $INON sim run --workers "$WORKERS" --executor "$EXECUTOR" "$@"; }
 
 declare -A AXIS=(
@@ -41,14 +52,15 @@ declare -A AXIS=(
 
 sim --out "$OUT/default" --pairs robot --trials "$TRIALS"
 sim --out "$OUT/randomised" --pairs robot --trials "$TRIALS" --domain randomised
-sim --out "$OUT/hard" --pairs "$TEST_PAIRS" --trials "$SHIFT_TRIALS" --domain hard
+sim --out "$SETS/hard" --pairs "$PAIRS" --trials "$SHIFT_TRIALS" --domain hard
 shifts=()
 for name in $SHIFTS; do
   # shellcheck disable=SC2086  # the axis options are words on purpose
-  sim --out "$OUT/shift-$name" --pairs "$TEST_PAIRS" --trials "$SHIFT_TRIALS" \
+  sim --out "$SETS/shift-$name" --pairs "$PAIRS" --trials "$SHIFT_TRIALS" \
     --domain randomised ${AXIS[$name]}
-  shifts+=(--shift "$name=$OUT/shift-$name")
+  shifts+=(--shift "$name=$SETS/shift-$name")
 done
 
 $INON experiment robustness --train default="$OUT/default" --train randomised="$OUT/randomised" \
-  --eval hard="$OUT/hard" "${shifts[@]}" --seeds "$SEEDS" --epochs "$EPOCHS" --out "$OUT/results"
+  --eval hard="$SETS/hard" "${shifts[@]}" --row "$ROW" --augment "$AUGMENT" --fold "$FOLD" \
+  --seeds "$SEEDS" --epochs "$EPOCHS" --out "$SETS/results"
