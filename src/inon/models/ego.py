@@ -129,12 +129,11 @@ class EgoConfig:
         """The M_att layers this configuration builds (the attention detector only)."""
         if self.attention_widths is None:
             return AttentionConfig()
-        *channels, hidden = self.attention_widths
-        return AttentionConfig(channels=(channels[0], channels[1], channels[2]), hidden=hidden)
+        c1, c2, c3, hidden = self.attention_widths
+        return AttentionConfig(channels=(c1, c2, c3), hidden=hidden)
 
     def architecture(self) -> dict[str, object]:
-        """The configuration as saved with the weights (`EgoConfig(**architecture)` reads it
-        back)."""
+        """The configuration as saved with the weights (`from_architecture` reads it back)."""
         found: dict[str, object] = asdict(self)
         if self.attention_widths is None:
             del found["attention_widths"]

@@ -33,13 +33,11 @@ from inon.experiments.engine.options import (
     augmentation_option,
     experiment_context,
 )
+from inon.experiments.engine.spec import ATTENTION_ROW
 from inon.experiments.tables.cli import ensure_pretrained
 
 if TYPE_CHECKING:
     pass
-
-
-DEFAULT_ROW = "Ego att"
 
 
 @reports_errors
@@ -99,7 +97,7 @@ def train_model_command(
     start = None if finetune_from is None else start_from(finetune_from)
     if row is None:  # a fine-tune trains the row of the model it starts from
         saved_row = None if start is None else start.folder.manifest.row
-        row = saved_row or DEFAULT_ROW
+        row = saved_row or ATTENTION_ROW.label
     ctx = experiment_context(root, registry=registry, trials=trials, folds=folds)
     config = TrainConfig(seeds=(seed,), epochs=epochs, augmentation=augmentation)
     # A fine-tune starts a "pre" row's object layers from MODEL, not from All Pairs.
